@@ -1,0 +1,1 @@
+//! Calibration: applying a device profile (counts → SI) and fitting one from data.

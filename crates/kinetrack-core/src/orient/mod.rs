@@ -1,0 +1,3 @@
+//! Orientation filters, one file each.
+
+pub mod thesis;

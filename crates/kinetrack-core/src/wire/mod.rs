@@ -1,0 +1,3 @@
+//! Wire codecs: byte-exact encoders and streaming decoders of device formats.
+
+pub mod thesis;

@@ -1,0 +1,23 @@
+//! Python binding of kinetrack-core: numpy in and out, every core error becomes a
+//! `kinetrack._core.CoreError` (a ValueError), no panic crosses the boundary.
+//! One file per core module; each has `register` adding its classes and functions.
+
+use pyo3::prelude::*;
+
+mod arrays;
+mod calib;
+mod errors;
+mod orient;
+mod quat;
+mod wire;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    quat::register(m)?;
+    wire::register(m)?;
+    orient::register(m)?;
+    calib::register(m)?;
+    Ok(())
+}

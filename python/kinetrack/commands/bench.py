@@ -1,0 +1,39 @@
+"""`kinetrack bench NAME`: benchmarks, each in `kinetrack.bench.<NAME>` with
+`add_arguments(parser)` and `run(args) -> int`. Benchmarks print and write figures; they
+never assert timings (tests do not time anything)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+# name -> one-line help; a module missing from this build is reported, not hidden.
+BENCHMARKS = {
+    "core": "decoder and thesis-filter throughput against pure-Python versions; memory in chunks",
+    "orientation": "orientation filters and peers on BROAD-format trials",
+}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="run a benchmark", description=__doc__)
+    bsub = p.add_subparsers(dest="benchmark", metavar="NAME", required=True)
+    for name, help_text in BENCHMARKS.items():
+        bp = bsub.add_parser(name, help=help_text, description=help_text)
+        try:
+            module = importlib.import_module(f"kinetrack.bench.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"kinetrack.bench.{name}":
+                raise
+            bp.set_defaults(func=_missing(name))
+            continue
+        module.add_arguments(bp)
+        bp.set_defaults(func=module.run)
+
+
+def _missing(name: str):
+    def run(_args: argparse.Namespace) -> int:
+        from ..errors import KinetrackError
+
+        raise KinetrackError(f"benchmark {name!r} is not part of this build")
+
+    return run
