@@ -20,4 +20,6 @@ def quat_from_gravity(acc: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 
 # --- orient.rs ---
 
+# --- orient_filters.rs ---
+
 # --- calib.rs ---

@@ -8,6 +8,7 @@ mod arrays;
 mod calib;
 mod errors;
 mod orient;
+mod orient_filters;
 mod quat;
 mod wire;
 
@@ -18,6 +19,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     quat::register(m)?;
     wire::register(m)?;
     orient::register(m)?;
+    orient_filters::register(m)?;
     calib::register(m)?;
     Ok(())
 }
