@@ -1,0 +1,156 @@
+"""`kinetrack demo -o DIR`: the whole chain on an emulated device. Starts the emulator on a
+pseudo-terminal, records it with the recorder (both as subprocesses, exactly as a user would run
+them), processes the recording, draws the figures and writes the HTML summary; prints each file."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import selectors
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_SCENARIO = "four-rotations"
+# The thesis device sends ≈ 660 B/s and the emulated link carries 11,520 B/s, so up to ≈ 17×
+# stays below the baud limit; 8× leaves margin on a loaded 2-core machine.
+DEFAULT_SPEED = 8.0
+PORT_TIMEOUT_S = 30.0
+MARKER = ".kinetrack-demo"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="emulate → record → process → figures → HTML summary", description=__doc__)
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"simulated scenario (default {DEFAULT_SCENARIO})")
+    p.add_argument("--speed", type=float, default=DEFAULT_SPEED, help=f"emulator speed-up (default {DEFAULT_SPEED:g}×)")
+    p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.set_defaults(func=run)
+
+
+def _kinetrack(*args: str) -> list[str]:
+    return [sys.executable, "-m", "kinetrack", *args]
+
+
+def _read_port(proc: subprocess.Popen, timeout_s: float) -> str:
+    """The emulator's first stdout line is its pty path."""
+    from ..errors import DeviceError
+
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout_s
+    line = b""
+    while not line.endswith(b"\n"):
+        left = deadline - time.monotonic()
+        if left <= 0 or not sel.select(left):
+            raise DeviceError(f"the emulator printed no port within {timeout_s:.0f} s")
+        chunk = os.read(proc.stdout.fileno(), 1)
+        if not chunk:
+            raise DeviceError(f"the emulator exited before printing its port: {_tail(proc)}")
+        line += chunk
+    return line.decode().strip()
+
+
+def _tail(proc: subprocess.Popen) -> str:
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        return "(still running)"
+    err = proc.stderr.read().decode(errors="replace").strip().splitlines() if proc.stderr else []
+    return err[-1] if err else f"exit code {proc.returncode}"
+
+
+def _stop(proc: subprocess.Popen, grace_s: float) -> None:
+    """SIGTERM (the recorder finalises on it), then SIGKILL if it hangs."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def _fresh(path: Path, out: Path) -> None:
+    """Remove a previous demo's recording/truth — only inside a directory this command made."""
+    if path.exists():
+        if not (out / MARKER).exists():
+            from ..errors import KinetrackError
+
+            raise KinetrackError(f"{path} exists and was not written by `kinetrack demo`; choose another -o")
+        shutil.rmtree(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import DeviceError, KinetrackError
+    from ..present.report import report_recording
+    from ..present.sources import simulate_stream
+
+    if not args.speed > 0:
+        raise KinetrackError(f"--speed must be positive, got {args.speed}")
+    # Validate the scenario (and learn its length) before starting any process.
+    stream = simulate_stream(args.scenario)
+    duration_s = float(stream.time_s[-1] - stream.time_s[0])
+    out = Path(args.out)
+    truth_dir, rec_dir = out / "truth", out / "recording"
+    for p in (truth_dir, rec_dir):
+        _fresh(p, out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("written by kinetrack demo\n")
+
+    wall_s = duration_s / args.speed
+    emu = subprocess.Popen(
+        _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    rec = None
+    try:
+        port = _read_port(emu, PORT_TIMEOUT_S)
+        rec = subprocess.Popen(
+            _kinetrack("record", "--port", port, "-o", str(rec_dir), "--duration", f"{wall_s + 5.0:.3f}"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        try:
+            emu.wait(timeout=wall_s * 3 + 30.0)
+        except subprocess.TimeoutExpired:
+            raise DeviceError(f"the emulator did not finish {duration_s:.1f} s of {args.scenario} in time") from None
+        if emu.returncode != 0:
+            raise DeviceError(f"the emulator failed: {_tail(emu)}")
+        # Let the recorder drain what the pty still holds, then ask it to finalise.
+        try:
+            rec.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            _stop(rec, grace_s=20.0)
+        rec_out, rec_err = rec.communicate()
+        if rec.returncode not in (0, -signal.SIGTERM, 128 + signal.SIGTERM, 130):
+            last = rec_err.decode(errors="replace").strip().splitlines()
+            raise DeviceError(f"the recorder failed: {last[-1] if last else rec.returncode}")
+    finally:
+        for proc in (rec, emu):
+            if proc is not None:
+                _stop(proc, grace_s=5.0)
+    if not (rec_dir / "meta.json").exists():
+        raise DeviceError(f"the recorder wrote no recording in {rec_dir}")
+
+    written = sorted(p for p in rec_dir.iterdir() if p.is_file())
+    written += sorted(p for p in truth_dir.rglob("*") if p.is_file())
+    written += report_recording(
+        rec_dir,
+        out,
+        truth=truth_dir,
+        variant=args.variant,
+        title=f"kinetrack demo: {args.scenario}",
+        details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×"},
+    )
+    seen: set[Path] = set()
+    for p in written:
+        if p not in seen:
+            seen.add(p)
+            print(p)
+    return 0

@@ -1,0 +1,37 @@
+"""`kinetrack plot (RECORDING | --scenario NAME) --figure 6-1|6-2|6-3|error|all -o DIR`: the thesis
+figures (and the orientation error against truth) as PNGs; prints each path."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="draw the thesis figures from a recording or a simulation", description=__doc__)
+    p.add_argument("recording", nargs="?", metavar="RECORDING", help="recording directory")
+    p.add_argument("--scenario", help="simulate this scenario instead of reading a recording")
+    p.add_argument("--device", default="thesis-nelson2005", help="device profile for --scenario")
+    p.add_argument("--seed", type=int, default=0, help="simulation seed for --scenario")
+    p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
+    p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
+    p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.add_argument("--profile", default=None, help="re-calibrate a recording's raw counts with this profile")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory for the PNGs")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import KinetrackError
+    from ..present import figures, sources
+
+    if (args.recording is None) == (args.scenario is None):
+        raise KinetrackError("give either a RECORDING directory or --scenario NAME")
+    # Reject a bad figure name before the (slower) simulation or processing.
+    figures.figure_names(args.figure, has_truth=True)
+    if args.scenario is not None:
+        src = sources.from_scenario(args.scenario, device=args.device, seed=args.seed, variant=args.variant)
+    else:
+        src = sources.from_recording(args.recording, variant=args.variant, profile=args.profile, truth=args.truth)
+    for plotted in figures.make_figures(src, args.figure, args.out):
+        print(plotted.path)
+    return 0

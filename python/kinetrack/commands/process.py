@@ -1,0 +1,40 @@
+"""`kinetrack process DIR`: estimate orientation, bias, rest and position for a recording and
+write `tracks.parquet` and `qc.json` into it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("process", help="estimate tracks for a recording", description=__doc__)
+    p.add_argument("recording", metavar="DIR", help="recording directory written by `kinetrack record`")
+    p.add_argument("--variant", choices=("fixed", "published"), default="fixed",
+                   help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)")
+    p.add_argument("--profile", default=None,
+                   help="re-calibrate the raw counts with this device profile (name or path)")
+    p.add_argument("--truth", default=None, metavar="DIR",
+                   help="ground truth from `kinetrack emulate --truth DIR`: adds the inclination error to the QC")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, process_recording, read_qc
+    from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
+
+    rec = Path(args.recording)
+    tracks = process_recording(rec, variant=args.variant, profile=args.profile)
+    if args.truth is not None:
+        from ..estimate.pipeline import open_recording, recording_arrays
+
+        arrays = recording_arrays(open_recording(rec), args.profile)
+        ref = aligned_truth_quat(load_truth(args.truth), arrays.tick, arrays.time_s)
+        qc = read_qc(rec)
+        qc["inclination_error"] = error_stats_deg(inclination_error_rad(tracks.quat, ref))
+        (rec / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
+    print(rec / TRACKS_FILE)
+    print(rec / QC_FILE)
+    return 0

@@ -1,0 +1,347 @@
+"""Turn a recording (or calibrated arrays) into `Tracks`: orientation, gyro bias, rest, velocity,
+position and the "down" vector in the sensor frame, and write them as `tracks.parquet` plus a QC
+summary (`qc.json`) into the recording directory.
+
+The filters themselves live in the Rust core; this module only chooses one (by placement, later
+by more), feeds it in chunks so memory stays flat for long recordings, and records which `method`
+produced each column so a later reader knows what it is looking at.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from ..errors import FormatError, KinetrackError
+
+TRACKS_FILE = "tracks.parquet"
+QC_FILE = "qc.json"
+QC_FORMAT = "kinetrack-qc"
+QC_VERSION = 1
+VARIANTS = ("fixed", "published")
+# 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
+# per-call overhead of the binding is negligible.
+DEFAULT_CHUNK_ROWS = 65536
+_DOWN_EARTH = np.array([0.0, 0.0, -1.0])
+
+
+@dataclass
+class Tracks:
+    """Per-sample estimates, one row per sample (float64 unless noted).
+
+    `down_sensor` is earth's down (ENU −z) seen from the sensor: R(q)ᵀ·[0, 0, −1], a unit vector —
+    the thesis's "down" vector (Fig. 6-3). `method` names the estimator of each quantity.
+    """
+
+    time_s: np.ndarray  # (N,)
+    quat: np.ndarray  # (N, 4) [w, x, y, z] sensor→ENU
+    gyr_bias_rad_s: np.ndarray  # (N, 3)
+    rest: np.ndarray  # (N,) bool
+    vel_m_s: np.ndarray  # (N, 3) earth frame
+    pos_m: np.ndarray  # (N, 3) earth frame
+    down_sensor: np.ndarray  # (N, 3) unit vector in the sensor frame
+    method: dict[str, str] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+    @staticmethod
+    def concatenate(parts: list["Tracks"]) -> "Tracks":
+        if not parts:
+            raise KinetrackError("no samples to concatenate")
+        cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAY_FIELDS}
+        return Tracks(**cat, method=dict(parts[0].method))
+
+    def to_table(self):
+        """A pyarrow table with one column per scalar (quat_w, vel_x_m_s, ...)."""
+        import pyarrow as pa
+
+        cols: dict[str, Any] = {"time_s": self.time_s}
+        for name, (prefix, suffixes, unit) in _COLUMNS.items():
+            arr = getattr(self, name)
+            for i, s in enumerate(suffixes):
+                cols[f"{prefix}_{s}{unit}"] = arr[:, i]
+        cols["rest"] = self.rest.astype(bool)
+        meta = {b"kinetrack.method": json.dumps(self.method).encode()}
+        return pa.table(cols).replace_schema_metadata(meta)
+
+    @classmethod
+    def from_table(cls, table) -> "Tracks":
+        names = set(table.column_names)
+
+        def col(n: str) -> np.ndarray:
+            if n not in names:
+                raise FormatError(f"tracks table has no column {n!r}")
+            return table.column(n).to_numpy()
+
+        arrays = {"time_s": col("time_s").astype(np.float64), "rest": col("rest").astype(bool)}
+        for name, (prefix, suffixes, unit) in _COLUMNS.items():
+            arrays[name] = np.column_stack([col(f"{prefix}_{s}{unit}") for s in suffixes]).astype(
+                np.float64
+            )
+        meta = table.schema.metadata or {}
+        method = json.loads(meta.get(b"kinetrack.method", b"{}"))
+        return cls(**arrays, method=method)
+
+
+_ARRAY_FIELDS = ("time_s", "quat", "gyr_bias_rad_s", "rest", "vel_m_s", "pos_m", "down_sensor")
+# Column layout of tracks.parquet: field -> (prefix, component suffixes, unit suffix).
+_COLUMNS = {
+    "quat": ("quat", ("w", "x", "y", "z"), ""),
+    "gyr_bias_rad_s": ("gyr_bias", ("x", "y", "z"), "_rad_s"),
+    "vel_m_s": ("vel", ("x", "y", "z"), "_m_s"),
+    "pos_m": ("pos", ("x", "y", "z"), "_m"),
+    "down_sensor": ("down", ("x", "y", "z"), ""),
+}
+
+
+def down_in_sensor(quat: np.ndarray) -> np.ndarray:
+    """Earth's down (ENU −z) in the sensor frame for each sensor→earth quaternion."""
+    from .. import _core
+
+    quat = np.asarray(quat, dtype=np.float64)
+    conj = quat * np.array([1.0, -1.0, -1.0, -1.0])
+    return _core.quat_rotate(conj, np.broadcast_to(_DOWN_EARTH, (quat.shape[0], 3)))
+
+
+def choose_method(placement: str | None = None, variant: str = "fixed") -> dict[str, str]:
+    """Which estimator runs for a sensor placement.
+
+    Today only the thesis filter exists for every placement; this is the single place where a
+    better orientation filter, ZUPT for a foot or step-and-heading for the trunk will be chosen.
+    """
+    if variant not in VARIANTS:
+        raise KinetrackError(f"unknown thesis-filter variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+    name = f"thesis-{variant}"
+    return {"orientation": name, "position": name, "placement": placement or "unknown"}
+
+
+class TrackEstimator:
+    """Streaming estimator: feed calibrated chunks in order; its state carries across chunks, so
+    chunked processing equals one straight run."""
+
+    def __init__(self, method: dict[str, str], **params: Any) -> None:
+        from .. import _core
+
+        orientation = method.get("orientation", "")
+        if not orientation.startswith("thesis-"):
+            raise KinetrackError(f"unknown orientation method {orientation!r}")
+        self.method = dict(method)
+        self._filter = _core.ThesisFilter(variant=orientation.removeprefix("thesis-"), **params)
+
+    def get_state(self) -> dict:
+        return self._filter.get_state()
+
+    def set_state(self, state: dict) -> None:
+        self._filter.set_state(state)
+
+    def run(self, time_s: np.ndarray, gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray) -> Tracks:
+        out = self._filter.run(
+            np.ascontiguousarray(time_s, dtype=np.float64),
+            np.ascontiguousarray(gyr_rad_s, dtype=np.float64),
+            np.ascontiguousarray(acc_m_s2, dtype=np.float64),
+        )
+        quat = np.asarray(out["quat"], dtype=np.float64)
+        return Tracks(
+            time_s=np.asarray(time_s, dtype=np.float64).copy(),
+            quat=quat,
+            gyr_bias_rad_s=np.asarray(out["gyr_bias_rad_s"], dtype=np.float64),
+            rest=np.asarray(out["rest"], dtype=bool),
+            vel_m_s=np.asarray(out["vel_m_s"], dtype=np.float64),
+            pos_m=np.asarray(out["pos_m"], dtype=np.float64),
+            down_sensor=down_in_sensor(quat),
+            method=dict(self.method),
+        )
+
+
+def estimate_tracks(
+    time_s: np.ndarray,
+    gyr_rad_s: np.ndarray,
+    acc_m_s2: np.ndarray,
+    variant: str = "fixed",
+    placement: str | None = None,
+    **params: Any,
+) -> Tracks:
+    """Tracks from calibrated arrays in memory (a simulation, a test, a notebook)."""
+    return TrackEstimator(choose_method(placement, variant), **params).run(time_s, gyr_rad_s, acc_m_s2)
+
+
+# --- recordings -----------------------------------------------------------------------------
+
+
+@dataclass
+class Calibrated:
+    """The columns of a recording the estimators need, in SI."""
+
+    time_s: np.ndarray
+    acc_m_s2: np.ndarray
+    gyr_rad_s: np.ndarray
+    tick: np.ndarray | None = None
+    tick_unwrapped: np.ndarray | None = None
+
+
+def open_recording(path: str | Path):
+    """`read_recording` with the errors a user can act on."""
+    path = Path(path)
+    if not path.exists():
+        raise FormatError(f"{path}: no such recording directory")
+    if not path.is_dir():
+        raise FormatError(f"{path}: not a recording (expected a directory with meta.json)")
+    from ..io.recording import read_recording
+
+    return read_recording(path)
+
+
+def _column(samples: Any, name: str) -> np.ndarray | None:
+    """One column from the recording's sample table (pyarrow table or dict of arrays)."""
+    if hasattr(samples, "column_names"):
+        return samples.column(name).to_numpy() if name in samples.column_names else None
+    if isinstance(samples, dict) or hasattr(samples, "keys"):
+        return np.asarray(samples[name]) if name in samples else None
+    raise FormatError(f"recording samples of unexpected type {type(samples).__name__}")
+
+
+def _columns3(samples: Any, fmt: str) -> np.ndarray | None:
+    cols = [_column(samples, fmt.format(a)) for a in "xyz"]
+    if any(c is None for c in cols):
+        return None
+    return np.column_stack(cols).astype(np.float64)
+
+
+def recording_arrays(recording: Any, profile: str | None = None) -> Calibrated:
+    """Time and calibrated SI arrays of a recording; with `profile`, re-calibrate the raw counts."""
+    samples = recording.samples
+    time_s = _column(samples, "time_s")
+    if time_s is None:
+        raise FormatError("recording samples have no time_s column")
+    time_s = np.asarray(time_s, dtype=np.float64)
+    if profile is not None:
+        from ..calibrate import load_profile
+
+        raw = [_column(samples, f"raw_{i}") for i in range(9)]
+        if any(r is None for r in raw):
+            raise FormatError("recording samples have no raw_0..raw_8 columns to re-calibrate")
+        cal = load_profile(profile).apply(np.column_stack(raw).astype(np.uint16))
+        acc, gyr = np.asarray(cal.acc_m_s2, np.float64), np.asarray(cal.gyr_rad_s, np.float64)
+    else:
+        acc = _columns3(samples, "acc_{}_m_s2")
+        gyr = _columns3(samples, "gyr_{}_rad_s")
+        if acc is None or gyr is None:
+            raise FormatError("recording samples have no acc_{x,y,z}_m_s2 / gyr_{x,y,z}_rad_s columns")
+    tick = _column(samples, "tick")
+    unwrapped = _column(samples, "tick_unwrapped")
+    return Calibrated(time_s, acc, gyr, tick, unwrapped)
+
+
+def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
+    for start in range(0, n, chunk_rows):
+        yield slice(start, min(n, start + chunk_rows))
+
+
+def timing_qc(time_s: np.ndarray) -> dict[str, float]:
+    """Sample rate and its irregularity from the per-sample times (which come from the tick)."""
+    time_s = np.asarray(time_s, dtype=np.float64)
+    if time_s.size < 2:
+        return {"samples": int(time_s.size), "duration_s": 0.0}
+    dt = np.diff(time_s)
+    return {
+        "samples": int(time_s.size),
+        "duration_s": float(time_s[-1] - time_s[0]),
+        "rate_mean_hz": float((time_s.size - 1) / (time_s[-1] - time_s[0])),
+        "dt_mean_s": float(dt.mean()),
+        "dt_jitter_s": float(dt.std()),
+        "dt_min_s": float(dt.min()),
+        "dt_max_s": float(dt.max()),
+    }
+
+
+def qc_summary(meta: dict, time_s: np.ndarray, tracks: Tracks | None = None) -> dict[str, Any]:
+    """QC of one processed recording: the decoder's counters (from meta.json) and the timing."""
+    decoder = meta.get("qc") or meta.get("decoder") or {}
+    qc: dict[str, Any] = {
+        "format": QC_FORMAT,
+        "version": QC_VERSION,
+        "decoder": {k: v for k, v in decoder.items() if isinstance(v, (int, float))},
+        "timing": timing_qc(time_s),
+    }
+    if tracks is not None and len(tracks):
+        qc["method"] = dict(tracks.method)
+        qc["rest_fraction"] = float(np.mean(tracks.rest))
+        qc["final_pos_m"] = [float(v) for v in tracks.pos_m[-1]]
+    return qc
+
+
+def process_recording(
+    path: str | Path,
+    variant: str = "fixed",
+    profile: str | None = None,
+    chunk_rows: int = DEFAULT_CHUNK_ROWS,
+    write: bool = True,
+    **params: Any,
+) -> Tracks:
+    """Estimate tracks for the recording in `path`; with `write`, also write `tracks.parquet`
+    (one row group per chunk) and `qc.json` next to the samples."""
+    path = Path(path)
+    recording = open_recording(path)
+    meta = dict(getattr(recording, "meta", {}) or {})
+    arrays = recording_arrays(recording, profile)
+    n = arrays.time_s.shape[0]
+    if n == 0:
+        raise FormatError(f"{path}: the recording holds no samples")
+    if chunk_rows < 1:
+        raise KinetrackError("chunk_rows must be at least 1")
+    placement = meta.get("placement")
+    estimator = TrackEstimator(choose_method(placement if isinstance(placement, str) else None, variant), **params)
+    parts: list[Tracks] = []
+    writer = None
+    tmp = path / (TRACKS_FILE + ".partial")
+    try:
+        for sl in _chunks(n, chunk_rows):
+            part = estimator.run(arrays.time_s[sl], arrays.gyr_rad_s[sl], arrays.acc_m_s2[sl])
+            parts.append(part)
+            if write:
+                import pyarrow.parquet as pq
+
+                table = part.to_table()
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table)
+    finally:
+        if writer is not None:
+            writer.close()
+    tracks = Tracks.concatenate(parts)
+    if write:
+        # Rename only a complete file, so a crash never leaves a short tracks.parquet behind.
+        tmp.replace(path / TRACKS_FILE)
+        qc = qc_summary(meta, arrays.time_s, tracks)
+        qc["recording"] = str(path)
+        recorded = meta.get("profile")
+        qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
+        (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
+    return tracks
+
+
+def read_tracks(path: str | Path) -> Tracks:
+    """Tracks written by `process_recording` (a recording directory or the parquet file)."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    file = path / TRACKS_FILE if path.is_dir() else path
+    if not file.is_file():
+        raise FormatError(f"{file}: no tracks; run `kinetrack process` on the recording first")
+    try:
+        table = pq.read_table(file)
+    except Exception as exc:  # pyarrow raises several types for a damaged file
+        raise FormatError(f"{file}: not a readable parquet file ({exc})") from None
+    return Tracks.from_table(table)
+
+
+def read_qc(path: str | Path) -> dict[str, Any]:
+    file = Path(path) / QC_FILE
+    if not file.is_file():
+        raise FormatError(f"{file}: no QC summary; run `kinetrack process` first")
+    return json.loads(file.read_text())

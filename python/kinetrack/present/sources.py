@@ -1,0 +1,72 @@
+"""Build the figures' `Source` from a recording directory or straight from a simulation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KinetrackError
+from ..estimate.pipeline import estimate_tracks, open_recording, process_recording, recording_arrays
+from .figures import Source
+from .truth import aligned_truth_quat, load_truth, truth_from_stream
+
+DEFAULT_DEVICE = "thesis-nelson2005"
+
+
+def from_recording(
+    path: str | Path,
+    variant: str = "fixed",
+    profile: str | None = None,
+    truth: str | Path | None = None,
+    write: bool = False,
+) -> Source:
+    """Samples of a recording, its tracks (estimated now) and, with `truth`, the aligned truth."""
+    path = Path(path)
+    recording = open_recording(path)
+    arrays = recording_arrays(recording, profile)
+    tracks = process_recording(path, variant=variant, profile=profile, write=write)
+    truth_quat = None
+    if truth is not None:
+        truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
+    return Source(
+        label=f"recording {path.name}",
+        time_s=arrays.time_s,
+        acc_m_s2=arrays.acc_m_s2,
+        gyr_rad_s=arrays.gyr_rad_s,
+        tracks=tracks,
+        truth_quat=truth_quat,
+    )
+
+
+def simulate_stream(scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0):
+    """The simulator's device stream, with an unknown scenario reported by name."""
+    from .. import sim
+
+    known = getattr(sim, "SCENARIOS", None)
+    if known is not None and scenario not in known:
+        raise KinetrackError(f"unknown scenario {scenario!r}; choose one of {', '.join(sorted(known))}")
+    return sim.simulate(scenario, device=device, seed=seed)
+
+
+def from_scenario(
+    scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0, variant: str = "fixed"
+) -> Source:
+    """A simulated device stream decoded with its profile, estimated, with its truth."""
+    from ..calibrate import load_profile
+
+    stream = simulate_stream(scenario, device, seed)
+    cal = load_profile(device).apply(np.asarray(stream.data))
+    time_s = np.asarray(stream.time_s, dtype=np.float64)
+    acc = np.asarray(cal.acc_m_s2, dtype=np.float64)
+    gyr = np.asarray(cal.gyr_rad_s, dtype=np.float64)
+    tracks = estimate_tracks(time_s, gyr, acc, variant=variant)
+    truth = truth_from_stream(stream)
+    return Source(
+        label=f"simulated {scenario} ({device}, seed {seed})",
+        time_s=time_s,
+        acc_m_s2=acc,
+        gyr_rad_s=gyr,
+        tracks=tracks,
+        truth_quat=aligned_truth_quat(truth, truth.tick, time_s),
+    )

@@ -1,0 +1,167 @@
+"""Ground truth for comparison: from a simulation in memory or the emulator's `--truth DIR`, matched
+to the recorded samples by device tick (frames lost on the link simply have no partner), and the
+orientation error of an estimate against it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import FormatError, KinetrackError
+
+TICK_MODULUS = 1 << 16
+
+
+@dataclass
+class Truth:
+    """True orientation at the device's packet instants (sensor→ENU, [w, x, y, z])."""
+
+    time_s: np.ndarray  # (M,)
+    quat: np.ndarray  # (M, 4)
+    tick: np.ndarray | None = None  # (M,) wrapped 16-bit packet ticks, when known
+    labels: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.time_s.shape[0])
+
+
+def truth_from_stream(stream: Any) -> Truth:
+    """Truth of a `kinetrack.sim.DeviceStream`, sample for sample."""
+    t = stream.truth
+    return Truth(
+        time_s=np.asarray(stream.time_s, dtype=np.float64),
+        quat=np.asarray(t["quat"], dtype=np.float64),
+        tick=np.asarray(stream.ticks).astype(np.int64),
+        labels=np.asarray(t["labels"]) if "labels" in t else None,
+    )
+
+
+def _from_mapping(t: Any, source: str) -> Truth:
+    keys = set(t.keys()) if hasattr(t, "keys") else set()
+    if "quat" not in keys:
+        raise FormatError(f"{source}: truth has no 'quat' array")
+    time_key = next((k for k in ("time_s", "packet_time_s") if k in keys), None)
+    tick_key = next((k for k in ("ticks", "tick") if k in keys), None)
+    if time_key is None and tick_key is None:
+        raise FormatError(f"{source}: truth has neither time_s nor ticks")
+    quat = np.asarray(t["quat"], dtype=np.float64)
+    tick = np.asarray(t[tick_key]).astype(np.int64) if tick_key else None
+    if time_key:
+        time_s = np.asarray(t[time_key], dtype=np.float64)
+    else:
+        time_s = np.cumsum(np.r_[0, np.mod(np.diff(tick), TICK_MODULUS)]) / 512.0
+    labels = np.asarray(t["labels"]) if "labels" in keys else None
+    return Truth(time_s=time_s, quat=quat, tick=tick, labels=labels)
+
+
+def load_truth(path: str | Path) -> Truth:
+    """Truth written by `DeviceStream.save_truth` / `kinetrack emulate --truth DIR`."""
+    path = Path(path)
+    if not path.exists():
+        raise FormatError(f"{path}: no such truth file or directory")
+    try:
+        from ..sim import load_truth as sim_load_truth  # the simulator's own reader, if it has one
+    except ImportError:
+        sim_load_truth = None
+    if sim_load_truth is not None:
+        loaded = sim_load_truth(path)
+        if hasattr(loaded, "truth") and hasattr(loaded, "ticks"):
+            return truth_from_stream(loaded)
+        mapping = loaded.truth if hasattr(loaded, "truth") else loaded
+        if hasattr(loaded, "ticks") and "ticks" not in mapping:
+            mapping = {**mapping, "ticks": loaded.ticks}
+        if hasattr(loaded, "time_s") and "time_s" not in mapping:
+            mapping = {**mapping, "time_s": loaded.time_s}
+        return _from_mapping(mapping, str(path))
+    files = sorted(path.glob("*.npz")) if path.is_dir() else [path]
+    if not files:
+        raise FormatError(f"{path}: no truth (.npz) file in this directory")
+    with np.load(files[0], allow_pickle=False) as z:
+        return _from_mapping({k: z[k] for k in z.files}, str(files[0]))
+
+
+def match_by_tick(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> np.ndarray:
+    """For each recorded sample, the index of its truth sample, or −1 where it has none.
+
+    Ticks identify a packet exactly; the recorder may have started late or lost frames, so the
+    first recorded tick is located in the truth and the rest follow by unwrapped tick. Without
+    ticks, samples are matched by time (nearest within half a tick)."""
+    n = np.asarray(time_s).shape[0]
+    idx = np.full(n, -1, dtype=np.int64)
+    if n == 0 or len(truth) == 0:
+        return idx
+    if tick is not None and truth.tick is not None:
+        rec = _unwrap(np.asarray(tick, dtype=np.int64))
+        ref = _unwrap(truth.tick)
+        starts = np.flatnonzero(np.mod(ref, TICK_MODULUS) == rec[0] % TICK_MODULUS)
+        if starts.size == 0:
+            return idx
+        shifted = rec - rec[0] + ref[starts[0]]
+        pos = np.clip(np.searchsorted(ref, shifted), 0, len(ref) - 1)
+        hit = ref[pos] == shifted
+        idx[hit] = pos[hit]
+        return idx
+    ref_t = truth.time_s
+    pos = np.clip(np.searchsorted(ref_t, time_s), 1, len(ref_t) - 1)
+    nearer = np.where(np.abs(ref_t[pos - 1] - time_s) <= np.abs(ref_t[pos] - time_s), pos - 1, pos)
+    hit = np.abs(ref_t[nearer] - time_s) <= 0.5 / 512.0
+    idx[hit] = nearer[hit]
+    return idx
+
+
+def _unwrap(tick: np.ndarray) -> np.ndarray:
+    steps = np.mod(np.diff(tick), TICK_MODULUS)
+    return tick[0] + np.r_[0, np.cumsum(steps)]
+
+
+def aligned_truth_quat(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> np.ndarray:
+    """Truth quaternion per recorded sample, NaN rows where no truth matches."""
+    idx = match_by_tick(truth, tick, time_s)
+    out = np.full((idx.shape[0], 4), np.nan)
+    ok = idx >= 0
+    out[ok] = truth.quat[idx[ok]]
+    return out
+
+
+def inclination_error_rad(quat_est: np.ndarray, quat_ref: np.ndarray) -> np.ndarray:
+    """Inclination error per sample (NaN where the reference is NaN).
+
+    The core's `orientation_errors` implements BROAD's definition (2·acos√(e_w²+e_z²) with
+    e = q_est ⊗ q_ref*), which equals the angle between the two "down" vectors in the sensor frame.
+    """
+    from .. import _core
+
+    quat_est = np.asarray(quat_est, dtype=np.float64)
+    quat_ref = np.asarray(quat_ref, dtype=np.float64)
+    if quat_est.shape != quat_ref.shape:
+        raise KinetrackError(f"estimate has shape {quat_est.shape} but truth has {quat_ref.shape}")
+    ok = np.all(np.isfinite(quat_ref), axis=1)
+    out = np.full(quat_est.shape[0], np.nan)
+    if not ok.any():
+        return out
+    if hasattr(_core, "orientation_errors"):
+        out[ok] = np.asarray(_core.orientation_errors(quat_est[ok], quat_ref[ok])["inclination_rad"])
+    else:  # a core without the metrics module: the same angle, between the down vectors
+        from ..estimate.pipeline import down_in_sensor
+
+        d_est, d_ref = down_in_sensor(quat_est[ok]), down_in_sensor(quat_ref[ok])
+        cross = np.linalg.norm(np.cross(d_est, d_ref), axis=1)
+        out[ok] = np.arctan2(cross, np.sum(d_est * d_ref, axis=1))
+    return out
+
+
+def error_stats_deg(err_rad: np.ndarray) -> dict[str, float]:
+    """RMSE and max of an error series in degrees, over the samples that have truth."""
+    e = np.degrees(np.asarray(err_rad, dtype=np.float64))
+    e = e[np.isfinite(e)]
+    if e.size == 0:
+        return {"samples": 0}
+    return {
+        "samples": int(e.size),
+        "rmse_deg": float(np.sqrt(np.mean(e**2))),
+        "max_deg": float(e.max()),
+        "mean_deg": float(e.mean()),
+    }
