@@ -1,0 +1,53 @@
+"""`kinetrack record`: record a device (or the emulator) into a recording directory.
+
+Raw bytes are written first (raw.bin), decoded live, calibrated with the profile into
+samples.parquet; unplug/replug is survived and logged; Ctrl-C or SIGTERM finalises cleanly."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+PLACEMENTS = ("lower_back", "foot", "thigh", "shank", "wrist", "chest", "head", "other")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record a device into a recording directory",
+                       description=__doc__)
+    p.add_argument("--port", required=True,
+                   help="device path (/dev/ttyUSB0, a pty, a symlink) or pyserial URL (socket://host:port)")
+    p.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
+                   help="new recording directory (must not exist or be empty)")
+    p.add_argument("--profile", default="thesis-nelson2005", help="device profile name or JSON path")
+    p.add_argument("--placement", choices=PLACEMENTS, default=None, help="where the sensor is worn")
+    p.add_argument("--subject", default=None, metavar="ID", help="subject identifier")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="stop after S seconds (host time)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..calibrate import load_profile
+    from ..errors import KinetrackError
+    from ..source.recorder import record
+
+    if args.duration is not None and not args.duration > 0:
+        raise KinetrackError(f"--duration must be > 0 s, got {args.duration}")
+    profile = load_profile(args.profile)  # an unknown profile fails before anything is created
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        meta = record(args.port, args.out, profile, placement=args.placement,
+                      subject=args.subject, duration_s=args.duration, stop=stop)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+    qc = meta["qc"]
+    print(f"kinetrack record: wrote {args.out}: raw.bin {meta['raw_bytes']} bytes, "
+          f"samples.parquet {meta['samples']['rows']} rows, events.jsonl, meta.json "
+          f"(framing errors {qc.get('framing_errors', 0)}, gaps {qc.get('gaps', 0)}, "
+          f"disconnects {qc.get('disconnects', 0)})", file=sys.stderr)
+    return 0

@@ -1,0 +1,150 @@
+"""Writing a recording live: raw bytes first, then the log, then the decoded table.
+
+raw.bin and events.jsonl are written with unbuffered os.write (a SIGKILL loses nothing the
+process was handed) and fsync'd at least once a second (a power cut loses at most ~1 s).
+samples.parquet is written as samples.parquet.partial and renamed at finalise; after a crash
+the table is rebuilt from raw.bin.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KinetrackError
+from .recording import (EVENTS, FORMAT_NAME, FORMAT_VERSION, META, RAW, SAMPLES, SAMPLES_PARTIAL,
+                        table_metadata, utc_now, write_json_atomic)
+from .recording_table import TableSink, samples_table
+
+SYNC_INTERVAL_S = 1.0
+TABLE_FLUSH_ROWS = 4096
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+
+
+class RecordingWriter:
+    def __init__(self, path, profile, *, port: str, placement: str | None = None,
+                 subject: str | None = None, wire_format: str = "thesis22"):
+        from .. import __version__, _core
+
+        self.path = Path(path)
+        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
+            raise KinetrackError(f"{self.path} already exists and is not empty; "
+                                 "choose a new output directory (nothing was overwritten)")
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.profile = profile
+        self.t0 = time.monotonic()
+        self.meta = {
+            "format": FORMAT_NAME, "version": FORMAT_VERSION, "kinetrack_version": __version__,
+            "device": profile.name, "wire_format": wire_format, "profile": profile.to_dict(),
+            "placement": placement, "subject": subject, "port": port,
+            "start_time_utc": utc_now(), "stop_time_utc": None, "host": socket.gethostname(),
+            "finalised": False, "raw_bytes": None, "samples": None, "qc": {},
+        }
+        write_json_atomic(self.path / META, self.meta)
+        flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_EXCL
+        self._raw = os.open(self.path / RAW, flags, 0o644)
+        self._events = os.open(self.path / EVENTS, flags, 0o644)
+        self.raw_bytes = 0
+        self.decoder = _core.ThesisDecoder()
+        self._md = table_metadata(self.meta)
+        self._sink = TableSink(self.path / SAMPLES_PARTIAL, self._md)
+        self._pending: list = []
+        self._pending_rows = 0
+        self.frames = 0
+        self.last_acc_m_s2: np.ndarray | None = None
+        self._rx: dict | None = None
+        self._last_sync = time.monotonic()
+        self.closed = False
+        self.event("session_start", port=port, placement=placement, subject=subject,
+                   device=profile.name)
+
+    def host_s(self) -> float:
+        return round(time.monotonic() - self.t0, 6)
+
+    def event(self, kind: str, **fields) -> None:
+        line = json.dumps({"event": kind, "utc": utc_now(), "host_s": self.host_s(), **fields})
+        _write_all(self._events, (line + "\n").encode())
+
+    def write(self, chunk: bytes) -> None:
+        """Store the bytes (first), then decode them."""
+        if not chunk:
+            return
+        _write_all(self._raw, chunk)
+        if self._rx is None:
+            self._rx = {"offset": self.raw_bytes, "length": 0, "first_host_s": self.host_s()}
+        self._rx["length"] += len(chunk)
+        self._rx["last_host_s"] = self.host_s()
+        self.raw_bytes += len(chunk)
+        self._add(self.decoder.feed(chunk))
+
+    def _add(self, frames: dict) -> None:
+        table = samples_table(frames, self.profile, self._md)
+        n = table.num_rows
+        if n:
+            self.frames += n
+            self.last_acc_m_s2 = np.column_stack(
+                [table.column(f"acc_{a}_m_s2").to_numpy() for a in "xyz"])
+            self._pending.append(table)
+            self._pending_rows += n
+            if self._pending_rows >= TABLE_FLUSH_ROWS:
+                self._flush_table()
+
+    def _flush_table(self) -> None:
+        import pyarrow as pa
+
+        if self._pending:
+            self._sink.write(pa.concat_tables(self._pending))
+            self._pending, self._pending_rows = [], 0
+
+    def _flush_rx(self) -> None:
+        if self._rx is not None:
+            self.event("rx", **self._rx)
+            self._rx = None
+
+    def tick(self, force: bool = False) -> None:
+        """Call often; at most once a second it logs arrivals and syncs the files to disk."""
+        now = time.monotonic()
+        if force or now - self._last_sync >= SYNC_INTERVAL_S:
+            self._flush_rx()
+            os.fsync(self._raw)
+            os.fsync(self._events)
+            self._last_sync = now
+
+    def stats(self) -> dict:
+        return dict(self.decoder.stats())
+
+    def finalise(self, **qc_extra) -> dict:
+        """Decode what is left, close the table, write the final meta; returns the meta."""
+        if self.closed:
+            return self.meta
+        self._add(self.decoder.finish())
+        self._flush_table()
+        self._sink.close()
+        os.replace(self.path / SAMPLES_PARTIAL, self.path / SAMPLES)
+        self._flush_rx()
+        stop = utc_now()
+        self.event("session_stop", raw_bytes=self.raw_bytes, frames=self.frames)
+        os.fsync(self._raw)
+        os.fsync(self._events)
+        os.close(self._raw)
+        os.close(self._events)
+        self.meta.update({
+            "stop_time_utc": stop, "finalised": True, "raw_bytes": self.raw_bytes,
+            "samples": {"file": SAMPLES, "rows": self.frames, "raw_bytes": self.raw_bytes,
+                        "decoded_utc": stop},
+            "qc": {**self.stats(), **qc_extra},
+        })
+        write_json_atomic(self.path / META, self.meta)
+        self.closed = True
+        return self.meta

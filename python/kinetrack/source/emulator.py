@@ -1,0 +1,195 @@
+"""The device emulator: the simulator's packets, encoded byte-exact, on a pseudo-terminal.
+
+It behaves like the thesis device's UART at 115200 baud 8N1 (11,520 bytes/s): each packet leaves
+when the device produced it (its own irregular timing) or when the line is free, whichever is
+later; `speed` runs the clock (and the line) N times faster. Faults (see `faults.py`) are seeded
+and logged in clean-stream byte offsets.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .faults import FaultLog, FaultSpec, corrupt_frame, runs
+from .pty_port import PtyPort
+
+BAUD = 115200
+BYTES_PER_S = BAUD / 10  # 8N1: start + 8 data + stop bits per byte
+FRAME_BYTES = 22
+_RECENT = 1 << 16  # clean offsets of the last bytes sent, to log what a closed pty loses
+
+
+@dataclass
+class Emission:
+    """The packets to send: device ticks, nine data fields, device time of each packet."""
+
+    ticks: np.ndarray
+    data: np.ndarray
+    time_s: np.ndarray
+
+    def encode(self) -> bytes:
+        from .. import _core
+
+        return bytes(_core.encode_thesis(np.asarray(self.ticks), np.asarray(self.data)))
+
+
+def simulate_emission(scenario: str, device: str, seed: int, duration_s: float | None):
+    """Run the simulator; returns (Emission, DeviceStream) cut to `duration_s` of device time."""
+    from .. import sim
+    from ..errors import KinetrackError
+
+    known = getattr(sim, "SCENARIOS", None)
+    if known is not None and scenario not in known:
+        raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")
+    stream = sim.simulate(scenario, device=device, seed=seed)
+    time_s = np.asarray(stream.time_s, dtype=np.float64)
+    n = len(time_s)
+    if duration_s is not None:
+        if duration_s <= 0:
+            raise KinetrackError(f"--duration must be > 0 s, got {duration_s}")
+        n = int(np.searchsorted(time_s - time_s[0], duration_s, side="left")) if n else 0
+    if n == 0:
+        raise KinetrackError(f"scenario {scenario!r} produced no packets")
+    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], time_s[:n])
+    return em, stream
+
+
+def schedule(time_s: np.ndarray, speed: float) -> np.ndarray:
+    """Wall-clock start of each packet (s from stream start): ready, or when the line is free."""
+    ready = (time_s - time_s[0]) / speed
+    dt = FRAME_BYTES / (BYTES_PER_S * speed)
+    k = np.arange(len(ready)) * dt
+    return k + np.maximum.accumulate(ready - k)
+
+
+class Emulator:
+    def __init__(self, emission: Emission, *, speed: float = 1.0, faults: FaultSpec = FaultSpec(),
+                 seed: int = 0, link: Path | None = None, wait_reader: bool = False,
+                 on_open: Callable[[str], None] | None = None,
+                 on_fault_log: Callable[[FaultLog], None] | None = None):
+        if not speed > 0:
+            from ..errors import KinetrackError
+
+            raise KinetrackError(f"--speed must be > 0, got {speed}")
+        self.emission = emission
+        self.clean = emission.encode()
+        if len(self.clean) != FRAME_BYTES * len(emission.time_s):
+            raise RuntimeError("encoder returned an unexpected length")
+        self.speed = speed
+        self.faults = faults
+        self.rng = np.random.default_rng(faults.seed if faults.seed is not None else seed)
+        self.link = link
+        self.wait_reader = wait_reader
+        self.on_open = on_open or (lambda path: None)
+        self.on_fault_log = on_fault_log or (lambda log: None)
+        self.log = FaultLog()
+        self.paths: list[str] = []
+        self.bytes_written = 0
+        self._recent = np.zeros(0, dtype=np.int64)
+        self._pty: PtyPort | None = None
+
+    # -- pty lifecycle -------------------------------------------------------------------
+    def _open(self) -> None:
+        self._pty = PtyPort(self.link)
+        self.paths.append(self._pty.path)
+        self.on_open(self._pty.path)
+
+    def _settle(self, timeout_s: float) -> None:
+        """Give the reader time to take what is buffered, then log what it never read."""
+        pty = self._pty
+        deadline = time.monotonic() + timeout_s
+        quiet = 0
+        while time.monotonic() < deadline and quiet < 3:
+            pty.drain_input()
+            quiet = quiet + 1 if pty.unread_bytes() == 0 else 0
+            time.sleep(0.01)
+        unread = pty.unread_bytes()
+        if unread:
+            for off, length in runs(self._recent[-unread:]):
+                self.log.add("unread", offset=off, length=length)
+
+    def _close(self) -> None:
+        if self._pty is not None:
+            self._pty.close()
+            self._pty = None
+
+    # -- sending ---------------------------------------------------------------------------
+    def _send(self, first: int, last: int) -> None:
+        parts, offsets = [], []
+        for k in range(first, last):
+            off = k * FRAME_BYTES
+            b, o = corrupt_frame(self.clean[off:off + FRAME_BYTES], off, k, self.faults, self.rng,
+                                 self.log)
+            parts.append(b)
+            offsets.append(o)
+        chunk = b"".join(parts)
+        offs = np.concatenate(offsets) if offsets else np.zeros(0, dtype=np.int64)
+        # A UART loses what arrives while the host's receive buffer is full.
+        room = max(self.faults.rx_buffer_bytes - self._pty.unread_bytes(), 0)
+        n = self._pty.write(chunk[:room]) if room else 0
+        for off, length in runs(offs[n:]):
+            self.log.add("overrun", offset=off, length=length)
+        self.bytes_written += n
+        self._recent = np.concatenate([self._recent, offs[:n]])[-_RECENT:]
+
+    def run(self, stop: threading.Event | None = None) -> FaultLog:
+        stop = stop or threading.Event()
+        em = self.emission
+        rel = em.time_s - em.time_s[0]
+        start = schedule(em.time_s, self.speed)
+        cuts = list(self.faults.disconnects)
+        self._open()
+        try:
+            if self.wait_reader:
+                while not stop.is_set() and not self._pty.reader_present():
+                    stop.wait(0.05)
+                stop.wait(0.1)  # let the reader finish configuring the port
+            t0 = time.monotonic()
+            k, m = 0, len(rel)
+            while k < m and not stop.is_set():
+                if cuts and rel[k] >= cuts[0].at_s:
+                    k = self._disconnect(cuts.pop(0), k, rel, t0, stop)
+                    continue
+                limit = m if not cuts else int(np.searchsorted(rel, cuts[0].at_s, side="left"))
+                now = time.monotonic() - t0
+                end = min(int(np.searchsorted(start, now, side="right")), limit)
+                if end > k:
+                    self._send(k, end)
+                    k = end
+                else:
+                    self._pty.drain_input()
+                    stop.wait(min(max(start[k] - now, 0.0005), 0.05))
+            if self._pty is not None:
+                self._settle(timeout_s=2.0)
+        finally:
+            self._close()
+        return self.log
+
+    def _disconnect(self, cut, k: int, rel: np.ndarray, t0: float, stop: threading.Event) -> int:
+        """Unplug: the pty goes away; packets produced meanwhile are lost; then replug."""
+        self._settle(timeout_s=1.0)
+        self._close()
+        resume = int(np.searchsorted(rel, cut.at_s + cut.for_s, side="left"))
+        self.log.add("disconnect", offset=k * FRAME_BYTES, length=(resume - k) * FRAME_BYTES,
+                     frames=[k, resume], at_s=cut.at_s, for_s=cut.for_s)
+        self.on_fault_log(self.log)
+        wake = t0 + (cut.at_s + cut.for_s) / self.speed
+        while not stop.is_set() and time.monotonic() < wake:
+            stop.wait(min(wake - time.monotonic(), 0.05))
+        if not stop.is_set():
+            self._open()
+        return resume
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)

@@ -1,0 +1,116 @@
+"""The recording session: port → raw.bin (first) → decoder → table, with a live status line.
+
+Survives unplug/replug (the port is retried and the gap logged); stops on `stop`, at the
+duration, or on error, and always finalises what it has.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import TextIO
+
+import numpy as np
+
+from ..io.recording_writer import RecordingWriter
+from .serial_port import ReconnectingPort
+
+STATUS_EVENT_S = 10.0
+K_ACCEL_LPF = 0.7  # the thesis's accelerometer low-pass (Appendix C.3)
+
+
+@dataclass
+class StatusLine:
+    """frames/s, framing errors, gaps and the sensor-frame "down" unit vector."""
+
+    out: TextIO = sys.stderr
+    interval_s: float = 1.0
+    _last_t: float = field(default_factory=time.monotonic)
+    _last_frames: int = 0
+    _lpf: np.ndarray | None = None
+    tty: bool = False
+
+    def __post_init__(self) -> None:
+        self.tty = bool(getattr(self.out, "isatty", lambda: False)())
+        if not self.tty:
+            self.interval_s = max(self.interval_s, 5.0)
+
+    def feed_acc(self, acc: np.ndarray | None) -> None:
+        if acc is None:
+            return
+        for a in acc:
+            self._lpf = a.copy() if self._lpf is None else K_ACCEL_LPF * self._lpf + (1 - K_ACCEL_LPF) * a
+
+    def down(self) -> np.ndarray | None:
+        if self._lpf is None:
+            return None
+        norm = float(np.linalg.norm(self._lpf))
+        return -self._lpf / norm if norm > 0 else None
+
+    def maybe_print(self, frames: int, stats: dict, connected: bool, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_t < self.interval_s:
+            return
+        rate = (frames - self._last_frames) / max(now - self._last_t, 1e-9)
+        self._last_t, self._last_frames = now, frames
+        d = self.down()
+        down = "down —" if d is None else "down [{:+.2f} {:+.2f} {:+.2f}]".format(*d)
+        state = "" if connected else "  WAITING FOR PORT"
+        line = (f"{frames} frames  {rate:5.1f} frames/s  framing errors {stats.get('framing_errors', 0)}"
+                f"  gaps {stats.get('gaps', 0)}  {down}{state}")
+        if self.tty:
+            self.out.write("\r" + line.ljust(100))
+        else:
+            self.out.write(line + "\n")
+        self.out.flush()
+
+
+def record(port_url: str, out, profile, *, placement: str | None = None,
+           subject: str | None = None, duration_s: float | None = None,
+           stop: threading.Event | None = None, status_out: TextIO = sys.stderr) -> dict:
+    """Record until `stop`, `duration_s` (host seconds) or error; returns the final meta."""
+    stop = stop or threading.Event()
+    pending_events: list = []
+    port = ReconnectingPort(port_url, on_event=lambda kind, **f: pending_events.append((kind, f)))
+    port.open()  # a missing port fails here, before anything is created
+    writer = RecordingWriter(out, profile, port=port_url, placement=placement, subject=subject)
+    gaps: list[float] = []
+
+    def on_event(kind: str, **fields) -> None:
+        if kind == "disconnect":
+            writer.tick(force=True)
+        if kind == "reconnect":
+            gaps.append(fields["gap_s"])
+        writer.event(kind, raw_offset=writer.raw_bytes, **fields)
+
+    for kind, fields in pending_events:
+        on_event(kind, **fields)
+    port.on_event = on_event
+    status = StatusLine(out=status_out)
+    t_end = None if duration_s is None else time.monotonic() + duration_s
+    last_status_event = time.monotonic()
+    try:
+        while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
+            chunk = port.read()
+            if chunk:
+                writer.write(chunk)
+                status.feed_acc(writer.last_acc_m_s2)
+                writer.last_acc_m_s2 = None
+            writer.tick()
+            status.maybe_print(writer.frames, writer.stats(), port.connected)
+            if time.monotonic() - last_status_event >= STATUS_EVENT_S:
+                last_status_event = time.monotonic()
+                writer.event("status", frames=writer.frames, raw_bytes=writer.raw_bytes,
+                             connected=port.connected, **writer.stats())
+    finally:
+        port.close()
+        still_down = port.down_for_s()
+        if still_down is not None:
+            gaps.append(round(still_down, 6))
+        meta = writer.finalise(disconnects=port.disconnects,
+                               disconnected_s=round(float(sum(gaps)), 6))
+        if status.tty:
+            status_out.write("\n")
+    return meta

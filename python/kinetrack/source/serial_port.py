@@ -1,0 +1,136 @@
+"""Serial sources: a device path or any pyserial URL, reopened when it comes back after an unplug.
+
+pyserial flushes the OS receive buffer when it opens a port; we keep those bytes (they are the
+device's data, and the decoder resynchronises anyway), so `raw.bin` holds every byte received.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Callable
+
+import serial
+
+from ..errors import DeviceError
+
+BAUD = 115200
+READ_TIMEOUT_S = 0.05
+RETRY_S = 0.1
+
+
+class _KeepBufferedSerial(serial.Serial):
+    """pyserial's POSIX port, minus the input flush at open."""
+
+    _opening = False
+
+    def open(self) -> None:
+        self._opening = True
+        try:
+            super().open()
+        finally:
+            self._opening = False
+
+    def _reset_input_buffer(self) -> None:
+        if not self._opening:
+            super()._reset_input_buffer()
+
+
+def _describe(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return " ".join(text.split())
+
+
+def open_port(url: str, baudrate: int = BAUD, timeout: float = READ_TIMEOUT_S):
+    """Open `url` (a path, or loop:// socket:// spy:// ...); a DeviceError names what failed."""
+    is_url = "://" in url
+    if not is_url and not os.path.exists(url):
+        raise DeviceError(f"port {url} does not exist")
+    try:
+        if is_url:
+            return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout)
+        return _KeepBufferedSerial(url, baudrate=baudrate, timeout=timeout)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise DeviceError(f"cannot open port {url}: {_describe(exc)}") from None
+
+
+Event = Callable[..., None]
+
+
+class ReconnectingPort:
+    """Reads chunks from a port; on disappearance it closes, keeps retrying and reports the gap.
+
+    `on_event(kind, **fields)` gets `open`, `disconnect` (with the error) and `reconnect` (with
+    `gap_s`, host seconds without a port)."""
+
+    def __init__(self, url: str, on_event: Event | None = None, baudrate: int = BAUD,
+                 retry_s: float = RETRY_S):
+        self.url = url
+        self.baudrate = baudrate
+        self.retry_s = retry_s
+        self.on_event = on_event or (lambda kind, **f: None)
+        self._port = None
+        self._down_since: float | None = None
+        self._next_try = 0.0
+        self.disconnects = 0
+
+    @property
+    def connected(self) -> bool:
+        return self._port is not None
+
+    def down_for_s(self) -> float | None:
+        """Host seconds since the port disappeared, or None while connected."""
+        return None if self._down_since is None else time.monotonic() - self._down_since
+
+    def open(self) -> None:
+        """First open: a port that is not there is an error, not something to wait for."""
+        self._port = open_port(self.url, self.baudrate)
+        self.on_event("open", port=self.url)
+
+    def read(self) -> bytes:
+        """What arrived (waits at most ~READ_TIMEOUT_S); b"" while disconnected."""
+        if self._port is None:
+            self._try_reopen()
+            return b""
+        try:
+            data = self._port.read(1)
+            waiting = self._port.in_waiting
+            if waiting:
+                data += self._port.read(waiting)
+            return data
+        except (serial.SerialException, OSError) as exc:
+            self._lost(exc)
+            return b""
+
+    def _lost(self, exc: BaseException) -> None:
+        try:
+            self._port.close()
+        except Exception:  # a vanished device may fail to close; it is gone either way
+            pass
+        self._port = None
+        self._down_since = time.monotonic()
+        self.disconnects += 1
+        self.on_event("disconnect", port=self.url, error=_describe(exc))
+
+    def _try_reopen(self) -> None:
+        now = time.monotonic()
+        if now < self._next_try:
+            time.sleep(min(self._next_try - now, READ_TIMEOUT_S))
+            return
+        self._next_try = now + self.retry_s
+        try:
+            self._port = open_port(self.url, self.baudrate)
+        except DeviceError:
+            time.sleep(min(self.retry_s, READ_TIMEOUT_S))
+            return
+        gap = time.monotonic() - (self._down_since or now)
+        self._down_since = None
+        self.on_event("reconnect", port=self.url, gap_s=round(gap, 6))
+
+    def close(self) -> None:
+        if self._port is not None:
+            try:
+                self._port.close()
+            finally:
+                self._port = None
+            self.on_event("close", port=self.url)
