@@ -53,9 +53,9 @@ def from_scenario(
     scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0, variant: str = "fixed"
 ) -> Source:
     """A simulated device stream decoded with its profile, estimated, with its truth."""
+    stream = simulate_stream(scenario, device, seed)
     from ..calibrate import load_profile
 
-    stream = simulate_stream(scenario, device, seed)
     cal = load_profile(device).apply(np.asarray(stream.data))
     time_s = np.asarray(stream.time_s, dtype=np.float64)
     acc = np.asarray(cal.acc_m_s2, dtype=np.float64)

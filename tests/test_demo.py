@@ -1,0 +1,74 @@
+"""`kinetrack demo` end to end: emulator on a pty → recorder → process → figures → HTML summary,
+all as real subprocesses; and its bad input."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+def run_cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "kinetrack", *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.slow
+def test_demo_end_to_end(tmp_path):
+    out = tmp_path / "demo-out"
+    r = run_cli("demo", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    printed = [Path(p) for p in r.stdout.split()]
+    assert printed and all(p.is_file() and p.stat().st_size > 0 for p in printed), r.stdout
+    names = {p.name for p in printed}
+    for expected in ("raw.bin", "meta.json", "samples.parquet", "tracks.parquet", "qc.json", "summary.html",
+                     "fig6-2-orientation-arrows.png", "fig6-3-down-vector.png", "orientation-error.png"):
+        assert expected in names, (expected, names)
+
+    # The recording holds what the emulator sent: its ticks are the simulator's, in order.
+    from kinetrack.estimate.pipeline import open_recording, read_tracks
+    from kinetrack.present.truth import load_truth, match_by_tick
+    from kinetrack.sim import simulate
+
+    rec = open_recording(out / "recording")
+    tick = rec.samples.column("tick").to_numpy()
+    truth = load_truth(out / "truth")
+    idx = match_by_tick(truth, tick, rec.samples.column("time_s").to_numpy())
+    assert (idx >= 0).mean() > 0.95 and np.all(np.diff(idx[idx >= 0]) > 0)
+    stream = simulate("four-rotations", device="thesis-nelson2005", seed=0)
+    assert idx.max() >= stream.ticks.size - 5  # it recorded to (nearly) the end
+
+    qc = json.loads((out / "recording" / "qc.json").read_text())
+    assert qc["decoder"]["frames"] == len(read_tracks(out / "recording"))
+    assert qc["decoder"]["framing_errors"] == 0
+    err = qc["inclination_error"]
+    assert err["samples"] > 0.95 * len(tick) and err["rmse_deg"] < 5.0
+
+    page = (out / "summary.html").read_text()
+    text = html.unescape(re.sub("<[^>]+>", " ", page))
+    assert "framing errors" in text and "inclination RMSE" in text
+    assert f"{err['rmse_deg']:.2f}°" in text and f"{err['max_deg']:.2f}°" in text
+    images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
+    assert len(images) == len([p for p in printed if p.suffix == ".png"])
+    assert all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in images)
+
+
+def test_demo_unknown_scenario(tmp_path):
+    r = run_cli("demo", "-o", str(tmp_path / "o"), "--scenario", "moonwalk")
+    assert r.returncode == 2
+    assert "unknown scenario" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_demo_refuses_to_overwrite_foreign_data(tmp_path):
+    (tmp_path / "recording").mkdir()
+    (tmp_path / "recording" / "precious.txt").write_text("keep me")
+    r = run_cli("demo", "-o", str(tmp_path))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert (tmp_path / "recording" / "precious.txt").read_text() == "keep me"
