@@ -1,0 +1,486 @@
+//! kinetrack's causal six-axis orientation filter: an error-state Kalman filter on
+//! (earth-frame orientation error, gyro bias, velocity).
+//!
+//! Why a velocity state: during motion the accelerometer measures gravity plus the sensor's
+//! linear acceleration. Rotated to the earth frame by the gyro-propagated orientation and
+//! integrated, the linear part becomes a velocity, which for a body-worn or hand-held sensor
+//! stays bounded; a tilt error instead makes this velocity grow by g·sin(error) per second.
+//! A weak "velocity is bounded" pseudo-measurement therefore observes tilt without being pulled
+//! by translation, tapping or vibration (they integrate to little velocity), and the filter's
+//! covariance decides the correction gain rather than a fixed time constant. Gyro bias enters as
+//! tilt drift, so it is estimated in motion too; at rest a zero-velocity and a zero-rate
+//! measurement pin tilt and bias.
+//!
+//! Cost: the gyro strapdown and the earth-frame accelerometer integration run per sample; the
+//! 9-state covariance is propagated and updated once per block of `kf_period_s` (preintegrated
+//! over the block), which keeps the per-sample cost near a plain complementary filter's.
+
+use serde::{Deserialize, Serialize};
+
+use super::input_checks;
+use super::kf_math::{self as km, M9, V9};
+use super::rest_detector::{RestParams, RestState};
+use crate::error::{Error, Result};
+use crate::quat::{self, Quat, Vec3};
+use crate::GRAVITY_M_S2;
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Params {
+    /// Gyroscope white-noise density, rad/s/√Hz (angle random walk).
+    pub gyr_noise_rad_s_sqrt_hz: f64,
+    /// Gyro-bias random walk, rad/s/√s.
+    pub bias_walk_rad_s_sqrt_s: f64,
+    /// Relative gyro scale-factor / misalignment uncertainty: orientation error grows with the
+    /// angle turned, not only with time (dimensionless, e.g. 0.005 = 0.5 %).
+    pub gyr_scale_error: f64,
+    /// Prior standard deviation of the gyro bias at start, rad/s.
+    pub bias_init_rad_s: f64,
+    /// Prior standard deviation of the tilt at start (after levelling on the first sample), rad.
+    pub tilt_init_rad: f64,
+    /// Accelerometer noise density as it enters the velocity (sensor noise and vibration), m/s²/√Hz.
+    pub acc_noise_m_s2_sqrt_hz: f64,
+    /// How far the velocity of the sensor typically strays from zero, m/s.
+    pub velocity_bound_m_s: f64,
+    /// Correlation time of that velocity, s: the pseudo-measurement's information rate is
+    /// one velocity_bound² per correlation time.
+    pub velocity_time_s: f64,
+    /// Velocity noise at detected rest (zero-velocity update), m/s.
+    pub rest_velocity_m_s: f64,
+    /// Gyro noise used for the zero-rate measurement at rest, rad/s/√Hz.
+    pub rest_gyr_noise_rad_s_sqrt_hz: f64,
+    /// Kalman update period, s (the strapdown runs every sample).
+    pub kf_period_s: f64,
+    /// Accelerometer measurement range (per axis), m/s²; samples at the limit are saturated.
+    pub acc_range_m_s2: f64,
+    /// Gyroscope measurement range (per axis), rad/s.
+    pub gyr_range_rad_s: f64,
+    /// Delay of the inertial data behind the motion (sensor filter group delay, bus latency),
+    /// s. The output quaternion is advanced by the current rate over this delay; the internal
+    /// state is not. 0 for a device whose latency is unknown.
+    pub latency_s: f64,
+    pub rest: RestParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            gyr_noise_rad_s_sqrt_hz: 0.003,
+            bias_walk_rad_s_sqrt_s: 2e-5,
+            gyr_scale_error: 0.005,
+            bias_init_rad_s: 1.0_f64.to_radians(),
+            tilt_init_rad: 5.0_f64.to_radians(),
+            acc_noise_m_s2_sqrt_hz: 0.05,
+            velocity_bound_m_s: 0.5,
+            velocity_time_s: 1.0,
+            rest_velocity_m_s: 0.02,
+            rest_gyr_noise_rad_s_sqrt_hz: 0.003,
+            kf_period_s: 0.04,
+            acc_range_m_s2: f64::INFINITY,
+            gyr_range_rad_s: f64::INFINITY,
+            latency_s: 0.0,
+            rest: RestParams::default(),
+        }
+    }
+}
+
+/// Values derived from the parameters once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    pub q_gyr: f64,
+    pub q_bias: f64,
+    pub q_acc: f64,
+    /// Velocity pseudo-measurement variance times block length: r = r_v_times_t / T.
+    pub r_v_times_t: f64,
+    pub r_rest_v: f64,
+    pub r_rest_gyr_times_t: f64,
+}
+
+impl Coefficients {
+    pub fn new(p: &Params) -> Result<Self> {
+        let positive = [
+            ("gyr_noise_rad_s_sqrt_hz", p.gyr_noise_rad_s_sqrt_hz),
+            ("bias_init_rad_s", p.bias_init_rad_s),
+            ("tilt_init_rad", p.tilt_init_rad),
+            ("acc_noise_m_s2_sqrt_hz", p.acc_noise_m_s2_sqrt_hz),
+            ("velocity_bound_m_s", p.velocity_bound_m_s),
+            ("velocity_time_s", p.velocity_time_s),
+            ("rest_velocity_m_s", p.rest_velocity_m_s),
+            ("rest_gyr_noise_rad_s_sqrt_hz", p.rest_gyr_noise_rad_s_sqrt_hz),
+            ("kf_period_s", p.kf_period_s),
+            ("acc_range_m_s2", p.acc_range_m_s2),
+            ("gyr_range_rad_s", p.gyr_range_rad_s),
+            ("rest.lowpass_s", p.rest.lowpass_s),
+            ("rest.gyr_threshold_rad_s", p.rest.gyr_threshold_rad_s),
+            ("rest.acc_threshold_m_s2", p.rest.acc_threshold_m_s2),
+        ];
+        for (name, v) in positive {
+            if !(v > 0.0) || v.is_nan() {
+                return Err(Error::value(format!("parameter {name} must be > 0; got {v}")));
+            }
+        }
+        if !(p.latency_s >= 0.0) || !p.latency_s.is_finite() {
+            return Err(Error::value(format!("parameter latency_s must be finite and >= 0; got {}", p.latency_s)));
+        }
+        if !(p.bias_walk_rad_s_sqrt_s >= 0.0) || !(p.gyr_scale_error >= 0.0) || !(p.rest.min_duration_s >= 0.0) {
+            return Err(Error::value("bias_walk_rad_s_sqrt_s and rest.min_duration_s must be >= 0"));
+        }
+        Ok(Coefficients {
+            q_gyr: p.gyr_noise_rad_s_sqrt_hz.powi(2),
+            q_bias: p.bias_walk_rad_s_sqrt_s.powi(2),
+            q_acc: p.acc_noise_m_s2_sqrt_hz.powi(2),
+            r_v_times_t: p.velocity_bound_m_s.powi(2) * p.velocity_time_s,
+            r_rest_v: p.rest_velocity_m_s.powi(2),
+            r_rest_gyr_times_t: p.rest_gyr_noise_rad_s_sqrt_hz.powi(2),
+        })
+    }
+}
+
+/// What one block accumulates between Kalman updates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Block {
+    pub duration_s: f64,
+    pub samples: u32,
+    pub rest_samples: u32,
+    /// ∫ earth-frame specific force dt (for the tilt→velocity Jacobian).
+    pub force_int: Vec3,
+    /// Σ raw gyro over rest samples (zero-rate measurement).
+    pub gyr_rest_sum: Vec3,
+    /// Orientation at the block start (for ∫R dt by the trapezoid rule).
+    pub quat_start: Quat,
+    /// Extra process variance from saturated samples.
+    pub sat_gyr_var: f64,
+    pub sat_acc_var: f64,
+    /// Angle turned in the block, rad (scale-factor error grows with it).
+    pub angle_rad: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    pub quat: Quat,
+    pub gyr_bias_rad_s: Vec3,
+    pub velocity_m_s: Vec3,
+    pub cov: M9,
+    pub block: Block,
+    pub rest: RestState,
+    pub at_rest: bool,
+    pub initialised: bool,
+    /// Time of the last sample seen by `run` (so a resumed batch knows its first step).
+    pub last_time_s: Option<f64>,
+    /// Latest bias-corrected rate (for the latency advance of the output).
+    pub rate_rad_s: Vec3,
+}
+
+/// One Kalman step as the smoother needs it: predicted and filtered nominal state and
+/// covariance, and the block's transition matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRecord {
+    /// Index of the last sample of the block.
+    pub sample: usize,
+    pub phi: M9,
+    pub quat_pred: Quat,
+    pub bias_pred: Vec3,
+    pub vel_pred: Vec3,
+    pub cov_pred: M9,
+    pub quat_filt: Quat,
+    pub bias_filt: Vec3,
+    pub vel_filt: Vec3,
+    pub cov_filt: M9,
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Outputs {
+    pub quat: Vec<Quat>,
+    pub gyr_bias_rad_s: Vec<Vec3>,
+    pub rest: Vec<bool>,
+    pub inclination_std_rad: Vec<f64>,
+}
+
+impl Outputs {
+    pub fn with_capacity(n: usize) -> Self {
+        Outputs {
+            quat: Vec::with_capacity(n),
+            gyr_bias_rad_s: Vec::with_capacity(n),
+            rest: Vec::with_capacity(n),
+            inclination_std_rad: Vec::with_capacity(n),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct KinetrackFilter {
+    params: Params,
+    coef: Coefficients,
+    state: State,
+}
+
+impl KinetrackFilter {
+    pub fn new(params: Params) -> Result<Self> {
+        let coef = Coefficients::new(&params)?;
+        let state = Self::initial_state(&params);
+        Ok(KinetrackFilter { params, coef, state })
+    }
+
+    fn initial_state(p: &Params) -> State {
+        let mut cov = km::ZERO;
+        // Heading is defined by the first sample (zero variance); it grows with gyro noise.
+        cov[0][0] = p.tilt_init_rad.powi(2);
+        cov[1][1] = p.tilt_init_rad.powi(2);
+        for i in 3..6 {
+            cov[i][i] = p.bias_init_rad_s.powi(2);
+        }
+        for i in 6..9 {
+            cov[i][i] = p.velocity_bound_m_s.powi(2);
+        }
+        State {
+            quat: quat::IDENTITY,
+            gyr_bias_rad_s: [0.0; 3],
+            velocity_m_s: [0.0; 3],
+            cov,
+            block: Block::default(),
+            rest: RestState::default(),
+            at_rest: false,
+            initialised: false,
+            last_time_s: None,
+            rate_rad_s: [0.0; 3],
+        }
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    pub fn coefficients(&self) -> &Coefficients {
+        &self.coef
+    }
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    pub fn set_state(&mut self, state: State) -> Result<()> {
+        let ok = state.quat.iter().all(|v| v.is_finite())
+            && (quat::norm(&state.quat) - 1.0).abs() < 1e-6
+            && state.cov.iter().all(|r| r.iter().all(|v| v.is_finite()))
+            && state.gyr_bias_rad_s.iter().all(|v| v.is_finite());
+        if !ok {
+            return Err(Error::state("filter state has a non-unit quaternion or non-finite values"));
+        }
+        self.state = state;
+        Ok(())
+    }
+    pub fn reset(&mut self) {
+        self.state = Self::initial_state(&self.params);
+    }
+    /// Orientation at the latest sample's time (advanced over `latency_s`).
+    pub fn quat(&self) -> Quat {
+        advance(&self.state.quat, &self.state.rate_rad_s, self.params.latency_s)
+    }
+    pub fn gyr_bias_rad_s(&self) -> Vec3 {
+        self.state.gyr_bias_rad_s
+    }
+    pub fn at_rest(&self) -> bool {
+        self.state.at_rest
+    }
+    /// Standard deviation of the tilt error (both horizontal axes combined), rad.
+    pub fn inclination_std_rad(&self) -> f64 {
+        (self.state.cov[0][0] + self.state.cov[1][1]).max(0.0).sqrt()
+    }
+
+    /// One sample: `dt_s` is the time since the previous sample (ignored for the first).
+    pub fn update(&mut self, dt_s: f64, gyr_rad_s: &Vec3, acc_m_s2: &Vec3) -> Result<()> {
+        input_checks::step(dt_s, gyr_rad_s, acc_m_s2)?;
+        self.step(dt_s, gyr_rad_s, acc_m_s2, usize::MAX, None);
+        Ok(())
+    }
+
+    /// Batch over samples with host times; per-sample steps come from the times.
+    pub fn run(&mut self, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<Outputs> {
+        self.run_recording(time_s, gyr_rad_s, acc_m_s2, None)
+    }
+
+    pub(crate) fn run_recording(
+        &mut self,
+        time_s: &[f64],
+        gyr_rad_s: &[Vec3],
+        acc_m_s2: &[Vec3],
+        mut record: Option<&mut Vec<StepRecord>>,
+    ) -> Result<Outputs> {
+        input_checks::batch(time_s, gyr_rad_s, acc_m_s2)?;
+        if let (Some(t_last), Some(t0)) = (self.state.last_time_s, time_s.first()) {
+            if !(*t0 > t_last) {
+                return Err(Error::time(format!(
+                    "time_s starts at {t0} s, not after the last sample seen ({t_last} s)"
+                )));
+            }
+        }
+        let n = time_s.len();
+        let mut out = Outputs::with_capacity(n);
+        let mut t_prev = self.state.last_time_s;
+        for k in 0..n {
+            let dt = match t_prev {
+                Some(tp) => time_s[k] - tp,
+                None => 0.0,
+            };
+            t_prev = Some(time_s[k]);
+            self.step(dt, &gyr_rad_s[k], &acc_m_s2[k], k, record.as_deref_mut());
+            out.quat.push(self.quat());
+            out.gyr_bias_rad_s.push(self.state.gyr_bias_rad_s);
+            out.rest.push(self.state.at_rest);
+            out.inclination_std_rad.push(self.inclination_std_rad());
+        }
+        self.state.last_time_s = t_prev;
+        Ok(out)
+    }
+
+    #[inline]
+    fn step(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3, k: usize, record: Option<&mut Vec<StepRecord>>) {
+        let p = &self.params;
+        let s = &mut self.state;
+        if !s.initialised {
+            s.quat = if quat::vnorm(acc) > 0.0 { quat::from_gravity(acc) } else { quat::IDENTITY };
+            s.initialised = true;
+            s.block = Block { quat_start: s.quat, ..Block::default() };
+            let w = quat::vsub(gyr, &s.gyr_bias_rad_s);
+            s.rest.update(&p.rest, 0.0, &w, acc);
+            return;
+        }
+        if dt <= 0.0 {
+            return;
+        }
+        let w = quat::vsub(gyr, &s.gyr_bias_rad_s);
+        s.rate_rad_s = w;
+        // Strapdown: second-order small-angle quaternion of the increment.
+        let th = [w[0] * dt, w[1] * dt, w[2] * dt];
+        let th2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2];
+        s.block.angle_rad += th2.sqrt();
+        let dq = [1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]];
+        let q = quat::mul(&s.quat, &dq);
+        let inv = 1.0 / quat::norm(&q);
+        s.quat = [q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv];
+
+        let f = quat::rotate(&s.quat, acc);
+        let b = &mut s.block;
+        b.duration_s += dt;
+        b.samples += 1;
+        for i in 0..3 {
+            b.force_int[i] += f[i] * dt;
+        }
+        s.velocity_m_s[0] += f[0] * dt;
+        s.velocity_m_s[1] += f[1] * dt;
+        s.velocity_m_s[2] += (f[2] - GRAVITY_M_S2) * dt;
+
+        if acc.iter().any(|a| a.abs() >= p.acc_range_m_s2) {
+            // The unseen part of a clipped acceleration: assume up to about 1 g.
+            b.sat_acc_var += (GRAVITY_M_S2 * dt).powi(2);
+        }
+        if gyr.iter().any(|g| g.abs() >= p.gyr_range_rad_s) {
+            b.sat_gyr_var += (0.5 * p.gyr_range_rad_s * dt).powi(2);
+        }
+
+        s.at_rest = s.rest.update(&p.rest, dt, &w, acc);
+        if s.at_rest {
+            b.rest_samples += 1;
+            for i in 0..3 {
+                b.gyr_rest_sum[i] += gyr[i];
+            }
+        }
+        if b.duration_s >= p.kf_period_s * (1.0 - 1e-9) {
+            self.kalman_step(k, record);
+        }
+    }
+
+    fn kalman_step(&mut self, k: usize, record: Option<&mut Vec<StepRecord>>) {
+        let c = self.coef;
+        let s = &mut self.state;
+        let b = s.block;
+        let t = b.duration_s;
+
+        // Transition over the block: δθ' = δθ − J δb;  δv' = δv − [F]× δθ + ½ [F]× J δb.
+        let r0 = km::rot_matrix(&b.quat_start);
+        let r1 = km::rot_matrix(&s.quat);
+        let fx = km::skew(&b.force_int);
+        let mut phi = km::identity();
+        let mut j = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for e in 0..3 {
+                j[a][e] = 0.5 * t * (r0[a][e] + r1[a][e]);
+                phi[a][3 + e] = -j[a][e];
+                phi[6 + a][e] = -fx[a][e];
+            }
+        }
+        for a in 0..3 {
+            for e in 0..3 {
+                let mut sum = 0.0;
+                for m in 0..3 {
+                    sum += fx[a][m] * j[m][e];
+                }
+                phi[6 + a][3 + e] = 0.5 * sum;
+            }
+        }
+        let mut pp = km::mul_t(&km::mul(&phi, &s.cov), &phi);
+        // Gyro noise enters the orientation error in the earth frame; isotropic, so no rotation.
+        let qg = c.q_gyr * t + b.sat_gyr_var + (self.params.gyr_scale_error * b.angle_rad).powi(2);
+        let qa = c.q_acc * t + b.sat_acc_var;
+        for i in 0..3 {
+            pp[i][i] += qg;
+            pp[3 + i][3 + i] += c.q_bias * t;
+            pp[6 + i][6 + i] += qa;
+        }
+        km::symmetrize(&mut pp);
+        let (q_pred, b_pred, v_pred) = (s.quat, s.gyr_bias_rad_s, s.velocity_m_s);
+
+        let mut dx: V9 = [0.0; 9];
+        let rest_block = b.rest_samples > 0 && b.rest_samples == b.samples;
+        let mut pf = pp;
+        if rest_block {
+            for i in 0..3 {
+                km::scalar_update(&mut pf, &mut dx, 6 + i, -s.velocity_m_s[i], c.r_rest_v);
+            }
+            let n = b.rest_samples as f64;
+            let r = c.r_rest_gyr_times_t / t;
+            for i in 0..3 {
+                let y = b.gyr_rest_sum[i] / n - s.gyr_bias_rad_s[i];
+                km::scalar_update(&mut pf, &mut dx, 3 + i, y, r);
+            }
+        } else {
+            let r = c.r_v_times_t / t;
+            for i in 0..3 {
+                km::scalar_update(&mut pf, &mut dx, 6 + i, -s.velocity_m_s[i], r);
+            }
+        }
+        km::symmetrize(&mut pf);
+
+        // Inject the error: earth-frame rotation on the left.
+        let dq = quat::from_rotvec(&[dx[0], dx[1], dx[2]]);
+        s.quat = quat::normalize(&quat::mul(&dq, &s.quat));
+        for i in 0..3 {
+            s.gyr_bias_rad_s[i] += dx[3 + i];
+            s.velocity_m_s[i] += dx[6 + i];
+        }
+        s.cov = pf;
+        if let Some(rec) = record {
+            rec.push(StepRecord {
+                sample: k,
+                phi,
+                quat_pred: q_pred,
+                bias_pred: b_pred,
+                vel_pred: v_pred,
+                cov_pred: pp,
+                quat_filt: s.quat,
+                bias_filt: s.gyr_bias_rad_s,
+                vel_filt: s.velocity_m_s,
+                cov_filt: pf,
+            });
+        }
+        s.block = Block { quat_start: s.quat, ..Block::default() };
+    }
+}
+
+/// `q` turned further by `rate · dt` (sensor frame), for latency compensation.
+#[inline]
+pub fn advance(q: &Quat, rate_rad_s: &Vec3, dt_s: f64) -> Quat {
+    if dt_s == 0.0 {
+        return *q;
+    }
+    let th = [rate_rad_s[0] * dt_s, rate_rad_s[1] * dt_s, rate_rad_s[2] * dt_s];
+    let th2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2];
+    quat::normalize(&quat::mul(q, &[1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]]))
+}
