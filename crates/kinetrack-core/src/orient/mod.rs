@@ -3,3 +3,11 @@
 pub mod thesis;
 pub mod thesis_params;
 pub mod thesis_state;
+pub mod input_checks;
+pub mod kf_math;
+pub mod kinetrack_filter;
+pub mod madgwick;
+pub mod mahony;
+pub mod metrics;
+pub mod rest_detector;
+pub mod smoother;
