@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
 
     wall_s = duration_s / args.speed
     emu = subprocess.Popen(
-        _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir)),
+        _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir),
+                   "--wait-reader"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
