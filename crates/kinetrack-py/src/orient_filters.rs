@@ -1,8 +1,254 @@
 //! Binding of the orientation filters beyond the thesis filter (Mahony, Madgwick, kinetrack's
 //! own causal filter and offline smoother) and the orientation error metrics.
+//! Parameters and state cross as plain dicts through JSON (f64 round-trips exactly), so a saved
+//! state restores bit for bit.
 
+use kinetrack_core::orient::kinetrack_filter::{self as kf, advance, KinetrackFilter, Outputs};
+use kinetrack_core::orient::madgwick::{self, MadgwickFilter};
+use kinetrack_core::orient::mahony::{self, MahonyFilter};
+use kinetrack_core::orient::{metrics, smoother};
+use numpy::PyArray1;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use crate::arrays::{rows, to_array1, to_array2, vector};
+use crate::errors::{to_py, CoreError};
+
+/// Defaults overridden by keyword arguments; unknown names are an error listing the known ones.
+/// (The binding crate has no direct serde dependency, so typed conversion happens at the call
+/// sites through `serde_json`'s generic functions on concrete types.)
+fn params_from_kwargs(
+    what: &str,
+    defaults: serde_json::Result<serde_json::Value>,
+    kw: Option<&Bound<'_, PyDict>>,
+) -> PyResult<serde_json::Value> {
+    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
+    let mut map = match defaults {
+        serde_json::Value::Object(m) => m,
+        _ => return Err(CoreError::new_err("parameters are not a mapping")),
+    };
+    if let Some(kw) = kw {
+        for (key, value) in kw.iter() {
+            let key: String = key.extract()?;
+            let Some(slot) = map.get_mut(&key) else {
+                let mut known: Vec<&String> = map.keys().collect();
+                known.sort();
+                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
+            };
+            let v = to_json(&value).map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
+            merge(slot, v);
+        }
+    }
+    Ok(serde_json::Value::Object(map))
+}
+
+fn bad_param(what: &str, e: serde_json::Error) -> PyErr {
+    CoreError::new_err(format!("bad {what} parameter: {e}"))
+}
+
+/// Nested parameter groups (e.g. `rest={...}`) override only the keys given.
+fn merge(slot: &mut serde_json::Value, v: serde_json::Value) {
+    match (slot, v) {
+        (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+            for (k, x) in b {
+                a.insert(k, x);
+            }
+        }
+        (s, v) => *s = v,
+    }
+}
+
+fn to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
+    let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
+    serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("not a JSON value: {e}")))
+}
+
+fn to_py_obj<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
+    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    obj
+        .py()
+        .import("json")?
+        .call_method1("dumps", (obj,))
+        .map_err(|e| CoreError::new_err(format!("{what} must be a dict from get_state(): {e}")))?
+        .extract()
+}
+
+fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("quat", to_array2(py, &out.quat))?;
+    d.set_item("gyr_bias_rad_s", to_array2(py, &out.gyr_bias_rad_s))?;
+    d.set_item("rest", PyArray1::from_vec(py, out.rest))?;
+    d.set_item("inclination_std_rad", to_array1(py, out.inclination_std_rad))?;
+    Ok(d)
+}
+
+struct Batch {
+    t: Vec<f64>,
+    g: Vec<[f64; 3]>,
+    a: Vec<[f64; 3]>,
+}
+
+fn batch(time_s: &Bound<'_, PyAny>, gyr: &Bound<'_, PyAny>, acc: &Bound<'_, PyAny>) -> PyResult<Batch> {
+    Ok(Batch { t: vector("time_s", time_s)?, g: rows::<3>("gyr_rad_s", gyr)?, a: rows::<3>("acc_m_s2", acc)? })
+}
+
+fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
+    let v = vector(name, obj)?;
+    if v.len() != 3 {
+        return Err(CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+/// One pyclass per filter with the same methods: run, update, params, get_state, set_state.
+macro_rules! filter_class {
+    ($py_name:ident, $name:literal, $filter:ty, $params:ty, $state:ty, $doc:literal) => {
+        #[doc = $doc]
+        #[pyclass(module = "kinetrack._core", name = $name)]
+        struct $py_name {
+            inner: $filter,
+        }
+
+        #[pymethods]
+        impl $py_name {
+            #[new]
+            #[pyo3(signature = (**params))]
+            fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+                let v = params_from_kwargs($name, serde_json::to_value(<$params>::default()), params)?;
+                let p: $params = serde_json::from_value(v).map_err(|e| bad_param($name, e))?;
+                Ok(Self { inner: <$filter>::new(p).map_err(to_py)? })
+            }
+
+            /// Batch: time (N,) s, gyro (N,3) rad/s, specific force (N,3) m/s². Continues from
+            /// the current state, so chunks run one after another equal one run over the whole.
+            fn run<'py>(
+                &mut self,
+                py: Python<'py>,
+                time_s: &Bound<'py, PyAny>,
+                gyr_rad_s: &Bound<'py, PyAny>,
+                acc_m_s2: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyDict>> {
+                let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
+                let out = py.detach(|| self.inner.run(&b.t, &b.g, &b.a)).map_err(to_py)?;
+                outputs_dict(py, out)
+            }
+
+            /// One sample after a step of `dt_s` seconds; returns the quaternion (4,).
+            fn update<'py>(
+                &mut self,
+                py: Python<'py>,
+                dt_s: f64,
+                gyr_rad_s: &Bound<'py, PyAny>,
+                acc_m_s2: &Bound<'py, PyAny>,
+            ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                let g = vec3("gyr_rad_s", gyr_rad_s)?;
+                let a = vec3("acc_m_s2", acc_m_s2)?;
+                self.inner.update(dt_s, &g, &a).map_err(to_py)?;
+                Ok(to_array1(py, self.inner.quat().to_vec()))
+            }
+
+            fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                to_py_obj(py, serde_json::to_string(self.inner.params()))
+            }
+
+            /// The running state as a JSON-serialisable dict.
+            fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+                to_py_obj(py, serde_json::to_string(self.inner.state()))
+            }
+
+            fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+                let text = json_text(concat!($name, " state"), state)?;
+                let s: $state = serde_json::from_str(&text).map_err(|e| {
+                    CoreError::new_err(format!("state does not fit {}: {e}", $name))
+                })?;
+                self.inner.set_state(s).map_err(to_py)
+            }
+
+            fn __repr__(&self) -> String {
+                format!("{}({:?})", $name, self.inner.params())
+            }
+        }
+    };
+}
+
+filter_class!(PyKinetrackFilter, "KinetrackFilter", KinetrackFilter, kf::Params, kf::State,
+    "kinetrack's causal six-axis filter: error-state Kalman filter on tilt, gyro bias and velocity.");
+filter_class!(PyMahonyFilter, "MahonyFilter", MahonyFilter, mahony::Params, mahony::State,
+    "Mahony's explicit complementary filter (IMU form).");
+filter_class!(PyMadgwickFilter, "MadgwickFilter", MadgwickFilter, madgwick::Params, madgwick::State,
+    "Madgwick's gradient-descent filter (IMU form).");
+
+/// Offline smoother over a whole recording; same parameters as `KinetrackFilter`.
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, **params))]
+fn smooth_orientation<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = params_from_kwargs("smooth_orientation", serde_json::to_value(kf::Params::default()), params)?;
+    let p: kf::Params = serde_json::from_value(v).map_err(|e| bad_param("smooth_orientation", e))?;
+    let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
+    let out = py.detach(|| smoother::smooth(&p, &b.t, &b.g, &b.a)).map_err(to_py)?;
+    outputs_dict(py, out)
+}
+
+/// Default parameters of the kinetrack filter and smoother, as a dict.
+#[pyfunction]
+fn kinetrack_filter_defaults<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    to_py_obj(py, serde_json::to_string(&kf::Params::default()))
+}
+
+/// BROAD's error metrics per row: dict of inclination_rad, heading_rad, total_rad (N,).
+#[pyfunction]
+fn orientation_errors<'py>(
+    py: Python<'py>,
+    quat_est: &Bound<'py, PyAny>,
+    quat_ref: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let e = rows::<4>("quat_est", quat_est)?;
+    let r = rows::<4>("quat_ref", quat_ref)?;
+    let m = metrics::orientation_errors(&e, &r).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("inclination_rad", to_array1(py, m.inclination_rad))?;
+    d.set_item("heading_rad", to_array1(py, m.heading_rad))?;
+    d.set_item("total_rad", to_array1(py, m.total_rad))?;
+    Ok(d)
+}
+
+/// Each orientation turned further by its bias-corrected rate over `latency_s` (sensor-latency
+/// compensation of any filter's output): `q ⊗ exp((gyr − bias)·latency_s)`.
+#[pyfunction]
+fn quat_advance<'py>(
+    py: Python<'py>,
+    quat: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    latency_s: f64,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let q = rows::<4>("quat", quat)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+    kinetrack_core::error::check::same_len("quat", q.len(), "gyr_rad_s", g.len()).map_err(to_py)?;
+    if !(latency_s >= 0.0) || !latency_s.is_finite() {
+        return Err(CoreError::new_err(format!("latency_s must be finite and >= 0; got {latency_s}")));
+    }
+    let out: Vec<[f64; 4]> = q.iter().zip(&g).map(|(q, w)| advance(q, w, latency_s)).collect();
+    Ok(to_array2(py, &out))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyKinetrackFilter>()?;
+    m.add_class::<PyMahonyFilter>()?;
+    m.add_class::<PyMadgwickFilter>()?;
+    m.add_function(wrap_pyfunction!(smooth_orientation, m)?)?;
+    m.add_function(wrap_pyfunction!(kinetrack_filter_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(orientation_errors, m)?)?;
+    m.add_function(wrap_pyfunction!(quat_advance, m)?)?;
     Ok(())
 }

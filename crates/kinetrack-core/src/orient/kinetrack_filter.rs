@@ -51,7 +51,8 @@ pub struct Params {
     pub rest_gyr_noise_rad_s_sqrt_hz: f64,
     /// Kalman update period, s (the strapdown runs every sample).
     pub kf_period_s: f64,
-    /// Accelerometer measurement range (per axis), m/s²; samples at the limit are saturated.
+    /// Accelerometer measurement range (per axis), m/s²; samples at the limit are saturated
+    /// (`f64::MAX`: no limit; a finite number so the parameters stay JSON).
     pub acc_range_m_s2: f64,
     /// Gyroscope measurement range (per axis), rad/s.
     pub gyr_range_rad_s: f64,
@@ -76,8 +77,8 @@ impl Default for Params {
             rest_velocity_m_s: 0.02,
             rest_gyr_noise_rad_s_sqrt_hz: 0.003,
             kf_period_s: 0.04,
-            acc_range_m_s2: f64::INFINITY,
-            gyr_range_rad_s: f64::INFINITY,
+            acc_range_m_s2: f64::MAX,
+            gyr_range_rad_s: f64::MAX,
             latency_s: 0.0,
             rest: RestParams::default(),
         }
