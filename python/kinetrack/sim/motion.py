@@ -99,3 +99,30 @@ def build(
         events=events,
         options=options,
     )
+
+
+def sample(m: Motion, times_s: np.ndarray) -> dict[str, np.ndarray]:
+    """Truth at arbitrary instants inside the grid: linear interpolation (quaternions normalised;
+    the grid is fine enough that this is far below any sensor's noise), labels of the preceding
+    grid sample."""
+    times_s = np.asarray(times_s, float)
+    if times_s.size and (times_s.min() < m.time_s[0] or times_s.max() > m.time_s[-1]):
+        raise ValueError("sample times outside the motion's time span")
+    pos = np.clip((times_s - m.time_s[0]) * m.rate_hz, 0.0, len(m) - 1.0)
+    i0 = np.minimum(np.floor(pos).astype(np.int64), len(m) - 2)
+    f = (pos - i0)[..., None]
+
+    def lerp(x):
+        return x[i0] * (1.0 - f) + x[i0 + 1] * f
+
+    q = lerp(m.quat)
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return {
+        "quat": q,
+        "gyr_rad_s": lerp(m.gyr_rad_s),
+        "acc_m_s2": lerp(m.acc_m_s2),
+        "acc_earth_m_s2": lerp(m.acc_earth_m_s2),
+        "vel_m_s": lerp(m.vel_m_s),
+        "pos_m": lerp(m.pos_m),
+        "labels": m.labels[np.minimum(np.floor(pos + 1e-9).astype(np.int64), len(m) - 1)],
+    }

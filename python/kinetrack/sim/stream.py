@@ -1,0 +1,105 @@
+"""`DeviceStream`: what a simulated device sent, with the truth behind it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .motion import Motion
+
+
+@dataclass
+class DeviceStream:
+    """Packets of one simulated device.
+
+    - `ticks` (M,) uint16: the 512 Hz sleep counter latched at send time (wraps every 128 s).
+    - `data` (M,9) uint16: counts in packet field order (Table 5.1 without tick and sync).
+    - `time_s` (M,): host time = unwrapped tick / tick_hz (what a decoder computes).
+    - `sample_time_s` (M,9): true instant of each field (mid-time of its integration window).
+    - `send_time_s` / `send_end_s` (M,): true time the first byte starts / the last byte ends,
+      for an emulator that paces the bytes.
+    - `truth`: arrays at the packet instants `truth["time_s"]` (= `send_time_s`): quat,
+      gyr_rad_s, acc_m_s2, acc_earth_m_s2, vel_m_s, pos_m, labels, temp_c (true temperatures,
+      one per temperature channel), gyr_bias_rad_s (what the nominal profile reads at zero rate).
+    - `params`: the true calibration — `true_profile` (a device profile dict that decodes the
+      noise-free counts to the truth), `sensor` (drawn non-idealities), `clock`, `timing`.
+    - `events`: the scenario's events (times on the true time axis).
+    """
+
+    device: str
+    profile: dict[str, Any]
+    ticks: np.ndarray
+    data: np.ndarray
+    time_s: np.ndarray
+    sample_time_s: np.ndarray
+    send_time_s: np.ndarray
+    send_end_s: np.ndarray
+    truth: dict[str, np.ndarray]
+    params: dict[str, Any]
+    events: list[dict[str, Any]] = field(default_factory=list)
+    motion: Motion | None = field(default=None, repr=False)
+    seed: int = 0
+
+    def __len__(self) -> int:
+        return len(self.ticks)
+
+    @property
+    def scenario(self) -> str:
+        return self.motion.name if self.motion is not None else "?"
+
+    def iter_frames(self) -> Iterator[tuple[int, np.ndarray]]:
+        """(tick, data (9,) uint16) per packet, in send order."""
+        for k in range(len(self.ticks)):
+            yield int(self.ticks[k]), self.data[k]
+
+    def save_truth(self, path: str | Path) -> tuple[Path, Path]:
+        """Write `<stem>.npz` (arrays: packets and truth) and `<stem>.json` (device, seed,
+        scenario, params, events). Returns both paths."""
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        npz, meta = stem.with_suffix(".npz"), stem.with_suffix(".json")
+        arrays = {
+            "ticks": self.ticks,
+            "data": self.data,
+            "time_s": self.time_s,
+            "sample_time_s": self.sample_time_s,
+            "send_time_s": self.send_time_s,
+            "send_end_s": self.send_end_s,
+        }
+        arrays.update({f"truth_{k}": np.asarray(v) for k, v in self.truth.items()})
+        np.savez_compressed(npz, **arrays)
+        doc = {
+            "format": "kinetrack-sim-truth",
+            "version": 1,
+            "device": self.device,
+            "scenario": self.scenario,
+            "scenario_options": self.motion.options if self.motion is not None else {},
+            "seed": self.seed,
+            "packets": len(self),
+            "arrays": sorted(arrays),
+            "params": self.params,
+            "events": self.events,
+        }
+        meta.write_text(json.dumps(doc, indent=1, default=_jsonable))
+        return npz, meta
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def load_truth(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Read back what `save_truth` wrote: (arrays, metadata)."""
+    path = Path(path)
+    stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+    with np.load(stem.with_suffix(".npz")) as z:
+        arrays = {k: z[k] for k in z.files}
+    return arrays, json.loads(stem.with_suffix(".json").read_text())
