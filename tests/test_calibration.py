@@ -215,3 +215,51 @@ def test_startup_input_errors():
         startup_calibration(np.zeros((100, 3)), acc, t[::-1], window_s=1.0)
     with pytest.raises(_core.CoreError, match="covers"):
         startup_calibration(np.zeros((100, 3)), acc, t, window_s=30.0)
+
+
+def test_cli_six_position_and_startup_write_profiles(tmp_path):
+    from kinetrack.cli import main
+
+    rng = np.random.default_rng(8)
+    dirs = pose_directions()
+    time_s, acc, gyr = six_position_recording(rng, dirs)
+    counts = to_counts(true_device(), acc, gyr, np.full((len(time_s), 3), 25.0), rng)
+    rec = tmp_path / "six.npz"
+    np.savez(rec, time_s=time_s, data=counts)
+    out = tmp_path / "fitted.json"
+    assert main(["calibrate", "six-position", str(rec), "-o", str(out)]) == 0
+    fitted = load_profile(out)
+    assert fitted.name == "thesis-nelson2005-six-position"
+    np.testing.assert_allclose(fitted["acc"]["scale"], TRUE_ACC["scale"], rtol=2e-3)
+    # The recording starts with 4 s still in the first pose: a start-up window of 3 s.
+    out2 = tmp_path / "startup.json"
+    assert main(["calibrate", "startup", str(rec), "-o", str(out2), "--profile", str(out),
+                 "--window-s", "3"]) == 0
+    np.testing.assert_allclose(load_profile(out2)["gyr"]["bias_counts"], TRUE_GYR["bias_counts"], atol=3)
+    assert [h["procedure"] for h in load_profile(out2).history] == ["six-position", "startup"]
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    from kinetrack.cli import main
+
+    assert main(["calibrate", "startup", str(tmp_path / "none.npz"), "-o", str(tmp_path / "x.json")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    rec = tmp_path / "r.npz"
+    np.savez(rec, time_s=np.arange(10.0), data=np.full((10, 9), 4096))
+    assert main(["calibrate", "startup", str(rec), "-o", str(tmp_path / "x.json"), "--profile", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown device profile 'nope'" in err and "thesis-nelson2005" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.slow
+def test_startup_on_the_simulated_thesis_device_finds_its_bias():
+    sim = pytest.importorskip("kinetrack.sim")
+    stream = sim.simulate("rest", device="thesis-nelson2005", seed=0)
+    cal = nominal().apply(stream.data)
+    r = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, stream.time_s)
+    assert r.at_rest
+    first = stream.time_s - stream.time_s[0] < 5.0
+    true_bias = np.asarray(stream.truth["gyr_bias_rad_s"])[first].mean(axis=0)
+    # Noise ≈ 0.006 rad/s per sample over ~150 samples plus the 6.4e-4 rad/s count step.
+    np.testing.assert_allclose(r.gyr_bias_rad_s, true_bias, atol=2e-3)
