@@ -102,7 +102,10 @@ def four_rotations(
     return _finish("four-rotations", t, track, (x, y, z), labels, events, opts)
 
 
-def _turns(rng, start_s, walk_s, n_turns, dur):
+def _turns(rng, start_s, walk_s, n_turns, dur, step_s=1.1):
+    """Evenly spaced turns, as many of `n_turns` as fit with a step of straight walking between."""
+    while n_turns > 0 and walk_s / (n_turns + 1) < dur + step_s:
+        n_turns -= 1
     if n_turns <= 0:
         return []
     times = start_s + walk_s * (np.arange(1, n_turns + 1) / (n_turns + 1))
@@ -127,7 +130,7 @@ def walking(
     p = gait.GaitParams(step_period_s=step_period_s, speed_m_s=speed_m_s,
                         phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)))
     heading0 = rng.uniform(-np.pi, np.pi)
-    w = gait.walk(t, rest_s, n_steps, heading0, _turns(rng, rest_s, walk_s, n_turns, p.turn_duration_s), p)
+    w = gait.walk(t, rest_s, n_steps, heading0, _turns(rng, rest_s, walk_s, n_turns, p.turn_duration_s, step_period_s), p)
     track = rotation.euler_zyx(t, w.yaw, w.pitch, w.roll)
     pos = (w.x, w.y, w.z + TRUNK_HEIGHT_M)
     labels = np.full(len(t), "standing", dtype="<U12")
