@@ -59,6 +59,8 @@ def parse_faults(spec: str | None) -> FaultSpec:
         key, sep, value = item.partition("=")
         if not sep:
             raise KinetrackError(f"fault {item!r}: expected key=value (drop, flip, overrun, disconnect, seed)")
+        if key not in ("drop", "flip", "overrun", "disconnect", "seed"):
+            raise KinetrackError(f"unknown fault {key!r} (known: drop, flip, overrun, disconnect, seed)")
         try:
             if key in ("drop", "flip"):
                 p = float(value)
@@ -76,12 +78,8 @@ def parse_faults(spec: str | None) -> FaultSpec:
                 if not plus or d.at_s < 0 or d.for_s <= 0:
                     raise ValueError
                 values["disconnects"].append(d)
-            elif key == "seed":
-                values["seed"] = int(value)
             else:
-                raise KinetrackError(
-                    f"unknown fault {key!r} (known: drop, flip, overrun, disconnect, seed)"
-                )
+                values["seed"] = int(value)
         except ValueError:
             hints = {
                 "drop": "a probability 0..1",

@@ -48,7 +48,14 @@ def open_port(url: str, baudrate: int = BAUD, timeout: float = READ_TIMEOUT_S):
         raise DeviceError(f"port {url} does not exist")
     try:
         if is_url:
-            return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout)
+            port = serial.serial_for_url(url, baudrate=baudrate, timeout=timeout, do_not_open=True)
+            # URL handlers (socket://, ...) also discard pending input at open; keep it.
+            port.reset_input_buffer = lambda: None
+            try:
+                port.open()
+            finally:
+                del port.reset_input_buffer
+            return port
         return _KeepBufferedSerial(url, baudrate=baudrate, timeout=timeout)
     except (serial.SerialException, OSError, ValueError) as exc:
         raise DeviceError(f"cannot open port {url}: {_describe(exc)}") from None
