@@ -18,6 +18,8 @@ def quat_from_gravity(acc: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 
 # --- wire.rs ---
 
+# --- wire_imu.rs ---
+
 # --- orient.rs ---
 class ThesisFilter:
     """The thesis attitude filter (Nelson 2005); variant "published" or "fixed" (default)."""

@@ -11,6 +11,7 @@ mod orient;
 mod orient_filters;
 mod quat;
 mod wire;
+mod wire_imu;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -18,6 +19,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     quat::register(m)?;
     wire::register(m)?;
+    wire_imu::register(m)?;
     orient::register(m)?;
     orient_filters::register(m)?;
     calib::register(m)?;
