@@ -263,3 +263,28 @@ def test_startup_on_the_simulated_thesis_device_finds_its_bias():
     true_bias = np.asarray(stream.truth["gyr_bias_rad_s"])[first].mean(axis=0)
     # Noise ≈ 0.006 rad/s per sample over ~150 samples plus the 6.4e-4 rad/s count step.
     np.testing.assert_allclose(r.gyr_bias_rad_s, true_bias, atol=2e-3)
+
+
+@pytest.mark.slow
+def test_cli_startup_on_a_recording_directory(tmp_path):
+    """Simulated thesis device → recording directory (the recorder's writer) → calibrate."""
+    sim = pytest.importorskip("kinetrack.sim")
+    writer_mod = pytest.importorskip("kinetrack.io.recording_writer")
+    if not (hasattr(_core, "ThesisDecoder") and hasattr(_core, "encode_thesis")):
+        pytest.skip("the thesis wire codec binding is not built yet")
+    from kinetrack.cli import main
+
+    stream = sim.simulate("rest", device="thesis-nelson2005", seed=1)
+    rec = tmp_path / "rec"
+    w = writer_mod.RecordingWriter(rec, nominal(), port="test")
+    w.write(bytes(_core.encode_thesis(np.asarray(stream.ticks), np.asarray(stream.data))))
+    w.finalise()
+    out = tmp_path / "p.json"
+    assert main(["calibrate", "startup", str(rec), "-o", str(out)]) == 0
+    fitted = load_profile(out)
+    assert fitted.history[-1]["at_rest"] is True
+    # The fitted profile reads the rest segment's true gyro bias as zero.
+    first = stream.time_s - stream.time_s[0] < 5.0
+    resid = fitted.apply(stream.data).gyr_rad_s[first].mean(axis=0) - \
+        np.asarray(stream.truth["gyr_bias_rad_s"])[first].mean(axis=0)
+    assert np.max(np.abs(resid)) < 2e-3
