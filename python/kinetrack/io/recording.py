@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -118,10 +117,7 @@ def profile_from_meta(meta: dict):
     embedded = meta.get("profile")
     if not isinstance(embedded, dict):
         raise FormatError("meta.json embeds no device profile")
-    with tempfile.TemporaryDirectory() as tmp:
-        p = Path(tmp) / f"{embedded.get('name', 'profile')}.json"
-        p.write_text(json.dumps(embedded))
-        return load_profile(str(p))
+    return load_profile(embedded)
 
 
 @dataclass

@@ -14,8 +14,6 @@ import socket
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import KinetrackError
 from .recording import (EVENTS, FORMAT_NAME, FORMAT_VERSION, META, RAW, SAMPLES, SAMPLES_PARTIAL,
                         table_metadata, utc_now, write_json_atomic)
@@ -37,6 +35,9 @@ class RecordingWriter:
                  subject: str | None = None, wire_format: str = "thesis22"):
         from .. import __version__, _core
 
+        if profile.wire_format != "thesis22":
+            raise KinetrackError(f"profile {profile.name!r} uses wire format "
+                                 f"{profile.wire_format!r}; the recorder decodes thesis22 only")
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise KinetrackError(f"{self.path} already exists and is not empty; "
@@ -62,7 +63,7 @@ class RecordingWriter:
         self._pending: list = []
         self._pending_rows = 0
         self.frames = 0
-        self.last_acc_m_s2: np.ndarray | None = None
+        self.last_chunk = None  # the newest decoded rows, for a live view
         self._rx: dict | None = None
         self._last_sync = time.monotonic()
         self.closed = False
@@ -93,8 +94,7 @@ class RecordingWriter:
         n = table.num_rows
         if n:
             self.frames += n
-            self.last_acc_m_s2 = np.column_stack(
-                [table.column(f"acc_{a}_m_s2").to_numpy() for a in "xyz"])
+            self.last_chunk = table
             self._pending.append(table)
             self._pending_rows += n
             if self._pending_rows >= TABLE_FLUSH_ROWS:

@@ -46,6 +46,12 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
     from .. import sim
     from ..errors import KinetrackError
 
+    from ..calibrate import load_profile
+
+    wire = load_profile(device).wire_format
+    if wire != "thesis22":
+        raise KinetrackError(f"device {device!r} uses wire format {wire!r}; "
+                             "the emulator sends thesis22 packets only")
     known = getattr(sim, "SCENARIOS", None)
     if known is not None and scenario not in known:
         raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")

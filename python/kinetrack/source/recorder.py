@@ -21,27 +21,52 @@ STATUS_EVENT_S = 10.0
 K_ACCEL_LPF = 0.7  # the thesis's accelerometer low-pass (Appendix C.3)
 
 
+def _vectors(table, prefix: str, suffix: str) -> np.ndarray:
+    return np.column_stack([table.column(f"{prefix}_{a}_{suffix}").to_numpy() for a in "xyz"])
+
+
 @dataclass
 class StatusLine:
-    """frames/s, framing errors, gaps and the sensor-frame "down" unit vector."""
+    """frames/s, framing errors, gaps, and the current orientation: the thesis filter's
+    quaternion (sensor→earth) and the sensor-frame "down" of the low-passed accelerometer."""
 
     out: TextIO = sys.stderr
     interval_s: float = 1.0
     _last_t: float = field(default_factory=time.monotonic)
     _last_frames: int = 0
     _lpf: np.ndarray | None = None
+    _filter: object = None
+    _quat: np.ndarray | None = None
     tty: bool = False
 
     def __post_init__(self) -> None:
         self.tty = bool(getattr(self.out, "isatty", lambda: False)())
         if not self.tty:
             self.interval_s = max(self.interval_s, 5.0)
+        from .. import _core
 
-    def feed_acc(self, acc: np.ndarray | None) -> None:
-        if acc is None:
+        if hasattr(_core, "ThesisFilter"):
+            self._filter = _core.ThesisFilter("fixed")
+
+    def feed(self, table) -> None:
+        if table is None or table.num_rows == 0:
             return
+        acc = _vectors(table, "acc", "m_s2")
         for a in acc:
             self._lpf = a.copy() if self._lpf is None else K_ACCEL_LPF * self._lpf + (1 - K_ACCEL_LPF) * a
+        if self._filter is not None:
+            self._update_filter(table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"), acc)
+
+    def _update_filter(self, time_s, gyr, acc) -> None:
+        from .. import _core
+
+        try:
+            for t, g, a in zip(time_s, gyr, acc):
+                self._quat = np.asarray(self._filter.update(float(t), g, a)["quat"])
+        except _core.CoreError:
+            # The live view must never stop a recording (e.g. time restarting after a replug).
+            self._filter.reset()
+            self._quat = None
 
     def down(self) -> np.ndarray | None:
         if self._lpf is None:
@@ -57,11 +82,12 @@ class StatusLine:
         self._last_t, self._last_frames = now, frames
         d = self.down()
         down = "down —" if d is None else "down [{:+.2f} {:+.2f} {:+.2f}]".format(*d)
+        q = "" if self._quat is None else "  q [{:+.3f} {:+.3f} {:+.3f} {:+.3f}]".format(*self._quat)
         state = "" if connected else "  WAITING FOR PORT"
         line = (f"{frames} frames  {rate:5.1f} frames/s  framing errors {stats.get('framing_errors', 0)}"
-                f"  gaps {stats.get('gaps', 0)}  {down}{state}")
+                f"  gaps {stats.get('gaps', 0)}  {down}{q}{state}")
         if self.tty:
-            self.out.write("\r" + line.ljust(100))
+            self.out.write("\r" + line.ljust(110))
         else:
             self.out.write(line + "\n")
         self.out.flush()
@@ -96,8 +122,8 @@ def record(port_url: str, out, profile, *, placement: str | None = None,
             chunk = port.read()
             if chunk:
                 writer.write(chunk)
-                status.feed_acc(writer.last_acc_m_s2)
-                writer.last_acc_m_s2 = None
+                status.feed(writer.last_chunk)
+                writer.last_chunk = None
             writer.tick()
             status.maybe_print(writer.frames, writer.stats(), port.connected)
             if time.monotonic() - last_status_event >= STATUS_EVENT_S:
