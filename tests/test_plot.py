@@ -112,8 +112,12 @@ def test_down_vector_figure_shows_the_estimate_and_the_truth(synthetic, tmp_path
     assert w > 600 and h > 300 and out.path.stat().st_size > 20_000
     oracle_est = rot_matrix(est).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
     oracle_truth = rot_matrix(quat).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
-    np.testing.assert_allclose(out.data["down"], oracle_est, atol=1e-12)
-    np.testing.assert_allclose(out.data["down_truth"], oracle_truth, atol=1e-12)
+    sample = out.data["sample"]
+    # Shown: 2 s before the first rotation (4.0 s) to 4 s after the last (ends 19.5 s), give or
+    # take the ramps of the rate below the motion threshold.
+    assert 2.0 <= t[sample[0]] < 2.4 and 23.1 < t[sample[-1]] <= 23.55
+    np.testing.assert_allclose(out.data["down"], oracle_est[sample], atol=1e-12)
+    np.testing.assert_allclose(out.data["down_truth"], oracle_truth[sample], atol=1e-12)
     angle = np.degrees(np.arccos(np.clip(np.sum(out.data["down"] * out.data["down_truth"], 1), -1, 1)))
     np.testing.assert_allclose(angle, 3.0, atol=1e-5)
 
@@ -209,22 +213,36 @@ def test_scenario_down_vector_equals_the_filter_output(tmp_path):
     cal = load_profile("thesis-nelson2005").apply(stream.data)
     ref = _core.ThesisFilter(variant="fixed").run(stream.time_s, cal.gyr_rad_s, cal.acc_m_s2)
     down = rot_matrix(np.asarray(ref["quat"])).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
-    np.testing.assert_allclose(out.data["down"], down, atol=1e-12)
+    sample = out.data["sample"]
+    np.testing.assert_allclose(out.data["down"], down[sample], atol=1e-12)
     truth_down = rot_matrix(np.asarray(stream.truth["quat"])).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
-    np.testing.assert_allclose(out.data["down_truth"], truth_down, atol=1e-12)
+    np.testing.assert_allclose(out.data["down_truth"], truth_down[sample], atol=1e-12)
+    # The four rotations are inside the window.
+    labels = [e for e in getattr(stream, "events", None) or [] if e.get("type") == "rotation"]
+    for e in labels:
+        assert src.time_s[sample[0]] < e["time_s"] < src.time_s[sample[-1]]
 
 
 @pytest.mark.slow
 def test_walking_raw_traces_gravity_removed(tmp_path):
     from kinetrack.present import sources
 
+    from kinetrack.present.truth import inclination_error_rad
+
     src = sources.from_scenario("walking")
     out = figures.raw_traces(src, tmp_path / "r.png")
     free = out.data["acc_free_m_s2"]
-    # Walking's own acceleration averages out over whole steps; a gravity residue would leave
-    # up to 9.81 m/s². The bound allows the thesis filter's few degrees of tilt error in motion.
-    assert np.abs(free.mean(axis=0)).max() < 0.8, free.mean(axis=0)
-    assert free.std(axis=0).max() > 0.2  # the steps are there
+    sample = out.data["sample"]
+    # Gravity is 9.81 m/s² on the vertical axis; what is left is the walk's own acceleration,
+    # which averages out over whole steps, plus the residue of the filter's tilt error.
+    assert np.abs(free.mean(axis=0)).max() < 2.0, free.mean(axis=0)
+    # Removing gravity with the true orientation instead differs by at most g·sin(tilt error).
+    true_down = rot_matrix(src.truth_quat[sample]).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
+    free_true = src.acc_m_s2[sample] + G * true_down
+    tilt = inclination_error_rad(src.tracks.quat[sample], src.truth_quat[sample])
+    assert np.abs(free - free_true).max(axis=0).max() <= G * np.sin(tilt.max()) + 1e-9
+    # The steps are there: a vertical bounce of order 1 m/s² at about 1/1.1 s.
+    assert free[:, 2].std() > 0.3
 
 
 # --- bad input: one line on stderr, exit code 2 --------------------------------------------------

@@ -116,11 +116,19 @@ def motion_segments(
     return [(a, b) for a, b in merged if time_s[b - 1] - time_s[a] >= min_len_s]
 
 
+def motion_span(src: Source, gyr_rad_s: float = 0.1, acc_dev_m_s2: float = 0.5) -> tuple[int, int]:
+    """First and last sample that are clearly not rest: a rate above `gyr_rad_s` (walking's
+    trunk sway is ≈ 0.15 rad/s) or |a| off g by more than `acc_dev_m_s2`; the whole if none."""
+    rate = np.linalg.norm(src.gyr_rad_s - src.tracks.gyr_bias_rad_s, axis=1)
+    dev = np.abs(np.linalg.norm(src.acc_m_s2, axis=1) - G_M_S2)
+    moving = np.flatnonzero((rate > gyr_rad_s) | (dev > acc_dev_m_s2))
+    return (int(moving[0]), int(moving[-1])) if moving.size else (0, src.time_s.shape[0] - 1)
+
+
 def _window(src: Source, window_s: tuple[float, float] | None, span_s: float) -> slice:
     t = src.time_s
     if window_s is None:
-        segs = motion_segments(t, src.gyr_rad_s, src.tracks.gyr_bias_rad_s)
-        start = t[segs[0][0]] - 0.5 if segs else t[0]
+        start = max(t[0], t[motion_span(src)[0]] - 0.5)
         window_s = (start, start + span_s)
     a, b = np.searchsorted(t, window_s[0]), np.searchsorted(t, window_s[1], side="right")
     if b - a < 2:
@@ -175,6 +183,17 @@ def _axes_in_earth(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(facing), np.asarray(top)
 
 
+def _heading_aligned(truth_facing: np.ndarray, est_facing: np.ndarray) -> np.ndarray:
+    """Truth rotated about Up so its first facing direction has the estimate's heading: a
+    six-axis filter's heading is arbitrary, and only the shape of the trail is comparable."""
+    a = np.arctan2(est_facing[0, 1], est_facing[0, 0]) - np.arctan2(truth_facing[0, 1], truth_facing[0, 0])
+    c, s = np.cos(a), np.sin(a)
+    out = truth_facing.copy()
+    out[:, 0] = c * truth_facing[:, 0] - s * truth_facing[:, 1]
+    out[:, 1] = s * truth_facing[:, 0] + c * truth_facing[:, 1]
+    return out
+
+
 def orientation_arrows(src: Source, path: Path, barb: float = 0.14) -> Plotted:
     """Fig. 6-2: one arrowhead per sample of each series of motion (plus the rest before/after)."""
     segs = motion_segments(src.time_s, src.gyr_rad_s, src.tracks.gyr_bias_rad_s)
@@ -199,14 +218,21 @@ def orientation_arrows(src: Source, path: Path, barb: float = 0.14) -> Plotted:
         tips.append(p), tops.append(q), series.append(np.full(p.shape[0], k))
     if src.has_truth:
         ok = np.all(np.isfinite(src.truth_quat), axis=1)
-        tf, _ = _axes_in_earth(src.truth_quat[ok])
-        ax.plot(tf[:, 0], tf[:, 1], tf[:, 2], color="0.3", ls="--", lw=1.0, label="truth: facing direction")
+        tf = _heading_aligned(_axes_in_earth(src.truth_quat[ok])[0], facing[ok])
+        ax.plot(tf[:, 0], tf[:, 1], tf[:, 2], color="0.3", ls="--", lw=1.0,
+                label="truth: facing direction (heading aligned at start)")
     ax.scatter([], [], color="k", s=3, label="second point: device top")
     ax.plot([], [], color="0.2", lw=2.0, label="shaft: first/last of a series")
-    for vec, name in (((1.3, 0, 0), "E"), ((0, 1.3, 0), "N"), ((0, 0, 1.3), "Up")):
+    for vec, name in (((1.1, 0, 0), "E"), ((0, 1.1, 0), "N"), ((0, 0, 1.1), "Up")):
         ax.plot([0, vec[0]], [0, vec[1]], [0, vec[2]], color="0.6", lw=0.6)
         ax.text(*vec, name, color="0.4")
-    ax.set_xlim(-1.2, 1.2), ax.set_ylim(-1.2, 1.2), ax.set_zlim(-1.2, 1.2)
+    # A cube around the origin and everything drawn: equal scales, so angles look like angles.
+    pts = np.vstack([np.concatenate(tips), np.concatenate(tops), np.zeros((1, 3))])
+    centre = (pts.max(axis=0) + pts.min(axis=0)) / 2
+    half = max(0.6, (pts.max(axis=0) - pts.min(axis=0)).max() / 2 + 0.1)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
     ax.set_xlabel("East (unit vector)"), ax.set_ylabel("North (unit vector)"), ax.set_zlabel("Up (unit vector)")
     ax.view_init(elev=22, azim=-58)
@@ -227,18 +253,26 @@ def _shade_rest(ax, t: np.ndarray, rest: np.ndarray, label: bool) -> None:
 
 
 def down_vector(src: Source, path: Path) -> Plotted:
-    """Fig. 6-3: components of the estimated down vector in the sensor frame."""
-    t, d = src.time_s, src.tracks.down_sensor
+    """Fig. 6-3: components of the estimated down vector in the sensor frame, from 2 s before the
+    first motion to 4 s after the last (so the correction at rest afterwards shows)."""
+    first, last = motion_span(src)
+    sl = _window(src, (src.time_s[first] - 2.0, src.time_s[last] + 4.0), 0.0)
+    t, d = src.time_s[sl], src.tracks.down_sensor[sl]
     fig = _new_figure(9.0, 4.8)
     ax = fig.add_subplot()
-    _shade_rest(ax, t, src.tracks.rest, label=True)
+    _shade_rest(ax, t, src.tracks.rest[sl], label=True)
     for i in range(3):
         ax.plot(t, d[:, i], color=COLORS[i], lw=1.3, label=f"down {AXES[i]} (estimate)")
-    drawn = {"time_s": t, "down": np.column_stack([ax.lines[i].get_ydata() for i in range(3)])}
+    drawn = {
+        "sample": np.arange(src.time_s.shape[0])[sl],
+        "time_s": t,
+        "down": np.column_stack([ax.lines[i].get_ydata() for i in range(3)]),
+    }
     if src.has_truth:
         dt = np.full_like(d, np.nan)
-        ok = np.all(np.isfinite(src.truth_quat), axis=1)
-        dt[ok] = down_in_sensor(src.truth_quat[ok])
+        ref = src.truth_quat[sl]
+        ok = np.all(np.isfinite(ref), axis=1)
+        dt[ok] = down_in_sensor(ref[ok])
         for i in range(3):
             ax.plot(t, dt[:, i], color=COLORS[i], lw=1.0, ls="--", label=f"down {AXES[i]} (truth)")
         drawn["down_truth"] = dt
