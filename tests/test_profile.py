@@ -143,7 +143,7 @@ def test_malformed_profile_names_the_field(tmp_path, edit, field, words):
 def test_non_finite_value_is_refused():
     d = thesis_doc()
     d["acc"]["offset_g"][0] = math.nan
-    with pytest.raises(ProfileError, match="acc.offset_g|JSON"):
+    with pytest.raises(ProfileError, match=r"'acc.offset_g\[0\]' is not finite"):
         load_profile(d)
 
 

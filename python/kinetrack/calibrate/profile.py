@@ -66,6 +66,20 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _non_finite_path(value: Any, path: str = "") -> str | None:
+    """Where a NaN/inf sits (Python's json reads them; JSON itself cannot carry them)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return path or "(top level)"
+    items = value.items() if isinstance(value, Mapping) else \
+        enumerate(value) if isinstance(value, list) else ()
+    for k, v in items:
+        sub = f"{path}.{k}" if isinstance(k, str) and path else (k if isinstance(k, str) else f"{path}[{k}]")
+        found = _non_finite_path(v, sub)
+        if found:
+            return found
+    return None
+
+
 class Profile:
     """A validated device profile. Immutable: updates return a new profile."""
 
@@ -74,6 +88,9 @@ class Profile:
             self.source = source or "<profile>"
             raise ProfileError(f"device profile {self.source}: must be a JSON object; got {type(doc).__name__}")
         self.source = source or str(doc.get("name", "<profile>"))
+        bad = _non_finite_path(_jsonable(dict(doc)))
+        if bad:
+            raise ProfileError(f"device profile {self.source}: field '{bad}' is not finite")
         try:
             text = json.dumps(_jsonable(dict(doc)), allow_nan=False)
         except (TypeError, ValueError) as exc:
