@@ -211,7 +211,13 @@ def test_scenario_down_vector_equals_the_filter_output(tmp_path):
     out = figures.down_vector(src, tmp_path / "d.png")
     stream = simulate("four-rotations", device="thesis-nelson2005", seed=0)
     cal = load_profile("thesis-nelson2005").apply(stream.data)
-    ref = _core.ThesisFilter(variant="fixed").run(stream.time_s, cal.gyr_rad_s, cal.acc_m_s2)
+    from kinetrack.calibrate import startup_calibration
+
+    st = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, stream.time_s)  # the scenario starts at rest
+    flt = _core.ThesisFilter(
+        variant="fixed", initial_gyr_bias_rad_s=list(st.gyr_bias_rad_s), initial_quat=list(st.quat)
+    )
+    ref = flt.run(stream.time_s, cal.gyr_rad_s, cal.acc_m_s2)
     down = rot_matrix(np.asarray(ref["quat"])).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
     sample = out.data["sample"]
     np.testing.assert_allclose(out.data["down"], down[sample], atol=1e-12)

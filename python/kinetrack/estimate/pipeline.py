@@ -158,16 +158,57 @@ class TrackEstimator:
         )
 
 
+def startup_params(
+    time_s: np.ndarray, gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray, variant: str, params: dict[str, Any]
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Initial gyro bias and orientation from the start-up window (DESIGN: "average the first
+    samples at rest"), for the fixed variant; the published one keeps the MATLAB's own 1000-packet
+    start-up. Returns the filter parameters to add and a report for the QC (None if not used).
+    A start that is not at rest is reported, and the filter starts from its own defaults."""
+    if variant != "fixed" or "initial_quat" in params or "initial_gyr_bias_rad_s" in params:
+        return {}, None
+    import warnings
+
+    from ..calibrate import startup_calibration
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a moving start is reported in the QC instead
+        try:
+            st = startup_calibration(gyr_rad_s, acc_m_s2, time_s, strict=False)
+        except ValueError as exc:  # too short a recording for the window
+            return {}, {"used": False, "at_rest": False, "reasons": [str(exc)]}
+    report = {
+        "used": bool(st.at_rest),
+        "at_rest": bool(st.at_rest),
+        "reasons": list(st.reasons),
+        "window_s": float(st.window_s),
+        "samples": int(st.n),
+        "gyr_bias_rad_s": [float(v) for v in st.gyr_bias_rad_s],
+        "acc_norm_m_s2": float(st.acc_norm_m_s2),
+    }
+    if not st.at_rest:
+        return {}, report
+    extra = {
+        "initial_gyr_bias_rad_s": [float(v) for v in st.gyr_bias_rad_s],
+        "initial_quat": [float(v) for v in st.quat],
+    }
+    return extra, report
+
+
 def estimate_tracks(
     time_s: np.ndarray,
     gyr_rad_s: np.ndarray,
     acc_m_s2: np.ndarray,
     variant: str = "fixed",
     placement: str | None = None,
+    startup: bool = True,
     **params: Any,
 ) -> Tracks:
     """Tracks from calibrated arrays in memory (a simulation, a test, a notebook)."""
-    return TrackEstimator(choose_method(placement, variant), **params).run(time_s, gyr_rad_s, acc_m_s2)
+    method = choose_method(placement, variant)
+    if startup:
+        params = {**params, **startup_params(time_s, gyr_rad_s, acc_m_s2, variant, params)[0]}
+    return TrackEstimator(method, **params).run(time_s, gyr_rad_s, acc_m_s2)
 
 
 # --- recordings -----------------------------------------------------------------------------
@@ -281,10 +322,12 @@ def process_recording(
     profile: str | None = None,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     write: bool = True,
+    startup: bool = True,
     **params: Any,
 ) -> Tracks:
     """Estimate tracks for the recording in `path`; with `write`, also write `tracks.parquet`
-    (one row group per chunk) and `qc.json` next to the samples."""
+    (one row group per chunk) and `qc.json` next to the samples. With `startup`, the fixed
+    filter starts from the start-up calibration of the first seconds (when they are at rest)."""
     path = Path(path)
     recording = open_recording(path)
     meta = dict(getattr(recording, "meta", {}) or {})
@@ -295,7 +338,12 @@ def process_recording(
     if chunk_rows < 1:
         raise KinetrackError("chunk_rows must be at least 1")
     placement = meta.get("placement")
-    estimator = TrackEstimator(choose_method(placement if isinstance(placement, str) else None, variant), **params)
+    method = choose_method(placement if isinstance(placement, str) else None, variant)
+    startup_report = None
+    if startup:
+        extra, startup_report = startup_params(arrays.time_s, arrays.gyr_rad_s, arrays.acc_m_s2, variant, params)
+        params = {**params, **extra}
+    estimator = TrackEstimator(method, **params)
     parts: list[Tracks] = []
     writer = None
     tmp = path / (TRACKS_FILE + ".partial")
@@ -319,6 +367,7 @@ def process_recording(
         tmp.replace(path / TRACKS_FILE)
         qc = qc_summary(meta, arrays.time_s, tracks)
         qc["recording"] = str(path)
+        qc["startup"] = startup_report
         recorded = meta.get("profile")
         qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
         (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
