@@ -165,7 +165,10 @@ impl ThesisFilter {
             rest: false,
             vel_m_s: s.vel_m_s,
             pos_m: s.pos_m,
-            acc_earth_free_m_s2: self.free_acc(&q, acc),
+            acc_earth_free_m_s2: match self.params.variant {
+                Variant::Published => self.text_free_acc(&q, acc),
+                Variant::Fixed => free(&q, acc, self.state.acc_norm_ref_m_s2),
+            },
         }
     }
 
@@ -198,6 +201,7 @@ impl ThesisFilter {
         let g_lpf = quat::vscale(&s.acc_lpf_m_s2, -c.inv_gravity);
         let norm_g = quat::vnorm(&g_lpf);
         let at_rest = rest::update(&c.rest, &mut s.rest, norm_g, still, 0.0, dt);
+        let mut r_out = [0.0; 3];
         if at_rest {
             // rotz = qvrot(conj(q), [0 0 -1]'): MATLAB's built-in conj is a no-op on a real
             // vector, so this is q(−k)q* as in the text — the sensor's −z axis in the earth
@@ -218,18 +222,21 @@ impl ThesisFilter {
             // gravity term is scaled by Δt·9.81; the rotated g (in g) is added per sample.
             let r = quat::rotate_inv(&s.quat, &g_lpf);
             s.vel_m_s = [s.vel_m_s[0] + r[0], s.vel_m_s[1] + r[1], s.vel_m_s[2] + r[2] + dt * p.gravity_m_s2];
+            r_out = r;
         }
         s.pos_m = quat::vadd(&s.pos_m, &quat::vscale(&s.vel_m_s, dt));
-        // The text's §4.2 acceleration a = q*gq − (0,0,−1)·g₀, in m/s² (what the velocity line meant).
-        let r = quat::rotate_inv(&s.quat, &g_lpf);
-        let a = [r[0] * p.gravity_m_s2, r[1] * p.gravity_m_s2, (r[2] + 1.0) * p.gravity_m_s2];
+        if at_rest {
+            r_out = quat::rotate_inv(&s.quat, &g_lpf);
+        }
+        let g0 = p.gravity_m_s2;
         Output {
             quat: s.quat,
             gyr_bias_rad_s: s.gyr_bias_rad_s,
             rest: at_rest,
             vel_m_s: s.vel_m_s,
             pos_m: s.pos_m,
-            acc_earth_free_m_s2: a,
+            // The text's §4.2 a = q*gq − (0,0,−1)·g₀, m/s² (what the velocity line meant).
+            acc_earth_free_m_s2: [r_out[0] * g0, r_out[1] * g0, (r_out[2] + 1.0) * g0],
         }
     }
 
@@ -283,8 +290,12 @@ impl ThesisFilter {
         }
     }
 
-    fn free_acc(&self, q: &Quat, acc: &Vec3) -> Vec3 {
-        free(q, acc, self.state.acc_norm_ref_m_s2)
+    /// The text's §4.2 acceleration `a = q*gq − (0,0,−1)·g₀` with the MATLAB's g = −acc/g₀
+    /// (what the published velocity line meant to integrate), m/s².
+    fn text_free_acc(&self, q: &Quat, acc_or_lpf: &Vec3) -> Vec3 {
+        let g0 = self.params.gravity_m_s2;
+        let r = quat::rotate_inv(q, &quat::vscale(acc_or_lpf, -self.coef.inv_gravity));
+        [r[0] * g0, r[1] * g0, (r[2] + 1.0) * g0]
     }
 }
 
