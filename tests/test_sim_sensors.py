@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.errors import ProfileError
+from kinetrack.errors import FormatError, ProfileError
 from kinetrack.sim import firmware, load_truth, sample, simulate
 
 G = 9.80665
@@ -263,10 +263,20 @@ def test_deterministic_with_seed():
 
 def test_save_truth_and_frames(tmp_path, walk):
     npz, meta = walk.save_truth(tmp_path / "walk")
-    arrays, doc = load_truth(npz)
-    np.testing.assert_array_equal(arrays["data"], walk.data)
-    np.testing.assert_array_equal(arrays["truth_quat"], walk.truth["quat"])
-    np.testing.assert_array_equal(arrays["truth_labels"], walk.truth["labels"])
+    back = load_truth(npz)
+    doc = back.meta
+    np.testing.assert_array_equal(back.data, walk.data)
+    np.testing.assert_array_equal(back.ticks, walk.ticks)
+    assert set(back.truth) == set(walk.truth)
+    np.testing.assert_array_equal(back.truth["quat"], walk.truth["quat"])
+    np.testing.assert_array_equal(back.truth["labels"], walk.truth["labels"])
+    # a directory holding truth.npz/truth.json (as `kinetrack emulate --truth DIR` writes it)
+    (tmp_path / "dir").mkdir()
+    walk.save_truth(tmp_path / "dir" / "truth.npz")
+    np.testing.assert_array_equal(load_truth(tmp_path / "dir").time_s, walk.time_s)
+    meta.write_text("{")
+    with pytest.raises(FormatError, match="not valid JSON"):
+        load_truth(npz)
     assert doc["device"] == "thesis-nelson2005" and doc["scenario"] == "walking" and doc["seed"] == 11
     assert doc["params"]["true_profile"]["gyr"]["bias_counts"] == walk.params["true_profile"]["gyr"]["bias_counts"]
     assert [e["time_s"] for e in doc["events"]] == [e["time_s"] for e in walk.events]

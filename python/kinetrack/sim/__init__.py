@@ -9,13 +9,14 @@ See docs/simulator.md for the models and their assumptions.
 from .device import load_profile_dict, simulate
 from .motion import LABELS, Motion, sample
 from .scenarios import SCENARIOS, scenario
-from .stream import DeviceStream, load_truth
+from .stream import DeviceStream, SavedTruth, load_truth
 
 __all__ = [
     "LABELS",
     "SCENARIOS",
     "DeviceStream",
     "Motion",
+    "SavedTruth",
     "load_profile_dict",
     "load_truth",
     "sample",

@@ -9,6 +9,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from ..errors import FormatError
 from .motion import Motion
 
 
@@ -96,10 +97,69 @@ def _jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def load_truth(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Read back what `save_truth` wrote: (arrays, metadata)."""
-    path = Path(path)
+@dataclass
+class SavedTruth:
+    """What `DeviceStream.save_truth` wrote, read back: the packet arrays, `truth` (the same
+    keys as `DeviceStream.truth`) and `meta` (device, scenario, seed, params, events)."""
+
+    ticks: np.ndarray
+    data: np.ndarray
+    time_s: np.ndarray
+    sample_time_s: np.ndarray
+    send_time_s: np.ndarray
+    send_end_s: np.ndarray
+    truth: dict[str, np.ndarray]
+    meta: dict[str, Any]
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return self.meta["params"]
+
+    @property
+    def events(self) -> list[dict[str, Any]]:
+        return self.meta["events"]
+
+    def __len__(self) -> int:
+        return len(self.ticks)
+
+
+def _truth_files(path: Path) -> tuple[Path, Path]:
+    if path.is_dir():
+        if (path / "truth.npz").is_file():
+            path = path / "truth.npz"
+        else:
+            found = [q for q in sorted(path.glob("*.npz")) if q.with_suffix(".json").is_file()]
+            if len(found) != 1:
+                raise FormatError(f"{path}: expected one simulator truth (.npz + .json), found {len(found)}")
+            path = found[0]
     stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
-    with np.load(stem.with_suffix(".npz")) as z:
-        arrays = {k: z[k] for k in z.files}
-    return arrays, json.loads(stem.with_suffix(".json").read_text())
+    return stem.with_suffix(".npz"), stem.with_suffix(".json")
+
+
+def load_truth(path: str | Path) -> SavedTruth:
+    """Read what `save_truth` wrote (give either file, the stem, or a directory holding
+    `truth.npz`/`truth.json`)."""
+    npz, meta_path = _truth_files(Path(path))
+    for f in (npz, meta_path):
+        if not f.is_file():
+            raise FormatError(f"{f}: simulator truth file not found")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{meta_path}: not valid JSON ({exc})") from None
+    if meta.get("format") != "kinetrack-sim-truth" or meta.get("version") != 1:
+        raise FormatError(f"{meta_path}: not a kinetrack-sim-truth version 1 file")
+    try:
+        with np.load(npz, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise FormatError(f"{npz}: unreadable or truncated ({exc})") from None
+    missing = [k for k in meta.get("arrays", []) if k not in arrays]
+    if missing:
+        raise FormatError(f"{npz}: missing arrays {missing}")
+    truth = {k[len("truth_"):]: v for k, v in arrays.items() if k.startswith("truth_")}
+    return SavedTruth(
+        ticks=arrays["ticks"], data=arrays["data"], time_s=arrays["time_s"],
+        sample_time_s=arrays["sample_time_s"], send_time_s=arrays["send_time_s"],
+        send_end_s=arrays["send_end_s"], truth=truth, meta=meta,
+    )
