@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.errors import FormatError, ProfileError
-from kinetrack.sim import firmware, load_truth, sample, simulate
+from kinetrack.errors import FormatError, KinetrackError, ProfileError
+from kinetrack.sim import firmware, load_truth, sample, scenario, simulate
 
 G = 9.80665
 THESIS_RAD_PER_COUNT = -0.07324 / 180.0 * np.pi / 2.0  # process_data.m
@@ -288,3 +288,20 @@ def test_save_truth_and_frames(tmp_path, walk):
 def test_unknown_device():
     with pytest.raises(ProfileError, match="unknown device 'imu9000'.*modern-imu.*thesis-nelson2005"):
         simulate("rest", device="imu9000")
+
+
+def test_noise_bandwidth_closed_form_matches_numeric_integral():
+    # ENBW = ∫ |H_pole(f)|² |H_box(f)|² df, one-pole −3 dB at fc, then the mean over T
+    for fc, T in [(50.0, 7868 * 16 / 24e6), (40.0, 0.002), (10.0, 0.05)]:
+        f = np.linspace(0.0, 2000.0 * fc, 4_000_001)
+        integrand = np.sinc(f * T) ** 2 / (1.0 + (f / fc) ** 2)
+        numeric = np.sum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(f))
+        assert firmware.noise_bandwidth_hz(fc, T) == pytest.approx(numeric, rel=2e-3)
+    assert firmware.noise_bandwidth_hz(50.0, 0.0) == pytest.approx(np.pi / 2 * 50.0)
+
+
+def test_bad_simulate_input():
+    with pytest.raises(KinetrackError, match="too short"):
+        simulate("rest", scenario_options=dict(duration_s=0.01))
+    with pytest.raises(KinetrackError, match="scenario_options"):
+        simulate(scenario("rest", duration_s=1.0), scenario_options=dict(duration_s=2.0))

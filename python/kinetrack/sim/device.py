@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ProfileError
+from ..errors import KinetrackError, ProfileError
 from . import firmware, sensors
 from .motion import Motion, sample
 from .scenarios import scenario as make_scenario
@@ -94,7 +94,12 @@ def simulate(
     `tick_error_ppm`: the tick oscillator's frequency error (default: drawn, 1-σ 100 ppm for the
     thesis device, 20 ppm for the modern IMU; 0 when ideal). Same seed → identical stream.
     """
-    motion = scenario if isinstance(scenario, Motion) else make_scenario(scenario, seed=seed, **(scenario_options or {}))
+    if isinstance(scenario, Motion):
+        if scenario_options:
+            raise KinetrackError("scenario_options apply to a scenario name, not to a ready Motion")
+        motion = scenario
+    else:
+        motion = make_scenario(scenario, seed=seed, **(scenario_options or {}))
     profile = load_profile_dict(device)
     sampling = profile.get("sampling", THESIS_SAMPLING)
     mode = sampling.get("mode")
@@ -126,7 +131,7 @@ def simulate(
         sched = firmware.regular_schedule(float(t[-1]), reg, rng_time)
         timing_doc = {"mode": mode, **asdict(reg)}
     if len(sched.send_time_s) == 0:
-        raise ValueError(f"scenario {motion.name!r} is too short for one packet")
+        raise KinetrackError(f"scenario {motion.name!r} ({motion.duration_s:.3f} s) is too short for one packet")
 
     values = analog.per_field(sched.window_start_s, sched.window_end_s)
     values = values + sensors.noise_counts(profile, sensor, rng_noise, values.shape)
