@@ -1,7 +1,264 @@
-//! Binding of kinetrack_core::wire.
+//! Binding of kinetrack_core::wire::thesis: `encode_thesis`, `decode_thesis` and the streaming
+//! `ThesisDecoder`. Frames cross as a dict of numpy arrays, statistics as a dict of ints, state
+//! as a plain dict (through JSON, so it can be stored and restored exactly).
 
+use kinetrack_core::wire::thesis::{
+    self as thesis, DecoderParams, DecoderState, DecoderStats, Frame, N_DATA, TICK_HZ,
+};
+use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::pybacked::PyBackedBytes;
+use pyo3::types::{PyBytes, PyDict};
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use crate::errors::{to_py, CoreError};
+
+/// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
+#[pyfunction]
+fn encode_thesis<'py>(
+    py: Python<'py>,
+    ticks: &Bound<'py, PyAny>,
+    data: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyBytes>> {
+    let t = int_array(ticks, "ticks", 1)?;
+    let d = int_array(data, "data", 2)?;
+    let (tv, tshape) = t;
+    let (dv, dshape) = d;
+    if dshape[1] != N_DATA {
+        return Err(CoreError::new_err(format!(
+            "data must have shape (N, {N_DATA}) (the packet's nine fields); got {dshape:?}"
+        )));
+    }
+    kinetrack_core::error::check::same_len("ticks", tshape[0], "data", dshape[0]).map_err(to_py)?;
+    let ticks_u16 = tv
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            u16::try_from(v).map_err(|_| {
+                CoreError::new_err(format!("ticks[{i}] is {v}; a tick is a 16-bit count 0..65535"))
+            })
+        })
+        .collect::<PyResult<Vec<u16>>>()?;
+    let mut rows = Vec::with_capacity(dshape[0]);
+    for (i, r) in dv.chunks_exact(N_DATA).enumerate() {
+        let mut row = [0u16; N_DATA];
+        for (k, (&v, o)) in r.iter().zip(row.iter_mut()).enumerate() {
+            // Negative or huge values fail here; 8192..65535 fail in the core with the field name.
+            *o = u16::try_from(v).map_err(|_| {
+                CoreError::new_err(format!(
+                    "data[{i}, {k}] is {v}; data fields are 13-bit counts 0..8191"
+                ))
+            })?;
+        }
+        rows.push(row);
+    }
+    let bytes = thesis::encode(&ticks_u16, &rows).map_err(to_py)?;
+    Ok(PyBytes::new(py, &bytes))
+}
+
+/// Decode a whole recording: returns `(frames, stats)`.
+#[pyfunction]
+#[pyo3(signature = (data, **params))]
+fn decode_thesis<'py>(
+    py: Python<'py>,
+    data: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+    let params = parse_params(params)?;
+    let bytes = as_bytes(data)?;
+    let (frames, stats) = py
+        .detach(|| thesis::decode_with(params, &bytes))
+        .map_err(to_py)?;
+    Ok((frames_dict(py, &frames)?, stats_dict(py, &stats)?))
+}
+
+#[pyclass(module = "kinetrack._core", name = "ThesisDecoder")]
+struct PyThesisDecoder {
+    inner: thesis::ThesisDecoder,
+}
+
+#[pymethods]
+impl PyThesisDecoder {
+    /// `ThesisDecoder(**params)`: gap detector settings (`gap_factor`, `gap_warmup_intervals`).
+    #[new]
+    #[pyo3(signature = (**params))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let params = parse_params(params)?;
+        Ok(PyThesisDecoder { inner: thesis::ThesisDecoder::new(params).map_err(to_py)? })
+    }
+
+    /// Decode the frames completed by these bytes (any chunk size); returns a frames dict.
+    fn feed<'py>(&mut self, py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let bytes = as_bytes(data)?;
+        let inner = &mut self.inner;
+        let frames = py.detach(|| {
+            let mut out = Vec::with_capacity(bytes.len() / thesis::FRAME_LEN + 1);
+            inner.feed(&bytes, &mut out);
+            out
+        });
+        frames_dict(py, &frames)
+    }
+
+    /// End of stream: decide the pending bytes (leftovers count as truncated).
+    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let mut out = Vec::new();
+        self.inner.finish(&mut out);
+        frames_dict(py, &out)
+    }
+
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        stats_dict(py, &self.inner.stats())
+    }
+
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        from_json(py, &serde_json::to_string(self.inner.params()).map_err(encode_err)?)
+    }
+
+    /// The running state as a dict of plain numbers and lists (JSON-serialisable).
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        from_json(py, &serde_json::to_string(self.inner.state()).map_err(encode_err)?)
+    }
+
+    /// Restore a state from `get_state()` (possibly after a trip through JSON).
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text: String = state
+            .py()
+            .import("json")?
+            .call_method1("dumps", (state,))
+            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?
+            .extract()?;
+        let s: DecoderState = serde_json::from_str(&text)
+            .map_err(|e| CoreError::new_err(format!("state does not fit the thesis decoder: {e}")))?;
+        self.inner.set_state(s).map_err(to_py)
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.inner.stats();
+        format!(
+            "ThesisDecoder(frames={}, framing_errors={}, pending_bytes={})",
+            s.frames, s.framing_errors, s.pending_bytes
+        )
+    }
+}
+
+fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
+    let Some(kw) = params else { return Ok(DecoderParams::default()) };
+    let mut map = match serde_json::to_value(DecoderParams::default()).map_err(encode_err)? {
+        serde_json::Value::Object(m) => m,
+        _ => return Err(CoreError::new_err("parameters are not a mapping")),
+    };
+    for (key, value) in kw.iter() {
+        let key: String = key.extract()?;
+        if !map.contains_key(&key) {
+            let known: Vec<&String> = map.keys().collect();
+            return Err(CoreError::new_err(format!(
+                "unknown ThesisDecoder parameter {key:?}; known: {known:?}"
+            )));
+        }
+        let text: String = kw.py().import("json")?.call_method1("dumps", (value,))?.extract()?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
+        map.insert(key, v);
+    }
+    serde_json::from_value(serde_json::Value::Object(map))
+        .map_err(|e| CoreError::new_err(format!("bad ThesisDecoder parameter: {e}")))
+}
+
+/// bytes / bytearray directly; anything else with the buffer protocol through `bytes(obj)`.
+fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
+    if let Ok(b) = obj.extract::<PyBackedBytes>() {
+        return Ok(b);
+    }
+    if obj.is_instance_of::<pyo3::types::PyString>() {
+        return Err(CoreError::new_err("data must be bytes, not str (read the file in binary mode)"));
+    }
+    let converted = obj
+        .py()
+        .import("builtins")?
+        .getattr("bytes")?
+        .call1((obj,))
+        .map_err(|_| {
+            CoreError::new_err(format!(
+                "data must be bytes-like (bytes, bytearray, memoryview); got {}",
+                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ))
+        })?;
+    Ok(converted.extract::<PyBackedBytes>()?)
+}
+
+/// An integer array of `ndim` dimensions as int64 values with its shape; floats are refused
+/// (a tick or count is never fractional, silently truncating one would hide a bug).
+fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj,))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if kind != "i" && kind != "u" {
+        return Err(CoreError::new_err(format!(
+            "{name} must be integers (counts); got dtype {}",
+            arr.getattr("dtype")?.str()?
+        )));
+    }
+    let untyped = arr.cast_into::<numpy::PyUntypedArray>()?;
+    let shape = untyped.shape().to_vec();
+    if shape.len() != ndim {
+        return Err(CoreError::new_err(format!("{name} must be {ndim}-D; got shape {shape:?}")));
+    }
+    // uint64 beyond i64 would wrap in the cast: refuse before casting.
+    if kind == "u" && untyped.dtype().itemsize() == 8 {
+        let max: u64 = np.call_method1("max", (&untyped,)).and_then(|m| m.extract()).unwrap_or(0);
+        if max > i64::MAX as u64 {
+            return Err(CoreError::new_err(format!("{name} has a value {max} out of range")));
+        }
+    }
+    let as_i64 = np.call_method1("ascontiguousarray", (&untyped, "int64"))?;
+    let flat = as_i64.call_method0("ravel")?.cast_into::<PyArray1<i64>>()?;
+    let values = flat.readonly().as_slice()?.to_vec();
+    Ok((values, shape))
+}
+
+fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
+    let n = frames.len();
+    let mut tick = Vec::with_capacity(n);
+    let mut unwrapped = Vec::with_capacity(n);
+    let mut time_s = Vec::with_capacity(n);
+    let mut data = Vec::with_capacity(n * N_DATA);
+    let mut offset = Vec::with_capacity(n);
+    for f in frames {
+        tick.push(f.tick as i64);
+        unwrapped.push(f.tick_unwrapped);
+        time_s.push(f.tick_unwrapped as f64 / TICK_HZ);
+        data.extend_from_slice(&f.data);
+        offset.push(f.byte_offset as i64);
+    }
+    let d = PyDict::new(py);
+    d.set_item("tick", PyArray1::from_vec(py, tick))?;
+    d.set_item("tick_unwrapped", PyArray1::from_vec(py, unwrapped))?;
+    d.set_item("time_s", PyArray1::from_vec(py, time_s))?;
+    d.set_item("data", PyArray1::from_vec(py, data).reshape([n, N_DATA])?)?;
+    d.set_item("byte_offset", PyArray1::from_vec(py, offset))?;
+    Ok(d)
+}
+
+fn stats_dict<'py>(py: Python<'py>, s: &DecoderStats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    if let serde_json::Value::Object(m) = serde_json::to_value(s).map_err(encode_err)? {
+        for (k, v) in m {
+            d.set_item(k, v.as_u64().unwrap_or(0))?;
+        }
+    }
+    Ok(d)
+}
+
+fn from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+fn encode_err(e: serde_json::Error) -> PyErr {
+    CoreError::new_err(format!("cannot encode: {e}"))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(encode_thesis, m)?)?;
+    m.add_function(wrap_pyfunction!(decode_thesis, m)?)?;
+    m.add_class::<PyThesisDecoder>()?;
     Ok(())
 }

@@ -78,13 +78,13 @@ impl TickState {
 
     #[inline]
     fn interval(&mut self, step: u32, gap_factor: f64, warmup: u64, stats: &mut DecoderStats) {
-        if self.n_intervals >= warmup && self.typical_ticks > 0.0 {
-            let ratio = step as f64 / self.typical_ticks;
-            if ratio > gap_factor {
-                stats.gaps += 1;
-                // A gap of k typical intervals lost k − 1 frames; at least one by definition.
-                stats.missing_frames += (ratio.round() as u64).saturating_sub(1).max(1);
-            }
+        // Multiply, not divide, on the per-frame path; the ratio is only needed for a gap.
+        let typical = self.typical_ticks;
+        if self.n_intervals >= warmup && typical > 0.0 && step as f64 > gap_factor * typical {
+            stats.gaps += 1;
+            // A gap of k typical intervals lost k − 1 frames; at least one by definition.
+            let ratio = step as f64 / typical;
+            stats.missing_frames += (ratio.round() as u64).saturating_sub(1).max(1);
         }
         let slot = (self.n_intervals % TICK_HISTORY as u64) as usize;
         self.history[slot] = step;

@@ -1,0 +1,153 @@
+"""The thesis 22-byte packet (Nelson 2005, Table 5.1): typed wrapper of the Rust codec.
+
+Eleven big-endian u16 words: the 512 Hz tick, nine 13-bit data fields (``DATA_FIELDS``), the sync
+word 0xFFFF. Encoding, decoding, resynchronisation, tick unwrapping and loss accounting all run in
+``kinetrack._core`` (``crates/kinetrack-core/src/wire/thesis``); this module only gives the results
+types. The rules are in ``docs/wire-thesis.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+
+FRAME_LEN = 22
+SYNC = 0xFFFF
+DATA_MAX = 0x1FFF
+TICK_HZ = 512.0
+#: Data fields in packet order; column k of ``Frames.data`` is ``DATA_FIELDS[k]``.
+DATA_FIELDS = (
+    "yaw_rate",
+    "acc_z",
+    "acc_y",
+    "temp_pitch",
+    "roll_rate",
+    "temp_roll",
+    "acc_x",
+    "pitch_rate",
+    "temp_yaw",
+)
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Decoded packets, one row per frame."""
+
+    tick: npt.NDArray[np.int64]  # (N,) raw 16-bit tick as sent
+    tick_unwrapped: npt.NDArray[np.int64]  # (N,) continuous across wraps
+    time_s: npt.NDArray[np.float64]  # (N,) tick_unwrapped / 512
+    data: npt.NDArray[np.uint16]  # (N, 9) counts, columns DATA_FIELDS
+    byte_offset: npt.NDArray[np.int64]  # (N,) stream position of each frame's first byte
+
+    @classmethod
+    def from_dict(cls, d: dict[str, npt.NDArray[Any]]) -> Frames:
+        return cls(**{f.name: d[f.name] for f in fields(cls)})
+
+    @classmethod
+    def empty(cls) -> Frames:
+        return cls(
+            tick=np.zeros(0, np.int64),
+            tick_unwrapped=np.zeros(0, np.int64),
+            time_s=np.zeros(0, np.float64),
+            data=np.zeros((0, 9), np.uint16),
+            byte_offset=np.zeros(0, np.int64),
+        )
+
+    @classmethod
+    def concat(cls, parts: list[Frames]) -> Frames:
+        """Frames of consecutive feeds joined in order."""
+        if not parts:
+            return cls.empty()
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
+
+    def __len__(self) -> int:
+        return int(self.tick.shape[0])
+
+    def field(self, name: str) -> npt.NDArray[np.uint16]:
+        """One data column by name (see ``DATA_FIELDS``)."""
+        try:
+            return self.data[:, DATA_FIELDS.index(name)]
+        except ValueError:
+            raise KeyError(f"unknown data field {name!r}; known: {', '.join(DATA_FIELDS)}") from None
+
+
+@dataclass(frozen=True)
+class DecoderStats:
+    """Counters of a decode; ``bytes_in == 22 * frames + bytes_skipped + pending_bytes``."""
+
+    bytes_in: int
+    frames: int
+    framing_errors: int  # resynchronisations (runs of skipped bytes)
+    bytes_skipped: int  # bytes in no frame, truncated tail included
+    bytes_truncated: int  # bytes left at finish, too few for a frame
+    tick_wraps: int
+    gaps: int  # intervals clearly longer than typical (a frame or more lost)
+    missing_frames: int  # estimated frames lost in those gaps
+    duplicate_ticks: int
+    pending_bytes: int  # waiting for more input (0 after finish)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, int]) -> DecoderStats:
+        return cls(**{f.name: int(d[f.name]) for f in fields(cls)})
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def encode(ticks: npt.ArrayLike, data: npt.ArrayLike) -> bytes:
+    """Packets for samples: ticks (N,) 0..65535, data (N, 9) 0..8191, both integer arrays."""
+    return _core.encode_thesis(ticks, data)
+
+
+def decode(data: bytes | bytearray | memoryview, **params: Any) -> tuple[Frames, DecoderStats]:
+    """Decode a whole byte string (same code as streaming; ``params`` as for ThesisDecoder)."""
+    frames, stats = _core.decode_thesis(data, **params)
+    return Frames.from_dict(frames), DecoderStats.from_dict(stats)
+
+
+def decode_file(path: str | PathLike[str], **params: Any) -> tuple[Frames, DecoderStats]:
+    """Decode a raw capture file (the bytes exactly as received)."""
+    return decode(Path(path).read_bytes(), **params)
+
+
+class ThesisDecoder:
+    """Streaming decoder: ``feed`` chunks of any size, then ``finish``. Chunked feeding gives
+    exactly the frames and counters of one ``decode`` over the whole stream.
+
+    Parameters (keyword): ``gap_factor`` (default 1.5: an interval longer than this many typical
+    intervals is a gap), ``gap_warmup_intervals`` (default 4).
+    """
+
+    def __init__(self, **params: Any) -> None:
+        self._inner = _core.ThesisDecoder(**params)
+
+    def feed(self, data: bytes | bytearray | memoryview) -> Frames:
+        return Frames.from_dict(self._inner.feed(data))
+
+    def finish(self) -> Frames:
+        """End of stream: decide the pending bytes; what cannot make a frame is truncated."""
+        return Frames.from_dict(self._inner.finish())
+
+    def stats(self) -> DecoderStats:
+        return DecoderStats.from_dict(self._inner.stats())
+
+    def params(self) -> dict[str, Any]:
+        return self._inner.params()
+
+    def get_state(self) -> dict[str, Any]:
+        """The running state as a JSON-serialisable dict."""
+        return self._inner.get_state()
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Resume from ``get_state()``; an inconsistent state raises CoreError."""
+        self._inner.set_state(state)
+
+    def __repr__(self) -> str:
+        return repr(self._inner)
