@@ -103,17 +103,21 @@ def run(args: argparse.Namespace) -> int:
     (out / MARKER).write_text("written by kinetrack demo\n")
 
     wall_s = duration_s / args.speed
+    # The recorder opens the emulator's symlink, not the pty itself: the emulator removes the
+    # link when it closes, so a recorder that retries cannot reopen a /dev/pts/N that the
+    # system has meanwhile handed to another program.
+    link = out / "port"
     emu = subprocess.Popen(
         _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir),
-                   "--wait-reader"),
+                   "--wait-reader", "--link", str(link)),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
     rec = None
     try:
-        port = _read_port(emu, PORT_TIMEOUT_S)
+        _read_port(emu, PORT_TIMEOUT_S)
         rec = subprocess.Popen(
-            _kinetrack("record", "--port", port, "-o", str(rec_dir), "--duration", f"{wall_s + 5.0:.3f}"),
+            _kinetrack("record", "--port", str(link), "-o", str(rec_dir), "--duration", f"{wall_s + 5.0:.3f}"),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
         )
@@ -147,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
         truth=truth_dir,
         variant=args.variant,
         title=f"kinetrack demo: {args.scenario}",
+        label=f"emulated {args.scenario}, recorded",
         details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×"},
     )
     seen: set[Path] = set()

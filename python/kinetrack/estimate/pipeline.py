@@ -283,20 +283,33 @@ def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
         yield slice(start, min(n, start + chunk_rows))
 
 
+# An interval longer than this many median intervals is a gap (lost frames, a disconnect), not
+# jitter; the thesis device's own intervals vary by less than 2× (conversion time 7,868–14,972
+# cycles).
+GAP_FACTOR = 3.0
+
+
 def timing_qc(time_s: np.ndarray) -> dict[str, float]:
-    """Sample rate and its irregularity from the per-sample times (which come from the tick)."""
+    """Sample rate and its irregularity from the per-sample times (which come from the tick).
+
+    Rate and jitter are over the intervals between consecutive frames; gaps are counted apart so
+    one disconnect does not swamp the jitter."""
     time_s = np.asarray(time_s, dtype=np.float64)
     if time_s.size < 2:
         return {"samples": int(time_s.size), "duration_s": 0.0}
     dt = np.diff(time_s)
+    gap = dt > GAP_FACTOR * np.median(dt)
+    ok = dt[~gap]
     return {
         "samples": int(time_s.size),
         "duration_s": float(time_s[-1] - time_s[0]),
-        "rate_mean_hz": float((time_s.size - 1) / (time_s[-1] - time_s[0])),
-        "dt_mean_s": float(dt.mean()),
-        "dt_jitter_s": float(dt.std()),
-        "dt_min_s": float(dt.min()),
-        "dt_max_s": float(dt.max()),
+        "rate_mean_hz": float(1.0 / ok.mean()),
+        "dt_mean_s": float(ok.mean()),
+        "dt_jitter_s": float(ok.std()),
+        "dt_min_s": float(ok.min()),
+        "dt_max_s": float(ok.max()),
+        "timing_gaps": int(gap.sum()),
+        "gap_time_s": float(dt[gap].sum()),
     }
 
 

@@ -15,6 +15,13 @@ SUMMARY_FILE = "summary.html"
 FIGURES_DIR = "figures"
 
 
+def recording_label(path: Path, meta: dict) -> str:
+    """`DIR (device, start date)` — what a figure title needs to identify its data."""
+    start = str(meta.get("start_time_utc") or "")[:16].replace("T", " ")
+    parts = [p for p in (meta.get("device"), start and f"recorded {start} UTC") if p]
+    return f"{path.name} ({', '.join(parts)})" if parts else path.name
+
+
 def report_recording(
     recording: str | Path,
     out_dir: str | Path,
@@ -23,6 +30,7 @@ def report_recording(
     figure_spec: str = "all",
     title: str | None = None,
     details: dict[str, str] | None = None,
+    label: str | None = None,
 ) -> list[Path]:
     recording, out_dir = Path(recording), Path(out_dir)
     rec = open_recording(recording)
@@ -38,8 +46,9 @@ def report_recording(
         on_disk = json.loads((recording / QC_FILE).read_text())
         on_disk["inclination_error"] = errors
         (recording / QC_FILE).write_text(json.dumps(on_disk, indent=2) + "\n")
+    meta = dict(rec.meta or {})
     src = figures.Source(
-        label=f"recording {recording.name}",
+        label=label or recording_label(recording, meta),
         time_s=arrays.time_s,
         acc_m_s2=arrays.acc_m_s2,
         gyr_rad_s=arrays.gyr_rad_s,

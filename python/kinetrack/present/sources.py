@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import KinetrackError
 from ..estimate.pipeline import estimate_tracks, open_recording, process_recording, recording_arrays
 from .figures import Source
+from .report import recording_label
 from .truth import aligned_truth_quat, load_truth, truth_from_stream
 
 DEFAULT_DEVICE = "thesis-nelson2005"
@@ -30,7 +31,7 @@ def from_recording(
     if truth is not None:
         truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
     return Source(
-        label=f"recording {path.name}",
+        label=recording_label(path, dict(recording.meta or {})),
         time_s=arrays.time_s,
         acc_m_s2=arrays.acc_m_s2,
         gyr_rad_s=arrays.gyr_rad_s,

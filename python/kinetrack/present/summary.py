@@ -41,6 +41,8 @@ def qc_rows(qc: dict[str, Any]) -> list[tuple[str, str]]:
         rows.append(("sample rate, mean", f"{timing['rate_mean_hz']:.2f} Hz"))
         rows.append(("sample interval, mean ± jitter (std)", f"{1e3 * timing['dt_mean_s']:.2f} ± {1e3 * timing['dt_jitter_s']:.2f} ms"))
         rows.append(("sample interval, min – max", f"{1e3 * timing['dt_min_s']:.2f} – {1e3 * timing['dt_max_s']:.2f} ms"))
+    if "timing_gaps" in timing:
+        rows.append(("gaps in time (> 3 median intervals)", f"{timing['timing_gaps']} ({timing['gap_time_s']:.2f} s)"))
     if "rest_fraction" in qc:
         rows.append(("time at rest (filter)", f"{100 * qc['rest_fraction']:.1f} %"))
     return rows

@@ -66,6 +66,8 @@ def load_truth(path: str | Path) -> Truth:
         from ..sim import load_truth as sim_load_truth  # the simulator's own reader, if it has one
     except ImportError:
         sim_load_truth = None
+    if path.is_dir() and (path / "truth.npz").is_file():
+        path = path / "truth.npz"  # the emulator's --truth DIR layout
     if sim_load_truth is not None:
         loaded = sim_load_truth(path)
         if hasattr(loaded, "truth") and hasattr(loaded, "ticks"):
