@@ -19,6 +19,9 @@ pub struct ThesisFilter {
     params: Params,
     coef: Coefficients,
     state: State,
+    /// Last (Δt, accelerometer pole, bias IIR gain): Δt takes few distinct values (tick grid),
+    /// so this saves two `exp` per sample. A pure function of Δt, hence not part of `State`.
+    decay_cache: (f64, f64, f64),
 }
 
 impl ThesisFilter {
@@ -26,7 +29,7 @@ impl ThesisFilter {
         params.validate()?;
         let coef = Coefficients::new(&params);
         let state = initial_state(&params, &coef);
-        Ok(ThesisFilter { params, coef, state })
+        Ok(ThesisFilter { params, coef, state, decay_cache: (f64::NAN, 0.0, 0.0) })
     }
 
     pub fn params(&self) -> &Params {
@@ -245,9 +248,9 @@ impl ThesisFilter {
     /// zero velocity at rest.
     #[inline]
     fn fixed_step(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3) -> Output {
+        let (ka, iir) = self.decay(dt);
         let c = &self.coef;
         let s = &mut self.state;
-        let ka = (dt * c.ln_k_accel_per_s).exp();
         let inv_ref = 1.0 / s.acc_norm_ref_m_s2;
         let still = quat::vnorm(&quat::vsub(acc, &s.acc_lpf_m_s2)) * inv_ref;
         s.acc_lpf_m_s2 = lerp(&s.acc_lpf_m_s2, acc, ka);
@@ -261,7 +264,6 @@ impl ThesisFilter {
                 // Plain mean of the rest samples until one time constant of rest has been seen
                 // (so the first rest gives a usable bias at once), then the IIR.
                 s.bias_rest_s = (s.bias_rest_s + dt).min(c.tau_bias_s);
-                let iir = 1.0 - (dt * c.ln_k_bias_per_s).exp();
                 let alpha = if s.bias_rest_s > 0.0 { iir.max(dt / s.bias_rest_s) } else { iir };
                 s.gyr_bias_rad_s = lerp(&s.gyr_bias_rad_s, gyr, 1.0 - alpha);
             }
@@ -288,6 +290,20 @@ impl ThesisFilter {
             pos_m: s.pos_m,
             acc_earth_free_m_s2: free(&s.quat, acc, s.acc_norm_ref_m_s2),
         }
+    }
+
+    /// Per-Δt poles of the fixed variant: k(Δt) = exp(Δt · ln k per s).
+    #[inline]
+    fn decay(&mut self, dt: f64) -> (f64, f64) {
+        if dt == 0.0 {
+            return (1.0, 0.0); // first sample; also keeps k_accel = 0 (ln = −∞) from 0·∞
+        }
+        if dt != self.decay_cache.0 {
+            let ka = (dt * self.coef.ln_k_accel_per_s).exp();
+            let iir = 1.0 - (dt * self.coef.ln_k_bias_per_s).exp();
+            self.decay_cache = (dt, ka, iir);
+        }
+        (self.decay_cache.1, self.decay_cache.2)
     }
 
     /// The text's §4.2 acceleration `a = q*gq − (0,0,−1)·g₀` with the MATLAB's g = −acc/g₀
@@ -370,8 +386,10 @@ fn positive_or(v: f64, fallback: f64) -> f64 {
     }
 }
 
+/// Median |row| over at most ~4096 evenly spread rows (enough for a unit check).
 fn median_norm(rows: &[Vec3]) -> f64 {
-    let mut n: Vec<f64> = rows.iter().map(quat::vnorm).collect();
+    let stride = (rows.len() / 4096).max(1);
+    let mut n: Vec<f64> = rows.iter().step_by(stride).map(quat::vnorm).collect();
     let mid = n.len() / 2;
     let (_, m, _) = n.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     *m
