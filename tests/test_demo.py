@@ -72,3 +72,28 @@ def test_demo_refuses_to_overwrite_foreign_data(tmp_path):
     r = run_cli("demo", "-o", str(tmp_path))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert (tmp_path / "recording" / "precious.txt").read_text() == "keep me"
+
+
+def test_summary_shows_counters_errors_and_embeds_figures(tmp_path):
+    from kinetrack.present.summary import write_summary
+
+    png = tmp_path / "f.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    qc = {
+        "decoder": {"frames": 1689, "framing_errors": 3, "gaps": 2, "bytes_skipped": 44, "tick_wraps": 0},
+        "timing": {"samples": 1689, "duration_s": 56.43, "rate_mean_hz": 29.914, "dt_mean_s": 0.03343,
+                   "dt_jitter_s": 0.000632, "dt_min_s": 0.0332, "dt_max_s": 0.0371, "timing_gaps": 2,
+                   "gap_time_s": 0.4},
+        "rest_fraction": 0.5,
+    }
+    errors = {"samples": 1600, "rmse_deg": 2.4365, "max_deg": 3.2915}
+    page = write_summary(tmp_path / "s.html", "T <&>", qc, [png], errors=errors).read_text()
+    text = html.unescape(re.sub("<[^>]+>", " ", page))
+    for needle in ("frames 1,689", "framing errors 3", "gaps 2", "bytes skipped 44", "29.91 Hz",
+                   "33.43 ± 0.63 ms", "inclination RMSE 2.44°", "inclination max 3.29°", "T <&>"):
+        assert needle in " ".join(text.split()), needle
+    (data,) = re.findall(r"src='data:image/png;base64,([^']+)'", page)
+    assert base64.b64decode(data) == png.read_bytes()
+    # Without truth the page says so rather than showing numbers.
+    plain = write_summary(tmp_path / "p.html", "T", qc, [], errors=None).read_text()
+    assert "No ground truth" in plain and "RMSE" not in plain

@@ -125,6 +125,46 @@ def test_lost_frames_are_matched_to_truth_by_tick(tmp_path, rotations_stream):
     assert qc["gaps"] >= 1
 
 
+@pytest.mark.slow
+def test_process_with_truth_and_published_variant(tmp_path, rotations_stream):
+    path = tmp_path / "rec"
+    write_recording(path, rotations_stream)
+    truth_dir = tmp_path / "truth"
+    truth_dir.mkdir()
+    rotations_stream.save_truth(truth_dir / "truth.npz")
+    assert main(["process", str(path), "--truth", str(truth_dir)]) == 0
+    fixed = json.loads((path / "qc.json").read_text())
+    err = inclination_deg(pipeline.read_tracks(path).quat, np.asarray(rotations_stream.truth["quat"]))
+    assert fixed["inclination_error"]["rmse_deg"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
+    assert fixed["inclination_error"]["max_deg"] == pytest.approx(err.max(), rel=1e-6)
+    assert fixed["startup"]["used"] is True and fixed["startup"]["at_rest"] is True
+    assert main(["process", str(path), "--variant", "published"]) == 0
+    published = pipeline.read_tracks(path)
+    assert published.method["orientation"] == "thesis-published"
+    # The published variant keeps the MATLAB's own start-up (no start-up calibration given).
+    assert json.loads((path / "qc.json").read_text())["startup"] is None
+
+
+@pytest.mark.slow
+def test_start_in_motion_is_reported_not_fatal(tmp_path, rotations_stream):
+    from kinetrack.sim import scenario
+
+    # Cut the recording so it starts one second before the first rotation.
+    first = min(e["time_s"] for e in scenario("four-rotations", seed=3).events if e.get("type") == "rotation")
+    t = np.asarray(rotations_stream.time_s)
+    start = int(np.searchsorted(t - t[0], first - 1.0))
+    path = tmp_path / "late"
+    write_recording(path, rotations_stream, drop_frames=slice(0, start))
+    pipeline.process_recording(path)
+    qc = json.loads((path / "qc.json").read_text())
+    assert qc["startup"]["used"] is False and qc["startup"]["reasons"]
+
+
+def test_process_bad_truth_is_one_line(tmp_path):
+    r = run_cli("process", str(tmp_path / "nothing"), "--truth", str(tmp_path / "nothing-either"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
 def test_match_by_tick_across_a_wrap():
     ticks = (np.arange(0, 3000) * 17 + 65000) % 65536  # wraps after ~31 packets
     t = truth_mod.Truth(time_s=np.arange(3000) * 17 / 512, quat=np.tile([1.0, 0, 0, 0], (3000, 1)), tick=ticks)

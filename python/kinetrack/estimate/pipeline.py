@@ -238,12 +238,8 @@ def open_recording(path: str | Path):
 
 
 def _column(samples: Any, name: str) -> np.ndarray | None:
-    """One column from the recording's sample table (pyarrow table or dict of arrays)."""
-    if hasattr(samples, "column_names"):
-        return samples.column(name).to_numpy() if name in samples.column_names else None
-    if isinstance(samples, dict) or hasattr(samples, "keys"):
-        return np.asarray(samples[name]) if name in samples else None
-    raise FormatError(f"recording samples of unexpected type {type(samples).__name__}")
+    """One column of the recording's sample table (a pyarrow table), None if it has none."""
+    return samples.column(name).to_numpy() if name in samples.column_names else None
 
 
 def _columns3(samples: Any, fmt: str) -> np.ndarray | None:
@@ -315,7 +311,7 @@ def timing_qc(time_s: np.ndarray) -> dict[str, float]:
 
 def qc_summary(meta: dict, time_s: np.ndarray, tracks: Tracks | None = None) -> dict[str, Any]:
     """QC of one processed recording: the decoder's counters (from meta.json) and the timing."""
-    decoder = meta.get("qc") or meta.get("decoder") or {}
+    decoder = meta.get("qc") or {}
     qc: dict[str, Any] = {
         "format": QC_FORMAT,
         "version": QC_VERSION,

@@ -39,50 +39,20 @@ def truth_from_stream(stream: Any) -> Truth:
     )
 
 
-def _from_mapping(t: Any, source: str) -> Truth:
-    keys = set(t.keys()) if hasattr(t, "keys") else set()
-    if "quat" not in keys:
-        raise FormatError(f"{source}: truth has no 'quat' array")
-    time_key = next((k for k in ("time_s", "packet_time_s") if k in keys), None)
-    tick_key = next((k for k in ("ticks", "tick") if k in keys), None)
-    if time_key is None and tick_key is None:
-        raise FormatError(f"{source}: truth has neither time_s nor ticks")
-    quat = np.asarray(t["quat"], dtype=np.float64)
-    tick = np.asarray(t[tick_key]).astype(np.int64) if tick_key else None
-    if time_key:
-        time_s = np.asarray(t[time_key], dtype=np.float64)
-    else:
-        time_s = np.cumsum(np.r_[0, np.mod(np.diff(tick), TICK_MODULUS)]) / 512.0
-    labels = np.asarray(t["labels"]) if "labels" in keys else None
-    return Truth(time_s=time_s, quat=quat, tick=tick, labels=labels)
-
-
 def load_truth(path: str | Path) -> Truth:
-    """Truth written by `DeviceStream.save_truth` / `kinetrack emulate --truth DIR`."""
+    """Truth written by `DeviceStream.save_truth` / `kinetrack emulate --truth DIR` (the DIR, its
+    `truth.npz`, or a saved stem)."""
+    from ..sim import load_truth as sim_load_truth
+
     path = Path(path)
-    if not path.exists():
+    if not path.exists() and not path.with_suffix(".npz").exists():
         raise FormatError(f"{path}: no such truth file or directory")
-    try:
-        from ..sim import load_truth as sim_load_truth  # the simulator's own reader, if it has one
-    except ImportError:
-        sim_load_truth = None
     if path.is_dir() and (path / "truth.npz").is_file():
         path = path / "truth.npz"  # the emulator's --truth DIR layout
-    if sim_load_truth is not None:
-        loaded = sim_load_truth(path)
-        if hasattr(loaded, "truth") and hasattr(loaded, "ticks"):
-            return truth_from_stream(loaded)
-        mapping = loaded.truth if hasattr(loaded, "truth") else loaded
-        if hasattr(loaded, "ticks") and "ticks" not in mapping:
-            mapping = {**mapping, "ticks": loaded.ticks}
-        if hasattr(loaded, "time_s") and "time_s" not in mapping:
-            mapping = {**mapping, "time_s": loaded.time_s}
-        return _from_mapping(mapping, str(path))
-    files = sorted(path.glob("*.npz")) if path.is_dir() else [path]
-    if not files:
-        raise FormatError(f"{path}: no truth (.npz) file in this directory")
-    with np.load(files[0], allow_pickle=False) as z:
-        return _from_mapping({k: z[k] for k in z.files}, str(files[0]))
+    saved = sim_load_truth(path)
+    if "quat" not in saved.truth:
+        raise FormatError(f"{path}: the truth holds no orientation ('quat')")
+    return truth_from_stream(saved)
 
 
 def match_by_tick(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> np.ndarray:
@@ -144,14 +114,7 @@ def inclination_error_rad(quat_est: np.ndarray, quat_ref: np.ndarray) -> np.ndar
     out = np.full(quat_est.shape[0], np.nan)
     if not ok.any():
         return out
-    if hasattr(_core, "orientation_errors"):
-        out[ok] = np.asarray(_core.orientation_errors(quat_est[ok], quat_ref[ok])["inclination_rad"])
-    else:  # a core without the metrics module: the same angle, between the down vectors
-        from ..estimate.pipeline import down_in_sensor
-
-        d_est, d_ref = down_in_sensor(quat_est[ok]), down_in_sensor(quat_ref[ok])
-        cross = np.linalg.norm(np.cross(d_est, d_ref), axis=1)
-        out[ok] = np.arctan2(cross, np.sum(d_est * d_ref, axis=1))
+    out[ok] = np.asarray(_core.orientation_errors(quat_est[ok], quat_ref[ok])["inclination_rad"])
     return out
 
 
