@@ -3,11 +3,11 @@
 //! saved state restores bit for bit.
 
 use kinetrack_core::orient::thesis::{Output, Outputs, Params, State, ThesisFilter, Variant};
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, to_array2, vector};
+use crate::arrays::{rows, to_array1, vector};
 use crate::errors::{to_py, CoreError};
 
 #[pyclass(module = "kinetrack._core", name = "ThesisFilter")]
@@ -93,12 +93,12 @@ impl PyThesisFilter {
             .detach(|| self.inner.run(&t, &g, &a))
             .map_err(to_py)?;
         let d = PyDict::new(py);
-        d.set_item("quat", to_array2(py, &out.quat))?;
-        d.set_item("gyr_bias_rad_s", to_array2(py, &out.gyr_bias_rad_s))?;
+        d.set_item("quat", into_array2(py, out.quat))?;
+        d.set_item("gyr_bias_rad_s", into_array2(py, out.gyr_bias_rad_s))?;
         d.set_item("rest", PyArray1::from_vec(py, out.rest))?;
-        d.set_item("vel_m_s", to_array2(py, &out.vel_m_s))?;
-        d.set_item("pos_m", to_array2(py, &out.pos_m))?;
-        d.set_item("acc_earth_free_m_s2", to_array2(py, &out.acc_earth_free_m_s2))?;
+        d.set_item("vel_m_s", into_array2(py, out.vel_m_s))?;
+        d.set_item("pos_m", into_array2(py, out.pos_m))?;
+        d.set_item("acc_earth_free_m_s2", into_array2(py, out.acc_earth_free_m_s2))?;
         Ok(d)
     }
 
@@ -130,6 +130,16 @@ impl PyThesisFilter {
     fn __repr__(&self) -> String {
         format!("ThesisFilter(variant={:?}, samples={})", self.variant(), self.inner.state().samples)
     }
+}
+
+/// Hand rows to numpy without copying: numpy takes over the Vec's allocation.
+fn into_array2<'py, const K: usize>(py: Python<'py>, rows: Vec<[f64; K]>) -> Bound<'py, PyArray2<f64>> {
+    let mut rows = std::mem::ManuallyDrop::new(rows);
+    let (ptr, len, cap) = (rows.as_mut_ptr() as *mut f64, rows.len(), rows.capacity());
+    // SAFETY: `[f64; K]` is K contiguous f64 with f64's alignment, so the same allocation is a
+    // valid `Vec<f64>` of K·len elements and K·cap capacity (identical size and alignment).
+    let flat = unsafe { Vec::from_raw_parts(ptr, len * K, cap * K) };
+    PyArray1::from_vec(py, flat).reshape([len, K]).expect("K·len elements reshape to (len, K)")
 }
 
 fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
