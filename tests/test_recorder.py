@@ -36,7 +36,7 @@ def oracle_encode(ticks, data) -> bytes:
 
 def sent_packets(scenario: str, seed: int, duration_s: float):
     s = simulate(scenario, device=DEVICE, seed=seed)
-    t = np.asarray(s.time_s)
+    t = np.asarray(s.send_time_s)  # what the emulator paces and cuts by
     n = int(np.searchsorted(t - t[0], duration_s, side="left"))
     return np.asarray(s.ticks)[:n], np.asarray(s.data)[:n], t[:n]
 

@@ -29,11 +29,12 @@ _RECENT = 1 << 16  # clean offsets of the last bytes sent, to log what a closed 
 
 @dataclass
 class Emission:
-    """The packets to send: device ticks, nine data fields, device time of each packet."""
+    """The packets to send: device ticks, nine data fields, and the true time (s) at which the
+    device starts sending each one (the simulator's `send_time_s`)."""
 
     ticks: np.ndarray
     data: np.ndarray
-    time_s: np.ndarray
+    send_s: np.ndarray
 
     def encode(self) -> bytes:
         from .. import _core
@@ -42,7 +43,8 @@ class Emission:
 
 
 def simulate_emission(scenario: str, device: str, seed: int, duration_s: float | None):
-    """Run the simulator; returns (Emission, DeviceStream) cut to `duration_s` of device time."""
+    """Run the simulator; returns (Emission, DeviceStream), the packets sent in the first
+    `duration_s` seconds."""
     from .. import sim
     from ..errors import KinetrackError
 
@@ -56,21 +58,21 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
     if known is not None and scenario not in known:
         raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")
     stream = sim.simulate(scenario, device=device, seed=seed)
-    time_s = np.asarray(stream.time_s, dtype=np.float64)
-    n = len(time_s)
+    send_s = np.asarray(stream.send_time_s, dtype=np.float64)
+    n = len(send_s)
     if duration_s is not None:
         if duration_s <= 0:
             raise KinetrackError(f"--duration must be > 0 s, got {duration_s}")
-        n = int(np.searchsorted(time_s - time_s[0], duration_s, side="left")) if n else 0
+        n = int(np.searchsorted(send_s - send_s[0], duration_s, side="left")) if n else 0
     if n == 0:
         raise KinetrackError(f"scenario {scenario!r} produced no packets")
-    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], time_s[:n])
+    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], send_s[:n])
     return em, stream
 
 
-def schedule(time_s: np.ndarray, speed: float) -> np.ndarray:
+def schedule(send_s: np.ndarray, speed: float) -> np.ndarray:
     """Wall-clock start of each packet (s from stream start): ready, or when the line is free."""
-    ready = (time_s - time_s[0]) / speed
+    ready = (send_s - send_s[0]) / speed
     dt = FRAME_BYTES / (BYTES_PER_S * speed)
     k = np.arange(len(ready)) * dt
     return k + np.maximum.accumulate(ready - k)
@@ -87,7 +89,7 @@ class Emulator:
             raise KinetrackError(f"--speed must be > 0, got {speed}")
         self.emission = emission
         self.clean = emission.encode()
-        if len(self.clean) != FRAME_BYTES * len(emission.time_s):
+        if len(self.clean) != FRAME_BYTES * len(emission.send_s):
             raise RuntimeError("encoder returned an unexpected length")
         self.speed = speed
         self.faults = faults
@@ -149,8 +151,8 @@ class Emulator:
     def run(self, stop: threading.Event | None = None) -> FaultLog:
         stop = stop or threading.Event()
         em = self.emission
-        rel = em.time_s - em.time_s[0]
-        start = schedule(em.time_s, self.speed)
+        rel = em.send_s - em.send_s[0]
+        start = schedule(em.send_s, self.speed)
         cuts = list(self.faults.disconnects)
         self._open()
         try:

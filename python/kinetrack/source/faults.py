@@ -100,6 +100,11 @@ class FaultLog:
     events: list[dict] = field(default_factory=list)
 
     def add(self, kind: str, **fields) -> None:
+        last = self.events[-1] if self.events else None
+        if (kind == "overrun" and last is not None and last["kind"] == "overrun"
+                and last["offset"] + last["length"] == fields["offset"]):
+            last["length"] += fields["length"]  # one stall, one event
+            return
         self.events.append({"kind": kind, **fields})
 
     def counts(self) -> dict[str, int]:

@@ -73,6 +73,10 @@ class ReconnectingPort:
     def __init__(self, url: str, on_event: Event | None = None, baudrate: int = BAUD,
                  retry_s: float = RETRY_S):
         self.url = url
+        # A pty never comes back under its number, but the kernel reuses the number for the
+        # next pty opened, often by someone else: reopening /dev/pts/N would read a stranger's
+        # stream. Only a symlink (the emulator's --link) or a real device path is reopened.
+        self.reopenable = not (url.startswith("/dev/pts/") and not os.path.islink(url))
         self.baudrate = baudrate
         self.retry_s = retry_s
         self.on_event = on_event or (lambda kind, **f: None)
@@ -117,9 +121,12 @@ class ReconnectingPort:
         self._port = None
         self._down_since = time.monotonic()
         self.disconnects += 1
-        self.on_event("disconnect", port=self.url, error=_describe(exc))
+        self.on_event("disconnect", port=self.url, error=_describe(exc), will_reopen=self.reopenable)
 
     def _try_reopen(self) -> None:
+        if not self.reopenable:
+            time.sleep(READ_TIMEOUT_S)
+            return
         now = time.monotonic()
         if now < self._next_try:
             time.sleep(min(self._next_try - now, READ_TIMEOUT_S))
