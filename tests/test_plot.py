@@ -281,3 +281,25 @@ def test_plot_not_a_recording(tmp_path):
     r = run_cli("plot", str(tmp_path / "junk"), "-o", str(tmp_path / "out"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "not a kinetrack recording" in r.stderr
+
+
+@pytest.mark.slow
+def test_plot_a_recording_with_and_without_truth(tmp_path, capsys):
+    from test_process import write_recording
+
+    from kinetrack.sim import simulate
+
+    stream = simulate("four-rotations", device="thesis-nelson2005", seed=1)
+    rec = tmp_path / "rec"
+    write_recording(rec, stream)
+    assert main(["plot", str(rec), "-o", str(tmp_path / "a")]) == 0
+    names = sorted(p.rsplit("/", 1)[-1] for p in capsys.readouterr().out.split())
+    assert names == ["fig6-1-raw-traces.png", "fig6-2-orientation-arrows.png", "fig6-3-down-vector.png"]
+    assert not (rec / "tracks.parquet").exists()  # plotting does not write into the recording
+    (tmp_path / "truth").mkdir()
+    stream.save_truth(tmp_path / "truth" / "truth.npz")
+    assert main(["plot", str(rec), "--truth", str(tmp_path / "truth"), "--figure", "error", "-o", str(tmp_path / "b")]) == 0
+    (path,) = capsys.readouterr().out.split()
+    assert path.endswith("orientation-error.png") and png_size(__import__("pathlib").Path(path))[0] > 500
+    r = run_cli("plot", str(rec), "--figure", "error", "-o", str(tmp_path / "c"))
+    assert r.returncode == 2 and "needs ground truth" in r.stderr and len(r.stderr.strip().splitlines()) == 1
