@@ -163,7 +163,8 @@ fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
         .map_err(|e| CoreError::new_err(format!("bad ThesisDecoder parameter: {e}")))
 }
 
-/// bytes / bytearray directly; anything else with the buffer protocol through `bytes(obj)`.
+/// bytes / bytearray directly; anything else with the buffer protocol through `memoryview`
+/// (not `bytes(obj)`, which turns an int n into n zero bytes).
 fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
     if let Ok(b) = obj.extract::<PyBackedBytes>() {
         return Ok(b);
@@ -174,8 +175,9 @@ fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
     let converted = obj
         .py()
         .import("builtins")?
-        .getattr("bytes")?
+        .getattr("memoryview")?
         .call1((obj,))
+        .and_then(|view| view.call_method0("tobytes"))
         .map_err(|_| {
             CoreError::new_err(format!(
                 "data must be bytes-like (bytes, bytearray, memoryview); got {}",
