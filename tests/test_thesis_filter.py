@@ -216,6 +216,25 @@ def test_fixed_zeroes_velocity_at_rest():
     assert out.pos_m[-1, 0] > 1.0
 
 
+def test_fixed_rest_survives_a_scale_error_and_a_high_rate():
+    rng = np.random.default_rng(5)
+    # 1.5 % accelerometer scale error at 30 Hz: above the printed 1.01 g bound.
+    n = 600
+    acc = np.tile([0.0, 0.0, 1.015 * 9.81], (n, 1)) + rng.normal(0.0, 0.005, (n, 3))
+    gyr = np.zeros((n, 3))
+    assert not _core.ThesisFilter("published", startup_samples=100).run(ticks(n), gyr, acc)["rest"].any()
+    assert _core.ThesisFilter("fixed").run(ticks(n), gyr, acc)["rest"][60:].all()
+    # 286 Hz (BROAD's rate) with noise whose sample-to-sample change exceeds 0.01 g.
+    n = 3000
+    t = np.arange(n) / 285.7
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1)) + rng.normal(0.0, 0.06, (n, 3))
+    gyr = rng.normal(0.0, 0.005, (n, 3))
+    assert np.median(np.linalg.norm(np.diff(acc, axis=0), axis=1)) / 9.81 > 0.01
+    assert not _core.ThesisFilter("published", startup_samples=100).run(t, gyr, acc)["rest"].any()
+    fixed = _core.ThesisFilter("fixed").run(t, gyr, acc)["rest"]
+    assert fixed[400:].all()  # 1 s hold (30 samples at the 30 Hz reference) = 286 samples
+
+
 # --- state: resume = continuous ---------------------------------------------------------------
 
 
