@@ -35,7 +35,7 @@ def _kinetrack(*args: str) -> list[str]:
     return [sys.executable, "-m", "kinetrack", *args]
 
 
-def _read_port(proc: subprocess.Popen, timeout_s: float) -> str:
+def _read_port(proc: subprocess.Popen, timeout_s: float, log: Path) -> str:
     """The emulator's first stdout line is its pty path."""
     from ..errors import DeviceError
 
@@ -49,18 +49,21 @@ def _read_port(proc: subprocess.Popen, timeout_s: float) -> str:
             raise DeviceError(f"the emulator printed no port within {timeout_s:.0f} s")
         chunk = os.read(proc.stdout.fileno(), 1)
         if not chunk:
-            raise DeviceError(f"the emulator exited before printing its port: {_tail(proc)}")
+            raise DeviceError(f"the emulator exited before printing its port: {_tail(proc, log)}")
         line += chunk
     return line.decode().strip()
 
 
-def _tail(proc: subprocess.Popen) -> str:
+def _tail(proc: subprocess.Popen, log: Path) -> str:
+    """The last line a subprocess wrote to its log (its error message), or its exit code."""
     try:
         proc.wait(timeout=5)
     except subprocess.TimeoutExpired:
         return "(still running)"
-    err = proc.stderr.read().decode(errors="replace").strip().splitlines() if proc.stderr else []
-    return err[-1] if err else f"exit code {proc.returncode}"
+    # The recorder's status line is rewritten with carriage returns; take the last real line.
+    text = log.read_text(errors="replace") if log.exists() else ""
+    lines = [ln.strip() for ln in text.replace("\r", "\n").splitlines() if ln.strip()]
+    return lines[-1] if lines else f"exit code {proc.returncode}"
 
 
 def _stop(proc: subprocess.Popen, grace_s: float) -> None:
@@ -107,43 +110,52 @@ def run(args: argparse.Namespace) -> int:
     # link when it closes, so a recorder that retries cannot reopen a /dev/pts/N that the
     # system has meanwhile handed to another program.
     link = out / "port"
+    # Their messages and the recorder's status line go to log files: a pipe nobody drains
+    # would fill up and block them.
+    logs = {"emulate": out / "emulate.log", "record": out / "record.log"}
+    emu_log = open(logs["emulate"], "wb")
+    rec_log = open(logs["record"], "wb")
     emu = subprocess.Popen(
         _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir),
                    "--wait-reader", "--link", str(link)),
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=emu_log,
     )
     rec = None
     try:
-        _read_port(emu, PORT_TIMEOUT_S)
+        _read_port(emu, PORT_TIMEOUT_S, logs["emulate"])
         rec = subprocess.Popen(
             _kinetrack("record", "--port", str(link), "-o", str(rec_dir), "--duration", f"{wall_s + 5.0:.3f}"),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stdout=rec_log,
+            stderr=subprocess.STDOUT,
         )
-        try:
-            emu.wait(timeout=wall_s * 3 + 30.0)
-        except subprocess.TimeoutExpired:
-            raise DeviceError(f"the emulator did not finish {duration_s:.1f} s of {args.scenario} in time") from None
+        deadline = time.monotonic() + wall_s * 3 + 30.0
+        while emu.poll() is None:
+            if rec.poll() is not None:  # the recorder gave up early: say why, do not wait
+                raise DeviceError(f"the recorder stopped before the emulator finished: {_tail(rec, logs['record'])}")
+            if time.monotonic() > deadline:
+                raise DeviceError(f"the emulator did not finish {duration_s:.1f} s of {args.scenario} in time")
+            time.sleep(0.1)
         if emu.returncode != 0:
-            raise DeviceError(f"the emulator failed: {_tail(emu)}")
+            raise DeviceError(f"the emulator failed: {_tail(emu, logs['emulate'])}")
         # Let the recorder drain what the pty still holds, then ask it to finalise.
         try:
             rec.wait(timeout=1.0)
         except subprocess.TimeoutExpired:
             _stop(rec, grace_s=20.0)
-        rec_out, rec_err = rec.communicate()
         if rec.returncode not in (0, -signal.SIGTERM, 128 + signal.SIGTERM, 130):
-            last = rec_err.decode(errors="replace").strip().splitlines()
-            raise DeviceError(f"the recorder failed: {last[-1] if last else rec.returncode}")
+            raise DeviceError(f"the recorder failed: {_tail(rec, logs['record'])}")
     finally:
         for proc in (rec, emu):
             if proc is not None:
                 _stop(proc, grace_s=5.0)
+        emu_log.close()
+        rec_log.close()
     if not (rec_dir / "meta.json").exists():
         raise DeviceError(f"the recorder wrote no recording in {rec_dir}")
 
-    written = sorted(p for p in rec_dir.iterdir() if p.is_file())
+    written = [logs["emulate"], logs["record"]]
+    written += sorted(p for p in rec_dir.iterdir() if p.is_file())
     written += sorted(p for p in truth_dir.rglob("*") if p.is_file())
     written += report_recording(
         rec_dir,
