@@ -199,7 +199,6 @@ def test_plot_scenario_all_figures(tmp_path, capsys):
         assert w > 500 and h > 300
 
 
-@pytest.mark.slow
 def test_scenario_down_vector_equals_the_filter_output(tmp_path):
     """The figure's data is the thesis filter's own output, rotated by the core."""
     from kinetrack import _core
@@ -229,7 +228,6 @@ def test_scenario_down_vector_equals_the_filter_output(tmp_path):
         assert src.time_s[sample[0]] < e["time_s"] < src.time_s[sample[-1]]
 
 
-@pytest.mark.slow
 def test_walking_raw_traces_gravity_removed(tmp_path):
     from kinetrack.present import sources
 

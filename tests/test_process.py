@@ -70,7 +70,6 @@ def rotations_recording(tmp_path_factory, rotations_stream):
     return path
 
 
-@pytest.mark.slow
 def test_process_gives_inclination_close_to_truth(rotations_recording, rotations_stream, capsys):
     assert main(["process", str(rotations_recording)]) == 0
     printed = capsys.readouterr().out.split()
@@ -92,14 +91,12 @@ def test_process_gives_inclination_close_to_truth(rotations_recording, rotations
     assert qc["timing"]["dt_jitter_s"] == pytest.approx(dt.std(), rel=1e-9)
 
 
-@pytest.mark.slow
 def test_down_vector_is_earth_down_in_the_sensor_frame(rotations_recording):
     tracks = pipeline.process_recording(rotations_recording, write=False)
     oracle = rot_matrix(tracks.quat).transpose(0, 2, 1) @ np.array([0.0, 0.0, -1.0])
     np.testing.assert_allclose(tracks.down_sensor, oracle, atol=1e-12)
 
 
-@pytest.mark.slow
 def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
     whole = pipeline.process_recording(rotations_recording, write=False, chunk_rows=10**9)
     chunked = pipeline.process_recording(rotations_recording, write=True, chunk_rows=97)
@@ -112,7 +109,6 @@ def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
     assert pq.ParquetFile(rotations_recording / "tracks.parquet").num_row_groups > 1
 
 
-@pytest.mark.slow
 def test_lost_frames_are_matched_to_truth_by_tick(tmp_path, rotations_stream):
     path = tmp_path / "lossy"
     keep = write_recording(path, rotations_stream, drop_frames=slice(300, 340))
@@ -125,7 +121,6 @@ def test_lost_frames_are_matched_to_truth_by_tick(tmp_path, rotations_stream):
     assert qc["gaps"] >= 1
 
 
-@pytest.mark.slow
 def test_process_with_truth_and_published_variant(tmp_path, rotations_stream):
     path = tmp_path / "rec"
     write_recording(path, rotations_stream)
@@ -145,7 +140,6 @@ def test_process_with_truth_and_published_variant(tmp_path, rotations_stream):
     assert json.loads((path / "qc.json").read_text())["startup"] is None
 
 
-@pytest.mark.slow
 def test_start_in_motion_is_reported_not_fatal(tmp_path, rotations_stream):
     from kinetrack.sim import scenario
 
