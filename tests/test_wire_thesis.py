@@ -280,6 +280,57 @@ def test_any_chunking_equals_batch(stream, ops, sizes):
     assert dec.stats() == batch_stats
 
 
+def reference_decode(b: bytes) -> tuple[list[int], dict[str, int]]:
+    """Test oracle: the documented rule (docs/wire-thesis.md) restated over the whole buffer,
+    with no streaming, locking or chunk bridging. Returns frame offsets and framing counters."""
+    n = len(b)
+    padded = b"\xff\xff" + b  # the start of the stream counts as a sync
+
+    def well_formed(p: int) -> bool:
+        return (
+            p + 22 <= n
+            and b[p + 20] == 0xFF
+            and b[p + 21] == 0xFF
+            and all(b[p + 2 + 2 * k] <= 0x1F for k in range(9))
+        )
+
+    offsets, runs, p, skipping = [], 0, 0, False
+    while p + 22 <= n:
+        sync_before = padded[p] == 0xFF and padded[p + 1] == 0xFF
+        if well_formed(p) and (sync_before or well_formed(p + 22)):
+            offsets.append(p)
+            p += 22
+            skipping = False
+        else:
+            runs += not skipping
+            skipping = True
+            p += 1
+    counters = {
+        "framing_errors": runs,
+        "bytes_skipped": n - 22 * len(offsets),
+        "bytes_truncated": n - p,
+    }
+    return offsets, counters
+
+
+@settings(max_examples=150, deadline=None)
+@given(clean_streams(), edits)
+def test_decoder_follows_the_documented_rule(stream, ops):
+    b, _ = corrupt(wire.encode(*stream), ops)
+    offsets, counters = reference_decode(b)
+    frames, stats = wire.decode(b)
+    assert frames.byte_offset.tolist() == offsets
+    assert {k: getattr(stats, k) for k in counters} == counters
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_golden_vectors_follow_the_documented_rule(name):
+    offsets, counters = reference_decode(read_hex(VECTORS / f"{name}.hex"))
+    doc = expected(name)
+    assert offsets == [f["byte_offset"] for f in doc["frames"]]
+    assert counters == {k: doc["stats"][k] for k in counters}
+
+
 # ---- benchmark helper (no timing assertions) ---------------------------------------------
 
 def test_python_comparison_decoder_agrees_on_a_clean_stream():
