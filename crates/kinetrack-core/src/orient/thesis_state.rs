@@ -69,9 +69,8 @@ impl State {
                 self.acc_norm_ref_m_s2
             )));
         }
-        if !(self.bias_rest_s.is_finite() && self.bias_rest_s >= 0.0)
-            || !(self.rest.still_s.is_finite() && self.rest.still_s >= 0.0)
-        {
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        if !(non_negative(self.bias_rest_s) && non_negative(self.rest.still_s)) {
             return Err(Error::state("state rest times must be finite and non-negative"));
         }
         if let Some(t) = self.time_prev_s {
