@@ -196,6 +196,44 @@ fn corrupted_marks(origin: &[Option<usize>]) -> Vec<bool> {
     bad
 }
 
+/// Test oracle: the documented rule restated over the whole buffer (no streaming, locking or
+/// bridging): frame offsets, framing errors, skipped and truncated bytes.
+fn reference_decode(b: &[u8]) -> (Vec<u64>, [u64; 3]) {
+    let n = b.len();
+    let well_formed = |p: usize| {
+        p + 22 <= n && b[p + 20] == 0xFF && b[p + 21] == 0xFF && (0..9).all(|k| b[p + 2 + 2 * k] <= 0x1F)
+    };
+    let byte_before = |i: isize| if i < 0 { 0xFF } else { b[i as usize] };
+    let (mut offsets, mut runs, mut p, mut skipping) = (Vec::new(), 0u64, 0usize, false);
+    while p + 22 <= n {
+        let sync_before = byte_before(p as isize - 2) == 0xFF && byte_before(p as isize - 1) == 0xFF;
+        if well_formed(p) && (sync_before || well_formed(p + 22)) {
+            offsets.push(p as u64);
+            p += 22;
+            skipping = false;
+        } else {
+            runs += !skipping as u64;
+            skipping = true;
+            p += 1;
+        }
+    }
+    let skipped = (n - 22 * offsets.len()) as u64;
+    (offsets, [runs, skipped, (n - p) as u64])
+}
+
+#[test]
+fn golden_vectors_follow_the_documented_rule() {
+    for (name, bytes, doc) in vectors() {
+        let (offsets, counters) = reference_decode(&bytes);
+        let exp: Vec<u64> = expected_frames(&doc).iter().map(|f| f.byte_offset).collect();
+        assert_eq!(offsets, exp, "{name}");
+        let s = &doc["stats"];
+        let keys = ["framing_errors", "bytes_skipped", "bytes_truncated"];
+        let exp_counters: Vec<u64> = keys.iter().map(|k| s[k].as_u64().unwrap()).collect();
+        assert_eq!(counters.to_vec(), exp_counters, "{name}");
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
 
@@ -260,6 +298,18 @@ proptest! {
             let f = f.unwrap();
             prop_assert_eq!((f.tick, f.data), (ticks[k], data[k]));
         }
+    }
+
+    #[test]
+    fn decoder_follows_the_documented_rule(
+        (ticks, data) in clean_stream(),
+        edits in proptest::collection::vec(edit(), 1..5),
+    ) {
+        let (bytes, _) = corrupt(&encode(&ticks, &data).unwrap(), &edits);
+        let (frames, s) = decode(&bytes);
+        let (offsets, counters) = reference_decode(&bytes);
+        prop_assert_eq!(frames.iter().map(|f| f.byte_offset).collect::<Vec<_>>(), offsets);
+        prop_assert_eq!([s.framing_errors, s.bytes_skipped, s.bytes_truncated], counters);
     }
 
     #[test]
