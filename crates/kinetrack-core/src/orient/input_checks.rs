@@ -5,13 +5,33 @@ use crate::error::{check, Error, Result};
 use crate::quat::Vec3;
 
 /// Checks one batch call; `time_s` may be empty when per-sample steps are passed instead.
+/// One fused pass finds whether anything is wrong (the checks' separate passes were a third
+/// of a filter's batch time); only then do the shared `check` helpers name the problem.
 pub fn batch(time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<()> {
     check::same_len("gyr_rad_s", gyr_rad_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
-    check::finite3("gyr_rad_s", gyr_rad_s)?;
-    check::finite3("acc_m_s2", acc_m_s2)?;
-    check::increasing_time(time_s)?;
-    check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
+    const GYR_LIMIT_RAD_S: f64 = 60.0; // as check::gyro_units_rad_s
+    let mut ok = true;
+    let mut t_prev = f64::NEG_INFINITY;
+    for k in 0..time_s.len() {
+        let (g, a, t) = (&gyr_rad_s[k], &acc_m_s2[k], time_s[k]);
+        let good = g[0].abs() <= GYR_LIMIT_RAD_S
+            && g[1].abs() <= GYR_LIMIT_RAD_S
+            && g[2].abs() <= GYR_LIMIT_RAD_S
+            && (a[0] + a[1] + a[2]).is_finite()
+            && t.is_finite()
+            && t > t_prev;
+        ok &= good;
+        t_prev = t;
+    }
+    if !ok {
+        check::finite3("gyr_rad_s", gyr_rad_s)?;
+        check::finite3("acc_m_s2", acc_m_s2)?;
+        check::increasing_time(time_s)?;
+        check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
+        // Unreachable in practice: e.g. +inf and −inf summing to NaN is caught by finite3.
+        return Err(Error::value("gyr_rad_s, acc_m_s2 or time_s has an invalid value"));
+    }
     acc_units_m_s2(acc_m_s2)
 }
 

@@ -45,6 +45,9 @@ pub struct Params {
     /// Correlation time of that velocity, s: the pseudo-measurement's information rate is
     /// one velocity_bound² per correlation time.
     pub velocity_time_s: f64,
+    /// Leak time constant of the velocity state, s (0: no leak). With a leak the state is a
+    /// high-passed velocity, so a sustained walk at constant speed is not read as tilt.
+    pub velocity_leak_s: f64,
     /// Velocity noise at detected rest (zero-velocity update), m/s.
     pub rest_velocity_m_s: f64,
     /// Gyro noise used for the zero-rate measurement at rest, rad/s/√Hz.
@@ -68,15 +71,16 @@ impl Default for Params {
         Params {
             gyr_noise_rad_s_sqrt_hz: 0.003,
             bias_walk_rad_s_sqrt_s: 2e-5,
-            gyr_scale_error: 0.005,
+            gyr_scale_error: 0.01,
             bias_init_rad_s: 1.0_f64.to_radians(),
             tilt_init_rad: 5.0_f64.to_radians(),
             acc_noise_m_s2_sqrt_hz: 0.05,
             velocity_bound_m_s: 0.5,
             velocity_time_s: 1.0,
+            velocity_leak_s: 0.0,
             rest_velocity_m_s: 0.02,
             rest_gyr_noise_rad_s_sqrt_hz: 0.003,
-            kf_period_s: 0.04,
+            kf_period_s: 0.1,
             acc_range_m_s2: f64::MAX,
             gyr_range_rad_s: f64::MAX,
             latency_s: 0.0,
@@ -122,6 +126,9 @@ impl Coefficients {
         }
         if !(p.latency_s >= 0.0) || !p.latency_s.is_finite() {
             return Err(Error::value(format!("parameter latency_s must be finite and >= 0; got {}", p.latency_s)));
+        }
+        if !(p.velocity_leak_s >= 0.0) {
+            return Err(Error::value(format!("velocity_leak_s must be >= 0; got {}", p.velocity_leak_s)));
         }
         if !(p.bias_walk_rad_s_sqrt_s >= 0.0) || !(p.gyr_scale_error >= 0.0) || !(p.rest.min_duration_s >= 0.0) {
             return Err(Error::value("bias_walk_rad_s_sqrt_s and rest.min_duration_s must be >= 0"));
@@ -170,6 +177,8 @@ pub struct State {
     pub last_time_s: Option<f64>,
     /// Latest bias-corrected rate (for the latency advance of the output).
     pub rate_rad_s: Vec3,
+    /// √(P_xx + P_yy) after the latest Kalman step, rad.
+    pub inclination_std_rad: f64,
 }
 
 /// One Kalman step as the smoother needs it: predicted and filtered nominal state and
@@ -233,6 +242,7 @@ impl KinetrackFilter {
         for i in 6..9 {
             cov[i][i] = p.velocity_bound_m_s.powi(2);
         }
+        let std0 = (cov[0][0] + cov[1][1]).sqrt();
         State {
             quat: quat::IDENTITY,
             gyr_bias_rad_s: [0.0; 3],
@@ -244,6 +254,7 @@ impl KinetrackFilter {
             initialised: false,
             last_time_s: None,
             rate_rad_s: [0.0; 3],
+            inclination_std_rad: std0,
         }
     }
 
@@ -280,9 +291,10 @@ impl KinetrackFilter {
     pub fn at_rest(&self) -> bool {
         self.state.at_rest
     }
-    /// Standard deviation of the tilt error (both horizontal axes combined), rad.
+    /// Standard deviation of the tilt error (both horizontal axes combined), rad, as of the
+    /// latest Kalman step.
     pub fn inclination_std_rad(&self) -> f64 {
-        (self.state.cov[0][0] + self.state.cov[1][1]).max(0.0).sqrt()
+        self.state.inclination_std_rad
     }
 
     /// One sample: `dt_s` is the time since the previous sample (ignored for the first).
@@ -354,8 +366,10 @@ impl KinetrackFilter {
         s.block.angle_rad += th2.sqrt();
         let dq = [1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]];
         let q = quat::mul(&s.quat, &dq);
-        let inv = 1.0 / quat::norm(&q);
-        s.quat = [q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv];
+        // One Newton step of 1/√|q|² (no sqrt, no division): |q|² stays within ~θ⁴ of 1, so
+        // this keeps the output unit to rounding; the Kalman step normalises exactly.
+        let nk = 1.5 - 0.5 * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        s.quat = [q[0] * nk, q[1] * nk, q[2] * nk, q[3] * nk];
 
         let f = quat::rotate(&s.quat, acc);
         let b = &mut s.block;
@@ -393,6 +407,7 @@ impl KinetrackFilter {
         let s = &mut self.state;
         let b = s.block;
         let t = b.duration_s;
+        let p_leak = self.params.velocity_leak_s;
 
         // Transition over the block: δθ' = δθ − J δb;  δv' = δv − [F]× δθ + ½ [F]× J δb.
         let r0 = km::rot_matrix(&b.quat_start);
@@ -416,7 +431,19 @@ impl KinetrackFilter {
                 phi[6 + a][3 + e] = 0.5 * sum;
             }
         }
-        let mut pp = km::mul_t(&km::mul(&phi, &s.cov), &phi);
+        if p_leak > 0.0 {
+            let decay = (-t / p_leak).exp();
+            for row in phi.iter_mut().skip(6) {
+                for x in row.iter_mut() {
+                    *x *= decay;
+                }
+            }
+            for i in 0..3 {
+                s.velocity_m_s[i] *= decay;
+            }
+        }
+        // Φ P Φᵀ = Φ (Φ P)ᵀ for symmetric P: both products skip Φ's many zeros.
+        let mut pp = km::mul(&phi, &km::transpose(&km::mul(&phi, &s.cov)));
         // Gyro noise enters the orientation error in the earth frame; isotropic, so no rotation.
         let qg = c.q_gyr * t + b.sat_gyr_var + (self.params.gyr_scale_error * b.angle_rad).powi(2);
         let qa = c.q_acc * t + b.sat_acc_var;
@@ -456,6 +483,7 @@ impl KinetrackFilter {
             s.gyr_bias_rad_s[i] += dx[3 + i];
             s.velocity_m_s[i] += dx[6 + i];
         }
+        s.inclination_std_rad = (pf[0][0] + pf[1][1]).max(0.0).sqrt();
         s.cov = pf;
         if let Some(rec) = record {
             rec.push(StepRecord {
