@@ -17,6 +17,12 @@ def quat_rotate(quat: npt.ArrayLike, vec: npt.ArrayLike) -> npt.NDArray[np.float
 def quat_from_gravity(acc: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 
 # --- wire.rs ---
+THESIS_FRAME_LEN: int
+THESIS_SYNC: int
+THESIS_DATA_MAX: int
+THESIS_TICK_HZ: float
+THESIS_DATA_FIELDS: tuple[str, ...]
+
 def encode_thesis(ticks: npt.ArrayLike, data: npt.ArrayLike) -> bytes: ...
 def decode_thesis(
     data: bytes | bytearray | memoryview, **params: Any

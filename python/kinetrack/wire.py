@@ -18,25 +18,15 @@ import numpy.typing as npt
 
 from . import _core
 
-FRAME_LEN = 22
-SYNC = 0xFFFF
-DATA_MAX = 0x1FFF
-TICK_HZ = 512.0
-#: Data fields in packet order; column k of ``Frames.data`` is ``DATA_FIELDS[k]``.
-DATA_FIELDS = (
-    "yaw_rate",
-    "acc_z",
-    "acc_y",
-    "temp_pitch",
-    "roll_rate",
-    "temp_roll",
-    "acc_x",
-    "pitch_rate",
-    "temp_yaw",
-)
+FRAME_LEN: int = _core.THESIS_FRAME_LEN  # 22 bytes
+SYNC: int = _core.THESIS_SYNC  # 0xFFFF
+DATA_MAX: int = _core.THESIS_DATA_MAX  # 0x1FFF, 13-bit fields
+TICK_HZ: float = _core.THESIS_TICK_HZ  # 512 Hz
+#: Data fields in packet order (Table 5.1); column k of ``Frames.data`` is ``DATA_FIELDS[k]``.
+DATA_FIELDS: tuple[str, ...] = _core.THESIS_DATA_FIELDS
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare fields with numpy, not ==
 class Frames:
     """Decoded packets, one row per frame."""
 

@@ -259,6 +259,11 @@ fn encode_err(e: serde_json::Error) -> PyErr {
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("THESIS_FRAME_LEN", thesis::FRAME_LEN)?;
+    m.add("THESIS_SYNC", thesis::SYNC)?;
+    m.add("THESIS_DATA_MAX", thesis::DATA_MAX)?;
+    m.add("THESIS_TICK_HZ", TICK_HZ)?;
+    m.add("THESIS_DATA_FIELDS", pyo3::types::PyTuple::new(m.py(), thesis::DATA_FIELDS)?)?;
     m.add_function(wrap_pyfunction!(encode_thesis, m)?)?;
     m.add_function(wrap_pyfunction!(decode_thesis, m)?)?;
     m.add_class::<PyThesisDecoder>()?;
