@@ -109,6 +109,20 @@ def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
     assert pq.ParquetFile(rotations_recording / "tracks.parquet").num_row_groups > 1
 
 
+def test_kinetrack_orientation_chunked_and_named(rotations_recording, rotations_stream):
+    whole = pipeline.process_recording(rotations_recording, write=False, orientation="kinetrack")
+    chunked = pipeline.process_recording(rotations_recording, write=False, orientation="kinetrack", chunk_rows=101)
+    for name in ("quat", "gyr_bias_rad_s", "rest", "vel_m_s", "pos_m"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name), err_msg=name)
+    assert whole.method["orientation"] == "kinetrack" and whole.method["position"] == "thesis-fixed"
+    thesis = pipeline.process_recording(rotations_recording, write=False)
+    # Position is the thesis filter's either way; orientation is the other filter's own.
+    np.testing.assert_array_equal(whole.pos_m, thesis.pos_m)
+    assert not np.array_equal(whole.quat, thesis.quat)
+    err = inclination_deg(whole.quat, np.asarray(rotations_stream.truth["quat"]))
+    assert np.sqrt(np.mean(err**2)) < 5.0
+
+
 def test_lost_frames_are_matched_to_truth_by_tick(tmp_path, rotations_stream):
     path = tmp_path / "lossy"
     keep = write_recording(path, rotations_stream, drop_frames=slice(300, 340))
@@ -195,6 +209,8 @@ def test_choose_method_names_the_filter():
     assert pipeline.choose_method("foot", "published")["orientation"] == "thesis-published"
     with pytest.raises(ValueError, match="unknown thesis-filter variant"):
         pipeline.choose_method(None, "nonsense")
+    with pytest.raises(ValueError, match="unknown orientation filter"):
+        pipeline.choose_method(None, "fixed", "vqf")
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

@@ -28,6 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"simulated scenario (default {DEFAULT_SCENARIO})")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED, help=f"emulator speed-up (default {DEFAULT_SPEED:g}×)")
     p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
+                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+                   "position always comes from the thesis filter")
     p.set_defaults(func=run)
 
 
@@ -162,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
         out,
         truth=truth_dir,
         variant=args.variant,
+        orientation=args.orientation,
         title=f"kinetrack demo: {args.scenario}",
         label=f"emulated {args.scenario}, recorded",
         details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×"},

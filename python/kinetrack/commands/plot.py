@@ -15,6 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
     p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
     p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
+                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+                   "position always comes from the thesis filter")
     p.add_argument("--profile", default=None, help="re-calibrate a recording's raw counts with this profile")
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory for the PNGs")
     p.set_defaults(func=run)
@@ -29,9 +32,13 @@ def run(args: argparse.Namespace) -> int:
     # Reject a bad figure name before the (slower) simulation or processing.
     figures.figure_names(args.figure, has_truth=True)
     if args.scenario is not None:
-        src = sources.from_scenario(args.scenario, device=args.device, seed=args.seed, variant=args.variant)
+        src = sources.from_scenario(
+            args.scenario, device=args.device, seed=args.seed, variant=args.variant, orientation=args.orientation
+        )
     else:
-        src = sources.from_recording(args.recording, variant=args.variant, profile=args.profile, truth=args.truth)
+        src = sources.from_recording(
+            args.recording, variant=args.variant, profile=args.profile, truth=args.truth, orientation=args.orientation
+        )
     for plotted in figures.make_figures(src, args.figure, args.out):
         print(plotted.path)
     return 0

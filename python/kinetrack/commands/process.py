@@ -12,6 +12,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("recording", metavar="DIR", help="recording directory written by `kinetrack record`")
     p.add_argument("--variant", choices=("fixed", "published"), default="fixed",
                    help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)")
+    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
+                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+                   "position always comes from the thesis filter")
     p.add_argument("--profile", default=None,
                    help="re-calibrate the raw counts with this device profile (name or path)")
     p.add_argument("--truth", default=None, metavar="DIR",
@@ -26,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
 
     rec = Path(args.recording)
-    tracks = process_recording(rec, variant=args.variant, profile=args.profile)
+    tracks = process_recording(rec, variant=args.variant, profile=args.profile, orientation=args.orientation)
     if args.truth is not None:
         from ..estimate.pipeline import open_recording, recording_arrays
 

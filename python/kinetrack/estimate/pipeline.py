@@ -23,6 +23,7 @@ QC_FILE = "qc.json"
 QC_FORMAT = "kinetrack-qc"
 QC_VERSION = 1
 VARIANTS = ("fixed", "published")
+ORIENTATIONS = ("thesis", "kinetrack")
 # 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
 # per-call overhead of the binding is negligible.
 DEFAULT_CHUNK_ROWS = 65536
@@ -108,49 +109,68 @@ def down_in_sensor(quat: np.ndarray) -> np.ndarray:
     return _core.quat_rotate(conj, np.broadcast_to(_DOWN_EARTH, (quat.shape[0], 3)))
 
 
-def choose_method(placement: str | None = None, variant: str = "fixed") -> dict[str, str]:
+def choose_method(placement: str | None = None, variant: str = "fixed", orientation: str = "thesis") -> dict[str, str]:
     """Which estimator runs for a sensor placement.
 
-    Today only the thesis filter exists for every placement; this is the single place where a
-    better orientation filter, ZUPT for a foot or step-and-heading for the trunk will be chosen.
+    Position (velocity, displacement) comes from the thesis filter for every placement today;
+    orientation, gyro bias and rest come from the thesis filter or from kinetrack's causal filter
+    (`orientation="kinetrack"`). This is the single place where the choice by placement — a
+    better orientation filter, ZUPT for a foot, step-and-heading for the trunk — will be made.
     """
     if variant not in VARIANTS:
         raise KinetrackError(f"unknown thesis-filter variant {variant!r}; choose one of {', '.join(VARIANTS)}")
-    name = f"thesis-{variant}"
-    return {"orientation": name, "position": name, "placement": placement or "unknown"}
+    if orientation not in ORIENTATIONS:
+        raise KinetrackError(f"unknown orientation filter {orientation!r}; choose one of {', '.join(ORIENTATIONS)}")
+    thesis = f"thesis-{variant}"
+    return {
+        "orientation": thesis if orientation == "thesis" else orientation,
+        "position": thesis,
+        "placement": placement or "unknown",
+    }
 
 
 class TrackEstimator:
     """Streaming estimator: feed calibrated chunks in order; its state carries across chunks, so
-    chunked processing equals one straight run."""
+    chunked processing equals one straight run. `params` go to the thesis filter."""
 
     def __init__(self, method: dict[str, str], **params: Any) -> None:
         from .. import _core
 
+        position = method.get("position", "")
+        if not position.startswith("thesis-"):
+            raise KinetrackError(f"unknown position method {position!r}")
         orientation = method.get("orientation", "")
-        if not orientation.startswith("thesis-"):
+        if orientation != position and orientation != "kinetrack":
             raise KinetrackError(f"unknown orientation method {orientation!r}")
         self.method = dict(method)
-        self._filter = _core.ThesisFilter(variant=orientation.removeprefix("thesis-"), **params)
+        self._thesis = _core.ThesisFilter(variant=position.removeprefix("thesis-"), **params)
+        self._orient = _core.KinetrackFilter() if orientation == "kinetrack" else None
 
     def get_state(self) -> dict:
-        return self._filter.get_state()
+        state = {"thesis": self._thesis.get_state()}
+        if self._orient is not None:
+            state["orientation"] = self._orient.get_state()
+        return state
 
     def set_state(self, state: dict) -> None:
-        self._filter.set_state(state)
+        self._thesis.set_state(state["thesis"])
+        if self._orient is not None:
+            self._orient.set_state(state["orientation"])
 
     def run(self, time_s: np.ndarray, gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray) -> Tracks:
-        out = self._filter.run(
+        args = (
             np.ascontiguousarray(time_s, dtype=np.float64),
             np.ascontiguousarray(gyr_rad_s, dtype=np.float64),
             np.ascontiguousarray(acc_m_s2, dtype=np.float64),
         )
-        quat = np.asarray(out["quat"], dtype=np.float64)
+        out = self._thesis.run(*args)
+        orient = out if self._orient is None else self._orient.run(*args)
+        quat = np.asarray(orient["quat"], dtype=np.float64)
         return Tracks(
-            time_s=np.asarray(time_s, dtype=np.float64).copy(),
+            time_s=args[0].copy(),
             quat=quat,
-            gyr_bias_rad_s=np.asarray(out["gyr_bias_rad_s"], dtype=np.float64),
-            rest=np.asarray(out["rest"], dtype=bool),
+            gyr_bias_rad_s=np.asarray(orient["gyr_bias_rad_s"], dtype=np.float64),
+            rest=np.asarray(orient["rest"], dtype=bool),
             vel_m_s=np.asarray(out["vel_m_s"], dtype=np.float64),
             pos_m=np.asarray(out["pos_m"], dtype=np.float64),
             down_sensor=down_in_sensor(quat),
@@ -202,10 +222,11 @@ def estimate_tracks(
     variant: str = "fixed",
     placement: str | None = None,
     startup: bool = True,
+    orientation: str = "thesis",
     **params: Any,
 ) -> Tracks:
     """Tracks from calibrated arrays in memory (a simulation, a test, a notebook)."""
-    method = choose_method(placement, variant)
+    method = choose_method(placement, variant, orientation)
     if startup:
         params = {**params, **startup_params(time_s, gyr_rad_s, acc_m_s2, variant, params)[0]}
     return TrackEstimator(method, **params).run(time_s, gyr_rad_s, acc_m_s2)
@@ -332,6 +353,7 @@ def process_recording(
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     write: bool = True,
     startup: bool = True,
+    orientation: str = "thesis",
     **params: Any,
 ) -> Tracks:
     """Estimate tracks for the recording in `path`; with `write`, also write `tracks.parquet`
@@ -347,7 +369,7 @@ def process_recording(
     if chunk_rows < 1:
         raise KinetrackError("chunk_rows must be at least 1")
     placement = meta.get("placement")
-    method = choose_method(placement if isinstance(placement, str) else None, variant)
+    method = choose_method(placement if isinstance(placement, str) else None, variant, orientation)
     startup_report = None
     if startup:
         extra, startup_report = startup_params(arrays.time_s, arrays.gyr_rad_s, arrays.acc_m_s2, variant, params)

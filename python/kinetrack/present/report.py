@@ -27,6 +27,7 @@ def report_recording(
     out_dir: str | Path,
     truth: str | Path | None = None,
     variant: str = "fixed",
+    orientation: str = "thesis",
     figure_spec: str = "all",
     title: str | None = None,
     details: dict[str, str] | None = None,
@@ -35,7 +36,7 @@ def report_recording(
     recording, out_dir = Path(recording), Path(out_dir)
     rec = open_recording(recording)
     arrays = recording_arrays(rec)
-    tracks = process_recording(recording, variant=variant)
+    tracks = process_recording(recording, variant=variant, orientation=orientation)
     written = [recording / TRACKS_FILE, recording / QC_FILE]
     qc = qc_summary(dict(rec.meta or {}), arrays.time_s, tracks)
     truth_quat, errors = None, None

@@ -21,12 +21,13 @@ def from_recording(
     profile: str | None = None,
     truth: str | Path | None = None,
     write: bool = False,
+    orientation: str = "thesis",
 ) -> Source:
     """Samples of a recording, its tracks (estimated now) and, with `truth`, the aligned truth."""
     path = Path(path)
     recording = open_recording(path)
     arrays = recording_arrays(recording, profile)
-    tracks = process_recording(path, variant=variant, profile=profile, write=write)
+    tracks = process_recording(path, variant=variant, profile=profile, write=write, orientation=orientation)
     truth_quat = None
     if truth is not None:
         truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
@@ -51,7 +52,7 @@ def simulate_stream(scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0):
 
 
 def from_scenario(
-    scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0, variant: str = "fixed"
+    scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0, variant: str = "fixed", orientation: str = "thesis"
 ) -> Source:
     """A simulated device stream decoded with its profile, estimated, with its truth."""
     stream = simulate_stream(scenario, device, seed)
@@ -61,7 +62,7 @@ def from_scenario(
     time_s = np.asarray(stream.time_s, dtype=np.float64)
     acc = np.asarray(cal.acc_m_s2, dtype=np.float64)
     gyr = np.asarray(cal.gyr_rad_s, dtype=np.float64)
-    tracks = estimate_tracks(time_s, gyr, acc, variant=variant)
+    tracks = estimate_tracks(time_s, gyr, acc, variant=variant, orientation=orientation)
     truth = truth_from_stream(stream)
     return Source(
         label=f"simulated {scenario} ({device}, seed {seed})",
