@@ -100,7 +100,13 @@ def test_flat_at_rest_stays_identity_with_no_bias_growth(variant):
     np.testing.assert_allclose(out["quat"], np.tile([1.0, 0, 0, 0], (n, 1)), atol=1e-12)
     assert np.all(out["gyr_bias_rad_s"] == 0.0)
     assert out["rest"][-1000:].all()
-    assert np.all(out["pos_m"][-1] == out["pos_m"][-1000]) or variant == "published"
+    if variant == "fixed":
+        assert np.all(out["vel_m_s"][-1000:] == 0.0) and np.all(out["pos_m"][-1000:] == 0.0)
+    else:
+        # Printed: the velocity gained in the 31 samples before rest is frozen, not zeroed, and
+        # the position keeps integrating it at rest.
+        assert np.all(out["vel_m_s"][-1] == out["vel_m_s"][-1000]) and out["vel_m_s"][-1, 2] < -10
+        assert abs(out["pos_m"][-1, 2]) > abs(out["pos_m"][-1000, 2]) + 100
 
 
 def test_fixed_recovers_a_static_tilt_exactly():
