@@ -109,6 +109,14 @@ def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
     assert pq.ParquetFile(rotations_recording / "tracks.parquet").num_row_groups > 1
 
 
+def test_recalibrating_with_the_recorded_profile_changes_nothing(rotations_recording):
+    plain = pipeline.process_recording(rotations_recording, write=False)
+    assert main(["process", str(rotations_recording), "--profile", DEVICE]) == 0
+    recal = pipeline.read_tracks(rotations_recording)
+    np.testing.assert_array_equal(recal.quat, plain.quat)
+    assert json.loads((rotations_recording / "qc.json").read_text())["profile"] == DEVICE
+
+
 def test_kinetrack_orientation_chunked_and_named(rotations_recording, rotations_stream):
     whole = pipeline.process_recording(rotations_recording, write=False, orientation="kinetrack")
     chunked = pipeline.process_recording(rotations_recording, write=False, orientation="kinetrack", chunk_rows=101)

@@ -25,16 +25,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, process_recording, read_qc
+    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording, process_recording, read_qc, recording_arrays
     from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
 
     rec = Path(args.recording)
-    tracks = process_recording(rec, variant=args.variant, profile=args.profile, orientation=args.orientation)
-    if args.truth is not None:
-        from ..estimate.pipeline import open_recording, recording_arrays
-
-        arrays = recording_arrays(open_recording(rec), args.profile)
-        ref = aligned_truth_quat(load_truth(args.truth), arrays.tick, arrays.time_s)
+    truth = load_truth(args.truth) if args.truth is not None else None  # a bad path fails first
+    arrays = recording_arrays(open_recording(rec), args.profile)
+    tracks = process_recording(
+        rec, variant=args.variant, profile=args.profile, orientation=args.orientation, arrays=arrays
+    )
+    if truth is not None:
+        ref = aligned_truth_quat(truth, arrays.tick, arrays.time_s)
         qc = read_qc(rec)
         qc["inclination_error"] = error_stats_deg(inclination_error_rad(tracks.quat, ref))
         (rec / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")

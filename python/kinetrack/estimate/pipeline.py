@@ -236,14 +236,15 @@ def estimate_tracks(
 
 
 @dataclass
-class Calibrated:
-    """The columns of a recording the estimators need, in SI."""
+class RecordingArrays:
+    """The columns of a recording the estimators need, in SI, and its metadata."""
 
     time_s: np.ndarray
     acc_m_s2: np.ndarray
     gyr_rad_s: np.ndarray
     tick: np.ndarray | None = None
     tick_unwrapped: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
 
 
 def open_recording(path: str | Path):
@@ -270,7 +271,7 @@ def _columns3(samples: Any, fmt: str) -> np.ndarray | None:
     return np.column_stack(cols).astype(np.float64)
 
 
-def recording_arrays(recording: Any, profile: str | None = None) -> Calibrated:
+def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArrays:
     """Time and calibrated SI arrays of a recording; with `profile`, re-calibrate the raw counts."""
     samples = recording.samples
     time_s = _column(samples, "time_s")
@@ -292,7 +293,7 @@ def recording_arrays(recording: Any, profile: str | None = None) -> Calibrated:
             raise FormatError("recording samples have no acc_{x,y,z}_m_s2 / gyr_{x,y,z}_rad_s columns")
     tick = _column(samples, "tick")
     unwrapped = _column(samples, "tick_unwrapped")
-    return Calibrated(time_s, acc, gyr, tick, unwrapped)
+    return RecordingArrays(time_s, acc, gyr, tick, unwrapped, dict(getattr(recording, "meta", {}) or {}))
 
 
 def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
@@ -354,15 +355,18 @@ def process_recording(
     write: bool = True,
     startup: bool = True,
     orientation: str = "thesis",
+    arrays: RecordingArrays | None = None,
     **params: Any,
 ) -> Tracks:
     """Estimate tracks for the recording in `path`; with `write`, also write `tracks.parquet`
     (one row group per chunk) and `qc.json` next to the samples. With `startup`, the fixed
-    filter starts from the start-up calibration of the first seconds (when they are at rest)."""
+    filter starts from the start-up calibration of the first seconds (when they are at rest).
+    `arrays` from `recording_arrays` saves reading the recording again (`profile` is then
+    already applied)."""
     path = Path(path)
-    recording = open_recording(path)
-    meta = dict(getattr(recording, "meta", {}) or {})
-    arrays = recording_arrays(recording, profile)
+    if arrays is None:
+        arrays = recording_arrays(open_recording(path), profile)
+    meta = arrays.meta
     n = arrays.time_s.shape[0]
     if n == 0:
         raise FormatError(f"{path}: the recording holds no samples")

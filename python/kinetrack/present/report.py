@@ -34,11 +34,10 @@ def report_recording(
     label: str | None = None,
 ) -> list[Path]:
     recording, out_dir = Path(recording), Path(out_dir)
-    rec = open_recording(recording)
-    arrays = recording_arrays(rec)
-    tracks = process_recording(recording, variant=variant, orientation=orientation)
+    arrays = recording_arrays(open_recording(recording))
+    tracks = process_recording(recording, variant=variant, orientation=orientation, arrays=arrays)
     written = [recording / TRACKS_FILE, recording / QC_FILE]
-    qc = qc_summary(dict(rec.meta or {}), arrays.time_s, tracks)
+    qc = qc_summary(arrays.meta, arrays.time_s, tracks)
     truth_quat, errors = None, None
     if truth is not None:
         truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
@@ -47,9 +46,8 @@ def report_recording(
         on_disk = json.loads((recording / QC_FILE).read_text())
         on_disk["inclination_error"] = errors
         (recording / QC_FILE).write_text(json.dumps(on_disk, indent=2) + "\n")
-    meta = dict(rec.meta or {})
     src = figures.Source(
-        label=label or recording_label(recording, meta),
+        label=label or recording_label(recording, arrays.meta),
         time_s=arrays.time_s,
         acc_m_s2=arrays.acc_m_s2,
         gyr_rad_s=arrays.gyr_rad_s,

@@ -25,14 +25,13 @@ def from_recording(
 ) -> Source:
     """Samples of a recording, its tracks (estimated now) and, with `truth`, the aligned truth."""
     path = Path(path)
-    recording = open_recording(path)
-    arrays = recording_arrays(recording, profile)
-    tracks = process_recording(path, variant=variant, profile=profile, write=write, orientation=orientation)
+    arrays = recording_arrays(open_recording(path), profile)
+    tracks = process_recording(path, variant=variant, write=write, orientation=orientation, arrays=arrays)
     truth_quat = None
     if truth is not None:
         truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
     return Source(
-        label=recording_label(path, dict(recording.meta or {})),
+        label=recording_label(path, arrays.meta),
         time_s=arrays.time_s,
         acc_m_s2=arrays.acc_m_s2,
         gyr_rad_s=arrays.gyr_rad_s,
