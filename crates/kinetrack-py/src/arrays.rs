@@ -19,6 +19,17 @@ pub fn rows<const K: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<
         CoreError::new_err(format!("{name} must be a 2-D float array"))
     })?;
     let ro = arr2.readonly();
+    // as_float64 made it C-contiguous, so one flat copy is enough (no per-element indexing).
+    if let Ok(flat) = ro.as_slice() {
+        return Ok(flat
+            .chunks_exact(K)
+            .map(|c| {
+                let mut out = [0.0; K];
+                out.copy_from_slice(c);
+                out
+            })
+            .collect());
+    }
     let view = ro.as_array();
     Ok(view
         .rows()
@@ -46,6 +57,9 @@ pub fn vector(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         .cast_into::<numpy::PyArray1<f64>>()
         .map_err(|_| CoreError::new_err(format!("{name} must be a 1-D float array")))?;
     let ro = arr1.readonly();
+    if let Ok(flat) = ro.as_slice() {
+        return Ok(flat.to_vec());
+    }
     Ok(ro.as_array().iter().copied().collect())
 }
 
