@@ -1,3 +1,4 @@
 //! Wire codecs: byte-exact encoders and streaming decoders of device formats.
 
 pub mod thesis;
+pub mod imu;
