@@ -262,7 +262,7 @@ def down_vector(src: Source, path: Path) -> Plotted:
     ax = fig.add_subplot()
     _shade_rest(ax, t, src.tracks.rest[sl], label=True)
     for i in range(3):
-        ax.plot(t, d[:, i], color=COLORS[i], lw=1.3, label=f"down {AXES[i]} (estimate)")
+        ax.plot(t, d[:, i], color=COLORS[i], lw=1.3, zorder=2.5, label=f"down {AXES[i]} (estimate)")
     drawn = {
         "sample": np.arange(src.time_s.shape[0])[sl],
         "time_s": t,
@@ -274,7 +274,9 @@ def down_vector(src: Source, path: Path) -> Plotted:
         ok = np.all(np.isfinite(ref), axis=1)
         dt[ok] = down_in_sensor(ref[ok])
         for i in range(3):
-            ax.plot(t, dt[:, i], color=COLORS[i], lw=1.0, ls="--", label=f"down {AXES[i]} (truth)")
+            # Wide and pale underneath, so the estimate stays readable where the two agree.
+            ax.plot(t, dt[:, i], color=COLORS[i], lw=3.0, ls="--", alpha=0.4, zorder=1.5,
+                    label=f"down {AXES[i]} (truth)")
         drawn["down_truth"] = dt
     ax.set_xlabel("time (s, from device tick)")
     ax.set_ylabel("component of unit down vector (sensor frame)")
