@@ -81,6 +81,7 @@ class DecoderStats:
     gaps: int  # intervals clearly longer than typical (a frame or more lost)
     missing_frames: int  # estimated frames lost in those gaps
     duplicate_ticks: int
+    tick_outliers: int  # damaged ticks detected by their neighbours (time not shifted)
     pending_bytes: int  # waiting for more input (0 after finish)
 
     @classmethod

@@ -64,7 +64,7 @@ def ticks(n: int, start: int = 1000, step: int = 17) -> list[int]:
 def stats(n_bytes: int, frames: int, **kw: int) -> dict[str, int]:
     s = dict(
         bytes_in=n_bytes, frames=frames, framing_errors=0, bytes_skipped=0, bytes_truncated=0,
-        tick_wraps=0, gaps=0, missing_frames=0, duplicate_ticks=0, pending_bytes=0,
+        tick_wraps=0, gaps=0, missing_frames=0, duplicate_ticks=0, tick_outliers=0, pending_bytes=0,
     )
     s.update(kw)
     assert s["bytes_in"] == FRAME_LEN * frames + s["bytes_skipped"], "every byte accounted for"
@@ -233,6 +233,23 @@ def build() -> None:
     vector("duplicate_and_gap", "12 clean frames: frame 7 repeats frame 6's tick (a duplicate), "
            "and after frame 8 two samples are missing (step 51 = 3 x 17): one gap, two missing.",
            b, s.frames(set()), stats(len(b), 12, duplicate_ticks=1, gaps=1, missing_frames=2))
+
+    for name, start in (("tick_damaged", 1000), ("tick_damaged_high", 40000)):
+        s = Stream(ticks(12, start=start))
+        parts = list(s.parts)
+        bad_tick = (start + 17 * 6) ^ 0x8000
+        parts[6] = struct.pack(">H", bad_tick) + parts[6][2:]
+        b = b"".join(parts)
+        expected = s.frames(set())
+        # Frame 6 is decoded with its damaged tick, unwrapped by the forward step from frame 5;
+        # frame 7 sits 34 ticks (2 intervals) after frame 5, so frame 6 was an outlier and time
+        # continues from frame 5: frames 7.. keep their true unwrapped ticks, no gap remains.
+        expected[6]["tick"] = bad_tick
+        expected[6]["tick_unwrapped"] = (start + 17 * 5) + (bad_tick - (start + 17 * 5)) % 65536
+        vector(name, f"12 frames, ticks {start} + 17 i; bit 15 of frame 6's tick flipped (the "
+               "format cannot see it). Frame 6 keeps the wrong time; frame 7 on are unshifted "
+               "(without the outlier test they would be 128 s late). One tick outlier, no gap.",
+               b, expected, stats(len(b), 12, tick_outliers=1))
 
     u = [(512 * i) // 200 for i in range(31) if i != 20]
     s = Stream(u)

@@ -79,6 +79,9 @@ pub struct DecoderStats {
     pub missing_frames: u64,
     /// Consecutive frames with the same tick.
     pub duplicate_ticks: u64,
+    /// Frames whose tick broke the sequence while their neighbours agree (a damaged tick; the
+    /// gap it seemed to make is withdrawn and time continues unshifted).
+    pub tick_outliers: u64,
     /// Bytes received but not yet decided (waiting for more input or `finish`).
     pub pending_bytes: u64,
 }

@@ -10,6 +10,14 @@
 //! drifts (the thesis ADC's conversion time depends on the input level); the mean undoes the
 //! counter's quantisation: at 200 Hz the intervals are 2 or 3 ticks (typical 2.56, threshold
 //! 3.84 with the default 1.5), one lost frame gives 5 or 6.
+//!
+//! A damaged tick (undetectable by framing) would otherwise shift all later time by a full
+//! wrap: its step and the next one add up to 65536 plus the true span. So a gap is held as
+//! *suspect*; if the next tick sits where the frame before the gap predicts (the two steps
+//! together span at most 1 + `gap_factor` typical intervals), the middle tick was an outlier:
+//! time continues from the frame before it and the gap is withdrawn. For a real gap the two
+//! steps span more, and even where they do not the time is the same (no wrap is involved);
+//! only the counter differs. The outlier frame's own time cannot be repaired (it is already out).
 
 use serde::{Deserialize, Serialize};
 
@@ -25,13 +33,19 @@ pub struct TickState {
     pub last_tick: Option<u16>,
     /// Its unwrapped value.
     pub last_unwrapped: i64,
+    /// Raw and unwrapped tick of the frame before it (for the outlier test).
+    pub prev_tick: u16,
+    pub prev_unwrapped: i64,
+    /// The step into the last frame was a gap that lost this many frames, pending the outlier
+    /// test on the next frame.
+    pub suspect_missing: Option<u64>,
     /// Ring buffer of the most recent non-zero intervals, ticks.
     pub history: [u32; TICK_HISTORY],
     /// Non-zero intervals seen so far (the ring's write position is this modulo its length).
     pub n_intervals: u64,
-    /// Typical interval, ticks (0 until the first interval): see `typical`. Refreshed on every interval while
-    /// the ring fills, then once per `TICK_HISTORY` intervals: it moves slowly and
-    /// sorting per frame would cost more than decoding it.
+    /// Typical interval, ticks (0 until the first interval): see `typical`. Refreshed on every
+    /// interval while the ring fills, then once per `TICK_HISTORY` intervals: it moves slowly
+    /// and sorting per frame would cost more than decoding it.
     pub typical_ticks: f64,
 }
 
@@ -40,6 +54,9 @@ impl Default for TickState {
         TickState {
             last_tick: None,
             last_unwrapped: 0,
+            prev_tick: 0,
+            prev_unwrapped: 0,
+            suspect_missing: None,
             history: [0; TICK_HISTORY],
             n_intervals: 0,
             typical_ticks: 0.0,
@@ -48,7 +65,8 @@ impl Default for TickState {
 }
 
 impl TickState {
-    /// The unwrapped tick of the next frame; counts wraps, duplicates, gaps and missing frames.
+    /// The unwrapped tick of the next frame; counts wraps, duplicates, gaps, missing frames and
+    /// tick outliers.
     #[inline]
     pub(crate) fn step(
         &mut self,
@@ -57,23 +75,40 @@ impl TickState {
         warmup: u64,
         stats: &mut DecoderStats,
     ) -> i64 {
-        let Some(prev) = self.last_tick else {
+        let Some(last) = self.last_tick else {
             self.last_tick = Some(tick);
             self.last_unwrapped = tick as i64;
             return self.last_unwrapped;
         };
-        let step = tick.wrapping_sub(prev);
-        if tick < prev {
-            stats.tick_wraps += 1;
+        let step = tick.wrapping_sub(last);
+        let mut unwrapped = self.last_unwrapped + step as i64;
+        if let Some(missing) = self.suspect_missing.take() {
+            let span = tick.wrapping_sub(self.prev_tick);
+            if span > 0 && span as f64 <= (1.0 + gap_factor) * self.typical_ticks {
+                stats.tick_outliers += 1;
+                stats.gaps = stats.gaps.saturating_sub(1);
+                stats.missing_frames = stats.missing_frames.saturating_sub(missing);
+                unwrapped = self.prev_unwrapped + span as i64;
+                return self.advance(tick, unwrapped, stats);
+            }
         }
         if step == 0 {
             stats.duplicate_ticks += 1;
         } else {
             self.interval(step as u32, gap_factor, warmup, stats);
         }
+        self.advance(tick, unwrapped, stats)
+    }
+
+    #[inline]
+    fn advance(&mut self, tick: u16, unwrapped: i64, stats: &mut DecoderStats) -> i64 {
+        self.prev_tick = self.last_tick.unwrap_or(tick);
+        self.prev_unwrapped = self.last_unwrapped;
         self.last_tick = Some(tick);
-        self.last_unwrapped += step as i64;
-        self.last_unwrapped
+        self.last_unwrapped = unwrapped;
+        // Unwrapped ticks start at the first raw tick (< 2^16), so whole 2^16 are the wraps.
+        stats.tick_wraps = (unwrapped >> 16) as u64;
+        unwrapped
     }
 
     #[inline]
@@ -84,7 +119,9 @@ impl TickState {
             stats.gaps += 1;
             // A gap of k typical intervals lost k − 1 frames; at least one by definition.
             let ratio = step as f64 / typical;
-            stats.missing_frames += (ratio.round() as u64).saturating_sub(1).max(1);
+            let missing = (ratio.round() as u64).saturating_sub(1).max(1);
+            stats.missing_frames += missing;
+            self.suspect_missing = Some(missing);
         }
         let slot = (self.n_intervals % TICK_HISTORY as u64) as usize;
         self.history[slot] = step;
@@ -121,6 +158,9 @@ impl TickState {
                 "thesis decoder state: typical_ticks is {}, must be finite and ≥ 0",
                 self.typical_ticks
             )));
+        }
+        if self.last_unwrapped < 0 || self.prev_unwrapped < 0 {
+            return Err(crate::Error::state("thesis decoder state: unwrapped ticks must be ≥ 0"));
         }
         Ok(())
     }
@@ -173,6 +213,34 @@ mod tests {
         }
         let (_, s) = run(&t);
         assert_eq!((s.gaps, s.missing_frames), (2, 1 + 3));
+    }
+
+    fn steady(n: usize, start: u16) -> Vec<u16> {
+        (0..n).map(|i| start.wrapping_add(17 * i as u16)).collect()
+    }
+
+    #[test]
+    fn a_damaged_tick_does_not_shift_later_time() {
+        for (start, flip) in [(1000u16, 0x8000u16), (40000, 0x8000), (1000, 0x0020), (1000, 0x0400)] {
+            let mut t = steady(20, start);
+            t[10] ^= flip;
+            let (u, s) = run(&t);
+            let truth: Vec<i64> = (0..20).map(|i| start as i64 + 17 * i).collect();
+            assert_eq!(u[..10], truth[..10], "start {start} flip {flip:#x}");
+            assert_eq!(u[11..], truth[11..], "start {start} flip {flip:#x}");
+            assert_eq!((s.tick_outliers, s.gaps, s.missing_frames), (1, 0, 0), "flip {flip:#x}");
+            assert_eq!(s.tick_wraps, 0);
+        }
+    }
+
+    #[test]
+    fn a_real_gap_is_not_an_outlier() {
+        // Two frames lost, then steady: the span over the gap is 4 intervals.
+        let mut t = steady(20, 1000);
+        t.drain(10..12);
+        let (u, s) = run(&t);
+        assert_eq!(u[10], 1000 + 17 * 12);
+        assert_eq!((s.tick_outliers, s.gaps, s.missing_frames), (0, 1, 2));
     }
 
     #[test]
