@@ -239,3 +239,14 @@ def test_process_not_a_recording(tmp_path):
 def test_read_tracks_before_processing(tmp_path):
     with pytest.raises(ValueError, match="run `kinetrack process`"):
         pipeline.read_tracks(tmp_path)
+
+
+def test_truth_of_another_run_is_refused(tmp_path, rotations_recording):
+    from kinetrack.sim import simulate
+
+    other = tmp_path / "truth"
+    other.mkdir()
+    simulate("four-rotations", device=DEVICE, seed=4).save_truth(other / "truth.npz")
+    r = run_cli("process", str(rotations_recording), "--truth", str(other))
+    assert r.returncode == 2 and "does not belong to this recording" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         rec, variant=args.variant, profile=args.profile, orientation=args.orientation, arrays=arrays
     )
     if truth is not None:
-        ref = aligned_truth_quat(truth, arrays.tick, arrays.time_s)
+        ref = aligned_truth_quat(truth, arrays.tick, arrays.time_s, arrays.raw)
         qc = read_qc(rec)
         qc["inclination_error"] = error_stats_deg(inclination_error_rad(tracks.quat, ref))
         (rec / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")

@@ -245,6 +245,7 @@ class RecordingArrays:
     tick: np.ndarray | None = None
     tick_unwrapped: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    raw: np.ndarray | None = None  # (N, 9) counts as received
 
 
 def open_recording(path: str | Path):
@@ -278,22 +279,29 @@ def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArr
     if time_s is None:
         raise FormatError("recording samples have no time_s column")
     time_s = np.asarray(time_s, dtype=np.float64)
+    cols = [_column(samples, f"raw_{i}") for i in range(9)]
+    raw = None if any(c is None for c in cols) else np.column_stack(cols).astype(np.uint16)
     if profile is not None:
         from ..calibrate import load_profile
 
-        raw = [_column(samples, f"raw_{i}") for i in range(9)]
-        if any(r is None for r in raw):
+        if raw is None:
             raise FormatError("recording samples have no raw_0..raw_8 columns to re-calibrate")
-        cal = load_profile(profile).apply(np.column_stack(raw).astype(np.uint16))
+        cal = load_profile(profile).apply(raw)
         acc, gyr = np.asarray(cal.acc_m_s2, np.float64), np.asarray(cal.gyr_rad_s, np.float64)
     else:
         acc = _columns3(samples, "acc_{}_m_s2")
         gyr = _columns3(samples, "gyr_{}_rad_s")
         if acc is None or gyr is None:
             raise FormatError("recording samples have no acc_{x,y,z}_m_s2 / gyr_{x,y,z}_rad_s columns")
-    tick = _column(samples, "tick")
-    unwrapped = _column(samples, "tick_unwrapped")
-    return RecordingArrays(time_s, acc, gyr, tick, unwrapped, dict(getattr(recording, "meta", {}) or {}))
+    return RecordingArrays(
+        time_s,
+        acc,
+        gyr,
+        tick=_column(samples, "tick"),
+        tick_unwrapped=_column(samples, "tick_unwrapped"),
+        meta=dict(getattr(recording, "meta", {}) or {}),
+        raw=raw,
+    )
 
 
 def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:

@@ -40,7 +40,7 @@ def report_recording(
     qc = qc_summary(arrays.meta, arrays.time_s, tracks)
     truth_quat, errors = None, None
     if truth is not None:
-        truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
+        truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s, arrays.raw)
         errors = error_stats_deg(inclination_error_rad(tracks.quat, truth_quat))
         qc["inclination_error"] = errors
         on_disk = json.loads((recording / QC_FILE).read_text())

@@ -29,7 +29,7 @@ def from_recording(
     tracks = process_recording(path, variant=variant, write=write, orientation=orientation, arrays=arrays)
     truth_quat = None
     if truth is not None:
-        truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s)
+        truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s, arrays.raw)
     return Source(
         label=recording_label(path, arrays.meta),
         time_s=arrays.time_s,

@@ -23,6 +23,7 @@ class Truth:
     quat: np.ndarray  # (M, 4)
     tick: np.ndarray | None = None  # (M,) wrapped 16-bit packet ticks, when known
     labels: np.ndarray | None = None
+    data: np.ndarray | None = None  # (M, 9) the packets' counts, to check a recording is of it
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -36,6 +37,7 @@ def truth_from_stream(stream: Any) -> Truth:
         quat=np.asarray(t["quat"], dtype=np.float64),
         tick=np.asarray(stream.ticks).astype(np.int64),
         labels=np.asarray(t["labels"]) if "labels" in t else None,
+        data=np.asarray(stream.data) if getattr(stream, "data", None) is not None else None,
     )
 
 
@@ -89,11 +91,34 @@ def _unwrap(tick: np.ndarray) -> np.ndarray:
     return tick[0] + np.r_[0, np.cumsum(steps)]
 
 
-def aligned_truth_quat(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> np.ndarray:
-    """Truth quaternion per recorded sample, NaN rows where no truth matches."""
+# A recording of the truth's stream matches it almost everywhere (bit flips, lost frames aside);
+# truth of another scenario or seed matches by chance at best.
+MIN_MATCHED = 0.5
+
+
+def aligned_truth_quat(
+    truth: Truth, tick: np.ndarray | None, time_s: np.ndarray, raw: np.ndarray | None = None
+) -> np.ndarray:
+    """Truth quaternion per recorded sample, NaN rows where no truth matches.
+
+    With the recorded counts `raw` (N, 9), the match is checked: truth written for a different
+    run is refused rather than compared."""
     idx = match_by_tick(truth, tick, time_s)
-    out = np.full((idx.shape[0], 4), np.nan)
+    n = idx.shape[0]
     ok = idx >= 0
+    if n and ok.mean() < MIN_MATCHED:
+        raise FormatError(
+            f"the truth does not belong to this recording: only {int(ok.sum())} of {n} recorded frames "
+            "have a truth packet with their tick"
+        )
+    if raw is not None and truth.data is not None and ok.any():
+        agree = np.all(np.asarray(raw)[ok] == truth.data[idx[ok]], axis=1)
+        if agree.mean() < MIN_MATCHED:
+            raise FormatError(
+                f"the truth does not belong to this recording: only {int(agree.sum())} of {int(ok.sum())} "
+                "frames matched by tick carry the truth's counts"
+            )
+    out = np.full((n, 4), np.nan)
     out[ok] = truth.quat[idx[ok]]
     return out
 
