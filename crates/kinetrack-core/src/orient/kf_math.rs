@@ -3,8 +3,9 @@
 
 use crate::quat::Vec3;
 
-/// Error-state dimension: tilt/heading error (earth frame), gyro-bias error, velocity error.
-pub const N: usize = 9;
+/// Error-state dimension: orientation error (earth frame), gyro-bias error, velocity error,
+/// lever-arm error (sensor frame) — 3 each.
+pub const N: usize = 12;
 pub type M9 = [[f64; N]; N];
 pub type V9 = [f64; N];
 
@@ -120,6 +121,35 @@ pub fn scalar_update(p: &mut M9, dx: &mut V9, i: usize, y: f64, r: f64) {
         dx[a] += k[a] * innov;
         for b in 0..N {
             p[a][b] -= k[a] * row_i[b];
+        }
+    }
+}
+
+/// Scalar measurement `y ≈ h · x` with variance `r` (y is the residual at dx = 0).
+pub fn row_update(p: &mut M9, dx: &mut V9, h: &V9, y: f64, r: f64) {
+    let mut ph = [0.0; N];
+    for a in 0..N {
+        let mut s = 0.0;
+        for b in 0..N {
+            s += p[a][b] * h[b];
+        }
+        ph[a] = s;
+    }
+    let mut s = r;
+    let mut hx = 0.0;
+    for a in 0..N {
+        s += h[a] * ph[a];
+        hx += h[a] * dx[a];
+    }
+    if !(s > 0.0) {
+        return;
+    }
+    let innov = y - hx;
+    for a in 0..N {
+        let k = ph[a] / s;
+        dx[a] += k * innov;
+        for b in 0..N {
+            p[a][b] -= k * ph[b];
         }
     }
 }

@@ -45,6 +45,13 @@ pub struct Params {
     /// Correlation time of that velocity, s: the pseudo-measurement's information rate is
     /// one velocity_bound² per correlation time.
     pub velocity_time_s: f64,
+    /// Prior standard deviation of the lever arm from the centre the sensor turns about to the
+    /// sensor, m (0: no lever arm). The velocity that stays bounded is then the pivot's,
+    /// `v − R (ω × r)`: the part of the sensor's velocity caused by turning about a joint or a
+    /// hand is explained instead of being mistaken for tilt.
+    pub lever_arm_init_m: f64,
+    /// Random walk of the lever arm, m/√s (the pivot changes between movements).
+    pub lever_arm_walk_m_sqrt_s: f64,
     /// Leak time constant of the velocity state, s (0: no leak). With a leak the state is a
     /// high-passed velocity, so a sustained walk at constant speed is not read as tilt.
     pub velocity_leak_s: f64,
@@ -78,6 +85,8 @@ impl Default for Params {
             velocity_bound_m_s: 0.5,
             velocity_time_s: 1.0,
             velocity_leak_s: 0.0,
+            lever_arm_init_m: 0.0,
+            lever_arm_walk_m_sqrt_s: 0.01,
             rest_velocity_m_s: 0.02,
             rest_gyr_noise_rad_s_sqrt_hz: 0.003,
             kf_period_s: 0.1,
@@ -127,6 +136,9 @@ impl Coefficients {
         if !(p.latency_s >= 0.0) || !p.latency_s.is_finite() {
             return Err(Error::value(format!("parameter latency_s must be finite and >= 0; got {}", p.latency_s)));
         }
+        if !(p.lever_arm_init_m >= 0.0) || !(p.lever_arm_walk_m_sqrt_s >= 0.0) {
+            return Err(Error::value("lever_arm_init_m and lever_arm_walk_m_sqrt_s must be >= 0"));
+        }
         if !(p.velocity_leak_s >= 0.0) {
             return Err(Error::value(format!("velocity_leak_s must be >= 0; got {}", p.velocity_leak_s)));
         }
@@ -157,7 +169,9 @@ pub struct Block {
     /// Orientation at the block start (for ∫R dt by the trapezoid rule).
     pub quat_start: Quat,
     /// Extra process variance from saturated samples.
-    pub sat_gyr_var: f64,
+    /// Unseen rotation of clipped gyro samples, rad (summed linearly: clipping errors of
+    /// consecutive samples have the same sign).
+    pub sat_gyr_rad: f64,
     pub sat_acc_var: f64,
     /// Angle turned in the block, rad (scale-factor error grows with it).
     pub angle_rad: f64,
@@ -168,6 +182,8 @@ pub struct State {
     pub quat: Quat,
     pub gyr_bias_rad_s: Vec3,
     pub velocity_m_s: Vec3,
+    /// Lever arm from the pivot to the sensor, sensor frame, m.
+    pub lever_arm_m: Vec3,
     pub cov: M9,
     pub block: Block,
     pub rest: RestState,
@@ -191,10 +207,12 @@ pub struct StepRecord {
     pub quat_pred: Quat,
     pub bias_pred: Vec3,
     pub vel_pred: Vec3,
+    pub lever_pred: Vec3,
     pub cov_pred: M9,
     pub quat_filt: Quat,
     pub bias_filt: Vec3,
     pub vel_filt: Vec3,
+    pub lever_filt: Vec3,
     pub cov_filt: M9,
 }
 
@@ -242,11 +260,18 @@ impl KinetrackFilter {
         for i in 6..9 {
             cov[i][i] = p.velocity_bound_m_s.powi(2);
         }
+        // Without a lever arm its states are decoupled from everything; a unit variance keeps the
+        // covariance invertible for the smoother.
+        let lever_var = if p.lever_arm_init_m > 0.0 { p.lever_arm_init_m.powi(2) } else { 1.0 };
+        for i in 9..12 {
+            cov[i][i] = lever_var;
+        }
         let std0 = (cov[0][0] + cov[1][1]).sqrt();
         State {
             quat: quat::IDENTITY,
             gyr_bias_rad_s: [0.0; 3],
             velocity_m_s: [0.0; 3],
+            lever_arm_m: [0.0; 3],
             cov,
             block: Block::default(),
             rest: RestState::default(),
@@ -387,7 +412,8 @@ impl KinetrackFilter {
             b.sat_acc_var += (GRAVITY_M_S2 * dt).powi(2);
         }
         if gyr.iter().any(|g| g.abs() >= p.gyr_range_rad_s) {
-            b.sat_gyr_var += (0.5 * p.gyr_range_rad_s * dt).powi(2);
+            // The rate beyond the range is unknown; assume it is up to about the range again.
+            b.sat_gyr_rad += p.gyr_range_rad_s * dt;
         }
 
         s.at_rest = s.rest.update(&p.rest, dt, &w, acc);
@@ -445,17 +471,22 @@ impl KinetrackFilter {
         // Φ P Φᵀ = Φ (Φ P)ᵀ for symmetric P: both products skip Φ's many zeros.
         let mut pp = km::mul(&phi, &km::transpose(&km::mul(&phi, &s.cov)));
         // Gyro noise enters the orientation error in the earth frame; isotropic, so no rotation.
-        let qg = c.q_gyr * t + b.sat_gyr_var + (self.params.gyr_scale_error * b.angle_rad).powi(2);
-        let qa = c.q_acc * t + b.sat_acc_var;
+        let sat_var = b.sat_gyr_rad * b.sat_gyr_rad;
+        let qg = c.q_gyr * t + sat_var + (self.params.gyr_scale_error * b.angle_rad).powi(2);
+        // An orientation error during the block also put gravity into the integrated velocity.
+        let qa = c.q_acc * t + b.sat_acc_var + GRAVITY_M_S2 * GRAVITY_M_S2 * sat_var * t * t / 3.0;
         for i in 0..3 {
             pp[i][i] += qg;
             pp[3 + i][3 + i] += c.q_bias * t;
             pp[6 + i][6 + i] += qa;
+            if self.params.lever_arm_init_m > 0.0 {
+                pp[9 + i][9 + i] += self.params.lever_arm_walk_m_sqrt_s.powi(2) * t;
+            }
         }
         km::symmetrize(&mut pp);
-        let (q_pred, b_pred, v_pred) = (s.quat, s.gyr_bias_rad_s, s.velocity_m_s);
+        let (q_pred, b_pred, v_pred, r_pred) = (s.quat, s.gyr_bias_rad_s, s.velocity_m_s, s.lever_arm_m);
 
-        let mut dx: V9 = [0.0; 9];
+        let mut dx: V9 = [0.0; km::N];
         let rest_block = b.rest_samples > 0 && b.rest_samples == b.samples;
         let mut pf = pp;
         if rest_block {
@@ -470,8 +501,35 @@ impl KinetrackFilter {
             }
         } else {
             let r = c.r_v_times_t / t;
-            for i in 0..3 {
-                km::scalar_update(&mut pf, &mut dx, 6 + i, -s.velocity_m_s[i], r);
+            if self.params.lever_arm_init_m > 0.0 {
+                // Pivot velocity u = v − R (ω × r) ≈ 0. Linearised:
+                // δu = δv + [w]× δθ − R [r]× δb − R [ω]× δr, with w = R (ω × r).
+                let rm = km::rot_matrix(&s.quat);
+                let om = s.rate_rad_s;
+                let wr = quat::cross(&om, &s.lever_arm_m);
+                let w = quat::rotate(&s.quat, &wr);
+                let wx = km::skew(&w);
+                let rx = km::skew(&s.lever_arm_m);
+                let ox = km::skew(&om);
+                for i in 0..3 {
+                    let mut h: V9 = [0.0; km::N];
+                    h[6 + i] = 1.0;
+                    for j in 0..3 {
+                        h[j] = wx[i][j];
+                        let (mut a_rb, mut a_ro) = (0.0, 0.0);
+                        for m in 0..3 {
+                            a_rb += rm[i][m] * rx[m][j];
+                            a_ro += rm[i][m] * ox[m][j];
+                        }
+                        h[3 + j] = -a_rb;
+                        h[9 + j] = -a_ro;
+                    }
+                    km::row_update(&mut pf, &mut dx, &h, -(s.velocity_m_s[i] - w[i]), r);
+                }
+            } else {
+                for i in 0..3 {
+                    km::scalar_update(&mut pf, &mut dx, 6 + i, -s.velocity_m_s[i], r);
+                }
             }
         }
         km::symmetrize(&mut pf);
@@ -482,6 +540,7 @@ impl KinetrackFilter {
         for i in 0..3 {
             s.gyr_bias_rad_s[i] += dx[3 + i];
             s.velocity_m_s[i] += dx[6 + i];
+            s.lever_arm_m[i] += dx[9 + i];
         }
         s.inclination_std_rad = (pf[0][0] + pf[1][1]).max(0.0).sqrt();
         s.cov = pf;
@@ -492,10 +551,12 @@ impl KinetrackFilter {
                 quat_pred: q_pred,
                 bias_pred: b_pred,
                 vel_pred: v_pred,
+                lever_pred: r_pred,
                 cov_pred: pp,
                 quat_filt: s.quat,
                 bias_filt: s.gyr_bias_rad_s,
                 vel_filt: s.velocity_m_s,
+                lever_filt: s.lever_arm_m,
                 cov_filt: pf,
             });
         }

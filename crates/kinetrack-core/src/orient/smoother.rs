@@ -29,12 +29,13 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
     q_s[m - 1] = last.quat_filt;
     b_s[m - 1] = last.bias_filt;
     let mut v_next = last.vel_filt;
+    let mut r_next = last.lever_filt;
     let mut p_next = last.cov_filt;
     std_s[m - 1] = incl_std(&p_next);
     for k in (0..m - 1).rev() {
         let cur = &steps[k];
         let nxt = &steps[k + 1];
-        let p_pred_inv = km::spd_inverse(&nxt.cov_pred).ok_or_else(|| {
+        let p_pred_inv = inverse_with_jitter(&nxt.cov_pred).ok_or_else(|| {
             Error::value(format!("smoother: predicted covariance at step {} is not positive definite", k + 1))
         })?;
         // C = P_f Φᵀ P_p⁻¹
@@ -42,17 +43,19 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
         // Smoothed-minus-predicted error at k+1 (earth-frame rotation vector, bias, velocity).
         let dq = quat::mul(&q_s[k + 1], &quat::conj(&nxt.quat_pred));
         let r = quat::to_rotvec(&dq);
-        let mut diff: V9 = [0.0; 9];
+        let mut diff: V9 = [0.0; km::N];
         for i in 0..3 {
             diff[i] = r[i];
             diff[3 + i] = b_s[k + 1][i] - nxt.bias_pred[i];
             diff[6 + i] = v_next[i] - nxt.vel_pred[i];
+            diff[9 + i] = r_next[i] - nxt.lever_pred[i];
         }
         let dx = km::mat_vec(&c, &diff);
         q_s[k] = quat::normalize(&quat::mul(&quat::from_rotvec(&[dx[0], dx[1], dx[2]]), &cur.quat_filt));
         for i in 0..3 {
             b_s[k][i] = cur.bias_filt[i] + dx[3 + i];
             v_next[i] = cur.vel_filt[i] + dx[6 + i];
+            r_next[i] = cur.lever_filt[i] + dx[9 + i];
         }
         // P_s = P_f + C (P_s' − P_p') Cᵀ
         let d = km::sub(&p_next, &nxt.cov_pred);
@@ -107,6 +110,20 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
         }
     }
     Ok(out)
+}
+
+/// Rounding can leave a nearly singular covariance just short of positive definite; a jitter
+/// of 1e-12 of its trace on the diagonal restores it without changing the result measurably.
+fn inverse_with_jitter(p: &km::M9) -> Option<km::M9> {
+    if let Some(inv) = km::spd_inverse(p) {
+        return Some(inv);
+    }
+    let trace: f64 = (0..km::N).map(|i| p[i][i]).sum();
+    let mut q = *p;
+    for (i, row) in q.iter_mut().enumerate() {
+        row[i] += 1e-12 * trace.max(f64::MIN_POSITIVE);
+    }
+    km::spd_inverse(&q)
 }
 
 fn incl_std(p: &km::M9) -> f64 {
