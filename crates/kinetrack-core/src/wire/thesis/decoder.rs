@@ -6,6 +6,7 @@
 //!      counts as one), or
 //!   2. the window right after it, at p + 22, is well-formed too (look-ahead): used when the
 //!      sync before p was destroyed, the next packet's validity vouches for p's alignment.
+//!
 //! The first acceptable position wins; every other byte is skipped. While locked (the previous
 //! frame ended at p) rule 1 holds by construction and only well-formedness is tested: that is
 //! the fast path. Reading "until FF FF" is not enough, because FF FF also occurs inside the
@@ -153,16 +154,10 @@ impl DecoderState {
 }
 
 /// The streaming decoder: feed chunks of any size, then `finish`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct ThesisDecoder {
     params: DecoderParams,
     st: DecoderState,
-}
-
-impl Default for ThesisDecoder {
-    fn default() -> Self {
-        ThesisDecoder { params: DecoderParams::default(), st: DecoderState::default() }
-    }
 }
 
 impl ThesisDecoder {
