@@ -77,7 +77,7 @@ impl Default for Params {
     fn default() -> Self {
         Params {
             gyr_noise_rad_s_sqrt_hz: 0.003,
-            bias_walk_rad_s_sqrt_s: 2e-5,
+            bias_walk_rad_s_sqrt_s: 5e-4,
             gyr_scale_error: 0.01,
             bias_init_rad_s: 1.0_f64.to_radians(),
             tilt_init_rad: 5.0_f64.to_radians(),
@@ -85,7 +85,7 @@ impl Default for Params {
             velocity_bound_m_s: 0.5,
             velocity_time_s: 1.0,
             velocity_leak_s: 0.0,
-            lever_arm_init_m: 0.0,
+            lever_arm_init_m: 0.2,
             lever_arm_walk_m_sqrt_s: 0.01,
             rest_velocity_m_s: 0.02,
             rest_gyr_noise_rad_s_sqrt_hz: 0.003,
