@@ -23,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     p.add_argument("--speed", type=float, default=1.0, help="run N times faster than real time")
     p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="stop after S seconds of device time")
+                   help="send only the packets of the first S seconds")
     p.add_argument("--faults", default=None, metavar="SPEC",
                    help="e.g. drop=0.01,flip=0.01,overrun=512,disconnect=3+1.5,seed=7")
     p.add_argument("--truth", type=Path, default=None, metavar="DIR",
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     truth = args.truth
     if truth is not None:
         truth.mkdir(parents=True, exist_ok=True)
-        stream.save_truth(truth / "truth.npz")
+        stream.save_truth(truth / "truth.npz")  # + truth.json
 
     def opened(path: str) -> None:
         print(path, flush=True)
@@ -69,10 +69,10 @@ def run(args: argparse.Namespace) -> int:
     if truth is not None:
         write_json_atomic(truth / "emulator.json", {
             "scenario": args.scenario, "device": args.device, "seed": args.seed,
-            "speed": args.speed, "duration_s": args.duration, "frames": int(len(emission.time_s)),
+            "speed": args.speed, "duration_s": args.duration, "frames": int(len(emission.send_s)),
             "clean_bytes": len(emu.clean), "bytes_written": emu.bytes_written,
             "ptys": emu.paths, "interrupted": stop.is_set()})
     c = log.counts()
     print(f"kinetrack emulate: sent {emu.bytes_written} of {len(emu.clean)} bytes "
-          f"({len(emission.time_s)} packets); faults {c}", file=sys.stderr)
+          f"({len(emission.send_s)} packets); faults {c}", file=sys.stderr)
     return 0

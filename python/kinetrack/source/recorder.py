@@ -42,7 +42,7 @@ class StatusLine:
     def __post_init__(self) -> None:
         self.tty = bool(getattr(self.out, "isatty", lambda: False)())
         if not self.tty:
-            self.interval_s = max(self.interval_s, 5.0)
+            self.interval_s = max(self.interval_s, 2.0)  # a log, not an animation
         from .. import _core
 
         if hasattr(_core, "ThesisFilter"):
