@@ -11,6 +11,7 @@ import importlib
 BENCHMARKS = {
     "core": "decoder and thesis-filter throughput against pure-Python versions; memory in chunks",
     "orientation": "orientation filters and peers on BROAD-format trials",
+    "decoder": "decoder throughput only (see core)",
 }
 
 
