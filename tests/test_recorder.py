@@ -253,6 +253,7 @@ def test_unplug_and_replug(tmp_path):
     assert emu.wait(timeout=60) == 0
     rc, err = stop(rec)
     assert rc == 0, err
+    assert "frames/s" in err and "down [" in err  # the live status line
     log = json.loads((tmp_path / "truth" / "faults.json").read_text())
     cut = next(e for e in log["events"] if e["kind"] == "disconnect")
     raw = (out / "raw.bin").read_bytes()
@@ -300,3 +301,15 @@ def test_records_from_a_pyserial_url(tmp_path):
     assert rc == 0, err
     assert (out / "raw.bin").read_bytes() == clean
     np.testing.assert_array_equal(read_recording(out).column("tick"), ticks.astype(np.int64))
+
+
+def test_duration_ends_an_empty_session_cleanly(tmp_path):
+    out = tmp_path / "rec"
+    rec = kinetrack("record", "--port", "loop://", "-o", str(out), "--duration", "0.5",
+                    "--subject", "S1")
+    _, err = rec.communicate(timeout=60)
+    assert rec.returncode == 0, err
+    r = read_recording(out)
+    assert r.finalised and r.samples.num_rows == 0 and r.meta["raw_bytes"] == 0
+    assert [e["event"] for e in r.events][0] == "session_start"
+    assert r.events[-1]["event"] == "session_stop"

@@ -250,3 +250,14 @@ def test_writer_refuses_a_non_empty_directory(rec):
     with pytest.raises(KinetrackError, match="already exists and is not empty"):
         RecordingWriter(path, load_profile(PROFILE), port="test://")
     assert (path / "raw.bin").read_bytes() == before
+
+
+def test_decode_works_chunk_by_chunk(rec, tmp_path):
+    # Each raw chunk becomes its own row group: the table is never assembled in memory.
+    path, ticks, *_ = rec
+    out = tmp_path / "chunked.parquet"
+    decode_recording(path, out, chunk_bytes=22 * 100)
+    f = pq.ParquetFile(out)
+    assert f.metadata.num_rows == len(ticks)
+    assert f.metadata.num_row_groups == 7
+    assert f.schema_arrow.metadata[b"kinetrack.format"] == FORMAT_NAME.encode()
