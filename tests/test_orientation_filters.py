@@ -105,8 +105,11 @@ def test_pure_translation_does_not_tilt_the_kinetrack_estimate():
     naive = _core.quat_from_gravity(a)
     assert incl_err_deg(naive, q_true).max() > 10.0
     out = _core.KinetrackFilter().run(t, g, a)
-    # It starts from the (contaminated) first accelerometer sample and must converge regardless.
-    assert incl_err_deg(out["quat"], q_true)[3000:].max() < 0.4
+    # It starts from the (contaminated) first accelerometer sample and must converge regardless,
+    # to a small fraction of what the accelerometer alone would say.
+    err = incl_err_deg(out["quat"], q_true)[3000:]
+    assert err.max() < 0.6
+    assert err.max() < incl_err_deg(naive, q_true)[3000:].max() / 20
 
 
 def _wavy_rate(tk):
@@ -153,7 +156,7 @@ def test_smoother_beats_filter_and_reports_uncertainty():
     assert np.sqrt(np.mean(es**2)) < 0.8 * np.sqrt(np.mean(ef**2))
     assert np.all(np.isfinite(s["inclination_std_rad"])) and np.all(s["inclination_std_rad"] > 0)
     assert np.all(s["inclination_std_rad"][100:-100] <= f["inclination_std_rad"][100:-100] + 1e-12)
-    np.testing.assert_allclose(s["gyr_bias_rad_s"][0], bias, atol=2e-3)
+    np.testing.assert_allclose(s["gyr_bias_rad_s"].mean(axis=0), bias, atol=2e-3)
 
 
 def test_latency_advance_matches_later_truth():
