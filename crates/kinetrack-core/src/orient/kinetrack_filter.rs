@@ -574,3 +574,44 @@ pub fn advance(q: &Quat, rate_rad_s: &Vec3, dt_s: f64) -> Quat {
     let th2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2];
     quat::normalize(&quat::mul(q, &[1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]]))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motion(n: usize) -> (Vec<f64>, Vec<Vec3>, Vec<Vec3>) {
+        let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+        let g: Vec<Vec3> = t.iter().map(|&x| [0.5 * (1.1 * x).sin() + 0.01, 0.4 * (0.7 * x).cos(), 0.02]).collect();
+        let a: Vec<Vec3> = t.iter().map(|&x| [0.3 * (0.9 * x).sin(), 0.2, GRAVITY_M_S2]).collect();
+        (t, g, a)
+    }
+
+    #[test]
+    fn resume_from_serialised_state_equals_continuous_run() {
+        let (t, g, a) = motion(2000);
+        let mut whole = KinetrackFilter::new(Params::default()).unwrap();
+        let all = whole.run(&t, &g, &a).unwrap();
+        let mut first = KinetrackFilter::new(Params::default()).unwrap();
+        let part1 = first.run(&t[..777], &g[..777], &a[..777]).unwrap();
+        let json = serde_json::to_string(first.state()).unwrap();
+        let mut second = KinetrackFilter::new(Params::default()).unwrap();
+        second.set_state(serde_json::from_str(&json).unwrap()).unwrap();
+        let part2 = second.run(&t[777..], &g[777..], &a[777..]).unwrap();
+        let joined: Vec<Quat> = part1.quat.iter().chain(part2.quat.iter()).copied().collect();
+        assert_eq!(joined, all.quat);
+        assert_eq!(second.state(), whole.state());
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let (t, g, mut a) = motion(10);
+        let mut f = KinetrackFilter::new(Params::default()).unwrap();
+        a[3][1] = f64::NAN;
+        assert_eq!(f.run(&t, &g, &a).unwrap_err().kind, crate::ErrorKind::Value);
+        let (t, g, a) = motion(10);
+        assert_eq!(f.run(&t[..9], &g, &a).unwrap_err().kind, crate::ErrorKind::Shape);
+        let back: Vec<f64> = t.iter().rev().copied().collect();
+        assert_eq!(f.run(&back, &g, &a).unwrap_err().kind, crate::ErrorKind::Time);
+        assert!(KinetrackFilter::new(Params { velocity_bound_m_s: 0.0, ..Params::default() }).is_err());
+    }
+}
