@@ -30,11 +30,15 @@ def run(args: argparse.Namespace) -> int:
 
     rec = Path(args.recording)
     truth = load_truth(args.truth) if args.truth is not None else None  # a bad path fails first
-    arrays = recording_arrays(open_recording(rec), args.profile)
-    tracks = process_recording(
-        rec, variant=args.variant, profile=args.profile, orientation=args.orientation, arrays=arrays
-    )
-    if truth is not None:
+    if truth is None:
+        # Streams the recording chunk by chunk: memory stays flat however long it is.
+        process_recording(rec, variant=args.variant, profile=args.profile,
+                          orientation=args.orientation, collect=False)
+    else:
+        arrays = recording_arrays(open_recording(rec), args.profile)
+        tracks = process_recording(
+            rec, variant=args.variant, profile=args.profile, orientation=args.orientation, arrays=arrays
+        )
         ref = aligned_truth_quat(truth, arrays.tick, arrays.time_s, arrays.raw)
         qc = read_qc(rec)
         qc["inclination_error"] = error_stats_deg(inclination_error_rad(tracks.quat, ref))

@@ -9,6 +9,7 @@ produced each column so a later reader knows what it is looking at.
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,8 @@ ORIENTATIONS = ("thesis", "kinetrack")
 # 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
 # per-call overhead of the binding is negligible.
 DEFAULT_CHUNK_ROWS = 65536
+# Seconds of samples read before filtering starts: more than the start-up calibration's window.
+STARTUP_SPAN_S = 30.0
 _DOWN_EARTH = np.array([0.0, 0.0, -1.0])
 
 
@@ -251,10 +254,7 @@ class RecordingArrays:
 def open_recording(path: str | Path):
     """`read_recording` with the errors a user can act on."""
     path = Path(path)
-    if not path.exists():
-        raise FormatError(f"{path}: no such recording directory")
-    if not path.is_dir():
-        raise FormatError(f"{path}: not a recording (expected a directory with meta.json)")
+    open_recording_checks(path)
     from ..io.recording import read_recording
 
     return read_recording(path)
@@ -274,19 +274,25 @@ def _columns3(samples: Any, fmt: str) -> np.ndarray | None:
 
 def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArrays:
     """Time and calibrated SI arrays of a recording; with `profile`, re-calibrate the raw counts."""
-    samples = recording.samples
+    from ..calibrate import load_profile
+
+    cal = load_profile(profile) if profile is not None else None
+    return arrays_from_table(recording.samples, dict(getattr(recording, "meta", {}) or {}), cal)
+
+
+def arrays_from_table(samples: Any, meta: dict, cal_profile: Any = None) -> RecordingArrays:
+    """`RecordingArrays` of one sample table (a whole recording or one chunk of it);
+    `cal_profile` (a loaded Profile) re-calibrates the raw counts."""
     time_s = _column(samples, "time_s")
     if time_s is None:
         raise FormatError("recording samples have no time_s column")
     time_s = np.asarray(time_s, dtype=np.float64)
     cols = [_column(samples, f"raw_{i}") for i in range(9)]
     raw = None if any(c is None for c in cols) else np.column_stack(cols).astype(np.uint16)
-    if profile is not None:
-        from ..calibrate import load_profile
-
+    if cal_profile is not None:
         if raw is None:
             raise FormatError("recording samples have no raw_0..raw_8 columns to re-calibrate")
-        cal = load_profile(profile).apply(raw)
+        cal = cal_profile.apply(raw)
         acc, gyr = np.asarray(cal.acc_m_s2, np.float64), np.asarray(cal.gyr_rad_s, np.float64)
     else:
         acc = _columns3(samples, "acc_{}_m_s2")
@@ -299,7 +305,7 @@ def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArr
         gyr,
         tick=_column(samples, "tick"),
         tick_unwrapped=_column(samples, "tick_unwrapped"),
-        meta=dict(getattr(recording, "meta", {}) or {}),
+        meta=meta,
         raw=raw,
     )
 
@@ -315,44 +321,115 @@ def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
 GAP_FACTOR = 3.0
 
 
+class TimingQC:
+    """Sample rate and its irregularity, accumulated chunk by chunk from the per-sample times
+    (which come from the tick). Rate and jitter are over the intervals between consecutive
+    frames; gaps (longer than GAP_FACTOR typical intervals, the typical one being the median of
+    the first chunk) are counted apart so one disconnect does not swamp the jitter."""
+
+    def __init__(self) -> None:
+        self.samples = 0
+        self.first_s: float | None = None
+        self.last_s: float | None = None
+        self.median_dt_s: float | None = None
+        self.n_ok = 0
+        self.sum_ok = 0.0
+        self.sumsq_ok = 0.0
+        self.min_ok = float("inf")
+        self.max_ok = 0.0
+        self.gaps = 0
+        self.gap_time_s = 0.0
+
+    def add(self, time_s: np.ndarray) -> "TimingQC":
+        time_s = np.asarray(time_s, dtype=np.float64)
+        if time_s.size == 0:
+            return self
+        joined = time_s if self.last_s is None else np.concatenate([[self.last_s], time_s])
+        self.first_s = float(time_s[0]) if self.first_s is None else self.first_s
+        self.last_s = float(time_s[-1])
+        self.samples += int(time_s.size)
+        dt = np.diff(joined)
+        if dt.size == 0:
+            return self
+        if self.median_dt_s is None:
+            self.median_dt_s = float(np.median(dt))
+        gap = dt > GAP_FACTOR * self.median_dt_s
+        ok = dt[~gap]
+        self.gaps += int(gap.sum())
+        self.gap_time_s += float(dt[gap].sum())
+        if ok.size:
+            self.n_ok += int(ok.size)
+            self.sum_ok += float(ok.sum())
+            self.sumsq_ok += float(np.dot(ok, ok))
+            self.min_ok = min(self.min_ok, float(ok.min()))
+            self.max_ok = max(self.max_ok, float(ok.max()))
+        return self
+
+    def result(self) -> dict[str, float]:
+        if self.samples < 2 or self.n_ok == 0:
+            return {"samples": int(self.samples), "duration_s": 0.0}
+        mean = self.sum_ok / self.n_ok
+        var = max(self.sumsq_ok / self.n_ok - mean * mean, 0.0)
+        return {
+            "samples": int(self.samples),
+            "duration_s": float(self.last_s - self.first_s),
+            "rate_mean_hz": float(1.0 / mean),
+            "dt_mean_s": float(mean),
+            "dt_jitter_s": float(np.sqrt(var)),
+            "dt_min_s": float(self.min_ok),
+            "dt_max_s": float(self.max_ok),
+            "timing_gaps": int(self.gaps),
+            "gap_time_s": float(self.gap_time_s),
+        }
+
+
 def timing_qc(time_s: np.ndarray) -> dict[str, float]:
-    """Sample rate and its irregularity from the per-sample times (which come from the tick).
-
-    Rate and jitter are over the intervals between consecutive frames; gaps are counted apart so
-    one disconnect does not swamp the jitter."""
-    time_s = np.asarray(time_s, dtype=np.float64)
-    if time_s.size < 2:
-        return {"samples": int(time_s.size), "duration_s": 0.0}
-    dt = np.diff(time_s)
-    gap = dt > GAP_FACTOR * np.median(dt)
-    ok = dt[~gap]
-    return {
-        "samples": int(time_s.size),
-        "duration_s": float(time_s[-1] - time_s[0]),
-        "rate_mean_hz": float(1.0 / ok.mean()),
-        "dt_mean_s": float(ok.mean()),
-        "dt_jitter_s": float(ok.std()),
-        "dt_min_s": float(ok.min()),
-        "dt_max_s": float(ok.max()),
-        "timing_gaps": int(gap.sum()),
-        "gap_time_s": float(dt[gap].sum()),
-    }
+    """`TimingQC` of one array of sample times."""
+    return TimingQC().add(time_s).result()
 
 
-def qc_summary(meta: dict, time_s: np.ndarray, tracks: Tracks | None = None) -> dict[str, Any]:
-    """QC of one processed recording: the decoder's counters (from meta.json) and the timing."""
+def qc_summary(meta: dict, time_s: np.ndarray | None, tracks: Tracks | None = None,
+               timing: TimingQC | None = None) -> dict[str, Any]:
+    """QC of one processed recording: the decoder's counters (from meta.json) and the timing
+    (from `time_s`, or from a `TimingQC` accumulated while streaming)."""
     decoder = meta.get("qc") or {}
     qc: dict[str, Any] = {
         "format": QC_FORMAT,
         "version": QC_VERSION,
         "decoder": {k: v for k, v in decoder.items() if isinstance(v, (int, float))},
-        "timing": timing_qc(time_s),
+        "timing": timing.result() if timing is not None else timing_qc(time_s),
     }
     if tracks is not None and len(tracks):
         qc["method"] = dict(tracks.method)
         qc["rest_fraction"] = float(np.mean(tracks.rest))
         qc["final_pos_m"] = [float(v) for v in tracks.pos_m[-1]]
     return qc
+
+
+def _slices(arrays: RecordingArrays, chunk_rows: int) -> Iterator[RecordingArrays]:
+    for sl in _chunks(arrays.time_s.shape[0], chunk_rows):
+        yield RecordingArrays(arrays.time_s[sl], arrays.acc_m_s2[sl], arrays.gyr_rad_s[sl], meta=arrays.meta)
+
+
+def _file_chunks(path: Path, chunk_rows: int, profile: str | None) -> tuple[dict, Iterator[RecordingArrays]]:
+    """The recording's meta and its samples as `RecordingArrays` chunks, read lazily."""
+    from ..io.recording_chunks import iter_samples, open_meta
+
+    open_recording_checks(path)
+    meta, _ = open_meta(path)
+    cal = None
+    if profile is not None:
+        from ..calibrate import load_profile
+
+        cal = load_profile(profile)
+    return meta, (arrays_from_table(t, meta, cal) for t in iter_samples(path, chunk_rows))
+
+
+def open_recording_checks(path: Path) -> None:
+    if not path.exists():
+        raise FormatError(f"{path}: no such recording directory")
+    if not path.is_dir():
+        raise FormatError(f"{path}: not a recording (expected a directory with meta.json)")
 
 
 def process_recording(
@@ -364,36 +441,54 @@ def process_recording(
     startup: bool = True,
     orientation: str = "thesis",
     arrays: RecordingArrays | None = None,
+    collect: bool = True,
     **params: Any,
-) -> Tracks:
-    """Estimate tracks for the recording in `path`; with `write`, also write `tracks.parquet`
-    (one row group per chunk) and `qc.json` next to the samples. With `startup`, the fixed
-    filter starts from the start-up calibration of the first seconds (when they are at rest).
-    `arrays` from `recording_arrays` saves reading the recording again (`profile` is then
-    already applied)."""
+) -> Tracks | None:
+    """Estimate tracks for the recording in `path`, chunk by chunk; with `write`, also write
+    `tracks.parquet` (one row group per chunk) and `qc.json` next to the samples. With `startup`,
+    the fixed filter starts from the start-up calibration of the first seconds (when they are at
+    rest). `arrays` from `recording_arrays` saves reading the recording again (`profile` is then
+    already applied); without it the samples are read lazily, so with `collect=False` (return
+    nothing, keep only one chunk in memory) memory stays flat however long the recording is."""
     path = Path(path)
-    if arrays is None:
-        arrays = recording_arrays(open_recording(path), profile)
-    meta = arrays.meta
-    n = arrays.time_s.shape[0]
-    if n == 0:
-        raise FormatError(f"{path}: the recording holds no samples")
     if chunk_rows < 1:
         raise KinetrackError("chunk_rows must be at least 1")
+    if arrays is not None:
+        meta, chunks = arrays.meta, _slices(arrays, chunk_rows)
+    else:
+        meta, chunks = _file_chunks(path, chunk_rows, profile)
+    # Hold back the first chunks until they span the start-up window, whatever the chunk size,
+    # so chunked processing equals one straight run.
+    head: list[RecordingArrays] = []
+    for chunk in chunks:
+        head.append(chunk)
+        if chunk.time_s.shape[0] and chunk.time_s[-1] - head[0].time_s[0] >= STARTUP_SPAN_S:
+            break
+    if not head or sum(c.time_s.shape[0] for c in head) == 0:
+        raise FormatError(f"{path}: the recording holds no samples")
     placement = meta.get("placement")
     method = choose_method(placement if isinstance(placement, str) else None, variant, orientation)
     startup_report = None
     if startup:
-        extra, startup_report = startup_params(arrays.time_s, arrays.gyr_rad_s, arrays.acc_m_s2, variant, params)
+        t0, g0, a0 = (np.concatenate([getattr(c, n) for c in head]) for n in ("time_s", "gyr_rad_s", "acc_m_s2"))
+        extra, startup_report = startup_params(t0, g0, a0, variant, params)
         params = {**params, **extra}
     estimator = TrackEstimator(method, **params)
     parts: list[Tracks] = []
+    timing = TimingQC()
+    n_rest = n_total = 0
+    last: Tracks | None = None
     writer = None
     tmp = path / (TRACKS_FILE + ".partial")
     try:
-        for sl in _chunks(n, chunk_rows):
-            part = estimator.run(arrays.time_s[sl], arrays.gyr_rad_s[sl], arrays.acc_m_s2[sl])
-            parts.append(part)
+        for chunk in itertools.chain(head, chunks):
+            part = estimator.run(chunk.time_s, chunk.gyr_rad_s, chunk.acc_m_s2)
+            timing.add(chunk.time_s)
+            n_rest += int(np.count_nonzero(part.rest))
+            n_total += len(part)
+            last = part
+            if collect:
+                parts.append(part)
             if write:
                 import pyarrow.parquet as pq
 
@@ -404,11 +499,14 @@ def process_recording(
     finally:
         if writer is not None:
             writer.close()
-    tracks = Tracks.concatenate(parts)
+    tracks = Tracks.concatenate(parts) if collect else None
     if write:
         # Rename only a complete file, so a crash never leaves a short tracks.parquet behind.
         tmp.replace(path / TRACKS_FILE)
-        qc = qc_summary(meta, arrays.time_s, tracks)
+        qc = qc_summary(meta, None, None, timing=timing)
+        qc["method"] = dict(last.method)
+        qc["rest_fraction"] = n_rest / n_total
+        qc["final_pos_m"] = [float(v) for v in last.pos_m[-1]]
         qc["recording"] = str(path)
         qc["startup"] = startup_report
         recorded = meta.get("profile")

@@ -1,0 +1,49 @@
+"""A recording's samples chunk by chunk, so work on a week-long file needs one chunk of memory.
+
+The table comes from samples.parquet when it is complete (row batches), otherwise straight from
+raw.bin through the decoder (a crashed or never-decoded recording), exactly as `read_recording`
+would build it — just never all at once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterator
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import FormatError
+from .recording import (DECODE_CHUNK_BYTES, RAW, SAMPLES, _iter_decoded, check_raw, profile_from_meta,
+                        read_events, read_meta, table_metadata)
+from .recording_table import samples_table
+
+
+def open_meta(path) -> tuple[dict, int]:
+    """The recording's meta (validated) and the size of its raw bytes."""
+    path = Path(path)
+    meta = read_meta(path)
+    return meta, check_raw(path, meta, read_events(path))
+
+
+def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None) -> Iterator[pa.Table]:
+    """Tables of at most `chunk_rows` rows (fewer at the end), in order."""
+    path = Path(path)
+    meta, size = open_meta(path)
+    samples_file = path / SAMPLES
+    info = meta.get("samples") or {}
+    if samples_file.is_file() and info.get("raw_bytes") == size:
+        try:
+            pf = pq.ParquetFile(samples_file)
+            for batch in pf.iter_batches(batch_size=chunk_rows, columns=columns):
+                yield pa.Table.from_batches([batch])
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise FormatError(f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
+                              f"`kinetrack decode {path}` rebuilds it from {RAW}") from None
+        return
+    profile = profile_from_meta(meta)
+    md = table_metadata(meta)
+    for frames, _stats in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES):
+        table = samples_table(frames, profile, md)
+        for start in range(0, table.num_rows, chunk_rows):
+            part = table.slice(start, chunk_rows)
+            yield part.select(columns) if columns else part
