@@ -47,7 +47,10 @@ def run(args: argparse.Namespace) -> int:
         stream.save_truth(truth / "truth.npz")  # + truth.json
 
     def opened(path: str) -> None:
-        print(path, flush=True)
+        try:
+            print(path, flush=True)
+        except (BrokenPipeError, OSError):
+            pass  # whoever launched us stopped listening; the device keeps streaming
         where = f" (link {args.link})" if args.link else ""
         print(f"kinetrack emulate: {args.scenario} on {path}{where}", file=sys.stderr, flush=True)
 
