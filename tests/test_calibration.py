@@ -283,8 +283,9 @@ def test_cli_startup_on_a_recording_directory(tmp_path):
     assert main(["calibrate", "startup", str(rec), "-o", str(out)]) == 0
     fitted = load_profile(out)
     assert fitted.history[-1]["at_rest"] is True
-    # The fitted profile reads the rest segment's true gyro bias as zero.
+    # The fitted profile has removed the bias: at rest it reads the true rate (zero).
     first = stream.time_s - stream.time_s[0] < 5.0
     resid = fitted.apply(stream.data).gyr_rad_s[first].mean(axis=0) - \
-        np.asarray(stream.truth["gyr_bias_rad_s"])[first].mean(axis=0)
+        np.asarray(stream.truth["gyr_rad_s"])[first].mean(axis=0)
+    assert np.max(np.abs(nominal().apply(stream.data).gyr_rad_s[first].mean(axis=0))) > 5e-3
     assert np.max(np.abs(resid)) < 2e-3
