@@ -19,7 +19,13 @@ ARM_SRC := $(BOARD_DIR)/startup.c $(BOARD_DIR)/board.c $(BOARD_DIR)/adc_table.c 
 QEMU_ARGS := -M mps2-an385 -display none -kernel $(AB)/kinetrack-fw.elf \
 	-semihosting-config enable=on,target=native
 
-$(AB)/sensor_table.c: tools/make_sensor_table.py
+# Rebuild the table when the scenario arguments change.
+TABLE_ARGS := $(SCENARIO) $(SEED) $(SCENARIO_OPTIONS)
+$(AB)/table.args: FORCE
+	@mkdir -p $(AB)
+	@echo '$(TABLE_ARGS)' | cmp -s - $@ || echo '$(TABLE_ARGS)' > $@
+
+$(AB)/sensor_table.c: tools/make_sensor_table.py $(AB)/table.args
 	@mkdir -p $(AB)
 	$(PYTHON) tools/make_sensor_table.py --scenario $(SCENARIO) --seed $(SEED) \
 		--options '$(SCENARIO_OPTIONS)' --out $@
@@ -42,4 +48,5 @@ run-qemu: image
 run-icount: image
 	$(QEMU) $(QEMU_ARGS) -icount shift=6,sleep=on -serial file:$(AB)/icount-serial.bin -monitor none
 
-.PHONY: image size run-qemu run-icount
+.PHONY: image size run-qemu run-icount FORCE
+FORCE:
