@@ -140,6 +140,7 @@ def test_faults_are_reproducible_from_their_seed(tmp_path):
     assert logs[0] == logs[1] and logs[0]
 
 
+@pytest.mark.slow  # seconds of real pacing
 def test_a_slow_reader_loses_bytes_as_overrun(tmp_path):
     # Host buffer of 300 bytes; the reader sleeps 1.5 s after opening: a UART would drop bytes.
     ticks, data, _ = sent_packets("walking", 0, 8.0)
@@ -154,6 +155,7 @@ def test_a_slow_reader_loses_bytes_as_overrun(tmp_path):
     assert len(got) + lost == len(ticks) * FRAME_BYTES
 
 
+@pytest.mark.slow  # seconds of real pacing
 def test_link_follows_the_pty_across_a_disconnect(tmp_path):
     link = tmp_path / "dev"
     ticks, data, t = sent_packets("rest", 0, 6.0)
