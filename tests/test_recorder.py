@@ -159,6 +159,8 @@ def test_faults_are_accounted_for(tmp_path):
     # nothing decoded out of thin air: at most one unaligned (false) packet per fault
     assert int((~aligned).sum()) <= len(events)
     assert qc["frames"] == r.samples.num_rows
+    # every received byte is a decoded packet's or counted as skipped
+    assert 22 * qc["frames"] + qc["bytes_skipped"] + qc.get("bytes_truncated", 0) == len(raw)
 
 
 def test_overrun_of_a_stalled_recorder_is_accounted_for(tmp_path):
@@ -270,6 +272,8 @@ def test_unplug_and_replug(tmp_path):
     np.testing.assert_array_equal(r.column("tick"), expected_ticks)
     assert r.meta["qc"]["gaps"] >= 1
     assert r.meta["qc"]["disconnects"] >= 1
+    # the decoder's estimate of packets lost in the gap matches what the emulator dropped
+    assert r.meta["qc"]["missing_frames"] == pytest.approx(k1 - k0, rel=0.1)
     # the recording's time keeps the lost interval (3 s of device time) instead of closing it
     dt = np.diff(r.column("time_s"))
     assert dt.max() == pytest.approx(t[k1] - t[k0 - 1], abs=2 / 512)
