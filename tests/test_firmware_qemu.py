@@ -229,3 +229,39 @@ def test_emulated_mcu_to_pty_to_kinetrack_record(table: dict, tmp_path: Path) ->
     # A packet leaves at its table tick unless the host stalled QEMU across a tick interrupt
     # between the conversion and the send; more than a tick would be a schedule fault.
     assert np.all(err >= 0) and np.all(err <= 1)
+
+
+IMU_ELF = BUILD / "kinetrack-fw-imu.elf"
+
+
+@pytest.fixture(scope="module")
+def imu_table() -> dict:
+    r = subprocess.run(["make", "-C", str(FIRMWARE), "image-imu", f"PYTHON={sys.executable}"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, f"IMU image build failed:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    t = json.loads((BUILD / "imu_table.json").read_text())
+    return {k: (np.array(v, dtype=np.int64) if isinstance(v, list) else v) for k, v in t.items()}
+
+
+def test_imu_image_driver_and_framed_format_under_icount(imu_table: dict, tmp_path: Path) -> None:
+    """ICM-42688-P driver on the emulated chip -> framed IMU format -> UART -> Rust decoder."""
+    out = tmp_path / "serial.bin"
+    r = subprocess.run([QEMU, "-M", "mps2-an385", "-display", "none", "-kernel", str(IMU_ELF),
+                        "-semihosting-config", "enable=on,target=native",
+                        "-icount", f"shift={ICOUNT_SHIFT},sleep=on", "-serial", f"file:{out}",
+                        "-monitor", "none"], capture_output=True, text=True, timeout=120)
+    report = dict(re.findall(r"(\w+)=(\d+)", r.stdout + r.stderr))
+    assert r.returncode == 0, f"QEMU: {r.stdout}\n{r.stderr}"
+    n = len(imu_table["time_us"])
+    assert int(report["init"]) == 0 and int(report["skipped"]) == 0 and int(report["fifo_errors"]) == 0
+    frames, stats = _core.decode_imu(out.read_bytes())
+    assert stats["frames"] == n and stats["crc_errors"] == 0 and stats["lost_frames"] == 0
+    assert stats["bytes_skipped"] == 0
+    np.testing.assert_array_equal(frames["seq"], np.arange(n) % 65536)
+    np.testing.assert_array_equal(frames["data"][:, 0:3], imu_table["acc"])
+    np.testing.assert_array_equal(frames["data"][:, 3:6], imu_table["gyr"])
+    np.testing.assert_array_equal(frames["data"][:, 6], imu_table["temp8"] * 64)
+    # the driver's clock starts at the first FIFO sample and follows the chip's timestamps
+    np.testing.assert_array_equal(frames["time_us"], imu_table["time_us"] - imu_table["time_us"][0])
+    worst_instr = int(report["worst_read_send_cycles"]) * (1e9 / int(report["cpu_hz"])) / 2**ICOUNT_SHIFT
+    print(f"\nIMU image: {n} frames, worst FIFO read + send per tick {worst_instr:.0f} instructions")

@@ -3,7 +3,9 @@
 //! Frames cross as a dict of numpy arrays, statistics as a dict of ints, state as a plain dict
 //! (through JSON, so it can be stored and restored exactly).
 
-use kinetrack_core::wire::imu::{self, Frame, ImuDecoder, ImuDecoderState, ImuStats, N_WORDS, TIME_HZ};
+use kinetrack_core::wire::imu::{
+    self, Frame, ImuDecoder, ImuDecoderState, ImuStats, N_WORDS, TIME_HZ,
+};
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::pybacked::PyBackedBytes;
@@ -35,7 +37,9 @@ fn encode_imu<'py>(
         .enumerate()
         .map(|(i, &v)| {
             u32::try_from(v).map_err(|_| {
-                CoreError::new_err(format!("time_us[{i}] is {v}; the timestamp is a 32-bit count 0..4294967295"))
+                CoreError::new_err(format!(
+                    "time_us[{i}] is {v}; the timestamp is a 32-bit count 0..4294967295"
+                ))
             })
         })
         .collect::<PyResult<Vec<u32>>>()?;
@@ -43,7 +47,9 @@ fn encode_imu<'py>(
         .iter()
         .enumerate()
         .map(|(i, &v)| {
-            u8::try_from(v).map_err(|_| CoreError::new_err(format!("sensor_id[{i}] is {v}; a sensor id is 0..255")))
+            u8::try_from(v).map_err(|_| {
+                CoreError::new_err(format!("sensor_id[{i}] is {v}; a sensor id is 0..255"))
+            })
         })
         .collect::<PyResult<Vec<u8>>>()?;
     let mut rows = Vec::with_capacity(dshape[0]);
@@ -65,7 +71,10 @@ fn encode_imu<'py>(
 
 /// Decode a whole recording: returns `(frames, stats)`.
 #[pyfunction]
-fn decode_imu<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
+fn decode_imu<'py>(
+    py: Python<'py>,
+    data: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let bytes = as_bytes(data)?;
     let (frames, stats) = py.detach(|| imu::decode(&bytes));
     Ok((frames_dict(py, &frames)?, stats_dict(py, &stats)?))
@@ -80,11 +89,17 @@ struct PyImuDecoder {
 impl PyImuDecoder {
     #[new]
     fn new() -> Self {
-        PyImuDecoder { inner: ImuDecoder::new() }
+        PyImuDecoder {
+            inner: ImuDecoder::new(),
+        }
     }
 
     /// Decode the frames completed by these bytes (any chunk size); returns a frames dict.
-    fn feed<'py>(&mut self, py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn feed<'py>(
+        &mut self,
+        py: Python<'py>,
+        data: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let bytes = as_bytes(data)?;
         let mut frames = Vec::new();
         self.inner.feed(&bytes, &mut frames);
@@ -110,9 +125,14 @@ impl PyImuDecoder {
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state.py().import("json")?.call_method1("dumps", (state,))?.extract()?;
-        let st: ImuDecoderState = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?;
+        let text: String = state
+            .py()
+            .import("json")?
+            .call_method1("dumps", (state,))?
+            .extract()?;
+        let st: ImuDecoderState = serde_json::from_str(&text).map_err(|e| {
+            CoreError::new_err(format!("state must be a dict from get_state(): {e}"))
+        })?;
         self.inner.set_state(st).map_err(to_py)
     }
 
@@ -131,14 +151,24 @@ fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
         return Ok(b);
     }
     if obj.is_instance_of::<pyo3::types::PyString>() {
-        return Err(CoreError::new_err("data must be bytes, not str (read the file in binary mode)"));
+        return Err(CoreError::new_err(
+            "data must be bytes, not str (read the file in binary mode)",
+        ));
     }
-    let converted = obj.py().import("builtins")?.getattr("bytes")?.call1((obj,)).map_err(|_| {
-        CoreError::new_err(format!(
-            "data must be bytes-like (bytes, bytearray, memoryview); got {}",
-            obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
-        ))
-    })?;
+    let converted = obj
+        .py()
+        .import("builtins")?
+        .getattr("bytes")?
+        .call1((obj,))
+        .map_err(|_| {
+            CoreError::new_err(format!(
+                "data must be bytes-like (bytes, bytearray, memoryview); got {}",
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ))
+        })?;
     Ok(converted.extract::<PyBackedBytes>()?)
 }
 
@@ -157,15 +187,22 @@ fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i
     let untyped = arr.cast_into::<numpy::PyUntypedArray>()?;
     let shape = untyped.shape().to_vec();
     if shape.len() != ndim {
-        return Err(CoreError::new_err(format!("{name} must be {ndim}-D; got shape {shape:?}")));
+        return Err(CoreError::new_err(format!(
+            "{name} must be {ndim}-D; got shape {shape:?}"
+        )));
     }
     if shape[0] == 0 {
         return Ok((Vec::new(), shape));
     }
     // uint64 beyond i64 would wrap in the cast: refuse before casting.
-    let max: f64 = np.call_method1("max", (&untyped,))?.call_method0("__float__")?.extract()?;
+    let max: f64 = np
+        .call_method1("max", (&untyped,))?
+        .call_method0("__float__")?
+        .extract()?;
     if max > i64::MAX as f64 {
-        return Err(CoreError::new_err(format!("{name} has a value {max} out of range")));
+        return Err(CoreError::new_err(format!(
+            "{name} has a value {max} out of range"
+        )));
     }
     let as_i64 = np.call_method1("ascontiguousarray", (&untyped, "int64"))?;
     let flat = as_i64.call_method0("ravel")?.cast_into::<PyArray1<i64>>()?;
@@ -175,8 +212,14 @@ fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i
 
 fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
     let n = frames.len();
-    let (mut seq, mut t, mut tu, mut ts, mut sid, mut off) =
-        (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut seq, mut t, mut tu, mut ts, mut sid, mut off) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     let mut data: Vec<i64> = Vec::with_capacity(n * N_WORDS);
     for f in frames {
         seq.push(f.seq as i64);
@@ -200,8 +243,8 @@ fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, Py
 
 fn stats_dict<'py>(py: Python<'py>, s: &ImuStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    if let serde_json::Value::Object(m) =
-        serde_json::to_value(s).map_err(|e| CoreError::new_err(format!("cannot encode stats: {e}")))?
+    if let serde_json::Value::Object(m) = serde_json::to_value(s)
+        .map_err(|e| CoreError::new_err(format!("cannot encode stats: {e}")))?
     {
         for (k, v) in m {
             d.set_item(k, v.as_u64().unwrap_or(0))?;

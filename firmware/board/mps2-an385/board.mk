@@ -50,3 +50,34 @@ run-icount: image
 
 .PHONY: image size run-qemu run-icount FORCE
 FORCE:
+
+# --- the modern-IMU variant: ICM-42688-P driver + framed IMU format ---------------------------
+IMU_DEVICE ?= modern-imu
+IMU_ARGS := $(SCENARIO) $(SEED) $(SCENARIO_OPTIONS) $(IMU_DEVICE)
+$(AB)/imu_table.args: FORCE
+	@mkdir -p $(AB)
+	@echo '$(IMU_ARGS)' | cmp -s - $@ || echo '$(IMU_ARGS)' > $@
+
+$(AB)/imu_table.c: tools/make_sensor_table.py $(AB)/imu_table.args
+	$(PYTHON) tools/make_sensor_table.py --format imu --device $(IMU_DEVICE) --scenario $(SCENARIO) \
+		--seed $(SEED) --options '$(SCENARIO_OPTIONS)' --out $@
+
+ARM_IMU_SRC := $(BOARD_DIR)/startup.c $(BOARD_DIR)/board.c $(BOARD_DIR)/imu_emul.c \
+	$(BOARD_DIR)/main_imu.c tests/mock_bus.c drivers/icm42688.c core/imu_frame.c core/crc16.c
+
+$(AB)/kinetrack-fw-imu.elf: $(ARM_IMU_SRC) $(AB)/imu_table.c $(wildcard include/*.h tests/*.h $(BOARD_DIR)/*.h) $(BOARD_DIR)/linker.ld
+	@mkdir -p $(AB)
+	$(ARM_CC) $(ARM_CFLAGS) -Itests $(subst kinetrack-fw.map,kinetrack-fw-imu.map,$(ARM_LDFLAGS)) \
+		-o $@ $(ARM_IMU_SRC) $(AB)/imu_table.c
+
+image-imu: $(AB)/kinetrack-fw-imu.elf
+
+size-imu: image-imu
+	$(ARM_SIZE) $(AB)/kinetrack-fw-imu.elf
+
+run-icount-imu: image-imu
+	$(QEMU) -M mps2-an385 -display none -kernel $(AB)/kinetrack-fw-imu.elf \
+		-semihosting-config enable=on,target=native -icount shift=6,sleep=on \
+		-serial file:$(AB)/icount-imu-serial.bin -monitor none
+
+.PHONY: image-imu size-imu run-icount-imu

@@ -68,14 +68,23 @@ pub fn crc16(bytes: &[u8]) -> u16 {
     for &b in bytes {
         crc ^= (b as u16) << 8;
         for _ in 0..8 {
-            crc = if crc & 0x8000 != 0 { (crc << 1) ^ 0x1021 } else { crc << 1 };
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x1021
+            } else {
+                crc << 1
+            };
         }
     }
     crc
 }
 
 /// The 28 bytes of one version-1 frame.
-pub fn encode_frame(seq: u16, time_us: u32, sensor_id: u8, data: &[i16; N_WORDS]) -> [u8; FRAME_LEN] {
+pub fn encode_frame(
+    seq: u16,
+    time_us: u32,
+    sensor_id: u8,
+    data: &[i16; N_WORDS],
+) -> [u8; FRAME_LEN] {
     let mut out = [0u8; FRAME_LEN];
     out[0..2].copy_from_slice(&SYNC);
     out[2] = LENGTH_V1;
@@ -94,7 +103,12 @@ pub fn encode_frame(seq: u16, time_us: u32, sensor_id: u8, data: &[i16; N_WORDS]
 
 /// Frames for a sequence of samples, the sequence counter counting up from `first_seq`
 /// (wrapping), concatenated.
-pub fn encode(first_seq: u16, time_us: &[u32], sensor_id: &[u8], data: &[[i16; N_WORDS]]) -> Result<Vec<u8>> {
+pub fn encode(
+    first_seq: u16,
+    time_us: &[u32],
+    sensor_id: &[u8],
+    data: &[[i16; N_WORDS]],
+) -> Result<Vec<u8>> {
     check::same_len("time_us", time_us.len(), "data", data.len())?;
     check::same_len("sensor_id", sensor_id.len(), "data", data.len())?;
     let mut out = Vec::with_capacity(data.len() * FRAME_LEN);

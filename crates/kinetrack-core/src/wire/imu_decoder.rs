@@ -8,7 +8,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{check_length, crc16, frame_len, Frame, FRAME_LEN, KIND_ACC_GYR_TEMP, LENGTH_V1, N_WORDS, SYNC, VERSION};
+use super::{
+    check_length, crc16, frame_len, Frame, FRAME_LEN, KIND_ACC_GYR_TEMP, LENGTH_V1, N_WORDS, SYNC,
+    VERSION,
+};
 use crate::error::{Error, Result};
 
 /// Counters of everything the decoder saw. Every byte fed is in exactly one of: a decoded
@@ -84,7 +87,9 @@ impl ImuDecoderState {
             .checked_mul(FRAME_LEN as u64)
             .and_then(|b| b.checked_add(s.bytes_skipped))
             .and_then(|b| b.checked_add(s.pending_bytes));
-        if accounted != Some(s.bytes_in) || self.consumed.checked_add(s.pending_bytes) != Some(s.bytes_in) {
+        if accounted != Some(s.bytes_in)
+            || self.consumed.checked_add(s.pending_bytes) != Some(s.bytes_in)
+        {
             return bad(format!(
                 "byte counts do not add up (bytes_in {}, frames {}, skipped {}, pending {}, consumed {})",
                 s.bytes_in, s.frames, s.bytes_skipped, s.pending_bytes, self.consumed

@@ -17,8 +17,16 @@ fn crc_check_value() {
 
 #[test]
 fn frame_layout_is_big_endian_with_crc_over_length_to_data() {
-    let f = encode_frame(0x0102, 0x0A0B_0C0D, 7, &[1, -1, 0x1234, -32768, 32767, 0, -2]);
-    assert_eq!(&f[..12], &[0xA5, 0x5A, 23, 1, 0x01, 0x02, 0x0A, 0x0B, 0x0C, 0x0D, 7, 1]);
+    let f = encode_frame(
+        0x0102,
+        0x0A0B_0C0D,
+        7,
+        &[1, -1, 0x1234, -32768, 32767, 0, -2],
+    );
+    assert_eq!(
+        &f[..12],
+        &[0xA5, 0x5A, 23, 1, 0x01, 0x02, 0x0A, 0x0B, 0x0C, 0x0D, 7, 1]
+    );
     assert_eq!(&f[12..16], &[0x00, 0x01, 0xFF, 0xFF]);
     assert_eq!(&f[18..20], &[0x80, 0x00]);
     assert_eq!(&f[24..26], &[0xFF, 0xFE]);
@@ -26,7 +34,10 @@ fn frame_layout_is_big_endian_with_crc_over_length_to_data() {
     let (frames, stats) = decode(&f);
     assert_eq!(frames.len(), 1);
     assert_eq!(frames[0].data, [1, -1, 0x1234, -32768, 32767, 0, -2]);
-    assert_eq!((frames[0].seq, frames[0].time_us, frames[0].sensor_id), (0x0102, 0x0A0B_0C0D, 7));
+    assert_eq!(
+        (frames[0].seq, frames[0].time_us, frames[0].sensor_id),
+        (0x0102, 0x0A0B_0C0D, 7)
+    );
     assert_eq!(stats.crc_errors + stats.bytes_skipped, 0);
 }
 
@@ -39,7 +50,11 @@ fn every_single_bit_flip_is_detected() {
         let (frames, stats) = decode(&g);
         assert!(frames.is_empty(), "bit {bit} flipped and still decoded");
         assert_eq!(stats.bytes_skipped, FRAME_LEN as u64);
-        assert_eq!(stats.crc_errors + stats.bad_lengths + stats.bytes_truncated.min(1), 1, "bit {bit}: {stats:?}");
+        assert_eq!(
+            stats.crc_errors + stats.bad_lengths + stats.bytes_truncated.min(1),
+            1,
+            "bit {bit}: {stats:?}"
+        );
     }
 }
 
@@ -60,7 +75,10 @@ fn read_hex(text: &str) -> Vec<u8> {
         .filter(|l| !l.starts_with('#'))
         .flat_map(|l| l.split_whitespace())
         .collect();
-    (0..digits.len()).step_by(2).map(|i| u8::from_str_radix(&digits[i..i + 2], 16).unwrap()).collect()
+    (0..digits.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&digits[i..i + 2], 16).unwrap())
+        .collect()
 }
 
 fn expected_frames(doc: &Value) -> Vec<Frame> {
@@ -69,7 +87,12 @@ fn expected_frames(doc: &Value) -> Vec<Frame> {
         .unwrap()
         .iter()
         .map(|f| {
-            let d: Vec<i16> = f["data"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap() as i16).collect();
+            let d: Vec<i16> = f["data"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_i64().unwrap() as i16)
+                .collect();
             Frame {
                 seq: f["seq"].as_u64().unwrap() as u16,
                 time_us: f["time_us"].as_u64().unwrap() as u32,
@@ -95,7 +118,8 @@ fn vectors() -> Vec<(String, Vec<u8>, Value)> {
             let name = p.file_stem().unwrap().to_string_lossy().to_string();
             let bytes = read_hex(&std::fs::read_to_string(&p).unwrap());
             let doc: Value = serde_json::from_str(
-                &std::fs::read_to_string(vectors_dir().join(format!("{name}.expected.json"))).unwrap(),
+                &std::fs::read_to_string(vectors_dir().join(format!("{name}.expected.json")))
+                    .unwrap(),
             )
             .unwrap();
             (name, bytes, doc)
@@ -110,7 +134,11 @@ fn golden_vectors_decode_as_constructed() {
     for (name, bytes, doc) in all {
         let (frames, stats) = decode(&bytes);
         assert_eq!(frames, expected_frames(&doc), "{name}: frames");
-        assert_eq!(serde_json::to_value(stats).unwrap(), doc["stats"], "{name}: stats");
+        assert_eq!(
+            serde_json::to_value(stats).unwrap(),
+            doc["stats"],
+            "{name}: stats"
+        );
     }
 }
 
@@ -129,7 +157,11 @@ fn golden_vectors_byte_by_byte_and_through_saved_state() {
         }
         dec.finish(&mut frames);
         assert_eq!(frames, expected_frames(&doc), "{name}: frames");
-        assert_eq!(serde_json::to_value(dec.stats()).unwrap(), doc["stats"], "{name}: stats");
+        assert_eq!(
+            serde_json::to_value(dec.stats()).unwrap(),
+            doc["stats"],
+            "{name}: stats"
+        );
     }
 }
 
