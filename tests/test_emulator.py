@@ -12,7 +12,6 @@ import sys
 import time
 import termios
 import tty
-from pathlib import Path
 
 import numpy as np
 import pytest
