@@ -407,11 +407,12 @@ impl KinetrackFilter {
         s.velocity_m_s[1] += f[1] * dt;
         s.velocity_m_s[2] += (f[2] - GRAVITY_M_S2) * dt;
 
-        if acc.iter().any(|a| a.abs() >= p.acc_range_m_s2) {
+        // (f64::MAX means no range; the test is then skipped.)
+        if p.acc_range_m_s2 < f64::MAX && acc.iter().any(|a| a.abs() >= p.acc_range_m_s2) {
             // The unseen part of a clipped acceleration: assume up to about 1 g.
             b.sat_acc_var += (GRAVITY_M_S2 * dt).powi(2);
         }
-        if gyr.iter().any(|g| g.abs() >= p.gyr_range_rad_s) {
+        if p.gyr_range_rad_s < f64::MAX && gyr.iter().any(|g| g.abs() >= p.gyr_range_rad_s) {
             // The rate beyond the range is unknown; assume it is up to about the range again.
             b.sat_gyr_rad += p.gyr_range_rad_s * dt;
         }

@@ -50,7 +50,7 @@ impl RestState {
             self.still_s = 0.0;
             return false;
         }
-        let a = (dt_s / p.lowpass_s).min(1.0);
+        let a = (dt_s * p.lowpass_s.recip()).min(1.0);
         let mut dg2 = 0.0;
         let mut da2 = 0.0;
         for i in 0..3 {
