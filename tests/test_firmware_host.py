@@ -20,10 +20,13 @@ ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
 STREAM = FIRMWARE / "build" / "host" / "stream"
 
-pytestmark = pytest.mark.skipif(
-    shutil.which("make") is None or (shutil.which("cc") is None and shutil.which("gcc") is None),
-    reason="no C compiler or make on this machine: firmware host tests need the system gcc",
-)
+pytestmark = [
+    pytest.mark.slow,  # compiling the C suites with sanitizers takes about 5 s from clean
+    pytest.mark.skipif(
+        shutil.which("make") is None or (shutil.which("cc") is None and shutil.which("gcc") is None),
+        reason="no C compiler or make on this machine: firmware host tests need the system gcc",
+    ),
+]
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +57,6 @@ def run_stream(mode: str, lines: list[str]) -> bytes:
     return r.stdout
 
 
-@pytest.mark.slow
 def test_thesis_firmware_output_decodes_to_the_simulated_samples(host_test_output: str) -> None:
     from kinetrack.sim import simulate
 
