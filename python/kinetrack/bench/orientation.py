@@ -199,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
               flush=True)
         long_t, long_g, long_a = _grow(long_t, long_g, long_a, t, g, a, args.throughput_samples)
 
+    long_t, long_g, long_a = _repeat_to(long_t, long_g, long_a, args.throughput_samples)
     for name, (fn, slow) in methods.items():
         n = min(args.slow_throughput_samples if slow else args.throughput_samples, len(long_t))
         # CPU time of this process: every method is single-threaded, and other jobs on the
@@ -231,6 +232,15 @@ def _grow(lt, lg, la, t, g, a, n_max):
     dt = float(np.median(np.diff(t)))
     t2 = t - t[0] + lt[-1] + dt
     return np.concatenate([lt, t2]), np.vstack([lg, g]), np.vstack([la, a])
+
+
+def _repeat_to(t, g, a, n):
+    """The trials' long array repeated (time continuing) until it has n samples."""
+    reps = -(-n // len(t))
+    dt = float(np.median(np.diff(t)))
+    span = t[-1] - t[0] + dt
+    tt = np.concatenate([t + i * span for i in range(reps)])[:n]
+    return tt, np.tile(g, (reps, 1))[:n], np.tile(a, (reps, 1))[:n]
 
 
 def _print_table(per_trial: dict[str, dict[str, float]], groups: dict[str, tuple[str, ...]]) -> None:
