@@ -83,6 +83,9 @@ def _vqf_offline(latency: float) -> QuatFn:
 def _fusion(device: dict) -> QuatFn:
     import imufusion
 
+    if not (hasattr(imufusion, "AhrsSettings") and hasattr(imufusion, "Bias")):
+        raise ImportError("imufusion without the 1.3 API (AhrsSettings, Bias)")
+
     def run(t, g, a):
         rate = 1.0 / _mean_dt(t)
         ahrs = imufusion.Ahrs()
