@@ -10,7 +10,7 @@ HOST_CFLAGS ?= -std=c99 -O2 -g -Wall -Wextra -Werror -pedantic -fsanitize=addres
 VECTORS ?= ../tests/vectors
 B := build/host
 
-CORE_SRC := core/thesis.c core/crc16.c core/imu_frame.c drivers/icm42688.c
+CORE_SRC := core/thesis.c core/crc16.c core/imu_frame.c drivers/icm42688.c drivers/spi_regbus.c
 TEST_SUPPORT := tests/harness.c tests/vectors.c tests/mock_hal.c tests/mock_bus.c
 HOST_TESTS := test_thesis test_imu_frame test_icm42688
 INC := -Iinclude -Itests

@@ -3,6 +3,7 @@
 
 #include "harness.h"
 #include "kt_icm42688.h"
+#include "kt_spi_regbus.h"
 #include "mock_bus.h"
 
 static mock_icm m;
@@ -149,8 +150,73 @@ static void corrupt_header_flushes_the_fifo(void)
     CHECK_EQ(kt_icm_read_fifo(&dev, out, 4), 0);
 }
 
+/* A mocked SPI slave in front of the mocked chip: it decodes each chip-select window (R/W bit,
+ * address, data) the way the part does and forwards it to the register file. */
+typedef struct mock_spi {
+    kt_bus_hal chip;
+    int windows, reads, writes, bad;
+} mock_spi;
+
+static int spi_transfer(void *ctx, const uint8_t *tx, uint8_t *rx, size_t n)
+{
+    mock_spi *s = ctx;
+    uint8_t addr;
+    s->windows++;
+    if (!tx || n < 2) {
+        s->bad++;
+        return 1;
+    }
+    addr = tx[0] & 0x7Fu;
+    if (tx[0] & 0x80u) {
+        s->reads++;
+        if (!rx) {
+            s->bad++;
+            return 1;
+        }
+        rx[0] = 0;
+        return s->chip.read(s->chip.ctx, addr, rx + 1, n - 1);
+    }
+    s->writes++;
+    return s->chip.write(s->chip.ctx, addr, tx + 1, n - 1);
+}
+
+static void spi_delay(void *ctx, uint32_t us)
+{
+    mock_spi *s = ctx;
+    s->chip.delay_us(s->chip.ctx, us);
+}
+
+static void driver_over_spi(void)
+{
+    static mock_spi ms;
+    kt_spi_hal spi = {&ms, spi_transfer, spi_delay};
+    kt_bus_hal b;
+    kt_imu_sample out[4];
+    int16_t a[3] = {100, -200, 300}, g[3] = {-4, 5, -6};
+    uint8_t x;
+    setup();
+    memset(&ms, 0, sizeof ms);
+    ms.chip = bus;
+    b = kt_spi_regbus(&spi);
+    CHECK_EQ(kt_icm_init(&dev, &b, &cfg_1k, 2), KT_ICM_OK);
+    CHECK_EQ(ms.bad, 0);
+    CHECK_EQ(ms.reads, 1);   /* WHO_AM_I */
+    CHECK_EQ(ms.writes, 9);  /* bank, reset, 6 configuration writes, flush */
+    CHECK_EQ(m.reg[ICM42688_PWR_MGMT0], 0x0F);
+    mock_icm_push(&m, 0x68, a, g, 3, 10);
+    mock_icm_push(&m, 0x68, a, g, 3, 1010);
+    CHECK_EQ(kt_icm_read_fifo(&dev, out, 4), 2);
+    CHECK_EQ(out[1].acc[2], 300);
+    CHECK_EQ(out[1].gyr[2], -6);
+    CHECK_EQ(out[1].time_us, 1000);
+    CHECK_EQ(out[1].sensor_id, 2);
+    /* addresses with bit 7 set cannot be framed, nor oversized bursts */
+    CHECK(b.read(b.ctx, 0x80, &x, 1) != 0);
+    CHECK(b.read(b.ctx, 0x30, NULL, KT_SPI_REGBUS_MAX + 1) != 0);
+}
+
 KT_TESTS("icm42688", init_configures_ranges_rate_fifo_and_power,
          wrong_device_is_refused_and_left_off,
          unsupported_config_is_refused_before_touching_the_bus, bus_errors_are_reported,
          fifo_packets_become_samples, max_limits_the_read_and_the_rest_stays,
-         invalid_markers_dropped_and_counted, corrupt_header_flushes_the_fifo)
+         invalid_markers_dropped_and_counted, corrupt_header_flushes_the_fifo, driver_over_spi)
