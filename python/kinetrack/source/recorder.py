@@ -128,8 +128,10 @@ def record(port_url: str, out, profile, *, placement: str | None = None,
             status.maybe_print(writer.frames, writer.stats(), port.connected)
             if time.monotonic() - last_status_event >= STATUS_EVENT_S:
                 last_status_event = time.monotonic()
-                writer.event("status", frames=writer.frames, raw_bytes=writer.raw_bytes,
-                             connected=port.connected, **writer.stats())
+                # The decoder's counters carry `frames` too: the writer's count (what reached the
+                # table) is the one logged.
+                writer.event("status", **{**writer.stats(), "frames": writer.frames,
+                                          "raw_bytes": writer.raw_bytes, "connected": port.connected})
     finally:
         port.close()
         still_down = port.down_for_s()
