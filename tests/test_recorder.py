@@ -317,3 +317,20 @@ def test_duration_ends_an_empty_session_cleanly(tmp_path):
     assert r.finalised and r.samples.num_rows == 0 and r.meta["raw_bytes"] == 0
     assert [e["event"] for e in r.events][0] == "session_start"
     assert r.events[-1]["event"] == "session_stop"
+
+
+def test_periodic_status_events_are_logged(tmp_path, monkeypatch):
+    """Every STATUS_EVENT_S the recorder logs its counters; with the period at zero this runs on
+    every loop, so a fault in that event (as once crashed every session past 10 s) shows here."""
+    import io
+
+    from kinetrack.calibrate import load_profile
+    from kinetrack.source import recorder
+
+    monkeypatch.setattr(recorder, "STATUS_EVENT_S", 0.0)
+    out = tmp_path / "rec"
+    recorder.record("loop://", out, load_profile("thesis-nelson2005"), duration_s=0.3,
+                    status_out=io.StringIO())
+    status = [e for e in read_recording(out).events if e["event"] == "status"]
+    assert status and status[-1]["frames"] == 0 and status[-1]["raw_bytes"] == 0
+    assert "framing_errors" in status[-1]
