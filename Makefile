@@ -9,7 +9,7 @@ export PATH := $(abspath $(VENV))/bin:$(HOME)/.cargo/bin:$(PATH)
 DEMO_OUT ?= demo-out
 BENCH_OUT ?= bench-out
 
-.PHONY: venv build demo test test-rust test-python test-fast bench clean
+.PHONY: venv build demo test test-rust test-python test-firmware-toolchain test-fast bench clean
 
 $(VENV)/.deps: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,12 @@ build: venv
 demo: build
 	$(VENV)/bin/kinetrack demo -o $(DEMO_OUT)
 
-test: test-rust test-python
+test: test-rust test-firmware-toolchain test-python
+
+# The firmware tests need arm-none-eabi-gcc, newlib and qemu-system-arm; install them where we
+# can (root + apt-get), otherwise those tests skip with a message saying so.
+test-firmware-toolchain:
+	-@sh scripts/install-firmware-toolchain.sh || echo "firmware toolchain not installed: the QEMU tests will be skipped"
 
 test-rust:
 	cargo test -p kinetrack-core --release
