@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from kinetrack import _core, wire_imu
@@ -140,6 +140,11 @@ def test_dropped_bytes_lose_exactly_one_frame(samples, victim, cut, drop) -> Non
     victim = 1 + victim % (len(samples) - 2)
     frames_b = [oracle_frame(i, t, s, d) for i, (t, s, d) in enumerate(samples)]
     f = frames_b[victim]
+    # Dropping [cut, cut+drop) leaves the same bytes as dropping the same count starting in the
+    # next frame when the tail of this frame repeats `drop` bytes later (e.g. a CRC byte 0xA5
+    # before the next sync): then losing the next frame is an equally true reading. Skip that.
+    after = f + b"".join(frames_b[victim + 1:])
+    assume(after[cut:len(f)] != after[cut + drop:len(f) + drop])
     frames_b[victim] = f[:cut] + f[cut + drop:]
     frames, stats = wire_imu.decode(b"".join(frames_b))
     assert frames.seq.tolist() == [i for i in range(len(samples)) if i != victim]

@@ -3,6 +3,7 @@
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::pybacked::PyBackedBytes;
 
 use crate::errors::CoreError;
 
@@ -81,4 +82,67 @@ pub fn to_array2<'py, const K: usize>(py: Python<'py>, rows: &[[f64; K]]) -> Bou
 
 pub fn to_array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_vec(py, v)
+}
+
+/// bytes / bytearray directly; anything else with the buffer protocol through `memoryview`
+/// (not `bytes(obj)`, which turns an int n into n zero bytes).
+pub fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
+    if let Ok(b) = obj.extract::<PyBackedBytes>() {
+        return Ok(b);
+    }
+    if obj.is_instance_of::<pyo3::types::PyString>() {
+        return Err(CoreError::new_err("data must be bytes, not str (read the file in binary mode)"));
+    }
+    let converted = obj
+        .py()
+        .import("builtins")?
+        .getattr("memoryview")?
+        .call1((obj,))
+        .and_then(|view| view.call_method0("tobytes"))
+        .map_err(|_| {
+            CoreError::new_err(format!(
+                "data must be bytes-like (bytes, bytearray, memoryview); got {}",
+                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+            ))
+        })?;
+    Ok(converted.extract::<PyBackedBytes>()?)
+}
+
+/// An integer array of `ndim` dimensions as int64 values with its shape; floats are refused
+/// (a tick, count or timestamp is never fractional;
+/// silently truncating one would hide a bug).
+pub fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj,))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if kind != "i" && kind != "u" {
+        return Err(CoreError::new_err(format!(
+            "{name} must be integers (counts); got dtype {}",
+            arr.getattr("dtype")?.str()?
+        )));
+    }
+    let untyped = arr.cast_into::<numpy::PyUntypedArray>()?;
+    let shape = untyped.shape().to_vec();
+    if shape.len() != ndim {
+        return Err(CoreError::new_err(format!(
+            "{name} must be {ndim}-D; got shape {shape:?}"
+        )));
+    }
+    if shape[0] == 0 {
+        return Ok((Vec::new(), shape));
+    }
+    // uint64 beyond i64 would wrap in the cast: refuse before casting.
+    let max: f64 = np
+        .call_method1("max", (&untyped,))?
+        .call_method0("__float__")?
+        .extract()?;
+    if max > i64::MAX as f64 {
+        return Err(CoreError::new_err(format!(
+            "{name} has a value {max} out of range"
+        )));
+    }
+    let as_i64 = np.call_method1("ascontiguousarray", (&untyped, "int64"))?;
+    let flat = as_i64.call_method0("ravel")?.cast_into::<PyArray1<i64>>()?;
+    let values = flat.readonly().as_slice()?.to_vec();
+    Ok((values, shape))
 }

@@ -5,11 +5,11 @@
 use kinetrack_core::wire::thesis::{
     self as thesis, DecoderParams, DecoderState, DecoderStats, Frame, N_DATA, TICK_HZ,
 };
-use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::pybacked::PyBackedBytes;
 use pyo3::types::{PyBytes, PyDict};
 
+use crate::arrays::{as_bytes, int_array};
 use crate::errors::{to_py, CoreError};
 
 /// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
@@ -161,60 +161,6 @@ fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
     }
     serde_json::from_value(serde_json::Value::Object(map))
         .map_err(|e| CoreError::new_err(format!("bad ThesisDecoder parameter: {e}")))
-}
-
-/// bytes / bytearray directly; anything else with the buffer protocol through `memoryview`
-/// (not `bytes(obj)`, which turns an int n into n zero bytes).
-fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
-    if let Ok(b) = obj.extract::<PyBackedBytes>() {
-        return Ok(b);
-    }
-    if obj.is_instance_of::<pyo3::types::PyString>() {
-        return Err(CoreError::new_err("data must be bytes, not str (read the file in binary mode)"));
-    }
-    let converted = obj
-        .py()
-        .import("builtins")?
-        .getattr("memoryview")?
-        .call1((obj,))
-        .and_then(|view| view.call_method0("tobytes"))
-        .map_err(|_| {
-            CoreError::new_err(format!(
-                "data must be bytes-like (bytes, bytearray, memoryview); got {}",
-                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
-            ))
-        })?;
-    Ok(converted.extract::<PyBackedBytes>()?)
-}
-
-/// An integer array of `ndim` dimensions as int64 values with its shape; floats are refused
-/// (a tick or count is never fractional, silently truncating one would hide a bug).
-fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
-    let np = obj.py().import("numpy")?;
-    let arr = np.call_method1("asarray", (obj,))?;
-    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
-    if kind != "i" && kind != "u" {
-        return Err(CoreError::new_err(format!(
-            "{name} must be integers (counts); got dtype {}",
-            arr.getattr("dtype")?.str()?
-        )));
-    }
-    let untyped = arr.cast_into::<numpy::PyUntypedArray>()?;
-    let shape = untyped.shape().to_vec();
-    if shape.len() != ndim {
-        return Err(CoreError::new_err(format!("{name} must be {ndim}-D; got shape {shape:?}")));
-    }
-    // uint64 beyond i64 would wrap in the cast: refuse before casting.
-    if kind == "u" && untyped.dtype().itemsize() == 8 {
-        let max: u64 = np.call_method1("max", (&untyped,)).and_then(|m| m.extract()).unwrap_or(0);
-        if max > i64::MAX as u64 {
-            return Err(CoreError::new_err(format!("{name} has a value {max} out of range")));
-        }
-    }
-    let as_i64 = np.call_method1("ascontiguousarray", (&untyped, "int64"))?;
-    let flat = as_i64.call_method0("ravel")?.cast_into::<PyArray1<i64>>()?;
-    let values = flat.readonly().as_slice()?.to_vec();
-    Ok((values, shape))
 }
 
 fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {

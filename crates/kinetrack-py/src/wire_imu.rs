@@ -6,11 +6,11 @@
 use kinetrack_core::wire::imu::{
     self, Frame, ImuDecoder, ImuDecoderState, ImuStats, N_WORDS, TIME_HZ,
 };
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::pybacked::PyBackedBytes;
 use pyo3::types::{PyBytes, PyDict};
 
+use crate::arrays::{as_bytes, int_array};
 use crate::errors::{to_py, CoreError};
 
 /// Frames for samples: `time_us` (N,) integers 0..2^32-1, `sensor_id` (N,) 0..255, `data`
@@ -143,71 +143,6 @@ impl PyImuDecoder {
             s.frames, s.crc_errors, s.lost_frames, s.bytes_skipped, s.pending_bytes
         )
     }
-}
-
-/// bytes / bytearray directly; anything else with the buffer protocol through `bytes(obj)`.
-fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
-    if let Ok(b) = obj.extract::<PyBackedBytes>() {
-        return Ok(b);
-    }
-    if obj.is_instance_of::<pyo3::types::PyString>() {
-        return Err(CoreError::new_err(
-            "data must be bytes, not str (read the file in binary mode)",
-        ));
-    }
-    let converted = obj
-        .py()
-        .import("builtins")?
-        .getattr("bytes")?
-        .call1((obj,))
-        .map_err(|_| {
-            CoreError::new_err(format!(
-                "data must be bytes-like (bytes, bytearray, memoryview); got {}",
-                obj.get_type()
-                    .name()
-                    .map(|n| n.to_string())
-                    .unwrap_or_default()
-            ))
-        })?;
-    Ok(converted.extract::<PyBackedBytes>()?)
-}
-
-/// An integer array of `ndim` dimensions as int64 values with its shape; floats are refused
-/// (a count or timestamp is never fractional).
-fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
-    let np = obj.py().import("numpy")?;
-    let arr = np.call_method1("asarray", (obj,))?;
-    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
-    if kind != "i" && kind != "u" {
-        return Err(CoreError::new_err(format!(
-            "{name} must be integers (counts); got dtype {}",
-            arr.getattr("dtype")?.str()?
-        )));
-    }
-    let untyped = arr.cast_into::<numpy::PyUntypedArray>()?;
-    let shape = untyped.shape().to_vec();
-    if shape.len() != ndim {
-        return Err(CoreError::new_err(format!(
-            "{name} must be {ndim}-D; got shape {shape:?}"
-        )));
-    }
-    if shape[0] == 0 {
-        return Ok((Vec::new(), shape));
-    }
-    // uint64 beyond i64 would wrap in the cast: refuse before casting.
-    let max: f64 = np
-        .call_method1("max", (&untyped,))?
-        .call_method0("__float__")?
-        .extract()?;
-    if max > i64::MAX as f64 {
-        return Err(CoreError::new_err(format!(
-            "{name} has a value {max} out of range"
-        )));
-    }
-    let as_i64 = np.call_method1("ascontiguousarray", (&untyped, "int64"))?;
-    let flat = as_i64.call_method0("ravel")?.cast_into::<PyArray1<i64>>()?;
-    let values = flat.readonly().as_slice()?.to_vec();
-    Ok((values, shape))
 }
 
 fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
