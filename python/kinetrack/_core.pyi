@@ -135,3 +135,9 @@ def calib_static_segments(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m
                           acc_std_max_m_s2: float | None = None) -> dict[str, Any]:
     """Static segments → {start (list[int]), stop (one past the end), duration_s (K,),
     mean_acc_m_s2 (K,3), mean_gyr_rad_s (K,3), std_acc_m_s2 (K,3)}."""
+
+# --- nav.rs ---
+
+# --- analyse_gait.rs ---
+
+# --- analyse_classify.rs ---

@@ -4,8 +4,10 @@
 //! mapping sensor to earth (`v_earth = q ⊗ v_sensor ⊗ q*`); earth frame ENU (z up); the
 //! accelerometer reports specific force (+9.81 m/s² on the up axis at rest).
 
+pub mod analyse;
 pub mod calib;
 pub mod error;
+pub mod nav;
 pub mod orient;
 pub mod quat;
 pub mod rest;

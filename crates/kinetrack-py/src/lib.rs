@@ -4,9 +4,12 @@
 
 use pyo3::prelude::*;
 
+mod analyse_classify;
+mod analyse_gait;
 mod arrays;
 mod calib;
 mod errors;
+mod nav;
 mod orient;
 mod orient_filters;
 mod quat;
@@ -23,5 +26,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     orient::register(m)?;
     orient_filters::register(m)?;
     calib::register(m)?;
+    nav::register(m)?;
+    analyse_gait::register(m)?;
+    analyse_classify::register(m)?;
     Ok(())
 }
