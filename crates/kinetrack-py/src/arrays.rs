@@ -7,42 +7,41 @@ use pyo3::pybacked::PyBackedBytes;
 
 use crate::errors::CoreError;
 
-/// Rows of an (N, K) float array, copied into fixed-size rows.
+/// A contiguous (N, K) float64 numpy array borrowed read-only (copied only when the input is
+/// not already contiguous float64). Borrowing instead of copying matters: at a million
+/// samples, copies and fresh pages were most of a batch call's time.
+pub struct RowsView<'py, const K: usize> {
+    arr: numpy::PyReadonlyArray2<'py, f64>,
+}
+
+impl<'py, const K: usize> RowsView<'py, K> {
+    pub fn new(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Self> {
+        let arr = as_f64_array(obj).map_err(|e| CoreError::new_err(format!("{name}: {e}")))?;
+        let shape = arr.shape().to_vec();
+        if shape.len() != 2 || shape[1] != K {
+            return Err(CoreError::new_err(format!(
+                "{name} must have shape (N, {K}); got {shape:?}"
+            )));
+        }
+        let arr = arr
+            .cast_into::<numpy::PyArray2<f64>>()
+            .map_err(|_| CoreError::new_err(format!("{name} must be a 2-D float array")))?
+            .readonly();
+        arr.as_slice().map_err(|e| CoreError::new_err(format!("{name}: {e}")))?;
+        Ok(RowsView { arr })
+    }
+
+    pub fn rows(&self) -> &[[f64; K]] {
+        let flat = self.arr.as_slice().expect("checked contiguous in new");
+        // SAFETY: [f64; K] has the size of K f64 and the alignment of f64, and the buffer
+        // holds a whole number of rows (shape checked), so the cast reinterprets it exactly.
+        unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; K], flat.len() / K) }
+    }
+}
+
+/// Rows of an (N, K) float array, copied into fixed-size rows (for callers that keep them).
 pub fn rows<const K: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; K]>> {
-    let arr = as_f64_array(obj)?;
-    let shape = arr.shape().to_vec();
-    if shape.len() != 2 || shape[1] != K {
-        return Err(CoreError::new_err(format!(
-            "{name} must have shape (N, {K}); got {shape:?}"
-        )));
-    }
-    let arr2 = arr.cast_into::<numpy::PyArray2<f64>>().map_err(|_| {
-        CoreError::new_err(format!("{name} must be a 2-D float array"))
-    })?;
-    let ro = arr2.readonly();
-    // as_float64 made it C-contiguous, so one flat copy is enough (no per-element indexing).
-    if let Ok(flat) = ro.as_slice() {
-        return Ok(flat
-            .chunks_exact(K)
-            .map(|c| {
-                let mut out = [0.0; K];
-                out.copy_from_slice(c);
-                out
-            })
-            .collect());
-    }
-    let view = ro.as_array();
-    Ok(view
-        .rows()
-        .into_iter()
-        .map(|r| {
-            let mut out = [0.0; K];
-            for (o, v) in out.iter_mut().zip(r.iter()) {
-                *o = *v;
-            }
-            out
-        })
-        .collect())
+    Ok(RowsView::<K>::new(name, obj)?.rows().to_vec())
 }
 
 /// A 1-D float array as a Vec.
@@ -78,6 +77,16 @@ pub fn to_array2<'py, const K: usize>(py: Python<'py>, rows: &[[f64; K]]) -> Bou
     let flat: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
     let arr = PyArray1::from_vec(py, flat);
     arr.reshape([rows.len(), K]).expect("row count times K equals the flat length")
+}
+
+/// (N, K) numpy array that takes over the rows' buffer (no copy).
+pub fn into_array2<'py, const K: usize>(py: Python<'py>, rows: Vec<[f64; K]>) -> Bound<'py, PyArray2<f64>> {
+    let n = rows.len();
+    let mut rows = std::mem::ManuallyDrop::new(rows);
+    // SAFETY: a Vec<[f64; K]> allocation is a Vec<f64> allocation of K times the length and
+    // capacity with the same alignment, so ownership can move over unchanged.
+    let flat = unsafe { Vec::from_raw_parts(rows.as_mut_ptr() as *mut f64, n * K, rows.capacity() * K) };
+    PyArray1::from_vec(py, flat).reshape([n, K]).expect("row count times K equals the flat length")
 }
 
 pub fn to_array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {

@@ -3,11 +3,11 @@
 //! saved state restores bit for bit.
 
 use kinetrack_core::orient::thesis::{Output, Outputs, Params, State, ThesisFilter, Variant};
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, vector};
+use crate::arrays::{into_array2, to_array1, vector, RowsView};
 use crate::errors::{to_py, CoreError};
 
 #[pyclass(module = "kinetrack._core", name = "ThesisFilter")]
@@ -87,11 +87,11 @@ impl PyThesisFilter {
         acc_m_s2: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = vector("time_s", time_s)?;
-        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
-        let a = rows::<3>("acc_m_s2", acc_m_s2)?;
-        let out: Outputs = py
-            .detach(|| self.inner.run(&t, &g, &a))
-            .map_err(to_py)?;
+        let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
+        let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+        let (g, a) = (g.rows(), a.rows());
+        let inner = &mut self.inner;
+        let out: Outputs = py.detach(|| inner.run(&t, g, a)).map_err(to_py)?;
         let d = PyDict::new(py);
         d.set_item("quat", into_array2(py, out.quat))?;
         d.set_item("gyr_bias_rad_s", into_array2(py, out.gyr_bias_rad_s))?;
@@ -132,15 +132,6 @@ impl PyThesisFilter {
     }
 }
 
-/// Hand rows to numpy without copying: numpy takes over the Vec's allocation.
-fn into_array2<'py, const K: usize>(py: Python<'py>, rows: Vec<[f64; K]>) -> Bound<'py, PyArray2<f64>> {
-    let mut rows = std::mem::ManuallyDrop::new(rows);
-    let (ptr, len, cap) = (rows.as_mut_ptr() as *mut f64, rows.len(), rows.capacity());
-    // SAFETY: `[f64; K]` is K contiguous f64 with f64's alignment, so the same allocation is a
-    // valid `Vec<f64>` of K·len elements and K·cap capacity (identical size and alignment).
-    let flat = unsafe { Vec::from_raw_parts(ptr, len * K, cap * K) };
-    PyArray1::from_vec(py, flat).reshape([len, K]).expect("K·len elements reshape to (len, K)")
-}
 
 fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
     let v = vector(name, obj)?;

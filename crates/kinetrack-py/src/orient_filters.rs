@@ -7,11 +7,11 @@ use kinetrack_core::orient::kinetrack_filter::{self as kf, advance, KinetrackFil
 use kinetrack_core::orient::madgwick::{self, MadgwickFilter};
 use kinetrack_core::orient::mahony::{self, MahonyFilter};
 use kinetrack_core::orient::{metrics, smoother};
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{to_array1, vector};
+use crate::arrays::{into_array2, to_array1, vector, RowsView};
 use crate::errors::{to_py, CoreError};
 
 /// Defaults overridden by keyword arguments; unknown names are an error listing the known ones.
@@ -78,58 +78,10 @@ fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
         .extract()
 }
 
-/// A contiguous (N, K) float64 numpy array borrowed read-only (copied only when the input is
-/// not already contiguous float64). Borrowing instead of copying matters: at a million
-/// samples, copies and fresh pages were most of a batch call's time.
-struct Rows<'py, const K: usize> {
-    arr: numpy::PyReadonlyArray2<'py, f64>,
-}
-
-impl<'py, const K: usize> Rows<'py, K> {
-    fn new(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Self> {
-        let np = obj.py().import("numpy")?;
-        let arr = np
-            .call_method1("ascontiguousarray", (obj, "float64"))
-            .map_err(|e| CoreError::new_err(format!("{name}: not a numeric array: {e}")))?;
-        let arr = arr.cast_into::<numpy::PyUntypedArray>()?;
-        let shape = arr.shape().to_vec();
-        if shape.len() != 2 || shape[1] != K {
-            return Err(CoreError::new_err(format!("{name} must have shape (N, {K}); got {shape:?}")));
-        }
-        let arr = arr
-            .cast_into::<numpy::PyArray2<f64>>()
-            .map_err(|_| CoreError::new_err(format!("{name} must be a 2-D float array")))?;
-        let arr = arr.readonly();
-        arr.as_slice().map_err(|e| CoreError::new_err(format!("{name}: {e}")))?;
-        Ok(Rows { arr })
-    }
-
-    fn rows(&self) -> &[[f64; K]] {
-        let flat = self.arr.as_slice().expect("checked contiguous in new");
-        // SAFETY: [f64; K] has the size of K f64 and the alignment of f64, and the buffer
-        // holds a whole number of rows (shape checked), so the cast reinterprets it exactly.
-        unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; K], flat.len() / K) }
-    }
-}
-
-fn rows<const K: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; K]>> {
-    Ok(Rows::<K>::new(name, obj)?.rows().to_vec())
-}
-
-/// (N, K) numpy array that takes over the rows' buffer (no copy).
-fn to_array2<'py, const K: usize>(py: Python<'py>, rows: Vec<[f64; K]>) -> Bound<'py, numpy::PyArray2<f64>> {
-    let n = rows.len();
-    let mut rows = std::mem::ManuallyDrop::new(rows);
-    // SAFETY: a Vec<[f64; K]> allocation is a Vec<f64> allocation of K times the length and
-    // capacity with the same alignment, so ownership can move over unchanged.
-    let flat = unsafe { Vec::from_raw_parts(rows.as_mut_ptr() as *mut f64, n * K, rows.capacity() * K) };
-    PyArray1::from_vec(py, flat).reshape([n, K]).expect("row count times K equals the flat length")
-}
-
 fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("quat", to_array2(py, out.quat))?;
-    d.set_item("gyr_bias_rad_s", to_array2(py, out.gyr_bias_rad_s))?;
+    d.set_item("quat", into_array2(py, out.quat))?;
+    d.set_item("gyr_bias_rad_s", into_array2(py, out.gyr_bias_rad_s))?;
     d.set_item("rest", PyArray1::from_vec(py, out.rest))?;
     d.set_item("inclination_std_rad", to_array1(py, out.inclination_std_rad))?;
     Ok(d)
@@ -137,12 +89,12 @@ fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDic
 
 struct Batch<'py> {
     t: Vec<f64>,
-    g: Rows<'py, 3>,
-    a: Rows<'py, 3>,
+    g: RowsView<'py, 3>,
+    a: RowsView<'py, 3>,
 }
 
 fn batch<'py>(time_s: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
-    Ok(Batch { t: vector("time_s", time_s)?, g: Rows::new("gyr_rad_s", gyr)?, a: Rows::new("acc_m_s2", acc)? })
+    Ok(Batch { t: vector("time_s", time_s)?, g: RowsView::new("gyr_rad_s", gyr)?, a: RowsView::new("acc_m_s2", acc)? })
 }
 
 fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
@@ -264,8 +216,8 @@ fn orientation_errors<'py>(
     quat_est: &Bound<'py, PyAny>,
     quat_ref: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let e = Rows::<4>::new("quat_est", quat_est)?;
-    let r = Rows::<4>::new("quat_ref", quat_ref)?;
+    let e = RowsView::<4>::new("quat_est", quat_est)?;
+    let r = RowsView::<4>::new("quat_ref", quat_ref)?;
     let m = metrics::orientation_errors(e.rows(), r.rows()).map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("inclination_rad", to_array1(py, m.inclination_rad))?;
@@ -283,14 +235,14 @@ fn quat_advance<'py>(
     gyr_rad_s: &Bound<'py, PyAny>,
     latency_s: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let q = rows::<4>("quat", quat)?;
-    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+    let (q, g) = (RowsView::<4>::new("quat", quat)?, RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?);
+    let (q, g) = (q.rows(), g.rows());
     kinetrack_core::error::check::same_len("quat", q.len(), "gyr_rad_s", g.len()).map_err(to_py)?;
     if !(latency_s >= 0.0) || !latency_s.is_finite() {
         return Err(CoreError::new_err(format!("latency_s must be finite and >= 0; got {latency_s}")));
     }
-    let out: Vec<[f64; 4]> = q.iter().zip(&g).map(|(q, w)| advance(q, w, latency_s)).collect();
-    Ok(to_array2(py, out))
+    let out: Vec<[f64; 4]> = q.iter().zip(g).map(|(q, w)| advance(q, w, latency_s)).collect();
+    Ok(into_array2(py, out))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
