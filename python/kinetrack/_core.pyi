@@ -140,4 +140,11 @@ def calib_static_segments(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m
 
 # --- analyse_gait.rs ---
 
+def detect_initial_contacts(time_s: npt.ArrayLike, acc: npt.ArrayLike, gyr: npt.ArrayLike, quat: npt.ArrayLike,
+                            **params: Any) -> npt.NDArray[np.int64]:
+    """Initial contacts (sample indices, increasing) of a trunk / lower-back sensor; quat is
+    sensor→ENU. params: cutoff_hz, min_peak_m_s2, min_prominence_m_s2, min_step_s, max_step_s,
+    min_contacts_in_run (see ic_default_params())."""
+def ic_default_params() -> dict[str, Any]: ...
+
 # --- analyse_classify.rs ---

@@ -1,2 +1,5 @@
 //! Analysis of calibrated samples and tracks: gait events and parameters, posture, activity
 //! intensity, fall detection, activity recognition, baseline change — one file per method.
+
+pub mod gait_ic;
+pub mod gait_signal;
