@@ -3,3 +3,8 @@
 
 pub mod gait_ic;
 pub mod gait_signal;
+
+pub mod falls;
+pub mod features;
+pub mod har;
+pub mod model;
