@@ -22,9 +22,36 @@ use crate::GRAVITY_M_S2;
 pub const PROFILE_FORMAT: &str = "kinetrack-device-profile";
 pub const PROFILE_VERSION: u64 = 1;
 /// Wire formats a profile may name; the decoder must know each one.
-pub const WIRE_FORMATS: &[&str] = &["thesis22"];
-/// Data fields per sample (the thesis packet's nine fields without tick and sync).
+pub const WIRE_FORMATS: &[&str] = &["thesis22", "imu28"];
+/// Data fields per sample row of the calibration (the thesis packet's nine fields without tick
+/// and sync). A wire format with fewer words uses the first ones; the rest are unmapped.
 pub const DATA_FIELDS: usize = 9;
+
+/// How a wire format's sample words become the calibration's count fields.
+///
+/// - `thesis22`: nine unsigned 13-bit fields, Table 5.1 order, used as they are.
+/// - `imu28` (docs/wire-imu.md): seven two's-complement int16 words (acc xyz, gyr xyz,
+///   temperature) in fields 0..6. They are read as *offset binary*, `count = word + 32768`, i.e.
+///   as the counts of a 16-bit converter whose mid-scale is 32768. One count model (offset,
+///   scale, rails 0 and 65535 = the sensor's own saturation codes −32768 and +32767) then serves
+///   both formats, and the thesis path stays exactly as it was.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WireLayout {
+    /// Sample words per frame: valid channel indices are 0..words−1.
+    pub words: usize,
+    /// ADC resolution the words imply, if fixed by the format.
+    pub bits: Option<u32>,
+    /// Added to each word to give its count (32768 for int16 words).
+    pub count_offset: i32,
+}
+
+pub fn wire_layout(wire_format: &str) -> Option<WireLayout> {
+    match wire_format {
+        "thesis22" => Some(WireLayout { words: DATA_FIELDS, bits: None, count_offset: 0 }),
+        "imu28" => Some(WireLayout { words: 7, bits: Some(16), count_offset: 32768 }),
+        _ => None,
+    }
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Adc {
@@ -155,14 +182,15 @@ fn mat3(v: &Value, path: &str) -> Result<Mat3> {
     Ok(out)
 }
 
-fn indices(v: &Value, path: &str) -> Result<Vec<usize>> {
+fn indices(v: &Value, path: &str, n_fields: usize, wire: &str) -> Result<Vec<usize>> {
+    let last = n_fields - 1;
     let arr = v.as_array().ok_or_else(|| malformed(path, format!("must be a list of data-field indices; got {v}")))?;
     arr.iter()
         .enumerate()
         .map(|(i, x)| {
-            let k = x.as_u64().ok_or_else(|| malformed(&format!("{path}[{i}]"), format!("must be an index 0..8; got {x}")))?;
-            if k as usize >= DATA_FIELDS {
-                return Err(malformed(&format!("{path}[{i}]"), format!("is {k}; data-field indices are 0..{}", DATA_FIELDS - 1)));
+            let k = x.as_u64().ok_or_else(|| malformed(&format!("{path}[{i}]"), format!("must be an index 0..{last}; got {x}")))?;
+            if k as usize >= n_fields {
+                return Err(malformed(&format!("{path}[{i}]"), format!("is {k}; {wire} data-field indices are 0..{last}")));
             }
             Ok(k as usize)
         })
@@ -226,12 +254,12 @@ impl Profile {
             .to_string();
         let wire = field(doc, "", "wire_format")?;
         let wire_format = wire.as_str().ok_or_else(|| malformed("wire_format", "must be a string"))?;
-        if !WIRE_FORMATS.contains(&wire_format) {
-            return Err(Error::value(format!(
+        let layout = wire_layout(wire_format).ok_or_else(|| {
+            Error::value(format!(
                 "device profile field 'wire_format' is {wire}: unknown wire format (known: {})",
                 WIRE_FORMATS.join(", ")
-            )));
-        }
+            ))
+        })?;
         let tick_hz = positive(num_field(doc, "", "tick_hz")?, "tick_hz")?;
 
         let a = object(field(doc, "", "adc")?, "adc")?;
@@ -239,6 +267,11 @@ impl Profile {
         let bits = bits_v.as_u64().filter(|b| (1..=16).contains(b)).ok_or_else(|| {
             malformed("adc.bits", format!("must be an integer 1..16 (counts are u16); got {bits_v}"))
         })? as u32;
+        if let Some(need) = layout.bits.filter(|&b| b != bits) {
+            return Err(Error::value(format!(
+                "device profile field 'adc.bits' is {bits}; wire format {wire_format} carries {need}-bit words"
+            )));
+        }
         let mid = num_field(a, "adc", "mid_scale_counts")?;
         let max = ((1u32 << bits) - 1) as f64;
         if !(mid > 0.0 && mid < max) {
@@ -246,9 +279,10 @@ impl Profile {
         }
 
         let c = object(field(doc, "", "channels")?, "channels")?;
-        let acc_ch = three(indices(field(c, "channels", "acc")?, "channels.acc")?, "channels.acc")?;
-        let gyr_ch = three(indices(field(c, "channels", "gyr")?, "channels.gyr")?, "channels.gyr")?;
-        let temp_ch = indices(field(c, "channels", "temp")?, "channels.temp")?;
+        let ix = |key: &str| indices(field(c, "channels", key)?, &format!("channels.{key}"), layout.words, wire_format);
+        let acc_ch = three(ix("acc")?, "channels.acc")?;
+        let gyr_ch = three(ix("gyr")?, "channels.gyr")?;
+        let temp_ch = ix("temp")?;
         if temp_ch.len() != 1 && temp_ch.len() != 3 {
             return Err(malformed("channels.temp", format!("must list 1 or 3 indices (one per gyro axis or one shared); got {}", temp_ch.len())));
         }
@@ -357,6 +391,11 @@ impl Profile {
         serde_json::to_string_pretty(&self.to_value()).expect("a JSON value always serialises")
     }
 
+    /// How this profile's wire format carries the count fields (validated on load).
+    pub fn wire_layout(&self) -> WireLayout {
+        wire_layout(&self.wire_format).expect("validated on load")
+    }
+
     /// Largest count the ADC can produce (the upper rail); the lower rail is 0.
     pub fn adc_max_counts(&self) -> u16 {
         ((1u32 << self.adc.bits) - 1) as u16
@@ -433,6 +472,26 @@ mod tests {
         assert_eq!(p.gyr, again.gyr);
         // Unknown fields survive.
         assert!(again.to_value()["acc"].get("noise_density_ug_sqrt_hz").is_some());
+    }
+
+    pub const MODERN: &str = include_str!("../../../../python/kinetrack/calibrate/profiles/modern-imu.json");
+
+    #[test]
+    fn imu28_profile_maps_the_seven_words() {
+        let p = Profile::from_json(MODERN).unwrap();
+        assert_eq!(p.wire_format, "imu28");
+        assert_eq!(p.wire_layout(), WireLayout { words: 7, bits: Some(16), count_offset: 32768 });
+        assert_eq!((p.channels.acc, p.channels.gyr, p.channels.temp.clone()), ([0, 1, 2], [3, 4, 5], vec![6]));
+        let mut v: Value = serde_json::from_str(MODERN).unwrap();
+        v["channels"]["temp"] = serde_json::json!([8]);
+        let e = Profile::from_value(v).unwrap_err();
+        assert!(e.message.contains("channels.temp[0]") && e.message.contains("imu28 data-field indices are 0..6"), "{}", e.message);
+        let mut v: Value = serde_json::from_str(MODERN).unwrap();
+        v["adc"] = serde_json::json!({"bits": 13, "mid_scale_counts": 4096});
+        let e = Profile::from_value(v).unwrap_err();
+        assert!(e.message.contains("adc.bits") && e.message.contains("16-bit words"), "{}", e.message);
+        // The thesis format keeps all nine fields.
+        assert_eq!(Profile::from_json(THESIS).unwrap().wire_layout().words, 9);
     }
 
     fn edited(f: impl FnOnce(&mut Value)) -> Result<Profile> {
