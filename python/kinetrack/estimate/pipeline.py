@@ -280,6 +280,20 @@ def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArr
     return arrays_from_table(recording.samples, dict(getattr(recording, "meta", {}) or {}), cal)
 
 
+def _calibration_counts(samples: Any, meta: dict, cal_profile: Any) -> np.ndarray | None:
+    """(N, 9) counts for `Profile.apply` from the table's raw words, read by the recording's
+    wire format (thesis22 fields as they are; imu28 int16 words as offset binary)."""
+    from ..io.recording_wire import table_counts
+
+    prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
+    wire = meta.get("wire_format") or prof.get("wire_format")
+    if cal_profile is not None:
+        mid = cal_profile["adc"]["mid_scale_counts"]
+    else:
+        mid = (prof.get("adc") or {}).get("mid_scale_counts", 4096.0)
+    return table_counts(samples, wire, mid)
+
+
 def arrays_from_table(samples: Any, meta: dict, cal_profile: Any = None) -> RecordingArrays:
     """`RecordingArrays` of one sample table (a whole recording or one chunk of it);
     `cal_profile` (a loaded Profile) re-calibrates the raw counts."""
@@ -287,11 +301,10 @@ def arrays_from_table(samples: Any, meta: dict, cal_profile: Any = None) -> Reco
     if time_s is None:
         raise FormatError("recording samples have no time_s column")
     time_s = np.asarray(time_s, dtype=np.float64)
-    cols = [_column(samples, f"raw_{i}") for i in range(9)]
-    raw = None if any(c is None for c in cols) else np.column_stack(cols).astype(np.uint16)
+    raw = _calibration_counts(samples, meta, cal_profile)
     if cal_profile is not None:
         if raw is None:
-            raise FormatError("recording samples have no raw_0..raw_8 columns to re-calibrate")
+            raise FormatError("recording samples have no raw_0.. columns (sample words) to re-calibrate")
         cal = cal_profile.apply(raw)
         acc, gyr = np.asarray(cal.acc_m_s2, np.float64), np.asarray(cal.gyr_rad_s, np.float64)
     else:

@@ -23,6 +23,7 @@ import pyarrow.parquet as pq
 
 from ..errors import FormatError, KinetrackError
 from .recording_table import TableSink, samples_table, schema
+from .recording_wire import wire_format
 
 FORMAT_NAME = "kinetrack-recording"
 FORMAT_VERSION = 1
@@ -110,6 +111,12 @@ def check_raw(path: Path, meta: dict, events: list[dict]) -> int:
     return size
 
 
+def wire_of(meta: dict) -> str:
+    """The recording's wire format: meta's, else its embedded profile's, else thesis22."""
+    prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
+    return str(meta.get("wire_format") or prof.get("wire_format") or "thesis22")
+
+
 def profile_from_meta(meta: dict):
     """The profile embedded at recording time (so re-decoding never depends on a changed file)."""
     from ..calibrate import load_profile
@@ -140,8 +147,21 @@ class Recording:
         return np.column_stack([self.column(f"{prefix}_{a}_{suffix}") for a in "xyz"])
 
     @property
+    def wire_format(self) -> str:
+        return wire_of(self.meta)
+
+    @property
+    def words(self) -> np.ndarray:
+        """(N, words) the sample words as sent: 9 uint16 fields (thesis22), 7 int16 (imu28)."""
+        wf = wire_format(self.wire_format)
+        return np.column_stack([self.column(f"raw_{i}") for i in range(wf.words)])
+
+    @property
     def raw(self) -> np.ndarray:
-        return np.column_stack([self.column(f"raw_{i}") for i in range(9)])
+        """(N, 9) uint16 counts as the profile reads them (`Profile.apply`); for thesis22 these
+        are the words as sent, for imu28 the int16 words as offset binary (word + 32768)."""
+        mid = ((self.meta.get("profile") or {}).get("adc") or {}).get("mid_scale_counts", 4096.0)
+        return wire_format(self.wire_format).counts(self.words, mid)
 
 
 def read_recording(path) -> Recording:
@@ -165,10 +185,8 @@ def read_recording(path) -> Recording:
 
 # -- decoding from raw.bin ------------------------------------------------------------------
 
-def _iter_decoded(raw: Path, chunk_bytes: int):
-    from .. import _core
-
-    dec = _core.ThesisDecoder()
+def _iter_decoded(raw: Path, chunk_bytes: int, wire: str | None = "thesis22"):
+    dec = wire_format(wire).decoder()
     with open(raw, "rb") as f:
         while True:
             chunk = f.read(chunk_bytes)
@@ -181,9 +199,10 @@ def _iter_decoded(raw: Path, chunk_bytes: int):
 def _decode_to_table(path: Path, meta: dict) -> pa.Table:
     profile = profile_from_meta(meta)
     md = table_metadata(meta)
+    wire = wire_of(meta)
     parts = [samples_table(frames, profile, md) for frames, _ in
-             _iter_decoded(path / RAW, DECODE_CHUNK_BYTES)]
-    parts = [t for t in parts if t.num_rows] or [schema(md).empty_table()]
+             _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire)]
+    parts = [t for t in parts if t.num_rows] or [schema(md, wire).empty_table()]
     return pa.concat_tables(parts)
 
 
@@ -205,17 +224,18 @@ def decode_recording(path, out=None, chunk_bytes: int = DECODE_CHUNK_BYTES) -> d
         raise KinetrackError(f"output directory {target.parent} does not exist")
     tmp = target.with_name(target.name + ".decoding")
     md = table_metadata(meta)
-    sink = TableSink(tmp, md)
+    wire = wire_of(meta)
+    sink = TableSink(tmp, md, wire)
     stats: dict = {}
     try:
-        for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes):
+        for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes, wire):
             sink.write(samples_table(frames, profile, md))
             if final_stats is not None:
                 stats = final_stats
         sink.close()
         if size and sink.rows == 0:
             raise FormatError(f"{path / RAW} holds {size} bytes but not one "
-                              f"{meta.get('wire_format', 'thesis22')} packet")
+                              f"{wire} {wire_format(wire).unit}")
         os.replace(tmp, target)
     finally:
         if tmp.exists():

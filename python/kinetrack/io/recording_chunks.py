@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 
 from ..errors import FormatError
 from .recording import (DECODE_CHUNK_BYTES, RAW, SAMPLES, _iter_decoded, check_raw, profile_from_meta,
-                        read_events, read_meta, table_metadata)
+                        read_events, read_meta, table_metadata, wire_of)
 from .recording_table import samples_table
 
 
@@ -42,7 +42,7 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
         return
     profile = profile_from_meta(meta)
     md = table_metadata(meta)
-    for frames, _stats in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES):
+    for frames, _stats in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta)):
         table = samples_table(frames, profile, md)
         for start in range(0, table.num_rows, chunk_rows):
             part = table.slice(start, chunk_rows)

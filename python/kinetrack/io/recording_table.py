@@ -1,7 +1,8 @@
 """The decoded, calibrated sample table of a recording (samples.parquet), built in chunks.
 
-One row per packet: device time and ticks, where the packet starts in raw.bin, the nine raw
-fields, and the calibrated SI values of the device profile, with its per-field clipping flags.
+One row per frame: device time and clock, where the frame starts in raw.bin, the raw sample words
+of its wire format (`recording_wire.py`), and the calibrated SI values of the device profile,
+with its per-field clipping flags. The SI columns are the same for every wire format.
 """
 
 from __future__ import annotations
@@ -12,40 +13,39 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .recording_wire import WireFormat, wire_format
+
 DATA_FIELDS = 9
 AXES = ("x", "y", "z")
 FRAME_COLUMNS = ("time_s", "tick", "tick_unwrapped", "byte_offset")
 
 
-def _schema_fields(n_clip: int) -> list[pa.Field]:
+def _schema_fields(wf: WireFormat) -> list[pa.Field]:
     fields = [pa.field("time_s", pa.float64()), pa.field("tick", pa.int64()),
               pa.field("tick_unwrapped", pa.int64()), pa.field("byte_offset", pa.int64())]
-    fields += [pa.field(f"raw_{i}", pa.uint16()) for i in range(DATA_FIELDS)]
+    fields += [pa.field(name, t) for name, t in wf.extra]
+    fields += [pa.field(f"raw_{i}", wf.raw_type) for i in range(wf.words)]
     fields += [pa.field(f"acc_{a}_m_s2", pa.float64()) for a in AXES]
     fields += [pa.field(f"gyr_{a}_rad_s", pa.float64()) for a in AXES]
     fields += [pa.field(f"temp_{a}_c", pa.float64()) for a in AXES]
-    fields += [pa.field(f"clipped_{i}", pa.bool_()) for i in range(n_clip)]
+    fields += [pa.field(f"clipped_{i}", pa.bool_()) for i in range(wf.words)]
     return fields
 
 
-def schema(metadata: dict[str, str] | None = None, n_clip: int = DATA_FIELDS) -> pa.Schema:
-    return pa.schema(_schema_fields(n_clip), metadata=metadata)
+def schema(metadata: dict[str, str] | None = None, wire: str | None = "thesis22") -> pa.Schema:
+    return pa.schema(_schema_fields(wire_format(wire)), metadata=metadata)
 
 
 def samples_table(frames: dict, profile, metadata: dict[str, str] | None = None) -> pa.Table:
-    """Frames dict from the decoder + the profile's calibration → one table chunk."""
+    """Frames dict from the profile's decoder + the profile's calibration → one table chunk."""
+    wf = wire_format(profile.wire_format)
     n = len(frames["time_s"])
-    data = np.asarray(frames["data"], dtype=np.uint16).reshape(n, DATA_FIELDS)
-    cols: dict[str, np.ndarray] = {
-        "time_s": np.asarray(frames["time_s"], dtype=np.float64),
-        "tick": np.asarray(frames["tick"], dtype=np.int64),
-        "tick_unwrapped": np.asarray(frames["tick_unwrapped"], dtype=np.int64),
-        "byte_offset": np.asarray(frames["byte_offset"], dtype=np.int64),
-    }
-    for i in range(DATA_FIELDS):
-        cols[f"raw_{i}"] = data[:, i]
+    cols: dict[str, np.ndarray] = wf.frame_columns(frames)
+    words = wf.words_of(frames)
+    for i in range(wf.words):
+        cols[f"raw_{i}"] = words[:, i]
     if n:
-        cal = profile.apply(data)
+        cal = profile.apply(wf.counts(words, profile["adc"]["mid_scale_counts"]))
         acc, gyr, temp = (np.asarray(x, dtype=np.float64).reshape(n, 3)
                           for x in (cal.acc_m_s2, cal.gyr_rad_s, cal.temp_c))
         clipped = np.asarray(cal.clipped, dtype=bool).reshape(n, -1)
@@ -56,17 +56,18 @@ def samples_table(frames: dict, profile, metadata: dict[str, str] | None = None)
         cols[f"acc_{a}_m_s2"] = acc[:, j]
         cols[f"gyr_{a}_rad_s"] = gyr[:, j]
         cols[f"temp_{a}_c"] = temp[:, j]
-    for i in range(clipped.shape[1]):
+    for i in range(wf.words):
         cols[f"clipped_{i}"] = clipped[:, i]
-    return pa.Table.from_pydict(cols, schema=schema(metadata, clipped.shape[1]))
+    return pa.Table.from_pydict(cols, schema=schema(metadata, wf.name))
 
 
 class TableSink:
     """Appends chunks to a parquet file as row groups; memory stays at one chunk."""
 
-    def __init__(self, path: Path, metadata: dict[str, str] | None = None):
+    def __init__(self, path: Path, metadata: dict[str, str] | None = None, wire: str | None = "thesis22"):
         self.path = path
         self.metadata = metadata
+        self.wire = wire
         self.rows = 0
         self._writer: pq.ParquetWriter | None = None
 
@@ -79,5 +80,5 @@ class TableSink:
 
     def close(self) -> None:
         if self._writer is None:  # no rows at all: still a valid, empty table
-            self._writer = pq.ParquetWriter(self.path, schema(self.metadata), compression="zstd")
+            self._writer = pq.ParquetWriter(self.path, schema(self.metadata, self.wire), compression="zstd")
         self._writer.close()

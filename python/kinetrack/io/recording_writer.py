@@ -18,6 +18,7 @@ from ..errors import KinetrackError
 from .recording import (EVENTS, FORMAT_NAME, FORMAT_VERSION, META, RAW, SAMPLES, SAMPLES_PARTIAL,
                         table_metadata, utc_now, write_json_atomic)
 from .recording_table import TableSink, samples_table
+from .recording_wire import wire_format as wire_by_name
 
 SYNC_INTERVAL_S = 1.0
 TABLE_FLUSH_ROWS = 4096
@@ -32,12 +33,14 @@ def _write_all(fd: int, data: bytes) -> None:
 
 class RecordingWriter:
     def __init__(self, path, profile, *, port: str, placement: str | None = None,
-                 subject: str | None = None, wire_format: str = "thesis22"):
-        from .. import __version__, _core
+                 subject: str | None = None):
+        from .. import __version__
 
-        if profile.wire_format != "thesis22":
+        try:
+            self.wire = wire_by_name(profile.wire_format)  # the profile says how to decode
+        except KinetrackError:
             raise KinetrackError(f"profile {profile.name!r} uses wire format "
-                                 f"{profile.wire_format!r}; the recorder decodes thesis22 only")
+                                 f"{profile.wire_format!r}, which the recorder cannot decode") from None
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
             raise KinetrackError(f"{self.path} already exists and is not empty; "
@@ -47,7 +50,7 @@ class RecordingWriter:
         self.t0 = time.monotonic()
         self.meta = {
             "format": FORMAT_NAME, "version": FORMAT_VERSION, "kinetrack_version": __version__,
-            "device": profile.name, "wire_format": wire_format, "profile": profile.to_dict(),
+            "device": profile.name, "wire_format": self.wire.name, "profile": profile.to_dict(),
             "placement": placement, "subject": subject, "port": port,
             "start_time_utc": utc_now(), "stop_time_utc": None, "host": socket.gethostname(),
             "finalised": False, "raw_bytes": None, "samples": None, "qc": {},
@@ -57,9 +60,9 @@ class RecordingWriter:
         self._raw = os.open(self.path / RAW, flags, 0o644)
         self._events = os.open(self.path / EVENTS, flags, 0o644)
         self.raw_bytes = 0
-        self.decoder = _core.ThesisDecoder()
+        self.decoder = self.wire.decoder()
         self._md = table_metadata(self.meta)
-        self._sink = TableSink(self.path / SAMPLES_PARTIAL, self._md)
+        self._sink = TableSink(self.path / SAMPLES_PARTIAL, self._md, self.wire.name)
         self._pending: list = []
         self._pending_rows = 0
         self.frames = 0
