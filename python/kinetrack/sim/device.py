@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KinetrackError, ProfileError
+from ..io.recording_wire import wire_format
 from . import firmware, sensors
 from .motion import Motion, sample
 from .scenarios import scenario as make_scenario
@@ -108,6 +109,7 @@ def simulate(
     spread = sensors.SPREADS.get(profile["name"], sensors.SPREADS["thesis-nelson2005" if mode == "thesis-c1" else "modern-imu"])
     rng_dev, rng_noise, rng_time, rng_clock = (np.random.default_rng([seed, k]) for k in range(1, 5))
     bits = int(profile["adc"]["bits"])
+    wire = wire_format(profile.get("wire_format", "thesis22"))
 
     thesis_timing = timing or firmware.ThesisTiming()
     if mode == "thesis-c1":
@@ -127,7 +129,8 @@ def simulate(
         timing_doc = {"mode": mode, **asdict(thesis_timing)}
     else:
         rate_err = 0.0 if ideal else float(rng_clock.normal(0.0, sampling.get("rate_error_ppm", 300.0)))
-        reg = firmware.RegularTiming(rate_hz=float(sampling["rate_hz"]), rate_error_ppm=rate_err)
+        reg = firmware.RegularTiming(rate_hz=float(sampling["rate_hz"]), rate_error_ppm=rate_err,
+                                     packet_bytes=wire.frame_bytes)
         sched = firmware.regular_schedule(float(t[-1]), reg, rng_time)
         timing_doc = {"mode": mode, **asdict(reg)}
     if len(sched.send_time_s) == 0:
@@ -148,7 +151,13 @@ def simulate(
         tick_error_ppm = 0.0 if ideal else float(rng_clock.normal(0.0, DEFAULT_TICK_ERROR_PPM[mode]))
     phase = float(rng_clock.uniform(0.0, 1.0))
     reset_s = 0.5 * thesis_timing.boot_s if mode == "thesis-c1" else 0.01
-    unwrapped = firmware.ticks_at(sched.send_time_s, tick_hz, tick_error_ppm, phase, reset_s)
+    # The thesis firmware latches its tick when it starts sending; a framed IMU stamps each frame
+    # with the device clock at the sample's data-ready (docs/wire-imu.md: "when the sample was
+    # taken").
+    latch_s = sched.send_time_s if wire.name == "thesis22" else sched.sample_time_s[:, 0]
+    unwrapped = firmware.ticks_at(latch_s, tick_hz, tick_error_ppm, phase, reset_s)
+    clock_bits = 16 if wire.name == "thesis22" else 32
+    clock_dtype = np.uint16 if clock_bits == 16 else np.uint32
 
     truth = sample(motion, sched.send_time_s)
     truth["time_s"] = sched.send_time_s.copy()
@@ -167,14 +176,15 @@ def simulate(
         "ideal": ideal,
         "noise": noise,
         "clock": {"tick_hz_nominal": tick_hz, "tick_error_ppm": tick_error_ppm,
-                  "tick_phase": phase, "tick_reset_s": reset_s},
+                  "tick_phase": phase, "tick_reset_s": reset_s, "tick_bits": clock_bits,
+                  "latched_at": "send" if wire.name == "thesis22" else "sample"},
         "timing": timing_doc,
         "noise_bandwidth_hz": {"acc": bw[0], "gyr": bw[1]},
     }
     return DeviceStream(
         device=profile["name"],
         profile=profile,
-        ticks=(unwrapped % 65536).astype(np.uint16),
+        ticks=(unwrapped % (1 << clock_bits)).astype(clock_dtype),
         data=data,
         time_s=unwrapped / tick_hz,
         sample_time_s=sched.sample_time_s,
@@ -185,4 +195,7 @@ def simulate(
         events=[dict(e) for e in motion.events],
         motion=motion,
         seed=seed,
+        wire_format=wire.name,
+        seq=None if wire.name == "thesis22" else (np.arange(len(unwrapped)) % 65536).astype(np.uint16),
+        sensor_id=int(sampling.get("sensor_id", 0)),
     )

@@ -56,11 +56,12 @@ SPREADS = {
         ambient_c=24.0, warmup_c=6.0, warmup_tau_s=900.0,
         acc_bandwidth_hz=50.0, gyr_bandwidth_hz=40.0, temp_noise_c=0.05,
     ),
-    # A factory-trimmed MEMS IMU.
+    # A factory-trimmed MEMS IMU. Gyro counts are its native 16-bit ones (2000/32768 °/s):
+    # null 2.4 counts ≈ 0.15 °/s, drift 0.16 counts/°C ≈ 0.01 °/s/°C.
     "modern-imu": Spread(
         acc_offset_g=0.005, acc_scale_rel=0.003, acc_misalign_rad=0.1 * DEG,
-        gyr_bias_counts=0.3, gyr_scale_rel=0.003, gyr_misalign_rad=0.1 * DEG,
-        gyr_temp_counts_per_c=0.02, gyr_temp_counts_per_c2=0.0,
+        gyr_bias_counts=2.4, gyr_scale_rel=0.003, gyr_misalign_rad=0.1 * DEG,
+        gyr_temp_counts_per_c=0.16, gyr_temp_counts_per_c2=0.0,
         temp_offset_c=0.5, temp_slope_rel=0.01,
         ambient_c=24.0, warmup_c=4.0, warmup_tau_s=600.0,
         acc_bandwidth_hz=80.0, gyr_bandwidth_hz=80.0, temp_noise_c=0.02,

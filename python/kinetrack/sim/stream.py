@@ -29,6 +29,10 @@ class DeviceStream:
     - `params`: the true calibration — `true_profile` (a device profile dict that decodes the
       noise-free counts to the truth), `sensor` (drawn non-idealities), `clock`, `timing`.
     - `events`: the scenario's events (times on the true time axis).
+    - `wire_format`: the profile's (`thesis22`, `imu28`). For `imu28` the device clock is the
+      32-bit µs timestamp: `ticks` (M,) uint32 latched at each sample's instant, `time_s` =
+      unwrapped µs / 1e6; `seq` (M,) uint16 the frame counter; `sensor_id` the IMU on the link;
+      `data` holds the seven int16 words as offset-binary counts (`words` gives them as sent).
     """
 
     device: str
@@ -44,9 +48,20 @@ class DeviceStream:
     events: list[dict[str, Any]] = field(default_factory=list)
     motion: Motion | None = field(default=None, repr=False)
     seed: int = 0
+    wire_format: str = "thesis22"
+    seq: np.ndarray | None = None
+    sensor_id: int = 0
 
     def __len__(self) -> int:
         return len(self.ticks)
+
+    @property
+    def words(self) -> np.ndarray:
+        """(M, words) the sample words the device puts on the wire: the nine uint16 fields
+        (thesis22) or the seven int16 words acc xyz, gyr xyz, temperature (imu28)."""
+        from ..io.recording_wire import wire_format
+
+        return wire_format(self.wire_format).words_from_counts(self.data)
 
     @property
     def scenario(self) -> str:
@@ -71,12 +86,16 @@ class DeviceStream:
             "send_time_s": self.send_time_s,
             "send_end_s": self.send_end_s,
         }
+        if self.seq is not None:
+            arrays["seq"] = self.seq
         arrays.update({f"truth_{k}": np.asarray(v) for k, v in self.truth.items()})
         np.savez_compressed(npz, **arrays)
         doc = {
             "format": "kinetrack-sim-truth",
             "version": 1,
             "device": self.device,
+            "wire_format": self.wire_format,
+            "sensor_id": self.sensor_id,
             "scenario": self.scenario,
             "scenario_options": self.motion.options if self.motion is not None else {},
             "seed": self.seed,
@@ -110,6 +129,11 @@ class SavedTruth:
     send_end_s: np.ndarray
     truth: dict[str, np.ndarray]
     meta: dict[str, Any]
+    seq: np.ndarray | None = None
+
+    @property
+    def wire_format(self) -> str:
+        return str(self.meta.get("wire_format", "thesis22"))
 
     @property
     def params(self) -> dict[str, Any]:
@@ -161,5 +185,5 @@ def load_truth(path: str | Path) -> SavedTruth:
     return SavedTruth(
         ticks=arrays["ticks"], data=arrays["data"], time_s=arrays["time_s"],
         sample_time_s=arrays["sample_time_s"], send_time_s=arrays["send_time_s"],
-        send_end_s=arrays["send_end_s"], truth=truth, meta=meta,
+        send_end_s=arrays["send_end_s"], truth=truth, meta=meta, seq=arrays.get("seq"),
     )

@@ -1,9 +1,11 @@
 """The device emulator: the simulator's packets, encoded byte-exact, on a pseudo-terminal.
 
-It behaves like the thesis device's UART at 115200 baud 8N1 (11,520 bytes/s): each packet leaves
-when the device produced it (its own irregular timing) or when the line is free, whichever is
-later; `speed` runs the clock (and the line) N times faster. Faults (see `faults.py`) are seeded
-and logged in clean-stream byte offsets.
+It behaves like a device's UART at 115200 baud 8N1 (11,520 bytes/s): each packet leaves when the
+device produced it (its own irregular timing) or when the line is free, whichever is later;
+`speed` runs the clock (and the line) N times faster. The device profile's wire format picks the
+encoder: `thesis22` 22-byte packets (`_core.encode_thesis`) or `imu28` 28-byte framed IMU frames
+(`_core.encode_imu`: µs timestamp, sequence counter, sensor id, CRC-16). Faults (see `faults.py`)
+are seeded, act per frame of either format, and are logged in clean-stream byte offsets.
 """
 
 from __future__ import annotations
@@ -23,23 +25,49 @@ from .pty_port import PtyPort
 
 BAUD = 115200
 BYTES_PER_S = BAUD / 10  # 8N1: start + 8 data + stop bits per byte
-FRAME_BYTES = 22
+FRAME_BYTES = 22  # thesis22; `Emission.frame_bytes` is the one in use
 _RECENT = 1 << 16  # clean offsets of the last bytes sent, to log what a closed pty loses
 
 
 @dataclass
 class Emission:
-    """The packets to send: device ticks, nine data fields, and the true time (s) at which the
-    device starts sending each one (the simulator's `send_time_s`)."""
+    """The packets to send: device clock (`ticks`: 16-bit tick, or the 32-bit µs timestamp for
+    imu28), the counts (M, 9) as the simulator produced them, and the true time (s) at which the
+    device starts sending each one (the simulator's `send_time_s`). For imu28 also the frame
+    sequence numbers and the sensor id."""
 
     ticks: np.ndarray
     data: np.ndarray
     send_s: np.ndarray
+    wire_format: str = "thesis22"
+    seq: np.ndarray | None = None
+    sensor_id: int = 0
+
+    @property
+    def frame_bytes(self) -> int:
+        from ..io.recording_wire import wire_format
+
+        return wire_format(self.wire_format).frame_bytes
+
+    @property
+    def words(self) -> np.ndarray:
+        """The sample words on the wire (what a recording's raw_* columns must equal)."""
+        from ..io.recording_wire import wire_format
+
+        return wire_format(self.wire_format).words_from_counts(self.data)
 
     def encode(self) -> bytes:
         from .. import _core
 
-        return bytes(_core.encode_thesis(np.asarray(self.ticks), np.asarray(self.data)))
+        if self.wire_format == "thesis22":
+            return bytes(_core.encode_thesis(np.asarray(self.ticks), np.asarray(self.data)))
+        seq = np.asarray(self.seq, dtype=np.int64)
+        if len(seq) and np.any(np.diff(seq) % 65536 != 1):
+            raise ValueError("imu28 frames are sent with consecutive sequence numbers")
+        n = len(self.send_s)
+        return bytes(_core.encode_imu(np.asarray(self.ticks, dtype=np.int64),
+                                      np.full(n, self.sensor_id, dtype=np.int64),
+                                      self.words.astype(np.int64), int(seq[0]) if n else 0))
 
 
 def simulate_emission(scenario: str, device: str, seed: int, duration_s: float | None):
@@ -51,9 +79,9 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
     from ..calibrate import load_profile
 
     wire = load_profile(device).wire_format
-    if wire != "thesis22":
+    if wire not in ("thesis22", "imu28"):
         raise KinetrackError(f"device {device!r} uses wire format {wire!r}; "
-                             "the emulator sends thesis22 packets only")
+                             "the emulator sends thesis22 and imu28 only")
     known = getattr(sim, "SCENARIOS", None)
     if known is not None and scenario not in known:
         raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")
@@ -66,14 +94,16 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
         n = int(np.searchsorted(send_s - send_s[0], duration_s, side="left")) if n else 0
     if n == 0:
         raise KinetrackError(f"scenario {scenario!r} produced no packets")
-    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], send_s[:n])
+    seq = None if stream.seq is None else np.asarray(stream.seq)[:n]
+    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], send_s[:n],
+                  wire_format=stream.wire_format, seq=seq, sensor_id=stream.sensor_id)
     return em, stream
 
 
-def schedule(send_s: np.ndarray, speed: float) -> np.ndarray:
+def schedule(send_s: np.ndarray, speed: float, frame_bytes: int = FRAME_BYTES) -> np.ndarray:
     """Wall-clock start of each packet (s from stream start): ready, or when the line is free."""
     ready = (send_s - send_s[0]) / speed
-    dt = FRAME_BYTES / (BYTES_PER_S * speed)
+    dt = frame_bytes / (BYTES_PER_S * speed)
     k = np.arange(len(ready)) * dt
     return k + np.maximum.accumulate(ready - k)
 
@@ -89,7 +119,8 @@ class Emulator:
             raise KinetrackError(f"--speed must be > 0, got {speed}")
         self.emission = emission
         self.clean = emission.encode()
-        if len(self.clean) != FRAME_BYTES * len(emission.send_s):
+        self.frame_bytes = emission.frame_bytes
+        if len(self.clean) != self.frame_bytes * len(emission.send_s):
             raise RuntimeError("encoder returned an unexpected length")
         self.speed = speed
         self.faults = faults
@@ -133,8 +164,8 @@ class Emulator:
     def _send(self, first: int, last: int) -> None:
         parts, offsets = [], []
         for k in range(first, last):
-            off = k * FRAME_BYTES
-            b, o = corrupt_frame(self.clean[off:off + FRAME_BYTES], off, k, self.faults, self.rng,
+            off = k * self.frame_bytes
+            b, o = corrupt_frame(self.clean[off:off + self.frame_bytes], off, k, self.faults, self.rng,
                                  self.log)
             parts.append(b)
             offsets.append(o)
@@ -152,7 +183,7 @@ class Emulator:
         stop = stop or threading.Event()
         em = self.emission
         rel = em.send_s - em.send_s[0]
-        start = schedule(em.send_s, self.speed)
+        start = schedule(em.send_s, self.speed, self.frame_bytes)
         cuts = list(self.faults.disconnects)
         self._open()
         try:
@@ -186,7 +217,7 @@ class Emulator:
         self._settle(timeout_s=1.0)
         self._close()
         resume = int(np.searchsorted(rel, cut.at_s + cut.for_s, side="left"))
-        self.log.add("disconnect", offset=k * FRAME_BYTES, length=(resume - k) * FRAME_BYTES,
+        self.log.add("disconnect", offset=k * self.frame_bytes, length=(resume - k) * self.frame_bytes,
                      frames=[k, resume], at_s=cut.at_s, for_s=cut.for_s)
         self.on_fault_log(self.log)
         wake = t0 + (cut.at_s + cut.for_s) / self.speed
