@@ -14,6 +14,7 @@ pub use super::thesis_params::{Coefficients, Params, Variant};
 pub use super::thesis_state::{Output, Outputs, State};
 
 const UP: Vec3 = [0.0, 0.0, 1.0];
+const DECAY_CACHE_SLOTS: usize = 16;
 
 pub struct ThesisFilter {
     params: Params,
@@ -21,7 +22,10 @@ pub struct ThesisFilter {
     state: State,
     /// Last (Δt, accelerometer pole, bias IIR gain): Δt takes few distinct values (tick grid),
     /// so this saves two `exp` per sample. A pure function of Δt, hence not part of `State`.
-    decay_cache: (f64, f64, f64),
+    /// Poles for recent Δt values, a small direct-mapped cache: the tick gives only a few
+    /// distinct Δt (≈30 Hz on a 512 Hz tick alternates 17 and 18 ticks), so two `exp` per
+    /// sample become a lookup. Derived, not state: results are identical with or without it.
+    decay_cache: [(f64, f64, f64); DECAY_CACHE_SLOTS],
 }
 
 impl ThesisFilter {
@@ -29,7 +33,7 @@ impl ThesisFilter {
         params.validate()?;
         let coef = Coefficients::new(&params);
         let state = initial_state(&params, &coef);
-        Ok(ThesisFilter { params, coef, state, decay_cache: (f64::NAN, 0.0, 0.0) })
+        Ok(ThesisFilter { params, coef, state, decay_cache: [(f64::NAN, 0.0, 0.0); DECAY_CACHE_SLOTS] })
     }
 
     pub fn params(&self) -> &Params {
@@ -259,6 +263,7 @@ impl ThesisFilter {
         s.quat = integrate(&s.quat, &w, dt);
         let norm = quat::vnorm(&s.acc_lpf_m_s2) * inv_ref;
         let at_rest = rest::update(&c.rest, &mut s.rest, norm, still, quat::vnorm(&w), dt);
+        let free_acc;
         if at_rest {
             if c.ln_k_bias_per_s < 0.0 {
                 // Plain mean of the rest samples until one time constant of rest has been seen
@@ -271,8 +276,10 @@ impl ThesisFilter {
             let dq = quat::from_two_vectors(&up_earth, &UP);
             s.quat = quat::normalize(&quat::mul(&dq, &s.quat));
             s.vel_m_s = [0.0; 3];
+            free_acc = free(&s.quat, acc, s.acc_norm_ref_m_s2);
         } else {
             let a = free(&s.quat, acc, s.acc_norm_ref_m_s2);
+            free_acc = a;
             let v_new = [s.vel_m_s[0] + a[0] * dt, s.vel_m_s[1] + a[1] * dt, s.vel_m_s[2] + a[2] * dt];
             let h = 0.5 * dt;
             s.pos_m = [
@@ -288,7 +295,7 @@ impl ThesisFilter {
             rest: at_rest,
             vel_m_s: s.vel_m_s,
             pos_m: s.pos_m,
-            acc_earth_free_m_s2: free(&s.quat, acc, s.acc_norm_ref_m_s2),
+            acc_earth_free_m_s2: free_acc,
         }
     }
 
@@ -298,12 +305,15 @@ impl ThesisFilter {
         if dt == 0.0 {
             return (1.0, 0.0); // first sample; also keeps k_accel = 0 (ln = −∞) from 0·∞
         }
-        if dt != self.decay_cache.0 {
+        let bits = dt.to_bits();
+        let slot = ((bits ^ (bits >> 29) ^ (bits >> 43)) as usize) % DECAY_CACHE_SLOTS;
+        let entry = &mut self.decay_cache[slot];
+        if dt != entry.0 {
             let ka = (dt * self.coef.ln_k_accel_per_s).exp();
             let iir = 1.0 - (dt * self.coef.ln_k_bias_per_s).exp();
-            self.decay_cache = (dt, ka, iir);
+            *entry = (dt, ka, iir);
         }
-        (self.decay_cache.1, self.decay_cache.2)
+        (entry.1, entry.2)
     }
 
     /// The text's §4.2 acceleration `a = q*gq − (0,0,−1)·g₀` with the MATLAB's g = −acc/g₀
