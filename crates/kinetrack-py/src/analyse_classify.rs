@@ -1,7 +1,243 @@
-//! Binding of the learned classifiers of kinetrack_core::analyse (falls, activities).
+//! Binding of the learned classifiers of kinetrack_core::analyse (falls, activities): the
+//! tree-ensemble model, the streaming fall detector and the activity recogniser.
+//! Parameters are keyword arguments over the core's serde defaults; state crosses as a dict.
 
+use kinetrack_core::analyse::falls::{self, FallDetector};
+use kinetrack_core::analyse::har;
+use kinetrack_core::analyse::model::TreeEnsemble;
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use crate::arrays::{into_array2, to_array1, vector, RowsView};
+use crate::errors::{to_py, CoreError};
+
+fn params_from_kwargs(
+    what: &str,
+    defaults: serde_json::Result<serde_json::Value>,
+    kw: Option<&Bound<'_, PyDict>>,
+) -> PyResult<serde_json::Value> {
+    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
+    let serde_json::Value::Object(mut map) = defaults else {
+        return Err(CoreError::new_err("parameters are not a mapping"));
+    };
+    if let Some(kw) = kw {
+        for (key, value) in kw.iter() {
+            let key: String = key.extract()?;
+            let Some(slot) = map.get_mut(&key) else {
+                let mut known: Vec<&String> = map.keys().collect();
+                known.sort();
+                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
+            };
+            let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
+            let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
+            *slot = serde_json::from_str(&text)
+                .map_err(|e| CoreError::new_err(format!("parameter {key:?}: not a JSON value: {e}")))?;
+        }
+    }
+    Ok(serde_json::Value::Object(map))
+}
+
+fn bad_param(what: &str, e: serde_json::Error) -> PyErr {
+    CoreError::new_err(format!("bad {what} parameter: {e}"))
+}
+
+fn to_py_obj<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
+    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A tree-ensemble classifier loaded from its JSON weight file's text.
+#[pyclass(module = "kinetrack._core", name = "TreeModel", frozen)]
+struct PyTreeModel {
+    inner: TreeEnsemble,
+}
+
+#[pymethods]
+impl PyTreeModel {
+    #[new]
+    fn new(json_text: &str) -> PyResult<Self> {
+        Ok(Self { inner: TreeEnsemble::from_json(json_text).map_err(to_py)? })
+    }
+
+    #[getter]
+    fn feature_names(&self) -> Vec<String> {
+        self.inner.feature_names.clone()
+    }
+
+    #[getter]
+    fn classes(&self) -> Vec<i64> {
+        self.inner.classes.clone()
+    }
+
+    #[getter]
+    fn n_trees(&self) -> usize {
+        self.inner.trees.len()
+    }
+
+    #[getter]
+    fn metadata<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(&self.inner.metadata))
+    }
+
+    /// Class probabilities (M, C) for a feature matrix (M, K).
+    fn predict_proba<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let arr: numpy::PyReadonlyArray2<f64> = x
+            .extract()
+            .map_err(|_| CoreError::new_err("features must be a 2-D float64 array (M, K)"))?;
+        let a = arr.as_array();
+        let mut out = Vec::with_capacity(a.nrows());
+        for row in a.rows() {
+            let v: Vec<f64> = row.iter().copied().collect();
+            out.push(self.inner.predict_proba(&v).map_err(to_py)?);
+        }
+        let c = self.inner.classes.len();
+        let flat: Vec<f64> = out.into_iter().flatten().collect();
+        Ok(PyArray1::from_vec(py, flat).reshape([a.nrows(), c])?)
+    }
+}
+
+/// Streaming fall detector: feed chunks with `run`; alarms need a model.
+#[pyclass(module = "kinetrack._core", name = "FallDetector")]
+struct PyFallDetector {
+    inner: FallDetector,
+}
+
+#[pymethods]
+impl PyFallDetector {
+    #[new]
+    #[pyo3(signature = (model=None, **params))]
+    fn new(model: Option<PyRef<'_, PyTreeModel>>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = params_from_kwargs("FallDetector", serde_json::to_value(falls::Params::default()), params)?;
+        let p: falls::Params = serde_json::from_value(v).map_err(|e| bad_param("FallDetector", e))?;
+        let m = model.map(|m| m.inner.clone());
+        Ok(Self { inner: FallDetector::new(p, m).map_err(to_py)? })
+    }
+
+    #[staticmethod]
+    fn feature_names() -> Vec<&'static str> {
+        falls::FEATURE_NAMES.to_vec()
+    }
+
+    /// time (N,) s, specific force (N,3) m/s², angular rate (N,3) rad/s → dict with the
+    /// candidates decided in this chunk and the events (fall, long_lie) raised.
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        time_s: &Bound<'py, PyAny>,
+        acc_m_s2: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = vector("time_s", time_s)?;
+        let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+        let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
+        let (ar, gr) = (a.rows(), g.rows());
+        let inner = &mut self.inner;
+        let out = py.detach(|| inner.run(&t, ar, gr)).map_err(to_py)?;
+        let d = PyDict::new(py);
+        d.set_item("candidate_time_s", to_array1(py, out.candidates.iter().map(|c| c.time_s).collect()))?;
+        d.set_item("candidate_features", into_array2(py, out.candidates.iter().map(|c| c.features).collect()))?;
+        d.set_item("candidate_probability", to_array1(py, out.candidates.iter().map(|c| c.probability).collect()))?;
+        let events = PyList::empty(py);
+        for e in &out.events {
+            let ed = PyDict::new(py);
+            ed.set_item("kind", e.kind.name())?;
+            ed.set_item("time_s", e.time_s)?;
+            ed.set_item("decided_s", e.decided_s)?;
+            ed.set_item("confidence", e.confidence)?;
+            events.append(ed)?;
+        }
+        d.set_item("events", events)?;
+        Ok(d)
+    }
+
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(self.inner.params()))
+    }
+
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(self.inner.state()))
+    }
+
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text: String = state
+            .py()
+            .import("json")?
+            .call_method1("dumps", (state,))
+            .map_err(|e| CoreError::new_err(format!("FallDetector state must be a dict from get_state(): {e}")))?
+            .extract()?;
+        let s: falls::State =
+            serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("state does not fit FallDetector: {e}")))?;
+        self.inner.set_state(s).map_err(to_py)
+    }
+}
+
+/// Activity windows: (centre_s (W,), features (W, K)).
+#[pyfunction]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, **params))]
+fn activity_windows<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let v = params_from_kwargs("activity", serde_json::to_value(har::Params::default()), params)?;
+    let p: har::Params = serde_json::from_value(v).map_err(|e| bad_param("activity", e))?;
+    let t = vector("time_s", time_s)?;
+    let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+    let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
+    let (ar, gr) = (a.rows(), g.rows());
+    let w = py.detach(|| har::windows(&t, ar, gr, &p)).map_err(to_py)?;
+    Ok((to_array1(py, w.centre_s), into_array2(py, w.features)))
+}
+
+/// Activity per sample with a model: dict label (N,) int64, centre_s (W,), probability (W, C), classes.
+#[pyfunction]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, model, **params))]
+fn classify_activity<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    model: PyRef<'py, PyTreeModel>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = params_from_kwargs("activity", serde_json::to_value(har::Params::default()), params)?;
+    let p: har::Params = serde_json::from_value(v).map_err(|e| bad_param("activity", e))?;
+    let t = vector("time_s", time_s)?;
+    let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+    let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
+    let (ar, gr) = (a.rows(), g.rows());
+    let m = &model.inner;
+    let c = py.detach(|| har::classify(&t, ar, gr, m, &p)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("label", PyArray1::from_vec(py, c.label))?;
+    d.set_item("centre_s", to_array1(py, c.centre_s))?;
+    let nc = c.classes.len();
+    let nw = c.probability.len();
+    let flat: Vec<f64> = c.probability.into_iter().flatten().collect();
+    d.set_item("probability", PyArray1::from_vec(py, flat).reshape([nw, nc])?)?;
+    d.set_item("classes", c.classes)?;
+    Ok(d)
+}
+
+#[pyfunction]
+fn activity_feature_names() -> Vec<&'static str> {
+    har::FEATURE_NAMES.to_vec()
+}
+
+#[pyfunction]
+fn activity_names() -> Vec<&'static str> {
+    har::ACTIVITY_NAMES.to_vec()
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTreeModel>()?;
+    m.add_class::<PyFallDetector>()?;
+    m.add_function(wrap_pyfunction!(activity_windows, m)?)?;
+    m.add_function(wrap_pyfunction!(classify_activity, m)?)?;
+    m.add_function(wrap_pyfunction!(activity_feature_names, m)?)?;
+    m.add_function(wrap_pyfunction!(activity_names, m)?)?;
     Ok(())
 }
