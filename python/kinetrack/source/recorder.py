@@ -25,9 +25,17 @@ def _vectors(table, prefix: str, suffix: str) -> np.ndarray:
     return np.column_stack([table.column(f"{prefix}_{a}_{suffix}").to_numpy() for a in "xyz"])
 
 
+def link_health(stats: dict) -> str:
+    """The decoder's loss counters in words: a framed IMU link counts damaged frames (CRC) and
+    lost ones (sequence counter) exactly; the thesis format only sees resyncs and tick gaps."""
+    if "crc_errors" in stats:
+        return f"CRC errors {stats.get('crc_errors', 0)}  lost {stats.get('lost_frames', 0)}"
+    return f"framing errors {stats.get('framing_errors', 0)}  gaps {stats.get('gaps', 0)}"
+
+
 @dataclass
 class StatusLine:
-    """frames/s, framing errors, gaps, and the current orientation: the thesis filter's
+    """frames/s, the link's loss counters, and the current orientation: the thesis filter's
     quaternion (sensor→earth) and the sensor-frame "down" of the low-passed accelerometer."""
 
     out: TextIO = sys.stderr
@@ -84,8 +92,7 @@ class StatusLine:
         down = "down —" if d is None else "down [{:+.2f} {:+.2f} {:+.2f}]".format(*d)
         q = "" if self._quat is None else "  q [{:+.3f} {:+.3f} {:+.3f} {:+.3f}]".format(*self._quat)
         state = "" if connected else "  WAITING FOR PORT"
-        line = (f"{frames} frames  {rate:5.1f} frames/s  framing errors {stats.get('framing_errors', 0)}"
-                f"  gaps {stats.get('gaps', 0)}  {down}{q}{state}")
+        line = f"{frames} frames  {rate:5.1f} frames/s  {link_health(stats)}  {down}{q}{state}"
         if self.tty:
             self.out.write("\r" + line.ljust(110))
         else:
