@@ -1,7 +1,208 @@
 //! Binding of kinetrack_core::nav (strapdown + ZUPT, smoothing, step-and-heading).
+//! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
+//! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
 
+use kinetrack_core::nav::{double_integration, rts, zupt_detector, zupt_eskf};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+use crate::arrays::{rows, to_array1, to_array2, vector};
+use crate::errors::{to_py, CoreError};
+
+/// Defaults of `T` overridden by `kw`; unknown keys name the known ones.
+fn params(what: &str, defaults: serde_json::Value, kw: Option<&Bound<'_, PyDict>>) -> PyResult<serde_json::Value> {
+    let mut map = match defaults {
+        serde_json::Value::Object(m) => m,
+        _ => return Err(CoreError::new_err("parameters are not a mapping")),
+    };
+    if let Some(kw) = kw {
+        for (key, value) in kw.iter() {
+            let key: String = key.extract()?;
+            if !map.contains_key(&key) {
+                let mut known: Vec<&String> = map.keys().collect();
+                known.sort();
+                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
+            }
+            let v: f64 = value
+                .extract()
+                .map_err(|_| CoreError::new_err(format!("{what} parameter {key:?} must be a number")))?;
+            map.insert(key, serde_json::json!(v));
+        }
+    }
+    Ok(serde_json::Value::Object(map))
+}
+
+macro_rules! typed_params {
+    ($what:expr, $ty:ty, $kw:expr) => {{
+        let defaults = serde_json::to_value(<$ty>::default())
+            .map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
+        let v = params($what, defaults, $kw)?;
+        serde_json::from_value::<$ty>(v)
+            .map_err(|e| CoreError::new_err(format!("bad {} parameter: {e}", $what)))?
+    }};
+}
+
+fn json_loads<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
+    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    obj.py().import("json")?.call_method1("dumps", (obj,))?.extract()
+}
+
+fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
+    let f: Vec<f64> = v.iter().map(|b| if *b { 1.0 } else { 0.0 }).collect();
+    to_array1(py, f).call_method1("astype", ("bool",))
+}
+
+fn stance_vec(obj: &Bound<'_, PyAny>) -> PyResult<Vec<bool>> {
+    Ok(vector("stance", obj)?.iter().map(|v| *v != 0.0).collect())
+}
+
+/// `nav_double_integrate(time_s, quat, acc_m_s2) -> (vel_m_s, pos_m)`: the thesis baseline.
+#[pyfunction]
+fn nav_double_integrate<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    quat: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>)> {
+    let t = vector("time_s", time_s)?;
+    let q = rows::<4>("quat", quat)?;
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let (v, p) = double_integration::integrate(&t, &q, &a).map_err(to_py)?;
+    Ok((to_array2(py, &v), to_array2(py, &p)))
+}
+
+/// `nav_detect_stance(time_s, gyr_rad_s, acc_m_s2, **params) -> dict(stance, statistic, threshold)`.
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, **kw))]
+fn nav_detect_stance<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    kw: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = typed_params!("detector", zupt_detector::DetectorParams, kw);
+    let t = vector("time_s", time_s)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let d = zupt_detector::detect(&t, &g, &a, &p).map_err(to_py)?;
+    let out = PyDict::new(py);
+    out.set_item("stance", bools(py, &d.stance)?)?;
+    out.set_item("statistic", to_array1(py, d.statistic))?;
+    out.set_item("threshold", to_array1(py, d.threshold))?;
+    Ok(out)
+}
+
+fn outputs_dict<'py>(py: Python<'py>, outs: &[zupt_eskf::Output]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let pos: Vec<[f64; 3]> = outs.iter().map(|o| o.pos_m).collect();
+    let vel: Vec<[f64; 3]> = outs.iter().map(|o| o.vel_m_s).collect();
+    let q: Vec<[f64; 4]> = outs.iter().map(|o| o.quat).collect();
+    let b: Vec<[f64; 3]> = outs.iter().map(|o| o.gyr_bias_rad_s).collect();
+    d.set_item("pos_m", to_array2(py, &pos))?;
+    d.set_item("vel_m_s", to_array2(py, &vel))?;
+    d.set_item("quat", to_array2(py, &q))?;
+    d.set_item("gyr_bias_rad_s", to_array2(py, &b))?;
+    Ok(d)
+}
+
+/// `nav_zupt(time_s, gyr_rad_s, acc_m_s2, stance, smooth=True, **eskf_params) -> dict` with
+/// `pos_m`, `vel_m_s`, `quat`, `gyr_bias_rad_s`: the ZUPT/ZARU ESKF, RTS-smoothed if `smooth`.
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, smooth = true, **kw))]
+fn nav_zupt<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    stance: &Bound<'py, PyAny>,
+    smooth: bool,
+    kw: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = typed_params!("ZUPT filter", zupt_eskf::EskfParams, kw);
+    let t = vector("time_s", time_s)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let s = stance_vec(stance)?;
+    let outs = rts::run(&t, &g, &a, &s, &p, smooth).map_err(to_py)?;
+    outputs_dict(py, &outs)
+}
+
+/// Streaming ZUPT filter: `ZuptFilter(acc0_m_s2, gyr_bias_rad_s, **params)`; `update_batch`
+/// continues from the current state; `get_state` / `set_state` save and restore it.
+#[pyclass(module = "kinetrack._core", name = "ZuptFilter")]
+struct PyZuptFilter {
+    inner: zupt_eskf::ZuptEskf,
+}
+
+#[pymethods]
+impl PyZuptFilter {
+    #[new]
+    #[pyo3(signature = (acc0_m_s2, gyr_bias_rad_s, **kw))]
+    fn new(acc0_m_s2: &Bound<'_, PyAny>, gyr_bias_rad_s: &Bound<'_, PyAny>, kw: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let p = typed_params!("ZUPT filter", zupt_eskf::EskfParams, kw);
+        let a = vec3("acc0_m_s2", acc0_m_s2)?;
+        let b = vec3("gyr_bias_rad_s", gyr_bias_rad_s)?;
+        Ok(PyZuptFilter { inner: zupt_eskf::ZuptEskf::new(p, &a, &b).map_err(to_py)? })
+    }
+
+    fn update_batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        time_s: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
+        acc_m_s2: &Bound<'py, PyAny>,
+        stance: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = vector("time_s", time_s)?;
+        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+        let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+        let s = stance_vec(stance)?;
+        let n = t.len();
+        if g.len() != n || a.len() != n || s.len() != n {
+            return Err(CoreError::new_err(format!(
+                "time_s, gyr_rad_s, acc_m_s2 and stance need one row per sample; got {n}, {}, {}, {}",
+                g.len(), a.len(), s.len()
+            )));
+        }
+        let mut outs = Vec::with_capacity(n);
+        for k in 0..n {
+            outs.push(self.inner.update(t[k], &g[k], &a[k], s[k]).map_err(to_py)?.0);
+        }
+        outputs_dict(py, &outs)
+    }
+
+    fn get_params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, serde_json::to_string(self.inner.params()))
+    }
+
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_loads(py, serde_json::to_string(&self.inner.state()))
+    }
+
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let s: zupt_eskf::EskfState = serde_json::from_str(&json_dumps(state)?)
+            .map_err(|e| CoreError::new_err(format!("bad ZuptFilter state: {e}")))?;
+        self.inner.set_state(&s).map_err(to_py)
+    }
+}
+
+fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
+    let v = vector(name, obj)?;
+    if v.len() != 3 {
+        return Err(CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(nav_double_integrate, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;
+    m.add_class::<PyZuptFilter>()?;
     Ok(())
 }

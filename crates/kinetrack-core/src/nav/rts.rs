@@ -1,0 +1,92 @@
+//! Rauch–Tung–Striebel smoothing of the ZUPT filter, and the batch entry point.
+//!
+//! The filter resets its error state after each correction, so each posterior nominal state has
+//! a zero-mean error with covariance `P⁺ₖ`. Relative to the *prior* nominal at k+1 the smoothed
+//! error is `eₖ₊₁ + δₖ₊₁` (δ: the correction the filter injected), giving the backward pass
+//! `eₖ = Cₖ (eₖ₊₁ + δₖ₊₁)`, `Cₖ = P⁺ₖ Fₖᵀ (P⁻ₖ₊₁)⁻¹`, from `e_N = 0`; the smoothed state is the
+//! filtered one corrected by `eₖ`. Latency: the whole batch (run it per recording or bout).
+
+use crate::error::{Error, Result};
+use crate::nav::checks;
+use crate::nav::zupt_eskf::{corrected, EskfParams, Output, StepRecord, ZuptEskf};
+use crate::orient::kf_math as km;
+use crate::quat::Vec3;
+
+/// Filter (and optionally smooth) a whole trial given stance flags. The initial level and gyro
+/// bias come from the first stance run (the trial must start still).
+pub fn run(
+    time_s: &[f64],
+    gyr: &[Vec3],
+    acc: &[Vec3],
+    stance: &[bool],
+    params: &EskfParams,
+    smooth: bool,
+) -> Result<Vec<Output>> {
+    checks::imu(time_s, gyr, acc)?;
+    crate::error::check::same_len("time_s", time_s.len(), "stance", stance.len())?;
+    if !stance.iter().any(|s| *s) {
+        return Err(Error::value(
+            "no stance phase detected: zero-velocity navigation needs the foot to be still at \
+             times (is this a foot-mounted walk?)",
+        ));
+    }
+    let (acc0, bias0) = initial_still(gyr, acc, stance);
+    let mut filt = ZuptEskf::new(*params, &acc0, &bias0)?;
+    let n = time_s.len();
+    let mut outs = Vec::with_capacity(n);
+    let mut recs: Vec<StepRecord> = if smooth { Vec::with_capacity(n) } else { Vec::new() };
+    for k in 0..n {
+        let (o, rec) = filt.update(time_s[k], &gyr[k], &acc[k], stance[k])?;
+        outs.push(o);
+        if smooth {
+            if let Some(r) = rec {
+                recs.push(r);
+            }
+        }
+    }
+    if smooth {
+        smooth_outputs(&mut outs, &recs)?;
+    }
+    Ok(outs)
+}
+
+/// Mean specific force and angular rate over the first run of stance samples.
+fn initial_still(gyr: &[Vec3], acc: &[Vec3], stance: &[bool]) -> (Vec3, Vec3) {
+    let start = stance.iter().position(|s| *s).unwrap_or(0);
+    let end = stance[start..].iter().position(|s| !*s).map_or(stance.len(), |e| start + e);
+    let m = (end - start).max(1) as f64;
+    let mut a = [0.0; 3];
+    let mut g = [0.0; 3];
+    for k in start..end.max(start + 1) {
+        for j in 0..3 {
+            a[j] += acc[k][j] / m;
+            g[j] += gyr[k][j] / m;
+        }
+    }
+    (a, g)
+}
+
+/// Backward pass over the step records (`recs[k]` is the step k → k+1).
+pub fn smooth_outputs(outs: &mut [Output], recs: &[StepRecord]) -> Result<()> {
+    if recs.len() + 1 != outs.len() {
+        return Err(Error::shape(format!(
+            "smoother needs one step record per step: {} outputs, {} records",
+            outs.len(),
+            recs.len()
+        )));
+    }
+    let mut e = [0.0; km::N];
+    for k in (0..recs.len()).rev() {
+        let r = &recs[k];
+        let inv = km::spd_inverse(&r.p_prior)
+            .ok_or_else(|| Error::value(format!("prior covariance at step {k} is not positive definite")))?;
+        let c = km::mul(&km::mul_t(&r.p_post, &r.f), &inv);
+        let mut rhs = e;
+        for j in 0..km::N {
+            rhs[j] += r.dx[j];
+        }
+        e = km::mat_vec(&c, &rhs);
+        outs[k] = corrected(&outs[k], &e);
+    }
+    Ok(())
+}

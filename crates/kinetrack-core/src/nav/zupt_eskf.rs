@@ -1,0 +1,272 @@
+//! Foot-mounted strapdown INS in an error-state Kalman filter with zero-velocity (ZUPT) and
+//! zero-angular-rate (ZARU) updates during stance.
+//!
+//! Nominal state: position, velocity (earth ENU, m, m/s), orientation `q` (sensor→earth) and
+//! gyro bias (rad/s). Error state (12): δp, δv, δθ (earth frame: `q_true = exp(δθ) ⊗ q`), δb.
+//! Parameters, running state and the per-sample record the smoother needs are separate; the
+//! state serialises, and resuming from it equals running straight through.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::nav::checks;
+use crate::orient::kf_math::{self as km, M9, V9, N};
+use crate::quat::{self, Quat, Vec3};
+use crate::GRAVITY_M_S2;
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EskfParams {
+    /// Accelerometer white-noise density, m/s²/√Hz.
+    pub acc_noise_m_s2: f64,
+    /// Gyroscope white-noise density, rad/s/√Hz.
+    pub gyr_noise_rad_s: f64,
+    /// Gyro-bias random walk, rad/s/√s.
+    pub gyr_bias_walk_rad_s: f64,
+    /// Standard deviation of the foot's velocity during detected stance, m/s.
+    pub zupt_sigma_m_s: f64,
+    /// Standard deviation of the true angular rate during detected stance, rad/s.
+    pub zaru_sigma_rad_s: f64,
+    /// Initial tilt uncertainty, rad.
+    pub init_tilt_sigma_rad: f64,
+    /// Initial gyro-bias uncertainty, rad/s.
+    pub init_bias_sigma_rad_s: f64,
+}
+
+impl Default for EskfParams {
+    fn default() -> Self {
+        EskfParams {
+            acc_noise_m_s2: 0.05,
+            gyr_noise_rad_s: 0.005,
+            gyr_bias_walk_rad_s: 1e-4,
+            zupt_sigma_m_s: 0.01,
+            zaru_sigma_rad_s: 0.2,
+            init_tilt_sigma_rad: 0.02,
+            init_bias_sigma_rad_s: 0.02,
+        }
+    }
+}
+
+impl EskfParams {
+    pub fn validate(&self) -> Result<()> {
+        checks::positive("acc_noise_m_s2", self.acc_noise_m_s2)?;
+        checks::positive("gyr_noise_rad_s", self.gyr_noise_rad_s)?;
+        checks::positive("gyr_bias_walk_rad_s", self.gyr_bias_walk_rad_s)?;
+        checks::positive("zupt_sigma_m_s", self.zupt_sigma_m_s)?;
+        checks::positive("zaru_sigma_rad_s", self.zaru_sigma_rad_s)?;
+        checks::positive("init_tilt_sigma_rad", self.init_tilt_sigma_rad)?;
+        checks::positive("init_bias_sigma_rad_s", self.init_bias_sigma_rad_s)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EskfState {
+    pub time_s: Option<f64>,
+    pub pos_m: Vec3,
+    pub vel_m_s: Vec3,
+    pub quat: Quat,
+    pub gyr_bias_rad_s: Vec3,
+    pub cov: Vec<Vec<f64>>,
+}
+
+/// What the RTS smoother needs from one filter step k → k+1.
+#[derive(Debug, Clone)]
+pub struct StepRecord {
+    /// Posterior covariance at the start of the step.
+    pub p_post: M9,
+    /// Transition matrix of the step.
+    pub f: M9,
+    /// Prior covariance at the end of the step.
+    pub p_prior: M9,
+    /// Correction injected into the nominal state at the end of the step.
+    pub dx: V9,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Output {
+    pub pos_m: Vec3,
+    pub vel_m_s: Vec3,
+    pub quat: Quat,
+    pub gyr_bias_rad_s: Vec3,
+}
+
+pub struct ZuptEskf {
+    params: EskfParams,
+    time_s: Option<f64>,
+    pos: Vec3,
+    vel: Vec3,
+    q: Quat,
+    bias: Vec3,
+    p: M9,
+}
+
+const IP: usize = 0;
+const IV: usize = 3;
+const IT: usize = 6;
+const IB: usize = 9;
+
+impl ZuptEskf {
+    /// A filter at the origin, at rest, levelled from `acc_m_s2` (mean specific force of a still
+    /// start), heading zero, gyro bias `gyr_bias_rad_s`.
+    pub fn new(params: EskfParams, acc_m_s2: &Vec3, gyr_bias_rad_s: &Vec3) -> Result<Self> {
+        params.validate()?;
+        let n = quat::vnorm(acc_m_s2);
+        if !(n > 0.5 * GRAVITY_M_S2 && n < 1.5 * GRAVITY_M_S2) {
+            return Err(Error::value(format!(
+                "initial specific force {acc_m_s2:?} (|f| = {n:.2} m/s²) is not gravity: the trial \
+                 must start with the sensor still"
+            )));
+        }
+        let mut p = km::ZERO;
+        let tilt = params.init_tilt_sigma_rad.powi(2);
+        p[IT][IT] = tilt;
+        p[IT + 1][IT + 1] = tilt;
+        // Heading is arbitrary without a magnetometer; a small variance keeps it from absorbing
+        // corrections it cannot observe.
+        p[IT + 2][IT + 2] = 1e-6;
+        for j in 0..3 {
+            p[IV + j][IV + j] = 1e-4;
+            p[IB + j][IB + j] = params.init_bias_sigma_rad_s.powi(2);
+        }
+        Ok(ZuptEskf {
+            params,
+            time_s: None,
+            pos: [0.0; 3],
+            vel: [0.0; 3],
+            q: quat::from_gravity(acc_m_s2),
+            bias: *gyr_bias_rad_s,
+            p,
+        })
+    }
+
+    pub fn params(&self) -> &EskfParams {
+        &self.params
+    }
+
+    pub fn state(&self) -> EskfState {
+        EskfState {
+            time_s: self.time_s,
+            pos_m: self.pos,
+            vel_m_s: self.vel,
+            quat: self.q,
+            gyr_bias_rad_s: self.bias,
+            cov: self.p.iter().map(|r| r.to_vec()).collect(),
+        }
+    }
+
+    pub fn set_state(&mut self, s: &EskfState) -> Result<()> {
+        if s.cov.len() != N || s.cov.iter().any(|r| r.len() != N) {
+            return Err(Error::state(format!("state covariance must be {N}×{N}")));
+        }
+        for (i, r) in s.cov.iter().enumerate() {
+            self.p[i].copy_from_slice(r);
+        }
+        self.time_s = s.time_s;
+        self.pos = s.pos_m;
+        self.vel = s.vel_m_s;
+        self.q = quat::normalize(&s.quat);
+        self.bias = s.gyr_bias_rad_s;
+        Ok(())
+    }
+
+    fn output(&self) -> Output {
+        Output { pos_m: self.pos, vel_m_s: self.vel, quat: self.q, gyr_bias_rad_s: self.bias }
+    }
+
+    /// One sample. The first sample only sets the clock. Returns the state after the sample and,
+    /// from the second sample on, the step record for the smoother.
+    pub fn update(
+        &mut self,
+        time_s: f64,
+        gyr: &Vec3,
+        acc: &Vec3,
+        stance: bool,
+    ) -> Result<(Output, Option<StepRecord>)> {
+        let dt = match self.time_s {
+            None => {
+                self.time_s = Some(time_s);
+                return Ok((self.output(), None));
+            }
+            Some(t0) => time_s - t0,
+        };
+        if !(dt > 0.0) || !dt.is_finite() {
+            return Err(Error::time(format!(
+                "time must increase: {time_s} s after {} s",
+                self.time_s.unwrap_or(f64::NAN)
+            )));
+        }
+        self.time_s = Some(time_s);
+        let p_post = self.p;
+        let f = self.predict(dt, gyr, acc);
+        let p_prior = self.p;
+        let mut dx = [0.0; N];
+        if stance {
+            let rv = self.params.zupt_sigma_m_s.powi(2);
+            for j in 0..3 {
+                km::scalar_update(&mut self.p, &mut dx, IV + j, -self.vel[j], rv);
+            }
+            let rw = self.params.zaru_sigma_rad_s.powi(2);
+            for j in 0..3 {
+                km::scalar_update(&mut self.p, &mut dx, IB + j, gyr[j] - self.bias[j], rw);
+            }
+            km::symmetrize(&mut self.p);
+            self.inject(&dx);
+        }
+        Ok((self.output(), Some(StepRecord { p_post, f, p_prior, dx })))
+    }
+
+    /// Strapdown propagation of the nominal state and of the error covariance; returns F.
+    fn predict(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3) -> M9 {
+        let w = quat::vsub(gyr, &self.bias);
+        let r = km::rot_matrix(&self.q);
+        let mut a = quat::rotate(&self.q, acc);
+        let sk = km::skew(&a);
+        a[2] -= GRAVITY_M_S2;
+        for j in 0..3 {
+            self.pos[j] += self.vel[j] * dt + 0.5 * a[j] * dt * dt;
+            self.vel[j] += a[j] * dt;
+        }
+        self.q = quat::normalize(&quat::mul(&self.q, &quat::from_rotvec(&quat::vscale(&w, dt))));
+        let mut f = km::identity();
+        for i in 0..3 {
+            f[IP + i][IV + i] = dt;
+            for j in 0..3 {
+                f[IV + i][IT + j] = -sk[i][j] * dt;
+                f[IT + i][IB + j] = -r[i][j] * dt;
+            }
+        }
+        let mut pf = km::mul_t(&km::mul(&f, &self.p), &f);
+        let qa = self.params.acc_noise_m_s2.powi(2) * dt;
+        let qg = self.params.gyr_noise_rad_s.powi(2) * dt;
+        let qb = self.params.gyr_bias_walk_rad_s.powi(2) * dt;
+        for j in 0..3 {
+            pf[IV + j][IV + j] += qa;
+            pf[IT + j][IT + j] += qg;
+            pf[IB + j][IB + j] += qb;
+        }
+        self.p = pf;
+        f
+    }
+
+    fn inject(&mut self, dx: &V9) {
+        for j in 0..3 {
+            self.pos[j] += dx[IP + j];
+            self.vel[j] += dx[IV + j];
+            self.bias[j] += dx[IB + j];
+        }
+        let dth = [dx[IT], dx[IT + 1], dx[IT + 2]];
+        self.q = quat::normalize(&quat::mul(&quat::from_rotvec(&dth), &self.q));
+    }
+}
+
+/// Apply an error-state correction to one nominal output (used by the smoother).
+pub fn corrected(o: &Output, e: &V9) -> Output {
+    let mut out = *o;
+    for j in 0..3 {
+        out.pos_m[j] += e[IP + j];
+        out.vel_m_s[j] += e[IV + j];
+        out.gyr_bias_rad_s[j] += e[IB + j];
+    }
+    out.quat = quat::normalize(&quat::mul(&quat::from_rotvec(&[e[IT], e[IT + 1], e[IT + 2]]), &o.quat));
+    out
+}

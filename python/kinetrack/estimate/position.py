@@ -1,0 +1,117 @@
+"""Choosing and running the navigation methods of the Rust core by sensor placement.
+
+- foot → ``zupt``: strapdown ESKF with zero-velocity and zero-angular-rate updates during the
+  stance the adaptive detector finds, RTS-smoothed (``zupt-causal``: the forward filter only);
+- lower_back / trunk → ``step-heading``: step-and-heading dead reckoning from initial contacts;
+- unknown → ``double-integration``: the thesis baseline, flagged in QC as diverging.
+
+Every result carries a QC dict; where the device cannot support the method (a foot needs
+≥ ±8 g and ≥ ±1000 °/s; clipped samples) the position is NaN and QC says why, instead of numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import KinetrackError
+from .orientation import estimate_orientation
+
+G = 9.80665
+METHODS = ("zupt", "zupt-causal", "step-heading", "double-integration")
+BY_PLACEMENT = {"foot": "zupt", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}
+# What a foot sees in running (literature: peaks of 10–16 g and 15–25 rad/s); below this the
+# strapdown integration through swing is not recoverable.
+FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
+FOOT_MIN_GYR_RANGE_RAD_S = np.deg2rad(1000.0)
+CLIP_FRACTION = 0.98
+
+
+@dataclass
+class PositionResult:
+    time_s: np.ndarray
+    pos_m: np.ndarray
+    method: str
+    qc: dict[str, Any] = field(default_factory=dict)
+    quat: np.ndarray | None = None
+    stance: np.ndarray | None = None
+    step_time_s: np.ndarray | None = None
+    step_length_m: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.qc.get("status") == "ok"
+
+
+def method_for(placement: str | None) -> str:
+    return BY_PLACEMENT.get((placement or "").lower(), "double-integration")
+
+
+def clipping(x: np.ndarray, range_: float | None) -> float:
+    """Fraction of samples with any axis at ≥ 98 % of the measurement range."""
+    if range_ is None or len(x) == 0:
+        return 0.0
+    return float(np.mean(np.any(np.abs(x) >= CLIP_FRACTION * range_, axis=1)))
+
+
+def device_qc(method: str, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, acc_range_m_s2: float | None,
+              gyr_range_rad_s: float | None) -> list[str]:
+    """Reasons the device cannot support `method` (empty when it can)."""
+    problems = []
+    if method.startswith("zupt"):
+        if acc_range_m_s2 is not None and acc_range_m_s2 < FOOT_MIN_ACC_RANGE_M_S2:
+            problems.append(f"accelerometer range ±{acc_range_m_s2 / G:.2g} g is below the ±8 g a foot needs")
+        if gyr_range_rad_s is not None and gyr_range_rad_s < FOOT_MIN_GYR_RANGE_RAD_S:
+            problems.append(f"gyroscope range ±{np.rad2deg(gyr_range_rad_s):.0f} °/s is below the ±1000 °/s a foot needs")
+        for name, x, r in (("accelerometer", acc_m_s2, acc_range_m_s2), ("gyroscope", gyr_rad_s, gyr_range_rad_s)):
+            frac = clipping(x, r)
+            if frac > 0.001:
+                problems.append(f"{name} clipped on {100 * frac:.1f} % of samples")
+    return problems
+
+
+def estimate_position(time_s, gyr_rad_s, acc_m_s2, placement: str | None = None, *, method: str | None = None,
+                      ic_time_s=None, sensor_height_m: float | None = None, acc_range_m_s2: float | None = None,
+                      gyr_range_rad_s: float | None = None, **params: Any) -> PositionResult:
+    time_s = np.ascontiguousarray(time_s, dtype=np.float64)
+    gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
+    acc = np.ascontiguousarray(acc_m_s2, dtype=np.float64)
+    method = method or method_for(placement)
+    if method not in METHODS:
+        raise KinetrackError(f"unknown position method {method!r}; known: {', '.join(METHODS)}")
+    qc: dict[str, Any] = {"method": method, "placement": placement or "unknown", "status": "ok", "messages": []}
+    if placement is None or placement.lower() not in BY_PLACEMENT:
+        qc["messages"].append(
+            f"placement {placement or 'unknown'!r}: no drift-compensated method applies; position is the "
+            "thesis double integration, which diverges within seconds — do not use it as a distance")
+        qc["status"] = "baseline-only"
+    problems = device_qc(method, acc, gyr, acc_range_m_s2, gyr_range_rad_s)
+    if problems:
+        qc.update(status="unsupported", messages=qc["messages"] + problems)
+        return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc)
+    if method.startswith("zupt"):
+        return _zupt(time_s, gyr, acc, method, qc, params)
+    if method == "double-integration":
+        orient = estimate_orientation(time_s, gyr, acc, method="kinetrack")
+        _, pos = _core.nav_double_integrate(time_s, orient["quat"], acc)
+        return PositionResult(time_s, np.asarray(pos), method, qc, quat=np.asarray(orient["quat"]))
+    from .step_heading import step_heading  # noqa: PLC0415  (trunk method, its own module)
+
+    return step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params)
+
+
+def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
+    det_keys = {"window_s", "sigma_acc_m_s2", "sigma_gyr_rad_s", "context_s", "alpha", "floor", "ceiling",
+                "min_stance_s"}
+    det = {k: v for k, v in params.items() if k in det_keys}
+    eskf = {k: v for k, v in params.items() if k not in det_keys}
+    stance = np.asarray(_core.nav_detect_stance(time_s, gyr, acc, **det)["stance"])
+    if not stance.any():
+        qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
+        return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
+    out = _core.nav_zupt(time_s, gyr, acc, stance, smooth=(method == "zupt"), **eskf)
+    qc["stance_fraction"] = float(stance.mean())
+    return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]), stance=stance)
