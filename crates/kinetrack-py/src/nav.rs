@@ -2,7 +2,7 @@
 //! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
 //! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
 
-use kinetrack_core::nav::{double_integration, rts, zupt_detector, zupt_eskf};
+use kinetrack_core::nav::{double_integration, pdr, rts, zupt_detector, zupt_eskf};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -56,8 +56,8 @@ fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
     to_array1(py, f).call_method1("astype", ("bool",))
 }
 
-fn stance_vec(obj: &Bound<'_, PyAny>) -> PyResult<Vec<bool>> {
-    Ok(vector("stance", obj)?.iter().map(|v| *v != 0.0).collect())
+fn stance_vec(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<bool>> {
+    Ok(vector(name, obj)?.iter().map(|v| *v != 0.0).collect())
 }
 
 /// `nav_double_integrate(time_s, quat, acc_m_s2) -> (vel_m_s, pos_m)`: the thesis baseline.
@@ -92,6 +92,7 @@ fn nav_detect_stance<'py>(
     let d = zupt_detector::detect(&t, &g, &a, &p).map_err(to_py)?;
     let out = PyDict::new(py);
     out.set_item("stance", bools(py, &d.stance)?)?;
+    out.set_item("still", bools(py, &d.still)?)?;
     out.set_item("statistic", to_array1(py, d.statistic))?;
     out.set_item("threshold", to_array1(py, d.threshold))?;
     Ok(out)
@@ -113,13 +114,14 @@ fn outputs_dict<'py>(py: Python<'py>, outs: &[zupt_eskf::Output]) -> PyResult<Bo
 /// `nav_zupt(time_s, gyr_rad_s, acc_m_s2, stance, smooth=True, **eskf_params) -> dict` with
 /// `pos_m`, `vel_m_s`, `quat`, `gyr_bias_rad_s`: the ZUPT/ZARU ESKF, RTS-smoothed if `smooth`.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, smooth = true, **kw))]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, still, smooth = true, **kw))]
 fn nav_zupt<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
     gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
     stance: &Bound<'py, PyAny>,
+    still: &Bound<'py, PyAny>,
     smooth: bool,
     kw: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -127,8 +129,9 @@ fn nav_zupt<'py>(
     let t = vector("time_s", time_s)?;
     let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
-    let s = stance_vec(stance)?;
-    let outs = rts::run(&t, &g, &a, &s, &p, smooth).map_err(to_py)?;
+    let s = stance_vec("stance", stance)?;
+    let st = stance_vec("still", still)?;
+    let outs = rts::run(&t, &g, &a, &s, &st, &p, smooth).map_err(to_py)?;
     outputs_dict(py, &outs)
 }
 
@@ -157,21 +160,23 @@ impl PyZuptFilter {
         gyr_rad_s: &Bound<'py, PyAny>,
         acc_m_s2: &Bound<'py, PyAny>,
         stance: &Bound<'py, PyAny>,
+        still: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = vector("time_s", time_s)?;
         let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
         let a = rows::<3>("acc_m_s2", acc_m_s2)?;
-        let s = stance_vec(stance)?;
+        let s = stance_vec("stance", stance)?;
+        let st = stance_vec("still", still)?;
         let n = t.len();
-        if g.len() != n || a.len() != n || s.len() != n {
+        if g.len() != n || a.len() != n || s.len() != n || st.len() != n {
             return Err(CoreError::new_err(format!(
-                "time_s, gyr_rad_s, acc_m_s2 and stance need one row per sample; got {n}, {}, {}, {}",
-                g.len(), a.len(), s.len()
+                "time_s, gyr_rad_s, acc_m_s2, stance and still need one row per sample; got {n}, {}, {}, {}, {}",
+                g.len(), a.len(), s.len(), st.len()
             )));
         }
         let mut outs = Vec::with_capacity(n);
         for k in 0..n {
-            outs.push(self.inner.update(t[k], &g[k], &a[k], s[k]).map_err(to_py)?.0);
+            outs.push(self.inner.update(t[k], &g[k], &a[k], s[k], st[k]).map_err(to_py)?.0);
         }
         outputs_dict(py, &outs)
     }
@@ -199,7 +204,37 @@ fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
     Ok([v[0], v[1], v[2]])
 }
 
+/// `nav_step_heading(time_s, quat, acc_m_s2, ic_time_s, **params) -> dict` with per-step
+/// `step_start_s`, `step_end_s`, `step_length_m`, `heading_rad`, `excursion_m` and the per-sample
+/// horizontal track `pos_m`.
+#[pyfunction]
+#[pyo3(signature = (time_s, quat, acc_m_s2, ic_time_s, **kw))]
+fn nav_step_heading<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    quat: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    ic_time_s: &Bound<'py, PyAny>,
+    kw: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = typed_params!("step-and-heading", pdr::PdrParams, kw);
+    let t = vector("time_s", time_s)?;
+    let q = rows::<4>("quat", quat)?;
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let ic = vector("ic_time_s", ic_time_s)?;
+    let s = pdr::step_and_heading(&t, &q, &a, &ic, &p).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("step_start_s", to_array1(py, s.start_s))?;
+    d.set_item("step_end_s", to_array1(py, s.end_s))?;
+    d.set_item("step_length_m", to_array1(py, s.length_m))?;
+    d.set_item("heading_rad", to_array1(py, s.heading_rad))?;
+    d.set_item("excursion_m", to_array1(py, s.excursion_m))?;
+    d.set_item("pos_m", to_array2(py, &s.pos_m))?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(nav_step_heading, m)?)?;
     m.add_function(wrap_pyfunction!(nav_double_integrate, m)?)?;
     m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;
     m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;

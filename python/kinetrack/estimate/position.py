@@ -28,6 +28,8 @@ BY_PLACEMENT = {"foot": "zupt", "lower_back": "step-heading", "trunk": "step-hea
 FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
 FOOT_MIN_GYR_RANGE_RAD_S = np.deg2rad(1000.0)
 CLIP_FRACTION = 0.98
+# Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known.
+DEFAULT_SENSOR_HEIGHT_M = 0.93
 
 
 @dataclass
@@ -98,9 +100,29 @@ def estimate_position(time_s, gyr_rad_s, acc_m_s2, placement: str | None = None,
         orient = estimate_orientation(time_s, gyr, acc, method="kinetrack")
         _, pos = _core.nav_double_integrate(time_s, orient["quat"], acc)
         return PositionResult(time_s, np.asarray(pos), method, qc, quat=np.asarray(orient["quat"]))
-    from .step_heading import step_heading  # noqa: PLC0415  (trunk method, its own module)
+    return _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params)
 
-    return step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params)
+
+def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params) -> PositionResult:
+    orient = estimate_orientation(time_s, gyr, acc, method="smoother")
+    quat = np.asarray(orient["quat"])
+    if ic_time_s is None:
+        ic = np.asarray(_core.detect_initial_contacts(time_s, acc, gyr, quat), dtype=np.int64)
+        ic_time_s = time_s[ic]
+        qc["steps_from"] = "kinetrack initial-contact detector"
+    else:
+        qc["steps_from"] = "given initial contacts"
+    if sensor_height_m is None:
+        sensor_height_m = DEFAULT_SENSOR_HEIGHT_M
+        qc["messages"].append(f"sensor height unknown: assumed {DEFAULT_SENSOR_HEIGHT_M} m (step lengths scale "
+                              "with its square root)")
+    out = _core.nav_step_heading(time_s, quat, acc, np.asarray(ic_time_s, dtype=np.float64),
+                                 sensor_height_m=float(sensor_height_m), **params)
+    qc["steps"] = int(len(out["step_length_m"]))
+    if qc["steps"] == 0:
+        qc.update(status="unsupported", messages=qc["messages"] + ["no steps found: no walking to dead-reckon"])
+    return PositionResult(time_s, np.asarray(out["pos_m"]), "step-heading", qc, quat=quat,
+                          step_time_s=np.asarray(out["step_end_s"]), step_length_m=np.asarray(out["step_length_m"]))
 
 
 def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
@@ -108,10 +130,11 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
                 "min_stance_s"}
     det = {k: v for k, v in params.items() if k in det_keys}
     eskf = {k: v for k, v in params.items() if k not in det_keys}
-    stance = np.asarray(_core.nav_detect_stance(time_s, gyr, acc, **det)["stance"])
+    d = _core.nav_detect_stance(time_s, gyr, acc, **det)
+    stance, still = np.asarray(d["stance"]), np.asarray(d["still"])
     if not stance.any():
         qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
-    out = _core.nav_zupt(time_s, gyr, acc, stance, smooth=(method == "zupt"), **eskf)
+    out = _core.nav_zupt(time_s, gyr, acc, stance, still, smooth=(method == "zupt"), **eskf)
     qc["stance_fraction"] = float(stance.mean())
     return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]), stance=stance)

@@ -3,6 +3,7 @@
 
 pub mod checks;
 pub mod double_integration;
+pub mod pdr;
 pub mod rts;
 pub mod zupt_detector;
 pub mod zupt_eskf;

@@ -19,24 +19,26 @@ pub fn run(
     gyr: &[Vec3],
     acc: &[Vec3],
     stance: &[bool],
+    still: &[bool],
     params: &EskfParams,
     smooth: bool,
 ) -> Result<Vec<Output>> {
     checks::imu(time_s, gyr, acc)?;
     crate::error::check::same_len("time_s", time_s.len(), "stance", stance.len())?;
+    crate::error::check::same_len("time_s", time_s.len(), "still", still.len())?;
     if !stance.iter().any(|s| *s) {
         return Err(Error::value(
             "no stance phase detected: zero-velocity navigation needs the foot to be still at \
              times (is this a foot-mounted walk?)",
         ));
     }
-    let (acc0, bias0) = initial_still(gyr, acc, stance);
+    let (acc0, bias0) = initial_level(gyr, acc, stance, still);
     let mut filt = ZuptEskf::new(*params, &acc0, &bias0)?;
     let n = time_s.len();
     let mut outs = Vec::with_capacity(n);
     let mut recs: Vec<StepRecord> = if smooth { Vec::with_capacity(n) } else { Vec::new() };
     for k in 0..n {
-        let (o, rec) = filt.update(time_s[k], &gyr[k], &acc[k], stance[k])?;
+        let (o, rec) = filt.update(time_s[k], &gyr[k], &acc[k], stance[k], still[k])?;
         outs.push(o);
         if smooth {
             if let Some(r) = rec {
@@ -50,8 +52,9 @@ pub fn run(
     Ok(outs)
 }
 
-/// Mean specific force and angular rate over the first run of stance samples.
-fn initial_still(gyr: &[Vec3], acc: &[Vec3], stance: &[bool]) -> (Vec3, Vec3) {
+/// Level from the mean specific force over the first stance run; the initial gyro bias is that
+/// run's mean rate only if the sensor was truly still then, else zero (a calibrated gyro).
+fn initial_level(gyr: &[Vec3], acc: &[Vec3], stance: &[bool], still: &[bool]) -> (Vec3, Vec3) {
     let start = stance.iter().position(|s| *s).unwrap_or(0);
     let end = stance[start..].iter().position(|s| !*s).map_or(stance.len(), |e| start + e);
     let m = (end - start).max(1) as f64;
@@ -63,7 +66,8 @@ fn initial_still(gyr: &[Vec3], acc: &[Vec3], stance: &[bool]) -> (Vec3, Vec3) {
             g[j] += gyr[k][j] / m;
         }
     }
-    (a, g)
+    let all_still = still[start..end.max(start + 1)].iter().all(|s| *s);
+    (a, if all_still { g } else { [0.0; 3] })
 }
 
 /// Backward pass over the step records (`recs[k]` is the step k → k+1).

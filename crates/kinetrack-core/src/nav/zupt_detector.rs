@@ -43,7 +43,7 @@ pub struct DetectorParams {
 impl Default for DetectorParams {
     fn default() -> Self {
         DetectorParams {
-            window_s: 0.05,
+            window_s: 0.1,
             sigma_acc_m_s2: 0.5,
             sigma_gyr_rad_s: 0.1,
             context_s: 2.5,
@@ -77,6 +77,9 @@ impl DetectorParams {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
     pub stance: Vec<bool>,
+    /// Truly still (statistic below `floor`): where a zero-angular-rate update is valid. A foot
+    /// in walking stance still rolls, so stance alone would teach the filter a wrong gyro bias.
+    pub still: Vec<bool>,
     pub statistic: Vec<f64>,
     pub threshold: Vec<f64>,
 }
@@ -158,7 +161,9 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
         stance[k] = logs[k] <= th;
     }
     drop_short_runs(time_s, &mut stance, p.min_stance_s);
-    Ok(Detection { stance, statistic: stat, threshold })
+    let mut still: Vec<bool> = stat.iter().map(|v| *v <= p.floor).collect();
+    drop_short_runs(time_s, &mut still, p.min_stance_s);
+    Ok(Detection { stance, still, statistic: stat, threshold })
 }
 
 fn drop_short_runs(time_s: &[f64], stance: &mut [bool], min_s: f64) {

@@ -25,24 +25,24 @@ pub struct EskfParams {
     pub gyr_bias_walk_rad_s: f64,
     /// Standard deviation of the foot's velocity during detected stance, m/s.
     pub zupt_sigma_m_s: f64,
-    /// Standard deviation of the true angular rate during detected stance, rad/s.
+    /// Standard deviation of the true angular rate when the sensor is still, rad/s.
     pub zaru_sigma_rad_s: f64,
     /// Initial tilt uncertainty, rad.
     pub init_tilt_sigma_rad: f64,
-    /// Initial gyro-bias uncertainty, rad/s.
+    /// Initial gyro-bias uncertainty, rad/s (a calibrated modern gyro: ~0.1 °/s).
     pub init_bias_sigma_rad_s: f64,
 }
 
 impl Default for EskfParams {
     fn default() -> Self {
         EskfParams {
-            acc_noise_m_s2: 0.05,
+            acc_noise_m_s2: 0.2,
             gyr_noise_rad_s: 0.005,
-            gyr_bias_walk_rad_s: 1e-4,
+            gyr_bias_walk_rad_s: 1e-5,
             zupt_sigma_m_s: 0.01,
-            zaru_sigma_rad_s: 0.2,
+            zaru_sigma_rad_s: 0.01,
             init_tilt_sigma_rad: 0.02,
-            init_bias_sigma_rad_s: 0.02,
+            init_bias_sigma_rad_s: 0.002,
         }
     }
 }
@@ -181,6 +181,7 @@ impl ZuptEskf {
         gyr: &Vec3,
         acc: &Vec3,
         stance: bool,
+        still: bool,
     ) -> Result<(Output, Option<StepRecord>)> {
         let dt = match self.time_s {
             None => {
@@ -205,9 +206,11 @@ impl ZuptEskf {
             for j in 0..3 {
                 km::scalar_update(&mut self.p, &mut dx, IV + j, -self.vel[j], rv);
             }
-            let rw = self.params.zaru_sigma_rad_s.powi(2);
-            for j in 0..3 {
-                km::scalar_update(&mut self.p, &mut dx, IB + j, gyr[j] - self.bias[j], rw);
+            if still {
+                let rw = self.params.zaru_sigma_rad_s.powi(2);
+                for j in 0..3 {
+                    km::scalar_update(&mut self.p, &mut dx, IB + j, gyr[j] - self.bias[j], rw);
+                }
             }
             km::symmetrize(&mut self.p);
             self.inject(&dx);
