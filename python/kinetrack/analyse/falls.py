@@ -1,0 +1,229 @@
+"""Fall detection and the long-lie alert on a continuous stream (the detector lives in the
+Rust core: `kinetrack_core::analyse::falls`; this wraps it, loads the shipped model, and builds
+training/evaluation data from SisFall-layout folders).
+
+    result = detect_falls(time_s, acc_m_s2, gyr_rad_s)
+    result.events   # [{"kind": "fall"|"long_lie", "time_s", "decided_s", "confidence"}]
+
+Streaming: `FallStream()` keeps the detector between chunks (`update(t, acc, gyr)` → events);
+`get_state()`/`set_state()` resume exactly."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import _core
+from .. import models
+
+FEATURE_NAMES: list[str] = list(_core.FallDetector.feature_names())
+MODEL_NAME = "falls"
+
+
+def load_model(path=None) -> _core.TreeModel:
+    return models.load(path or MODEL_NAME)
+
+
+@dataclass
+class FallResult:
+    events: list[dict]
+    candidate_time_s: np.ndarray
+    candidate_features: np.ndarray
+    candidate_probability: np.ndarray
+
+    @property
+    def falls(self) -> list[dict]:
+        return [e for e in self.events if e["kind"] == "fall"]
+
+    @property
+    def long_lies(self) -> list[dict]:
+        return [e for e in self.events if e["kind"] == "long_lie"]
+
+
+def detector(model: _core.TreeModel | None | str = "shipped", **params) -> _core.FallDetector:
+    """A core FallDetector; model "shipped" (default), a TreeModel, or None (candidates only)."""
+    if isinstance(model, str):
+        model = load_model(None if model == "shipped" else model)
+    if model is not None and "alarm_probability" not in params:
+        # The model's operating point, chosen when it was trained (see MODEL_CARD.md).
+        th = (model.metadata or {}).get("alarm_probability")
+        if th is not None:
+            params["alarm_probability"] = float(th)
+    return _core.FallDetector(model, **params)
+
+
+def detect_falls(time_s, acc_m_s2, gyr_rad_s, model="shipped", **params) -> FallResult:
+    """Batch run over a whole recording (the same detector the live stream uses)."""
+    d = detector(model, **params)
+    out = d.run(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
+                np.asarray(gyr_rad_s, np.float64))
+    return FallResult(out["events"], out["candidate_time_s"], out["candidate_features"],
+                      out["candidate_probability"])
+
+
+class FallStream:
+    """Live use: feed chunks as they arrive; events come out `post_s` after the impact."""
+
+    def __init__(self, model="shipped", **params):
+        self._d = detector(model, **params)
+
+    def update(self, time_s, acc_m_s2, gyr_rad_s) -> list[dict]:
+        return self._d.run(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
+                           np.asarray(gyr_rad_s, np.float64))["events"]
+
+    def get_state(self) -> dict:
+        return self._d.get_state()
+
+    def set_state(self, state: dict) -> None:
+        self._d.set_state(state)
+
+
+# --- training / evaluation data (SisFall layout) ------------------------------------------
+
+@dataclass
+class SubjectCandidates:
+    subject: str
+    elderly: bool
+    time_s: np.ndarray
+    features: np.ndarray
+    label: np.ndarray  # 1 fall impact, 0 ADL, -1 other candidate inside a fall trial (unused)
+    trial_index: np.ndarray  # trial holding the candidate, -1 if none
+    stream: object = field(repr=False, default=None)
+
+
+def reduce_stream(stream, seed: int = 0):
+    """(time_s, acc_m_s2, gyr_rad_s) as the thesis device would have measured the stream."""
+    from ..bench import thesis_device
+
+    t, g, a, _ = thesis_device.reduce(stream.time_s, stream.gyr_rad_s, stream.acc_m_s2, seed=seed)
+    return t, a, g
+
+
+def trial_of(stream, times: np.ndarray) -> np.ndarray:
+    k = np.searchsorted(stream.start_s, times, side="right") - 1
+    k = np.clip(k, 0, len(stream.start_s) - 1)
+    inside = (times >= stream.start_s[k]) & (times < stream.end_s[k])
+    return np.where(inside, k, -1)
+
+
+def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0) -> SubjectCandidates:
+    """Candidates of one subject's concatenated stream, labelled: in each fall trial the impact
+    is the candidate with the largest full-fidelity peak (on thesis-device data: the candidate
+    nearest that instant); the other candidates of a fall trial are left out (a stumble before
+    the fall is neither a fall nor an ADL); every candidate in an ADL trial is negative."""
+    full = detect_falls(stream.time_s, stream.acc_m_s2, stream.gyr_rad_s, model=None)
+    k_full = trial_of(stream, full.candidate_time_s)
+    is_fall = stream.is_fall
+    impact_t = {}
+    for k in np.flatnonzero(is_fall):
+        sel = np.flatnonzero(k_full == k)
+        if len(sel):
+            impact_t[k] = full.candidate_time_s[sel[np.argmax(full.candidate_features[sel, 0])]]
+    if as_thesis_device:
+        t, a, g = reduce_stream(stream, seed)
+        res = detect_falls(t, a, g, model=None)
+    else:
+        res = full
+    k = trial_of(stream, res.candidate_time_s)
+    label = np.zeros(len(k), np.int64)
+    for i, (ki, ti) in enumerate(zip(k, res.candidate_time_s)):
+        if ki >= 0 and is_fall[ki]:
+            label[i] = -1
+    for ki, ti in impact_t.items():
+        sel = np.flatnonzero(k == ki)
+        if len(sel):
+            j = sel[np.argmin(np.abs(res.candidate_time_s[sel] - ti))]
+            if abs(res.candidate_time_s[j] - ti) <= 1.5:
+                label[j] = 1
+    return SubjectCandidates(stream.subject, stream.elderly, res.candidate_time_s, res.candidate_features,
+                             label, k, stream)
+
+
+def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
+    """The training recipe (one place, used by the script and by `bench falls --cv`)."""
+    from sklearn.ensemble import RandomForestClassifier
+
+    rf = RandomForestClassifier(n_estimators=60, max_depth=10, min_samples_leaf=3,
+                                class_weight="balanced_subsample", random_state=seed, n_jobs=1)
+    return rf.fit(X, y)
+
+
+def to_model(forest, metadata: dict | None = None) -> _core.TreeModel:
+    import json
+
+    return _core.TreeModel(json.dumps(models.export_forest(forest, FEATURE_NAMES, metadata)))
+
+
+def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0, **params) -> dict:
+    """Run the detector over the stream; score per trial: a fall trial is detected if a fall
+    alarm's impact lies inside it; alarms inside ADL trials are false alarms."""
+    if as_thesis_device:
+        t, a, g = reduce_stream(stream, seed)
+    else:
+        t, a, g = stream.time_s, stream.acc_m_s2, stream.gyr_rad_s
+    res = detect_falls(t, a, g, model=model, **params)
+    alarm_t = np.array([e["time_s"] for e in res.falls])
+    k = trial_of(stream, alarm_t) if len(alarm_t) else np.zeros(0, np.int64)
+    is_fall = stream.is_fall
+    hit = np.zeros(len(is_fall), bool)
+    hit[k[k >= 0]] = True
+    adl = ~is_fall
+    adl_hours = float(np.sum((stream.end_s - stream.start_s)[adl])) / 3600.0
+    false_alarms = int(np.sum(adl[k[k >= 0]])) if len(k) else 0
+    clip = None
+    if as_thesis_device:
+        from ..bench import thesis_device
+
+        clip = {
+            "acc": (np.abs(a) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)).mean(axis=0).tolist(),
+            "gyr": (np.abs(g) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9)).mean(axis=0).tolist(),
+        }
+    return {
+        "falls": int(is_fall.sum()),
+        "falls_detected": int(np.sum(hit & is_fall)),
+        "adl_trials": int(adl.sum()),
+        "adl_trials_clean": int(np.sum(adl & ~hit)),
+        "false_alarms": false_alarms,
+        "adl_hours": adl_hours,
+        "clip_fraction": clip,
+        "missed": [stream.trials[i] for i in np.flatnonzero(is_fall & ~hit)],
+        "alarmed_adl": [stream.trials[i] for i in np.flatnonzero(adl & hit)],
+    }
+
+
+TARGET_SENSITIVITY = 0.97
+THRESHOLD_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))
+
+
+def stack(cands: dict, keep) -> tuple[np.ndarray, np.ndarray]:
+    """Training matrix from candidates {(subject, thesis): SubjectCandidates} passing `keep`."""
+    X = np.vstack([c.features[c.label >= 0] for k, c in cands.items() if keep(k)])
+    y = np.concatenate([c.label[c.label >= 0] for k, c in cands.items() if keep(k)])
+    return X, y
+
+
+def loso_curve(cands: dict) -> list[tuple[float, float, int]]:
+    """Pooled leave-one-subject-out (threshold, sensitivity over fall trials, ADL candidates
+    above threshold) on the given subjects, both fidelities."""
+    subs = sorted({k[0] for k in cands})
+    fall_best, adl = [], []
+    for s in subs:
+        rf = fit_forest(*stack(cands, lambda k: k[0] != s))
+        for (subj, _thesis), c in cands.items():
+            if subj != s:
+                continue
+            p = rf.predict_proba(c.features)[:, 1] if len(c.label) else np.zeros(0)
+            adl += list(p[c.label == 0])
+            for k in set(c.trial_index[c.label != 0]):
+                fall_best.append(p[(c.trial_index == k) & (c.label != 0)].max())
+    fall_best, adl = np.array(fall_best), np.array(adl)
+    return [(th, float(np.mean(fall_best >= th)) if len(fall_best) else float("nan"),
+             int(np.sum(adl >= th))) for th in THRESHOLD_GRID]
+
+
+def choose_threshold(curve) -> float:
+    """The operating point: the highest threshold whose CV sensitivity still reaches the
+    target (fewest false alarms at the sensitivity a fall monitor needs)."""
+    ok = [th for th, sens, _ in curve if sens >= TARGET_SENSITIVITY]
+    return max(ok) if ok else min(th for th, _, _ in curve)
