@@ -38,10 +38,10 @@ impl Default for IcParams {
         IcParams {
             cutoff_hz: 3.0,
             min_peak_m_s2: 0.2,
-            min_prominence_m_s2: 0.5,
+            min_prominence_m_s2: 0.8,
             min_step_s: 0.25,
-            max_step_s: 1.25,
-            min_contacts_in_run: 5,
+            max_step_s: 1.6,
+            min_contacts_in_run: 6,
         }
     }
 }

@@ -1,0 +1,152 @@
+//! Walking bouts from initial contacts and their temporal parameters, after the Mobilise-D
+//! definitions: a bout is a run of contacts with no break of `max_break_s` (3 s) or longer and
+//! at least `min_strides` (4) strides. Contacts alternate feet, so a stride is two steps
+//! (contact i to i + 2) and left/right is not needed for asymmetry: odd against even steps.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoutParams {
+    /// A pause this long or longer ends the bout (Mobilise-D: breaks < 3 s).
+    pub max_break_s: f64,
+    /// Fewer strides is not a walking bout (Mobilise-D: ≥ 4).
+    pub min_strides: usize,
+}
+
+impl Default for BoutParams {
+    fn default() -> Self {
+        BoutParams { max_break_s: 3.0, min_strides: 4 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bout {
+    /// Index range into the contacts: `first_ic..=last_ic`.
+    pub first_ic: usize,
+    pub last_ic: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub duration_s: f64,
+    pub n_steps: usize,
+    pub n_strides: usize,
+    /// 60 / mean step time, steps/min.
+    pub cadence_spm: f64,
+    pub step_time_mean_s: f64,
+    /// Coefficient of variation of step time, %.
+    pub step_time_cv_pct: f64,
+    pub stride_time_mean_s: f64,
+    pub stride_time_cv_pct: f64,
+    /// |mean odd − mean even step time| / mean step time, %.
+    pub step_time_asymmetry_pct: f64,
+}
+
+/// Walking bouts of increasing contact times.
+pub fn walking_bouts(ic_time_s: &[f64], params: &BoutParams) -> Result<Vec<Bout>> {
+    if !(params.max_break_s.is_finite() && params.max_break_s > 0.0) {
+        return Err(Error::value(format!("BoutParams.max_break_s must be positive; got {}", params.max_break_s)));
+    }
+    if let Some(i) = ic_time_s.iter().position(|t| !t.is_finite()) {
+        return Err(Error::value(format!("contact time {i} is not finite")));
+    }
+    if let Some(i) = ic_time_s.windows(2).position(|w| !(w[1] > w[0])) {
+        return Err(Error::time(format!(
+            "contact times must increase; contact {} at {} s follows {} s",
+            i + 1,
+            ic_time_s[i + 1],
+            ic_time_s[i]
+        )));
+    }
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=ic_time_s.len() {
+        if i == ic_time_s.len() || ic_time_s[i] - ic_time_s[i - 1] >= params.max_break_s {
+            if i > start {
+                let last = i - 1;
+                let n_ic = last - start + 1;
+                if n_ic >= 3 && n_ic - 2 >= params.min_strides {
+                    out.push(describe(ic_time_s, start, last));
+                }
+            }
+            start = i;
+        }
+    }
+    Ok(out)
+}
+
+fn mean_cv(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 { v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    (m, 100.0 * var.sqrt() / m)
+}
+
+fn describe(t: &[f64], first: usize, last: usize) -> Bout {
+    let ic = &t[first..=last];
+    let steps: Vec<f64> = ic.windows(2).map(|w| w[1] - w[0]).collect();
+    let strides: Vec<f64> = ic.windows(3).map(|w| w[2] - w[0]).collect();
+    let (step_m, step_cv) = mean_cv(&steps);
+    let (stride_m, stride_cv) = mean_cv(&strides);
+    let odd: Vec<f64> = steps.iter().step_by(2).copied().collect();
+    let even: Vec<f64> = steps.iter().skip(1).step_by(2).copied().collect();
+    let asym = 100.0 * (mean_cv(&odd).0 - mean_cv(&even).0).abs() / step_m;
+    Bout {
+        first_ic: first,
+        last_ic: last,
+        start_s: ic[0],
+        end_s: ic[ic.len() - 1],
+        duration_s: ic[ic.len() - 1] - ic[0],
+        n_steps: ic.len(),
+        n_strides: ic.len() - 2,
+        cadence_spm: 60.0 / step_m,
+        step_time_mean_s: step_m,
+        step_time_cv_pct: step_cv,
+        stride_time_mean_s: stride_m,
+        stride_time_cv_pct: stride_cv,
+        step_time_asymmetry_pct: asym,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_bouts_split_by_a_long_pause_and_a_short_run_dropped() {
+        // 10 steps at 0.5 s, pause 5 s, 8 steps alternating 0.4 / 0.6 s, pause, 4 contacts.
+        let mut t: Vec<f64> = (0..10).map(|i| i as f64 * 0.5).collect();
+        let mut x = 4.5 + 5.0;
+        for k in 0..8 {
+            t.push(x);
+            x += if k % 2 == 0 { 0.4 } else { 0.6 };
+        }
+        for k in 0..4 {
+            t.push(40.0 + k as f64 * 0.5);
+        }
+        let b = walking_bouts(&t, &BoutParams::default()).unwrap();
+        assert_eq!(b.len(), 2);
+        assert_eq!((b[0].first_ic, b[0].last_ic, b[0].n_strides), (0, 9, 8));
+        assert!((b[0].cadence_spm - 120.0).abs() < 1e-9);
+        assert!(b[0].step_time_cv_pct.abs() < 1e-9 && b[0].step_time_asymmetry_pct.abs() < 1e-9);
+        assert!((b[1].cadence_spm - 60.0 / ((4.0 * 0.4 + 3.0 * 0.6) / 7.0)).abs() < 1e-9);
+        // Odd steps 0.4, even 0.6 (one fewer): asymmetry = 0.2 / mean.
+        let mean = (4.0 * 0.4 + 3.0 * 0.6) / 7.0;
+        assert!((b[1].step_time_asymmetry_pct - 100.0 * 0.2 / mean).abs() < 1e-9);
+        assert!((b[1].stride_time_mean_s - 1.0).abs() < 1e-9 && b[1].stride_time_cv_pct < 1e-6);
+    }
+
+    #[test]
+    fn a_pause_just_under_three_seconds_stays_in_the_bout() {
+        let mut t: Vec<f64> = (0..6).map(|i| i as f64 * 0.5).collect();
+        t.extend((0..6).map(|i| 2.5 + 2.99 + i as f64 * 0.5));
+        assert_eq!(walking_bouts(&t, &BoutParams::default()).unwrap().len(), 1);
+    }
+
+    #[test]
+    fn unordered_contacts_are_refused() {
+        assert!(walking_bouts(&[0.0, 1.0, 0.5], &BoutParams::default()).is_err());
+        assert!(walking_bouts(&[], &BoutParams::default()).unwrap().is_empty());
+    }
+}

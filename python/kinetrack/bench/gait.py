@@ -1,0 +1,146 @@
+"""`kinetrack bench gait`: initial contacts, step count and cadence per bout on lower-back
+reference trials (kinetrack reference-trial HDF5, `placement == "lower_back"`), kinetrack's
+detector side by side with the Mobilise-D pipeline's gait-sequence + initial-contact stages
+(mobgap GsdIluz → IcdIonescu, as in MobilisedPipelineHealthy). Both are scored by the same
+code (`kinetrack.analyse.gait_eval`). Records `{dataset, trial, method, metric, value, unit}`;
+one `trial = "all"` record per method and metric pools all contacts / bouts."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..analyse import gait, gait_eval
+from ..paths import data_dir
+from . import thesis_device
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", default=None, help="directory of reference trials "
+                   "(default: <data dir>/reference-trials)")
+    p.add_argument("--out", required=True, help="JSON file for the records")
+    p.add_argument("--as-thesis-device", action="store_true",
+                   help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    p.add_argument("--no-mobgap", action="store_true", help="skip the mobgap peer")
+
+
+def load_trial(path: Path) -> dict | None:
+    import h5py
+
+    with h5py.File(path, "r") as h:
+        if h.attrs.get("placement") != "lower_back" or "ref_ic_time_s" not in h:
+            return None
+        out = {k: h[k][()] for k in ("time_s", "acc_m_s2", "gyr_rad_s", "ref_ic_time_s",
+                                     "ref_bout_start_s", "ref_bout_end_s", "ref_bout_cadence_spm")}
+        out["dataset"] = str(h.attrs["dataset"])
+        out["trial"] = str(h.attrs["trial"])
+        out["rate_hz"] = float(h.attrs["sampling_rate_hz"])
+    return out
+
+
+def kinetrack_ics(tr: dict) -> np.ndarray:
+    idx = gait.initial_contacts(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])
+    return tr["time_s"][idx]
+
+
+def mobgap_ics(tr: dict) -> np.ndarray:
+    """mobgap's GSD + ICD on the samples (mobgap needs a fixed rate: the nominal one)."""
+    import warnings
+
+    import pandas as pd
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from mobgap.gait_sequences import GsdIluz
+        from mobgap.initial_contacts import IcdIonescu
+        from mobgap.pipeline import GsIterator
+        from mobgap.utils.conversions import to_body_frame
+
+        fs = tr["rate_hz"]
+        df = to_body_frame(pd.DataFrame(
+            np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+            columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+        gs = GsdIluz().detect(df, sampling_rate_hz=fs).gs_list_
+        it = GsIterator()
+        for (_, d), r in it.iterate(df, gs):
+            r.ic_list = IcdIonescu().detect(d, sampling_rate_hz=fs).ic_list_
+        ic = it.results_.ic_list
+    if len(ic) == 0:
+        return np.zeros(0)
+    idx = np.clip(ic["ic"].to_numpy().astype(int), 0, len(tr["time_s"]) - 1)
+    return np.sort(tr["time_s"][idx])
+
+
+def as_thesis_device(tr: dict) -> tuple[dict, dict]:
+    t, g, a, _ = thesis_device.reduce(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])
+    qc = {f"clip_fraction_acc_{ax}": float(np.mean(np.abs(a[:, i]) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)))
+          for i, ax in enumerate("xyz")}
+    qc.update({f"clip_fraction_gyr_{ax}": float(np.mean(np.abs(g[:, i]) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9)))
+               for i, ax in enumerate("xyz")})
+    out = dict(tr, time_s=t, gyr_rad_s=g, acc_m_s2=a, rate_hz=thesis_device.NOMINAL_RATE_HZ)
+    return out, qc
+
+
+def score(method: str, dataset: str, trial: str, det: np.ndarray, tr: dict) -> list[dict]:
+    ref = tr["ref_ic_time_s"]
+    cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"],
+                                       tr["ref_bout_cadence_spm"])
+    rec = lambda m, v, u: {"dataset": dataset, "trial": trial, "method": method, "metric": m,
+                           "value": float(v), "unit": u}
+    return [rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
+            rec("step_count_error_pct", gait_eval.step_count_error_pct(det, ref), "%"),
+            rec("cadence_mare_pct", float(np.mean(cad)), "%")]
+
+
+def run(args: argparse.Namespace) -> int:
+    folder = Path(args.data) if args.data else data_dir() / "reference-trials"
+    trials = [t for t in (load_trial(p) for p in sorted(folder.glob("*.h5"))) if t is not None]
+    if not trials:
+        from ..errors import KinetrackError
+
+        raise KinetrackError(f"no lower-back reference trials with initial contacts in {folder}")
+    methods = {"kinetrack": kinetrack_ics}
+    if not args.no_mobgap:
+        methods["mobgap-ionescu"] = mobgap_ics
+    suffix = "+thesis-device" if args.as_thesis_device else ""
+    records: list[dict] = []
+    pooled = {m: {"tp": 0, "n_det": 0, "n_ref": 0, "cad": []} for m in methods}
+    for tr in trials:
+        if args.as_thesis_device:
+            tr, qc = as_thesis_device(tr)
+            for k, v in qc.items():
+                records.append({"dataset": tr["dataset"], "trial": tr["trial"], "method": "qc",
+                                "metric": k, "value": v, "unit": "1"})
+        for name, fn in methods.items():
+            det = fn(tr)
+            m = name + suffix
+            records += score(m, tr["dataset"], tr["trial"], det, tr)
+            p = pooled[name]
+            p["tp"] += gait_eval.match_count(det, tr["ref_ic_time_s"])
+            p["n_det"] += len(det)
+            p["n_ref"] += len(tr["ref_ic_time_s"])
+            p["cad"] += list(gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"],
+                                                          tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"]))
+    dataset = trials[0]["dataset"] if len({t["dataset"] for t in trials}) == 1 else "mixed"
+    for name, p in pooled.items():
+        m = name + suffix
+        per_trial_step = [r["value"] for r in records if r["method"] == m and r["metric"] == "step_count_error_pct"]
+        records += [
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "ic_f1",
+             "value": 2.0 * p["tp"] / (p["n_det"] + p["n_ref"]), "unit": "1"},
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_pct",
+             "value": float(np.mean(per_trial_step)), "unit": "%"},
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_pct",
+             "value": float(np.mean(p["cad"])), "unit": "%"},
+        ]
+    Path(args.out).write_text(json.dumps(records, indent=1))
+    print(f"{'method':<28}{'trial':<22}{'ic_f1':>8}{'steps %':>9}{'cad %':>8}")
+    keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] != "qc"},
+                  key=lambda k: (k[0], k[1] == "all", k[1]))
+    for m, t in keys:
+        v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
+        print(f"{m:<28}{t:<22}{v['ic_f1']:>8.3f}{v['step_count_error_pct']:>9.1f}{v['cadence_mare_pct']:>8.1f}")
+    return 0
