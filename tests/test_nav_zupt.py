@@ -1,0 +1,151 @@
+"""ZUPT navigation: closed-form cases, stance detection on simulated gait, smoothing, state
+resume, and bad input. Truth: closed forms and the foot simulator (`kinetrack.sim.foot`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack import _core
+from kinetrack.bench.position import rigid_fit_2d
+from kinetrack.estimate.position import estimate_position
+from kinetrack.sim.foot import foot, stance_truth
+
+G = 9.80665
+
+
+def noisy(m, seed=0, gyr_sd=0.005, acc_sd=0.05):
+    rng = np.random.default_rng(seed)
+    return (m.gyr_rad_s + gyr_sd * rng.standard_normal(m.gyr_rad_s.shape),
+            m.acc_m_s2 + acc_sd * rng.standard_normal(m.acc_m_s2.shape))
+
+
+def ate(est, ref):
+    fit = rigid_fit_2d(est[:, :2], ref[:, :2])
+    return float(np.sqrt(np.mean(np.sum((fit - ref[:, :2]) ** 2, axis=1))))
+
+
+@pytest.fixture(scope="module", params=["walk", "run"])
+def gait(request):
+    m = foot(gait=request.param, seed=3)
+    gyr, acc = noisy(m)
+    return request.param, m, gyr, acc
+
+
+def test_stationary_sensor_stays_at_the_origin():
+    t = np.arange(0, 20, 0.01)
+    rng = np.random.default_rng(1)
+    gyr = 0.003 * rng.standard_normal((len(t), 3))
+    acc = np.array([0.0, 0.0, G]) + 0.03 * rng.standard_normal((len(t), 3))
+    res = estimate_position(t, gyr, acc, "foot")
+    assert res.ok and res.stance.all()
+    assert np.max(np.linalg.norm(res.pos_m, axis=1)) < 1e-3
+
+
+def test_free_strapdown_follows_constant_acceleration_then_constant_velocity():
+    # Still 1 s, then 0.5 m/s² along x for 2 s, then coasting at 1 m/s for 2 s; no stance after 1 s.
+    t = np.arange(0, 5, 0.005)
+    a_x = np.where((t > 1.0) & (t <= 3.0), 0.5, 0.0)
+    acc = np.column_stack([a_x, np.zeros_like(t), np.full_like(t, G)])
+    gyr = np.zeros_like(acc)
+    stance = t <= 1.0
+    out = _core.nav_zupt(t, gyr, acc, stance, stance, smooth=False)
+    x_true = np.where(t <= 1, 0, np.where(t <= 3, 0.25 * (t - 1) ** 2, 1.0 + (t - 3)))
+    assert np.max(np.abs(out["pos_m"][:, 0] - x_true)) < 5e-3
+    assert abs(out["vel_m_s"][-1, 0] - 1.0) < 5e-3
+
+
+def test_stance_detection_on_simulated_walking_and_running(gait):
+    name, m, gyr, acc = gait
+    truth = stance_truth(m)
+    det = np.asarray(_core.nav_detect_stance(m.time_s, gyr, acc)["stance"])
+    # Never zero velocity while the foot moves; most of each stance found; every stance found.
+    assert np.mean(det & ~truth) < 0.005, name
+    assert np.sum(det & truth) / np.sum(truth) > 0.6, name
+    for a, b in m.options["stance_intervals_s"]:
+        inside = (m.time_s > a) & (m.time_s < b)
+        assert det[inside].any(), (name, a, b)
+
+
+def test_track_and_strides_match_the_simulated_truth(gait):
+    name, m, gyr, acc = gait
+    res = estimate_position(m.time_s, gyr, acc, "foot")
+    causal = estimate_position(m.time_s, gyr, acc, "foot", method="zupt-causal")
+    assert ate(res.pos_m, m.pos_m) < 0.06, name
+    # The smoother uses the future, so it is no worse than the forward filter.
+    assert ate(res.pos_m, m.pos_m) <= ate(causal.pos_m, m.pos_m) + 1e-3
+    for e in m.events:
+        p0 = np.array([np.interp(e["time_s"], m.time_s, res.pos_m[:, i]) for i in range(2)])
+        p1 = np.array([np.interp(e["end_s"], m.time_s, res.pos_m[:, i]) for i in range(2)])
+        assert abs(np.linalg.norm(p1 - p0) - e["length_m"]) < 0.06, (name, e)
+
+
+def test_resuming_from_saved_state_equals_running_straight_through():
+    m = foot(gait="walk", seed=5, strides=6)
+    gyr, acc = noisy(m)
+    d = _core.nav_detect_stance(m.time_s, gyr, acc)
+    st, still = d["stance"], d["still"]
+    args = (m.time_s, gyr, acc, st, still)
+    a = _core.ZuptFilter(acc[0], np.zeros(3))
+    straight = a.update_batch(*args)
+    b = _core.ZuptFilter(acc[0], np.zeros(3))
+    k = len(m.time_s) // 3
+    first = b.update_batch(*(x[:k] for x in args))
+    saved = b.get_state()
+    c = _core.ZuptFilter(acc[0], np.zeros(3))
+    c.set_state(saved)
+    second = c.update_batch(*(x[k:] for x in args))
+    joined = np.vstack([first["pos_m"], second["pos_m"]])
+    np.testing.assert_array_equal(joined, straight["pos_m"])
+
+
+def test_a_trial_without_stance_is_refused_not_integrated():
+    t = np.arange(0, 4, 0.005)
+    gyr = np.column_stack([np.zeros_like(t), 6 + np.sin(5 * t), np.zeros_like(t)])
+    acc = np.column_stack([4 * np.cos(7 * t), np.zeros_like(t), np.full_like(t, G)])
+    res = estimate_position(t, gyr, acc, "foot")
+    assert res.qc["status"] == "unsupported" and "no stance" in " ".join(res.qc["messages"])
+    assert np.isnan(res.pos_m).all()
+    with pytest.raises(_core.CoreError, match="no stance"):
+        _core.nav_zupt(t, gyr, acc, np.zeros(len(t)), np.zeros(len(t)))
+
+
+def test_unknown_placement_falls_back_to_the_flagged_baseline():
+    m = foot(gait="walk", seed=0, strides=4)
+    res = estimate_position(m.time_s, m.gyr_rad_s, m.acc_m_s2, None)
+    assert res.method == "double-integration" and res.qc["status"] == "baseline-only"
+    assert "diverges" in res.qc["messages"][0]
+
+
+def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
+    m = foot(gait="run", seed=0, strides=4)
+    acc_r, gyr_r = 1.7 * G, np.deg2rad(150.0)
+    acc = np.clip(m.acc_m_s2, -acc_r, acc_r)
+    gyr = np.clip(m.gyr_rad_s, -gyr_r, gyr_r)
+    res = estimate_position(m.time_s, gyr, acc, "foot", acc_range_m_s2=acc_r, gyr_range_rad_s=gyr_r)
+    assert res.qc["status"] == "unsupported" and np.isnan(res.pos_m).all()
+    text = " ".join(res.qc["messages"])
+    assert "±8 g" in text and "clipped" in text
+
+
+@pytest.mark.parametrize("bad, match", [
+    ("deg", "deg/s"), ("g", "g rather than m/s²"), ("time", "time goes backwards"), ("shape", "shape"),
+])
+def test_bad_input_is_named(bad, match):
+    m = foot(gait="walk", seed=0, strides=3)
+    t, gyr, acc = m.time_s.copy(), m.gyr_rad_s.copy(), m.acc_m_s2.copy()
+    if bad == "deg":
+        gyr = np.rad2deg(gyr)
+    elif bad == "g":
+        acc = acc / G
+    elif bad == "time":
+        t[10] = t[9]
+    else:
+        gyr = gyr[:, :2]
+    with pytest.raises(_core.CoreError, match=match):
+        _core.nav_detect_stance(t, gyr, acc)
+
+
+def test_unknown_parameters_are_refused():
+    with pytest.raises(_core.CoreError, match="unknown ZUPT filter parameter"):
+        _core.ZuptFilter(np.array([0, 0, G]), np.zeros(3), zupt_sigma=0.1)
