@@ -1,8 +1,13 @@
 //! Binding of the gait, posture, activity-intensity and baseline analyses of kinetrack_core::analyse.
 //! Parameters are keyword arguments over the core's serde defaults; unknown names are an error.
 
+use kinetrack_core::analyse::baseline::{ChangeDetector, ChangeParams, ChangeState};
+use kinetrack_core::analyse::gait_bouts::{self, BoutParams};
 use kinetrack_core::analyse::gait_ic::{self, IcParams};
-use numpy::PyArray1;
+use kinetrack_core::analyse::nonwear::{self, BlockStats, NonwearParams};
+use kinetrack_core::analyse::posture::{self, PostureParams};
+use kinetrack_core::analyse::{bouts as ggir_bouts, intensity};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -70,8 +75,222 @@ fn ic_default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
 }
 
+fn ints<'py>(py: Python<'py>, v: impl IntoIterator<Item = i64>) -> Bound<'py, PyArray1<i64>> {
+    PyArray1::from_vec(py, v.into_iter().collect())
+}
+
+fn floats<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, v)
+}
+
+/// Walking bouts of increasing contact times: a dict of equal-length columns.
+#[pyfunction]
+#[pyo3(signature = (ic_time_s, **params))]
+fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let v = params_from_kwargs("bout", serde_json::to_value(BoutParams::default()), params)?;
+    let p: BoutParams = serde_json::from_value(v).map_err(|e| bad_param("bout", e))?;
+    let t = vector("ic_time_s", ic_time_s)?;
+    let b = gait_bouts::walking_bouts(&t, &p).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("first_ic", ints(py, b.iter().map(|x| x.first_ic as i64)))?;
+    d.set_item("last_ic", ints(py, b.iter().map(|x| x.last_ic as i64)))?;
+    d.set_item("n_steps", ints(py, b.iter().map(|x| x.n_steps as i64)))?;
+    d.set_item("n_strides", ints(py, b.iter().map(|x| x.n_strides as i64)))?;
+    let col = |f: fn(&gait_bouts::Bout) -> f64| b.iter().map(f).collect::<Vec<f64>>();
+    d.set_item("start_s", floats(py, col(|x| x.start_s)))?;
+    d.set_item("end_s", floats(py, col(|x| x.end_s)))?;
+    d.set_item("duration_s", floats(py, col(|x| x.duration_s)))?;
+    d.set_item("cadence_spm", floats(py, col(|x| x.cadence_spm)))?;
+    d.set_item("step_time_mean_s", floats(py, col(|x| x.step_time_mean_s)))?;
+    d.set_item("step_time_cv_pct", floats(py, col(|x| x.step_time_cv_pct)))?;
+    d.set_item("stride_time_mean_s", floats(py, col(|x| x.stride_time_mean_s)))?;
+    d.set_item("stride_time_cv_pct", floats(py, col(|x| x.stride_time_cv_pct)))?;
+    d.set_item("step_time_asymmetry_pct", floats(py, col(|x| x.step_time_asymmetry_pct)))?;
+    Ok(d)
+}
+
+fn posture_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<PostureParams> {
+    let v = params_from_kwargs("posture", serde_json::to_value(PostureParams::default()), params)?;
+    serde_json::from_value(v).map_err(|e| bad_param("posture", e))
+}
+
+/// Posture per epoch (absolute grid floor(t / epoch_s)): index, posture (0 lying, 1 sitting,
+/// 2 standing, 3 upright_moving), inclination_deg, acc_std_m_s2, n_samples.
+#[pyfunction]
+#[pyo3(signature = (time_s, acc, **params))]
+fn classify_posture<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let p = posture_params(params)?;
+    let t = vector("time_s", time_s)?;
+    let a = rows::<3>("acc", acc)?;
+    let e = py.detach(|| posture::classify_posture(&t, &a, &p)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("index", ints(py, e.index))?;
+    d.set_item("posture", ints(py, e.posture.iter().map(|&x| x as i64)))?;
+    d.set_item("inclination_deg", floats(py, e.inclination_deg))?;
+    d.set_item("acc_std_m_s2", floats(py, e.acc_std_m_s2))?;
+    d.set_item("n_samples", ints(py, e.n_samples.iter().map(|&x| x as i64)))?;
+    Ok(d)
+}
+
+/// (smoothed posture with 4 = transition, transitions dict start_s/end_s/from/to).
+#[pyfunction]
+#[pyo3(signature = (index, posture, **params))]
+fn postural_transitions<'py>(py: Python<'py>, index: &Bound<'py, PyAny>, posture: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyDict>)> {
+    let p = posture_params(params)?;
+    let (idx, _) = crate::arrays::int_array(index, "index", 1)?;
+    let (pos, _) = crate::arrays::int_array(posture, "posture", 1)?;
+    if let Some(i) = pos.iter().position(|&x| !(0..=4).contains(&x)) {
+        return Err(CoreError::new_err(format!("posture {i} is {}; known codes are 0..=4", pos[i])));
+    }
+    let pos: Vec<u8> = pos.iter().map(|&x| x as u8).collect();
+    let (smoothed, tr) = posture::postural_transitions(&idx, &pos, &p).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("start_s", floats(py, tr.iter().map(|x| x.start_s).collect()))?;
+    d.set_item("end_s", floats(py, tr.iter().map(|x| x.end_s).collect()))?;
+    d.set_item("from", ints(py, tr.iter().map(|x| x.from as i64)))?;
+    d.set_item("to", ints(py, tr.iter().map(|x| x.to as i64)))?;
+    Ok((ints(py, smoothed.iter().map(|&x| x as i64)), d))
+}
+
+/// Mean ENMO (mg) per epoch on the absolute grid: index, enmo_mg, n_samples.
+#[pyfunction]
+#[pyo3(signature = (time_s, acc, epoch_s = 5.0))]
+fn enmo_epochs<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>, epoch_s: f64) -> PyResult<Bound<'py, PyDict>> {
+    let t = vector("time_s", time_s)?;
+    let a = rows::<3>("acc", acc)?;
+    let e = py.detach(|| intensity::enmo_epochs(&t, &a, epoch_s)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("index", ints(py, e.index))?;
+    d.set_item("enmo_mg", floats(py, e.enmo_mg))?;
+    d.set_item("n_samples", ints(py, e.n_samples.iter().map(|&x| x as i64)))?;
+    Ok(d)
+}
+
+/// Band per value (0 below the first cut-point, …).
+#[pyfunction]
+fn intensity_bands<'py>(py: Python<'py>, enmo_mg: &Bound<'py, PyAny>, cut_points_mg: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let v = vector("enmo_mg", enmo_mg)?;
+    let c = vector("cut_points_mg", cut_points_mg)?;
+    let b = intensity::intensity_bands(&v, &c).map_err(to_py)?;
+    Ok(ints(py, b.iter().map(|&x| x as i64)))
+}
+
+/// Least and most active window of `window` consecutive values (NaN skipped): None or
+/// {least_start, least_mean, most_start, most_mean}.
+#[pyfunction]
+fn least_most_active<'py>(py: Python<'py>, values: &Bound<'py, PyAny>, window: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let v = vector("values", values)?;
+    let Some((lo, hi)) = intensity::least_most_active(&v, window).map_err(to_py)? else {
+        return Ok(None);
+    };
+    let d = PyDict::new(py);
+    d.set_item("least_start", lo.start)?;
+    d.set_item("least_mean", lo.mean)?;
+    d.set_item("most_start", hi.start)?;
+    d.set_item("most_mean", hi.mean)?;
+    Ok(Some(d))
+}
+
+/// GGIR bouts of a per-epoch condition: (K, 2) int64 first/last epoch positions.
+#[pyfunction]
+fn condition_bouts<'py>(py: Python<'py>, flags: &Bound<'py, PyAny>, epoch_s: f64, min_s: f64, min_fraction: f64) -> PyResult<Bound<'py, PyAny>> {
+    let np = py.import("numpy")?;
+    let f: Vec<bool> = np.call_method1("asarray", (flags, "bool"))?.call_method0("tolist")?.extract()?;
+    let b = ggir_bouts::bouts(&f, epoch_s, min_s, min_fraction).map_err(to_py)?;
+    let flat = ints(py, b.iter().flat_map(|&(a, z)| [a as i64, z as i64]));
+    Ok(flat.reshape([b.len(), 2])?.into_any())
+}
+
+/// Accumulates the non-wear block statistics of a recording chunk by chunk.
+#[pyclass(name = "NonwearAccumulator", module = "kinetrack._core")]
+struct PyNonwear {
+    params: NonwearParams,
+    stats: BlockStats,
+}
+
+#[pymethods]
+impl PyNonwear {
+    #[new]
+    #[pyo3(signature = (**params))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = params_from_kwargs("non-wear", serde_json::to_value(NonwearParams::default()), params)?;
+        let params: NonwearParams = serde_json::from_value(v).map_err(|e| bad_param("non-wear", e))?;
+        Ok(PyNonwear { params, stats: BlockStats::default() })
+    }
+    /// Add a chunk (time strictly after the previous chunk's).
+    fn add(&mut self, py: Python<'_>, time_s: &Bound<'_, PyAny>, acc: &Bound<'_, PyAny>) -> PyResult<()> {
+        let t = vector("time_s", time_s)?;
+        let a = rows::<3>("acc", acc)?;
+        let b = py.detach(|| nonwear::block_stats(&t, &a, self.params.block_s)).map_err(to_py)?;
+        if let (Some(&last), Some(&first)) = (self.stats.index.last(), b.index.first()) {
+            if first < last {
+                return Err(CoreError::new_err("chunk starts before the previous chunk ended"));
+            }
+        }
+        let s = std::mem::take(&mut self.stats);
+        self.stats = nonwear::merge_blocks(s, b);
+        Ok(())
+    }
+    /// (block index int64, block start_s, non-wear flag bool per block).
+    fn result<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
+        let f = nonwear::nonwear_blocks(&self.stats, &self.params).map_err(to_py)?;
+        let start: Vec<f64> = self.stats.index.iter().map(|&k| k as f64 * self.params.block_s).collect();
+        Ok((ints(py, self.stats.index.clone()), floats(py, start), PyArray1::from_vec(py, f)))
+    }
+}
+
+/// CUSUM change detector against the patient's own baseline (one metric, one value per day).
+#[pyclass(name = "ChangeDetector", module = "kinetrack._core")]
+struct PyChange {
+    inner: ChangeDetector,
+}
+
+#[pymethods]
+impl PyChange {
+    #[new]
+    #[pyo3(signature = (**params))]
+    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = params_from_kwargs("change", serde_json::to_value(ChangeParams::default()), params)?;
+        let p: ChangeParams = serde_json::from_value(v).map_err(|e| bad_param("change", e))?;
+        Ok(PyChange { inner: ChangeDetector::new(p).map_err(to_py)? })
+    }
+    /// Daily values (NaN = no valid data): {z, cusum, alarm}.
+    fn run<'py>(&mut self, py: Python<'py>, values: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let v = vector("values", values)?;
+        let out = self.inner.run(&v);
+        let d = PyDict::new(py);
+        d.set_item("z", floats(py, out.iter().map(|s| s.z).collect()))?;
+        d.set_item("cusum", floats(py, out.iter().map(|s| s.cusum).collect()))?;
+        d.set_item("alarm", PyArray1::from_vec(py, out.iter().map(|s| s.alarm).collect::<Vec<bool>>()))?;
+        Ok(d)
+    }
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(self.inner.state()).map_err(|e| CoreError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text: String = state.py().import("json")?.call_method1("dumps", (state,))?.extract()?;
+        let s: ChangeState = serde_json::from_str(&text)
+            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?;
+        self.inner.set_state(s).map_err(to_py)
+    }
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(self.inner.params()).map_err(|e| CoreError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect_initial_contacts, m)?)?;
     m.add_function(wrap_pyfunction!(ic_default_params, m)?)?;
+    m.add_function(wrap_pyfunction!(walking_bouts, m)?)?;
+    m.add_function(wrap_pyfunction!(classify_posture, m)?)?;
+    m.add_function(wrap_pyfunction!(postural_transitions, m)?)?;
+    m.add_function(wrap_pyfunction!(enmo_epochs, m)?)?;
+    m.add_function(wrap_pyfunction!(intensity_bands, m)?)?;
+    m.add_function(wrap_pyfunction!(least_most_active, m)?)?;
+    m.add_function(wrap_pyfunction!(condition_bouts, m)?)?;
+    m.add_class::<PyNonwear>()?;
+    m.add_class::<PyChange>()?;
     Ok(())
 }
