@@ -153,7 +153,8 @@ pub fn step_and_heading(
         if t1 - t0 > p.max_step_s || t1 - t0 < p.min_step_s {
             continue;
         }
-        let (i0, i1) = (idx(t0), idx(t1).min(time_s.len()));
+        // Both contacts included: the step runs from the first sample at or after t0 to the first at or after t1.
+        let (i0, i1) = (idx(t0), (idx(t1) + 1).min(time_s.len()));
         if i1 < i0 + 3 {
             continue;
         }
