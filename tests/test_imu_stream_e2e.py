@@ -74,18 +74,19 @@ def test_emulated_modern_imu_is_recorded_exactly(tmp_path):
     assert info["frames"] == len(ticks) and info["bytes_written"] == qc["bytes_in"]
 
 
-def test_bit_flips_on_the_link_are_accounted_for_by_crc_and_sequence(tmp_path):
+def test_flips_and_drops_on_the_link_are_accounted_for_by_crc_and_sequence(tmp_path):
     ticks, seq, words = sent_frames("walking", 0, 6.0)
     out, _ = emulate_and_record(tmp_path, "--scenario", "walking", "--duration", "6", "--speed", "1.5",
-                                "--faults", "flip=0.03,seed=5")
+                                "--faults", "flip=0.03,drop=0.01,seed=5")
     log = json.loads((tmp_path / "truth" / "faults.json").read_text())
     flips = [e for e in log["events"] if e["kind"] == "flip"]
-    assert flips and len(flips) == len(log["events"])  # nothing else happened on the link
+    drops = [e for e in log["events"] if e["kind"] == "drop"]
+    assert flips and drops and len(flips) + len(drops) == len(log["events"])  # nothing else happened
     raw = (out / "raw.bin").read_bytes()
     assert raw == expected_received(oracle_encode(ticks, seq, 0, words), log["events"])
     r = read_recording(out)
     qc = r.meta["qc"]
-    damaged = {e["frame"] for e in flips}
+    damaged = {e["frame"] for e in flips + drops}
     intact = np.array(sorted(set(range(len(ticks))) - damaged))
     # the table is exactly the undamaged frames; every damaged one is missing and counted
     np.testing.assert_array_equal(r.column("seq"), seq[intact])
@@ -93,4 +94,5 @@ def test_bit_flips_on_the_link_are_accounted_for_by_crc_and_sequence(tmp_path):
     tail = len(ticks) - 1 in damaged  # a loss at the very end has no successor to reveal it
     assert qc["lost_frames"] == len(damaged) - int(tail)
     covered = sum(1 for e in flips if e["offset"] % 28 >= 2)
-    assert covered <= qc["crc_errors"] + qc["bad_lengths"] <= covered + len(flips)
+    assert covered <= qc["crc_errors"] + qc["bad_lengths"] <= 2 * len(log["events"])
+    assert qc["bytes_in"] == len(raw) == 28 * qc["frames"] + qc["bytes_skipped"] + qc["pending_bytes"]

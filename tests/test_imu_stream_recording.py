@@ -141,15 +141,16 @@ def test_timestamp_wrap_is_unwrapped(tmp_path):
     np.testing.assert_allclose(r.vectors("acc", "m_s2"), np.tile([0, 0, G], (n, 1)), rtol=1e-12)
 
 
-def flipped_stream(clean: bytes, frame_bytes: int, p: float, seed: int):
-    """The emulator's own flip injector, applied in process: (received bytes, flip events)."""
+def flipped_stream(clean: bytes, frame_bytes: int, p: float, seed: int, drop_p: float = 0.0):
+    """The emulator's own fault injector, applied in process: (received bytes, flip events)
+    or, with `drop_p`, (received bytes, all events)."""
     log, rng, parts = FaultLog(), np.random.default_rng(seed), []
-    spec = FaultSpec(flip_p=p)
+    spec = FaultSpec(flip_p=p, drop_p=drop_p)
     for k in range(len(clean) // frame_bytes):
         off = k * frame_bytes
         b, _ = corrupt_frame(clean[off:off + frame_bytes], off, k, spec, rng, log)
         parts.append(b)
-    return b"".join(parts), [e for e in log.events if e["kind"] == "flip"]
+    return b"".join(parts), [e for e in log.events if drop_p > 0 or e["kind"] == "flip"]
 
 
 def test_bit_flips_are_caught_by_the_crc_and_counted_as_lost(stream, tmp_path):
@@ -173,6 +174,23 @@ def test_bit_flips_are_caught_by_the_crc_and_counted_as_lost(stream, tmp_path):
     assert covered >= 1
     assert covered <= qc["crc_errors"] + qc["bad_lengths"] <= covered + len(flips)
     assert qc["bytes_in"] == 28 * qc["frames"] + qc["bytes_skipped"] + qc["pending_bytes"]
+
+
+def test_dropped_bytes_lose_exactly_their_frames(stream, tmp_path):
+    clean = oracle_encode(stream.ticks, stream.seq, 0, stream.words)
+    received, events = flipped_stream(clean, 28, 0.02, seed=8, drop_p=0.04)
+    assert {e["kind"] for e in events} == {"flip", "drop"}
+    damaged = {e["frame"] for e in events}
+    n = len(stream)
+    assert (n - 1) not in damaged
+    record_bytes(tmp_path / "rec", received)
+    r = read_recording(tmp_path / "rec")
+    intact = np.array(sorted(set(range(n)) - damaged))
+    np.testing.assert_array_equal(r.column("seq"), intact)
+    np.testing.assert_array_equal(r.words, stream.words[intact])
+    qc = r.meta["qc"]
+    assert qc["lost_frames"] == len(damaged)
+    assert qc["bytes_in"] == len(received) == 28 * qc["frames"] + qc["bytes_skipped"] + qc["pending_bytes"]
 
 
 def test_the_thesis_format_decodes_the_same_damage_as_wrong_values(tmp_path):
