@@ -1,0 +1,137 @@
+"""Analysis of a recording chunk by chunk: ENMO and intensity (5-s epochs), posture (1-s
+epochs), non-wear (15-min blocks), initial contacts and walking bouts. The algorithms are the
+Rust core's; this class only keeps chunks aligned to epoch boundaries (so chunked equals one
+run) and gives the gait detector a few seconds of overlap between chunks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+from ..errors import KinetrackError
+
+ENMO_EPOCH_S = 5.0
+POSTURE_EPOCH_S = 1.0
+GAIT_OVERLAP_S = 10.0
+# Hildebrand et al. 2014, hip-worn, ENMO mg: sedentary < 47.4 ≤ light < 69.1 ≤ moderate < 258.7 ≤ vigorous.
+CUT_POINTS_MG = (47.4, 69.1, 258.7)
+BAND_NAMES = ("sedentary", "light", "moderate", "vigorous")
+POSTURE_NAMES = ("lying", "sitting", "standing", "upright_moving", "transition")
+
+
+@dataclass
+class ActivityResult:
+    enmo: dict[str, np.ndarray]  # index, start_s, enmo_mg, band, nonwear
+    posture: dict[str, np.ndarray]  # index, start_s, posture (smoothed), raw, inclination_deg, nonwear
+    transitions: dict[str, np.ndarray]
+    ic_time_s: np.ndarray
+    bouts: dict[str, np.ndarray]
+    nonwear_blocks: dict[str, np.ndarray]
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _cat(a: dict | None, b: dict) -> dict:
+    return b if a is None else {k: np.concatenate([a[k], b[k]]) for k in b}
+
+
+def _take(c: dict, sl: slice) -> dict:
+    return {k: v[sl] for k, v in c.items()}
+
+
+class ActivityAnalyzer:
+    def __init__(self, upright_axis=(0.0, 0.0, 1.0), ic_params: dict | None = None,
+                 posture_params: dict | None = None) -> None:
+        self.posture_params = {"upright_axis": [float(v) for v in upright_axis], **(posture_params or {})}
+        self.ic_params = dict(ic_params or {})
+        self._epoch_tail: dict | None = None
+        self._gait_ctx: dict | None = None
+        self._last_t = -np.inf
+        self._enmo: list[dict] = []
+        self._posture: list[dict] = []
+        self._ics: list[np.ndarray] = []
+        self._ic_done_s = -np.inf
+        self._nonwear = _core.NonwearAccumulator()
+
+    def add(self, time_s, acc_m_s2, gyr_rad_s, quat) -> None:
+        """Add consecutive samples; `quat` sensor→ENU (from the orientation stage)."""
+        c = {"t": np.asarray(time_s, np.float64), "a": np.asarray(acc_m_s2, np.float64),
+             "g": np.asarray(gyr_rad_s, np.float64), "q": np.asarray(quat, np.float64)}
+        n = len(c["t"])
+        if any(len(v) != n for v in c.values()):
+            raise KinetrackError("time_s, acc, gyr and quat must have one row per sample")
+        if n == 0:
+            return
+        if c["t"][0] <= self._last_t:
+            raise KinetrackError(f"chunk starts at {c['t'][0]} s, not after the previous chunk's end {self._last_t} s")
+        self._last_t = float(c["t"][-1])
+        e = _cat(self._epoch_tail, c)
+        cut = int(np.searchsorted(e["t"], np.floor(e["t"][-1] / ENMO_EPOCH_S) * ENMO_EPOCH_S))
+        self._epochs(_take(e, slice(0, cut)))
+        self._epoch_tail = _take(e, slice(cut, None))
+        self._gait(_cat(self._gait_ctx, c), final=False)
+
+    def _epochs(self, d: dict) -> None:
+        if len(d["t"]) == 0:
+            return
+        self._enmo.append(_core.enmo_epochs(d["t"], d["a"], ENMO_EPOCH_S))
+        self._posture.append(_core.classify_posture(d["t"], d["a"], epoch_s=POSTURE_EPOCH_S, **self.posture_params))
+        self._nonwear.add(d["t"], d["a"])
+
+    def _gait(self, g: dict, final: bool) -> None:
+        """Contacts of the buffer, kept after those already kept and (unless final) before the
+        last GAIT_OVERLAP_S, which are found again with more context from the next chunk."""
+        t = g["t"]
+        keep_to = np.inf if final else t[-1] - GAIT_OVERLAP_S
+        if len(t) > 3 and keep_to > self._ic_done_s:
+            idx = _core.detect_initial_contacts(t, g["a"], g["g"], g["q"], **self.ic_params)
+            ict = t[idx]
+            self._ics.append(ict[(ict > self._ic_done_s) & (ict <= keep_to)])
+            self._ic_done_s = keep_to
+        lo = int(np.searchsorted(t, self._ic_done_s - GAIT_OVERLAP_S))
+        self._gait_ctx = _take(g, slice(lo, None))
+
+    def finish(self) -> ActivityResult:
+        if self._epoch_tail is not None:
+            self._epochs(self._epoch_tail)
+            self._epoch_tail = None
+        if self._gait_ctx is not None:
+            self._gait(self._gait_ctx, final=True)
+        if not self._enmo:
+            raise KinetrackError("no samples to analyse")
+        cat = lambda parts, k: np.concatenate([p[k] for p in parts])  # noqa: E731
+        enmo = {k: cat(self._enmo, k) for k in ("index", "enmo_mg", "n_samples")}
+        post = {k: cat(self._posture, k) for k in ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples")}
+        blk_idx, blk_start, blk_nw = self._nonwear.result()
+        enmo["start_s"] = enmo["index"] * ENMO_EPOCH_S
+        post["start_s"] = post["index"] * POSTURE_EPOCH_S
+        block_s = float(blk_start[1] - blk_start[0]) / float(blk_idx[1] - blk_idx[0]) if len(blk_idx) > 1 else 900.0
+        nw_set = set(blk_idx[blk_nw].tolist())
+        enmo["nonwear"] = np.array([int(s // block_s) in nw_set for s in enmo["start_s"]], dtype=bool)
+        post["nonwear"] = np.array([int(s // block_s) in nw_set for s in post["start_s"]], dtype=bool)
+        enmo["band"] = _core.intensity_bands(enmo["enmo_mg"], np.asarray(CUT_POINTS_MG))
+        # Non-wear epochs are not postures: transitions are found on the worn epochs only.
+        worn = ~post["nonwear"]
+        smoothed = np.full(len(post["index"]), 4, dtype=np.int64)
+        sm, transitions = _core.postural_transitions(post["index"][worn], post["posture"][worn],
+                                                     epoch_s=POSTURE_EPOCH_S, **self.posture_params)
+        smoothed[worn] = sm
+        post["raw"] = post["posture"]
+        post["posture"] = smoothed
+        ics = np.concatenate(self._ics) if self._ics else np.zeros(0)
+        bouts = _core.walking_bouts(ics)
+        return ActivityResult(enmo, post, transitions, ics, bouts,
+                              {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
+                              {"cut_points_mg": list(CUT_POINTS_MG), "posture": self.posture_params,
+                               "ic": self.ic_params or _core.ic_default_params()})
+
+
+def analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, chunk_rows: int = 1 << 18, **kw: Any) -> ActivityResult:
+    """One recording held in memory, fed in chunks (as a long recording would be)."""
+    an = ActivityAnalyzer(**kw)
+    for s in range(0, len(time_s), chunk_rows):
+        sl = slice(s, s + chunk_rows)
+        an.add(time_s[sl], acc_m_s2[sl], gyr_rad_s[sl], quat[sl])
+    return an.finish()
