@@ -1,0 +1,58 @@
+"""Posture and transitions against the simulator's sit-stand-lie scenario and patient days."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack import _core
+from kinetrack.bench import thesis_device
+from kinetrack.sim import scenario
+
+NAMES = ["lying", "sitting", "standing", "upright_moving", "transition"]
+
+
+@pytest.fixture(scope="module")
+def ssl():
+    m = scenario("sit-stand-lie", seed=0)
+    return m.time_s[::10], m.acc_m_s2[::10], m.labels[::10]
+
+
+def _epoch_truth(t, labels, index):
+    return labels[np.clip(np.searchsorted(t, index + 0.5), 0, len(t) - 1)]
+
+
+@pytest.mark.parametrize("thesis", [False, True])
+def test_every_held_posture_epoch_is_right(ssl, thesis):
+    t, a, lab = ssl
+    if thesis:
+        t2, _, a, idx = thesis_device.reduce(t, np.zeros_like(a), a, seed=3)
+        lab, t = lab[idx], t2
+    e = _core.classify_posture(t, a)
+    smoothed, tr = _core.postural_transitions(e["index"], e["posture"])
+    truth = _epoch_truth(t, lab, e["index"])
+    held = truth != "transition"
+    got = np.array([NAMES[p] for p in smoothed])
+    # The epoch a transition starts or ends in may go either way: allow 1 per transition.
+    wrong = np.count_nonzero(got[held] != truth[held])
+    assert wrong <= 2 * 6
+    # stand→sit, sit→lie, lie→sit, sit→stand (turning over while lying is no transition).
+    pairs = list(zip(tr["from"], tr["to"]))
+    assert pairs == [(2, 1), (1, 0), (0, 1), (1, 2)]
+
+
+def test_upright_axis_follows_the_mounting():
+    # A sensor mounted with its x axis up reads standing only with upright_axis = x.
+    t = np.arange(500) * 0.02
+    a = np.tile([9.81, 0.0, 0.0], (500, 1))
+    assert set(_core.classify_posture(t, a)["posture"]) == {0}
+    assert set(_core.classify_posture(t, a, upright_axis=[1.0, 0.0, 0.0])["posture"]) == {2}
+
+
+def test_bad_input():
+    with pytest.raises(_core.CoreError, match="sitting_deg"):
+        _core.classify_posture([0.0], [[0, 0, 9.8]], sitting_deg=80.0)
+    with pytest.raises(_core.CoreError, match="one row per sample"):
+        _core.classify_posture([0.0, 1.0], [[0, 0, 9.8]])
+    with pytest.raises(_core.CoreError, match="known codes"):
+        _core.postural_transitions([0, 1], [0, 7])
