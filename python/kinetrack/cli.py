@@ -15,6 +15,7 @@ COMMANDS = [
     "calibrate",
     "process",
     "plot",
+    "report",
     "demo",
     "bench",
 ]

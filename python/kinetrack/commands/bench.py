@@ -12,6 +12,11 @@ BENCHMARKS = {
     "core": "decoder and thesis-filter throughput against pure-Python versions; memory in chunks",
     "orientation": "orientation filters and peers on BROAD-format trials",
     "decoder": "decoder throughput only (see core)",
+    "position": "foot ZUPT and trunk step-and-heading against gaitmap and double integration on reference trials",
+    "falls": "fall detection on SisFall-layout folders (sensitivity, false alarms per hour, specificity)",
+    "activity": "activity and transition recognition on HAPT-format CSV",
+    "gait": "initial contacts, steps and cadence on lower-back reference trials beside mobgap",
+    "week": "a simulated 7-day recording through the whole pipeline: wall time and peak memory",
 }
 
 
@@ -27,6 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                 raise
             bp.set_defaults(func=_missing(name))
             continue
+        except Exception as exc:  # one broken benchmark must not take the whole CLI down
+            bp.set_defaults(func=_broken(name, exc))
+            continue
         module.add_arguments(bp)
         bp.set_defaults(func=module.run)
 
@@ -36,5 +44,12 @@ def _missing(name: str):
         from ..errors import KinetrackError
 
         raise KinetrackError(f"benchmark {name!r} is not part of this build")
+
+    return run
+
+
+def _broken(name: str, exc: Exception):
+    def run(_args: argparse.Namespace) -> int:
+        raise RuntimeError(f"benchmark {name!r} failed to import: {exc!r}") from exc
 
     return run
