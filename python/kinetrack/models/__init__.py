@@ -51,7 +51,7 @@ def export_forest(forest, feature_names, metadata: dict | None = None, digits: i
             "threshold": [float(x) if not lf else 0.0 for x, lf in zip(t.threshold, leaf)],
             "left": [int(x) for x in t.children_left],
             "right": [int(x) for x in t.children_right],
-            "value": [[round(float(v), digits) for v in row] if lf else [] for row, lf in zip(value, leaf)],
+            "value": [[_compact(v, digits) for v in row] if lf else [] for row, lf in zip(value, leaf)],
         })
     return {
         "format": FORMAT,
@@ -60,6 +60,11 @@ def export_forest(forest, feature_names, metadata: dict | None = None, digits: i
         "trees": trees,
         "metadata": metadata or {},
     }
+
+
+def _compact(v: float, digits: int):
+    r = round(float(v), digits)
+    return int(r) if r == int(r) else r
 
 
 def write(model: dict, path: Path) -> None:

@@ -7,11 +7,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::features::{mean3, mean_std, mean_std3, norm, span};
+use super::features::{max_min, mean3, mean_std, mean_std3, norm, span};
 use super::model::TreeEnsemble;
 use crate::error::{check, Error, Result};
 
-pub const FEATURE_NAMES: [&str; 26] = [
+pub const FEATURE_NAMES: [&str; 35] = [
     "acc_mean_x_m_s2",
     "acc_mean_y_m_s2",
     "acc_mean_z_m_s2",
@@ -38,6 +38,15 @@ pub const FEATURE_NAMES: [&str; 26] = [
     "long_acc_norm_std_m_s2",
     "vertical_acc_std_m_s2",
     "horizontal_acc_std_m_s2",
+    "vertical_acc_skew",
+    "vertical_acc_p10_m_s2",
+    "vertical_acc_p90_m_s2",
+    "vertical_crossing_rate_hz",
+    "acc_norm_max_m_s2",
+    "acc_norm_min_m_s2",
+    "gyr_norm_std_rad_s",
+    "long_vertical_acc_std_m_s2",
+    "long_horizontal_acc_std_m_s2",
 ];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
@@ -74,7 +83,7 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { window_s: 2.56, step_s: 0.32, context_s: 2.0, long_window_s: 6.0, smooth_windows: 1, max_dt_s: 0.1 }
+        Params { window_s: 4.0, step_s: 0.32, context_s: 2.0, long_window_s: 6.0, smooth_windows: 1, max_dt_s: 0.1 }
     }
 }
 
@@ -163,11 +172,33 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
             norm(&[acc[i][0] - v * up[0], acc[i][1] - v * up[1], acc[i][2] - v * up[2]])
         };
         let h_std = mean_std(time_s, horiz, lo, hi, dt).1;
+        let (v_mean, _) = mean_std(time_s, vert, lo, hi, dt);
+        let skew = if v_std > 1e-9 {
+            mean_std(time_s, |i| ((vert(i) - v_mean) / v_std).powi(3), lo, hi, dt).0
+        } else {
+            0.0
+        };
+        let mut vs: Vec<f64> = (lo..hi).map(vert).collect();
+        vs.sort_by(f64::total_cmp);
+        let q = |f: f64| vs[((vs.len() - 1) as f64 * f).round() as usize];
+        // Crossings of the window mean per second: the step rate, independent of sampling.
+        let mut crossings = 0.0;
+        for i in lo + 1..hi {
+            if (vert(i) - v_mean) * (vert(i - 1) - v_mean) < 0.0 {
+                crossings += 1.0;
+            }
+        }
+        let dur = (time_s[hi - 1] - time_s[lo]).max(dt);
+        let (a_max, a_min) = max_min(am, lo, hi);
+        let g_std = mean_std(time_s, |i| norm(&gyr[i]), lo, hi, dt).1;
+        let lv_std = mean_std(time_s, vert, long.0, long.1, dt).1;
+        let lh_std = mean_std(time_s, horiz, long.0, long.1, dt).1;
         out.centre_s.push(c);
         out.features.push([
             am_mean[0], am_mean[1], am_mean[2], as_std[0], as_std[1], as_std[2], an_mean, an_std, gm_mean[0],
             gm_mean[1], gm_mean[2], gs_std[0], gs_std[1], gs_std[2], gn_mean, bm[0], bm[1], bm[2], afm[0], afm[1],
-            afm[2], b_std, a_std, l_std, v_std, h_std,
+            afm[2], b_std, a_std, l_std, v_std, h_std, skew, q(0.1), q(0.9), crossings / dur, a_max, a_min, g_std,
+            lv_std, lh_std,
         ]);
     }
     Ok(out)
@@ -242,7 +273,7 @@ mod tests {
             t.iter().map(|&ti| if ti < 10.0 { [GRAVITY_M_S2, 0.0, 0.0] } else { [0.0, 0.0, GRAVITY_M_S2] }).collect();
         let gyr = vec![[0.0; 3]; t.len()];
         let w = windows(&t, &acc, &gyr, &Params::default()).unwrap();
-        let k = w.centre_s.iter().position(|&c| (c - 8.64).abs() < 1e-9).unwrap();
+        let k = w.centre_s.iter().position(|&c| (c - 8.0).abs() < 1e-9).unwrap();
         let f = w.features[k];
         assert!((f[15] - GRAVITY_M_S2).abs() < 1e-9 && f[20] > 0.9 * GRAVITY_M_S2, "{f:?}");
         assert!(f[3] < 1e-5 && f[7] < 1e-5);
