@@ -36,7 +36,7 @@ def _mul(a, b):
 
 def test_step_length_is_the_pendulum_formula_of_the_true_excursion():
     t, quat, acc, ic = bouncing_walk()
-    out = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95)
+    out = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, k_factor=1.25)
     h = 0.04
     expected = 1.25 * 2 * np.sqrt(2 * 0.95 * h - h * h)
     np.testing.assert_allclose(out["excursion_m"], h, rtol=0.02)

@@ -2,7 +2,7 @@
 //! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
 //! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
 
-use kinetrack_core::nav::{double_integration, pdr, rts, zupt_detector, zupt_eskf};
+use kinetrack_core::nav::{double_integration, heading_drift, pdr, rts, zupt_detector, zupt_eskf};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -233,7 +233,62 @@ fn nav_step_heading<'py>(
     Ok(d)
 }
 
+/// `nav_dominant_direction_rate(time_s, pos_m, anchor_s, max_deviation_rad=0.26, min_stride_m=0.3,
+/// min_votes=5) -> float | None`: heading-drift rate (rad/s) from strides along dominant
+/// (90°-grid) directions; None when too few strides vote.
+#[pyfunction]
+#[pyo3(signature = (time_s, pos_m, anchor_s, max_deviation_rad = 0.26, min_stride_m = 0.3, min_votes = 5))]
+fn nav_dominant_direction_rate(
+    time_s: &Bound<'_, PyAny>,
+    pos_m: &Bound<'_, PyAny>,
+    anchor_s: &Bound<'_, PyAny>,
+    max_deviation_rad: f64,
+    min_stride_m: f64,
+    min_votes: usize,
+) -> PyResult<Option<f64>> {
+    let t = vector("time_s", time_s)?;
+    let p = rows::<3>("pos_m", pos_m)?;
+    let a = vector("anchor_s", anchor_s)?;
+    heading_drift::dominant_direction_rate(&t, &p, &a, max_deviation_rad, min_stride_m, min_votes).map_err(to_py)
+}
+
+/// `nav_rotate_track(time_s, pos_m, t0_s, rate_rad_s) -> pos_m`: remove a constant heading drift.
+#[pyfunction]
+fn nav_rotate_track<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    pos_m: &Bound<'py, PyAny>,
+    t0_s: f64,
+    rate_rad_s: f64,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let t = vector("time_s", time_s)?;
+    let p = rows::<3>("pos_m", pos_m)?;
+    if t.len() != p.len() {
+        return Err(CoreError::new_err(format!("time_s has {} samples but pos_m has {}", t.len(), p.len())));
+    }
+    Ok(to_array2(py, &heading_drift::rotate_track(&t, &p, t0_s, rate_rad_s)))
+}
+
+/// `nav_close_loop(time_s, pos_m, max_rate_rad_s=0.05) -> (rate_rad_s, pos_m)`: the drift rate
+/// that brings the end back to the start, and the corrected track.
+#[pyfunction]
+#[pyo3(signature = (time_s, pos_m, max_rate_rad_s = 0.05))]
+fn nav_close_loop<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    pos_m: &Bound<'py, PyAny>,
+    max_rate_rad_s: f64,
+) -> PyResult<(f64, Bound<'py, numpy::PyArray2<f64>>)> {
+    let t = vector("time_s", time_s)?;
+    let p = rows::<3>("pos_m", pos_m)?;
+    let (r, q) = heading_drift::close_loop(&t, &p, max_rate_rad_s).map_err(to_py)?;
+    Ok((r, to_array2(py, &q)))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(nav_dominant_direction_rate, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_rotate_track, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_close_loop, m)?)?;
     m.add_function(wrap_pyfunction!(nav_step_heading, m)?)?;
     m.add_function(wrap_pyfunction!(nav_double_integrate, m)?)?;
     m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;

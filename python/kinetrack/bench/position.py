@@ -109,11 +109,13 @@ class Unsupported(Exception):
     pass
 
 
-def _kinetrack(method: str) -> Callable[[ReferenceTrial, dict], Track]:
+def _kinetrack(method: str, reference_steps: bool = False, heading: str = "none") -> Callable[[ReferenceTrial, dict], Track]:
+    """`reference_steps`: step-and-heading on the reference's initial contacts, which isolates
+    the step-length and heading model from step detection (not a deployable method)."""
     def run(trial: ReferenceTrial, device: dict) -> Track:
+        ic = trial.ref.get("ref_ic_time_s") if reference_steps else None
         res = estimate_position(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, trial.placement, method=method,
-                                ic_time_s=trial.ref.get("ref_ic_time_s"), sensor_height_m=trial.sensor_height_m,
-                                **device)
+                                ic_time_s=ic, sensor_height_m=trial.sensor_height_m, heading=heading, **device)
         if res.qc["status"] == "unsupported":
             raise Unsupported("; ".join(res.qc["messages"]))
         return res.time_s, res.pos_m
@@ -152,8 +154,10 @@ def _double_integration(trial: ReferenceTrial, device: dict) -> Track:
 
 METHODS: dict[str, Callable[[ReferenceTrial, dict], Track]] = {
     "kinetrack-zupt": _kinetrack("zupt"),
+    "kinetrack-zupt+dominant-direction": _kinetrack("zupt", heading="dominant-direction"),
     "kinetrack-zupt-causal": _kinetrack("zupt-causal"),
     "kinetrack-step-heading": _kinetrack("step-heading"),
+    "kinetrack-step-heading@ref-ic": _kinetrack("step-heading", reference_steps=True),
     "thesis-double-integration": _double_integration,
     "gaitmap-rtskalman": _gaitmap("default"),
     "gaitmap-rtskalman-shoe": _gaitmap("shoe"),

@@ -22,6 +22,7 @@ from .orientation import estimate_orientation
 
 G = 9.80665
 METHODS = ("zupt", "zupt-causal", "step-heading", "double-integration")
+HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
 BY_PLACEMENT = {"foot": "zupt", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}
 # What a foot sees in running (literature: peaks of 10–16 g and 15–25 rad/s); below this the
 # strapdown integration through swing is not recoverable.
@@ -77,7 +78,50 @@ def device_qc(method: str, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, acc_rang
 
 def estimate_position(time_s, gyr_rad_s, acc_m_s2, placement: str | None = None, *, method: str | None = None,
                       ic_time_s=None, sensor_height_m: float | None = None, acc_range_m_s2: float | None = None,
-                      gyr_range_rad_s: float | None = None, **params: Any) -> PositionResult:
+                      gyr_range_rad_s: float | None = None, heading: str = "none", **params: Any) -> PositionResult:
+    """`heading`: a heading-drift constraint applied to the finished track — "dominant-direction"
+    (indoor walks along a 90° grid) or "loop-closure" (the walk ends where it started; its loop
+    closure is then zero by construction). The estimated drift rate is reported in QC."""
+    if heading not in HEADING_CONSTRAINTS:
+        raise KinetrackError(f"unknown heading constraint {heading!r}; known: {', '.join(HEADING_CONSTRAINTS)}")
+    res = _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2,
+                    gyr_range_rad_s, params)
+    if heading != "none" and res.ok:
+        _constrain_heading(res, heading)
+    return res
+
+
+def _anchors(res: PositionResult) -> np.ndarray:
+    """Instants between which a stride is straight: mid-stance (foot) or step ends (trunk)."""
+    if res.stance is not None:
+        s = res.stance.astype(np.int8)
+        starts = np.flatnonzero(np.diff(s) == 1) + 1
+        ends = np.flatnonzero(np.diff(s) == -1) + 1
+        if s[0]:
+            starts = np.r_[0, starts]
+        if s[-1]:
+            ends = np.r_[ends, len(s)]
+        return res.time_s[(starts + ends - 1) // 2]
+    steps = res.step_time_s if res.step_time_s is not None else np.array([])
+    return steps[::2]
+
+
+def _constrain_heading(res: PositionResult, heading: str) -> None:
+    if heading == "loop-closure":
+        rate, pos = _core.nav_close_loop(res.time_s, res.pos_m)
+        res.pos_m = np.asarray(pos)
+    else:
+        rate = _core.nav_dominant_direction_rate(res.time_s, res.pos_m, _anchors(res))
+        if rate is None:
+            res.qc["messages"].append("dominant-direction: too few strides along a dominant direction; not applied")
+            return
+        res.pos_m = np.asarray(_core.nav_rotate_track(res.time_s, res.pos_m, float(res.time_s[0]), rate))
+    res.qc["heading_constraint"] = heading
+    res.qc["heading_drift_deg_per_min"] = float(np.rad2deg(rate) * 60.0)
+
+
+def _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2,
+              gyr_range_rad_s, params) -> PositionResult:
     time_s = np.ascontiguousarray(time_s, dtype=np.float64)
     gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
     acc = np.ascontiguousarray(acc_m_s2, dtype=np.float64)

@@ -3,6 +3,7 @@
 
 pub mod checks;
 pub mod double_integration;
+pub mod heading_drift;
 pub mod pdr;
 pub mod rts;
 pub mod zupt_detector;

@@ -6,8 +6,9 @@
 //! within the step, so the step length is `K · 2·√(2 l h − h²)`. `h` is the step's vertical
 //! excursion from the earth-vertical acceleration integrated twice inside the step (velocity
 //! with its step mean removed, position with its end-to-end trend removed: the trunk returns to
-//! the same height each step). `K` is the model's published correction for the foot length and
-//! double support (1.25 in Zijlstra & Hof). Heading is the mean horizontal direction of the
+//! the same height each step). `K` corrects the model for the foot length and double support:
+//! 1.25 in Zijlstra & Hof; 1.185 (4.739 / 4) is the value Mobilise-D trained on its own cohorts
+//! (all groups, mobgap `SlZijlstra.step_length_scaling_factor_ms_all`), the default. Heading is the mean horizontal direction of the
 //! sensor's forward axis over the step, from the orientation filter.
 //!
 //! Streaming latency: one step (a step's length is known at its end contact).
@@ -40,7 +41,7 @@ impl Default for PdrParams {
     fn default() -> Self {
         PdrParams {
             sensor_height_m: 1.0,
-            k_factor: 1.25,
+            k_factor: 4.739 / 4.0,
             max_step_s: 1.5,
             min_step_s: 0.25,
             forward_x: 0.0,
