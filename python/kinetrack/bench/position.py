@@ -192,6 +192,9 @@ def run_trial(trial: ReferenceTrial, methods: list[str], device: dict, dataset_s
         except Unsupported as e:
             records.append({**rec, "metric": "unsupported", "value": float("nan"), "unit": str(e)})
             continue
+        except Exception as e:  # noqa: BLE001 — a method failing on a trial is a result, not a crash
+            records.append({**rec, "metric": "failed", "value": float("nan"), "unit": f"{type(e).__name__}: {e}"})
+            continue
         runtime = time.perf_counter() - t0
         for metric, value, unit in metrics(trial, track):
             records.append({**rec, "metric": metric, "value": value, "unit": unit})
@@ -238,14 +241,14 @@ def print_summary(records: list[dict]) -> None:
     for r in records:
         key = (r["dataset"], r["trial"], r["method"])
         rows.setdefault(key, {})[r["metric"]] = r["value"]
-        if r["metric"] == "unsupported":
-            notes[key] = r["unit"]
+        if r["metric"] in ("unsupported", "failed"):
+            notes[key] = f'{r["metric"]}: {r["unit"]}'[:160]
     short = ["ate", "loop", "loop%", "sl_mae", "sl_bias", "ws_mae", "run_s"]
-    print(f"{'trial':<44}{'method':<28}" + "".join(f"{s:>9}" for s in short))
+    print(f"{'trial':<44}{'method':<34}" + "".join(f"{s:>9}" for s in short))
     for (ds, tr, m), v in rows.items():
         name = f"{ds}__{tr}"[:43]
         if (ds, tr, m) in notes:
-            print(f"{name:<44}{m:<28}  unsupported: {notes[(ds, tr, m)]}")
+            print(f"{name:<44}{m:<34}  {notes[(ds, tr, m)]}")
             continue
         cells = "".join(f"{v[k]:>9.3f}" if k in v else f"{'':>9}" for k in metrics_)
-        print(f"{name:<44}{m:<28}{cells}")
+        print(f"{name:<44}{m:<34}{cells}")

@@ -124,10 +124,15 @@ def choose_method(placement: str | None = None, variant: str = "fixed", orientat
         raise KinetrackError(f"unknown thesis-filter variant {variant!r}; choose one of {', '.join(VARIANTS)}")
     if orientation not in ORIENTATIONS:
         raise KinetrackError(f"unknown orientation filter {orientation!r}; choose one of {', '.join(ORIENTATIONS)}")
+    from .position import method_for
+
     thesis = f"thesis-{variant}"
     return {
         "orientation": thesis if orientation == "thesis" else orientation,
+        # The per-sample displacement column stays the thesis's (the baseline); the placement's
+        # drift-compensated navigation runs on the whole recording after the stream (`navigation`).
         "position": thesis,
+        "navigation": method_for(placement),
         "placement": placement or "unknown",
     }
 
@@ -491,6 +496,7 @@ def process_recording(
     timing = TimingQC()
     n_rest = n_total = 0
     last: Tracks | None = None
+    nav_parts: list[RecordingArrays] = []
     writer = None
     tmp = path / (TRACKS_FILE + ".partial")
     try:
@@ -502,6 +508,7 @@ def process_recording(
             last = part
             if collect:
                 parts.append(part)
+                nav_parts.append(chunk)
             if write:
                 import pyarrow.parquet as pq
 
@@ -524,8 +531,34 @@ def process_recording(
         qc["startup"] = startup_report
         recorded = meta.get("profile")
         qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
+        qc["navigation"] = navigation_qc(meta, nav_parts) if collect else {
+            "status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
         (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
     return tracks
+
+
+def navigation_qc(meta: dict, chunks: list[RecordingArrays]) -> dict[str, Any]:
+    """Drift-compensated position of the whole recording by placement (ZUPT for a foot,
+    step-and-heading for the trunk, flagged double integration otherwise), summarised for QC:
+    method, status, messages (why a device cannot support it), distance walked."""
+    from .position import estimate_position
+
+    t, g, a = (np.concatenate([getattr(c, n) for c in chunks]) for n in ("time_s", "gyr_rad_s", "acc_m_s2"))
+    prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
+    acc_range = (prof.get("acc") or {}).get("range_g")
+    gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
+    placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
+    try:
+        res = estimate_position(t, g, a, placement, sensor_height_m=meta.get("sensor_height_m"),
+                                acc_range_m_s2=None if acc_range is None else float(acc_range) * 9.80665,
+                                gyr_range_rad_s=None if gyr_range is None else float(gyr_range))
+    except ValueError as e:  # CoreError and KinetrackError: bad input for navigation, not a crash
+        return {"status": "failed", "messages": [str(e)]}
+    qc = dict(res.qc)
+    if res.ok or qc["status"] == "baseline-only":
+        qc["distance_walked_m"] = float(np.sum(np.linalg.norm(np.diff(res.pos_m[:, :2], axis=0), axis=1)))
+        qc["final_pos_m"] = [float(v) for v in res.pos_m[-1]]
+    return qc
 
 
 def read_tracks(path: str | Path) -> Tracks:
