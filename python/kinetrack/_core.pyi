@@ -138,6 +138,39 @@ def calib_static_segments(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m
 
 # --- nav.rs ---
 
+def nav_double_integrate(time_s: npt.ArrayLike, quat: npt.ArrayLike, acc_m_s2: npt.ArrayLike
+                         ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The thesis baseline: (vel_m_s, pos_m) (N,3) from q ⊗ f ⊗ q* − g ẑ integrated twice."""
+def nav_detect_stance(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike,
+                      **params: float) -> dict[str, np.ndarray]:
+    """Adaptive SHOE zero-velocity detector → {stance (N,) bool, still (N,) bool, statistic (N,),
+    threshold (N,)}. params: window_s, sigma_acc_m_s2, sigma_gyr_rad_s, context_s, alpha, floor,
+    ceiling, min_stance_s."""
+def nav_zupt(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, stance: npt.ArrayLike,
+             still: npt.ArrayLike, smooth: bool = True, **params: float) -> dict[str, np.ndarray]:
+    """ZUPT/ZARU error-state filter (RTS-smoothed if smooth) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3),
+    quat (N,4)}. params: acc_noise_m_s2, gyr_noise_rad_s, gyr_bias_walk_rad_s, zupt_sigma_m_s,
+    zaru_sigma_rad_s, init_tilt_sigma_rad, init_bias_sigma_rad_s."""
+class ZuptFilter:
+    """Streaming ZUPT filter levelled from acc0_m_s2 (a still sample), starting at the origin."""
+    def __init__(self, acc0_m_s2: npt.ArrayLike, gyr_bias_rad_s: npt.ArrayLike, **params: float) -> None: ...
+    def update_batch(self, time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike,
+                     stance: npt.ArrayLike, still: npt.ArrayLike) -> dict[str, np.ndarray]: ...
+    def get_params(self) -> dict[str, float]: ...
+    def get_state(self) -> dict[str, Any]: ...
+    def set_state(self, state: dict[str, Any]) -> None: ...
+def nav_step_heading(time_s: npt.ArrayLike, quat: npt.ArrayLike, acc_m_s2: npt.ArrayLike, ic_time_s: npt.ArrayLike,
+                     **params: float) -> dict[str, np.ndarray]:
+    """Step-and-heading → {step_start_s, step_end_s, step_length_m, heading_rad, excursion_m (K,),
+    pos_m (N,3)}. params: sensor_height_m, k_factor, max_step_s, min_step_s, forward_x/y/z."""
+def nav_dominant_direction_rate(time_s: npt.ArrayLike, pos_m: npt.ArrayLike, anchor_s: npt.ArrayLike,
+                                max_deviation_rad: float = 0.26, min_stride_m: float = 0.3,
+                                min_votes: int = 5) -> float | None: ...
+def nav_rotate_track(time_s: npt.ArrayLike, pos_m: npt.ArrayLike, t0_s: float,
+                     rate_rad_s: float) -> npt.NDArray[np.float64]: ...
+def nav_close_loop(time_s: npt.ArrayLike, pos_m: npt.ArrayLike,
+                   max_rate_rad_s: float = 0.05) -> tuple[float, npt.NDArray[np.float64]]: ...
+
 # --- analyse_gait.rs ---
 
 def detect_initial_contacts(time_s: npt.ArrayLike, acc: npt.ArrayLike, gyr: npt.ArrayLike, quat: npt.ArrayLike,
