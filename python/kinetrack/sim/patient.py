@@ -95,7 +95,7 @@ def plan_days(n_days: int, seed: int = 0, decline_start_day: int | None = None,
                 add("nonwear", 2.0 * 3600.0 * f)
             if d == fall_day and 15 * 3600 * f < t and not any(s.kind == "fall" for s in segs):
                 add("walking", 30.0, cadence_spm=cadence, speed_m_s=speed)
-                add("fall", 1.5)
+                add("fall", 1.0)
                 add("lying", 20.0 * 60.0 * f ** 0.5)  # a long lie on the floor
         add("lying", max(DAY_S * f - t, 1.0))
         for s in segs:
@@ -161,10 +161,20 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
             ics.extend(tk[(tk - s.start_s > 1.0) & (s.start_s + s.duration_s - tk > 1.0)])
             events.append({"type": "walk", "time_s": s.start_s, "duration_s": s.duration_s})
         if s.kind == "fall":
-            # Forward fall: the trunk pitches to horizontal, impact of ~4 g at the end.
-            pitch[a:b] = np.deg2rad(np.linspace(5.0, -85.0, b - a))
-            acc_e[max(b - 5, a):b, 2] += 3.0 * G
-            gyr[a:b, 1] += -np.deg2rad(90.0) / max(s.duration_s, 1e-3)
+            # Forward fall: the trunk pitches to horizontal along a smoothstep (peak rate
+            # ≈ 170 °/s over 1 s), with reduced support during the descent (|a| ≈ 0.3 g for
+            # 0.4 s), then an impact of ~5 g ringing for 60 ms.
+            u = np.clip(seg_t / max(s.duration_s, 1e-3), 0.0, 1.0)
+            sm = u * u * u * (10 - 15 * u + 6 * u * u)
+            dsm = 30 * u * u * (1 - u) ** 2 / max(s.duration_s, 1e-3)
+            p0, p1 = np.deg2rad(5.0), np.deg2rad(-85.0)
+            pitch[a:b] = p0 + (p1 - p0) * sm
+            gyr[a:b, 1] += (p1 - p0) * dsm
+            nd, ni = int(0.4 * rate_hz), max(int(0.06 * rate_hz), 1)
+            acc_e[max(b - ni - nd, a):max(b - ni, a), 2] -= 0.7 * G
+            ring = np.cos(np.linspace(0, 3 * np.pi, ni)) * np.exp(-np.linspace(0, 3, ni))
+            acc_e[max(b - ni, a):b, 2] += 4.0 * G * ring[: b - max(b - ni, a)]
+            acc_e[max(b - ni, a):b, 0] += 1.5 * G * ring[: b - max(b - ni, a)]
             events.append({"type": "fall", "time_s": s.start_s + s.duration_s})
         if s.kind == "nonwear":
             events.append({"type": "nonwear", "time_s": s.start_s, "duration_s": s.duration_s})

@@ -1,0 +1,97 @@
+"""`kinetrack report RECORDING -o DIR`: daily and per-person tables (CSV + Parquet) with a
+data dictionary, walking bouts, transitions, events and alerts, and an HTML report with a
+timeline per day. `--simulate-patient DAYS` reports a simulated patient instead (ground truth
+in `truth.csv`), at modern-IMU or, with `--as-thesis-device`, thesis-device fidelity."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="activity, posture and gait report of a recording", description=__doc__)
+    p.add_argument("recording", nargs="?", help="recording directory")
+    p.add_argument("-o", "--out", required=True, help="output directory")
+    p.add_argument("--upright-axis", default="0,0,1", help="sensor axis pointing up when standing (x,y,z)")
+    p.add_argument("--simulate-patient", type=int, metavar="DAYS", help="report a simulated patient of DAYS days")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fall-day", type=int, default=None, help="(simulated) day with a fall")
+    p.add_argument("--day-fraction", type=float, default=1.0, help="(simulated) compress each day")
+    p.add_argument("--as-thesis-device", action="store_true", help="(simulated) thesis hardware")
+    p.add_argument("--no-falls", action="store_true", help="skip fall detection")
+    p.set_defaults(func=run)
+
+
+def _axis(text: str) -> list[float]:
+    from ..errors import KinetrackError
+
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not any(v):
+        raise KinetrackError(f"--upright-axis must be three numbers x,y,z, not all zero; got {text!r}")
+    return v
+
+
+def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool):
+    from ..bench import thesis_device
+    from ..sim.patient import plan_days, render_day
+
+    plans = plan_days(days, seed=seed, fall_day=fall_day, day_fraction=day_fraction)
+    parts = [render_day(p, seed=seed) for p in plans]
+    t = np.concatenate([d.time_s for d in parts])
+    a = np.concatenate([d.acc_m_s2 for d in parts])
+    g = np.concatenate([d.gyr_rad_s for d in parts])
+    if thesis:
+        t, g, a, _ = thesis_device.reduce(t, g, a, seed=seed)
+    truth = [p.truth() for p in plans]
+    return t, a, g, truth
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..analyse.report import build_report, clip_fractions
+    from ..errors import KinetrackError
+
+    up = _axis(args.upright_axis)
+    out = Path(args.out)
+    if args.simulate_patient:
+        if args.simulate_patient < 1:
+            raise KinetrackError("--simulate-patient needs at least one day")
+        t, a, g, truth = simulated(args.simulate_patient, args.seed, args.fall_day, args.day_fraction,
+                                   args.as_thesis_device)
+        qc = {"source": "simulated patient" + (" (thesis device)" if args.as_thesis_device else " (modern IMU)")}
+        if args.as_thesis_device:
+            from ..bench import thesis_device
+
+            qc.update(clip_fractions(a, g, thesis_device.ACC_RANGE_M_S2, thesis_device.GYR_RANGE_RAD_S))
+        out.mkdir(parents=True, exist_ok=True)
+        import pyarrow as pa
+        import pyarrow.csv as pcsv
+
+        pcsv.write_csv(pa.Table.from_pylist(truth), out / "truth.csv")
+        rep = build_report(out, t, a, g, None, "kinetrack report: simulated patient", up, qc,
+                           with_falls=not args.no_falls)
+    else:
+        if not args.recording:
+            raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
+        from ..estimate.pipeline import open_recording, process_recording, recording_arrays
+
+        arrays = recording_arrays(open_recording(args.recording))
+        if arrays.time_s.shape[0] < 10:
+            raise KinetrackError(f"{args.recording}: too few samples to report ({arrays.time_s.shape[0]})")
+        tracks = process_recording(args.recording, arrays=arrays, write=False, orientation="kinetrack")
+        prof = arrays.meta.get("profile") if isinstance(arrays.meta.get("profile"), dict) else {}
+        rng = prof.get("range") or {}
+        qc = {"source": str(args.recording)}
+        qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s, rng.get("acc_m_s2"), rng.get("gyr_rad_s")))
+        rep = build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
+                           f"kinetrack report: {Path(args.recording).name}", up, qc, with_falls=not args.no_falls)
+    print(f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
+          f"{len(rep['alerts'])} alert(s) → {out}/report.html")
+    for a in rep["alerts"]:
+        print(f"  {a['severity']:<7} {a['rule']:<15} t={a['time_s']:.0f} s  {a['message']}")
+    return 0
