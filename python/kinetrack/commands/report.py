@@ -85,9 +85,12 @@ def run(args: argparse.Namespace) -> int:
             raise KinetrackError(f"{args.recording}: too few samples to report ({arrays.time_s.shape[0]})")
         tracks = process_recording(args.recording, arrays=arrays, write=False, orientation="kinetrack")
         prof = arrays.meta.get("profile") if isinstance(arrays.meta.get("profile"), dict) else {}
-        rng = prof.get("range") or {}
+        acc_range_g = (prof.get("acc") or {}).get("range_g")
+        gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
         qc = {"source": str(args.recording)}
-        qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s, rng.get("acc_m_s2"), rng.get("gyr_rad_s")))
+        # What the hardware cannot capture: the fraction of samples at the range limit.
+        qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s,
+                                 acc_range_g * 9.80665 if acc_range_g else None, gyr_range))
         rep = build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
                            f"kinetrack report: {Path(args.recording).name}", up, qc, with_falls=not args.no_falls)
     print(f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "

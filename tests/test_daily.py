@@ -1,0 +1,55 @@
+"""Daily summaries against the simulated patient's ground truth, incl. a non-wear day and a
+day with a gap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack.analyse.activity import analyse_arrays
+from kinetrack.analyse.summary import DICTIONARY, daily_summary, person_summary
+from kinetrack.sim.patient import plan_days, render_day
+
+
+@pytest.fixture(scope="module")
+def day_with_nonwear():
+    plan = plan_days(1, seed=1, nonwear_day=0)[0]
+    d = render_day(plan, rate_hz=25.0, seed=1)
+    r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat)
+    return plan.truth(), daily_summary(r)[0], d, r
+
+
+@pytest.mark.slow
+def test_daily_times_match_truth(day_with_nonwear):
+    truth, row, _, _ = day_with_nonwear
+    assert set(row) == set(DICTIONARY)
+    assert row["nonwear_h"] == pytest.approx(truth["nonwear_h"], abs=0.5)  # 15-min blocks
+    assert row["sitting_h"] == pytest.approx(truth["sitting_h"], rel=0.03)
+    assert row["standing_h"] == pytest.approx(truth["standing_h"], rel=0.1)
+    assert row["lying_h"] == pytest.approx(truth["lying_h"], abs=0.5)  # the table counts as lying until its block is non-wear
+    assert row["steps"] == pytest.approx(truth["steps"], rel=0.03)
+    assert row["walking_min"] == pytest.approx(truth["walking_min"], rel=0.05)
+    assert row["cadence_30_avg"] == pytest.approx(truth["cadence_spm"], rel=0.01)
+    assert row["wear_h"] + row["nonwear_h"] == pytest.approx(24.0, abs=0.01)
+    assert not row["valid_day"] or row["wear_h"] >= 16
+
+
+def test_a_day_with_a_gap_and_a_short_day():
+    plans = plan_days(2, seed=2, day_fraction=0.05)
+    parts = [render_day(p, rate_hz=25.0, seed=2) for p in plans]
+    t = np.concatenate([d.time_s for d in parts])
+    a = np.concatenate([d.acc_m_s2 for d in parts])
+    g = np.concatenate([d.gyr_rad_s for d in parts])
+    q = np.concatenate([d.quat for d in parts])
+    keep = (t < 1000.0) | (t > 2000.0)  # a 1000-s hole in day 0
+    r = analyse_arrays(t[keep], a[keep], g[keep], q[keep], chunk_rows=20000)
+    rows = daily_summary(r)
+    assert [x["day"] for x in rows] == [0, 1]
+    # Compressed days are far shorter than 16 h: never valid, and the person summary says so.
+    assert not any(x["valid_day"] for x in rows)
+    assert rows[0]["wear_h"] <= (plans[0].segments[-1].start_s + plans[0].segments[-1].duration_s - 1000.0) / 3600.0 + 0.01
+    truth_steps = [p.truth()["steps"] for p in plans]
+    assert rows[1]["steps"] == pytest.approx(truth_steps[1], rel=0.05)
+    person = person_summary(rows)
+    assert person["n_days"] == 2 and person["n_valid_days"] == 0
+    assert np.isnan(person["steps_mean"])

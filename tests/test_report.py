@@ -1,0 +1,86 @@
+"""`kinetrack report`: the tables, data dictionary and HTML from a simulated patient and from a
+real recording directory; bad input on one line."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import pyarrow.csv as pcsv
+import pytest
+
+from kinetrack.analyse.summary import DICTIONARY
+from kinetrack.commands import report
+from kinetrack.errors import KinetrackError
+
+
+def _args(*argv):
+    p = argparse.ArgumentParser()
+    report.add_parser(p.add_subparsers())
+    return p.parse_args(["report", *argv])
+
+
+@pytest.mark.slow
+def test_simulated_patient_report(tmp_path, capsys):
+    a = _args("--simulate-patient", "2", "--day-fraction", "0.05", "--no-falls", "-o", str(tmp_path))
+    assert a.func(a) == 0
+    for name in ("daily", "person", "data_dictionary", "walking_bouts"):
+        assert (tmp_path / f"{name}.csv").is_file() and (tmp_path / f"{name}.parquet").is_file()
+    daily = pcsv.read_csv(tmp_path / "daily.csv")
+    dictionary = pcsv.read_csv(tmp_path / "data_dictionary.csv").to_pylist()
+    described = {r["name"] for r in dictionary if r["table"] == "daily"}
+    assert set(daily.column_names) == described == set(DICTIONARY)
+    assert all(r["unit"] and r["definition"] for r in dictionary)
+    truth = pcsv.read_csv(tmp_path / "truth.csv").to_pylist()
+    steps = daily.column("steps").to_pylist()
+    for s, t in zip(steps, truth):
+        assert s == pytest.approx(t["steps"], rel=0.05)
+    html = (tmp_path / "report.html").read_text()
+    assert html.count("<h3>Day") == 2 and "data:image/png;base64," in html
+    assert "steps" in capsys.readouterr().out
+
+
+def test_day_timeline_draws_bouts_and_events():
+    from kinetrack.analyse.activity import analyse_arrays
+    from kinetrack.present.daily import day_timeline
+    from kinetrack.sim.patient import plan_days, render_day
+
+    d = render_day(plan_days(1, seed=3, day_fraction=0.05)[0], rate_hz=25.0)
+    r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat)
+    _, drawn = day_timeline(r, 0, [{"kind": "fall", "time_s": 1000.0}])
+    assert drawn["bouts"] == len(r.bouts["start_s"]) > 0
+    assert drawn["events"] == 1
+    assert drawn["posture_epochs"] == len(r.posture["index"])
+
+
+def test_recording_directory_report(tmp_path):
+    from kinetrack import _core
+    from kinetrack.calibrate import load_profile
+    from kinetrack.io.recording_writer import RecordingWriter
+    from kinetrack.sim import simulate
+
+    s = simulate("walking", device="thesis-nelson2005", seed=1)
+    wire = _core.encode_thesis(np.asarray(s.ticks), np.asarray(s.data))
+    rec = tmp_path / "rec"
+    w = RecordingWriter(rec, load_profile("thesis-nelson2005"), port="test://sim", placement="lower_back")
+    for i in range(0, len(wire), 4096):
+        w.write(wire[i:i + 4096])
+    w.finalise()
+    out = tmp_path / "out"
+    a = _args(str(rec), "-o", str(out), "--no-falls")
+    assert a.func(a) == 0
+    daily = pcsv.read_csv(out / "daily.csv").to_pylist()
+    assert len(daily) == 1 and daily[0]["steps"] > 0
+    assert "clip_fraction_acc_x" in (out / "report.html").read_text()
+
+
+def test_bad_input_is_one_line(tmp_path):
+    with pytest.raises(KinetrackError, match="RECORDING"):
+        a = _args("-o", str(tmp_path))
+        a.func(a)
+    with pytest.raises(KinetrackError, match="upright-axis"):
+        a = _args("--simulate-patient", "1", "--upright-axis", "0,0", "-o", str(tmp_path))
+        a.func(a)
+    with pytest.raises(KinetrackError):
+        a = _args(str(tmp_path / "missing"), "-o", str(tmp_path))
+        a.func(a)
