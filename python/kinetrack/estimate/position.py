@@ -141,9 +141,11 @@ def _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_
     if method.startswith("zupt"):
         return _zupt(time_s, gyr, acc, method, qc, params)
     if method == "double-integration":
-        orient = estimate_orientation(time_s, gyr, acc, method="kinetrack")
-        _, pos = _core.nav_double_integrate(time_s, orient["quat"], acc)
-        return PositionResult(time_s, np.asarray(pos), method, qc, quat=np.asarray(orient["quat"]))
+        # The thesis's own displacement: its attitude filter (fixed variant), acceleration rotated
+        # to earth, gravity removed, integrated twice (`nav_double_integrate` does the same on any
+        # orientation).
+        out = _core.ThesisFilter(variant="fixed").run(time_s, gyr, acc)
+        return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]))
     return _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params)
 
 

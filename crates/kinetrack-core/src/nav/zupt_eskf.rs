@@ -31,6 +31,9 @@ pub struct EskfParams {
     pub init_tilt_sigma_rad: f64,
     /// Initial gyro-bias uncertainty, rad/s (a calibrated modern gyro: ~0.1 °/s).
     pub init_bias_sigma_rad_s: f64,
+    /// Level walking: each stance's height equals the previous stance's within this, m
+    /// (0 = off; stairs and slopes need it off).
+    pub level_sigma_m: f64,
 }
 
 impl Default for EskfParams {
@@ -43,6 +46,7 @@ impl Default for EskfParams {
             zaru_sigma_rad_s: 0.01,
             init_tilt_sigma_rad: 0.02,
             init_bias_sigma_rad_s: 0.002,
+            level_sigma_m: 0.0,
         }
     }
 }
@@ -55,7 +59,11 @@ impl EskfParams {
         checks::positive("zupt_sigma_m_s", self.zupt_sigma_m_s)?;
         checks::positive("zaru_sigma_rad_s", self.zaru_sigma_rad_s)?;
         checks::positive("init_tilt_sigma_rad", self.init_tilt_sigma_rad)?;
-        checks::positive("init_bias_sigma_rad_s", self.init_bias_sigma_rad_s)
+        checks::positive("init_bias_sigma_rad_s", self.init_bias_sigma_rad_s)?;
+        if !(self.level_sigma_m >= 0.0) || !self.level_sigma_m.is_finite() {
+            return Err(Error::value(format!("level_sigma_m must be ≥ 0 (0 = off); got {}", self.level_sigma_m)));
+        }
+        Ok(())
     }
 }
 
@@ -67,6 +75,9 @@ pub struct EskfState {
     pub quat: Quat,
     pub gyr_bias_rad_s: Vec3,
     pub cov: Vec<Vec<f64>>,
+    /// Height of the last stance (level walking), and whether the previous sample was stance.
+    pub level_z_m: Option<f64>,
+    pub in_stance: bool,
 }
 
 /// What the RTS smoother needs from one filter step k → k+1.
@@ -98,6 +109,8 @@ pub struct ZuptEskf {
     q: Quat,
     bias: Vec3,
     p: M9,
+    level_z: Option<f64>,
+    in_stance: bool,
 }
 
 const IP: usize = 0;
@@ -136,6 +149,8 @@ impl ZuptEskf {
             q: quat::from_gravity(acc_m_s2),
             bias: *gyr_bias_rad_s,
             p,
+            level_z: None,
+            in_stance: false,
         })
     }
 
@@ -151,6 +166,8 @@ impl ZuptEskf {
             quat: self.q,
             gyr_bias_rad_s: self.bias,
             cov: self.p.iter().map(|r| r.to_vec()).collect(),
+            level_z_m: self.level_z,
+            in_stance: self.in_stance,
         }
     }
 
@@ -166,6 +183,8 @@ impl ZuptEskf {
         self.vel = s.vel_m_s;
         self.q = quat::normalize(&s.quat);
         self.bias = s.gyr_bias_rad_s;
+        self.level_z = s.level_z_m;
+        self.in_stance = s.in_stance;
         Ok(())
     }
 
@@ -206,6 +225,16 @@ impl ZuptEskf {
             for j in 0..3 {
                 km::scalar_update(&mut self.p, &mut dx, IV + j, -self.vel[j], rv);
             }
+            if self.params.level_sigma_m > 0.0 {
+                // Stance heights: the first of each stance is compared with the previous one's.
+                match (self.level_z, self.in_stance) {
+                    (Some(z), _) => {
+                        let r = self.params.level_sigma_m.powi(2);
+                        km::scalar_update(&mut self.p, &mut dx, IP + 2, z - self.pos[2], r);
+                    }
+                    (None, _) => {}
+                }
+            }
             if still {
                 let rw = self.params.zaru_sigma_rad_s.powi(2);
                 for j in 0..3 {
@@ -214,7 +243,11 @@ impl ZuptEskf {
             }
             km::symmetrize(&mut self.p);
             self.inject(&dx);
+            if !self.in_stance || self.level_z.is_none() {
+                self.level_z = Some(self.pos[2]);
+            }
         }
+        self.in_stance = stance;
         Ok((self.output(), Some(StepRecord { p_post, f, p_prior, dx })))
     }
 
