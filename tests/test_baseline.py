@@ -1,0 +1,43 @@
+"""Baseline change: a declining simulated patient is detected within weeks, a stable one
+rarely alarms; the detector's saved state resumes exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack import _core
+from kinetrack.analyse.baseline import detect_changes, study
+
+
+def test_decline_detected_and_false_alarms_low():
+    r = study(n_patients=10, n_days=112)
+    assert r["detected_fraction"] == 1.0
+    assert r["delay_days_median"] <= 21  # 0.5 %/day: found before a ~10 % decline
+    assert r["false_alarms_per_patient_year"] < 1.0
+
+
+def test_no_decline_no_detection_of_an_increase_as_decline():
+    days = [{"day": d, "valid_day": True, "steps": 5000 + 500 * (d >= 40)} for d in range(80)]
+    out = detect_changes(days, {"steps": -1})
+    assert not out["steps"]["alarm"].any()
+    out = detect_changes(days, {"steps": +1})
+    assert out["steps"]["alarm"].any()
+
+
+def test_state_resume_equals_one_run():
+    rng = np.random.default_rng(1)
+    x = 1.0 + 0.05 * rng.standard_normal(100)
+    x[50:] -= 0.08
+    whole = _core.ChangeDetector().run(x)
+    a = _core.ChangeDetector()
+    first = a.run(x[:37])
+    b = _core.ChangeDetector()
+    b.set_state(a.get_state())
+    second = b.run(x[37:])
+    assert np.array_equal(np.r_[first["alarm"], second["alarm"]], whole["alarm"])
+    assert np.array_equal(np.r_[first["cusum"], second["cusum"]], whole["cusum"])
+    with pytest.raises(_core.CoreError):
+        _core.ChangeDetector(direction=2)
+    with pytest.raises(_core.CoreError, match="get_state"):
+        b.set_state({"nonsense": 1})
