@@ -15,7 +15,7 @@ use super::model::TreeEnsemble;
 use crate::error::{check, Error, Result};
 use crate::GRAVITY_M_S2;
 
-pub const FEATURE_NAMES: [&str; 13] = [
+pub const FEATURE_NAMES: [&str; 15] = [
     "peak_acc_m_s2",
     "high_acc_time_s",
     "min_acc_pre_m_s2",
@@ -29,6 +29,8 @@ pub const FEATURE_NAMES: [&str; 13] = [
     "post_acc_mean_m_s2",
     "pre_gyr_mean_rad_s",
     "peak_count",
+    "pre_tilt_rad",
+    "post_tilt_rad",
 ];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
@@ -59,6 +61,14 @@ pub struct Params {
     pub upright_angle_rad: f64,
     /// Time constant of the low-pass gravity estimate used for lying.
     pub gravity_tau_s: f64,
+    /// Walking — the one activity that is surely upright — is |a| varying with a standard
+    /// deviation in this band (over `activity_tau_s`) for at least `walking_min_s`; the
+    /// sensor's upright direction is then learned from it with time constant `upright_tau_s`.
+    pub walking_std_min_m_s2: f64,
+    pub walking_std_max_m_s2: f64,
+    pub walking_min_s: f64,
+    pub activity_tau_s: f64,
+    pub upright_tau_s: f64,
 }
 
 impl Default for Params {
@@ -76,6 +86,11 @@ impl Default for Params {
             lying_angle_rad: 45f64.to_radians(),
             upright_angle_rad: 30f64.to_radians(),
             gravity_tau_s: 1.0,
+            walking_std_min_m_s2: 0.1 * GRAVITY_M_S2,
+            walking_std_max_m_s2: 0.6 * GRAVITY_M_S2,
+            walking_min_s: 3.0,
+            activity_tau_s: 1.0,
+            upright_tau_s: 10.0,
         }
     }
 }
@@ -90,6 +105,9 @@ impl Params {
             ("max_dt_s", self.max_dt_s),
             ("long_lie_s", self.long_lie_s),
             ("gravity_tau_s", self.gravity_tau_s),
+            ("walking_std_max_m_s2", self.walking_std_max_m_s2),
+            ("activity_tau_s", self.activity_tau_s),
+            ("upright_tau_s", self.upright_tau_s),
         ];
         for (n, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -134,6 +152,12 @@ pub struct State {
     pub last_peak_t: Option<f64>,
     pub gravity: Option<[f64; 3]>,
     pub lie: Option<LieWatch>,
+    /// Running mean of |a| and |a|² (activity level), time of walking onset, and the
+    /// learned upright direction of the sensor (unit vector).
+    pub act_mean: Option<f64>,
+    pub act_sq: f64,
+    pub walking_since: Option<f64>,
+    pub upright: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -250,6 +274,33 @@ impl FallDetector {
         });
 
         let m = norm(&a);
+        let beta = dt / (p.activity_tau_s + dt);
+        let am0 = s.act_mean.unwrap_or(m);
+        let am1 = am0 + beta * (m - am0);
+        s.act_sq = if s.act_mean.is_none() { m * m } else { s.act_sq + beta * (m * m - s.act_sq) };
+        s.act_mean = Some(am1);
+        let act_std = (s.act_sq - am1 * am1).max(0.0).sqrt();
+        if act_std >= p.walking_std_min_m_s2 && act_std <= p.walking_std_max_m_s2 {
+            let since = *s.walking_since.get_or_insert(t);
+            if t - since >= p.walking_min_s {
+                if let Some(gr) = s.gravity {
+                    let n = norm(&gr).max(1e-9);
+                    let dir = gr.map(|v| v / n);
+                    let u = match s.upright {
+                        None => dir,
+                        Some(u) => {
+                            let k = dt / (p.upright_tau_s + dt);
+                            let v = [u[0] + k * (dir[0] - u[0]), u[1] + k * (dir[1] - u[1]), u[2] + k * (dir[2] - u[2])];
+                            let nv = norm(&v).max(1e-9);
+                            v.map(|x| x / nv)
+                        }
+                    };
+                    s.upright = Some(u);
+                }
+            }
+        } else {
+            s.walking_since = None;
+        }
         let searching = s.pending.last().is_some_and(|c| t - c.open_t <= p.peak_search_s);
         if searching {
             let c = s.pending.last_mut().unwrap();
@@ -271,7 +322,7 @@ impl FallDetector {
                 break;
             }
             s.pending.remove(0);
-            let f = features_at(&s.t, &s.acc, &s.gyr, c.peak_t, p);
+            let f = features_at(&s.t, &s.acc, &s.gyr, c.peak_t, s.upright, p);
             let prob = match &self.model {
                 Some(model) => model.predict_proba(&f)?[1],
                 None => f64::NAN,
@@ -309,7 +360,16 @@ impl FallDetector {
 }
 
 /// The candidate's features from the samples around its peak at `peak_t` (see FEATURE_NAMES).
-pub fn features_at(t: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], peak_t: f64, p: &Params) -> [f64; N_FEATURES] {
+/// `upright`: the sensor's learned upright direction; without one the pre-fall posture counts
+/// as upright (pre_tilt 0, post_tilt = orientation change).
+pub fn features_at(
+    t: &[f64],
+    acc: &[[f64; 3]],
+    gyr: &[[f64; 3]],
+    peak_t: f64,
+    upright: Option<[f64; 3]>,
+    p: &Params,
+) -> [f64; N_FEATURES] {
     let am = |i: usize| norm(&acc[i]);
     let gm = |i: usize| norm(&gyr[i]);
     let w = |i: usize| weight(t, i, p.max_dt_s);
@@ -342,7 +402,10 @@ pub fn features_at(t: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], peak_t: f64, p
             acc[i]
         }
     };
-    let orientation_change = angle(&mean_dir(pre), &mean_dir(post));
+    let (pre_dir, post_dir) = (mean_dir(pre), mean_dir(post));
+    let orientation_change = angle(&pre_dir, &post_dir);
+    let up = upright.unwrap_or(pre_dir);
+    let (pre_tilt, post_tilt) = (angle(&pre_dir, &up), angle(&post_dir, &up));
     let (post_mean, post_std) = mean_std(t, am, post.0, post.1, p.max_dt_s);
     let post_gyr = mean_std(t, gm, post.0, post.1, p.max_dt_s).0;
     let pre_std = mean_std(t, am, pre.0, pre.1, p.max_dt_s).1;
@@ -370,6 +433,8 @@ pub fn features_at(t: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], peak_t: f64, p
         post_mean,
         pre_gyr,
         count,
+        pre_tilt,
+        post_tilt,
     ]
 }
 
