@@ -121,11 +121,17 @@ def _rot_y(pitch_rad: np.ndarray) -> np.ndarray:
                             np.zeros_like(pitch_rad)])
 
 
-def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_s: float = DAY_S) -> DaySamples:
-    """Samples of one planned day at `rate_hz` (sensor z up when standing)."""
-    rng = np.random.default_rng(seed * 1000 + plan.day)
+def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_s: float = DAY_S,
+               window_s: tuple[float, float] | None = None) -> DaySamples:
+    """Samples of one planned day at `rate_hz` (sensor z up when standing). `window_s` renders
+    only [from, to) seconds of the day — the same samples as that part of the whole day, so a
+    long recording can be produced piece by piece."""
     end = max(s.start_s + s.duration_s for s in plan.segments)
-    t = np.arange(0.0, end, 1.0 / rate_hz)
+    k0, k1 = 0, int(np.ceil(end * rate_hz))
+    if window_s is not None:
+        k0 = max(int(np.ceil(window_s[0] * rate_hz - 1e-9)), 0)
+        k1 = min(int(np.ceil(window_s[1] * rate_hz - 1e-9)), k1)
+    t = np.arange(k0, max(k1, k0)) / rate_hz
     n = len(t)
     pitch = np.zeros(n)
     acc_e = np.zeros((n, 3))  # earth-frame acceleration (without gravity)
@@ -133,8 +139,11 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
     labels = np.empty(n, dtype="<U8")
     ics: list[float] = []
     events: list[dict] = []
-    for s in plan.segments:
+    for j, s in enumerate(plan.segments):
         a, b = np.searchsorted(t, [s.start_s, s.start_s + s.duration_s])
+        if b <= a:
+            continue
+        rng = np.random.default_rng([seed, plan.day, j])  # per segment: windows render alike
         seg_t = t[a:b] - s.start_s
         label = {"lying_side": "lying"}.get(s.kind, s.kind)
         labels[a:b] = label
@@ -147,6 +156,8 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
                 if t_f >= s.duration_s - 2.0:
                     break
                 fa, fb = np.searchsorted(seg_t, [t_f, t_f + 2.0])
+                if fb <= fa:
+                    continue
                 acc_e[a + fa:a + fb, :] += 0.6 * np.sin(2 * np.pi * 1.0 * (seg_t[fa:fb] - t_f))[:, None] * rng.uniform(-1, 1, 3)
         if s.kind == "walking":
             f = s.cadence_spm / 60.0
@@ -158,7 +169,8 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
             gyr[a:b, 0] += env * 0.15 * np.sin(phase / 2)
             k = np.arange(int(s.duration_s * f) + 1)
             tk = s.start_s + k / f
-            ics.extend(tk[(tk - s.start_s > 1.0) & (s.start_s + s.duration_s - tk > 1.0)])
+            inside = (tk - s.start_s > 1.0) & (s.start_s + s.duration_s - tk > 1.0) & (tk >= t[0]) & (tk <= t[-1])
+            ics.extend(tk[inside])
             events.append({"type": "walk", "time_s": s.start_s, "duration_s": s.duration_s})
         if s.kind == "fall":
             # Forward fall: the trunk pitches to horizontal along a smoothstep (peak rate
@@ -185,6 +197,7 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
     # specific force in the sensor frame: R(q)ᵀ f_earth
     qc = q * np.array([1.0, -1.0, -1.0, -1.0])
     acc = _core.quat_rotate(qc, f_earth)
+    rng = np.random.default_rng([seed, plan.day, 10**6, k0])
     worn = labels != "nonwear"
     acc[worn] += rng.normal(0.0, 0.02, (int(worn.sum()), 3))
     acc[~worn] += rng.normal(0.0, 0.002, (int((~worn).sum()), 3))  # still on a table
