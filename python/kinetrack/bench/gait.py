@@ -90,9 +90,14 @@ def score(method: str, dataset: str, trial: str, det: np.ndarray, tr: dict) -> l
                                        tr["ref_bout_cadence_spm"])
     rec = lambda m, v, u: {"dataset": dataset, "trial": trial, "method": method, "metric": m,
                            "value": float(v), "unit": u}
+    found = cad[cad < 100.0]
     return [rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
             rec("step_count_error_pct", gait_eval.step_count_error_pct(det, ref), "%"),
-            rec("cadence_mare_pct", float(np.mean(cad)), "%")]
+            rec("cadence_mare_pct", float(np.mean(cad)), "%"),
+            # The same over the reference bouts in which the method found ≥ 3 contacts (how
+            # Mobilise-D reports cadence: on matched bouts), and the fraction of bouts found.
+            rec("cadence_mare_found_bouts_pct", float(np.mean(found)) if len(found) else float("nan"), "%"),
+            rec("bouts_found_fraction", len(found) / len(cad), "1")]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -135,12 +140,17 @@ def run(args: argparse.Namespace) -> int:
              "value": float(np.mean(per_trial_step)), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_pct",
              "value": float(np.mean(p["cad"])), "unit": "%"},
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_found_bouts_pct",
+             "value": float(np.mean([c for c in p["cad"] if c < 100.0])), "unit": "%"},
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "bouts_found_fraction",
+             "value": float(np.mean([c < 100.0 for c in p["cad"]])), "unit": "1"},
         ]
     Path(args.out).write_text(json.dumps(records, indent=1))
-    print(f"{'method':<28}{'trial':<22}{'ic_f1':>8}{'steps %':>9}{'cad %':>8}")
+    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'cad %':>7}{'cad found %':>12}{'bouts':>7}")
     keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] != "qc"},
                   key=lambda k: (k[0], k[1] == "all", k[1]))
     for m, t in keys:
         v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
-        print(f"{m:<28}{t:<22}{v['ic_f1']:>8.3f}{v['step_count_error_pct']:>9.1f}{v['cadence_mare_pct']:>8.1f}")
+        print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}{v['cadence_mare_pct']:>7.1f}"
+              f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}")
     return 0
