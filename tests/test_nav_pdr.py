@@ -39,8 +39,10 @@ def test_step_length_is_the_pendulum_formula_of_the_true_excursion():
     out = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, k_factor=1.25)
     h = 0.04
     expected = 1.25 * 2 * np.sqrt(2 * 0.95 * h - h * h)
-    np.testing.assert_allclose(out["excursion_m"], h, rtol=0.02)
-    np.testing.assert_allclose(out["step_length_m"], expected, rtol=0.02)
+    # Interior steps: the 1 Hz high-pass on the velocity (as Mobilise-D) passes a 1.8 Hz bounce
+    # at 99 %; the first and last step carry the filter's edge transient.
+    np.testing.assert_allclose(out["excursion_m"][1:-1], h, rtol=0.02)
+    np.testing.assert_allclose(out["step_length_m"][1:-1], expected, rtol=0.02)
     # Track: straight, total distance = sum of step lengths.
     assert np.linalg.norm(out["pos_m"][-1, :2]) == pytest.approx(out["step_length_m"].sum(), rel=1e-9)
 
