@@ -11,7 +11,7 @@ from kinetrack import _core
 G = 9.80665
 
 
-def bouncing_walk(yaw_rad=0.0, step_s=0.55, amp_m=0.02, n_steps=12, rate_hz=400.0):
+def bouncing_walk(yaw_rad=0.0, step_s=0.55, amp_m=0.02, n_steps=16, rate_hz=400.0):
     t = np.arange(0, n_steps * step_s, 1 / rate_hz)
     w = 2 * np.pi / step_s
     a_up = -amp_m * w * w * np.sin(w * t)  # z = A sin(ωt): excursion 2A per step
@@ -40,9 +40,9 @@ def test_step_length_is_the_pendulum_formula_of_the_true_excursion():
     h = 0.04
     expected = 1.25 * 2 * np.sqrt(2 * 0.95 * h - h * h)
     # Interior steps: the 1 Hz high-pass on the velocity (as Mobilise-D) passes a 1.8 Hz bounce
-    # at 99 %; the first and last step carry the filter's edge transient.
-    np.testing.assert_allclose(out["excursion_m"][1:-1], h, rtol=0.02)
-    np.testing.assert_allclose(out["step_length_m"][1:-1], expected, rtol=0.02)
+    # at 99 %; the first and last two steps carry the filter's edge transient.
+    np.testing.assert_allclose(out["excursion_m"][2:-2], h, rtol=0.02)
+    np.testing.assert_allclose(out["step_length_m"][2:-2], expected, rtol=0.02)
     # Track: straight, total distance = sum of step lengths.
     assert np.linalg.norm(out["pos_m"][-1, :2]) == pytest.approx(out["step_length_m"].sum(), rel=1e-9)
 
