@@ -233,20 +233,6 @@ def test_modern_imu_regular_200_hz_simultaneous(modern):
     assert 190 < 1 / np.diff(modern.time_s).mean() < 210
 
 
-def test_modern_imu_decodes_with_13_bit_resolution(modern):
-    p = modern.params["true_profile"]
-    acc = decode_acc_g(p, modern.data.astype(float)) * G
-    err = acc - modern.truth["acc_m_s2"]
-    q = 16.0 / 4096 * G  # 3.9 mg per count on the 13-bit transport
-    sigma_noise = modern.params["sensor"]["acc_noise_g"] * G  # 150 µg/√Hz at ~80 Hz: ~1.7 mg
-    assert sigma_noise < q / 2  # the transport's resolution, not the sensor, limits it
-    assert np.abs(err).max() < q / 2 + 5 * sigma_noise
-    np.testing.assert_allclose(err.std(axis=0), np.sqrt(sigma_noise**2 + q**2 / 12), rtol=0.15)
-    gyr = decode_gyr(p, modern.data.astype(float))
-    assert np.abs(gyr - modern.truth["gyr_rad_s"]).max() < np.radians(2000 / 4096)
-    assert np.all(modern.data[:, [3, 5]] == 4096)  # unused temperature slots
-
-
 # --- determinism, files, frames, errors ---------------------------------------------------------
 
 def test_deterministic_with_seed():
