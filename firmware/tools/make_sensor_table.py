@@ -13,9 +13,9 @@ routing must put each back in its own field.
 `--format imu` writes the table of the emulated ICM-42688-P instead (`imu_table.c` / `.json`):
 per sample the true sampling instant in µs (`kt_imu_table_time_us`), accel and gyro as the
 chip's int16 counts at +-16 g / +-2000 deg/s and its 8-bit FIFO temperature. They come from the
-simulator's `modern-imu` profile, whose 13-bit fields around 4096 are the native 16-bit counts
-divided by 8 (1/256 g and 0.488 deg/s per count), so counts x 8 restores the native scale; the
-FIFO temperature is (T - 25 degC) x 2.07. -32768 is kept out (the chip's "invalid" marker).
+simulator's `modern-imu` profile, whose 16-bit offset-binary counts are the native words + 32768
+(1/2048 g and 0.061 deg/s per count), so counts - 32768 are the chip's int16 counts; the FIFO
+temperature is (T - 25 degC) x 2.07. -32768 is kept out (the chip's "invalid" marker).
 """
 
 from __future__ import annotations
@@ -58,8 +58,8 @@ def imu_table(scenario: str, seed: int, options: dict, device: str) -> dict:
     ch = s.profile["channels"]
     data = np.asarray(s.data, dtype=np.int64)
     mid = float(s.profile["adc"]["mid_scale_counts"])
-    acc = np.clip((data[:, ch["acc"]] - mid) * 8, -32767, 32767).astype(np.int64)
-    gyr = np.clip((data[:, ch["gyr"]] - mid) * 8, -32767, 32767).astype(np.int64)
+    acc = np.clip(data[:, ch["acc"]] - mid, -32767, 32767).astype(np.int64)
+    gyr = np.clip(data[:, ch["gyr"]] - mid, -32767, 32767).astype(np.int64)
     t = s.profile["temp"]
     temp_c = t["ref_c"] + (data[:, ch["temp"][0]] - t["counts_at_ref"]) / t["counts_per_c"]
     temp8 = np.clip(np.rint((temp_c - 25.0) * 2.07), -127, 127).astype(np.int64)
