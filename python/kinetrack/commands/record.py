@@ -32,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..calibrate import load_profile
     from ..errors import KinetrackError
-    from ..source.recorder import record
+    from ..source.recorder import link_health, record
 
     if args.duration is not None and not args.duration > 0:
         raise KinetrackError(f"--duration must be > 0 s, got {args.duration}")
@@ -48,6 +48,5 @@ def run(args: argparse.Namespace) -> int:
     qc = meta["qc"]
     print(f"kinetrack record: wrote {args.out}: raw.bin {meta['raw_bytes']} bytes, "
           f"samples.parquet {meta['samples']['rows']} rows, events.jsonl, meta.json "
-          f"(framing errors {qc.get('framing_errors', 0)}, gaps {qc.get('gaps', 0)}, "
-          f"disconnects {qc.get('disconnects', 0)})", file=sys.stderr)
+          f"({link_health(qc)}, disconnects {qc.get('disconnects', 0)})", file=sys.stderr)
     return 0
