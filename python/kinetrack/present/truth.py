@@ -12,7 +12,18 @@ import numpy as np
 
 from ..errors import FormatError, KinetrackError
 
-TICK_MODULUS = 1 << 16
+TICK_MODULUS = 1 << 16  # thesis22: the 16-bit 512 Hz tick
+# Each wire format's device clock wraps at its own width: recorded ticks are unwrapped with it, so
+# frames further apart than one wrap of a narrower modulus (65.5 ms of imu28's µs clock) still match.
+TICK_MODULI = {"thesis22": 1 << 16, "imu28": 1 << 32}
+
+
+def tick_modulus(wire_format: str) -> int:
+    """The device tick's wrap modulus of a wire format (`thesis22`, `imu28`)."""
+    try:
+        return TICK_MODULI[wire_format]
+    except KeyError:
+        raise FormatError(f"unknown wire format {wire_format!r}; known: {sorted(TICK_MODULI)}") from None
 
 
 @dataclass
@@ -21,9 +32,10 @@ class Truth:
 
     time_s: np.ndarray  # (M,)
     quat: np.ndarray  # (M, 4)
-    tick: np.ndarray | None = None  # (M,) wrapped 16-bit packet ticks, when known
+    tick: np.ndarray | None = None  # (M,) wrapped device ticks as sent, when known
     labels: np.ndarray | None = None
     data: np.ndarray | None = None  # (M, 9) the packets' counts, to check a recording is of it
+    tick_modulus: int = TICK_MODULUS  # wrap of `tick` (see `tick_modulus`)
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -38,6 +50,7 @@ def truth_from_stream(stream: Any) -> Truth:
         tick=np.asarray(stream.ticks).astype(np.int64),
         labels=np.asarray(t["labels"]) if "labels" in t else None,
         data=np.asarray(stream.data) if getattr(stream, "data", None) is not None else None,
+        tick_modulus=tick_modulus(str(getattr(stream, "wire_format", "thesis22"))),
     )
 
 
@@ -61,16 +74,18 @@ def match_by_tick(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> 
     """For each recorded sample, the index of its truth sample, or −1 where it has none.
 
     Ticks identify a packet exactly; the recorder may have started late or lost frames, so the
-    first recorded tick is located in the truth and the rest follow by unwrapped tick. Without
+    first recorded tick is located in the truth and the rest follow by unwrapped tick (unwrapped
+    modulo `truth.tick_modulus`, the truth's wire format's clock width). Without
     ticks, samples are matched by time (nearest within half a tick)."""
     n = np.asarray(time_s).shape[0]
     idx = np.full(n, -1, dtype=np.int64)
     if n == 0 or len(truth) == 0:
         return idx
     if tick is not None and truth.tick is not None:
-        rec = _unwrap(np.asarray(tick, dtype=np.int64))
-        ref = _unwrap(truth.tick)
-        starts = np.flatnonzero(np.mod(ref, TICK_MODULUS) == rec[0] % TICK_MODULUS)
+        m = int(truth.tick_modulus)
+        rec = _unwrap(np.asarray(tick, dtype=np.int64), m)
+        ref = _unwrap(np.asarray(truth.tick, dtype=np.int64), m)
+        starts = np.flatnonzero(np.mod(ref, m) == rec[0] % m)
         if starts.size == 0:
             return idx
         shifted = rec - rec[0] + ref[starts[0]]
@@ -86,8 +101,8 @@ def match_by_tick(truth: Truth, tick: np.ndarray | None, time_s: np.ndarray) -> 
     return idx
 
 
-def _unwrap(tick: np.ndarray) -> np.ndarray:
-    steps = np.mod(np.diff(tick), TICK_MODULUS)
+def _unwrap(tick: np.ndarray, modulus: int) -> np.ndarray:
+    steps = np.mod(np.diff(tick), modulus)
     return tick[0] + np.r_[0, np.cumsum(steps)]
 
 
