@@ -30,11 +30,9 @@ def build(data: Path) -> dict[tuple[str, bool], falls.SubjectCandidates]:
     out = {}
     for folder in subjects(data):
         stream = read_subject(folder)
-        for thesis in (False, True):
-            out[(stream.subject, thesis)] = falls.subject_candidates(stream, as_thesis_device=thesis)
-            c = out[(stream.subject, thesis)]
-            print(f"{stream.subject} thesis={thesis}: {len(c.label)} candidates, {int((c.label == 1).sum())} impacts",
-                  file=sys.stderr)
+        for key, c in falls.variant_candidates(stream).items():
+            out[key] = c
+            print(f"{key}: {len(c.label)} candidates, {int((c.label == 1).sum())} impacts", file=sys.stderr)
     return out
 
 
@@ -53,7 +51,7 @@ def main() -> int:
     rf = falls.fit_forest(X, y)
     meta = {
         "task": "fall detection (impact candidates on a continuous stream)",
-        "training_data": "SisFall subjects " + ", ".join(sorted({k[0] for k in cands})) + " (full fidelity and thesis-device reduction)",
+        "training_data": "SisFall subjects " + ", ".join(sorted({k[0] for k in cands})) + " (full fidelity, thesis-device reduction, and the reduction at a random mounting)",
         "n_candidates": int(len(y)),
         "n_impacts": int(y.sum()),
         "alarm_probability": threshold,

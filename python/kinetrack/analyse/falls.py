@@ -10,6 +10,7 @@ Streaming: `FallStream()` keeps the detector between chunks (`update(t, acc, gyr
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,11 +93,24 @@ class SubjectCandidates:
     stream: object = field(repr=False, default=None)
 
 
-def reduce_stream(stream, seed: int = 0):
-    """(time_s, acc_m_s2, gyr_rad_s) as the thesis device would have measured the stream."""
+def random_rotation(seed: int) -> np.ndarray:
+    """A uniformly random rotation matrix (from a random unit quaternion)."""
+    q = np.random.default_rng(seed).normal(size=4)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def reduce_stream(stream, seed: int = 0, rotation: np.ndarray | None = None):
+    """(time_s, acc_m_s2, gyr_rad_s) as the thesis device would have measured the stream;
+    `rotation` re-mounts the sensor first (which axes clip depends on the mounting)."""
     from ..bench import thesis_device
 
-    t, g, a, _ = thesis_device.reduce(stream.time_s, stream.gyr_rad_s, stream.acc_m_s2, seed=seed)
+    acc, gyr = stream.acc_m_s2, stream.gyr_rad_s
+    if rotation is not None:
+        acc, gyr = acc @ rotation.T, gyr @ rotation.T
+    t, g, a, _ = thesis_device.reduce(stream.time_s, gyr, acc, seed=seed)
     return t, a, g
 
 
@@ -107,12 +121,19 @@ def trial_of(stream, times: np.ndarray) -> np.ndarray:
     return np.where(inside, k, -1)
 
 
-def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0) -> SubjectCandidates:
+VARIANTS = ("full", "thesis", "thesis-remounted")
+
+
+def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0,
+                       remount: bool = False) -> SubjectCandidates:
     """Candidates of one subject's concatenated stream, labelled: in each fall trial the impact
     is the candidate with the largest full-fidelity peak (on thesis-device data: the candidate
     nearest that instant); the other candidates of a fall trial are left out (a stumble before
-    the fall is neither a fall nor an ADL); every candidate in an ADL trial is negative."""
-    full = detect_falls(stream.time_s, stream.acc_m_s2, stream.gyr_rad_s, model=None)
+    the fall is neither a fall nor an ADL); every candidate in an ADL trial is negative.
+    `remount`: the thesis-device reduction of the stream turned to a random mounting (training
+    augmentation: clipping at ±1.7 g per axis makes the clipped |a| depend on the mounting)."""
+    # The impact is found on the uncapped peak; the features keep the detector's own cap.
+    full = detect_falls(stream.time_s, stream.acc_m_s2, stream.gyr_rad_s, model=None, acc_cap_m_s2=1e9)
     k_full = trial_of(stream, full.candidate_time_s)
     is_fall = stream.is_fall
     impact_t = {}
@@ -121,10 +142,11 @@ def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0) ->
         if len(sel):
             impact_t[k] = full.candidate_time_s[sel[np.argmax(full.candidate_features[sel, 0])]]
     if as_thesis_device:
-        t, a, g = reduce_stream(stream, seed)
+        rot = random_rotation(zlib.crc32(stream.subject.encode()) + seed) if remount else None
+        t, a, g = reduce_stream(stream, seed, rot)
         res = detect_falls(t, a, g, model=None)
     else:
-        res = full
+        res = detect_falls(stream.time_s, stream.acc_m_s2, stream.gyr_rad_s, model=None)
     k = trial_of(stream, res.candidate_time_s)
     label = np.zeros(len(k), np.int64)
     for i, (ki, ti) in enumerate(zip(k, res.candidate_time_s)):
@@ -194,6 +216,15 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
 
 TARGET_SENSITIVITY = 0.97
 THRESHOLD_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))
+
+
+def variant_candidates(stream) -> dict:
+    """{(subject, variant): SubjectCandidates} for the training variants."""
+    return {
+        (stream.subject, "full"): subject_candidates(stream),
+        (stream.subject, "thesis"): subject_candidates(stream, as_thesis_device=True),
+        (stream.subject, "thesis-remounted"): subject_candidates(stream, as_thesis_device=True, remount=True),
+    }
 
 
 def stack(cands: dict, keep) -> tuple[np.ndarray, np.ndarray]:

@@ -75,8 +75,7 @@ def run(args: argparse.Namespace) -> int:
     if args.cv:
         cands = {}
         for st in streams:
-            for th in (False, True):
-                cands[(st.subject, th)] = falls.subject_candidates(st, as_thesis_device=th)
+            cands.update(falls.variant_candidates(st))
         for st in streams:
             train = {k: v for k, v in cands.items() if k[0] != st.subject}
             threshold = falls.choose_threshold(falls.loso_curve(train))

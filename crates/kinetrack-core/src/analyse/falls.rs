@@ -16,7 +16,7 @@ use crate::error::{check, Error, Result};
 use crate::GRAVITY_M_S2;
 
 pub const FEATURE_NAMES: [&str; 15] = [
-    "peak_acc_m_s2",
+    "peak_acc_capped_m_s2",
     "high_acc_time_s",
     "min_acc_pre_m_s2",
     "fall_speed_m_s",
@@ -47,6 +47,10 @@ pub struct Params {
     pub pre_s: f64,
     /// Context after the peak, and the decision latency.
     pub post_s: f64,
+    /// The peak |a| feature is capped here (1.7 g, the smallest range kinetrack supports), so
+    /// the model sees the same impact feature whether or not the device clips, and whichever
+    /// axes clip. Above it, the impact shows through its duration (high_acc_time_s).
+    pub acc_cap_m_s2: f64,
     /// |a| counted as "high" for the impact duration (the saturated signature): 1.5 g.
     pub high_acc_m_s2: f64,
     /// Largest sample step given full weight (longer gaps count as this much).
@@ -79,6 +83,7 @@ impl Default for Params {
             refractory_s: 1.0,
             pre_s: 3.0,
             post_s: 3.0,
+            acc_cap_m_s2: 1.7 * GRAVITY_M_S2,
             high_acc_m_s2: 1.5 * GRAVITY_M_S2,
             max_dt_s: 0.1,
             alarm_probability: 0.5,
@@ -86,10 +91,10 @@ impl Default for Params {
             lying_angle_rad: 45f64.to_radians(),
             upright_angle_rad: 30f64.to_radians(),
             gravity_tau_s: 1.0,
-            walking_std_min_m_s2: 0.1 * GRAVITY_M_S2,
+            walking_std_min_m_s2: 0.06 * GRAVITY_M_S2,
             walking_std_max_m_s2: 0.6 * GRAVITY_M_S2,
             walking_min_s: 3.0,
-            activity_tau_s: 1.0,
+            activity_tau_s: 0.5,
             upright_tau_s: 10.0,
         }
     }
@@ -280,7 +285,9 @@ impl FallDetector {
         s.act_sq = if s.act_mean.is_none() { m * m } else { s.act_sq + beta * (m * m - s.act_sq) };
         s.act_mean = Some(am1);
         let act_std = (s.act_sq - am1 * am1).max(0.0).sqrt();
-        if act_std >= p.walking_std_min_m_s2 && act_std <= p.walking_std_max_m_s2 {
+        // The activity level decays slowly after an impact; that decay is not walking.
+        let after_candidate = s.last_peak_t.is_some_and(|lp| t - lp < p.post_s + p.walking_min_s);
+        if act_std >= p.walking_std_min_m_s2 && act_std <= p.walking_std_max_m_s2 && !after_candidate {
             let since = *s.walking_since.get_or_insert(t);
             if t - since >= p.walking_min_s {
                 if let Some(gr) = s.gravity {
@@ -376,7 +383,7 @@ pub fn features_at(
     let win = |a: f64, b: f64| span(t, peak_t + a, peak_t + b);
     let maxof = |f: &dyn Fn(usize) -> f64, (lo, hi): (usize, usize)| (lo..hi).map(f).fold(0.0, f64::max);
 
-    let peak_acc = maxof(&am, win(-0.5, 0.5 + 1e-9));
+    let peak_acc = maxof(&am, win(-0.5, 0.5 + 1e-9)).min(p.acc_cap_m_s2);
     let (lo, hi) = win(-1.0, 1.0);
     let high_time: f64 = (lo..hi).filter(|&i| am(i) >= p.high_acc_m_s2).map(w).sum();
     let peak_gyr = maxof(&gm, (lo, hi));
@@ -501,6 +508,72 @@ mod tests {
             assert_eq!(x.features.map(f64::to_bits), y.features.map(f64::to_bits));
         }
         assert_eq!(second.state(), whole.state());
+    }
+
+    /// Walking upright (y up, vertical bounce ±0.15 g at 2 Hz) before `fall_stream`'s fall.
+    fn walk_then(rate_hz: f64, tail: (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>)) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let walk_s = 20.0;
+        let n = (walk_s * rate_hz) as usize;
+        let mut t: Vec<f64> = (0..n).map(|i| i as f64 / rate_hz).collect();
+        let mut a: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&ti| [0.0, GRAVITY_M_S2 * (1.0 + 0.15 * (2.0 * std::f64::consts::PI * 2.0 * ti).sin()), 0.0])
+            .collect();
+        let mut g = vec![[0.0; 3]; n];
+        t.extend(tail.0.iter().map(|x| x + walk_s));
+        a.extend(tail.1);
+        g.extend(tail.2);
+        (t, a, g)
+    }
+
+    #[test]
+    fn upright_is_learned_from_walking() {
+        let (t, a, g) = walk_then(100.0, fall_stream(100.0, 1e9, 2.0));
+        let mut d = FallDetector::new(Params::default(), None).unwrap();
+        let out = d.run(&t, &a, &g).unwrap();
+        let u = d.state().upright.expect("walking seen");
+        assert!(angle(&u, &[0.0, 1.0, 0.0]) < 0.02, "{u:?}");
+        let f = out.candidates.last().unwrap().features;
+        assert!(f[13] < 0.05 && (f[14] - std::f64::consts::FRAC_PI_2).abs() < 0.05, "{f:?}");
+    }
+
+    fn always_fall() -> TreeEnsemble {
+        TreeEnsemble {
+            format: crate::analyse::model::FORMAT.into(),
+            feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+            classes: vec![0, 1],
+            trees: vec![crate::analyse::model::Tree {
+                feature: vec![-2],
+                threshold: vec![0.0],
+                left: vec![-1],
+                right: vec![-1],
+                value: vec![vec![0.0, 1.0]],
+            }],
+            metadata: serde_json::Value::Null,
+        }
+    }
+
+    #[test]
+    fn long_lie_after_a_fall_but_not_after_getting_up() {
+        let p = Params { long_lie_s: 20.0, ..Params::default() };
+        let (t, a, g) = fall_stream(50.0, 1e9, 30.0);
+        let mut d = FallDetector::new(p.clone(), Some(always_fall())).unwrap();
+        let out = d.run(&t, &a, &g).unwrap();
+        let kinds: Vec<_> = out.events.iter().map(|e| (e.kind, e.time_s)).collect();
+        assert_eq!(kinds.len(), 2, "{kinds:?}");
+        assert_eq!(kinds[0].0, EventKind::Fall);
+        assert_eq!(kinds[1].0, EventKind::LongLie);
+        assert!((kinds[1].1 - (5.5 + 20.0)).abs() < 0.05, "{kinds:?}");
+        // Back upright after 10 s: no long lie.
+        let (t, mut a, g) = fall_stream(50.0, 1e9, 30.0);
+        for (ti, ai) in t.iter().zip(a.iter_mut()) {
+            if *ti > 15.0 {
+                *ai = [0.0, GRAVITY_M_S2, 0.0];
+            }
+        }
+        let mut d = FallDetector::new(p, Some(always_fall())).unwrap();
+        let out = d.run(&t, &a, &g).unwrap();
+        assert!(out.events.iter().all(|e| e.kind == EventKind::Fall), "{:?}", out.events);
     }
 
     #[test]
