@@ -122,11 +122,12 @@ def run(args: argparse.Namespace) -> int:
     days = daily_summary(result)
     person = person_summary(days)
     alerts = [a.to_dict() for a in rules_mod.run_rules(rules_mod.default_rules(), rules_mod.observations(result, events, days))]
+    stage["analytics"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
     out_dir = Path(args.report_dir or tempfile.mkdtemp(prefix="kinetrack-week-"))
     write_tables(out_dir, days, person)
     write_html(out_dir / "report.html", result, days, person, events, alerts, "kinetrack bench week")
-    stage["analytics"] += time.perf_counter() - t0
-    stage["report"] = 0.0
+    stage["report"] = time.perf_counter() - t0
     wall = time.perf_counter() - t_wall
     pipeline_s = wall - stage["simulate"] - stage["encode"]
     rss = _peak_rss_mb()

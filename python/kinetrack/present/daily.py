@@ -41,13 +41,14 @@ def day_timeline(r: ActivityResult, day: int, events: list[dict] = (), alerts: l
     m = (p["start_s"] >= t0) & (p["start_s"] < t0 + DAY_S)
     hours = (p["start_s"][m] - t0) / 3600.0
     drawn = {"posture_epochs": int(m.sum()), "bouts": 0, "events": 0}
-    for code, (color, label) in enumerate(zip(POSTURE_COLORS, POSTURE_LABELS)):
-        sel = (p["posture"][m] == code) & ~p["nonwear"][m]
-        if sel.any():
-            ax_p.vlines(hours[sel], 0, 1, colors=color, linewidth=0.6, label=label)
-    nw = p["nonwear"][m]
-    if nw.any():
-        ax_p.vlines(hours[nw], 0, 1, colors="black", linewidth=0.6, label="non-wear")
+    # One bar per run of equal posture (a day has 86 400 epochs, a few hundred runs).
+    code = np.where(p["nonwear"][m], -1, p["posture"][m])
+    starts = np.flatnonzero(np.r_[True, (np.diff(code) != 0) | (np.diff(hours) > 1.5 / 3600.0)])
+    ends = np.r_[starts[1:], len(code)]
+    for c, color, label in [*zip(range(5), POSTURE_COLORS, POSTURE_LABELS), (-1, "black", "non-wear")]:
+        spans = [(hours[a], hours[b - 1] - hours[a] + 1.0 / 3600.0) for a, b in zip(starts, ends) if code[a] == c]
+        if spans:
+            ax_p.broken_barh(spans, (0, 1), facecolors=color, label=label)
     ax_p.set_yticks([])
     ax_p.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
     e = r.enmo
