@@ -53,3 +53,16 @@ def test_a_day_with_a_gap_and_a_short_day():
     person = person_summary(rows)
     assert person["n_days"] == 2 and person["n_valid_days"] == 0
     assert np.isnan(person["steps_mean"])
+
+
+def test_a_recording_with_no_wear():
+    from kinetrack.sim.patient import DayPlan, Segment
+
+    plan = DayPlan(0, [Segment(0.0, 3 * 3600.0, "nonwear")])
+    d = render_day(plan, rate_hz=5.0, seed=4)
+    r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat)
+    row = daily_summary(r)[0]
+    assert row["wear_h"] == 0.0 and row["nonwear_h"] == pytest.approx(3.0)
+    assert row["steps"] == 0 and row["wb_count"] == 0
+    assert row["lying_h"] == row["sitting_h"] == row["standing_h"] == 0.0
+    assert not row["valid_day"] and np.isnan(row["enmo_mean_mg"])
