@@ -1,0 +1,123 @@
+"""Fall detector against simulator ground truth (impact time, long lie), at full fidelity and
+reduced to the thesis device (clipped at ±1.7 g, irregular ≈30 Hz); streaming = batch; bad
+input; the SisFall importer on a tiny synthetic folder."""
+
+from __future__ import annotations
+
+import gzip
+
+import numpy as np
+import pytest
+
+from kinetrack import _core
+from kinetrack.analyse import falls
+from kinetrack.bench import thesis_device
+from kinetrack.errors import FormatError
+from kinetrack.io import import_sisfall
+from kinetrack.sim import scenario
+
+G = 9.80665
+
+
+def _impact(m) -> float:
+    return next(e["peak_time_s"] for e in m.events if e["type"] == "impact")
+
+
+@pytest.fixture(scope="module")
+def fall_motion():
+    return scenario("fall", seed=0, lie_s=70.0, direction="sideways")
+
+
+def test_simulated_fall_and_long_lie_full_rate(fall_motion):
+    m = fall_motion
+    r = falls.detect_falls(m.time_s[::10], m.acc_m_s2[::10], m.gyr_rad_s[::10])  # 100 Hz
+    assert len(r.falls) == 1
+    assert abs(r.falls[0]["time_s"] - _impact(m)) < 0.1
+    assert r.falls[0]["confidence"] >= falls.load_model().metadata["alarm_probability"]
+    assert len(r.long_lies) == 1
+    assert r.long_lies[0]["time_s"] == pytest.approx(r.falls[0]["time_s"] + 60.0, abs=0.05)
+
+
+def test_saturated_fall_on_the_thesis_device(fall_motion):
+    m = fall_motion
+    t, g, a, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=1)
+    # The impact is beyond what the part measures: it clips.
+    assert np.max(np.abs(a)) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-12)
+    assert np.max(np.linalg.norm(m.acc_m_s2, axis=1)) > 3 * G
+    r = falls.detect_falls(t, a, g)
+    assert len(r.falls) == 1 and abs(r.falls[0]["time_s"] - _impact(m)) < 0.15
+    assert len(r.long_lies) == 1
+
+
+@pytest.mark.parametrize("name", ["walking", "sit-stand-lie"])
+def test_no_alarm_in_daily_activities(name):
+    m = scenario(name, seed=0)
+    tt, gt, at, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2)
+    for t, a, g in ((m.time_s[::10], m.acc_m_s2[::10], m.gyr_rad_s[::10]), (tt, at, gt)):
+        assert falls.detect_falls(t, a, g).falls == []
+
+
+def test_streaming_in_chunks_with_state_equals_batch(fall_motion):
+    m = fall_motion
+    t, a, g = m.time_s[::10], m.acc_m_s2[::10], m.gyr_rad_s[::10]
+    whole = falls.detect_falls(t, a, g)
+    s1 = falls.FallStream()
+    events = []
+    cuts = [0, 777, 1503, 1520, 4000, len(t)]
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        # Every chunk goes through a saved and restored state (a restart of the live monitor).
+        s2 = falls.FallStream()
+        s2.set_state(s1.get_state())
+        events += s2.update(t[lo:hi], a[lo:hi], g[lo:hi])
+        s1 = s2
+    assert events == whole.events
+
+
+def test_bad_input_is_a_clear_error():
+    t = np.arange(10) * 0.01
+    a = np.tile([0.0, 0.0, G], (10, 1))
+    g = np.zeros((10, 3))
+    with pytest.raises(_core.CoreError, match="deg/s"):
+        falls.detect_falls(t, a, g + 100.0)
+    with pytest.raises(_core.CoreError, match="backwards|repeats"):
+        falls.detect_falls(t[::-1], a, g)
+    with pytest.raises(_core.CoreError, match="samples"):
+        falls.detect_falls(t[:5], a, g)
+    with pytest.raises(_core.CoreError, match="unknown"):
+        falls.detect_falls(t, a, g, no_such_parameter=1.0)
+    with pytest.raises(_core.CoreError, match="model"):
+        _core.TreeModel('{"format": "other"}')
+    with pytest.raises(_core.CoreError, match="state"):
+        falls.FallStream().set_state({"t": [0.0], "acc": [], "gyr": [], "pending": []})
+
+
+def test_shipped_model_is_small_and_documented():
+    m = falls.load_model()
+    assert m.feature_names == falls.FEATURE_NAMES and m.classes == [0, 1]
+    assert 0.0 < m.metadata["alarm_probability"] < 1.0
+    path = falls.models.model_path("falls")
+    assert path.stat().st_size < 3e6
+    assert (path.parent / "MODEL_CARD.md").is_file()
+
+
+def _write_trial(path, rows):
+    text = "".join(",".join(f"{v:4d}" for v in r) + ";\n" for r in rows)
+    with gzip.open(path, "wt") as f:
+        f.write(text)
+
+
+def test_sisfall_reader_units_and_concatenation(tmp_path):
+    sub = tmp_path / "SA99"
+    sub.mkdir()
+    # ADXL345: 256 counts = 1 g (32 g / 8192); ITG3200: 16.384 counts = 1 °/s.
+    _write_trial(sub / "D01_SA99_R01.txt.gz", [[0, -256, 0, 164, 0, 0, 0, 0, 0]] * 400)
+    _write_trial(sub / "F01_SA99_R01.txt.gz", [[256, 0, 0, 0, 0, 0, 0, 0, 0]] * 200)
+    st = import_sisfall.read_subject(sub)
+    assert st.acc_m_s2[0] == pytest.approx([0.0, -G, 0.0])
+    assert np.rad2deg(st.gyr_rad_s[0, 0]) == pytest.approx(164 / 16.384)
+    assert st.trials == ["D01_SA99_R01", "F01_SA99_R01"]
+    assert list(st.start_s) == [0.0, 2.0] and list(st.end_s) == [2.0, 3.0]
+    assert list(st.is_fall) == [False, True] and np.all(np.diff(st.time_s) > 0)
+    (sub / "D02_SA99_R01.txt").write_text("1,2,3;\n")
+    with pytest.raises(FormatError, match="9 integers"):
+        import_sisfall.read_subject(sub)
