@@ -70,6 +70,45 @@ fn initial_level(gyr: &[Vec3], acc: &[Vec3], stance: &[bool], still: &[bool]) ->
     (a, if all_still { g } else { [0.0; 3] })
 }
 
+/// Solve `A x = b` for a symmetric positive-definite `A` (Cholesky); `None` if it is not.
+fn cholesky_solve(a: &km::M9, b: &km::V9) -> Option<km::V9> {
+    const N: usize = km::N;
+    let mut l = km::ZERO;
+    for i in 0..N {
+        for j in 0..=i {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if !(s > 0.0) {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut y = [0.0; N];
+    for i in 0..N {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = [0.0; N];
+    for i in (0..N).rev() {
+        let mut s = y[i];
+        for k in i + 1..N {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    Some(x)
+}
+
 /// Backward pass over the step records (`recs[k]` is the step k → k+1).
 pub fn smooth_outputs(outs: &mut [Output], recs: &[StepRecord]) -> Result<()> {
     if recs.len() + 1 != outs.len() {
@@ -82,14 +121,24 @@ pub fn smooth_outputs(outs: &mut [Output], recs: &[StepRecord]) -> Result<()> {
     let mut e = [0.0; km::N];
     for k in (0..recs.len()).rev() {
         let r = &recs[k];
-        let inv = km::spd_inverse(&r.p_prior)
-            .ok_or_else(|| Error::value(format!("prior covariance at step {k} is not positive definite")))?;
-        let c = km::mul(&km::mul_t(&r.p_post, &r.f), &inv);
         let mut rhs = e;
         for j in 0..km::N {
             rhs[j] += r.dx[j];
         }
-        e = km::mat_vec(&c, &rhs);
+        // eₖ = P⁺ Fᵀ (P⁻)⁻¹ rhs, evaluated right to left: one Cholesky solve instead of a gain
+        // matrix (≈ 10× fewer operations per step).
+        let y = cholesky_solve(&r.p_prior, &rhs)
+            .ok_or_else(|| Error::value(format!("prior covariance at step {k} is not positive definite")))?;
+        let mut z = [0.0; km::N];
+        for i in 0..km::N {
+            for j in 0..km::N {
+                let fji = r.f[j][i];
+                if fji != 0.0 {
+                    z[i] += fji * y[j];
+                }
+            }
+        }
+        e = km::mat_vec(&r.p_post, &z);
         outs[k] = corrected(&outs[k], &e);
     }
     Ok(())

@@ -271,7 +271,7 @@ impl ZuptEskf {
                 f[IT + i][IB + j] = -r[i][j] * dt;
             }
         }
-        let mut pf = km::mul_t(&km::mul(&f, &self.p), &f);
+        let mut pf = sandwich(&f, &self.p);
         let qa = self.params.acc_noise_m_s2.powi(2) * dt;
         let qg = self.params.gyr_noise_rad_s.powi(2) * dt;
         let qb = self.params.gyr_bias_walk_rad_s.powi(2) * dt;
@@ -293,6 +293,34 @@ impl ZuptEskf {
         let dth = [dx[IT], dx[IT + 1], dx[IT + 2]];
         self.q = quat::normalize(&quat::mul(&quat::from_rotvec(&dth), &self.q));
     }
+}
+
+/// `F P Fᵀ` for a transition `I + D` with a sparse `D`: `M = P + D P`, then `M + M Dᵀ`
+/// (≈ 4× fewer operations than two dense products).
+fn sandwich(f: &M9, p: &M9) -> M9 {
+    let mut nz: Vec<(usize, usize, f64)> = Vec::with_capacity(32);
+    for i in 0..N {
+        for j in 0..N {
+            let d = f[i][j] - if i == j { 1.0 } else { 0.0 };
+            if d != 0.0 {
+                nz.push((i, j, d));
+            }
+        }
+    }
+    let mut m = *p;
+    for &(i, j, d) in &nz {
+        for c in 0..N {
+            m[i][c] += d * p[j][c];
+        }
+    }
+    let mut out = m;
+    for &(i, j, d) in &nz {
+        // (M Dᵀ)[r][i] = Σ_j M[r][j] D[i][j]
+        for r in 0..N {
+            out[r][i] += m[r][j] * d;
+        }
+    }
+    out
 }
 
 /// Apply an error-state correction to one nominal output (used by the smoother).
