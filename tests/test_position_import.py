@@ -45,3 +45,25 @@ def test_xio_import_equals_the_shared_reference_trial(data_root):
     np.testing.assert_allclose(mine.time_s, ref.time_s, atol=1e-9)
     np.testing.assert_allclose(mine.gyr_rad_s, ref.gyr_rad_s, atol=1e-12)
     np.testing.assert_allclose(mine.acc_m_s2, ref.acc_m_s2, atol=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_gaitmap_import_equals_the_shared_reference_trial(data_root, side):
+    from kinetrack.io.import_gaitmap import read_gaitmap_example
+
+    mine = read_gaitmap_example(data_root / "gaitmap-example", side)
+    ref = read_reference_trial(data_root / "reference-trials" / f"gaitmap-example__{side}.h5")
+    np.testing.assert_allclose(mine.time_s, ref.time_s, atol=1e-12)
+    np.testing.assert_allclose(mine.gyr_rad_s, ref.gyr_rad_s, atol=1e-12)
+    np.testing.assert_allclose(mine.acc_m_s2, ref.acc_m_s2, atol=1e-12)
+    assert set(mine.ref) == set(ref.ref)
+    for k in ref.ref:
+        np.testing.assert_allclose(mine.ref[k], ref.ref[k], atol=1e-9, err_msg=k)
+
+
+def test_gaitmap_import_refuses_an_unknown_side(tmp_path):
+    from kinetrack.io.import_gaitmap import read_gaitmap_example
+
+    with pytest.raises(FormatError, match="side must be"):
+        read_gaitmap_example(tmp_path, "middle")
