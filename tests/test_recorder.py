@@ -280,6 +280,9 @@ def test_unplug_and_replug(tmp_path):
 
 
 def test_records_from_a_pyserial_url(tmp_path):
+    """The recorder is stopped as soon as the device has sent everything and hung up, usually
+    before it has read it all (it connects first, then sets up the recording): what the host
+    had received by the stop is stored, and the hang-up is logged after the last byte."""
     ticks, data, _ = sent_packets("rest", 0, 3.0)
     clean = oracle_encode(ticks, data)
     server = socket.socket()
@@ -289,22 +292,24 @@ def test_records_from_a_pyserial_url(tmp_path):
 
     def serve():
         conn, _ = server.accept()
-        for i in range(0, len(clean), 100):
-            conn.sendall(clean[i:i + 100])
-            time.sleep(0.005)
-        time.sleep(0.5)
-        conn.close()
+        with conn:
+            for i in range(0, len(clean), 100):
+                conn.sendall(clean[i:i + 100])
+                time.sleep(0.005)
 
     th = threading.Thread(target=serve, daemon=True)
     th.start()
     out = tmp_path / "rec"
     rec = kinetrack("record", "--port", f"socket://127.0.0.1:{port}", "-o", str(out))
     th.join(timeout=30)
+    assert not th.is_alive(), "the recorder never connected"
     rc, err = stop(rec)
     server.close()
     assert rc == 0, err
     assert (out / "raw.bin").read_bytes() == clean
     np.testing.assert_array_equal(read_recording(out).column("tick"), ticks.astype(np.int64))
+    hangups = [e for e in read_events(out) if e["event"] == "disconnect"]
+    assert [e["raw_offset"] for e in hangups] == [len(clean)]
 
 
 def test_duration_ends_an_empty_session_cleanly(tmp_path):

@@ -139,6 +139,11 @@ def record(port_url: str, out, profile, *, placement: str | None = None,
                 # table) is the one logged.
                 writer.event("status", **{**writer.stats(), "frames": writer.frames,
                                           "raw_bytes": writer.raw_bytes, "connected": port.connected})
+        # Bytes the OS holds at the stop were received before it: store them too.
+        chunk = port.drain()
+        if chunk:
+            writer.write(chunk)
+            writer.last_chunk = None
     finally:
         port.close()
         still_down = port.down_for_s()

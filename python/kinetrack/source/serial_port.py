@@ -17,6 +17,8 @@ from ..errors import DeviceError
 BAUD = 115200
 READ_TIMEOUT_S = 0.05
 RETRY_S = 0.1
+MAX_READ_BYTES = 1 << 16  # per read(): the recorder stores and decodes in chunks of at most this
+DRAIN_MAX_S = 2.0  # at stop, read what the OS already holds for at most this long
 
 
 class _KeepBufferedSerial(serial.Serial):
@@ -83,6 +85,7 @@ class ReconnectingPort:
         self._port = None
         self._down_since: float | None = None
         self._next_try = 0.0
+        self._failed: BaseException | None = None  # a failure seen after bytes were read
         self.disconnects = 0
 
     @property
@@ -99,19 +102,52 @@ class ReconnectingPort:
         self.on_event("open", port=self.url)
 
     def read(self) -> bytes:
-        """What arrived (waits at most ~READ_TIMEOUT_S); b"" while disconnected."""
+        """What arrived (waits at most ~READ_TIMEOUT_S); b"" while disconnected.
+
+        Bytes already read are never dropped: when the port fails after some bytes of this call
+        (a socket's EOF is "readable" to `in_waiting`), they are returned and the disconnect is
+        reported on the next call, so its raw offset comes after them."""
         if self._port is None:
             self._try_reopen()
             return b""
-        try:
-            data = self._port.read(1)
-            waiting = self._port.in_waiting
-            if waiting:
-                data += self._port.read(waiting)
-            return data
-        except (serial.SerialException, OSError) as exc:
+        if self._failed is not None:
+            exc, self._failed = self._failed, None
             self._lost(exc)
             return b""
+        data = bytearray()
+        try:
+            data += self._port.read(1)
+            # socket:// reports 0/1 (readable or not), a tty the exact count: read until empty.
+            while data and len(data) < MAX_READ_BYTES:
+                waiting = self._port.in_waiting
+                if not waiting:
+                    break
+                data += self._port.read(min(waiting, MAX_READ_BYTES - len(data)))
+        except (serial.SerialException, OSError) as exc:
+            if not data:
+                self._lost(exc)
+                return b""
+            self._failed = exc
+        return bytes(data)
+
+    def drain(self, max_s: float = DRAIN_MAX_S) -> bytes:
+        """At stop: the bytes the OS already holds for us (they arrived before the stop, so
+        they are data), without waiting for more."""
+        out = bytearray()
+        deadline = time.monotonic() + max_s
+        while self._port is not None and self._failed is None and time.monotonic() < deadline:
+            try:
+                waiting = self._port.in_waiting
+            except (serial.SerialException, OSError) as exc:
+                self._lost(exc)
+                break
+            if not waiting:
+                break
+            chunk = self.read()
+            if not chunk:
+                break
+            out += chunk
+        return bytes(out)
 
     def _lost(self, exc: BaseException) -> None:
         try:
@@ -142,6 +178,9 @@ class ReconnectingPort:
         self.on_event("reconnect", port=self.url, gap_s=round(gap, 6))
 
     def close(self) -> None:
+        if self._failed is not None:  # the port had failed after the last bytes were returned
+            exc, self._failed = self._failed, None
+            self._lost(exc)
         if self._port is not None:
             try:
                 self._port.close()
