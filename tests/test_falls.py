@@ -121,3 +121,21 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
     (sub / "D02_SA99_R01.txt").write_text("1,2,3;\n")
     with pytest.raises(FormatError, match="9 integers"):
         import_sisfall.read_subject(sub)
+
+
+@pytest.mark.slow
+def test_held_out_sisfall_subject(data_root):
+    """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream."""
+    folders = import_sisfall.subjects(data_root / "sisfall")
+    streams = {f.name: import_sisfall.read_subject(f) for f in folders if f.name in ("SA01", "SA02", "SA03", "SE01")}
+    cands = {}
+    for name, st in streams.items():
+        if name != "SA02":
+            cands.update(falls.variant_candidates(st))
+    rf = falls.fit_forest(*falls.stack(cands, lambda k: True))
+    model = falls.to_model(rf, {"alarm_probability": falls.load_model().metadata["alarm_probability"]})
+    for thesis in (False, True):
+        r = falls.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
+        assert r["falls"] == 75
+        assert r["falls_detected"] >= 70, r["missed"]
+        assert r["false_alarms"] <= 2, r["alarmed_adl"]
