@@ -10,7 +10,11 @@ use crate::arrays::{rows, to_array1, to_array2, vector};
 use crate::errors::{to_py, CoreError};
 
 /// Defaults of `T` overridden by `kw`; unknown keys name the known ones.
-fn params(what: &str, defaults: serde_json::Value, kw: Option<&Bound<'_, PyDict>>) -> PyResult<serde_json::Value> {
+fn params(
+    what: &str,
+    defaults: serde_json::Value,
+    kw: Option<&Bound<'_, PyDict>>,
+) -> PyResult<serde_json::Value> {
     let mut map = match defaults {
         serde_json::Value::Object(m) => m,
         _ => return Err(CoreError::new_err("parameters are not a mapping")),
@@ -21,11 +25,13 @@ fn params(what: &str, defaults: serde_json::Value, kw: Option<&Bound<'_, PyDict>
             if !map.contains_key(&key) {
                 let mut known: Vec<&String> = map.keys().collect();
                 known.sort();
-                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
+                return Err(CoreError::new_err(format!(
+                    "unknown {what} parameter {key:?}; known: {known:?}"
+                )));
             }
-            let v: f64 = value
-                .extract()
-                .map_err(|_| CoreError::new_err(format!("{what} parameter {key:?} must be a number")))?;
+            let v: f64 = value.extract().map_err(|_| {
+                CoreError::new_err(format!("{what} parameter {key:?} must be a number"))
+            })?;
             map.insert(key, serde_json::json!(v));
         }
     }
@@ -42,13 +48,19 @@ macro_rules! typed_params {
     }};
 }
 
-fn json_loads<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
+fn json_loads<'py>(
+    py: Python<'py>,
+    text: serde_json::Result<String>,
+) -> PyResult<Bound<'py, PyAny>> {
     let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
     py.import("json")?.call_method1("loads", (text,))
 }
 
 fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
-    obj.py().import("json")?.call_method1("dumps", (obj,))?.extract()
+    obj.py()
+        .import("json")?
+        .call_method1("dumps", (obj,))?
+        .extract()
 }
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
@@ -67,7 +79,10 @@ fn nav_double_integrate<'py>(
     time_s: &Bound<'py, PyAny>,
     quat: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray2<f64>>)> {
+) -> PyResult<(
+    Bound<'py, numpy::PyArray2<f64>>,
+    Bound<'py, numpy::PyArray2<f64>>,
+)> {
     let t = vector("time_s", time_s)?;
     let q = rows::<4>("quat", quat)?;
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
@@ -146,11 +161,17 @@ struct PyZuptFilter {
 impl PyZuptFilter {
     #[new]
     #[pyo3(signature = (acc0_m_s2, gyr_bias_rad_s, **kw))]
-    fn new(acc0_m_s2: &Bound<'_, PyAny>, gyr_bias_rad_s: &Bound<'_, PyAny>, kw: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn new(
+        acc0_m_s2: &Bound<'_, PyAny>,
+        gyr_bias_rad_s: &Bound<'_, PyAny>,
+        kw: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
         let p = typed_params!("ZUPT filter", zupt_eskf::EskfParams, kw);
         let a = vec3("acc0_m_s2", acc0_m_s2)?;
         let b = vec3("gyr_bias_rad_s", gyr_bias_rad_s)?;
-        Ok(PyZuptFilter { inner: zupt_eskf::ZuptEskf::new(p, &a, &b).map_err(to_py)? })
+        Ok(PyZuptFilter {
+            inner: zupt_eskf::ZuptEskf::new(p, &a, &b).map_err(to_py)?,
+        })
     }
 
     fn update_batch<'py>(
@@ -176,7 +197,12 @@ impl PyZuptFilter {
         }
         let mut outs = Vec::with_capacity(n);
         for k in 0..n {
-            outs.push(self.inner.update(t[k], &g[k], &a[k], s[k], st[k]).map_err(to_py)?.0);
+            outs.push(
+                self.inner
+                    .update(t[k], &g[k], &a[k], s[k], st[k])
+                    .map_err(to_py)?
+                    .0,
+            );
         }
         outputs_dict(py, &outs)
     }
@@ -199,7 +225,10 @@ impl PyZuptFilter {
 fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
     let v = vector(name, obj)?;
     if v.len() != 3 {
-        return Err(CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())));
+        return Err(CoreError::new_err(format!(
+            "{name} must have 3 values; got {}",
+            v.len()
+        )));
     }
     Ok([v[0], v[1], v[2]])
 }
@@ -249,7 +278,8 @@ fn nav_dominant_direction_rate(
     let t = vector("time_s", time_s)?;
     let p = rows::<3>("pos_m", pos_m)?;
     let a = vector("anchor_s", anchor_s)?;
-    heading_drift::dominant_direction_rate(&t, &p, &a, max_deviation_rad, min_stride_m, min_votes).map_err(to_py)
+    heading_drift::dominant_direction_rate(&t, &p, &a, max_deviation_rad, min_stride_m, min_votes)
+        .map_err(to_py)
 }
 
 /// `nav_rotate_track(time_s, pos_m, t0_s, rate_rad_s) -> pos_m`: remove a constant heading drift.
@@ -264,9 +294,16 @@ fn nav_rotate_track<'py>(
     let t = vector("time_s", time_s)?;
     let p = rows::<3>("pos_m", pos_m)?;
     if t.len() != p.len() {
-        return Err(CoreError::new_err(format!("time_s has {} samples but pos_m has {}", t.len(), p.len())));
+        return Err(CoreError::new_err(format!(
+            "time_s has {} samples but pos_m has {}",
+            t.len(),
+            p.len()
+        )));
     }
-    Ok(to_array2(py, &heading_drift::rotate_track(&t, &p, t0_s, rate_rad_s)))
+    Ok(to_array2(
+        py,
+        &heading_drift::rotate_track(&t, &p, t0_s, rate_rad_s),
+    ))
 }
 
 /// `nav_close_loop(time_s, pos_m, max_rate_rad_s=0.05) -> (rate_rad_s, pos_m)`: the drift rate

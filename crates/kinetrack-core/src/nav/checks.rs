@@ -31,7 +31,9 @@ pub fn imu(time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<()> 
 
 pub fn positive(name: &str, v: f64) -> Result<()> {
     if !(v > 0.0) || !v.is_finite() {
-        return Err(Error::value(format!("{name} must be a positive finite number; got {v}")));
+        return Err(Error::value(format!(
+            "{name} must be a positive finite number; got {v}"
+        )));
     }
     Ok(())
 }

@@ -7,13 +7,23 @@ use crate::GRAVITY_M_S2;
 
 /// Velocity and position (earth frame, start at rest at the origin) by trapezoidal integration of
 /// `q ⊗ f ⊗ q* − g·ẑ` over the per-sample times.
-pub fn integrate(time_s: &[f64], quat_: &[Quat], acc_m_s2: &[Vec3]) -> Result<(Vec<Vec3>, Vec<Vec3>)> {
+pub fn integrate(
+    time_s: &[f64],
+    quat_: &[Quat],
+    acc_m_s2: &[Vec3],
+) -> Result<(Vec<Vec3>, Vec<Vec3>)> {
     check::same_len("time_s", time_s.len(), "quat", quat_.len())?;
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
     check::finite3("acc_m_s2", acc_m_s2)?;
-    if let Some(i) = quat_.iter().position(|q| (quat::norm(q) - 1.0).abs() >= 1e-3) {
-        return Err(Error::value(format!("quat row {i} is not a unit quaternion: {:?}", quat_[i])));
+    if let Some(i) = quat_
+        .iter()
+        .position(|q| (quat::norm(q) - 1.0).abs() >= 1e-3)
+    {
+        return Err(Error::value(format!(
+            "quat row {i} is not a unit quaternion: {:?}",
+            quat_[i]
+        )));
     }
     let n = time_s.len();
     let mut vel = vec![[0.0; 3]; n];

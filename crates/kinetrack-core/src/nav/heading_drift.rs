@@ -33,13 +33,19 @@ pub fn rotate_track(time_s: &[f64], pos_m: &[Vec3], t0_s: f64, rate_rad_s: f64) 
         let dx = pos_m[k][0] - pos_m[k - 1][0];
         let dy = pos_m[k][1] - pos_m[k - 1][1];
         let prev = out[k - 1];
-        out.push([prev[0] + c * dx - s * dy, prev[1] + s * dx + c * dy, pos_m[k][2]]);
+        out.push([
+            prev[0] + c * dx - s * dy,
+            prev[1] + s * dx + c * dy,
+            pos_m[k][2],
+        ]);
     }
     out
 }
 
 fn interp(time_s: &[f64], pos_m: &[Vec3], t: f64) -> Vec3 {
-    let i = time_s.partition_point(|x| *x < t).clamp(1, time_s.len() - 1);
+    let i = time_s
+        .partition_point(|x| *x < t)
+        .clamp(1, time_s.len() - 1);
     let f = ((t - time_s[i - 1]) / (time_s[i] - time_s[i - 1])).clamp(0.0, 1.0);
     let mut p = [0.0; 3];
     for j in 0..3 {
@@ -181,7 +187,9 @@ mod tests {
     fn dominant_directions_recover_the_drift_rate() {
         let rate = 0.004;
         let (t, p, a) = drifting_square(rate);
-        let est = dominant_direction_rate(&t, &p, &a, 0.25, 0.3, 5).unwrap().unwrap();
+        let est = dominant_direction_rate(&t, &p, &a, 0.25, 0.3, 5)
+            .unwrap()
+            .unwrap();
         assert!((est - rate).abs() < 2e-4, "{est}");
     }
 

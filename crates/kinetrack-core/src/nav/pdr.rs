@@ -70,7 +70,9 @@ impl PdrParams {
             )));
         }
         if quat::vnorm(&self.forward()) < 1e-9 {
-            return Err(Error::value("forward axis (forward_x, forward_y, forward_z) is zero"));
+            return Err(Error::value(
+                "forward axis (forward_x, forward_y, forward_z) is zero",
+            ));
         }
         Ok(())
     }
@@ -141,7 +143,8 @@ impl Biquad {
         let (mut x1, mut x2, mut y1, mut y2) = (x[0], x[0], 0.0, 0.0);
         // Start from the steady state of a constant input (a high-pass outputs zero for it).
         for v in x.iter_mut() {
-            let y = self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
+            let y =
+                self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
             x2 = x1;
             x1 = *v;
             y2 = y1;
@@ -159,8 +162,16 @@ pub fn highpass_zero_phase(x: &[f64], fc_hz: f64, fs_hz: f64) -> Vec<f64> {
         return x.to_vec();
     }
     let sections = [
-        Biquad::highpass(fc_hz, fs_hz, 1.0 / (2.0 * (std::f64::consts::PI / 8.0).cos())),
-        Biquad::highpass(fc_hz, fs_hz, 1.0 / (2.0 * (3.0 * std::f64::consts::PI / 8.0).cos())),
+        Biquad::highpass(
+            fc_hz,
+            fs_hz,
+            1.0 / (2.0 * (std::f64::consts::PI / 8.0).cos()),
+        ),
+        Biquad::highpass(
+            fc_hz,
+            fs_hz,
+            1.0 / (2.0 * (3.0 * std::f64::consts::PI / 8.0).cos()),
+        ),
     ];
     let pad = (3.0 * fs_hz / fc_hz).round().min((n - 1) as f64) as usize;
     let mut y = Vec::with_capacity(n + 2 * pad);
@@ -193,7 +204,11 @@ pub fn vertical_height(time_s: &[f64], acc_up_m_s2: &[f64], highpass_hz: f64) ->
     }
     let mut dts: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
     dts.sort_by(|a, b| a.total_cmp(b));
-    let fs = if dts.is_empty() { 1.0 } else { 1.0 / dts[dts.len() / 2] };
+    let fs = if dts.is_empty() {
+        1.0
+    } else {
+        1.0 / dts[dts.len() / 2]
+    };
     let vf = highpass_zero_phase(&v, highpass_hz, fs);
     let mut h = vec![0.0; n];
     for k in 1..n {
@@ -237,7 +252,9 @@ pub fn step_and_heading(
     check::increasing_time(time_s)?;
     check::finite3("acc_m_s2", acc_m_s2)?;
     if ic_time_s.iter().any(|t| !t.is_finite()) || ic_time_s.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(Error::time("initial-contact times must be finite and strictly increasing"));
+        return Err(Error::time(
+            "initial-contact times must be finite and strictly increasing",
+        ));
     }
     let up: Vec<f64> = quat_
         .iter()
@@ -275,7 +292,8 @@ pub fn step_and_heading(
         out.start_s.push(t0);
         out.end_s.push(t1);
         out.excursion_m.push(h);
-        out.length_m.push(pendulum_step_length(h, p.sensor_height_m, p.k_factor));
+        out.length_m
+            .push(pendulum_step_length(h, p.sensor_height_m, p.k_factor));
         out.heading_rad.push(nn.atan2(e));
     }
     // Track: each step moves the position linearly over its own duration.
@@ -323,7 +341,11 @@ mod tests {
         for k in 500..2500 {
             // |H(2 Hz)|² of a 4th-order Butterworth at 1 Hz (forward and backward): 2⁸ / (1 + 2⁸).
             let gain = 256.0 / 257.0;
-            assert!((y[k] - gain * 0.1 * (w * t[k]).sin()).abs() < 0.002, "{k}: {}", y[k]);
+            assert!(
+                (y[k] - gain * 0.1 * (w * t[k]).sin()).abs() < 0.002,
+                "{k}: {}",
+                y[k]
+            );
         }
     }
 

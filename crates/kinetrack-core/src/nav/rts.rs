@@ -36,7 +36,11 @@ pub fn run(
     let mut filt = ZuptEskf::new(*params, &acc0, &bias0)?;
     let n = time_s.len();
     let mut outs = Vec::with_capacity(n);
-    let mut recs: Vec<StepRecord> = if smooth { Vec::with_capacity(n) } else { Vec::new() };
+    let mut recs: Vec<StepRecord> = if smooth {
+        Vec::with_capacity(n)
+    } else {
+        Vec::new()
+    };
     for k in 0..n {
         let (o, rec) = filt.update(time_s[k], &gyr[k], &acc[k], stance[k], still[k])?;
         outs.push(o);
@@ -56,7 +60,10 @@ pub fn run(
 /// run's mean rate only if the sensor was truly still then, else zero (a calibrated gyro).
 fn initial_level(gyr: &[Vec3], acc: &[Vec3], stance: &[bool], still: &[bool]) -> (Vec3, Vec3) {
     let start = stance.iter().position(|s| *s).unwrap_or(0);
-    let end = stance[start..].iter().position(|s| !*s).map_or(stance.len(), |e| start + e);
+    let end = stance[start..]
+        .iter()
+        .position(|s| !*s)
+        .map_or(stance.len(), |e| start + e);
     let m = (end - start).max(1) as f64;
     let mut a = [0.0; 3];
     let mut g = [0.0; 3];
@@ -127,8 +134,11 @@ pub fn smooth_outputs(outs: &mut [Output], recs: &[StepRecord]) -> Result<()> {
         }
         // eₖ = P⁺ Fᵀ (P⁻)⁻¹ rhs, evaluated right to left: one Cholesky solve instead of a gain
         // matrix (≈ 10× fewer operations per step).
-        let y = cholesky_solve(&r.p_prior, &rhs)
-            .ok_or_else(|| Error::value(format!("prior covariance at step {k} is not positive definite")))?;
+        let y = cholesky_solve(&r.p_prior, &rhs).ok_or_else(|| {
+            Error::value(format!(
+                "prior covariance at step {k} is not positive definite"
+            ))
+        })?;
         let mut z = [0.0; km::N];
         for i in 0..km::N {
             for j in 0..km::N {

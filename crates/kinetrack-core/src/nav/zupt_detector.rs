@@ -109,7 +109,11 @@ pub fn statistic(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams)
                 hi += 1;
             }
             let w = (hi - lo) as f64;
-            let sa = [s_a[hi][0] - s_a[lo][0], s_a[hi][1] - s_a[lo][1], s_a[hi][2] - s_a[lo][2]];
+            let sa = [
+                s_a[hi][0] - s_a[lo][0],
+                s_a[hi][1] - s_a[lo][1],
+                s_a[hi][2] - s_a[lo][2],
+            ];
             // Σ|a − g u|² with u = Σa/|Σa| is Σ|a|² − 2g|Σa| + W g².
             let acc_term = (s_a2[hi] - s_a2[lo]) - 2.0 * g * vnorm(&sa) + w * g * g;
             let gyr_term = s_w2[hi] - s_w2[lo];
@@ -163,7 +167,12 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
     drop_short_runs(time_s, &mut stance, p.min_stance_s);
     let mut still: Vec<bool> = stat.iter().map(|v| *v <= p.floor).collect();
     drop_short_runs(time_s, &mut still, p.min_stance_s);
-    Ok(Detection { stance, still, statistic: stat, threshold })
+    Ok(Detection {
+        stance,
+        still,
+        statistic: stat,
+        threshold,
+    })
 }
 
 fn drop_short_runs(time_s: &[f64], stance: &mut [bool], min_s: f64) {
@@ -196,7 +205,11 @@ mod tests {
             let tk = k as f64 / 200.0;
             let ph = tk % 1.0;
             let moving = ph >= 0.4;
-            let w = if moving { swing_rate_rad_s * (std::f64::consts::PI * (ph - 0.4) / 0.6).sin() } else { 0.0 };
+            let w = if moving {
+                swing_rate_rad_s * (std::f64::consts::PI * (ph - 0.4) / 0.6).sin()
+            } else {
+                0.0
+            };
             t.push(tk);
             g.push([0.0, w, 0.0]);
             a.push([if moving { 3.0 * w } else { 0.0 }, 0.0, GRAVITY_M_S2]);
@@ -222,8 +235,14 @@ mod tests {
     #[test]
     fn continuous_fast_rotation_has_no_stance() {
         let t: Vec<f64> = (0..600).map(|k| k as f64 / 200.0).collect();
-        let g: Vec<Vec3> = t.iter().map(|x| [0.0, 0.0, 6.0 + (5.0 * x).sin()]).collect();
-        let a: Vec<Vec3> = t.iter().map(|x| [4.0 * (7.0 * x).cos(), 0.0, GRAVITY_M_S2]).collect();
+        let g: Vec<Vec3> = t
+            .iter()
+            .map(|x| [0.0, 0.0, 6.0 + (5.0 * x).sin()])
+            .collect();
+        let a: Vec<Vec3> = t
+            .iter()
+            .map(|x| [4.0 * (7.0 * x).cos(), 0.0, GRAVITY_M_S2])
+            .collect();
         let d = detect(&t, &g, &a, &DetectorParams::default()).unwrap();
         assert!(d.stance.iter().all(|s| !s));
     }

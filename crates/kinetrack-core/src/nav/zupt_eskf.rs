@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::nav::checks;
-use crate::orient::kf_math::{self as km, M9, V9, N};
+use crate::orient::kf_math::{self as km, M9, N, V9};
 use crate::quat::{self, Quat, Vec3};
 use crate::GRAVITY_M_S2;
 
@@ -61,7 +61,10 @@ impl EskfParams {
         checks::positive("init_tilt_sigma_rad", self.init_tilt_sigma_rad)?;
         checks::positive("init_bias_sigma_rad_s", self.init_bias_sigma_rad_s)?;
         if !(self.level_sigma_m >= 0.0) || !self.level_sigma_m.is_finite() {
-            return Err(Error::value(format!("level_sigma_m must be ≥ 0 (0 = off); got {}", self.level_sigma_m)));
+            return Err(Error::value(format!(
+                "level_sigma_m must be ≥ 0 (0 = off); got {}",
+                self.level_sigma_m
+            )));
         }
         Ok(())
     }
@@ -189,7 +192,12 @@ impl ZuptEskf {
     }
 
     fn output(&self) -> Output {
-        Output { pos_m: self.pos, vel_m_s: self.vel, quat: self.q, gyr_bias_rad_s: self.bias }
+        Output {
+            pos_m: self.pos,
+            vel_m_s: self.vel,
+            quat: self.q,
+            gyr_bias_rad_s: self.bias,
+        }
     }
 
     /// One sample. The first sample only sets the clock. Returns the state after the sample and,
@@ -248,7 +256,15 @@ impl ZuptEskf {
             }
         }
         self.in_stance = stance;
-        Ok((self.output(), Some(StepRecord { p_post, f, p_prior, dx })))
+        Ok((
+            self.output(),
+            Some(StepRecord {
+                p_post,
+                f,
+                p_prior,
+                dx,
+            }),
+        ))
     }
 
     /// Strapdown propagation of the nominal state and of the error covariance; returns F.
@@ -262,7 +278,10 @@ impl ZuptEskf {
             self.pos[j] += self.vel[j] * dt + 0.5 * a[j] * dt * dt;
             self.vel[j] += a[j] * dt;
         }
-        self.q = quat::normalize(&quat::mul(&self.q, &quat::from_rotvec(&quat::vscale(&w, dt))));
+        self.q = quat::normalize(&quat::mul(
+            &self.q,
+            &quat::from_rotvec(&quat::vscale(&w, dt)),
+        ));
         let mut f = km::identity();
         for i in 0..3 {
             f[IP + i][IV + i] = dt;
@@ -331,6 +350,9 @@ pub fn corrected(o: &Output, e: &V9) -> Output {
         out.vel_m_s[j] += e[IV + j];
         out.gyr_bias_rad_s[j] += e[IB + j];
     }
-    out.quat = quat::normalize(&quat::mul(&quat::from_rotvec(&[e[IT], e[IT + 1], e[IT + 2]]), &o.quat));
+    out.quat = quat::normalize(&quat::mul(
+        &quat::from_rotvec(&[e[IT], e[IT + 1], e[IT + 2]]),
+        &o.quat,
+    ));
     out
 }
