@@ -149,3 +149,15 @@ def test_bad_input_is_named(bad, match):
 def test_unknown_parameters_are_refused():
     with pytest.raises(_core.CoreError, match="unknown ZUPT filter parameter"):
         _core.ZuptFilter(np.array([0, 0, G]), np.zeros(3), zupt_sigma=0.1)
+
+
+def test_long_walks_are_smoothed_in_bounded_segments_without_losing_accuracy():
+    # 60 strides × 1.1 s > 60 s: the smoother closes one segment at a stance and starts another.
+    m = foot(gait="walk", seed=7, strides=60, turn_every=15)
+    gyr, acc = noisy(m, seed=7)
+    res = estimate_position(m.time_s, gyr, acc, "foot")
+    assert m.time_s[-1] > 60.0
+    assert ate(res.pos_m, m.pos_m) < 0.08
+    # Continuous across the segment boundary: no jump larger than a sample's motion.
+    step = np.linalg.norm(np.diff(res.pos_m, axis=0), axis=1)
+    assert step.max() < 0.1

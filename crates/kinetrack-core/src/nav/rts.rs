@@ -4,13 +4,21 @@
 //! a zero-mean error with covariance `P⁺ₖ`. Relative to the *prior* nominal at k+1 the smoothed
 //! error is `eₖ₊₁ + δₖ₊₁` (δ: the correction the filter injected), giving the backward pass
 //! `eₖ = Cₖ (eₖ₊₁ + δₖ₊₁)`, `Cₖ = P⁺ₖ Fₖᵀ (P⁻ₖ₊₁)⁻¹`, from `e_N = 0`; the smoothed state is the
-//! filtered one corrected by `eₖ`. Latency: the whole batch (run it per recording or bout).
+//! filtered one corrected by `eₖ`.
+//!
+//! Memory and latency are bounded by smoothing in segments: once a segment is longer than
+//! `SEGMENT_S`, it is closed at the next sample inside a stance (where the zero-velocity updates
+//! pin the state, so what follows barely informs what went before) and smoothed. Latency: up to
+//! `SEGMENT_S` plus one stride.
 
 use crate::error::{Error, Result};
 use crate::nav::checks;
 use crate::nav::zupt_eskf::{corrected, EskfParams, Output, StepRecord, ZuptEskf};
 use crate::orient::kf_math as km;
 use crate::quat::Vec3;
+
+/// Length after which a smoothing segment is closed at the next stance, s.
+pub const SEGMENT_S: f64 = 60.0;
 
 /// Filter (and optionally smooth) a whole trial given stance flags. The initial level and gyro
 /// bias come from the first stance run (the trial must start still).
@@ -36,22 +44,25 @@ pub fn run(
     let mut filt = ZuptEskf::new(*params, &acc0, &bias0)?;
     let n = time_s.len();
     let mut outs = Vec::with_capacity(n);
-    let mut recs: Vec<StepRecord> = if smooth {
-        Vec::with_capacity(n)
-    } else {
-        Vec::new()
-    };
+    let mut recs: Vec<StepRecord> = Vec::new();
+    let mut seg_start = 0usize;
     for k in 0..n {
         let (o, rec) = filt.update(time_s[k], &gyr[k], &acc[k], stance[k], still[k])?;
         outs.push(o);
-        if smooth {
-            if let Some(r) = rec {
-                recs.push(r);
-            }
+        if !smooth {
+            continue;
+        }
+        if let Some(r) = rec {
+            recs.push(r);
+        }
+        if k > 0 && stance[k] && stance[k - 1] && time_s[k] - time_s[seg_start] >= SEGMENT_S {
+            smooth_outputs(&mut outs[seg_start..=k], &recs)?;
+            recs.clear();
+            seg_start = k;
         }
     }
     if smooth {
-        smooth_outputs(&mut outs, &recs)?;
+        smooth_outputs(&mut outs[seg_start..], &recs)?;
     }
     Ok(outs)
 }
