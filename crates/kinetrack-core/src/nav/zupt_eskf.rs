@@ -81,6 +81,8 @@ pub struct EskfState {
     /// Height of the last stance (level walking), and whether the previous sample was stance.
     pub level_z_m: Option<f64>,
     pub in_stance: bool,
+    /// The previous sample's (gyro, specific force): each interval uses their mean with this one.
+    pub prev_imu: Option<(Vec3, Vec3)>,
 }
 
 /// What the RTS smoother needs from one filter step k → k+1.
@@ -114,6 +116,7 @@ pub struct ZuptEskf {
     p: M9,
     level_z: Option<f64>,
     in_stance: bool,
+    prev_imu: Option<(Vec3, Vec3)>,
 }
 
 const IP: usize = 0;
@@ -154,6 +157,7 @@ impl ZuptEskf {
             p,
             level_z: None,
             in_stance: false,
+            prev_imu: None,
         })
     }
 
@@ -171,6 +175,7 @@ impl ZuptEskf {
             cov: self.p.iter().map(|r| r.to_vec()).collect(),
             level_z_m: self.level_z,
             in_stance: self.in_stance,
+            prev_imu: self.prev_imu,
         }
     }
 
@@ -188,6 +193,7 @@ impl ZuptEskf {
         self.bias = s.gyr_bias_rad_s;
         self.level_z = s.level_z_m;
         self.in_stance = s.in_stance;
+        self.prev_imu = s.prev_imu;
         Ok(())
     }
 
@@ -213,6 +219,7 @@ impl ZuptEskf {
         let dt = match self.time_s {
             None => {
                 self.time_s = Some(time_s);
+                self.prev_imu = Some((*gyr, *acc));
                 return Ok((self.output(), None));
             }
             Some(t0) => time_s - t0,
@@ -225,7 +232,24 @@ impl ZuptEskf {
         }
         self.time_s = Some(time_s);
         let p_post = self.p;
-        let f = self.predict(dt, gyr, acc);
+        // Samples are instants: over the interval the rate and force are their trapezoid means.
+        let (g_mean, a_mean) = match self.prev_imu {
+            Some((g0, a0)) => (
+                [
+                    0.5 * (g0[0] + gyr[0]),
+                    0.5 * (g0[1] + gyr[1]),
+                    0.5 * (g0[2] + gyr[2]),
+                ],
+                [
+                    0.5 * (a0[0] + acc[0]),
+                    0.5 * (a0[1] + acc[1]),
+                    0.5 * (a0[2] + acc[2]),
+                ],
+            ),
+            None => (*gyr, *acc),
+        };
+        self.prev_imu = Some((*gyr, *acc));
+        let f = self.predict(dt, &g_mean, &a_mean);
         let p_prior = self.p;
         let mut dx = [0.0; N];
         if stance {
@@ -270,8 +294,10 @@ impl ZuptEskf {
     /// Strapdown propagation of the nominal state and of the error covariance; returns F.
     fn predict(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3) -> M9 {
         let w = quat::vsub(gyr, &self.bias);
-        let r = km::rot_matrix(&self.q);
-        let mut a = quat::rotate(&self.q, acc);
+        // The specific force is rotated with the orientation at mid-interval (second order in dt).
+        let q_mid = quat::mul(&self.q, &quat::from_rotvec(&quat::vscale(&w, 0.5 * dt)));
+        let r = km::rot_matrix(&q_mid);
+        let mut a = quat::rotate(&q_mid, acc);
         let sk = km::skew(&a);
         a[2] -= GRAVITY_M_S2;
         for j in 0..3 {
