@@ -127,7 +127,9 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
 def test_held_out_sisfall_subject(data_root):
     """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream."""
     folders = import_sisfall.subjects(data_root / "sisfall")
-    streams = {f.name: import_sisfall.read_subject(f) for f in folders if f.name in ("SA01", "SA02", "SA03", "SE01")}
+    streams = {f.name: import_sisfall.read_subject(f) for f in folders}
+    if "SA02" not in streams:
+        pytest.skip("SA02 not in the data")
     cands = {}
     for name, st in streams.items():
         if name != "SA02":
@@ -137,5 +139,6 @@ def test_held_out_sisfall_subject(data_root):
     for thesis in (False, True):
         r = falls.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
         assert r["falls"] == 75
+        # Measured with this recipe (bench falls --cv): 75/75 at 200 Hz, 72/75 thesis device.
         assert r["falls_detected"] >= 70, r["missed"]
         assert r["false_alarms"] <= 2, r["alarmed_adl"]

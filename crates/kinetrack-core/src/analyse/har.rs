@@ -11,7 +11,7 @@ use super::features::{max_min, mean3, mean_std, mean_std3, norm, span};
 use super::model::TreeEnsemble;
 use crate::error::{check, Error, Result};
 
-pub const FEATURE_NAMES: [&str; 35] = [
+pub const FEATURE_NAMES: [&str; 41] = [
     "acc_mean_x_m_s2",
     "acc_mean_y_m_s2",
     "acc_mean_z_m_s2",
@@ -47,6 +47,12 @@ pub const FEATURE_NAMES: [&str; 35] = [
     "gyr_norm_std_rad_s",
     "long_vertical_acc_std_m_s2",
     "long_horizontal_acc_std_m_s2",
+    "tilt_from_upright_rad",
+    "dir_minus_upright_x",
+    "dir_minus_upright_y",
+    "dir_minus_upright_z",
+    "before_tilt_from_upright_rad",
+    "after_tilt_from_upright_rad",
 ];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
@@ -70,6 +76,11 @@ pub const ACTIVITY_NAMES: [&str; 12] = [
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
+    /// Windows whose |a| std lies in this band (walking-like) define the recording's upright
+    /// sensor direction; posture is then also judged relative to it, which removes how each
+    /// person happens to wear the sensor.
+    pub walking_std_min_m_s2: f64,
+    pub walking_std_max_m_s2: f64,
     pub window_s: f64,
     pub step_s: f64,
     /// Length of the before/after posture context.
@@ -83,7 +94,16 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { window_s: 4.0, step_s: 0.32, context_s: 2.0, long_window_s: 6.0, smooth_windows: 1, max_dt_s: 0.1 }
+        Params {
+            walking_std_min_m_s2: 0.06 * crate::GRAVITY_M_S2,
+            walking_std_max_m_s2: 0.6 * crate::GRAVITY_M_S2,
+            window_s: 4.0,
+            step_s: 0.32,
+            context_s: 2.0,
+            long_window_s: 6.0,
+            smooth_windows: 3,
+            max_dt_s: 0.1,
+        }
     }
 }
 
@@ -198,10 +218,45 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
             am_mean[0], am_mean[1], am_mean[2], as_std[0], as_std[1], as_std[2], an_mean, an_std, gm_mean[0],
             gm_mean[1], gm_mean[2], gs_std[0], gs_std[1], gs_std[2], gn_mean, bm[0], bm[1], bm[2], afm[0], afm[1],
             afm[2], b_std, a_std, l_std, v_std, h_std, skew, q(0.1), q(0.9), crossings / dur, a_max, a_min, g_std,
-            lv_std, lh_std,
+            lv_std, lh_std, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
         ]);
     }
+    add_upright_features(&mut out, p);
     Ok(out)
+}
+
+/// Second pass: the upright direction is the mean gravity direction of the walking-like windows
+/// (sustained walking: the window and the 6 s around it); without any, each window counts as
+/// upright (tilt 0), which keeps the features defined.
+fn add_upright_features(w: &mut Windows, p: &Params) {
+    let unit = |v: [f64; 3]| {
+        let n = norm(&v).max(1e-9);
+        v.map(|x| x / n)
+    };
+    let mut sum = [0.0; 3];
+    let mut n = 0usize;
+    for f in &w.features {
+        let walking = |s: f64| s >= p.walking_std_min_m_s2 && s <= p.walking_std_max_m_s2;
+        if walking(f[7]) && walking(f[23]) && f[29] > 0.5 {
+            let d = unit([f[0], f[1], f[2]]);
+            for k in 0..3 {
+                sum[k] += d[k];
+            }
+            n += 1;
+        }
+    }
+    let upright = if n > 0 { Some(unit(sum)) } else { None };
+    for f in w.features.iter_mut() {
+        let d = unit([f[0], f[1], f[2]]);
+        let u = upright.unwrap_or(d);
+        let (b, a) = (unit([f[15], f[16], f[17]]), unit([f[18], f[19], f[20]]));
+        f[35] = super::features::angle(&d, &u);
+        f[36] = d[0] - u[0];
+        f[37] = d[1] - u[1];
+        f[38] = d[2] - u[2];
+        f[39] = super::features::angle(&b, &u);
+        f[40] = super::features::angle(&a, &u);
+    }
 }
 
 pub struct Classified {
