@@ -22,7 +22,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
