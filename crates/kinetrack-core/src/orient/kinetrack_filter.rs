@@ -70,6 +70,10 @@ pub struct Params {
     /// s. The output quaternion is advanced by the current rate over this delay; the internal
     /// state is not. 0 for a device whose latency is unknown.
     pub latency_s: f64,
+    /// A step longer than this (lost frames, a disconnect) is a gap, s: the rotation during it
+    /// is unknown, so instead of integrating one gyro sample across it the filter restarts its
+    /// tilt from the accelerometer (heading and gyro bias kept). 0 disables.
+    pub max_gap_s: f64,
     pub rest: RestParams,
 }
 
@@ -93,6 +97,7 @@ impl Default for Params {
             acc_range_m_s2: f64::MAX,
             gyr_range_rad_s: f64::MAX,
             latency_s: 0.0,
+            max_gap_s: 1.0,
             rest: RestParams::default(),
         }
     }
@@ -135,6 +140,9 @@ impl Coefficients {
         }
         if !(p.latency_s >= 0.0) || !p.latency_s.is_finite() {
             return Err(Error::value(format!("parameter latency_s must be finite and >= 0; got {}", p.latency_s)));
+        }
+        if !(p.max_gap_s >= 0.0) || !p.max_gap_s.is_finite() {
+            return Err(Error::value(format!("parameter max_gap_s must be finite and >= 0; got {}", p.max_gap_s)));
         }
         if !(p.lever_arm_init_m >= 0.0) || !(p.lever_arm_walk_m_sqrt_s >= 0.0) {
             return Err(Error::value("lever_arm_init_m and lever_arm_walk_m_sqrt_s must be >= 0"));
@@ -383,6 +391,10 @@ impl KinetrackFilter {
         if dt <= 0.0 {
             return;
         }
+        if p.max_gap_s > 0.0 && dt > p.max_gap_s {
+            self.restart_after_gap(gyr, acc);
+            return;
+        }
         let w = quat::vsub(gyr, &s.gyr_bias_rad_s);
         s.rate_rad_s = w;
         // Strapdown: second-order small-angle quaternion of the increment.
@@ -427,6 +439,39 @@ impl KinetrackFilter {
         if b.duration_s >= p.kf_period_s * (1.0 - 1e-9) {
             self.kalman_step(k, record);
         }
+    }
+
+    /// After a gap: tilt from this sample's accelerometer with the heading kept, velocity and
+    /// lever arm as at the start, their covariance re-opened; the gyro bias (slow) and its
+    /// covariance are kept. The partial block before the gap is dropped.
+    fn restart_after_gap(&mut self, gyr: &Vec3, acc: &Vec3) {
+        let p = &self.params;
+        let fresh = Self::initial_state(p);
+        let s = &mut self.state;
+        if quat::vnorm(acc) > 0.0 {
+            let tilt = quat::from_gravity(acc);
+            let heading = |q: &Quat| {
+                let x = quat::rotate(q, &[1.0, 0.0, 0.0]);
+                x[1].atan2(x[0])
+            };
+            let turn = quat::from_axis_angle(&[0.0, 0.0, 1.0], heading(&s.quat) - heading(&tilt));
+            s.quat = quat::normalize(&quat::mul(&turn, &tilt));
+        }
+        let mut cov = fresh.cov;
+        for i in 3..6 {
+            for j in 3..6 {
+                cov[i][j] = s.cov[i][j];
+            }
+        }
+        s.cov = cov;
+        s.velocity_m_s = fresh.velocity_m_s;
+        s.lever_arm_m = fresh.lever_arm_m;
+        s.block = Block { quat_start: s.quat, ..Block::default() };
+        s.rest = fresh.rest;
+        s.rate_rad_s = [0.0; 3];
+        s.inclination_std_rad = fresh.inclination_std_rad;
+        let w = quat::vsub(gyr, &s.gyr_bias_rad_s);
+        s.at_rest = s.rest.update(&p.rest, 0.0, &w, acc);
     }
 
     fn kalman_step(&mut self, k: usize, record: Option<&mut Vec<StepRecord>>) {
