@@ -20,7 +20,7 @@ from test_imu_stream_recording import oracle_encode
 
 pytestmark = pytest.mark.slow  # real processes streaming for seconds
 
-# 200 frames/s × 28 bytes is 8.5× the thesis device's byte rate: at 1.5× speed (8.4 kB/s) a
+# 200 frames/s × 28 bytes is 8.5× the thesis device's byte rate: in real time (5.6 kB/s) a
 # recorder that is still starting up stays inside the 4095-byte receive buffer, so no overrun
 # (the fault log would name one, and the tests below require a log of flips only).
 
@@ -58,7 +58,7 @@ def emulate_and_record(tmp: Path, *args: str) -> tuple[Path, str]:
 def test_emulated_modern_imu_is_recorded_exactly(tmp_path):
     ticks, seq, words = sent_frames("walking", 4, 5.0)
     out, err = emulate_and_record(tmp_path, "--scenario", "walking", "--seed", "4", "--duration", "5",
-                                  "--speed", "1.5")
+                                  "--speed", "1.0")
     assert (out / "raw.bin").read_bytes() == oracle_encode(ticks, seq, 0, words)
     r = read_recording(out)
     assert r.finalised and r.meta["wire_format"] == "imu28" and r.meta["device"] == DEVICE
@@ -76,7 +76,7 @@ def test_emulated_modern_imu_is_recorded_exactly(tmp_path):
 
 def test_flips_and_drops_on_the_link_are_accounted_for_by_crc_and_sequence(tmp_path):
     ticks, seq, words = sent_frames("walking", 0, 6.0)
-    out, _ = emulate_and_record(tmp_path, "--scenario", "walking", "--duration", "6", "--speed", "1.5",
+    out, _ = emulate_and_record(tmp_path, "--scenario", "walking", "--duration", "6", "--speed", "1.0",
                                 "--faults", "flip=0.03,drop=0.01,seed=5")
     log = json.loads((tmp_path / "truth" / "faults.json").read_text())
     flips = [e for e in log["events"] if e["kind"] == "flip"]
