@@ -107,6 +107,6 @@ def test_held_out_subjects_on_hapt(data_root):
         true.append(s.label)
         pred.append(ar.recognise_activities(s.time_s, s.acc_m_s2, s.gyr_rad_s, model=model).label)
     sc = ar.score(np.concatenate(true), np.concatenate(pred))
-    # Measured with 7-fold subject CV: 0.887 accuracy, 0.81 transition macro-F1 (see docs).
-    assert sc["accuracy"] > 0.83
+    # Measured with 7-fold subject CV: 0.921 accuracy, 0.823 transition macro-F1 (see docs).
+    assert sc["accuracy"] > 0.85
     assert sc["transition_macro_f1"] > 0.7

@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="SisFall-layout folder (default: <data dir>/sisfall)")
     p.add_argument("--out", required=True, help="JSON file for the records")
