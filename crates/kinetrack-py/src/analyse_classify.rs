@@ -10,42 +10,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
+use crate::json::{bad_param, params_from_kwargs, to_py_obj};
 use crate::errors::{to_py, CoreError};
 
-fn params_from_kwargs(
-    what: &str,
-    defaults: serde_json::Result<serde_json::Value>,
-    kw: Option<&Bound<'_, PyDict>>,
-) -> PyResult<serde_json::Value> {
-    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
-    let serde_json::Value::Object(mut map) = defaults else {
-        return Err(CoreError::new_err("parameters are not a mapping"));
-    };
-    if let Some(kw) = kw {
-        for (key, value) in kw.iter() {
-            let key: String = key.extract()?;
-            let Some(slot) = map.get_mut(&key) else {
-                let mut known: Vec<&String> = map.keys().collect();
-                known.sort();
-                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
-            };
-            let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
-            let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
-            *slot = serde_json::from_str(&text)
-                .map_err(|e| CoreError::new_err(format!("parameter {key:?}: not a JSON value: {e}")))?;
-        }
-    }
-    Ok(serde_json::Value::Object(map))
-}
 
-fn bad_param(what: &str, e: serde_json::Error) -> PyErr {
-    CoreError::new_err(format!("bad {what} parameter: {e}"))
-}
 
-fn to_py_obj<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
-    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
-    py.import("json")?.call_method1("loads", (text,))
-}
 
 /// A tree-ensemble classifier loaded from its JSON weight file's text.
 #[pyclass(module = "kinetrack._core", name = "TreeModel", frozen)]

@@ -12,38 +12,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, vector};
+use crate::json::{bad_param, params_from_kwargs};
 use crate::errors::{to_py, CoreError};
 
-/// Core defaults overridden by keyword arguments (through JSON, f64 exact).
-fn params_from_kwargs(
-    what: &str,
-    defaults: serde_json::Result<serde_json::Value>,
-    kw: Option<&Bound<'_, PyDict>>,
-) -> PyResult<serde_json::Value> {
-    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
-    let serde_json::Value::Object(mut map) = defaults else {
-        return Err(CoreError::new_err("parameters are not a mapping"));
-    };
-    if let Some(kw) = kw {
-        for (key, value) in kw.iter() {
-            let key: String = key.extract()?;
-            let Some(slot) = map.get_mut(&key) else {
-                let mut known: Vec<&String> = map.keys().collect();
-                known.sort();
-                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
-            };
-            let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
-            let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
-            *slot = serde_json::from_str(&text)
-                .map_err(|e| CoreError::new_err(format!("parameter {key:?}: not a JSON value: {e}")))?;
-        }
-    }
-    Ok(serde_json::Value::Object(map))
-}
-
-fn bad_param(what: &str, e: serde_json::Error) -> PyErr {
-    CoreError::new_err(format!("bad {what} parameter: {e}"))
-}
 
 /// Initial contacts (sample indices, int64, increasing) of a trunk / lower-back sensor.
 #[pyfunction]

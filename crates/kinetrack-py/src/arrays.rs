@@ -155,3 +155,10 @@ pub fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(V
     let values = flat.readonly().as_slice()?.to_vec();
     Ok((values, shape))
 }
+
+/// A 3-vector from any numeric sequence.
+pub fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
+    let v = vector(name, obj)?;
+    <[f64; 3]>::try_from(v.as_slice())
+        .map_err(|_| CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())))
+}

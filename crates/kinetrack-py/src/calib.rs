@@ -7,16 +7,11 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, to_array2, vector};
+use crate::arrays::{rows, to_array1, to_array2, vec3, vector};
 use crate::errors::{to_py, CoreError};
 
 fn parse(profile_json: &str) -> PyResult<Profile> {
     Profile::from_json(profile_json).map_err(to_py)
-}
-
-fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
-    let v = vector(name, obj)?;
-    <[f64; 3]>::try_from(v.as_slice()).map_err(|_| CoreError::new_err(format!("{name} must have 3 entries; got {}", v.len())))
 }
 
 fn vec3_or_zero(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 3]> {

@@ -9,6 +9,7 @@ mod analyse_gait;
 mod arrays;
 mod calib;
 mod errors;
+mod json;
 mod nav;
 mod orient;
 mod orient_filters;

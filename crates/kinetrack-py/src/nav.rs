@@ -6,61 +6,17 @@ use kinetrack_core::nav::{double_integration, heading_drift, pdr, rts, zupt_dete
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, to_array2, vector};
+use crate::arrays::{rows, to_array1, to_array2, vec3, vector};
+use crate::json::{json_text, params_from_kwargs, to_py_obj};
 use crate::errors::{to_py, CoreError};
 
-/// Defaults of `T` overridden by `kw`; unknown keys name the known ones.
-fn params(
-    what: &str,
-    defaults: serde_json::Value,
-    kw: Option<&Bound<'_, PyDict>>,
-) -> PyResult<serde_json::Value> {
-    let mut map = match defaults {
-        serde_json::Value::Object(m) => m,
-        _ => return Err(CoreError::new_err("parameters are not a mapping")),
-    };
-    if let Some(kw) = kw {
-        for (key, value) in kw.iter() {
-            let key: String = key.extract()?;
-            if !map.contains_key(&key) {
-                let mut known: Vec<&String> = map.keys().collect();
-                known.sort();
-                return Err(CoreError::new_err(format!(
-                    "unknown {what} parameter {key:?}; known: {known:?}"
-                )));
-            }
-            let v: f64 = value.extract().map_err(|_| {
-                CoreError::new_err(format!("{what} parameter {key:?} must be a number"))
-            })?;
-            map.insert(key, serde_json::json!(v));
-        }
-    }
-    Ok(serde_json::Value::Object(map))
-}
 
 macro_rules! typed_params {
     ($what:expr, $ty:ty, $kw:expr) => {{
-        let defaults = serde_json::to_value(<$ty>::default())
-            .map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
-        let v = params($what, defaults, $kw)?;
+        let v = params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
         serde_json::from_value::<$ty>(v)
             .map_err(|e| CoreError::new_err(format!("bad {} parameter: {e}", $what)))?
     }};
-}
-
-fn json_loads<'py>(
-    py: Python<'py>,
-    text: serde_json::Result<String>,
-) -> PyResult<Bound<'py, PyAny>> {
-    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
-    py.import("json")?.call_method1("loads", (text,))
-}
-
-fn json_dumps(obj: &Bound<'_, PyAny>) -> PyResult<String> {
-    obj.py()
-        .import("json")?
-        .call_method1("dumps", (obj,))?
-        .extract()
 }
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
@@ -208,29 +164,18 @@ impl PyZuptFilter {
     }
 
     fn get_params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_loads(py, serde_json::to_string(self.inner.params()))
+        to_py_obj(py, serde_json::to_string(self.inner.params()))
     }
 
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_loads(py, serde_json::to_string(&self.inner.state()))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let s: zupt_eskf::EskfState = serde_json::from_str(&json_dumps(state)?)
+        let s: zupt_eskf::EskfState = serde_json::from_str(&json_text("state", state)?)
             .map_err(|e| CoreError::new_err(format!("bad ZuptFilter state: {e}")))?;
         self.inner.set_state(&s).map_err(to_py)
     }
-}
-
-fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
-    let v = vector(name, obj)?;
-    if v.len() != 3 {
-        return Err(CoreError::new_err(format!(
-            "{name} must have 3 values; got {}",
-            v.len()
-        )));
-    }
-    Ok([v[0], v[1], v[2]])
 }
 
 /// `nav_step_heading(time_s, quat, acc_m_s2, ic_time_s, **params) -> dict` with per-step

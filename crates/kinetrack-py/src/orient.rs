@@ -7,7 +7,8 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{into_array2, to_array1, vector, RowsView};
+use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
+use crate::json::{encode_err, from_json, to_json};
 use crate::errors::{to_py, CoreError};
 
 #[pyclass(module = "kinetrack._core", name = "ThesisFilter")]
@@ -133,28 +134,6 @@ impl PyThesisFilter {
 }
 
 
-fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
-    let v = vector(name, obj)?;
-    if v.len() != 3 {
-        return Err(CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())));
-    }
-    Ok([v[0], v[1], v[2]])
-}
-
-/// A Python value (numbers, lists, None, numpy arrays) as JSON.
-fn to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
-    let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
-    let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
-    serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("not a JSON value: {e}")))
-}
-
-fn from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (text,))
-}
-
-fn encode_err(e: serde_json::Error) -> PyErr {
-    CoreError::new_err(format!("cannot encode: {e}"))
-}
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyThesisFilter>()?;

@@ -11,72 +11,11 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{into_array2, to_array1, vector, RowsView};
+use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj};
 use crate::errors::{to_py, CoreError};
 
-/// Defaults overridden by keyword arguments; unknown names are an error listing the known ones.
-/// (The binding crate has no direct serde dependency, so typed conversion happens at the call
-/// sites through `serde_json`'s generic functions on concrete types.)
-fn params_from_kwargs(
-    what: &str,
-    defaults: serde_json::Result<serde_json::Value>,
-    kw: Option<&Bound<'_, PyDict>>,
-) -> PyResult<serde_json::Value> {
-    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
-    let mut map = match defaults {
-        serde_json::Value::Object(m) => m,
-        _ => return Err(CoreError::new_err("parameters are not a mapping")),
-    };
-    if let Some(kw) = kw {
-        for (key, value) in kw.iter() {
-            let key: String = key.extract()?;
-            let Some(slot) = map.get_mut(&key) else {
-                let mut known: Vec<&String> = map.keys().collect();
-                known.sort();
-                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
-            };
-            let v = to_json(&value).map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
-            merge(slot, v);
-        }
-    }
-    Ok(serde_json::Value::Object(map))
-}
 
-fn bad_param(what: &str, e: serde_json::Error) -> PyErr {
-    CoreError::new_err(format!("bad {what} parameter: {e}"))
-}
-
-/// Nested parameter groups (e.g. `rest={...}`) override only the keys given.
-fn merge(slot: &mut serde_json::Value, v: serde_json::Value) {
-    match (slot, v) {
-        (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
-            for (k, x) in b {
-                a.insert(k, x);
-            }
-        }
-        (s, v) => *s = v,
-    }
-}
-
-fn to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
-    let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
-    let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
-    serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("not a JSON value: {e}")))
-}
-
-fn to_py_obj<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
-    let text = text.map_err(|e| CoreError::new_err(format!("cannot encode: {e}")))?;
-    py.import("json")?.call_method1("loads", (text,))
-}
-
-fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
-    obj
-        .py()
-        .import("json")?
-        .call_method1("dumps", (obj,))
-        .map_err(|e| CoreError::new_err(format!("{what} must be a dict from get_state(): {e}")))?
-        .extract()
-}
 
 fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -95,14 +34,6 @@ struct Batch<'py> {
 
 fn batch<'py>(time_s: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
     Ok(Batch { t: vector("time_s", time_s)?, g: RowsView::new("gyr_rad_s", gyr)?, a: RowsView::new("acc_m_s2", acc)? })
-}
-
-fn vec3(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
-    let v = vector(name, obj)?;
-    if v.len() != 3 {
-        return Err(CoreError::new_err(format!("{name} must have 3 values; got {}", v.len())));
-    }
-    Ok([v[0], v[1], v[2]])
 }
 
 /// One pyclass per filter with the same methods: run, update, params, get_state, set_state.

@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
+use crate::json::{encode_err, from_json};
 use crate::errors::{to_py, CoreError};
 
 /// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
@@ -194,14 +195,6 @@ fn stats_dict<'py>(py: Python<'py>, s: &DecoderStats) -> PyResult<Bound<'py, PyD
         }
     }
     Ok(d)
-}
-
-fn from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (text,))
-}
-
-fn encode_err(e: serde_json::Error) -> PyErr {
-    CoreError::new_err(format!("cannot encode: {e}"))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
