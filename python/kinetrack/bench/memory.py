@@ -8,7 +8,6 @@ counter running on, written through the recorder's own writer (raw bytes first).
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -51,17 +50,30 @@ def make_recording(path: Path, hours: float, seed: int = 0) -> int:
     return written
 
 
-def _run_measured(argv: list[str]) -> tuple[float, float, int]:
-    """Run a command; return (wall seconds, peak RSS in MB, exit code) of that process alone."""
+PEAK_TAG = "kinetrack-peak-rss-kb="
+
+
+def _peak_rss_kb() -> int:
+    """This process's own high-water RSS (VmHWM starts afresh at exec, unlike ru_maxrss, which
+    would still hold the RSS of the large benchmark process it was forked from)."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    raise RuntimeError("no VmHWM in /proc/self/status")
+
+
+def _run_measured(argv: list[str]) -> tuple[float, float]:
+    """Run a step in its own process; return (wall seconds, that process's peak RSS in MB)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
-        err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-        raise RuntimeError(f"{' '.join(argv)} failed ({proc.returncode}): {err.strip()[-500:]}")
-    return wall, usage.ru_maxrss / 1024.0, proc.returncode
+        raise RuntimeError(f"{' '.join(argv)} failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    tags = [ln for ln in proc.stderr.splitlines() if ln.startswith(PEAK_TAG)]
+    if not tags:
+        raise RuntimeError(f"{' '.join(argv)} did not report its peak memory")
+    return wall, int(tags[-1][len(PEAK_TAG):]) / 1024.0
 
 
 def measure(hours_list: list[float], work_dir: Path | None = None,
@@ -69,7 +81,7 @@ def measure(hours_list: list[float], work_dir: Path | None = None,
     own_tmp = work_dir is None
     root = Path(tempfile.mkdtemp(prefix="kinetrack-mem-")) if own_tmp else Path(work_dir)
     root.mkdir(parents=True, exist_ok=True)
-    kinetrack = [sys.executable, "-m", "kinetrack"]
+    step = [sys.executable, "-m", "kinetrack.bench.memory"]
     records: list[dict] = []
     try:
         for hours in hours_list:
@@ -78,13 +90,13 @@ def measure(hours_list: list[float], work_dir: Path | None = None,
             if rec.exists():
                 shutil.rmtree(rec)
             steps = {
-                "record": [sys.executable, "-m", "kinetrack.bench.memory", str(rec), str(hours)],
-                "decode": kinetrack + ["decode", str(rec)],
-                "process": kinetrack + ["process", str(rec)],
+                "record": step + ["make-recording", str(rec), str(hours)],
+                "decode": step + ["cli", "decode", str(rec)],
+                "process": step + ["cli", "process", str(rec)],
             }
             for method, argv in steps.items():
                 progress(f"  {trial}: {method} ...")
-                wall, rss_mb, _ = _run_measured(argv)
+                wall, rss_mb = _run_measured(argv)
                 for metric, value, unit in (("wall_s", wall, "s"), ("peak_rss_mb", rss_mb, "MB")):
                     records.append({"dataset": "synthetic-thesis-walk", "trial": trial,
                                     "method": method, "metric": metric, "value": value,
@@ -100,5 +112,15 @@ def measure(hours_list: list[float], work_dir: Path | None = None,
 
 
 if __name__ == "__main__":
-    frames = make_recording(Path(sys.argv[1]), float(sys.argv[2]))
-    print(f"wrote {frames} frames to {sys.argv[1]}")
+    # Steps of `measure`, each in its own process: `make-recording DIR HOURS` or `cli ARGS...`
+    # (a kinetrack command run in this process); both end by reporting this process's peak RSS.
+    if sys.argv[1] == "make-recording":
+        frames = make_recording(Path(sys.argv[2]), float(sys.argv[3]))
+        print(f"wrote {frames} frames to {sys.argv[2]}")
+        code = 0
+    else:
+        from ..cli import main
+
+        code = main(sys.argv[2:])
+    print(f"{PEAK_TAG}{_peak_rss_kb()}", file=sys.stderr)
+    sys.exit(code)

@@ -33,9 +33,7 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
     info = meta.get("samples") or {}
     if samples_file.is_file() and info.get("raw_bytes") == size:
         try:
-            pf = pq.ParquetFile(samples_file)
-            for batch in pf.iter_batches(batch_size=chunk_rows, columns=columns):
-                yield pa.Table.from_batches([batch])
+            yield from _row_groups_in_chunks(samples_file, chunk_rows, columns)
         except (pa.ArrowInvalid, OSError) as exc:
             raise FormatError(f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
                               f"`kinetrack decode {path}` rebuilds it from {RAW}") from None
@@ -47,3 +45,23 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
         for start in range(0, table.num_rows, chunk_rows):
             part = table.slice(start, chunk_rows)
             yield part.select(columns) if columns else part
+
+
+def _row_groups_in_chunks(samples_file: Path, chunk_rows: int, columns: list[str] | None) -> Iterator[pa.Table]:
+    """Row group by row group, regrouped into `chunk_rows` tables. (`iter_batches` read ahead and
+    its memory grew with the file: 155 → 244 MB over a day of thesis data, against a flat
+    100 MB this way.)"""
+    pf = pq.ParquetFile(samples_file, pre_buffer=False, memory_map=False)
+    pending: list[pa.Table] = []
+    rows = 0
+    for rg in range(pf.num_row_groups):
+        table = pf.read_row_group(rg, columns=columns, use_threads=False)
+        pending.append(table)
+        rows += table.num_rows
+        while rows >= chunk_rows:
+            whole = pa.concat_tables(pending).combine_chunks()
+            yield whole.slice(0, chunk_rows)
+            rest = whole.slice(chunk_rows)
+            pending, rows = ([rest] if rest.num_rows else []), rest.num_rows
+    if rows:
+        yield pa.concat_tables(pending).combine_chunks()
