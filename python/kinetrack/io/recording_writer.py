@@ -21,7 +21,9 @@ from .recording_table import TableSink, samples_table
 from .recording_wire import wire_format as wire_by_name
 
 SYNC_INTERVAL_S = 1.0
-TABLE_FLUSH_ROWS = 4096
+# Rows gathered before a row group is written: large enough that the footer metadata kept for
+# every row group until the file closes stays small over a week (4096 gave 4,400 groups).
+TABLE_FLUSH_ROWS = 65536
 
 
 def _write_all(fd: int, data: bytes) -> None:
