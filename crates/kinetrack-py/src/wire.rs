@@ -66,11 +66,25 @@ fn decode_thesis<'py>(
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let params = parse_params(params)?;
     let bytes = as_bytes(data)?;
-    let (frames, stats) = py
-        .detach(|| thesis::decode_with(params, &bytes))
-        .map_err(to_py)?;
-    Ok((frames_dict(py, &frames)?, stats_dict(py, &stats)?))
+    let mut dec = thesis::ThesisDecoder::new(params).map_err(to_py)?;
+    // The same streaming decoder, fed in cache-sized pieces straight into the output columns
+    // (a Vec<Frame> of the whole file first would double the memory traffic).
+    let cols = py.detach(|| {
+        let mut cols = Columns::with_capacity(bytes.len() / thesis::FRAME_LEN + 1);
+        let mut buf = Vec::with_capacity(BATCH_PIECE_BYTES / thesis::FRAME_LEN + 2);
+        for piece in bytes.chunks(BATCH_PIECE_BYTES) {
+            dec.feed(piece, &mut buf);
+            cols.extend(&buf);
+            buf.clear();
+        }
+        dec.finish(&mut buf);
+        cols.extend(&buf);
+        cols
+    });
+    Ok((cols.into_dict(py)?, stats_dict(py, &dec.stats())?))
 }
+
+const BATCH_PIECE_BYTES: usize = 64 * 1024;
 
 #[pyclass(module = "kinetrack._core", name = "ThesisDecoder")]
 struct PyThesisDecoder {
@@ -164,27 +178,52 @@ fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
         .map_err(|e| CoreError::new_err(format!("bad ThesisDecoder parameter: {e}")))
 }
 
-fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
-    let n = frames.len();
-    let mut tick = Vec::with_capacity(n);
-    let mut unwrapped = Vec::with_capacity(n);
-    let mut time_s = Vec::with_capacity(n);
-    let mut data = Vec::with_capacity(n * N_DATA);
-    let mut offset = Vec::with_capacity(n);
-    for f in frames {
-        tick.push(f.tick as i64);
-        unwrapped.push(f.tick_unwrapped);
-        time_s.push(f.tick_unwrapped as f64 / TICK_HZ);
-        data.extend_from_slice(&f.data);
-        offset.push(f.byte_offset as i64);
+/// Frames as columns, ready to become numpy arrays without another copy.
+struct Columns {
+    tick: Vec<i64>,
+    unwrapped: Vec<i64>,
+    time_s: Vec<f64>,
+    data: Vec<u16>,
+    offset: Vec<i64>,
+}
+
+impl Columns {
+    fn with_capacity(n: usize) -> Self {
+        Columns {
+            tick: Vec::with_capacity(n),
+            unwrapped: Vec::with_capacity(n),
+            time_s: Vec::with_capacity(n),
+            data: Vec::with_capacity(n * N_DATA),
+            offset: Vec::with_capacity(n),
+        }
     }
-    let d = PyDict::new(py);
-    d.set_item("tick", PyArray1::from_vec(py, tick))?;
-    d.set_item("tick_unwrapped", PyArray1::from_vec(py, unwrapped))?;
-    d.set_item("time_s", PyArray1::from_vec(py, time_s))?;
-    d.set_item("data", PyArray1::from_vec(py, data).reshape([n, N_DATA])?)?;
-    d.set_item("byte_offset", PyArray1::from_vec(py, offset))?;
-    Ok(d)
+
+    fn extend(&mut self, frames: &[Frame]) {
+        for f in frames {
+            self.tick.push(f.tick as i64);
+            self.unwrapped.push(f.tick_unwrapped);
+            self.time_s.push(f.tick_unwrapped as f64 / TICK_HZ);
+            self.data.extend_from_slice(&f.data);
+            self.offset.push(f.byte_offset as i64);
+        }
+    }
+
+    fn into_dict(self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+        let n = self.tick.len();
+        let d = PyDict::new(py);
+        d.set_item("tick", PyArray1::from_vec(py, self.tick))?;
+        d.set_item("tick_unwrapped", PyArray1::from_vec(py, self.unwrapped))?;
+        d.set_item("time_s", PyArray1::from_vec(py, self.time_s))?;
+        d.set_item("data", PyArray1::from_vec(py, self.data).reshape([n, N_DATA])?)?;
+        d.set_item("byte_offset", PyArray1::from_vec(py, self.offset))?;
+        Ok(d)
+    }
+}
+
+fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
+    let mut cols = Columns::with_capacity(frames.len());
+    cols.extend(frames);
+    cols.into_dict(py)
 }
 
 fn stats_dict<'py>(py: Python<'py>, s: &DecoderStats) -> PyResult<Bound<'py, PyDict>> {
