@@ -19,6 +19,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="re-calibrate the raw counts with this device profile (name or path)")
     p.add_argument("--truth", default=None, metavar="DIR",
                    help="ground truth from `kinetrack emulate --truth DIR`: adds the inclination error to the QC")
+    p.add_argument("--navigation", action="store_true",
+                   help="also run drift-compensated position by placement (ZUPT for a foot, step-and-heading "
+                   "for the trunk) and add it to the QC; it needs the whole recording in memory, so it is "
+                   "off by default (processing otherwise streams in chunks with flat memory)")
     p.set_defaults(func=run)
 
 
@@ -31,9 +35,10 @@ def run(args: argparse.Namespace) -> int:
     rec = Path(args.recording)
     truth = load_truth(args.truth) if args.truth is not None else None  # a bad path fails first
     if truth is None:
-        # Streams the recording chunk by chunk: memory stays flat however long it is.
+        # Streams the recording chunk by chunk: memory stays flat however long it is (unless
+        # navigation asks for the whole recording).
         process_recording(rec, variant=args.variant, profile=args.profile,
-                          orientation=args.orientation, collect=False)
+                          orientation=args.orientation, collect=args.navigation)
     else:
         arrays = recording_arrays(open_recording(rec), args.profile)
         tracks = process_recording(
