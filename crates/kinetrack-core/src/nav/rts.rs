@@ -91,23 +91,7 @@ fn initial_level(gyr: &[Vec3], acc: &[Vec3], stance: &[bool], still: &[bool]) ->
 /// Solve `A x = b` for a symmetric positive-definite `A` (Cholesky); `None` if it is not.
 fn cholesky_solve(a: &km::M9, b: &km::V9) -> Option<km::V9> {
     const N: usize = km::N;
-    let mut l = km::ZERO;
-    for i in 0..N {
-        for j in 0..=i {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if !(s > 0.0) {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
+    let l = km::cholesky(a)?;
     let mut y = [0.0; N];
     for i in 0..N {
         let mut s = b[i];

@@ -154,8 +154,9 @@ pub fn row_update(p: &mut M9, dx: &mut V9, h: &V9, y: f64, r: f64) {
     }
 }
 
-/// Inverse of a symmetric positive-definite matrix by Cholesky; `None` if it is not.
-pub fn spd_inverse(a: &M9) -> Option<M9> {
+/// Lower-triangular Cholesky factor `L` (`A = L Lᵀ`) of a symmetric positive-definite matrix;
+/// `None` if it is not positive definite.
+pub fn cholesky(a: &M9) -> Option<M9> {
     let mut l = ZERO;
     for i in 0..N {
         for j in 0..=i {
@@ -173,6 +174,12 @@ pub fn spd_inverse(a: &M9) -> Option<M9> {
             }
         }
     }
+    Some(l)
+}
+
+/// Inverse of a symmetric positive-definite matrix by Cholesky; `None` if it is not.
+pub fn spd_inverse(a: &M9) -> Option<M9> {
+    let l = cholesky(a)?;
     // Invert L (lower triangular), then A⁻¹ = L⁻ᵀ L⁻¹.
     let mut li = ZERO;
     for i in 0..N {
