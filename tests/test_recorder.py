@@ -17,28 +17,12 @@ import numpy as np
 import pytest
 
 from kinetrack.io.recording import read_events, read_recording
-from kinetrack.sim import simulate
 from kinetrack.source.emulator import FRAME_BYTES, schedule
 from kinetrack.source.faults import expected_received
 
 pytestmark = pytest.mark.slow  # each test runs real processes for a few seconds
 
-DEVICE = "thesis-nelson2005"
-
-
-def oracle_encode(ticks, data) -> bytes:
-    a = np.empty((len(ticks), 11), dtype=">u2")
-    a[:, 0] = ticks
-    a[:, 1:10] = data
-    a[:, 10] = 0xFFFF
-    return a.tobytes()
-
-
-def sent_packets(scenario: str, seed: int, duration_s: float):
-    s = simulate(scenario, device=DEVICE, seed=seed)
-    t = np.asarray(s.send_time_s)  # what the emulator paces and cuts by
-    n = int(np.searchsorted(t - t[0], duration_s, side="left"))
-    return np.asarray(s.ticks)[:n], np.asarray(s.data)[:n], t[:n]
+from thesis_stream_oracle import DEVICE, oracle_encode, sent_packets
 
 
 def kinetrack(*args: str) -> subprocess.Popen:
