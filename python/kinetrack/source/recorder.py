@@ -18,7 +18,6 @@ from ..io.recording_writer import RecordingWriter
 from .serial_port import ReconnectingPort
 
 STATUS_EVENT_S = 10.0
-K_ACCEL_LPF = 0.7  # the thesis's accelerometer low-pass (Appendix C.3)
 
 
 def _vectors(table, prefix: str, suffix: str) -> np.ndarray:
@@ -36,13 +35,12 @@ def link_health(stats: dict) -> str:
 @dataclass
 class StatusLine:
     """frames/s, the link's loss counters, and the current orientation: the thesis filter's
-    quaternion (sensor→earth) and the sensor-frame "down" of the low-passed accelerometer."""
+    quaternion (sensor→earth) and the "down" vector it implies in the sensor frame."""
 
     out: TextIO = sys.stderr
     interval_s: float = 1.0
     _last_t: float = field(default_factory=time.monotonic)
     _last_frames: int = 0
-    _lpf: np.ndarray | None = None
     _filter: object = None
     _quat: np.ndarray | None = None
     tty: bool = False
@@ -53,34 +51,30 @@ class StatusLine:
             self.interval_s = max(self.interval_s, 2.0)  # a log, not an animation
         from .. import _core
 
-        if hasattr(_core, "ThesisFilter"):
-            self._filter = _core.ThesisFilter("fixed")
+        self._filter = _core.ThesisFilter("fixed")
 
     def feed(self, table) -> None:
+        """Run the core filter over the newly decoded rows (one call per chunk)."""
         if table is None or table.num_rows == 0:
             return
-        acc = _vectors(table, "acc", "m_s2")
-        for a in acc:
-            self._lpf = a.copy() if self._lpf is None else K_ACCEL_LPF * self._lpf + (1 - K_ACCEL_LPF) * a
-        if self._filter is not None:
-            self._update_filter(table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"), acc)
-
-    def _update_filter(self, time_s, gyr, acc) -> None:
         from .. import _core
 
         try:
-            for t, g, a in zip(time_s, gyr, acc):
-                self._quat = np.asarray(self._filter.update(float(t), g, a)["quat"])
+            out = self._filter.run(table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"),
+                                   _vectors(table, "acc", "m_s2"))
+            self._quat = np.asarray(out["quat"][-1])
         except _core.CoreError:
             # The live view must never stop a recording (e.g. time restarting after a replug).
             self._filter.reset()
             self._quat = None
 
     def down(self) -> np.ndarray | None:
-        if self._lpf is None:
+        """Earth's down seen from the sensor (the thesis's "down" vector), from the filter."""
+        if self._quat is None:
             return None
-        norm = float(np.linalg.norm(self._lpf))
-        return -self._lpf / norm if norm > 0 else None
+        from ..estimate.pipeline import down_in_sensor
+
+        return down_in_sensor(self._quat[None, :])[0]
 
     def maybe_print(self, frames: int, stats: dict, connected: bool, force: bool = False) -> None:
         now = time.monotonic()
