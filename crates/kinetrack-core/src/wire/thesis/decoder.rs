@@ -122,33 +122,17 @@ impl Default for DecoderState {
 impl DecoderState {
     fn validate(&self) -> Result<()> {
         let s = &self.stats;
-        let bad = |what: String| Err(Error::state(format!("thesis decoder state: {what}")));
-        if self.pending.len() >= 2 * FRAME_LEN {
-            return bad(format!(
-                "{} pending bytes; a decoder never holds more than {}",
-                self.pending.len(),
-                2 * FRAME_LEN - 1
-            ));
-        }
-        if s.pending_bytes != self.pending.len() as u64 {
-            return bad(format!(
-                "stats.pending_bytes is {} but {} bytes are pending",
-                s.pending_bytes,
-                self.pending.len()
-            ));
-        }
-        let accounted = s
-            .frames
-            .checked_mul(FRAME_LEN as u64)
-            .and_then(|b| b.checked_add(s.bytes_skipped))
-            .and_then(|b| b.checked_add(s.pending_bytes));
-        if accounted != Some(s.bytes_in) || self.consumed + s.pending_bytes != s.bytes_in {
-            return bad(format!(
-                "byte counts do not add up (bytes_in {}, frames {}, skipped {}, pending {}, \
-                 consumed {})",
-                s.bytes_in, s.frames, s.bytes_skipped, s.pending_bytes, self.consumed
-            ));
-        }
+        crate::wire::check_byte_accounting(
+            "thesis decoder",
+            self.pending.len(),
+            2 * FRAME_LEN - 1,
+            FRAME_LEN,
+            s.frames,
+            s.bytes_skipped,
+            s.pending_bytes,
+            s.bytes_in,
+            self.consumed,
+        )?;
         self.ticks.validate()
     }
 }
