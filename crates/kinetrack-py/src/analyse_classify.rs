@@ -1,13 +1,12 @@
-//! Binding of the learned classifiers of kinetrack_core::analyse (falls, activities): the
-//! tree-ensemble model, the streaming fall detector and the activity recogniser.
+//! Binding of the learned classifiers of kinetrack_core::analyse: the tree-ensemble model
+//! (shared with the fall detector in `analyse_falls.rs`) and the activity recogniser.
 //! Parameters are keyword arguments over the core's serde defaults; state crosses as a dict.
 
-use kinetrack_core::analyse::falls::{self, FallDetector};
 use kinetrack_core::analyse::har;
 use kinetrack_core::analyse::model::TreeEnsemble;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
 use crate::json::{bad_param, params_from_kwargs, to_py_obj};
@@ -18,8 +17,8 @@ use crate::errors::{to_py, CoreError};
 
 /// A tree-ensemble classifier loaded from its JSON weight file's text.
 #[pyclass(module = "kinetrack._core", name = "TreeModel", frozen)]
-struct PyTreeModel {
-    inner: TreeEnsemble,
+pub(crate) struct PyTreeModel {
+    pub(crate) inner: TreeEnsemble,
 }
 
 #[pymethods]
@@ -63,81 +62,6 @@ impl PyTreeModel {
         let c = self.inner.classes.len();
         let flat: Vec<f64> = out.into_iter().flatten().collect();
         Ok(PyArray1::from_vec(py, flat).reshape([a.nrows(), c])?)
-    }
-}
-
-/// Streaming fall detector: feed chunks with `run`; alarms need a model.
-#[pyclass(module = "kinetrack._core", name = "FallDetector")]
-struct PyFallDetector {
-    inner: FallDetector,
-}
-
-#[pymethods]
-impl PyFallDetector {
-    #[new]
-    #[pyo3(signature = (model=None, **params))]
-    fn new(model: Option<PyRef<'_, PyTreeModel>>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = params_from_kwargs("FallDetector", serde_json::to_value(falls::Params::default()), params)?;
-        let p: falls::Params = serde_json::from_value(v).map_err(|e| bad_param("FallDetector", e))?;
-        let m = model.map(|m| m.inner.clone());
-        Ok(Self { inner: FallDetector::new(p, m).map_err(to_py)? })
-    }
-
-    #[staticmethod]
-    fn feature_names() -> Vec<&'static str> {
-        falls::FEATURE_NAMES.to_vec()
-    }
-
-    /// time (N,) s, specific force (N,3) m/s², angular rate (N,3) rad/s → dict with the
-    /// candidates decided in this chunk and the events (fall, long_lie) raised.
-    fn run<'py>(
-        &mut self,
-        py: Python<'py>,
-        time_s: &Bound<'py, PyAny>,
-        acc_m_s2: &Bound<'py, PyAny>,
-        gyr_rad_s: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let t = vector("time_s", time_s)?;
-        let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
-        let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
-        let (ar, gr) = (a.rows(), g.rows());
-        let inner = &mut self.inner;
-        let out = py.detach(|| inner.run(&t, ar, gr)).map_err(to_py)?;
-        let d = PyDict::new(py);
-        d.set_item("candidate_time_s", to_array1(py, out.candidates.iter().map(|c| c.time_s).collect()))?;
-        d.set_item("candidate_features", into_array2(py, out.candidates.iter().map(|c| c.features).collect()))?;
-        d.set_item("candidate_probability", to_array1(py, out.candidates.iter().map(|c| c.probability).collect()))?;
-        let events = PyList::empty(py);
-        for e in &out.events {
-            let ed = PyDict::new(py);
-            ed.set_item("kind", e.kind.name())?;
-            ed.set_item("time_s", e.time_s)?;
-            ed.set_item("decided_s", e.decided_s)?;
-            ed.set_item("confidence", e.confidence)?;
-            events.append(ed)?;
-        }
-        d.set_item("events", events)?;
-        Ok(d)
-    }
-
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(self.inner.params()))
-    }
-
-    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(self.inner.state()))
-    }
-
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))
-            .map_err(|e| CoreError::new_err(format!("FallDetector state must be a dict from get_state(): {e}")))?
-            .extract()?;
-        let s: falls::State =
-            serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("state does not fit FallDetector: {e}")))?;
-        self.inner.set_state(s).map_err(to_py)
     }
 }
 
@@ -203,7 +127,6 @@ fn activity_names() -> Vec<&'static str> {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTreeModel>()?;
-    m.add_class::<PyFallDetector>()?;
     m.add_function(wrap_pyfunction!(activity_windows, m)?)?;
     m.add_function(wrap_pyfunction!(classify_activity, m)?)?;
     m.add_function(wrap_pyfunction!(activity_feature_names, m)?)?;

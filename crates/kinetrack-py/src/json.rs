@@ -76,3 +76,14 @@ pub fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
         .map_err(|e| CoreError::new_err(format!("{what} must be a dict from get_state(): {e}")))?
         .extract()
 }
+
+/// Typed core parameters from keyword arguments over the type's serde defaults (unknown keys
+/// are an error naming the key). The caller needs `params_from_kwargs` and `CoreError` in scope.
+macro_rules! typed_params {
+    ($what:expr, $ty:ty, $kw:expr) => {{
+        let v = params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
+        serde_json::from_value::<$ty>(v)
+            .map_err(|e| CoreError::new_err(format!("bad {} parameter: {e}", $what)))?
+    }};
+}
+pub(crate) use typed_params;

@@ -5,12 +5,14 @@
 use pyo3::prelude::*;
 
 mod analyse_classify;
+mod analyse_falls;
 mod analyse_gait;
 mod arrays;
 mod calib;
 mod errors;
 mod json;
 mod nav;
+mod nav_pdr;
 mod orient;
 mod orient_filters;
 mod quat;
@@ -28,7 +30,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     orient_filters::register(m)?;
     calib::register(m)?;
     nav::register(m)?;
+    nav_pdr::register(m)?;
     analyse_gait::register(m)?;
     analyse_classify::register(m)?;
+    analyse_falls::register(m)?;
     Ok(())
 }

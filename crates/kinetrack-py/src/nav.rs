@@ -2,22 +2,15 @@
 //! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
 //! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
 
-use kinetrack_core::nav::{double_integration, heading_drift, pdr, rts, zupt_detector, zupt_eskf};
+use kinetrack_core::nav::{double_integration, heading_drift, rts, zupt_detector, zupt_eskf};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, to_array1, to_array2, vec3, vector};
-use crate::json::{json_text, params_from_kwargs, to_py_obj};
+use crate::json::{json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
 
 
-macro_rules! typed_params {
-    ($what:expr, $ty:ty, $kw:expr) => {{
-        let v = params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
-        serde_json::from_value::<$ty>(v)
-            .map_err(|e| CoreError::new_err(format!("bad {} parameter: {e}", $what)))?
-    }};
-}
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
     let f: Vec<f64> = v.iter().map(|b| if *b { 1.0 } else { 0.0 }).collect();
@@ -178,35 +171,6 @@ impl PyZuptFilter {
     }
 }
 
-/// `nav_step_heading(time_s, quat, acc_m_s2, ic_time_s, **params) -> dict` with per-step
-/// `step_start_s`, `step_end_s`, `step_length_m`, `heading_rad`, `excursion_m` and the per-sample
-/// horizontal track `pos_m`.
-#[pyfunction]
-#[pyo3(signature = (time_s, quat, acc_m_s2, ic_time_s, **kw))]
-fn nav_step_heading<'py>(
-    py: Python<'py>,
-    time_s: &Bound<'py, PyAny>,
-    quat: &Bound<'py, PyAny>,
-    acc_m_s2: &Bound<'py, PyAny>,
-    ic_time_s: &Bound<'py, PyAny>,
-    kw: Option<&Bound<'py, PyDict>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let p = typed_params!("step-and-heading", pdr::PdrParams, kw);
-    let t = vector("time_s", time_s)?;
-    let q = rows::<4>("quat", quat)?;
-    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
-    let ic = vector("ic_time_s", ic_time_s)?;
-    let s = pdr::step_and_heading(&t, &q, &a, &ic, &p).map_err(to_py)?;
-    let d = PyDict::new(py);
-    d.set_item("step_start_s", to_array1(py, s.start_s))?;
-    d.set_item("step_end_s", to_array1(py, s.end_s))?;
-    d.set_item("step_length_m", to_array1(py, s.length_m))?;
-    d.set_item("heading_rad", to_array1(py, s.heading_rad))?;
-    d.set_item("excursion_m", to_array1(py, s.excursion_m))?;
-    d.set_item("pos_m", to_array2(py, &s.pos_m))?;
-    Ok(d)
-}
-
 /// `nav_dominant_direction_rate(time_s, pos_m, anchor_s, max_deviation_rad=0.26, min_stride_m=0.3,
 /// min_votes=5) -> float | None`: heading-drift rate (rad/s) from strides along dominant
 /// (90°-grid) directions; None when too few strides vote.
@@ -271,7 +235,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nav_dominant_direction_rate, m)?)?;
     m.add_function(wrap_pyfunction!(nav_rotate_track, m)?)?;
     m.add_function(wrap_pyfunction!(nav_close_loop, m)?)?;
-    m.add_function(wrap_pyfunction!(nav_step_heading, m)?)?;
     m.add_function(wrap_pyfunction!(nav_double_integrate, m)?)?;
     m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;
     m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;
