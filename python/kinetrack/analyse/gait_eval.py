@@ -1,6 +1,19 @@
-"""Scoring initial contacts and bouts against a reference, identically for every method:
-one-to-one matching within a tolerance (F1), step count over the trial, cadence per
-reference bout from the detected contacts inside it."""
+"""Scoring initial contacts and bouts against a reference, identically for every method, by the
+reference's own definitions (Mobilise-D / INDIP, as parsed by mobgap):
+
+- initial contacts: one-to-one matching within a tolerance (F1) over the whole trial;
+- steps: the reference counts the contacts of its walking bouts, and a bout runs from the first
+  to the last contact of its complete strides. A stride is complete when its foot lifts off
+  again (its stance phase has an end); the terminal contact of a walk, the one after which the
+  walker stands, closes no such stride and is never a reference contact (in all 16 reference
+  bouts of the mobgap lab trials the walk has one more contact than the bout). So a method's
+  step count is the contacts of its own Mobilise-D bouts (≥ 4 strides, breaks < 3 s) without
+  each bout's terminal contact, against all reference contacts; contacts outside the method's
+  bouts are not steps, as they are not in the reference's;
+- cadence per reference bout: the reference's `Cadence` is the mean over its strides of
+  120 / stride duration (checked: equal to 0.01 spm on every bout whose strides are consecutive
+  contacts), so a method's bout cadence is the same mean over the strides (contact i to i + 2)
+  of its contacts inside the bout."""
 
 from __future__ import annotations
 
@@ -32,18 +45,32 @@ def ic_f1(detected_s, reference_s, tol_s: float = TOLERANCE_S) -> float:
 
 
 def step_count_error_pct(detected_s, reference_s) -> float:
+    """|count − reference count| / reference count, % (the counts as given)."""
     return 100.0 * abs(len(detected_s) - len(reference_s)) / len(reference_s)
 
 
+def bout_steps_s(detected_s, max_break_s: float = 3.0, min_strides: int = 4) -> np.ndarray:
+    """The contacts that are steps by the reference's definition: those of the Mobilise-D
+    walking bouts (core `walking_bouts`) without each bout's terminal contact."""
+    from .. import _core
+
+    d = np.sort(np.asarray(detected_s, dtype=np.float64))
+    if len(d) == 0:
+        return d
+    b = _core.walking_bouts(d, max_break_s=max_break_s, min_strides=min_strides)
+    keep = [d[f:l] for f, l in zip(b["first_ic"], b["last_ic"])]
+    return np.concatenate(keep) if keep else np.zeros(0)
+
+
 def bout_cadence_spm(detected_s, start_s: float, end_s: float, tol_s: float = TOLERANCE_S) -> float:
-    """Cadence (steps/min) from the contacts inside a bout: 60 / median step time (robust to
-    one missed or extra contact, the same rule for every method); NaN with fewer than three
+    """Cadence (steps/min) of the contacts inside a bout, as the reference defines it: the mean
+    over strides (contact i to i + 2) of 120 / stride duration; NaN with fewer than three
     contacts."""
-    d = np.asarray(detected_s)
+    d = np.sort(np.asarray(detected_s, dtype=np.float64))
     inside = d[(d >= start_s - tol_s) & (d <= end_s + tol_s)]
     if len(inside) < 3:
         return float("nan")
-    return 60.0 / float(np.median(np.diff(inside)))
+    return float(np.mean(120.0 / (inside[2:] - inside[:-2])))
 
 
 def cadence_errors_pct(detected_s, bout_start_s, bout_end_s, ref_cadence_spm) -> np.ndarray:

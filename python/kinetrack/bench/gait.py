@@ -92,7 +92,11 @@ def score(method: str, dataset: str, trial: str, det: np.ndarray, tr: dict) -> l
                            "value": float(v), "unit": u}
     found = cad[cad < 100.0]
     return [rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
-            rec("step_count_error_pct", gait_eval.step_count_error_pct(det, ref), "%"),
+            # Steps by the reference's definition (gait_eval: the contacts of the method's own
+            # walking bouts without their terminal contact) ...
+            rec("step_count_error_pct", gait_eval.step_count_error_pct(gait_eval.bout_steps_s(det), ref), "%"),
+            # ... and every detected contact of the trial, for comparison.
+            rec("step_count_error_raw_pct", gait_eval.step_count_error_pct(det, ref), "%"),
             rec("cadence_mare_pct", float(np.mean(cad)), "%"),
             # The same over the reference bouts in which the method found ≥ 3 contacts (how
             # Mobilise-D reports cadence: on matched bouts), and the fraction of bouts found.
@@ -132,8 +136,11 @@ def run(args: argparse.Namespace) -> int:
     dataset = trials[0]["dataset"] if len({t["dataset"] for t in trials}) == 1 else "mixed"
     for name, p in pooled.items():
         m = name + suffix
-        per_trial_step = [r["value"] for r in records if r["method"] == m and r["metric"] == "step_count_error_pct"]
+        per_trial = lambda k: [r["value"] for r in records if r["method"] == m and r["metric"] == k]
+        per_trial_step = per_trial("step_count_error_pct")
         records += [
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_raw_pct",
+             "value": float(np.mean(per_trial("step_count_error_raw_pct"))), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "ic_f1",
              "value": 2.0 * p["tp"] / (p["n_det"] + p["n_ref"]), "unit": "1"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_pct",
@@ -146,11 +153,12 @@ def run(args: argparse.Namespace) -> int:
              "value": float(np.mean([c < 100.0 for c in p["cad"]])), "unit": "1"},
         ]
     Path(args.out).write_text(json.dumps(records, indent=1))
-    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'cad %':>7}{'cad found %':>12}{'bouts':>7}")
+    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}")
     keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] != "qc"},
                   key=lambda k: (k[0], k[1] == "all", k[1]))
     for m, t in keys:
         v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
-        print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}{v['cadence_mare_pct']:>7.1f}"
+        print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
+              f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
               f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}")
     return 0
