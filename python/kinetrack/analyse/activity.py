@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import KinetrackError
+from . import gait
 
 ENMO_EPOCH_S = 5.0
 POSTURE_EPOCH_S = 1.0
@@ -28,9 +29,10 @@ class ActivityResult:
     posture: dict[str, np.ndarray]  # index, start_s, posture (smoothed), raw, inclination_deg, nonwear
     transitions: dict[str, np.ndarray]
     ic_time_s: np.ndarray
-    bouts: dict[str, np.ndarray]
+    bouts: dict[str, np.ndarray]  # + distance_m, walking_speed_m_s, stride_length_m (gait.bout_distance_speed)
     nonwear_blocks: dict[str, np.ndarray]
     params: dict[str, Any] = field(default_factory=dict)
+    steps: dict[str, np.ndarray] = field(default_factory=dict)  # step_start_s, step_end_s, step_length_m
 
 
 def _cat(a: dict | None, b: dict) -> dict:
@@ -43,7 +45,11 @@ def _take(c: dict, sl: slice) -> dict:
 
 class ActivityAnalyzer:
     def __init__(self, upright_axis=(0.0, 0.0, 1.0), ic_params: dict | None = None,
-                 posture_params: dict | None = None) -> None:
+                 posture_params: dict | None = None, sensor_height_m: float | None = None) -> None:
+        """`sensor_height_m`: lower-back sensor height for step lengths (None: an adult's
+        0.93 m, said in `params`)."""
+        self.sensor_height_m = sensor_height_m
+        self._steps: list[dict] = []
         self.posture_params = {"upright_axis": [float(v) for v in upright_axis], **(posture_params or {})}
         self.ic_params = dict(ic_params or {})
         self._epoch_tail: dict | None = None
@@ -88,10 +94,27 @@ class ActivityAnalyzer:
         if len(t) > 3 and keep_to > self._ic_done_s:
             idx = _core.detect_initial_contacts(t, g["a"], g["g"], g["q"], **self.ic_params)
             ict = t[idx]
-            self._ics.append(ict[(ict > self._ic_done_s) & (ict <= keep_to)])
+            new = ict[(ict > self._ic_done_s) & (ict <= keep_to)]
+            self._ics.append(new)
+            self._step_lengths(g, new)
             self._ic_done_s = keep_to
         lo = int(np.searchsorted(t, self._ic_done_s - GAIT_OVERLAP_S))
         self._gait_ctx = _take(g, slice(lo, None))
+
+    def _step_lengths(self, g: dict, new_ics: np.ndarray) -> None:
+        """Lengths of the steps ending at the newly kept contacts, on this buffer (its
+        GAIT_OVERLAP_S of context covers the 1 Hz high-pass's edge); the step into the first
+        new contact starts at the last contact already kept, so chunked equals one run."""
+        if len(new_ics) == 0:
+            return
+        prev = np.zeros(0)
+        for part in reversed(self._ics[:-1]):  # the last kept contact may be in an earlier part
+            if len(part):
+                prev = part[-1:]
+                break
+        prev = prev[prev >= g["t"][0]]
+        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self.sensor_height_m)
+        self._steps.append(s)
 
     def finish(self) -> ActivityResult:
         if self._epoch_tail is not None:
@@ -122,10 +145,16 @@ class ActivityAnalyzer:
         post["posture"] = smoothed
         ics = np.concatenate(self._ics) if self._ics else np.zeros(0)
         bouts = _core.walking_bouts(ics)
+        steps = {k: np.concatenate([p[k] for p in self._steps]) if self._steps else np.zeros(0)
+                 for k in ("step_start_s", "step_end_s", "step_length_m")}
+        bouts.update(gait.bout_distance_speed(bouts, steps))
+        height = self.sensor_height_m if self.sensor_height_m is not None else gait.DEFAULT_SENSOR_HEIGHT_M
         return ActivityResult(enmo, post, transitions, ics, bouts,
                               {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
                               {"cut_points_mg": list(CUT_POINTS_MG), "posture": self.posture_params,
-                               "ic": self.ic_params or _core.ic_default_params()})
+                               "ic": self.ic_params or _core.ic_default_params(),
+                               "sensor_height_m": height, "sensor_height_assumed": self.sensor_height_m is None},
+                              steps)
 
 
 def analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, chunk_rows: int = 1 << 18, **kw: Any) -> ActivityResult:

@@ -1,5 +1,7 @@
 """Gait from a trunk / lower-back sensor: initial contacts (Rust core), then bouts and their
-parameters. Python only orchestrates: orientation if none is given, then the core."""
+parameters, step lengths from step-and-heading (Rust core, `nav::pdr`) and per-bout distance,
+walking speed and stride length. Python only orchestrates: orientation if none is given, then
+the core; the per-bout sums are bookkeeping."""
 
 from __future__ import annotations
 
@@ -19,3 +21,42 @@ def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> n
 
         quat = estimate_orientation(time_s, gyr_rad_s, acc_m_s2)["quat"]
     return _core.detect_initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat, **params)
+
+
+# Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known;
+# the same assumption as `estimate.position`.
+DEFAULT_SENSOR_HEIGHT_M = 0.93
+
+
+def step_lengths(time_s, acc_m_s2, quat, ic_time_s, sensor_height_m: float | None = None,
+                 **params: Any) -> dict[str, np.ndarray]:
+    """Per-step `step_start_s`, `step_end_s`, `step_length_m` between consecutive initial
+    contacts, from the core's step-and-heading model (inverted pendulum on the vertical
+    excursion, `nav::pdr`). Pauses (contacts > `max_step_s` apart) are not steps."""
+    h = DEFAULT_SENSOR_HEIGHT_M if sensor_height_m is None else float(sensor_height_m)
+    out = _core.nav_step_heading(np.asarray(time_s, dtype=np.float64), np.asarray(quat, dtype=np.float64),
+                                 np.asarray(acc_m_s2, dtype=np.float64), np.asarray(ic_time_s, dtype=np.float64),
+                                 sensor_height_m=h, **params)
+    return {k: np.asarray(out[k]) for k in ("step_start_s", "step_end_s", "step_length_m")}
+
+
+def bout_distance_speed(bouts: dict[str, np.ndarray], steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per walking bout: `distance_m` (sum of the lengths of the steps within [start_s, end_s]),
+    `walking_speed_m_s` = distance / duration (what `bench position` compares with the
+    reference's bout speed), `stride_length_m` = twice the mean step length, `n_length_steps`
+    (steps with a length; a bout without any gets NaN)."""
+    start, end = np.asarray(bouts["start_s"]), np.asarray(bouts["end_s"])
+    s0, s1, ln = steps["step_start_s"], steps["step_end_s"], steps["step_length_m"]
+    tol = 1e-9
+    dist, stride = np.full(len(start), np.nan), np.full(len(start), np.nan)
+    n = np.zeros(len(start), dtype=np.int64)
+    for k, (a, b) in enumerate(zip(start, end)):
+        m = (s0 >= a - tol) & (s1 <= b + tol)
+        n[k] = np.count_nonzero(m)
+        if n[k]:
+            dist[k] = float(ln[m].sum())
+            stride[k] = 2.0 * float(ln[m].mean())
+    dur = end - start
+    speed = np.where(dur > 0, dist / np.where(dur > 0, dur, 1.0), np.nan)
+    return {"distance_m": dist, "walking_speed_m_s": speed, "stride_length_m": stride,
+            "n_length_steps": n}

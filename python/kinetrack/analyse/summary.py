@@ -47,6 +47,15 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "stride_time_30_avg": ("s", "mean stride time of bouts longer than 30 s"),
     "step_time_cv_avg_pct": ("%", "mean within-bout coefficient of variation of step time"),
     "step_time_asymmetry_avg_pct": ("%", "mean within-bout |odd − even| step time / mean step time"),
+    "walking_distance_m": ("m", "distance walked in walking bouts: sum of their step lengths (step-and-heading: "
+                           "inverted pendulum on the trunk's vertical excursion, Zijlstra & Hof 2003 with "
+                           "Mobilise-D's factor; needs the sensor height, 0.93 m when unknown)"),
+    "ws_all_avg": ("m/s", "mean walking speed over all walking bouts (bout speed = its distance / its duration)"),
+    "ws_1030_avg": ("m/s", "mean walking speed of walking bouts of 10–30 s (Mobilise-D name)"),
+    "ws_30_avg": ("m/s", "mean walking speed of walking bouts longer than 30 s (Mobilise-D name)"),
+    "ws_30_p90": ("m/s", "90th percentile of walking speed over bouts longer than 30 s (Mobilise-D name)"),
+    "stride_length_all_avg": ("m", "mean stride length (twice the bout's mean step length) over all walking bouts"),
+    "stride_length_30_avg": ("m", "mean stride length of walking bouts longer than 30 s (Mobilise-D strlen_30_avg)"),
 }
 
 PERSON_DICTIONARY = {
@@ -126,8 +135,29 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         row["stride_time_30_avg"] = nanmean(b["stride_time_mean_s"][bm][dur_b > 30])
         row["step_time_cv_avg_pct"] = nanmean(b["step_time_cv_pct"][bm])
         row["step_time_asymmetry_avg_pct"] = nanmean(b["step_time_asymmetry_pct"][bm])
+        _walking_speed(row, b, bm, dur_b)
         rows.append(row)
     return rows
+
+
+def _mean(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if len(x) else float("nan")
+
+
+def _walking_speed(row: dict, b: dict, bm: np.ndarray, dur_b: np.ndarray) -> None:
+    """Distance, speed and stride length of the day's bouts (`gait.bout_distance_speed`); a bout
+    without step lengths (NaN) is left out of the means."""
+    ws, sl, dist = b["walking_speed_m_s"][bm], b["stride_length_m"][bm], b["distance_m"][bm]
+    long_, mid = dur_b > 30, (dur_b > 10) & (dur_b <= 30)
+    row["walking_distance_m"] = float(np.nansum(dist))
+    row["ws_all_avg"] = _mean(ws)
+    row["ws_1030_avg"] = _mean(ws[mid])
+    row["ws_30_avg"] = _mean(ws[long_])
+    w30 = ws[long_][np.isfinite(ws[long_])]
+    row["ws_30_p90"] = float(np.percentile(w30, 90)) if len(w30) else float("nan")
+    row["stride_length_all_avg"] = _mean(sl)
+    row["stride_length_30_avg"] = _mean(sl[long_])
 
 
 def _longest_run(index: np.ndarray, flag: np.ndarray) -> int:

@@ -1,0 +1,129 @@
+"""Walking speed and stride length per bout and per day (issue 5) from step-and-heading step
+lengths, against a simulated trunk whose vertical excursion per step is the inverted-pendulum
+geometry of a known step length (so the truth is the walk's own step length × cadence).
+
+This checks the wiring (contacts → steps → excursion → lengths → bouts → days) against truth;
+how well the pendulum model itself fits real walking is measured on the Mobilise-D lab trials
+by `kinetrack bench position` (docs/position.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kinetrack.analyse import gait
+from kinetrack.analyse.activity import analyse_arrays
+from kinetrack.analyse.summary import DICTIONARY, daily_summary
+
+G = 9.80665
+K = 4.739 / 4  # the core's default pendulum factor
+HEIGHT_M = 0.95
+
+
+def pendulum_excursion(step_m: float, l_m: float = HEIGHT_M, k: float = K) -> float:
+    """h with k · 2√(2 l h − h²) = step (Zijlstra & Hof's relation solved for h)."""
+    half = step_m / (2 * k)
+    return l_m - np.sqrt(l_m * l_m - half * half)
+
+
+def walk_recording(bouts, rest_s=20.0, rate_hz=100.0, seed=0):
+    """Rest, then each bout (duration_s, cadence_spm, step_m) followed by rest; sensor z up.
+    The trunk signal is the patient simulator's (vertical oscillation at the step frequency with
+    a sharp heel-strike harmonic, forward sway, pelvis rotation) with its vertical amplitude set
+    so that the height's peak-to-peak per step is the pendulum excursion of `step_m`."""
+    rng = np.random.default_rng(seed)
+    total = rest_s + sum(d + rest_s for d, _, _ in bouts)
+    t = np.arange(0.0, total, 1.0 / rate_hz)
+    acc = np.zeros((len(t), 3))
+    gyr = np.zeros((len(t), 3))
+    truth = []
+    start = rest_s
+    for dur, cadence, step_m in bouts:
+        f = cadence / 60.0
+        w = 2 * np.pi * f
+        m = (t >= start) & (t < start + dur)
+        s = t[m] - start
+        env = np.clip(np.minimum(s, dur - s) / 1.0, 0.0, 1.0)
+        phase = w * s
+        # z = −A cos φ − B cos 2φ (B < A / 4): peak-to-peak 2A; acceleration = −z̈.
+        a_amp = 0.5 * pendulum_excursion(step_m)
+        acc[m, 2] += env * a_amp * w * w * (np.cos(phase) + 0.5 * np.cos(2 * phase))
+        acc[m, 0] += env * 1.0 * np.sin(phase)
+        gyr[m, 2] += env * 0.3 * np.sin(phase / 2)
+        gyr[m, 0] += env * 0.15 * np.sin(phase / 2)
+        truth.append({"start_s": start, "duration_s": dur, "speed_m_s": step_m * f, "stride_m": 2 * step_m})
+        start += dur + rest_s
+    acc[:, 2] += G
+    acc += rng.normal(0.0, 0.02, acc.shape)
+    gyr += rng.normal(0.0, 0.003, gyr.shape)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))
+    return t, acc, gyr, quat, truth
+
+
+BOUTS = [(60.0, 110.0, 0.70), (25.0, 95.0, 0.55), (45.0, 100.0, 0.45)]
+
+
+@pytest.fixture(scope="module")
+def walks():
+    t, acc, gyr, quat, truth = walk_recording(BOUTS)
+    return t, acc, gyr, quat, truth, analyse_arrays(t, acc, gyr, quat, sensor_height_m=HEIGHT_M)
+
+
+def test_bout_speed_and_stride_length_match_the_simulated_walk(walks):
+    *_, truth, r = walks
+    b = r.bouts
+    assert len(b["start_s"]) == len(truth)
+    for k, tr in enumerate(truth):
+        # The 1 Hz high-pass passes the 1.6–1.8 Hz bounce at 96–99 % (step length ∝ √h: ≤ 2 %);
+        # the faded first and last second of each bout shortens its outer steps.
+        assert b["walking_speed_m_s"][k] == pytest.approx(tr["speed_m_s"], rel=0.03), k
+        assert b["stride_length_m"][k] == pytest.approx(tr["stride_m"], rel=0.03), k
+        assert b["distance_m"][k] == pytest.approx(b["walking_speed_m_s"][k] * b["duration_s"][k], rel=1e-12)
+    assert r.params["sensor_height_m"] == HEIGHT_M and not r.params["sensor_height_assumed"]
+
+
+def test_daily_walking_speed_aggregates(walks):
+    *_, truth, r = walks
+    row = daily_summary(r)[0]
+    assert set(row) == set(DICTIONARY)
+    long_ = [tr for tr in truth if tr["duration_s"] > 30]
+    mid = [tr for tr in truth if 10 < tr["duration_s"] <= 30]
+    assert row["ws_30_avg"] == pytest.approx(np.mean([tr["speed_m_s"] for tr in long_]), rel=0.03)
+    assert row["ws_30_p90"] == pytest.approx(np.percentile([tr["speed_m_s"] for tr in long_], 90), rel=0.03)
+    assert row["ws_1030_avg"] == pytest.approx(mid[0]["speed_m_s"], rel=0.03)
+    assert row["ws_all_avg"] == pytest.approx(np.mean([tr["speed_m_s"] for tr in truth]), rel=0.03)
+    assert row["stride_length_30_avg"] == pytest.approx(np.mean([tr["stride_m"] for tr in long_]), rel=0.03)
+    walked = sum(tr["speed_m_s"] * tr["duration_s"] for tr in truth)
+    # Bouts run first to last detected contact: less than the faded-in/out segment.
+    assert 0.85 * walked < row["walking_distance_m"] <= 1.02 * walked
+
+
+def test_chunked_equals_one_run(walks):
+    t, acc, gyr, quat, _, whole = walks
+    chunked = analyse_arrays(t, acc, gyr, quat, chunk_rows=3000, sensor_height_m=HEIGHT_M)
+    np.testing.assert_allclose(chunked.steps["step_end_s"], whole.steps["step_end_s"])
+    np.testing.assert_allclose(chunked.steps["step_length_m"], whole.steps["step_length_m"], rtol=1e-6)
+    np.testing.assert_allclose(chunked.bouts["walking_speed_m_s"], whole.bouts["walking_speed_m_s"], rtol=1e-6)
+
+
+def test_unknown_sensor_height_is_assumed_and_said(walks):
+    t, acc, gyr, quat, _, known = walks
+    r = analyse_arrays(t, acc, gyr, quat)
+    assert r.params["sensor_height_assumed"] and r.params["sensor_height_m"] == gait.DEFAULT_SENSOR_HEIGHT_M
+    # Same excursions, shorter pendulum: lengths scale by about √(0.93 / 0.95).
+    ratio = r.bouts["stride_length_m"] / known.bouts["stride_length_m"]
+    np.testing.assert_allclose(ratio, np.sqrt(gait.DEFAULT_SENSOR_HEIGHT_M / HEIGHT_M), rtol=0.01)
+
+
+def test_bout_distance_is_the_sum_of_its_steps():
+    bouts = {"start_s": np.array([0.0, 10.0, 30.0]), "end_s": np.array([4.0, 12.0, 31.0])}
+    steps = {"step_start_s": np.array([0.0, 1.0, 2.0, 3.0, 10.0, 11.0]),
+             "step_end_s": np.array([1.0, 2.0, 3.0, 4.0, 11.0, 12.0]),
+             "step_length_m": np.array([0.5, 0.6, 0.7, 0.6, 0.3, 0.5])}
+    out = gait.bout_distance_speed(bouts, steps)
+    np.testing.assert_allclose(out["distance_m"][:2], [2.4, 0.8])
+    np.testing.assert_allclose(out["walking_speed_m_s"][:2], [0.6, 0.4])
+    np.testing.assert_allclose(out["stride_length_m"][:2], [1.2, 0.8])
+    np.testing.assert_array_equal(out["n_length_steps"], [4, 2, 0])
+    # A bout without step lengths (all its contact gaps were pauses) has no speed, not zero.
+    assert np.isnan(out["walking_speed_m_s"][2]) and np.isnan(out["distance_m"][2])
