@@ -5,6 +5,7 @@ and in batch."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from kinetrack.analyse.rules import Observation, run_rules
 from kinetrack.analyse.rules.shipped import (FallRule, GaitDeclineRule, InactivityRule, LongLieRule,
@@ -72,3 +73,34 @@ def test_gait_decline_live_equals_batch_and_no_alarm_when_stable():
         rule = GaitDeclineRule()
         rule.set_state(saved)
     assert [(a.time_s, a.data["day"]) for a in live] == [(a.time_s, a.data["day"]) for a in batch]
+
+
+def test_posture_runs_give_the_same_alerts_as_one_epoch_at_a_time():
+    from kinetrack.analyse.rules import posture_runs
+
+    rng = np.random.default_rng(7)
+    # A day of random posture holds (lying, sitting, standing, moving) with a long stand, a
+    # fall in the middle of a lying run's neighbourhood and non-wear.
+    codes = np.concatenate([np.full(int(rng.integers(5, 1500)), rng.integers(0, 4)) for _ in range(60)])
+    codes = np.concatenate([codes, np.full(1500, 2), np.full(30, 3), np.full(900, 0), codes[:2000]])
+    nonwear = np.zeros(len(codes), bool)
+    nonwear[3000:3400] = True
+    start = np.arange(len(codes), dtype=float)
+    lying_start = float(len(codes) - 2000 - 900)
+    t_fall = lying_start + 0.6  # the detector's time falls inside the first lying epoch
+    fall = Observation("event", t_fall, {"kind": "fall", "probability": 0.9, "time_s": t_fall})
+    epochs = [Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": 1.0})
+              for s, c, w in zip(start, codes, nonwear)]
+    runs = posture_runs(start, codes, nonwear, 1.0, [t_fall])
+    assert len(runs) < len(epochs) / 50
+    assert sum(o.data["epoch_s"] for o in runs) == len(epochs)
+
+    def alerts(stream):
+        rules = [LongLieRule(max_lie_s=600.0), StandingStillRule(max_s=1200.0)]
+        merged = sorted([fall, *stream], key=lambda o: (o.time_s, o.kind != "posture_epoch"))
+        return [(a.rule, a.time_s) for a in run_rules(rules, merged)]
+
+    per_epoch = alerts(epochs)
+    assert ("long_lie", pytest.approx(lying_start + 1.0 + 600.0)) in per_epoch
+    assert any(r == "standing_still" for r, _ in per_epoch)
+    assert alerts(runs) == per_epoch

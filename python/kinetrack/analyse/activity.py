@@ -131,9 +131,9 @@ class ActivityAnalyzer:
         enmo["start_s"] = enmo["index"] * ENMO_EPOCH_S
         post["start_s"] = post["index"] * POSTURE_EPOCH_S
         block_s = float(blk_start[1] - blk_start[0]) / float(blk_idx[1] - blk_idx[0]) if len(blk_idx) > 1 else 900.0
-        nw_set = set(blk_idx[blk_nw].tolist())
-        enmo["nonwear"] = np.array([int(s // block_s) in nw_set for s in enmo["start_s"]], dtype=bool)
-        post["nonwear"] = np.array([int(s // block_s) in nw_set for s in post["start_s"]], dtype=bool)
+        nw_blocks = blk_idx[blk_nw]
+        enmo["nonwear"] = np.isin(np.floor(enmo["start_s"] / block_s).astype(np.int64), nw_blocks)
+        post["nonwear"] = np.isin(np.floor(post["start_s"] / block_s).astype(np.int64), nw_blocks)
         enmo["band"] = _core.intensity_bands(enmo["enmo_mg"], np.asarray(CUT_POINTS_MG))
         # Non-wear epochs are not postures: transitions are found on the worn epochs only.
         worn = ~post["nonwear"]

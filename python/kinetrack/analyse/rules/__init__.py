@@ -17,7 +17,8 @@ Writing a rule::
             return []
 
 Observation kinds: "event" (data["kind"]: "fall", "long_lie", ... with "probability"),
-"posture_epoch" (posture code, epoch_s), "enmo_epoch" (enmo_mg, nonwear, epoch_s),
+"posture_epoch" (posture code held for epoch_s seconds from time_s: one epoch live, a run of
+equal epochs in batch — a rule measures durations from time_s and epoch_s), "enmo_epoch" (enmo_mg, nonwear, epoch_s),
 "bout" (walking bout columns), "day" (a daily summary row, time_s = end of the day).
 """
 
@@ -74,18 +75,43 @@ def run_rules(rules: Iterable[Rule], observations: Iterable[Observation]) -> lis
     return alerts
 
 
+def posture_runs(start_s, posture, nonwear, epoch_s: float = 1.0, cut_s=()) -> list[Observation]:
+    """Consecutive 1-s posture epochs with the same posture and wear as one `posture_epoch`
+    observation whose `epoch_s` is the run's length (a week has 604,800 epochs but a few
+    thousand runs). Runs are also cut at the first epoch after each time in `cut_s` (the
+    events), so every observation falls on the same side of an event as its epochs would:
+    a rule sees the same stream, only coarser, and (measuring durations from `time_s` and
+    `epoch_s`) raises the same alerts at the same times."""
+    import numpy as np
+
+    start_s = np.asarray(start_s, np.float64)
+    if start_s.size == 0:
+        return []
+    code = np.asarray(posture, np.int64)
+    nw = np.asarray(nonwear, bool)
+    brk = np.flatnonzero((np.diff(code) != 0) | (np.diff(nw) != 0) | (np.diff(start_s) > epoch_s * 1.5)) + 1
+    cuts = np.searchsorted(start_s, np.asarray(list(cut_s), np.float64), side="right")
+    first = np.unique(np.concatenate([[0], brk, cuts[(cuts > 0) & (cuts < start_s.size)]])).astype(np.int64)
+    last = np.r_[first[1:], start_s.size] - 1
+    dur = start_s[last] + epoch_s - start_s[first]
+    return [Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": float(d)})
+            for s, c, w, d in zip(start_s[first], code[first], nw[first], dur)]
+
+
 def observations(result, fall_events: Iterable[dict] = (), days: Iterable[dict] = (),
                  day_s: float = 86400.0) -> Iterator[Observation]:
-    """The observation stream of an analysed recording (`ActivityResult`), time-ordered."""
+    """The observation stream of an analysed recording (`ActivityResult`), time-ordered.
+    Posture comes as runs (`posture_runs`); ENMO as 5-s epochs."""
     import heapq
 
+    fall_events = list(fall_events)
     streams: list[list[Observation]] = []
     p = result.posture
-    streams.append([Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(nw), "epoch_s": 1.0})
-                    for s, c, nw in zip(p["start_s"], p["posture"], p["nonwear"])])
+    streams.append(posture_runs(p["start_s"], p["posture"], p["nonwear"], 1.0,
+                                [float(ev["time_s"]) for ev in fall_events]))
     e = result.enmo
     streams.append([Observation("enmo_epoch", float(s), {"enmo_mg": float(v), "nonwear": bool(nw), "epoch_s": 5.0})
-                    for s, v, nw in zip(e["start_s"], e["enmo_mg"], e["nonwear"])])
+                    for s, v, nw in zip(e["start_s"].tolist(), e["enmo_mg"].tolist(), e["nonwear"].tolist())])
     b = result.bouts
     streams.append([Observation("bout", float(b["end_s"][i]), {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in b.items()})
                     for i in range(len(b["start_s"]))])

@@ -1,5 +1,9 @@
 """The shipped screening rules: a fall, a long lie, unusually long inactivity in the day,
-standing still in one place for a long time, and a decline of gait against the own baseline."""
+standing still in one place for a long time, and a decline of gait against the own baseline.
+
+Durations are measured from an observation's `time_s` and `epoch_s`, and an alert is dated at
+the moment its condition has lasted long enough (not at the observation that revealed it), so
+1-s epochs live and runs of epochs in batch give the same alerts at the same times."""
 
 from __future__ import annotations
 
@@ -55,7 +59,7 @@ class LongLieRule(Rule):
                 self.lying_since_s = obs.time_s
             if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.lying_since_s >= self.max_lie_s:
                 self.alerted = True
-                return [Alert(self.name, obs.time_s, "urgent",
+                return [Alert(self.name, self.lying_since_s + self.max_lie_s, "urgent",
                               f"lying for {self.max_lie_s / 60:.0f} min after a fall", {"fall_time_s": self.fall_time_s})]
         elif obs.data["posture"] in (2, 3):
             self.fall_time_s = self.lying_since_s = None
@@ -87,7 +91,7 @@ class InactivityRule(Rule):
             self.since_s = obs.time_s
         if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.since_s >= self.max_inactive_s:
             self.alerted = True
-            return [Alert(self.name, obs.time_s, "warning",
+            return [Alert(self.name, self.since_s + self.max_inactive_s, "warning",
                           f"inactive for {self.max_inactive_s / 3600:.1f} h in the day", {"since_s": self.since_s})]
         return []
 
@@ -113,7 +117,7 @@ class StandingStillRule(Rule):
             self.since_s = obs.time_s
         if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.since_s >= self.max_s:
             self.alerted = True
-            return [Alert(self.name, obs.time_s, "warning", f"standing still for {self.max_s / 60:.0f} min",
+            return [Alert(self.name, self.since_s + self.max_s, "warning", f"standing still for {self.max_s / 60:.0f} min",
                           {"since_s": self.since_s})]
         return []
 
