@@ -66,3 +66,27 @@ def test_a_recording_with_no_wear():
     assert row["steps"] == 0 and row["wb_count"] == 0
     assert row["lying_h"] == row["sitting_h"] == row["standing_h"] == 0.0
     assert not row["valid_day"] and np.isnan(row["enmo_mean_mg"])
+
+
+def test_epochs_chunked_at_any_size_equal_one_run():
+    """ENMO, posture and non-wear epochs do not depend on where the chunks are cut (chunks
+    shorter than an epoch, cuts on and off epoch boundaries)."""
+    from kinetrack.analyse.activity import ActivityAnalyzer
+
+    plan = plan_days(1, seed=3, day_fraction=0.05)[0]
+    d = render_day(plan, rate_hz=25.0, seed=3, window_s=(1500.0, 3300.0))
+    one = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat, chunk_rows=len(d.time_s))
+    rng = np.random.default_rng(0)
+    an = ActivityAnalyzer()
+    s = 0
+    while s < len(d.time_s):
+        n = int(rng.choice([1, 2, 7, 60, 125, 126, 400, 3000]))
+        sl = slice(s, s + n)
+        an.add(d.time_s[sl], d.acc_m_s2[sl], d.gyr_rad_s[sl], d.quat[sl])
+        s += n
+    chunked = an.finish()
+    for part in ("enmo", "posture"):
+        a, b = getattr(one, part), getattr(chunked, part)
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{part}.{k}")
+    assert len(one.enmo["index"]) == 360 and one.posture["posture"].min() >= 0

@@ -73,10 +73,20 @@ class ActivityAnalyzer:
         if c["t"][0] <= self._last_t:
             raise KinetrackError(f"chunk starts at {c['t'][0]} s, not after the previous chunk's end {self._last_t} s")
         self._last_t = float(c["t"][-1])
-        e = _cat(self._epoch_tail, c)
-        cut = int(np.searchsorted(e["t"], np.floor(e["t"][-1] / ENMO_EPOCH_S) * ENMO_EPOCH_S))
-        self._epochs(_take(e, slice(0, cut)))
-        self._epoch_tail = _take(e, slice(cut, None))
+        # Epochs complete before the chunk's last epoch boundary are analysed now, the rest kept.
+        # Only the epoch the previous tail belongs to is joined to it (a copy of ≤ one epoch);
+        # the remainder is analysed in place. Every piece ends on an epoch boundary, so the
+        # epochs equal one run.
+        t, tail = c["t"], self._epoch_tail
+        last_boundary = np.floor(t[-1] / ENMO_EPOCH_S) * ENMO_EPOCH_S
+        if tail is not None and len(tail["t"]) and tail["t"][0] >= last_boundary:
+            self._epoch_tail = _cat(tail, c)  # the whole chunk is still in the open epoch
+        else:
+            cut = int(np.searchsorted(t, last_boundary))
+            head = min(cut, int(np.searchsorted(t, (np.floor(t[0] / ENMO_EPOCH_S) + 1) * ENMO_EPOCH_S)))
+            self._epochs(_cat(tail, _take(c, slice(0, head))))
+            self._epochs(_take(c, slice(head, cut)))
+            self._epoch_tail = _take(c, slice(cut, None))
         self._gait(_cat(self._gait_ctx, c), final=False)
 
     def _epochs(self, d: dict) -> None:
