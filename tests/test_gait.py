@@ -82,6 +82,48 @@ def test_scoring_rules():
     assert gait_eval.cadence_errors_pct([0.0], [0.0], [1.5], [120.0])[0] == 100.0
 
 
+def test_bout_cadence_is_the_mean_stride_cadence():
+    # Steps 0.5 s, one 1.5-s step: strides 1.0, 2.0, 2.0, 1.0 → mean(120, 60, 60, 120) = 90 spm,
+    # where 60 / median step would say 120 and 60 / mean step 92.3.
+    t = [0.0, 0.5, 1.0, 2.5, 3.0, 3.5]
+    assert gait_eval.bout_cadence_spm(t, 0.0, 3.5) == pytest.approx(90.0)
+
+
+def test_steps_are_the_bout_contacts_without_the_terminal_one():
+    walk = list(np.arange(10) * 0.5)                  # one bout of 10 contacts
+    shuffle = [20.0, 20.5, 21.0]                      # 1 stride: not a walking bout
+    steps = gait_eval.bout_steps_s(walk + shuffle)
+    np.testing.assert_allclose(steps, walk[:-1])
+    assert gait_eval.step_count_error_pct(steps, walk[:-1]) == 0.0
+    assert len(gait_eval.bout_steps_s([])) == 0
+
+
+@pytest.mark.slow
+def test_reference_definitions_reproduce_the_reference(data_root):
+    """The scoring rules applied to the reference's own contacts give the reference's values:
+    each reference bout runs from its first to its last contact, and the bout cadence equals
+    the INDIP `Cadence` to 0.01 spm on 5 of the 8 healthy bouts and within 1.6 spm on all (one
+    starts with two reference contacts 10 ms apart, a pair the INDIP does not treat as a step).
+    60 / median step time is off by up to 7.9 % on the same contacts."""
+    import h5py
+
+    files = sorted((data_root / "reference-trials").glob("mobgap-lab__ha001*.h5"))
+    assert len(files) == 3
+    exact, n = 0, 0
+    for f in files:
+        with h5py.File(f, "r") as h:
+            ic = h["ref_ic_time_s"][()]
+            starts, ends, cad = (h[k][()] for k in ("ref_bout_start_s", "ref_bout_end_s", "ref_bout_cadence_spm"))
+        for s, e, c in zip(starts, ends, cad):
+            inside = ic[(ic >= s - 1e-9) & (ic <= e + 1e-9)]
+            assert inside[0] == pytest.approx(s) and inside[-1] == pytest.approx(e)
+            err = abs(gait_eval.bout_cadence_spm(inside, s, e, tol_s=0.0) - c)
+            assert err < 1.6, (f.name, s, err)
+            exact += err < 0.01
+            n += 1
+    assert (exact, n) == (5, 8)
+
+
 @pytest.mark.slow
 def test_mobgap_lab_trials_against_the_reference(data_root):
     from kinetrack.bench import gait as bench
@@ -90,8 +132,11 @@ def test_mobgap_lab_trials_against_the_reference(data_root):
     assert trials
     for tr in trials:
         det = bench.kinetrack_ics(tr)
-        # Straight walks: every reference contact found (the walk has a step or two more than
-        # the reference bout), cadence within 3 %.
+        # Straight walks: every reference contact found; the walk's terminal contact is not a
+        # reference step, so the steps by the reference's definition are exactly its contacts;
+        # cadence within 1.5 %.
         assert gait_eval.match_count(det, tr["ref_ic_time_s"]) == len(tr["ref_ic_time_s"])
+        steps = gait_eval.bout_steps_s(det)
+        assert gait_eval.match_count(steps, tr["ref_ic_time_s"]) == len(steps) == len(tr["ref_ic_time_s"])
         cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])
-        assert np.all(cad < 3.0)
+        assert np.all(cad < 1.5)

@@ -151,6 +151,11 @@ def nav_zupt(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.Arra
     """ZUPT/ZARU error-state filter (RTS-smoothed if smooth) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3),
     quat (N,4)}. params: acc_noise_m_s2, gyr_noise_rad_s, gyr_bias_walk_rad_s, zupt_sigma_m_s,
     zaru_sigma_rad_s, init_tilt_sigma_rad, init_bias_sigma_rad_s."""
+def nav_stride(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, stance: npt.ArrayLike,
+               still: npt.ArrayLike, **params: float | bool) -> dict[str, np.ndarray]:
+    """Stride-wise zero-velocity integration (tilt re-levelled at each stance, velocity drift
+    removed per swing, jerk-weighted) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3), quat (N,4)}.
+    params: jerk_ref_m_s3 (0 = linear drift removal), relevel."""
 class ZuptFilter:
     """Streaming ZUPT filter levelled from acc0_m_s2 (a still sample), starting at the origin."""
     def __init__(self, acc0_m_s2: npt.ArrayLike, gyr_bias_rad_s: npt.ArrayLike, **params: float) -> None: ...
@@ -181,7 +186,8 @@ def detect_initial_contacts(time_s: npt.ArrayLike, acc: npt.ArrayLike, gyr: npt.
 def ic_default_params() -> dict[str, Any]: ...
 def walking_bouts(ic_time_s: npt.ArrayLike, **params: Any) -> dict[str, np.ndarray]:
     """Mobilise-D walking bouts (max_break_s=3, min_strides=4): columns first_ic, last_ic,
-    n_steps, n_strides, start_s, end_s, duration_s, cadence_spm, step/stride_time_mean_s,
+    n_steps, n_strides, start_s, end_s, duration_s, cadence_spm (mean over strides of
+    120 / stride duration, the Mobilise-D / INDIP definition), step/stride_time_mean_s,
     step/stride_time_cv_pct, step_time_asymmetry_pct."""
 def classify_posture(time_s: npt.ArrayLike, acc: npt.ArrayLike, **params: Any) -> dict[str, np.ndarray]:
     """Per epoch: index, posture (0 lying, 1 sitting, 2 standing, 3 upright_moving),

@@ -11,8 +11,8 @@ reference's own definitions (Mobilise-D / INDIP, as parsed by mobgap):
   each bout's terminal contact, against all reference contacts; contacts outside the method's
   bouts are not steps, as they are not in the reference's;
 - cadence per reference bout: the reference's `Cadence` is the mean over its strides of
-  120 / stride duration (checked: equal to 0.01 spm on every bout whose strides are consecutive
-  contacts), so a method's bout cadence is the same mean over the strides (contact i to i + 2)
+  120 / stride duration (checked on the reference's own contacts: equal to 0.01 spm on 5 of the
+  8 healthy bouts, within 1.6 spm on all; 60 / median step time is off by up to 7.9 %), so a method's bout cadence is the same mean over the strides (contact i to i + 2)
   of its contacts inside the bout."""
 
 from __future__ import annotations

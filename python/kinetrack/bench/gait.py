@@ -161,4 +161,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
               f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
               f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}")
+    qc = [r for r in records if r["method"] == "qc"]
+    if qc:
+        # What the thesis hardware cannot capture: the fraction of samples at full scale.
+        names = sorted({r["metric"] for r in qc})
+        print("QC " + " ".join(f"{n.removeprefix('clip_fraction_'):>8}" for n in names) + "  (clipped fraction)")
+        for t in sorted({r["trial"] for r in qc}):
+            v = {r["metric"]: r["value"] for r in qc if r["trial"] == t}
+            print(f"   {' '.join(f'{v[n]:>8.4f}' for n in names)}  {t}")
     return 0

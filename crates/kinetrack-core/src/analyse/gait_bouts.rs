@@ -32,7 +32,10 @@ pub struct Bout {
     pub duration_s: f64,
     pub n_steps: usize,
     pub n_strides: usize,
-    /// 60 / mean step time, steps/min.
+    /// Mobilise-D / INDIP bout cadence, steps/min: the mean over the strides (contact i to
+    /// i + 2) of 120 / stride duration (on the reference's own contacts it gives the INDIP
+    /// `Cadence` of the healthy mobgap lab bouts within 1.6 spm, 5 of 8 to 0.01). Not 60 / mean step time:
+    /// a pause inside the bout weighs one stride, not its whole duration.
     pub cadence_spm: f64,
     pub step_time_mean_s: f64,
     /// Coefficient of variation of step time, %.
@@ -100,7 +103,7 @@ fn describe(t: &[f64], first: usize, last: usize) -> Bout {
         duration_s: ic[ic.len() - 1] - ic[0],
         n_steps: ic.len(),
         n_strides: ic.len() - 2,
-        cadence_spm: 60.0 / step_m,
+        cadence_spm: strides.iter().map(|d| 120.0 / d).sum::<f64>() / strides.len() as f64,
         step_time_mean_s: step_m,
         step_time_cv_pct: step_cv,
         stride_time_mean_s: stride_m,
@@ -130,11 +133,25 @@ mod tests {
         assert_eq!((b[0].first_ic, b[0].last_ic, b[0].n_strides), (0, 9, 8));
         assert!((b[0].cadence_spm - 120.0).abs() < 1e-9);
         assert!(b[0].step_time_cv_pct.abs() < 1e-9 && b[0].step_time_asymmetry_pct.abs() < 1e-9);
-        assert!((b[1].cadence_spm - 60.0 / ((4.0 * 0.4 + 3.0 * 0.6) / 7.0)).abs() < 1e-9);
+        // Every stride is 0.4 + 0.6 s: 120 spm (60 / mean step time would say 123.5).
+        assert!((b[1].cadence_spm - 120.0).abs() < 1e-9);
         // Odd steps 0.4, even 0.6 (one fewer): asymmetry = 0.2 / mean.
         let mean = (4.0 * 0.4 + 3.0 * 0.6) / 7.0;
         assert!((b[1].step_time_asymmetry_pct - 100.0 * 0.2 / mean).abs() < 1e-9);
         assert!((b[1].stride_time_mean_s - 1.0).abs() < 1e-9 && b[1].stride_time_cv_pct < 1e-6);
+    }
+
+    #[test]
+    fn cadence_is_the_mean_stride_cadence_as_the_reference_defines_it() {
+        // Steps 0.5 s with one 2.5-s pause in the middle: strides 1.0 (×3), 3.0 (×2), 1.0 (×3).
+        let mut t: Vec<f64> = (0..5).map(|i| i as f64 * 0.5).collect();
+        t.extend((0..5).map(|i| 2.0 + 2.5 + i as f64 * 0.5));
+        let b = walking_bouts(&t, &BoutParams::default()).unwrap();
+        assert_eq!(b.len(), 1);
+        let want = (6.0 * 120.0 / 1.0 + 2.0 * 120.0 / 3.0) / 8.0;
+        assert!((b[0].cadence_spm - want).abs() < 1e-9, "{}", b[0].cadence_spm);
+        // 60 / mean step time would be 60 / (6.5 / 9) = 83 spm.
+        assert!((60.0 / b[0].step_time_mean_s - 60.0 * 9.0 / 6.5).abs() < 1e-9);
     }
 
     #[test]
