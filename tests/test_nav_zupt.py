@@ -67,17 +67,60 @@ def test_stance_detection_on_simulated_walking_and_running(gait):
         assert det[inside].any(), (name, a, b)
 
 
-def test_track_and_strides_match_the_simulated_truth(gait):
+@pytest.mark.parametrize("method", ["zupt-stride", "zupt"])
+def test_track_and_strides_match_the_simulated_truth(gait, method):
     name, m, gyr, acc = gait
-    res = estimate_position(m.time_s, gyr, acc, "foot")
-    causal = estimate_position(m.time_s, gyr, acc, "foot", method="zupt-causal")
+    res = estimate_position(m.time_s, gyr, acc, "foot", method=method)
     assert ate(res.pos_m, m.pos_m) < 0.06, name
-    # The smoother uses the future, so it is no worse than the forward filter.
-    assert ate(res.pos_m, m.pos_m) <= ate(causal.pos_m, m.pos_m) + 1e-3
     for e in m.events:
         p0 = np.array([np.interp(e["time_s"], m.time_s, res.pos_m[:, i]) for i in range(2)])
         p1 = np.array([np.interp(e["end_s"], m.time_s, res.pos_m[:, i]) for i in range(2)])
-        assert abs(np.linalg.norm(p1 - p0) - e["length_m"]) < 0.06, (name, e)
+        assert abs(np.linalg.norm(p1 - p0) - e["length_m"]) < 0.06, (name, method, e)
+
+
+def test_smoother_is_no_worse_than_the_forward_filter(gait):
+    name, m, gyr, acc = gait
+    res = estimate_position(m.time_s, gyr, acc, "foot", method="zupt")
+    causal = estimate_position(m.time_s, gyr, acc, "foot", method="zupt-causal")
+    assert ate(res.pos_m, m.pos_m) <= ate(causal.pos_m, m.pos_m) + 1e-3, name
+
+
+def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_rates():
+    # The same parameters at 60, 100 and 400 Hz, walking and running (sensor noise as above).
+    # The simulator samples at ≥ 100 Hz; 60 Hz is every 4th sample of 240 Hz (its signals are
+    # smooth, so that is exact sampling).
+    for rate, step in ((60.0, 4), (100.0, 1), (400.0, 1)):
+        for g in ("walk", "run"):
+            m = foot(gait=g, seed=4, strides=12, rate_hz=rate * step)
+            gyr, acc = noisy(m, seed=1)
+            t, gyr, acc, pos = m.time_s[::step], gyr[::step], acc[::step], m.pos_m[::step]
+            res = estimate_position(t, gyr, acc, "foot")
+            assert res.method == "zupt-stride" and res.ok
+            assert ate(res.pos_m, pos) < 0.08, (rate, g, ate(res.pos_m, pos))
+            est = [np.linalg.norm(np.array([np.interp(e["end_s"], t, res.pos_m[:, i])
+                                            - np.interp(e["time_s"], t, res.pos_m[:, i]) for i in range(2)]))
+                   for e in m.events]
+            err = np.array(est) - [e["length_m"] for e in m.events]
+            assert np.mean(np.abs(err)) < 0.03, (rate, g, err)
+
+
+def test_stride_wise_integration_closed_form_constant_velocity_swing():
+    # Still 1 s; one 1 s swing at constant 1.2 m/s reached and left by 0.1 s ramps of ±12 m/s²;
+    # still again. The swing covers exactly 1.2 * 0.9 = 1.08 m, and stance does not move.
+    t = np.arange(1400) * 0.0025
+    h = 0.00125  # boundaries between samples: 40 samples of each ramp
+    a_x = np.where((t > 1.0 + h) & (t < 1.1 + h), 12.0, 0.0) + np.where((t > 1.9 + h) & (t < 2.0 + h), -12.0, 0.0)
+    acc = np.column_stack([a_x, np.zeros_like(t), np.full_like(t, G)])
+    gyr = np.zeros_like(acc)
+    stance = (t < 1.0 + h) | (t > 2.0 + h)
+    out = _core.nav_stride(t, gyr, acc, stance, stance)
+    # Closed form outside the ramps: x = 0 before, 0.06 + 1.2 (t − 1.1) in the coast, 1.08 after.
+    mid = (t > 1.2) & (t < 1.8)
+    np.testing.assert_allclose(out["pos_m"][mid, 0], 0.06 + 1.2 * (t[mid] - 1.1 - h), atol=1e-3)
+    np.testing.assert_allclose(out["pos_m"][t > 2.1, 0], 1.08, atol=1e-3)
+    assert np.all(out["pos_m"][t < 1.0] == 0.0)
+    np.testing.assert_allclose(out["vel_m_s"][mid, 0], 1.2, atol=2e-3)
+    assert np.all(out["vel_m_s"][stance] == 0.0)
 
 
 def test_resuming_from_saved_state_equals_running_straight_through():
@@ -108,6 +151,8 @@ def test_a_trial_without_stance_is_refused_not_integrated():
     assert np.isnan(res.pos_m).all()
     with pytest.raises(_core.CoreError, match="no stance"):
         _core.nav_zupt(t, gyr, acc, np.zeros(len(t)), np.zeros(len(t)))
+    with pytest.raises(_core.CoreError, match="no stance"):
+        _core.nav_stride(t, gyr, acc, np.zeros(len(t)), np.zeros(len(t)))
 
 
 def test_unknown_placement_falls_back_to_the_flagged_baseline():

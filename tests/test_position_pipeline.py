@@ -35,10 +35,10 @@ def _record(path, stream, placement):
 
 
 def test_methods_by_placement():
-    assert method_for("foot") == "zupt"
+    assert method_for("foot") == "zupt-stride"
     assert method_for("lower_back") == "step-heading"
     assert method_for(None) == method_for("wrist") == "double-integration"
-    assert pipeline.choose_method("foot")["navigation"] == "zupt"
+    assert pipeline.choose_method("foot")["navigation"] == "zupt-stride"
 
 
 @pytest.mark.slow
@@ -55,6 +55,6 @@ def test_foot_placement_on_the_thesis_device_is_refused_in_qc(tmp_path, walking_
     path = _record(tmp_path / "foot", walking_stream, "foot")
     pipeline.process_recording(path)
     nav = json.loads((path / pipeline.QC_FILE).read_text())["navigation"]
-    assert nav["method"] == "zupt" and nav["status"] == "unsupported"
+    assert nav["method"] == "zupt-stride" and nav["status"] == "unsupported"
     assert any("±8 g" in m for m in nav["messages"])
     assert "distance_walked_m" not in nav

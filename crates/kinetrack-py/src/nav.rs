@@ -2,7 +2,9 @@
 //! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
 //! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
 
-use kinetrack_core::nav::{double_integration, heading_drift, rts, zupt_detector, zupt_eskf};
+use kinetrack_core::nav::{
+    double_integration, heading_drift, rts, stride_integration, zupt_detector, zupt_eskf,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -96,6 +98,29 @@ fn nav_zupt<'py>(
     let s = stance_vec("stance", stance)?;
     let st = stance_vec("still", still)?;
     let outs = rts::run(&t, &g, &a, &s, &st, &p, smooth).map_err(to_py)?;
+    outputs_dict(py, &outs)
+}
+
+/// `nav_stride(time_s, gyr_rad_s, acc_m_s2, stance, still, **params) -> dict` with `pos_m`,
+/// `vel_m_s`, `quat`, `gyr_bias_rad_s`: stride-wise zero-velocity integration (latency one stride).
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, still, **kw))]
+fn nav_stride<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    stance: &Bound<'py, PyAny>,
+    still: &Bound<'py, PyAny>,
+    kw: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = typed_params!("stride integration", stride_integration::StrideParams, kw);
+    let t = vector("time_s", time_s)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let s = stance_vec("stance", stance)?;
+    let st = stance_vec("still", still)?;
+    let outs = stride_integration::run(&t, &g, &a, &s, &st, &p).map_err(to_py)?;
     outputs_dict(py, &outs)
 }
 
@@ -238,6 +263,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nav_double_integrate, m)?)?;
     m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;
     m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_stride, m)?)?;
     m.add_class::<PyZuptFilter>()?;
     Ok(())
 }

@@ -153,6 +153,7 @@ def _double_integration(trial: ReferenceTrial, device: dict) -> Track:
 
 
 METHODS: dict[str, Callable[[ReferenceTrial, dict], Track]] = {
+    "kinetrack-zupt-stride": _kinetrack("zupt-stride"),
     "kinetrack-zupt": _kinetrack("zupt"),
     "kinetrack-zupt+dominant-direction": _kinetrack("zupt", heading="dominant-direction"),
     "kinetrack-zupt-causal": _kinetrack("zupt-causal"),

@@ -1,7 +1,9 @@
 """Choosing and running the navigation methods of the Rust core by sensor placement.
 
-- foot → ``zupt``: strapdown ESKF with zero-velocity and zero-angular-rate updates during the
-  stance the adaptive detector finds, RTS-smoothed (``zupt-causal``: the forward filter only);
+- foot → ``zupt-stride``: stride-wise zero-velocity integration over the stance the adaptive
+  detector finds (tilt re-levelled at each stance, velocity drift removed per swing; latency one
+  stride); ``zupt``: strapdown ESKF with zero-velocity and zero-angular-rate updates,
+  RTS-smoothed; ``zupt-causal``: the forward filter only;
 - lower_back / trunk → ``step-heading``: step-and-heading dead reckoning from initial contacts;
 - unknown → ``double-integration``: the thesis baseline, flagged in QC as diverging.
 
@@ -21,9 +23,9 @@ from ..errors import KinetrackError
 from .orientation import estimate_orientation
 
 G = 9.80665
-METHODS = ("zupt", "zupt-causal", "step-heading", "double-integration")
+METHODS = ("zupt-stride", "zupt", "zupt-causal", "step-heading", "double-integration")
 HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
-BY_PLACEMENT = {"foot": "zupt", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}
+BY_PLACEMENT = {"foot": "zupt-stride", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}
 # What a foot sees in running (literature: peaks of 10–16 g and 15–25 rad/s); below this the
 # strapdown integration through swing is not recoverable.
 FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
@@ -175,12 +177,15 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
     det_keys = {"window_s", "sigma_acc_m_s2", "sigma_gyr_rad_s", "context_s", "alpha", "floor", "ceiling",
                 "min_stance_s"}
     det = {k: v for k, v in params.items() if k in det_keys}
-    eskf = {k: v for k, v in params.items() if k not in det_keys}
+    nav = {k: v for k, v in params.items() if k not in det_keys}
     d = _core.nav_detect_stance(time_s, gyr, acc, **det)
     stance, still = np.asarray(d["stance"]), np.asarray(d["still"])
     if not stance.any():
         qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
-    out = _core.nav_zupt(time_s, gyr, acc, stance, still, smooth=(method == "zupt"), **eskf)
+    if method == "zupt-stride":
+        out = _core.nav_stride(time_s, gyr, acc, stance, still, **nav)
+    else:
+        out = _core.nav_zupt(time_s, gyr, acc, stance, still, smooth=(method == "zupt"), **nav)
     qc["stance_fraction"] = float(stance.mean())
     return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]), stance=stance)

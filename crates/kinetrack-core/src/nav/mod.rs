@@ -6,5 +6,6 @@ pub mod double_integration;
 pub mod heading_drift;
 pub mod pdr;
 pub mod rts;
+pub mod stride_integration;
 pub mod zupt_detector;
 pub mod zupt_eskf;
