@@ -35,6 +35,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also run on the data reduced to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
     p.add_argument("--methods", default=None, help="comma-separated subset of methods")
     p.add_argument("--no-peers", action="store_true", help="skip gaitmap (its numba start-up takes tens of seconds)")
+    p.add_argument("--rates", default=None,
+                   help="comma-separated rates (Hz): also run every trial resampled to each (anti-aliased, uniform grid)")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="runtime_s is the minimum over this many runs of each method (default 5)")
 
 
 # ---- metrics -------------------------------------------------------------------------------
@@ -181,22 +185,45 @@ def as_thesis_device(trial: ReferenceTrial, seed: int = 0) -> ReferenceTrial:
     return dataclasses.replace(trial, time_s=t, gyr_rad_s=g, acc_m_s2=a, sampling_rate_hz=thesis_device.NOMINAL_RATE_HZ)
 
 
-def run_trial(trial: ReferenceTrial, methods: list[str], device: dict, dataset_suffix: str = "") -> list[dict]:
+def resampled(trial: ReferenceTrial, rate_hz: float) -> ReferenceTrial:
+    """The trial on a uniform grid at `rate_hz`: first interpolated onto a uniform grid at its own
+    median interval (real timestamps, gaps bridged), then resampled with scipy's polyphase
+    anti-aliasing filter — what a sensor sampling at `rate_hz` would have recorded."""
+    import dataclasses
+    from fractions import Fraction
+
+    from scipy.signal import resample_poly
+
+    dt = float(np.median(np.diff(trial.time_s)))
+    t = np.arange(trial.time_s[0], trial.time_s[-1], dt)
+    frac = Fraction(rate_hz * dt).limit_denominator(512)
+    sig = np.hstack([_interp(t, trial.time_s, trial.gyr_rad_s), _interp(t, trial.time_s, trial.acc_m_s2)])
+    out = resample_poly(sig, frac.numerator, frac.denominator, axis=0, padtype="line")
+    t_new = t[0] + np.arange(len(out)) * dt * frac.denominator / frac.numerator
+    return dataclasses.replace(trial, time_s=t_new, gyr_rad_s=np.ascontiguousarray(out[:, :3]),
+                               acc_m_s2=np.ascontiguousarray(out[:, 3:]), sampling_rate_hz=float(rate_hz))
+
+
+def run_trial(trial: ReferenceTrial, methods: list[str], device: dict, dataset_suffix: str = "",
+              repeats: int = 1) -> list[dict]:
     records = []
     for m in methods:
         if not applicable(m, trial):
             continue
         rec = {"dataset": trial.dataset + dataset_suffix, "trial": trial.trial, "method": m}
-        t0 = time.perf_counter()
+        runtime = float("inf")
         try:
-            track = METHODS[m](trial, device)
+            # Runtime: the fastest of `repeats` runs in this process (a busy machine only adds time).
+            for _ in range(max(repeats, 1)):
+                t0 = time.perf_counter()
+                track = METHODS[m](trial, device)
+                runtime = min(runtime, time.perf_counter() - t0)
         except Unsupported as e:
             records.append({**rec, "metric": "unsupported", "value": float("nan"), "unit": str(e)})
             continue
         except Exception as e:  # noqa: BLE001 — a method failing on a trial is a result, not a crash
             records.append({**rec, "metric": "failed", "value": float("nan"), "unit": f"{type(e).__name__}: {e}"})
             continue
-        runtime = time.perf_counter() - t0
         for metric, value, unit in metrics(trial, track):
             records.append({**rec, "metric": metric, "value": value, "unit": unit})
         records.append({**rec, "metric": "runtime_s", "value": runtime, "unit": "s"})
@@ -225,7 +252,9 @@ def run(args: argparse.Namespace) -> int:
                 records.append({"dataset": trial.dataset, "trial": trial.trial, "method": "gaitmap-rtskalman",
                                 "metric": "runtime_cold_s", "value": time.perf_counter() - t0, "unit": "s"})
                 peers_cold = False
-        records += run_trial(trial, methods, {})
+        records += run_trial(trial, methods, {}, repeats=args.repeats)
+        for rate in [float(r) for r in args.rates.split(",")] if args.rates else []:
+            records += run_trial(resampled(trial, rate), methods, {}, dataset_suffix=f"@{rate:g}Hz")
         if args.as_thesis_device:
             device = {"acc_range_m_s2": thesis_device.ACC_RANGE_M_S2, "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S}
             records += run_trial(as_thesis_device(trial), methods, device, dataset_suffix="+thesis-device")
@@ -244,12 +273,19 @@ def print_summary(records: list[dict]) -> None:
         rows.setdefault(key, {})[r["metric"]] = r["value"]
         if r["metric"] in ("unsupported", "failed"):
             notes[key] = f'{r["metric"]}: {r["unit"]}'[:160]
-    short = ["ate", "loop", "loop%", "sl_mae", "sl_bias", "ws_mae", "run_s"]
+    short = ["ate", "loop", "loop%", "sl_mae", "sl_bias", "ws_mae", "run_ms", "gm_x"]
     print(f"{'trial':<44}{'method':<34}" + "".join(f"{s:>9}" for s in short))
     for (ds, tr, m), v in rows.items():
         name = f"{ds}__{tr}"[:43]
         if (ds, tr, m) in notes:
             print(f"{name:<44}{m:<34}  {notes[(ds, tr, m)]}")
             continue
-        cells = "".join(f"{v[k]:>9.3f}" if k in v else f"{'':>9}" for k in metrics_)
+        cells = "".join(f"{v[k]:>9.3f}" if k in v else f"{'':>9}" for k in metrics_[:-1])
+        run = v.get("runtime_s")
+        cells += f"{1e3 * run:>9.2f}" if run is not None else f"{'':>9}"
+        # gm_x: how many times faster than gaitmap's RtsKalman (warm, min of repeats) on this trial.
+        gm = rows.get((ds, tr, "gaitmap-rtskalman"), {}).get("runtime_s")
+        cells += f"{gm / run:>9.1f}" if gm and run else f"{'':>9}"
+        if "runtime_cold_s" in v:
+            cells += f"   cold {v['runtime_cold_s']:.1f} s"
         print(f"{name:<44}{m:<34}{cells}")

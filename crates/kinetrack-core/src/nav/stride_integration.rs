@@ -4,8 +4,10 @@
 //! 1. Orientation: gyro strapdown (trapezoid rate over the real intervals), levelled from the first
 //!    stance's mean specific force, the gyro bias from that stance if it is truly still. At every
 //!    stance the tilt error is measured from the stance's mean specific force in earth frame (the
-//!    foot feels only gravity there) and removed; through each swing the correction is interpolated
-//!    between the two stances' corrections, heading is carried through.
+//!    foot feels nearly only gravity there); the measurements are averaged over the stances within
+//!    ± `tilt_window_s` and removed, interpolated in time between stances; heading is carried
+//!    through. (One stance alone is a noisy level: on the x-io loop per-stance re-levelling gave a
+//!    loop closure of 0.165 m, averaged over ± 3 s 0.026 m.)
 //! 2. Velocity: the free acceleration is integrated from the last sample of one stance (v = 0) to
 //!    the first sample of the next; what is left at the end is drift and is removed along the
 //!    swing. The shape of that removal is the RTS solution for a velocity error that is a random
@@ -17,7 +19,8 @@
 //! 3. Position: trapezoid integral of the corrected velocity; stance holds it still.
 //!
 //! Samples before the first and after the last stance are treated as still (velocity zero).
-//! Streaming latency: one stride (a swing is finished when the next stance begins).
+//! Streaming latency: one stride plus `tilt_window_s` (a swing is finished when the next stance
+//! begins and the stances within the tilt window after it are seen).
 
 use serde::{Deserialize, Serialize};
 
@@ -33,8 +36,10 @@ pub struct StrideParams {
     /// Rate of change of specific force at which the velocity error grows twice as fast as from
     /// white noise, m/s³ (0: linear drift removal).
     pub jerk_ref_m_s3: f64,
-    /// Re-level the tilt at every stance from its mean specific force.
+    /// Re-level the tilt from the stances' mean specific force.
     pub relevel: bool,
+    /// Half-width of the window over which the stances' tilt measurements are averaged, s.
+    pub tilt_window_s: f64,
 }
 
 impl Default for StrideParams {
@@ -42,6 +47,7 @@ impl Default for StrideParams {
         StrideParams {
             jerk_ref_m_s3: 1000.0,
             relevel: true,
+            tilt_window_s: 3.0,
         }
     }
 }
@@ -52,6 +58,12 @@ impl StrideParams {
             return Err(Error::value(format!(
                 "jerk_ref_m_s3 must be ≥ 0 (0 = linear drift removal); got {}",
                 self.jerk_ref_m_s3
+            )));
+        }
+        if !(self.tilt_window_s >= 0.0) || !self.tilt_window_s.is_finite() {
+            return Err(Error::value(format!(
+                "tilt_window_s must be ≥ 0; got {}",
+                self.tilt_window_s
             )));
         }
         Ok(())
@@ -92,6 +104,34 @@ fn tilt_correction(f: &Vec3) -> Vec3 {
     }
     let ang = s.atan2(u[2]);
     [ax[0] / s * ang, ax[1] / s * ang, 0.0]
+}
+
+/// Weighted mean of the measurements within ± `half_s` of each one's time (sliding window, O(n)).
+fn window_mean(meas: &[(f64, f64, Vec3)], half_s: f64) -> Vec<(f64, Vec3)> {
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut acc = [0.0; 3];
+    let mut wsum = 0.0;
+    meas.iter()
+        .map(|&(t, _, _)| {
+            while hi < meas.len() && meas[hi].0 <= t + half_s {
+                let (_, w, c) = meas[hi];
+                for j in 0..3 {
+                    acc[j] += w * c[j];
+                }
+                wsum += w;
+                hi += 1;
+            }
+            while meas[lo].0 < t - half_s {
+                let (_, w, c) = meas[lo];
+                for j in 0..3 {
+                    acc[j] -= w * c[j];
+                }
+                wsum -= w;
+                lo += 1;
+            }
+            (t, [acc[0] / wsum, acc[1] / wsum, acc[2] / wsum])
+        })
+        .collect()
 }
 
 /// Integrate a whole trial stride by stride given stance and stillness flags.
@@ -147,9 +187,12 @@ pub fn run(
         q.push(next);
     }
 
-    // Tilt corrections per stance, interpolated through each swing.
+    // Tilt corrections: one measurement per stance, averaged over the stances within
+    // ± tilt_window_s (a rolling foot's stance is only nearly static, so one stance's mean force
+    // is a noisy level; the tilt error itself changes slowly), interpolated in time between
+    // the stance centres.
     if params.relevel {
-        let corr: Vec<Vec3> = runs
+        let meas: Vec<(f64, f64, Vec3)> = runs
             .iter()
             .map(|&(s, e)| {
                 let mut f = [0.0; 3];
@@ -159,35 +202,30 @@ pub fn run(
                         f[j] += fe[j];
                     }
                 }
-                tilt_correction(&f)
+                let centre = 0.5 * (time_s[s] + time_s[e - 1]);
+                let weight = time_s[e - 1] - time_s[s] + 1e-3;
+                (centre, weight, tilt_correction(&f))
             })
             .collect();
-        let apply = |qk: &Quat, c: &Vec3| quat::normalize(&quat::mul(&quat::from_rotvec(c), qk));
-        let (first, last) = (runs[0], runs[runs.len() - 1]);
-        for k in 0..first.1 {
-            q[k] = apply(&q[k], &corr[0]);
-        }
-        for (i, &(_, e)) in runs.iter().enumerate() {
-            let Some(&(s2, e2)) = runs.get(i + 1) else {
-                break;
+        let smoothed = window_mean(&meas, params.tilt_window_s);
+        let mut i = 0;
+        for k in 0..n {
+            while i + 1 < smoothed.len() && smoothed[i + 1].0 <= time_s[k] {
+                i += 1;
+            }
+            let (t0, c0) = smoothed[i];
+            let c = match smoothed.get(i + 1) {
+                Some(&(t1, c1)) if time_s[k] > t0 => {
+                    let f = (time_s[k] - t0) / (t1 - t0);
+                    [
+                        c0[0] + (c1[0] - c0[0]) * f,
+                        c0[1] + (c1[1] - c0[1]) * f,
+                        0.0,
+                    ]
+                }
+                _ => c0,
             };
-            // Swing samples e..s2 ramp from this stance's correction to the next one's.
-            let (ta, tb) = (time_s[e - 1], time_s[s2]);
-            for k in e..s2 {
-                let f = (time_s[k] - ta) / (tb - ta);
-                let c = [
-                    corr[i][0] * (1.0 - f) + corr[i + 1][0] * f,
-                    corr[i][1] * (1.0 - f) + corr[i + 1][1] * f,
-                    0.0,
-                ];
-                q[k] = apply(&q[k], &c);
-            }
-            for k in s2..e2 {
-                q[k] = apply(&q[k], &corr[i + 1]);
-            }
-        }
-        for k in last.1..n {
-            q[k] = apply(&q[k], &corr[runs.len() - 1]);
+            q[k] = quat::normalize(&quat::mul(&quat::from_rotvec(&c), &q[k]));
         }
     }
 
