@@ -72,3 +72,23 @@ def test_pauses_are_not_steps_and_bad_input_is_named():
         _core.nav_step_heading(t, quat, acc, ic[::-1].copy(), sensor_height_m=0.95)
     with pytest.raises(_core.CoreError, match="mm instead of m"):
         _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=950.0)
+
+
+def test_qc_flags_clipped_steps_and_counts_skipped_contacts():
+    # Bounce peak: g + A ω² = 9.81 + 0.02 (2π / 0.55)² ≈ 12.42 m/s² on the sensor's up axis.
+    t, quat, acc, ic = bouncing_walk()
+    peak = np.abs(acc).max()
+    out = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=0.99 * peak)
+    # Each step is one full bounce period, so each reaches ≥ 98 % of that range.
+    assert out["clipped"].all()
+    assert not _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=1.1 * peak)["clipped"].any()
+    none = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95)
+    assert not none["clipped"].any()  # range unknown: no flags
+    # Both contacts' samples: 0.55 s at 400 Hz + 1 (± 1 where a contact falls between samples).
+    assert np.all(np.abs(none["n_samples"] - 221) <= 1)
+    paused = np.delete(ic, [5, 6])
+    close = np.sort(np.append(paused, paused[2] + 1e-3))
+    q = _core.nav_step_heading(t, quat, acc, close, sensor_height_m=0.95)
+    assert (q["skipped_pauses"], q["skipped_short"]) == (1, 1)
+    with pytest.raises(_core.CoreError, match="acc_range_m_s2"):
+        _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=-1.0)

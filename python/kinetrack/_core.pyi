@@ -164,10 +164,6 @@ class ZuptFilter:
     def get_params(self) -> dict[str, float]: ...
     def get_state(self) -> dict[str, Any]: ...
     def set_state(self, state: dict[str, Any]) -> None: ...
-def nav_step_heading(time_s: npt.ArrayLike, quat: npt.ArrayLike, acc_m_s2: npt.ArrayLike, ic_time_s: npt.ArrayLike,
-                     **params: float) -> dict[str, np.ndarray]:
-    """Step-and-heading → {step_start_s, step_end_s, step_length_m, heading_rad, excursion_m (K,),
-    pos_m (N,3)}. params: sensor_height_m, k_factor, max_step_s, min_step_s, forward_x/y/z."""
 def nav_dominant_direction_rate(time_s: npt.ArrayLike, pos_m: npt.ArrayLike, anchor_s: npt.ArrayLike,
                                 max_deviation_rad: float = 0.26, min_stride_m: float = 0.3,
                                 min_votes: int = 5) -> float | None: ...
@@ -175,6 +171,15 @@ def nav_rotate_track(time_s: npt.ArrayLike, pos_m: npt.ArrayLike, t0_s: float,
                      rate_rad_s: float) -> npt.NDArray[np.float64]: ...
 def nav_close_loop(time_s: npt.ArrayLike, pos_m: npt.ArrayLike,
                    max_rate_rad_s: float = 0.05) -> tuple[float, npt.NDArray[np.float64]]: ...
+
+# --- nav_pdr.rs ---
+
+def nav_step_heading(time_s: npt.ArrayLike, quat: npt.ArrayLike, acc_m_s2: npt.ArrayLike, ic_time_s: npt.ArrayLike,
+                     **params: float | None) -> dict[str, Any]:
+    """Step-and-heading → {step_start_s, step_end_s, step_length_m, heading_rad, excursion_m (K,),
+    n_samples (K,) int, clipped (K,) bool, skipped_pauses, skipped_short (int), pos_m (N,3)}.
+    params: sensor_height_m, k_factor, highpass_hz, max_step_s, min_step_s, forward_x/y/z,
+    acc_range_m_s2 (None: unknown, no clipping flags)."""
 
 # --- analyse_gait.rs ---
 

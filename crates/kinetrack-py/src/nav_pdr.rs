@@ -2,6 +2,7 @@
 //! sensor. Parameters are keyword arguments over the core's serde defaults.
 
 use kinetrack_core::nav::pdr;
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -9,10 +10,10 @@ use crate::arrays::{rows, to_array1, to_array2, vector};
 use crate::errors::{to_py, CoreError};
 use crate::json::{params_from_kwargs, typed_params};
 
-
 /// `nav_step_heading(time_s, quat, acc_m_s2, ic_time_s, **params) -> dict` with per-step
-/// `step_start_s`, `step_end_s`, `step_length_m`, `heading_rad`, `excursion_m` and the per-sample
-/// horizontal track `pos_m`.
+/// `step_start_s`, `step_end_s`, `step_length_m`, `heading_rad`, `excursion_m`, QC per step
+/// `n_samples`, `clipped` (with `acc_range_m_s2`), the counts of contact pairs not taken as a
+/// step `skipped_pauses`, `skipped_short`, and the per-sample horizontal track `pos_m`.
 #[pyfunction]
 #[pyo3(signature = (time_s, quat, acc_m_s2, ic_time_s, **kw))]
 fn nav_step_heading<'py>(
@@ -35,6 +36,16 @@ fn nav_step_heading<'py>(
     d.set_item("step_length_m", to_array1(py, s.length_m))?;
     d.set_item("heading_rad", to_array1(py, s.heading_rad))?;
     d.set_item("excursion_m", to_array1(py, s.excursion_m))?;
+    d.set_item(
+        "n_samples",
+        PyArray1::from_vec(
+            py,
+            s.n_samples.iter().map(|&n| n as i64).collect::<Vec<i64>>(),
+        ),
+    )?;
+    d.set_item("clipped", PyArray1::from_vec(py, s.clipped))?;
+    d.set_item("skipped_pauses", s.skipped_pauses)?;
+    d.set_item("skipped_short", s.skipped_short)?;
     d.set_item("pos_m", to_array2(py, &s.pos_m))?;
     Ok(d)
 }

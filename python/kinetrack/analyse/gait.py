@@ -32,12 +32,14 @@ def step_lengths(time_s, acc_m_s2, quat, ic_time_s, sensor_height_m: float | Non
                  **params: Any) -> dict[str, np.ndarray]:
     """Per-step `step_start_s`, `step_end_s`, `step_length_m` between consecutive initial
     contacts, from the core's step-and-heading model (inverted pendulum on the vertical
-    excursion, `nav::pdr`). Pauses (contacts > `max_step_s` apart) are not steps."""
+    excursion, `nav::pdr`), and per-step QC `clipped` (a sample at the accelerometer range,
+    when `acc_range_m_s2` is given) and `n_samples`. Pauses (contacts > `max_step_s` apart) are
+    not steps."""
     h = DEFAULT_SENSOR_HEIGHT_M if sensor_height_m is None else float(sensor_height_m)
     out = _core.nav_step_heading(np.asarray(time_s, dtype=np.float64), np.asarray(quat, dtype=np.float64),
                                  np.asarray(acc_m_s2, dtype=np.float64), np.asarray(ic_time_s, dtype=np.float64),
                                  sensor_height_m=h, **params)
-    return {k: np.asarray(out[k]) for k in ("step_start_s", "step_end_s", "step_length_m")}
+    return {k: np.asarray(out[k]) for k in ("step_start_s", "step_end_s", "step_length_m", "clipped", "n_samples")}
 
 
 def bout_distance_speed(bouts: dict[str, np.ndarray], steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

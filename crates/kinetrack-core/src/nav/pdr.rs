@@ -4,14 +4,18 @@
 //! length comes from the inverted-pendulum model (Zijlstra & Hof, Gait Posture 18:1, 2003):
 //! the centre of mass, at height `l` (the sensor height) above the foot, rises and falls by `h`
 //! within the step, so the step length is `K · 2·√(2 l h − h²)`. `h` is the step's vertical
-//! excursion, as Mobilise-D computes it (Soltani et al. 2021; mobgap `SlZijlstra`): the
-//! earth-vertical acceleration integrated to velocity over the whole recording, high-passed at
-//! 1 Hz (4th-order Butterworth, zero phase) to remove integration drift, integrated again; per
-//! step, the peak-to-peak of that height after removing its end-to-end trend (the trunk returns
-//! to the same height each step). `K` corrects the model for the foot length and double support:
-//! 1.25 in Zijlstra & Hof; 1.185 (4.739 / 4) is the value Mobilise-D trained on its own cohorts
-//! (all groups, mobgap `SlZijlstra.step_length_scaling_factor_ms_all`), the default. Heading is the mean horizontal direction of the
-//! sensor's forward axis over the step, from the orientation filter.
+//! excursion, measured as Mobilise-D does (Soltani et al. 2021; mobgap `SlZijlstra`) with two
+//! differences: the earth-vertical acceleration (from the orientation, not the sensor axis)
+//! integrated to velocity over the whole recording, high-passed at 1 Hz (4th-order Butterworth,
+//! zero phase) against integration drift, integrated again; per step, the peak-to-peak of that
+//! height after removing its end-to-end trend (the trunk returns to the same height each step;
+//! mobgap takes the raw peak-to-peak — on the Mobilise-D daily-life trials the trend removal
+//! lowers stride-length MAE by about 0.02 m, docs/position.md). `K` corrects the model for the
+//! foot length and double support: 1.25 in Zijlstra & Hof; 1.185 (4.739 / 4) is the value
+//! Mobilise-D trained on its own cohorts (all groups, mobgap
+//! `SlZijlstra.step_length_scaling_factor_ms_all`), the default — fitted on either Mobilise-D
+//! lab participant here it comes out at 1.18 / 1.20. Heading is the mean horizontal direction
+//! of the sensor's forward axis over the step, from the orientation filter.
 //!
 //! Streaming latency: one step (a step's length is known at its end contact).
 
@@ -39,6 +43,11 @@ pub struct PdrParams {
     pub forward_x: f64,
     pub forward_y: f64,
     pub forward_z: f64,
+    /// Accelerometer range per axis, m/s², when known: a step with a sample at ≥ 98 % of it is
+    /// flagged `clipped` (the cut heel-strike peak biases its excursion; the thesis device's
+    /// ±1.7 g is within reach of a trunk's heel-strike peaks).
+    #[serde(default)]
+    pub acc_range_m_s2: Option<f64>,
 }
 
 impl Default for PdrParams {
@@ -52,6 +61,7 @@ impl Default for PdrParams {
             forward_x: 0.0,
             forward_y: 0.0,
             forward_z: 1.0,
+            acc_range_m_s2: None,
         }
     }
 }
@@ -68,6 +78,9 @@ impl PdrParams {
                 "sensor_height_m = {} m is not a sensor height on a person (mm instead of m?)",
                 self.sensor_height_m
             )));
+        }
+        if let Some(r) = self.acc_range_m_s2 {
+            checks::positive("acc_range_m_s2", r)?;
         }
         if quat::vnorm(&self.forward()) < 1e-9 {
             return Err(Error::value(
@@ -88,37 +101,15 @@ pub struct Steps {
     pub length_m: Vec<f64>,
     pub heading_rad: Vec<f64>,
     pub excursion_m: Vec<f64>,
+    /// QC per step: samples in it, and whether any reached the accelerometer range.
+    pub n_samples: Vec<usize>,
+    pub clipped: Vec<bool>,
+    /// QC: consecutive contacts not taken as a step — further apart than `max_step_s` (pauses)
+    /// or closer than `min_step_s` / with fewer than 3 samples (too short).
+    pub skipped_pauses: usize,
+    pub skipped_short: usize,
     /// Horizontal position (z = 0) per input sample, piecewise linear within each step.
     pub pos_m: Vec<Vec3>,
-}
-
-/// Vertical excursion of one step from its earth-vertical free acceleration samples.
-pub fn vertical_excursion(time_s: &[f64], acc_up_m_s2: &[f64]) -> f64 {
-    let n = time_s.len();
-    if n < 3 {
-        return 0.0;
-    }
-    let mut v = vec![0.0; n];
-    for k in 1..n {
-        v[k] = v[k - 1] + 0.5 * (acc_up_m_s2[k] + acc_up_m_s2[k - 1]) * (time_s[k] - time_s[k - 1]);
-    }
-    let dur = time_s[n - 1] - time_s[0];
-    let mut mean_v = 0.0;
-    for k in 1..n {
-        mean_v += 0.5 * (v[k] + v[k - 1]) * (time_s[k] - time_s[k - 1]) / dur;
-    }
-    let mut h = vec![0.0; n];
-    for k in 1..n {
-        h[k] = h[k - 1] + 0.5 * (v[k] + v[k - 1] - 2.0 * mean_v) * (time_s[k] - time_s[k - 1]);
-    }
-    let drift = h[n - 1];
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for k in 0..n {
-        let d = h[k] - drift * (time_s[k] - time_s[0]) / dur;
-        lo = lo.min(d);
-        hi = hi.max(d);
-    }
-    hi - lo
 }
 
 /// One biquad section (direct form I), coefficients normalised by a0.
@@ -269,17 +260,24 @@ pub fn step_and_heading(
         length_m: vec![],
         heading_rad: vec![],
         excursion_m: vec![],
+        n_samples: vec![],
+        clipped: vec![],
+        skipped_pauses: 0,
+        skipped_short: 0,
         pos_m: vec![[0.0; 3]; time_s.len()],
     };
+    let clip_level = p.acc_range_m_s2.map(|r| 0.98 * r);
     let idx = |t: f64| time_s.partition_point(|x| *x < t);
     for w in ic_time_s.windows(2) {
         let (t0, t1) = (w[0], w[1]);
-        if t1 - t0 > p.max_step_s || t1 - t0 < p.min_step_s {
+        if t1 - t0 > p.max_step_s {
+            out.skipped_pauses += 1;
             continue;
         }
         // Both contacts included: the step runs from the first sample at or after t0 to the first at or after t1.
         let (i0, i1) = (idx(t0), (idx(t1) + 1).min(time_s.len()));
-        if i1 < i0 + 3 {
+        if t1 - t0 < p.min_step_s || i1 < i0 + 3 {
+            out.skipped_short += 1;
             continue;
         }
         let h = detrended_ptp(&time_s[i0..i1], &height[i0..i1]);
@@ -292,6 +290,12 @@ pub fn step_and_heading(
         out.start_s.push(t0);
         out.end_s.push(t1);
         out.excursion_m.push(h);
+        out.n_samples.push(i1 - i0);
+        out.clipped.push(clip_level.is_some_and(|c| {
+            acc_m_s2[i0..i1]
+                .iter()
+                .any(|a| a.iter().any(|x| x.abs() >= c))
+        }));
         out.length_m
             .push(pendulum_step_length(h, p.sensor_height_m, p.k_factor));
         out.heading_rad.push(nn.atan2(e));
@@ -320,15 +324,71 @@ pub fn step_and_heading(
 mod tests {
     use super::*;
 
+    /// 100 Hz, sensor z up and level (identity orientation), standing 3 s, then a vertical
+    /// bounce z = A sin(2π t / T) for `n` steps with contacts every T, then standing 3 s.
+    fn bounce(a_m: f64, t_s: f64, n: usize) -> (Vec<f64>, Vec<Quat>, Vec<Vec3>, Vec<f64>) {
+        let w = 2.0 * std::f64::consts::PI / t_s;
+        let total = 6.0 + n as f64 * t_s;
+        let t: Vec<f64> = (0..(total * 100.0) as usize)
+            .map(|k| k as f64 / 100.0)
+            .collect();
+        let acc = t
+            .iter()
+            .map(|&x| {
+                let u = x - 3.0;
+                let up = if u > 0.0 && u < n as f64 * t_s {
+                    -a_m * w * w * (w * u).sin()
+                } else {
+                    0.0
+                };
+                [0.0, 0.0, GRAVITY_M_S2 + up]
+            })
+            .collect();
+        let ic = (0..=n).map(|k| 3.0 + k as f64 * t_s).collect();
+        let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
+        (t, q, acc, ic)
+    }
+
     #[test]
     fn excursion_of_a_sinusoidal_bounce_is_its_peak_to_peak() {
-        // z(t) = A sin(2π t / T) over one period: a = −A ω² sin(ω t), excursion 2A.
         let (a_m, t_s) = (0.02, 0.5);
-        let w = 2.0 * std::f64::consts::PI / t_s;
-        let t: Vec<f64> = (0..=500).map(|k| k as f64 * t_s / 500.0).collect();
-        let acc: Vec<f64> = t.iter().map(|x| -a_m * w * w * (w * x).sin()).collect();
-        let h = vertical_excursion(&t, &acc);
-        assert!((h - 2.0 * a_m).abs() < 1e-4, "{h}");
+        let (t, q, acc, ic) = bounce(a_m, t_s, 12);
+        let s = step_and_heading(&t, &q, &acc, &ic, &PdrParams::default()).unwrap();
+        assert_eq!(s.excursion_m.len(), 12);
+        // Interior steps: the 1 Hz high-pass keeps a 2 Hz bounce at |H|² = 2⁸ / (1 + 2⁸).
+        for h in &s.excursion_m[3..9] {
+            assert!((h - 2.0 * a_m * 256.0 / 257.0).abs() < 4e-4, "{h}");
+        }
+        assert!(s.clipped.iter().all(|c| !c));
+        assert!(s.n_samples.iter().all(|&n| n == 51));
+    }
+
+    #[test]
+    fn steps_reaching_the_range_are_flagged_and_skipped_contacts_counted() {
+        // Bounce peaks: g + A ω² = 9.81 + 0.02 · (4π)² ≈ 12.97 m/s².
+        let (t, q, acc, mut ic) = bounce(0.02, 0.5, 12);
+        let p = PdrParams {
+            acc_range_m_s2: Some(12.5),
+            ..PdrParams::default()
+        };
+        ic.insert(4, ic[3] + 0.01); // two contacts 10 ms apart: not a step
+        ic.remove(9); // a 1 s gap is still a step…
+        let mut far = ic.clone();
+        far.push(ic[ic.len() - 1] + 2.0); // …a 2 s one is a pause
+        let s = step_and_heading(&t, &q, &acc, &far, &p).unwrap();
+        assert!(s.clipped[1..s.clipped.len() - 1].iter().all(|c| *c));
+        assert_eq!((s.skipped_short, s.skipped_pauses), (1, 1));
+        let unclipped = PdrParams {
+            acc_range_m_s2: Some(20.0),
+            ..PdrParams::default()
+        };
+        let s = step_and_heading(&t, &q, &acc, &far, &unclipped).unwrap();
+        assert!(s.clipped.iter().all(|c| !c));
+        let bad = PdrParams {
+            acc_range_m_s2: Some(-1.0),
+            ..PdrParams::default()
+        };
+        assert!(step_and_heading(&t, &q, &acc, &ic, &bad).is_err());
     }
 
     #[test]
