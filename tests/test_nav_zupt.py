@@ -27,7 +27,7 @@ def ate(est, ref):
 
 @pytest.fixture(scope="module", params=["walk", "run"])
 def gait(request):
-    m = foot(gait=request.param, seed=3)
+    m = foot(gait=request.param, seed=3, strides=20, turn_every=10, rate_hz=200.0)
     gyr, acc = noisy(m)
     return request.param, m, gyr, acc
 
@@ -91,7 +91,7 @@ def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_r
     # smooth, so that is exact sampling).
     for rate, step in ((60.0, 4), (100.0, 1), (400.0, 1)):
         for g in ("walk", "run"):
-            m = foot(gait=g, seed=4, strides=12, rate_hz=rate * step)
+            m = foot(gait=g, seed=4, strides=12, turn_every=10, rate_hz=rate * step)
             gyr, acc = noisy(m, seed=1)
             t, gyr, acc, pos = m.time_s[::step], gyr[::step], acc[::step], m.pos_m[::step]
             res = estimate_position(t, gyr, acc, "foot")
@@ -124,7 +124,7 @@ def test_stride_wise_integration_closed_form_constant_velocity_swing():
 
 
 def test_resuming_from_saved_state_equals_running_straight_through():
-    m = foot(gait="walk", seed=5, strides=6)
+    m = foot(gait="walk", seed=5, strides=6, turn_every=10, rate_hz=200.0)
     gyr, acc = noisy(m)
     d = _core.nav_detect_stance(m.time_s, gyr, acc)
     st, still = d["stance"], d["still"]
@@ -156,14 +156,14 @@ def test_a_trial_without_stance_is_refused_not_integrated():
 
 
 def test_unknown_placement_falls_back_to_the_flagged_baseline():
-    m = foot(gait="walk", seed=0, strides=4)
+    m = foot(gait="walk", seed=0, strides=4, turn_every=10, rate_hz=200.0)
     res = estimate_position(m.time_s, m.gyr_rad_s, m.acc_m_s2, None)
     assert res.method == "double-integration" and res.qc["status"] == "baseline-only"
     assert "diverges" in res.qc["messages"][0]
 
 
 def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
-    m = foot(gait="run", seed=0, strides=4)
+    m = foot(gait="run", seed=0, strides=4, turn_every=10, rate_hz=200.0)
     acc_r, gyr_r = 1.7 * G, np.deg2rad(150.0)
     acc = np.clip(m.acc_m_s2, -acc_r, acc_r)
     gyr = np.clip(m.gyr_rad_s, -gyr_r, gyr_r)
@@ -177,7 +177,7 @@ def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
     ("deg", "deg/s"), ("g", "g rather than m/s²"), ("time", "time goes backwards"), ("shape", "shape"),
 ])
 def test_bad_input_is_named(bad, match):
-    m = foot(gait="walk", seed=0, strides=3)
+    m = foot(gait="walk", seed=0, strides=3, turn_every=10, rate_hz=200.0)
     t, gyr, acc = m.time_s.copy(), m.gyr_rad_s.copy(), m.acc_m_s2.copy()
     if bad == "deg":
         gyr = np.rad2deg(gyr)
@@ -198,7 +198,7 @@ def test_unknown_parameters_are_refused():
 
 def test_long_walks_are_smoothed_in_bounded_segments_without_losing_accuracy():
     # 60 strides × 1.1 s > 60 s: the smoother closes one segment at a stance and starts another.
-    m = foot(gait="walk", seed=7, strides=60, turn_every=15)
+    m = foot(gait="walk", seed=7, strides=60, turn_every=15, rate_hz=200.0)
     gyr, acc = noisy(m, seed=7)
     res = estimate_position(m.time_s, gyr, acc, "foot")
     assert m.time_s[-1] > 60.0

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import KinetrackError
 from . import rotation
 from .motion import Motion, build, time_grid
 from .signals import Sig, ramp_sequence
@@ -25,10 +26,14 @@ GAITS = {
 }
 
 
-def foot(seed: int = 0, gait: str = "walk", strides: int = 20, rest_s: float = 2.0, final_rest_s: float = 1.0,
-         turn_every: int = 10, turn_deg: float = 180.0, rate_hz: float = 200.0) -> Motion:
+def foot(seed: int = 0, gait: str = "walk", strides: int = 8, rest_s: float = 2.0, final_rest_s: float = 1.0,
+         turn_every: int = 4, turn_deg: float = 180.0, rate_hz: float = 8000.0) -> Motion:
+    """`rate_hz` is the truth grid: a foot's angular rate changes fast (60° of pitch in a quarter
+    of a second when running), so the default 8 kHz keeps the sampled truth consistent to 1e-5 rad
+    (gyro integrated against the true orientation); sample it at a sensor's rate with
+    `kinetrack.sim.sample`, or build at the sensor's rate directly (≥ 100 Hz)."""
     if gait not in GAITS:
-        raise ValueError(f"unknown gait {gait!r}; known: {', '.join(GAITS)}")
+        raise KinetrackError(f"unknown gait {gait!r}; known: {', '.join(GAITS)}")
     rng = np.random.default_rng(seed)
     stride_s, stance_frac, length_m, lift_m, pitch_rad = GAITS[gait]
     duration = rest_s + strides * stride_s + final_rest_s
@@ -71,7 +76,7 @@ def foot(seed: int = 0, gait: str = "walk", strides: int = 20, rest_s: float = 2
     for t0, dur, _ in mx:
         moving |= (t > t0) & (t < t0 + dur)
     labels = np.where(moving, "walking", "standing")
-    options = {"gait": gait, "strides": strides, "stride_s": stride_s, "stance_fraction": stance_frac,
+    options = {"gait": gait, "strides": strides, "rest_s": rest_s, "stride_s": stride_s, "stance_fraction": stance_frac,
                "stance_intervals_s": [(float(a), float(b)) for a, b in stance], "rate_hz": rate_hz}
     return build(f"foot-{gait}", t, track, (px, py, pz), labels, events, options)
 

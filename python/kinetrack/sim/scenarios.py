@@ -275,6 +275,7 @@ SCENARIOS: dict[str, Callable[..., Motion]] = {
     "walking": walking,
     "sit-stand-lie": sit_stand_lie,
     "fall": fall,
+    "foot": __import__("kinetrack.sim.foot", fromlist=["foot"]).foot,  # foot-mounted walk/run (sim/foot.py)
 }
 
 
