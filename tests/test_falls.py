@@ -127,7 +127,7 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
 def test_held_out_sisfall_subject(data_root):
     """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream."""
     folders = import_sisfall.subjects(data_root / "sisfall")
-    streams = {f.name: import_sisfall.read_subject(f) for f in folders}
+    streams = {f.name: falls.self_calibrate(import_sisfall.read_subject(f))[0] for f in folders}
     if "SA02" not in streams:
         pytest.skip("SA02 not in the data")
     cands = {}

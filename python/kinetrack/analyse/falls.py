@@ -82,6 +82,33 @@ class FallStream:
 
 # --- training / evaluation data (SisFall layout) ------------------------------------------
 
+MIN_CALIBRATION_POSES = 6
+
+
+def self_calibrate(stream):
+    """The stream with its accelerometer corrected by a six-position fit over the static poses
+    found in the stream itself (unsupervised: the subject's still moments in different
+    postures, no labels), as `kinetrack calibrate` would do for a device; returns (stream,
+    report). The detector's input contract is calibrated samples; SisFall's are the nominal
+    count conversion, and its boards read up to 0.16 g off on one axis (measured: |a| at rest
+    1.07 g sitting, 0.85 g lying for SA01/SA03/SA04), which shifts every |a| feature by the
+    posture. With fewer than MIN_CALIBRATION_POSES poses (a subject that hardly lies or
+    bends) the stream is left as it is and the report says so."""
+    import dataclasses
+
+    from ..calibrate.six_position import find_static_poses, fit_six_position
+
+    poses = find_static_poses(stream.time_s, stream.gyr_rad_s, stream.acc_m_s2)
+    if len(poses) < MIN_CALIBRATION_POSES:
+        return stream, {"calibrated": False, "n_poses": len(poses)}
+    fit = fit_six_position(poses.mean_acc_m_s2, "diagonal")
+    acc = (stream.acc_m_s2 - fit.offset_m_s2) @ fit.matrix.T
+    report = {"calibrated": True, "n_poses": fit.n_poses, "offset_m_s2": fit.offset_m_s2.tolist(),
+              "scale": np.diag(fit.matrix).tolist(), "initial_rms_m_s2": fit.initial_rms_m_s2,
+              "residual_rms_m_s2": fit.residual_rms_m_s2}
+    return dataclasses.replace(stream, acc_m_s2=acc), report
+
+
 @dataclass
 class SubjectCandidates:
     subject: str
@@ -162,11 +189,16 @@ def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0,
                              label, k, stream)
 
 
+# 200 trees (was 60): with four subjects with falls, the averaging over more trees is what
+# keeps one subject's unusual ADL from sitting on a single tree's split (measured in the doc).
+N_TREES = 200
+
+
 def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
     """The training recipe (one place, used by the script and by `bench falls --cv`)."""
     from sklearn.ensemble import RandomForestClassifier
 
-    rf = RandomForestClassifier(n_estimators=60, max_depth=10, min_samples_leaf=3,
+    rf = RandomForestClassifier(n_estimators=N_TREES, max_depth=10, min_samples_leaf=5,
                                 class_weight="balanced_subsample", random_state=seed, n_jobs=1)
     return rf.fit(X, y)
 
@@ -215,7 +247,7 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
 
 
 TARGET_SENSITIVITY = 0.97
-THRESHOLD_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))
+THRESHOLD_GRID = tuple(round(0.20 + 0.025 * i, 3) for i in range(31))
 
 
 def variant_candidates(stream) -> dict:

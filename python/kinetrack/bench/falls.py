@@ -9,6 +9,8 @@ pooled, `elderly` pooled over SE subjects):
 - specificity: ADL trials without a fall alarm / ADL trials;
 - with --as-thesis-device, clip_fraction_{acc,gyr}_{x,y,z}: what the ±1.7 g / ±150 °/s parts
   cannot capture.
+Each subject's stream is first self-calibrated (six-position fit over its own static poses,
+`analyse.falls.self_calibrate`): the detector takes calibrated samples.
 Default: the shipped model. --cv: leave-one-subject-out — for each subject the model is
 retrained on the other subjects, with its alarm threshold chosen by an inner leave-one-subject-
 out on those subjects only (nothing of the tested subject is seen)."""
@@ -67,7 +69,14 @@ def run(args: argparse.Namespace) -> int:
     thesis = bool(args.as_thesis_device)
     dataset = "sisfall-thesis-device" if thesis else "sisfall"
     method = "kinetrack-falls-rf" + ("-loso-cv" if args.cv else "")
-    streams = [read_subject(f) for f in subjects(data)]
+    streams = []
+    for f in subjects(data):
+        st, cal = falls.self_calibrate(read_subject(f))
+        streams.append(st)
+        print(f"{st.subject}: " + (f"accelerometer self-calibrated from {cal['n_poses']} static poses "
+                                   f"(|a| rms error {cal['initial_rms_m_s2']:.3f} -> {cal['residual_rms_m_s2']:.3f} m/s²)"
+                                   if cal["calibrated"] else
+                                   f"not self-calibrated (only {cal['n_poses']} static poses; used as read)"), flush=True)
 
     models_per_subject = {}
     if args.cv:
@@ -103,7 +112,13 @@ def run(args: argparse.Namespace) -> int:
               + (f"; alarmed ADL {r['alarmed_adl']}" if r["alarmed_adl"] else ""), flush=True)
     records += records_for(dataset, "all", method, pool(results))
     if elderly:
-        records += records_for(dataset, "elderly", method, pool(elderly))
+        pe = pool(elderly)
+        records += records_for(dataset, "elderly", method, pe)
+        if not pe["falls"]:
+            # Stated in the output rather than left out: the target asks for it.
+            records.append({"dataset": dataset, "trial": "elderly", "method": method, "metric": "sensitivity",
+                            "value": None, "unit": "1", "n": 0,
+                            "note": "no elderly subject with falls in this data; cannot be measured"})
     wall = time.perf_counter() - t_start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     records.append({"dataset": dataset, "trial": "all", "method": method, "metric": "wall_s", "value": wall, "unit": "s"})
@@ -112,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     Path(args.out).write_text(json.dumps(records, indent=1))
     for rec in records:
         if rec["trial"] in ("all", "elderly"):
-            print(f"{rec['trial']:8s} {rec['metric']:22s} {rec['value']:.4f} {rec['unit']}")
+            value = "n/a" if rec["value"] is None else f"{rec['value']:.4f}"
+            print(f"{rec['trial']:8s} {rec['metric']:22s} {value} {rec['unit']}" + (f"  ({rec['note']})" if "note" in rec else ""))
     if not any(st.elderly and st.is_fall.any() for st in streams):
         print("note: no elderly subject with falls in this data; elderly sensitivity cannot be measured here",
               file=sys.stderr)
