@@ -100,6 +100,68 @@ def test_shipped_model_is_small_and_documented():
     assert (path.parent / "MODEL_CARD.md").is_file()
 
 
+def _posed_stream(n_poses: int, offset_m_s2, scale):
+    """Still poses (4 s each) in `n_poses` orientations spread over the sphere, moved between
+    (0.5 s), read by an accelerometer with the given offset and per-axis scale error."""
+    rng = np.random.default_rng(3)
+    dirs = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [1, 1, 1], [-1, 1, -1]]
+    rate = 100.0
+    acc, gyr = [], []
+    for d in dirs[:n_poses]:
+        d = np.asarray(d, float) / np.linalg.norm(d)
+        acc.append(np.tile(G * d, (400, 1)) + rng.normal(0, 0.01, (400, 3)))
+        gyr.append(rng.normal(0, 0.002, (400, 3)))
+        acc.append(G * d + rng.normal(0, 3.0, (50, 3)))
+        gyr.append(rng.normal(0, 1.0, (50, 3)))
+    true = np.vstack(acc)
+    t = np.arange(len(true)) / rate
+    read = true / np.asarray(scale) + np.asarray(offset_m_s2)
+    st = import_sisfall.SubjectStream("SA99", t, read, np.vstack(gyr), ["D01_SA99_R01"], ["D01"],
+                                      np.array([0.0]), np.array([t[-1] + 1 / rate]))
+    return st, true
+
+
+def test_self_calibration_recovers_a_known_accelerometer_error():
+    offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
+    st, true = _posed_stream(8, offset, scale)
+    cal, rep = falls.self_calibrate(st)
+    assert rep["calibrated"] and rep["n_poses"] == 8
+    assert rep["offset_m_s2"] == pytest.approx(offset, abs=0.02)
+    assert rep["scale"] == pytest.approx(scale, abs=0.005)
+    assert np.abs(cal.acc_m_s2 - true).max() < 0.1
+    assert cal.trials == st.trials and cal.gyr_rad_s is st.gyr_rad_s
+    # Too few orientations to determine offset and scale: left as read, and said so.
+    st, _ = _posed_stream(3, offset, scale)
+    same, rep = falls.self_calibrate(st)
+    assert not rep["calibrated"] and same is st
+
+
+@pytest.mark.slow
+def test_simulated_patient_day_fall_and_long_lie():
+    """The patient simulator's kinematic day (nights, sitting, walks, a forward fall, 120 s on
+    the floor, getting up): one fall alarm at the true impact, a long lie 60 s later, nothing
+    else all day — at 200 Hz and on the thesis device."""
+    m = scenario("patient-day", seed=0)
+    impact = next(e["impact_time_s"] for e in m.events if e["type"] == "fall")
+    tt, gt, at, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)
+    for t, a, g in ((m.time_s, m.acc_m_s2, m.gyr_rad_s), (tt, at, gt)):
+        r = falls.detect_falls(t, a, g)
+        assert [e["kind"] for e in r.events] == ["fall", "long_lie"], r.events
+        assert abs(r.falls[0]["time_s"] - impact) < 0.1
+        assert r.long_lies[0]["time_s"] == pytest.approx(impact + 60.0, abs=0.1)
+
+
+@pytest.mark.xfail(strict=True, reason="sim.patient.render_day's fall impact is a 60 ms ring with ~zero net "
+                   "impulse (does not stop the 2.7 m/s descent); see docs/falls.md")
+def test_fast_rendered_patient_fall_is_detected():
+    from kinetrack.sim.patient import plan_days, render_day
+
+    d = render_day(plan_days(1, seed=0, fall_day=0, day_fraction=0.01)[0], seed=0)
+    impact = next(e["time_s"] for e in d.events if e["type"] == "fall")
+    r = falls.detect_falls(d.time_s, d.acc_m_s2, d.gyr_rad_s)
+    assert len(r.falls) == 1 and abs(r.falls[0]["time_s"] - impact) < 0.15
+
+
 def _write_trial(path, rows):
     text = "".join(",".join(f"{v:4d}" for v in r) + ";\n" for r in rows)
     with gzip.open(path, "wt") as f:
