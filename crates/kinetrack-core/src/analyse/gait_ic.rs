@@ -6,11 +6,14 @@
 //! integrating and differentiating). So: rotate the accelerometer into ENU with the orientation,
 //! subtract gravity, low-pass zero-phase on a uniform grid (irregular device timing allowed),
 //! take the peaks, and keep only peaks in runs of steps — isolated peaks (sitting down, a bump)
-//! are not gait. The gyroscope is checked (units) but not needed by the method.
+//! are not gait. Then the person's own step period fills what the fixed thresholds miss: inside
+//! a run, a step interval of `gap_fill_ratio` (1.7) times the local median step or more hides a
+//! contact (a missed one doubles the interval), and the most prominent weaker peak in the middle
+//! of that interval is taken. The gyroscope is checked (units) but not needed by the method.
 
 use serde::{Deserialize, Serialize};
 
-use super::gait_signal::{find_peaks, lowpass_zero_phase, to_uniform_grid};
+use super::gait_signal::{find_peaks, lowpass_zero_phase, prominence, to_uniform_grid};
 use crate::error::{check, Error, Result};
 use crate::quat;
 use crate::GRAVITY_M_S2;
@@ -31,6 +34,14 @@ pub struct IcParams {
     pub max_step_s: f64,
     /// Runs with fewer contacts are discarded (not gait).
     pub min_contacts_in_run: usize,
+    /// A step interval inside a run at least this many times the median of its neighbours (up
+    /// to 5 on each side) holds a missed contact: halfway between one step (1) and two (2),
+    /// leaning to two for the variability of impaired gait.
+    pub gap_fill_ratio: f64,
+    /// The contact filled in such an interval must stand this far above its surroundings.
+    pub gap_fill_min_prominence_m_s2: f64,
+    /// ... and lie in the middle of the interval, no nearer either neighbour than this fraction.
+    pub gap_fill_margin: f64,
 }
 
 impl Default for IcParams {
@@ -42,6 +53,9 @@ impl Default for IcParams {
             min_step_s: 0.25,
             max_step_s: 1.6,
             min_contacts_in_run: 6,
+            gap_fill_ratio: 1.7,
+            gap_fill_min_prominence_m_s2: 0.2,
+            gap_fill_margin: 0.35,
         }
     }
 }
@@ -60,6 +74,15 @@ impl IcParams {
         pos("max_step_s", self.max_step_s)?;
         if !self.min_peak_m_s2.is_finite() || !self.min_prominence_m_s2.is_finite() || self.min_prominence_m_s2 < 0.0 {
             return Err(Error::value("IcParams.min_peak_m_s2 / min_prominence_m_s2 must be finite (prominence ≥ 0)"));
+        }
+        if !(self.gap_fill_ratio.is_finite() && self.gap_fill_ratio > 1.0) {
+            return Err(Error::value(format!("IcParams.gap_fill_ratio must exceed 1; got {}", self.gap_fill_ratio)));
+        }
+        if !(self.gap_fill_min_prominence_m_s2.is_finite() && self.gap_fill_min_prominence_m_s2 >= 0.0) {
+            return Err(Error::value("IcParams.gap_fill_min_prominence_m_s2 must be finite and ≥ 0"));
+        }
+        if !(self.gap_fill_margin >= 0.0 && self.gap_fill_margin < 0.5) {
+            return Err(Error::value(format!("IcParams.gap_fill_margin must be in [0, 0.5); got {}", self.gap_fill_margin)));
         }
         if self.max_step_s <= self.min_step_s {
             return Err(Error::value(format!(
@@ -127,7 +150,11 @@ pub fn detect_initial_contacts(
     let min_dist = ((params.min_step_s / dt).round() as usize).max(1);
     let peaks = find_peaks(&smooth, params.min_peak_m_s2, params.min_prominence_m_s2, min_dist);
     let peak_t: Vec<f64> = peaks.iter().map(|&k| t0 + k as f64 * dt).collect();
-    let kept = keep_runs(&peak_t, params.max_step_s, params.min_contacts_in_run);
+    let mut kept = keep_runs(&peak_t, params.max_step_s, params.min_contacts_in_run);
+    let weak = find_peaks(&smooth, f64::NEG_INFINITY, params.gap_fill_min_prominence_m_s2, min_dist);
+    let weak_t: Vec<f64> = weak.iter().map(|&k| t0 + k as f64 * dt).collect();
+    let weak_p: Vec<f64> = weak.iter().map(|&k| prominence(&smooth, k)).collect();
+    fill_gaps(&mut kept, &weak_t, &weak_p, params);
     let mut out: Vec<usize> = kept.iter().map(|&t| nearest_index(time_s, t)).collect();
     out.dedup();
     Ok(out)
@@ -146,6 +173,44 @@ fn keep_runs(t: &[f64], max_gap_s: f64, min_len: usize) -> Vec<f64> {
         }
     }
     out
+}
+
+/// Fill missed contacts inside runs (see the module comment): `t` increasing contact times,
+/// `cand_t` / `cand_prom` the weaker candidate peaks.
+fn fill_gaps(t: &mut Vec<f64>, cand_t: &[f64], cand_prom: &[f64], p: &IcParams) {
+    const SIDE: usize = 5;
+    let mut i = 0;
+    while i + 1 < t.len() {
+        let gap = t[i + 1] - t[i];
+        if gap <= p.max_step_s {
+            let lo = i.saturating_sub(SIDE);
+            let hi = (i + 1 + SIDE).min(t.len() - 1);
+            let mut nb: Vec<f64> = (lo..hi)
+                .filter(|&k| k != i)
+                .map(|k| t[k + 1] - t[k])
+                .filter(|&d| d <= p.max_step_s)
+                .collect();
+            if nb.len() >= 2 && gap >= p.gap_fill_ratio * median(&mut nb) {
+                let (a, b) = (t[i] + p.gap_fill_margin * gap, t[i + 1] - p.gap_fill_margin * gap);
+                let from = cand_t.partition_point(|&x| x <= a);
+                let best = (from..cand_t.len())
+                    .take_while(|&k| cand_t[k] < b)
+                    .max_by(|&x, &y| cand_prom[x].total_cmp(&cand_prom[y]));
+                if let Some(k) = best {
+                    // Re-examine the first half (its median now includes the new contact).
+                    t.insert(i + 1, cand_t[k]);
+                    continue;
+                }
+            }
+        }
+        i += 1;
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 fn nearest_index(time_s: &[f64], t: f64) -> usize {
@@ -229,6 +294,28 @@ mod tests {
         let gyr = vec![[0.0; 3]; t.len()];
         let found = detect_initial_contacts(&t, &acc_s, &gyr, &q, &IcParams::default()).unwrap();
         assert!(found.len() >= ics.len() - 2);
+    }
+
+    #[test]
+    fn a_weak_step_inside_a_walk_is_filled_from_the_step_period() {
+        // Steps at 0.5 s; the contact at 15 s has a weak impact (a turn, a shuffle): its peak
+        // stands ~0.5 m/s² above its neighbours' troughs, under min_prominence but above the
+        // gap-fill prominence.
+        let (t, mut acc, ics) = walk(100.0, 30.0, 2.0, 2.0, 5.0, 25.0);
+        for (x, a) in t.iter().zip(acc.iter_mut()) {
+            if (x - 15.0).abs() < 0.25 {
+                a[2] = GRAVITY_M_S2 + (a[2] - GRAVITY_M_S2) * 0.15 - 1.55;
+            }
+        }
+        let gyr = vec![[0.0; 3]; t.len()];
+        let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
+        let no_fill = IcParams { gap_fill_ratio: 1e9, ..IcParams::default() };
+        let without = detect_initial_contacts(&t, &acc, &gyr, &q, &no_fill).unwrap();
+        assert!(without.iter().all(|&i| (t[i] - 15.0).abs() > 0.1), "the weak step is found without filling");
+        let with = detect_initial_contacts(&t, &acc, &gyr, &q, &IcParams::default()).unwrap();
+        assert_eq!(with.len(), without.len() + 1);
+        assert!(with.iter().any(|&i| (t[i] - 15.0).abs() < 0.05));
+        assert!(with.len() >= ics.len() - 2 && with.len() <= ics.len());
     }
 
     #[test]

@@ -113,7 +113,9 @@ pub fn find_peaks(x: &[f64], min_height: f64, min_prominence: f64, min_distance:
     cand.into_iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| p).collect()
 }
 
-fn prominence(x: &[f64], p: usize) -> f64 {
+/// Height of peak `p` above the higher of the lowest points between it and the next higher
+/// sample on each side.
+pub fn prominence(x: &[f64], p: usize) -> f64 {
     let h = x[p];
     let mut left_min = h;
     for i in (0..p).rev() {
