@@ -141,6 +141,10 @@ def test_simulated_patient_day_fall_and_long_lie():
     """The patient simulator's kinematic day (nights, sitting, walks, a forward fall, 120 s on
     the floor, getting up): one fall alarm at the true impact, a long lie 60 s later, nothing
     else all day — at 200 Hz and on the thesis device."""
+    from kinetrack.sim.scenarios import SCENARIOS
+
+    if "patient-day" not in SCENARIOS:
+        pytest.skip("the kinematic patient-day scenario (sim.patient.patient_motion) is not in this tree")
     m = scenario("patient-day", seed=0)
     impact = next(e["impact_time_s"] for e in m.events if e["type"] == "fall")
     tt, gt, at, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)
