@@ -3,10 +3,10 @@ reference's own definitions (Mobilise-D / INDIP, as parsed by mobgap):
 
 - initial contacts: one-to-one matching within a tolerance (F1) over the whole trial;
 - steps: the reference counts the contacts of its walking bouts, and a bout runs from the first
-  to the last contact of its complete strides. A stride is complete when its foot lifts off
-  again (its stance phase has an end); the terminal contact of a walk, the one after which the
-  walker stands, closes no such stride and is never a reference contact (in all 16 reference
-  bouts of the mobgap lab trials the walk has one more contact than the bout). So a method's
+  to the last contact of its complete strides, and the terminal contact of a walk, the one
+  after which the walker stands, is never a reference contact (in all 16 reference bouts of the
+  mobgap lab trials the walk has one more contact, at its step period, after the bout's end;
+  our reading: that foot never lifts off again, so its stride is not complete). So a method's
   step count is the contacts of its own Mobilise-D bouts (≥ 4 strides, breaks < 3 s) without
   each bout's terminal contact, against all reference contacts; contacts outside the method's
   bouts are not steps, as they are not in the reference's;
