@@ -142,6 +142,27 @@ def test_resuming_from_saved_state_equals_running_straight_through():
     np.testing.assert_array_equal(joined, straight["pos_m"])
 
 
+def test_stride_integrator_resumed_from_saved_state_equals_one_batch_run():
+    # 45 s of walking: a segment closes at the first stance after 30 s, inside the second chunk.
+    m = foot(gait="walk", seed=6, strides=38, turn_every=10, rate_hz=200.0)
+    gyr, acc = noisy(m, seed=2)
+    d = _core.nav_detect_stance(m.time_s, gyr, acc)
+    args = (m.time_s, gyr, acc, d["stance"], d["still"])
+    straight = _core.nav_stride(*args)
+    a = _core.StrideIntegrator()
+    k = 2 * len(m.time_s) // 5
+    first = a.push(*(x[:k] for x in args))
+    assert len(first["pos_m"]) == 0  # nothing closed in the first 17 s
+    b = _core.StrideIntegrator()
+    b.set_state(a.get_state())
+    second = b.push(*(x[k:] for x in args))
+    assert 0 < len(second["pos_m"]) < len(m.time_s)
+    rest = b.finish()
+    joined = np.vstack([first["pos_m"], second["pos_m"], rest["pos_m"]])
+    np.testing.assert_array_equal(joined, straight["pos_m"])
+    assert ate(joined, m.pos_m) < 0.1
+
+
 def test_a_trial_without_stance_is_refused_not_integrated():
     t = np.arange(0, 4, 0.005)
     gyr = np.column_stack([np.zeros_like(t), 6 + np.sin(5 * t), np.zeros_like(t)])

@@ -196,6 +196,63 @@ impl PyZuptFilter {
     }
 }
 
+/// Streaming stride-wise integration: `StrideIntegrator(**params)`; `push` returns the samples
+/// of every segment it closes (a stance after 30 s), `finish` the rest; `get_state` /
+/// `set_state` save and restore it.
+#[pyclass(module = "kinetrack._core", name = "StrideIntegrator")]
+struct PyStrideIntegrator {
+    inner: stride_integration::StrideIntegrator,
+}
+
+#[pymethods]
+impl PyStrideIntegrator {
+    #[new]
+    #[pyo3(signature = (**kw))]
+    fn new(kw: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let p = typed_params!("stride integration", stride_integration::StrideParams, kw);
+        Ok(PyStrideIntegrator {
+            inner: stride_integration::StrideIntegrator::new(p).map_err(to_py)?,
+        })
+    }
+
+    fn push<'py>(
+        &mut self,
+        py: Python<'py>,
+        time_s: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
+        acc_m_s2: &Bound<'py, PyAny>,
+        stance: &Bound<'py, PyAny>,
+        still: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = vector("time_s", time_s)?;
+        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
+        let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+        let s = stance_vec("stance", stance)?;
+        let st = stance_vec("still", still)?;
+        let outs = self.inner.push(&t, &g, &a, &s, &st).map_err(to_py)?;
+        outputs_dict(py, &outs)
+    }
+
+    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let outs = self.inner.finish().map_err(to_py)?;
+        outputs_dict(py, &outs)
+    }
+
+    fn get_params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(self.inner.params()))
+    }
+
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
+    }
+
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let s: stride_integration::StrideState = serde_json::from_str(&json_text("state", state)?)
+            .map_err(|e| CoreError::new_err(format!("bad StrideIntegrator state: {e}")))?;
+        self.inner.set_state(&s).map_err(to_py)
+    }
+}
+
 /// `nav_dominant_direction_rate(time_s, pos_m, anchor_s, max_deviation_rad=0.26, min_stride_m=0.3,
 /// min_votes=5) -> float | None`: heading-drift rate (rad/s) from strides along dominant
 /// (90°-grid) directions; None when too few strides vote.
@@ -265,5 +322,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;
     m.add_function(wrap_pyfunction!(nav_stride, m)?)?;
     m.add_class::<PyZuptFilter>()?;
+    m.add_class::<PyStrideIntegrator>()?;
     Ok(())
 }

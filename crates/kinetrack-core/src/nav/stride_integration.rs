@@ -134,7 +134,8 @@ fn window_mean(meas: &[(f64, f64, Vec3)], half_s: f64) -> Vec<(f64, Vec3)> {
         .collect()
 }
 
-/// Integrate a whole trial stride by stride given stance and stillness flags.
+/// Integrate a whole trial stride by stride given stance and stillness flags (the streaming
+/// integrator fed everything at once).
 pub fn run(
     time_s: &[f64],
     gyr: &[Vec3],
@@ -143,39 +144,200 @@ pub fn run(
     still: &[bool],
     params: &StrideParams,
 ) -> Result<Vec<Output>> {
-    params.validate()?;
     checks::imu(time_s, gyr, acc)?;
-    check::same_len("time_s", time_s.len(), "stance", stance.len())?;
-    check::same_len("time_s", time_s.len(), "still", still.len())?;
-    let runs = stance_runs(stance);
-    if runs.is_empty() {
-        return Err(Error::value(
-            "no stance phase detected: zero-velocity navigation needs the foot to be still at \
-             times (is this a foot-mounted walk?)",
-        ));
-    }
-    let n = time_s.len();
-    let (acc0, bias) = crate::nav::rts::initial_level(gyr, acc, stance, still);
-    let n0 = quat::vnorm(&acc0);
-    if !(n0 > 0.5 * GRAVITY_M_S2 && n0 < 1.5 * GRAVITY_M_S2) {
-        return Err(Error::value(format!(
-            "first stance's specific force {acc0:?} (|f| = {n0:.2} m/s²) is not gravity: the \
-             sensor is not still there"
-        )));
-    }
-    for k in 1..n {
-        if !(time_s[k] > time_s[k - 1]) {
-            return Err(Error::time(format!(
-                "time must increase: {} s after {} s (sample {k})",
-                time_s[k],
-                time_s[k - 1]
-            )));
-        }
+    let mut s = StrideIntegrator::new(*params)?;
+    let mut out = s.push(time_s, gyr, acc, stance, still)?;
+    out.extend(s.finish()?);
+    Ok(out)
+}
+
+/// Length after which a segment is closed at the next sample inside a stance, s. Memory is one
+/// segment; the tilt window does not reach across segments.
+pub const SEGMENT_S: f64 = 30.0;
+
+/// The last emitted sample of the previous segment (inside a stance: velocity zero).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Anchor {
+    pub time_s: f64,
+    pub gyr_rad_s: Vec3,
+    pub acc_m_s2: Vec3,
+    pub quat: Quat,
+    pub pos_m: Vec3,
+}
+
+/// Running state: the gyro bias (once the first segment fixed it), the anchor, and the samples
+/// of the open segment.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StrideState {
+    pub gyr_bias_rad_s: Option<Vec3>,
+    pub anchor: Option<Anchor>,
+    pub time_s: Vec<f64>,
+    pub gyr_rad_s: Vec<Vec3>,
+    pub acc_m_s2: Vec<Vec3>,
+    pub stance: Vec<bool>,
+    pub still: Vec<bool>,
+}
+
+/// Streaming stride-wise integration. Samples come out once their segment is closed (at a
+/// stance after `SEGMENT_S`) or at `finish`; `state`/`set_state` save and restore it, and
+/// resuming equals running straight through.
+pub struct StrideIntegrator {
+    params: StrideParams,
+    st: StrideState,
+}
+
+impl StrideIntegrator {
+    pub fn new(params: StrideParams) -> Result<Self> {
+        params.validate()?;
+        Ok(StrideIntegrator {
+            params,
+            st: StrideState::default(),
+        })
     }
 
+    pub fn params(&self) -> &StrideParams {
+        &self.params
+    }
+
+    pub fn state(&self) -> StrideState {
+        self.st.clone()
+    }
+
+    pub fn set_state(&mut self, s: &StrideState) -> Result<()> {
+        let n = s.time_s.len();
+        if s.gyr_rad_s.len() != n
+            || s.acc_m_s2.len() != n
+            || s.stance.len() != n
+            || s.still.len() != n
+        {
+            return Err(Error::state(
+                "stride state: buffered columns differ in length",
+            ));
+        }
+        self.st = s.clone();
+        Ok(())
+    }
+
+    fn last_time(&self) -> Option<f64> {
+        self.st
+            .time_s
+            .last()
+            .copied()
+            .or(self.st.anchor.as_ref().map(|a| a.time_s))
+    }
+
+    /// Append samples; returns the outputs of every segment closed by them.
+    pub fn push(
+        &mut self,
+        time_s: &[f64],
+        gyr: &[Vec3],
+        acc: &[Vec3],
+        stance: &[bool],
+        still: &[bool],
+    ) -> Result<Vec<Output>> {
+        check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr.len())?;
+        check::same_len("time_s", time_s.len(), "acc_m_s2", acc.len())?;
+        check::same_len("time_s", time_s.len(), "stance", stance.len())?;
+        check::same_len("time_s", time_s.len(), "still", still.len())?;
+        check::finite3("gyr_rad_s", gyr)?;
+        check::finite3("acc_m_s2", acc)?;
+        let mut out = Vec::new();
+        for k in 0..time_s.len() {
+            if let Some(t0) = self.last_time() {
+                if !(time_s[k] > t0) || !time_s[k].is_finite() {
+                    return Err(Error::time(format!(
+                        "time must increase: {} s after {t0} s",
+                        time_s[k]
+                    )));
+                }
+            }
+            let b = &mut self.st;
+            b.time_s.push(time_s[k]);
+            b.gyr_rad_s.push(gyr[k]);
+            b.acc_m_s2.push(acc[k]);
+            b.stance.push(stance[k]);
+            b.still.push(still[k]);
+            let m = b.time_s.len();
+            let start = b.anchor.as_ref().map_or(b.time_s[0], |a| a.time_s);
+            if m >= 2 && stance[k] && b.stance[m - 2] && time_s[k] - start >= SEGMENT_S {
+                out.extend(self.close()?);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Integrate what is buffered (the end of the trial).
+    pub fn finish(&mut self) -> Result<Vec<Output>> {
+        if self.st.time_s.is_empty() {
+            return Ok(Vec::new());
+        }
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<Vec<Output>> {
+        let b = std::mem::take(&mut self.st);
+        let (bias, anchor) = (b.gyr_bias_rad_s, b.anchor.clone());
+        let (mut t, mut g, mut a, mut s, mut w) =
+            (b.time_s, b.gyr_rad_s, b.acc_m_s2, b.stance, b.still);
+        let (q0, p0, bias) = match (&anchor, bias) {
+            (Some(an), Some(bias)) => {
+                t.insert(0, an.time_s);
+                g.insert(0, an.gyr_rad_s);
+                a.insert(0, an.acc_m_s2);
+                s.insert(0, true);
+                w.insert(0, false);
+                (an.quat, an.pos_m, bias)
+            }
+            _ => {
+                if !s.iter().any(|x| *x) {
+                    return Err(Error::value(
+                        "no stance phase detected: zero-velocity navigation needs the foot to be \
+                         still at times (is this a foot-mounted walk?)",
+                    ));
+                }
+                let (acc0, bias) = crate::nav::rts::initial_level(&g, &a, &s, &w);
+                let n0 = quat::vnorm(&acc0);
+                if !(n0 > 0.5 * GRAVITY_M_S2 && n0 < 1.5 * GRAVITY_M_S2) {
+                    return Err(Error::value(format!(
+                        "first stance's specific force {acc0:?} (|f| = {n0:.2} m/s²) is not \
+                         gravity: the sensor is not still there"
+                    )));
+                }
+                (quat::from_gravity(&acc0), [0.0; 3], bias)
+            }
+        };
+        let skip = usize::from(anchor.is_some());
+        let outs = integrate(&t, &g, &a, &s, q0, p0, bias, &self.params);
+        let last = t.len() - 1;
+        self.st.gyr_bias_rad_s = Some(bias);
+        self.st.anchor = Some(Anchor {
+            time_s: t[last],
+            gyr_rad_s: g[last],
+            acc_m_s2: a[last],
+            quat: outs[last].quat,
+            pos_m: outs[last].pos_m,
+        });
+        Ok(outs.into_iter().skip(skip).collect())
+    }
+}
+
+/// One segment: sample 0 has orientation `q0` and position `p0`.
+#[allow(clippy::too_many_arguments)]
+fn integrate(
+    time_s: &[f64],
+    gyr: &[Vec3],
+    acc: &[Vec3],
+    stance: &[bool],
+    q0: Quat,
+    p0: Vec3,
+    bias: Vec3,
+    params: &StrideParams,
+) -> Vec<Output> {
+    let n = time_s.len();
+    let runs = stance_runs(stance);
     // 1. Gyro strapdown.
     let mut q: Vec<Quat> = Vec::with_capacity(n);
-    q.push(quat::from_gravity(&acc0));
+    q.push(q0);
     for k in 1..n {
         let dt = time_s[k] - time_s[k - 1];
         let w = [
@@ -191,7 +353,7 @@ pub fn run(
     // ± tilt_window_s (a rolling foot's stance is only nearly static, so one stance's mean force
     // is a noisy level; the tilt error itself changes slowly), interpolated in time between
     // the stance centres.
-    if params.relevel {
+    if params.relevel && !runs.is_empty() {
         let meas: Vec<(f64, f64, Vec3)> = runs
             .iter()
             .map(|&(s, e)| {
@@ -270,7 +432,7 @@ pub fn run(
 
     // 3. Position.
     let mut out = Vec::with_capacity(n);
-    let mut p = [0.0; 3];
+    let mut p = p0;
     for k in 0..n {
         if k > 0 {
             let dt = time_s[k] - time_s[k - 1];
@@ -285,7 +447,7 @@ pub fn run(
             gyr_bias_rad_s: bias,
         });
     }
-    Ok(out)
+    out
 }
 
 #[cfg(test)]
@@ -365,5 +527,47 @@ mod tests {
         let none = vec![false; t.len()];
         let e = run(&t, &g, &a, &none, &none, &StrideParams::default()).unwrap_err();
         assert!(e.to_string().contains("no stance"));
+    }
+
+    #[test]
+    fn streaming_in_chunks_with_a_state_round_trip_equals_one_run() {
+        // 75 strides of 1 s: two segments close inside (SEGMENT_S = 30 s).
+        let (t, g, mut a, st, _) = walk(75, 1.0);
+        for (k, v) in a.iter_mut().enumerate() {
+            v[1] += 0.02 * (k as f64 * 0.37).sin();
+        }
+        let p = StrideParams::default();
+        let straight = run(&t, &g, &a, &st, &st, &p).unwrap();
+        let mut out = Vec::new();
+        let mut s = StrideIntegrator::new(p).unwrap();
+        for (i, c) in (0..t.len()).collect::<Vec<_>>().chunks(997).enumerate() {
+            let (lo, hi) = (c[0], c[c.len() - 1] + 1);
+            out.extend(s.push(&t[lo..hi], &g[lo..hi], &a[lo..hi], &st[lo..hi], &st[lo..hi]).unwrap());
+            if i == 5 {
+                let json = serde_json::to_string(&s.state()).unwrap();
+                s = StrideIntegrator::new(p).unwrap();
+                s.set_state(&serde_json::from_str(&json).unwrap()).unwrap();
+            }
+        }
+        out.extend(s.finish().unwrap());
+        assert_eq!(out.len(), straight.len());
+        for (x, y) in out.iter().zip(&straight) {
+            assert_eq!(x.pos_m, y.pos_m);
+            assert_eq!(x.quat, y.quat);
+        }
+        // Continuous across the segment boundaries (stance holds the position).
+        for k in 1..t.len() {
+            let d = quat::vnorm(&quat::vsub(&straight[k].pos_m, &straight[k - 1].pos_m));
+            assert!(d < 0.02, "jump {d} at {k}");
+        }
+    }
+
+    #[test]
+    fn time_going_back_is_an_error() {
+        let (t, g, a, st, _) = walk(2, 1.0);
+        let mut s = StrideIntegrator::new(StrideParams::default()).unwrap();
+        s.push(&t[..100], &g[..100], &a[..100], &st[..100], &st[..100]).unwrap();
+        let e = s.push(&t[50..60], &g[50..60], &a[50..60], &st[50..60], &st[50..60]).unwrap_err();
+        assert!(e.to_string().contains("time must increase"));
     }
 }
