@@ -41,3 +41,18 @@ def test_state_resume_equals_one_run():
         _core.ChangeDetector(direction=2)
     with pytest.raises(_core.CoreError, match="get_state"):
         b.set_state({"nonsense": 1})
+
+
+@pytest.mark.slow
+def test_decline_detected_through_the_pipeline():
+    """A declining and a stable simulated patient, every (compressed) day through orientation,
+    activity analysis and the daily summary: the measured cadence finds the decline about
+    when the true one does, and the stable patient raises no alarm."""
+    from kinetrack.analyse.baseline import pipeline_study
+
+    r = pipeline_study(n_patients=1, n_days=70, decline_start_day=42, decline_per_day=0.01,
+                       metrics=("cadence_30_avg",), day_fraction=0.02, rate_hz=25.0)["cadence_30_avg"]
+    assert r["days_measured_fraction"] == 1.0 and abs(r["error_pct_median"]) < 1.0
+    (measured,), (true,) = r["measured"]["delays_days"], r["truth"]["delays_days"]
+    assert np.isfinite(measured) and measured <= 21 and abs(measured - true) <= 3
+    assert r["measured"]["false_alarms"] == 0

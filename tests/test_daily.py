@@ -90,3 +90,30 @@ def test_epochs_chunked_at_any_size_equal_one_run():
         for k in a:
             np.testing.assert_array_equal(a[k], b[k], err_msg=f"{part}.{k}")
     assert len(one.enmo["index"]) == 360 and one.posture["posture"].min() >= 0
+
+
+def test_patient_day_motion_is_kinematically_consistent():
+    """The emulator's patient day: gyro = the orientation's own rate, the fall is an impact
+    beyond the thesis part's ±1.7 g, sit-to-stand transitions last what their events say."""
+    from kinetrack.sim import rotation, scenario
+
+    m = scenario("patient-day", day_fraction=0.005, rate_hz=100.0)
+    q, dt = m.quat, 1.0 / m.rate_hz
+    rate = 2.0 * rotation.qmul(rotation.qconj(q[1:-1]), (q[2:] - q[:-2]) / (2.0 * dt))[:, 1:]
+    assert np.percentile(np.linalg.norm(rate - m.gyr_rad_s[1:-1], axis=1), 99) < 1e-3
+    (fall,) = [e for e in m.events if e["type"] == "fall"]
+    near = np.abs(m.time_s - fall["impact_time_s"]) < 0.2
+    assert np.linalg.norm(m.acc_m_s2[near], axis=1).max() > 3 * 9.80665
+    lying_after = m.labels[(m.time_s > fall["time_s"] + 2) & (m.time_s < fall["time_s"] + 10)]
+    assert set(lying_after) == {"lying"}
+    s2s = [e for e in m.events if e["type"] == "sit_to_stand"]
+    assert s2s and all(0.5 < e["duration_s"] <= 3.0 for e in s2s)
+    for e in s2s:  # sitting (or getting up from lying) before, standing (or walking) after
+        before = m.labels[np.searchsorted(m.time_s, e["time_s"] - 0.05)]
+        after = m.labels[np.searchsorted(m.time_s, e["time_s"] + e["duration_s"] + 0.05)]
+        during = m.labels[np.searchsorted(m.time_s, e["time_s"] + 0.5 * e["duration_s"])]
+        assert before in ("sitting", "transition") and during == "transition", e
+        assert after in ("standing", "walking"), e
+    steps = [e for e in m.events if e["type"] == "step"]
+    walking = np.mean(m.labels == "walking") * m.duration_s
+    assert len(steps) == pytest.approx(walking * m.options["cadence_spm"] / 60.0, rel=0.1)

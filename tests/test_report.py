@@ -51,6 +51,9 @@ def test_day_timeline_draws_bouts_and_events():
     assert drawn["bouts"] == len(r.bouts["start_s"]) > 0
     assert drawn["events"] == 1
     assert drawn["posture_epochs"] == len(r.posture["index"])
+    # A compressed day (1.2 h) is drawn over its own span, not as a sliver of 24 h.
+    lo, hi = drawn["xlim_h"]
+    assert lo == pytest.approx(d.time_s[0] / 3600.0, abs=1e-3) and hi == pytest.approx(d.time_s[-1] / 3600.0, abs=1e-3)
 
 
 def test_recording_directory_report(tmp_path):

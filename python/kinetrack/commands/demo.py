@@ -1,10 +1,18 @@
 """`kinetrack demo -o DIR`: the whole chain on an emulated device. Starts the emulator on a
 pseudo-terminal, records it with the recorder (both as subprocesses, exactly as a user would run
-them), processes the recording, draws the figures and writes the HTML summary; prints each file."""
+them), processes the recording, draws the thesis figures (for the scenario's key moment: the
+fall, when there is one) with the HTML summary, then writes the activity report (`kinetrack
+report`: daily tables, data dictionary, `report/report.html` with the day timeline) and a
+comparison with the simulator's truth; prints each file.
+
+The default scenario is a simulated patient's day (`patient-day`: night, sitting, standing,
+walks, a fall and a lie on the floor) compressed 100× (24 h in 14.4 min) so that the thesis
+device, emulated at 8× real time, streams it in under two minutes."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import selectors
 import shutil
@@ -14,10 +22,12 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_SCENARIO = "four-rotations"
+DEFAULT_SCENARIO = "patient-day"
 # The thesis device sends ≈ 660 B/s and the emulated link carries 11,520 B/s, so up to ≈ 17×
 # stays below the baud limit; 8× leaves margin on a loaded 2-core machine.
 DEFAULT_SPEED = 8.0
+# Thesis figures of a long scenario: this many seconds before and after its key moment.
+MOMENT_BEFORE_S, MOMENT_AFTER_S = 25.0, 35.0
 PORT_TIMEOUT_S = 30.0
 MARKER = ".kinetrack-demo"
 
@@ -91,6 +101,61 @@ def _fresh(path: Path, out: Path) -> None:
         shutil.rmtree(path)
 
 
+def _key_moment(rec_dir: Path, truth_dir: Path) -> tuple[tuple[float, float] | None, str | None]:
+    """The recording-time window of the scenario's fall (from the emulator's truth, matched to
+    the recorded frames by tick), or None for a short scenario drawn whole."""
+    import numpy as np
+
+    from ..estimate.pipeline import open_recording
+    from ..present.truth import load_truth, match_by_tick
+    from ..sim import load_truth as load_saved
+
+    falls = [e for e in load_saved(truth_dir / "truth.npz").events if e.get("type") in ("fall", "fall_start")]
+    if not falls:
+        return None, None
+    t_fall = float(falls[0]["time_s"])
+    rec = open_recording(rec_dir)
+    time_s = rec.samples.column("time_s").to_numpy()
+    truth = load_truth(truth_dir)
+    idx = match_by_tick(truth, rec.samples.column("tick").to_numpy(), time_s)
+    true_t = np.where(idx >= 0, truth.time_s[np.maximum(idx, 0)], np.nan)
+    sel = (true_t >= t_fall - MOMENT_BEFORE_S) & (true_t <= t_fall + MOMENT_AFTER_S)
+    if sel.sum() < 10:
+        return None, None
+    return (float(time_s[sel].min()), float(time_s[sel].max())), \
+        f"the fall at {t_fall:.0f} s of the scenario: {MOMENT_BEFORE_S:.0f} s before to {MOMENT_AFTER_S:.0f} s after"
+
+
+def truth_comparison(truth_dir: Path, rep: dict) -> dict:
+    """What the activity report measured next to the simulator's truth of the same scenario:
+    time per posture (from the truth's per-packet labels), steps (true heel strikes), falls."""
+    import numpy as np
+
+    from ..sim import load_truth as load_saved
+
+    saved = load_saved(truth_dir / "truth.npz")
+    labels = np.asarray(saved.truth["labels"]).astype(str)
+    t = np.asarray(saved.time_s, np.float64)
+    dt = np.diff(t, append=t[-1] + np.median(np.diff(t)))
+    dur_min = lambda *names: float(dt[np.isin(labels, names)].sum() / 60.0)  # noqa: E731
+    days = rep["days"]
+    total = lambda k: float(sum(d.get(k, 0.0) or 0.0 for d in days))  # noqa: E731
+    ev = saved.events
+    return {
+        "scenario": saved.meta.get("scenario"),
+        "truth": {"lying_min": dur_min("lying"), "sitting_min": dur_min("sitting"),
+                  "standing_min": dur_min("standing"), "walking_min": dur_min("walking"),
+                  "steps": sum(1 for e in ev if e.get("type") == "step"),
+                  "sit_to_stand": sum(1 for e in ev if e.get("type") == "sit_to_stand"),
+                  "falls": sum(1 for e in ev if e.get("type") in ("fall", "fall_start"))},
+        "measured": {"lying_min": 60.0 * total("lying_h"), "sitting_min": 60.0 * total("sitting_h"),
+                     "standing_min": 60.0 * total("standing_h"), "walking_min": total("walking_min"),
+                     "steps": int(total("steps")), "sit_to_stand": int(total("sit_to_stand")),
+                     "fall_events": sum(1 for e in rep["events"] if e.get("kind") == "fall"),
+                     "alerts": [a["rule"] for a in rep["alerts"]]},
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     from ..errors import DeviceError, KinetrackError
     from ..present.report import report_recording
@@ -158,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
         raise DeviceError(f"the recorder wrote no recording in {rec_dir}")
 
     written = [logs["emulate"], logs["record"]]
+    window, moment = _key_moment(rec_dir, truth_dir)
     written += sorted(p for p in rec_dir.iterdir() if p.is_file())
     written += sorted(p for p in truth_dir.rglob("*") if p.is_file())
     written += report_recording(
@@ -168,8 +234,17 @@ def run(args: argparse.Namespace) -> int:
         orientation=args.orientation,
         title=f"kinetrack demo: {args.scenario}",
         label=f"emulated {args.scenario}, recorded",
-        details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×"},
+        details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×",
+                 **({"figures": moment} if moment else {})},
+        window_s=window,
     )
+    from .report import report_of_recording
+
+    rep = report_of_recording(rec_dir, out / "report", title=f"kinetrack demo: {args.scenario}, activity report")
+    written += [out / "report" / f for f in rep["files"]]
+    comparison = out / "truth_comparison.json"
+    comparison.write_text(json.dumps(truth_comparison(truth_dir, rep), indent=1) + "\n")
+    written.append(comparison)
     seen: set[Path] = set()
     for p in written:
         if p not in seen:

@@ -52,6 +52,31 @@ def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool)
     return t, a, g, truth
 
 
+def report_of_recording(recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls: bool = True,
+                        title: str | None = None) -> dict:
+    """The analysis report (tables, data dictionary, report.html) of a recording directory:
+    orientation by kinetrack's filter, then `analyse.report.build_report`; QC with the clipping
+    fraction per channel against the recorded profile's ranges."""
+    from ..analyse.report import build_report, clip_fractions
+    from ..errors import KinetrackError
+    from ..estimate.pipeline import open_recording, process_recording, recording_arrays
+
+    arrays = recording_arrays(open_recording(recording))
+    if arrays.time_s.shape[0] < 10:
+        raise KinetrackError(f"{recording}: too few samples to report ({arrays.time_s.shape[0]})")
+    tracks = process_recording(recording, arrays=arrays, write=False, orientation="kinetrack")
+    prof = arrays.meta.get("profile") if isinstance(arrays.meta.get("profile"), dict) else {}
+    acc_range_g = (prof.get("acc") or {}).get("range_g")
+    gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
+    qc = {"source": str(recording)}
+    # What the hardware cannot capture: the fraction of samples at the range limit.
+    qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s,
+                             acc_range_g * 9.80665 if acc_range_g else None, gyr_range))
+    return build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
+                        title or f"kinetrack report: {Path(recording).name}", upright_axis, qc,
+                        with_falls=with_falls)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..analyse.report import build_report, clip_fractions
     from ..errors import KinetrackError
@@ -78,21 +103,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
-        from ..estimate.pipeline import open_recording, process_recording, recording_arrays
-
-        arrays = recording_arrays(open_recording(args.recording))
-        if arrays.time_s.shape[0] < 10:
-            raise KinetrackError(f"{args.recording}: too few samples to report ({arrays.time_s.shape[0]})")
-        tracks = process_recording(args.recording, arrays=arrays, write=False, orientation="kinetrack")
-        prof = arrays.meta.get("profile") if isinstance(arrays.meta.get("profile"), dict) else {}
-        acc_range_g = (prof.get("acc") or {}).get("range_g")
-        gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
-        qc = {"source": str(args.recording)}
-        # What the hardware cannot capture: the fraction of samples at the range limit.
-        qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s,
-                                 acc_range_g * 9.80665 if acc_range_g else None, gyr_range))
-        rep = build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
-                           f"kinetrack report: {Path(args.recording).name}", up, qc, with_falls=not args.no_falls)
+        rep = report_of_recording(args.recording, out, up, with_falls=not args.no_falls)
     print(f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
           f"{len(rep['alerts'])} alert(s) → {out}/report.html")
     for a in rep["alerts"]:

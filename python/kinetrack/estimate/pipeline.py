@@ -60,6 +60,10 @@ class Tracks:
         cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAY_FIELDS}
         return Tracks(**cat, method=dict(parts[0].method))
 
+    def window(self, mask: np.ndarray) -> "Tracks":
+        """The rows selected by a boolean mask (a moment of a long recording)."""
+        return Tracks(**{name: getattr(self, name)[mask] for name in _ARRAY_FIELDS}, method=dict(self.method))
+
     def to_table(self):
         """A pyarrow table with one column per scalar (quat_w, vel_x_m_s, ...)."""
         import pyarrow as pa

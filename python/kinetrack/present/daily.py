@@ -28,6 +28,9 @@ def _png(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
+SHORT_SPAN_H = 3.0
+
+
 def day_timeline(r: ActivityResult, day: int, events: list[dict] = (), alerts: list[dict] = (),
                  day_offset_s: float = 0.0):
     """Figure of one day: posture band, ENMO (mg), walking bouts, events. Returns the figure
@@ -68,7 +71,15 @@ def day_timeline(r: ActivityResult, day: int, events: list[dict] = (), alerts: l
             drawn["events"] += 1
     ax_e.set_ylabel("ENMO (mg)")
     ax_e.set_xlabel("hour of day")
-    ax_e.set_xlim(0, 24)
+    # A whole day on the clock; a recording spanning less than SHORT_SPAN_H of it (a short
+    # session, a compressed simulated day) over its own span, or it would be a sliver.
+    span = (float(hours.min()), float(hours.max()) + 1.0 / 3600.0) if len(hours) else (0.0, 24.0)
+    if span[1] - span[0] < SHORT_SPAN_H:
+        ax_e.set_xlim(*span)
+        drawn["xlim_h"] = span
+    else:
+        ax_e.set_xlim(0, 24)
+        drawn["xlim_h"] = (0.0, 24.0)
     fig.suptitle(f"day {day}: posture, activity, walking bouts (green), events (red)", fontsize=9)
     return fig, drawn
 

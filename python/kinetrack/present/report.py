@@ -32,7 +32,10 @@ def report_recording(
     title: str | None = None,
     details: dict[str, str] | None = None,
     label: str | None = None,
+    window_s: tuple[float, float] | None = None,
 ) -> list[Path]:
+    """Tracks and QC of the whole recording; the figures of `window_s` (recording seconds,
+    e.g. the moments around a fall in a day-long recording) or of all of it."""
     recording, out_dir = Path(recording), Path(out_dir)
     arrays = recording_arrays(open_recording(recording))
     tracks = process_recording(recording, variant=variant, orientation=orientation, arrays=arrays)
@@ -46,13 +49,23 @@ def report_recording(
         on_disk = json.loads((recording / QC_FILE).read_text())
         on_disk["inclination_error"] = errors
         (recording / QC_FILE).write_text(json.dumps(on_disk, indent=2) + "\n")
+    import numpy as np
+
+    sel = np.ones(arrays.time_s.shape[0], dtype=bool)
+    if window_s is not None:
+        sel = (arrays.time_s >= window_s[0]) & (arrays.time_s <= window_s[1])
+        if sel.sum() < 10:
+            from ..errors import KinetrackError
+
+            raise KinetrackError(f"figure window {window_s[0]:.1f}–{window_s[1]:.1f} s holds {int(sel.sum())} samples")
+        qc["figure_window_s"] = [float(window_s[0]), float(window_s[1])]
     src = figures.Source(
         label=label or recording_label(recording, arrays.meta),
-        time_s=arrays.time_s,
-        acc_m_s2=arrays.acc_m_s2,
-        gyr_rad_s=arrays.gyr_rad_s,
-        tracks=tracks,
-        truth_quat=truth_quat,
+        time_s=arrays.time_s[sel],
+        acc_m_s2=arrays.acc_m_s2[sel],
+        gyr_rad_s=arrays.gyr_rad_s[sel],
+        tracks=tracks.window(sel),
+        truth_quat=None if truth_quat is None else truth_quat[sel],
     )
     pngs = [p.path for p in figures.make_figures(src, figure_spec, out_dir / FIGURES_DIR)]
     written += pngs

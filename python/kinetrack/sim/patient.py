@@ -84,13 +84,14 @@ def plan_days(n_days: int, seed: int = 0, decline_start_day: int | None = None,
         while t < waking_end:
             r = rng.uniform()
             if r < 0.35 and n_walks > 0:
-                add("standing", float(rng.uniform(20, 60)) * f ** 0.5)
+                # ≥ 5 s, so a compressed day still has room to stand up before walking off
+                add("standing", max(float(rng.uniform(20, 60)) * f ** 0.5, 5.0))
                 add("walking", float(rng.uniform(60, 600)) * f ** 0.5, cadence_spm=cadence, speed_m_s=speed)
                 n_walks -= 1
             elif r < 0.8:
                 add("sitting", float(rng.uniform(600, 3600)) * f)
             else:
-                add("standing", float(rng.uniform(60, 900)) * f)
+                add("standing", max(float(rng.uniform(60, 900)) * f, 5.0))
             if d == nonwear_day and 12 * 3600 * f < t < 13 * 3600 * f:
                 add("nonwear", 2.0 * 3600.0 * f)
             if d == fall_day and 15 * 3600 * f < t and not any(s.kind == "fall" for s in segs):
@@ -205,3 +206,142 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
     off = plan.day * day_length_s
     return DaySamples(t + off, acc, gyr, q, labels, np.asarray(ics) + off,
                       [dict(e, time_s=e["time_s"] + off, day=plan.day) for e in events])
+
+
+# --- a planned day as a kinematic Motion (for the device simulator and the emulator) ---------
+
+# Trunk poses of the lower-back sensor (degrees, metres), as in `sim.scenarios`.
+_POSE = {
+    "upright": dict(pitch=2.0, twist=0.0, z=1.0),
+    "flexed": dict(pitch=35.0, twist=0.0, z=0.8),  # trunk forward, rising from / lowering to a chair
+    "sitting": dict(pitch=-20.0, twist=0.0, z=0.55),
+    "lying": dict(pitch=-85.0, twist=0.0, z=0.55),
+    "lying_side": dict(pitch=-88.0, twist=90.0, z=0.6),
+    "prone": dict(pitch=88.0, twist=0.0, z=1.0),  # face down after a forward fall (z: see the fall's drop)
+    "nonwear": dict(pitch=90.0, twist=0.0, z=0.75),  # on a table
+}
+_GROUP = {"standing": "upright", "walking": "upright", "lying": "lying", "lying_side": "lying_side",
+          "sitting": "sitting", "nonwear": "nonwear", "fall": "prone"}
+_LABEL = {"lying_side": "lying", "nonwear": "rest", "fall": "falling"}
+FALL_DROP_S, FALL_IMPACT_S, FALL_FINAL_Z_M = 0.55, 0.1, 0.12
+
+
+def _moves(a: str, b: str, rng: np.random.Generator) -> list[tuple[float, str, tuple | None]]:
+    """Keyframe moves (duration, pose, (event, event duration) or None) from pose group `a` to `b`. Sitting is the hub:
+    one gets up from lying or from the floor by sitting first. Sit-to-stand takes 1.6–3.0 s
+    (healthy older adults ≈ 2 s), half of it flexing the trunk forward."""
+    if a == b:
+        return []
+    if (a, b) == ("sitting", "upright"):
+        d = float(rng.uniform(1.6, 3.0))
+        return [(0.45 * d, "flexed", ("sit_to_stand", d)), (0.55 * d, "upright", None)]
+    if (a, b) == ("upright", "sitting"):
+        d = float(rng.uniform(1.6, 3.0))
+        return [(0.55 * d, "flexed", ("stand_to_sit", d)), (0.45 * d, "sitting", None)]
+    if {a, b} in ({"sitting", "lying"}, {"sitting", "lying_side"}):
+        return [(2.5, b, None)]
+    if {a, b} == {"lying", "lying_side"}:
+        return [(2.0, b, None)]
+    if "nonwear" in (a, b) or (a == "prone" and b == "sitting"):
+        return [(2.0 if a != "prone" else 3.0, b, None)]
+    if a == "upright" and b == "prone":
+        raise ValueError("a fall is not a keyframe move")
+    return _moves(a, "sitting", rng) + _moves("sitting", b, rng)
+
+
+def patient_motion(plan: DayPlan, rate_hz: float = 200.0, seed: int = 0, rest_s: float = 10.0):
+    """The planned day as a `sim.motion.Motion`: orientation, position and specific force
+    mutually consistent (gyro = the orientation's rate), for `sim.simulate` and the emulator.
+    `render_day` is the fast stand-in the long benchmarks use; this one is what a device sees.
+
+    Postures are keyframed trunk poses with smooth transitions (sit-to-stand through a forward
+    flexion, 1.6–3.0 s; events `sit_to_stand` / `stand_to_sit` with their true durations),
+    taken out of the start of the following segment; walks are `sim.gait.walk` (straight, at
+    the plan's cadence and speed; `step` events are the heel strikes); a fall is a forward
+    drop onto the floor (≈ 6 g impact, as `scenarios.fall`) followed by lying face down; the
+    wearer breathes (0.25 Hz) whenever the sensor is worn, except in the first `rest_s` (lying
+    still: the start-up calibration's window; the plan's first segment must be long enough)."""
+    from . import gait, keyframes, rotation
+    from .motion import build, time_grid
+    from .signals import linear_phase, ramp_sequence, smoothstep
+
+    rng = np.random.default_rng([seed, plan.day, 7])
+    end = max(s.start_s + s.duration_s for s in plan.segments)
+    t = time_grid(end, rate_hz)
+    kf: list = []
+    events: list[dict] = []
+    walks = []
+    falls = []
+    worn_moves = []
+    group = _GROUP[plan.segments[0].kind]
+    start_pose = dict(_POSE[group], yaw=0.0, roll=0.0)
+    cadence_default = plan.cadence_spm
+    for s in plan.segments:
+        target = _GROUP[s.kind]
+        label = _LABEL.get(s.kind, s.kind)
+        if s.kind == "fall":
+            falls.append(s.start_s)
+            kf.append(keyframes.Segment(FALL_DROP_S + FALL_IMPACT_S, "falling", _POSE["prone"]))
+            if s.duration_s > FALL_DROP_S + FALL_IMPACT_S:
+                kf.append(keyframes.Segment(s.duration_s - FALL_DROP_S - FALL_IMPACT_S, "lying", {}))
+            events.append({"type": "fall", "time_s": s.start_s, "impact_time_s": s.start_s + FALL_DROP_S + 0.5 * FALL_IMPACT_S})
+            group = "prone"
+            continue
+        if group == "prone" and s.kind == "lying":
+            target, label = "prone", "lying"  # the long lie on the floor, face down
+        moves = _moves(group, target, rng)
+        total = sum(d for d, _, _ in moves)
+        # A transition takes at most 80 % of the segment it leads into (compressed days).
+        scale = min(1.0, 0.8 * s.duration_s / total) if total else 1.0
+        now = s.start_s
+        for d, pose, ev in moves:
+            kf.append(keyframes.Segment(d * scale, "transition", _POSE[pose]))
+            if ev:
+                events.append({"type": ev[0], "time_s": now, "duration_s": ev[1] * scale})
+            now += d * scale
+        if group == "prone" and target != "prone":
+            events.append({"type": "got_up_from_floor", "time_s": s.start_s})
+            falls.append(-(s.start_s + total * scale))  # negative: when the floor drop is undone
+        if "nonwear" in (group, target):
+            worn_moves.append((s.start_s, max(total * scale, 1e-3), 0.0 if target == "nonwear" else 1.0))
+        kf.append(keyframes.Segment(s.start_s + s.duration_s - now, label, _POSE[target]))
+        if s.kind == "walking":
+            step_s = 60.0 / (s.cadence_spm or cadence_default)
+            n_steps = int((s.duration_s - total * scale) / step_s)
+            if n_steps >= 2:
+                fall_next = any(f.kind == "fall" and abs(f.start_s - (s.start_s + s.duration_s)) < 1e-6 for f in plan.segments)
+                p = gait.GaitParams(step_period_s=step_s, speed_m_s=s.speed_m_s or plan.speed_m_s,
+                                    phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)))
+                t0 = s.start_s + total * scale
+                if fall_next:
+                    w = gait.walk(t, t0, n_steps + 2, 0.0, [], p, stop="abrupt",
+                                  stop_s=s.start_s + s.duration_s, stop_duration_s=FALL_DROP_S + FALL_IMPACT_S)
+                else:
+                    w = gait.walk(t, t0, n_steps, 0.0, [], p)
+                walks.append(w)
+                events += [e for e in w.events if e["time_s"] < s.start_s + s.duration_s]
+        group = target
+    ch, labels, _ = keyframes.run(t, start_pose, kf)
+    for w in walks:
+        ch["yaw"], ch["pitch"], ch["roll"] = ch["yaw"] + w.yaw, ch["pitch"] + w.pitch, ch["roll"] + w.roll
+        ch["x"], ch["y"], ch["z"] = ch["x"] + w.x, ch["y"] + w.y, ch["z"] + w.z
+        labels[(w.envelope.v > 0.5) & (labels != "falling")] = "walking"
+    drop_m = _POSE["upright"]["z"] - FALL_FINAL_Z_M
+    for tf in falls:
+        if tf >= 0:  # the drop: near free fall, stopped within the impact (peak ≈ g + 1.875 v / impact)
+            fall_s = FALL_DROP_S + FALL_IMPACT_S
+            v_peak = 2.0 * drop_m / fall_s
+            vz = -v_peak * (smoothstep(t, tf, FALL_DROP_S) - smoothstep(t, tf + FALL_DROP_S, FALL_IMPACT_S))
+            ch["z"] = ch["z"] + vz.integral(t)
+        else:  # getting up: the keyframes take the pose, this takes back the drop
+            ch["z"] = ch["z"] + drop_m * smoothstep(t, -tf - 3.0, 3.0)
+    worn = ramp_sequence(t, 0.0 if plan.segments[0].kind == "nonwear" else 1.0, worn_moves)
+    if rest_s > 0:
+        worn = worn * smoothstep(t, rest_s, 2.0)
+    breath = worn * (0.02 * linear_phase(t, 0.0, 2.0 * np.pi * 0.25).sin())  # 0.05 m/s² peak
+    ch["z"] = ch["z"] + breath
+    track = rotation.compose(rotation.euler_zyx(t, ch["yaw"], ch["pitch"], ch["roll"]),
+                             rotation.fixed_axis(np.array([0.0, 0.0, 1.0]), ch["twist"]))
+    events.sort(key=lambda e: e["time_s"])
+    opts = {"day": plan.day, "cadence_spm": plan.cadence_spm, "speed_m_s": plan.speed_m_s, "rest_s": rest_s}
+    return build("patient-day", t, track, (ch["x"], ch["y"], ch["z"]), labels, events, opts)

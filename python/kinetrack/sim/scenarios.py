@@ -269,6 +269,27 @@ def fall(
     return m
 
 
+def patient_day(
+    seed: int = 0,
+    day_fraction: float = 0.01,
+    fall: bool = True,
+    rate_hz: float = 200.0,
+) -> Motion:
+    """A simulated patient's day (`sim.patient`): night lying supine and on the side, sitting,
+    standing, walks, a forward fall in the afternoon followed by a long lie on the floor,
+    getting up — compressed by `day_fraction` (0.01: 24 h in 14.4 min, postures proportionally
+    shorter, walks by √fraction), so the emulator can stream it in a couple of minutes."""
+    from .patient import patient_motion, plan_days
+
+    if not 0.0 < day_fraction <= 1.0:
+        raise KinetrackError(f"day_fraction must be in (0, 1], got {day_fraction}")
+    plan = plan_days(1, seed=seed, fall_day=0 if fall else None, day_fraction=day_fraction)[0]
+    m = patient_motion(plan, rate_hz=rate_hz, seed=seed)
+    m.name = "patient-day"
+    m.options.update(day_fraction=day_fraction, fall=fall)
+    return m
+
+
 SCENARIOS: dict[str, Callable[..., Motion]] = {
     "rest": rest,
     "four-rotations": four_rotations,
@@ -276,6 +297,7 @@ SCENARIOS: dict[str, Callable[..., Motion]] = {
     "sit-stand-lie": sit_stand_lie,
     "fall": fall,
     "foot": __import__("kinetrack.sim.foot", fromlist=["foot"]).foot,  # foot-mounted walk/run (sim/foot.py)
+    "patient-day": patient_day,
 }
 
 
