@@ -92,3 +92,29 @@ def test_qc_flags_clipped_steps_and_counts_skipped_contacts():
     assert (q["skipped_pauses"], q["skipped_short"]) == (1, 1)
     with pytest.raises(_core.CoreError, match="acc_range_m_s2"):
         _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=-1.0)
+
+
+@pytest.mark.parametrize("step_s, speed_m_s", [(0.55, 1.2), (1.1, 0.6)])
+def test_simulated_walk_with_turns_excursion_and_heading(step_s, speed_m_s):
+    """The simulator's trunk walk (sway in pitch, roll and yaw, three turns; sensor x forward):
+    the measured excursion is the true vertical motion z = −A cos φ − B cos 2φ (A = 25 mm,
+    B = 5 mm at the step frequency f) after the 1 Hz zero-phase high-pass on the velocity, whose
+    power gain 1 / (1 + (1 Hz / f)⁸) applies to each harmonic — at a slow 0.91 Hz step (the
+    thesis's Fig. 6-1 walk) that keeps only 39 % of the true 50 mm; and each step's heading is
+    the direction the trunk actually moved."""
+    from kinetrack.sim import scenario
+
+    m = scenario("walking", seed=3, walk_s=40.0, n_turns=3, rate_hz=200.0, step_period_s=step_s, speed_m_s=speed_m_s)
+    ic = np.array([e["time_s"] for e in m.events if e["type"] == "step"])
+    out = _core.nav_step_heading(m.time_s, m.quat, m.acc_m_s2, ic, sensor_height_m=1.0, forward_x=1.0, forward_z=0.0)
+    f = 1.0 / step_s
+    g1, g2 = 1 / (1 + (1 / f) ** 8), 1 / (1 + (1 / (2 * f)) ** 8)
+    phase = np.linspace(0, 2 * np.pi, 10001)
+    expected = np.ptp(-g1 * 0.025 * np.cos(phase) - g2 * 0.005 * np.cos(2 * phase))
+    # The gait fades in and out over the first and last step.
+    np.testing.assert_allclose(out["excursion_m"][2:-2], expected, rtol=0.005)
+    start = np.column_stack([np.interp(out["step_start_s"], m.time_s, m.pos_m[:, i]) for i in range(2)])
+    end = np.column_stack([np.interp(out["step_end_s"], m.time_s, m.pos_m[:, i]) for i in range(2)])
+    moved = np.arctan2(end[:, 1] - start[:, 1], end[:, 0] - start[:, 0])
+    err = np.angle(np.exp(1j * (out["heading_rad"] - moved)))
+    assert np.abs(np.rad2deg(err[1:-1])).max() < 3.0  # the ±3° pelvis yaw sway, averaged over a step
