@@ -65,15 +65,24 @@ fn nav_detect_stance<'py>(
 }
 
 fn outputs_dict<'py>(py: Python<'py>, outs: &[zupt_eskf::Output]) -> PyResult<Bound<'py, PyDict>> {
+    // Flat columns straight from the outputs (one copy each, no intermediate rows).
+    fn column<'py, const K: usize>(
+        py: Python<'py>,
+        outs: &[zupt_eskf::Output],
+        f: impl Fn(&zupt_eskf::Output) -> [f64; K],
+    ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let mut flat = Vec::with_capacity(outs.len() * K);
+        for o in outs {
+            flat.extend_from_slice(&f(o));
+        }
+        use numpy::PyArrayMethods;
+        numpy::PyArray1::from_vec(py, flat).reshape([outs.len(), K])
+    }
     let d = PyDict::new(py);
-    let pos: Vec<[f64; 3]> = outs.iter().map(|o| o.pos_m).collect();
-    let vel: Vec<[f64; 3]> = outs.iter().map(|o| o.vel_m_s).collect();
-    let q: Vec<[f64; 4]> = outs.iter().map(|o| o.quat).collect();
-    let b: Vec<[f64; 3]> = outs.iter().map(|o| o.gyr_bias_rad_s).collect();
-    d.set_item("pos_m", to_array2(py, &pos))?;
-    d.set_item("vel_m_s", to_array2(py, &vel))?;
-    d.set_item("quat", to_array2(py, &q))?;
-    d.set_item("gyr_bias_rad_s", to_array2(py, &b))?;
+    d.set_item("pos_m", column(py, outs, |o| o.pos_m)?)?;
+    d.set_item("vel_m_s", column(py, outs, |o| o.vel_m_s)?)?;
+    d.set_item("quat", column(py, outs, |o| o.quat)?)?;
+    d.set_item("gyr_bias_rad_s", column(py, outs, |o| o.gyr_bias_rad_s)?)?;
     Ok(d)
 }
 

@@ -144,11 +144,87 @@ pub fn run(
     still: &[bool],
     params: &StrideParams,
 ) -> Result<Vec<Output>> {
+    params.validate()?;
     checks::imu(time_s, gyr, acc)?;
-    let mut s = StrideIntegrator::new(*params)?;
-    let mut out = s.push(time_s, gyr, acc, stance, still)?;
-    out.extend(s.finish()?);
+    check::same_len("time_s", time_s.len(), "stance", stance.len())?;
+    check::same_len("time_s", time_s.len(), "still", still.len())?;
+    let n = time_s.len();
+    // Segment ends exactly where the streaming integrator closes them; consecutive segments
+    // share their boundary sample (the anchor), whose output is the first segment's.
+    let mut ends = Vec::new();
+    let mut start = 0usize;
+    for k in 1..n {
+        let buffered = if ends.is_empty() { k + 1 } else { k - start };
+        if buffered >= 2 && stance[k] && stance[k - 1] && time_s[k] - time_s[start] >= SEGMENT_S {
+            ends.push(k);
+            start = k;
+        }
+    }
+    let first_end = ends.first().map_or(n, |e| e + 1);
+    let (q0, bias) = first_level(
+        &gyr[..first_end],
+        &acc[..first_end],
+        &stance[..first_end],
+        &still[..first_end],
+    )?;
+    let mut out = Vec::with_capacity(n);
+    integrate(
+        &time_s[..first_end],
+        &gyr[..first_end],
+        &acc[..first_end],
+        &stance[..first_end],
+        q0,
+        [0.0; 3],
+        bias,
+        params,
+        &mut out,
+    );
+    let mut seg = first_end - 1;
+    for i in 0..ends.len() {
+        let end = ends.get(i + 1).map_or(n, |e| e + 1);
+        let anchor = out.pop().expect("segment has its boundary sample");
+        // The anchor counts as stance (it is) in its new segment.
+        let mut st = stance[seg..end].to_vec();
+        st[0] = true;
+        integrate(
+            &time_s[seg..end],
+            &gyr[seg..end],
+            &acc[seg..end],
+            &st,
+            anchor.quat,
+            anchor.pos_m,
+            bias,
+            params,
+            &mut out,
+        );
+        out[seg] = anchor;
+        seg = end - 1;
+    }
     Ok(out)
+}
+
+/// Level and gyro bias from the first stance of the first segment.
+fn first_level(
+    gyr: &[Vec3],
+    acc: &[Vec3],
+    stance: &[bool],
+    still: &[bool],
+) -> Result<(Quat, Vec3)> {
+    if !stance.iter().any(|x| *x) {
+        return Err(Error::value(
+            "no stance phase detected: zero-velocity navigation needs the foot to be still at \
+             times (is this a foot-mounted walk?)",
+        ));
+    }
+    let (acc0, bias) = crate::nav::rts::initial_level(gyr, acc, stance, still);
+    let n0 = quat::vnorm(&acc0);
+    if !(n0 > 0.5 * GRAVITY_M_S2 && n0 < 1.5 * GRAVITY_M_S2) {
+        return Err(Error::value(format!(
+            "first stance's specific force {acc0:?} (|f| = {n0:.2} m/s²) is not gravity: the \
+             sensor is not still there"
+        )));
+    }
+    Ok((quat::from_gravity(&acc0), bias))
 }
 
 /// Length after which a segment is closed at the next sample inside a stance, s. Memory is one
@@ -288,26 +364,26 @@ impl StrideIntegrator {
                 w.insert(0, false);
                 (an.quat, an.pos_m, bias)
             }
-            _ => {
-                if !s.iter().any(|x| *x) {
-                    return Err(Error::value(
-                        "no stance phase detected: zero-velocity navigation needs the foot to be \
-                         still at times (is this a foot-mounted walk?)",
-                    ));
+            _ => match first_level(&g, &a, &s, &w) {
+                Ok((q0, bias)) => (q0, [0.0; 3], bias),
+                Err(e) => {
+                    // Keep the samples: a caller may still decide what to do with them.
+                    self.st = StrideState {
+                        gyr_bias_rad_s: bias,
+                        anchor,
+                        time_s: t,
+                        gyr_rad_s: g,
+                        acc_m_s2: a,
+                        stance: s,
+                        still: w,
+                    };
+                    return Err(e);
                 }
-                let (acc0, bias) = crate::nav::rts::initial_level(&g, &a, &s, &w);
-                let n0 = quat::vnorm(&acc0);
-                if !(n0 > 0.5 * GRAVITY_M_S2 && n0 < 1.5 * GRAVITY_M_S2) {
-                    return Err(Error::value(format!(
-                        "first stance's specific force {acc0:?} (|f| = {n0:.2} m/s²) is not \
-                         gravity: the sensor is not still there"
-                    )));
-                }
-                (quat::from_gravity(&acc0), [0.0; 3], bias)
-            }
+            },
         };
         let skip = usize::from(anchor.is_some());
-        let outs = integrate(&t, &g, &a, &s, q0, p0, bias, &self.params);
+        let mut outs = Vec::with_capacity(t.len());
+        integrate(&t, &g, &a, &s, q0, p0, bias, &self.params, &mut outs);
         let last = t.len() - 1;
         self.st.gyr_bias_rad_s = Some(bias);
         self.st.anchor = Some(Anchor {
@@ -321,7 +397,8 @@ impl StrideIntegrator {
     }
 }
 
-/// One segment: sample 0 has orientation `q0` and position `p0`.
+/// One segment, appended to `out`: sample 0 has orientation `q0` and position `p0`. Works in
+/// place in the output rows (one allocation per trial; large temporaries cost page faults).
 #[allow(clippy::too_many_arguments)]
 fn integrate(
     time_s: &[f64],
@@ -332,22 +409,31 @@ fn integrate(
     p0: Vec3,
     bias: Vec3,
     params: &StrideParams,
-) -> Vec<Output> {
+    out: &mut Vec<Output>,
+) {
     let n = time_s.len();
+    let base = out.len();
     let runs = stance_runs(stance);
     // 1. Gyro strapdown.
-    let mut q: Vec<Quat> = Vec::with_capacity(n);
-    q.push(q0);
-    for k in 1..n {
-        let dt = time_s[k] - time_s[k - 1];
-        let w = [
-            (0.5 * (gyr[k - 1][0] + gyr[k][0]) - bias[0]) * dt,
-            (0.5 * (gyr[k - 1][1] + gyr[k][1]) - bias[1]) * dt,
-            (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
-        ];
-        let next = quat::normalize(&quat::mul(&q[k - 1], &quat::from_rotvec(&w)));
-        q.push(next);
+    let mut q = q0;
+    for k in 0..n {
+        if k > 0 {
+            let dt = time_s[k] - time_s[k - 1];
+            let w = [
+                (0.5 * (gyr[k - 1][0] + gyr[k][0]) - bias[0]) * dt,
+                (0.5 * (gyr[k - 1][1] + gyr[k][1]) - bias[1]) * dt,
+                (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
+            ];
+            q = quat::normalize(&quat::mul(&q, &quat::from_rotvec(&w)));
+        }
+        out.push(Output {
+            pos_m: p0,
+            vel_m_s: [0.0; 3],
+            quat: q,
+            gyr_bias_rad_s: bias,
+        });
     }
+    let o = &mut out[base..];
 
     // Tilt corrections: one measurement per stance, averaged over the stances within
     // ± tilt_window_s (a rolling foot's stance is only nearly static, so one stance's mean force
@@ -359,7 +445,7 @@ fn integrate(
             .map(|&(s, e)| {
                 let mut f = [0.0; 3];
                 for k in s..e {
-                    let fe = quat::rotate(&q[k], &acc[k]);
+                    let fe = quat::rotate(&o[k].quat, &acc[k]);
                     for j in 0..3 {
                         f[j] += fe[j];
                     }
@@ -387,14 +473,13 @@ fn integrate(
                 }
                 _ => c0,
             };
-            q[k] = quat::normalize(&quat::mul(&quat::from_rotvec(&c), &q[k]));
+            o[k].quat = quat::normalize(&quat::mul(&quat::from_rotvec(&c), &o[k].quat));
         }
     }
 
     // 2. Velocity per swing, drift removed with the jerk-weighted shape.
-    let mut vel = vec![[0.0; 3]; n];
-    let free = |k: usize| {
-        let mut a = quat::rotate(&q[k], &acc[k]);
+    let free = |q: &Quat, k: usize| {
+        let mut a = quat::rotate(q, &acc[k]);
         a[2] -= GRAVITY_M_S2;
         a
     };
@@ -403,51 +488,42 @@ fn integrate(
     } else {
         0.0
     };
-    let mut weight = vec![0.0; n];
+    let mut weight: Vec<f64> = Vec::new();
     for w in runs.windows(2) {
         let (a, b) = (w[0].1 - 1, w[1].0);
-        let mut prev = free(a);
+        weight.clear();
+        let mut prev = free(&o[a].quat, a);
         let mut v = [0.0; 3];
         let mut wsum = 0.0;
         for k in a + 1..=b {
             let dt = time_s[k] - time_s[k - 1];
-            let cur = free(k);
+            let cur = free(&o[k].quat, k);
             for j in 0..3 {
                 v[j] += 0.5 * (prev[j] + cur[j]) * dt;
             }
             prev = cur;
-            vel[k] = v;
+            o[k].vel_m_s = v;
             let da = quat::vnorm(&quat::vsub(&acc[k], &acc[k - 1]));
             wsum += dt * (1.0 + da * da / (dt * dt) * inv_j2);
-            weight[k] = wsum;
+            weight.push(wsum);
         }
-        let drift = vel[b];
-        for k in a + 1..=b {
-            let f = weight[k] / wsum;
+        for (i, k) in (a + 1..=b).enumerate() {
+            let f = weight[i] / wsum;
             for j in 0..3 {
-                vel[k][j] -= drift[j] * f;
+                o[k].vel_m_s[j] -= v[j] * f;
             }
         }
     }
 
     // 3. Position.
-    let mut out = Vec::with_capacity(n);
     let mut p = p0;
-    for k in 0..n {
-        if k > 0 {
-            let dt = time_s[k] - time_s[k - 1];
-            for j in 0..3 {
-                p[j] += 0.5 * (vel[k - 1][j] + vel[k][j]) * dt;
-            }
+    for k in 1..n {
+        let dt = time_s[k] - time_s[k - 1];
+        for j in 0..3 {
+            p[j] += 0.5 * (o[k - 1].vel_m_s[j] + o[k].vel_m_s[j]) * dt;
         }
-        out.push(Output {
-            pos_m: p,
-            vel_m_s: vel[k],
-            quat: q[k],
-            gyr_bias_rad_s: bias,
-        });
+        o[k].pos_m = p;
     }
-    out
 }
 
 #[cfg(test)]
@@ -542,7 +618,10 @@ mod tests {
         let mut s = StrideIntegrator::new(p).unwrap();
         for (i, c) in (0..t.len()).collect::<Vec<_>>().chunks(997).enumerate() {
             let (lo, hi) = (c[0], c[c.len() - 1] + 1);
-            out.extend(s.push(&t[lo..hi], &g[lo..hi], &a[lo..hi], &st[lo..hi], &st[lo..hi]).unwrap());
+            out.extend(
+                s.push(&t[lo..hi], &g[lo..hi], &a[lo..hi], &st[lo..hi], &st[lo..hi])
+                    .unwrap(),
+            );
             if i == 5 {
                 let json = serde_json::to_string(&s.state()).unwrap();
                 s = StrideIntegrator::new(p).unwrap();
@@ -566,8 +645,11 @@ mod tests {
     fn time_going_back_is_an_error() {
         let (t, g, a, st, _) = walk(2, 1.0);
         let mut s = StrideIntegrator::new(StrideParams::default()).unwrap();
-        s.push(&t[..100], &g[..100], &a[..100], &st[..100], &st[..100]).unwrap();
-        let e = s.push(&t[50..60], &g[50..60], &a[50..60], &st[50..60], &st[50..60]).unwrap_err();
+        s.push(&t[..100], &g[..100], &a[..100], &st[..100], &st[..100])
+            .unwrap();
+        let e = s
+            .push(&t[50..60], &g[50..60], &a[50..60], &st[50..60], &st[50..60])
+            .unwrap_err();
         assert!(e.to_string().contains("time must increase"));
     }
 }
