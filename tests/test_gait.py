@@ -140,3 +140,72 @@ def test_mobgap_lab_trials_against_the_reference(data_root):
         assert gait_eval.match_count(steps, tr["ref_ic_time_s"]) == len(steps) == len(tr["ref_ic_time_s"])
         cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])
         assert np.all(cad < 1.5)
+
+
+def _turning_walk(turns, rate_hz=100.0, dur_s=60.0, tilt_deg=15.0, seed=0):
+    """A trunk sensor tilted about its y axis on a walker whose heading follows raised-cosine
+    turns (centre s, duration s, angle °), with 0.9-Hz trunk sway in yaw and step impacts."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(dur_s * rate_hz)) / rate_hz
+    yaw_rate = np.deg2rad(12.0) * np.sin(2 * np.pi * 0.9 * t)
+    for c, d, a in turns:
+        m = np.abs(t - c) < d / 2
+        yaw_rate[m] += np.deg2rad(a / d * (1 + np.cos(2 * np.pi * (t[m] - c) / d)))
+    th = np.deg2rad(tilt_deg)
+    # Sensor axes in the body frame: rotated by th about y; vectors body → sensor by R^T.
+    rt = np.array([[np.cos(th), 0, -np.sin(th)], [0, 1, 0], [np.sin(th), 0, np.cos(th)]])
+    gyr_body = np.c_[np.zeros_like(t), np.zeros_like(t), yaw_rate]
+    acc_body = np.c_[0.5 * np.sin(2 * np.pi * 1.8 * t), np.zeros_like(t),
+                     9.81 + 1.5 * np.cos(2 * np.pi * 1.8 * t)]
+    gyr = gyr_body @ rt.T + rng.normal(0, 0.005, (len(t), 3))
+    acc = acc_body @ rt.T + rng.normal(0, 0.05, (len(t), 3))
+    return t, acc, gyr
+
+
+def test_turns_of_a_simulated_walk_with_estimated_orientation():
+    truth = [(10.0, 2.0, 90.0), (25.0, 3.0, -180.0), (45.0, 1.5, 60.0)]
+    t, acc, gyr = _turning_walk(truth + [(35.0, 4.0, 20.0)])  # the 20° drift is no turn
+    from kinetrack.estimate.orientation import estimate_orientation
+
+    q = estimate_orientation(t, gyr, acc)["quat"]
+    found = _core.detect_turns(t, gyr, q)
+    assert len(found["start_s"]) == 3
+    for s, e, a, (c, d, want) in zip(found["start_s"], found["end_s"], found["angle_deg"], truth):
+        assert abs((s + e) / 2 - c) < 0.3
+        assert abs(a - want) < 0.05 * abs(want), (a, want)
+    per = _core.turns_per_bout(found["start_s"], found["end_s"], found["angle_deg"], [0.0, 20.0], [20.0, 60.0])
+    np.testing.assert_array_equal(per["n_turns"], [1, 2])
+    assert per["turn_angle_mean_deg"][1] == pytest.approx(np.mean(np.abs(found["angle_deg"][1:])))
+    with pytest.raises(_core.CoreError, match="unknown turn parameter"):
+        _core.detect_turns(t, gyr, q, min_angle=45.0)
+    with pytest.raises(_core.CoreError, match="deg/s"):
+        _core.detect_turns(t, np.rad2deg(gyr), q)
+
+
+@pytest.mark.slow
+def test_turns_agree_with_mobgaps_el_gohary_on_the_lab_trials(data_root):
+    """The peer (mobgap TdElGohary, same thresholds) on the daily-life trials: nearly every
+    turn of one overlaps a turn of the other with the same direction."""
+    import warnings
+
+    import pandas as pd
+    from kinetrack.bench import gait as bench
+    from kinetrack.estimate.orientation import estimate_orientation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from mobgap.turning import TdElGohary
+        from mobgap.utils.conversions import to_body_frame
+    for p in sorted((data_root / "reference-trials").glob("mobgap-lab__*test11*.h5")):
+        tr = bench.load_trial(p)
+        q = estimate_orientation(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])["quat"]
+        k = _core.detect_turns(tr["time_s"], tr["gyr_rad_s"], q)
+        df = to_body_frame(pd.DataFrame(np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+                                        columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = TdElGohary().detect(df, sampling_rate_hz=tr["rate_hz"]).turn_list_
+        ms, me, ma = m["start"].to_numpy() / tr["rate_hz"], m["end"].to_numpy() / tr["rate_hz"], m["angle_deg"].to_numpy()
+        matched = sum(any(min(e, me[j]) - max(s, ms[j]) > 0 and np.sign(a) == np.sign(ma[j]) for j in range(len(ms)))
+                      for s, e, a in zip(k["start_s"], k["end_s"], k["angle_deg"]))
+        assert len(ms) >= 10 and matched >= len(ms) - 1 and len(k["start_s"]) <= len(ms) + 2, (p.name, matched, len(ms))

@@ -204,6 +204,16 @@ def walking_bouts(ic_time_s: npt.ArrayLike, **params: Any) -> dict[str, np.ndarr
     n_steps, n_strides, start_s, end_s, duration_s, cadence_spm (mean over strides of
     120 / stride duration, the Mobilise-D / INDIP definition), step/stride_time_mean_s,
     step/stride_time_cv_pct, step_time_asymmetry_pct."""
+def detect_turns(time_s: npt.ArrayLike, gyr: npt.ArrayLike, quat: npt.ArrayLike,
+                 **params: Any) -> dict[str, np.ndarray]:
+    """Turns (El-Gohary / Mobilise-D) from the yaw rate about the vertical; quat is sensor→ENU.
+    Columns start_s, end_s, duration_s, angle_deg (signed, + counter-clockwise), peak_rate_deg_s.
+    params: cutoff_hz 0.5, min_peak_rate_deg_s 15, bound_rate_deg_s 5, min_gap_s 0.05,
+    min_duration_s 0.5, max_duration_s 10, min_angle_deg 45."""
+def turns_per_bout(turn_start_s: npt.ArrayLike, turn_end_s: npt.ArrayLike, turn_angle_deg: npt.ArrayLike,
+                   bout_start_s: npt.ArrayLike, bout_end_s: npt.ArrayLike) -> dict[str, np.ndarray]:
+    """Per bout (a turn belongs to the bout holding its midpoint): n_turns, turn_duration_mean_s,
+    turn_angle_mean_deg (|angle|, NaN without turns)."""
 def classify_posture(time_s: npt.ArrayLike, acc: npt.ArrayLike, **params: Any) -> dict[str, np.ndarray]:
     """Per epoch: index, posture (0 lying, 1 sitting, 2 standing, 3 upright_moving),
     inclination_deg, acc_std_m_s2, n_samples. params: epoch_s, upright_axis, lying_deg,

@@ -4,6 +4,7 @@
 use kinetrack_core::analyse::baseline::{ChangeDetector, ChangeParams, ChangeState};
 use kinetrack_core::analyse::gait_bouts::{self, BoutParams};
 use kinetrack_core::analyse::gait_ic::{self, IcParams};
+use kinetrack_core::analyse::gait_turns::{self, Turn, TurnParams};
 use kinetrack_core::analyse::nonwear::{self, BlockStats, NonwearParams};
 use kinetrack_core::analyse::posture::{self, PostureParams};
 use kinetrack_core::analyse::{bouts as ggir_bouts, intensity};
@@ -77,6 +78,65 @@ fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Op
     d.set_item("stride_time_mean_s", floats(py, col(|x| x.stride_time_mean_s)))?;
     d.set_item("stride_time_cv_pct", floats(py, col(|x| x.stride_time_cv_pct)))?;
     d.set_item("step_time_asymmetry_pct", floats(py, col(|x| x.step_time_asymmetry_pct)))?;
+    Ok(d)
+}
+
+/// Turns (El-Gohary / Mobilise-D) from the yaw rate: a dict of equal-length columns
+/// start_s, end_s, duration_s, angle_deg (signed, + counter-clockwise), peak_rate_deg_s.
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr, quat, **params))]
+fn detect_turns<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr: &Bound<'py, PyAny>,
+    quat: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = params_from_kwargs("turn", serde_json::to_value(TurnParams::default()), params)?;
+    let p: TurnParams = serde_json::from_value(v).map_err(|e| bad_param("turn", e))?;
+    let t = vector("time_s", time_s)?;
+    let g = rows::<3>("gyr", gyr)?;
+    let q = rows::<4>("quat", quat)?;
+    let turns = py.detach(|| gait_turns::detect_turns(&t, &g, &q, &p)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    let col = |f: fn(&Turn) -> f64| turns.iter().map(f).collect::<Vec<f64>>();
+    d.set_item("start_s", floats(py, col(|x| x.start_s)))?;
+    d.set_item("end_s", floats(py, col(|x| x.end_s)))?;
+    d.set_item("duration_s", floats(py, col(|x| x.duration_s)))?;
+    d.set_item("angle_deg", floats(py, col(|x| x.angle_deg)))?;
+    d.set_item("peak_rate_deg_s", floats(py, col(|x| x.peak_rate_deg_s)))?;
+    Ok(d)
+}
+
+/// Turns per walking bout (a turn belongs to the bout holding its midpoint): n_turns,
+/// turn_duration_mean_s, turn_angle_mean_deg (|angle|; NaN without turns).
+#[pyfunction]
+fn turns_per_bout<'py>(
+    py: Python<'py>,
+    turn_start_s: &Bound<'py, PyAny>,
+    turn_end_s: &Bound<'py, PyAny>,
+    turn_angle_deg: &Bound<'py, PyAny>,
+    bout_start_s: &Bound<'py, PyAny>,
+    bout_end_s: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (ts, te, ta) = (vector("turn_start_s", turn_start_s)?, vector("turn_end_s", turn_end_s)?, vector("turn_angle_deg", turn_angle_deg)?);
+    if ts.len() != te.len() || ts.len() != ta.len() {
+        return Err(CoreError::new_err(format!(
+            "turn_start_s, turn_end_s and turn_angle_deg must have the same length; got {}, {}, {}",
+            ts.len(),
+            te.len(),
+            ta.len()
+        )));
+    }
+    let turns: Vec<Turn> = (0..ts.len())
+        .map(|i| Turn { start_s: ts[i], end_s: te[i], duration_s: te[i] - ts[i], angle_deg: ta[i], peak_rate_deg_s: f64::NAN })
+        .collect();
+    let b = gait_turns::turns_per_bout(&turns, &vector("bout_start_s", bout_start_s)?, &vector("bout_end_s", bout_end_s)?)
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("n_turns", ints(py, b.iter().map(|x| x.n_turns as i64)))?;
+    d.set_item("turn_duration_mean_s", floats(py, b.iter().map(|x| x.duration_mean_s).collect()))?;
+    d.set_item("turn_angle_mean_deg", floats(py, b.iter().map(|x| x.angle_mean_deg).collect()))?;
     Ok(d)
 }
 
@@ -255,6 +315,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect_initial_contacts, m)?)?;
     m.add_function(wrap_pyfunction!(ic_default_params, m)?)?;
     m.add_function(wrap_pyfunction!(walking_bouts, m)?)?;
+    m.add_function(wrap_pyfunction!(detect_turns, m)?)?;
+    m.add_function(wrap_pyfunction!(turns_per_bout, m)?)?;
     m.add_function(wrap_pyfunction!(classify_posture, m)?)?;
     m.add_function(wrap_pyfunction!(postural_transitions, m)?)?;
     m.add_function(wrap_pyfunction!(enmo_epochs, m)?)?;

@@ -104,12 +104,7 @@ pub fn check_inputs(time_s: &[f64], acc_m_s2: &[[f64; 3]], gyr_rad_s: &[[f64; 3]
     check::finite3("acc_m_s2", acc_m_s2)?;
     check::finite3("gyr_rad_s", gyr_rad_s)?;
     check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
-    if let Some(i) = quat_.iter().position(|q| {
-        let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-        !n.is_finite() || (n - 1.0).abs() > 1e-3
-    }) {
-        return Err(Error::value(format!("quat row {i} is not a unit quaternion: {:?}", quat_[i])));
-    }
+    check_unit_quats(quat_)?;
     // Specific force in g would read ≈ 1 at rest: catch it before it silently finds no steps.
     if !acc_m_s2.is_empty() {
         let mean_norm = acc_m_s2.iter().map(|a| quat::vnorm(a)).sum::<f64>() / acc_m_s2.len() as f64;
@@ -118,6 +113,17 @@ pub fn check_inputs(time_s: &[f64], acc_m_s2: &[[f64; 3]], gyr_rad_s: &[[f64; 3]
                 "acc_m_s2 has a mean magnitude of {mean_norm:.2}: that looks like g, not m/s²; multiply by 9.80665"
             )));
         }
+    }
+    Ok(())
+}
+
+/// Every row a unit quaternion (within 1e-3).
+pub fn check_unit_quats(quat_: &[[f64; 4]]) -> Result<()> {
+    if let Some(i) = quat_.iter().position(|q| {
+        let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        !n.is_finite() || (n - 1.0).abs() > 1e-3
+    }) {
+        return Err(Error::value(format!("quat row {i} is not a unit quaternion: {:?}", quat_[i])));
     }
     Ok(())
 }

@@ -6,6 +6,7 @@ pub mod bouts;
 pub mod gait_bouts;
 pub mod gait_ic;
 pub mod gait_signal;
+pub mod gait_turns;
 pub mod intensity;
 pub mod nonwear;
 pub mod posture;
