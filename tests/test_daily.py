@@ -89,7 +89,9 @@ def test_epochs_chunked_at_any_size_equal_one_run():
         a, b = getattr(one, part), getattr(chunked, part)
         for k in a:
             np.testing.assert_array_equal(a[k], b[k], err_msg=f"{part}.{k}")
-    assert len(one.enmo["index"]) == 360 and one.posture["posture"].min() >= 0
+    for k in one.transitions:  # timed on the fine inclination grid, also chunked
+        np.testing.assert_array_equal(one.transitions[k], chunked.transitions[k], err_msg=k)
+    assert len(one.enmo["index"]) == 360 and len(one.transitions["start_s"]) > 0
 
 
 def test_patient_day_motion_is_kinematically_consistent():

@@ -56,3 +56,29 @@ def test_bad_input():
         _core.classify_posture([0.0, 1.0], [[0, 0, 9.8]])
     with pytest.raises(_core.CoreError, match="known codes"):
         _core.postural_transitions([0, 1], [0, 7])
+
+
+def test_sit_to_stand_duration_below_the_epoch():
+    """Sit-to-stand transitions of the simulated patient day (1.6–3.0 s, the trunk flexing
+    forward first) are timed on the 0.25-s inclination grid, not the 1-s posture epochs."""
+    from kinetrack.analyse.activity import analyse_arrays
+    from kinetrack.estimate.orientation import estimate_orientation
+
+    m = scenario("patient-day", seed=1, day_fraction=0.01, rate_hz=100.0)
+    rng = np.random.default_rng(1)
+    t, a, g = m.time_s, m.acc_m_s2 + rng.normal(0, 0.02, m.acc_m_s2.shape), m.gyr_rad_s + rng.normal(0, 0.003, m.gyr_rad_s.shape)
+    r = analyse_arrays(t, a, g, estimate_orientation(t, g, a)["quat"])
+    tr = r.transitions
+    err, durations = [], []
+    for e in (e for e in m.events if e["type"] == "sit_to_stand"):
+        k = np.flatnonzero((tr["from"] == 1) & (tr["to"] == 2) & (np.abs(tr["start_s"] - e["time_s"]) < 3.0))
+        if len(k):
+            d = tr["end_s"][k[0]] - tr["start_s"][k[0]]
+            durations.append(d)
+            err.append(d - e["duration_s"])
+    err = np.asarray(err)
+    assert len(err) >= 4
+    assert any(d % 1.0 for d in durations) and all(d % 0.25 == 0.0 for d in durations)  # the fine grid
+    # The band (2° from either posture) trims the slow start and end of the movement: measured
+    # durations are a few tenths of a second short, never by a whole epoch.
+    assert np.all(np.abs(err) < 1.0) and -0.7 < err.mean() < 0.0 and err.std() < 0.4

@@ -221,6 +221,9 @@ def classify_posture(time_s: npt.ArrayLike, acc: npt.ArrayLike, **params: Any) -
 def postural_transitions(index: npt.ArrayLike, posture: npt.ArrayLike,
                          **params: Any) -> tuple[npt.NDArray[np.int64], dict[str, np.ndarray]]:
     """(smoothed posture with 4 = transition, {start_s, end_s, from, to})."""
+def refine_transitions(fine_start_s: npt.ArrayLike, fine_inclination_deg: npt.ArrayLike, fine_epoch_s: float,
+                       transitions: dict[str, np.ndarray], **params: Any) -> dict[str, np.ndarray]:
+    """Transitions timed on a fine inclination series; params search_s, level_s, guard_s, band_deg."""
 def enmo_epochs(time_s: npt.ArrayLike, acc: npt.ArrayLike, epoch_s: float = 5.0) -> dict[str, np.ndarray]: ...
 def intensity_bands(enmo_mg: npt.ArrayLike, cut_points_mg: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
 def least_most_active(values: npt.ArrayLike, window: int) -> dict[str, float] | None: ...

@@ -6,7 +6,7 @@ use kinetrack_core::analyse::gait_bouts::{self, BoutParams};
 use kinetrack_core::analyse::gait_ic::{self, IcParams};
 use kinetrack_core::analyse::gait_turns::{self, Turn, TurnParams};
 use kinetrack_core::analyse::nonwear::{self, BlockStats, NonwearParams};
-use kinetrack_core::analyse::posture::{self, PostureParams};
+use kinetrack_core::analyse::posture::{self, PostureParams, RefineParams, Transition};
 use kinetrack_core::analyse::{bouts as ggir_bouts, intensity};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -183,6 +183,45 @@ fn postural_transitions<'py>(py: Python<'py>, index: &Bound<'py, PyAny>, posture
     Ok((ints(py, smoothed.iter().map(|&x| x as i64)), d))
 }
 
+/// Transitions ({start_s, end_s, from, to} of `postural_transitions`) timed on a fine
+/// inclination series (`classify_posture` with a short epoch): same dict, refined bounds.
+#[pyfunction]
+#[pyo3(signature = (fine_start_s, fine_inclination_deg, fine_epoch_s, transitions, **params))]
+fn refine_transitions<'py>(
+    py: Python<'py>,
+    fine_start_s: &Bound<'py, PyAny>,
+    fine_inclination_deg: &Bound<'py, PyAny>,
+    fine_epoch_s: f64,
+    transitions: &Bound<'py, PyDict>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let v = params_from_kwargs("refine", serde_json::to_value(RefineParams::default()), params)?;
+    let p: RefineParams = serde_json::from_value(v).map_err(|e| bad_param("refine", e))?;
+    let t = vector("fine_start_s", fine_start_s)?;
+    let x = vector("fine_inclination_deg", fine_inclination_deg)?;
+    let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
+        transitions.get_item(k)?.ok_or_else(|| CoreError::new_err(format!("transitions has no {k:?}")))
+    };
+    let start = vector("transitions['start_s']", &get("start_s")?)?;
+    let end = vector("transitions['end_s']", &get("end_s")?)?;
+    let (from, _) = crate::arrays::int_array(&get("from")?, "transitions['from']", 1)?;
+    let (to, _) = crate::arrays::int_array(&get("to")?, "transitions['to']", 1)?;
+    let n = start.len();
+    if end.len() != n || from.len() != n || to.len() != n {
+        return Err(CoreError::new_err("transitions: start_s, end_s, from and to must have the same length"));
+    }
+    let tr: Vec<Transition> = (0..n)
+        .map(|i| Transition { start_s: start[i], end_s: end[i], from: from[i].clamp(0, 255) as u8, to: to[i].clamp(0, 255) as u8 })
+        .collect();
+    let r = py.detach(|| posture::refine_transitions(&t, &x, fine_epoch_s, &tr, &p)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("start_s", floats(py, r.iter().map(|x| x.start_s).collect()))?;
+    d.set_item("end_s", floats(py, r.iter().map(|x| x.end_s).collect()))?;
+    d.set_item("from", ints(py, r.iter().map(|x| x.from as i64)))?;
+    d.set_item("to", ints(py, r.iter().map(|x| x.to as i64)))?;
+    Ok(d)
+}
+
 /// Mean ENMO (mg) per epoch on the absolute grid: index, enmo_mg, n_samples.
 #[pyfunction]
 #[pyo3(signature = (time_s, acc, epoch_s = 5.0))]
@@ -319,6 +358,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(turns_per_bout, m)?)?;
     m.add_function(wrap_pyfunction!(classify_posture, m)?)?;
     m.add_function(wrap_pyfunction!(postural_transitions, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_transitions, m)?)?;
     m.add_function(wrap_pyfunction!(enmo_epochs, m)?)?;
     m.add_function(wrap_pyfunction!(intensity_bands, m)?)?;
     m.add_function(wrap_pyfunction!(least_most_active, m)?)?;

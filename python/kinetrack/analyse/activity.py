@@ -16,6 +16,9 @@ from . import gait
 
 ENMO_EPOCH_S = 5.0
 POSTURE_EPOCH_S = 1.0
+# Inclination on a finer grid times the transitions (sit-to-stand duration) below the posture
+# epoch; a power of two, so its epoch grid is exact on every 5-s chunk boundary.
+FINE_EPOCH_S = 0.25
 GAIT_OVERLAP_S = 10.0
 # Hildebrand et al. 2014, hip-worn, ENMO mg: sedentary < 47.4 ≤ light < 69.1 ≤ moderate < 258.7 ≤ vigorous.
 CUT_POINTS_MG = (47.4, 69.1, 258.7)
@@ -57,6 +60,7 @@ class ActivityAnalyzer:
         self._last_t = -np.inf
         self._enmo: list[dict] = []
         self._posture: list[dict] = []
+        self._fine: list[tuple[np.ndarray, np.ndarray]] = []
         self._ics: list[np.ndarray] = []
         self._ic_done_s = -np.inf
         self._nonwear = _core.NonwearAccumulator()
@@ -94,6 +98,8 @@ class ActivityAnalyzer:
             return
         self._enmo.append(_core.enmo_epochs(d["t"], d["a"], ENMO_EPOCH_S))
         self._posture.append(_core.classify_posture(d["t"], d["a"], epoch_s=POSTURE_EPOCH_S, **self.posture_params))
+        fine = _core.classify_posture(d["t"], d["a"], epoch_s=FINE_EPOCH_S, **self.posture_params)
+        self._fine.append((fine["index"], fine["inclination_deg"].astype(np.float32)))
         self._nonwear.add(d["t"], d["a"])
 
     def _gait(self, g: dict, final: bool) -> None:
@@ -151,6 +157,10 @@ class ActivityAnalyzer:
         sm, transitions = _core.postural_transitions(post["index"][worn], post["posture"][worn],
                                                      epoch_s=POSTURE_EPOCH_S, **self.posture_params)
         smoothed[worn] = sm
+        if len(transitions["start_s"]) and self._fine:
+            fine_start = np.concatenate([f[0] for f in self._fine]) * FINE_EPOCH_S
+            fine_incl = np.concatenate([f[1] for f in self._fine]).astype(np.float64)
+            transitions = _core.refine_transitions(fine_start, fine_incl, FINE_EPOCH_S, transitions)
         post["raw"] = post["posture"]
         post["posture"] = smoothed
         ics = np.concatenate(self._ics) if self._ics else np.zeros(0)

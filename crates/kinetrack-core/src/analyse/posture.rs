@@ -180,6 +180,100 @@ pub fn postural_transitions(index: &[i64], posture: &[u8], params: &PostureParam
     Ok((smoothed, transitions))
 }
 
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineParams {
+    /// How far before the coarse start and after the coarse end the movement may lie, s
+    /// (at most `guard_s`: the levels' windows lie beyond).
+    pub search_s: f64,
+    /// Length of the windows the postures' own inclination levels are taken from (their
+    /// medians), beginning `guard_s` away from the coarse start / end, s.
+    pub level_s: f64,
+    pub guard_s: f64,
+    /// Within this many degrees of its level the trunk is still (or already) in a posture.
+    pub band_deg: f64,
+}
+
+impl Default for RefineParams {
+    fn default() -> Self {
+        // Leaning forward to stand up reads as sitting for an epoch or two: the levels are
+        // taken, and the movement searched for, 2 s beyond the coarse bounds.
+        RefineParams { search_s: 2.0, level_s: 2.0, guard_s: 2.0, band_deg: 2.0 }
+    }
+}
+
+impl RefineParams {
+    fn validate(&self) -> Result<()> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !(ok(self.search_s) && ok(self.guard_s) && self.search_s <= self.guard_s && self.level_s > 0.0 && self.level_s.is_finite() && self.band_deg > 0.0 && self.band_deg.is_finite()) {
+            return Err(Error::value(format!("RefineParams need search_s, guard_s ≥ 0, level_s, band_deg > 0 and search_s ≤ guard_s; got {self:?}")));
+        }
+        Ok(())
+    }
+}
+
+fn median_in(start_s: &[f64], incl: &[f64], lo: f64, hi: f64) -> Option<f64> {
+    let a = start_s.partition_point(|&t| t < lo);
+    let b = start_s.partition_point(|&t| t < hi);
+    let mut v: Vec<f64> = incl[a..b].to_vec();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|x, y| x.total_cmp(y));
+    let n = v.len();
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+}
+
+/// Transitions found on coarse epochs, timed on a fine inclination series (`classify_posture`
+/// with a short epoch, e.g. 0.2 s: `fine_start_s` the fine epochs' starts, `fine_epoch_s` their
+/// length). Each posture's level is the median inclination over `level_s` ending `guard_s`
+/// before the coarse start (old) / beginning `guard_s` after the coarse end (new). The movement
+/// starts at the first fine epoch more than `band_deg` from the old level (searching from
+/// `search_s` before the coarse start) and ends at the fine epoch
+/// from which the inclination stays within `band_deg` of the new level. The inclination need
+/// not be monotonic (standing up, the trunk first flexes forward). Where a level or a crossing
+/// cannot be found (a gap, a posture too short), the coarse bounds stay.
+pub fn refine_transitions(
+    fine_start_s: &[f64],
+    fine_incl_deg: &[f64],
+    fine_epoch_s: f64,
+    transitions: &[Transition],
+    params: &RefineParams,
+) -> Result<Vec<Transition>> {
+    params.validate()?;
+    check::same_len("fine_start_s", fine_start_s.len(), "fine_incl_deg", fine_incl_deg.len())?;
+    check::increasing_time(fine_start_s)?;
+    if !(fine_epoch_s > 0.0 && fine_epoch_s.is_finite()) {
+        return Err(Error::value(format!("fine_epoch_s must be positive; got {fine_epoch_s}")));
+    }
+    let (t, x, p) = (fine_start_s, fine_incl_deg, params);
+    let mut out = Vec::with_capacity(transitions.len());
+    for tr in transitions {
+        let mut r = tr.clone();
+        let before = median_in(t, x, tr.start_s - p.guard_s - p.level_s, tr.start_s - p.guard_s);
+        let after = median_in(t, x, tr.end_s + p.guard_s, tr.end_s + p.guard_s + p.level_s);
+        if let (Some(lb), Some(la)) = (before, after) {
+            // The movement starts at the first fine epoch out of the old posture's band after
+            // its level window, and ends where the trunk last entered the new posture's band
+            // before that one's level window (so passing through either level on the way, as
+            // the trunk does flexing forward, does not end it early).
+            let a = t.partition_point(|&v| v < tr.start_s - p.search_s);
+            let b = t.partition_point(|&v| v < tr.end_s + p.search_s);
+            let i0 = (a..b).find(|&i| (x[i] - lb).abs() > p.band_deg);
+            let i1 = (a..b).rev().find(|&i| (x[i] - la).abs() > p.band_deg).map(|i| i + 1);
+            if let (Some(i0), Some(i1)) = (i0, i1) {
+                let contiguous = (i0.max(1)..i1.min(t.len())).all(|i| t[i] - t[i - 1] <= 1.5 * fine_epoch_s);
+                if i1 > i0 && i1 < t.len() && contiguous {
+                    r.start_s = t[i0];
+                    r.end_s = t[i1];
+                }
+            }
+        }
+        out.push(r);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -256,6 +350,37 @@ mod tests {
         a1.posture.extend(a2.posture);
         assert_eq!(a1.index, whole.index);
         assert_eq!(a1.posture, whole.posture);
+    }
+
+    #[test]
+    fn refined_transition_times_a_stand_up_to_the_fine_epoch() {
+        // Sit at 20°, stand up over [10.3, 12.6] s flexing forward to 35° on the way, stand at 2°.
+        let fs = 50.0;
+        let incl = |x: f64| {
+            if x < 10.3 {
+                20.0
+            } else if x < 11.3 {
+                20.0 + 15.0 * (x - 10.3)
+            } else if x < 12.6 {
+                35.0 - 33.0 * (x - 11.3) / 1.3
+            } else {
+                2.0
+            }
+        };
+        let t: Vec<f64> = (0..(25.0 * fs) as usize).map(|i| i as f64 / fs).collect();
+        let a: Vec<[f64; 3]> = t.iter().map(|&x| tilt(incl(x))).collect();
+        let p = PostureParams::default();
+        let coarse = classify_posture(&t, &a, &p).unwrap();
+        let (_, tr) = postural_transitions(&coarse.index, &coarse.posture, &p).unwrap();
+        assert_eq!(tr.len(), 1);
+        let fine = classify_posture(&t, &a, &PostureParams { epoch_s: 0.1, ..p.clone() }).unwrap();
+        let start: Vec<f64> = fine.index.iter().map(|&k| k as f64 * 0.1).collect();
+        let r = refine_transitions(&start, &fine.inclination_deg, 0.1, &tr, &RefineParams::default()).unwrap();
+        assert!((r[0].start_s - 10.3).abs() <= 0.2 + 1e-9, "{r:?}");
+        assert!((r[0].end_s - 12.6).abs() <= 0.2 + 1e-9, "{r:?}");
+        assert!(((r[0].end_s - r[0].start_s) - 2.3).abs() < ((tr[0].end_s - tr[0].start_s) - 2.3).abs());
+        assert!(refine_transitions(&start, &fine.inclination_deg[1..], 0.1, &tr, &RefineParams::default()).is_err());
+        assert!(refine_transitions(&start, &fine.inclination_deg, 0.1, &tr, &RefineParams { band_deg: 0.0, ..RefineParams::default() }).is_err());
     }
 
     #[test]
