@@ -87,3 +87,24 @@ def test_bad_input_is_one_line(tmp_path):
     with pytest.raises(KinetrackError):
         a = _args(str(tmp_path / "missing"), "-o", str(tmp_path))
         a.func(a)
+
+
+@pytest.mark.slow
+def test_saturated_fall_in_a_patient_day_report(tmp_path):
+    """A patient day on the thesis hardware: the fall's impact clips at ±1.7 g, the report's
+    QC says how much, and the fall and the long lie after it still come out as alerts."""
+    from kinetrack.analyse.report import build_report, clip_fractions
+    from kinetrack.bench import thesis_device
+    from kinetrack.sim import scenario
+
+    m = scenario("patient-day", seed=0, day_fraction=0.005, rate_hz=100.0)
+    t, g, a, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)
+    (fall,) = [e for e in m.events if e["type"] == "fall"]
+    qc = clip_fractions(a, g, thesis_device.ACC_RANGE_M_S2, thesis_device.GYR_RANGE_RAD_S)
+    assert np.linalg.norm(m.acc_m_s2, axis=1).max() > 3 * 9.80665  # the truth is far beyond the part
+    assert max(v for k, v in qc.items() if k.startswith("clip_fraction_acc")) > 0
+    rep = build_report(tmp_path, t, a, g, None, "saturated fall", (0.0, 0.0, 1.0), qc)
+    falls = [e for e in rep["events"] if e.get("kind") == "fall"]
+    assert len(falls) == 1 and abs(falls[0]["time_s"] - fall["impact_time_s"]) < 1.0
+    assert {"fall", "long_lie"} <= {x["rule"] for x in rep["alerts"]}
+    assert "clip_fraction_acc_x" in (tmp_path / "report.html").read_text()
