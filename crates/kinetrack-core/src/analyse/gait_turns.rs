@@ -56,7 +56,7 @@ impl TurnParams {
         pos("min_peak_rate_deg_s", self.min_peak_rate_deg_s)?;
         pos("bound_rate_deg_s", self.bound_rate_deg_s)?;
         pos("max_duration_s", self.max_duration_s)?;
-        if !(self.min_gap_s.is_finite() && self.min_gap_s >= 0.0) || !(self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
+        if !(self.min_gap_s.is_finite() && self.min_gap_s >= 0.0 && self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
             return Err(Error::value("TurnParams.min_gap_s and min_duration_s must be finite and ≥ 0"));
         }
         if !(self.min_angle_deg.is_finite() && self.min_angle_deg >= 0.0) {
