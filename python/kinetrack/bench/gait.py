@@ -46,6 +46,32 @@ def kinetrack_ics(tr: dict) -> np.ndarray:
     return tr["time_s"][idx]
 
 
+def kinetrack_turns(tr: dict) -> int:
+    """Turns (core `detect_turns`, El-Gohary thresholds) with the kinetrack filter's orientation."""
+    from .. import _core
+    from ..estimate.orientation import estimate_orientation
+
+    q = estimate_orientation(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])["quat"]
+    return len(_core.detect_turns(tr["time_s"], tr["gyr_rad_s"], q)["start_s"])
+
+
+def mobgap_turns(tr: dict) -> int:
+    """mobgap's TdElGohary on the whole trial (nominal rate, body-frame vertical axis)."""
+    import warnings
+
+    import pandas as pd
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from mobgap.turning import TdElGohary
+        from mobgap.utils.conversions import to_body_frame
+
+        df = to_body_frame(pd.DataFrame(
+            np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+            columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+        return len(TdElGohary().detect(df, sampling_rate_hz=tr["rate_hz"]).turn_list_)
+
+
 def mobgap_ics(tr: dict) -> np.ndarray:
     """mobgap's GSD + ICD on the samples (mobgap needs a fixed rate: the nominal one)."""
     import warnings
@@ -112,8 +138,10 @@ def run(args: argparse.Namespace) -> int:
 
         raise KinetrackError(f"no lower-back reference trials with initial contacts in {folder}")
     methods = {"kinetrack": kinetrack_ics}
+    turn_methods = {"kinetrack": kinetrack_turns}
     if not args.no_mobgap:
         methods["mobgap-ionescu"] = mobgap_ics
+        turn_methods["mobgap-ionescu"] = mobgap_turns
     suffix = "+thesis-device" if args.as_thesis_device else ""
     records: list[dict] = []
     pooled = {m: {"tp": 0, "n_det": 0, "n_ref": 0, "cad": []} for m in methods}
@@ -127,6 +155,9 @@ def run(args: argparse.Namespace) -> int:
             det = fn(tr)
             m = name + suffix
             records += score(m, tr["dataset"], tr["trial"], det, tr)
+            # Turns: no reference in the data; the count beside the peer's (TdElGohary).
+            records.append({"dataset": tr["dataset"], "trial": tr["trial"], "method": m, "metric": "n_turns",
+                            "value": float(turn_methods[name](tr)), "unit": "1"})
             p = pooled[name]
             p["tp"] += gait_eval.match_count(det, tr["ref_ic_time_s"])
             p["n_det"] += len(det)
@@ -139,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
         per_trial = lambda k: [r["value"] for r in records if r["method"] == m and r["metric"] == k]
         per_trial_step = per_trial("step_count_error_pct")
         records += [
+            {"dataset": dataset, "trial": "all", "method": m, "metric": "n_turns",
+             "value": float(np.sum(per_trial("n_turns"))), "unit": "1"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_raw_pct",
              "value": float(np.mean(per_trial("step_count_error_raw_pct"))), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "ic_f1",
@@ -153,14 +186,14 @@ def run(args: argparse.Namespace) -> int:
              "value": float(np.mean([c < 100.0 for c in p["cad"]])), "unit": "1"},
         ]
     Path(args.out).write_text(json.dumps(records, indent=1))
-    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}")
+    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}")
     keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] != "qc"},
                   key=lambda k: (k[0], k[1] == "all", k[1]))
     for m, t in keys:
         v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
         print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
               f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
-              f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}")
+              f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}{v['n_turns']:>7.0f}")
     qc = [r for r in records if r["method"] == "qc"]
     if qc:
         # What the thesis hardware cannot capture: the fraction of samples at full scale.
