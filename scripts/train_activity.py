@@ -40,7 +40,8 @@ def main() -> int:
         "training_data": f"UCI HAPT training subjects {sorted({s.user for s in sessions})} "
                          "(full rate and thesis-device reduction)",
         "n_windows": int(len(y)),
-        "trainer": "sklearn RandomForestClassifier(n_estimators=30, max_depth=14, min_samples_leaf=4, random_state=0)",
+        "trainer": f"sklearn RandomForestClassifier({', '.join(f'{k}={v}' for k, v in ar.FOREST.items())}, random_state=0)",
+        "n_features": len(ar.FEATURE_NAMES),
     }
     models.write(models.export_forest(rf, ar.FEATURE_NAMES, meta), args.out)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB, {len(y)} windows)", file=sys.stderr)

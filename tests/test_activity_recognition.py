@@ -41,10 +41,43 @@ def test_window_features_of_a_still_posture():
     c, F = ar.windows(t, a, g)
     assert F.shape == (len(c), len(ar.FEATURE_NAMES))
     f = dict(zip(ar.FEATURE_NAMES, F[len(c) // 2]))
-    assert f["acc_mean_x_m_s2"] == pytest.approx(G)
+    assert f["acc_norm_mean_m_s2"] == pytest.approx(G)
+    assert f["tilt_from_upright_rad"] == pytest.approx(0.0, abs=1e-9)  # no walking: itself
     assert f["acc_norm_std_m_s2"] == pytest.approx(0.0, abs=1e-5)
     assert f["gyr_norm_mean_rad_s"] == 0.0 and f["vertical_crossing_rate_hz"] == 0.0
     assert np.all(np.diff(c) == pytest.approx(0.32))
+
+
+def _walk_then_still(tilt_rad, walk_s=30.0, still_s=30.0, rate=50.0):
+    """Upright walking (x up, 1.8 Hz vertical bounce of 0.25 g) then a still posture tilted by
+    `tilt_rad` about the sensor z axis."""
+    t = np.arange(int((walk_s + still_s) * rate)) / rate
+    walking = t < walk_s
+    a = np.zeros((len(t), 3))
+    a[:, 0] = G * (1 + 0.25 * np.sin(2 * np.pi * 1.8 * t) * walking)
+    a[~walking] = [G * np.cos(tilt_rad), G * np.sin(tilt_rad), 0.0]
+    return t, a, np.zeros_like(a)
+
+
+def test_posture_relative_to_walking_and_intensity_relative_to_walking():
+    tilt = np.radians(20.0)
+    t, a, g = _walk_then_still(tilt)
+    c, F = ar.windows(t, a, g)
+    f = {n: F[:, i] for i, n in enumerate(ar.FEATURE_NAMES)}
+    still = c > 40.0
+    walk = (c > 5.0) & (c < 25.0)
+    # The still run's gravity direction is 20° from the upright learned while walking.
+    np.testing.assert_allclose(f["still_run_tilt_from_upright_rad"][still], tilt, atol=1e-3)
+    np.testing.assert_allclose(f["tilt_from_upright_rad"][walk], 0.0, atol=1e-3)
+    # Over ±15 s the posture is all still for windows 15 s into the still part.
+    late = c > 47.0
+    np.testing.assert_allclose(f["long_tilt_from_upright_rad"][late], tilt, atol=1e-3)
+    # Walking windows are the reference of the walking-relative intensity (median 1); a still
+    # window has none of it.
+    assert np.median(f["vertical_acc_std_rel_walking"][walk]) == pytest.approx(1.0, abs=0.02)
+    assert np.all(f["vertical_acc_std_rel_walking"][still] < 1e-3)
+    # The vertical bounce is a sinusoid of amplitude 0.25 g: std 0.25 g / √2.
+    assert np.median(f["vertical_acc_std_m_s2"][walk]) == pytest.approx(0.25 * G / np.sqrt(2), rel=0.02)
 
 
 def test_every_sample_gets_a_label_and_a_still_upright_phone_is_static():
@@ -54,6 +87,23 @@ def test_every_sample_gets_a_label_and_a_still_upright_phone_is_static():
     assert set(np.unique(res.label)) <= {4, 5}  # sitting or standing, never walking or lying
     assert res.probability.shape == (len(res.centre_s), 12)
     np.testing.assert_allclose(res.probability.sum(axis=1), 1.0, atol=1e-3)
+
+
+def test_sequence_decoding_keeps_the_physics_on_hapt_like_input():
+    """With the transition model no sample sequence jumps straight between sitting, standing and
+    lying (it passes through a transition class); the per-window argmax has no such rule."""
+    allowed = {1: {2, 3, 5}, 2: {1, 3, 5}, 3: {1, 2, 5}, 4: {8, 9}, 5: {1, 2, 3, 7, 11}, 6: {10, 12},
+               7: {4}, 8: {5}, 9: {6}, 10: {4}, 11: {6}, 12: {5}}
+    tilt = np.radians(25.0)
+    t, a, g = _walk_then_still(tilt, walk_s=20.0, still_s=40.0)
+    rng = np.random.default_rng(1)
+    a = a + rng.normal(scale=0.02 * G, size=a.shape)
+    res = ar.recognise_activities(t, a, g)
+    lab = res.label
+    for x, y in zip(lab[:-1], lab[1:]):
+        assert x == y or y in allowed[int(x)], (x, y)
+    with pytest.raises(_core.CoreError, match="stay_probability"):
+        ar.recognise_activities(t, a, g, stay_probability=1.0)
 
 
 def test_bad_input():

@@ -272,10 +272,15 @@ class FallDetector:
 
 def activity_windows(time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike,
                      **params: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """(centre_s (W,), features (W, 35)). params: window_s, step_s, context_s, long_window_s,
-    smooth_windows, max_dt_s."""
+    """(centre_s (W,), features (W, 38), columns activity_feature_names()). params:
+    walking_std_min_m_s2, walking_std_max_m_s2, walking_steady_max_rad, window_s, step_s,
+    context_s, long_window_s, long_context_s, still_std_max_m_s2, half_s, smooth_windows,
+    viterbi (bool), stay_probability, emission_floor, max_dt_s."""
 def classify_activity(time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike,
                       model: TreeModel, **params: float) -> dict[str, Any]:
-    """→ {label (N,) int64 HAPT code, centre_s (W,), probability (W, C), classes list[int]}."""
+    """→ {label (N,) int64 HAPT code, centre_s (W,), probability (W, C) (window probabilities
+    averaged over ±smooth_windows), classes list[int]}. Labels: the most probable window
+    sequence under the postural-transition physics (viterbi=True, default) or the argmax of the
+    averaged probabilities; each sample takes its nearest window's label."""
 def activity_feature_names() -> list[str]: ...
 def activity_names() -> list[str]: ...

@@ -5,9 +5,12 @@ and inference run in the Rust core (`kinetrack_core::analyse::har`); the model s
 
     labels = recognise_activities(time_s, acc_m_s2, gyr_rad_s).label   # HAPT codes 1..12
 
-The model learned the sensor frame of the HAPT phone (gravity direction in the sensor is a
-posture cue), so it expects that mounting: a waist sensor with the same axes. Batch only:
-each window looks 2 s past its end to see the posture a transition leads to."""
+Posture enters as angles to the recording's own upright direction (learned from its walking),
+not as the gravity direction in the sensor frame, so a waist sensor turned over (any axes
+flipped) is described the same; the per-axis spreads still assume a HAPT-like mounting (x
+roughly up). Labels come from the most probable window sequence under the postural-transition
+physics (sitting becomes standing only through sit-to-stand). Batch only: each window looks
+2 s past its end, and the posture context spans ±15 s."""
 
 from __future__ import annotations
 
@@ -63,11 +66,16 @@ def window_labels(time_s: np.ndarray, label: np.ndarray, centre_s: np.ndarray) -
     return label[i]
 
 
+# The recipe of the shipped model. Bounded depth and leaf size keep the file small (ExtraTrees
+# grown out scored about the same under subject CV at ten times the size).
+FOREST = dict(n_estimators=30, max_depth=14, min_samples_leaf=4)
+
+
 def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
     """The training recipe (one place, used by the script and by `bench activity --cv`)."""
     from sklearn.ensemble import RandomForestClassifier
 
-    rf = RandomForestClassifier(n_estimators=30, max_depth=14, min_samples_leaf=4, random_state=seed, n_jobs=1)
+    rf = RandomForestClassifier(**FOREST, random_state=seed, n_jobs=1)
     return rf.fit(X, y)
 
 

@@ -8,7 +8,8 @@ over every labelled sample):
   original sample) and clip_fraction_{acc,gyr}_{x,y,z} are reported.
 Default: the shipped model (trained on these subjects: an in-sample figure). --cv: subject-wise
 cross-validation, 7 folds of 3 users; each fold's model is trained (same recipe as the shipped
-one, full rate + thesis-device windows) on the other 18 users only."""
+one, full rate + thesis-device windows) on the other 18 users only. Labels come from the
+sequence decoder (transition physics, `har_sequence.rs`) unless --no-viterbi."""
 
 from __future__ import annotations
 
@@ -24,12 +25,14 @@ N_FOLDS = 7
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", default=None, help="HAPT-format CSV (default: <data dir>/hapt/hapt_train_subjects.csv.gz)")
+    p.add_argument("--data", default=None, help="HAPT-format CSV or the folder holding hapt_train_subjects.csv.gz (default: <data dir>/hapt)")
     p.add_argument("--out", required=True, help="JSON file for the records")
     p.add_argument("--as-thesis-device", action="store_true",
                    help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
     p.add_argument("--cv", action="store_true", help=f"subject-wise {N_FOLDS}-fold cross-validation")
     p.add_argument("--model", default=None, help="model file instead of the shipped one")
+    p.add_argument("--no-viterbi", action="store_true",
+                   help="label each window by its averaged probabilities, without the transition model")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,10 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from . import thesis_device
 
     t_start = time.perf_counter()
-    data = Path(args.data) if args.data else data_dir() / "hapt" / "hapt_train_subjects.csv.gz"
+    data = Path(args.data) if args.data else data_dir() / "hapt"
+    if data.is_dir():  # the dataset folder: its per-sample CSV
+        data = data / "hapt_train_subjects.csv.gz"
     thesis = bool(args.as_thesis_device)
     dataset = "hapt-thesis-device" if thesis else "hapt"
-    method = "kinetrack-har-rf" + ("-subject-cv" if args.cv else "")
+    method = "kinetrack-har-rf" + ("-argmax" if args.no_viterbi else "") + ("-subject-cv" if args.cv else "")
     sessions = read_hapt(data)
     users = sorted({s.user for s in sessions})
 
@@ -80,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
                 n_samples += len(t)
             else:
                 t, g, a, true = s.time_s, s.gyr_rad_s, s.acc_m_s2, s.label
-            res = ar.recognise_activities(t, a, g, model=model_of[u] if args.cv else shipped)
+            res = ar.recognise_activities(t, a, g, model=model_of[u] if args.cv else shipped,
+                                          viterbi=not args.no_viterbi)
             tu.append(true)
             pu.append(res.label)
         tu, pu = np.concatenate(tu), np.concatenate(pu)

@@ -11,7 +11,9 @@ use super::features::{max_min, mean3, mean_std, mean_std3, norm, span};
 use super::model::TreeEnsemble;
 use crate::error::{check, Error, Result};
 
-pub const FEATURE_NAMES: [&str; 41] = [
+/// Everything computed per window, including sensor-frame directions that only serve to
+/// derive the frame-free features (the model sees `FEATURE_NAMES`).
+const RAW_NAMES: [&str; 59] = [
     "acc_mean_x_m_s2",
     "acc_mean_y_m_s2",
     "acc_mean_z_m_s2",
@@ -53,7 +55,72 @@ pub const FEATURE_NAMES: [&str; 41] = [
     "dir_minus_upright_z",
     "before_tilt_from_upright_rad",
     "after_tilt_from_upright_rad",
+    "gyr_vertical_std_rad_s",
+    "gyr_horizontal_std_rad_s",
+    "vertical_acc_half_diff_m_s2",
+    "after_minus_before_dir_x",
+    "after_minus_before_dir_y",
+    "after_minus_before_dir_z",
+    "long_tilt_from_upright_rad",
+    "long_dir_minus_upright_x",
+    "long_dir_minus_upright_y",
+    "long_dir_minus_upright_z",
+    "still_run_tilt_from_upright_rad",
+    "still_run_dir_minus_upright_x",
+    "still_run_dir_minus_upright_y",
+    "still_run_dir_minus_upright_z",
+    "vertical_acc_std_rel_walking",
+    "horizontal_acc_std_rel_walking",
+    "crossing_rate_rel_walking",
+    "gyr_norm_mean_rel_walking",
 ];
+const N_RAW: usize = RAW_NAMES.len();
+
+/// The model's features: gravity enters as angles to the recording's own upright direction,
+/// motion as magnitudes and per-axis spreads, so turning the sensor over (any axis flipped:
+/// worn facing in or out, upside down) changes no feature but the signs of the three
+/// after−before components. Per-axis spreads still depend on a general rotation.
+pub const FEATURE_NAMES: [&str; 38] = [
+    "acc_std_x_m_s2",
+    "acc_std_y_m_s2",
+    "acc_std_z_m_s2",
+    "acc_norm_mean_m_s2",
+    "acc_norm_std_m_s2",
+    "gyr_std_x_rad_s",
+    "gyr_std_y_rad_s",
+    "gyr_std_z_rad_s",
+    "gyr_norm_mean_rad_s",
+    "before_acc_norm_std_m_s2",
+    "after_acc_norm_std_m_s2",
+    "long_acc_norm_std_m_s2",
+    "vertical_acc_std_m_s2",
+    "horizontal_acc_std_m_s2",
+    "vertical_acc_skew",
+    "vertical_acc_p10_m_s2",
+    "vertical_acc_p90_m_s2",
+    "vertical_crossing_rate_hz",
+    "acc_norm_max_m_s2",
+    "acc_norm_min_m_s2",
+    "gyr_norm_std_rad_s",
+    "long_vertical_acc_std_m_s2",
+    "long_horizontal_acc_std_m_s2",
+    "tilt_from_upright_rad",
+    "before_tilt_from_upright_rad",
+    "after_tilt_from_upright_rad",
+    "gyr_vertical_std_rad_s",
+    "gyr_horizontal_std_rad_s",
+    "vertical_acc_half_diff_m_s2",
+    "after_minus_before_dir_x",
+    "after_minus_before_dir_y",
+    "after_minus_before_dir_z",
+    "long_tilt_from_upright_rad",
+    "still_run_tilt_from_upright_rad",
+    "vertical_acc_std_rel_walking",
+    "horizontal_acc_std_rel_walking",
+    "crossing_rate_rel_walking",
+    "gyr_norm_mean_rel_walking",
+];
+const FEATURE_COLUMNS: [usize; 38] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
 /// HAPT's labels: 1 walking, 2 upstairs, 3 downstairs, 4 sitting, 5 standing, 6 lying,
@@ -81,14 +148,35 @@ pub struct Params {
     /// person happens to wear the sensor.
     pub walking_std_min_m_s2: f64,
     pub walking_std_max_m_s2: f64,
+    /// ... and whose posture before and after differ by less than this (a walking bout holds
+    /// the trunk's direction; a window next to a posture change does not).
+    pub walking_steady_max_rad: f64,
     pub window_s: f64,
     pub step_s: f64,
     /// Length of the before/after posture context.
     pub context_s: f64,
     /// Length of the long intensity window centred on the window.
     pub long_window_s: f64,
-    /// Window probabilities are averaged over this many neighbours on each side.
+    /// Length of the posture average centred on the window (a static posture lasts longer
+    /// than a window; its tilt is estimated better over a longer span).
+    pub long_context_s: f64,
+    /// Consecutive windows with |a| std below this are one still run; each takes the run's mean
+    /// gravity direction (sitting and standing differ by a few degrees of pelvis tilt).
+    pub still_std_max_m_s2: f64,
+    /// Half-window length for the vertical-force difference (sitting down: less than g first,
+    /// then more; standing up: the reverse).
+    pub half_s: f64,
+    /// Window probabilities are averaged over this many neighbours on each side (the reported
+    /// probabilities; also the labels when `viterbi` is false).
     pub smooth_windows: usize,
+    /// Labels from the most probable sequence under the postural-transition physics
+    /// (`har_sequence.rs`) instead of the per-window argmax.
+    pub viterbi: bool,
+    /// Probability that the next window keeps the class.
+    pub stay_probability: f64,
+    /// Window probabilities are floored here before the logarithm (one confident wrong window
+    /// cannot veto a sequence).
+    pub emission_floor: f64,
     pub max_dt_s: f64,
 }
 
@@ -97,11 +185,18 @@ impl Default for Params {
         Params {
             walking_std_min_m_s2: 0.06 * crate::GRAVITY_M_S2,
             walking_std_max_m_s2: 0.6 * crate::GRAVITY_M_S2,
+            walking_steady_max_rad: 0.1,
             window_s: 4.0,
             step_s: 0.32,
             context_s: 2.0,
             long_window_s: 6.0,
+            long_context_s: 30.0,
+            still_std_max_m_s2: 0.03 * crate::GRAVITY_M_S2,
+            half_s: 1.5,
             smooth_windows: 3,
+            viterbi: true,
+            stay_probability: 0.95,
+            emission_floor: 0.01,
             max_dt_s: 0.1,
         }
     }
@@ -115,19 +210,33 @@ impl Params {
             ("context_s", self.context_s),
             ("long_window_s", self.long_window_s),
             ("max_dt_s", self.max_dt_s),
+            ("long_context_s", self.long_context_s),
+            ("still_std_max_m_s2", self.still_std_max_m_s2),
+            ("half_s", self.half_s),
+            ("walking_steady_max_rad", self.walking_steady_max_rad),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::value(format!("activity parameter {n} must be positive; got {v}")));
+            }
+        }
+        for (n, v) in [("stay_probability", self.stay_probability), ("emission_floor", self.emission_floor)] {
+            if !(v > 0.0 && v < 1.0) {
+                return Err(Error::value(format!("activity parameter {n} must be in (0, 1); got {v}")));
             }
         }
         Ok(())
     }
 }
 
-/// Window centres and their features (one row of N_FEATURES per window).
+/// Window centres and their features (one row of N_FEATURES per window, FEATURE_NAMES order).
 pub struct Windows {
     pub centre_s: Vec<f64>,
     pub features: Vec<[f64; N_FEATURES]>,
+}
+
+struct RawWindows {
+    centre_s: Vec<f64>,
+    features: Vec<[f64; N_RAW]>,
 }
 
 fn check_input(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]]) -> Result<()> {
@@ -150,14 +259,25 @@ fn check_input(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]]) -> Result<()>
 pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -> Result<Windows> {
     p.validate()?;
     check_input(time_s, acc, gyr)?;
-    let mut out = Windows { centre_s: vec![], features: vec![] };
+    let mut out = RawWindows { centre_s: vec![], features: vec![] };
     if time_s.is_empty() {
-        return Ok(out);
+        return Ok(Windows { centre_s: vec![], features: vec![] });
     }
     let (t0, t1) = (time_s[0], time_s[time_s.len() - 1]);
     let n = ((t1 - t0) / p.step_s).floor() as usize + 1;
     let dt = p.max_dt_s;
     let am = |i: usize| norm(&acc[i]);
+    // Long posture means over many windows: time-weighted prefix sums keep this O(N).
+    let mut cum_w = vec![0.0; time_s.len() + 1];
+    let mut cum_a = vec![[0.0; 3]; time_s.len() + 1];
+    for i in 0..time_s.len() {
+        let w = super::features::weight(time_s, i, dt);
+        cum_w[i + 1] = cum_w[i] + w;
+        for j in 0..3 {
+            cum_a[i + 1][j] = cum_a[i][j] + w * acc[i][j];
+        }
+    }
+    let mut long_mean = Vec::with_capacity(n);
     for k in 0..n {
         let c = t0 + k as f64 * p.step_s;
         let h = p.window_s / 2.0;
@@ -213,49 +333,112 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
         let g_std = mean_std(time_s, |i| norm(&gyr[i]), lo, hi, dt).1;
         let lv_std = mean_std(time_s, vert, long.0, long.1, dt).1;
         let lh_std = mean_std(time_s, horiz, long.0, long.1, dt).1;
+        let gyr_up = |i: usize| gyr[i][0] * up[0] + gyr[i][1] * up[1] + gyr[i][2] * up[2];
+        let gv_std = mean_std(time_s, gyr_up, lo, hi, dt).1;
+        let gh = |i: usize| {
+            let v = gyr_up(i);
+            norm(&[gyr[i][0] - v * up[0], gyr[i][1] - v * up[1], gyr[i][2] - v * up[2]])
+        };
+        let gh_std = mean_std(time_s, gh, lo, hi, dt).1;
+        let (h1, h2) = (ctx(c - p.half_s, c), ctx(c, c + p.half_s));
+        let half_diff = mean_std(time_s, vert, h1.0, h1.1, dt).0 - mean_std(time_s, vert, h2.0, h2.1, dt).0;
+        let (l0, l1) = span(time_s, c - p.long_context_s / 2.0, c + p.long_context_s / 2.0);
+        let wsum = cum_w[l1] - cum_w[l0];
+        long_mean.push(if wsum > 0.0 {
+            [0, 1, 2].map(|j| (cum_a[l1][j] - cum_a[l0][j]) / wsum)
+        } else {
+            am_mean
+        });
         out.centre_s.push(c);
         out.features.push([
             am_mean[0], am_mean[1], am_mean[2], as_std[0], as_std[1], as_std[2], an_mean, an_std, gm_mean[0],
             gm_mean[1], gm_mean[2], gs_std[0], gs_std[1], gs_std[2], gn_mean, bm[0], bm[1], bm[2], afm[0], afm[1],
             afm[2], b_std, a_std, l_std, v_std, h_std, skew, q(0.1), q(0.9), crossings / dur, a_max, a_min, g_std,
-            lv_std, lh_std, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            lv_std, lh_std, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, gv_std, gh_std, half_diff, 0.0, 0.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
         ]);
     }
-    add_upright_features(&mut out, p);
-    Ok(out)
+    add_upright_features(&mut out, &long_mean, p);
+    let features = out.features.iter().map(|r| FEATURE_COLUMNS.map(|c| r[c])).collect();
+    Ok(Windows { centre_s: out.centre_s, features })
 }
 
-/// Second pass: the upright direction is the mean gravity direction of the walking-like windows
-/// (sustained walking: the window and the 6 s around it); without any, each window counts as
-/// upright (tilt 0), which keeps the features defined.
-fn add_upright_features(w: &mut Windows, p: &Params) {
+/// Second pass over the whole recording. The upright direction is the mean gravity direction
+/// of the walking-like windows (sustained walking: the window and the 6 s around it); without
+/// any, each window counts as upright (tilt 0), which keeps the features defined. Intensities
+/// are also expressed relative to the recording's median walking window (stairs against this
+/// person's level walking), and still windows take the posture of their whole still run.
+fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) {
     let unit = |v: [f64; 3]| {
         let n = norm(&v).max(1e-9);
         v.map(|x| x / n)
     };
+    let walking = |f: &[f64; N_RAW]| {
+        let band = |s: f64| s >= p.walking_std_min_m_s2 && s <= p.walking_std_max_m_s2;
+        let steady = super::features::angle(&[f[15], f[16], f[17]], &[f[18], f[19], f[20]]);
+        band(f[7]) && band(f[23]) && f[29] > 0.5 && steady < p.walking_steady_max_rad
+    };
     let mut sum = [0.0; 3];
     let mut n = 0usize;
-    for f in &w.features {
-        let walking = |s: f64| s >= p.walking_std_min_m_s2 && s <= p.walking_std_max_m_s2;
-        if walking(f[7]) && walking(f[23]) && f[29] > 0.5 {
-            let d = unit([f[0], f[1], f[2]]);
-            for k in 0..3 {
-                sum[k] += d[k];
-            }
-            n += 1;
+    for f in w.features.iter().filter(|f| walking(f)) {
+        let d = unit([f[0], f[1], f[2]]);
+        for k in 0..3 {
+            sum[k] += d[k];
         }
+        n += 1;
     }
     let upright = if n > 0 { Some(unit(sum)) } else { None };
-    for f in w.features.iter_mut() {
+    // Reference intensities: medians over the walking windows (over all windows without any).
+    let reference = |col: usize| {
+        let mut v: Vec<f64> = w.features.iter().filter(|f| n == 0 || walking(f)).map(|f| f[col]).collect();
+        v.sort_by(f64::total_cmp);
+        let m = if v.is_empty() { 0.0 } else { v[v.len() / 2] };
+        if m > 1e-9 { m } else { 1.0 }
+    };
+    let refs = [24, 25, 29, 14].map(|c| (c, reference(c)));
+    // Still runs: consecutive windows with |a| std below the threshold share their mean direction.
+    let nw = w.features.len();
+    let mut run_dir: Vec<[f64; 3]> = w.features.iter().map(|f| unit([f[0], f[1], f[2]])).collect();
+    let mut i = 0;
+    while i < nw {
+        if w.features[i][7] >= p.still_std_max_m_s2 {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        let mut s = [0.0; 3];
+        while j < nw && w.features[j][7] < p.still_std_max_m_s2 {
+            for k in 0..3 {
+                s[k] += w.features[j][k];
+            }
+            j += 1;
+        }
+        let d = unit(s);
+        run_dir[i..j].iter_mut().for_each(|r| *r = d);
+        i = j;
+    }
+    for (k, f) in w.features.iter_mut().enumerate() {
         let d = unit([f[0], f[1], f[2]]);
         let u = upright.unwrap_or(d);
         let (b, a) = (unit([f[15], f[16], f[17]]), unit([f[18], f[19], f[20]]));
+        let (l, r) = (unit(long_mean[k]), run_dir[k]);
+        let (lu, ru) = (upright.unwrap_or(l), upright.unwrap_or(r));
         f[35] = super::features::angle(&d, &u);
         f[36] = d[0] - u[0];
         f[37] = d[1] - u[1];
         f[38] = d[2] - u[2];
         f[39] = super::features::angle(&b, &u);
         f[40] = super::features::angle(&a, &u);
+        for j in 0..3 {
+            f[44 + j] = a[j] - b[j];
+            f[48 + j] = l[j] - lu[j];
+            f[52 + j] = r[j] - ru[j];
+        }
+        f[47] = super::features::angle(&l, &lu);
+        f[51] = super::features::angle(&r, &ru);
+        for (o, (c, m)) in refs.iter().enumerate() {
+            f[55 + o] = f[*c] / m;
+        }
     }
 }
 
@@ -299,7 +482,12 @@ pub fn classify(
             }
         }
     }
-    let win_label: Vec<i64> = prob.iter().map(|q| model.classes[TreeEnsemble::argmax(q)]).collect();
+    let win_label: Vec<i64> = if p.viterbi {
+        let log_a = super::har_sequence::log_transitions(&model.classes, p.stay_probability);
+        super::har_sequence::viterbi(&raw, &log_a, p.emission_floor).into_iter().map(|i| model.classes[i]).collect()
+    } else {
+        prob.iter().map(|q| model.classes[TreeEnsemble::argmax(q)]).collect()
+    };
     let mut label = Vec::with_capacity(time_s.len());
     let mut k = 0usize;
     for &t in time_s {
@@ -329,9 +517,44 @@ mod tests {
         let gyr = vec![[0.0; 3]; t.len()];
         let w = windows(&t, &acc, &gyr, &Params::default()).unwrap();
         let k = w.centre_s.iter().position(|&c| (c - 8.0).abs() < 1e-9).unwrap();
-        let f = w.features[k];
-        assert!((f[15] - GRAVITY_M_S2).abs() < 1e-9 && f[20] > 0.9 * GRAVITY_M_S2, "{f:?}");
-        assert!(f[3] < 1e-5 && f[7] < 1e-5);
+        let f = |name: &str| w.features[k][FEATURE_NAMES.iter().position(|n| *n == name).unwrap()];
+        // No walking: the window's own direction stands in for upright.
+        assert!(f("before_tilt_from_upright_rad").abs() < 1e-6);
+        assert!((f("after_tilt_from_upright_rad") - std::f64::consts::FRAC_PI_2).abs() < 0.05, "{}", f("after_tilt_from_upright_rad"));
+        assert!(f("acc_std_x_m_s2") < 1e-5 && f("acc_norm_std_m_s2") < 1e-5);
+        assert!(f("after_minus_before_dir_z") > 0.9);
+    }
+
+    #[test]
+    fn features_do_not_depend_on_the_sensor_being_turned_over() {
+        // The same walking-then-sitting signal with the sensor turned 180° about its x axis.
+        let t: Vec<f64> = (0..2000).map(|i| i as f64 * 0.02).collect();
+        let acc: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&ti| {
+                if ti < 20.0 {
+                    let b = 0.25 * (2.0 * std::f64::consts::PI * 1.8 * ti).sin();
+                    [GRAVITY_M_S2 * (1.0 + b), 0.3 * b, 0.1 * b]
+                } else {
+                    [GRAVITY_M_S2 * 0.94, GRAVITY_M_S2 * 0.34, 0.0]
+                }
+            })
+            .collect();
+        let gyr: Vec<[f64; 3]> = t.iter().map(|&ti| [0.1 * (3.0 * ti).sin(), 0.2 * (2.0 * ti).cos(), 0.05]).collect();
+        let turn = |v: &[f64; 3]| [v[0], -v[1], -v[2]];
+        let acc2: Vec<[f64; 3]> = acc.iter().map(turn).collect();
+        let gyr2: Vec<[f64; 3]> = gyr.iter().map(turn).collect();
+        let (w1, w2) = (windows(&t, &acc, &gyr, &Params::default()).unwrap(), windows(&t, &acc2, &gyr2, &Params::default()).unwrap());
+        let signed = ["after_minus_before_dir_x", "after_minus_before_dir_y", "after_minus_before_dir_z"];
+        for (a, b) in w1.features.iter().zip(&w2.features) {
+            for (j, name) in FEATURE_NAMES.iter().enumerate() {
+                if signed.contains(name) {
+                    assert!((a[j].abs() - b[j].abs()).abs() < 1e-9, "{name}");
+                } else {
+                    assert!((a[j] - b[j]).abs() < 1e-9 * (1.0 + a[j].abs()), "{name}: {} vs {}", a[j], b[j]);
+                }
+            }
+        }
     }
 
     #[test]

@@ -15,3 +15,4 @@ pub mod falls;
 pub mod features;
 pub mod har;
 pub mod model;
+pub mod har_sequence;
