@@ -156,6 +156,11 @@ def nav_stride(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.Ar
     """Stride-wise zero-velocity integration (tilt re-levelled at each stance, velocity drift
     removed per swing, jerk-weighted) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3), quat (N,4)}.
     params: jerk_ref_m_s3 (0 = linear drift removal), relevel, tilt_window_s."""
+def nav_foot(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike,
+             detector: dict[str, float] | None = None, stride: dict[str, float | bool] | None = None
+             ) -> dict[str, np.ndarray]:
+    """nav_detect_stance + nav_stride in one call → {stance, still (N,) bool, pos_m, vel_m_s,
+    gyr_bias_rad_s (N,3), quat (N,4)}; detector / stride: their parameter dicts."""
 class StrideIntegrator:
     """Streaming nav_stride: push returns the samples of each segment it closes (at a stance
     after 30 s), finish the rest; resuming from get_state equals running straight through."""

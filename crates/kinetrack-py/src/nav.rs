@@ -8,15 +8,14 @@ use kinetrack_core::nav::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, to_array2, vec3, vector};
+use crate::arrays::{rows, to_array1, to_array2, vec3, vector, RowsView};
 use crate::json::{json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
 
 
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
-    let f: Vec<f64> = v.iter().map(|b| if *b { 1.0 } else { 0.0 }).collect();
-    to_array1(py, f).call_method1("astype", ("bool",))
+    Ok(numpy::PyArray1::from_slice(py, v).into_any())
 }
 
 fn stance_vec(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<bool>> {
@@ -59,8 +58,8 @@ fn nav_detect_stance<'py>(
     let out = PyDict::new(py);
     out.set_item("stance", bools(py, &d.stance)?)?;
     out.set_item("still", bools(py, &d.still)?)?;
+    out.set_item("threshold", to_array1(py, d.threshold()))?;
     out.set_item("statistic", to_array1(py, d.statistic))?;
-    out.set_item("threshold", to_array1(py, d.threshold))?;
     Ok(out)
 }
 
@@ -131,6 +130,33 @@ fn nav_stride<'py>(
     let st = stance_vec("still", still)?;
     let outs = stride_integration::run(&t, &g, &a, &s, &st, &p).map_err(to_py)?;
     outputs_dict(py, &outs)
+}
+
+/// `nav_foot(time_s, gyr_rad_s, acc_m_s2, detector=None, stride=None) -> dict` with `stance`,
+/// `still` and the `nav_stride` outputs: detection and stride-wise integration in one call
+/// (inputs borrowed, not copied). `detector` / `stride`: parameter dicts of the two.
+#[pyfunction]
+#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, detector = None, stride = None))]
+fn nav_foot<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    detector: Option<&Bound<'py, PyDict>>,
+    stride: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let dp = typed_params!("detector", zupt_detector::DetectorParams, detector);
+    let sp = typed_params!("stride integration", stride_integration::StrideParams, stride);
+    let t = vector("time_s", time_s)?;
+    let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
+    let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+    let (g, a) = (g.rows(), a.rows());
+    let d = zupt_detector::detect(&t, g, a, &dp).map_err(to_py)?;
+    let outs = stride_integration::run(&t, g, a, &d.stance, &d.still, &sp).map_err(to_py)?;
+    let out = outputs_dict(py, &outs)?;
+    out.set_item("stance", bools(py, &d.stance)?)?;
+    out.set_item("still", bools(py, &d.still)?)?;
+    Ok(out)
 }
 
 /// Streaming ZUPT filter: `ZuptFilter(acc0_m_s2, gyr_bias_rad_s, **params)`; `update_batch`
@@ -330,6 +356,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nav_detect_stance, m)?)?;
     m.add_function(wrap_pyfunction!(nav_zupt, m)?)?;
     m.add_function(wrap_pyfunction!(nav_stride, m)?)?;
+    m.add_function(wrap_pyfunction!(nav_foot, m)?)?;
     m.add_class::<PyZuptFilter>()?;
     m.add_class::<PyStrideIntegrator>()?;
     Ok(())

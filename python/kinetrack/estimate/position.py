@@ -178,14 +178,20 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
                 "min_stance_s"}
     det = {k: v for k, v in params.items() if k in det_keys}
     nav = {k: v for k, v in params.items() if k not in det_keys}
-    d = _core.nav_detect_stance(time_s, gyr, acc, **det)
-    stance, still = np.asarray(d["stance"]), np.asarray(d["still"])
+    if method == "zupt-stride":
+        try:
+            out = _core.nav_foot(time_s, gyr, acc, detector=det, stride=nav)
+        except _core.CoreError as e:
+            if "no stance" not in str(e):
+                raise
+            out = None
+    else:
+        out = _core.nav_detect_stance(time_s, gyr, acc, **det)
+    stance = np.asarray(out["stance"]) if out is not None else np.zeros(len(time_s), dtype=bool)
     if not stance.any():
         qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
-    if method == "zupt-stride":
-        out = _core.nav_stride(time_s, gyr, acc, stance, still, **nav)
-    else:
-        out = _core.nav_zupt(time_s, gyr, acc, stance, still, smooth=(method == "zupt"), **nav)
+    if method != "zupt-stride":
+        out = _core.nav_zupt(time_s, gyr, acc, stance, out["still"], smooth=(method == "zupt"), **nav)
     qc["stance_fraction"] = float(stance.mean())
-    return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]), stance=stance)
+    return PositionResult(time_s, out["pos_m"], method, qc, quat=out["quat"], stance=stance)

@@ -89,6 +89,20 @@ pub fn stance_runs(stance: &[bool]) -> Vec<(usize, usize)> {
     runs
 }
 
+/// Quaternion of a rotation vector. The steps here are small (|r| < 0.1 rad: 20 rad/s at
+/// 200 Hz), where the half-angle series to h⁶ agrees with it to rounding (1e-15) and avoids `sin_cos`, a tenth
+/// of the run time.
+fn rotvec_quat(r: &Vec3) -> Quat {
+    let a2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    if a2 >= 0.01 {
+        return quat::from_rotvec(r);
+    }
+    let h2 = 0.25 * a2;
+    let c = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0));
+    let s = 0.5 * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0)));
+    [c, s * r[0], s * r[1], s * r[2]]
+}
+
 /// Rotation vector (horizontal) that turns the earth-frame direction `f` onto +z.
 fn tilt_correction(f: &Vec3) -> Vec3 {
     let n = quat::vnorm(f);
@@ -424,7 +438,7 @@ fn integrate(
                 (0.5 * (gyr[k - 1][1] + gyr[k][1]) - bias[1]) * dt,
                 (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
             ];
-            q = quat::normalize(&quat::mul(&q, &quat::from_rotvec(&w)));
+            q = quat::normalize(&quat::mul(&q, &rotvec_quat(&w)));
         }
         out.push(Output {
             pos_m: p0,
@@ -473,7 +487,7 @@ fn integrate(
                 }
                 _ => c0,
             };
-            o[k].quat = quat::normalize(&quat::mul(&quat::from_rotvec(&c), &o[k].quat));
+            o[k].quat = quat::normalize(&quat::mul(&rotvec_quat(&c), &o[k].quat));
         }
     }
 
@@ -638,6 +652,21 @@ mod tests {
         for k in 1..t.len() {
             let d = quat::vnorm(&quat::vsub(&straight[k].pos_m, &straight[k - 1].pos_m));
             assert!(d < 0.02, "jump {d} at {k}");
+        }
+    }
+
+    #[test]
+    fn small_angle_series_matches_the_exact_rotation() {
+        for r in [
+            [0.0, 0.0, 0.0],
+            [1e-9, 0.0, 0.0],
+            [0.03, -0.05, 0.07],
+            [0.0, 0.0999, 0.0],
+        ] {
+            let (a, b) = (rotvec_quat(&r), quat::from_rotvec(&r));
+            for j in 0..4 {
+                assert!((a[j] - b[j]).abs() < 1e-15, "{r:?}: {a:?} vs {b:?}");
+            }
         }
     }
 

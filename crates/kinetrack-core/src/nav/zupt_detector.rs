@@ -81,7 +81,14 @@ pub struct Detection {
     /// in walking stance still rolls, so stance alone would teach the filter a wrong gyro bias.
     pub still: Vec<bool>,
     pub statistic: Vec<f64>,
-    pub threshold: Vec<f64>,
+    /// Natural log of the adaptive threshold per sample (`exp` it for the threshold itself).
+    pub log_threshold: Vec<f64>,
+}
+
+impl Detection {
+    pub fn threshold(&self) -> Vec<f64> {
+        self.log_threshold.iter().map(|v| v.exp()).collect()
+    }
 }
 
 /// SHOE statistic per sample over a centred window of `window_s`, from prefix sums (O(N)).
@@ -161,7 +168,7 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
         let lo_v = logs[*qmin.front().expect("window holds sample k")];
         let hi_v = logs[*qmax.front().expect("window holds sample k")];
         let th = (lo_v + p.alpha * (hi_v - lo_v)).clamp(lf, lc);
-        threshold[k] = th.exp();
+        threshold[k] = th;
         stance[k] = logs[k] <= th;
     }
     drop_short_runs(time_s, &mut stance, p.min_stance_s);
@@ -171,7 +178,7 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
         stance,
         still,
         statistic: stat,
-        threshold,
+        log_threshold: threshold,
     })
 }
 
