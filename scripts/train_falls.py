@@ -47,7 +47,7 @@ def main() -> int:
     curve = falls.loso_curve(cands)
     threshold = falls.choose_threshold(curve)
     for th, sens, fa in curve:
-        print(f"threshold {th:.2f}: CV sensitivity {sens:.3f}, false-alarm candidates {fa}", file=sys.stderr)
+        print(f"threshold {th:.3f}: CV sensitivity {sens:.3f}, false-alarm candidates {fa}", file=sys.stderr)
     print(f"chosen alarm_probability {threshold}", file=sys.stderr)
     X, y = falls.stack(cands, lambda k: True)
     rf = falls.fit_forest(X, y)

@@ -189,9 +189,10 @@ def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0,
                              label, k, stream)
 
 
-# 200 trees (was 60): with four subjects with falls, the averaging over more trees is what
-# keeps one subject's unusual ADL from sitting on a single tree's split (measured in the doc).
-N_TREES = 200
+# 500 trees (was 60): with four subjects with falls, the vote of many trees is what keeps one
+# subject's unusual ADL from riding on a few splits, and keeps the CV result from depending on
+# the forest's seed (docs/falls.md: seeds 0-3 measured).
+N_TREES = 500
 
 
 def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
