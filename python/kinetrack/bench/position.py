@@ -242,8 +242,16 @@ def run(args: argparse.Namespace) -> int:
         methods = [m for m in methods if m not in PEERS]
     records: list[dict] = []
     peers_cold = any(m in PEERS for m in methods)
+    ours_cold = "kinetrack-zupt-stride" in methods
     for path in list_reference_trials(directory):
         trial = read_reference_trial(path)
+        if ours_cold and trial.placement == "foot":
+            # kinetrack's first call in this process (the extension is compiled ahead of time).
+            t0 = time.perf_counter()
+            METHODS["kinetrack-zupt-stride"](trial, {})
+            records.append({"dataset": trial.dataset, "trial": trial.trial, "method": "kinetrack-zupt-stride",
+                            "metric": "runtime_cold_s", "value": time.perf_counter() - t0, "unit": "s"})
+            ours_cold = False
         if peers_cold:
             # First gaitmap call pays numba compilation: reported separately as the cold run.
             t0 = time.perf_counter()
@@ -254,7 +262,8 @@ def run(args: argparse.Namespace) -> int:
                 peers_cold = False
         records += run_trial(trial, methods, {}, repeats=args.repeats)
         for rate in [float(r) for r in args.rates.split(",")] if args.rates else []:
-            records += run_trial(resampled(trial, rate), methods, {}, dataset_suffix=f"@{rate:g}Hz")
+            records += run_trial(resampled(trial, rate), methods, {}, dataset_suffix=f"@{rate:g}Hz",
+                                 repeats=args.repeats)
         if args.as_thesis_device:
             device = {"acc_range_m_s2": thesis_device.ACC_RANGE_M_S2, "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S}
             records += run_trial(as_thesis_device(trial), methods, device, dataset_suffix="+thesis-device")
@@ -287,5 +296,5 @@ def print_summary(records: list[dict]) -> None:
         gm = rows.get((ds, tr, "gaitmap-rtskalman"), {}).get("runtime_s")
         cells += f"{gm / run:>9.1f}" if gm and run else f"{'':>9}"
         if "runtime_cold_s" in v:
-            cells += f"   cold {v['runtime_cold_s']:.1f} s"
+            cells += f"   cold {1e3 * v['runtime_cold_s']:.1f} ms"
         print(f"{name:<44}{m:<34}{cells}")
