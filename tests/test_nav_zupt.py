@@ -96,12 +96,12 @@ def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_r
             t, gyr, acc, pos = m.time_s[::step], gyr[::step], acc[::step], m.pos_m[::step]
             res = estimate_position(t, gyr, acc, "foot")
             assert res.method == "zupt-stride" and res.ok
-            assert ate(res.pos_m, pos) < 0.08, (rate, g, ate(res.pos_m, pos))
+            assert ate(res.pos_m, pos) < 0.04, (rate, g, ate(res.pos_m, pos))
             est = [np.linalg.norm(np.array([np.interp(e["end_s"], t, res.pos_m[:, i])
                                             - np.interp(e["time_s"], t, res.pos_m[:, i]) for i in range(2)]))
                    for e in m.events]
             err = np.array(est) - [e["length_m"] for e in m.events]
-            assert np.mean(np.abs(err)) < 0.03, (rate, g, err)
+            assert np.mean(np.abs(err)) < 0.015, (rate, g, err)
 
 
 def test_stride_wise_integration_closed_form_constant_velocity_swing():
