@@ -163,6 +163,32 @@ def test_stride_integrator_resumed_from_saved_state_equals_one_batch_run():
     assert ate(joined, m.pos_m) < 0.1
 
 
+def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_stance():
+    # Cut 0.15 s into the first swing (the foot pitched), so the level is found only later.
+    m = foot(gait="walk", seed=8, strides=8, turn_every=10, rate_hz=200.0)
+    gyr, acc = noisy(m, seed=3)
+    k0 = int(np.searchsorted(m.time_s, m.options["rest_s"] + 0.15))
+    t, gyr, acc = m.time_s[k0:], gyr[k0:], acc[k0:]
+    res = estimate_position(t, gyr, acc, "foot")
+    assert res.ok and not res.stance[0]
+
+    def up_tilt_deg(q):  # angle of the sensor z axis from vertical
+        z = _core.quat_rotate(q, np.tile([0.0, 0.0, 1.0], (len(q), 1)))
+        return np.degrees(np.arccos(np.clip(z[:, 2], -1, 1)))
+
+    true_tilt = up_tilt_deg(m.quat[k0:])
+    assert true_tilt[0] > 5.0
+    # Without re-levelling the attitude before the first stance is the gyro's alone: integrated
+    # back from the first stance's level, not forward from a guess at sample 0.
+    gyro_only = estimate_position(t, gyr, acc, "foot", relevel=False)
+    np.testing.assert_allclose(up_tilt_deg(gyro_only.quat[:30]), true_tilt[:30], atol=1.0)
+    np.testing.assert_allclose(up_tilt_deg(res.quat[:30]), true_tilt[:30], atol=1.0)
+    for e in m.events[1:]:
+        p0 = np.array([np.interp(e["time_s"], t, res.pos_m[:, i]) for i in range(2)])
+        p1 = np.array([np.interp(e["end_s"], t, res.pos_m[:, i]) for i in range(2)])
+        assert abs(np.linalg.norm(p1 - p0) - e["length_m"]) < 0.03, e
+
+
 def test_a_trial_without_stance_is_refused_not_integrated():
     t = np.arange(0, 4, 0.005)
     gyr = np.column_stack([np.zeros_like(t), 6 + np.sin(5 * t), np.zeros_like(t)])

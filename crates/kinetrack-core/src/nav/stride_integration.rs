@@ -428,24 +428,35 @@ fn integrate(
     let n = time_s.len();
     let base = out.len();
     let runs = stance_runs(stance);
-    // 1. Gyro strapdown.
-    let mut q = q0;
-    for k in 0..n {
-        if k > 0 {
-            let dt = time_s[k] - time_s[k - 1];
-            let w = [
-                (0.5 * (gyr[k - 1][0] + gyr[k][0]) - bias[0]) * dt,
-                (0.5 * (gyr[k - 1][1] + gyr[k][1]) - bias[1]) * dt,
-                (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
-            ];
-            q = quat::normalize(&quat::mul(&q, &rotvec_quat(&w)));
-        }
-        out.push(Output {
+    // 1. Gyro strapdown from the first stance (where `q0` was levelled), forward to the end
+    // and backward to the start (a trial may begin in motion).
+    let s0 = runs.first().map_or(0, |r| r.0);
+    out.resize(
+        base + n,
+        Output {
             pos_m: p0,
             vel_m_s: [0.0; 3],
-            quat: q,
+            quat: q0,
             gyr_bias_rad_s: bias,
-        });
+        },
+    );
+    let step = |k: usize, sign: f64| {
+        let dt = sign * (time_s[k] - time_s[k - 1]);
+        [
+            (0.5 * (gyr[k - 1][0] + gyr[k][0]) - bias[0]) * dt,
+            (0.5 * (gyr[k - 1][1] + gyr[k][1]) - bias[1]) * dt,
+            (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
+        ]
+    };
+    let mut q = q0;
+    for k in s0 + 1..n {
+        q = quat::normalize(&quat::mul(&q, &rotvec_quat(&step(k, 1.0))));
+        out[base + k].quat = q;
+    }
+    let mut q = q0;
+    for k in (1..=s0).rev() {
+        q = quat::normalize(&quat::mul(&q, &rotvec_quat(&step(k, -1.0))));
+        out[base + k - 1].quat = q;
     }
     let o = &mut out[base..];
 
