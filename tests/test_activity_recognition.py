@@ -157,6 +157,7 @@ def test_held_out_subjects_on_hapt(data_root):
         true.append(s.label)
         pred.append(ar.recognise_activities(s.time_s, s.acc_m_s2, s.gyr_rad_s, model=model).label)
     sc = ar.score(np.concatenate(true), np.concatenate(pred))
-    # Measured with 7-fold subject CV: 0.921 accuracy, 0.823 transition macro-F1 (see docs).
-    assert sc["accuracy"] > 0.85
-    assert sc["transition_macro_f1"] > 0.7
+    # 7-fold subject CV over all 21 users: see docs/activity-recognition.md. These three users
+    # scored 0.97-0.99 accuracy there; the bounds leave room for the single fold's training set.
+    assert sc["accuracy"] > 0.92
+    assert sc["transition_macro_f1"] > 0.75

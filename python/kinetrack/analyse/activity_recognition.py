@@ -5,10 +5,10 @@ and inference run in the Rust core (`kinetrack_core::analyse::har`); the model s
 
     labels = recognise_activities(time_s, acc_m_s2, gyr_rad_s).label   # HAPT codes 1..12
 
-Posture enters as angles to the recording's own upright direction (learned from its walking),
-not as the gravity direction in the sensor frame, so a waist sensor turned over (any axes
-flipped) is described the same; the per-axis spreads still assume a HAPT-like mounting (x
-roughly up). Labels come from the most probable window sequence under the postural-transition
+Posture enters relative to the recording's own upright direction (learned from its walking),
+not as the gravity direction in the sensor frame: tilt angles, and the lean as the difference
+of directions, whose sign (forward on the stairs up, back on the way down and when sitting) and
+the per-axis spreads still assume a HAPT-like mounting (phone on the waist, x roughly up). Labels come from the most probable window sequence under the postural-transition
 physics (sitting becomes standing only through sit-to-stand). Batch only: each window looks
 2 s past its end, and the posture context spans ±15 s."""
 

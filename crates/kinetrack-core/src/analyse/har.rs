@@ -78,9 +78,11 @@ const N_RAW: usize = RAW_NAMES.len();
 
 /// The model's features: gravity enters as angles to the recording's own upright direction,
 /// motion as magnitudes and per-axis spreads, so turning the sensor over (any axis flipped:
-/// worn facing in or out, upside down) changes no feature but the signs of the three
-/// after−before components. Per-axis spreads still depend on a general rotation.
-pub const FEATURE_NAMES: [&str; 38] = [
+/// worn facing in or out, upside down) changes no feature but the signs of the after−before
+/// and the lean (direction − upright) components. Those signed components tell leaning forward
+/// (upstairs) from leaning back (downstairs, sitting) and, like the per-axis spreads, depend
+/// on a general rotation of the sensor about the body.
+pub const FEATURE_NAMES: [&str; 41] = [
     "acc_std_x_m_s2",
     "acc_std_y_m_s2",
     "acc_std_z_m_s2",
@@ -105,6 +107,9 @@ pub const FEATURE_NAMES: [&str; 38] = [
     "long_vertical_acc_std_m_s2",
     "long_horizontal_acc_std_m_s2",
     "tilt_from_upright_rad",
+    "dir_minus_upright_x",
+    "dir_minus_upright_y",
+    "dir_minus_upright_z",
     "before_tilt_from_upright_rad",
     "after_tilt_from_upright_rad",
     "gyr_vertical_std_rad_s",
@@ -120,7 +125,7 @@ pub const FEATURE_NAMES: [&str; 38] = [
     "crossing_rate_rel_walking",
     "gyr_norm_mean_rel_walking",
 ];
-const FEATURE_COLUMNS: [usize; 38] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58];
+const FEATURE_COLUMNS: [usize; 41] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
 /// HAPT's labels: 1 walking, 2 upstairs, 3 downstairs, 4 sitting, 5 standing, 6 lying,
@@ -166,8 +171,9 @@ pub struct Params {
     /// Half-window length for the vertical-force difference (sitting down: less than g first,
     /// then more; standing up: the reverse).
     pub half_s: f64,
-    /// Window probabilities are averaged over this many neighbours on each side (the reported
-    /// probabilities; also the labels when `viterbi` is false).
+    /// Window probabilities are averaged over this many neighbours on each side (neighbouring
+    /// windows overlap by 92 %: averaging removes the forest's window-to-window noise). The
+    /// reported probabilities and the emissions of the sequence decoder.
     pub smooth_windows: usize,
     /// Labels from the most probable sequence under the postural-transition physics
     /// (`har_sequence.rs`) instead of the per-window argmax.
@@ -193,7 +199,7 @@ impl Default for Params {
             long_context_s: 30.0,
             still_std_max_m_s2: 0.03 * crate::GRAVITY_M_S2,
             half_s: 1.5,
-            smooth_windows: 3,
+            smooth_windows: 2,
             viterbi: true,
             stay_probability: 0.95,
             emission_floor: 0.01,
@@ -484,7 +490,7 @@ pub fn classify(
     }
     let win_label: Vec<i64> = if p.viterbi {
         let log_a = super::har_sequence::log_transitions(&model.classes, p.stay_probability);
-        super::har_sequence::viterbi(&raw, &log_a, p.emission_floor).into_iter().map(|i| model.classes[i]).collect()
+        super::har_sequence::viterbi(&prob, &log_a, p.emission_floor).into_iter().map(|i| model.classes[i]).collect()
     } else {
         prob.iter().map(|q| model.classes[TreeEnsemble::argmax(q)]).collect()
     };
@@ -545,7 +551,14 @@ mod tests {
         let acc2: Vec<[f64; 3]> = acc.iter().map(turn).collect();
         let gyr2: Vec<[f64; 3]> = gyr.iter().map(turn).collect();
         let (w1, w2) = (windows(&t, &acc, &gyr, &Params::default()).unwrap(), windows(&t, &acc2, &gyr2, &Params::default()).unwrap());
-        let signed = ["after_minus_before_dir_x", "after_minus_before_dir_y", "after_minus_before_dir_z"];
+        let signed = [
+            "after_minus_before_dir_x",
+            "after_minus_before_dir_y",
+            "after_minus_before_dir_z",
+            "dir_minus_upright_x",
+            "dir_minus_upright_y",
+            "dir_minus_upright_z",
+        ];
         for (a, b) in w1.features.iter().zip(&w2.features) {
             for (j, name) in FEATURE_NAMES.iter().enumerate() {
                 if signed.contains(name) {
