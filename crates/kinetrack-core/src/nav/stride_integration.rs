@@ -1,13 +1,15 @@
 //! Stride-wise zero-velocity integration of a foot-mounted IMU (Mariani et al. 2010; Rampp et al.
 //! 2015; gaitmap's ForwardBackwardIntegration), a constant-cost alternative to the ESKF + RTS.
 //!
-//! 1. Orientation: gyro strapdown (trapezoid rate over the real intervals), levelled from the first
-//!    stance's mean specific force, the gyro bias from that stance if it is truly still. At every
+//! 1. Orientation: gyro strapdown (trapezoid rate over the real intervals) forward and backward
+//!    from the first stance, levelled there from its mean specific force, the gyro bias from that
+//!    stance if it is truly still. At every
 //!    stance the tilt error is measured from the stance's mean specific force in earth frame (the
 //!    foot feels nearly only gravity there); the measurements are averaged over the stances within
 //!    ± `tilt_window_s` and removed, interpolated in time between stances; heading is carried
 //!    through. (One stance alone is a noisy level: on the x-io loop per-stance re-levelling gave a
-//!    loop closure of 0.165 m, averaged over ± 3 s 0.026 m.)
+//!    loop closure of 0.165 m, averaged over ± 3 s 0.026 m in one piece, 0.035 m in the 30 s
+//!    segments below.)
 //! 2. Velocity: the free acceleration is integrated from the last sample of one stance (v = 0) to
 //!    the first sample of the next; what is left at the end is drift and is removed along the
 //!    swing. The shape of that removal is the RTS solution for a velocity error that is a random
@@ -19,8 +21,9 @@
 //! 3. Position: trapezoid integral of the corrected velocity; stance holds it still.
 //!
 //! Samples before the first and after the last stance are treated as still (velocity zero).
-//! Streaming latency: one stride plus `tilt_window_s` (a swing is finished when the next stance
-//! begins and the stances within the tilt window after it are seen).
+//! Streaming (`StrideIntegrator`): a segment is closed and emitted at the first stance sample
+//! after `SEGMENT_S` = 30 s, so the latency is up to 30 s plus one stride (the method itself needs
+//! only one stride plus `tilt_window_s`; emitting per stride is not implemented).
 
 use serde::{Deserialize, Serialize};
 
