@@ -84,3 +84,22 @@ def test_writer_refuses_inconsistent_references(tmp_path):
     bad = _trial(ref_stride_start_s=np.array([1.0]))
     with pytest.raises(FormatError, match="without"):
         write_reference_trial(tmp_path / "a__b.h5", bad)
+
+
+def test_resampling_keeps_in_band_signals_and_removes_what_would_alias():
+    # 204.8 Hz with dropped samples, a 2 Hz gait-band sine plus a 45 Hz component: at 60 Hz the
+    # 2 Hz sine passes and the 45 Hz one (above Nyquist, 30 Hz) is filtered, not folded to 15 Hz.
+    dt = 1 / 204.8
+    t = np.delete(np.arange(0, 20, dt), [500, 501, 2000])
+    x = np.sin(2 * np.pi * 2.0 * t) + 0.5 * np.sin(2 * np.pi * 45.0 * t)
+    trial = _trial()
+    import dataclasses
+
+    trial = dataclasses.replace(trial, time_s=t, gyr_rad_s=np.column_stack([x, 0 * t, 0 * t]),
+                                acc_m_s2=np.tile([0, 0, 9.81], (len(t), 1)))
+    r = bp.resampled(trial, 60.0)
+    np.testing.assert_allclose(np.diff(r.time_s), 1 / 60.0, rtol=1e-9)
+    gaps = np.array([500, 2000]) * dt  # a gap is bridged linearly: no band limit can be kept there
+    inner = (r.time_s > 1.0) & (r.time_s < 19.0) & np.all(np.abs(r.time_s[:, None] - gaps) > 0.2, axis=1)
+    np.testing.assert_allclose(r.gyr_rad_s[inner, 0], np.sin(2 * np.pi * 2.0 * r.time_s[inner]), atol=0.02)
+    assert r.sampling_rate_hz == 60.0
