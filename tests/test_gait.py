@@ -79,7 +79,9 @@ def test_scoring_rules():
     assert gait_eval.ic_f1([1.0, 2.0], [1.1, 2.3]) == pytest.approx(0.5)
     assert gait_eval.ic_f1([1.0], [1.0, 1.2]) == pytest.approx(2 / 3)
     assert gait_eval.cadence_errors_pct([0, 0.5, 1.0, 1.5], [0.0], [1.5], [120.0])[0] == pytest.approx(0.0)
-    assert gait_eval.cadence_errors_pct([0.0], [0.0], [1.5], [120.0])[0] == 100.0
+    # Not found: NaN per bout (so a real error ≥ 100 % stays a found bout), 100 % in the MARE.
+    assert np.isnan(gait_eval.cadence_errors_pct([0.0], [0.0], [1.5], [120.0])[0])
+    assert gait_eval.cadence_mare_pct([np.nan, 150.0, 2.0]) == pytest.approx(84.0)
 
 
 def test_bout_cadence_is_the_mean_stride_cadence():

@@ -18,6 +18,8 @@ SHORT = {
     "walking": dict(walk_s=25.0, n_turns=2),
     "sit-stand-lie": dict(hold_s=4.0),
     "fall": dict(walk_s=6.0, lie_s=5.0),
+    "foot": {},
+    "patient-day": dict(day_fraction=0.002, rate_hz=4000.0),
 }
 
 

@@ -74,10 +74,16 @@ def bout_cadence_spm(detected_s, start_s: float, end_s: float, tol_s: float = TO
 
 
 def cadence_errors_pct(detected_s, bout_start_s, bout_end_s, ref_cadence_spm) -> np.ndarray:
-    """Absolute relative cadence error per reference bout, %; a bout with no cadence (too few
-    contacts found) counts as 100 %."""
+    """Absolute relative cadence error per reference bout, %; NaN for a bout with no cadence
+    (too few contacts found: not found). `cadence_mare_pct` counts those as 100 %."""
     out = []
     for s, e, c in zip(bout_start_s, bout_end_s, ref_cadence_spm):
         est = bout_cadence_spm(detected_s, s, e)
-        out.append(100.0 if not np.isfinite(est) else 100.0 * abs(est - c) / c)
-    return np.asarray(out)
+        out.append(float("nan") if not np.isfinite(est) else 100.0 * abs(est - c) / c)
+    return np.asarray(out, dtype=np.float64)
+
+
+def cadence_mare_pct(errors_pct) -> float:
+    """Mean over all reference bouts, a bout not found counting as 100 %."""
+    e = np.asarray(errors_pct, dtype=np.float64)
+    return float(np.mean(np.where(np.isfinite(e), e, 100.0))) if len(e) else float("nan")

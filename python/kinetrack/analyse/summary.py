@@ -37,6 +37,7 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "sit_to_stand_duration_s_avg": ("s", "mean duration of sit → upright transitions (1-s epoch resolution)"),
     "longest_inactive_upright_min": ("min", "longest run of standing still (upright, not moving), minutes"),
     "steps": ("1", "initial contacts detected (trunk sensor), including outside walking bouts"),
+    "wb_steps": ("1", "steps in walking bouts (Mobilise-D: each bout's contacts without its terminal one)"),
     "wb_count": ("1", "walking bouts (Mobilise-D: ≥ 4 strides, breaks < 3 s)"),
     "wb_10_sum": ("1", "walking bouts longer than 10 s (Mobilise-D name)"),
     "wb_30_sum": ("1", "walking bouts longer than 30 s"),
@@ -122,6 +123,7 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         row["longest_inactive_upright_min"] = _longest_run(p["index"][pm], p["posture"][pm] == 2) * POSTURE_EPOCH_S / 60.0
         row["steps"] = int(np.count_nonzero(ic_day == d))
         bm = b_day == d
+        row["wb_steps"] = int(b["n_steps"][bm].sum())
         dur_b = b["duration_s"][bm]
         cad = b["cadence_spm"][bm]
         row["wb_count"] = int(bm.sum())

@@ -61,23 +61,40 @@ def mobgap_turns(tr: dict) -> int:
 
     import pandas as pd
 
+    _, fs, acc, gyr = uniform_grid(tr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from mobgap.turning import TdElGohary
         from mobgap.utils.conversions import to_body_frame
 
         df = to_body_frame(pd.DataFrame(
-            np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+            np.hstack([acc, np.rad2deg(gyr)]),
             columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
-        return len(TdElGohary().detect(df, sampling_rate_hz=tr["rate_hz"]).turn_list_)
+        return len(TdElGohary().detect(df, sampling_rate_hz=fs).turn_list_)
+
+
+def uniform_grid(tr: dict) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """(time_s, rate_hz, acc, gyr) on a uniform grid at the median sample interval, for peers
+    that assume a fixed rate (mobgap). The reference trials already are uniform (returned as
+    they are); the thesis device's irregular ≈30 Hz samples are interpolated linearly."""
+    t = np.asarray(tr["time_s"], dtype=np.float64)
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    if np.all(np.abs(dt - med) <= 1e-3 * med):
+        return t, float(tr["rate_hz"]), tr["acc_m_s2"], tr["gyr_rad_s"]
+    tu = t[0] + med * np.arange(int((t[-1] - t[0]) / med) + 1)
+    interp = lambda x: np.column_stack([np.interp(tu, t, x[:, i]) for i in range(x.shape[1])])
+    return tu, 1.0 / med, interp(tr["acc_m_s2"]), interp(tr["gyr_rad_s"])
 
 
 def mobgap_ics(tr: dict) -> np.ndarray:
-    """mobgap's GSD + ICD on the samples (mobgap needs a fixed rate: the nominal one)."""
+    """mobgap's GSD + ICD on the samples (mobgap needs a fixed rate: irregular samples are
+    put on a uniform grid first, `uniform_grid`)."""
     import warnings
 
     import pandas as pd
 
+    t_grid, fs, acc, gyr = uniform_grid(tr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from mobgap.gait_sequences import GsdIluz
@@ -85,9 +102,8 @@ def mobgap_ics(tr: dict) -> np.ndarray:
         from mobgap.pipeline import GsIterator
         from mobgap.utils.conversions import to_body_frame
 
-        fs = tr["rate_hz"]
         df = to_body_frame(pd.DataFrame(
-            np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+            np.hstack([acc, np.rad2deg(gyr)]),
             columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
         gs = GsdIluz().detect(df, sampling_rate_hz=fs).gs_list_
         it = GsIterator()
@@ -96,8 +112,8 @@ def mobgap_ics(tr: dict) -> np.ndarray:
         ic = it.results_.ic_list
     if len(ic) == 0:
         return np.zeros(0)
-    idx = np.clip(ic["ic"].to_numpy().astype(int), 0, len(tr["time_s"]) - 1)
-    return np.sort(tr["time_s"][idx])
+    idx = np.clip(ic["ic"].to_numpy().astype(int), 0, len(t_grid) - 1)
+    return np.sort(t_grid[idx])
 
 
 def as_thesis_device(tr: dict) -> tuple[dict, dict]:
@@ -116,14 +132,14 @@ def score(method: str, dataset: str, trial: str, det: np.ndarray, tr: dict) -> l
                                        tr["ref_bout_cadence_spm"])
     rec = lambda m, v, u: {"dataset": dataset, "trial": trial, "method": method, "metric": m,
                            "value": float(v), "unit": u}
-    found = cad[cad < 100.0]
+    found = cad[np.isfinite(cad)]
     return [rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
             # Steps by the reference's definition (gait_eval: the contacts of the method's own
             # walking bouts without their terminal contact) ...
             rec("step_count_error_pct", gait_eval.step_count_error_pct(gait_eval.bout_steps_s(det), ref), "%"),
             # ... and every detected contact of the trial, for comparison.
             rec("step_count_error_raw_pct", gait_eval.step_count_error_pct(det, ref), "%"),
-            rec("cadence_mare_pct", float(np.mean(cad)), "%"),
+            rec("cadence_mare_pct", gait_eval.cadence_mare_pct(cad), "%"),
             # The same over the reference bouts in which the method found ≥ 3 contacts (how
             # Mobilise-D reports cadence: on matched bouts), and the fraction of bouts found.
             rec("cadence_mare_found_bouts_pct", float(np.mean(found)) if len(found) else float("nan"), "%"),
@@ -179,11 +195,11 @@ def run(args: argparse.Namespace) -> int:
             {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_pct",
              "value": float(np.mean(per_trial_step)), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_pct",
-             "value": float(np.mean(p["cad"])), "unit": "%"},
+             "value": gait_eval.cadence_mare_pct(p["cad"]), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_found_bouts_pct",
-             "value": float(np.mean([c for c in p["cad"] if c < 100.0])), "unit": "%"},
+             "value": float(np.mean([c for c in p["cad"] if np.isfinite(c)])), "unit": "%"},
             {"dataset": dataset, "trial": "all", "method": m, "metric": "bouts_found_fraction",
-             "value": float(np.mean([c < 100.0 for c in p["cad"]])), "unit": "1"},
+             "value": float(np.mean(np.isfinite(p["cad"]))), "unit": "1"},
         ]
     Path(args.out).write_text(json.dumps(records, indent=1))
     print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}")

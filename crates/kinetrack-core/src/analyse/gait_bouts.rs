@@ -30,6 +30,9 @@ pub struct Bout {
     pub start_s: f64,
     pub end_s: f64,
     pub duration_s: f64,
+    /// Steps of the bout as the Mobilise-D / INDIP reference counts them: its contacts
+    /// without the terminal one (after which the walker stands; that foot does not lift off
+    /// again), i.e. the number of step intervals.
     pub n_steps: usize,
     pub n_strides: usize,
     /// Mobilise-D / INDIP bout cadence, steps/min: the mean over the strides (contact i to
@@ -101,7 +104,7 @@ fn describe(t: &[f64], first: usize, last: usize) -> Bout {
         start_s: ic[0],
         end_s: ic[ic.len() - 1],
         duration_s: ic[ic.len() - 1] - ic[0],
-        n_steps: ic.len(),
+        n_steps: ic.len() - 1,
         n_strides: ic.len() - 2,
         cadence_spm: strides.iter().map(|d| 120.0 / d).sum::<f64>() / strides.len() as f64,
         step_time_mean_s: step_m,
@@ -131,6 +134,8 @@ mod tests {
         let b = walking_bouts(&t, &BoutParams::default()).unwrap();
         assert_eq!(b.len(), 2);
         assert_eq!((b[0].first_ic, b[0].last_ic, b[0].n_strides), (0, 9, 8));
+        // 10 contacts, the last one terminal: 9 steps.
+        assert_eq!((b[0].n_steps, b[1].n_steps), (9, 7));
         assert!((b[0].cadence_spm - 120.0).abs() < 1e-9);
         assert!(b[0].step_time_cv_pct.abs() < 1e-9 && b[0].step_time_asymmetry_pct.abs() < 1e-9);
         // Every stride is 0.4 + 0.6 s: 120 spm (60 / mean step time would say 123.5).
