@@ -148,10 +148,10 @@ def _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_
         # orientation).
         out = _core.ThesisFilter(variant="fixed").run(time_s, gyr, acc)
         return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]))
-    return _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params)
+    return _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params)
 
 
-def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params) -> PositionResult:
+def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params) -> PositionResult:
     orient = estimate_orientation(time_s, gyr, acc, method="smoother")
     quat = np.asarray(orient["quat"])
     if ic_time_s is None:
@@ -165,8 +165,14 @@ def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, qc, params) -> P
         qc["messages"].append(f"sensor height unknown: assumed {DEFAULT_SENSOR_HEIGHT_M} m (step lengths scale "
                               "with its square root)")
     out = _core.nav_step_heading(time_s, quat, acc, np.asarray(ic_time_s, dtype=np.float64),
-                                 sensor_height_m=float(sensor_height_m), **params)
+                                 sensor_height_m=float(sensor_height_m), acc_range_m_s2=acc_range_m_s2, **params)
     qc["steps"] = int(len(out["step_length_m"]))
+    qc["steps_clipped"] = int(np.count_nonzero(out["clipped"]))
+    qc["contact_gaps_taken_as_pauses"] = int(out["skipped_pauses"])
+    qc["median_samples_per_step"] = float(np.median(out["n_samples"])) if qc["steps"] else 0.0
+    if qc["steps_clipped"]:
+        qc["messages"].append(f"{qc['steps_clipped']} of {qc['steps']} steps reach the accelerometer range "
+                              "(their vertical excursion is cut at the heel-strike peak)")
     if qc["steps"] == 0:
         qc.update(status="unsupported", messages=qc["messages"] + ["no steps found: no walking to dead-reckon"])
     return PositionResult(time_s, np.asarray(out["pos_m"]), "step-heading", qc, quat=quat,
