@@ -80,6 +80,29 @@ def test_posture_relative_to_walking_and_intensity_relative_to_walking():
     assert np.median(f["vertical_acc_std_m_s2"][walk]) == pytest.approx(0.25 * G / np.sqrt(2), rel=0.02)
 
 
+def test_tilt_against_the_neighbouring_still_runs():
+    """Walk, stand, sit (pelvis 20° back), stand: a sitting window is 20° more tilted than the
+    standing run before and after it; the last standing run 20° less than the sitting before."""
+    rate, tilt = 50.0, np.radians(20.0)
+    t = np.arange(int(90 * rate)) / rate
+    a = np.tile([G, 0.0, 0.0], (len(t), 1))
+    walk = t < 30
+    a[walk, 0] = G * (1 + 0.25 * np.sin(2 * np.pi * 1.8 * t[walk]))
+    sit = (t >= 50) & (t < 70)
+    a[sit] = [G * np.cos(tilt), G * np.sin(tilt), 0.0]
+    for t0 in (48.5, 69.5):  # sitting down and getting up move the trunk (2 s, 0.3 g)
+        burst = (t >= t0) & (t < t0 + 2)
+        a[burst, 0] += 0.3 * G * np.sin(np.pi * (t[burst] - t0))
+    c, F = ar.windows(t, a, np.zeros_like(a))
+    f = {n: F[:, i] for i, n in enumerate(ar.FEATURE_NAMES)}
+    mid_sit = (c > 55) & (c < 65)
+    np.testing.assert_allclose(f["tilt_minus_previous_still_run_rad"][mid_sit], tilt, atol=1e-3)
+    np.testing.assert_allclose(f["tilt_minus_next_still_run_rad"][mid_sit], tilt, atol=1e-3)
+    last = c > 76
+    np.testing.assert_allclose(f["tilt_minus_previous_still_run_rad"][last], -tilt, atol=1e-3)
+    np.testing.assert_allclose(f["tilt_minus_next_still_run_rad"][last], 0.0)  # none after it
+
+
 def test_every_sample_gets_a_label_and_a_still_upright_phone_is_static():
     t, a, g = _static([G, 0.0, 0.0])  # HAPT phone: x up when standing
     res = ar.recognise_activities(t, a, g)

@@ -13,7 +13,7 @@ use crate::error::{check, Error, Result};
 
 /// Everything computed per window, including sensor-frame directions that only serve to
 /// derive the frame-free features (the model sees `FEATURE_NAMES`).
-const RAW_NAMES: [&str; 59] = [
+const RAW_NAMES: [&str; 61] = [
     "acc_mean_x_m_s2",
     "acc_mean_y_m_s2",
     "acc_mean_z_m_s2",
@@ -73,6 +73,8 @@ const RAW_NAMES: [&str; 59] = [
     "horizontal_acc_std_rel_walking",
     "crossing_rate_rel_walking",
     "gyr_norm_mean_rel_walking",
+    "tilt_minus_previous_still_run_rad",
+    "tilt_minus_next_still_run_rad",
 ];
 const N_RAW: usize = RAW_NAMES.len();
 
@@ -82,7 +84,7 @@ const N_RAW: usize = RAW_NAMES.len();
 /// and the lean (direction − upright) components. Those signed components tell leaning forward
 /// (upstairs) from leaning back (downstairs, sitting) and, like the per-axis spreads, depend
 /// on a general rotation of the sensor about the body.
-pub const FEATURE_NAMES: [&str; 41] = [
+pub const FEATURE_NAMES: [&str; 43] = [
     "acc_std_x_m_s2",
     "acc_std_y_m_s2",
     "acc_std_z_m_s2",
@@ -124,8 +126,10 @@ pub const FEATURE_NAMES: [&str; 41] = [
     "horizontal_acc_std_rel_walking",
     "crossing_rate_rel_walking",
     "gyr_norm_mean_rel_walking",
+    "tilt_minus_previous_still_run_rad",
+    "tilt_minus_next_still_run_rad",
 ];
-const FEATURE_COLUMNS: [usize; 41] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58];
+const FEATURE_COLUMNS: [usize; 43] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58, 59, 60];
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
 /// HAPT's labels: 1 walking, 2 upstairs, 3 downstairs, 4 sitting, 5 standing, 6 lying,
@@ -168,6 +172,10 @@ pub struct Params {
     /// Consecutive windows with |a| std below this are one still run; each takes the run's mean
     /// gravity direction (sitting and standing differ by a few degrees of pelvis tilt).
     pub still_std_max_m_s2: f64,
+    /// Still runs at least this long are the postures the window is compared with (its tilt
+    /// minus the previous and the next one's: sitting down tilts the pelvis back from standing,
+    /// standing up the reverse, whoever wears it).
+    pub still_run_min_windows: usize,
     /// Half-window length for the vertical-force difference (sitting down: less than g first,
     /// then more; standing up: the reverse).
     pub half_s: f64,
@@ -198,6 +206,7 @@ impl Default for Params {
             long_window_s: 6.0,
             long_context_s: 30.0,
             still_std_max_m_s2: 0.03 * crate::GRAVITY_M_S2,
+            still_run_min_windows: 10,
             half_s: 1.5,
             smooth_windows: 2,
             viterbi: true,
@@ -361,7 +370,7 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
             gm_mean[1], gm_mean[2], gs_std[0], gs_std[1], gs_std[2], gn_mean, bm[0], bm[1], bm[2], afm[0], afm[1],
             afm[2], b_std, a_std, l_std, v_std, h_std, skew, q(0.1), q(0.9), crossings / dur, a_max, a_min, g_std,
             lv_std, lh_std, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, gv_std, gh_std, half_diff, 0.0, 0.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
         ]);
     }
     add_upright_features(&mut out, &long_mean, p);
@@ -405,6 +414,7 @@ fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) 
     // Still runs: consecutive windows with |a| std below the threshold share their mean direction.
     let nw = w.features.len();
     let mut run_dir: Vec<[f64; 3]> = w.features.iter().map(|f| unit([f[0], f[1], f[2]])).collect();
+    let mut runs: Vec<(usize, usize)> = vec![];
     let mut i = 0;
     while i < nw {
         if w.features[i][7] >= p.still_std_max_m_s2 {
@@ -421,6 +431,9 @@ fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) 
         }
         let d = unit(s);
         run_dir[i..j].iter_mut().for_each(|r| *r = d);
+        if j - i >= p.still_run_min_windows.max(1) {
+            runs.push((i, j));
+        }
         i = j;
     }
     for (k, f) in w.features.iter_mut().enumerate() {
@@ -445,6 +458,21 @@ fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) 
         for (o, (c, m)) in refs.iter().enumerate() {
             f[55 + o] = f[*c] / m;
         }
+    }
+    // The window's (still-run) tilt against the previous and the next long still run; 0 when
+    // there is none on that side.
+    let mut r = 0usize; // first run not ending at or before k
+    for k in 0..nw {
+        while r < runs.len() && runs[r].1 <= k {
+            r += 1;
+        }
+        let tilt = w.features[k][51];
+        let prev = if r > 0 { tilt - w.features[runs[r - 1].0][51] } else { 0.0 };
+        // The next run starts after k: skip the one containing k.
+        let n = if r < runs.len() && runs[r].0 <= k { r + 1 } else { r };
+        let next = if n < runs.len() { tilt - w.features[runs[n].0][51] } else { 0.0 };
+        w.features[k][59] = prev;
+        w.features[k][60] = next;
     }
 }
 
