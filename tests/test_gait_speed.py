@@ -127,3 +127,28 @@ def test_bout_distance_is_the_sum_of_its_steps():
     np.testing.assert_array_equal(out["n_length_steps"], [4, 2, 0])
     # A bout without step lengths (all its contact gaps were pauses) has no speed, not zero.
     assert np.isnan(out["walking_speed_m_s"][2]) and np.isnan(out["distance_m"][2])
+
+
+def test_steps_at_the_accelerometer_range_are_counted_per_bout_and_day(walks):
+    t, acc, gyr, quat, truth, r = walks
+    assert np.all(r.bouts["n_clipped_steps"] == 0)  # range unknown: nothing flagged
+    # A range just above the walk's largest |specific force| on one axis flags only the steps
+    # that contain that peak; a range far below flags every step with a length.
+    peak = float(np.max(np.abs(acc)))
+    r_low = analyse_arrays(t, np.clip(acc, -0.9 * peak, 0.9 * peak), gyr, quat, sensor_height_m=HEIGHT_M,
+                           acc_range_m_s2=0.9 * peak)
+    n_low = r_low.bouts["n_clipped_steps"]
+    assert n_low.sum() > 0 and np.all(n_low <= r_low.bouts["n_length_steps"])
+    day = daily_summary(r_low)[0]
+    assert day["steps_clipped"] == int(n_low.sum())
+    r_high = analyse_arrays(t, acc, gyr, quat, sensor_height_m=HEIGHT_M, acc_range_m_s2=2.0 * peak)
+    assert r_high.bouts["n_clipped_steps"].sum() == 0
+    assert daily_summary(r_high)[0]["steps_clipped"] == 0
+
+
+def test_a_day_without_step_lengths_walked_an_unknown_distance():
+    t = np.arange(0.0, 600.0, 0.01)
+    acc = np.tile([0.0, 0.0, G], (len(t), 1)) + np.random.default_rng(1).normal(0, 0.02, (len(t), 3))
+    gyr = np.zeros((len(t), 3))
+    day = daily_summary(analyse_arrays(t, acc, gyr, np.tile([1.0, 0, 0, 0], (len(t), 1))))[0]
+    assert np.isnan(day["walking_distance_m"]) and day["steps_clipped"] == 0

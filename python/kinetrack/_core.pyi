@@ -209,6 +209,12 @@ def walking_bouts(ic_time_s: npt.ArrayLike, **params: Any) -> dict[str, np.ndarr
     n_steps, n_strides, start_s, end_s, duration_s, cadence_spm (mean over strides of
     120 / stride duration, the Mobilise-D / INDIP definition), step/stride_time_mean_s,
     step/stride_time_cv_pct, step_time_asymmetry_pct."""
+def bout_lengths(bout_start_s: npt.ArrayLike, bout_end_s: npt.ArrayLike, step_start_s: npt.ArrayLike,
+                 step_end_s: npt.ArrayLike, step_length_m: npt.ArrayLike,
+                 step_clipped: npt.ArrayLike) -> dict[str, np.ndarray]:
+    """Per bout: distance_m (sum of the lengths of the steps inside it; NaN without any),
+    walking_speed_m_s = distance / duration, stride_length_m = 2 × mean step length,
+    n_length_steps, n_clipped_steps (steps at the accelerometer's range)."""
 def detect_turns(time_s: npt.ArrayLike, gyr: npt.ArrayLike, quat: npt.ArrayLike,
                  **params: Any) -> dict[str, np.ndarray]:
     """Turns (El-Gohary / Mobilise-D) from the yaw rate about the vertical; quat is sensor→ENU.

@@ -81,6 +81,37 @@ fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Op
     Ok(d)
 }
 
+/// Per-bout distance, speed and stride length from per-step lengths: a dict of columns
+/// distance_m, walking_speed_m_s, stride_length_m, n_length_steps, n_clipped_steps.
+#[pyfunction]
+fn bout_lengths<'py>(
+    py: Python<'py>,
+    bout_start_s: &Bound<'py, PyAny>,
+    bout_end_s: &Bound<'py, PyAny>,
+    step_start_s: &Bound<'py, PyAny>,
+    step_end_s: &Bound<'py, PyAny>,
+    step_length_m: &Bound<'py, PyAny>,
+    step_clipped: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let clipped: Vec<bool> = vector("step_clipped", step_clipped)?.iter().map(|v| *v != 0.0).collect();
+    let b = gait_bouts::bout_lengths(
+        &vector("bout_start_s", bout_start_s)?,
+        &vector("bout_end_s", bout_end_s)?,
+        &vector("step_start_s", step_start_s)?,
+        &vector("step_end_s", step_end_s)?,
+        &vector("step_length_m", step_length_m)?,
+        &clipped,
+    )
+    .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("distance_m", floats(py, b.iter().map(|x| x.distance_m).collect()))?;
+    d.set_item("walking_speed_m_s", floats(py, b.iter().map(|x| x.walking_speed_m_s).collect()))?;
+    d.set_item("stride_length_m", floats(py, b.iter().map(|x| x.stride_length_m).collect()))?;
+    d.set_item("n_length_steps", ints(py, b.iter().map(|x| x.n_length_steps as i64)))?;
+    d.set_item("n_clipped_steps", ints(py, b.iter().map(|x| x.n_clipped_steps as i64)))?;
+    Ok(d)
+}
+
 /// Turns (El-Gohary / Mobilise-D) from the yaw rate: a dict of equal-length columns
 /// start_s, end_s, duration_s, angle_deg (signed, + counter-clockwise), peak_rate_deg_s.
 #[pyfunction]
@@ -354,6 +385,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect_initial_contacts, m)?)?;
     m.add_function(wrap_pyfunction!(ic_default_params, m)?)?;
     m.add_function(wrap_pyfunction!(walking_bouts, m)?)?;
+    m.add_function(wrap_pyfunction!(bout_lengths, m)?)?;
     m.add_function(wrap_pyfunction!(detect_turns, m)?)?;
     m.add_function(wrap_pyfunction!(turns_per_bout, m)?)?;
     m.add_function(wrap_pyfunction!(classify_posture, m)?)?;

@@ -48,10 +48,13 @@ def _take(c: dict, sl: slice) -> dict:
 
 class ActivityAnalyzer:
     def __init__(self, upright_axis=(0.0, 0.0, 1.0), ic_params: dict | None = None,
-                 posture_params: dict | None = None, sensor_height_m: float | None = None) -> None:
+                 posture_params: dict | None = None, sensor_height_m: float | None = None,
+                 acc_range_m_s2: float | None = None) -> None:
         """`sensor_height_m`: lower-back sensor height for step lengths (None: an adult's
-        0.93 m, said in `params`)."""
+        0.93 m, said in `params`). `acc_range_m_s2`: the accelerometer's range, so steps whose
+        samples reach it are flagged (their lengths are cut) per bout and per day."""
         self.sensor_height_m = sensor_height_m
+        self.acc_range_m_s2 = acc_range_m_s2
         self._steps: list[dict] = []
         self.posture_params = {"upright_axis": [float(v) for v in upright_axis], **(posture_params or {})}
         self.ic_params = dict(ic_params or {})
@@ -129,7 +132,8 @@ class ActivityAnalyzer:
                 prev = part[-1:]
                 break
         prev = prev[prev >= g["t"][0]]
-        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self.sensor_height_m)
+        kw = {} if self.acc_range_m_s2 is None else {"acc_range_m_s2": float(self.acc_range_m_s2)}
+        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self.sensor_height_m, **kw)
         self._steps.append(s)
 
     def finish(self) -> ActivityResult:
@@ -166,14 +170,16 @@ class ActivityAnalyzer:
         ics = np.concatenate(self._ics) if self._ics else np.zeros(0)
         bouts = _core.walking_bouts(ics)
         steps = {k: np.concatenate([p[k] for p in self._steps]) if self._steps else np.zeros(0)
-                 for k in ("step_start_s", "step_end_s", "step_length_m")}
+                 for k in ("step_start_s", "step_end_s", "step_length_m", "clipped")}
+        steps["clipped"] = steps["clipped"].astype(bool)
         bouts.update(gait.bout_distance_speed(bouts, steps))
         height = self.sensor_height_m if self.sensor_height_m is not None else gait.DEFAULT_SENSOR_HEIGHT_M
         return ActivityResult(enmo, post, transitions, ics, bouts,
                               {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
                               {"cut_points_mg": list(CUT_POINTS_MG), "posture": self.posture_params,
                                "ic": self.ic_params or _core.ic_default_params(),
-                               "sensor_height_m": height, "sensor_height_assumed": self.sensor_height_m is None},
+                               "sensor_height_m": height, "sensor_height_assumed": self.sensor_height_m is None,
+                               "acc_range_m_s2": self.acc_range_m_s2},
                               steps)
 
 

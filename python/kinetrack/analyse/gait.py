@@ -43,22 +43,13 @@ def step_lengths(time_s, acc_m_s2, quat, ic_time_s, sensor_height_m: float | Non
 
 
 def bout_distance_speed(bouts: dict[str, np.ndarray], steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Per walking bout: `distance_m` (sum of the lengths of the steps within [start_s, end_s]),
-    `walking_speed_m_s` = distance / duration (what `bench position` compares with the
-    reference's bout speed), `stride_length_m` = twice the mean step length, `n_length_steps`
-    (steps with a length; a bout without any gets NaN)."""
-    start, end = np.asarray(bouts["start_s"]), np.asarray(bouts["end_s"])
-    s0, s1, ln = steps["step_start_s"], steps["step_end_s"], steps["step_length_m"]
-    tol = 1e-9
-    dist, stride = np.full(len(start), np.nan), np.full(len(start), np.nan)
-    n = np.zeros(len(start), dtype=np.int64)
-    for k, (a, b) in enumerate(zip(start, end)):
-        m = (s0 >= a - tol) & (s1 <= b + tol)
-        n[k] = np.count_nonzero(m)
-        if n[k]:
-            dist[k] = float(ln[m].sum())
-            stride[k] = 2.0 * float(ln[m].mean())
-    dur = end - start
-    speed = np.where(dur > 0, dist / np.where(dur > 0, dur, 1.0), np.nan)
-    return {"distance_m": dist, "walking_speed_m_s": speed, "stride_length_m": stride,
-            "n_length_steps": n}
+    """Per walking bout (core `bout_lengths`): `distance_m` (sum of the lengths of the steps
+    within [start_s, end_s]), `walking_speed_m_s` = distance / duration (what `bench position`
+    compares with the reference's bout speed), `stride_length_m` = twice the mean step length,
+    `n_length_steps` (a bout without any gets NaN) and `n_clipped_steps` (steps that reached
+    the accelerometer's range: their lengths are cut)."""
+    clipped = steps.get("clipped")
+    if clipped is None:
+        clipped = np.zeros(len(steps["step_start_s"]), dtype=bool)
+    return _core.bout_lengths(bouts["start_s"], bouts["end_s"], steps["step_start_s"], steps["step_end_s"],
+                              steps["step_length_m"], clipped)

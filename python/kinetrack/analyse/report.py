@@ -54,7 +54,8 @@ def clip_fractions(acc_m_s2, gyr_rad_s, acc_range_m_s2: float | None, gyr_range_
 
 def build_report(out_dir, time_s, acc_m_s2, gyr_rad_s, quat=None, title: str = "kinetrack report",
                  upright_axis=(0.0, 0.0, 1.0), qc: dict | None = None, day_offset_s: float = 0.0,
-                 with_falls: bool = True, html_report: bool = True) -> dict[str, Any]:
+                 with_falls: bool = True, html_report: bool = True,
+                 acc_range_m_s2: float | None = None) -> dict[str, Any]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
@@ -63,7 +64,8 @@ def build_report(out_dir, time_s, acc_m_s2, gyr_rad_s, quat=None, title: str = "
         quat = orientation_by_segment(time_s, gyr_rad_s, acc_m_s2)
     timings["orientation_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    result = analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, upright_axis=upright_axis)
+    result = analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, upright_axis=upright_axis,
+                            acc_range_m_s2=acc_range_m_s2)
     timings["activity_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     events, problem = fall_events(time_s, acc_m_s2, gyr_rad_s) if with_falls else ([], "fall detection skipped")

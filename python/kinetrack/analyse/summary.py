@@ -34,7 +34,7 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "upright_moving_h": ("h", "worn time upright and moving"),
     "transitions": ("1", "postural transitions between lying, sitting and upright held ≥ 3 s"),
     "sit_to_stand": ("1", "sit → upright transitions"),
-    "sit_to_stand_duration_s_avg": ("s", "mean duration of sit → upright transitions (1-s epoch resolution)"),
+    "sit_to_stand_duration_s_avg": ("s", "mean duration of sit → upright transitions (timed on a 0.25-s inclination grid)"),
     "longest_inactive_upright_min": ("min", "longest run of standing still (upright, not moving), minutes"),
     "steps": ("1", "initial contacts detected (trunk sensor), including outside walking bouts"),
     "wb_steps": ("1", "steps in walking bouts (Mobilise-D: each bout's contacts without its terminal one)"),
@@ -57,6 +57,8 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "ws_30_p90": ("m/s", "90th percentile of walking speed over bouts longer than 30 s (Mobilise-D name)"),
     "stride_length_all_avg": ("m", "mean stride length (twice the bout's mean step length) over all walking bouts"),
     "stride_length_30_avg": ("m", "mean stride length of walking bouts longer than 30 s (Mobilise-D strlen_30_avg)"),
+    "steps_clipped": ("1", "steps in walking bouts whose samples reached the accelerometer's range (their "
+                      "vertical excursion, so their length, is cut; 0 when the range is not known)"),
 }
 
 PERSON_DICTIONARY = {
@@ -152,7 +154,9 @@ def _walking_speed(row: dict, b: dict, bm: np.ndarray, dur_b: np.ndarray) -> Non
     without step lengths (NaN) is left out of the means."""
     ws, sl, dist = b["walking_speed_m_s"][bm], b["stride_length_m"][bm], b["distance_m"][bm]
     long_, mid = dur_b > 30, (dur_b > 10) & (dur_b <= 30)
-    row["walking_distance_m"] = float(np.nansum(dist))
+    # A day whose bouts have no step lengths walked an unknown distance, not 0 m.
+    row["walking_distance_m"] = float(np.nansum(dist)) if np.isfinite(dist).any() else float("nan")
+    row["steps_clipped"] = int(b["n_clipped_steps"][bm].sum())
     row["ws_all_avg"] = _mean(ws)
     row["ws_1030_avg"] = _mean(ws[mid])
     row["ws_30_avg"] = _mean(ws[long_])

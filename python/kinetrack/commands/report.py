@@ -70,11 +70,11 @@ def report_of_recording(recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls
     gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
     qc = {"source": str(recording)}
     # What the hardware cannot capture: the fraction of samples at the range limit.
-    qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s,
-                             acc_range_g * 9.80665 if acc_range_g else None, gyr_range))
+    acc_range = acc_range_g * 9.80665 if acc_range_g else None
+    qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s, acc_range, gyr_range))
     return build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
                         title or f"kinetrack report: {Path(recording).name}", upright_axis, qc,
-                        with_falls=with_falls)
+                        with_falls=with_falls, acc_range_m_s2=acc_range)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -89,9 +89,11 @@ def run(args: argparse.Namespace) -> int:
         t, a, g, truth = simulated(args.simulate_patient, args.seed, args.fall_day, args.day_fraction,
                                    args.as_thesis_device)
         qc = {"source": "simulated patient" + (" (thesis device)" if args.as_thesis_device else " (modern IMU)")}
+        acc_range = None
         if args.as_thesis_device:
             from ..bench import thesis_device
 
+            acc_range = thesis_device.ACC_RANGE_M_S2
             qc.update(clip_fractions(a, g, thesis_device.ACC_RANGE_M_S2, thesis_device.GYR_RANGE_RAD_S))
         out.mkdir(parents=True, exist_ok=True)
         import pyarrow as pa
@@ -99,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
         pcsv.write_csv(pa.Table.from_pylist(truth), out / "truth.csv")
         rep = build_report(out, t, a, g, None, "kinetrack report: simulated patient", up, qc,
-                           with_falls=not args.no_falls)
+                           with_falls=not args.no_falls, acc_range_m_s2=acc_range)
     else:
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")

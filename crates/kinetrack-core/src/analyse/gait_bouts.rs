@@ -82,6 +82,81 @@ pub fn walking_bouts(ic_time_s: &[f64], params: &BoutParams) -> Result<Vec<Bout>
     Ok(out)
 }
 
+/// Distance, speed and stride length of each bout from per-step lengths (step-and-heading,
+/// `nav::pdr`, in time order): the steps whose [start, end] lie inside the bout's
+/// [start_s, end_s].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BoutLength {
+    /// Sum of the bout's step lengths, m (NaN when it has none).
+    pub distance_m: f64,
+    /// distance / duration, m/s — what `bench position` compares with a reference bout speed.
+    pub walking_speed_m_s: f64,
+    /// Twice the mean step length, m.
+    pub stride_length_m: f64,
+    /// Steps with a length.
+    pub n_length_steps: usize,
+    /// Of those, steps whose samples reached the accelerometer's range (their excursion, and
+    /// so their length, is cut).
+    pub n_clipped_steps: usize,
+}
+
+pub fn bout_lengths(
+    bout_start_s: &[f64],
+    bout_end_s: &[f64],
+    step_start_s: &[f64],
+    step_end_s: &[f64],
+    step_length_m: &[f64],
+    step_clipped: &[bool],
+) -> Result<Vec<BoutLength>> {
+    if bout_start_s.len() != bout_end_s.len() {
+        return Err(Error::shape(format!(
+            "bout_start_s has {} values, bout_end_s {}", bout_start_s.len(), bout_end_s.len())));
+    }
+    let n = step_start_s.len();
+    if step_end_s.len() != n || step_length_m.len() != n || step_clipped.len() != n {
+        return Err(Error::shape(format!(
+            "per-step columns differ in length: start {n}, end {}, length {}, clipped {}",
+            step_end_s.len(), step_length_m.len(), step_clipped.len())));
+    }
+    for (name, v) in [("bout_start_s", bout_start_s), ("bout_end_s", bout_end_s),
+                      ("step_start_s", step_start_s), ("step_end_s", step_end_s)] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::value(format!("{name}[{i}] is not finite")));
+        }
+    }
+    if let Some(i) = (0..bout_start_s.len()).find(|&i| bout_end_s[i] < bout_start_s[i]) {
+        return Err(Error::value(format!("bout {i} ends before it starts")));
+    }
+    if let Some(i) = (1..n).find(|&i| step_start_s[i] < step_start_s[i - 1]) {
+        return Err(Error::time(format!("step_start_s decreases at step {i}")));
+    }
+    const TOL_S: f64 = 1e-9;
+    Ok(bout_start_s
+        .iter()
+        .zip(bout_end_s)
+        .map(|(&a, &b)| {
+            let (mut sum, mut k, mut clipped) = (0.0, 0usize, 0usize);
+            let first = step_start_s.partition_point(|x| *x < a - TOL_S);
+            for i in (first..n).take_while(|&i| step_start_s[i] <= b + TOL_S) {
+                if step_end_s[i] <= b + TOL_S && step_length_m[i].is_finite() {
+                    sum += step_length_m[i];
+                    k += 1;
+                    clipped += step_clipped[i] as usize;
+                }
+            }
+            let dur = b - a;
+            let (dist, stride) = if k > 0 { (sum, 2.0 * sum / k as f64) } else { (f64::NAN, f64::NAN) };
+            BoutLength {
+                distance_m: dist,
+                walking_speed_m_s: if dur > 0.0 { dist / dur } else { f64::NAN },
+                stride_length_m: stride,
+                n_length_steps: k,
+                n_clipped_steps: clipped,
+            }
+        })
+        .collect())
+}
+
 fn mean_cv(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let m = v.iter().sum::<f64>() / n;
@@ -170,5 +245,22 @@ mod tests {
     fn unordered_contacts_are_refused() {
         assert!(walking_bouts(&[0.0, 1.0, 0.5], &BoutParams::default()).is_err());
         assert!(walking_bouts(&[], &BoutParams::default()).unwrap().is_empty());
+    }
+    #[test]
+    fn bout_lengths_sum_the_steps_inside_each_bout() {
+        // Steps of 0.7 m every 0.5 s from 0 to 5 s; bouts [0, 2] (4 steps) and [10, 12] (none).
+        let s0: Vec<f64> = (0..10).map(|i| i as f64 * 0.5).collect();
+        let s1: Vec<f64> = s0.iter().map(|x| x + 0.5).collect();
+        let len = vec![0.7; 10];
+        let mut clip = vec![false; 10];
+        clip[1] = true;
+        let b = bout_lengths(&[0.0, 10.0], &[2.0, 12.0], &s0, &s1, &len, &clip).unwrap();
+        assert_eq!((b[0].n_length_steps, b[0].n_clipped_steps), (4, 1));
+        assert!((b[0].distance_m - 2.8).abs() < 1e-12 && (b[0].walking_speed_m_s - 1.4).abs() < 1e-12);
+        assert!((b[0].stride_length_m - 1.4).abs() < 1e-12);
+        assert!(b[1].distance_m.is_nan() && b[1].walking_speed_m_s.is_nan() && b[1].n_length_steps == 0);
+        assert!(bout_lengths(&[2.0], &[1.0], &s0, &s1, &len, &clip).is_err());
+        assert!(bout_lengths(&[0.0], &[1.0], &s0, &s1[..3], &len, &clip).is_err());
+        assert!(bout_lengths(&[f64::NAN], &[1.0], &s0, &s1, &len, &clip).is_err());
     }
 }
