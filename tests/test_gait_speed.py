@@ -152,3 +152,19 @@ def test_a_day_without_step_lengths_walked_an_unknown_distance():
     gyr = np.zeros((len(t), 3))
     day = daily_summary(analyse_arrays(t, acc, gyr, np.tile([1.0, 0, 0, 0], (len(t), 1))))[0]
     assert np.isnan(day["walking_distance_m"]) and day["steps_clipped"] == 0
+
+
+def test_the_patient_simulator_walks_at_the_planned_speed():
+    """`sim.patient.render_day` bounces the trunk by the pendulum excursion of its planned step
+    length, so the measured bout speed follows the plan's speed (a declining patient slows)."""
+    from kinetrack.sim.patient import SENSOR_HEIGHT_M, plan_days, render_day
+
+    for speed_scale in (1.0, 0.7):
+        plan = plan_days(1, seed=2, day_fraction=0.02)[0]
+        for s in plan.segments:
+            s.speed_m_s *= speed_scale
+        d = render_day(plan, seed=2)
+        planned = np.mean([s.speed_m_s for s in plan.segments if s.kind == "walking"])
+        r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat, sensor_height_m=SENSOR_HEIGHT_M)
+        ws = r.bouts["walking_speed_m_s"][r.bouts["duration_s"] > 10]
+        assert len(ws) and np.nanmedian(ws) == pytest.approx(planned, rel=0.03), (speed_scale, ws, planned)

@@ -122,6 +122,20 @@ def _rot_y(pitch_rad: np.ndarray) -> np.ndarray:
                             np.zeros_like(pitch_rad)])
 
 
+# Impact duration of `render_day`'s fall (a half-sine that stops the descent).
+RENDER_IMPACT_S = 0.12
+# Lower-back height and Mobilise-D's pendulum factor of the simulated walker.
+SENSOR_HEIGHT_M = 0.93
+PENDULUM_K = 4.739 / 4
+
+
+def pendulum_excursion_m(step_m: float, height_m: float = SENSOR_HEIGHT_M, k: float = PENDULUM_K) -> float:
+    """Vertical excursion h of the trunk over a step of `step_m`: Zijlstra & Hof's
+    step = k · 2√(2 l h − h²) solved for h (a too-long step is capped at h = l)."""
+    half = min(step_m / (2.0 * k), height_m)
+    return height_m - float(np.sqrt(height_m * height_m - half * half))
+
+
 def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_s: float = DAY_S,
                window_s: tuple[float, float] | None = None) -> DaySamples:
     """Samples of one planned day at `rate_hz` (sensor z up when standing). `window_s` renders
@@ -164,7 +178,12 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
             f = s.cadence_spm / 60.0
             phase = 2 * np.pi * f * seg_t
             env = np.clip(np.minimum(seg_t, s.duration_s - seg_t) / 1.0, 0.0, 1.0)
-            acc_e[a:b, 2] += env * (1.6 * np.cos(phase) + 0.8 * np.cos(2 * phase))
+            # The trunk's vertical bounce carries the walking speed: its peak-to-peak height per
+            # step is the inverted-pendulum excursion of the planned step length (speed / step
+            # frequency) at a lower-back height of 0.93 m (Zijlstra & Hof 2003, with Mobilise-D's
+            # factor 4.739 / 4), so a slower walk with the same cadence bounces less.
+            a_amp = 0.5 * pendulum_excursion_m(s.speed_m_s / f) * (2 * np.pi * f) ** 2
+            acc_e[a:b, 2] += env * a_amp * (np.cos(phase) + 0.5 * np.cos(2 * phase))
             acc_e[a:b, 0] += env * 1.0 * np.sin(phase)
             gyr[a:b, 2] += env * 0.3 * np.sin(phase / 2)
             gyr[a:b, 0] += env * 0.15 * np.sin(phase / 2)
@@ -176,18 +195,21 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
         if s.kind == "fall":
             # Forward fall: the trunk pitches to horizontal along a smoothstep (peak rate
             # ≈ 170 °/s over 1 s), with reduced support during the descent (|a| ≈ 0.3 g for
-            # 0.4 s), then an impact of ~5 g ringing for 60 ms.
+            # 0.4 s, building ≈ 2.7 m/s downwards), then an impact that stops it: a half-sine
+            # pulse of FALL_IMPACT_S whose impulse equals the descent velocity (≈ 4.7 g peak;
+            # SisFall falls stay above 1.5 g for ≈ 0.18 s), 0.35 of it fore-aft.
             u = np.clip(seg_t / max(s.duration_s, 1e-3), 0.0, 1.0)
             sm = u * u * u * (10 - 15 * u + 6 * u * u)
             dsm = 30 * u * u * (1 - u) ** 2 / max(s.duration_s, 1e-3)
             p0, p1 = np.deg2rad(5.0), np.deg2rad(-85.0)
             pitch[a:b] = p0 + (p1 - p0) * sm
             gyr[a:b, 1] += (p1 - p0) * dsm
-            nd, ni = int(0.4 * rate_hz), max(int(0.06 * rate_hz), 1)
+            nd, ni = int(0.4 * rate_hz), max(int(RENDER_IMPACT_S * rate_hz), 2)
             acc_e[max(b - ni - nd, a):max(b - ni, a), 2] -= 0.7 * G
-            ring = np.cos(np.linspace(0, 3 * np.pi, ni)) * np.exp(-np.linspace(0, 3, ni))
-            acc_e[max(b - ni, a):b, 2] += 4.0 * G * ring[: b - max(b - ni, a)]
-            acc_e[max(b - ni, a):b, 0] += 1.5 * G * ring[: b - max(b - ni, a)]
+            v_down = 0.7 * G * nd / rate_hz
+            pulse = np.sin(np.pi * (np.arange(ni) + 0.5) / ni) * (np.pi * v_down / (2 * ni / rate_hz))
+            acc_e[max(b - ni, a):b, 2] += pulse[: b - max(b - ni, a)]
+            acc_e[max(b - ni, a):b, 0] += 0.35 * pulse[: b - max(b - ni, a)]
             events.append({"type": "fall", "time_s": s.start_s + s.duration_s})
         if s.kind == "nonwear":
             events.append({"type": "nonwear", "time_s": s.start_s, "duration_s": s.duration_s})
