@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, to_array1, to_array2, vec3, vector};
+use crate::arrays::{into_array2, rows, to_array1, to_array2, vec3, vector};
 use crate::errors::{to_py, CoreError};
 
 fn parse(profile_json: &str) -> PyResult<Profile> {
@@ -24,7 +24,15 @@ fn bool_array2<'py>(py: Python<'py>, rows: &[[bool; 9]]) -> Bound<'py, PyArray2<
 }
 
 /// Counts (N, 9) as u16: integer values 0..65535 only (a float with a fraction is not a count).
+/// A uint16 array (what the decoders return) is read as it is, without the float round trip.
 fn counts_rows(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u16; 9]>> {
+    if let Ok(arr) = obj.extract::<numpy::PyReadonlyArray2<'_, u16>>() {
+        let v = arr.as_array();
+        if v.ncols() != 9 {
+            return Err(CoreError::new_err(format!("counts must have shape (N, 9); got {:?}", v.shape())));
+        }
+        return Ok(v.outer_iter().map(|r| std::array::from_fn(|f| r[f])).collect());
+    }
     let r = rows::<9>("counts", obj)?;
     r.iter()
         .enumerate()
@@ -52,12 +60,12 @@ fn calib_profile_normalize(profile_json: &str) -> PyResult<String> {
 fn calib_apply<'py>(py: Python<'py>, profile_json: &str, counts: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     let p = parse(profile_json)?;
     let c = counts_rows(counts)?;
-    let out = apply::apply(&p, &c).map_err(to_py)?;
+    let out = py.detach(|| apply::apply(&p, &c)).map_err(to_py)?;
     let d = PyDict::new(py);
-    d.set_item("acc_m_s2", to_array2(py, &out.acc_m_s2))?;
-    d.set_item("gyr_rad_s", to_array2(py, &out.gyr_rad_s))?;
-    d.set_item("temp_c", to_array2(py, &out.temp_c))?;
     d.set_item("clipped", bool_array2(py, &out.clipped))?;
+    d.set_item("acc_m_s2", into_array2(py, out.acc_m_s2))?;
+    d.set_item("gyr_rad_s", into_array2(py, out.gyr_rad_s))?;
+    d.set_item("temp_c", into_array2(py, out.temp_c))?;
     Ok(d)
 }
 
