@@ -168,3 +168,25 @@ def test_the_patient_simulator_walks_at_the_planned_speed():
         r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat, sensor_height_m=SENSOR_HEIGHT_M)
         ws = r.bouts["walking_speed_m_s"][r.bouts["duration_s"] > 10]
         assert len(ws) and np.nanmedian(ws) == pytest.approx(planned, rel=0.03), (speed_scale, ws, planned)
+
+
+def _turning_walk(rate_hz=100.0):
+    """A 120-s walk whose heading makes 90° turns (2 s each) at 30, 60 and 90 s; sensor z up."""
+    t, acc, gyr, quat, _ = walk_recording([(100.0, 108.0, 0.65)], rest_s=10.0, rate_hz=rate_hz)
+    for c in (40.0, 70.0, 100.0):
+        m = np.abs(t - c) < 1.0
+        gyr[m, 2] += np.deg2rad(90.0) / 2.0 * (1 + np.cos(np.pi * (t[m] - c)))
+    return t, acc, gyr, quat
+
+
+def test_turns_are_counted_per_bout_and_day_and_chunked_equals_one_run():
+    t, acc, gyr, quat = _turning_walk()
+    whole = analyse_arrays(t, acc, gyr, quat, sensor_height_m=HEIGHT_M)
+    long_bout = int(np.argmax(whole.bouts["duration_s"]))
+    assert whole.bouts["n_turns"][long_bout] == 3
+    assert whole.bouts["turn_angle_mean_deg"][long_bout] == pytest.approx(90.0, abs=5.0)
+    day = daily_summary(whole)[0]
+    assert day["wb_turns"] == 3 and day["turn_angle_avg_deg"] == pytest.approx(90.0, abs=5.0)
+    chunked = analyse_arrays(t, acc, gyr, quat, chunk_rows=2500, sensor_height_m=HEIGHT_M)
+    np.testing.assert_allclose(chunked.turns["start_s"], whole.turns["start_s"], atol=0.02)
+    np.testing.assert_allclose(chunked.turns["angle_deg"], whole.turns["angle_deg"], rtol=0.01)

@@ -36,6 +36,7 @@ class ActivityResult:
     nonwear_blocks: dict[str, np.ndarray]
     params: dict[str, Any] = field(default_factory=dict)
     steps: dict[str, np.ndarray] = field(default_factory=dict)  # step_start_s, step_end_s, step_length_m
+    turns: dict[str, np.ndarray] = field(default_factory=dict)  # core detect_turns columns
 
 
 def _cat(a: dict | None, b: dict) -> dict:
@@ -56,6 +57,7 @@ class ActivityAnalyzer:
         self.sensor_height_m = sensor_height_m
         self.acc_range_m_s2 = acc_range_m_s2
         self._steps: list[dict] = []
+        self._turns: list[dict] = []
         self.posture_params = {"upright_axis": [float(v) for v in upright_axis], **(posture_params or {})}
         self.ic_params = dict(ic_params or {})
         self._epoch_tail: dict | None = None
@@ -116,6 +118,13 @@ class ActivityAnalyzer:
             new = ict[(ict > self._ic_done_s) & (ict <= keep_to)]
             self._ics.append(new)
             self._step_lengths(g, new)
+            # Turns (≤ 10 s long) are kept by their midpoint, in the same window as the
+            # contacts: the GAIT_OVERLAP_S of context on both sides covers a turn's half and
+            # the yaw rate's 0.5-Hz low-pass edge.
+            tr = _core.detect_turns(t, g["g"], g["q"])
+            mid = 0.5 * (tr["start_s"] + tr["end_s"])
+            m = (mid > self._ic_done_s) & (mid <= keep_to)
+            self._turns.append({k: v[m] for k, v in tr.items()})
             self._ic_done_s = keep_to
         lo = int(np.searchsorted(t, self._ic_done_s - GAIT_OVERLAP_S))
         self._gait_ctx = _take(g, slice(lo, None))
@@ -173,6 +182,10 @@ class ActivityAnalyzer:
                  for k in ("step_start_s", "step_end_s", "step_length_m", "clipped")}
         steps["clipped"] = steps["clipped"].astype(bool)
         bouts.update(gait.bout_distance_speed(bouts, steps))
+        turns = ({k: np.concatenate([p[k] for p in self._turns]) for k in self._turns[0]} if self._turns
+                 else {k: np.zeros(0) for k in ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s")})
+        bouts.update(_core.turns_per_bout(turns["start_s"], turns["end_s"], turns["angle_deg"],
+                                          bouts["start_s"], bouts["end_s"]))
         height = self.sensor_height_m if self.sensor_height_m is not None else gait.DEFAULT_SENSOR_HEIGHT_M
         return ActivityResult(enmo, post, transitions, ics, bouts,
                               {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
@@ -180,7 +193,7 @@ class ActivityAnalyzer:
                                "ic": self.ic_params or _core.ic_default_params(),
                                "sensor_height_m": height, "sensor_height_assumed": self.sensor_height_m is None,
                                "acc_range_m_s2": self.acc_range_m_s2},
-                              steps)
+                              steps, turns)
 
 
 def analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, chunk_rows: int = 1 << 18, **kw: Any) -> ActivityResult:

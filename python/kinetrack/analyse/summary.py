@@ -39,6 +39,10 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "steps": ("1", "initial contacts detected (trunk sensor), including outside walking bouts"),
     "wb_steps": ("1", "steps in walking bouts (Mobilise-D: each bout's contacts without its terminal one)"),
     "wb_count": ("1", "walking bouts (Mobilise-D: ≥ 4 strides, breaks < 3 s)"),
+    "wb_turns": ("1", "turns inside walking bouts (yaw rate about the vertical, El-Gohary / Mobilise-D: "
+                 "≥ 45°, 0.5–10 s, peak ≥ 15 °/s)"),
+    "turn_duration_avg_s": ("s", "mean duration of the turns inside walking bouts"),
+    "turn_angle_avg_deg": ("°", "mean absolute angle of the turns inside walking bouts"),
     "wb_10_sum": ("1", "walking bouts longer than 10 s (Mobilise-D name)"),
     "wb_30_sum": ("1", "walking bouts longer than 30 s"),
     "walking_min": ("min", "total duration of walking bouts"),
@@ -126,6 +130,7 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         row["steps"] = int(np.count_nonzero(ic_day == d))
         bm = b_day == d
         row["wb_steps"] = int(b["n_steps"][bm].sum())
+        _turns(row, b, bm)
         dur_b = b["duration_s"][bm]
         cad = b["cadence_spm"][bm]
         row["wb_count"] = int(bm.sum())
@@ -142,6 +147,15 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         _walking_speed(row, b, bm, dur_b)
         rows.append(row)
     return rows
+
+
+def _turns(row: dict, b: dict, bm: np.ndarray) -> None:
+    """Turns inside the day's walking bouts (core `turns_per_bout`), means weighted by turn."""
+    n = b["n_turns"][bm]
+    row["wb_turns"] = int(n.sum())
+    w = n > 0
+    for col, name in (("turn_duration_avg_s", "turn_duration_mean_s"), ("turn_angle_avg_deg", "turn_angle_mean_deg")):
+        row[col] = float(np.sum(b[name][bm][w] * n[w]) / n[w].sum()) if w.any() else float("nan")
 
 
 def _mean(x: np.ndarray) -> float:
