@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Train the shipped fall model from SisFall (../shared/data/sisfall) and write
 python/kinetrack/models/falls.json. Features come from the Rust detector (one implementation);
-training data are every subject's concatenated stream (self-calibrated from its own static
-poses, as the benchmark does) at full fidelity AND reduced to the thesis
-device (≈30 Hz irregular, ±1.7 g, ±150 °/s), so one model serves both.
+training data are every subject's concatenated stream at full fidelity AND reduced to the thesis
+device (≈30 Hz irregular, ±1.7 g, ±150 °/s), so one model serves both. Each trial is calibrated
+leave-one-trial-out (six-position fit over the static poses of the subject's other trials, on
+the samples of that fidelity: `analyse.falls.calibrate_trials`), exactly as the benchmark does.
 
     .venv/bin/python scripts/train_falls.py [--data DIR] [--out FILE]
 
@@ -30,9 +31,10 @@ from kinetrack.paths import data_dir  # noqa: E402
 def build(data: Path) -> dict[tuple[str, bool], falls.SubjectCandidates]:
     out = {}
     for folder in subjects(data):
-        stream, cal = falls.self_calibrate(read_subject(folder))
-        print(f"{stream.subject}: self-calibration {cal}", file=sys.stderr)
-        for key, c in falls.variant_candidates(stream).items():
+        stream = read_subject(folder)
+        calibrated, cal = falls.self_calibrate(stream)
+        print(falls.describe_calibration(cal), file=sys.stderr)
+        for key, c in falls.variant_candidates(stream, calibrated).items():
             out[key] = c
             print(f"{key}: {len(c.label)} candidates, {int((c.label == 1).sum())} impacts", file=sys.stderr)
     return out
@@ -59,7 +61,7 @@ def main() -> int:
         "alarm_probability": threshold,
         "loso_curve": [{"threshold": t, "sensitivity": s, "adl_false_alarm_candidates": f} for t, s, f in curve],
         "trainer": f"sklearn RandomForestClassifier(n_estimators={falls.N_TREES}, max_depth=10, min_samples_leaf=5, class_weight=balanced_subsample, random_state=0)",
-        "preprocessing": "each subject's stream self-calibrated (analyse.falls.self_calibrate: six-position fit over its static poses; left as read with < 6 poses)",
+        "preprocessing": "each trial's accelerometer calibrated leave-one-trial-out (analyse.falls.calibrate_trials: six-position fit over the static poses of the subject's other trials, found on the samples of each fidelity after any thesis-device reduction; left as read when those are < 6 or degenerate: SE01, SE02)",
     }
     model = models.export_forest(rf, falls.FEATURE_NAMES, meta)
     models.write(model, args.out)

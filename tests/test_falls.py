@@ -102,7 +102,8 @@ def test_shipped_model_is_small_and_documented():
 
 def _posed_stream(n_poses: int, offset_m_s2, scale):
     """Still poses (4 s each) in `n_poses` orientations spread over the sphere, moved between
-    (0.5 s), read by an accelerometer with the given offset and per-axis scale error."""
+    (0.5 s), read by an accelerometer with the given offset and per-axis scale error; each
+    pose and the move after it is one trial (as SisFall's trials are concatenated)."""
     rng = np.random.default_rng(3)
     dirs = [[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [1, 1, 1], [-1, 1, -1]]
     rate = 100.0
@@ -116,8 +117,10 @@ def _posed_stream(n_poses: int, offset_m_s2, scale):
     true = np.vstack(acc)
     t = np.arange(len(true)) / rate
     read = true / np.asarray(scale) + np.asarray(offset_m_s2)
-    st = import_sisfall.SubjectStream("SA99", t, read, np.vstack(gyr), ["D01_SA99_R01"], ["D01"],
-                                      np.array([0.0]), np.array([t[-1] + 1 / rate]))
+    names = [f"D01_SA99_R{k + 1:02d}" for k in range(n_poses)]
+    start = np.arange(n_poses) * 450 / rate
+    st = import_sisfall.SubjectStream("SA99", t, read, np.vstack(gyr), names, ["D01"] * n_poses,
+                                      start, start + 450 / rate)
     return st, true
 
 
@@ -125,15 +128,62 @@ def test_self_calibration_recovers_a_known_accelerometer_error():
     offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
     st, true = _posed_stream(8, offset, scale)
     cal, rep = falls.self_calibrate(st)
-    assert rep["calibrated"] and rep["n_poses"] == 8
-    assert rep["offset_m_s2"] == pytest.approx(offset, abs=0.02)
-    assert rep["scale"] == pytest.approx(scale, abs=0.005)
+    assert rep["calibrated"] and rep["n_poses"] == 8 and rep["trials_calibrated"] == 8
+    for tr in rep["per_trial"]:
+        # Each trial is fitted on the other seven trials' poses, never on its own.
+        assert tr["calibrated"] and tr["n_poses"] == 7
+        assert tr["offset_m_s2"] == pytest.approx(offset, abs=0.03)
+        assert tr["scale"] == pytest.approx(scale, abs=0.006)
     assert np.abs(cal.acc_m_s2 - true).max() < 0.1
+    assert rep["held_out_pose_rms_after_m_s2"] < 0.02 < rep["held_out_pose_rms_before_m_s2"]
     assert cal.trials == st.trials and cal.gyr_rad_s is st.gyr_rad_s
-    # Too few orientations to determine offset and scale: left as read, and said so.
-    st, _ = _posed_stream(3, offset, scale)
+
+
+def test_self_calibration_never_uses_the_trial_itself():
+    """Changing one trial's samples leaves that trial's own correction (b, T) unchanged: the
+    corrected samples move by exactly T·Δ, as a calibration fitted elsewhere would."""
+    offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
+    st, _ = _posed_stream(8, offset, scale)
+    cal, rep = falls.self_calibrate(st)
+    delta = np.array([0.5, -0.3, 0.8])
+    rows = falls.trial_of(st, st.time_s) == 2
+    import dataclasses
+
+    moved = dataclasses.replace(st, acc_m_s2=st.acc_m_s2 + np.where(rows[:, None], delta, 0.0))
+    cal2, rep2 = falls.self_calibrate(moved)
+    T = np.diag(rep["per_trial"][2]["scale"])
+    # (pose means are running sums over the whole stream: equal to rounding, not bit for bit)
+    assert rep2["per_trial"][2]["offset_m_s2"] == pytest.approx(rep["per_trial"][2]["offset_m_s2"], abs=1e-9)
+    np.testing.assert_allclose(cal2.acc_m_s2[rows] - cal.acc_m_s2[rows], np.tile(delta @ T.T, (rows.sum(), 1)),
+                               atol=1e-8)
+    # ... while the other trials' fits, which do use trial 2's pose, change.
+    shift = np.subtract(rep2["per_trial"][0]["offset_m_s2"], rep["per_trial"][0]["offset_m_s2"])
+    assert np.abs(shift).max() > 0.01
+
+
+def test_too_few_poses_in_the_other_trials_leave_the_stream_as_read():
+    offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
+    # Six poses: every trial's other trials hold five, too few for offset and scale.
+    st, _ = _posed_stream(6, offset, scale)
     same, rep = falls.self_calibrate(st)
-    assert not rep["calibrated"] and same is st
+    assert not rep["calibrated"] and same is st and rep["trials_calibrated"] == 0
+    assert rep["uncalibrated_trials"] == st.trials
+    assert "NOT calibrated" in falls.describe_calibration(rep)
+
+
+def test_thesis_device_calibration_is_fitted_on_the_reduced_stream():
+    """The reduction clips at ±1.7 g and resamples at ≈30 Hz; the fit is on those samples:
+    the reported poses are found in the reduced stream and its samples come out corrected."""
+    offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
+    st, true = _posed_stream(8, offset, scale)
+    t, a, g, rep = falls.reduce_stream(st, seed=1)
+    raw_t, raw_a, _, none = falls.reduce_stream(st, seed=1, calibrate=False)
+    assert none is None and np.array_equal(t, raw_t)
+    assert rep["trials_calibrated"] == 8 and rep["held_out_pose_rms_after_m_s2"] < 0.03
+    still = np.linalg.norm(np.diff(a, axis=0), axis=1) < 0.2  # inside the still poses
+    err_after = np.abs(np.linalg.norm(a[1:][still], axis=1) - G)
+    err_before = np.abs(np.linalg.norm(raw_a[1:][still], axis=1) - G)
+    assert np.median(err_after) < 0.05 < np.median(err_before)
 
 
 @pytest.mark.slow
@@ -155,9 +205,9 @@ def test_simulated_patient_day_fall_and_long_lie():
         assert r.long_lies[0]["time_s"] == pytest.approx(impact + 60.0, abs=0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="sim.patient.render_day's fall impact is a 60 ms ring with ~zero net "
-                   "impulse (does not stop the 2.7 m/s descent); see docs/falls.md")
 def test_fast_rendered_patient_fall_is_detected():
+    """sim.patient.render_day's fall (since its impact is a half-sine whose impulse stops the
+    descent; it was a 60 ms ring the detector rightly missed, see docs/falls.md)."""
     from kinetrack.sim.patient import plan_days, render_day
 
     d = render_day(plan_days(1, seed=0, fall_day=0, day_fraction=0.01)[0], seed=0)
@@ -193,18 +243,19 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
 def test_held_out_sisfall_subject(data_root):
     """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream."""
     folders = import_sisfall.subjects(data_root / "sisfall")
-    streams = {f.name: falls.self_calibrate(import_sisfall.read_subject(f))[0] for f in folders}
+    streams = {f.name: import_sisfall.read_subject(f) for f in folders}  # as read
     if "SA02" not in streams:
         pytest.skip("SA02 not in the data")
     cands = {}
     for name, st in streams.items():
         if name != "SA02":
-            cands.update(falls.variant_candidates(st))
+            cands.update(falls.variant_candidates(st))  # calibrated leave-one-trial-out
     rf = falls.fit_forest(*falls.stack(cands, lambda k: True))
     model = falls.to_model(rf, {"alarm_probability": falls.load_model().metadata["alarm_probability"]})
     for thesis in (False, True):
         r = falls.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
         assert r["falls"] == 75
-        # Measured with this recipe (bench falls --cv): 75/75 at 200 Hz, 72/75 thesis device.
+        # Measured with this recipe (bench falls --cv, forest seeds 0-3): 75/75 at 200 Hz,
+        # 72-73/75 thesis device.
         assert r["falls_detected"] >= 70, r["missed"]
         assert r["false_alarms"] <= 2, r["alarmed_adl"]
