@@ -307,7 +307,8 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
     stream if already at hand); score per trial: a fall trial is detected if a fall alarm's
     impact lies inside it; alarms inside ADL trials are false alarms."""
     if as_thesis_device:
-        t, a, g, calibration = reduce_stream(stream, seed)
+        t, a_read, g, _ = reduce_stream(stream, seed, calibrate=False)
+        a, calibration = calibrate_trials(stream, t, a_read, g)
     else:
         if calibrated is None:
             calibrated, calibration = self_calibrate(stream)
@@ -328,7 +329,8 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
         from ..bench import thesis_device
 
         clip = {
-            "acc": (np.abs(a) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)).mean(axis=0).tolist(),
+            # On the samples as the part delivered them (at its rails), before calibration.
+            "acc": (np.abs(a_read) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)).mean(axis=0).tolist(),
             "gyr": (np.abs(g) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9)).mean(axis=0).tolist(),
         }
     return {

@@ -175,8 +175,9 @@ def run(args: argparse.Namespace) -> int:
 
     wall = time.perf_counter() - t_start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    records.append({"dataset": "sisfall", "trial": "all", "method": method, "metric": "wall_s", "value": wall, "unit": "s"})
-    records.append({"dataset": "sisfall", "trial": "all", "method": method, "metric": "peak_rss_mb", "value": rss, "unit": "MB"})
+    run_dataset = "sisfall-thesis-device" if fidelities == [True] else "sisfall"
+    records.append({"dataset": run_dataset, "trial": "all", "method": method, "metric": "wall_s", "value": wall, "unit": "s"})
+    records.append({"dataset": run_dataset, "trial": "all", "method": method, "metric": "peak_rss_mb", "value": rss, "unit": "MB"})
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(records, indent=1))
     for rec in records:
