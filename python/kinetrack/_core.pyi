@@ -107,6 +107,8 @@ def calib_profile_normalize(profile_json: str) -> str:
 def calib_apply(profile_json: str, counts: npt.ArrayLike) -> dict[str, Any]:
     """counts (N, 9) → {acc_m_s2 (N,3), gyr_rad_s (N,3), temp_c (N,3) per gyro axis,
     clipped (N,9) bool: ADC rail or beyond the sensor's range}."""
+def calib_correct_acc(acc_m_s2: npt.ArrayLike, offset_m_s2: npt.ArrayLike, matrix: npt.ArrayLike) -> np.ndarray:
+    """matrix · (acc − offset) per row, for samples already in m/s² (N, 3)."""
 def calib_profile_with_acc_correction(profile_json: str, offset_m_s2: npt.ArrayLike,
                                       matrix: npt.ArrayLike) -> str:
     """Fold acc_true = matrix @ (acc − offset_m_s2) into the profile (unit-diagonal misalignment)."""

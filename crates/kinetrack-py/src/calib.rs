@@ -69,6 +69,22 @@ fn calib_apply<'py>(py: Python<'py>, profile_json: &str, counts: &Bound<'py, PyA
     Ok(d)
 }
 
+/// `matrix · (acc − offset_m_s2)` for samples already in m/s² (N, 3).
+#[pyfunction]
+fn calib_correct_acc<'py>(
+    py: Python<'py>,
+    acc_m_s2: &Bound<'py, PyAny>,
+    offset_m_s2: &Bound<'py, PyAny>,
+    matrix: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let b = vec3("offset_m_s2", offset_m_s2)?;
+    let m = rows::<3>("matrix", matrix)?;
+    let m: [[f64; 3]; 3] = m.try_into().map_err(|m: Vec<_>| CoreError::new_err(format!("matrix must be 3×3; got {} rows", m.len())))?;
+    let out = py.detach(|| apply::correct_acc(&a, &b, &m)).map_err(to_py)?;
+    Ok(into_array2(py, out))
+}
+
 /// Fold `acc_true = matrix · (acc − offset_m_s2)` into the profile; returns the new JSON.
 #[pyfunction]
 fn calib_profile_with_acc_correction(profile_json: &str, offset_m_s2: &Bound<'_, PyAny>, matrix: &Bound<'_, PyAny>) -> PyResult<String> {
@@ -224,6 +240,7 @@ fn calib_static_segments<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calib_profile_normalize, m)?)?;
     m.add_function(wrap_pyfunction!(calib_apply, m)?)?;
+    m.add_function(wrap_pyfunction!(calib_correct_acc, m)?)?;
     m.add_function(wrap_pyfunction!(calib_profile_with_acc_correction, m)?)?;
     m.add_function(wrap_pyfunction!(calib_profile_with_gyro_bias, m)?)?;
     m.add_function(wrap_pyfunction!(calib_fit_six_position, m)?)?;

@@ -105,8 +105,7 @@ def calibrate_trials(stream, time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, d
     (so never a fall's own post-fall lying pose). A trial whose other trials hold fewer than
     MIN_CALIBRATION_POSES poses (or degenerate ones) is left as read; the report says which.
 
-    The correction acc_true = T (acc − b) is applied here in numpy: the core applies profiles
-    to raw counts only (`calib_apply`), not to SI samples (see docs/falls.md)."""
+    The correction acc_true = T (acc − b) is applied by the core (`calib_correct_acc`)."""
     from ..calibrate.six_position import find_static_poses, fit_six_position
 
     time_s = np.asarray(time_s, np.float64)
@@ -134,12 +133,12 @@ def calibrate_trials(stream, time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, d
         own = poses.mean_acc_m_s2[usable & (pose_trial == k)]
         if fit is not None:
             rows = sample_trial == k
-            out[rows] = (acc[rows] - fit.offset_m_s2) @ fit.matrix.T
+            out[rows] = _core.calib_correct_acc(acc[rows], fit.offset_m_s2, fit.matrix)
             rec.update(offset_m_s2=fit.offset_m_s2.tolist(), scale=np.diag(fit.matrix).tolist())
             if len(own):
                 # The trial's own poses are held out of its fit: an out-of-sample check.
                 before.append(np.linalg.norm(own, axis=1) - _G)
-                after.append(np.linalg.norm((own - fit.offset_m_s2) @ fit.matrix.T, axis=1) - _G)
+                after.append(np.linalg.norm(_core.calib_correct_acc(own, fit.offset_m_s2, fit.matrix), axis=1) - _G)
         per_trial.append(rec)
     n_cal = sum(r["calibrated"] for r in per_trial)
 

@@ -82,6 +82,23 @@ pub fn apply(p: &Profile, counts: &[[u16; DATA_FIELDS]]) -> Result<Calibrated> {
     Ok(out)
 }
 
+/// Specific force corrected by a fitted accelerometer model, `matrix · (acc − offset)` (what
+/// `six_position` fits), for samples already in m/s² — e.g. a device calibrated from its own
+/// static poses after its counts were converted. Counts go through `apply` and a profile folded
+/// with `Profile::with_acc_correction` instead.
+pub fn correct_acc(acc_m_s2: &[[f64; 3]], offset_m_s2: &[f64; 3], matrix: &[[f64; 3]; 3]) -> Result<Vec<[f64; 3]>> {
+    if !offset_m_s2.iter().chain(matrix.iter().flatten()).all(|v| v.is_finite()) {
+        return Err(Error::value("accelerometer correction is not finite"));
+    }
+    if let Some(i) = acc_m_s2.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
+        return Err(Error::value(format!("acc_m_s2 row {i} is not finite")));
+    }
+    Ok(acc_m_s2
+        .iter()
+        .map(|a| mat_vec(matrix, &[a[0] - offset_m_s2[0], a[1] - offset_m_s2[1], a[2] - offset_m_s2[2]]))
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,5 +138,17 @@ mod tests {
         let c = apply(&p, &[row]).unwrap();
         let flagged: Vec<usize> = (0..9).filter(|&f| c.clipped[0][f]).collect();
         assert_eq!(flagged, vec![1, 6, 7]);
+    }
+
+    #[test]
+    fn correct_acc_is_matrix_times_offset_removed() {
+        let m = [[1.02, 0.01, 0.0], [0.0, 0.98, 0.0], [0.0, 0.0, 1.0]];
+        let out = correct_acc(&[[1.0, 2.0, 10.0]], &[0.1, -0.2, 0.3], &m).unwrap();
+        let want = [1.02 * 0.9 + 0.01 * 2.2, 0.98 * 2.2, 9.7];
+        for j in 0..3 {
+            assert!((out[0][j] - want[j]).abs() < 1e-12);
+        }
+        assert!(correct_acc(&[[f64::NAN, 0.0, 0.0]], &[0.0; 3], &m).is_err());
+        assert!(correct_acc(&[[0.0; 3]], &[f64::INFINITY, 0.0, 0.0], &m).is_err());
     }
 }
