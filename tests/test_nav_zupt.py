@@ -163,6 +163,66 @@ def test_stride_integrator_resumed_from_saved_state_equals_one_batch_run():
     assert ate(joined, m.pos_m) < 0.1
 
 
+@pytest.fixture(scope="module")
+def walk45():
+    m = foot(gait="walk", seed=6, strides=38, turn_every=10, rate_hz=200.0)
+    gyr, acc = noisy(m, seed=2)
+    d = _core.nav_detect_stance(m.time_s, gyr, acc)
+    return m, (m.time_s, gyr, acc, d["stance"], d["still"])
+
+
+def test_stride_integrator_resumed_after_a_segment_closed_equals_one_batch_run(walk45):
+    m, args = walk45
+    straight = _core.nav_stride(*args)
+    a = _core.StrideIntegrator()
+    k = 4 * len(m.time_s) // 5  # 80 %: past the first segment's close (first stance after 30 s)
+    first = a.push(*(x[:k] for x in args))
+    assert 0 < len(first["pos_m"]) < k
+    saved = a.get_state()
+    assert saved["anchor"] is not None
+    b = _core.StrideIntegrator()
+    b.set_state(saved)
+    second = b.push(*(x[k:] for x in args))
+    rest = b.finish()
+    joined = {key: np.vstack([first[key], second[key], rest[key]]) for key in ("pos_m", "quat")}
+    np.testing.assert_array_equal(joined["pos_m"], straight["pos_m"])
+    np.testing.assert_array_equal(joined["quat"], straight["quat"])
+
+
+def test_a_failed_push_changes_nothing_and_the_good_data_then_gives_the_batch_result(walk45):
+    m, args = walk45
+    straight = _core.nav_stride(*args)
+    k = int(np.searchsorted(m.time_s, 10.0))
+    s = _core.StrideIntegrator()
+    first = s.push(*(x[:k] for x in args))
+    before = s.get_state()
+    t, gyr, acc, st, still = (np.array(x[k:]) for x in args)
+    j = int(np.searchsorted(t, 40.3))
+    bad_t = t.copy()
+    bad_t[j] = bad_t[j - 1]  # a repeated time stamp after the 30 s close
+    with pytest.raises(_core.CoreError, match="time goes backwards"):
+        s.push(bad_t, gyr, acc, st, still)
+    assert s.get_state() == before
+    # The checks nav_stride makes on a trial, on each chunk.
+    with pytest.raises(_core.CoreError, match="deg/s"):
+        s.push(t, np.rad2deg(gyr), acc, st, still)
+    with pytest.raises(_core.CoreError, match="g rather than m/s²"):
+        s.push(t, gyr, acc / G, st, still)
+    assert s.get_state() == before
+    rest = s.push(t, gyr, acc, st, still)
+    end = s.finish()
+    np.testing.assert_array_equal(np.vstack([first["pos_m"], rest["pos_m"], end["pos_m"]]), straight["pos_m"])
+
+
+def test_stride_integrator_refuses_deg_s_like_nav_stride(walk45):
+    m, args = walk45
+    t, gyr, acc, st, still = args
+    with pytest.raises(_core.CoreError, match="looks like deg/s"):
+        _core.nav_stride(t, np.rad2deg(gyr), acc, st, still)
+    with pytest.raises(_core.CoreError, match="looks like deg/s"):
+        _core.StrideIntegrator().push(t, np.rad2deg(gyr), acc, st, still)
+
+
 def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_stance():
     # Cut 0.15 s into the first swing (the foot pitched), so the level is found only later.
     m = foot(gait="walk", seed=8, strides=8, turn_every=10, rate_hz=200.0)
@@ -171,6 +231,13 @@ def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_sta
     t, gyr, acc = m.time_s[k0:], gyr[k0:], acc[k0:]
     res = estimate_position(t, gyr, acc, "foot")
     assert res.ok and not res.stance[0]
+    # The cut-off stride is reported (its distance before the first stance is not integrated).
+    first_stance_s = t[np.argmax(res.stance)] - t[0]
+    assert res.qc["unanchored_start_s"] == pytest.approx(first_stance_s) and first_stance_s > 0.1
+    assert any("starts mid-stride" in msg for msg in res.qc["messages"]), res.qc["messages"]
+    whole = estimate_position(m.time_s, *noisy(m, seed=3), "foot")
+    assert whole.qc["unanchored_start_s"] <= 0.1 and whole.qc["unanchored_end_s"] <= 0.1, whole.qc
+    assert not any("mid-stride" in msg for msg in whole.qc["messages"])
 
     def up_tilt_deg(q):  # angle of the sensor z axis from vertical
         z = _core.quat_rotate(q, np.tile([0.0, 0.0, 1.0], (len(q), 1)))

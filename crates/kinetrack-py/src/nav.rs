@@ -9,10 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, to_array1, to_array2, vec3, vector, RowsView};
-use crate::json::{json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
-
-
+use crate::json::{json_text, params_from_kwargs, to_py_obj, typed_params};
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
     Ok(numpy::PyArray1::from_slice(py, v).into_any())
@@ -110,7 +108,8 @@ fn nav_zupt<'py>(
 }
 
 /// `nav_stride(time_s, gyr_rad_s, acc_m_s2, stance, still, **params) -> dict` with `pos_m`,
-/// `vel_m_s`, `quat`, `gyr_bias_rad_s`: stride-wise zero-velocity integration (latency one stride).
+/// `vel_m_s`, `quat`, `gyr_bias_rad_s`, `unanchored_start_s`, `unanchored_end_s`: stride-wise
+/// zero-velocity integration.
 #[pyfunction]
 #[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, still, **kw))]
 fn nav_stride<'py>(
@@ -129,12 +128,23 @@ fn nav_stride<'py>(
     let s = stance_vec("stance", stance)?;
     let st = stance_vec("still", still)?;
     let outs = stride_integration::run(&t, &g, &a, &s, &st, &p).map_err(to_py)?;
-    outputs_dict(py, &outs)
+    let out = outputs_dict(py, &outs)?;
+    set_unanchored(&out, &t, &s)?;
+    Ok(out)
+}
+
+/// `unanchored_start_s` / `unanchored_end_s`: the stretches before the first and after the last
+/// stance, integrated as still (a trial cut mid-stride loses that stride's distance).
+fn set_unanchored(out: &Bound<'_, PyDict>, t: &[f64], stance: &[bool]) -> PyResult<()> {
+    let (a, b) = stride_integration::unanchored_s(t, stance).unwrap_or((f64::NAN, f64::NAN));
+    out.set_item("unanchored_start_s", a)?;
+    out.set_item("unanchored_end_s", b)
 }
 
 /// `nav_foot(time_s, gyr_rad_s, acc_m_s2, detector=None, stride=None) -> dict` with `stance`,
-/// `still` and the `nav_stride` outputs: detection and stride-wise integration in one call
-/// (inputs borrowed, not copied). `detector` / `stride`: parameter dicts of the two.
+/// `still` and the `nav_stride` outputs (with `unanchored_*_s`): detection and stride-wise
+/// integration in one call (inputs borrowed, not copied). `detector` / `stride`: parameter dicts
+/// of the two.
 #[pyfunction]
 #[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, detector = None, stride = None))]
 fn nav_foot<'py>(
@@ -146,7 +156,11 @@ fn nav_foot<'py>(
     stride: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let dp = typed_params!("detector", zupt_detector::DetectorParams, detector);
-    let sp = typed_params!("stride integration", stride_integration::StrideParams, stride);
+    let sp = typed_params!(
+        "stride integration",
+        stride_integration::StrideParams,
+        stride
+    );
     let t = vector("time_s", time_s)?;
     let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
     let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
@@ -154,6 +168,7 @@ fn nav_foot<'py>(
     let d = zupt_detector::detect(&t, g, a, &dp).map_err(to_py)?;
     let outs = stride_integration::run(&t, g, a, &d.stance, &d.still, &sp).map_err(to_py)?;
     let out = outputs_dict(py, &outs)?;
+    set_unanchored(&out, &t, &d.stance)?;
     out.set_item("stance", bools(py, &d.stance)?)?;
     out.set_item("still", bools(py, &d.still)?)?;
     Ok(out)

@@ -199,5 +199,13 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
     if method != "zupt-stride":
         out = _core.nav_zupt(time_s, gyr, acc, stance, out["still"], smooth=(method == "zupt"), **nav)
+    else:
+        # Before the first and after the last stance the foot is integrated as still: a trial cut
+        # mid-stride loses that stride's distance. Longer than a stance's detection edge: say so.
+        for end, where in (("start", "before the first"), ("end", "after the last")):
+            gap_s = qc[f"unanchored_{end}_s"] = float(out[f"unanchored_{end}_s"])
+            if gap_s > 0.1:
+                qc["messages"].append(f"{gap_s:.2f} s {where} stance taken as standing still: the trial "
+                                      f"{end}s mid-stride and that stride's distance is missing")
     qc["stance_fraction"] = float(stance.mean())
     return PositionResult(time_s, out["pos_m"], method, qc, quat=out["quat"], stance=stance)

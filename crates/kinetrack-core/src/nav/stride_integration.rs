@@ -20,10 +20,13 @@
 //!    moved stride-length MAE from 4.9 to 1.5 cm; `jerk_ref_m_s3 = 0` gives the linear ramp.
 //! 3. Position: trapezoid integral of the corrected velocity; stance holds it still.
 //!
-//! Samples before the first and after the last stance are treated as still (velocity zero).
+//! Samples before the first and after the last stance are treated as still (velocity zero): a
+//! trial cut mid-stride loses that stride's distance, which `unanchored_s` measures for the caller.
 //! Streaming (`StrideIntegrator`): a segment is closed and emitted at the first stance sample
 //! after `SEGMENT_S` = 30 s, so the latency is up to 30 s plus one stride (the method itself needs
-//! only one stride plus `tilt_window_s`; emitting per stride is not implemented).
+//! only one stride plus `tilt_window_s`; emitting per stride is not implemented). `run` is the
+//! same segment rule over the whole trial; each pushed chunk gets `run`'s input checks first, and
+//! a failed push leaves the state untouched.
 
 use serde::{Deserialize, Serialize};
 
@@ -94,7 +97,8 @@ pub fn stance_runs(stance: &[bool]) -> Vec<(usize, usize)> {
 
 /// Quaternion of a rotation vector. The steps here are small (|r| < 0.1 rad: 20 rad/s at
 /// 200 Hz), where the half-angle series to h⁶ agrees with it to rounding (1e-15) and avoids `sin_cos`, a tenth
-/// of the run time.
+/// of the run time. Always inlined: as a call it doubled `run`'s time (measured, 4k–23k samples).
+#[inline(always)]
 fn rotvec_quat(r: &Vec3) -> Quat {
     let a2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     if a2 >= 0.01 {
@@ -151,8 +155,8 @@ fn window_mean(meas: &[(f64, f64, Vec3)], half_s: f64) -> Vec<(f64, Vec3)> {
         .collect()
 }
 
-/// Integrate a whole trial stride by stride given stance and stillness flags (the streaming
-/// integrator fed everything at once).
+/// Integrate a whole trial stride by stride given stance and stillness flags: the streaming
+/// integrator's segment rule (`close_segments`) over everything at once, without copying it.
 pub fn run(
     time_s: &[f64],
     gyr: &[Vec3],
@@ -165,59 +169,30 @@ pub fn run(
     checks::imu(time_s, gyr, acc)?;
     check::same_len("time_s", time_s.len(), "stance", stance.len())?;
     check::same_len("time_s", time_s.len(), "still", still.len())?;
-    let n = time_s.len();
-    // Segment ends exactly where the streaming integrator closes them; consecutive segments
-    // share their boundary sample (the anchor), whose output is the first segment's.
-    let mut ends = Vec::new();
-    let mut start = 0usize;
-    for k in 1..n {
-        let buffered = if ends.is_empty() { k + 1 } else { k - start };
-        if buffered >= 2 && stance[k] && stance[k - 1] && time_s[k] - time_s[start] >= SEGMENT_S {
-            ends.push(k);
-            start = k;
-        }
-    }
-    let first_end = ends.first().map_or(n, |e| e + 1);
-    let (q0, bias) = first_level(
-        &gyr[..first_end],
-        &acc[..first_end],
-        &stance[..first_end],
-        &still[..first_end],
-    )?;
-    let mut out = Vec::with_capacity(n);
-    integrate(
-        &time_s[..first_end],
-        &gyr[..first_end],
-        &acc[..first_end],
-        &stance[..first_end],
-        q0,
-        [0.0; 3],
-        bias,
-        params,
-        &mut out,
-    );
-    let mut seg = first_end - 1;
-    for i in 0..ends.len() {
-        let end = ends.get(i + 1).map_or(n, |e| e + 1);
-        let anchor = out.pop().expect("segment has its boundary sample");
-        // The anchor counts as stance (it is) in its new segment.
-        let mut st = stance[seg..end].to_vec();
-        st[0] = true;
-        integrate(
-            &time_s[seg..end],
-            &gyr[seg..end],
-            &acc[seg..end],
-            &st,
-            anchor.quat,
-            anchor.pos_m,
-            bias,
-            params,
-            &mut out,
-        );
-        out[seg] = anchor;
-        seg = end - 1;
-    }
+    let c = Cols {
+        time_s,
+        gyr,
+        acc,
+        stance,
+        still,
+    };
+    let mut out = Vec::with_capacity(time_s.len());
+    let mut anchor = None;
+    let seg = close_segments(&c, 0, 0, &mut anchor, params, &mut out)?;
+    close_rest(&c, seg, &anchor, params, &mut out)?;
     Ok(out)
+}
+
+/// Seconds from the trial's start to its first stance sample and from its last stance sample to
+/// its end (`None` without stance). Integration treats both stretches as still, so a trial
+/// that starts or ends mid-stride loses that stride's distance; callers report it.
+pub fn unanchored_s(time_s: &[f64], stance: &[bool]) -> Option<(f64, f64)> {
+    let first = stance.iter().position(|s| *s)?;
+    let last = stance.iter().rposition(|s| *s)?;
+    Some((
+        time_s[first] - time_s[0],
+        time_s[time_s.len() - 1] - time_s[last],
+    ))
 }
 
 /// Level and gyro bias from the first stance of the first segment.
@@ -248,21 +223,25 @@ fn first_level(
 /// segment; the tilt window does not reach across segments.
 pub const SEGMENT_S: f64 = 30.0;
 
-/// The last emitted sample of the previous segment (inside a stance: velocity zero).
+/// A pushed chunk shorter than this is checked with the buffered samples before it, s.
+pub const CHECK_WINDOW_S: f64 = 2.0;
+
+/// Where the previous segment ended (inside a stance: velocity zero). Its sample stays the first
+/// buffered one: the next segment starts from it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Anchor {
-    pub time_s: f64,
-    pub gyr_rad_s: Vec3,
-    pub acc_m_s2: Vec3,
     pub quat: Quat,
     pub pos_m: Vec3,
+    /// Fixed by the first segment's first stance.
+    pub gyr_bias_rad_s: Vec3,
 }
 
-/// Running state: the gyro bias (once the first segment fixed it), the anchor, and the samples
-/// of the open segment.
+/// Running state: the anchor (once a segment has closed) and the samples of the open segment,
+/// the anchor's own sample first.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StrideState {
-    pub gyr_bias_rad_s: Option<Vec3>,
     pub anchor: Option<Anchor>,
     pub time_s: Vec<f64>,
     pub gyr_rad_s: Vec<Vec3>,
@@ -271,9 +250,117 @@ pub struct StrideState {
     pub still: Vec<bool>,
 }
 
+/// The columns of a run of samples.
+struct Cols<'a> {
+    time_s: &'a [f64],
+    gyr: &'a [Vec3],
+    acc: &'a [Vec3],
+    stance: &'a [bool],
+    still: &'a [bool],
+}
+
+/// Close, in order, every segment of `c` that ends at or after sample `scan_from`; the open
+/// segment starts at `seg` (the anchor's sample if `anchor` is set). A segment closes at the first
+/// sample that follows a stance sample inside the same stance, once it spans `SEGMENT_S`; at
+/// least two samples besides the anchor. Appends the closed segments' samples (not the anchor's,
+/// emitted with the segment before) to `out`; returns where the open segment now starts. On error
+/// (only the first segment of a trial can fail: its level) `out` and `anchor` are as before.
+fn close_segments(
+    c: &Cols,
+    mut seg: usize,
+    scan_from: usize,
+    anchor: &mut Option<Anchor>,
+    params: &StrideParams,
+    out: &mut Vec<Output>,
+) -> Result<usize> {
+    let n = c.time_s.len();
+    let mut k = scan_from.max(seg + usize::from(anchor.is_some()) + 1);
+    while k < n {
+        if c.stance[k] && c.stance[k - 1] && c.time_s[k] - c.time_s[seg] >= SEGMENT_S {
+            integrate_segment(c, seg, k + 1, anchor, params, out)?;
+            seg = k;
+            k = seg + 2;
+        } else {
+            k += 1;
+        }
+    }
+    Ok(seg)
+}
+
+/// Integrate the open segment `seg..` to the end of `c` (the end of the trial).
+fn close_rest(
+    c: &Cols,
+    seg: usize,
+    anchor: &Option<Anchor>,
+    params: &StrideParams,
+    out: &mut Vec<Output>,
+) -> Result<()> {
+    if c.time_s.len() <= seg + usize::from(anchor.is_some()) {
+        return Ok(());
+    }
+    let mut a = anchor.clone();
+    integrate_segment(c, seg, c.time_s.len(), &mut a, params, out)
+}
+
+/// Samples `lo..hi` as one segment starting from `anchor` (its sample is `lo`) or, without one,
+/// levelled at its first stance; `anchor` becomes the segment's last sample.
+fn integrate_segment(
+    c: &Cols,
+    lo: usize,
+    hi: usize,
+    anchor: &mut Option<Anchor>,
+    params: &StrideParams,
+    out: &mut Vec<Output>,
+) -> Result<()> {
+    let (q0, p0, bias) = match anchor {
+        Some(an) => (an.quat, an.pos_m, an.gyr_bias_rad_s),
+        None => {
+            let (q0, bias) = first_level(
+                &c.gyr[lo..hi],
+                &c.acc[lo..hi],
+                &c.stance[lo..hi],
+                &c.still[lo..hi],
+            )?;
+            (q0, [0.0; 3], bias)
+        }
+    };
+    // With an anchor, a row of `out` (if there is one) is the anchor's own, emitted with the
+    // segment before: integrate over it and put it back, rather than shift the new segment's
+    // rows to drop its first (that was 13 % of `run`'s time on a 113 s walk).
+    let kept = if anchor.is_some() { out.pop() } else { None };
+    let base = out.len();
+    // The anchor closed its segment inside a stance, so it counts as stance here too.
+    integrate(
+        &c.time_s[lo..hi],
+        &c.gyr[lo..hi],
+        &c.acc[lo..hi],
+        &c.stance[lo..hi],
+        q0,
+        p0,
+        bias,
+        params,
+        out,
+    );
+    let last = out[out.len() - 1];
+    match kept {
+        Some(row) => out[base] = row,
+        None if anchor.is_some() => {
+            out.remove(base);
+        }
+        None => {}
+    }
+    *anchor = Some(Anchor {
+        quat: last.quat,
+        pos_m: last.pos_m,
+        gyr_bias_rad_s: bias,
+    });
+    Ok(())
+}
+
 /// Streaming stride-wise integration. Samples come out once their segment is closed (at a
 /// stance after `SEGMENT_S`) or at `finish`; `state`/`set_state` save and restore it, and
-/// resuming equals running straight through.
+/// resuming equals running straight through. A chunk that fails its checks leaves the state as
+/// it was.
 pub struct StrideIntegrator {
     params: StrideParams,
     st: StrideState,
@@ -307,19 +394,68 @@ impl StrideIntegrator {
                 "stride state: buffered columns differ in length",
             ));
         }
+        if s.anchor.is_some() && !s.stance.first().copied().unwrap_or(false) {
+            return Err(Error::state(
+                "stride state: an anchor needs its own sample, in stance, first in the buffer",
+            ));
+        }
         self.st = s.clone();
         Ok(())
     }
 
-    fn last_time(&self) -> Option<f64> {
-        self.st
-            .time_s
-            .last()
-            .copied()
-            .or(self.st.anchor.as_ref().map(|a| a.time_s))
+    /// The checks `run` makes on a whole trial (`nav::checks::imu`), on this chunk and its
+    /// continuity with what came before. A chunk shorter than `CHECK_WINDOW_S` is checked together
+    /// with the buffered samples of the `CHECK_WINDOW_S` before its end: the accelerometer-unit
+    /// check is a mean magnitude, which one swing sample alone can fail in m/s².
+    fn check_chunk(
+        &self,
+        time_s: &[f64],
+        gyr: &[Vec3],
+        acc: &[Vec3],
+        stance: &[bool],
+        still: &[bool],
+    ) -> Result<()> {
+        check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr.len())?;
+        check::same_len("time_s", time_s.len(), "acc_m_s2", acc.len())?;
+        check::same_len("time_s", time_s.len(), "stance", stance.len())?;
+        check::same_len("time_s", time_s.len(), "still", still.len())?;
+        let n = time_s.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let b = &self.st;
+        if let Some(&t0) = b.time_s.last() {
+            if !(time_s[0] > t0) {
+                return Err(Error::time(format!(
+                    "time goes backwards or repeats at the start of this chunk: {t0} s (the last \
+                     sample before it) then {} s",
+                    time_s[0]
+                )));
+            }
+        }
+        let short = !(time_s[n - 1] - time_s[0] >= CHECK_WINDOW_S);
+        match b.time_s.len() {
+            m if short && m > 0 => {
+                let from = b
+                    .time_s
+                    .partition_point(|t| *t < time_s[n - 1] - CHECK_WINDOW_S)
+                    .min(m - 1);
+                let t: Vec<f64> = b.time_s[from..].iter().chain(time_s).copied().collect();
+                let g: Vec<Vec3> = b.gyr_rad_s[from..].iter().chain(gyr).copied().collect();
+                let a: Vec<Vec3> = b.acc_m_s2[from..].iter().chain(acc).copied().collect();
+                checks::imu(&t, &g, &a)
+            }
+            _ if n == 1 => {
+                check::increasing_time(time_s)?;
+                // As two samples 1 s apart: the unit checks of a trial made of this sample.
+                checks::imu(&[time_s[0], time_s[0] + 1.0], &[gyr[0]; 2], &[acc[0]; 2])
+            }
+            _ => checks::imu(time_s, gyr, acc),
+        }
     }
 
-    /// Append samples; returns the outputs of every segment closed by them.
+    /// Append samples; returns the outputs of every segment closed by them. On error nothing is
+    /// emitted and the state is as before the call.
     pub fn push(
         &mut self,
         time_s: &[f64],
@@ -328,89 +464,57 @@ impl StrideIntegrator {
         stance: &[bool],
         still: &[bool],
     ) -> Result<Vec<Output>> {
-        check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr.len())?;
-        check::same_len("time_s", time_s.len(), "acc_m_s2", acc.len())?;
-        check::same_len("time_s", time_s.len(), "stance", stance.len())?;
-        check::same_len("time_s", time_s.len(), "still", still.len())?;
-        check::finite3("gyr_rad_s", gyr)?;
-        check::finite3("acc_m_s2", acc)?;
-        let mut out = Vec::new();
-        for k in 0..time_s.len() {
-            if let Some(t0) = self.last_time() {
-                if !(time_s[k] > t0) || !time_s[k].is_finite() {
-                    return Err(Error::time(format!(
-                        "time must increase: {} s after {t0} s",
-                        time_s[k]
-                    )));
-                }
-            }
-            let b = &mut self.st;
-            b.time_s.push(time_s[k]);
-            b.gyr_rad_s.push(gyr[k]);
-            b.acc_m_s2.push(acc[k]);
-            b.stance.push(stance[k]);
-            b.still.push(still[k]);
-            let m = b.time_s.len();
-            let start = b.anchor.as_ref().map_or(b.time_s[0], |a| a.time_s);
-            if m >= 2 && stance[k] && b.stance[m - 2] && time_s[k] - start >= SEGMENT_S {
-                out.extend(self.close()?);
-            }
-        }
-        Ok(out)
-    }
-
-    /// Integrate what is buffered (the end of the trial).
-    pub fn finish(&mut self) -> Result<Vec<Output>> {
-        if self.st.time_s.is_empty() {
-            return Ok(Vec::new());
-        }
-        self.close()
-    }
-
-    fn close(&mut self) -> Result<Vec<Output>> {
-        let b = std::mem::take(&mut self.st);
-        let (bias, anchor) = (b.gyr_bias_rad_s, b.anchor.clone());
-        let (mut t, mut g, mut a, mut s, mut w) =
-            (b.time_s, b.gyr_rad_s, b.acc_m_s2, b.stance, b.still);
-        let (q0, p0, bias) = match (&anchor, bias) {
-            (Some(an), Some(bias)) => {
-                t.insert(0, an.time_s);
-                g.insert(0, an.gyr_rad_s);
-                a.insert(0, an.acc_m_s2);
-                s.insert(0, true);
-                w.insert(0, false);
-                (an.quat, an.pos_m, bias)
-            }
-            _ => match first_level(&g, &a, &s, &w) {
-                Ok((q0, bias)) => (q0, [0.0; 3], bias),
-                Err(e) => {
-                    // Keep the samples: a caller may still decide what to do with them.
-                    self.st = StrideState {
-                        gyr_bias_rad_s: bias,
-                        anchor,
-                        time_s: t,
-                        gyr_rad_s: g,
-                        acc_m_s2: a,
-                        stance: s,
-                        still: w,
-                    };
-                    return Err(e);
-                }
-            },
+        self.check_chunk(time_s, gyr, acc, stance, still)?;
+        let b = &mut self.st;
+        let n0 = b.time_s.len();
+        b.time_s.extend_from_slice(time_s);
+        b.gyr_rad_s.extend_from_slice(gyr);
+        b.acc_m_s2.extend_from_slice(acc);
+        b.stance.extend_from_slice(stance);
+        b.still.extend_from_slice(still);
+        let c = Cols {
+            time_s: &b.time_s,
+            gyr: &b.gyr_rad_s,
+            acc: &b.acc_m_s2,
+            stance: &b.stance,
+            still: &b.still,
         };
-        let skip = usize::from(anchor.is_some());
-        let mut outs = Vec::with_capacity(t.len());
-        integrate(&t, &g, &a, &s, q0, p0, bias, &self.params, &mut outs);
-        let last = t.len() - 1;
-        self.st.gyr_bias_rad_s = Some(bias);
-        self.st.anchor = Some(Anchor {
-            time_s: t[last],
-            gyr_rad_s: g[last],
-            acc_m_s2: a[last],
-            quat: outs[last].quat,
-            pos_m: outs[last].pos_m,
-        });
-        Ok(outs.into_iter().skip(skip).collect())
+        let mut out = Vec::new();
+        match close_segments(&c, 0, n0, &mut b.anchor, &self.params, &mut out) {
+            Ok(seg) => {
+                // Keep the open segment, its anchor sample first.
+                b.time_s.drain(..seg);
+                b.gyr_rad_s.drain(..seg);
+                b.acc_m_s2.drain(..seg);
+                b.stance.drain(..seg);
+                b.still.drain(..seg);
+                Ok(out)
+            }
+            Err(e) => {
+                b.time_s.truncate(n0);
+                b.gyr_rad_s.truncate(n0);
+                b.acc_m_s2.truncate(n0);
+                b.stance.truncate(n0);
+                b.still.truncate(n0);
+                Err(e)
+            }
+        }
+    }
+
+    /// Integrate what is buffered (the end of the trial). On error the state is kept.
+    pub fn finish(&mut self) -> Result<Vec<Output>> {
+        let b = &self.st;
+        let c = Cols {
+            time_s: &b.time_s,
+            gyr: &b.gyr_rad_s,
+            acc: &b.acc_m_s2,
+            stance: &b.stance,
+            still: &b.still,
+        };
+        let mut out = Vec::new();
+        close_rest(&c, 0, &b.anchor, &self.params, &mut out)?;
+        self.st = StrideState::default();
+        Ok(out)
     }
 }
 
@@ -693,6 +797,136 @@ mod tests {
         let e = s
             .push(&t[50..60], &g[50..60], &a[50..60], &st[50..60], &st[50..60])
             .unwrap_err();
-        assert!(e.to_string().contains("time must increase"));
+        assert!(e.to_string().contains("time goes backwards"), "{e}");
+    }
+
+    /// A 47 s walk with a small lateral accelerometer disturbance (so segments differ).
+    fn long_walk() -> (Vec<f64>, Vec<Vec3>, Vec<Vec3>, Vec<bool>) {
+        let (t, g, mut a, st, _) = walk(45, 1.0);
+        for (k, v) in a.iter_mut().enumerate() {
+            v[1] += 0.02 * (k as f64 * 0.37).sin();
+        }
+        (t, g, a, st)
+    }
+
+    fn push_all(
+        s: &mut StrideIntegrator,
+        t: &[f64],
+        g: &[Vec3],
+        a: &[Vec3],
+        st: &[bool],
+    ) -> Result<Vec<Output>> {
+        s.push(t, g, a, st, st)
+    }
+
+    #[test]
+    fn a_failed_push_leaves_the_state_as_it_was_and_loses_nothing() {
+        let (t, g, a, st) = long_walk();
+        let p = StrideParams::default();
+        let straight = run(&t, &g, &a, &st, &st, &p).unwrap();
+        let k10 = t.iter().position(|x| *x >= 10.0).unwrap();
+        let mut s = StrideIntegrator::new(p).unwrap();
+        let mut out = push_all(&mut s, &t[..k10], &g[..k10], &a[..k10], &st[..k10]).unwrap();
+        let before = s.state();
+        // The rest with a repeated time stamp at 40.3 s: a segment would close at 30 s first.
+        let mut bad_t = t[k10..].to_vec();
+        let j = bad_t.iter().position(|x| *x >= 40.3).unwrap();
+        bad_t[j] = bad_t[j - 1];
+        let e = push_all(&mut s, &bad_t, &g[k10..], &a[k10..], &st[k10..]).unwrap_err();
+        assert!(e.to_string().contains("time goes backwards"), "{e}");
+        assert_eq!(s.state(), before);
+        // Units that look wrong, a chunk that does not continue the last one: refused likewise.
+        let deg: Vec<Vec3> = g[k10..].iter().map(|v| [v[0], v[1] + 90.0, v[2]]).collect();
+        let e = push_all(&mut s, &t[k10..], &deg, &a[k10..], &st[k10..]).unwrap_err();
+        assert!(e.to_string().contains("looks like deg/s"), "{e}");
+        let in_g: Vec<Vec3> = a[k10..]
+            .iter()
+            .map(|v| {
+                [
+                    v[0] / GRAVITY_M_S2,
+                    v[1] / GRAVITY_M_S2,
+                    v[2] / GRAVITY_M_S2,
+                ]
+            })
+            .collect();
+        let e = push_all(&mut s, &t[k10..], &g[k10..], &in_g, &st[k10..]).unwrap_err();
+        assert!(e.to_string().contains("g rather than m/s²"), "{e}");
+        let e = push_all(
+            &mut s,
+            &t[k10 - 1..k10],
+            &g[k10 - 1..k10],
+            &a[k10 - 1..k10],
+            &st[k10 - 1..k10],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("time goes backwards"), "{e}");
+        assert_eq!(s.state(), before);
+        out.extend(push_all(&mut s, &t[k10..], &g[k10..], &a[k10..], &st[k10..]).unwrap());
+        out.extend(s.finish().unwrap());
+        assert_eq!(out, straight);
+    }
+
+    #[test]
+    fn a_first_segment_that_cannot_be_levelled_leaves_the_state_as_it_was() {
+        let (t, g, mut a, st) = long_walk();
+        for v in a.iter_mut().take(600) {
+            v[2] = 0.4 * GRAVITY_M_S2; // not gravity during the first stance
+        }
+        let mut s = StrideIntegrator::new(StrideParams::default()).unwrap();
+        let k = 200;
+        push_all(&mut s, &t[..k], &g[..k], &a[..k], &st[..k]).unwrap();
+        let before = s.state();
+        let e = push_all(&mut s, &t[k..], &g[k..], &a[k..], &st[k..]).unwrap_err();
+        assert!(e.to_string().contains("not gravity"), "{e}");
+        assert_eq!(s.state(), before);
+    }
+
+    #[test]
+    fn resuming_after_a_segment_has_closed_equals_one_run() {
+        let (t, g, a, st) = long_walk();
+        let p = StrideParams::default();
+        let straight = run(&t, &g, &a, &st, &st, &p).unwrap();
+        for frac in [0.7, 0.8, 0.95] {
+            let k = (frac * t.len() as f64) as usize;
+            let mut s = StrideIntegrator::new(p).unwrap();
+            let mut out = push_all(&mut s, &t[..k], &g[..k], &a[..k], &st[..k]).unwrap();
+            let saved = s.state();
+            assert!(
+                saved.anchor.is_some() && !out.is_empty(),
+                "{frac}: no segment closed before"
+            );
+            let json = serde_json::to_string(&saved).unwrap();
+            let mut r = StrideIntegrator::new(p).unwrap();
+            r.set_state(&serde_json::from_str(&json).unwrap()).unwrap();
+            out.extend(push_all(&mut r, &t[k..], &g[k..], &a[k..], &st[k..]).unwrap());
+            out.extend(r.finish().unwrap());
+            assert_eq!(out, straight, "{frac}");
+        }
+        // One sample at a time: the same (a swing sample with |f| < 3 m/s² is checked with the 2 s
+        // before it, as a trial's mean is).
+        let mut a = a;
+        a[t.iter().position(|x| *x >= 20.3).unwrap()] = [0.5, 0.0, 1.0];
+        let straight = run(&t, &g, &a, &st, &st, &p).unwrap();
+        let mut s = StrideIntegrator::new(p).unwrap();
+        let mut out = Vec::new();
+        for k in 0..t.len() {
+            out.extend(push_all(&mut s, &t[k..=k], &g[k..=k], &a[k..=k], &st[k..=k]).unwrap());
+        }
+        out.extend(s.finish().unwrap());
+        assert_eq!(out, straight);
+    }
+
+    #[test]
+    fn a_trial_cut_mid_stride_reports_its_unanchored_ends() {
+        let (t, _, _, st, _) = walk(5, 1.2);
+        assert_eq!(unanchored_s(&t, &st), Some((0.0, 0.0)));
+        // Cut 0.3 s into the first swing (1.0–1.6 s) and 0.2 s into the last one (from 5.0 s;
+        // its last stance sample is 4.995 s).
+        let lo = t.iter().position(|x| *x >= 1.3).unwrap();
+        let hi = t.iter().position(|x| *x >= 5.2).unwrap();
+        let (a, b) = unanchored_s(&t[lo..=hi], &st[lo..=hi]).unwrap();
+        assert!((a - 0.3).abs() < 1e-9, "{a}");
+        assert!((b - 0.205).abs() < 1e-9, "{b}");
+        assert_eq!(unanchored_s(&t, &vec![false; t.len()]), None);
     }
 }
