@@ -154,18 +154,22 @@ def nav_zupt(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.Arra
     quat (N,4)}. params: acc_noise_m_s2, gyr_noise_rad_s, gyr_bias_walk_rad_s, zupt_sigma_m_s,
     zaru_sigma_rad_s, init_tilt_sigma_rad, init_bias_sigma_rad_s."""
 def nav_stride(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, stance: npt.ArrayLike,
-               still: npt.ArrayLike, **params: float | bool) -> dict[str, np.ndarray]:
+               still: npt.ArrayLike, **params: float | bool) -> dict[str, Any]:
     """Stride-wise zero-velocity integration (tilt re-levelled at each stance, velocity drift
-    removed per swing, jerk-weighted) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3), quat (N,4)}.
+    removed per swing, jerk-weighted) → {pos_m, vel_m_s, gyr_bias_rad_s (N,3), quat (N,4),
+    unanchored_start_s, unanchored_end_s (float: before the first / after the last stance,
+    integrated as still; NaN without stance)}.
     params: jerk_ref_m_s3 (0 = linear drift removal), relevel, tilt_window_s."""
 def nav_foot(time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike,
              detector: dict[str, float] | None = None, stride: dict[str, float | bool] | None = None
-             ) -> dict[str, np.ndarray]:
+             ) -> dict[str, Any]:
     """nav_detect_stance + nav_stride in one call → {stance, still (N,) bool, pos_m, vel_m_s,
-    gyr_bias_rad_s (N,3), quat (N,4)}; detector / stride: their parameter dicts."""
+    gyr_bias_rad_s (N,3), quat (N,4), unanchored_start_s, unanchored_end_s}; detector / stride:
+    their parameter dicts."""
 class StrideIntegrator:
     """Streaming nav_stride: push returns the samples of each segment it closes (at a stance
-    after 30 s), finish the rest; resuming from get_state equals running straight through."""
+    after 30 s), finish the rest; resuming from get_state equals running straight through. Each
+    chunk gets nav_stride's input checks; a push that raises leaves the state unchanged."""
     def __init__(self, **params: float | bool) -> None: ...
     def push(self, time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike,
              stance: npt.ArrayLike, still: npt.ArrayLike) -> dict[str, np.ndarray]: ...
@@ -226,7 +230,8 @@ def detect_turns(time_s: npt.ArrayLike, gyr: npt.ArrayLike, quat: npt.ArrayLike,
 def turns_per_bout(turn_start_s: npt.ArrayLike, turn_end_s: npt.ArrayLike, turn_angle_deg: npt.ArrayLike,
                    bout_start_s: npt.ArrayLike, bout_end_s: npt.ArrayLike) -> dict[str, np.ndarray]:
     """Per bout (a turn belongs to the bout holding its midpoint): n_turns, turn_duration_mean_s,
-    turn_angle_mean_deg (|angle|, NaN without turns)."""
+    turn_angle_mean_deg (|angle|, NaN without turns). NaN times or angles, or a turn or bout
+    ending before it starts, are a CoreError naming it."""
 def classify_posture(time_s: npt.ArrayLike, acc: npt.ArrayLike, **params: Any) -> dict[str, np.ndarray]:
     """Per epoch: index, posture (0 lying, 1 sitting, 2 standing, 3 upright_moving),
     inclination_deg, acc_std_m_s2, n_samples. params: epoch_s, upright_axis, lying_deg,
@@ -236,16 +241,23 @@ def postural_transitions(index: npt.ArrayLike, posture: npt.ArrayLike,
     """(smoothed posture with 4 = transition, {start_s, end_s, from, to})."""
 def refine_transitions(fine_start_s: npt.ArrayLike, fine_inclination_deg: npt.ArrayLike, fine_epoch_s: float,
                        transitions: dict[str, np.ndarray], **params: Any) -> dict[str, np.ndarray]:
-    """Transitions timed on a fine inclination series; params search_s, level_s, guard_s, band_deg."""
+    """Transitions timed on a fine inclination series; params search_s, level_s, guard_s, band_deg.
+    from/to must be stable postures 0 lying, 1 sitting, 2 standing (else a CoreError)."""
 def enmo_epochs(time_s: npt.ArrayLike, acc: npt.ArrayLike, epoch_s: float = 5.0) -> dict[str, np.ndarray]: ...
 def intensity_bands(enmo_mg: npt.ArrayLike, cut_points_mg: npt.ArrayLike) -> npt.NDArray[np.int64]: ...
 def least_most_active(values: npt.ArrayLike, window: int) -> dict[str, float] | None: ...
 def condition_bouts(flags: npt.ArrayLike, epoch_s: float, min_s: float,
                     min_fraction: float) -> npt.NDArray[np.int64]: ...
 class NonwearAccumulator:
+    """Non-wear block statistics gathered chunk by chunk; params block_s 900, window_blocks 4,
+    std_max_mg 13, range_max_mg 50, min_still_axes 2. State: the blocks so far (a JSON-able
+    dict index, n, sum, sum_sq, min, max)."""
     def __init__(self, **params: Any) -> None: ...
     def add(self, time_s: npt.ArrayLike, acc: npt.ArrayLike) -> None: ...
     def result(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+    def params(self) -> dict[str, Any]: ...
+    def get_state(self) -> dict[str, Any]: ...
+    def set_state(self, state: dict[str, Any]) -> None: ...
 class ChangeDetector:
     def __init__(self, **params: Any) -> None: ...
     def run(self, values: npt.ArrayLike) -> dict[str, np.ndarray]: ...
