@@ -201,15 +201,22 @@ def run(args: argparse.Namespace) -> int:
             {"dataset": dataset, "trial": "all", "method": m, "metric": "bouts_found_fraction",
              "value": float(np.mean(np.isfinite(p["cad"]))), "unit": "1"},
         ]
+    # The scoring rule's floor: the reference's own contacts scored as a method's (contact i to
+    # i + 2 strides; the INDIP pairs strides by foot and drops some, which this cannot see).
+    floor_pct = gait_eval.cadence_mare_pct([c for tr in trials for c in gait_eval.cadence_errors_pct(
+        tr["ref_ic_time_s"], tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])])
+    records.append({"dataset": dataset, "trial": "all", "method": "reference-contacts",
+                    "metric": "cadence_mare_pct", "value": floor_pct, "unit": "%"})
     Path(args.out).write_text(json.dumps(records, indent=1))
     print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}")
-    keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] != "qc"},
+    keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] not in ("qc", "reference-contacts")},
                   key=lambda k: (k[0], k[1] == "all", k[1]))
     for m, t in keys:
         v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
         print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
               f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
               f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}{v['n_turns']:>7.0f}")
+    print(f"scoring floor: the reference's own contacts give cadence MARE {floor_pct:.1f} % by this rule")
     qc = [r for r in records if r["method"] == "qc"]
     if qc:
         # What the thesis hardware cannot capture: the fraction of samples at full scale.
