@@ -2,6 +2,17 @@
 //! weights samples by their time step, so irregular sampling (the thesis device's ≈30 Hz with
 //! ±30 % jitter) gives the same answer as a regular stream of the same signal.
 
+/// Median of the values (sorted in place, NaN last by `total_cmp`); NaN when empty. The one
+/// median of the analysis code (baseline, posture levels).
+pub fn median(v: &mut [f64]) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
 /// Euclidean norm of a 3-vector.
 pub fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
@@ -106,5 +117,13 @@ mod tests {
         assert!((angle(&[1.0, 0.0, 0.0], &[0.0, 2.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
         assert_eq!(span(&[0.0, 1.0, 2.0, 3.0], 0.5, 2.5), (1, 3));
         assert_eq!(span(&[0.0, 1.0], 5.0, 2.0), (2, 2));
+    }
+
+    #[test]
+    fn median_of_odd_even_and_empty() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median(&mut [-1.0]), -1.0);
+        assert!(median(&mut []).is_nan());
     }
 }

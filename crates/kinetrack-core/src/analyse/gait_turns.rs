@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::gait_signal::{lowpass_zero_phase, to_uniform_grid};
 use crate::error::{check, Error, Result};
+use crate::nav::checks::positive;
 use crate::quat;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,13 +46,7 @@ impl Default for TurnParams {
 
 impl TurnParams {
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::value(format!("TurnParams.{name} must be positive and finite; got {v}")))
-            }
-        };
+        let pos = |name: &str, v: f64| positive(&format!("TurnParams.{name}"), v);
         pos("cutoff_hz", self.cutoff_hz)?;
         pos("min_peak_rate_deg_s", self.min_peak_rate_deg_s)?;
         pos("bound_rate_deg_s", self.bound_rate_deg_s)?;
@@ -165,6 +160,27 @@ pub fn detect_turns(time_s: &[f64], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]], 
 /// Turn count and means per bout (bouts given by start and end times).
 pub fn turns_per_bout(turns: &[Turn], bout_start_s: &[f64], bout_end_s: &[f64]) -> Result<Vec<BoutTurns>> {
     check::same_len("bout_start_s", bout_start_s.len(), "bout_end_s", bout_end_s.len())?;
+    // A NaN time would match no bout and drop the turn unseen; reversed times give a midpoint
+    // and duration that mean nothing.
+    for (i, t) in turns.iter().enumerate() {
+        if !(t.start_s.is_finite() && t.end_s.is_finite() && t.duration_s.is_finite() && t.angle_deg.is_finite()) {
+            return Err(Error::value(format!(
+                "turn {i}: start_s, end_s, duration_s and angle_deg must be finite; got {}, {}, {}, {}",
+                t.start_s, t.end_s, t.duration_s, t.angle_deg
+            )));
+        }
+        if t.end_s < t.start_s {
+            return Err(Error::time(format!("turn {i} ends ({} s) before it starts ({} s)", t.end_s, t.start_s)));
+        }
+    }
+    for (i, (&s, &e)) in bout_start_s.iter().zip(bout_end_s).enumerate() {
+        if !(s.is_finite() && e.is_finite()) {
+            return Err(Error::value(format!("bout {i}: bout_start_s and bout_end_s must be finite; got {s}, {e}")));
+        }
+        if e < s {
+            return Err(Error::time(format!("bout {i} ends ({e} s) before it starts ({s} s)")));
+        }
+    }
     Ok(bout_start_s
         .iter()
         .zip(bout_end_s)
@@ -252,5 +268,26 @@ mod tests {
         let p = TurnParams { bound_rate_deg_s: 20.0, ..TurnParams::default() };
         assert!(detect_turns(&t, &g, &q, &p).is_err());
         assert!(turns_per_bout(&[], &[0.0], &[]).is_err());
+        let p = TurnParams { cutoff_hz: f64::NAN, ..TurnParams::default() };
+        let e = detect_turns(&t, &g, &q, &p).unwrap_err();
+        assert!(e.message.contains("TurnParams.cutoff_hz"), "{}", e.message);
+    }
+
+    #[test]
+    fn turns_per_bout_rejects_nan_and_reversed_times() {
+        let turn = |s: f64, e: f64, a: f64| Turn { start_s: s, end_s: e, duration_s: e - s, angle_deg: a, peak_rate_deg_s: f64::NAN };
+        let ok = turns_per_bout(&[turn(1.0, 3.0, -90.0)], &[0.0], &[10.0]).unwrap();
+        assert_eq!(ok[0].n_turns, 1);
+        assert_eq!(ok[0].angle_mean_deg, 90.0);
+        let e = turns_per_bout(&[turn(1.0, 3.0, 90.0), turn(f64::NAN, 5.0, 90.0)], &[0.0], &[10.0]).unwrap_err();
+        assert!(e.message.contains("turn 1") && e.message.contains("finite"), "{}", e.message);
+        let e = turns_per_bout(&[turn(1.0, 3.0, f64::NAN)], &[0.0], &[10.0]).unwrap_err();
+        assert!(e.message.contains("angle_deg"), "{}", e.message);
+        let e = turns_per_bout(&[turn(4.0, 3.0, 90.0)], &[0.0], &[10.0]).unwrap_err();
+        assert!(e.message.contains("turn 0 ends"), "{}", e.message);
+        let e = turns_per_bout(&[], &[0.0, 20.0], &[10.0, f64::NAN]).unwrap_err();
+        assert!(e.message.contains("bout 1"), "{}", e.message);
+        let e = turns_per_bout(&[], &[0.0, 20.0], &[10.0, 15.0]).unwrap_err();
+        assert!(e.message.contains("bout 1 ends"), "{}", e.message);
     }
 }

@@ -129,7 +129,39 @@ pub const FEATURE_NAMES: [&str; 43] = [
     "tilt_minus_previous_still_run_rad",
     "tilt_minus_next_still_run_rad",
 ];
-const FEATURE_COLUMNS: [usize; 43] = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58, 59, 60];
+/// Where each model feature sits among the raw columns, derived from the two name lists at
+/// compile time (a model feature missing from `RAW_NAMES` fails the build).
+const FEATURE_COLUMNS: [usize; FEATURE_NAMES.len()] = columns_of(&FEATURE_NAMES, &RAW_NAMES);
+
+const fn same_name(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+const fn columns_of<const K: usize, const R: usize>(names: &[&str; K], raw: &[&str; R]) -> [usize; K] {
+    let mut out = [0usize; K];
+    let mut i = 0;
+    while i < K {
+        let mut j = 0;
+        while j < R && !same_name(names[i], raw[j]) {
+            j += 1;
+        }
+        assert!(j < R, "a FEATURE_NAMES entry is not in RAW_NAMES");
+        out[i] = j;
+        i += 1;
+    }
+    out
+}
 pub const N_FEATURES: usize = FEATURE_NAMES.len();
 
 /// HAPT's labels: 1 walking, 2 upstairs, 3 downstairs, 4 sitting, 5 standing, 6 lying,
@@ -518,7 +550,7 @@ pub fn classify(
     }
     let win_label: Vec<i64> = if p.viterbi {
         let log_a = super::har_sequence::log_transitions(&model.classes, p.stay_probability);
-        super::har_sequence::viterbi(&prob, &log_a, p.emission_floor).into_iter().map(|i| model.classes[i]).collect()
+        super::har_sequence::viterbi(&prob, &log_a, p.emission_floor)?.into_iter().map(|i| model.classes[i]).collect()
     } else {
         prob.iter().map(|q| model.classes[TreeEnsemble::argmax(q)]).collect()
     };
@@ -540,6 +572,18 @@ pub fn classify(
 mod tests {
     use super::*;
     use crate::GRAVITY_M_S2;
+
+    #[test]
+    fn feature_columns_name_the_model_features() {
+        for (i, &c) in FEATURE_COLUMNS.iter().enumerate() {
+            assert_eq!(FEATURE_NAMES[i], RAW_NAMES[c], "feature {i}");
+        }
+        // The columns the shipped model was trained on (before they were derived by name).
+        let trained = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58, 59, 60];
+        assert_eq!(FEATURE_COLUMNS, trained);
+        let mut seen = std::collections::HashSet::new();
+        assert!(RAW_NAMES.iter().all(|n| seen.insert(*n)), "RAW_NAMES has a duplicate");
+    }
 
     #[test]
     fn posture_context_sees_the_transition() {

@@ -4,6 +4,8 @@
 //! standing. Window probabilities act as emissions (the forest's posteriors, floored; flat
 //! priors: the protocol's class frequencies say nothing about a patient's day).
 
+use crate::error::{Error, Result};
+
 /// HAPT codes a window of class `c` may move to besides staying (1 walking, 2 upstairs,
 /// 3 downstairs, 4 sitting, 5 standing, 6 lying, 7 stand→sit, 8 sit→stand, 9 sit→lie,
 /// 10 lie→sit, 11 stand→lie, 12 lie→stand). `None` for an unknown code: anything goes.
@@ -48,13 +50,29 @@ pub fn log_transitions(classes: &[i64], stay_probability: f64) -> Vec<Vec<f64>> 
     a
 }
 
-/// Index of the most probable class per window; `prob` rows are window probabilities.
-pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Vec<usize> {
+/// Index of the most probable class per window; `prob` rows are window probabilities (one
+/// per class of `log_a`, in 0..=1: a NaN would otherwise become the floor unseen).
+pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Result<Vec<usize>> {
+    let k = log_a.len();
+    if !(emission_floor > 0.0 && emission_floor <= 1.0) {
+        return Err(Error::value(format!("emission_floor must be in (0, 1]; got {emission_floor}")));
+    }
+    if k == 0 || k > u16::MAX as usize || log_a.iter().any(|r| r.len() != k) {
+        return Err(Error::shape(format!("the transition matrix must be square with 1..=65535 classes; got {k} rows")));
+    }
+    for (t, row) in prob.iter().enumerate() {
+        if row.len() != k {
+            return Err(Error::shape(format!("window {t} has {} probabilities for {k} classes", row.len())));
+        }
+        // (A rounding error's worth of tolerance: smoothed posteriors are sums of fractions.)
+        if let Some(j) = row.iter().position(|p| !(-1e-9..=1.0 + 1e-9).contains(p)) {
+            return Err(Error::value(format!("window {t}: probability of class {j} is {}, not in 0..=1", row[j])));
+        }
+    }
     let n = prob.len();
     if n == 0 {
-        return vec![];
+        return Ok(vec![]);
     }
-    let k = log_a.len();
     let emit = |t: usize, j: usize| prob[t][j].max(emission_floor).ln();
     let mut score: Vec<f64> = (0..k).map(|j| emit(0, j)).collect();
     let mut back = vec![0u16; n * k];
@@ -79,7 +97,7 @@ pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Ve
     for t in (1..n).rev() {
         path[t - 1] = back[t * k + path[t]] as usize;
     }
-    path
+    Ok(path)
 }
 
 #[cfg(test)]
@@ -112,7 +130,7 @@ mod tests {
             prob.push(p);
         }
         let a = log_transitions(&CLASSES, 0.95);
-        let path: Vec<i64> = viterbi(&prob, &a, 0.01).iter().map(|&i| CLASSES[i]).collect();
+        let path: Vec<i64> = viterbi(&prob, &a, 0.01).unwrap().iter().map(|&i| CLASSES[i]).collect();
         assert_eq!(&path[..10], &[5; 10]);
         assert_eq!(&path[10..12], &[7, 7]);
         assert_eq!(&path[12..], &[4; 10], "{path:?}");
@@ -123,7 +141,21 @@ mod tests {
     #[test]
     fn empty_and_single() {
         let a = log_transitions(&CLASSES, 0.95);
-        assert!(viterbi(&[], &a, 0.01).is_empty());
-        assert_eq!(viterbi(&[onehot(6, 0.8)], &a, 0.01), vec![5]);
+        assert!(viterbi(&[], &a, 0.01).unwrap().is_empty());
+        assert_eq!(viterbi(&[onehot(6, 0.8)], &a, 0.01).unwrap(), vec![5]);
+    }
+
+    #[test]
+    fn a_nan_probability_is_an_error_naming_the_window() {
+        let a = log_transitions(&CLASSES, 0.95);
+        let mut prob = vec![onehot(5, 0.9); 4];
+        prob[2][3] = f64::NAN;
+        let e = viterbi(&prob, &a, 0.01).unwrap_err();
+        assert!(e.message.contains("window 2") && e.message.contains("class 3"), "{}", e.message);
+        prob[2][3] = 1.5;
+        assert!(viterbi(&prob, &a, 0.01).unwrap_err().message.contains("window 2"));
+        let e = viterbi(&[vec![0.5; 3]], &a, 0.01).unwrap_err();
+        assert!(e.message.contains("window 0 has 3"), "{}", e.message);
+        assert!(viterbi(&[onehot(5, 0.9)], &a, f64::NAN).is_err());
     }
 }
