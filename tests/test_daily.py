@@ -3,6 +3,8 @@ day with a gap."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,131 @@ def test_patient_day_motion_is_kinematically_consistent():
     steps = [e for e in m.events if e["type"] == "step"]
     walking = np.mean(m.labels == "walking") * m.duration_s
     assert len(steps) == pytest.approx(walking * m.options["cadence_spm"] / 60.0, rel=0.1)
+
+
+def _resume_recording():
+    """Lying, sitting, two walks (the first with a 90° turn added to the yaw rate), 93 min
+    off the body, lying down at the end: every part of the analyzer's state is in use."""
+    from kinetrack.sim.patient import DayPlan, Segment
+
+    segs, t = [], 0.0
+    for kind, dur, kw in [("lying", 120, {}), ("sitting", 200, {}), ("standing", 30, {}),
+                          ("walking", 150, {"cadence_spm": 105, "speed_m_s": 1.0}), ("standing", 20, {}),
+                          ("sitting", 100, {}), ("nonwear", 5600, {}), ("sitting", 100, {}), ("standing", 20, {}),
+                          ("walking", 100, {"cadence_spm": 100, "speed_m_s": 0.9}), ("lying", 300, {})]:
+        segs.append(Segment(t, dur, kind, **kw))
+        t += dur
+    d = render_day(DayPlan(0, segs, 105.0, 1.0), rate_hz=25.0, seed=5, day_length_s=t)
+    gyr = d.gyr_rad_s.copy()
+    u = (d.time_s - 420.0) / 2.0
+    inside = np.abs(u) < 0.5
+    gyr[inside, 2] += np.deg2rad(90.0) / 2.0 * (1.0 + np.cos(2.0 * np.pi * u[inside]))
+    return d.time_s, d.acc_m_s2, gyr, d.quat
+
+
+def _assert_same_result(a, b):
+    for part in ("enmo", "posture", "transitions", "bouts", "nonwear_blocks", "steps", "turns"):
+        x, y = getattr(a, part), getattr(b, part)
+        assert sorted(x) == sorted(y), part
+        for k in x:
+            assert np.asarray(x[k]).dtype == np.asarray(y[k]).dtype, f"{part}.{k}"
+            np.testing.assert_array_equal(x[k], y[k], err_msg=f"{part}.{k}")
+    np.testing.assert_array_equal(a.ic_time_s, b.ic_time_s)
+    assert a.params == b.params
+
+
+def test_analyzer_resumed_from_saved_state_equals_one_run(tmp_path):
+    """Analyse part, save the state (np.savez, no pickle), restore into a fresh analyzer,
+    analyse the rest: every output column equals one straight run. Saved mid-walk, mid-epoch
+    (chunks of 3333 rows at 25 Hz) and again during the non-wear."""
+    from kinetrack.analyse.activity import ActivityAnalyzer
+
+    t, a, g, q = _resume_recording()
+    chunks = [slice(s, s + 3333) for s in range(0, len(t), 3333)]
+    straight = ActivityAnalyzer()
+    for sl in chunks:
+        straight.add(t[sl], a[sl], g[sl], q[sl])
+    one = straight.finish()
+    assert len(one.bouts["start_s"]) == 2 and len(one.turns["start_s"]) == 1
+    assert one.nonwear_blocks["nonwear"].any() and len(one.transitions["start_s"]) > 3
+    assert 350.0 < t[chunks[2].stop] < 500.0  # the first save falls inside the first walk
+    lie = one.transitions["start_s"][-1]
+    assert one.transitions["end_s"][-1] > lie and lie + 4.0 < t[chunks[48].stop] < lie + 200.0
+
+    an = ActivityAnalyzer()
+    for i, sl in enumerate(chunks):
+        an.add(t[sl], a[sl], g[sl], q[sl])
+        if i == 2:
+            np.savez(tmp_path / "state.npz", **an.get_state())
+            an = ActivityAnalyzer()
+            with np.load(tmp_path / "state.npz") as saved:  # allow_pickle=False
+                an.set_state(saved)
+        elif i in (25, 48):  # t ≈ 3470 s, off the body; ≈ 6530 s, after lying down (a refined transition)
+            state = an.get_state()
+            an = ActivityAnalyzer()
+            an.set_state(state)
+    _assert_same_result(one, an.finish())
+
+
+def test_analyzer_state_refused_when_it_does_not_fit():
+    from kinetrack.analyse.activity import ActivityAnalyzer
+    from kinetrack.errors import KinetrackError
+
+    t, a, g, q = _resume_recording()
+    n = 12000
+    an = ActivityAnalyzer()
+    an.add(t[:n], a[:n], g[:n], q[:n])
+    state = an.get_state()
+    with pytest.raises(KinetrackError, match=r"different parameters \(sensor_height_m\)"):
+        ActivityAnalyzer(sensor_height_m=1.0).set_state(state)
+    with pytest.raises(KinetrackError, match=r"different parameters \(posture\)"):
+        ActivityAnalyzer(upright_axis=(1.0, 0.0, 0.0)).set_state(state)
+    fresh = ActivityAnalyzer()
+    with pytest.raises(KinetrackError, match="not an ActivityAnalyzer state"):
+        fresh.set_state({**state, "format": np.array("something else")})
+    with pytest.raises(KinetrackError, match="has no 'gait_ctx.q'"):
+        fresh.set_state({k: v for k, v in state.items() if k != "gait_ctx.q"})
+    with pytest.raises(KinetrackError, match="epoch_tail.a has shape"):
+        fresh.set_state({**state, "epoch_tail.a": state["epoch_tail.a"][:, :2]})
+    nw = json.loads(str(state["nonwear_json"]))
+    nw["n"] = nw["n"][:-1]
+    with pytest.raises(KinetrackError, match="non-wear state.*one entry per block"):
+        fresh.set_state({**state, "nonwear_json": np.array(json.dumps(nw))})
+    with pytest.raises(KinetrackError, match="steps: columns"):
+        fresh.set_state({**state, "steps.step_end_s": state["steps.step_end_s"][:-1]})
+    with pytest.raises(KinetrackError, match="mapping"):
+        fresh.set_state(42)
+    # A refused state leaves the analyzer as it was: the good one still resumes it exactly.
+    fresh.set_state(state)
+    fresh.add(t[n:], a[n:], g[n:], q[n:])
+    an.add(t[n:], a[n:], g[n:], q[n:])
+    _assert_same_result(an.finish(), fresh.finish())
+
+
+def test_nonwear_accumulator_state_round_trip():
+    """The core accumulator's state through JSON: resumed equals one run; a broken state is a
+    CoreError naming the problem."""
+    from kinetrack import _core
+
+    t = np.arange(0.0, 3 * 3600.0, 2.0)
+    a = np.zeros((len(t), 3))
+    a[:, 2] = 9.80665
+    worn = (t < 1800.0) | (t > 8000.0)
+    a[worn] += 0.3 * np.sin(1.3 * t[worn])[:, None]  # moving on every axis
+    whole = _core.NonwearAccumulator()
+    whole.add(t, a)
+    first = _core.NonwearAccumulator()
+    first.add(t[:2000], a[:2000])
+    resumed = _core.NonwearAccumulator()
+    resumed.set_state(json.loads(json.dumps(first.get_state())))
+    resumed.add(t[2000:], a[2000:])
+    for x, y in zip(whole.result(), resumed.result()):
+        np.testing.assert_array_equal(x, y)
+    assert whole.result()[2].any() and not whole.result()[2].all()
+    bad = first.get_state()
+    bad["index"] = bad["index"][::-1]
+    with pytest.raises(_core.CoreError, match="is not after"):
+        resumed.set_state(bad)
+    with pytest.raises(_core.CoreError, match="does not fit NonwearAccumulator"):
+        resumed.set_state({"index": [0]})
+    assert resumed.params()["block_s"] == 900.0

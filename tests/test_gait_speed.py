@@ -190,3 +190,21 @@ def test_turns_are_counted_per_bout_and_day_and_chunked_equals_one_run():
     chunked = analyse_arrays(t, acc, gyr, quat, chunk_rows=2500, sensor_height_m=HEIGHT_M)
     np.testing.assert_allclose(chunked.turns["start_s"], whole.turns["start_s"], atol=0.02)
     np.testing.assert_allclose(chunked.turns["angle_deg"], whole.turns["angle_deg"], rtol=0.01)
+
+
+def test_turns_per_bout_refuses_nan_and_reversed_times():
+    from kinetrack import _core
+
+    ok = _core.turns_per_bout([1.0, 12.0], [3.0, 13.0], [90.0, -100.0], [0.0, 10.0], [5.0, 20.0])
+    np.testing.assert_array_equal(ok["n_turns"], [1, 1])
+    np.testing.assert_array_equal(ok["turn_angle_mean_deg"], [90.0, 100.0])
+    with pytest.raises(_core.CoreError, match="turn 1.*finite"):
+        _core.turns_per_bout([1.0, np.nan], [3.0, 13.0], [90.0, 90.0], [0.0], [20.0])
+    with pytest.raises(_core.CoreError, match="turn 0.*finite"):
+        _core.turns_per_bout([1.0], [3.0], [np.nan], [0.0], [20.0])
+    with pytest.raises(_core.CoreError, match=r"turn 0 ends \(1 s\) before it starts \(3 s\)"):
+        _core.turns_per_bout([3.0], [1.0], [90.0], [0.0], [20.0])
+    with pytest.raises(_core.CoreError, match="bout 0.*finite"):
+        _core.turns_per_bout([1.0], [3.0], [90.0], [np.nan], [20.0])
+    with pytest.raises(_core.CoreError, match="bout 1 ends"):
+        _core.turns_per_bout([1.0], [3.0], [90.0], [0.0, 30.0], [20.0, 25.0])

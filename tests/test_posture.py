@@ -58,6 +58,23 @@ def test_bad_input():
         _core.postural_transitions([0, 1], [0, 7])
 
 
+def test_refine_transitions_refuses_codes_outside_the_stable_postures():
+    # Sitting (inclination 60°) then standing (5°) on a 0.25-s grid; the coarse transition
+    # 10–12 s is refined to the first fine epoch more than 2° from sitting (10.75 s) and the
+    # one from which it stays within 2° of standing (11.5 s).
+    start = np.arange(0.0, 30.0, 0.25)
+    incl = np.interp(start, [0.0, 10.5, 11.5, 30.0], [60.0, 60.0, 5.0, 5.0])
+    tr = {"start_s": np.array([10.0]), "end_s": np.array([12.0]), "from": np.array([1]), "to": np.array([2])}
+    r = _core.refine_transitions(start, incl, 0.25, tr)
+    assert (r["start_s"][0], r["end_s"][0], r["from"][0], r["to"][0]) == (10.75, 11.5, 1, 2)
+    for key, code in (("to", 4), ("from", 256), ("to", -1), ("from", 3)):
+        bad = {**tr, key: np.array([code])}
+        with pytest.raises(_core.CoreError, match=rf"transitions\['{key}'\]\[0\] is {code}; a transition joins stable postures"):
+            _core.refine_transitions(start, incl, 0.25, bad)
+    with pytest.raises(_core.CoreError, match="transition 0 runs from"):
+        _core.refine_transitions(start, incl, 0.25, {**tr, "end_s": np.array([np.nan])})
+
+
 def test_sit_to_stand_duration_below_the_epoch():
     """Sit-to-stand transitions of the simulated patient day (1.6–3.0 s, the trunk flexing
     forward first) are timed on the 0.25-s inclination grid, not the 1-s posture epochs."""

@@ -5,7 +5,7 @@ use kinetrack_core::analyse::baseline::{ChangeDetector, ChangeParams, ChangeStat
 use kinetrack_core::analyse::gait_bouts::{self, BoutParams};
 use kinetrack_core::analyse::gait_ic::{self, IcParams};
 use kinetrack_core::analyse::gait_turns::{self, Turn, TurnParams};
-use kinetrack_core::analyse::nonwear::{self, BlockStats, NonwearParams};
+use kinetrack_core::analyse::nonwear::{BlockStats, NonwearAccumulator, NonwearParams};
 use kinetrack_core::analyse::posture::{self, PostureParams, RefineParams, Transition};
 use kinetrack_core::analyse::{bouts as ggir_bouts, intensity};
 use numpy::{PyArray1, PyArrayMethods};
@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, vector};
-use crate::json::{bad_param, params_from_kwargs};
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj};
 use crate::errors::{to_py, CoreError};
 
 
@@ -241,9 +241,15 @@ fn refine_transitions<'py>(
     if end.len() != n || from.len() != n || to.len() != n {
         return Err(CoreError::new_err("transitions: start_s, end_s, from and to must have the same length"));
     }
-    let tr: Vec<Transition> = (0..n)
-        .map(|i| Transition { start_s: start[i], end_s: end[i], from: from[i].clamp(0, 255) as u8, to: to[i].clamp(0, 255) as u8 })
-        .collect();
+    for (name, codes) in [("from", &from), ("to", &to)] {
+        if let Some(i) = codes.iter().position(|c| !(0..=posture::STANDING as i64).contains(c)) {
+            return Err(CoreError::new_err(format!(
+                "transitions['{name}'][{i}] is {}; a transition joins stable postures 0 lying, 1 sitting, 2 standing",
+                codes[i]
+            )));
+        }
+    }
+    let tr: Vec<Transition> = (0..n).map(|i| Transition { start_s: start[i], end_s: end[i], from: from[i] as u8, to: to[i] as u8 }).collect();
     let r = py.detach(|| posture::refine_transitions(&t, &x, fine_epoch_s, &tr, &p)).map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("start_s", floats(py, r.iter().map(|x| x.start_s).collect()))?;
@@ -302,11 +308,11 @@ fn condition_bouts<'py>(py: Python<'py>, flags: &Bound<'py, PyAny>, epoch_s: f64
     Ok(flat.reshape([b.len(), 2])?.into_any())
 }
 
-/// Accumulates the non-wear block statistics of a recording chunk by chunk.
+/// Accumulates the non-wear block statistics of a recording chunk by chunk; the blocks so far
+/// are its state (`get_state()` / `set_state()`, a JSON-able dict).
 #[pyclass(name = "NonwearAccumulator", module = "kinetrack._core")]
 struct PyNonwear {
-    params: NonwearParams,
-    stats: BlockStats,
+    inner: NonwearAccumulator,
 }
 
 #[pymethods]
@@ -316,27 +322,33 @@ impl PyNonwear {
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let v = params_from_kwargs("non-wear", serde_json::to_value(NonwearParams::default()), params)?;
         let params: NonwearParams = serde_json::from_value(v).map_err(|e| bad_param("non-wear", e))?;
-        Ok(PyNonwear { params, stats: BlockStats::default() })
+        Ok(PyNonwear { inner: NonwearAccumulator::new(params).map_err(to_py)? })
     }
     /// Add a chunk (time strictly after the previous chunk's).
     fn add(&mut self, py: Python<'_>, time_s: &Bound<'_, PyAny>, acc: &Bound<'_, PyAny>) -> PyResult<()> {
         let t = vector("time_s", time_s)?;
         let a = rows::<3>("acc", acc)?;
-        let b = py.detach(|| nonwear::block_stats(&t, &a, self.params.block_s)).map_err(to_py)?;
-        if let (Some(&last), Some(&first)) = (self.stats.index.last(), b.index.first()) {
-            if first < last {
-                return Err(CoreError::new_err("chunk starts before the previous chunk ended"));
-            }
-        }
-        let s = std::mem::take(&mut self.stats);
-        self.stats = nonwear::merge_blocks(s, b);
-        Ok(())
+        let inner = &mut self.inner;
+        py.detach(|| inner.add(&t, &a)).map_err(to_py)
     }
     /// (block index int64, block start_s, non-wear flag bool per block).
     fn result<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
-        let f = nonwear::nonwear_blocks(&self.stats, &self.params).map_err(to_py)?;
-        let start: Vec<f64> = self.stats.index.iter().map(|&k| k as f64 * self.params.block_s).collect();
-        Ok((ints(py, self.stats.index.clone()), floats(py, start), PyArray1::from_vec(py, f)))
+        let f = self.inner.flags().map_err(to_py)?;
+        let s = self.inner.state();
+        let start: Vec<f64> = s.index.iter().map(|&k| k as f64 * self.inner.params().block_s).collect();
+        Ok((ints(py, s.index.clone()), floats(py, start), PyArray1::from_vec(py, f)))
+    }
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(self.inner.params()))
+    }
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_obj(py, serde_json::to_string(self.inner.state()))
+    }
+    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let text = json_text("NonwearAccumulator state", state)?;
+        let s: BlockStats = serde_json::from_str(&text)
+            .map_err(|e| CoreError::new_err(format!("state does not fit NonwearAccumulator: {e}")))?;
+        self.inner.set_state(s).map_err(to_py)
     }
 }
 

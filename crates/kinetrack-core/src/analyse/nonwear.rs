@@ -98,6 +98,64 @@ pub fn merge_blocks(mut a: BlockStats, b: BlockStats) -> BlockStats {
     a
 }
 
+/// Block statistics of a recording gathered chunk by chunk: parameters fixed at creation, the
+/// blocks so far its running state (saved and restored through serde).
+#[derive(Debug, Clone)]
+pub struct NonwearAccumulator {
+    params: NonwearParams,
+    stats: BlockStats,
+}
+
+impl NonwearAccumulator {
+    pub fn new(params: NonwearParams) -> Result<Self> {
+        if !(params.block_s > 0.0 && params.block_s.is_finite()) {
+            return Err(Error::value(format!("NonwearParams.block_s must be positive; got {}", params.block_s)));
+        }
+        nonwear_blocks(&BlockStats::default(), &params)?;
+        Ok(NonwearAccumulator { params, stats: BlockStats::default() })
+    }
+    pub fn params(&self) -> &NonwearParams {
+        &self.params
+    }
+    pub fn state(&self) -> &BlockStats {
+        &self.stats
+    }
+    /// A state from `state()`; one whose columns disagree in length, whose blocks are not
+    /// increasing, or whose statistics are impossible is refused.
+    pub fn set_state(&mut self, s: BlockStats) -> Result<()> {
+        let n = s.index.len();
+        if [s.n.len(), s.sum.len(), s.sum_sq.len(), s.min.len(), s.max.len()].iter().any(|&l| l != n) {
+            return Err(Error::state("non-wear state: index, n, sum, sum_sq, min and max must have one entry per block"));
+        }
+        if let Some(i) = (1..n).find(|&i| s.index[i] <= s.index[i - 1]) {
+            return Err(Error::state(format!("non-wear state: block index {i} ({}) is not after {}", s.index[i], s.index[i - 1])));
+        }
+        for b in 0..n {
+            let finite = (0..3).all(|c| s.sum[b][c].is_finite() && s.sum_sq[b][c] >= 0.0 && s.sum_sq[b][c].is_finite() && s.min[b][c] <= s.max[b][c]);
+            if s.n[b] == 0 || !finite {
+                return Err(Error::state(format!("non-wear state: block {b} has impossible statistics")));
+            }
+        }
+        self.stats = s;
+        Ok(())
+    }
+    /// Add a chunk (its first block not before the last block so far).
+    pub fn add(&mut self, time_s: &[f64], acc_m_s2: &[[f64; 3]]) -> Result<()> {
+        let b = block_stats(time_s, acc_m_s2, self.params.block_s)?;
+        if let (Some(&last), Some(&first)) = (self.stats.index.last(), b.index.first()) {
+            if first < last {
+                return Err(Error::time("chunk starts before the previous chunk ended"));
+            }
+        }
+        self.stats = merge_blocks(std::mem::take(&mut self.stats), b);
+        Ok(())
+    }
+    /// Non-wear flag per block so far (`state().index`).
+    pub fn flags(&self) -> Result<Vec<bool>> {
+        nonwear_blocks(&self.stats, &self.params)
+    }
+}
+
 /// Non-wear flag per block: a block is non-wear if any full window containing it is still.
 /// Windows need all their blocks present (a gap is not evidence either way).
 pub fn nonwear_blocks(stats: &BlockStats, params: &NonwearParams) -> Result<Vec<bool>> {
@@ -166,6 +224,32 @@ mod tests {
         for (b, &x) in f.iter().enumerate() {
             assert_eq!(x, (4..12).contains(&b), "block {b}");
         }
+    }
+
+    #[test]
+    fn accumulator_resumed_from_its_state_equals_one_run() {
+        let (t, a) = series(3.0, 1.0, 0.5, 2.5);
+        let mut whole = NonwearAccumulator::new(NonwearParams::default()).unwrap();
+        whole.add(&t, &a).unwrap();
+        let cut = 4321;
+        let mut first = NonwearAccumulator::new(NonwearParams::default()).unwrap();
+        first.add(&t[..cut], &a[..cut]).unwrap();
+        let saved = serde_json::to_string(first.state()).unwrap();
+        let mut resumed = NonwearAccumulator::new(NonwearParams::default()).unwrap();
+        resumed.set_state(serde_json::from_str(&saved).unwrap()).unwrap();
+        resumed.add(&t[cut..], &a[cut..]).unwrap();
+        assert_eq!(resumed.state().index, whole.state().index);
+        assert_eq!(resumed.state().n, whole.state().n);
+        assert_eq!(resumed.flags().unwrap(), whole.flags().unwrap());
+        assert!(resumed.flags().unwrap().iter().any(|&f| f));
+        assert!(resumed.add(&t[..10], &a[..10]).is_err());
+        let mut bad = whole.state().clone();
+        bad.n.pop();
+        assert!(resumed.set_state(bad).unwrap_err().message.contains("one entry per block"));
+        let mut bad = whole.state().clone();
+        bad.index.swap(0, 1);
+        assert!(resumed.set_state(bad).unwrap_err().message.contains("not after"));
+        assert!(NonwearAccumulator::new(NonwearParams { block_s: 0.0, ..NonwearParams::default() }).is_err());
     }
 
     #[test]

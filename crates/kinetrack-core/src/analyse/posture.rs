@@ -215,13 +215,10 @@ impl RefineParams {
 fn median_in(start_s: &[f64], incl: &[f64], lo: f64, hi: f64) -> Option<f64> {
     let a = start_s.partition_point(|&t| t < lo);
     let b = start_s.partition_point(|&t| t < hi);
-    let mut v: Vec<f64> = incl[a..b].to_vec();
-    if v.is_empty() {
+    if a >= b {
         return None;
     }
-    v.sort_by(|x, y| x.total_cmp(y));
-    let n = v.len();
-    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+    Some(super::features::median(&mut incl[a..b].to_vec()))
 }
 
 /// Transitions found on coarse epochs, timed on a fine inclination series (`classify_posture`
@@ -245,6 +242,17 @@ pub fn refine_transitions(
     check::increasing_time(fine_start_s)?;
     if !(fine_epoch_s > 0.0 && fine_epoch_s.is_finite()) {
         return Err(Error::value(format!("fine_epoch_s must be positive; got {fine_epoch_s}")));
+    }
+    for (i, tr) in transitions.iter().enumerate() {
+        if tr.from > STANDING || tr.to > STANDING {
+            return Err(Error::value(format!(
+                "transition {i} is {} → {}; a transition joins stable postures 0 lying, 1 sitting, 2 standing",
+                tr.from, tr.to
+            )));
+        }
+        if !(tr.start_s.is_finite() && tr.end_s.is_finite() && tr.end_s >= tr.start_s) {
+            return Err(Error::time(format!("transition {i} runs from {} s to {} s", tr.start_s, tr.end_s)));
+        }
     }
     let (t, x, p) = (fine_start_s, fine_incl_deg, params);
     let mut out = Vec::with_capacity(transitions.len());
@@ -381,6 +389,11 @@ mod tests {
         assert!(((r[0].end_s - r[0].start_s) - 2.3).abs() < ((tr[0].end_s - tr[0].start_s) - 2.3).abs());
         assert!(refine_transitions(&start, &fine.inclination_deg[1..], 0.1, &tr, &RefineParams::default()).is_err());
         assert!(refine_transitions(&start, &fine.inclination_deg, 0.1, &tr, &RefineParams { band_deg: 0.0, ..RefineParams::default() }).is_err());
+        let bad = vec![Transition { to: TRANSITION, ..tr[0].clone() }];
+        let e = refine_transitions(&start, &fine.inclination_deg, 0.1, &bad, &RefineParams::default()).unwrap_err();
+        assert!(e.message.contains("transition 0 is"), "{}", e.message);
+        let bad = vec![Transition { end_s: f64::NAN, ..tr[0].clone() }];
+        assert!(refine_transitions(&start, &fine.inclination_deg, 0.1, &bad, &RefineParams::default()).is_err());
     }
 
     #[test]
