@@ -13,8 +13,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::features::median;
 use super::gait_signal::{find_peaks, lowpass_zero_phase, prominence, to_uniform_grid};
 use crate::error::{check, Error, Result};
+use crate::nav::checks::positive;
 use crate::quat;
 use crate::GRAVITY_M_S2;
 
@@ -62,16 +64,9 @@ impl Default for IcParams {
 
 impl IcParams {
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::value(format!("IcParams.{name} must be positive and finite; got {v}")))
-            }
-        };
-        pos("cutoff_hz", self.cutoff_hz)?;
-        pos("min_step_s", self.min_step_s)?;
-        pos("max_step_s", self.max_step_s)?;
+        positive("IcParams.cutoff_hz", self.cutoff_hz)?;
+        positive("IcParams.min_step_s", self.min_step_s)?;
+        positive("IcParams.max_step_s", self.max_step_s)?;
         if !self.min_peak_m_s2.is_finite() || !self.min_prominence_m_s2.is_finite() || self.min_prominence_m_s2 < 0.0 {
             return Err(Error::value("IcParams.min_peak_m_s2 / min_prominence_m_s2 must be finite (prominence ≥ 0)"));
         }
@@ -211,12 +206,6 @@ fn fill_gaps(t: &mut Vec<f64>, cand_t: &[f64], cand_prom: &[f64], p: &IcParams) 
         }
         i += 1;
     }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
 fn nearest_index(time_s: &[f64], t: f64) -> usize {
