@@ -59,18 +59,29 @@ def mobgap_turns(tr: dict) -> int:
     """mobgap's TdElGohary on the whole trial (nominal rate, body-frame vertical axis)."""
     import warnings
 
-    import pandas as pd
-
-    _, fs, acc, gyr = uniform_grid(tr)
+    _, fs, df = mobgap_frame(tr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from mobgap.turning import TdElGohary
+
+        return len(TdElGohary().detect(df, sampling_rate_hz=fs).turn_list_)
+
+
+def mobgap_frame(tr: dict):
+    """(time_s of the grid, rate_hz, mobgap body-frame DataFrame in m/s² and °/s) of a trial,
+    on a uniform grid (`uniform_grid`)."""
+    import warnings
+
+    import pandas as pd
+
+    t_grid, fs, acc, gyr = uniform_grid(tr)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
         from mobgap.utils.conversions import to_body_frame
 
-        df = to_body_frame(pd.DataFrame(
-            np.hstack([acc, np.rad2deg(gyr)]),
-            columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
-        return len(TdElGohary().detect(df, sampling_rate_hz=fs).turn_list_)
+        df = to_body_frame(pd.DataFrame(np.hstack([acc, np.rad2deg(gyr)]),
+                                        columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+    return t_grid, fs, df
 
 
 def uniform_grid(tr: dict) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
@@ -92,19 +103,13 @@ def mobgap_ics(tr: dict) -> np.ndarray:
     put on a uniform grid first, `uniform_grid`)."""
     import warnings
 
-    import pandas as pd
-
-    t_grid, fs, acc, gyr = uniform_grid(tr)
+    t_grid, fs, df = mobgap_frame(tr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from mobgap.gait_sequences import GsdIluz
         from mobgap.initial_contacts import IcdIonescu
         from mobgap.pipeline import GsIterator
-        from mobgap.utils.conversions import to_body_frame
 
-        df = to_body_frame(pd.DataFrame(
-            np.hstack([acc, np.rad2deg(gyr)]),
-            columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
         gs = GsdIluz().detect(df, sampling_rate_hz=fs).gs_list_
         it = GsIterator()
         for (_, d), r in it.iterate(df, gs):

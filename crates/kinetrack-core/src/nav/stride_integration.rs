@@ -251,6 +251,12 @@ pub struct StrideState {
 }
 
 /// The columns of a run of samples.
+impl StrideState {
+    fn cols(&self) -> Cols<'_> {
+        Cols { time_s: &self.time_s, gyr: &self.gyr_rad_s, acc: &self.acc_m_s2, stance: &self.stance, still: &self.still }
+    }
+}
+
 struct Cols<'a> {
     time_s: &'a [f64],
     gyr: &'a [Vec3],
@@ -472,6 +478,7 @@ impl StrideIntegrator {
         b.acc_m_s2.extend_from_slice(acc);
         b.stance.extend_from_slice(stance);
         b.still.extend_from_slice(still);
+        // Field by field (not `b.cols()`): the anchor is borrowed mutably beside the columns.
         let c = Cols {
             time_s: &b.time_s,
             gyr: &b.gyr_rad_s,
@@ -504,13 +511,7 @@ impl StrideIntegrator {
     /// Integrate what is buffered (the end of the trial). On error the state is kept.
     pub fn finish(&mut self) -> Result<Vec<Output>> {
         let b = &self.st;
-        let c = Cols {
-            time_s: &b.time_s,
-            gyr: &b.gyr_rad_s,
-            acc: &b.acc_m_s2,
-            stance: &b.stance,
-            still: &b.still,
-        };
+        let c = b.cols();
         let mut out = Vec::new();
         close_rest(&c, 0, &b.anchor, &self.params, &mut out)?;
         self.st = StrideState::default();
