@@ -522,6 +522,9 @@ impl StrideIntegrator {
 /// One segment, appended to `out`: sample 0 has orientation `q0` and position `p0`. Works in
 /// place in the output rows (one allocation per trial; large temporaries cost page faults).
 #[allow(clippy::too_many_arguments)]
+/// Samples between renormalisations of the strapdown attitude.
+const RENORM_EVERY: usize = 16;
+
 fn integrate(
     time_s: &[f64],
     gyr: &[Vec3],
@@ -556,14 +559,23 @@ fn integrate(
             (0.5 * (gyr[k - 1][2] + gyr[k][2]) - bias[2]) * dt,
         ]
     };
+    // The product of unit quaternions stays unit to rounding (≈1e-16 a step), so the norm is
+    // restored every RENORM_EVERY samples rather than each one: the loop is a serial chain, and
+    // a normalisation (square root, division) per sample was most of its latency.
     let mut q = q0;
     for k in s0 + 1..n {
-        q = quat::normalize(&quat::mul(&q, &rotvec_quat(&step(k, 1.0))));
+        q = quat::mul(&q, &rotvec_quat(&step(k, 1.0)));
+        if k % RENORM_EVERY == 0 {
+            q = quat::normalize(&q);
+        }
         out[base + k].quat = q;
     }
     let mut q = q0;
     for k in (1..=s0).rev() {
-        q = quat::normalize(&quat::mul(&q, &rotvec_quat(&step(k, -1.0))));
+        q = quat::mul(&q, &rotvec_quat(&step(k, -1.0)));
+        if k % RENORM_EVERY == 0 {
+            q = quat::normalize(&q);
+        }
         out[base + k - 1].quat = q;
     }
     let o = &mut out[base..];
@@ -606,7 +618,9 @@ fn integrate(
                 }
                 _ => c0,
             };
-            o[k].quat = quat::normalize(&quat::mul(&rotvec_quat(&c), &o[k].quat));
+            // A unit correction times a unit attitude: unit to rounding (applied once, not
+            // accumulated), so no normalisation.
+            o[k].quat = quat::mul(&rotvec_quat(&c), &o[k].quat);
         }
     }
 
@@ -621,9 +635,17 @@ fn integrate(
     } else {
         0.0
     };
+    // 3. Position, swing by swing while the swing is in cache: the velocity is zero outside
+    // swings (stance, and before the first / after the last stance), so the position only
+    // moves in them and is carried through each stance.
     let mut weight: Vec<f64> = Vec::new();
+    let mut p = p0;
+    let mut done = 0usize; // samples [0, done) have their position
     for w in runs.windows(2) {
         let (a, b) = (w[0].1 - 1, w[1].0);
+        for k in done..=a {
+            o[k].pos_m = p;
+        }
         weight.clear();
         let mut prev = free(&o[a].quat, a);
         let mut v = [0.0; 3];
@@ -645,16 +667,15 @@ fn integrate(
             for j in 0..3 {
                 o[k].vel_m_s[j] -= v[j] * f;
             }
+            let dt = time_s[k] - time_s[k - 1];
+            for j in 0..3 {
+                p[j] += 0.5 * (o[k - 1].vel_m_s[j] + o[k].vel_m_s[j]) * dt;
+            }
+            o[k].pos_m = p;
         }
+        done = b + 1;
     }
-
-    // 3. Position.
-    let mut p = p0;
-    for k in 1..n {
-        let dt = time_s[k] - time_s[k - 1];
-        for j in 0..3 {
-            p[j] += 0.5 * (o[k - 1].vel_m_s[j] + o[k].vel_m_s[j]) * dt;
-        }
+    for k in done..n {
         o[k].pos_m = p;
     }
 }

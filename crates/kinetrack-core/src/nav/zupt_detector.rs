@@ -137,23 +137,26 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
     checks::imu(time_s, gyr, acc)?;
     p.validate()?;
     let stat = statistic(time_s, gyr, acc, p);
-    let logs: Vec<f64> = stat.iter().map(|v| v.ln()).collect();
-    let n = logs.len();
+    let n = stat.len();
     let half = 0.5 * p.context_s;
     let (lf, lc) = (p.floor.ln(), p.ceiling.ln());
-    // Sliding min and max of log T over the centred context (monotonic deques).
+    // Sliding min and max of T over the centred context (monotonic deques). The threshold lies
+    // at `alpha` of the way from min to max in log T; the logarithm is monotonic, so the deques
+    // order T itself and logarithms are taken only when the window's min or max sample changes
+    // (every few samples), not for every sample — they were most of the detector's time.
     let mut qmin: VecDeque<usize> = VecDeque::new();
     let mut qmax: VecDeque<usize> = VecDeque::new();
     let mut hi = 0usize;
     let mut threshold = vec![0.0; n];
     let mut stance = vec![false; n];
+    let (mut last, mut th, mut th_t) = ((usize::MAX, usize::MAX), 0.0, 0.0);
     for k in 0..n {
         while hi < n && time_s[hi] <= time_s[k] + half {
-            while qmin.back().is_some_and(|&j| logs[j] >= logs[hi]) {
+            while qmin.back().is_some_and(|&j| stat[j] >= stat[hi]) {
                 qmin.pop_back();
             }
             qmin.push_back(hi);
-            while qmax.back().is_some_and(|&j| logs[j] <= logs[hi]) {
+            while qmax.back().is_some_and(|&j| stat[j] <= stat[hi]) {
                 qmax.pop_back();
             }
             qmax.push_back(hi);
@@ -165,11 +168,18 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
         while qmax.front().is_some_and(|&j| time_s[j] < time_s[k] - half) {
             qmax.pop_front();
         }
-        let lo_v = logs[*qmin.front().expect("window holds sample k")];
-        let hi_v = logs[*qmax.front().expect("window holds sample k")];
-        let th = (lo_v + p.alpha * (hi_v - lo_v)).clamp(lf, lc);
+        let ext = (
+            *qmin.front().expect("window holds sample k"),
+            *qmax.front().expect("window holds sample k"),
+        );
+        if ext != last {
+            let (lo_v, hi_v) = (stat[ext.0].ln(), stat[ext.1].ln());
+            th = (lo_v + p.alpha * (hi_v - lo_v)).clamp(lf, lc);
+            th_t = th.exp();
+            last = ext;
+        }
         threshold[k] = th;
-        stance[k] = logs[k] <= th;
+        stance[k] = stat[k] <= th_t;
     }
     drop_short_runs(time_s, &mut stance, p.min_stance_s);
     let mut still: Vec<bool> = stat.iter().map(|v| *v <= p.floor).collect();
