@@ -143,28 +143,41 @@ def _resume_recording():
     return d.time_s, d.acc_m_s2, gyr, d.quat
 
 
+# Step lengths come from a 1 Hz high-pass over the buffer around each step, and turns from a
+# uniform grid anchored at the buffer's first sample; a chunked run works on other buffers than
+# one call, so these (and the bout figures summed from them) agree to rounding on uniformly
+# sampled data, not bit for bit. Everything else is exact.
+_ROUNDING = {("steps", "step_length_m"), ("bouts", "distance_m"), ("bouts", "walking_speed_m_s"),
+             ("bouts", "stride_length_m"), ("bouts", "turn_duration_mean_s"), ("bouts", "turn_angle_mean_deg"),
+             ("turns", "start_s"), ("turns", "end_s"), ("turns", "duration_s"), ("turns", "angle_deg"),
+             ("turns", "peak_rate_deg_s")}
+
+
 def _assert_same_result(a, b):
     for part in ("enmo", "posture", "transitions", "bouts", "nonwear_blocks", "steps", "turns"):
         x, y = getattr(a, part), getattr(b, part)
         assert sorted(x) == sorted(y), part
         for k in x:
             assert np.asarray(x[k]).dtype == np.asarray(y[k]).dtype, f"{part}.{k}"
-            np.testing.assert_array_equal(x[k], y[k], err_msg=f"{part}.{k}")
+            if (part, k) in _ROUNDING:
+                np.testing.assert_allclose(x[k], y[k], rtol=1e-9, err_msg=f"{part}.{k}")
+            else:
+                np.testing.assert_array_equal(x[k], y[k], err_msg=f"{part}.{k}")
     np.testing.assert_array_equal(a.ic_time_s, b.ic_time_s)
     assert a.params == b.params
 
 
 def test_analyzer_resumed_from_saved_state_equals_one_run(tmp_path):
     """Analyse part, save the state (np.savez, no pickle), restore into a fresh analyzer,
-    analyse the rest: every output column equals one straight run. Saved mid-walk, mid-epoch
-    (chunks of 3333 rows at 25 Hz) and again during the non-wear."""
+    analyse the rest: every output column equals one straight run of the whole recording in a
+    single call. Saved mid-walk, mid-epoch (chunks of 3333 rows at 25 Hz) and again during the
+    non-wear."""
     from kinetrack.analyse.activity import ActivityAnalyzer
 
     t, a, g, q = _resume_recording()
     chunks = [slice(s, s + 3333) for s in range(0, len(t), 3333)]
-    straight = ActivityAnalyzer()
-    for sl in chunks:
-        straight.add(t[sl], a[sl], g[sl], q[sl])
+    straight = ActivityAnalyzer()  # one run: the whole recording in one call
+    straight.add(t, a, g, q)
     one = straight.finish()
     assert len(one.bouts["start_s"]) == 2 and len(one.turns["start_s"]) == 1
     assert one.nonwear_blocks["nonwear"].any() and len(one.transitions["start_s"]) > 3
@@ -249,3 +262,34 @@ def test_nonwear_accumulator_state_round_trip():
     with pytest.raises(_core.CoreError, match="does not fit NonwearAccumulator"):
         resumed.set_state({"index": [0]})
     assert resumed.params()["block_s"] == 900.0
+
+
+def test_a_refused_chunk_leaves_the_analyzer_as_it_was():
+    """A chunk with a NaN, a wrong shape or time going backwards is refused before anything
+    of it is kept; the corrected chunk is then accepted and the result equals one run."""
+    from kinetrack.analyse.activity import ActivityAnalyzer
+    from kinetrack.errors import KinetrackError
+
+    t, a, g, q = _resume_recording()
+    one = ActivityAnalyzer()
+    one.add(t, a, g, q)
+    want = one.finish()
+    an = ActivityAnalyzer()
+    half = len(t) // 2
+    an.add(t[:half], a[:half], g[:half], q[:half])
+    before = an.get_state()
+    rest = slice(half, None)
+    bad_a = a[rest].copy()
+    bad_a[1958] = np.nan
+    bad_t = t[rest].copy()
+    bad_t[500] = bad_t[499]
+    for args, msg in (((t[rest], bad_a, g[rest], q[rest]), "acc_m_s2 row 1958 is not finite"),
+                      ((t[rest], a[rest], g[rest], q[rest][:, :3]), "quat has shape"),
+                      ((bad_t, a[rest], g[rest], q[rest]), "time goes backwards or repeats at sample 500")):
+        with pytest.raises(KinetrackError, match=msg):
+            an.add(*args)
+        after = an.get_state()
+        assert after.keys() == before.keys()
+        assert all(np.array_equal(after[k], before[k]) for k in before)
+    an.add(t[rest], a[rest], g[rest], q[rest])
+    _assert_same_result(want, an.finish())

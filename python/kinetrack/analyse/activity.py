@@ -42,6 +42,10 @@ class ActivityResult:
 
 STATE_FORMAT = "kinetrack.ActivityAnalyzer/1"
 _SAMPLE_COLS = {"t": 1, "a": 3, "g": 3, "q": 4}  # columns per sample buffer key (1: a vector)
+_SAMPLE_NAMES = {"t": "time_s", "a": "acc_m_s2", "g": "gyr_rad_s", "q": "quat"}
+# The column of each kept series that increases strictly (a resumed state must keep it so).
+_ORDERED = {"enmo": "index", "posture": "index", "fine": "index", "ics": "t", "steps": "step_end_s",
+            "turns": "start_s"}
 
 
 def _cat(a: dict | None, b: dict) -> dict:
@@ -147,6 +151,9 @@ class ActivityAnalyzer:
             return float(v)
 
         last_t, ic_done_s = scalar("last_t"), scalar("ic_done_s")
+        for key, v in (("last_t", last_t), ("ic_done_s", ic_done_s)):
+            if v == np.inf:
+                raise KinetrackError(f"ActivityAnalyzer state {key!r} is +inf; expected a time or -inf (nothing yet)")
         bufs = {}
         for name in ("epoch_tail", "gait_ctx"):
             if not bool(item(f"{name}.present")):
@@ -179,6 +186,12 @@ class ActivityAnalyzer:
             cols = {k[len(name) + 1:]: np.asarray(v) for k, v in get.items() if k.startswith(f"{name}.") and k != f"{name}.parts"}
             if len({v.shape for v in cols.values()}) != 1 or any(v.ndim != 1 for v in cols.values()):
                 raise KinetrackError(f"ActivityAnalyzer state {name}: columns {ks} must be vectors of one length")
+            for k, v in cols.items():
+                if np.issubdtype(v.dtype, np.number) and not np.all(np.isfinite(v)):
+                    raise KinetrackError(f"ActivityAnalyzer state {name}.{k} has non-finite values")
+            order_key = _ORDERED.get(name)
+            if order_key is not None and np.any(np.diff(cols[order_key]) <= 0):
+                raise KinetrackError(f"ActivityAnalyzer state {name}.{order_key} is not increasing")
             lists[name] = [cols]
         # All checked: take it over.
         self._nonwear, self._last_t, self._ic_done_s = nonwear, last_t, ic_done_s
@@ -196,8 +209,41 @@ class ActivityAnalyzer:
             raise KinetrackError("time_s, acc, gyr and quat must have one row per sample")
         if n == 0:
             return
+        # The whole chunk is checked before anything is kept: a refused chunk leaves the
+        # analyzer as it was, so the corrected chunk can be added next.
+        for k, cols in _SAMPLE_COLS.items():
+            want = (n,) if cols == 1 else (n, cols)
+            if c[k].shape != want:
+                raise KinetrackError(f"{_SAMPLE_NAMES[k]} has shape {c[k].shape}; expected {want}")
+            bad = ~np.isfinite(c[k]) if cols == 1 else ~np.all(np.isfinite(c[k]), axis=1)
+            if bad.any():
+                raise KinetrackError(f"{_SAMPLE_NAMES[k]} row {int(np.argmax(bad))} is not finite")
+        if np.any(np.diff(c["t"]) <= 0):
+            i = int(np.argmax(np.diff(c["t"]) <= 0)) + 1
+            raise KinetrackError(f"time goes backwards or repeats at sample {i} of the chunk")
         if c["t"][0] <= self._last_t:
             raise KinetrackError(f"chunk starts at {c['t'][0]} s, not after the previous chunk's end {self._last_t} s")
+        # What the core refuses beyond these checks (units, say) must not leave half a chunk
+        # kept either: the running state is put back as it was before the chunk.
+        snapshot = self._snapshot()
+        try:
+            self._add_checked(c)
+        except Exception:
+            self._restore(snapshot)
+            raise
+
+    def _snapshot(self) -> tuple:
+        lists = (self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns)
+        return (tuple(list(x) for x in lists), self._epoch_tail, self._gait_ctx, self._last_t,
+                self._ic_done_s, self._nonwear.get_state())
+
+    def _restore(self, snap: tuple) -> None:
+        lists, self._epoch_tail, self._gait_ctx, self._last_t, self._ic_done_s, nonwear = snap
+        self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns = lists
+        self._nonwear = _core.NonwearAccumulator(**self._fingerprint()["nonwear"])
+        self._nonwear.set_state(nonwear)
+
+    def _add_checked(self, c: dict) -> None:
         self._last_t = float(c["t"][-1])
         # Epochs complete before the chunk's last epoch boundary are analysed now, the rest kept.
         # Only the epoch the previous tail belongs to is joined to it (a copy of ≤ one epoch);

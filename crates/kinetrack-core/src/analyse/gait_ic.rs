@@ -149,12 +149,15 @@ pub fn detect_initial_contacts(
     let (t0, dt, grid) = to_uniform_grid(time_s, &av);
     let smooth = lowpass_zero_phase(&grid, params.cutoff_hz, dt);
     let min_dist = ((params.min_step_s / dt).round() as usize).max(1);
-    let peaks = find_peaks(&smooth, params.min_peak_m_s2, params.min_prominence_m_s2, min_dist);
+    // A contact's prominence is judged within one longest step on each side (its own step
+    // cycle), which keeps detection local: a chunked stream finds the contacts of one run.
+    let prom_w = ((params.max_step_s / dt).round() as usize).max(1);
+    let peaks = find_peaks(&smooth, params.min_peak_m_s2, params.min_prominence_m_s2, min_dist, prom_w);
     let peak_t: Vec<f64> = peaks.iter().map(|&k| t0 + k as f64 * dt).collect();
     let mut kept = keep_runs(&peak_t, params.max_step_s, params.min_contacts_in_run);
-    let weak = find_peaks(&smooth, f64::NEG_INFINITY, params.gap_fill_min_prominence_m_s2, min_dist);
+    let weak = find_peaks(&smooth, f64::NEG_INFINITY, params.gap_fill_min_prominence_m_s2, min_dist, prom_w);
     let weak_t: Vec<f64> = weak.iter().map(|&k| t0 + k as f64 * dt).collect();
-    let weak_p: Vec<f64> = weak.iter().map(|&k| prominence(&smooth, k)).collect();
+    let weak_p: Vec<f64> = weak.iter().map(|&k| prominence(&smooth, k, prom_w)).collect();
     fill_gaps(&mut kept, &weak_t, &weak_p, params);
     let mut out: Vec<usize> = kept.iter().map(|&t| nearest_index(time_s, t)).collect();
     out.dedup();

@@ -69,9 +69,16 @@ pub fn lowpass_zero_phase(x: &[f64], cutoff_hz: f64, dt_s: f64) -> Vec<f64> {
 }
 
 /// Local maxima at least `min_height` high, standing `min_prominence` above the higher of the
-/// two lowest points between them and the next higher sample on each side, and at least
-/// `min_distance` samples apart (higher peaks win). Indices increasing.
-pub fn find_peaks(x: &[f64], min_height: f64, min_prominence: f64, min_distance: usize) -> Vec<usize> {
+/// two lowest points between them and the next higher sample on each side (searched at most
+/// `half_window` samples each way, `prominence`), and at least `min_distance` samples apart
+/// (higher peaks win). Indices increasing.
+pub fn find_peaks(
+    x: &[f64],
+    min_height: f64,
+    min_prominence: f64,
+    min_distance: usize,
+    half_window: usize,
+) -> Vec<usize> {
     let n = x.len();
     let mut cand = Vec::new();
     let mut i = 1;
@@ -90,7 +97,7 @@ pub fn find_peaks(x: &[f64], min_height: f64, min_prominence: f64, min_distance:
             i += 1;
         }
     }
-    let cand: Vec<usize> = cand.into_iter().filter(|&p| prominence(x, p) >= min_prominence).collect();
+    let cand: Vec<usize> = cand.into_iter().filter(|&p| prominence(x, p, half_window) >= min_prominence).collect();
     let mut order: Vec<usize> = (0..cand.len()).collect();
     order.sort_by(|&a, &b| x[cand[b]].total_cmp(&x[cand[a]]));
     let mut keep = vec![true; cand.len()];
@@ -114,18 +121,23 @@ pub fn find_peaks(x: &[f64], min_height: f64, min_prominence: f64, min_distance:
 }
 
 /// Height of peak `p` above the higher of the lowest points between it and the next higher
-/// sample on each side.
-pub fn prominence(x: &[f64], p: usize) -> f64 {
+/// sample on each side, looking at most `half_window` samples each way (scipy's `wlen`). The
+/// bound makes a peak's prominence local: unbounded, the last peak of a walk followed by a long
+/// quiet stretch depended on samples arbitrarily far away, so a stream cut into chunks found
+/// other contacts than one run.
+pub fn prominence(x: &[f64], p: usize, half_window: usize) -> f64 {
     let h = x[p];
+    let lo = p.saturating_sub(half_window);
+    let hi = p.saturating_add(half_window).min(x.len() - 1);
     let mut left_min = h;
-    for i in (0..p).rev() {
+    for i in (lo..p).rev() {
         if x[i] > h {
             break;
         }
         left_min = left_min.min(x[i]);
     }
     let mut right_min = h;
-    for &v in &x[p + 1..] {
+    for &v in &x[p + 1..=hi] {
         if v > h {
             break;
         }
@@ -153,7 +165,7 @@ mod tests {
         let dt = 0.01;
         let x: Vec<f64> = (0..1000).map(|i| (2.0 * std::f64::consts::PI * 1.0 * i as f64 * dt).sin()).collect();
         let y = lowpass_zero_phase(&x, 3.0, dt);
-        let p = find_peaks(&y, 0.5, 0.5, 25);
+        let p = find_peaks(&y, 0.5, 0.5, 25, usize::MAX);
         assert_eq!(p.len(), 10);
         for (k, &i) in p.iter().enumerate() {
             assert!((i as f64 - (25.0 + 100.0 * k as f64)).abs() <= 1.0, "{i}");
@@ -163,9 +175,20 @@ mod tests {
     #[test]
     fn peaks_obey_prominence_and_distance() {
         let x = [0.0, 1.0, 0.9, 1.05, 0.0, 3.0, 0.0, 0.2, 0.1, 0.0];
-        assert_eq!(find_peaks(&x, 0.5, 0.5, 1), vec![3, 5]);
-        assert_eq!(find_peaks(&x, 0.5, 0.5, 3), vec![5]);
-        assert_eq!(find_peaks(&x, 0.0, 0.0, 1), vec![1, 3, 5, 7]);
+        assert_eq!(find_peaks(&x, 0.5, 0.5, 1, usize::MAX), vec![3, 5]);
+        assert_eq!(find_peaks(&x, 0.5, 0.5, 3, usize::MAX), vec![5]);
+        assert_eq!(find_peaks(&x, 0.0, 0.0, 1, usize::MAX), vec![1, 3, 5, 7]);
+    }
+
+    #[test]
+    fn prominence_is_judged_within_the_window() {
+        // A peak of 1 on a ridge at 0.5, in a valley that falls to −5 far on both sides.
+        let mut x: Vec<f64> = (0..50).map(|i| -5.0 + 0.11 * i as f64).collect();
+        x.extend([0.5, 0.75, 1.0, 0.75, 0.5]);
+        x.extend((0..50).map(|i| 0.39 - 0.11 * i as f64));
+        assert!((prominence(&x, 52, 2) - 0.5).abs() < 1e-12);
+        assert!((prominence(&x, 52, usize::MAX) - (1.0 - 0.39 + 0.11 * 49.0)).abs() < 1e-9);
+        assert_eq!(prominence(&x, 52, 0), 0.0);
     }
 
     #[test]
