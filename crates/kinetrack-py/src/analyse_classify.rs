@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
-use crate::json::{bad_param, params_from_kwargs, to_py_obj};
+use crate::json::{to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
 
 
@@ -75,8 +75,7 @@ fn activity_windows<'py>(
     gyr_rad_s: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
-    let v = params_from_kwargs("activity", serde_json::to_value(har::Params::default()), params)?;
-    let p: har::Params = serde_json::from_value(v).map_err(|e| bad_param("activity", e))?;
+    let p = typed_params!("activity", har::Params, params);
     let t = vector("time_s", time_s)?;
     let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
     let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
@@ -96,8 +95,7 @@ fn classify_activity<'py>(
     model: PyRef<'py, PyTreeModel>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let v = params_from_kwargs("activity", serde_json::to_value(har::Params::default()), params)?;
-    let p: har::Params = serde_json::from_value(v).map_err(|e| bad_param("activity", e))?;
+    let p = typed_params!("activity", har::Params, params);
     let t = vector("time_s", time_s)?;
     let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
     let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;

@@ -9,7 +9,7 @@ use pyo3::types::{PyDict, PyList};
 use crate::analyse_classify::PyTreeModel;
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
 use crate::errors::{to_py, CoreError};
-use crate::json::{bad_param, params_from_kwargs, to_py_obj};
+use crate::json::{to_py_obj, typed_params};
 
 /// Streaming fall detector: feed chunks with `run`; alarms need a model.
 #[pyclass(module = "kinetrack._core", name = "FallDetector")]
@@ -22,8 +22,7 @@ impl PyFallDetector {
     #[new]
     #[pyo3(signature = (model=None, **params))]
     fn new(model: Option<PyRef<'_, PyTreeModel>>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = params_from_kwargs("FallDetector", serde_json::to_value(falls::Params::default()), params)?;
-        let p: falls::Params = serde_json::from_value(v).map_err(|e| bad_param("FallDetector", e))?;
+        let p = typed_params!("FallDetector", falls::Params, params);
         let m = model.map(|m| m.inner.clone());
         Ok(Self { inner: FallDetector::new(p, m).map_err(to_py)? })
     }

@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, vector};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj};
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
 
 
@@ -28,8 +28,7 @@ fn detect_initial_contacts<'py>(
     quat: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let v = params_from_kwargs("initial-contact", serde_json::to_value(IcParams::default()), params)?;
-    let p: IcParams = serde_json::from_value(v).map_err(|e| bad_param("initial-contact", e))?;
+    let p = typed_params!("initial-contact", IcParams, params);
     let t = vector("time_s", time_s)?;
     let a = rows::<3>("acc", acc)?;
     let g = rows::<3>("gyr", gyr)?;
@@ -59,8 +58,7 @@ fn floats<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
 #[pyfunction]
 #[pyo3(signature = (ic_time_s, **params))]
 fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
-    let v = params_from_kwargs("bout", serde_json::to_value(BoutParams::default()), params)?;
-    let p: BoutParams = serde_json::from_value(v).map_err(|e| bad_param("bout", e))?;
+    let p = typed_params!("bout", BoutParams, params);
     let t = vector("ic_time_s", ic_time_s)?;
     let b = gait_bouts::walking_bouts(&t, &p).map_err(to_py)?;
     let d = PyDict::new(py);
@@ -123,8 +121,7 @@ fn detect_turns<'py>(
     quat: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let v = params_from_kwargs("turn", serde_json::to_value(TurnParams::default()), params)?;
-    let p: TurnParams = serde_json::from_value(v).map_err(|e| bad_param("turn", e))?;
+    let p = typed_params!("turn", TurnParams, params);
     let t = vector("time_s", time_s)?;
     let g = rows::<3>("gyr", gyr)?;
     let q = rows::<4>("quat", quat)?;
@@ -226,8 +223,7 @@ fn refine_transitions<'py>(
     transitions: &Bound<'py, PyDict>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let v = params_from_kwargs("refine", serde_json::to_value(RefineParams::default()), params)?;
-    let p: RefineParams = serde_json::from_value(v).map_err(|e| bad_param("refine", e))?;
+    let p = typed_params!("refine", RefineParams, params);
     let t = vector("fine_start_s", fine_start_s)?;
     let x = vector("fine_inclination_deg", fine_inclination_deg)?;
     let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
@@ -320,8 +316,7 @@ impl PyNonwear {
     #[new]
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = params_from_kwargs("non-wear", serde_json::to_value(NonwearParams::default()), params)?;
-        let params: NonwearParams = serde_json::from_value(v).map_err(|e| bad_param("non-wear", e))?;
+        let params = typed_params!("non-wear", NonwearParams, params);
         Ok(PyNonwear { inner: NonwearAccumulator::new(params).map_err(to_py)? })
     }
     /// Add a chunk (time strictly after the previous chunk's).
@@ -363,8 +358,7 @@ impl PyChange {
     #[new]
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = params_from_kwargs("change", serde_json::to_value(ChangeParams::default()), params)?;
-        let p: ChangeParams = serde_json::from_value(v).map_err(|e| bad_param("change", e))?;
+        let p = typed_params!("change", ChangeParams, params);
         Ok(PyChange { inner: ChangeDetector::new(p).map_err(to_py)? })
     }
     /// Daily values (NaN = no valid data): {z, cusum, alarm}.

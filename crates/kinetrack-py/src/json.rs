@@ -78,12 +78,11 @@ pub fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
 }
 
 /// Typed core parameters from keyword arguments over the type's serde defaults (unknown keys
-/// are an error naming the key). The caller needs `params_from_kwargs` and `CoreError` in scope.
+/// are an error naming the key).
 macro_rules! typed_params {
     ($what:expr, $ty:ty, $kw:expr) => {{
-        let v = params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
-        serde_json::from_value::<$ty>(v)
-            .map_err(|e| CoreError::new_err(format!("bad {} parameter: {e}", $what)))?
+        let v = crate::json::params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
+        serde_json::from_value::<$ty>(v).map_err(|e| crate::json::bad_param($what, e))?
     }};
 }
 pub(crate) use typed_params;

@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{rows, to_array1, to_array2, vec3, vector, RowsView};
 use crate::errors::{to_py, CoreError};
-use crate::json::{json_text, params_from_kwargs, to_py_obj, typed_params};
+use crate::json::{json_text, to_py_obj, typed_params};
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
     Ok(numpy::PyArray1::from_slice(py, v).into_any())

@@ -7,8 +7,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, to_array1, to_array2, vector};
-use crate::errors::{to_py, CoreError};
-use crate::json::{params_from_kwargs, typed_params};
+use crate::errors::to_py;
+use crate::json::typed_params;
 
 /// `nav_step_heading(time_s, quat, acc_m_s2, ic_time_s, **params) -> dict` with per-step
 /// `step_start_s`, `step_end_s`, `step_length_m`, `heading_rad`, `excursion_m`, QC per step

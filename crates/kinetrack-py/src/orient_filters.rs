@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj};
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
 
 
@@ -126,8 +126,7 @@ fn smooth_orientation<'py>(
     acc_m_s2: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let v = params_from_kwargs("smooth_orientation", serde_json::to_value(kf::Params::default()), params)?;
-    let p: kf::Params = serde_json::from_value(v).map_err(|e| bad_param("smooth_orientation", e))?;
+    let p = typed_params!("smooth_orientation", kf::Params, params);
     let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
     let (g, a) = (b.g.rows(), b.a.rows());
     let out = py.detach(|| smoother::smooth(&p, &b.t, g, a)).map_err(to_py)?;
