@@ -3,10 +3,8 @@ with the simulator's packets encoded by hand (Table 5.1), with faults accounted 
 
 from __future__ import annotations
 
-import errno
 import json
 import os
-import select
 import subprocess
 import sys
 import time
@@ -20,6 +18,7 @@ from kinetrack.errors import KinetrackError
 from kinetrack.source.emulator import BYTES_PER_S, FRAME_BYTES, schedule
 from kinetrack.source.faults import expected_received, parse_faults
 
+from pty_reader import drain_pty
 from thesis_stream_oracle import DEVICE, oracle_encode, sent_packets
 
 
@@ -36,27 +35,9 @@ def read_pty(path: str, until_s: float = 30.0, pause_after_open_s: float = 0.0) 
     """Read the slave until the emulator closes it (EIO), like a minimal serial reader."""
     fd = os.open(path, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
     tty.setraw(fd, termios.TCSANOW)  # TCSAFLUSH would discard what is buffered
-    out = bytearray()
-    deadline = time.monotonic() + until_s
     if pause_after_open_s:
         time.sleep(pause_after_open_s)  # a reader that does not keep up
-    try:
-        while time.monotonic() < deadline:
-            r, _, _ = select.select([fd], [], [], 0.2)
-            if not r:
-                continue
-            try:
-                chunk = os.read(fd, 65536)
-            except OSError as exc:
-                if exc.errno == errno.EIO:
-                    break
-                raise
-            if not chunk:
-                break
-            out += chunk
-    finally:
-        os.close(fd)
-    return bytes(out)
+    return drain_pty(fd, until_s)
 
 
 def test_fault_spec_parses_and_names_bad_items():

@@ -3,12 +3,9 @@ oracle encoder; pacing by the 28-byte frame and faults logged in 28-byte frames.
 
 from __future__ import annotations
 
-import errno
 import os
-import select
 import termios
 import threading
-import time
 import tty
 
 import numpy as np
@@ -17,6 +14,7 @@ import pytest
 from kinetrack.errors import KinetrackError
 from kinetrack.source.emulator import BYTES_PER_S, Emulator, schedule, simulate_emission
 from kinetrack.source.faults import FaultSpec, expected_received
+from pty_reader import drain_pty
 from test_imu_stream_recording import oracle_encode
 
 
@@ -37,29 +35,9 @@ def run_and_read(emission, faults: FaultSpec, speed: float = 4.0) -> tuple[bytes
     th = threading.Thread(target=lambda: log.append(emu.run()), daemon=True)
     th.start()
     assert ready.wait(10)
-    fd = fds[0]
-    out = bytearray()
-    deadline = time.monotonic() + 30
-    try:
-        while time.monotonic() < deadline:
-            r, _, _ = select.select([fd], [], [], 0.2)
-            if not r:
-                if not th.is_alive():
-                    break
-                continue
-            try:
-                chunk = os.read(fd, 65536)
-            except OSError as exc:
-                if exc.errno == errno.EIO:  # the emulator closed the pty
-                    break
-                raise
-            if not chunk:
-                break
-            out += chunk
-    finally:
-        os.close(fd)
+    out = drain_pty(fds[0], 30.0, th.is_alive)
     th.join(10)
-    return bytes(out), emu, log[0].events
+    return out, emu, log[0].events
 
 
 @pytest.fixture(scope="module")
