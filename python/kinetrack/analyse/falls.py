@@ -327,11 +327,8 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
     if as_thesis_device:
         from ..bench import thesis_device
 
-        clip = {
-            # On the samples as the part delivered them (at its rails), before calibration.
-            "acc": (np.abs(a_read) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)).mean(axis=0).tolist(),
-            "gyr": (np.abs(g) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9)).mean(axis=0).tolist(),
-        }
+        # On the samples as the part delivered them (at its rails), before calibration.
+        clip = {ch: (n / len(g)).tolist() for ch, n in thesis_device.clipped_counts(a_read, g).items()}
     return {
         "falls": int(is_fall.sum()),
         "falls_detected": int(np.sum(hit & is_fall)),

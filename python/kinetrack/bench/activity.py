@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from . import thesis_device
 
 N_FOLDS = 7
 
@@ -27,8 +28,7 @@ N_FOLDS = 7
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="HAPT-format CSV or the folder holding hapt_train_subjects.csv.gz (default: <data dir>/hapt)")
     p.add_argument("--out", required=True, help="JSON file for the records")
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    thesis_device.add_argument(p)
     p.add_argument("--cv", action="store_true", help=f"subject-wise {N_FOLDS}-fold cross-validation")
     p.add_argument("--model", default=None, help="model file instead of the shipped one")
     p.add_argument("--no-viterbi", action="store_true",
@@ -39,7 +39,6 @@ def run(args: argparse.Namespace) -> int:
     from ..analyse import activity_recognition as ar
     from ..io.import_hapt import read_hapt
     from ..paths import data_dir
-    from . import thesis_device
 
     t_start = time.perf_counter()
     data = Path(args.data) if args.data else data_dir() / "hapt"
@@ -80,8 +79,8 @@ def run(args: argparse.Namespace) -> int:
             if thesis:
                 t, g, a, idx = thesis_device.reduce(s.time_s, s.gyr_rad_s, s.acc_m_s2, seed=s.session)
                 true = s.label[idx]
-                clip_n["acc"] += np.sum(np.abs(a) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9), axis=0)
-                clip_n["gyr"] += np.sum(np.abs(g) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9), axis=0)
+                for ch, n in thesis_device.clipped_counts(a, g).items():
+                    clip_n[ch] += n
                 n_samples += len(t)
             else:
                 t, g, a, true = s.time_s, s.gyr_rad_s, s.acc_m_s2, s.label

@@ -28,13 +28,13 @@ import time
 from pathlib import Path
 
 from ..errors import KinetrackError
+from . import thesis_device
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="SisFall-layout folder (default: <data dir>/sisfall)")
     p.add_argument("--out", required=True, help="JSON file for the records")
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    thesis_device.add_argument(p)
     p.add_argument("--cv", action="store_true", help="leave-one-subject-out retraining")
     p.add_argument("--model", default=None, help="model file instead of the shipped one")
     p.add_argument("--both-fidelities", action="store_true",

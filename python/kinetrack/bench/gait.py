@@ -22,8 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="directory of reference trials "
                    "(default: <data dir>/reference-trials)")
     p.add_argument("--out", required=True, help="JSON file for the records")
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    thesis_device.add_argument(p)
     p.add_argument("--no-mobgap", action="store_true", help="skip the mobgap peer")
 
 
@@ -123,10 +122,8 @@ def mobgap_ics(tr: dict) -> np.ndarray:
 
 def as_thesis_device(tr: dict) -> tuple[dict, dict]:
     t, g, a, _ = thesis_device.reduce(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])
-    qc = {f"clip_fraction_acc_{ax}": float(np.mean(np.abs(a[:, i]) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-9)))
-          for i, ax in enumerate("xyz")}
-    qc.update({f"clip_fraction_gyr_{ax}": float(np.mean(np.abs(g[:, i]) >= thesis_device.GYR_RANGE_RAD_S * (1 - 1e-9)))
-               for i, ax in enumerate("xyz")})
+    qc = {f"clip_fraction_{ch}_{ax}": float(v) / len(t)
+          for ch, n in thesis_device.clipped_counts(a, g).items() for ax, v in zip("xyz", n)}
     out = dict(tr, time_s=t, gyr_rad_s=g, acc_m_s2=a, rate_hz=thesis_device.NOMINAL_RATE_HZ)
     return out, qc
 

@@ -32,8 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="directory of BROAD-format *.hdf5 trials "
                    "(default: <data dir>/broad)")
     p.add_argument("--out", required=True, help="JSON file for the records")
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help="reduce the data to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    thesis_device.add_argument(p)
     p.add_argument("--methods", default=None, help="comma-separated subset of methods")
     p.add_argument("--throughput-samples", type=int, default=1_000_000,
                    help="length of the long array for throughput (fast methods)")

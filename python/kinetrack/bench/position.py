@@ -31,8 +31,7 @@ Track = tuple[np.ndarray, np.ndarray]  # (time_s, pos_m)
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="directory of reference trials (default: <data dir>/reference-trials)")
     p.add_argument("--out", required=True, help="JSON file for the records")
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help="also run on the data reduced to the thesis device (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    thesis_device.add_argument(p, "also run on the data reduced to the thesis device")
     p.add_argument("--methods", default=None, help="comma-separated subset of methods")
     p.add_argument("--no-peers", action="store_true", help="skip gaitmap (its numba start-up takes tens of seconds)")
     p.add_argument("--rates", default=None,

@@ -17,6 +17,19 @@ INTERVAL_SPREAD = 0.3
 TICK_S = 1.0 / 512.0
 
 
+def add_argument(p, help: str = "reduce the data to the thesis device") -> None:
+    """The `--as-thesis-device` option every benchmark takes."""
+    p.add_argument("--as-thesis-device", action="store_true",
+                   help=f"{help} (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+
+
+def clipped_counts(acc_m_s2, gyr_rad_s) -> dict[str, np.ndarray]:
+    """Samples per axis at the thesis parts' rails ({"acc": (3,), "gyr": (3,)}): what the
+    hardware cannot capture. Divide by the sample count for `clip_fraction_*` records."""
+    return {"acc": np.sum(np.abs(acc_m_s2) >= ACC_RANGE_M_S2 * (1 - 1e-9), axis=0),
+            "gyr": np.sum(np.abs(gyr_rad_s) >= GYR_RANGE_RAD_S * (1 - 1e-9), axis=0)}
+
+
 def sample_times(t0_s: float, t1_s: float, seed: int = 0) -> np.ndarray:
     """Irregular sample times on the device's 512 Hz tick grid between t0 and t1."""
     rng = np.random.default_rng(seed)

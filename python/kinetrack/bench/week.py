@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from . import thesis_device
 
 CHUNK_S = 3600.0
 
@@ -26,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="JSON file for the records")
     p.add_argument("--report-dir", default=None, help="write the report here (default: a temp dir)")
-    p.add_argument("--as-thesis-device", action="store_true")
+    thesis_device.add_argument(p, "simulate the thesis device instead of the modern IMU")
 
 
 class _Stages:
@@ -66,7 +67,6 @@ def run(args: argparse.Namespace) -> int:
     from ..sim import sensors
     from ..sim.device import load_profile_dict
     from ..sim.patient import plan_days, render_day
-    from . import thesis_device
 
     device = "thesis-nelson2005" if args.as_thesis_device else "modern-imu"
     prof_d = load_profile_dict(device)
