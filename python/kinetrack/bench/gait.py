@@ -92,9 +92,8 @@ def uniform_grid(tr: dict) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     med = float(np.median(dt))
     if np.all(np.abs(dt - med) <= 1e-3 * med):
         return t, float(tr["rate_hz"]), tr["acc_m_s2"], tr["gyr_rad_s"]
-    tu = t[0] + med * np.arange(int((t[-1] - t[0]) / med) + 1)
-    interp = lambda x: np.column_stack([np.interp(tu, t, x[:, i]) for i in range(x.shape[1])])
-    return tu, 1.0 / med, interp(tr["acc_m_s2"]), interp(tr["gyr_rad_s"])
+    tu, med, (acc, gyr) = thesis_device.uniform_grid(t, tr["acc_m_s2"], tr["gyr_rad_s"])
+    return tu, 1.0 / med, acc, gyr
 
 
 def mobgap_ics(tr: dict) -> np.ndarray:

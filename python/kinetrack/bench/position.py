@@ -134,10 +134,8 @@ def _gaitmap(detector: str) -> Callable[[ReferenceTrial, dict], Track]:
 
         if trial.placement != "foot":
             raise Unsupported("gaitmap's RtsKalman is a foot-mounted method")
-        dt = float(np.median(np.diff(trial.time_s)))
-        t = np.arange(trial.time_s[0], trial.time_s[-1] + 0.5 * dt, dt)
-        acc = _interp(t, trial.time_s, trial.acc_m_s2)
-        gyr = np.rad2deg(_interp(t, trial.time_s, trial.gyr_rad_s))
+        t, dt, (acc, gyr) = thesis_device.uniform_grid(trial.time_s, trial.acc_m_s2, trial.gyr_rad_s)
+        gyr = np.rad2deg(gyr)
         df = pd.DataFrame(np.hstack([acc, gyr]), columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"])
         init = get_gravity_rotation(np.median(acc[: max(int(0.5 / dt), 1)], axis=0))
         kw = {"initial_orientation": init}
@@ -193,10 +191,9 @@ def resampled(trial: ReferenceTrial, rate_hz: float) -> ReferenceTrial:
 
     from scipy.signal import resample_poly
 
-    dt = float(np.median(np.diff(trial.time_s)))
-    t = np.arange(trial.time_s[0], trial.time_s[-1], dt)
+    t, dt, (gyr, acc) = thesis_device.uniform_grid(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2)
     frac = Fraction(rate_hz * dt).limit_denominator(512)
-    sig = np.hstack([_interp(t, trial.time_s, trial.gyr_rad_s), _interp(t, trial.time_s, trial.acc_m_s2)])
+    sig = np.hstack([gyr, acc])
     out = resample_poly(sig, frac.numerator, frac.denominator, axis=0, padtype="line")
     t_new = t[0] + np.arange(len(out)) * dt * frac.denominator / frac.numerator
     return dataclasses.replace(trial, time_s=t_new, gyr_rad_s=np.ascontiguousarray(out[:, :3]),

@@ -30,6 +30,16 @@ def clipped_counts(acc_m_s2, gyr_rad_s) -> dict[str, np.ndarray]:
             "gyr": np.sum(np.abs(gyr_rad_s) >= GYR_RANGE_RAD_S * (1 - 1e-9), axis=0)}
 
 
+def uniform_grid(time_s, *columns) -> tuple[np.ndarray, float, list[np.ndarray]]:
+    """(grid time_s, interval, columns on the grid): samples on real timestamps (irregular,
+    with duplicates or gaps) interpolated linearly onto a uniform grid at their median interval,
+    from the first sample to the last, for peers and filters that assume a fixed rate."""
+    time_s = np.asarray(time_s, dtype=np.float64)
+    dt = float(np.median(np.diff(time_s)))
+    t = time_s[0] + dt * np.arange(int(np.floor((time_s[-1] - time_s[0]) / dt + 0.5)) + 1)
+    return t, dt, [np.column_stack([np.interp(t, time_s, c[:, i]) for i in range(c.shape[1])]) for c in columns]
+
+
 def sample_times(t0_s: float, t1_s: float, seed: int = 0) -> np.ndarray:
     """Irregular sample times on the device's 512 Hz tick grid between t0 and t1."""
     rng = np.random.default_rng(seed)
