@@ -66,11 +66,16 @@ def bout_cadence_spm(detected_s, start_s: float, end_s: float, tol_s: float = TO
     """Cadence (steps/min) of the contacts inside a bout, as the reference defines it: the mean
     over strides (contact i to i + 2) of 120 / stride duration; NaN with fewer than three
     contacts."""
+    from .. import _core
+
     d = np.sort(np.asarray(detected_s, dtype=np.float64))
     inside = d[(d >= start_s - tol_s) & (d <= end_s + tol_s)]
     if len(inside) < 3:
         return float("nan")
-    return float(np.mean(120.0 / (inside[2:] - inside[:-2])))
+    # The core's bout cadence over these contacts as one bout (no break splits it, one stride
+    # suffices): the same definition the product reports.
+    b = _core.walking_bouts(inside, max_break_s=float(inside[-1] - inside[0]) + 1.0, min_strides=1)
+    return float(b["cadence_spm"][0])
 
 
 def cadence_errors_pct(detected_s, bout_start_s, bout_end_s, ref_cadence_spm) -> np.ndarray:
