@@ -9,7 +9,8 @@ export PATH := $(abspath $(VENV))/bin:$(HOME)/.cargo/bin:$(PATH)
 DEMO_OUT ?= demo-out
 BENCH_OUT ?= bench-out
 
-.PHONY: venv build demo test test-rust test-python test-firmware-toolchain test-fast bench clean
+# `make lint`: ruff (check + format) on the Python, rustfmt and clippy (warnings are errors) on the Rust.
+.PHONY: venv build demo lint test test-rust test-python test-firmware-toolchain test-fast bench clean
 
 $(VENV)/.deps: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +26,14 @@ build: venv
 demo: build
 	$(VENV)/bin/kinetrack demo -o $(DEMO_OUT)
 
-test: test-rust test-firmware-toolchain test-python
+test: lint test-rust test-firmware-toolchain test-python
+
+lint: build
+	$(VENV)/bin/ruff check python tests scripts
+	$(VENV)/bin/ruff format --check python tests scripts
+	@command -v cargo-clippy >/dev/null || rustup component add clippy rustfmt
+	cargo fmt --all --check
+	cargo clippy --all-targets -- -D warnings
 
 # The firmware tests need arm-none-eabi-gcc, newlib and qemu-system-arm; install them where we
 # can (root + apt-get), otherwise those tests skip with a message saying so.

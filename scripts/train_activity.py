@@ -38,7 +38,7 @@ def main() -> int:
     meta = {
         "task": "activity recognition (HAPT activities 1-6 and postural transitions 7-12)",
         "training_data": f"UCI HAPT training subjects {sorted({s.user for s in sessions})} "
-                         "(full rate and thesis-device reduction)",
+        "(full rate and thesis-device reduction)",
         "n_windows": int(len(y)),
         "trainer": f"sklearn RandomForestClassifier({', '.join(f'{k}={v}' for k, v in ar.FOREST.items())}, random_state=0)",
         "n_features": len(ar.FEATURE_NAMES),

@@ -19,7 +19,6 @@ import argparse
 import sys
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
@@ -27,6 +26,7 @@ from kinetrack import models  # noqa: E402
 from kinetrack.analyse import falls  # noqa: E402
 from kinetrack.io.import_sisfall import read_subject, subjects  # noqa: E402
 from kinetrack.paths import data_dir  # noqa: E402
+
 
 def build(data: Path) -> dict[tuple[str, bool], falls.SubjectCandidates]:
     out = {}
@@ -55,7 +55,9 @@ def main() -> int:
     rf = falls.fit_forest(X, y)
     meta = {
         "task": "fall detection (impact candidates on a continuous stream)",
-        "training_data": "SisFall subjects " + ", ".join(sorted({k[0] for k in cands})) + " (full fidelity, thesis-device reduction, and the reduction at a random mounting)",
+        "training_data": "SisFall subjects "
+        + ", ".join(sorted({k[0] for k in cands}))
+        + " (full fidelity, thesis-device reduction, and the reduction at a random mounting)",
         "n_candidates": int(len(y)),
         "n_impacts": int(y.sum()),
         "alarm_probability": threshold,

@@ -7,7 +7,7 @@ import errno
 import os
 import select
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 def drain_pty(fd: int, until_s: float = 30.0, writer_alive: Callable[[], bool] = lambda: True) -> bytes:

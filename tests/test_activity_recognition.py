@@ -115,8 +115,20 @@ def test_every_sample_gets_a_label_and_a_still_upright_phone_is_static():
 def test_sequence_decoding_keeps_the_physics_on_hapt_like_input():
     """With the transition model no sample sequence jumps straight between sitting, standing and
     lying (it passes through a transition class); the per-window argmax has no such rule."""
-    allowed = {1: {2, 3, 5}, 2: {1, 3, 5}, 3: {1, 2, 5}, 4: {8, 9}, 5: {1, 2, 3, 7, 11}, 6: {10, 12},
-               7: {4}, 8: {5}, 9: {6}, 10: {4}, 11: {6}, 12: {5}}
+    allowed = {
+        1: {2, 3, 5},
+        2: {1, 3, 5},
+        3: {1, 2, 5},
+        4: {8, 9},
+        5: {1, 2, 3, 7, 11},
+        6: {10, 12},
+        7: {4},
+        8: {5},
+        9: {6},
+        10: {4},
+        11: {6},
+        12: {5},
+    }
     tilt = np.radians(25.0)
     t, a, g = _walk_then_still(tilt, walk_s=20.0, still_s=40.0)
     rng = np.random.default_rng(1)

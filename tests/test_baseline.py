@@ -50,8 +50,15 @@ def test_decline_detected_through_the_pipeline():
     when the true one does, and the stable patient raises no alarm."""
     from kinetrack.analyse.baseline import pipeline_study
 
-    r = pipeline_study(n_patients=1, n_days=70, decline_start_day=42, decline_per_day=0.01,
-                       metrics=("cadence_30_avg",), day_fraction=0.02, rate_hz=25.0)["cadence_30_avg"]
+    r = pipeline_study(
+        n_patients=1,
+        n_days=70,
+        decline_start_day=42,
+        decline_per_day=0.01,
+        metrics=("cadence_30_avg",),
+        day_fraction=0.02,
+        rate_hz=25.0,
+    )["cadence_30_avg"]
     assert r["days_measured_fraction"] == 1.0 and abs(r["error_pct_median"]) < 1.0
     (measured,), (true,) = r["measured"]["delays_days"], r["truth"]["delays_days"]
     assert np.isfinite(measured) and measured <= 21 and abs(measured - true) <= 3

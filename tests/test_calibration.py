@@ -13,15 +13,25 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.calibrate import (CalibrationWarning, find_static_poses, fit_six_position, load_profile,
-                                 six_position_calibration, startup_calibration, temperature_calibration)
+from kinetrack.calibrate import (
+    CalibrationWarning,
+    find_static_poses,
+    fit_six_position,
+    load_profile,
+    six_position_calibration,
+    startup_calibration,
+    temperature_calibration,
+)
 from kinetrack.errors import KinetrackError
 from test_profile import inverse_counts
 
 G0 = 9.80665
 RATE_HZ = 30.0
-TRUE_ACC = {"offset_g": [0.03, -0.09, 0.02], "scale": [2.15, 2.08, 2.11],
-            "misalignment": [[1.0, 0.012, -0.018], [0.0, 1.0, 0.025], [0.0, 0.0, 1.0]]}
+TRUE_ACC = {
+    "offset_g": [0.03, -0.09, 0.02],
+    "scale": [2.15, 2.08, 2.11],
+    "misalignment": [[1.0, 0.012, -0.018], [0.0, 1.0, 0.025], [0.0, 0.0, 1.0]],
+}
 TRUE_GYR = {"bias_counts": [4120.0, 4071.0, 4101.0], "temp_bias_counts_per_c": [2.0, -1.5, 0.8]}
 
 
@@ -87,8 +97,9 @@ def test_six_position_recovers_offset_scale_and_misalignment_from_a_continuous_r
 
     poses = find_static_poses(time_s, cal.gyr_rad_s, cal.acc_m_s2)
     assert len(poses) == len(dirs)
-    new = six_position_calibration(nominal(), time_s=time_s, acc_m_s2=cal.acc_m_s2, gyr_rad_s=cal.gyr_rad_s,
-                                   name="fitted")
+    new = six_position_calibration(
+        nominal(), time_s=time_s, acc_m_s2=cal.acc_m_s2, gyr_rad_s=cal.gyr_rad_s, name="fitted"
+    )
     acc = new["acc"]
     np.testing.assert_allclose(acc["offset_g"], TRUE_ACC["offset_g"], atol=2e-3)
     np.testing.assert_allclose(acc["scale"], TRUE_ACC["scale"], rtol=2e-3)
@@ -107,8 +118,13 @@ def test_six_poses_fit_offset_and_scale():
     rng = np.random.default_rng(3)
     dirs = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
     truth = nominal().with_updates(acc={"offset_g": [0.03, -0.09, 0.02], "scale": [2.15, 2.08, 2.11]})
-    counts = to_counts(truth, np.repeat(dirs * G0, 200, axis=0) + rng.normal(0, 0.02, (1200, 3)),
-                       np.zeros((1200, 3)), np.full((1200, 3), 25.0), rng)
+    counts = to_counts(
+        truth,
+        np.repeat(dirs * G0, 200, axis=0) + rng.normal(0, 0.02, (1200, 3)),
+        np.zeros((1200, 3)),
+        np.full((1200, 3), 25.0),
+        rng,
+    )
     means = nominal().apply(counts).acc_m_s2.reshape(6, 200, 3).mean(axis=1)
     fit = fit_six_position(means)
     assert fit.model == "diagonal" and fit.n_poses == 6
@@ -121,8 +137,7 @@ def test_six_poses_fit_offset_and_scale():
 def test_degenerate_poses_are_refused_with_a_clear_error():
     tilt = np.deg2rad(20)
     phi = np.arange(8) * np.pi / 4
-    near_up = G0 * np.column_stack([np.sin(tilt) * np.cos(phi), np.sin(tilt) * np.sin(phi),
-                                    np.full(8, np.cos(tilt))])
+    near_up = G0 * np.column_stack([np.sin(tilt) * np.cos(phi), np.sin(tilt) * np.sin(phi), np.full(8, np.cos(tilt))])
     with pytest.raises(_core.CoreError, match="degenerate"):
         fit_six_position(near_up)
     with pytest.raises(_core.CoreError, match="at least 6"):
@@ -145,11 +160,13 @@ def test_temperature_fit_recovers_a_known_slope():
     assert np.ptp(cal.gyr_rad_s[:, 0]) > 0.01
     new = temperature_calibration(nominal(), time_s, cal.gyr_rad_s, cal.temp_c, cal.acc_m_s2)
     g = new["gyr"]
-    np.testing.assert_allclose(g["temp_bias_counts_per_c"], TRUE_GYR["temp_bias_counts_per_c"], atol=0.06)  # 4σ: σ ≈ 6.3 counts/(√N·3.2 °C) ≈ 0.015
+    np.testing.assert_allclose(
+        g["temp_bias_counts_per_c"], TRUE_GYR["temp_bias_counts_per_c"], atol=0.06
+    )  # 4σ: σ ≈ 6.3 counts/(√N·3.2 °C) ≈ 0.015
     np.testing.assert_allclose(g["bias_counts"], TRUE_GYR["bias_counts"], atol=0.5)
     fixed = new.apply(counts).gyr_rad_s
     assert np.max(np.abs(fixed.mean(axis=0))) < 2e-4
-    first, last = fixed[: n // 10].mean(axis=0), fixed[-n // 10:].mean(axis=0)
+    first, last = fixed[: n // 10].mean(axis=0), fixed[-n // 10 :].mean(axis=0)
     assert np.max(np.abs(last - first)) < 3e-4  # no drift with temperature left
     report = new.history[-1]
     assert report["procedure"] == "temperature" and report["degree"] == 1
@@ -158,8 +175,9 @@ def test_temperature_fit_recovers_a_known_slope():
 def test_temperature_fit_needs_a_temperature_span():
     n = 600
     with pytest.raises(_core.CoreError, match="span only"):
-        temperature_calibration(nominal(), np.arange(n) / RATE_HZ, np.zeros((n, 3)), np.full(n, 25.0),
-                                np.tile([0.0, 0.0, G0], (n, 1)))
+        temperature_calibration(
+            nominal(), np.arange(n) / RATE_HZ, np.zeros((n, 3)), np.full(n, 25.0), np.tile([0.0, 0.0, G0], (n, 1))
+        )
 
 
 def startup_data(rng, moving: bool):
@@ -233,8 +251,7 @@ def test_cli_six_position_and_startup_write_profiles(tmp_path):
     np.testing.assert_allclose(fitted["acc"]["scale"], TRUE_ACC["scale"], rtol=2e-3)
     # The recording starts with 4 s still in the first pose: a start-up window of 3 s.
     out2 = tmp_path / "startup.json"
-    assert main(["calibrate", "startup", str(rec), "-o", str(out2), "--profile", str(out),
-                 "--window-s", "3"]) == 0
+    assert main(["calibrate", "startup", str(rec), "-o", str(out2), "--profile", str(out), "--window-s", "3"]) == 0
     np.testing.assert_allclose(load_profile(out2)["gyr"]["bias_counts"], TRUE_GYR["bias_counts"], atol=3)
     assert [h["procedure"] for h in load_profile(out2).history] == ["six-position", "startup"]
 
@@ -285,7 +302,8 @@ def test_cli_startup_on_a_recording_directory(tmp_path):
     assert fitted.history[-1]["at_rest"] is True
     # The fitted profile has removed the bias: at rest it reads the true rate (zero).
     first = stream.time_s - stream.time_s[0] < 5.0
-    resid = fitted.apply(stream.data).gyr_rad_s[first].mean(axis=0) - \
-        np.asarray(stream.truth["gyr_rad_s"])[first].mean(axis=0)
+    resid = fitted.apply(stream.data).gyr_rad_s[first].mean(axis=0) - np.asarray(stream.truth["gyr_rad_s"])[first].mean(
+        axis=0
+    )
     assert np.max(np.abs(nominal().apply(stream.data).gyr_rad_s[first].mean(axis=0))) > 5e-3
     assert np.max(np.abs(resid)) < 2e-3

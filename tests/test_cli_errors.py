@@ -16,8 +16,7 @@ from kinetrack.io.recording_writer import RecordingWriter
 
 
 def run(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "kinetrack", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "kinetrack", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def assert_one_line_error(p: subprocess.CompletedProcess, *needles: str) -> str:

@@ -28,7 +28,9 @@ def test_daily_times_match_truth(day_with_nonwear):
     assert row["nonwear_h"] == pytest.approx(truth["nonwear_h"], abs=0.5)  # 15-min blocks
     assert row["sitting_h"] == pytest.approx(truth["sitting_h"], rel=0.03)
     assert row["standing_h"] == pytest.approx(truth["standing_h"], rel=0.1)
-    assert row["lying_h"] == pytest.approx(truth["lying_h"], abs=0.5)  # the table counts as lying until its block is non-wear
+    assert row["lying_h"] == pytest.approx(
+        truth["lying_h"], abs=0.5
+    )  # the table counts as lying until its block is non-wear
     assert row["steps"] == pytest.approx(truth["steps"], rel=0.03)
     assert row["walking_min"] == pytest.approx(truth["walking_min"], rel=0.05)
     assert row["cadence_30_avg"] == pytest.approx(truth["cadence_spm"], rel=0.01)
@@ -49,7 +51,9 @@ def test_a_day_with_a_gap_and_a_short_day():
     assert [x["day"] for x in rows] == [0, 1]
     # Compressed days are far shorter than 16 h: never valid, and the person summary says so.
     assert not any(x["valid_day"] for x in rows)
-    assert rows[0]["wear_h"] <= (plans[0].segments[-1].start_s + plans[0].segments[-1].duration_s - 1000.0) / 3600.0 + 0.01
+    assert (
+        rows[0]["wear_h"] <= (plans[0].segments[-1].start_s + plans[0].segments[-1].duration_s - 1000.0) / 3600.0 + 0.01
+    )
     truth_steps = [p.truth()["steps"] for p in plans]
     assert rows[1]["steps"] == pytest.approx(truth_steps[1], rel=0.05)
     person = person_summary(rows)
@@ -129,10 +133,19 @@ def _resume_recording():
     from kinetrack.sim.patient import DayPlan, Segment
 
     segs, t = [], 0.0
-    for kind, dur, kw in [("lying", 120, {}), ("sitting", 200, {}), ("standing", 30, {}),
-                          ("walking", 150, {"cadence_spm": 105, "speed_m_s": 1.0}), ("standing", 20, {}),
-                          ("sitting", 100, {}), ("nonwear", 5600, {}), ("sitting", 100, {}), ("standing", 20, {}),
-                          ("walking", 100, {"cadence_spm": 100, "speed_m_s": 0.9}), ("lying", 300, {})]:
+    for kind, dur, kw in [
+        ("lying", 120, {}),
+        ("sitting", 200, {}),
+        ("standing", 30, {}),
+        ("walking", 150, {"cadence_spm": 105, "speed_m_s": 1.0}),
+        ("standing", 20, {}),
+        ("sitting", 100, {}),
+        ("nonwear", 5600, {}),
+        ("sitting", 100, {}),
+        ("standing", 20, {}),
+        ("walking", 100, {"cadence_spm": 100, "speed_m_s": 0.9}),
+        ("lying", 300, {}),
+    ]:
         segs.append(Segment(t, dur, kind, **kw))
         t += dur
     d = render_day(DayPlan(0, segs, 105.0, 1.0), rate_hz=25.0, seed=5, day_length_s=t)
@@ -147,10 +160,19 @@ def _resume_recording():
 # uniform grid anchored at the buffer's first sample; a chunked run works on other buffers than
 # one call, so these (and the bout figures summed from them) agree to rounding on uniformly
 # sampled data, not bit for bit. Everything else is exact.
-_ROUNDING = {("steps", "step_length_m"), ("bouts", "distance_m"), ("bouts", "walking_speed_m_s"),
-             ("bouts", "stride_length_m"), ("bouts", "turn_duration_mean_s"), ("bouts", "turn_angle_mean_deg"),
-             ("turns", "start_s"), ("turns", "end_s"), ("turns", "duration_s"), ("turns", "angle_deg"),
-             ("turns", "peak_rate_deg_s")}
+_ROUNDING = {
+    ("steps", "step_length_m"),
+    ("bouts", "distance_m"),
+    ("bouts", "walking_speed_m_s"),
+    ("bouts", "stride_length_m"),
+    ("bouts", "turn_duration_mean_s"),
+    ("bouts", "turn_angle_mean_deg"),
+    ("turns", "start_s"),
+    ("turns", "end_s"),
+    ("turns", "duration_s"),
+    ("turns", "angle_deg"),
+    ("turns", "peak_rate_deg_s"),
+}
 
 
 def _assert_same_result(a, b):
@@ -283,9 +305,11 @@ def test_a_refused_chunk_leaves_the_analyzer_as_it_was():
     bad_a[1958] = np.nan
     bad_t = t[rest].copy()
     bad_t[500] = bad_t[499]
-    for args, msg in (((t[rest], bad_a, g[rest], q[rest]), "acc_m_s2 row 1958 is not finite"),
-                      ((t[rest], a[rest], g[rest], q[rest][:, :3]), "quat has shape"),
-                      ((bad_t, a[rest], g[rest], q[rest]), "time goes backwards or repeats at sample 500")):
+    for args, msg in (
+        ((t[rest], bad_a, g[rest], q[rest]), "acc_m_s2 row 1958 is not finite"),
+        ((t[rest], a[rest], g[rest], q[rest][:, :3]), "quat has shape"),
+        ((bad_t, a[rest], g[rest], q[rest]), "time goes backwards or repeats at sample 500"),
+    ):
         with pytest.raises(KinetrackError, match=msg):
             an.add(*args)
         after = an.get_state()

@@ -29,10 +29,24 @@ def test_demo_end_to_end(tmp_path):
     printed = [Path(p) for p in r.stdout.split()]
     assert printed and all(p.is_file() and p.stat().st_size > 0 for p in printed), r.stdout
     names = {p.name for p in printed}
-    for expected in ("raw.bin", "meta.json", "samples.parquet", "tracks.parquet", "qc.json", "summary.html",
-                     "fig6-2-orientation-arrows.png", "fig6-3-down-vector.png", "orientation-error.png",
-                     "report.html", "daily.csv", "data_dictionary.csv", "walking_bouts.csv", "events.csv",
-                     "alerts.csv", "truth_comparison.json"):
+    for expected in (
+        "raw.bin",
+        "meta.json",
+        "samples.parquet",
+        "tracks.parquet",
+        "qc.json",
+        "summary.html",
+        "fig6-2-orientation-arrows.png",
+        "fig6-3-down-vector.png",
+        "orientation-error.png",
+        "report.html",
+        "daily.csv",
+        "data_dictionary.csv",
+        "walking_bouts.csv",
+        "events.csv",
+        "alerts.csv",
+        "truth_comparison.json",
+    ):
         assert expected in names, (expected, names)
 
     # The recording holds what the emulator sent: its ticks are the simulator's, in order.
@@ -98,16 +112,33 @@ def test_summary_shows_counters_errors_and_embeds_figures(tmp_path):
     png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
     qc = {
         "decoder": {"frames": 1689, "framing_errors": 3, "gaps": 2, "bytes_skipped": 44, "tick_wraps": 0},
-        "timing": {"samples": 1689, "duration_s": 56.43, "rate_mean_hz": 29.914, "dt_mean_s": 0.03343,
-                   "dt_jitter_s": 0.000632, "dt_min_s": 0.0332, "dt_max_s": 0.0371, "timing_gaps": 2,
-                   "gap_time_s": 0.4},
+        "timing": {
+            "samples": 1689,
+            "duration_s": 56.43,
+            "rate_mean_hz": 29.914,
+            "dt_mean_s": 0.03343,
+            "dt_jitter_s": 0.000632,
+            "dt_min_s": 0.0332,
+            "dt_max_s": 0.0371,
+            "timing_gaps": 2,
+            "gap_time_s": 0.4,
+        },
         "rest_fraction": 0.5,
     }
     errors = {"samples": 1600, "rmse_deg": 2.4365, "max_deg": 3.2915}
     page = write_summary(tmp_path / "s.html", "T <&>", qc, [png], errors=errors).read_text()
     text = html.unescape(re.sub("<[^>]+>", " ", page))
-    for needle in ("frames 1,689", "framing errors 3", "gaps 2", "bytes skipped 44", "29.91 Hz",
-                   "33.43 ± 0.63 ms", "inclination RMSE 2.44°", "inclination max 3.29°", "T <&>"):
+    for needle in (
+        "frames 1,689",
+        "framing errors 3",
+        "gaps 2",
+        "bytes skipped 44",
+        "29.91 Hz",
+        "33.43 ± 0.63 ms",
+        "inclination RMSE 2.44°",
+        "inclination max 3.29°",
+        "T <&>",
+    ):
         assert needle in " ".join(text.split()), needle
     (data,) = re.findall(r"src='data:image/png;base64,([^']+)'", page)
     assert base64.b64decode(data) == png.read_bytes()

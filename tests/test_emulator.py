@@ -7,8 +7,8 @@ import json
 import os
 import subprocess
 import sys
-import time
 import termios
+import time
 import tty
 
 import numpy as np
@@ -17,14 +17,14 @@ import pytest
 from kinetrack.errors import KinetrackError
 from kinetrack.source.emulator import BYTES_PER_S, FRAME_BYTES, schedule
 from kinetrack.source.faults import expected_received, parse_faults
-
 from pty_reader import drain_pty
-from thesis_stream_oracle import DEVICE, oracle_encode, sent_packets
+from thesis_stream_oracle import oracle_encode, sent_packets
 
 
 def start_emulator(*args: str) -> tuple[subprocess.Popen, str]:
-    p = subprocess.Popen([sys.executable, "-m", "kinetrack", "emulate", *args],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "kinetrack", "emulate", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     path = p.stdout.readline().strip()
     if not path:
         raise AssertionError(f"emulator printed no path: {p.stderr.read()}")
@@ -63,8 +63,9 @@ def test_schedule_is_packet_timing_limited_by_the_line():
 
 def test_streams_the_simulators_packets_byte_for_byte(tmp_path):
     ticks, data, _ = sent_packets("walking", 3, 4.0)
-    p, path = start_emulator("--scenario", "walking", "--seed", "3", "--duration", "4",
-                             "--speed", "8", "--truth", str(tmp_path))
+    p, path = start_emulator(
+        "--scenario", "walking", "--seed", "3", "--duration", "4", "--speed", "8", "--truth", str(tmp_path)
+    )
     got = read_pty(path)
     assert p.wait(timeout=30) == 0
     assert got == oracle_encode(ticks, data)
@@ -77,8 +78,18 @@ def test_streams_the_simulators_packets_byte_for_byte(tmp_path):
 
 def test_drops_and_flips_are_logged_where_they_happened(tmp_path):
     ticks, data, _ = sent_packets("walking", 0, 6.0)
-    p, path = start_emulator("--scenario", "walking", "--duration", "6", "--speed", "10",
-                             "--faults", "drop=0.05,flip=0.05,seed=4", "--truth", str(tmp_path))
+    p, path = start_emulator(
+        "--scenario",
+        "walking",
+        "--duration",
+        "6",
+        "--speed",
+        "10",
+        "--faults",
+        "drop=0.05,flip=0.05,seed=4",
+        "--truth",
+        str(tmp_path),
+    )
     got = read_pty(path)
     assert p.wait(timeout=30) == 0
     log = json.loads((tmp_path / "faults.json").read_text())
@@ -96,8 +107,18 @@ def test_faults_are_reproducible_from_their_seed(tmp_path):
     logs = []
     for run in ("a", "b"):
         d = tmp_path / run
-        p, path = start_emulator("--scenario", "rest", "--duration", "3", "--speed", "20",
-                                 "--faults", "drop=0.1,flip=0.1,seed=11", "--truth", str(d))
+        p, path = start_emulator(
+            "--scenario",
+            "rest",
+            "--duration",
+            "3",
+            "--speed",
+            "20",
+            "--faults",
+            "drop=0.1,flip=0.1,seed=11",
+            "--truth",
+            str(d),
+        )
         read_pty(path)
         assert p.wait(timeout=30) == 0
         logs.append(json.loads((d / "faults.json").read_text())["events"])
@@ -108,8 +129,9 @@ def test_faults_are_reproducible_from_their_seed(tmp_path):
 def test_a_slow_reader_loses_bytes_as_overrun(tmp_path):
     # Host buffer of 300 bytes; the reader sleeps 1.5 s after opening: a UART would drop bytes.
     ticks, data, _ = sent_packets("walking", 0, 8.0)
-    p, path = start_emulator("--scenario", "walking", "--duration", "8", "--speed", "4",
-                             "--faults", "overrun=300", "--truth", str(tmp_path))
+    p, path = start_emulator(
+        "--scenario", "walking", "--duration", "8", "--speed", "4", "--faults", "overrun=300", "--truth", str(tmp_path)
+    )
     got = read_pty(path, pause_after_open_s=1.5)
     assert p.wait(timeout=30) == 0
     log = json.loads((tmp_path / "faults.json").read_text())
@@ -123,9 +145,20 @@ def test_a_slow_reader_loses_bytes_as_overrun(tmp_path):
 def test_link_follows_the_pty_across_a_disconnect(tmp_path):
     link = tmp_path / "dev"
     ticks, data, t = sent_packets("rest", 0, 6.0)
-    p, path = start_emulator("--scenario", "rest", "--duration", "6", "--speed", "4",
-                             "--faults", "disconnect=2+1.5", "--link", str(link),
-                             "--truth", str(tmp_path))
+    p, path = start_emulator(
+        "--scenario",
+        "rest",
+        "--duration",
+        "6",
+        "--speed",
+        "4",
+        "--faults",
+        "disconnect=2+1.5",
+        "--link",
+        str(link),
+        "--truth",
+        str(tmp_path),
+    )
     assert os.readlink(link) == path
     first = read_pty(str(link))  # ends when the emulator unplugs
     second_path = p.stdout.readline().strip()  # printed again on replug
@@ -139,7 +172,7 @@ def test_link_follows_the_pty_across_a_disconnect(tmp_path):
     assert rel[k0] >= 2.0 and rel[k0 - 1] < 2.0 and rel[k1] >= 3.5 and rel[k1 - 1] < 3.5
     clean = oracle_encode(ticks, data)
     assert first + second == expected_received(clean, log["events"])
-    assert first == clean[:k0 * FRAME_BYTES]
+    assert first == clean[: k0 * FRAME_BYTES]
     assert not link.exists()  # gone with the emulator
 
 

@@ -119,8 +119,9 @@ def _posed_stream(n_poses: int, offset_m_s2, scale):
     read = true / np.asarray(scale) + np.asarray(offset_m_s2)
     names = [f"D01_SA99_R{k + 1:02d}" for k in range(n_poses)]
     start = np.arange(n_poses) * 450 / rate
-    st = import_sisfall.SubjectStream("SA99", t, read, np.vstack(gyr), names, ["D01"] * n_poses,
-                                      start, start + 450 / rate)
+    st = import_sisfall.SubjectStream(
+        "SA99", t, read, np.vstack(gyr), names, ["D01"] * n_poses, start, start + 450 / rate
+    )
     return st, true
 
 
@@ -154,8 +155,9 @@ def test_self_calibration_never_uses_the_trial_itself():
     T = np.diag(rep["per_trial"][2]["scale"])
     # (pose means are running sums over the whole stream: equal to rounding, not bit for bit)
     assert rep2["per_trial"][2]["offset_m_s2"] == pytest.approx(rep["per_trial"][2]["offset_m_s2"], abs=1e-9)
-    np.testing.assert_allclose(cal2.acc_m_s2[rows] - cal.acc_m_s2[rows], np.tile(delta @ T.T, (rows.sum(), 1)),
-                               atol=1e-8)
+    np.testing.assert_allclose(
+        cal2.acc_m_s2[rows] - cal.acc_m_s2[rows], np.tile(delta @ T.T, (rows.sum(), 1)), atol=1e-8
+    )
     # ... while the other trials' fits, which do use trial 2's pose, change.
     shift = np.subtract(rep2["per_trial"][0]["offset_m_s2"], rep["per_trial"][0]["offset_m_s2"])
     assert np.abs(shift).max() > 0.01

@@ -31,8 +31,7 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def host_test_output() -> str:
-    r = subprocess.run(["make", "-C", str(FIRMWARE), "host-test"], capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(["make", "-C", str(FIRMWARE), "host-test"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, f"firmware host tests failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
     return r.stdout
 
@@ -51,8 +50,7 @@ def test_c_checks_every_golden_vector(host_test_output: str) -> None:
 
 
 def run_stream(mode: str, lines: list[str]) -> bytes:
-    r = subprocess.run([str(STREAM), mode], input="\n".join(lines).encode(), capture_output=True,
-                       timeout=60)
+    r = subprocess.run([str(STREAM), mode], input="\n".join(lines).encode(), capture_output=True, timeout=60)
     assert r.returncode == 0, r.stderr.decode()
     return r.stdout
 

@@ -34,24 +34,36 @@ FIRMWARE = ROOT / "firmware"
 BUILD = FIRMWARE / "build" / "mps2-an385"
 ELF = BUILD / "kinetrack-fw.elf"
 QEMU = "qemu-system-arm"
-QEMU_ARGS = ["-M", "mps2-an385", "-display", "none", "-kernel", str(ELF),
-             "-semihosting-config", "enable=on,target=native"]
+QEMU_ARGS = [
+    "-M",
+    "mps2-an385",
+    "-display",
+    "none",
+    "-kernel",
+    str(ELF),
+    "-semihosting-config",
+    "enable=on,target=native",
+]
 # one emulated instruction = 2^6 ns under -icount shift=6; SysTick counts 25 MHz = 40 ns
 ICOUNT_SHIFT = 6
 
 missing = [t for t in ("arm-none-eabi-gcc", "arm-none-eabi-size", QEMU) if shutil.which(t) is None]
 pytestmark = [
     pytest.mark.slow,
-    pytest.mark.skipif(bool(missing), reason=f"firmware QEMU test skipped: {', '.join(missing)} not found; "
-                       "run scripts/install-firmware-toolchain.sh (apt-get: gcc-arm-none-eabi "
-                       "libnewlib-arm-none-eabi qemu-system-arm)"),
+    pytest.mark.skipif(
+        bool(missing),
+        reason=f"firmware QEMU test skipped: {', '.join(missing)} not found; "
+        "run scripts/install-firmware-toolchain.sh (apt-get: gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi qemu-system-arm)",
+    ),
 ]
 
 
 @pytest.fixture(scope="module")
 def table() -> dict:
-    r = subprocess.run(["make", "-C", str(FIRMWARE), "image", f"PYTHON={sys.executable}"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        ["make", "-C", str(FIRMWARE), "image", f"PYTHON={sys.executable}"], capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, f"image build failed:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
     t = json.loads((BUILD / "sensor_table.json").read_text())
     t["ticks_unwrapped"] = np.array(t["ticks_unwrapped"], dtype=np.int64)
@@ -63,8 +75,9 @@ def test_table_is_the_scenario(table: dict) -> None:
     # The table the MCU replays is the simulator's output for the scenario it names.
     from kinetrack.sim import simulate
 
-    s = simulate(table["scenario"], device=table["device"], seed=table["seed"],
-                 scenario_options=table["options"] or None)
+    s = simulate(
+        table["scenario"], device=table["device"], seed=table["seed"], scenario_options=table["options"] or None
+    )
     np.testing.assert_array_equal(table["data"], np.asarray(s.data, dtype=np.int64))
     np.testing.assert_array_equal(table["ticks_unwrapped"] % 65536, np.asarray(s.ticks, dtype=np.int64))
 
@@ -81,9 +94,12 @@ def test_image_size(table: dict) -> None:
 
 def test_icount_run_sends_the_table_exactly(table: dict, tmp_path: Path) -> None:
     out = tmp_path / "serial.bin"
-    r = subprocess.run([QEMU, *QEMU_ARGS, "-icount", f"shift={ICOUNT_SHIFT},sleep=on",
-                        "-serial", f"file:{out}", "-monitor", "none"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [QEMU, *QEMU_ARGS, "-icount", f"shift={ICOUNT_SHIFT},sleep=on", "-serial", f"file:{out}", "-monitor", "none"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, f"QEMU: {r.stdout}\n{r.stderr}"
     m = dict(re.findall(r"(\w+)=(\d+)", r.stdout + r.stderr))
     n = len(table["ticks_unwrapped"])
@@ -98,8 +114,10 @@ def test_icount_run_sends_the_table_exactly(table: dict, tmp_path: Path) -> None
     ns_per_count = 1e9 / int(m["cpu_hz"])
     worst_instr = int(m["worst_packet_cycles"]) * ns_per_count / 2**ICOUNT_SHIFT
     mean_instr = int(m["mean_packet_cycles"]) * ns_per_count / 2**ICOUNT_SHIFT
-    print(f"\nper packet: worst {worst_instr:.0f} instructions, mean {mean_instr:.0f} "
-          f"(SysTick counts {m['worst_packet_cycles']} / {m['mean_packet_cycles']} at -icount shift={ICOUNT_SHIFT})")
+    print(
+        f"\nper packet: worst {worst_instr:.0f} instructions, mean {mean_instr:.0f} "
+        f"(SysTick counts {m['worst_packet_cycles']} / {m['mean_packet_cycles']} at -icount shift={ICOUNT_SHIFT})"
+    )
 
 
 def _wait_for_open(pid: int, path: str, timeout_s: float) -> bool:
@@ -121,10 +139,13 @@ def _wait_for_open(pid: int, path: str, timeout_s: float) -> bool:
 
 def _start_paused_on_pty() -> tuple[subprocess.Popen, str]:
     """QEMU with the CPU stopped (-S) and UART0 on a new pty; `cont` on its monitor starts it."""
-    qemu = subprocess.Popen([QEMU, *QEMU_ARGS, "-chardev", "pty,id=ser0", "-serial", "chardev:ser0",
-                             "-monitor", "stdio", "-S"],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    qemu = subprocess.Popen(
+        [QEMU, *QEMU_ARGS, "-chardev", "pty,id=ser0", "-serial", "chardev:ser0", "-monitor", "stdio", "-S"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     line = qemu.stdout.readline()
     m = re.search(r"redirected to (/dev/pts/\d+)", line)
     if not m:
@@ -197,9 +218,23 @@ def test_emulated_mcu_to_pty_to_kinetrack_record(table: dict, tmp_path: Path) ->
         hold = os.open(pty, os.O_RDWR | os.O_NOCTTY)
         tty.setraw(hold)
         out = tmp_path / "rec"
-        rec = subprocess.Popen([sys.executable, "-m", "kinetrack", "record", "--port", pty, "-o", str(out),
-                                "--duration", f"{run_s + 12.0:.1f}"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        rec = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "kinetrack",
+                "record",
+                "--port",
+                pty,
+                "-o",
+                str(out),
+                "--duration",
+                f"{run_s + 12.0:.1f}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         assert _wait_for_open(rec.pid, pty, 60.0), "kinetrack record never opened the pty"
         time.sleep(1.5)
         _cont(qemu)
@@ -217,15 +252,19 @@ def test_emulated_mcu_to_pty_to_kinetrack_record(table: dict, tmp_path: Path) ->
     r = read_recording(out)
     raw = (out / "raw.bin").read_bytes()
     frames, stats = _core.decode_thesis(raw)
-    print(f"\nrecorded {len(raw)} bytes: {stats['frames']} frames, {stats['framing_errors']} framing "
-          f"errors, {stats['bytes_skipped']} bytes skipped")
+    print(
+        f"\nrecorded {len(raw)} bytes: {stats['frames']} frames, {stats['framing_errors']} framing "
+        f"errors, {stats['bytes_skipped']} bytes skipped"
+    )
     assert stats["frames"] == n
     assert stats["framing_errors"] == 0 and stats["bytes_skipped"] == 0
     np.testing.assert_array_equal(r.raw, table["data"])
     np.testing.assert_array_equal(frames["data"], table["data"])
     err = frames["tick_unwrapped"] - table["ticks_unwrapped"]
-    print(f"sample error: 0 counts in all {n} x 9 fields; tick error vs table: "
-          f"{np.count_nonzero(err == 0)} exact, max {int(np.abs(err).max())} ticks")
+    print(
+        f"sample error: 0 counts in all {n} x 9 fields; tick error vs table: "
+        f"{np.count_nonzero(err == 0)} exact, max {int(np.abs(err).max())} ticks"
+    )
     # A packet leaves at its table tick unless the host stalled QEMU across a tick interrupt
     # between the conversion and the send; more than a tick would be a schedule fault.
     assert np.all(err >= 0) and np.all(err <= 1)
@@ -236,8 +275,12 @@ IMU_ELF = BUILD / "kinetrack-fw-imu.elf"
 
 @pytest.fixture(scope="module")
 def imu_table() -> dict:
-    r = subprocess.run(["make", "-C", str(FIRMWARE), "image-imu", f"PYTHON={sys.executable}"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        ["make", "-C", str(FIRMWARE), "image-imu", f"PYTHON={sys.executable}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, f"IMU image build failed:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
     t = json.loads((BUILD / "imu_table.json").read_text())
     return {k: (np.array(v, dtype=np.int64) if isinstance(v, list) else v) for k, v in t.items()}
@@ -246,10 +289,28 @@ def imu_table() -> dict:
 def test_imu_image_driver_and_framed_format_under_icount(imu_table: dict, tmp_path: Path) -> None:
     """ICM-42688-P driver on the emulated chip -> framed IMU format -> UART -> Rust decoder."""
     out = tmp_path / "serial.bin"
-    r = subprocess.run([QEMU, "-M", "mps2-an385", "-display", "none", "-kernel", str(IMU_ELF),
-                        "-semihosting-config", "enable=on,target=native",
-                        "-icount", f"shift={ICOUNT_SHIFT},sleep=on", "-serial", f"file:{out}",
-                        "-monitor", "none"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            QEMU,
+            "-M",
+            "mps2-an385",
+            "-display",
+            "none",
+            "-kernel",
+            str(IMU_ELF),
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            f"shift={ICOUNT_SHIFT},sleep=on",
+            "-serial",
+            f"file:{out}",
+            "-monitor",
+            "none",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     report = dict(re.findall(r"(\w+)=(\d+)", r.stdout + r.stderr))
     assert r.returncode == 0, f"QEMU: {r.stdout}\n{r.stderr}"
     n = len(imu_table["time_us"])

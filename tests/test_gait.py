@@ -9,13 +9,20 @@ from kinetrack import _core
 from kinetrack.analyse import gait, gait_eval
 from kinetrack.analyse.activity import analyse_arrays
 from kinetrack.bench import thesis_device
-from kinetrack.sim.patient import Segment, DayPlan, render_day
+from kinetrack.sim.patient import DayPlan, Segment, render_day
 
 
 def _walk_day(cadence=100.0, walk_s=120.0, seed=0):
-    plan = DayPlan(0, [Segment(0.0, 30.0, "standing"),
-                       Segment(30.0, walk_s, "walking", cadence_spm=cadence, speed_m_s=1.0),
-                       Segment(30.0 + walk_s, 60.0, "sitting")], cadence, 1.0)
+    plan = DayPlan(
+        0,
+        [
+            Segment(0.0, 30.0, "standing"),
+            Segment(30.0, walk_s, "walking", cadence_spm=cadence, speed_m_s=1.0),
+            Segment(30.0 + walk_s, 60.0, "sitting"),
+        ],
+        cadence,
+        1.0,
+    )
     return render_day(plan, rate_hz=100.0, seed=seed)
 
 
@@ -92,8 +99,8 @@ def test_bout_cadence_is_the_mean_stride_cadence():
 
 
 def test_steps_are_the_bout_contacts_without_the_terminal_one():
-    walk = list(np.arange(10) * 0.5)                  # one bout of 10 contacts
-    shuffle = [20.0, 20.5, 21.0]                      # 1 stride: not a walking bout
+    walk = list(np.arange(10) * 0.5)  # one bout of 10 contacts
+    shuffle = [20.0, 20.5, 21.0]  # 1 stride: not a walking bout
     steps = gait_eval.bout_steps_s(walk + shuffle)
     np.testing.assert_allclose(steps, walk[:-1])
     assert gait_eval.step_count_error_pct(steps, walk[:-1]) == 0.0
@@ -140,7 +147,9 @@ def test_mobgap_lab_trials_against_the_reference(data_root):
         assert gait_eval.match_count(det, tr["ref_ic_time_s"]) == len(tr["ref_ic_time_s"])
         steps = gait_eval.bout_steps_s(det)
         assert gait_eval.match_count(steps, tr["ref_ic_time_s"]) == len(steps) == len(tr["ref_ic_time_s"])
-        cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])
+        cad = gait_eval.cadence_errors_pct(
+            det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"]
+        )
         assert np.all(cad < 1.5)
 
 
@@ -157,8 +166,7 @@ def _turning_walk(turns, rate_hz=100.0, dur_s=60.0, tilt_deg=15.0, seed=0):
     # Sensor axes in the body frame: rotated by th about y; vectors body → sensor by R^T.
     rt = np.array([[np.cos(th), 0, -np.sin(th)], [0, 1, 0], [np.sin(th), 0, np.cos(th)]])
     gyr_body = np.c_[np.zeros_like(t), np.zeros_like(t), yaw_rate]
-    acc_body = np.c_[0.5 * np.sin(2 * np.pi * 1.8 * t), np.zeros_like(t),
-                     9.81 + 1.5 * np.cos(2 * np.pi * 1.8 * t)]
+    acc_body = np.c_[0.5 * np.sin(2 * np.pi * 1.8 * t), np.zeros_like(t), 9.81 + 1.5 * np.cos(2 * np.pi * 1.8 * t)]
     gyr = gyr_body @ rt.T + rng.normal(0, 0.005, (len(t), 3))
     acc = acc_body @ rt.T + rng.normal(0, 0.05, (len(t), 3))
     return t, acc, gyr
@@ -191,6 +199,7 @@ def test_turns_agree_with_mobgaps_el_gohary_on_the_lab_trials(data_root):
     import warnings
 
     import pandas as pd
+
     from kinetrack.bench import gait as bench
     from kinetrack.estimate.orientation import estimate_orientation
 
@@ -202,12 +211,22 @@ def test_turns_agree_with_mobgaps_el_gohary_on_the_lab_trials(data_root):
         tr = bench.load_trial(p)
         q = estimate_orientation(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])["quat"]
         k = _core.detect_turns(tr["time_s"], tr["gyr_rad_s"], q)
-        df = to_body_frame(pd.DataFrame(np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
-                                        columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+        df = to_body_frame(
+            pd.DataFrame(
+                np.hstack([tr["acc_m_s2"], np.rad2deg(tr["gyr_rad_s"])]),
+                columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"],
+            )
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             m = TdElGohary().detect(df, sampling_rate_hz=tr["rate_hz"]).turn_list_
-        ms, me, ma = m["start"].to_numpy() / tr["rate_hz"], m["end"].to_numpy() / tr["rate_hz"], m["angle_deg"].to_numpy()
-        matched = sum(any(min(e, me[j]) - max(s, ms[j]) > 0 and np.sign(a) == np.sign(ma[j]) for j in range(len(ms)))
-                      for s, e, a in zip(k["start_s"], k["end_s"], k["angle_deg"]))
+        ms, me, ma = (
+            m["start"].to_numpy() / tr["rate_hz"],
+            m["end"].to_numpy() / tr["rate_hz"],
+            m["angle_deg"].to_numpy(),
+        )
+        matched = sum(
+            any(min(e, me[j]) - max(s, ms[j]) > 0 and np.sign(a) == np.sign(ma[j]) for j in range(len(ms)))
+            for s, e, a in zip(k["start_s"], k["end_s"], k["angle_deg"])
+        )
         assert len(ms) >= 10 and matched >= len(ms) - 1 and len(k["start_s"]) <= len(ms) + 2, (p.name, matched, len(ms))

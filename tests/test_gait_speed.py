@@ -117,9 +117,11 @@ def test_unknown_sensor_height_is_assumed_and_said(walks):
 
 def test_bout_distance_is_the_sum_of_its_steps():
     bouts = {"start_s": np.array([0.0, 10.0, 30.0]), "end_s": np.array([4.0, 12.0, 31.0])}
-    steps = {"step_start_s": np.array([0.0, 1.0, 2.0, 3.0, 10.0, 11.0]),
-             "step_end_s": np.array([1.0, 2.0, 3.0, 4.0, 11.0, 12.0]),
-             "step_length_m": np.array([0.5, 0.6, 0.7, 0.6, 0.3, 0.5])}
+    steps = {
+        "step_start_s": np.array([0.0, 1.0, 2.0, 3.0, 10.0, 11.0]),
+        "step_end_s": np.array([1.0, 2.0, 3.0, 4.0, 11.0, 12.0]),
+        "step_length_m": np.array([0.5, 0.6, 0.7, 0.6, 0.3, 0.5]),
+    }
     out = gait.bout_distance_speed(bouts, steps)
     np.testing.assert_allclose(out["distance_m"][:2], [2.4, 0.8])
     np.testing.assert_allclose(out["walking_speed_m_s"][:2], [0.6, 0.4])
@@ -135,8 +137,9 @@ def test_steps_at_the_accelerometer_range_are_counted_per_bout_and_day(walks):
     # A range just above the walk's largest |specific force| on one axis flags only the steps
     # that contain that peak; a range far below flags every step with a length.
     peak = float(np.max(np.abs(acc)))
-    r_low = analyse_arrays(t, np.clip(acc, -0.9 * peak, 0.9 * peak), gyr, quat, sensor_height_m=HEIGHT_M,
-                           acc_range_m_s2=0.9 * peak)
+    r_low = analyse_arrays(
+        t, np.clip(acc, -0.9 * peak, 0.9 * peak), gyr, quat, sensor_height_m=HEIGHT_M, acc_range_m_s2=0.9 * peak
+    )
     n_low = r_low.bouts["n_clipped_steps"]
     assert n_low.sum() > 0 and np.all(n_low <= r_low.bouts["n_length_steps"])
     day = daily_summary(r_low)[0]

@@ -35,14 +35,16 @@ def sent_frames(scenario: str, seed: int, duration_s: float):
 
 
 def kinetrack(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "kinetrack", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "kinetrack", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def emulate_and_record(tmp: Path, *args: str) -> tuple[Path, str]:
     link = tmp / "dev"
-    emu = kinetrack("emulate", "--device", DEVICE, "--link", str(link), "--truth", str(tmp / "truth"),
-                    "--wait-reader", *args)
+    emu = kinetrack(
+        "emulate", "--device", DEVICE, "--link", str(link), "--truth", str(tmp / "truth"), "--wait-reader", *args
+    )
     if not emu.stdout.readline().strip():
         raise AssertionError(emu.stderr.read())
     out = tmp / "rec"
@@ -57,8 +59,7 @@ def emulate_and_record(tmp: Path, *args: str) -> tuple[Path, str]:
 
 def test_emulated_modern_imu_is_recorded_exactly(tmp_path):
     ticks, seq, words = sent_frames("walking", 4, 5.0)
-    out, err = emulate_and_record(tmp_path, "--scenario", "walking", "--seed", "4", "--duration", "5",
-                                  "--speed", "1.0")
+    out, err = emulate_and_record(tmp_path, "--scenario", "walking", "--seed", "4", "--duration", "5", "--speed", "1.0")
     assert (out / "raw.bin").read_bytes() == oracle_encode(ticks, seq, 0, words)
     r = read_recording(out)
     assert r.finalised and r.meta["wire_format"] == "imu28" and r.meta["device"] == DEVICE
@@ -76,8 +77,9 @@ def test_emulated_modern_imu_is_recorded_exactly(tmp_path):
 
 def test_flips_and_drops_on_the_link_are_accounted_for_by_crc_and_sequence(tmp_path):
     ticks, seq, words = sent_frames("walking", 0, 6.0)
-    out, _ = emulate_and_record(tmp_path, "--scenario", "walking", "--duration", "6", "--speed", "1.0",
-                                "--faults", "flip=0.03,drop=0.01,seed=5")
+    out, _ = emulate_and_record(
+        tmp_path, "--scenario", "walking", "--duration", "6", "--speed", "1.0", "--faults", "flip=0.03,drop=0.01,seed=5"
+    )
     log = json.loads((tmp_path / "truth" / "faults.json").read_text())
     flips = [e for e in log["events"] if e["kind"] == "flip"]
     drops = [e for e in log["events"] if e["kind"] == "drop"]

@@ -60,7 +60,7 @@ def record_bytes(path, data: bytes, seed: int = 0, finalise: bool = True) -> Rec
     pos = 0
     while pos < len(data):  # chunks of any size, as a serial port delivers them
         n = int(rng.integers(1, 200))
-        w.write(data[pos:pos + n])
+        w.write(data[pos : pos + n])
         pos += n
     if finalise:
         w.finalise()
@@ -70,8 +70,9 @@ def record_bytes(path, data: bytes, seed: int = 0, finalise: bool = True) -> Rec
 def test_encoder_matches_the_independent_oracle(stream):
     from kinetrack.source.emulator import Emission
 
-    em = Emission(stream.ticks, stream.data, stream.send_time_s, wire_format="imu28",
-                  seq=stream.seq, sensor_id=stream.sensor_id)
+    em = Emission(
+        stream.ticks, stream.data, stream.send_time_s, wire_format="imu28", seq=stream.seq, sensor_id=stream.sensor_id
+    )
     assert em.frame_bytes == 28
     assert em.encode() == oracle_encode(stream.ticks, stream.seq, 0, stream.words)
 
@@ -148,7 +149,7 @@ def flipped_stream(clean: bytes, frame_bytes: int, p: float, seed: int, drop_p: 
     spec = FaultSpec(flip_p=p, drop_p=drop_p)
     for k in range(len(clean) // frame_bytes):
         off = k * frame_bytes
-        b, _ = corrupt_frame(clean[off:off + frame_bytes], off, k, spec, rng, log)
+        b, _ = corrupt_frame(clean[off : off + frame_bytes], off, k, spec, rng, log)
         parts.append(b)
     return b"".join(parts), [e for e in log.events if drop_p > 0 or e["kind"] == "flip"]
 
@@ -205,8 +206,9 @@ def test_the_thesis_format_decodes_the_same_damage_as_wrong_values(tmp_path):
     w.finalise()
     r = read_recording(tmp_path / "rec")
     # a flip in a 13-bit data field of a packet keeps its framing: decoded, wrong, uncounted
-    in_data = [e for e in flips if 2 <= e["offset"] % 22 < 20 and
-               (e["offset"] % 2 == 1 or e["bit"] < 5)]  # the low 13 bits of a data word
+    in_data = [
+        e for e in flips if 2 <= e["offset"] % 22 < 20 and (e["offset"] % 2 == 1 or e["bit"] < 5)
+    ]  # the low 13 bits of a data word
     assert in_data
     offsets = r.column("byte_offset")
     wrong = 0

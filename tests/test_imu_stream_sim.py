@@ -47,7 +47,7 @@ def test_frames_carry_seq_sensor_id_and_a_microsecond_clock(modern):
     assert np.all(np.abs(steps - expected_us) <= 1.0)
     np.testing.assert_array_equal(modern.time_s, modern.ticks.astype(np.int64) / 1e6)
     # the stamp is the sample's, not the send time's: 0.2 ms read latency is not in it
-    lag_s = (modern.send_time_s - modern.sample_time_s[:, 0])
+    lag_s = modern.send_time_s - modern.sample_time_s[:, 0]
     np.testing.assert_allclose(lag_s, 2e-4, atol=1e-12)
     offset_s = modern.time_s - modern.sample_time_s[:, 0]
     drift_s = abs(clock["tick_error_ppm"]) * 1e-6 * np.ptp(modern.sample_time_s[:, 0])

@@ -31,7 +31,7 @@ def test_no_wear_recording_is_all_nonwear_and_worn_is_not():
     still = np.tile([0.0, 0.0, G], (len(t), 1)) + np.random.default_rng(0).normal(0, 0.002, (len(t), 3))
     acc = _core.NonwearAccumulator()
     for s in range(0, len(t), 50000):  # chunks cut anywhere
-        acc.add(t[s:s + 50000], still[s:s + 50000])
+        acc.add(t[s : s + 50000], still[s : s + 50000])
     _, _, flag = acc.result()
     assert flag.all()
     worn = still + 0.5 * np.sin(2 * np.pi * 0.5 * t)[:, None] * np.array([1.0, 0.7, 0.3])

@@ -30,8 +30,14 @@ def bouncing_walk(yaw_rad=0.0, step_s=0.55, amp_m=0.02, n_steps=16, rate_hz=400.
 def _mul(a, b):
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 def test_step_length_is_the_pendulum_formula_of_the_true_excursion():
@@ -81,7 +87,9 @@ def test_qc_flags_clipped_steps_and_counts_skipped_contacts():
     out = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=0.99 * peak)
     # Each step is one full bounce period, so each reaches ≥ 98 % of that range.
     assert out["clipped"].all()
-    assert not _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=1.1 * peak)["clipped"].any()
+    assert not _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95, acc_range_m_s2=1.1 * peak)[
+        "clipped"
+    ].any()
     none = _core.nav_step_heading(t, quat, acc, ic, sensor_height_m=0.95)
     assert not none["clipped"].any()  # range unknown: no flags
     # Both contacts' samples: 0.55 s at 400 Hz + 1 (± 1 where a contact falls between samples).

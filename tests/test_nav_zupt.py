@@ -16,8 +16,10 @@ G = 9.80665
 
 def noisy(m, seed=0, gyr_sd=0.005, acc_sd=0.05):
     rng = np.random.default_rng(seed)
-    return (m.gyr_rad_s + gyr_sd * rng.standard_normal(m.gyr_rad_s.shape),
-            m.acc_m_s2 + acc_sd * rng.standard_normal(m.acc_m_s2.shape))
+    return (
+        m.gyr_rad_s + gyr_sd * rng.standard_normal(m.gyr_rad_s.shape),
+        m.acc_m_s2 + acc_sd * rng.standard_normal(m.acc_m_s2.shape),
+    )
 
 
 def ate(est, ref):
@@ -97,9 +99,17 @@ def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_r
             res = estimate_position(t, gyr, acc, "foot")
             assert res.method == "zupt-stride" and res.ok
             assert ate(res.pos_m, pos) < 0.04, (rate, g, ate(res.pos_m, pos))
-            est = [np.linalg.norm(np.array([np.interp(e["end_s"], t, res.pos_m[:, i])
-                                            - np.interp(e["time_s"], t, res.pos_m[:, i]) for i in range(2)]))
-                   for e in m.events]
+            est = [
+                np.linalg.norm(
+                    np.array(
+                        [
+                            np.interp(e["end_s"], t, res.pos_m[:, i]) - np.interp(e["time_s"], t, res.pos_m[:, i])
+                            for i in range(2)
+                        ]
+                    )
+                )
+                for e in m.events
+            ]
             err = np.array(est) - [e["length_m"] for e in m.events]
             assert np.mean(np.abs(err)) < 0.015, (rate, g, err)
 
@@ -287,9 +297,15 @@ def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
     assert "±8 g" in text and "clipped" in text
 
 
-@pytest.mark.parametrize("bad, match", [
-    ("deg", "deg/s"), ("g", "g rather than m/s²"), ("time", "time goes backwards"), ("shape", "shape"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ("deg", "deg/s"),
+        ("g", "g rather than m/s²"),
+        ("time", "time goes backwards"),
+        ("shape", "shape"),
+    ],
+)
 def test_bad_input_is_named(bad, match):
     m = foot(gait="walk", seed=0, strides=3, turn_every=10, rate_hz=200.0)
     t, gyr, acc = m.time_s.copy(), m.gyr_rad_s.copy(), m.acc_m_s2.copy()

@@ -45,6 +45,7 @@ def incl_err_deg(q_est, q_ref):
 
 # ---- conventions ----
 
+
 @pytest.mark.parametrize("name", FILTERS)
 def test_flat_at_rest_is_identity_and_up_reads_plus_g(name):
     t = np.arange(500) * 0.01
@@ -58,8 +59,9 @@ def test_flat_at_rest_is_identity_and_up_reads_plus_g(name):
 def test_converters_round_trip_against_scipy():
     q = to_wxyz(Rotation.random(20, random_state=1))
     sl = _core.quat_to_scalar_last(q)
-    np.testing.assert_allclose(Rotation.from_quat(sl).as_matrix(),
-                               Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(
+        Rotation.from_quat(sl).as_matrix(), Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix(), atol=1e-12
+    )
     np.testing.assert_allclose(_core.quat_from_scalar_last(sl), q, atol=1e-15)
     back = _core.quat_ned_to_enu(_core.quat_enu_to_ned(q))
     np.testing.assert_allclose(np.abs(np.sum(back * q, axis=1)), 1.0, atol=1e-12)
@@ -78,6 +80,7 @@ def test_orientation_errors_closed_form():
 
 
 # ---- closed-form motion ----
+
 
 @pytest.mark.parametrize("name", FILTERS)
 def test_static_tilt(name):
@@ -173,6 +176,7 @@ def test_latency_advance_matches_later_truth():
 
 # ---- state ----
 
+
 @pytest.mark.parametrize("name", FILTERS)
 def test_resume_equals_continuous(name):
     t, g, a, _ = simulate(_wavy_rate, 3000, 0.01, bias=(0.01, 0, -0.01))
@@ -196,6 +200,7 @@ def test_update_equals_run():
 
 
 # ---- bad input ----
+
 
 @pytest.mark.parametrize("name", FILTERS)
 def test_bad_input_is_a_clear_error(name):

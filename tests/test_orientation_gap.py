@@ -22,7 +22,7 @@ def _gap_stream():
     gyr = np.zeros_like(acc)
     truth = np.zeros((time_s.size, 4))
     truth[:, 0] = 1.0
-    truth[t_before.size:] = [np.cos(tilt / 2), np.sin(tilt / 2), 0.0, 0.0]
+    truth[t_before.size :] = [np.cos(tilt / 2), np.sin(tilt / 2), 0.0, 0.0]
     return time_s, gyr, acc, truth, t_before.size
 
 

@@ -135,25 +135,39 @@ def test_orientation_benchmark_on_synthetic_trials(tmp_path, monkeypatch, capsys
 
     for i, name in enumerate(["01_a", "02_b"]):
         _write_trial(tmp_path / f"{name}.hdf5", i)
-    (tmp_path / "trials.json").write_text(json.dumps(
-        {"trials": {"01_a": {"groups": ["all_trials", "slow"]}, "02_b": {"groups": ["all_trials", "fast"]}}}))
+    (tmp_path / "trials.json").write_text(
+        json.dumps({"trials": {"01_a": {"groups": ["all_trials", "slow"]}, "02_b": {"groups": ["all_trials", "fast"]}}})
+    )
     monkeypatch.setitem(sys.modules, "imufusion", None)  # a peer missing from the environment
     p = argparse.ArgumentParser()
     bench.add_arguments(p)
     out = tmp_path / "records.json"
-    args = p.parse_args(["--data", str(tmp_path), "--out", str(out), "--methods",
-                         "kinetrack,kinetrack_smoother,kinetrack_mahony,imufusion",
-                         "--throughput-samples", "2000"])
+    args = p.parse_args(
+        [
+            "--data",
+            str(tmp_path),
+            "--out",
+            str(out),
+            "--methods",
+            "kinetrack,kinetrack_smoother,kinetrack_mahony,imufusion",
+            "--throughput-samples",
+            "2000",
+        ]
+    )
     assert bench.run(args) == 0
     records = json.loads(out.read_text())
     assert all({"dataset", "trial", "method", "metric", "value", "unit"} <= set(r) for r in records)
     incl = {(r["trial"], r["method"]): r["value"] for r in records if r["metric"] == "inclination_rmse_deg"}
-    assert set(incl) == {(t, m) for t in ("01_a", "02_b")
-                         for m in ("kinetrack", "kinetrack_smoother", "kinetrack_mahony")}
+    assert set(incl) == {
+        (t, m) for t in ("01_a", "02_b") for m in ("kinetrack", "kinetrack_smoother", "kinetrack_mahony")
+    }
     assert all(np.isfinite(v) and v < 1.0 for v in incl.values())
     assert {r["method"] for r in records if r["metric"] == "heading_rmse_deg"} >= {"kinetrack"}
     assert any(r["method"] == "imufusion" and r["metric"] == "missing" for r in records)
     assert {r["method"] for r in records if r["metric"] == "throughput_samples_per_s"} == {
-        "kinetrack", "kinetrack_smoother", "kinetrack_mahony"}
+        "kinetrack",
+        "kinetrack_smoother",
+        "kinetrack_mahony",
+    }
     printed = capsys.readouterr().out
     assert "MISSING" in printed and "all_trials" in printed and "fast" in printed

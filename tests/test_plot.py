@@ -230,7 +230,6 @@ def test_scenario_down_vector_equals_the_filter_output(tmp_path):
 
 def test_walking_raw_traces_gravity_removed(tmp_path):
     from kinetrack.present import sources
-
     from kinetrack.present.truth import inclination_error_rad
 
     src = sources.from_scenario("walking")
@@ -283,9 +282,8 @@ def test_plot_not_a_recording(tmp_path):
 
 @pytest.mark.slow
 def test_plot_a_recording_with_and_without_truth(tmp_path, capsys):
-    from test_process import write_recording
-
     from kinetrack.sim import simulate
+    from test_process import write_recording
 
     stream = simulate("four-rotations", device="thesis-nelson2005", seed=1)
     rec = tmp_path / "rec"
@@ -296,7 +294,10 @@ def test_plot_a_recording_with_and_without_truth(tmp_path, capsys):
     assert not (rec / "tracks.parquet").exists()  # plotting does not write into the recording
     (tmp_path / "truth").mkdir()
     stream.save_truth(tmp_path / "truth" / "truth.npz")
-    assert main(["plot", str(rec), "--truth", str(tmp_path / "truth"), "--figure", "error", "-o", str(tmp_path / "b")]) == 0
+    assert (
+        main(["plot", str(rec), "--truth", str(tmp_path / "truth"), "--figure", "error", "-o", str(tmp_path / "b")])
+        == 0
+    )
     (path,) = capsys.readouterr().out.split()
     assert path.endswith("orientation-error.png") and png_size(__import__("pathlib").Path(path))[0] > 500
     r = run_cli("plot", str(rec), "--figure", "error", "-o", str(tmp_path / "c"))

@@ -9,13 +9,20 @@ from kinetrack.errors import FormatError
 from kinetrack.io.import_xio import read_xio_csv
 from kinetrack.io.reference_trial import read_reference_trial, write_reference_trial
 
-HEADER = ("Time (s),Gyroscope X (deg/s),Gyroscope Y (deg/s),Gyroscope Z (deg/s),Accelerometer X (g),"
-          "Accelerometer Y (g),Accelerometer Z (g)\n")
+HEADER = (
+    "Time (s),Gyroscope X (deg/s),Gyroscope Y (deg/s),Gyroscope Z (deg/s),Accelerometer X (g),"
+    "Accelerometer Y (g),Accelerometer Z (g)\n"
+)
 
 
 def test_xio_csv_units_duplicates_and_gaps(tmp_path):
-    rows = ["0,0,0,180,0,0,1", "0.0025,0,0,180,0,0,1", "0.0025,0,0,180,0,0,1", "0.005,0,90,0,1,0,0",
-            "0.0125,0,0,0,0,0,1"]
+    rows = [
+        "0,0,0,180,0,0,1",
+        "0.0025,0,0,180,0,0,1",
+        "0.0025,0,0,180,0,0,1",
+        "0.005,0,90,0,1,0,0",
+        "0.0125,0,0,0,0,0,1",
+    ]
     p = tmp_path / "walk.csv"
     p.write_text(HEADER + "\n".join(rows) + "\n")
     trial = read_xio_csv(p)

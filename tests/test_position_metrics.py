@@ -12,9 +12,20 @@ from kinetrack.io.reference_trial import ReferenceTrial, read_reference_trial, w
 
 def _trial(**ref):
     t = np.arange(0, 10, 0.01)
-    return ReferenceTrial(dataset="synthetic", trial="t1", placement="foot", side="left", sampling_rate_hz=100.0,
-                          loop_closed=True, source="test", licence="CC0", time_s=t,
-                          gyr_rad_s=np.zeros((len(t), 3)), acc_m_s2=np.tile([0, 0, 9.81], (len(t), 1)), ref=ref)
+    return ReferenceTrial(
+        dataset="synthetic",
+        trial="t1",
+        placement="foot",
+        side="left",
+        sampling_rate_hz=100.0,
+        loop_closed=True,
+        source="test",
+        licence="CC0",
+        time_s=t,
+        gyr_rad_s=np.zeros((len(t), 3)),
+        acc_m_s2=np.tile([0, 0, 9.81], (len(t), 1)),
+        ref=ref,
+    )
 
 
 def test_rigid_fit_removes_rotation_and_translation_exactly():
@@ -37,9 +48,16 @@ def test_metrics_of_a_straight_walk_at_known_speed():
     t = np.arange(0, 10, 0.01)
     pos = np.column_stack([1.2 * t, np.zeros_like(t), np.zeros_like(t)])
     starts = np.array([1.0, 3.0, 5.0])
-    trial = _trial(ref_time_s=t, ref_pos_m=pos + [0, 0.1, 0], ref_stride_start_s=starts, ref_stride_end_s=starts + 1,
-                   ref_stride_length_m=np.array([1.2, 1.0, np.nan]), ref_bout_start_s=np.array([0.0]),
-                   ref_bout_end_s=np.array([9.0]), ref_bout_speed_m_s=np.array([1.0]))
+    trial = _trial(
+        ref_time_s=t,
+        ref_pos_m=pos + [0, 0.1, 0],
+        ref_stride_start_s=starts,
+        ref_stride_end_s=starts + 1,
+        ref_stride_length_m=np.array([1.2, 1.0, np.nan]),
+        ref_bout_start_s=np.array([0.0]),
+        ref_bout_end_s=np.array([9.0]),
+        ref_bout_speed_m_s=np.array([1.0]),
+    )
     m = {k: v for k, v, _ in bp.metrics(trial, (t, pos))}
     assert m["ate_rmse_m"] == pytest.approx(0.0, abs=1e-9)
     assert m["stride_length_mae_m"] == pytest.approx(0.1)  # errors 0 and 0.2, NaN ignored
@@ -80,7 +98,6 @@ def test_reader_names_what_is_missing(tmp_path):
 
 
 def test_writer_refuses_inconsistent_references(tmp_path):
-    t = np.arange(0, 10, 0.01)
     bad = _trial(ref_stride_start_s=np.array([1.0]))
     with pytest.raises(FormatError, match="without"):
         write_reference_trial(tmp_path / "a__b.h5", bad)
@@ -95,8 +112,9 @@ def test_resampling_keeps_in_band_signals_and_removes_what_would_alias():
     trial = _trial()
     import dataclasses
 
-    trial = dataclasses.replace(trial, time_s=t, gyr_rad_s=np.column_stack([x, 0 * t, 0 * t]),
-                                acc_m_s2=np.tile([0, 0, 9.81], (len(t), 1)))
+    trial = dataclasses.replace(
+        trial, time_s=t, gyr_rad_s=np.column_stack([x, 0 * t, 0 * t]), acc_m_s2=np.tile([0, 0, 9.81], (len(t), 1))
+    )
     r = bp.resampled(trial, 60.0)
     np.testing.assert_allclose(np.diff(r.time_s), 1 / 60.0, rtol=1e-9)
     gaps = np.array([500, 2000]) * dt  # a gap is bridged linearly: no band limit can be kept there

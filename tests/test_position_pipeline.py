@@ -29,7 +29,7 @@ def _record(path, stream, placement):
     wire = _core.encode_thesis(np.asarray(stream.ticks), np.asarray(stream.data))
     w = RecordingWriter(path, load_profile(DEVICE), port="test://simulated", placement=placement)
     for i in range(0, len(wire), 4096):
-        w.write(wire[i: i + 4096])
+        w.write(wire[i : i + 4096])
     w.finalise()
     return path
 

@@ -69,7 +69,9 @@ def test_refine_transitions_refuses_codes_outside_the_stable_postures():
     assert (r["start_s"][0], r["end_s"][0], r["from"][0], r["to"][0]) == (10.75, 11.5, 1, 2)
     for key, code in (("to", 4), ("from", 256), ("to", -1), ("from", 3)):
         bad = {**tr, key: np.array([code])}
-        with pytest.raises(_core.CoreError, match=rf"transitions\['{key}'\]\[0\] is {code}; a transition joins stable postures"):
+        with pytest.raises(
+            _core.CoreError, match=rf"transitions\['{key}'\]\[0\] is {code}; a transition joins stable postures"
+        ):
             _core.refine_transitions(start, incl, 0.25, bad)
     with pytest.raises(_core.CoreError, match="transition 0 runs from"):
         _core.refine_transitions(start, incl, 0.25, {**tr, "end_s": np.array([np.nan])})
@@ -83,7 +85,11 @@ def test_sit_to_stand_duration_below_the_epoch():
 
     m = scenario("patient-day", seed=1, day_fraction=0.01, rate_hz=100.0)
     rng = np.random.default_rng(1)
-    t, a, g = m.time_s, m.acc_m_s2 + rng.normal(0, 0.02, m.acc_m_s2.shape), m.gyr_rad_s + rng.normal(0, 0.003, m.gyr_rad_s.shape)
+    t, a, g = (
+        m.time_s,
+        m.acc_m_s2 + rng.normal(0, 0.02, m.acc_m_s2.shape),
+        m.gyr_rad_s + rng.normal(0, 0.003, m.gyr_rad_s.shape),
+    )
     r = analyse_arrays(t, a, g, estimate_orientation(t, g, a)["quat"])
     tr = r.transitions
     err, durations = [], []

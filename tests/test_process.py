@@ -227,8 +227,11 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_process_not_a_recording(tmp_path):
     (tmp_path / "notes.txt").write_text("not a recording")
-    for target, message in ((tmp_path, "not a kinetrack recording"), (tmp_path / "missing", "no such recording"),
-                            (tmp_path / "notes.txt", "not a recording")):
+    for target, message in (
+        (tmp_path, "not a kinetrack recording"),
+        (tmp_path / "missing", "no such recording"),
+        (tmp_path / "notes.txt", "not a recording"),
+    ):
         r = run_cli("process", str(target))
         assert r.returncode == 2, r.stderr
         assert message in r.stderr

@@ -47,8 +47,11 @@ def inverse_counts(p, acc_m_s2, gyr_rad_s, temp_c):
     tch = d["channels"]["temp"]
     counts[:, tch] = (temp_c[:, : len(tch)] - t["ref_c"]) * t["counts_per_c"] + t["counts_at_ref"]
     dt = temp_c - g["temp_ref_c"]
-    bias = np.array(g["bias_counts"]) + np.array(g["temp_bias_counts_per_c"]) * dt + \
-        np.array(g["temp_bias_counts_per_c2"]) * dt**2
+    bias = (
+        np.array(g["bias_counts"])
+        + np.array(g["temp_bias_counts_per_c"]) * dt
+        + np.array(g["temp_bias_counts_per_c2"]) * dt**2
+    )
     v = np.linalg.solve(np.array(g["misalignment"]), gyr_rad_s.T).T
     counts[:, d["channels"]["gyr"]] = v / g["counts_to_rad_s"] + bias
     return counts
@@ -57,9 +60,13 @@ def inverse_counts(p, acc_m_s2, gyr_rad_s, temp_c):
 def test_apply_of_inverse_is_identity_with_misalignment_and_temperature_model():
     p = load_profile("thesis-nelson2005").with_updates(
         acc={"misalignment": [[1.0, 0.01, -0.02], [0.005, 1.0, 0.015], [0.0, -0.01, 1.0]]},
-        gyr={"misalignment": [[1.0, 0.02, 0.0], [-0.01, 1.0, 0.03], [0.0, 0.0, 1.0]],
-             "temp_bias_counts_per_c": [1.5, -0.8, 0.3], "temp_bias_counts_per_c2": [0.01, 0.0, -0.02],
-             "bias_counts": [4100.0, 4080.0, 4111.0]})
+        gyr={
+            "misalignment": [[1.0, 0.02, 0.0], [-0.01, 1.0, 0.03], [0.0, 0.0, 1.0]],
+            "temp_bias_counts_per_c": [1.5, -0.8, 0.3],
+            "temp_bias_counts_per_c2": [0.01, 0.0, -0.02],
+            "bias_counts": [4100.0, 4080.0, 4111.0],
+        },
+    )
     rng = np.random.default_rng(1)
     n = 200
     acc = rng.uniform(-1.5, 1.5, (n, 3)) * G0
@@ -120,16 +127,19 @@ def test_missing_file_and_bad_json(tmp_path):
         load_profile(bad)
 
 
-@pytest.mark.parametrize("edit, field, words", [
-    (lambda d: d["acc"].update(misalignment=[[1, 0], [0, 1]]), "acc.misalignment", "3×3"),
-    (lambda d: d["acc"]["scale"].__setitem__(2, 0.0), "acc.scale[2]", "zero"),
-    (lambda d: d.update(wire_format="mavlink"), "wire_format", "unknown wire format"),
-    (lambda d: d["gyr"].pop("counts_to_rad_s"), "gyr.counts_to_rad_s", "missing"),
-    (lambda d: d["gyr"]["bias_counts"].__setitem__(0, "4096"), "gyr.bias_counts[0]", "number"),
-    (lambda d: d["channels"].update(acc=[6, 2, 11]), "channels.acc[2]", "0..8"),
-    (lambda d: d["temp"].update(counts_per_c=0), "temp.counts_per_c", "zero"),
-    (lambda d: d.update(version=7), "version", "version 1"),
-])
+@pytest.mark.parametrize(
+    "edit, field, words",
+    [
+        (lambda d: d["acc"].update(misalignment=[[1, 0], [0, 1]]), "acc.misalignment", "3×3"),
+        (lambda d: d["acc"]["scale"].__setitem__(2, 0.0), "acc.scale[2]", "zero"),
+        (lambda d: d.update(wire_format="mavlink"), "wire_format", "unknown wire format"),
+        (lambda d: d["gyr"].pop("counts_to_rad_s"), "gyr.counts_to_rad_s", "missing"),
+        (lambda d: d["gyr"]["bias_counts"].__setitem__(0, "4096"), "gyr.bias_counts[0]", "number"),
+        (lambda d: d["channels"].update(acc=[6, 2, 11]), "channels.acc[2]", "0..8"),
+        (lambda d: d["temp"].update(counts_per_c=0), "temp.counts_per_c", "zero"),
+        (lambda d: d.update(version=7), "version", "version 1"),
+    ],
+)
 def test_malformed_profile_names_the_field(tmp_path, edit, field, words):
     d = thesis_doc()
     edit(d)

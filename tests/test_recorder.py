@@ -26,14 +26,14 @@ from thesis_stream_oracle import DEVICE, oracle_encode, sent_packets
 
 
 def kinetrack(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "kinetrack", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "kinetrack", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def emulate(tmp: Path, *args: str) -> tuple[subprocess.Popen, Path]:
     link = tmp / "dev"
-    p = kinetrack("emulate", "--link", str(link), "--truth", str(tmp / "truth"), "--wait-reader",
-                  *args)
+    p = kinetrack("emulate", "--link", str(link), "--truth", str(tmp / "truth"), "--wait-reader", *args)
     if not p.stdout.readline().strip():
         raise AssertionError(p.stderr.read())
     return p, link
@@ -60,7 +60,7 @@ def clean_frame_of(raw_offsets: np.ndarray, clean_len: int, events: list[dict]) 
     keep = np.ones(clean_len, dtype=bool)
     for e in events:
         if "length" in e:
-            keep[e["offset"]:e["offset"] + e["length"]] = False
+            keep[e["offset"] : e["offset"] + e["length"]] = False
     return np.flatnonzero(keep)[raw_offsets]
 
 
@@ -75,11 +75,9 @@ def damaged_frames(events: list[dict]) -> set[int]:
 
 def test_clean_stream_is_recorded_exactly(tmp_path):
     ticks, data, _ = sent_packets("walking", 2, 8.0)
-    emu, link = emulate(tmp_path, "--scenario", "walking", "--seed", "2", "--duration", "8",
-                        "--speed", "8")
+    emu, link = emulate(tmp_path, "--scenario", "walking", "--seed", "2", "--duration", "8", "--speed", "8")
     out = tmp_path / "rec"
-    rec = kinetrack("record", "--port", str(link), "-o", str(out), "--placement", "lower_back",
-                    "--subject", "P01")
+    rec = kinetrack("record", "--port", str(link), "-o", str(out), "--placement", "lower_back", "--subject", "P01")
     assert emu.wait(timeout=60) == 0
     rc, err = stop(rec)
     assert rc == 0, err
@@ -97,14 +95,14 @@ def test_clean_stream_is_recorded_exactly(tmp_path):
     assert r.meta["placement"] == "lower_back" and r.meta["subject"] == "P01"
     from kinetrack.calibrate import load_profile
 
-    np.testing.assert_allclose(r.vectors("acc", "m_s2"),
-                               np.asarray(load_profile(DEVICE).apply(data).acc_m_s2))
+    np.testing.assert_allclose(r.vectors("acc", "m_s2"), np.asarray(load_profile(DEVICE).apply(data).acc_m_s2))
 
 
 def test_faults_are_accounted_for(tmp_path):
     ticks, data, _ = sent_packets("walking", 0, 10.0)
-    emu, link = emulate(tmp_path, "--scenario", "walking", "--duration", "10", "--speed", "10",
-                        "--faults", "drop=0.03,flip=0.03,seed=5")
+    emu, link = emulate(
+        tmp_path, "--scenario", "walking", "--duration", "10", "--speed", "10", "--faults", "drop=0.03,flip=0.03,seed=5"
+    )
     out = tmp_path / "rec"
     rec = kinetrack("record", "--port", str(link), "-o", str(out))
     assert emu.wait(timeout=60) == 0
@@ -149,8 +147,9 @@ def test_faults_are_accounted_for(tmp_path):
 
 def test_overrun_of_a_stalled_recorder_is_accounted_for(tmp_path):
     ticks, data, _ = sent_packets("walking", 0, 12.0)
-    emu, link = emulate(tmp_path, "--scenario", "walking", "--duration", "12", "--speed", "6",
-                        "--faults", "overrun=600")
+    emu, link = emulate(
+        tmp_path, "--scenario", "walking", "--duration", "12", "--speed", "6", "--faults", "overrun=600"
+    )
     out = tmp_path / "rec"
     rec = kinetrack("record", "--port", str(link), "-o", str(out))
     wait_for_bytes(out)
@@ -173,8 +172,7 @@ def test_overrun_of_a_stalled_recorder_is_accounted_for(tmp_path):
 def test_sigkill_loses_at_most_a_second(tmp_path):
     speed = 4.0
     ticks, data, t = sent_packets("walking", 1, 40.0)
-    emu, link = emulate(tmp_path, "--scenario", "walking", "--seed", "1", "--duration", "40",
-                        "--speed", str(speed))
+    emu, link = emulate(tmp_path, "--scenario", "walking", "--seed", "1", "--duration", "40", "--speed", str(speed))
     out = tmp_path / "rec"
     rec = kinetrack("record", "--port", str(link), "-o", str(out))
     wait_for_bytes(out)
@@ -182,7 +180,9 @@ def test_sigkill_loses_at_most_a_second(tmp_path):
     rec.send_signal(signal.SIGKILL)
     rec.wait(timeout=10)
     # Take over the port at once: what the recorder never read is still in the pty.
-    import tty, termios, select  # noqa: E401
+    import select
+    import termios
+    import tty  # noqa: E401
 
     fd = os.open(str(link), os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
     tty.setraw(fd, termios.TCSANOW)
@@ -210,7 +210,7 @@ def test_sigkill_loses_at_most_a_second(tmp_path):
     raw = (out / "raw.bin").read_bytes()
     clean = oracle_encode(ticks, data)
     log = json.loads((tmp_path / "truth" / "faults.json").read_text())
-    assert raw and raw == clean[:len(raw)]  # every byte received, in order
+    assert raw and raw == clean[: len(raw)]  # every byte received, in order
     assert raw + leftover + bytes(rest) == expected_received(clean, log["events"])
     # what the recorder had not taken when killed is less than 1 s of stream
     starts = schedule(t, speed)
@@ -232,8 +232,9 @@ def test_sigkill_loses_at_most_a_second(tmp_path):
 
 def test_unplug_and_replug(tmp_path):
     ticks, data, t = sent_packets("rest", 0, 12.0)
-    emu, link = emulate(tmp_path, "--scenario", "rest", "--duration", "12", "--speed", "4",
-                        "--faults", "disconnect=4+3")
+    emu, link = emulate(
+        tmp_path, "--scenario", "rest", "--duration", "12", "--speed", "4", "--faults", "disconnect=4+3"
+    )
     out = tmp_path / "rec"
     rec = kinetrack("record", "--port", str(link), "-o", str(out))
     assert emu.wait(timeout=60) == 0
@@ -278,7 +279,7 @@ def test_records_from_a_pyserial_url(tmp_path):
         conn, _ = server.accept()
         with conn:
             for i in range(0, len(clean), 100):
-                conn.sendall(clean[i:i + 100])
+                conn.sendall(clean[i : i + 100])
                 time.sleep(0.005)
 
     th = threading.Thread(target=serve, daemon=True)
@@ -298,8 +299,7 @@ def test_records_from_a_pyserial_url(tmp_path):
 
 def test_duration_ends_an_empty_session_cleanly(tmp_path):
     out = tmp_path / "rec"
-    rec = kinetrack("record", "--port", "loop://", "-o", str(out), "--duration", "0.5",
-                    "--subject", "S1")
+    rec = kinetrack("record", "--port", "loop://", "-o", str(out), "--duration", "0.5", "--subject", "S1")
     _, err = rec.communicate(timeout=60)
     assert rec.returncode == 0, err
     r = read_recording(out)
@@ -318,8 +318,7 @@ def test_periodic_status_events_are_logged(tmp_path, monkeypatch):
 
     monkeypatch.setattr(recorder, "STATUS_EVENT_S", 0.0)
     out = tmp_path / "rec"
-    recorder.record("loop://", out, load_profile("thesis-nelson2005"), duration_s=0.3,
-                    status_out=io.StringIO())
+    recorder.record("loop://", out, load_profile("thesis-nelson2005"), duration_s=0.3, status_out=io.StringIO())
     status = [e for e in read_recording(out).events if e["event"] == "status"]
     assert status and status[-1]["frames"] == 0 and status[-1]["raw_bytes"] == 0
     assert "framing_errors" in status[-1]

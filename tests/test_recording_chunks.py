@@ -20,7 +20,7 @@ def recording(tmp_path_factory):
     writer = RecordingWriter(path, load_profile("thesis-nelson2005"), port="test")
     buf = _core.encode_thesis(np.asarray(stream.ticks), np.asarray(stream.data))
     for i in range(0, len(buf), 997):  # odd chunks: row groups of uneven sizes
-        writer.write(buf[i:i + 997])
+        writer.write(buf[i : i + 997])
     writer.finalise()
     return path
 

@@ -13,8 +13,7 @@ import pytest
 
 from kinetrack.calibrate import load_profile
 from kinetrack.errors import FormatError, KinetrackError
-from kinetrack.io.recording import (FORMAT_NAME, FORMAT_VERSION, decode_recording, read_events,
-                                    read_recording)
+from kinetrack.io.recording import FORMAT_NAME, FORMAT_VERSION, decode_recording, read_events, read_recording
 from kinetrack.io.recording_writer import RecordingWriter
 
 PROFILE = "thesis-nelson2005"
@@ -37,13 +36,12 @@ def packets(n: int, seed: int = 1):
 
 
 def write_recording(path: Path, raw: bytes, finalise: bool = True, seed: int = 0) -> RecordingWriter:
-    w = RecordingWriter(path, load_profile(PROFILE), port="test://", placement="lower_back",
-                        subject="S07")
+    w = RecordingWriter(path, load_profile(PROFILE), port="test://", placement="lower_back", subject="S07")
     rng = np.random.default_rng(seed)
     i = 0
     while i < len(raw):  # odd chunk sizes: packets split across reads
         n = int(rng.integers(1, 97))
-        w.write(raw[i:i + n])
+        w.write(raw[i : i + n])
         w.tick()
         i += n
     if finalise:
@@ -75,8 +73,7 @@ def test_round_trip_keeps_every_packet_and_byte(rec):
     np.testing.assert_allclose(r.vectors("gyr", "rad_s"), np.asarray(cal.gyr_rad_s))
     np.testing.assert_allclose(r.vectors("temp", "c"), np.asarray(cal.temp_c))
     # time comes from the tick: differences are tick differences / 512 Hz
-    np.testing.assert_allclose(np.diff(r.column("time_s")),
-                               np.diff(r.column("tick_unwrapped")) / 512.0)
+    np.testing.assert_allclose(np.diff(r.column("time_s")), np.diff(r.column("tick_unwrapped")) / 512.0)
 
 
 def test_meta_describes_the_session(rec):
@@ -125,7 +122,7 @@ def test_resync_after_garbage_between_packets(tmp_path):
     ticks, data = packets(50)
     clean = oracle_encode(ticks, data)
     # 0xFF bytes inside the junk mimic a false sync
-    raw = clean[:22 * 20] + b"\xff\xff\x00\x13\xff" + clean[22 * 20:]
+    raw = clean[: 22 * 20] + b"\xff\xff\x00\x13\xff" + clean[22 * 20 :]
     path = tmp_path / "rec"
     write_recording(path, raw)
     r = read_recording(path)
@@ -159,6 +156,7 @@ def test_events_with_a_cut_last_line_are_readable(rec):
 
 
 # -- errors ------------------------------------------------------------------------------
+
 
 def test_missing_path(tmp_path):
     with pytest.raises(FormatError, match="does not exist"):

@@ -67,7 +67,7 @@ def test_recording_directory_report(tmp_path):
     rec = tmp_path / "rec"
     w = RecordingWriter(rec, load_profile("thesis-nelson2005"), port="test://sim", placement="lower_back")
     for i in range(0, len(wire), 4096):
-        w.write(wire[i:i + 4096])
+        w.write(wire[i : i + 4096])
     w.finalise()
     out = tmp_path / "out"
     a = _args(str(rec), "-o", str(out), "--no-falls")

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from kinetrack.analyse.rules import Observation, run_rules
-from kinetrack.analyse.rules.shipped import (FallRule, GaitDeclineRule, InactivityRule, LongLieRule,
-                                             StandingStillRule)
+from kinetrack.analyse.rules.shipped import FallRule, GaitDeclineRule, InactivityRule, LongLieRule, StandingStillRule
 
 
 def posture_stream(plan):
@@ -34,13 +33,17 @@ def test_fall_then_long_lie_and_getting_up_in_time():
 
 
 def test_standing_still_and_walking_about():
-    assert [a.rule for a in run_rules([StandingStillRule(max_s=1200.0)], posture_stream([(2, 1300)]))] == ["standing_still"]
+    assert [a.rule for a in run_rules([StandingStillRule(max_s=1200.0)], posture_stream([(2, 1300)]))] == [
+        "standing_still"
+    ]
     assert run_rules([StandingStillRule(max_s=1200.0)], posture_stream([(2, 600), (3, 10), (2, 600)])) == []
 
 
 def _enmo(values_mg, start_s):
-    return [Observation("enmo_epoch", start_s + 5.0 * i, {"enmo_mg": v, "nonwear": False, "epoch_s": 5.0})
-            for i, v in enumerate(values_mg)]
+    return [
+        Observation("enmo_epoch", start_s + 5.0 * i, {"enmo_mg": v, "nonwear": False, "epoch_s": 5.0})
+        for i, v in enumerate(values_mg)
+    ]
 
 
 def test_inactivity_in_the_day_only():
@@ -53,8 +56,10 @@ def test_inactivity_in_the_day_only():
 
 
 def _days(values):
-    return [Observation("day", (d + 1) * 86400.0, {"day": d, "valid_day": True, "cadence_30_avg": v})
-            for d, v in enumerate(values)]
+    return [
+        Observation("day", (d + 1) * 86400.0, {"day": d, "valid_day": True, "cadence_30_avg": v})
+        for d, v in enumerate(values)
+    ]
 
 
 def test_gait_decline_live_equals_batch_and_no_alarm_when_stable():
@@ -89,8 +94,10 @@ def test_posture_runs_give_the_same_alerts_as_one_epoch_at_a_time():
     lying_start = float(len(codes) - 2000 - 900)
     t_fall = lying_start + 0.6  # the detector's time falls inside the first lying epoch
     fall = Observation("event", t_fall, {"kind": "fall", "probability": 0.9, "time_s": t_fall})
-    epochs = [Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": 1.0})
-              for s, c, w in zip(start, codes, nonwear)]
+    epochs = [
+        Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": 1.0})
+        for s, c, w in zip(start, codes, nonwear)
+    ]
     runs = posture_runs(start, codes, nonwear, 1.0, [t_fall])
     assert len(runs) < len(epochs) / 50
     assert sum(o.data["epoch_s"] for o in runs) == len(epochs)

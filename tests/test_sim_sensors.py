@@ -32,17 +32,21 @@ def modern():
 
 # --- oracles: the C.3 conversion written out, with a profile's numbers --------------------------
 
+
 def decode_acc_g(p, data):
     a, ch = p["acc"], p["channels"]["acc"]
-    u = np.stack([((data[:, k] - 4096.0) * a["counts_to_g"] + a["offset_g"][i]) / a["scale"][i]
-                  for i, k in enumerate(ch)], axis=1)
+    u = np.stack(
+        [((data[:, k] - 4096.0) * a["counts_to_g"] + a["offset_g"][i]) / a["scale"][i] for i, k in enumerate(ch)],
+        axis=1,
+    )
     return u @ np.asarray(a["misalignment"]).T
 
 
 def decode_temp_c(p, data):
     t = p["temp"]
-    return np.stack([t["ref_c"] + (data[:, k] - t["counts_at_ref"]) / t["counts_per_c"]
-                     for k in p["channels"]["temp"]], axis=1)
+    return np.stack(
+        [t["ref_c"] + (data[:, k] - t["counts_at_ref"]) / t["counts_per_c"] for k in p["channels"]["temp"]], axis=1
+    )
 
 
 def decode_gyr(p, data):
@@ -50,8 +54,11 @@ def decode_gyr(p, data):
     temp = decode_temp_c(p, data)
     temp = np.repeat(temp, 3, axis=1) if temp.shape[1] == 1 else temp
     dt = temp - g["temp_ref_c"]
-    b = np.asarray(g["bias_counts"]) + np.asarray(g["temp_bias_counts_per_c"]) * dt \
+    b = (
+        np.asarray(g["bias_counts"])
+        + np.asarray(g["temp_bias_counts_per_c"]) * dt
         + np.asarray(g.get("temp_bias_counts_per_c2", [0, 0, 0])) * dt**2
+    )
     v = (data[:, ch] - b) * g["counts_to_rad_s"]
     return v @ np.asarray(g["misalignment"]).T
 
@@ -62,6 +69,7 @@ def truth_at_fields(s, fields, key):
 
 
 # --- thesis firmware timing (Appendix C.1) ------------------------------------------------------
+
 
 def test_thesis_packet_rate_about_30_hz_and_irregular(walk):
     dt = np.diff(walk.time_s)
@@ -97,6 +105,7 @@ def test_conversion_time_grows_with_input_level():
     def period_at(level):
         def avg(a, b):
             return np.full((len(a), 9), level * 8192.0)
+
         s = firmware.thesis_schedule(avg, 10.0, 13, timing, rng)
         return np.diff(s.send_time_s).mean()
 
@@ -129,6 +138,7 @@ def test_tick_wraps_after_128_s():
 
 
 # --- counts decode to the truth -----------------------------------------------------------------
+
 
 def test_counts_decode_with_true_profile_to_truth_within_noise(walk):
     p = walk.params["true_profile"]
@@ -204,6 +214,7 @@ def test_core_calib_apply_peer_agrees(walk):
 
 # --- saturation in the fall ---------------------------------------------------------------------
 
+
 def test_fall_saturates_at_1_7_g_and_150_deg_s(fall):
     p = fall.profile
     impact = next(e for e in fall.events if e["type"] == "impact")
@@ -222,6 +233,7 @@ def test_fall_saturates_at_1_7_g_and_150_deg_s(fall):
 
 # --- modern IMU ---------------------------------------------------------------------------------
 
+
 def test_modern_imu_regular_200_hz_simultaneous(modern):
     st = modern.sample_time_s
     assert np.all(st == st[:, :1])
@@ -234,6 +246,7 @@ def test_modern_imu_regular_200_hz_simultaneous(modern):
 
 
 # --- determinism, files, frames, errors ---------------------------------------------------------
+
 
 def test_deterministic_with_seed():
     opts = dict(walk_s=6.0)

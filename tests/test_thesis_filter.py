@@ -77,8 +77,9 @@ def test_published_velocity_line_keeps_its_operator_precedence():
     # −1 on z) without Δt, plus 9.81·Δt — `vel + R g_lpf − [0 0 −1]*Δt*9.81` as printed.
     n = 300
     t = ticks(n)
-    f = _core.ThesisFilter("published", startup_samples=0, rest_norm_min=1.5, rest_norm_max=2.0,
-                           initial_quat=[1.0, 0.0, 0.0, 0.0])
+    f = _core.ThesisFilter(
+        "published", startup_samples=0, rest_norm_min=1.5, rest_norm_max=2.0, initial_quat=[1.0, 0.0, 0.0, 0.0]
+    )
     out = f.run(t, np.zeros((n, 3)), np.tile([0.0, 0.0, 9.81], (n, 1)))
     assert not out["rest"].any()
     # lpf starts at zero (accumulators of capture.m), so g_lpf_z = −(1 − 0.7^(i+1)).
@@ -244,8 +245,7 @@ def test_fixed_rest_survives_a_scale_error_and_a_high_rate():
 # --- state: resume = continuous ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("variant,params", [("published", {}), ("fixed", {}),
-                                            ("fixed", {"startup_samples": 300})])
+@pytest.mark.parametrize("variant,params", [("published", {}), ("fixed", {}), ("fixed", {"startup_samples": 300})])
 def test_chunked_runs_after_json_state_restore_equal_one_run(variant, params):
     t, gyr, acc = recording()
     whole = _core.ThesisFilter(variant, **params).run(t, gyr, acc)
@@ -336,8 +336,7 @@ def test_bench_records_are_flat_and_complete():
 
     records = measure(3000, chunk=256, port_samples=500, repeats=1)
     methods = {r["method"] for r in records}
-    assert {"thesis-published-rust-batch", "thesis-fixed-rust-batch",
-            "thesis-published-python-port"} <= methods
+    assert {"thesis-published-rust-batch", "thesis-fixed-rust-batch", "thesis-published-python-port"} <= methods
     for r in records:
         assert r["dataset"] == "synthetic" and r["metric"] == "throughput_samples_per_s"
         assert r["unit"] == "samples/s" and r["value"] > 0

@@ -36,8 +36,12 @@ def test_imu28_frames_more_than_65_5_ms_apart_still_match(modern, tmp_path):
 def test_imu28_match_across_the_32_bit_wrap():
     step_us = 100_000  # 10 Hz of frames: 100 ms apart, wraps the 32-bit clock after ~20 frames
     ticks = (np.arange(400, dtype=np.int64) * step_us + (1 << 32) - 2_000_000) % (1 << 32)
-    t = truth_mod.Truth(time_s=np.arange(400) * 0.1, quat=np.tile([1.0, 0, 0, 0], (400, 1)),
-                        tick=ticks, tick_modulus=truth_mod.tick_modulus("imu28"))
+    t = truth_mod.Truth(
+        time_s=np.arange(400) * 0.1,
+        quat=np.tile([1.0, 0, 0, 0], (400, 1)),
+        tick=ticks,
+        tick_modulus=truth_mod.tick_modulus("imu28"),
+    )
     rec = np.r_[np.arange(3, 15), np.arange(40, 390, 3)]
     np.testing.assert_array_equal(truth_mod.match_by_tick(t, ticks[rec], t.time_s[rec]), rec)
     # A tick the truth never had has no partner.

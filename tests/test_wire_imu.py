@@ -33,7 +33,7 @@ def crc16(data: bytes) -> int:  # oracle: CRC-16/CCITT-FALSE written out bit by 
 
 def oracle_frame(seq: int, time_us: int, sensor_id: int, data: list[int]) -> bytes:
     body = struct.pack(">BBHIBB7h", 23, 1, seq, time_us, sensor_id, 1, *data)
-    return b"\xA5\x5A" + body + struct.pack(">H", crc16(body))
+    return b"\xa5\x5a" + body + struct.pack(">H", crc16(body))
 
 
 NAMES = sorted(p.stem for p in VECTORS.glob("*.hex"))
@@ -64,7 +64,7 @@ def test_golden_vector_streamed_in_odd_chunks_with_state_round_trip(name: str) -
     dec = wire_imu.ImuDecoder()
     parts = []
     for i in range(0, len(raw), 5):
-        parts.append(dec.feed(raw[i:i + 5]))
+        parts.append(dec.feed(raw[i : i + 5]))
         state = json.loads(json.dumps(dec.get_state()))
         dec = wire_imu.ImuDecoder()
         dec.set_state(state)
@@ -107,14 +107,17 @@ def test_a_flipped_data_bit_is_caught_here_but_not_in_the_thesis_format() -> Non
     assert ts["framing_errors"] == 0 and tf["data"][1, 0] == 1001  # accepted, wrong value
 
 
-frame_st = st.tuples(st.integers(0, 2**32 - 1), st.integers(0, 255),
-                     st.lists(st.integers(-32768, 32767), min_size=7, max_size=7))
+frame_st = st.tuples(
+    st.integers(0, 2**32 - 1), st.integers(0, 255), st.lists(st.integers(-32768, 32767), min_size=7, max_size=7)
+)
 
 
 @settings(max_examples=150, deadline=None)
-@given(samples=st.lists(frame_st, min_size=1, max_size=15),
-       garbage=st.lists(st.binary(max_size=40), min_size=15, max_size=15),
-       chunk=st.integers(1, 70))
+@given(
+    samples=st.lists(frame_st, min_size=1, max_size=15),
+    garbage=st.lists(st.binary(max_size=40), min_size=15, max_size=15),
+    chunk=st.integers(1, 70),
+)
 def test_resync_after_arbitrary_garbage(samples, garbage, chunk) -> None:
     # A false candidate inside garbage passes the CRC with probability 2^-16; with <= 40 bytes
     # per gap the chance of a spurious failure is below 1e-6 per example.
@@ -124,7 +127,7 @@ def test_resync_after_arbitrary_garbage(samples, garbage, chunk) -> None:
         want_offsets.append(len(raw))
         raw += oracle_frame(i, t, sid, d)
     dec = wire_imu.ImuDecoder()
-    parts = [dec.feed(raw[i:i + chunk]) for i in range(0, len(raw), chunk)] + [dec.finish()]
+    parts = [dec.feed(raw[i : i + chunk]) for i in range(0, len(raw), chunk)] + [dec.finish()]
     frames = wire_imu.ImuFrames.concat(parts)
     assert frames.byte_offset.tolist() == want_offsets
     assert frames.data.tolist() == [d for _, _, d in samples]
@@ -134,8 +137,12 @@ def test_resync_after_arbitrary_garbage(samples, garbage, chunk) -> None:
 
 
 @settings(max_examples=150, deadline=None)
-@given(samples=st.lists(frame_st, min_size=3, max_size=10), victim=st.integers(1, 8),
-       cut=st.integers(1, 27), drop=st.integers(1, 10))
+@given(
+    samples=st.lists(frame_st, min_size=3, max_size=10),
+    victim=st.integers(1, 8),
+    cut=st.integers(1, 27),
+    drop=st.integers(1, 10),
+)
 def test_dropped_bytes_lose_exactly_one_frame(samples, victim, cut, drop) -> None:
     victim = 1 + victim % (len(samples) - 2)
     frames_b = [oracle_frame(i, t, s, d) for i, (t, s, d) in enumerate(samples)]
@@ -143,9 +150,9 @@ def test_dropped_bytes_lose_exactly_one_frame(samples, victim, cut, drop) -> Non
     # Dropping [cut, cut+drop) leaves the same bytes as dropping the same count starting in the
     # next frame when the tail of this frame repeats `drop` bytes later (e.g. a CRC byte 0xA5
     # before the next sync): then losing the next frame is an equally true reading. Skip that.
-    after = f + b"".join(frames_b[victim + 1:])
-    assume(after[cut:len(f)] != after[cut + drop:len(f) + drop])
-    frames_b[victim] = f[:cut] + f[cut + drop:]
+    after = f + b"".join(frames_b[victim + 1 :])
+    assume(after[cut : len(f)] != after[cut + drop : len(f) + drop])
+    frames_b[victim] = f[:cut] + f[cut + drop :]
     frames, stats = wire_imu.decode(b"".join(frames_b))
     assert frames.seq.tolist() == [i for i in range(len(samples)) if i != victim]
     assert stats.lost_frames == 1

@@ -43,9 +43,18 @@ def frames_as_records(f: wire.Frames) -> list[dict]:
 
 def test_vectors_are_present():
     assert len(NAMES) >= 15
-    for name in ["clean", "tick_wrap", "ff_before_sync", "ff_after_sync", "truncated_end",
-                 "truncated_middle", "garbage_prefix", "bitflip_high", "dropped_bytes",
-                 "inserted_bytes"]:
+    for name in [
+        "clean",
+        "tick_wrap",
+        "ff_before_sync",
+        "ff_after_sync",
+        "truncated_end",
+        "truncated_middle",
+        "garbage_prefix",
+        "bitflip_high",
+        "dropped_bytes",
+        "inserted_bytes",
+    ]:
         assert name in NAMES
 
 
@@ -180,6 +189,7 @@ def test_inconsistent_state_is_refused():
 
 # ---- properties --------------------------------------------------------------------------
 
+
 @st.composite
 def clean_streams(draw):
     """Realistic ticks (sometimes near the wrap, so 0xFF high bytes and 0xFFFF occur) and data
@@ -288,10 +298,7 @@ def reference_decode(b: bytes) -> tuple[list[int], dict[str, int]]:
 
     def well_formed(p: int) -> bool:
         return (
-            p + 22 <= n
-            and b[p + 20] == 0xFF
-            and b[p + 21] == 0xFF
-            and all(b[p + 2 + 2 * k] <= 0x1F for k in range(9))
+            p + 22 <= n and b[p + 20] == 0xFF and b[p + 21] == 0xFF and all(b[p + 2 + 2 * k] <= 0x1F for k in range(9))
         )
 
     offsets, runs, p, skipping = [], 0, 0, False
@@ -332,6 +339,7 @@ def test_golden_vectors_follow_the_documented_rule(name):
 
 
 # ---- benchmark helper (no timing assertions) ---------------------------------------------
+
 
 def test_python_comparison_decoder_agrees_on_a_clean_stream():
     b = bench_decoder.synthetic_stream(22 * 500)

@@ -27,7 +27,10 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
-        Error { kind, message: message.into() }
+        Error {
+            kind,
+            message: message.into(),
+        }
     }
     pub fn shape(message: impl Into<String>) -> Self {
         Self::new(ErrorKind::Shape, message)
@@ -69,7 +72,10 @@ pub mod check {
 
     pub fn finite3(name: &str, rows: &[[f64; 3]]) -> Result<()> {
         if let Some(i) = rows.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
-            return Err(Error::value(format!("{name} row {i} is not finite: {:?}", rows[i])));
+            return Err(Error::value(format!(
+                "{name} row {i} is not finite: {:?}",
+                rows[i]
+            )));
         }
         Ok(())
     }
@@ -96,7 +102,10 @@ pub mod check {
     pub fn gyro_units_rad_s(name: &str, rows: &[[f64; 3]]) -> Result<()> {
         // 60 rad/s ≈ 3400 °/s: beyond any wearable gyro's range, but an ordinary deg/s value.
         const LIMIT_RAD_S: f64 = 60.0;
-        if let Some(i) = rows.iter().position(|r| r.iter().any(|v| v.abs() > LIMIT_RAD_S)) {
+        if let Some(i) = rows
+            .iter()
+            .position(|r| r.iter().any(|v| v.abs() > LIMIT_RAD_S))
+        {
             return Err(Error::value(format!(
                 "{name} row {i} is {:?}: larger than {LIMIT_RAD_S} rad/s, which looks like deg/s; \
                  convert to rad/s",

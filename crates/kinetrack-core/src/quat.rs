@@ -74,7 +74,12 @@ pub fn from_rotvec(r: &Vec3) -> Quat {
     let angle = vnorm(r);
     if angle < 1e-12 {
         // Second-order series keeps small steps accurate and avoids 0/0.
-        let q = [1.0 - angle * angle / 8.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]];
+        let q = [
+            1.0 - angle * angle / 8.0,
+            0.5 * r[0],
+            0.5 * r[1],
+            0.5 * r[2],
+        ];
         return normalize(&q);
     }
     from_axis_angle(r, angle)
@@ -82,7 +87,11 @@ pub fn from_rotvec(r: &Vec3) -> Quat {
 
 /// Rotation vector (axis × angle, rad, angle in [0, π]) of a unit quaternion.
 pub fn to_rotvec(q: &Quat) -> Vec3 {
-    let q = if q[0] < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { *q };
+    let q = if q[0] < 0.0 {
+        [-q[0], -q[1], -q[2], -q[3]]
+    } else {
+        *q
+    };
     let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     if s < 1e-12 {
         return [2.0 * q[1], 2.0 * q[2], 2.0 * q[3]];
@@ -98,7 +107,11 @@ pub fn from_two_vectors(from: &Vec3, to: &Vec3) -> Quat {
     let d = dot(&a, &b);
     if d < -1.0 + 1e-12 {
         // Antiparallel: any axis perpendicular to `a` works; pick the most stable one.
-        let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let helper = if a[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
         let axis = cross(&a, &helper);
         return from_axis_angle(&axis, std::f64::consts::PI);
     }
@@ -149,7 +162,11 @@ pub fn dot(a: &Vec3, b: &Vec3) -> f64 {
 
 #[inline]
 pub fn cross(a: &Vec3, b: &Vec3) -> Vec3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -193,7 +210,11 @@ mod tests {
     #[test]
     fn quarter_turn_about_z_maps_x_to_y() {
         let q = from_axis_angle(&[0.0, 0.0, 1.0], FRAC_PI_2);
-        assert!(close(&rotate(&q, &[1.0, 0.0, 0.0]), &[0.0, 1.0, 0.0], 1e-12));
+        assert!(close(
+            &rotate(&q, &[1.0, 0.0, 0.0]),
+            &[0.0, 1.0, 0.0],
+            1e-12
+        ));
     }
 
     #[test]
@@ -223,7 +244,15 @@ mod tests {
         assert!(same);
         // A vector that is "up" in ENU is "down" (−z) in NED; east (x) becomes y.
         let n = enu_to_ned(&IDENTITY);
-        assert!(close(&rotate(&n, &[0.0, 0.0, 1.0]), &[0.0, 0.0, -1.0], 1e-12));
-        assert!(close(&rotate(&n, &[1.0, 0.0, 0.0]), &[0.0, 1.0, 0.0], 1e-12));
+        assert!(close(
+            &rotate(&n, &[0.0, 0.0, 1.0]),
+            &[0.0, 0.0, -1.0],
+            1e-12
+        ));
+        assert!(close(
+            &rotate(&n, &[1.0, 0.0, 0.0]),
+            &[0.0, 1.0, 0.0],
+            1e-12
+        ));
     }
 }

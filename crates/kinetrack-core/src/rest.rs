@@ -51,7 +51,10 @@ pub fn update(
         s.still_samples = 0;
         s.still_s = 0.0;
     }
-    p.norm_min < norm && norm < p.norm_max && s.still_samples > p.hold_samples && s.still_s >= p.hold_s
+    p.norm_min < norm
+        && norm < p.norm_max
+        && s.still_samples > p.hold_samples
+        && s.still_s >= p.hold_s
 }
 
 #[cfg(test)]
@@ -70,21 +73,39 @@ mod tests {
     #[test]
     fn rest_needs_more_than_hold_samples_and_gravity_norm() {
         let mut s = RestState::default();
-        let flags: Vec<bool> = (0..40).map(|_| update(&THESIS, &mut s, 1.0, 0.0, 0.0, 0.03)).collect();
+        let flags: Vec<bool> = (0..40)
+            .map(|_| update(&THESIS, &mut s, 1.0, 0.0, 0.0, 0.03))
+            .collect();
         // The 31st still sample is the first with still_count > 30.
         assert_eq!(flags.iter().position(|&f| f), Some(30));
-        assert!(!update(&THESIS, &mut s, 1.02, 0.0, 0.0, 0.03), "norm outside the window");
-        assert!(!update(&THESIS, &mut s, 1.0, 0.02, 0.0, 0.03), "movement resets the count");
+        assert!(
+            !update(&THESIS, &mut s, 1.02, 0.0, 0.0, 0.03),
+            "norm outside the window"
+        );
+        assert!(
+            !update(&THESIS, &mut s, 1.0, 0.02, 0.0, 0.03),
+            "movement resets the count"
+        );
         assert_eq!(s.still_samples, 0);
     }
 
     #[test]
     fn gyro_and_time_bounds_apply() {
-        let p = RestParams { gyr_max_rad_s: 0.1, hold_samples: 0, hold_s: 1.0, ..THESIS };
+        let p = RestParams {
+            gyr_max_rad_s: 0.1,
+            hold_samples: 0,
+            hold_s: 1.0,
+            ..THESIS
+        };
         let mut s = RestState::default();
-        let n_before = (0..9).filter(|_| update(&p, &mut s, 1.0, 0.0, 0.0, 0.1)).count();
+        let n_before = (0..9)
+            .filter(|_| update(&p, &mut s, 1.0, 0.0, 0.0, 0.1))
+            .count();
         assert_eq!(n_before, 0);
         assert!(update(&p, &mut s, 1.0, 0.0, 0.0, 0.1000001));
-        assert!(!update(&p, &mut s, 1.0, 0.0, 0.2, 0.1), "rotation is not rest");
+        assert!(
+            !update(&p, &mut s, 1.0, 0.0, 0.2, 0.1),
+            "rotation is not rest"
+        );
     }
 }

@@ -33,8 +33,12 @@ fn expected_frames(doc: &Value) -> Vec<Frame> {
         .unwrap()
         .iter()
         .map(|f| {
-            let d: Vec<u16> =
-                f["data"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u16).collect();
+            let d: Vec<u16> = f["data"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap() as u16)
+                .collect();
             Frame {
                 tick: f["tick"].as_u64().unwrap() as u16,
                 tick_unwrapped: f["tick_unwrapped"].as_i64().unwrap(),
@@ -96,7 +100,14 @@ fn golden_vectors_byte_by_byte_equal_batch() {
 
 #[test]
 fn clean_vectors_are_what_the_encoder_writes() {
-    for name in ["clean", "tick_wrap", "ff_before_sync", "ff_after_sync", "ff_runs", "rate200_gap"] {
+    for name in [
+        "clean",
+        "tick_wrap",
+        "ff_before_sync",
+        "ff_after_sync",
+        "ff_runs",
+        "rate200_gap",
+    ] {
         let (_, bytes, doc) = vectors().into_iter().find(|v| v.0 == name).unwrap();
         let frames = expected_frames(&doc);
         let ticks: Vec<u16> = frames.iter().map(|f| f.tick).collect();
@@ -110,24 +121,33 @@ fn clean_vectors_are_what_the_encoder_writes() {
 /// A clean stream: realistic ticks (sometimes near the wrap, so 0xFF high bytes and 0xFFFF
 /// occur) and data that is random or has low byte 0xFF next to the sync.
 fn clean_stream() -> impl Strategy<Value = (Vec<u16>, Vec<[u16; 9]>)> {
-    (20usize..70, any::<u16>(), any::<bool>(), 2u16..25).prop_flat_map(|(n, start, near_wrap, step)| {
-        let start = if near_wrap { 0xFF00u16.wrapping_add(start % 0x80) } else { start };
-        let field = prop_oneof![8 => 0u16..=0x1FFF, 1 => Just(0x1FFFu16), 1 => Just(0x00FFu16)];
-        let row = proptest::array::uniform9(field);
-        (proptest::collection::vec(0u16..=2 * step, n), proptest::collection::vec(row, n))
-            .prop_map(move |(jitter, data)| {
-                let mut t = start;
-                let ticks = jitter
-                    .iter()
-                    .map(|j| {
-                        let now = t;
-                        t = t.wrapping_add(step / 2 + j / 2 + 1);
-                        now
-                    })
-                    .collect();
-                (ticks, data)
-            })
-    })
+    (20usize..70, any::<u16>(), any::<bool>(), 2u16..25).prop_flat_map(
+        |(n, start, near_wrap, step)| {
+            let start = if near_wrap {
+                0xFF00u16.wrapping_add(start % 0x80)
+            } else {
+                start
+            };
+            let field = prop_oneof![8 => 0u16..=0x1FFF, 1 => Just(0x1FFFu16), 1 => Just(0x00FFu16)];
+            let row = proptest::array::uniform9(field);
+            (
+                proptest::collection::vec(0u16..=2 * step, n),
+                proptest::collection::vec(row, n),
+            )
+                .prop_map(move |(jitter, data)| {
+                    let mut t = start;
+                    let ticks = jitter
+                        .iter()
+                        .map(|j| {
+                            let now = t;
+                            t = t.wrapping_add(step / 2 + j / 2 + 1);
+                            now
+                        })
+                        .collect();
+                    (ticks, data)
+                })
+        },
+    )
 }
 
 #[derive(Debug, Clone)]
@@ -151,7 +171,11 @@ fn edit() -> impl Strategy<Value = Edit> {
 
 /// Corrupted bytes with the clean position each came from (None: inserted or replaced).
 fn corrupt(clean: &[u8], edits: &[Edit]) -> (Vec<u8>, Vec<Option<usize>>) {
-    let mut s: Vec<(u8, Option<usize>)> = clean.iter().enumerate().map(|(i, &b)| (b, Some(i))).collect();
+    let mut s: Vec<(u8, Option<usize>)> = clean
+        .iter()
+        .enumerate()
+        .map(|(i, &b)| (b, Some(i)))
+        .collect();
     for e in edits {
         let n = s.len();
         match e {
@@ -201,12 +225,16 @@ fn corrupted_marks(origin: &[Option<usize>]) -> Vec<bool> {
 fn reference_decode(b: &[u8]) -> (Vec<u64>, [u64; 3]) {
     let n = b.len();
     let well_formed = |p: usize| {
-        p + 22 <= n && b[p + 20] == 0xFF && b[p + 21] == 0xFF && (0..9).all(|k| b[p + 2 + 2 * k] <= 0x1F)
+        p + 22 <= n
+            && b[p + 20] == 0xFF
+            && b[p + 21] == 0xFF
+            && (0..9).all(|k| b[p + 2 + 2 * k] <= 0x1F)
     };
     let byte_before = |i: isize| if i < 0 { 0xFF } else { b[i as usize] };
     let (mut offsets, mut runs, mut p, mut skipping) = (Vec::new(), 0u64, 0usize, false);
     while p + 22 <= n {
-        let sync_before = byte_before(p as isize - 2) == 0xFF && byte_before(p as isize - 1) == 0xFF;
+        let sync_before =
+            byte_before(p as isize - 2) == 0xFF && byte_before(p as isize - 1) == 0xFF;
         if well_formed(p) && (sync_before || well_formed(p + 22)) {
             offsets.push(p as u64);
             p += 22;
@@ -225,7 +253,10 @@ fn reference_decode(b: &[u8]) -> (Vec<u64>, [u64; 3]) {
 fn golden_vectors_follow_the_documented_rule() {
     for (name, bytes, doc) in vectors() {
         let (offsets, counters) = reference_decode(&bytes);
-        let exp: Vec<u64> = expected_frames(&doc).iter().map(|f| f.byte_offset).collect();
+        let exp: Vec<u64> = expected_frames(&doc)
+            .iter()
+            .map(|f| f.byte_offset)
+            .collect();
         assert_eq!(offsets, exp, "{name}");
         let s = &doc["stats"];
         let keys = ["framing_errors", "bytes_skipped", "bytes_truncated"];

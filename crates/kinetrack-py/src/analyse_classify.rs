@@ -9,11 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
-use crate::json::{to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
-
-
-
+use crate::json::{to_py_obj, typed_params};
 
 /// A tree-ensemble classifier loaded from its JSON weight file's text.
 #[pyclass(module = "kinetrack._core", name = "TreeModel", frozen)]
@@ -25,7 +22,9 @@ pub(crate) struct PyTreeModel {
 impl PyTreeModel {
     #[new]
     fn new(json_text: &str) -> PyResult<Self> {
-        Ok(Self { inner: TreeEnsemble::from_json(json_text).map_err(to_py)? })
+        Ok(Self {
+            inner: TreeEnsemble::from_json(json_text).map_err(to_py)?,
+        })
     }
 
     #[getter]
@@ -49,7 +48,11 @@ impl PyTreeModel {
     }
 
     /// Class probabilities (M, C) for a feature matrix (M, K).
-    fn predict_proba<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn predict_proba<'py>(
+        &self,
+        py: Python<'py>,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let arr: numpy::PyReadonlyArray2<f64> = x
             .extract()
             .map_err(|_| CoreError::new_err("features must be a 2-D float64 array (M, K)"))?;
@@ -61,7 +64,7 @@ impl PyTreeModel {
         }
         let c = self.inner.classes.len();
         let flat: Vec<f64> = out.into_iter().flatten().collect();
-        Ok(PyArray1::from_vec(py, flat).reshape([a.nrows(), c])?)
+        PyArray1::from_vec(py, flat).reshape([a.nrows(), c])
     }
 }
 
@@ -101,14 +104,19 @@ fn classify_activity<'py>(
     let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
     let (ar, gr) = (a.rows(), g.rows());
     let m = &model.inner;
-    let c = py.detach(|| har::classify(&t, ar, gr, m, &p)).map_err(to_py)?;
+    let c = py
+        .detach(|| har::classify(&t, ar, gr, m, &p))
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("label", PyArray1::from_vec(py, c.label))?;
     d.set_item("centre_s", to_array1(py, c.centre_s))?;
     let nc = c.classes.len();
     let nw = c.probability.len();
     let flat: Vec<f64> = c.probability.into_iter().flatten().collect();
-    d.set_item("probability", PyArray1::from_vec(py, flat).reshape([nw, nc])?)?;
+    d.set_item(
+        "probability",
+        PyArray1::from_vec(py, flat).reshape([nw, nc])?,
+    )?;
     d.set_item("classes", c.classes)?;
     Ok(d)
 }

@@ -21,10 +21,15 @@ struct PyFallDetector {
 impl PyFallDetector {
     #[new]
     #[pyo3(signature = (model=None, **params))]
-    fn new(model: Option<PyRef<'_, PyTreeModel>>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn new(
+        model: Option<PyRef<'_, PyTreeModel>>,
+        params: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
         let p = typed_params!("FallDetector", falls::Params, params);
         let m = model.map(|m| m.inner.clone());
-        Ok(Self { inner: FallDetector::new(p, m).map_err(to_py)? })
+        Ok(Self {
+            inner: FallDetector::new(p, m).map_err(to_py)?,
+        })
     }
 
     #[staticmethod]
@@ -48,9 +53,18 @@ impl PyFallDetector {
         let inner = &mut self.inner;
         let out = py.detach(|| inner.run(&t, ar, gr)).map_err(to_py)?;
         let d = PyDict::new(py);
-        d.set_item("candidate_time_s", to_array1(py, out.candidates.iter().map(|c| c.time_s).collect()))?;
-        d.set_item("candidate_features", into_array2(py, out.candidates.iter().map(|c| c.features).collect()))?;
-        d.set_item("candidate_probability", to_array1(py, out.candidates.iter().map(|c| c.probability).collect()))?;
+        d.set_item(
+            "candidate_time_s",
+            to_array1(py, out.candidates.iter().map(|c| c.time_s).collect()),
+        )?;
+        d.set_item(
+            "candidate_features",
+            into_array2(py, out.candidates.iter().map(|c| c.features).collect()),
+        )?;
+        d.set_item(
+            "candidate_probability",
+            to_array1(py, out.candidates.iter().map(|c| c.probability).collect()),
+        )?;
         let events = PyList::empty(py);
         for e in &out.events {
             let ed = PyDict::new(py);
@@ -77,10 +91,14 @@ impl PyFallDetector {
             .py()
             .import("json")?
             .call_method1("dumps", (state,))
-            .map_err(|e| CoreError::new_err(format!("FallDetector state must be a dict from get_state(): {e}")))?
+            .map_err(|e| {
+                CoreError::new_err(format!(
+                    "FallDetector state must be a dict from get_state(): {e}"
+                ))
+            })?
             .extract()?;
-        let s: falls::State =
-            serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("state does not fit FallDetector: {e}")))?;
+        let s: falls::State = serde_json::from_str(&text)
+            .map_err(|e| CoreError::new_err(format!("state does not fit FallDetector: {e}")))?;
         self.inner.set_state(s).map_err(to_py)
     }
 }

@@ -13,9 +13,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{rows, vector};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
-
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 
 /// Initial contacts (sample indices, int64, increasing) of a trunk / lower-back sensor.
 #[pyfunction]
@@ -36,13 +35,17 @@ fn detect_initial_contacts<'py>(
     let ics = py
         .detach(|| gait_ic::detect_initial_contacts(&t, &a, &g, &q, &p))
         .map_err(to_py)?;
-    Ok(PyArray1::from_vec(py, ics.into_iter().map(|i| i as i64).collect()))
+    Ok(PyArray1::from_vec(
+        py,
+        ics.into_iter().map(|i| i as i64).collect(),
+    ))
 }
 
 /// Default initial-contact parameters as a dict.
 #[pyfunction]
 fn ic_default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
-    let text = serde_json::to_string(&IcParams::default()).map_err(|e| CoreError::new_err(e.to_string()))?;
+    let text = serde_json::to_string(&IcParams::default())
+        .map_err(|e| CoreError::new_err(e.to_string()))?;
     py.import("json")?.call_method1("loads", (text,))
 }
 
@@ -57,7 +60,11 @@ fn floats<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
 /// Walking bouts of increasing contact times: a dict of equal-length columns.
 #[pyfunction]
 #[pyo3(signature = (ic_time_s, **params))]
-fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+fn walking_bouts<'py>(
+    py: Python<'py>,
+    ic_time_s: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
     let p = typed_params!("bout", BoutParams, params);
     let t = vector("ic_time_s", ic_time_s)?;
     let b = gait_bouts::walking_bouts(&t, &p).map_err(to_py)?;
@@ -73,9 +80,18 @@ fn walking_bouts<'py>(py: Python<'py>, ic_time_s: &Bound<'py, PyAny>, params: Op
     d.set_item("cadence_spm", floats(py, col(|x| x.cadence_spm)))?;
     d.set_item("step_time_mean_s", floats(py, col(|x| x.step_time_mean_s)))?;
     d.set_item("step_time_cv_pct", floats(py, col(|x| x.step_time_cv_pct)))?;
-    d.set_item("stride_time_mean_s", floats(py, col(|x| x.stride_time_mean_s)))?;
-    d.set_item("stride_time_cv_pct", floats(py, col(|x| x.stride_time_cv_pct)))?;
-    d.set_item("step_time_asymmetry_pct", floats(py, col(|x| x.step_time_asymmetry_pct)))?;
+    d.set_item(
+        "stride_time_mean_s",
+        floats(py, col(|x| x.stride_time_mean_s)),
+    )?;
+    d.set_item(
+        "stride_time_cv_pct",
+        floats(py, col(|x| x.stride_time_cv_pct)),
+    )?;
+    d.set_item(
+        "step_time_asymmetry_pct",
+        floats(py, col(|x| x.step_time_asymmetry_pct)),
+    )?;
     Ok(d)
 }
 
@@ -91,7 +107,10 @@ fn bout_lengths<'py>(
     step_length_m: &Bound<'py, PyAny>,
     step_clipped: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let clipped: Vec<bool> = vector("step_clipped", step_clipped)?.iter().map(|v| *v != 0.0).collect();
+    let clipped: Vec<bool> = vector("step_clipped", step_clipped)?
+        .iter()
+        .map(|v| *v != 0.0)
+        .collect();
     let b = gait_bouts::bout_lengths(
         &vector("bout_start_s", bout_start_s)?,
         &vector("bout_end_s", bout_end_s)?,
@@ -102,11 +121,26 @@ fn bout_lengths<'py>(
     )
     .map_err(to_py)?;
     let d = PyDict::new(py);
-    d.set_item("distance_m", floats(py, b.iter().map(|x| x.distance_m).collect()))?;
-    d.set_item("walking_speed_m_s", floats(py, b.iter().map(|x| x.walking_speed_m_s).collect()))?;
-    d.set_item("stride_length_m", floats(py, b.iter().map(|x| x.stride_length_m).collect()))?;
-    d.set_item("n_length_steps", ints(py, b.iter().map(|x| x.n_length_steps as i64)))?;
-    d.set_item("n_clipped_steps", ints(py, b.iter().map(|x| x.n_clipped_steps as i64)))?;
+    d.set_item(
+        "distance_m",
+        floats(py, b.iter().map(|x| x.distance_m).collect()),
+    )?;
+    d.set_item(
+        "walking_speed_m_s",
+        floats(py, b.iter().map(|x| x.walking_speed_m_s).collect()),
+    )?;
+    d.set_item(
+        "stride_length_m",
+        floats(py, b.iter().map(|x| x.stride_length_m).collect()),
+    )?;
+    d.set_item(
+        "n_length_steps",
+        ints(py, b.iter().map(|x| x.n_length_steps as i64)),
+    )?;
+    d.set_item(
+        "n_clipped_steps",
+        ints(py, b.iter().map(|x| x.n_clipped_steps as i64)),
+    )?;
     Ok(d)
 }
 
@@ -125,7 +159,9 @@ fn detect_turns<'py>(
     let t = vector("time_s", time_s)?;
     let g = rows::<3>("gyr", gyr)?;
     let q = rows::<4>("quat", quat)?;
-    let turns = py.detach(|| gait_turns::detect_turns(&t, &g, &q, &p)).map_err(to_py)?;
+    let turns = py
+        .detach(|| gait_turns::detect_turns(&t, &g, &q, &p))
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     let col = |f: fn(&Turn) -> f64| turns.iter().map(f).collect::<Vec<f64>>();
     d.set_item("start_s", floats(py, col(|x| x.start_s)))?;
@@ -147,7 +183,11 @@ fn turns_per_bout<'py>(
     bout_start_s: &Bound<'py, PyAny>,
     bout_end_s: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (ts, te, ta) = (vector("turn_start_s", turn_start_s)?, vector("turn_end_s", turn_end_s)?, vector("turn_angle_deg", turn_angle_deg)?);
+    let (ts, te, ta) = (
+        vector("turn_start_s", turn_start_s)?,
+        vector("turn_end_s", turn_end_s)?,
+        vector("turn_angle_deg", turn_angle_deg)?,
+    );
     if ts.len() != te.len() || ts.len() != ta.len() {
         return Err(CoreError::new_err(format!(
             "turn_start_s, turn_end_s and turn_angle_deg must have the same length; got {}, {}, {}",
@@ -157,19 +197,39 @@ fn turns_per_bout<'py>(
         )));
     }
     let turns: Vec<Turn> = (0..ts.len())
-        .map(|i| Turn { start_s: ts[i], end_s: te[i], duration_s: te[i] - ts[i], angle_deg: ta[i], peak_rate_deg_s: f64::NAN })
+        .map(|i| Turn {
+            start_s: ts[i],
+            end_s: te[i],
+            duration_s: te[i] - ts[i],
+            angle_deg: ta[i],
+            peak_rate_deg_s: f64::NAN,
+        })
         .collect();
-    let b = gait_turns::turns_per_bout(&turns, &vector("bout_start_s", bout_start_s)?, &vector("bout_end_s", bout_end_s)?)
-        .map_err(to_py)?;
+    let b = gait_turns::turns_per_bout(
+        &turns,
+        &vector("bout_start_s", bout_start_s)?,
+        &vector("bout_end_s", bout_end_s)?,
+    )
+    .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("n_turns", ints(py, b.iter().map(|x| x.n_turns as i64)))?;
-    d.set_item("turn_duration_mean_s", floats(py, b.iter().map(|x| x.duration_mean_s).collect()))?;
-    d.set_item("turn_angle_mean_deg", floats(py, b.iter().map(|x| x.angle_mean_deg).collect()))?;
+    d.set_item(
+        "turn_duration_mean_s",
+        floats(py, b.iter().map(|x| x.duration_mean_s).collect()),
+    )?;
+    d.set_item(
+        "turn_angle_mean_deg",
+        floats(py, b.iter().map(|x| x.angle_mean_deg).collect()),
+    )?;
     Ok(d)
 }
 
 fn posture_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<PostureParams> {
-    let v = params_from_kwargs("posture", serde_json::to_value(PostureParams::default()), params)?;
+    let v = params_from_kwargs(
+        "posture",
+        serde_json::to_value(PostureParams::default()),
+        params,
+    )?;
     serde_json::from_value(v).map_err(|e| bad_param("posture", e))
 }
 
@@ -177,11 +237,18 @@ fn posture_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<PostureParams>
 /// 2 standing, 3 upright_moving), inclination_deg, acc_std_m_s2, n_samples.
 #[pyfunction]
 #[pyo3(signature = (time_s, acc, **params))]
-fn classify_posture<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+fn classify_posture<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    acc: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
     let p = posture_params(params)?;
     let t = vector("time_s", time_s)?;
     let a = rows::<3>("acc", acc)?;
-    let e = py.detach(|| posture::classify_posture(&t, &a, &p)).map_err(to_py)?;
+    let e = py
+        .detach(|| posture::classify_posture(&t, &a, &p))
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("index", ints(py, e.index))?;
     d.set_item("posture", ints(py, e.posture.iter().map(|&x| x as i64)))?;
@@ -194,17 +261,28 @@ fn classify_posture<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Boun
 /// (smoothed posture with 4 = transition, transitions dict start_s/end_s/from/to).
 #[pyfunction]
 #[pyo3(signature = (index, posture, **params))]
-fn postural_transitions<'py>(py: Python<'py>, index: &Bound<'py, PyAny>, posture: &Bound<'py, PyAny>, params: Option<&Bound<'py, PyDict>>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyDict>)> {
+fn postural_transitions<'py>(
+    py: Python<'py>,
+    index: &Bound<'py, PyAny>,
+    posture: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyDict>)> {
     let p = posture_params(params)?;
     let (idx, _) = crate::arrays::int_array(index, "index", 1)?;
     let (pos, _) = crate::arrays::int_array(posture, "posture", 1)?;
     if let Some(i) = pos.iter().position(|&x| !(0..=4).contains(&x)) {
-        return Err(CoreError::new_err(format!("posture {i} is {}; known codes are 0..=4", pos[i])));
+        return Err(CoreError::new_err(format!(
+            "posture {i} is {}; known codes are 0..=4",
+            pos[i]
+        )));
     }
     let pos: Vec<u8> = pos.iter().map(|&x| x as u8).collect();
     let (smoothed, tr) = posture::postural_transitions(&idx, &pos, &p).map_err(to_py)?;
     let d = PyDict::new(py);
-    d.set_item("start_s", floats(py, tr.iter().map(|x| x.start_s).collect()))?;
+    d.set_item(
+        "start_s",
+        floats(py, tr.iter().map(|x| x.start_s).collect()),
+    )?;
     d.set_item("end_s", floats(py, tr.iter().map(|x| x.end_s).collect()))?;
     d.set_item("from", ints(py, tr.iter().map(|x| x.from as i64)))?;
     d.set_item("to", ints(py, tr.iter().map(|x| x.to as i64)))?;
@@ -227,7 +305,9 @@ fn refine_transitions<'py>(
     let t = vector("fine_start_s", fine_start_s)?;
     let x = vector("fine_inclination_deg", fine_inclination_deg)?;
     let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
-        transitions.get_item(k)?.ok_or_else(|| CoreError::new_err(format!("transitions has no {k:?}")))
+        transitions
+            .get_item(k)?
+            .ok_or_else(|| CoreError::new_err(format!("transitions has no {k:?}")))
     };
     let start = vector("transitions['start_s']", &get("start_s")?)?;
     let end = vector("transitions['end_s']", &get("end_s")?)?;
@@ -235,18 +315,32 @@ fn refine_transitions<'py>(
     let (to, _) = crate::arrays::int_array(&get("to")?, "transitions['to']", 1)?;
     let n = start.len();
     if end.len() != n || from.len() != n || to.len() != n {
-        return Err(CoreError::new_err("transitions: start_s, end_s, from and to must have the same length"));
+        return Err(CoreError::new_err(
+            "transitions: start_s, end_s, from and to must have the same length",
+        ));
     }
     for (name, codes) in [("from", &from), ("to", &to)] {
-        if let Some(i) = codes.iter().position(|c| !(0..=posture::STANDING as i64).contains(c)) {
+        if let Some(i) = codes
+            .iter()
+            .position(|c| !(0..=posture::STANDING as i64).contains(c))
+        {
             return Err(CoreError::new_err(format!(
                 "transitions['{name}'][{i}] is {}; a transition joins stable postures 0 lying, 1 sitting, 2 standing",
                 codes[i]
             )));
         }
     }
-    let tr: Vec<Transition> = (0..n).map(|i| Transition { start_s: start[i], end_s: end[i], from: from[i] as u8, to: to[i] as u8 }).collect();
-    let r = py.detach(|| posture::refine_transitions(&t, &x, fine_epoch_s, &tr, &p)).map_err(to_py)?;
+    let tr: Vec<Transition> = (0..n)
+        .map(|i| Transition {
+            start_s: start[i],
+            end_s: end[i],
+            from: from[i] as u8,
+            to: to[i] as u8,
+        })
+        .collect();
+    let r = py
+        .detach(|| posture::refine_transitions(&t, &x, fine_epoch_s, &tr, &p))
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("start_s", floats(py, r.iter().map(|x| x.start_s).collect()))?;
     d.set_item("end_s", floats(py, r.iter().map(|x| x.end_s).collect()))?;
@@ -258,10 +352,17 @@ fn refine_transitions<'py>(
 /// Mean ENMO (mg) per epoch on the absolute grid: index, enmo_mg, n_samples.
 #[pyfunction]
 #[pyo3(signature = (time_s, acc, epoch_s = 5.0))]
-fn enmo_epochs<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>, epoch_s: f64) -> PyResult<Bound<'py, PyDict>> {
+fn enmo_epochs<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    acc: &Bound<'py, PyAny>,
+    epoch_s: f64,
+) -> PyResult<Bound<'py, PyDict>> {
     let t = vector("time_s", time_s)?;
     let a = rows::<3>("acc", acc)?;
-    let e = py.detach(|| intensity::enmo_epochs(&t, &a, epoch_s)).map_err(to_py)?;
+    let e = py
+        .detach(|| intensity::enmo_epochs(&t, &a, epoch_s))
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("index", ints(py, e.index))?;
     d.set_item("enmo_mg", floats(py, e.enmo_mg))?;
@@ -271,7 +372,11 @@ fn enmo_epochs<'py>(py: Python<'py>, time_s: &Bound<'py, PyAny>, acc: &Bound<'py
 
 /// Band per value (0 below the first cut-point, …).
 #[pyfunction]
-fn intensity_bands<'py>(py: Python<'py>, enmo_mg: &Bound<'py, PyAny>, cut_points_mg: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+fn intensity_bands<'py>(
+    py: Python<'py>,
+    enmo_mg: &Bound<'py, PyAny>,
+    cut_points_mg: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
     let v = vector("enmo_mg", enmo_mg)?;
     let c = vector("cut_points_mg", cut_points_mg)?;
     let b = intensity::intensity_bands(&v, &c).map_err(to_py)?;
@@ -281,7 +386,11 @@ fn intensity_bands<'py>(py: Python<'py>, enmo_mg: &Bound<'py, PyAny>, cut_points
 /// Least and most active window of `window` consecutive values (NaN skipped): None or
 /// {least_start, least_mean, most_start, most_mean}.
 #[pyfunction]
-fn least_most_active<'py>(py: Python<'py>, values: &Bound<'py, PyAny>, window: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
+fn least_most_active<'py>(
+    py: Python<'py>,
+    values: &Bound<'py, PyAny>,
+    window: usize,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
     let v = vector("values", values)?;
     let Some((lo, hi)) = intensity::least_most_active(&v, window).map_err(to_py)? else {
         return Ok(None);
@@ -296,9 +405,18 @@ fn least_most_active<'py>(py: Python<'py>, values: &Bound<'py, PyAny>, window: u
 
 /// GGIR bouts of a per-epoch condition: (K, 2) int64 first/last epoch positions.
 #[pyfunction]
-fn condition_bouts<'py>(py: Python<'py>, flags: &Bound<'py, PyAny>, epoch_s: f64, min_s: f64, min_fraction: f64) -> PyResult<Bound<'py, PyAny>> {
+fn condition_bouts<'py>(
+    py: Python<'py>,
+    flags: &Bound<'py, PyAny>,
+    epoch_s: f64,
+    min_s: f64,
+    min_fraction: f64,
+) -> PyResult<Bound<'py, PyAny>> {
     let np = py.import("numpy")?;
-    let f: Vec<bool> = np.call_method1("asarray", (flags, "bool"))?.call_method0("tolist")?.extract()?;
+    let f: Vec<bool> = np
+        .call_method1("asarray", (flags, "bool"))?
+        .call_method0("tolist")?
+        .extract()?;
     let b = ggir_bouts::bouts(&f, epoch_s, min_s, min_fraction).map_err(to_py)?;
     let flat = ints(py, b.iter().flat_map(|&(a, z)| [a as i64, z as i64]));
     Ok(flat.reshape([b.len(), 2])?.into_any())
@@ -317,21 +435,43 @@ impl PyNonwear {
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let params = typed_params!("non-wear", NonwearParams, params);
-        Ok(PyNonwear { inner: NonwearAccumulator::new(params).map_err(to_py)? })
+        Ok(PyNonwear {
+            inner: NonwearAccumulator::new(params).map_err(to_py)?,
+        })
     }
     /// Add a chunk (time strictly after the previous chunk's).
-    fn add(&mut self, py: Python<'_>, time_s: &Bound<'_, PyAny>, acc: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn add(
+        &mut self,
+        py: Python<'_>,
+        time_s: &Bound<'_, PyAny>,
+        acc: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         let t = vector("time_s", time_s)?;
         let a = rows::<3>("acc", acc)?;
         let inner = &mut self.inner;
         py.detach(|| inner.add(&t, &a)).map_err(to_py)
     }
     /// (block index int64, block start_s, non-wear flag bool per block).
-    fn result<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
+    fn result<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
         let f = self.inner.flags().map_err(to_py)?;
         let s = self.inner.state();
-        let start: Vec<f64> = s.index.iter().map(|&k| k as f64 * self.inner.params().block_s).collect();
-        Ok((ints(py, s.index.clone()), floats(py, start), PyArray1::from_vec(py, f)))
+        let start: Vec<f64> = s
+            .index
+            .iter()
+            .map(|&k| k as f64 * self.inner.params().block_s)
+            .collect();
+        Ok((
+            ints(py, s.index.clone()),
+            floats(py, start),
+            PyArray1::from_vec(py, f),
+        ))
     }
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         to_py_obj(py, serde_json::to_string(self.inner.params()))
@@ -341,8 +481,9 @@ impl PyNonwear {
     }
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
         let text = json_text("NonwearAccumulator state", state)?;
-        let s: BlockStats = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state does not fit NonwearAccumulator: {e}")))?;
+        let s: BlockStats = serde_json::from_str(&text).map_err(|e| {
+            CoreError::new_err(format!("state does not fit NonwearAccumulator: {e}"))
+        })?;
         self.inner.set_state(s).map_err(to_py)
     }
 }
@@ -359,30 +500,46 @@ impl PyChange {
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let p = typed_params!("change", ChangeParams, params);
-        Ok(PyChange { inner: ChangeDetector::new(p).map_err(to_py)? })
+        Ok(PyChange {
+            inner: ChangeDetector::new(p).map_err(to_py)?,
+        })
     }
     /// Daily values (NaN = no valid data): {z, cusum, alarm}.
-    fn run<'py>(&mut self, py: Python<'py>, values: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        values: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let v = vector("values", values)?;
         let out = self.inner.run(&v);
         let d = PyDict::new(py);
         d.set_item("z", floats(py, out.iter().map(|s| s.z).collect()))?;
         d.set_item("cusum", floats(py, out.iter().map(|s| s.cusum).collect()))?;
-        d.set_item("alarm", PyArray1::from_vec(py, out.iter().map(|s| s.alarm).collect::<Vec<bool>>()))?;
+        d.set_item(
+            "alarm",
+            PyArray1::from_vec(py, out.iter().map(|s| s.alarm).collect::<Vec<bool>>()),
+        )?;
         Ok(d)
     }
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.state()).map_err(|e| CoreError::new_err(e.to_string()))?;
+        let text = serde_json::to_string(self.inner.state())
+            .map_err(|e| CoreError::new_err(e.to_string()))?;
         py.import("json")?.call_method1("loads", (text,))
     }
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state.py().import("json")?.call_method1("dumps", (state,))?.extract()?;
-        let s: ChangeState = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?;
+        let text: String = state
+            .py()
+            .import("json")?
+            .call_method1("dumps", (state,))?
+            .extract()?;
+        let s: ChangeState = serde_json::from_str(&text).map_err(|e| {
+            CoreError::new_err(format!("state must be a dict from get_state(): {e}"))
+        })?;
         self.inner.set_state(s).map_err(to_py)
     }
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.params()).map_err(|e| CoreError::new_err(e.to_string()))?;
+        let text = serde_json::to_string(self.inner.params())
+            .map_err(|e| CoreError::new_err(e.to_string()))?;
         py.import("json")?.call_method1("loads", (text,))
     }
 }

@@ -27,7 +27,8 @@ impl<'py, const K: usize> RowsView<'py, K> {
             .cast_into::<numpy::PyArray2<f64>>()
             .map_err(|_| CoreError::new_err(format!("{name} must be a 2-D float array")))?
             .readonly();
-        arr.as_slice().map_err(|e| CoreError::new_err(format!("{name}: {e}")))?;
+        arr.as_slice()
+            .map_err(|e| CoreError::new_err(format!("{name}: {e}")))?;
         Ok(RowsView { arr })
     }
 
@@ -73,20 +74,30 @@ fn as_f64_array<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyUn
 }
 
 /// (N, K) numpy array from rows.
-pub fn to_array2<'py, const K: usize>(py: Python<'py>, rows: &[[f64; K]]) -> Bound<'py, PyArray2<f64>> {
+pub fn to_array2<'py, const K: usize>(
+    py: Python<'py>,
+    rows: &[[f64; K]],
+) -> Bound<'py, PyArray2<f64>> {
     let flat: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
     let arr = PyArray1::from_vec(py, flat);
-    arr.reshape([rows.len(), K]).expect("row count times K equals the flat length")
+    arr.reshape([rows.len(), K])
+        .expect("row count times K equals the flat length")
 }
 
 /// (N, K) numpy array that takes over the rows' buffer (no copy).
-pub fn into_array2<'py, const K: usize>(py: Python<'py>, rows: Vec<[f64; K]>) -> Bound<'py, PyArray2<f64>> {
+pub fn into_array2<'py, const K: usize>(
+    py: Python<'py>,
+    rows: Vec<[f64; K]>,
+) -> Bound<'py, PyArray2<f64>> {
     let n = rows.len();
     let mut rows = std::mem::ManuallyDrop::new(rows);
     // SAFETY: a Vec<[f64; K]> allocation is a Vec<f64> allocation of K times the length and
     // capacity with the same alignment, so ownership can move over unchanged.
-    let flat = unsafe { Vec::from_raw_parts(rows.as_mut_ptr() as *mut f64, n * K, rows.capacity() * K) };
-    PyArray1::from_vec(py, flat).reshape([n, K]).expect("row count times K equals the flat length")
+    let flat =
+        unsafe { Vec::from_raw_parts(rows.as_mut_ptr() as *mut f64, n * K, rows.capacity() * K) };
+    PyArray1::from_vec(py, flat)
+        .reshape([n, K])
+        .expect("row count times K equals the flat length")
 }
 
 pub fn to_array1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
@@ -100,7 +111,9 @@ pub fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
         return Ok(b);
     }
     if obj.is_instance_of::<pyo3::types::PyString>() {
-        return Err(CoreError::new_err("data must be bytes, not str (read the file in binary mode)"));
+        return Err(CoreError::new_err(
+            "data must be bytes, not str (read the file in binary mode)",
+        ));
     }
     let converted = obj
         .py()
@@ -111,7 +124,10 @@ pub fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
         .map_err(|_| {
             CoreError::new_err(format!(
                 "data must be bytes-like (bytes, bytearray, memoryview); got {}",
-                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
             ))
         })?;
     Ok(converted.extract::<PyBackedBytes>()?)
@@ -120,7 +136,11 @@ pub fn as_bytes(obj: &Bound<'_, PyAny>) -> PyResult<PyBackedBytes> {
 /// An integer array of `ndim` dimensions as int64 values with its shape; floats are refused
 /// (a tick, count or timestamp is never fractional;
 /// silently truncating one would hide a bug).
-pub fn int_array(obj: &Bound<'_, PyAny>, name: &str, ndim: usize) -> PyResult<(Vec<i64>, Vec<usize>)> {
+pub fn int_array(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    ndim: usize,
+) -> PyResult<(Vec<i64>, Vec<usize>)> {
     let np = obj.py().import("numpy")?;
     let arr = np.call_method1("asarray", (obj,))?;
     let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;

@@ -1,7 +1,9 @@
 //! Binding of kinetrack_core::calib. Profiles cross as JSON text (the Python `Profile` keeps the
 //! document); results come back as dicts of numpy arrays and floats.
 
-use kinetrack_core::calib::{apply, profile::Profile, segments, six_position, startup, temperature};
+use kinetrack_core::calib::{
+    apply, profile::Profile, segments, six_position, startup, temperature,
+};
 use kinetrack_core::error::check;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
@@ -20,7 +22,9 @@ fn vec3_or_zero(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 3]
 
 fn bool_array2<'py>(py: Python<'py>, rows: &[[bool; 9]]) -> Bound<'py, PyArray2<bool>> {
     let flat: Vec<bool> = rows.iter().flat_map(|r| r.iter().copied()).collect();
-    PyArray1::from_vec(py, flat).reshape([rows.len(), 9]).expect("row count times 9 equals the flat length")
+    PyArray1::from_vec(py, flat)
+        .reshape([rows.len(), 9])
+        .expect("row count times 9 equals the flat length")
 }
 
 /// Counts (N, 9) as u16: integer values 0..65535 only (a float with a fraction is not a count).
@@ -29,9 +33,15 @@ fn counts_rows(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u16; 9]>> {
     if let Ok(arr) = obj.extract::<numpy::PyReadonlyArray2<'_, u16>>() {
         let v = arr.as_array();
         if v.ncols() != 9 {
-            return Err(CoreError::new_err(format!("counts must have shape (N, 9); got {:?}", v.shape())));
+            return Err(CoreError::new_err(format!(
+                "counts must have shape (N, 9); got {:?}",
+                v.shape()
+            )));
         }
-        return Ok(v.outer_iter().map(|r| std::array::from_fn(|f| r[f])).collect());
+        return Ok(v
+            .outer_iter()
+            .map(|r| std::array::from_fn(|f| r[f]))
+            .collect());
     }
     let r = rows::<9>("counts", obj)?;
     r.iter()
@@ -40,7 +50,9 @@ fn counts_rows(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u16; 9]>> {
             let mut out = [0u16; 9];
             for (f, v) in row.iter().enumerate() {
                 if !(v.is_finite() && v.fract() == 0.0 && (0.0..=65535.0).contains(v)) {
-                    return Err(CoreError::new_err(format!("counts row {n} field {f} is {v}: counts are integers 0..65535")));
+                    return Err(CoreError::new_err(format!(
+                        "counts row {n} field {f} is {v}: counts are integers 0..65535"
+                    )));
                 }
                 out[f] = *v as u16;
             }
@@ -57,7 +69,11 @@ fn calib_profile_normalize(profile_json: &str) -> PyResult<String> {
 
 /// Counts (N, 9) → dict(acc_m_s2 (N,3), gyr_rad_s (N,3), temp_c (N,3), clipped (N,9) bool).
 #[pyfunction]
-fn calib_apply<'py>(py: Python<'py>, profile_json: &str, counts: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+fn calib_apply<'py>(
+    py: Python<'py>,
+    profile_json: &str,
+    counts: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
     let p = parse(profile_json)?;
     let c = counts_rows(counts)?;
     let out = py.detach(|| apply::apply(&p, &c)).map_err(to_py)?;
@@ -80,18 +96,28 @@ fn calib_correct_acc<'py>(
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
     let b = vec3("offset_m_s2", offset_m_s2)?;
     let m = rows::<3>("matrix", matrix)?;
-    let m: [[f64; 3]; 3] = m.try_into().map_err(|m: Vec<_>| CoreError::new_err(format!("matrix must be 3×3; got {} rows", m.len())))?;
-    let out = py.detach(|| apply::correct_acc(&a, &b, &m)).map_err(to_py)?;
+    let m: [[f64; 3]; 3] = m.try_into().map_err(|m: Vec<_>| {
+        CoreError::new_err(format!("matrix must be 3×3; got {} rows", m.len()))
+    })?;
+    let out = py
+        .detach(|| apply::correct_acc(&a, &b, &m))
+        .map_err(to_py)?;
     Ok(into_array2(py, out))
 }
 
 /// Fold `acc_true = matrix · (acc − offset_m_s2)` into the profile; returns the new JSON.
 #[pyfunction]
-fn calib_profile_with_acc_correction(profile_json: &str, offset_m_s2: &Bound<'_, PyAny>, matrix: &Bound<'_, PyAny>) -> PyResult<String> {
+fn calib_profile_with_acc_correction(
+    profile_json: &str,
+    offset_m_s2: &Bound<'_, PyAny>,
+    matrix: &Bound<'_, PyAny>,
+) -> PyResult<String> {
     let p = parse(profile_json)?;
     let b = vec3("offset_m_s2", offset_m_s2)?;
     let m = rows::<3>("matrix", matrix)?;
-    let m: [[f64; 3]; 3] = m.try_into().map_err(|m: Vec<_>| CoreError::new_err(format!("matrix must be 3×3; got {} rows", m.len())))?;
+    let m: [[f64; 3]; 3] = m.try_into().map_err(|m: Vec<_>| {
+        CoreError::new_err(format!("matrix must be 3×3; got {} rows", m.len()))
+    })?;
     Ok(p.with_acc_correction(&b, &m).map_err(to_py)?.to_json())
 }
 
@@ -114,7 +140,11 @@ fn calib_profile_with_gyro_bias(
 /// Accelerometer fit from per-pose means (K, 3) m/s²; model "auto" | "diagonal" | "full".
 #[pyfunction]
 #[pyo3(signature = (mean_acc_m_s2, model="auto"))]
-fn calib_fit_six_position<'py>(py: Python<'py>, mean_acc_m_s2: &Bound<'py, PyAny>, model: &str) -> PyResult<Bound<'py, PyDict>> {
+fn calib_fit_six_position<'py>(
+    py: Python<'py>,
+    mean_acc_m_s2: &Bound<'py, PyAny>,
+    model: &str,
+) -> PyResult<Bound<'py, PyDict>> {
     let a = rows::<3>("mean_acc_m_s2", mean_acc_m_s2)?;
     let m = six_position::Model::parse(model).map_err(to_py)?;
     let f = six_position::fit(&a, m).map_err(to_py)?;
@@ -136,7 +166,13 @@ fn calib_fit_six_position<'py>(py: Python<'py>, mean_acc_m_s2: &Bound<'py, PyAny
 /// Per-axis gyro bias polynomial of temperature from rest samples: temp_c (N,3), gyr (N,3).
 #[pyfunction]
 #[pyo3(signature = (temp_c, gyr_rad_s, degree=1, ref_c=25.0))]
-fn calib_fit_temperature<'py>(py: Python<'py>, temp_c: &Bound<'py, PyAny>, gyr_rad_s: &Bound<'py, PyAny>, degree: usize, ref_c: f64) -> PyResult<Bound<'py, PyDict>> {
+fn calib_fit_temperature<'py>(
+    py: Python<'py>,
+    temp_c: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
+    degree: usize,
+    ref_c: f64,
+) -> PyResult<Bound<'py, PyDict>> {
     let t = rows::<3>("temp_c", temp_c)?;
     let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let f = temperature::fit(&t, &g, degree, ref_c).map_err(to_py)?;
@@ -144,10 +180,22 @@ fn calib_fit_temperature<'py>(py: Python<'py>, temp_c: &Bound<'py, PyAny>, gyr_r
     d.set_item("degree", f.degree)?;
     d.set_item("ref_c", f.ref_c)?;
     d.set_item("bias_rad_s", to_array1(py, f.bias_rad_s.to_vec()))?;
-    d.set_item("slope_rad_s_per_c", to_array1(py, f.slope_rad_s_per_c.to_vec()))?;
-    d.set_item("curvature_rad_s_per_c2", to_array1(py, f.curvature_rad_s_per_c2.to_vec()))?;
-    d.set_item("residual_rms_rad_s", to_array1(py, f.residual_rms_rad_s.to_vec()))?;
-    d.set_item("initial_rms_rad_s", to_array1(py, f.initial_rms_rad_s.to_vec()))?;
+    d.set_item(
+        "slope_rad_s_per_c",
+        to_array1(py, f.slope_rad_s_per_c.to_vec()),
+    )?;
+    d.set_item(
+        "curvature_rad_s_per_c2",
+        to_array1(py, f.curvature_rad_s_per_c2.to_vec()),
+    )?;
+    d.set_item(
+        "residual_rms_rad_s",
+        to_array1(py, f.residual_rms_rad_s.to_vec()),
+    )?;
+    d.set_item(
+        "initial_rms_rad_s",
+        to_array1(py, f.initial_rms_rad_s.to_vec()),
+    )?;
     d.set_item("temp_min_c", to_array1(py, f.temp_min_c.to_vec()))?;
     d.set_item("temp_max_c", to_array1(py, f.temp_max_c.to_vec()))?;
     d.set_item("n", f.n)?;
@@ -230,10 +278,28 @@ fn calib_static_segments<'py>(
     let d = PyDict::new(py);
     d.set_item("start", segs.iter().map(|s| s.start).collect::<Vec<_>>())?;
     d.set_item("stop", segs.iter().map(|s| s.stop).collect::<Vec<_>>())?;
-    d.set_item("duration_s", to_array1(py, segs.iter().map(|s| s.duration_s).collect()))?;
-    d.set_item("mean_acc_m_s2", to_array2(py, &segs.iter().map(|s| s.mean_acc_m_s2).collect::<Vec<_>>()))?;
-    d.set_item("mean_gyr_rad_s", to_array2(py, &segs.iter().map(|s| s.mean_gyr_rad_s).collect::<Vec<_>>()))?;
-    d.set_item("std_acc_m_s2", to_array2(py, &segs.iter().map(|s| s.std_acc_m_s2).collect::<Vec<_>>()))?;
+    d.set_item(
+        "duration_s",
+        to_array1(py, segs.iter().map(|s| s.duration_s).collect()),
+    )?;
+    d.set_item(
+        "mean_acc_m_s2",
+        to_array2(
+            py,
+            &segs.iter().map(|s| s.mean_acc_m_s2).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "mean_gyr_rad_s",
+        to_array2(
+            py,
+            &segs.iter().map(|s| s.mean_gyr_rad_s).collect::<Vec<_>>(),
+        ),
+    )?;
+    d.set_item(
+        "std_acc_m_s2",
+        to_array2(py, &segs.iter().map(|s| s.std_acc_m_s2).collect::<Vec<_>>()),
+    )?;
     Ok(d)
 }
 

@@ -13,7 +13,8 @@ pub fn params_from_kwargs(
     defaults: serde_json::Result<serde_json::Value>,
     kw: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<serde_json::Value> {
-    let defaults = defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
+    let defaults =
+        defaults.map_err(|e| CoreError::new_err(format!("cannot encode parameters: {e}")))?;
     let serde_json::Value::Object(mut map) = defaults else {
         return Err(CoreError::new_err("parameters are not a mapping"));
     };
@@ -23,9 +24,12 @@ pub fn params_from_kwargs(
             let Some(slot) = map.get_mut(&key) else {
                 let mut known: Vec<&String> = map.keys().collect();
                 known.sort();
-                return Err(CoreError::new_err(format!("unknown {what} parameter {key:?}; known: {known:?}")));
+                return Err(CoreError::new_err(format!(
+                    "unknown {what} parameter {key:?}; known: {known:?}"
+                )));
             };
-            let v = to_json(&value).map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
+            let v = to_json(&value)
+                .map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
             merge(slot, v);
         }
     }
@@ -53,8 +57,16 @@ pub fn encode_err(e: serde_json::Error) -> PyErr {
 
 /// A Python value (numbers, lists, dicts, None, numpy arrays) as JSON.
 pub fn to_json(value: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
-    let plain = if value.hasattr("tolist")? { value.call_method0("tolist")? } else { value.clone() };
-    let text: String = value.py().import("json")?.call_method1("dumps", (plain,))?.extract()?;
+    let plain = if value.hasattr("tolist")? {
+        value.call_method0("tolist")?
+    } else {
+        value.clone()
+    };
+    let text: String = value
+        .py()
+        .import("json")?
+        .call_method1("dumps", (plain,))?
+        .extract()?;
     serde_json::from_str(&text).map_err(|e| CoreError::new_err(format!("not a JSON value: {e}")))
 }
 
@@ -64,7 +76,10 @@ pub fn from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>
 }
 
 /// A serialised core value as a Python object.
-pub fn to_py_obj<'py>(py: Python<'py>, text: serde_json::Result<String>) -> PyResult<Bound<'py, PyAny>> {
+pub fn to_py_obj<'py>(
+    py: Python<'py>,
+    text: serde_json::Result<String>,
+) -> PyResult<Bound<'py, PyAny>> {
     from_json(py, &text.map_err(encode_err)?)
 }
 
@@ -81,7 +96,8 @@ pub fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
 /// are an error naming the key).
 macro_rules! typed_params {
     ($what:expr, $ty:ty, $kw:expr) => {{
-        let v = crate::json::params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
+        let v =
+            crate::json::params_from_kwargs($what, serde_json::to_value(<$ty>::default()), $kw)?;
         serde_json::from_value::<$ty>(v).map_err(|e| crate::json::bad_param($what, e))?
     }};
 }

@@ -2,6 +2,9 @@
 //! `kinetrack._core.CoreError` (a ValueError), no panic crosses the boundary.
 //! One file per core module; each has `register` adding its classes and functions.
 
+// Functions return the tuples Python unpacks; naming each tuple type would hide that shape.
+#![allow(clippy::type_complexity)]
+
 use pyo3::prelude::*;
 
 mod analyse_classify;

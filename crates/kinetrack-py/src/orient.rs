@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
-use crate::json::{encode_err, from_json, to_json};
 use crate::errors::{to_py, CoreError};
+use crate::json::{encode_err, from_json, to_json};
 
 #[pyclass(module = "kinetrack._core", name = "ThesisFilter")]
 struct PyThesisFilter {
@@ -39,14 +39,18 @@ impl PyThesisFilter {
                         "unknown ThesisFilter parameter {key:?}; known: {known:?}"
                     )));
                 }
-                map.insert(key.clone(), to_json(&value).map_err(|e| {
-                    CoreError::new_err(format!("parameter {key:?}: {e}"))
-                })?);
+                map.insert(
+                    key.clone(),
+                    to_json(&value)
+                        .map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?,
+                );
             }
         }
         let params: Params = serde_json::from_value(serde_json::Value::Object(map))
             .map_err(|e| CoreError::new_err(format!("bad ThesisFilter parameter: {e}")))?;
-        Ok(PyThesisFilter { inner: ThesisFilter::new(params).map_err(to_py)? })
+        Ok(PyThesisFilter {
+            inner: ThesisFilter::new(params).map_err(to_py)?,
+        })
     }
 
     #[getter]
@@ -74,7 +78,10 @@ impl PyThesisFilter {
         d.set_item("rest", o.rest)?;
         d.set_item("vel_m_s", to_array1(py, o.vel_m_s.to_vec()))?;
         d.set_item("pos_m", to_array1(py, o.pos_m.to_vec()))?;
-        d.set_item("acc_earth_free_m_s2", to_array1(py, o.acc_earth_free_m_s2.to_vec()))?;
+        d.set_item(
+            "acc_earth_free_m_s2",
+            to_array1(py, o.acc_earth_free_m_s2.to_vec()),
+        )?;
         Ok(d)
     }
 
@@ -99,27 +106,40 @@ impl PyThesisFilter {
         d.set_item("rest", PyArray1::from_vec(py, out.rest))?;
         d.set_item("vel_m_s", into_array2(py, out.vel_m_s))?;
         d.set_item("pos_m", into_array2(py, out.pos_m))?;
-        d.set_item("acc_earth_free_m_s2", into_array2(py, out.acc_earth_free_m_s2))?;
+        d.set_item(
+            "acc_earth_free_m_s2",
+            into_array2(py, out.acc_earth_free_m_s2),
+        )?;
         Ok(d)
     }
 
     /// The parameters in use (variant included), as a dict.
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(py, &serde_json::to_string(self.inner.params()).map_err(encode_err)?)
+        from_json(
+            py,
+            &serde_json::to_string(self.inner.params()).map_err(encode_err)?,
+        )
     }
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(py, &serde_json::to_string(self.inner.state()).map_err(encode_err)?)
+        from_json(
+            py,
+            &serde_json::to_string(self.inner.state()).map_err(encode_err)?,
+        )
     }
 
     /// Restore a state from `get_state()` (possibly after a trip through JSON).
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state.py().import("json")?.call_method1("dumps", (state,))
+        let text: String = state
+            .py()
+            .import("json")?
+            .call_method1("dumps", (state,))
             .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?
             .extract()?;
-        let s: State = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state does not fit the thesis filter: {e}")))?;
+        let s: State = serde_json::from_str(&text).map_err(|e| {
+            CoreError::new_err(format!("state does not fit the thesis filter: {e}"))
+        })?;
         self.inner.set_state(s).map_err(to_py)
     }
 
@@ -129,11 +149,13 @@ impl PyThesisFilter {
     }
 
     fn __repr__(&self) -> String {
-        format!("ThesisFilter(variant={:?}, samples={})", self.variant(), self.inner.state().samples)
+        format!(
+            "ThesisFilter(variant={:?}, samples={})",
+            self.variant(),
+            self.inner.state().samples
+        )
     }
 }
-
-
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyThesisFilter>()?;

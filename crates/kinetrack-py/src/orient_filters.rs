@@ -12,17 +12,18 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 use crate::errors::{to_py, CoreError};
-
-
+use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
 
 fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("quat", into_array2(py, out.quat))?;
     d.set_item("gyr_bias_rad_s", into_array2(py, out.gyr_bias_rad_s))?;
     d.set_item("rest", PyArray1::from_vec(py, out.rest))?;
-    d.set_item("inclination_std_rad", to_array1(py, out.inclination_std_rad))?;
+    d.set_item(
+        "inclination_std_rad",
+        to_array1(py, out.inclination_std_rad),
+    )?;
     Ok(d)
 }
 
@@ -32,8 +33,16 @@ struct Batch<'py> {
     a: RowsView<'py, 3>,
 }
 
-fn batch<'py>(time_s: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>) -> PyResult<Batch<'py>> {
-    Ok(Batch { t: vector("time_s", time_s)?, g: RowsView::new("gyr_rad_s", gyr)?, a: RowsView::new("acc_m_s2", acc)? })
+fn batch<'py>(
+    time_s: &Bound<'py, PyAny>,
+    gyr: &Bound<'py, PyAny>,
+    acc: &Bound<'py, PyAny>,
+) -> PyResult<Batch<'py>> {
+    Ok(Batch {
+        t: vector("time_s", time_s)?,
+        g: RowsView::new("gyr_rad_s", gyr)?,
+        a: RowsView::new("acc_m_s2", acc)?,
+    })
 }
 
 /// One pyclass per filter with the same methods: run, update, params, get_state, set_state.
@@ -50,9 +59,12 @@ macro_rules! filter_class {
             #[new]
             #[pyo3(signature = (**params))]
             fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-                let v = params_from_kwargs($name, serde_json::to_value(<$params>::default()), params)?;
+                let v =
+                    params_from_kwargs($name, serde_json::to_value(<$params>::default()), params)?;
                 let p: $params = serde_json::from_value(v).map_err(|e| bad_param($name, e))?;
-                Ok(Self { inner: <$filter>::new(p).map_err(to_py)? })
+                Ok(Self {
+                    inner: <$filter>::new(p).map_err(to_py)?,
+                })
             }
 
             /// Batch: time (N,) s, gyro (N,3) rad/s, specific force (N,3) m/s². Continues from
@@ -111,10 +123,22 @@ macro_rules! filter_class {
 
 filter_class!(PyKinetrackFilter, "KinetrackFilter", KinetrackFilter, kf::Params, kf::State,
     "kinetrack's causal six-axis filter: error-state Kalman filter on tilt, gyro bias and velocity.");
-filter_class!(PyMahonyFilter, "MahonyFilter", MahonyFilter, mahony::Params, mahony::State,
-    "Mahony's explicit complementary filter (IMU form).");
-filter_class!(PyMadgwickFilter, "MadgwickFilter", MadgwickFilter, madgwick::Params, madgwick::State,
-    "Madgwick's gradient-descent filter (IMU form).");
+filter_class!(
+    PyMahonyFilter,
+    "MahonyFilter",
+    MahonyFilter,
+    mahony::Params,
+    mahony::State,
+    "Mahony's explicit complementary filter (IMU form)."
+);
+filter_class!(
+    PyMadgwickFilter,
+    "MadgwickFilter",
+    MadgwickFilter,
+    madgwick::Params,
+    madgwick::State,
+    "Madgwick's gradient-descent filter (IMU form)."
+);
 
 /// Offline smoother over a whole recording; same parameters as `KinetrackFilter`.
 #[pyfunction]
@@ -129,7 +153,9 @@ fn smooth_orientation<'py>(
     let p = typed_params!("smooth_orientation", kf::Params, params);
     let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
     let (g, a) = (b.g.rows(), b.a.rows());
-    let out = py.detach(|| smoother::smooth(&p, &b.t, g, a)).map_err(to_py)?;
+    let out = py
+        .detach(|| smoother::smooth(&p, &b.t, g, a))
+        .map_err(to_py)?;
     outputs_dict(py, out)
 }
 
@@ -165,13 +191,22 @@ fn quat_advance<'py>(
     gyr_rad_s: &Bound<'py, PyAny>,
     latency_s: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-    let (q, g) = (RowsView::<4>::new("quat", quat)?, RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?);
+    let (q, g) = (
+        RowsView::<4>::new("quat", quat)?,
+        RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?,
+    );
     let (q, g) = (q.rows(), g.rows());
     kinetrack_core::error::check::same_len("quat", q.len(), "gyr_rad_s", g.len()).map_err(to_py)?;
     if !(latency_s >= 0.0) || !latency_s.is_finite() {
-        return Err(CoreError::new_err(format!("latency_s must be finite and >= 0; got {latency_s}")));
+        return Err(CoreError::new_err(format!(
+            "latency_s must be finite and >= 0; got {latency_s}"
+        )));
     }
-    let out: Vec<[f64; 4]> = q.iter().zip(g).map(|(q, w)| advance(q, w, latency_s)).collect();
+    let out: Vec<[f64; 4]> = q
+        .iter()
+        .zip(g)
+        .map(|(q, w)| advance(q, w, latency_s))
+        .collect();
     Ok(into_array2(py, out))
 }
 

@@ -10,8 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
-use crate::json::{encode_err, from_json};
 use crate::errors::{to_py, CoreError};
+use crate::json::{encode_err, from_json};
 
 /// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
 #[pyfunction]
@@ -35,7 +35,9 @@ fn encode_thesis<'py>(
         .enumerate()
         .map(|(i, &v)| {
             u16::try_from(v).map_err(|_| {
-                CoreError::new_err(format!("ticks[{i}] is {v}; a tick is a 16-bit count 0..65535"))
+                CoreError::new_err(format!(
+                    "ticks[{i}] is {v}; a tick is a 16-bit count 0..65535"
+                ))
             })
         })
         .collect::<PyResult<Vec<u16>>>()?;
@@ -98,11 +100,17 @@ impl PyThesisDecoder {
     #[pyo3(signature = (**params))]
     fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let params = parse_params(params)?;
-        Ok(PyThesisDecoder { inner: thesis::ThesisDecoder::new(params).map_err(to_py)? })
+        Ok(PyThesisDecoder {
+            inner: thesis::ThesisDecoder::new(params).map_err(to_py)?,
+        })
     }
 
     /// Decode the frames completed by these bytes (any chunk size); returns a frames dict.
-    fn feed<'py>(&mut self, py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn feed<'py>(
+        &mut self,
+        py: Python<'py>,
+        data: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let bytes = as_bytes(data)?;
         let inner = &mut self.inner;
         let frames = py.detach(|| {
@@ -125,12 +133,18 @@ impl PyThesisDecoder {
     }
 
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(py, &serde_json::to_string(self.inner.params()).map_err(encode_err)?)
+        from_json(
+            py,
+            &serde_json::to_string(self.inner.params()).map_err(encode_err)?,
+        )
     }
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(py, &serde_json::to_string(self.inner.state()).map_err(encode_err)?)
+        from_json(
+            py,
+            &serde_json::to_string(self.inner.state()).map_err(encode_err)?,
+        )
     }
 
     /// Restore a state from `get_state()` (possibly after a trip through JSON).
@@ -141,8 +155,9 @@ impl PyThesisDecoder {
             .call_method1("dumps", (state,))
             .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?
             .extract()?;
-        let s: DecoderState = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state does not fit the thesis decoder: {e}")))?;
+        let s: DecoderState = serde_json::from_str(&text).map_err(|e| {
+            CoreError::new_err(format!("state does not fit the thesis decoder: {e}"))
+        })?;
         self.inner.set_state(s).map_err(to_py)
     }
 
@@ -156,7 +171,9 @@ impl PyThesisDecoder {
 }
 
 fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
-    let Some(kw) = params else { return Ok(DecoderParams::default()) };
+    let Some(kw) = params else {
+        return Ok(DecoderParams::default());
+    };
     let mut map = match serde_json::to_value(DecoderParams::default()).map_err(encode_err)? {
         serde_json::Value::Object(m) => m,
         _ => return Err(CoreError::new_err("parameters are not a mapping")),
@@ -169,7 +186,11 @@ fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
                 "unknown ThesisDecoder parameter {key:?}; known: {known:?}"
             )));
         }
-        let text: String = kw.py().import("json")?.call_method1("dumps", (value,))?.extract()?;
+        let text: String = kw
+            .py()
+            .import("json")?
+            .call_method1("dumps", (value,))?
+            .extract()?;
         let v: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| CoreError::new_err(format!("parameter {key:?}: {e}")))?;
         map.insert(key, v);
@@ -214,7 +235,10 @@ impl Columns {
         d.set_item("tick", PyArray1::from_vec(py, self.tick))?;
         d.set_item("tick_unwrapped", PyArray1::from_vec(py, self.unwrapped))?;
         d.set_item("time_s", PyArray1::from_vec(py, self.time_s))?;
-        d.set_item("data", PyArray1::from_vec(py, self.data).reshape([n, N_DATA])?)?;
+        d.set_item(
+            "data",
+            PyArray1::from_vec(py, self.data).reshape([n, N_DATA])?,
+        )?;
         d.set_item("byte_offset", PyArray1::from_vec(py, self.offset))?;
         Ok(d)
     }
@@ -241,7 +265,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("THESIS_SYNC", thesis::SYNC)?;
     m.add("THESIS_DATA_MAX", thesis::DATA_MAX)?;
     m.add("THESIS_TICK_HZ", TICK_HZ)?;
-    m.add("THESIS_DATA_FIELDS", pyo3::types::PyTuple::new(m.py(), thesis::DATA_FIELDS)?)?;
+    m.add(
+        "THESIS_DATA_FIELDS",
+        pyo3::types::PyTuple::new(m.py(), thesis::DATA_FIELDS)?,
+    )?;
     m.add_function(wrap_pyfunction!(encode_thesis, m)?)?;
     m.add_function(wrap_pyfunction!(decode_thesis, m)?)?;
     m.add_class::<PyThesisDecoder>()?;

@@ -44,8 +44,7 @@ STATE_FORMAT = "kinetrack.ActivityAnalyzer/1"
 _SAMPLE_COLS = {"t": 1, "a": 3, "g": 3, "q": 4}  # columns per sample buffer key (1: a vector)
 _SAMPLE_NAMES = {"t": "time_s", "a": "acc_m_s2", "g": "gyr_rad_s", "q": "quat"}
 # The column of each kept series that increases strictly (a resumed state must keep it so).
-_ORDERED = {"enmo": "index", "posture": "index", "fine": "index", "ics": "t", "steps": "step_end_s",
-            "turns": "start_s"}
+_ORDERED = {"enmo": "index", "posture": "index", "fine": "index", "ics": "t", "steps": "step_end_s", "turns": "start_s"}
 
 
 def _cat(a: dict | None, b: dict) -> dict:
@@ -61,9 +60,14 @@ def _plain(o: Any) -> Any:
 
 
 class ActivityAnalyzer:
-    def __init__(self, upright_axis=(0.0, 0.0, 1.0), ic_params: dict | None = None,
-                 posture_params: dict | None = None, sensor_height_m: float | None = None,
-                 acc_range_m_s2: float | None = None) -> None:
+    def __init__(
+        self,
+        upright_axis=(0.0, 0.0, 1.0),
+        ic_params: dict | None = None,
+        posture_params: dict | None = None,
+        sensor_height_m: float | None = None,
+        acc_range_m_s2: float | None = None,
+    ) -> None:
         """`sensor_height_m`: lower-back sensor height for step lengths (None: an adult's
         0.93 m, said in `params`). `acc_range_m_s2`: the accelerometer's range, so steps whose
         samples reach it are flagged (their lengths are cut) per bout and per day."""
@@ -85,10 +89,18 @@ class ActivityAnalyzer:
 
     def _fingerprint(self) -> dict[str, Any]:
         """Everything the state depends on: a state is only resumed under the same values."""
-        return {"posture": self.posture_params, "ic": self.ic_params, "sensor_height_m": self.sensor_height_m,
-                "acc_range_m_s2": self.acc_range_m_s2, "nonwear": self._nonwear.params(),
-                "enmo_epoch_s": ENMO_EPOCH_S, "posture_epoch_s": POSTURE_EPOCH_S, "fine_epoch_s": FINE_EPOCH_S,
-                "gait_overlap_s": GAIT_OVERLAP_S, "cut_points_mg": list(CUT_POINTS_MG)}
+        return {
+            "posture": self.posture_params,
+            "ic": self.ic_params,
+            "sensor_height_m": self.sensor_height_m,
+            "acc_range_m_s2": self.acc_range_m_s2,
+            "nonwear": self._nonwear.params(),
+            "enmo_epoch_s": ENMO_EPOCH_S,
+            "posture_epoch_s": POSTURE_EPOCH_S,
+            "fine_epoch_s": FINE_EPOCH_S,
+            "gait_overlap_s": GAIT_OVERLAP_S,
+            "cut_points_mg": list(CUT_POINTS_MG),
+        }
 
     def get_state(self) -> dict[str, np.ndarray]:
         """The running state as a flat dict of numpy arrays (scalars and JSON text as 0-d
@@ -101,14 +113,25 @@ class ActivityAnalyzer:
             "format": np.array(STATE_FORMAT),
             "params_json": np.array(json.dumps(self._fingerprint(), sort_keys=True, default=_plain)),
             "nonwear_json": np.array(json.dumps(self._nonwear.get_state())),
-            "last_t": np.array(self._last_t), "ic_done_s": np.array(self._ic_done_s),
+            "last_t": np.array(self._last_t),
+            "ic_done_s": np.array(self._ic_done_s),
         }
         for name, buf in (("epoch_tail", self._epoch_tail), ("gait_ctx", self._gait_ctx)):
             st[f"{name}.present"] = np.array(buf is not None)
             for k in _SAMPLE_COLS:
-                st[f"{name}.{k}"] = np.array(buf[k], np.float64) if buf is not None else np.zeros((0,) if k == "t" else (0, _SAMPLE_COLS[k]))
-        parts = {"enmo": self._enmo, "posture": self._posture, "steps": self._steps, "turns": self._turns,
-                 "fine": [{"index": i, "inclination_deg": x} for i, x in self._fine], "ics": [{"t": x} for x in self._ics]}
+                st[f"{name}.{k}"] = (
+                    np.array(buf[k], np.float64)
+                    if buf is not None
+                    else np.zeros((0,) if k == "t" else (0, _SAMPLE_COLS[k]))
+                )
+        parts = {
+            "enmo": self._enmo,
+            "posture": self._posture,
+            "steps": self._steps,
+            "turns": self._turns,
+            "fine": [{"index": i, "inclination_deg": x} for i, x in self._fine],
+            "ics": [{"t": x} for x in self._ics],
+        }
         for name, lst in parts.items():
             st[f"{name}.parts"] = np.array(len(lst), np.int64)
             if lst:  # the parts joined: finish() and the steps only see them concatenated
@@ -131,13 +154,17 @@ class ActivityAnalyzer:
             return np.asarray(get[key])
 
         if item("format").shape != () or str(item("format")) != STATE_FORMAT:
-            raise KinetrackError(f"not an ActivityAnalyzer state: format {get.get('format')!r}, expected {STATE_FORMAT!r}")
+            raise KinetrackError(
+                f"not an ActivityAnalyzer state: format {get.get('format')!r}, expected {STATE_FORMAT!r}"
+            )
         mine, theirs = self._fingerprint(), json.loads(str(item("params_json")))
         mine = json.loads(json.dumps(mine, sort_keys=True, default=_plain))
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-            raise KinetrackError(f"ActivityAnalyzer state was saved with different parameters ({', '.join(diff)}); "
-                                 "resume with the parameters it was saved with")
+            raise KinetrackError(
+                f"ActivityAnalyzer state was saved with different parameters ({', '.join(diff)}); "
+                "resume with the parameters it was saved with"
+            )
         nonwear = _core.NonwearAccumulator(**mine["nonwear"])
         try:
             nonwear.set_state(json.loads(str(item("nonwear_json"))))
@@ -163,16 +190,21 @@ class ActivityAnalyzer:
             n = len(b["t"])
             for k, c in _SAMPLE_COLS.items():
                 if b[k].shape != ((n,) if c == 1 else (n, c)) or not np.all(np.isfinite(b[k])):
-                    raise KinetrackError(f"ActivityAnalyzer state {name}.{k} has shape {b[k].shape} or non-finite "
-                                         f"values; expected {n} finite rows of {c}")
+                    raise KinetrackError(
+                        f"ActivityAnalyzer state {name}.{k} has shape {b[k].shape} or non-finite "
+                        f"values; expected {n} finite rows of {c}"
+                    )
             if n and (np.any(np.diff(b["t"]) <= 0) or b["t"][-1] > last_t):
                 raise KinetrackError(f"ActivityAnalyzer state {name}.t is not increasing up to last_t")
             bufs[name] = b
-        keys = {"enmo": ("index", "enmo_mg", "n_samples"),  # the columns finish() needs
-                "posture": ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples"),
-                "steps": ("step_start_s", "step_end_s", "step_length_m", "clipped"),
-                "turns": ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s"),
-                "fine": ("index", "inclination_deg"), "ics": ("t",)}
+        keys = {
+            "enmo": ("index", "enmo_mg", "n_samples"),  # the columns finish() needs
+            "posture": ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples"),
+            "steps": ("step_start_s", "step_end_s", "step_length_m", "clipped"),
+            "turns": ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s"),
+            "fine": ("index", "inclination_deg"),
+            "ics": ("t",),
+        }
         lists = {}
         for name, ks in keys.items():
             n_parts = item(f"{name}.parts")
@@ -183,7 +215,11 @@ class ActivityAnalyzer:
                 continue
             for k in ks:
                 item(f"{name}.{k}")  # required
-            cols = {k[len(name) + 1:]: np.asarray(v) for k, v in get.items() if k.startswith(f"{name}.") and k != f"{name}.parts"}
+            cols = {
+                k[len(name) + 1 :]: np.asarray(v)
+                for k, v in get.items()
+                if k.startswith(f"{name}.") and k != f"{name}.parts"
+            }
             if len({v.shape for v in cols.values()}) != 1 or any(v.ndim != 1 for v in cols.values()):
                 raise KinetrackError(f"ActivityAnalyzer state {name}: columns {ks} must be vectors of one length")
             for k, v in cols.items():
@@ -196,14 +232,23 @@ class ActivityAnalyzer:
         # All checked: take it over.
         self._nonwear, self._last_t, self._ic_done_s = nonwear, last_t, ic_done_s
         self._epoch_tail, self._gait_ctx = bufs["epoch_tail"], bufs["gait_ctx"]
-        self._enmo, self._posture, self._steps, self._turns = lists["enmo"], lists["posture"], lists["steps"], lists["turns"]
+        self._enmo, self._posture, self._steps, self._turns = (
+            lists["enmo"],
+            lists["posture"],
+            lists["steps"],
+            lists["turns"],
+        )
         self._fine = [(f["index"], f["inclination_deg"]) for f in lists["fine"]]
         self._ics = [f["t"] for f in lists["ics"]]
 
     def add(self, time_s, acc_m_s2, gyr_rad_s, quat) -> None:
         """Add consecutive samples; `quat` sensor→ENU (from the orientation stage)."""
-        c = {"t": np.asarray(time_s, np.float64), "a": np.asarray(acc_m_s2, np.float64),
-             "g": np.asarray(gyr_rad_s, np.float64), "q": np.asarray(quat, np.float64)}
+        c = {
+            "t": np.asarray(time_s, np.float64),
+            "a": np.asarray(acc_m_s2, np.float64),
+            "g": np.asarray(gyr_rad_s, np.float64),
+            "q": np.asarray(quat, np.float64),
+        }
         n = len(c["t"])
         if any(len(v) != n for v in c.values()):
             raise KinetrackError("time_s, acc, gyr and quat must have one row per sample")
@@ -234,8 +279,14 @@ class ActivityAnalyzer:
 
     def _snapshot(self) -> tuple:
         lists = (self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns)
-        return (tuple(list(x) for x in lists), self._epoch_tail, self._gait_ctx, self._last_t,
-                self._ic_done_s, self._nonwear.get_state())
+        return (
+            tuple(list(x) for x in lists),
+            self._epoch_tail,
+            self._gait_ctx,
+            self._last_t,
+            self._ic_done_s,
+            self._nonwear.get_state(),
+        )
 
     def _restore(self, snap: tuple) -> None:
         lists, self._epoch_tail, self._gait_ctx, self._last_t, self._ic_done_s, nonwear = snap
@@ -330,8 +381,9 @@ class ActivityAnalyzer:
         # Non-wear epochs are not postures: transitions are found on the worn epochs only.
         worn = ~post["nonwear"]
         smoothed = np.full(len(post["index"]), 4, dtype=np.int64)
-        sm, transitions = _core.postural_transitions(post["index"][worn], post["posture"][worn],
-                                                     epoch_s=POSTURE_EPOCH_S, **self.posture_params)
+        sm, transitions = _core.postural_transitions(
+            post["index"][worn], post["posture"][worn], epoch_s=POSTURE_EPOCH_S, **self.posture_params
+        )
         smoothed[worn] = sm
         if len(transitions["start_s"]) and self._fine:
             fine_start = np.concatenate([f[0] for f in self._fine]) * FINE_EPOCH_S
@@ -341,22 +393,39 @@ class ActivityAnalyzer:
         post["posture"] = smoothed
         ics = np.concatenate(self._ics) if self._ics else np.zeros(0)
         bouts = _core.walking_bouts(ics)
-        steps = {k: np.concatenate([p[k] for p in self._steps]) if self._steps else np.zeros(0)
-                 for k in ("step_start_s", "step_end_s", "step_length_m", "clipped")}
+        steps = {
+            k: np.concatenate([p[k] for p in self._steps]) if self._steps else np.zeros(0)
+            for k in ("step_start_s", "step_end_s", "step_length_m", "clipped")
+        }
         steps["clipped"] = steps["clipped"].astype(bool)
         bouts.update(gait.bout_distance_speed(bouts, steps))
-        turns = ({k: np.concatenate([p[k] for p in self._turns]) for k in self._turns[0]} if self._turns
-                 else {k: np.zeros(0) for k in ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s")})
-        bouts.update(_core.turns_per_bout(turns["start_s"], turns["end_s"], turns["angle_deg"],
-                                          bouts["start_s"], bouts["end_s"]))
+        turns = (
+            {k: np.concatenate([p[k] for p in self._turns]) for k in self._turns[0]}
+            if self._turns
+            else {k: np.zeros(0) for k in ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s")}
+        )
+        bouts.update(
+            _core.turns_per_bout(turns["start_s"], turns["end_s"], turns["angle_deg"], bouts["start_s"], bouts["end_s"])
+        )
         height = self.sensor_height_m if self.sensor_height_m is not None else gait.DEFAULT_SENSOR_HEIGHT_M
-        return ActivityResult(enmo, post, transitions, ics, bouts,
-                              {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
-                              {"cut_points_mg": list(CUT_POINTS_MG), "posture": self.posture_params,
-                               "ic": self.ic_params or _core.ic_default_params(),
-                               "sensor_height_m": height, "sensor_height_assumed": self.sensor_height_m is None,
-                               "acc_range_m_s2": self.acc_range_m_s2},
-                              steps, turns)
+        return ActivityResult(
+            enmo,
+            post,
+            transitions,
+            ics,
+            bouts,
+            {"index": blk_idx, "start_s": blk_start, "nonwear": blk_nw},
+            {
+                "cut_points_mg": list(CUT_POINTS_MG),
+                "posture": self.posture_params,
+                "ic": self.ic_params or _core.ic_default_params(),
+                "sensor_height_m": height,
+                "sensor_height_assumed": self.sensor_height_m is None,
+                "acc_range_m_s2": self.acc_range_m_s2,
+            },
+            steps,
+            turns,
+        )
 
 
 def analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, chunk_rows: int = 1 << 18, **kw: Any) -> ActivityResult:

@@ -19,8 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _core
-from .. import models
+from .. import _core, models
 
 FEATURE_NAMES: list[str] = list(_core.activity_feature_names())
 ACTIVITY_NAMES: list[str] = list(_core.activity_names())
@@ -45,15 +44,21 @@ class Activities:
 
 
 def windows(time_s, acc_m_s2, gyr_rad_s, **params) -> tuple[np.ndarray, np.ndarray]:
-    return _core.activity_windows(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
-                                  np.asarray(gyr_rad_s, np.float64), **params)
+    return _core.activity_windows(
+        np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64), np.asarray(gyr_rad_s, np.float64), **params
+    )
 
 
 def recognise_activities(time_s, acc_m_s2, gyr_rad_s, model=None, **params) -> Activities:
     if model is None or isinstance(model, str):
         model = load_model(model)
-    out = _core.classify_activity(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
-                                  np.asarray(gyr_rad_s, np.float64), model, **params)
+    out = _core.classify_activity(
+        np.asarray(time_s, np.float64),
+        np.asarray(acc_m_s2, np.float64),
+        np.asarray(gyr_rad_s, np.float64),
+        model,
+        **params,
+    )
     return Activities(out["label"], out["centre_s"], out["probability"], list(out["classes"]))
 
 

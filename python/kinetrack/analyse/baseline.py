@@ -24,8 +24,15 @@ def detect_changes(daily: list[dict], metrics: dict[str, int], **params) -> dict
     return out
 
 
-def study(n_patients: int = 50, n_days: int = 112, decline_start_day: int = 56,
-          decline_per_day: float = 0.005, metric: str = "gait_speed_m_s", seed: int = 0, **params) -> dict:
+def study(
+    n_patients: int = 50,
+    n_days: int = 112,
+    decline_start_day: int = 56,
+    decline_per_day: float = 0.005,
+    metric: str = "gait_speed_m_s",
+    seed: int = 0,
+    **params,
+) -> dict:
     """Detection delay (days after the decline starts, on declining patients) and false alarms
     (alarms per patient-year on the same patients before the decline and on stable patients)."""
     from ..sim.patient import plan_days
@@ -33,9 +40,13 @@ def study(n_patients: int = 50, n_days: int = 112, decline_start_day: int = 56,
     delays, fa, fa_days = [], 0, 0
     for k in range(n_patients):
         for declining in (True, False):
-            plans = plan_days(n_days, seed=seed * 100003 + 2 * k + declining, day_fraction=0.01,
-                              decline_start_day=decline_start_day if declining else None,
-                              decline_per_day=decline_per_day)
+            plans = plan_days(
+                n_days,
+                seed=seed * 100003 + 2 * k + declining,
+                day_fraction=0.01,
+                decline_start_day=decline_start_day if declining else None,
+                decline_per_day=decline_per_day,
+            )
             vals = [p.truth() for p in plans]
             alarm = detect_changes(vals, {metric: -1}, **params)[metric]["alarm"]
             days = np.flatnonzero(alarm)
@@ -49,16 +60,28 @@ def study(n_patients: int = 50, n_days: int = 112, decline_start_day: int = 56,
                 fa += len(days)
                 fa_days += n_days
     d = np.asarray(delays)
-    return {"detected_fraction": float(np.mean(np.isfinite(d))),
-            "delay_days_median": float(np.nanmedian(d)) if np.isfinite(d).any() else float("nan"),
-            "delay_days_p90": float(np.nanpercentile(d, 90)) if np.isfinite(d).any() else float("nan"),
-            "false_alarms_per_patient_year": 365.0 * fa / fa_days,
-            "decline_at_median_delay_pct": 100.0 * decline_per_day * float(np.nanmedian(d)) if np.isfinite(d).any() else float("nan")}
+    return {
+        "detected_fraction": float(np.mean(np.isfinite(d))),
+        "delay_days_median": float(np.nanmedian(d)) if np.isfinite(d).any() else float("nan"),
+        "delay_days_p90": float(np.nanpercentile(d, 90)) if np.isfinite(d).any() else float("nan"),
+        "false_alarms_per_patient_year": 365.0 * fa / fa_days,
+        "decline_at_median_delay_pct": 100.0 * decline_per_day * float(np.nanmedian(d))
+        if np.isfinite(d).any()
+        else float("nan"),
+    }
 
 
-def pipeline_study(n_patients: int = 2, n_days: int = 84, decline_start_day: int = 42,
-                   decline_per_day: float = 0.005, metrics: tuple[str, ...] = ("cadence_30_avg", "ws_30_avg"),
-                   day_fraction: float = 0.05, rate_hz: float = 50.0, seed: int = 0, **params) -> dict:
+def pipeline_study(
+    n_patients: int = 2,
+    n_days: int = 84,
+    decline_start_day: int = 42,
+    decline_per_day: float = 0.005,
+    metrics: tuple[str, ...] = ("cadence_30_avg", "ws_30_avg"),
+    day_fraction: float = 0.05,
+    rate_hz: float = 50.0,
+    seed: int = 0,
+    **params,
+) -> dict:
     """`study`, but on daily values the pipeline measures: every day of each simulated patient
     is rendered to samples (`render_day`, modern-IMU noise), run through the orientation
     filter (`TrackEstimator`, state carried over the weeks) and the activity analyzer, and
@@ -73,18 +96,31 @@ def pipeline_study(n_patients: int = 2, n_days: int = 84, decline_start_day: int
     from .activity import ActivityAnalyzer
     from .summary import VALID_DAY_WEAR_H, daily_summary
 
-    truth_of = {"cadence_30_avg": "cadence_spm", "cadence_all_avg": "cadence_spm",
-                "ws_30_avg": "gait_speed_m_s", "ws_all_avg": "gait_speed_m_s"}
-    out: dict = {m: {"measured": {"delays_days": [], "false_alarms": 0, "monitored_days": 0},
-                     "truth": {"delays_days": [], "false_alarms": 0, "monitored_days": 0},
-                     "error_pct": []} for m in metrics}
+    truth_of = {
+        "cadence_30_avg": "cadence_spm",
+        "cadence_all_avg": "cadence_spm",
+        "ws_30_avg": "gait_speed_m_s",
+        "ws_all_avg": "gait_speed_m_s",
+    }
+    out: dict = {
+        m: {
+            "measured": {"delays_days": [], "false_alarms": 0, "monitored_days": 0},
+            "truth": {"delays_days": [], "false_alarms": 0, "monitored_days": 0},
+            "error_pct": [],
+        }
+        for m in metrics
+    }
     baseline_days = int(params.get("baseline_days", 28))
     for k in range(n_patients):
         for declining in (True, False):
             pseed = seed * 100003 + 2 * k + declining
-            plans = plan_days(n_days, seed=pseed, day_fraction=day_fraction,
-                              decline_start_day=decline_start_day if declining else None,
-                              decline_per_day=decline_per_day)
+            plans = plan_days(
+                n_days,
+                seed=pseed,
+                day_fraction=day_fraction,
+                decline_start_day=decline_start_day if declining else None,
+                decline_per_day=decline_per_day,
+            )
             est = TrackEstimator(choose_method("lower_back", orientation="kinetrack"))
             an = ActivityAnalyzer()
             for p in plans:
@@ -119,9 +155,16 @@ def pipeline_study(n_patients: int = 2, n_days: int = 84, decline_start_day: int
         out[m]["error_pct_median"] = float(np.nanmedian(e)) if np.isfinite(e).any() else float("nan")
         out[m]["error_pct_p90_abs"] = float(np.nanpercentile(np.abs(e), 90)) if np.isfinite(e).any() else float("nan")
         out[m]["days_measured_fraction"] = float(np.mean(np.isfinite(e)))
-    out["setup"] = {"n_patients_declining": n_patients, "n_patients_stable": n_patients, "n_days": n_days,
-                    "decline_start_day": decline_start_day, "decline_per_day": decline_per_day,
-                    "day_fraction": day_fraction, "rate_hz": rate_hz, "baseline_days": baseline_days}
+    out["setup"] = {
+        "n_patients_declining": n_patients,
+        "n_patients_stable": n_patients,
+        "n_days": n_days,
+        "decline_start_day": decline_start_day,
+        "decline_per_day": decline_per_day,
+        "day_fraction": day_fraction,
+        "rate_hz": rate_hz,
+        "baseline_days": baseline_days,
+    }
     return out
 
 

@@ -15,8 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _core
-from .. import models
+from .. import _core, models
 
 FEATURE_NAMES: list[str] = list(_core.FallDetector.feature_names())
 MODEL_NAME = "falls"
@@ -58,10 +57,8 @@ def detector(model: _core.TreeModel | None | str = "shipped", **params) -> _core
 def detect_falls(time_s, acc_m_s2, gyr_rad_s, model="shipped", **params) -> FallResult:
     """Batch run over a whole recording (the same detector the live stream uses)."""
     d = detector(model, **params)
-    out = d.run(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
-                np.asarray(gyr_rad_s, np.float64))
-    return FallResult(out["events"], out["candidate_time_s"], out["candidate_features"],
-                      out["candidate_probability"])
+    out = d.run(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64), np.asarray(gyr_rad_s, np.float64))
+    return FallResult(out["events"], out["candidate_time_s"], out["candidate_features"], out["candidate_probability"])
 
 
 class FallStream:
@@ -71,8 +68,9 @@ class FallStream:
         self._d = detector(model, **params)
 
     def update(self, time_s, acc_m_s2, gyr_rad_s) -> list[dict]:
-        return self._d.run(np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64),
-                           np.asarray(gyr_rad_s, np.float64))["events"]
+        return self._d.run(
+            np.asarray(time_s, np.float64), np.asarray(acc_m_s2, np.float64), np.asarray(gyr_rad_s, np.float64)
+        )["events"]
 
     def get_state(self) -> dict:
         return self._d.get_state()
@@ -146,15 +144,18 @@ def calibrate_trials(stream, time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, d
         return float(np.sqrt(np.mean(np.concatenate(parts) ** 2))) if parts else None
 
     report = {
-        "subject": stream.subject, "method": CALIBRATION_METHOD,
-        "calibrated": n_cal > 0, "n_poses": int(usable.sum()),
-        "trials": len(per_trial), "trials_calibrated": int(n_cal),
+        "subject": stream.subject,
+        "method": CALIBRATION_METHOD,
+        "calibrated": n_cal > 0,
+        "n_poses": int(usable.sum()),
+        "trials": len(per_trial),
+        "trials_calibrated": int(n_cal),
         "uncalibrated_trials": [r["trial"] for r in per_trial if not r["calibrated"]],
-        "held_out_pose_rms_before_m_s2": rms(before), "held_out_pose_rms_after_m_s2": rms(after),
+        "held_out_pose_rms_before_m_s2": rms(before),
+        "held_out_pose_rms_after_m_s2": rms(after),
         "per_trial": per_trial,
     }
     return out, report
-
 
 
 def self_calibrate(stream):
@@ -176,15 +177,19 @@ def describe_calibration(report: dict) -> str:
     """One line for the benchmark's and the training script's logs."""
     head = f"{report['subject']}: accelerometer calibrated {report['method']}"
     if not report["calibrated"]:
-        why = (f"only {report['n_poses']} usable static poses" if report["n_poses"] < MIN_CALIBRATION_POSES
-               else f"{report['n_poses']} static poses: without each trial's own, too few or too alike "
-                    f"to determine offset and scale")
+        why = (
+            f"only {report['n_poses']} usable static poses"
+            if report["n_poses"] < MIN_CALIBRATION_POSES
+            else f"{report['n_poses']} static poses: without each trial's own, too few or too alike "
+            f"to determine offset and scale"
+        )
         return f"{report['subject']}: NOT calibrated ({why}; used as read)"
-    line = (f"{head}: {report['trials_calibrated']}/{report['trials']} trials, "
-            f"{report['n_poses']} static poses")
+    line = f"{head}: {report['trials_calibrated']}/{report['trials']} trials, {report['n_poses']} static poses"
     if report["held_out_pose_rms_before_m_s2"] is not None:
-        line += (f", held-out poses' ||a|-g| rms {report['held_out_pose_rms_before_m_s2']:.3f} -> "
-                 f"{report['held_out_pose_rms_after_m_s2']:.3f} m/s²")
+        line += (
+            f", held-out poses' ||a|-g| rms {report['held_out_pose_rms_before_m_s2']:.3f} -> "
+            f"{report['held_out_pose_rms_after_m_s2']:.3f} m/s²"
+        )
     return line
 
 
@@ -203,9 +208,13 @@ def random_rotation(seed: int) -> np.ndarray:
     """A uniformly random rotation matrix (from a random unit quaternion)."""
     q = np.random.default_rng(seed).normal(size=4)
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def reduce_stream(stream, seed: int = 0, rotation: np.ndarray | None = None, calibrate: bool = True):
@@ -236,8 +245,9 @@ def trial_of(stream, times: np.ndarray) -> np.ndarray:
 VARIANTS = ("full", "thesis", "thesis-remounted")
 
 
-def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0,
-                       remount: bool = False, calibrated=None) -> SubjectCandidates:
+def subject_candidates(
+    stream, as_thesis_device: bool = False, seed: int = 0, remount: bool = False, calibrated=None
+) -> SubjectCandidates:
     """Candidates of one subject's concatenated stream (`stream` as read; `calibrated`: its
     full-rate `self_calibrate`d version, computed if not given), labelled: in each fall trial the impact
     is the candidate with the largest full-fidelity peak (on thesis-device data: the candidate
@@ -274,8 +284,9 @@ def subject_candidates(stream, as_thesis_device: bool = False, seed: int = 0,
             j = sel[np.argmin(np.abs(res.candidate_time_s[sel] - ti))]
             if abs(res.candidate_time_s[j] - ti) <= 1.5:
                 label[j] = 1
-    return SubjectCandidates(stream.subject, stream.elderly, res.candidate_time_s, res.candidate_features,
-                             label, k, stream)
+    return SubjectCandidates(
+        stream.subject, stream.elderly, res.candidate_time_s, res.candidate_features, label, k, stream
+    )
 
 
 # 500 trees (was 60): with four subjects with falls, the vote of many trees is what keeps one
@@ -288,8 +299,14 @@ def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
     """The training recipe (one place, used by the script and by `bench falls --cv`)."""
     from sklearn.ensemble import RandomForestClassifier
 
-    rf = RandomForestClassifier(n_estimators=N_TREES, max_depth=10, min_samples_leaf=5,
-                                class_weight="balanced_subsample", random_state=seed, n_jobs=1)
+    rf = RandomForestClassifier(
+        n_estimators=N_TREES,
+        max_depth=10,
+        min_samples_leaf=5,
+        class_weight="balanced_subsample",
+        random_state=seed,
+        n_jobs=1,
+    )
     return rf.fit(X, y)
 
 
@@ -299,8 +316,7 @@ def to_model(forest, metadata: dict | None = None) -> _core.TreeModel:
     return _core.TreeModel(json.dumps(models.export_forest(forest, FEATURE_NAMES, metadata)))
 
 
-def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0, calibrated=None,
-                    **params) -> dict:
+def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0, calibrated=None, **params) -> dict:
     """Run the detector over the stream (as read; calibrated leave-one-trial-out here, at full
     rate or after the thesis-device reduction; `calibrated` = the full-rate `self_calibrate`d
     stream if already at hand); score per trial: a fall trial is detected if a fall alarm's
@@ -355,8 +371,9 @@ def variant_candidates(stream, calibrated=None) -> dict:
     return {
         (stream.subject, "full"): subject_candidates(stream, calibrated=calibrated),
         (stream.subject, "thesis"): subject_candidates(stream, as_thesis_device=True, calibrated=calibrated),
-        (stream.subject, "thesis-remounted"): subject_candidates(stream, as_thesis_device=True, remount=True,
-                                                                 calibrated=calibrated),
+        (stream.subject, "thesis-remounted"): subject_candidates(
+            stream, as_thesis_device=True, remount=True, calibrated=calibrated
+        ),
     }
 
 
@@ -382,8 +399,10 @@ def loso_curve(cands: dict, seed: int = 0) -> list[tuple[float, float, int]]:
             for k in set(c.trial_index[c.label != 0]):
                 fall_best.append(p[(c.trial_index == k) & (c.label != 0)].max())
     fall_best, adl = np.array(fall_best), np.array(adl)
-    return [(th, float(np.mean(fall_best >= th)) if len(fall_best) else float("nan"),
-             int(np.sum(adl >= th))) for th in THRESHOLD_GRID]
+    return [
+        (th, float(np.mean(fall_best >= th)) if len(fall_best) else float("nan"), int(np.sum(adl >= th)))
+        for th in THRESHOLD_GRID
+    ]
 
 
 def choose_threshold(curve) -> float:

@@ -28,17 +28,23 @@ def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> n
 DEFAULT_SENSOR_HEIGHT_M = 0.93
 
 
-def step_lengths(time_s, acc_m_s2, quat, ic_time_s, sensor_height_m: float | None = None,
-                 **params: Any) -> dict[str, np.ndarray]:
+def step_lengths(
+    time_s, acc_m_s2, quat, ic_time_s, sensor_height_m: float | None = None, **params: Any
+) -> dict[str, np.ndarray]:
     """Per-step `step_start_s`, `step_end_s`, `step_length_m` between consecutive initial
     contacts, from the core's step-and-heading model (inverted pendulum on the vertical
     excursion, `nav::pdr`), and per-step QC `clipped` (a sample at the accelerometer range,
     when `acc_range_m_s2` is given) and `n_samples`. Pauses (contacts > `max_step_s` apart) are
     not steps."""
     h = DEFAULT_SENSOR_HEIGHT_M if sensor_height_m is None else float(sensor_height_m)
-    out = _core.nav_step_heading(np.asarray(time_s, dtype=np.float64), np.asarray(quat, dtype=np.float64),
-                                 np.asarray(acc_m_s2, dtype=np.float64), np.asarray(ic_time_s, dtype=np.float64),
-                                 sensor_height_m=h, **params)
+    out = _core.nav_step_heading(
+        np.asarray(time_s, dtype=np.float64),
+        np.asarray(quat, dtype=np.float64),
+        np.asarray(acc_m_s2, dtype=np.float64),
+        np.asarray(ic_time_s, dtype=np.float64),
+        sensor_height_m=h,
+        **params,
+    )
     return {k: np.asarray(out[k]) for k in ("step_start_s", "step_end_s", "step_length_m", "clipped", "n_samples")}
 
 
@@ -51,5 +57,6 @@ def bout_distance_speed(bouts: dict[str, np.ndarray], steps: dict[str, np.ndarra
     clipped = steps.get("clipped")
     if clipped is None:
         clipped = np.zeros(len(steps["step_start_s"]), dtype=bool)
-    return _core.bout_lengths(bouts["start_s"], bouts["end_s"], steps["step_start_s"], steps["step_end_s"],
-                              steps["step_length_m"], clipped)
+    return _core.bout_lengths(
+        bouts["start_s"], bouts["end_s"], steps["step_start_s"], steps["step_end_s"], steps["step_length_m"], clipped
+    )

@@ -16,11 +16,20 @@ VALID_DAY_WEAR_H = 16.0  # GGIR's default valid-day rule
 # name -> (unit, definition)
 DICTIONARY: dict[str, tuple[str, str]] = {
     "day": ("1", "calendar day index from the start of the recording"),
-    "wear_h": ("h", "hours with samples not flagged non-wear (van Hees: 60-min windows, 2 of 3 axes SD < 13 mg and range < 50 mg)"),
+    "wear_h": (
+        "h",
+        "hours with samples not flagged non-wear (van Hees: 60-min windows, 2 of 3 axes SD < 13 mg and range < 50 mg)",
+    ),
     "nonwear_h": ("h", "hours flagged non-wear"),
     "valid_day": ("bool", f"wear_h ≥ {VALID_DAY_WEAR_H} h (GGIR default)"),
     "enmo_mean_mg": ("mg", "mean ENMO (Euclidean norm minus 1 g, negatives 0) over worn 5-s epochs"),
-    **{f"{b}_min": ("min", f"worn time with epoch ENMO in the {b} band (Hildebrand 2014 hip cut-points 47.4 / 69.1 / 258.7 mg)") for b in BAND_NAMES},
+    **{
+        f"{b}_min": (
+            "min",
+            f"worn time with epoch ENMO in the {b} band (Hildebrand 2014 hip cut-points 47.4 / 69.1 / 258.7 mg)",
+        )
+        for b in BAND_NAMES
+    },
     "mvpa_bouted_min": ("min", "time in MVPA bouts: ≥ 10 min with ≥ 80 % of epochs ≥ 69.1 mg (GGIR bout rule)"),
     "sedentary_bouts_30": ("1", "sedentary bouts: ≥ 30 min with ≥ 90 % of epochs < 47.4 mg"),
     "l5_mg": ("mg", "mean ENMO of the least active 5 h of the day (hourly means, sliding by 5-s epochs)"),
@@ -34,13 +43,19 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "upright_moving_h": ("h", "worn time upright and moving"),
     "transitions": ("1", "postural transitions between lying, sitting and upright held ≥ 3 s"),
     "sit_to_stand": ("1", "sit → upright transitions"),
-    "sit_to_stand_duration_s_avg": ("s", "mean duration of sit → upright transitions (timed on a 0.25-s inclination grid)"),
+    "sit_to_stand_duration_s_avg": (
+        "s",
+        "mean duration of sit → upright transitions (timed on a 0.25-s inclination grid)",
+    ),
     "longest_inactive_upright_min": ("min", "longest run of standing still (upright, not moving), minutes"),
     "steps": ("1", "initial contacts detected (trunk sensor), including outside walking bouts"),
     "wb_steps": ("1", "steps in walking bouts (Mobilise-D: each bout's contacts without its terminal one)"),
     "wb_count": ("1", "walking bouts (Mobilise-D: ≥ 4 strides, breaks < 3 s)"),
-    "wb_turns": ("1", "turns inside walking bouts (yaw rate about the vertical, El-Gohary / Mobilise-D: "
-                 "≥ 45°, 0.5–10 s, peak ≥ 15 °/s)"),
+    "wb_turns": (
+        "1",
+        "turns inside walking bouts (yaw rate about the vertical, El-Gohary / Mobilise-D: "
+        "≥ 45°, 0.5–10 s, peak ≥ 15 °/s)",
+    ),
     "turn_duration_avg_s": ("s", "mean duration of the turns inside walking bouts"),
     "turn_angle_avg_deg": ("°", "mean absolute angle of the turns inside walking bouts"),
     "wb_10_sum": ("1", "walking bouts longer than 10 s (Mobilise-D name)"),
@@ -52,24 +67,33 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "stride_time_30_avg": ("s", "mean stride time of bouts longer than 30 s"),
     "step_time_cv_avg_pct": ("%", "mean within-bout coefficient of variation of step time"),
     "step_time_asymmetry_avg_pct": ("%", "mean within-bout |odd − even| step time / mean step time"),
-    "walking_distance_m": ("m", "distance walked in walking bouts: sum of their step lengths (step-and-heading: "
-                           "inverted pendulum on the trunk's vertical excursion, Zijlstra & Hof 2003 with "
-                           "Mobilise-D's factor; needs the sensor height, 0.93 m when unknown)"),
+    "walking_distance_m": (
+        "m",
+        "distance walked in walking bouts: sum of their step lengths (step-and-heading: "
+        "inverted pendulum on the trunk's vertical excursion, Zijlstra & Hof 2003 with "
+        "Mobilise-D's factor; needs the sensor height, 0.93 m when unknown)",
+    ),
     "ws_all_avg": ("m/s", "mean walking speed over all walking bouts (bout speed = its distance / its duration)"),
     "ws_1030_avg": ("m/s", "mean walking speed of walking bouts of 10–30 s (Mobilise-D name)"),
     "ws_30_avg": ("m/s", "mean walking speed of walking bouts longer than 30 s (Mobilise-D name)"),
     "ws_30_p90": ("m/s", "90th percentile of walking speed over bouts longer than 30 s (Mobilise-D name)"),
     "stride_length_all_avg": ("m", "mean stride length (twice the bout's mean step length) over all walking bouts"),
     "stride_length_30_avg": ("m", "mean stride length of walking bouts longer than 30 s (Mobilise-D strlen_30_avg)"),
-    "steps_clipped": ("1", "steps in walking bouts whose samples reached the accelerometer's range (their "
-                      "vertical excursion, so their length, is cut; 0 when the range is not known)"),
+    "steps_clipped": (
+        "1",
+        "steps in walking bouts whose samples reached the accelerometer's range (their "
+        "vertical excursion, so their length, is cut; 0 when the range is not known)",
+    ),
 }
 
 PERSON_DICTIONARY = {
     "n_days": ("1", "days with any samples"),
     "n_valid_days": ("1", "valid days (see valid_day)"),
-    **{f"{k}_mean": (u, f"mean over valid days of {k}") for k, (u, _) in DICTIONARY.items()
-       if k not in ("day", "valid_day")},
+    **{
+        f"{k}_mean": (u, f"mean over valid days of {k}")
+        for k, (u, _) in DICTIONARY.items()
+        if k not in ("day", "valid_day")
+    },
 }
 
 
@@ -126,7 +150,9 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         s2s = (fr == 1) & (to == 2)
         row["sit_to_stand"] = int(s2s.sum())
         row["sit_to_stand_duration_s_avg"] = float(dur[s2s].mean()) if s2s.any() else float("nan")
-        row["longest_inactive_upright_min"] = _longest_run(p["index"][pm], p["posture"][pm] == 2) * POSTURE_EPOCH_S / 60.0
+        row["longest_inactive_upright_min"] = (
+            _longest_run(p["index"][pm], p["posture"][pm] == 2) * POSTURE_EPOCH_S / 60.0
+        )
         row["steps"] = int(np.count_nonzero(ic_day == d))
         bm = b_day == d
         row["wb_steps"] = int(b["n_steps"][bm].sum())
@@ -209,10 +235,11 @@ def dictionary_rows() -> list[dict]:
 
 def write_tables(out_dir, days: list[dict], person: dict, extra: dict[str, list[dict]] | None = None) -> list[str]:
     """daily / person / data_dictionary as CSV and Parquet; returns the file names."""
+    from pathlib import Path
+
     import pyarrow as pa
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
-    from pathlib import Path
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

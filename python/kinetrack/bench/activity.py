@@ -20,19 +20,27 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from . import thesis_device
 
 N_FOLDS = 7
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", default=None, help="HAPT-format CSV or the folder holding hapt_train_subjects.csv.gz (default: <data dir>/hapt)")
+    p.add_argument(
+        "--data",
+        default=None,
+        help="HAPT-format CSV or the folder holding hapt_train_subjects.csv.gz (default: <data dir>/hapt)",
+    )
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
     p.add_argument("--cv", action="store_true", help=f"subject-wise {N_FOLDS}-fold cross-validation")
     p.add_argument("--model", default=None, help="model file instead of the shipped one")
-    p.add_argument("--no-viterbi", action="store_true",
-                   help="label each window by its averaged probabilities, without the transition model")
+    p.add_argument(
+        "--no-viterbi",
+        action="store_true",
+        help="label each window by its averaged probabilities, without the transition model",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,8 +78,17 @@ def run(args: argparse.Namespace) -> int:
     n_samples = 0
 
     def rec(trial, metric, value, unit, **extra):
-        records.append({"dataset": dataset, "trial": trial, "method": method, "metric": metric,
-                        "value": value, "unit": unit, **extra})
+        records.append(
+            {
+                "dataset": dataset,
+                "trial": trial,
+                "method": method,
+                "metric": metric,
+                "value": value,
+                "unit": unit,
+                **extra,
+            }
+        )
 
     for u in users:
         tu, pu = [], []
@@ -84,16 +101,19 @@ def run(args: argparse.Namespace) -> int:
                 n_samples += len(t)
             else:
                 t, g, a, true = s.time_s, s.gyr_rad_s, s.acc_m_s2, s.label
-            res = ar.recognise_activities(t, a, g, model=model_of[u] if args.cv else shipped,
-                                          viterbi=not args.no_viterbi)
+            res = ar.recognise_activities(
+                t, a, g, model=model_of[u] if args.cv else shipped, viterbi=not args.no_viterbi
+            )
             tu.append(true)
             pu.append(res.label)
         tu, pu = np.concatenate(tu), np.concatenate(pu)
         sc = ar.score(tu, pu)
         rec(f"user{u:02d}", "accuracy", sc["accuracy"], "1", n=sc["n_activity_samples"])
         rec(f"user{u:02d}", "transition_macro_f1", sc["transition_macro_f1"], "1", n=sc["n_transition_samples"])
-        print(f"user {u:2d}: accuracy {sc['accuracy']:.4f}, transition macro-F1 {sc['transition_macro_f1']:.4f}",
-              flush=True)
+        print(
+            f"user {u:2d}: accuracy {sc['accuracy']:.4f}, transition macro-F1 {sc['transition_macro_f1']:.4f}",
+            flush=True,
+        )
         true_all.append(tu)
         pred_all.append(pu)
     sc = ar.score(np.concatenate(true_all), np.concatenate(pred_all))

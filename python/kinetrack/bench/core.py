@@ -16,19 +16,30 @@ import json
 import statistics
 from pathlib import Path
 
-from . import decoder, filter as filter_bench, memory
+from . import decoder, memory
+from . import filter as filter_bench
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="write the records as JSON here")
-    parser.add_argument("--decoder-bytes", type=int, default=44_000_000,
-                        help="synthetic stream size for the decoder (default 44 MB = 2 M frames)")
+    parser.add_argument(
+        "--decoder-bytes",
+        type=int,
+        default=44_000_000,
+        help="synthetic stream size for the decoder (default 44 MB = 2 M frames)",
+    )
     parser.add_argument("--filter-samples", type=int, default=1_000_000)
-    parser.add_argument("--memory-hours", type=float, nargs="*", default=[1.0, 24.0, 168.0],
-                        help="recording lengths (hours of thesis-device data) for the memory run; "
-                        "none to skip (default 1 h, 1 day, 1 week)")
-    parser.add_argument("--work-dir", type=Path, default=None,
-                        help="where the synthetic recordings go (default: a temporary folder)")
+    parser.add_argument(
+        "--memory-hours",
+        type=float,
+        nargs="*",
+        default=[1.0, 24.0, 168.0],
+        help="recording lengths (hours of thesis-device data) for the memory run; "
+        "none to skip (default 1 h, 1 day, 1 week)",
+    )
+    parser.add_argument(
+        "--work-dir", type=Path, default=None, help="where the synthetic recordings go (default: a temporary folder)"
+    )
 
 
 def _median(records: list[dict], method: str) -> float:

@@ -14,7 +14,8 @@ import argparse
 import json
 import struct
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 

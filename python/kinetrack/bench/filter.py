@@ -33,12 +33,17 @@ def _rate(n: int, seconds: float) -> float:
 
 
 def _record(trial: str, method: str, value: float) -> dict:
-    return {"dataset": "synthetic", "trial": trial, "method": method,
-            "metric": "throughput_samples_per_s", "value": float(value), "unit": "samples/s"}
+    return {
+        "dataset": "synthetic",
+        "trial": trial,
+        "method": method,
+        "metric": "throughput_samples_per_s",
+        "value": float(value),
+        "unit": "samples/s",
+    }
 
 
-def measure(n_samples: int = 1_000_000, chunk: int = 1024, port_samples: int = 20_000,
-            repeats: int = 3) -> list[dict]:
+def measure(n_samples: int = 1_000_000, chunk: int = 1024, port_samples: int = 20_000, repeats: int = 3) -> list[dict]:
     t, gyr, acc = synthetic(n_samples)
     trial = f"n={n_samples}"
     records = []
@@ -49,7 +54,7 @@ def measure(n_samples: int = 1_000_000, chunk: int = 1024, port_samples: int = 2
         def chunked() -> None:
             f = _core.ThesisFilter(variant)
             for i in range(0, n_samples, chunk):
-                f.run(t[i:i + chunk], gyr[i:i + chunk], acc[i:i + chunk])
+                f.run(t[i : i + chunk], gyr[i : i + chunk], acc[i : i + chunk])
 
         best = min(_timed(chunked) for _ in range(repeats))
         records.append(_record(trial, f"thesis-{variant}-rust-chunks-{chunk}", _rate(n_samples, best)))
@@ -68,8 +73,7 @@ def _timed(fn) -> float:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, default=1_000_000, help="synthetic samples")
     parser.add_argument("--chunk", type=int, default=1024, help="samples per streamed chunk")
-    parser.add_argument("--port-samples", type=int, default=20_000,
-                        help="samples given to the pure-Python port")
+    parser.add_argument("--port-samples", type=int, default=20_000, help="samples given to the pure-Python port")
     parser.add_argument("--out", help="write the records as JSON here")
 
 

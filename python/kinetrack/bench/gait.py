@@ -19,8 +19,7 @@ from . import thesis_device
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", default=None, help="directory of reference trials "
-                   "(default: <data dir>/reference-trials)")
+    p.add_argument("--data", default=None, help="directory of reference trials (default: <data dir>/reference-trials)")
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
     p.add_argument("--no-mobgap", action="store_true", help="skip the mobgap peer")
@@ -32,8 +31,18 @@ def load_trial(path: Path) -> dict | None:
     with h5py.File(path, "r") as h:
         if h.attrs.get("placement") != "lower_back" or "ref_ic_time_s" not in h:
             return None
-        out = {k: h[k][()] for k in ("time_s", "acc_m_s2", "gyr_rad_s", "ref_ic_time_s",
-                                     "ref_bout_start_s", "ref_bout_end_s", "ref_bout_cadence_spm")}
+        out = {
+            k: h[k][()]
+            for k in (
+                "time_s",
+                "acc_m_s2",
+                "gyr_rad_s",
+                "ref_ic_time_s",
+                "ref_bout_start_s",
+                "ref_bout_end_s",
+                "ref_bout_cadence_spm",
+            )
+        }
         out["dataset"] = str(h.attrs["dataset"])
         out["trial"] = str(h.attrs["trial"])
         out["rate_hz"] = float(h.attrs["sampling_rate_hz"])
@@ -78,8 +87,11 @@ def mobgap_frame(tr: dict):
         warnings.simplefilter("ignore")
         from mobgap.utils.conversions import to_body_frame
 
-        df = to_body_frame(pd.DataFrame(np.hstack([acc, np.rad2deg(gyr)]),
-                                        columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]))
+        df = to_body_frame(
+            pd.DataFrame(
+                np.hstack([acc, np.rad2deg(gyr)]), columns=["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]
+            )
+        )
     return t_grid, fs, df
 
 
@@ -121,30 +133,40 @@ def mobgap_ics(tr: dict) -> np.ndarray:
 
 def as_thesis_device(tr: dict) -> tuple[dict, dict]:
     t, g, a, _ = thesis_device.reduce(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])
-    qc = {f"clip_fraction_{ch}_{ax}": float(v) / len(t)
-          for ch, n in thesis_device.clipped_counts(a, g).items() for ax, v in zip("xyz", n)}
+    qc = {
+        f"clip_fraction_{ch}_{ax}": float(v) / len(t)
+        for ch, n in thesis_device.clipped_counts(a, g).items()
+        for ax, v in zip("xyz", n)
+    }
     out = dict(tr, time_s=t, gyr_rad_s=g, acc_m_s2=a, rate_hz=thesis_device.NOMINAL_RATE_HZ)
     return out, qc
 
 
 def score(method: str, dataset: str, trial: str, det: np.ndarray, tr: dict) -> list[dict]:
     ref = tr["ref_ic_time_s"]
-    cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"],
-                                       tr["ref_bout_cadence_spm"])
-    rec = lambda m, v, u: {"dataset": dataset, "trial": trial, "method": method, "metric": m,
-                           "value": float(v), "unit": u}
+    cad = gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])
+    rec = lambda m, v, u: {
+        "dataset": dataset,
+        "trial": trial,
+        "method": method,
+        "metric": m,
+        "value": float(v),
+        "unit": u,
+    }
     found = cad[np.isfinite(cad)]
-    return [rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
-            # Steps by the reference's definition (gait_eval: the contacts of the method's own
-            # walking bouts without their terminal contact) ...
-            rec("step_count_error_pct", gait_eval.step_count_error_pct(gait_eval.bout_steps_s(det), ref), "%"),
-            # ... and every detected contact of the trial, for comparison.
-            rec("step_count_error_raw_pct", gait_eval.step_count_error_pct(det, ref), "%"),
-            rec("cadence_mare_pct", gait_eval.cadence_mare_pct(cad), "%"),
-            # The same over the reference bouts in which the method found ≥ 3 contacts (how
-            # Mobilise-D reports cadence: on matched bouts), and the fraction of bouts found.
-            rec("cadence_mare_found_bouts_pct", float(np.mean(found)) if len(found) else float("nan"), "%"),
-            rec("bouts_found_fraction", len(found) / len(cad), "1")]
+    return [
+        rec("ic_f1", gait_eval.ic_f1(det, ref), "1"),
+        # Steps by the reference's definition (gait_eval: the contacts of the method's own
+        # walking bouts without their terminal contact) ...
+        rec("step_count_error_pct", gait_eval.step_count_error_pct(gait_eval.bout_steps_s(det), ref), "%"),
+        # ... and every detected contact of the trial, for comparison.
+        rec("step_count_error_raw_pct", gait_eval.step_count_error_pct(det, ref), "%"),
+        rec("cadence_mare_pct", gait_eval.cadence_mare_pct(cad), "%"),
+        # The same over the reference bouts in which the method found ≥ 3 contacts (how
+        # Mobilise-D reports cadence: on matched bouts), and the fraction of bouts found.
+        rec("cadence_mare_found_bouts_pct", float(np.mean(found)) if len(found) else float("nan"), "%"),
+        rec("bouts_found_fraction", len(found) / len(cad), "1"),
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -166,57 +188,139 @@ def run(args: argparse.Namespace) -> int:
         if args.as_thesis_device:
             tr, qc = as_thesis_device(tr)
             for k, v in qc.items():
-                records.append({"dataset": tr["dataset"], "trial": tr["trial"], "method": "qc",
-                                "metric": k, "value": v, "unit": "1"})
+                records.append(
+                    {
+                        "dataset": tr["dataset"],
+                        "trial": tr["trial"],
+                        "method": "qc",
+                        "metric": k,
+                        "value": v,
+                        "unit": "1",
+                    }
+                )
         for name, fn in methods.items():
             det = fn(tr)
             m = name + suffix
             records += score(m, tr["dataset"], tr["trial"], det, tr)
             # Turns: no reference in the data; the count beside the peer's (TdElGohary).
-            records.append({"dataset": tr["dataset"], "trial": tr["trial"], "method": m, "metric": "n_turns",
-                            "value": float(turn_methods[name](tr)), "unit": "1"})
+            records.append(
+                {
+                    "dataset": tr["dataset"],
+                    "trial": tr["trial"],
+                    "method": m,
+                    "metric": "n_turns",
+                    "value": float(turn_methods[name](tr)),
+                    "unit": "1",
+                }
+            )
             p = pooled[name]
             p["tp"] += gait_eval.match_count(det, tr["ref_ic_time_s"])
             p["n_det"] += len(det)
             p["n_ref"] += len(tr["ref_ic_time_s"])
-            p["cad"] += list(gait_eval.cadence_errors_pct(det, tr["ref_bout_start_s"],
-                                                          tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"]))
+            p["cad"] += list(
+                gait_eval.cadence_errors_pct(
+                    det, tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"]
+                )
+            )
     dataset = trials[0]["dataset"] if len({t["dataset"] for t in trials}) == 1 else "mixed"
     for name, p in pooled.items():
         m = name + suffix
         per_trial = lambda k: [r["value"] for r in records if r["method"] == m and r["metric"] == k]
         per_trial_step = per_trial("step_count_error_pct")
         records += [
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "n_turns",
-             "value": float(np.sum(per_trial("n_turns"))), "unit": "1"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_raw_pct",
-             "value": float(np.mean(per_trial("step_count_error_raw_pct"))), "unit": "%"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "ic_f1",
-             "value": 2.0 * p["tp"] / (p["n_det"] + p["n_ref"]), "unit": "1"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "step_count_error_pct",
-             "value": float(np.mean(per_trial_step)), "unit": "%"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_pct",
-             "value": gait_eval.cadence_mare_pct(p["cad"]), "unit": "%"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "cadence_mare_found_bouts_pct",
-             "value": float(np.mean([c for c in p["cad"] if np.isfinite(c)])), "unit": "%"},
-            {"dataset": dataset, "trial": "all", "method": m, "metric": "bouts_found_fraction",
-             "value": float(np.mean(np.isfinite(p["cad"]))), "unit": "1"},
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "n_turns",
+                "value": float(np.sum(per_trial("n_turns"))),
+                "unit": "1",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "step_count_error_raw_pct",
+                "value": float(np.mean(per_trial("step_count_error_raw_pct"))),
+                "unit": "%",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "ic_f1",
+                "value": 2.0 * p["tp"] / (p["n_det"] + p["n_ref"]),
+                "unit": "1",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "step_count_error_pct",
+                "value": float(np.mean(per_trial_step)),
+                "unit": "%",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "cadence_mare_pct",
+                "value": gait_eval.cadence_mare_pct(p["cad"]),
+                "unit": "%",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "cadence_mare_found_bouts_pct",
+                "value": float(np.mean([c for c in p["cad"] if np.isfinite(c)])),
+                "unit": "%",
+            },
+            {
+                "dataset": dataset,
+                "trial": "all",
+                "method": m,
+                "metric": "bouts_found_fraction",
+                "value": float(np.mean(np.isfinite(p["cad"]))),
+                "unit": "1",
+            },
         ]
     # The scoring rule's floor: the reference's own contacts scored as a method's (contact i to
     # i + 2 strides; the INDIP pairs strides by foot and drops some, which this cannot see).
-    floor_pct = gait_eval.cadence_mare_pct([c for tr in trials for c in gait_eval.cadence_errors_pct(
-        tr["ref_ic_time_s"], tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"])])
-    records.append({"dataset": dataset, "trial": "all", "method": "reference-contacts",
-                    "metric": "cadence_mare_pct", "value": floor_pct, "unit": "%"})
+    floor_pct = gait_eval.cadence_mare_pct(
+        [
+            c
+            for tr in trials
+            for c in gait_eval.cadence_errors_pct(
+                tr["ref_ic_time_s"], tr["ref_bout_start_s"], tr["ref_bout_end_s"], tr["ref_bout_cadence_spm"]
+            )
+        ]
+    )
+    records.append(
+        {
+            "dataset": dataset,
+            "trial": "all",
+            "method": "reference-contacts",
+            "metric": "cadence_mare_pct",
+            "value": floor_pct,
+            "unit": "%",
+        }
+    )
     Path(args.out).write_text(json.dumps(records, indent=1))
-    print(f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}")
-    keys = sorted({(r["method"], r["trial"]) for r in records if r["method"] not in ("qc", "reference-contacts")},
-                  key=lambda k: (k[0], k[1] == "all", k[1]))
+    print(
+        f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}"
+    )
+    keys = sorted(
+        {(r["method"], r["trial"]) for r in records if r["method"] not in ("qc", "reference-contacts")},
+        key=lambda k: (k[0], k[1] == "all", k[1]),
+    )
     for m, t in keys:
         v = {r["metric"]: r["value"] for r in records if r["method"] == m and r["trial"] == t}
-        print(f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
-              f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
-              f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}{v['n_turns']:>7.0f}")
+        print(
+            f"{m:<30}{t:<22}{v['ic_f1']:>7.3f}{v['step_count_error_pct']:>9.1f}"
+            f"{v['step_count_error_raw_pct']:>7.1f}{v['cadence_mare_pct']:>7.1f}"
+            f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}{v['n_turns']:>7.0f}"
+        )
     print(f"scoring floor: the reference's own contacts give cadence MARE {floor_pct:.1f} % by this rule")
     qc = [r for r in records if r["method"] == "qc"]
     if qc:

@@ -13,8 +13,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 WRITE_CHUNK_BYTES = 1 << 20
 
@@ -33,8 +33,9 @@ def make_recording(path: Path, hours: float, seed: int = 0) -> int:
     span = int(ticks_unwrapped[-1] - ticks_unwrapped[0]) + int(np.median(np.diff(ticks_unwrapped)))
     per_tile = len(ticks_unwrapped)
     n_frames = int(hours * 3600.0 * per_tile / (span / 512.0))
-    writer = RecordingWriter(path, load_profile("thesis-nelson2005"), port="synthetic",
-                             placement="lower_back", subject="bench")
+    writer = RecordingWriter(
+        path, load_profile("thesis-nelson2005"), port="synthetic", placement="lower_back", subject="bench"
+    )
     written = 0
     tile = 0
     while written < n_frames:
@@ -42,7 +43,7 @@ def make_recording(path: Path, hours: float, seed: int = 0) -> int:
         ticks = ((ticks_unwrapped[:n] + tile * span) & 0xFFFF).astype(np.int64)
         buf = _core.encode_thesis(ticks, stream.data[:n])
         for i in range(0, len(buf), WRITE_CHUNK_BYTES):
-            writer.write(buf[i:i + WRITE_CHUNK_BYTES])
+            writer.write(buf[i : i + WRITE_CHUNK_BYTES])
         writer.tick()
         written += n
         tile += 1
@@ -73,11 +74,12 @@ def _run_measured(argv: list[str]) -> tuple[float, float]:
     tags = [ln for ln in proc.stderr.splitlines() if ln.startswith(PEAK_TAG)]
     if not tags:
         raise RuntimeError(f"{' '.join(argv)} did not report its peak memory")
-    return wall, int(tags[-1][len(PEAK_TAG):]) / 1024.0
+    return wall, int(tags[-1][len(PEAK_TAG) :]) / 1024.0
 
 
-def measure(hours_list: list[float], work_dir: Path | None = None,
-            progress: Callable[[str], object] = lambda _m: None) -> list[dict]:
+def measure(
+    hours_list: list[float], work_dir: Path | None = None, progress: Callable[[str], object] = lambda _m: None
+) -> list[dict]:
     own_tmp = work_dir is None
     root = Path(tempfile.mkdtemp(prefix="kinetrack-mem-")) if own_tmp else Path(work_dir)
     root.mkdir(parents=True, exist_ok=True)
@@ -98,12 +100,27 @@ def measure(hours_list: list[float], work_dir: Path | None = None,
                 progress(f"  {trial}: {method} ...")
                 wall, rss_mb = _run_measured(argv)
                 for metric, value, unit in (("wall_s", wall, "s"), ("peak_rss_mb", rss_mb, "MB")):
-                    records.append({"dataset": "synthetic-thesis-walk", "trial": trial,
-                                    "method": method, "metric": metric, "value": value,
-                                    "unit": unit})
+                    records.append(
+                        {
+                            "dataset": "synthetic-thesis-walk",
+                            "trial": trial,
+                            "method": method,
+                            "metric": metric,
+                            "value": value,
+                            "unit": unit,
+                        }
+                    )
             raw_mb = (rec / "raw.bin").stat().st_size / 1e6
-            records.append({"dataset": "synthetic-thesis-walk", "trial": trial, "method": "record",
-                            "metric": "raw_mb", "value": raw_mb, "unit": "MB"})
+            records.append(
+                {
+                    "dataset": "synthetic-thesis-walk",
+                    "trial": trial,
+                    "method": "record",
+                    "metric": "raw_mb",
+                    "value": raw_mb,
+                    "unit": "MB",
+                }
+            )
             shutil.rmtree(rec)
     finally:
         if own_tmp:

@@ -15,8 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -29,18 +29,26 @@ QuatFn = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", default=None, help="directory of BROAD-format *.hdf5 trials "
-                   "(default: <data dir>/broad)")
+    p.add_argument("--data", default=None, help="directory of BROAD-format *.hdf5 trials (default: <data dir>/broad)")
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
     p.add_argument("--methods", default=None, help="comma-separated subset of methods")
-    p.add_argument("--throughput-samples", type=int, default=1_000_000,
-                   help="length of the long array for throughput (fast methods)")
-    p.add_argument("--slow-throughput-samples", type=int, default=20_000,
-                   help="length for the per-sample Python peers (ahrs, imufusion)")
+    p.add_argument(
+        "--throughput-samples",
+        type=int,
+        default=1_000_000,
+        help="length of the long array for throughput (fast methods)",
+    )
+    p.add_argument(
+        "--slow-throughput-samples",
+        type=int,
+        default=20_000,
+        help="length for the per-sample Python peers (ahrs, imufusion)",
+    )
 
 
 # ---- methods: (time_s, gyr, acc) -> quat; `fixed_ts` peers need a constant sample time ----
+
 
 def _mean_dt(t: np.ndarray) -> float:
     return float((t[-1] - t[0]) / (len(t) - 1))
@@ -63,6 +71,7 @@ def _vqf(latency: float) -> QuatFn:
         if latency:
             q = _core.quat_advance(q, g - out["bias"], latency)
         return q
+
     return run
 
 
@@ -76,6 +85,7 @@ def _vqf_offline(latency: float) -> QuatFn:
             nxt = np.vstack([g[1:], g[-1:]])
             q = _core.quat_advance(q, nxt - out["bias"], latency)
         return q
+
     return run
 
 
@@ -89,10 +99,17 @@ def _fusion(device: dict) -> QuatFn:
         rate = 1.0 / _mean_dt(t)
         ahrs = imufusion.Ahrs()
         gyr_range = float(np.rad2deg(device.get("gyr_range_rad_s", np.deg2rad(2000.0))))
-        ahrs.set_settings(imufusion.AhrsSettings(
-            sample_rate=rate, convention=imufusion.CONVENTION_ENU, gain=0.5,
-            gyroscope_range=gyr_range, acceleration_rejection=10.0,
-            magnetic_rejection=0.0, rejection_timeout=int(5 * rate)))
+        ahrs.set_settings(
+            imufusion.AhrsSettings(
+                sample_rate=rate,
+                convention=imufusion.CONVENTION_ENU,
+                gain=0.5,
+                gyroscope_range=gyr_range,
+                acceleration_rejection=10.0,
+                magnetic_rejection=0.0,
+                rejection_timeout=int(5 * rate),
+            )
+        )
         bias = imufusion.Bias()
         bias.set_settings(imufusion.BiasSettings(sample_rate=rate))
         gd = np.rad2deg(g)
@@ -104,6 +121,7 @@ def _fusion(device: dict) -> QuatFn:
             ahrs.update_no_magnetometer(bias.update(gd[k]), ag[k])
             out[k] = ahrs.get_quaternion()
         return out
+
     return run
 
 
@@ -115,6 +133,7 @@ def _ahrs(name: str) -> QuatFn:
     def run(t, g, a):
         q = cls(gyr=np.ascontiguousarray(g), acc=np.ascontiguousarray(a), frequency=1.0 / _mean_dt(t)).Q
         return np.asarray(q, dtype=np.float64)
+
     return run
 
 
@@ -166,8 +185,14 @@ def run(args: argparse.Namespace) -> int:
     groups = broad.trial_groups(data)
     thesis = bool(args.as_thesis_device)
     dataset = "broad-thesis-device" if thesis else "broad"
-    device = ({"acc_range_m_s2": thesis_device.ACC_RANGE_M_S2 * 0.999,
-               "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S * 0.999} if thesis else {})
+    device = (
+        {
+            "acc_range_m_s2": thesis_device.ACC_RANGE_M_S2 * 0.999,
+            "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S * 0.999,
+        }
+        if thesis
+        else {}
+    )
     methods, missing = build_methods(device)
     if args.methods:
         wanted = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -182,8 +207,17 @@ def run(args: argparse.Namespace) -> int:
     records: list[dict] = []
     for name, why in missing.items():
         print(f"peer {name}: MISSING ({why})")
-        records.append({"dataset": dataset, "trial": "", "method": name, "metric": "missing",
-                        "value": None, "unit": "", "note": why})
+        records.append(
+            {
+                "dataset": dataset,
+                "trial": "",
+                "method": name,
+                "metric": "missing",
+                "value": None,
+                "unit": "",
+                "note": why,
+            }
+        )
     per_trial: dict[str, dict[str, float]] = {m: {} for m in methods}
     long_t = long_g = long_a = None
     for f in files:
@@ -195,10 +229,17 @@ def run(args: argparse.Namespace) -> int:
             inc, head = rmse_deg(e["inclination_rad"], mov), rmse_deg(e["heading_rad"], mov)
             per_trial[name][trial.name] = inc
             for metric, value in (("inclination_rmse_deg", inc), ("heading_rmse_deg", head)):
-                records.append({"dataset": dataset, "trial": trial.name, "method": name,
-                                "metric": metric, "value": value, "unit": "deg"})
-        print(f"{trial.name}: " + " ".join(f"{m}={per_trial[m][trial.name]:.3f}" for m in methods),
-              flush=True)
+                records.append(
+                    {
+                        "dataset": dataset,
+                        "trial": trial.name,
+                        "method": name,
+                        "metric": metric,
+                        "value": value,
+                        "unit": "deg",
+                    }
+                )
+        print(f"{trial.name}: " + " ".join(f"{m}={per_trial[m][trial.name]:.3f}" for m in methods), flush=True)
         long_t, long_g, long_a = _grow(long_t, long_g, long_a, t, g, a, args.throughput_samples)
 
     long_t, long_g, long_a = _repeat_to(long_t, long_g, long_a, args.throughput_samples)
@@ -212,11 +253,19 @@ def run(args: argparse.Namespace) -> int:
             fn(long_t[:n], long_g[:n], long_a[:n])
             best = min(best, time.process_time() - t0)
         rate = n / best
-        records.append({"dataset": dataset, "trial": "", "method": name,
-                        "metric": "throughput_samples_per_s", "value": rate, "unit": "1/s",
-                        "samples": n, "clock": "process CPU time, best of 3 (1 for slow peers)"})
-        print(f"throughput {name}: {rate / 1e6:.3f} M samples/s ({n} samples, one call, CPU time)",
-              flush=True)
+        records.append(
+            {
+                "dataset": dataset,
+                "trial": "",
+                "method": name,
+                "metric": "throughput_samples_per_s",
+                "value": rate,
+                "unit": "1/s",
+                "samples": n,
+                "clock": "process CPU time, best of 3 (1 for slow peers)",
+            }
+        )
+        print(f"throughput {name}: {rate / 1e6:.3f} M samples/s ({n} samples, one call, CPU time)", flush=True)
 
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(records, indent=1))

@@ -15,8 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -34,13 +34,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     thesis_device.add_argument(p, "also run on the data reduced to the thesis device")
     p.add_argument("--methods", default=None, help="comma-separated subset of methods")
     p.add_argument("--no-peers", action="store_true", help="skip gaitmap (its numba start-up takes tens of seconds)")
-    p.add_argument("--rates", default=None,
-                   help="comma-separated rates (Hz): also run every trial resampled to each (anti-aliased, uniform grid)")
-    p.add_argument("--repeats", type=int, default=5,
-                   help="runtime_s is the minimum over this many runs of each method (default 5)")
+    p.add_argument(
+        "--rates",
+        default=None,
+        help="comma-separated rates (Hz): also run every trial resampled to each (anti-aliased, uniform grid)",
+    )
+    p.add_argument(
+        "--repeats", type=int, default=5, help="runtime_s is the minimum over this many runs of each method (default 5)"
+    )
 
 
 # ---- metrics -------------------------------------------------------------------------------
+
 
 def _interp(t_query: np.ndarray, t: np.ndarray, pos: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(t_query, t, pos[:, i]) for i in range(pos.shape[1])])
@@ -108,20 +113,34 @@ def metrics(trial: ReferenceTrial, track: Track) -> list[tuple[str, float, str]]
 
 # ---- methods: trial -> track, or raise Unsupported with the QC message ----------------------
 
+
 class Unsupported(Exception):
     pass
 
 
-def _kinetrack(method: str, reference_steps: bool = False, heading: str = "none") -> Callable[[ReferenceTrial, dict], Track]:
+def _kinetrack(
+    method: str, reference_steps: bool = False, heading: str = "none"
+) -> Callable[[ReferenceTrial, dict], Track]:
     """`reference_steps`: step-and-heading on the reference's initial contacts, which isolates
     the step-length and heading model from step detection (not a deployable method)."""
+
     def run(trial: ReferenceTrial, device: dict) -> Track:
         ic = trial.ref.get("ref_ic_time_s") if reference_steps else None
-        res = estimate_position(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, trial.placement, method=method,
-                                ic_time_s=ic, sensor_height_m=trial.sensor_height_m, heading=heading, **device)
+        res = estimate_position(
+            trial.time_s,
+            trial.gyr_rad_s,
+            trial.acc_m_s2,
+            trial.placement,
+            method=method,
+            ic_time_s=ic,
+            sensor_height_m=trial.sensor_height_m,
+            heading=heading,
+            **device,
+        )
         if res.qc["status"] == "unsupported":
             raise Unsupported("; ".join(res.qc["messages"]))
         return res.time_s, res.pos_m
+
     return run
 
 
@@ -145,6 +164,7 @@ def _gaitmap(detector: str) -> Callable[[ReferenceTrial, dict], Track]:
         pos = est.position_.to_numpy()
         tt = t[0] + dt * np.arange(len(pos))
         return tt, pos
+
     return run
 
 
@@ -196,12 +216,18 @@ def resampled(trial: ReferenceTrial, rate_hz: float) -> ReferenceTrial:
     sig = np.hstack([gyr, acc])
     out = resample_poly(sig, frac.numerator, frac.denominator, axis=0, padtype="line")
     t_new = t[0] + np.arange(len(out)) * dt * frac.denominator / frac.numerator
-    return dataclasses.replace(trial, time_s=t_new, gyr_rad_s=np.ascontiguousarray(out[:, :3]),
-                               acc_m_s2=np.ascontiguousarray(out[:, 3:]), sampling_rate_hz=float(rate_hz))
+    return dataclasses.replace(
+        trial,
+        time_s=t_new,
+        gyr_rad_s=np.ascontiguousarray(out[:, :3]),
+        acc_m_s2=np.ascontiguousarray(out[:, 3:]),
+        sampling_rate_hz=float(rate_hz),
+    )
 
 
-def run_trial(trial: ReferenceTrial, methods: list[str], device: dict, dataset_suffix: str = "",
-              repeats: int = 1) -> list[dict]:
+def run_trial(
+    trial: ReferenceTrial, methods: list[str], device: dict, dataset_suffix: str = "", repeats: int = 1
+) -> list[dict]:
     records = []
     for m in methods:
         if not applicable(m, trial):
@@ -245,21 +271,38 @@ def run(args: argparse.Namespace) -> int:
             # kinetrack's first call in this process (the extension is compiled ahead of time).
             t0 = time.perf_counter()
             METHODS["kinetrack-zupt-stride"](trial, {})
-            records.append({"dataset": trial.dataset, "trial": trial.trial, "method": "kinetrack-zupt-stride",
-                            "metric": "runtime_cold_s", "value": time.perf_counter() - t0, "unit": "s"})
+            records.append(
+                {
+                    "dataset": trial.dataset,
+                    "trial": trial.trial,
+                    "method": "kinetrack-zupt-stride",
+                    "metric": "runtime_cold_s",
+                    "value": time.perf_counter() - t0,
+                    "unit": "s",
+                }
+            )
             ours_cold = False
         if peers_cold:
             # First gaitmap call pays numba compilation: reported separately as the cold run.
             t0 = time.perf_counter()
             METHODS["gaitmap-rtskalman"](trial, {}) if trial.placement == "foot" else None
             if trial.placement == "foot":
-                records.append({"dataset": trial.dataset, "trial": trial.trial, "method": "gaitmap-rtskalman",
-                                "metric": "runtime_cold_s", "value": time.perf_counter() - t0, "unit": "s"})
+                records.append(
+                    {
+                        "dataset": trial.dataset,
+                        "trial": trial.trial,
+                        "method": "gaitmap-rtskalman",
+                        "metric": "runtime_cold_s",
+                        "value": time.perf_counter() - t0,
+                        "unit": "s",
+                    }
+                )
                 peers_cold = False
         records += run_trial(trial, methods, {}, repeats=args.repeats)
         for rate in [float(r) for r in args.rates.split(",")] if args.rates else []:
-            records += run_trial(resampled(trial, rate), methods, {}, dataset_suffix=f"@{rate:g}Hz",
-                                 repeats=args.repeats)
+            records += run_trial(
+                resampled(trial, rate), methods, {}, dataset_suffix=f"@{rate:g}Hz", repeats=args.repeats
+            )
         if args.as_thesis_device:
             device = {"acc_range_m_s2": thesis_device.ACC_RANGE_M_S2, "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S}
             records += run_trial(as_thesis_device(trial), methods, device, dataset_suffix="+thesis-device")
@@ -269,15 +312,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_summary(records: list[dict]) -> None:
-    metrics_ = ["ate_rmse_m", "loop_closure_m", "loop_closure_pct", "stride_length_mae_m", "stride_length_bias_m",
-                "walking_speed_mae_m_s", "runtime_s"]
+    metrics_ = [
+        "ate_rmse_m",
+        "loop_closure_m",
+        "loop_closure_pct",
+        "stride_length_mae_m",
+        "stride_length_bias_m",
+        "walking_speed_mae_m_s",
+        "runtime_s",
+    ]
     rows: dict[tuple[str, str, str], dict[str, float]] = {}
     notes: dict[tuple[str, str, str], str] = {}
     for r in records:
         key = (r["dataset"], r["trial"], r["method"])
         rows.setdefault(key, {})[r["metric"]] = r["value"]
         if r["metric"] in ("unsupported", "failed"):
-            notes[key] = f'{r["metric"]}: {r["unit"]}'[:160]
+            notes[key] = f"{r['metric']}: {r['unit']}"[:160]
     short = ["ate", "loop", "loop%", "sl_mae", "sl_bias", "ws_mae", "run_ms", "gm_x"]
     print(f"{'trial':<44}{'method':<34}" + "".join(f"{s:>9}" for s in short))
     for (ds, tr, m), v in rows.items():

@@ -19,15 +19,16 @@ TICK_S = 1.0 / 512.0
 
 def add_argument(p, help: str = "reduce the data to the thesis device") -> None:
     """The `--as-thesis-device` option every benchmark takes."""
-    p.add_argument("--as-thesis-device", action="store_true",
-                   help=f"{help} (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
+    p.add_argument("--as-thesis-device", action="store_true", help=f"{help} (irregular ≈30 Hz, ±1.7 g, ±150 °/s)")
 
 
 def clipped_counts(acc_m_s2, gyr_rad_s) -> dict[str, np.ndarray]:
     """Samples per axis at the thesis parts' rails ({"acc": (3,), "gyr": (3,)}): what the
     hardware cannot capture. Divide by the sample count for `clip_fraction_*` records."""
-    return {"acc": np.sum(np.abs(acc_m_s2) >= ACC_RANGE_M_S2 * (1 - 1e-9), axis=0),
-            "gyr": np.sum(np.abs(gyr_rad_s) >= GYR_RANGE_RAD_S * (1 - 1e-9), axis=0)}
+    return {
+        "acc": np.sum(np.abs(acc_m_s2) >= ACC_RANGE_M_S2 * (1 - 1e-9), axis=0),
+        "gyr": np.sum(np.abs(gyr_rad_s) >= GYR_RANGE_RAD_S * (1 - 1e-9), axis=0),
+    }
 
 
 def uniform_grid(time_s, *columns) -> tuple[np.ndarray, float, list[np.ndarray]]:

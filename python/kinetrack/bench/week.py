@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from . import thesis_device
 
 CHUNK_S = 3600.0
@@ -72,8 +73,14 @@ def run(args: argparse.Namespace) -> int:
     prof_d = load_profile_dict(device)
     profile = load_profile(device)
     wf = wire_format(profile.wire_format)
-    sensor = sensors.draw(prof_d, sensors.SPREADS[device], np.random.default_rng(args.seed), True, False,
-                          (args.rate_hz / 2, args.rate_hz / 2))
+    sensor = sensors.draw(
+        prof_d,
+        sensors.SPREADS[device],
+        np.random.default_rng(args.seed),
+        True,
+        False,
+        (args.rate_hz / 2, args.rate_hz / 2),
+    )
     plans = plan_days(args.days, seed=args.seed, fall_day=min(3, args.days - 1))
     estimator = TrackEstimator(choose_method("lower_back", orientation="kinetrack"))
     analyzer = ActivityAnalyzer()
@@ -85,8 +92,9 @@ def run(args: argparse.Namespace) -> int:
     except Exception as exc:  # noqa: BLE001 - optional stage
         print(f"fall detection unavailable: {exc}")
     decoder = _core.ImuDecoder() if wf.name == "imu28" else _core.ThesisDecoder()
-    clock = _Stages(["simulate", "encode", "decode", "calibrate", "orientation_position",
-                     "analytics", "falls", "rules", "report"])
+    clock = _Stages(
+        ["simulate", "encode", "decode", "calibrate", "orientation_position", "analytics", "falls", "rules", "report"]
+    )
     n_samples = 0
     events: list[dict] = []
     clip = np.zeros(6)
@@ -101,8 +109,9 @@ def run(args: argparse.Namespace) -> int:
             t, a, g = d.time_s, d.acc_m_s2, d.gyr_rad_s
             if args.as_thesis_device:
                 t, g, a, _ = thesis_device.reduce(t, g, a, seed=args.seed + int(t[0]))
-            counts = sensors.quantise(sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)),
-                                      prof_d["adc"]["bits"])
+            counts = sensors.quantise(
+                sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
+            )
             clock.stop("simulate")
             if wf.name == "imu28":
                 tick = (np.round(t * 1e6).astype(np.int64) % 2**32).astype(np.uint32)
@@ -138,7 +147,10 @@ def run(args: argparse.Namespace) -> int:
     days = daily_summary(result)
     person = person_summary(days)
     clock.stop("analytics")
-    alerts = [a.to_dict() for a in rules_mod.run_rules(rules_mod.default_rules(), rules_mod.observations(result, events, days))]
+    alerts = [
+        a.to_dict()
+        for a in rules_mod.run_rules(rules_mod.default_rules(), rules_mod.observations(result, events, days))
+    ]
     clock.stop("rules")
     out_dir = Path(args.report_dir or tempfile.mkdtemp(prefix="kinetrack-week-"))
     write_tables(out_dir, days, person)
@@ -149,25 +161,44 @@ def run(args: argparse.Namespace) -> int:
     pipeline_cpu_s = sum(v for k, v in clock.cpu.items() if k not in ("simulate", "encode"))
     rss = _peak_rss_mb()
     truth = [p.truth() for p in plans]
-    steps_err = 100.0 * abs(sum(d["steps"] for d in days) - sum(x["steps"] for x in truth)) / sum(x["steps"] for x in truth)
+    steps_err = (
+        100.0 * abs(sum(d["steps"] for d in days) - sum(x["steps"] for x in truth)) / sum(x["steps"] for x in truth)
+    )
     method = "kinetrack" + ("+thesis-device" if args.as_thesis_device else "")
-    rec = lambda m, v, u: {"dataset": "sim-patient-week", "trial": "all", "method": method, "metric": m, "value": float(v), "unit": u}  # noqa: E731
-    records = [rec("wall_s", pipeline_s, "s"), rec("cpu_s", pipeline_cpu_s, "s"),
-               rec("wall_total_with_simulation_s", wall, "s"),
-               rec("peak_rss_mb", rss, "MB"), rec("samples", n_samples, "1"),
-               rec("step_count_error_pct", steps_err, "%")]
+    rec = lambda m, v, u: {
+        "dataset": "sim-patient-week",
+        "trial": "all",
+        "method": method,
+        "metric": m,
+        "value": float(v),
+        "unit": u,
+    }  # noqa: E731
+    records = [
+        rec("wall_s", pipeline_s, "s"),
+        rec("cpu_s", pipeline_cpu_s, "s"),
+        rec("wall_total_with_simulation_s", wall, "s"),
+        rec("peak_rss_mb", rss, "MB"),
+        rec("samples", n_samples, "1"),
+        rec("step_count_error_pct", steps_err, "%"),
+    ]
     records += [rec(f"stage_{k}_s", v, "s") for k, v in clock.wall.items()]
     records += [rec(f"stage_{k}_cpu_s", v, "s") for k, v in clock.cpu.items()]
-    records += [rec(f"clip_fraction_{n}", c / max(n_samples, 1), "1")
-                for n, c in zip(["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"], clip)]
+    records += [
+        rec(f"clip_fraction_{n}", c / max(n_samples, 1), "1")
+        for n, c in zip(["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"], clip)
+    ]
     print(f"{args.days} days, {n_samples} samples at {args.rate_hz:g} Hz ({device})")
     print(f"  {'stage':<22}{'wall':>8}  {'cpu':>8}   (simulate and encode are the device's part, not counted)")
     for k in clock.wall:
         print(f"  {k:<22}{clock.wall[k]:8.1f}  {clock.cpu[k]:8.1f} s")
-    print(f"pipeline (decode → report): wall {pipeline_s:.1f} s, cpu {pipeline_cpu_s:.1f} s; "
-          f"with simulation: wall {wall:.1f} s; peak RSS {rss:.0f} MB (includes the simulation)")
-    print(f"steps {sum(d['steps'] for d in days)} (truth {sum(x['steps'] for x in truth)}), "
-          f"{len(events)} fall-detector events, {len(alerts)} alerts; report in {out_dir}")
+    print(
+        f"pipeline (decode → report): wall {pipeline_s:.1f} s, cpu {pipeline_cpu_s:.1f} s; "
+        f"with simulation: wall {wall:.1f} s; peak RSS {rss:.0f} MB (includes the simulation)"
+    )
+    print(
+        f"steps {sum(d['steps'] for d in days)} (truth {sum(x['steps'] for x in truth)}), "
+        f"{len(events)} fall-detector events, {len(alerts)} alerts; report in {out_dir}"
+    )
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=1))
     return 0

@@ -10,13 +10,24 @@ docs/calibration.md.
 """
 
 from .profile import Calibrated, Profile, builtin_profiles, load_profile
-from .six_position import (SixPositionResult, StaticPoses, find_static_poses, fit_six_position,
-                           six_position_calibration)
+from .six_position import SixPositionResult, StaticPoses, find_static_poses, fit_six_position, six_position_calibration
 from .startup import CalibrationWarning, StartupResult, startup_calibration
 from .temperature import TemperatureResult, fit_temperature, temperature_calibration
 
 __all__ = [
-    "Calibrated", "CalibrationWarning", "Profile", "SixPositionResult", "StartupResult", "StaticPoses",
-    "TemperatureResult", "builtin_profiles", "find_static_poses", "fit_six_position", "fit_temperature",
-    "load_profile", "six_position_calibration", "startup_calibration", "temperature_calibration",
+    "Calibrated",
+    "CalibrationWarning",
+    "Profile",
+    "SixPositionResult",
+    "StartupResult",
+    "StaticPoses",
+    "TemperatureResult",
+    "builtin_profiles",
+    "find_static_poses",
+    "fit_six_position",
+    "fit_temperature",
+    "load_profile",
+    "six_position_calibration",
+    "startup_calibration",
+    "temperature_calibration",
 ]

@@ -10,10 +10,11 @@ from __future__ import annotations
 import copy
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -70,8 +71,7 @@ def _non_finite_path(value: Any, path: str = "") -> str | None:
     """Where a NaN/inf sits (Python's json reads them; JSON itself cannot carry them)."""
     if isinstance(value, float) and not np.isfinite(value):
         return path or "(top level)"
-    items = value.items() if isinstance(value, Mapping) else \
-        enumerate(value) if isinstance(value, list) else ()
+    items = value.items() if isinstance(value, Mapping) else enumerate(value) if isinstance(value, list) else ()
     for k, v in items:
         sub = f"{path}.{k}" if isinstance(k, str) and path else (k if isinstance(k, str) else f"{path}[{k}]")
         found = _non_finite_path(v, sub)
@@ -163,24 +163,28 @@ class Profile:
         return path
 
     # -- updating --------------------------------------------------------------------------
-    def with_updates(self, updates: Mapping[str, Any] | None = None, **fields: Any) -> "Profile":
+    def with_updates(self, updates: Mapping[str, Any] | None = None, **fields: Any) -> Profile:
         """A copy with nested fields replaced, e.g. `with_updates({"acc": {"range_g": 2}}, name="x")`."""
         doc = _deep_merge(self._doc, _jsonable(dict(updates or {})))
         doc = _deep_merge(doc, _jsonable(fields))
         return Profile(doc, source=f"{self.source} (updated)")
 
-    def with_acc_correction(self, offset_m_s2: Any, matrix: Any) -> "Profile":
+    def with_acc_correction(self, offset_m_s2: Any, matrix: Any) -> Profile:
         """Fold `acc_true = matrix @ (acc − offset_m_s2)` (a fit on this profile's output) in."""
         return self._from_core(lambda: _core.calib_profile_with_acc_correction(self._json, offset_m_s2, matrix))
 
-    def with_gyro_bias(self, bias_rad_s: Any, slope_rad_s_per_c: Any = None,
-                       curvature_rad_s_per_c2: Any = None) -> "Profile":
+    def with_gyro_bias(
+        self, bias_rad_s: Any, slope_rad_s_per_c: Any = None, curvature_rad_s_per_c2: Any = None
+    ) -> Profile:
         """Remove a residual gyro bias (rad/s, optionally a polynomial of temperature about
         `gyr.temp_ref_c`) measured on this profile's output at rest."""
-        return self._from_core(lambda: _core.calib_profile_with_gyro_bias(
-            self._json, bias_rad_s, slope_rad_s_per_c, curvature_rad_s_per_c2))
+        return self._from_core(
+            lambda: _core.calib_profile_with_gyro_bias(
+                self._json, bias_rad_s, slope_rad_s_per_c, curvature_rad_s_per_c2
+            )
+        )
 
-    def with_history(self, procedure: str, **report: Any) -> "Profile":
+    def with_history(self, procedure: str, **report: Any) -> Profile:
         """A copy with a calibration record appended (procedure, UTC time, its numbers)."""
         entry = {"procedure": procedure, "time_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
         entry.update(_jsonable(report))
@@ -188,7 +192,7 @@ class Profile:
         doc.setdefault(HISTORY_KEY, []).append(entry)
         return Profile(doc, source=self.source)
 
-    def _from_core(self, call) -> "Profile":
+    def _from_core(self, call) -> Profile:
         try:
             text = call()
         except _core.CoreError as exc:
@@ -208,12 +212,15 @@ def load_profile(name_or_path: str | os.PathLike | Profile | Mapping[str, Any]) 
     if not looks_like_path:
         builtin = PROFILES_DIR / f"{text}.json"
         if not builtin.is_file():
-            raise ProfileError(f"unknown device profile '{text}'; known: {', '.join(builtin_profiles())} "
-                               "(or give the path of a profile JSON file)")
+            raise ProfileError(
+                f"unknown device profile '{text}'; known: {', '.join(builtin_profiles())} "
+                "(or give the path of a profile JSON file)"
+            )
         path = builtin
     if not path.is_file():
-        raise ProfileError(f"device profile file {path} does not exist; built-in profiles: "
-                           f"{', '.join(builtin_profiles())}")
+        raise ProfileError(
+            f"device profile file {path} does not exist; built-in profiles: {', '.join(builtin_profiles())}"
+        )
     try:
         doc = json.loads(path.read_text())
     except json.JSONDecodeError as exc:

@@ -45,25 +45,48 @@ class SixPositionResult:
     poses: StaticPoses | None = None
 
     def report(self) -> dict[str, Any]:
-        r = {k: getattr(self, k) for k in ("model", "offset_m_s2", "matrix", "residual_rms_m_s2",
-                                           "residual_max_m_s2", "initial_rms_m_s2", "condition", "n_poses")}
+        r = {
+            k: getattr(self, k)
+            for k in (
+                "model",
+                "offset_m_s2",
+                "matrix",
+                "residual_rms_m_s2",
+                "residual_max_m_s2",
+                "initial_rms_m_s2",
+                "condition",
+                "n_poses",
+            )
+        }
         if self.poses is not None:
             r["pose_times_s"] = np.column_stack([self.poses.start_time_s, self.poses.stop_time_s])
         return r
 
 
-def find_static_poses(time_s: Any, gyr_rad_s: Any, acc_m_s2: Any, *, window_s: float | None = None,
-                      min_duration_s: float | None = None, gyr_std_max_rad_s: float | None = None,
-                      acc_std_max_m_s2: float | None = None) -> StaticPoses:
+def find_static_poses(
+    time_s: Any,
+    gyr_rad_s: Any,
+    acc_m_s2: Any,
+    *,
+    window_s: float | None = None,
+    min_duration_s: float | None = None,
+    gyr_std_max_rad_s: float | None = None,
+    acc_std_max_m_s2: float | None = None,
+) -> StaticPoses:
     """Static segments of a continuous recording (core `calib_static_segments`)."""
-    d = _core.calib_static_segments(time_s, gyr_rad_s, acc_m_s2, window_s, min_duration_s,
-                                    gyr_std_max_rad_s, acc_std_max_m_s2)
+    d = _core.calib_static_segments(
+        time_s, gyr_rad_s, acc_m_s2, window_s, min_duration_s, gyr_std_max_rad_s, acc_std_max_m_s2
+    )
     t = np.asarray(time_s, dtype=np.float64)
     start = np.asarray(d["start"], dtype=np.int64)
     stop = np.asarray(d["stop"], dtype=np.int64)
     return StaticPoses(
-        start=start, stop=stop, start_time_s=t[start], stop_time_s=t[stop - 1] if len(stop) else t[:0],
-        mean_acc_m_s2=d["mean_acc_m_s2"].reshape(-1, 3), mean_gyr_rad_s=d["mean_gyr_rad_s"].reshape(-1, 3),
+        start=start,
+        stop=stop,
+        start_time_s=t[start],
+        stop_time_s=t[stop - 1] if len(stop) else t[:0],
+        mean_acc_m_s2=d["mean_acc_m_s2"].reshape(-1, 3),
+        mean_gyr_rad_s=d["mean_gyr_rad_s"].reshape(-1, 3),
         std_acc_m_s2=d["std_acc_m_s2"].reshape(-1, 3),
     )
 
@@ -72,10 +95,16 @@ def fit_six_position(mean_acc_m_s2: Any, model: str = "auto", poses: StaticPoses
     """Fit from per-pose mean readings (K, 3) in m/s² (core `calib_fit_six_position`)."""
     d = _core.calib_fit_six_position(mean_acc_m_s2, model)
     return SixPositionResult(
-        model=d["model"], offset_m_s2=d["offset_m_s2"], matrix=d["matrix"], residual_m_s2=d["residual_m_s2"],
-        residual_rms_m_s2=float(d["residual_rms_m_s2"]), residual_max_m_s2=float(d["residual_max_m_s2"]),
-        initial_rms_m_s2=float(d["initial_rms_m_s2"]), condition=float(d["condition"]),
-        n_poses=int(d["n_poses"]), poses=poses,
+        model=d["model"],
+        offset_m_s2=d["offset_m_s2"],
+        matrix=d["matrix"],
+        residual_m_s2=d["residual_m_s2"],
+        residual_rms_m_s2=float(d["residual_rms_m_s2"]),
+        residual_max_m_s2=float(d["residual_max_m_s2"]),
+        initial_rms_m_s2=float(d["initial_rms_m_s2"]),
+        condition=float(d["condition"]),
+        n_poses=int(d["n_poses"]),
+        poses=poses,
     )
 
 

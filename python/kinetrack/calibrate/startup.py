@@ -40,10 +40,16 @@ class StartupResult:
 
     def report(self) -> dict[str, Any]:
         return {
-            "gyr_bias_rad_s": self.gyr_bias_rad_s, "gyr_std_rad_s": self.gyr_std_rad_s,
-            "acc_mean_m_s2": self.acc_mean_m_s2, "acc_std_m_s2": self.acc_std_m_s2,
-            "acc_norm_m_s2": self.acc_norm_m_s2, "at_rest": self.at_rest, "reasons": list(self.reasons),
-            "n": self.n, "start_time_s": self.start_time_s, "window_s": self.window_s,
+            "gyr_bias_rad_s": self.gyr_bias_rad_s,
+            "gyr_std_rad_s": self.gyr_std_rad_s,
+            "acc_mean_m_s2": self.acc_mean_m_s2,
+            "acc_std_m_s2": self.acc_std_m_s2,
+            "acc_norm_m_s2": self.acc_norm_m_s2,
+            "at_rest": self.at_rest,
+            "reasons": list(self.reasons),
+            "n": self.n,
+            "start_time_s": self.start_time_s,
+            "window_s": self.window_s,
         }
 
     def apply_to(self, profile: Profile | str) -> Profile:
@@ -68,19 +74,27 @@ def startup_calibration(
     Raises `KinetrackError` when the window is not at rest; with `strict=False` it warns
     (`CalibrationWarning`) and returns the result with `at_rest=False`.
     """
-    d = _core.calib_startup(time_s, gyr_rad_s, acc_m_s2, window_s, gyr_std_max_rad_s,
-                            acc_std_max_m_s2, acc_norm_tol_m_s2)
+    d = _core.calib_startup(
+        time_s, gyr_rad_s, acc_m_s2, window_s, gyr_std_max_rad_s, acc_std_max_m_s2, acc_norm_tol_m_s2
+    )
     t0 = float(np.asarray(time_s, dtype=np.float64)[0])
     result = StartupResult(
-        gyr_bias_rad_s=d["gyr_mean_rad_s"], gyr_std_rad_s=d["gyr_std_rad_s"],
-        acc_mean_m_s2=d["acc_mean_m_s2"], acc_std_m_s2=d["acc_std_m_s2"],
-        acc_norm_m_s2=float(d["acc_norm_m_s2"]), down=d["down"], quat=d["quat"],
-        at_rest=bool(d["at_rest"]), reasons=tuple(d["reasons"]), n=int(d["n"]),
-        start_time_s=t0, window_s=float(d["window_s"]), limits=dict(d["limits"]),
+        gyr_bias_rad_s=d["gyr_mean_rad_s"],
+        gyr_std_rad_s=d["gyr_std_rad_s"],
+        acc_mean_m_s2=d["acc_mean_m_s2"],
+        acc_std_m_s2=d["acc_std_m_s2"],
+        acc_norm_m_s2=float(d["acc_norm_m_s2"]),
+        down=d["down"],
+        quat=d["quat"],
+        at_rest=bool(d["at_rest"]),
+        reasons=tuple(d["reasons"]),
+        n=int(d["n"]),
+        start_time_s=t0,
+        window_s=float(d["window_s"]),
+        limits=dict(d["limits"]),
     )
     if not result.at_rest:
-        msg = (f"start-up window {t0:.2f}–{t0 + result.window_s:.2f} s is not at rest: "
-               + "; ".join(result.reasons))
+        msg = f"start-up window {t0:.2f}–{t0 + result.window_s:.2f} s is not at rest: " + "; ".join(result.reasons)
         if strict:
             raise KinetrackError(msg + ". Keep the sensor still at the start, or use strict=False / --no-strict")
         warnings.warn(msg + "; the bias and 'down' from it are unreliable", CalibrationWarning, stacklevel=2)

@@ -46,10 +46,16 @@ def fit_temperature(temp_c: Any, gyr_rad_s: Any, degree: int = 1, ref_c: float =
     """Fit on rest samples only: temp_c (N,) or (N, 3), gyr_rad_s (N, 3)."""
     d = _core.calib_fit_temperature(_temps3(temp_c), gyr_rad_s, degree, ref_c)
     return TemperatureResult(
-        degree=int(d["degree"]), ref_c=float(d["ref_c"]), bias_rad_s=d["bias_rad_s"],
-        slope_rad_s_per_c=d["slope_rad_s_per_c"], curvature_rad_s_per_c2=d["curvature_rad_s_per_c2"],
-        residual_rms_rad_s=d["residual_rms_rad_s"], initial_rms_rad_s=d["initial_rms_rad_s"],
-        temp_min_c=d["temp_min_c"], temp_max_c=d["temp_max_c"], n=int(d["n"]),
+        degree=int(d["degree"]),
+        ref_c=float(d["ref_c"]),
+        bias_rad_s=d["bias_rad_s"],
+        slope_rad_s_per_c=d["slope_rad_s_per_c"],
+        curvature_rad_s_per_c2=d["curvature_rad_s_per_c2"],
+        residual_rms_rad_s=d["residual_rms_rad_s"],
+        initial_rms_rad_s=d["initial_rms_rad_s"],
+        temp_min_c=d["temp_min_c"],
+        temp_max_c=d["temp_max_c"],
+        n=int(d["n"]),
     )
 
 

@@ -55,8 +55,12 @@ def recording_arrays(path: str | Path, profile: str | None = None) -> RecordingA
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="fit a device profile from a recording", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "calibrate",
+        help="fit a device profile from a recording",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     procs = p.add_subparsers(dest="procedure", metavar="PROCEDURE", required=True)
     helps = {
         "startup": "gyro bias (and 'down') from the first seconds at rest",
@@ -67,15 +71,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         q = procs.add_parser(name, help=helps[name], description=helps[name])
         q.add_argument("recording", metavar="RECORDING", help="recording directory or .npz (time_s, data)")
         q.add_argument("-o", "--output", required=True, metavar="PROFILE.json", help="profile file to write")
-        q.add_argument("--profile", default=None, help="device profile the counts are calibrated with "
-                       "(name or path; default: the recording's embedded profile)")
+        q.add_argument(
+            "--profile",
+            default=None,
+            help="device profile the counts are calibrated with "
+            "(name or path; default: the recording's embedded profile)",
+        )
         q.add_argument("--name", default=None, help="name of the written profile (default: <profile>-<procedure>)")
         if name == "startup":
             q.add_argument("--window-s", type=float, default=None, help="start-up window length in s (default 5)")
             q.add_argument("--no-strict", action="store_true", help="warn instead of failing when not at rest")
         elif name == "six-position":
-            q.add_argument("--model", choices=("auto", "diagonal", "full"), default="auto",
-                           help="diagonal = offset + scale (≥ 6 poses); full adds misalignment (≥ 9 poses)")
+            q.add_argument(
+                "--model",
+                choices=("auto", "diagonal", "full"),
+                default="auto",
+                help="diagonal = offset + scale (≥ 6 poses); full adds misalignment (≥ 9 poses)",
+            )
             q.add_argument("--min-duration-s", type=float, default=None, help="shortest pose kept, s (default 2)")
         else:
             q.add_argument("--degree", type=int, choices=(0, 1, 2), default=1, help="polynomial degree (default 1)")
@@ -94,21 +106,34 @@ def run(args: argparse.Namespace) -> int:
     if args.procedure == "startup":
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            r = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, arrays.time_s, args.window_s,
-                                    strict=not args.no_strict)
+            r = startup_calibration(
+                cal.gyr_rad_s, cal.acc_m_s2, arrays.time_s, args.window_s, strict=not args.no_strict
+            )
         for w in caught:
             print(f"kinetrack calibrate: warning: {w.message}")
         out = r.apply_to(base).with_updates(name=name)
-        summary = {"gyr_bias_rad_s": r.gyr_bias_rad_s.round(6).tolist(), "down": r.down.round(4).tolist(),
-                   "at_rest": r.at_rest, "samples": r.n}
+        summary = {
+            "gyr_bias_rad_s": r.gyr_bias_rad_s.round(6).tolist(),
+            "down": r.down.round(4).tolist(),
+            "at_rest": r.at_rest,
+            "samples": r.n,
+        }
     elif args.procedure == "six-position":
-        out = six_position_calibration(base, time_s=arrays.time_s, acc_m_s2=cal.acc_m_s2, gyr_rad_s=cal.gyr_rad_s,
-                                       model=args.model, min_duration_s=args.min_duration_s, name=name)
+        out = six_position_calibration(
+            base,
+            time_s=arrays.time_s,
+            acc_m_s2=cal.acc_m_s2,
+            gyr_rad_s=cal.gyr_rad_s,
+            model=args.model,
+            min_duration_s=args.min_duration_s,
+            name=name,
+        )
         h = out.history[-1]
         summary = {k: h[k] for k in ("model", "n_poses", "condition", "initial_rms_m_s2", "residual_rms_m_s2")}
     else:
-        out = temperature_calibration(base, arrays.time_s, cal.gyr_rad_s, cal.temp_c, cal.acc_m_s2,
-                                      degree=args.degree, name=name)
+        out = temperature_calibration(
+            base, arrays.time_s, cal.gyr_rad_s, cal.temp_c, cal.acc_m_s2, degree=args.degree, name=name
+        )
         h = out.history[-1]
         summary = {k: h[k] for k in ("degree", "n", "slope_rad_s_per_c", "initial_rms_rad_s", "residual_rms_rad_s")}
     path = out.save(args.output)

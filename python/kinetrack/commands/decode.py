@@ -13,8 +13,14 @@ from pathlib import Path
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("decode", help="rebuild samples.parquet from raw.bin", description=__doc__)
     p.add_argument("recording", type=Path, metavar="DIR", help="recording directory")
-    p.add_argument("-o", "--out", type=Path, default=None, metavar="OUT",
-                   help="output parquet file or directory (default DIR/samples.parquet)")
+    p.add_argument(
+        "-o",
+        "--out",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help="output parquet file or directory (default DIR/samples.parquet)",
+    )
     p.set_defaults(func=run)
 
 
@@ -23,7 +29,10 @@ def run(args: argparse.Namespace) -> int:
 
     summary = decode_recording(args.recording, args.out)
     qc = summary["qc"]
-    print(f"kinetrack decode: wrote {summary['file']}: {summary['rows']} rows from "
-          f"{summary['raw_bytes']} bytes (framing errors {qc.get('framing_errors', 0)}, "
-          f"bytes skipped {qc.get('bytes_skipped', 0)}, gaps {qc.get('gaps', 0)})", file=sys.stderr)
+    print(
+        f"kinetrack decode: wrote {summary['file']}: {summary['rows']} rows from "
+        f"{summary['raw_bytes']} bytes (framing errors {qc.get('framing_errors', 0)}, "
+        f"bytes skipped {qc.get('bytes_skipped', 0)}, gaps {qc.get('gaps', 0)})",
+        file=sys.stderr,
+    )
     return 0

@@ -38,9 +38,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"simulated scenario (default {DEFAULT_SCENARIO})")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED, help=f"emulator speed-up (default {DEFAULT_SPEED:g}×)")
     p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
-    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
-                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
-                   "position always comes from the thesis filter")
+    p.add_argument(
+        "--orientation",
+        choices=("thesis", "kinetrack"),
+        default="thesis",
+        help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+        "position always comes from the thesis filter",
+    )
     p.set_defaults(func=run)
 
 
@@ -122,8 +126,10 @@ def _key_moment(rec_dir: Path, truth_dir: Path) -> tuple[tuple[float, float] | N
     sel = (true_t >= t_fall - MOMENT_BEFORE_S) & (true_t <= t_fall + MOMENT_AFTER_S)
     if sel.sum() < 10:
         return None, None
-    return (float(time_s[sel].min()), float(time_s[sel].max())), \
-        f"the fall at {t_fall:.0f} s of the scenario: {MOMENT_BEFORE_S:.0f} s before to {MOMENT_AFTER_S:.0f} s after"
+    return (
+        float(time_s[sel].min()),
+        float(time_s[sel].max()),
+    ), f"the fall at {t_fall:.0f} s of the scenario: {MOMENT_BEFORE_S:.0f} s before to {MOMENT_AFTER_S:.0f} s after"
 
 
 def truth_comparison(truth_dir: Path, rep: dict) -> dict:
@@ -143,16 +149,25 @@ def truth_comparison(truth_dir: Path, rep: dict) -> dict:
     ev = saved.events
     return {
         "scenario": saved.meta.get("scenario"),
-        "truth": {"lying_min": dur_min("lying"), "sitting_min": dur_min("sitting"),
-                  "standing_min": dur_min("standing"), "walking_min": dur_min("walking"),
-                  "steps": sum(1 for e in ev if e.get("type") == "step"),
-                  "sit_to_stand": sum(1 for e in ev if e.get("type") == "sit_to_stand"),
-                  "falls": sum(1 for e in ev if e.get("type") in ("fall", "fall_start"))},
-        "measured": {"lying_min": 60.0 * total("lying_h"), "sitting_min": 60.0 * total("sitting_h"),
-                     "standing_min": 60.0 * total("standing_h"), "walking_min": total("walking_min"),
-                     "steps": int(total("steps")), "sit_to_stand": int(total("sit_to_stand")),
-                     "fall_events": sum(1 for e in rep["events"] if e.get("kind") == "fall"),
-                     "alerts": [a["rule"] for a in rep["alerts"]]},
+        "truth": {
+            "lying_min": dur_min("lying"),
+            "sitting_min": dur_min("sitting"),
+            "standing_min": dur_min("standing"),
+            "walking_min": dur_min("walking"),
+            "steps": sum(1 for e in ev if e.get("type") == "step"),
+            "sit_to_stand": sum(1 for e in ev if e.get("type") == "sit_to_stand"),
+            "falls": sum(1 for e in ev if e.get("type") in ("fall", "fall_start")),
+        },
+        "measured": {
+            "lying_min": 60.0 * total("lying_h"),
+            "sitting_min": 60.0 * total("sitting_h"),
+            "standing_min": 60.0 * total("standing_h"),
+            "walking_min": total("walking_min"),
+            "steps": int(total("steps")),
+            "sit_to_stand": int(total("sit_to_stand")),
+            "fall_events": sum(1 for e in rep["events"] if e.get("kind") == "fall"),
+            "alerts": [a["rule"] for a in rep["alerts"]],
+        },
     }
 
 
@@ -184,8 +199,18 @@ def run(args: argparse.Namespace) -> int:
     emu_log = open(logs["emulate"], "wb")
     rec_log = open(logs["record"], "wb")
     emu = subprocess.Popen(
-        _kinetrack("emulate", "--scenario", args.scenario, "--speed", f"{args.speed:g}", "--truth", str(truth_dir),
-                   "--wait-reader", "--link", str(link)),
+        _kinetrack(
+            "emulate",
+            "--scenario",
+            args.scenario,
+            "--speed",
+            f"{args.speed:g}",
+            "--truth",
+            str(truth_dir),
+            "--wait-reader",
+            "--link",
+            str(link),
+        ),
         stdout=subprocess.PIPE,
         stderr=emu_log,
     )
@@ -234,8 +259,11 @@ def run(args: argparse.Namespace) -> int:
         orientation=args.orientation,
         title=f"kinetrack demo: {args.scenario}",
         label=f"emulated {args.scenario}, recorded",
-        details={"scenario": args.scenario, "emulator speed-up": f"{args.speed:g}×",
-                 **({"figures": moment} if moment else {})},
+        details={
+            "scenario": args.scenario,
+            "emulator speed-up": f"{args.speed:g}×",
+            **({"figures": moment} if moment else {}),
+        },
         window_s=window,
     )
     from .report import report_of_recording

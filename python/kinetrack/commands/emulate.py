@@ -16,22 +16,33 @@ DEFAULT_DEVICE = "thesis-nelson2005"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("emulate", help="emulate a device on a pseudo-terminal", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "emulate",
+        help="emulate a device on a pseudo-terminal",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--scenario", required=True, help="simulator scenario (kinetrack.sim.SCENARIOS)")
     p.add_argument("--device", default=DEFAULT_DEVICE, help=f"device profile (default {DEFAULT_DEVICE})")
     p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     p.add_argument("--speed", type=float, default=1.0, help="run N times faster than real time")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="send only the packets of the first S seconds")
-    p.add_argument("--faults", default=None, metavar="SPEC",
-                   help="e.g. drop=0.01,flip=0.01,overrun=512,disconnect=3+1.5,seed=7")
-    p.add_argument("--truth", type=Path, default=None, metavar="DIR",
-                   help="write ground truth, emulator.json and faults.json here")
-    p.add_argument("--link", type=Path, default=None, metavar="PATH",
-                   help="keep a symlink to the current pty here (stable across replugs)")
-    p.add_argument("--wait-reader", action="store_true",
-                   help="start streaming only once a reader has opened the port")
+    p.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="send only the packets of the first S seconds"
+    )
+    p.add_argument(
+        "--faults", default=None, metavar="SPEC", help="e.g. drop=0.01,flip=0.01,overrun=512,disconnect=3+1.5,seed=7"
+    )
+    p.add_argument(
+        "--truth", type=Path, default=None, metavar="DIR", help="write ground truth, emulator.json and faults.json here"
+    )
+    p.add_argument(
+        "--link",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="keep a symlink to the current pty here (stable across replugs)",
+    )
+    p.add_argument("--wait-reader", action="store_true", help="start streaming only once a reader has opened the port")
     p.set_defaults(func=run)
 
 
@@ -56,11 +67,20 @@ def run(args: argparse.Namespace) -> int:
 
     def save_log(log) -> None:
         if truth is not None:
-            write_json_atomic(truth / "faults.json", {
-                "spec": faults.to_dict(), "counts": log.counts(), "events": log.events})
+            write_json_atomic(
+                truth / "faults.json", {"spec": faults.to_dict(), "counts": log.counts(), "events": log.events}
+            )
 
-    emu = Emulator(emission, speed=args.speed, faults=faults, seed=args.seed, link=args.link,
-                   wait_reader=args.wait_reader, on_open=opened, on_fault_log=save_log)
+    emu = Emulator(
+        emission,
+        speed=args.speed,
+        faults=faults,
+        seed=args.seed,
+        link=args.link,
+        wait_reader=args.wait_reader,
+        on_open=opened,
+        on_fault_log=save_log,
+    )
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -70,12 +90,25 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(s, h)
     save_log(log)
     if truth is not None:
-        write_json_atomic(truth / "emulator.json", {
-            "scenario": args.scenario, "device": args.device, "seed": args.seed,
-            "speed": args.speed, "duration_s": args.duration, "frames": int(len(emission.send_s)),
-            "clean_bytes": len(emu.clean), "bytes_written": emu.bytes_written,
-            "ptys": emu.paths, "interrupted": stop.is_set()})
+        write_json_atomic(
+            truth / "emulator.json",
+            {
+                "scenario": args.scenario,
+                "device": args.device,
+                "seed": args.seed,
+                "speed": args.speed,
+                "duration_s": args.duration,
+                "frames": int(len(emission.send_s)),
+                "clean_bytes": len(emu.clean),
+                "bytes_written": emu.bytes_written,
+                "ptys": emu.paths,
+                "interrupted": stop.is_set(),
+            },
+        )
     c = log.counts()
-    print(f"kinetrack emulate: sent {emu.bytes_written} of {len(emu.clean)} bytes "
-          f"({len(emission.send_s)} packets); faults {c}", file=sys.stderr)
+    print(
+        f"kinetrack emulate: sent {emu.bytes_written} of {len(emu.clean)} bytes "
+        f"({len(emission.send_s)} packets); faults {c}",
+        file=sys.stderr,
+    )
     return 0

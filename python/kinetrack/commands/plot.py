@@ -15,9 +15,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
     p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
     p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
-    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
-                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
-                   "position always comes from the thesis filter")
+    p.add_argument(
+        "--orientation",
+        choices=("thesis", "kinetrack"),
+        default="thesis",
+        help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+        "position always comes from the thesis filter",
+    )
     p.add_argument("--profile", default=None, help="re-calibrate a recording's raw counts with this profile")
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory for the PNGs")
     p.set_defaults(func=run)

@@ -10,19 +10,35 @@ import json
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("process", help="estimate tracks for a recording", description=__doc__)
     p.add_argument("recording", metavar="DIR", help="recording directory written by `kinetrack record`")
-    p.add_argument("--variant", choices=("fixed", "published"), default="fixed",
-                   help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)")
-    p.add_argument("--orientation", choices=("thesis", "kinetrack"), default="thesis",
-                   help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
-                   "position always comes from the thesis filter")
-    p.add_argument("--profile", default=None,
-                   help="re-calibrate the raw counts with this device profile (name or path)")
-    p.add_argument("--truth", default=None, metavar="DIR",
-                   help="ground truth from `kinetrack emulate --truth DIR`: adds the inclination error to the QC")
-    p.add_argument("--navigation", action="store_true",
-                   help="also run drift-compensated position by placement (ZUPT for a foot, step-and-heading "
-                   "for the trunk) and add it to the QC; it needs the whole recording in memory, so it is "
-                   "off by default (processing otherwise streams in chunks with flat memory)")
+    p.add_argument(
+        "--variant",
+        choices=("fixed", "published"),
+        default="fixed",
+        help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)",
+    )
+    p.add_argument(
+        "--orientation",
+        choices=("thesis", "kinetrack"),
+        default="thesis",
+        help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
+        "position always comes from the thesis filter",
+    )
+    p.add_argument(
+        "--profile", default=None, help="re-calibrate the raw counts with this device profile (name or path)"
+    )
+    p.add_argument(
+        "--truth",
+        default=None,
+        metavar="DIR",
+        help="ground truth from `kinetrack emulate --truth DIR`: adds the inclination error to the QC",
+    )
+    p.add_argument(
+        "--navigation",
+        action="store_true",
+        help="also run drift-compensated position by placement (ZUPT for a foot, step-and-heading "
+        "for the trunk) and add it to the QC; it needs the whole recording in memory, so it is "
+        "off by default (processing otherwise streams in chunks with flat memory)",
+    )
     p.set_defaults(func=run)
 
 
@@ -37,8 +53,9 @@ def run(args: argparse.Namespace) -> int:
     if truth is None:
         # Streams the recording chunk by chunk: memory stays flat however long it is (unless
         # navigation asks for the whole recording).
-        process_recording(rec, variant=args.variant, profile=args.profile,
-                          orientation=args.orientation, collect=args.navigation)
+        process_recording(
+            rec, variant=args.variant, profile=args.profile, orientation=args.orientation, collect=args.navigation
+        )
     else:
         arrays = recording_arrays(open_recording(rec), args.profile)
         tracks = process_recording(

@@ -15,17 +15,24 @@ PLACEMENTS = ("lower_back", "foot", "thigh", "shank", "wrist", "chest", "head", 
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("record", help="record a device into a recording directory",
-                       description=__doc__)
-    p.add_argument("--port", required=True,
-                   help="device path (/dev/ttyUSB0, a pty, a symlink) or pyserial URL (socket://host:port)")
-    p.add_argument("-o", "--out", required=True, type=Path, metavar="DIR",
-                   help="new recording directory (must not exist or be empty)")
+    p = sub.add_parser("record", help="record a device into a recording directory", description=__doc__)
+    p.add_argument(
+        "--port",
+        required=True,
+        help="device path (/dev/ttyUSB0, a pty, a symlink) or pyserial URL (socket://host:port)",
+    )
+    p.add_argument(
+        "-o",
+        "--out",
+        required=True,
+        type=Path,
+        metavar="DIR",
+        help="new recording directory (must not exist or be empty)",
+    )
     p.add_argument("--profile", default="thesis-nelson2005", help="device profile name or JSON path")
     p.add_argument("--placement", choices=PLACEMENTS, default=None, help="where the sensor is worn")
     p.add_argument("--subject", default=None, metavar="ID", help="subject identifier")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="stop after S seconds (host time)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (host time)")
     p.set_defaults(func=run)
 
 
@@ -40,13 +47,23 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        meta = record(args.port, args.out, profile, placement=args.placement,
-                      subject=args.subject, duration_s=args.duration, stop=stop)
+        meta = record(
+            args.port,
+            args.out,
+            profile,
+            placement=args.placement,
+            subject=args.subject,
+            duration_s=args.duration,
+            stop=stop,
+        )
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
     qc = meta["qc"]
-    print(f"kinetrack record: wrote {args.out}: raw.bin {meta['raw_bytes']} bytes, "
-          f"samples.parquet {meta['samples']['rows']} rows, events.jsonl, meta.json "
-          f"({link_health(qc)}, disconnects {qc.get('disconnects', 0)})", file=sys.stderr)
+    print(
+        f"kinetrack record: wrote {args.out}: raw.bin {meta['raw_bytes']} bytes, "
+        f"samples.parquet {meta['samples']['rows']} rows, events.jsonl, meta.json "
+        f"({link_health(qc)}, disconnects {qc.get('disconnects', 0)})",
+        file=sys.stderr,
+    )
     return 0

@@ -52,8 +52,9 @@ def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool)
     return t, a, g, truth
 
 
-def report_of_recording(recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls: bool = True,
-                        title: str | None = None) -> dict:
+def report_of_recording(
+    recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls: bool = True, title: str | None = None
+) -> dict:
     """The analysis report (tables, data dictionary, report.html) of a recording directory:
     orientation by kinetrack's filter, then `analyse.report.build_report`; QC with the clipping
     fraction per channel against the recorded profile's ranges."""
@@ -72,9 +73,18 @@ def report_of_recording(recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls
     # What the hardware cannot capture: the fraction of samples at the range limit.
     acc_range = acc_range_g * 9.80665 if acc_range_g else None
     qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s, acc_range, gyr_range))
-    return build_report(out, arrays.time_s, arrays.acc_m_s2, arrays.gyr_rad_s, tracks.quat,
-                        title or f"kinetrack report: {Path(recording).name}", upright_axis, qc,
-                        with_falls=with_falls, acc_range_m_s2=acc_range)
+    return build_report(
+        out,
+        arrays.time_s,
+        arrays.acc_m_s2,
+        arrays.gyr_rad_s,
+        tracks.quat,
+        title or f"kinetrack report: {Path(recording).name}",
+        upright_axis,
+        qc,
+        with_falls=with_falls,
+        acc_range_m_s2=acc_range,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,8 +96,9 @@ def run(args: argparse.Namespace) -> int:
     if args.simulate_patient:
         if args.simulate_patient < 1:
             raise KinetrackError("--simulate-patient needs at least one day")
-        t, a, g, truth = simulated(args.simulate_patient, args.seed, args.fall_day, args.day_fraction,
-                                   args.as_thesis_device)
+        t, a, g, truth = simulated(
+            args.simulate_patient, args.seed, args.fall_day, args.day_fraction, args.as_thesis_device
+        )
         qc = {"source": "simulated patient" + (" (thesis device)" if args.as_thesis_device else " (modern IMU)")}
         acc_range = None
         if args.as_thesis_device:
@@ -100,14 +111,26 @@ def run(args: argparse.Namespace) -> int:
         import pyarrow.csv as pcsv
 
         pcsv.write_csv(pa.Table.from_pylist(truth), out / "truth.csv")
-        rep = build_report(out, t, a, g, None, "kinetrack report: simulated patient", up, qc,
-                           with_falls=not args.no_falls, acc_range_m_s2=acc_range)
+        rep = build_report(
+            out,
+            t,
+            a,
+            g,
+            None,
+            "kinetrack report: simulated patient",
+            up,
+            qc,
+            with_falls=not args.no_falls,
+            acc_range_m_s2=acc_range,
+        )
     else:
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
         rep = report_of_recording(args.recording, out, up, with_falls=not args.no_falls)
-    print(f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
-          f"{len(rep['alerts'])} alert(s) → {out}/report.html")
+    print(
+        f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
+        f"{len(rep['alerts'])} alert(s) → {out}/report.html"
+    )
     for a in rep["alerts"]:
         print(f"  {a['severity']:<7} {a['rule']:<15} t={a['time_s']:.0f} s  {a['message']}")
     return 0

@@ -15,8 +15,9 @@ DEFAULT_CAUSAL = "kinetrack"
 DEFAULT_OFFLINE = "smoother"
 
 
-def device_params(acc_range_m_s2: float | None = None, gyr_range_rad_s: float | None = None,
-                  latency_s: float | None = None) -> dict[str, Any]:
+def device_params(
+    acc_range_m_s2: float | None = None, gyr_range_rad_s: float | None = None, latency_s: float | None = None
+) -> dict[str, Any]:
     """Kinetrack-filter parameters that come from the device (profile), not from tuning."""
     p: dict[str, Any] = {}
     if acc_range_m_s2 is not None:
@@ -28,8 +29,9 @@ def device_params(acc_range_m_s2: float | None = None, gyr_range_rad_s: float | 
     return p
 
 
-def estimate_orientation(time_s, gyr_rad_s, acc_m_s2, method: str = DEFAULT_CAUSAL,
-                         **params: Any) -> dict[str, np.ndarray]:
+def estimate_orientation(
+    time_s, gyr_rad_s, acc_m_s2, method: str = DEFAULT_CAUSAL, **params: Any
+) -> dict[str, np.ndarray]:
     if method == "kinetrack":
         return _core.KinetrackFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
     if method == "smoother":

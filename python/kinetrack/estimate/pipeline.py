@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import itertools
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -54,13 +55,13 @@ class Tracks:
         return int(self.time_s.shape[0])
 
     @staticmethod
-    def concatenate(parts: list["Tracks"]) -> "Tracks":
+    def concatenate(parts: list[Tracks]) -> Tracks:
         if not parts:
             raise KinetrackError("no samples to concatenate")
         cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAY_FIELDS}
         return Tracks(**cat, method=dict(parts[0].method))
 
-    def window(self, mask: np.ndarray) -> "Tracks":
+    def window(self, mask: np.ndarray) -> Tracks:
         """The rows selected by a boolean mask (a moment of a long recording)."""
         return Tracks(**{name: getattr(self, name)[mask] for name in _ARRAY_FIELDS}, method=dict(self.method))
 
@@ -78,7 +79,7 @@ class Tracks:
         return pa.table(cols).replace_schema_metadata(meta)
 
     @classmethod
-    def from_table(cls, table) -> "Tracks":
+    def from_table(cls, table) -> Tracks:
         names = set(table.column_names)
 
         def col(n: str) -> np.ndarray:
@@ -88,9 +89,7 @@ class Tracks:
 
         arrays = {"time_s": col("time_s").astype(np.float64), "rest": col("rest").astype(bool)}
         for name, (prefix, suffixes, unit) in _COLUMNS.items():
-            arrays[name] = np.column_stack([col(f"{prefix}_{s}{unit}") for s in suffixes]).astype(
-                np.float64
-            )
+            arrays[name] = np.column_stack([col(f"{prefix}_{s}{unit}") for s in suffixes]).astype(np.float64)
         meta = table.schema.metadata or {}
         method = json.loads(meta.get(b"kinetrack.method", b"{}"))
         return cls(**arrays, method=method)
@@ -362,7 +361,7 @@ class TimingQC:
         self.gaps = 0
         self.gap_time_s = 0.0
 
-    def add(self, time_s: np.ndarray) -> "TimingQC":
+    def add(self, time_s: np.ndarray) -> TimingQC:
         time_s = np.asarray(time_s, dtype=np.float64)
         if time_s.size == 0:
             return self
@@ -410,8 +409,9 @@ def timing_qc(time_s: np.ndarray) -> dict[str, float]:
     return TimingQC().add(time_s).result()
 
 
-def qc_summary(meta: dict, time_s: np.ndarray | None, tracks: Tracks | None = None,
-               timing: TimingQC | None = None) -> dict[str, Any]:
+def qc_summary(
+    meta: dict, time_s: np.ndarray | None, tracks: Tracks | None = None, timing: TimingQC | None = None
+) -> dict[str, Any]:
     """QC of one processed recording: the decoder's counters (from meta.json) and the timing
     (from `time_s`, or from a `TimingQC` accumulated while streaming)."""
     decoder = meta.get("qc") or {}
@@ -535,8 +535,11 @@ def process_recording(
         qc["startup"] = startup_report
         recorded = meta.get("profile")
         qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
-        qc["navigation"] = navigation_qc(meta, nav_parts) if collect else {
-            "status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
+        qc["navigation"] = (
+            navigation_qc(meta, nav_parts)
+            if collect
+            else {"status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
+        )
         (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
     return tracks
 
@@ -553,9 +556,15 @@ def navigation_qc(meta: dict, chunks: list[RecordingArrays]) -> dict[str, Any]:
     gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
     placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
     try:
-        res = estimate_position(t, g, a, placement, sensor_height_m=meta.get("sensor_height_m"),
-                                acc_range_m_s2=None if acc_range is None else float(acc_range) * 9.80665,
-                                gyr_range_rad_s=None if gyr_range is None else float(gyr_range))
+        res = estimate_position(
+            t,
+            g,
+            a,
+            placement,
+            sensor_height_m=meta.get("sensor_height_m"),
+            acc_range_m_s2=None if acc_range is None else float(acc_range) * 9.80665,
+            gyr_range_rad_s=None if gyr_range is None else float(gyr_range),
+        )
     except ValueError as e:  # CoreError and KinetrackError: bad input for navigation, not a crash
         return {"status": "failed", "messages": [str(e)]}
     qc = dict(res.qc)

@@ -62,15 +62,22 @@ def clipping(x: np.ndarray, range_: float | None) -> float:
     return float(np.mean(np.any(np.abs(x) >= CLIP_FRACTION * range_, axis=1)))
 
 
-def device_qc(method: str, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, acc_range_m_s2: float | None,
-              gyr_range_rad_s: float | None) -> list[str]:
+def device_qc(
+    method: str,
+    acc_m_s2: np.ndarray,
+    gyr_rad_s: np.ndarray,
+    acc_range_m_s2: float | None,
+    gyr_range_rad_s: float | None,
+) -> list[str]:
     """Reasons the device cannot support `method` (empty when it can)."""
     problems = []
     if method.startswith("zupt"):
         if acc_range_m_s2 is not None and acc_range_m_s2 < FOOT_MIN_ACC_RANGE_M_S2:
             problems.append(f"accelerometer range ±{acc_range_m_s2 / G:.2g} g is below the ±8 g a foot needs")
         if gyr_range_rad_s is not None and gyr_range_rad_s < FOOT_MIN_GYR_RANGE_RAD_S:
-            problems.append(f"gyroscope range ±{np.rad2deg(gyr_range_rad_s):.0f} °/s is below the ±1000 °/s a foot needs")
+            problems.append(
+                f"gyroscope range ±{np.rad2deg(gyr_range_rad_s):.0f} °/s is below the ±1000 °/s a foot needs"
+            )
         for name, x, r in (("accelerometer", acc_m_s2, acc_range_m_s2), ("gyroscope", gyr_rad_s, gyr_range_rad_s)):
             frac = clipping(x, r)
             if frac > 0.001:
@@ -78,16 +85,37 @@ def device_qc(method: str, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, acc_rang
     return problems
 
 
-def estimate_position(time_s, gyr_rad_s, acc_m_s2, placement: str | None = None, *, method: str | None = None,
-                      ic_time_s=None, sensor_height_m: float | None = None, acc_range_m_s2: float | None = None,
-                      gyr_range_rad_s: float | None = None, heading: str = "none", **params: Any) -> PositionResult:
+def estimate_position(
+    time_s,
+    gyr_rad_s,
+    acc_m_s2,
+    placement: str | None = None,
+    *,
+    method: str | None = None,
+    ic_time_s=None,
+    sensor_height_m: float | None = None,
+    acc_range_m_s2: float | None = None,
+    gyr_range_rad_s: float | None = None,
+    heading: str = "none",
+    **params: Any,
+) -> PositionResult:
     """`heading`: a heading-drift constraint applied to the finished track — "dominant-direction"
     (indoor walks along a 90° grid) or "loop-closure" (the walk ends where it started; its loop
     closure is then zero by construction). The estimated drift rate is reported in QC."""
     if heading not in HEADING_CONSTRAINTS:
         raise KinetrackError(f"unknown heading constraint {heading!r}; known: {', '.join(HEADING_CONSTRAINTS)}")
-    res = _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2,
-                    gyr_range_rad_s, params)
+    res = _estimate(
+        time_s,
+        gyr_rad_s,
+        acc_m_s2,
+        placement,
+        method,
+        ic_time_s,
+        sensor_height_m,
+        acc_range_m_s2,
+        gyr_range_rad_s,
+        params,
+    )
     if heading != "none" and res.ok:
         _constrain_heading(res, heading)
     return res
@@ -122,8 +150,9 @@ def _constrain_heading(res: PositionResult, heading: str) -> None:
     res.qc["heading_drift_deg_per_min"] = float(np.rad2deg(rate) * 60.0)
 
 
-def _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2,
-              gyr_range_rad_s, params) -> PositionResult:
+def _estimate(
+    time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2, gyr_range_rad_s, params
+) -> PositionResult:
     time_s = np.ascontiguousarray(time_s, dtype=np.float64)
     gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
     acc = np.ascontiguousarray(acc_m_s2, dtype=np.float64)
@@ -134,7 +163,8 @@ def _estimate(time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_
     if placement is None or placement.lower() not in BY_PLACEMENT:
         qc["messages"].append(
             f"placement {placement or 'unknown'!r}: no drift-compensated method applies; position is the "
-            "thesis double integration, which diverges within seconds — do not use it as a distance")
+            "thesis double integration, which diverges within seconds — do not use it as a distance"
+        )
         qc["status"] = "baseline-only"
     problems = device_qc(method, acc, gyr, acc_range_m_s2, gyr_range_rad_s)
     if problems:
@@ -162,26 +192,51 @@ def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, 
         qc["steps_from"] = "given initial contacts"
     if sensor_height_m is None:
         sensor_height_m = DEFAULT_SENSOR_HEIGHT_M
-        qc["messages"].append(f"sensor height unknown: assumed {DEFAULT_SENSOR_HEIGHT_M} m (step lengths scale "
-                              "with its square root)")
-    out = _core.nav_step_heading(time_s, quat, acc, np.asarray(ic_time_s, dtype=np.float64),
-                                 sensor_height_m=float(sensor_height_m), acc_range_m_s2=acc_range_m_s2, **params)
+        qc["messages"].append(
+            f"sensor height unknown: assumed {DEFAULT_SENSOR_HEIGHT_M} m (step lengths scale with its square root)"
+        )
+    out = _core.nav_step_heading(
+        time_s,
+        quat,
+        acc,
+        np.asarray(ic_time_s, dtype=np.float64),
+        sensor_height_m=float(sensor_height_m),
+        acc_range_m_s2=acc_range_m_s2,
+        **params,
+    )
     qc["steps"] = int(len(out["step_length_m"]))
     qc["steps_clipped"] = int(np.count_nonzero(out["clipped"]))
     qc["contact_gaps_taken_as_pauses"] = int(out["skipped_pauses"])
     qc["median_samples_per_step"] = float(np.median(out["n_samples"])) if qc["steps"] else 0.0
     if qc["steps_clipped"]:
-        qc["messages"].append(f"{qc['steps_clipped']} of {qc['steps']} steps reach the accelerometer range "
-                              "(their vertical excursion is cut at the heel-strike peak)")
+        qc["messages"].append(
+            f"{qc['steps_clipped']} of {qc['steps']} steps reach the accelerometer range "
+            "(their vertical excursion is cut at the heel-strike peak)"
+        )
     if qc["steps"] == 0:
         qc.update(status="unsupported", messages=qc["messages"] + ["no steps found: no walking to dead-reckon"])
-    return PositionResult(time_s, np.asarray(out["pos_m"]), "step-heading", qc, quat=quat,
-                          step_time_s=np.asarray(out["step_end_s"]), step_length_m=np.asarray(out["step_length_m"]))
+    return PositionResult(
+        time_s,
+        np.asarray(out["pos_m"]),
+        "step-heading",
+        qc,
+        quat=quat,
+        step_time_s=np.asarray(out["step_end_s"]),
+        step_length_m=np.asarray(out["step_length_m"]),
+    )
 
 
 def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
-    det_keys = {"window_s", "sigma_acc_m_s2", "sigma_gyr_rad_s", "context_s", "alpha", "floor", "ceiling",
-                "min_stance_s"}
+    det_keys = {
+        "window_s",
+        "sigma_acc_m_s2",
+        "sigma_gyr_rad_s",
+        "context_s",
+        "alpha",
+        "floor",
+        "ceiling",
+        "min_stance_s",
+    }
     det = {k: v for k, v in params.items() if k in det_keys}
     nav = {k: v for k, v in params.items() if k not in det_keys}
     if method == "zupt-stride":
@@ -205,7 +260,9 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
         for end, where in (("start", "before the first"), ("end", "after the last")):
             gap_s = qc[f"unanchored_{end}_s"] = float(out[f"unanchored_{end}_s"])
             if gap_s > 0.1:
-                qc["messages"].append(f"{gap_s:.2f} s {where} stance taken as standing still: the trial "
-                                      f"{end}s mid-stride and that stride's distance is missing")
+                qc["messages"].append(
+                    f"{gap_s:.2f} s {where} stance taken as standing still: the trial "
+                    f"{end}s mid-stride and that stride's distance is missing"
+                )
     qc["stance_fraction"] = float(stance.mean())
     return PositionResult(time_s, out["pos_m"], method, qc, quat=out["quat"], stance=stance)

@@ -21,11 +21,13 @@ from .reference_trial import ReferenceTrial
 IMU_RATE_HZ = 204.8
 MOCAP_RATE_HZ = 100.0
 SIDES = ("left", "right")
-SOURCE = ("gaitmap example data (github.com/mad-lab-fau/gaitmap, example_data/), cut from the "
-          "SensorPositionComparison 2019 dataset (Küderle et al., PLOS ONE 17(6):e0269567, 2022). NilsPod IMU on "
-          "the lateral shoe, gaitmap sensor frame. Reference: heel marker ({marker}) of optical motion capture at "
-          "100 Hz; strides and initial contacts from motion capture; stride length = horizontal heel-marker "
-          "displacement from stride start to end. Imported by kinetrack.io.import_gaitmap.")
+SOURCE = (
+    "gaitmap example data (github.com/mad-lab-fau/gaitmap, example_data/), cut from the "
+    "SensorPositionComparison 2019 dataset (Küderle et al., PLOS ONE 17(6):e0269567, 2022). NilsPod IMU on "
+    "the lateral shoe, gaitmap sensor frame. Reference: heel marker ({marker}) of optical motion capture at "
+    "100 Hz; strides and initial contacts from motion capture; stride length = horizontal heel-marker "
+    "displacement from stride start to end. Imported by kinetrack.io.import_gaitmap."
+)
 
 
 def _csv_two_headers(path: Path) -> tuple[list[str], list[str], np.ndarray]:
@@ -70,9 +72,23 @@ def read_gaitmap_example(directory: str | Path, side: str) -> ReferenceTrial:
     ics = np.unique(np.concatenate([ev["pre_ic"], ev["ic"]]))
     ics = ics[np.isfinite(ics)] / IMU_RATE_HZ
     return ReferenceTrial(
-        dataset="gaitmap-example", trial=side, placement="foot", side=side, sampling_rate_hz=IMU_RATE_HZ,
-        loop_closed=False, source=SOURCE.format(marker=marker), licence="MIT",
-        time_s=np.arange(len(imu)) / IMU_RATE_HZ, gyr_rad_s=gyr, acc_m_s2=acc,
-        ref={"ref_time_s": ref_t, "ref_pos_m": ref_pos, "ref_stride_start_s": start_s, "ref_stride_end_s": end_s,
-             "ref_stride_length_m": length, "ref_ic_time_s": ics},
+        dataset="gaitmap-example",
+        trial=side,
+        placement="foot",
+        side=side,
+        sampling_rate_hz=IMU_RATE_HZ,
+        loop_closed=False,
+        source=SOURCE.format(marker=marker),
+        licence="MIT",
+        time_s=np.arange(len(imu)) / IMU_RATE_HZ,
+        gyr_rad_s=gyr,
+        acc_m_s2=acc,
+        ref={
+            "ref_time_s": ref_t,
+            "ref_pos_m": ref_pos,
+            "ref_stride_start_s": start_s,
+            "ref_stride_end_s": end_s,
+            "ref_stride_length_m": length,
+            "ref_ic_time_s": ics,
+        },
     )

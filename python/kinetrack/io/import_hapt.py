@@ -14,8 +14,18 @@ from ..errors import FormatError
 
 SAMPLE_RATE_HZ = 50.0
 G_M_S2 = 9.80665
-COLUMNS = ("user", "session", "sample", "acc_x_g", "acc_y_g", "acc_z_g",
-           "gyr_x_rad_s", "gyr_y_rad_s", "gyr_z_rad_s", "label")
+COLUMNS = (
+    "user",
+    "session",
+    "sample",
+    "acc_x_g",
+    "acc_y_g",
+    "acc_z_g",
+    "gyr_x_rad_s",
+    "gyr_y_rad_s",
+    "gyr_z_rad_s",
+    "label",
+)
 ACTIVITIES = (1, 2, 3, 4, 5, 6)
 TRANSITIONS = (7, 8, 9, 10, 11, 12)
 
@@ -60,6 +70,9 @@ def read_hapt(path: Path) -> list[Session]:
             raise FormatError(f"{path}: user {user[lo]} session {session[lo]}: sample numbers do not increase")
         acc = np.column_stack([col[f"acc_{a}_g"][lo:hi] for a in "xyz"]).astype(np.float64) * G_M_S2
         gyr = np.column_stack([col[f"gyr_{a}_rad_s"][lo:hi] for a in "xyz"]).astype(np.float64)
-        out.append(Session(int(user[lo]), int(session[lo]), sample / SAMPLE_RATE_HZ, acc, gyr,
-                           col["label"][lo:hi].astype(np.int64)))
+        out.append(
+            Session(
+                int(user[lo]), int(session[lo]), sample / SAMPLE_RATE_HZ, acc, gyr, col["label"][lo:hi].astype(np.int64)
+            )
+        )
     return out

@@ -89,7 +89,9 @@ def read_trial(path: Path) -> Trial:
     for i, ln in enumerate(rows):
         parts = ln.rstrip(";").split(",")
         if len(parts) != 9 or not ln.endswith(";"):
-            raise FormatError(f"{path} line {i + 1}: expected 9 integers ending in ';', got {ln[:60]!r} (truncated file?)")
+            raise FormatError(
+                f"{path} line {i + 1}: expected 9 integers ending in ';', got {ln[:60]!r} (truncated file?)"
+            )
         try:
             data[i] = [int(p) for p in parts]
         except ValueError:

@@ -16,11 +16,20 @@ from ..errors import FormatError
 from .reference_trial import ReferenceTrial
 
 G = 9.80665
-COLUMNS = ("Time (s)", "Gyroscope X (deg/s)", "Gyroscope Y (deg/s)", "Gyroscope Z (deg/s)",
-           "Accelerometer X (g)", "Accelerometer Y (g)", "Accelerometer Z (g)")
-SOURCE = ("x-io Technologies Gait-Tracking (github.com/xioTechnologies/Gait-Tracking, {name}): NGIMU on the "
-          "foot, closed loop (the foot ends where it started). {dups} exact duplicate rows removed; {gaps} gaps "
-          "from dropped samples kept in time_s. Imported by kinetrack.io.import_xio.")
+COLUMNS = (
+    "Time (s)",
+    "Gyroscope X (deg/s)",
+    "Gyroscope Y (deg/s)",
+    "Gyroscope Z (deg/s)",
+    "Accelerometer X (g)",
+    "Accelerometer Y (g)",
+    "Accelerometer Z (g)",
+)
+SOURCE = (
+    "x-io Technologies Gait-Tracking (github.com/xioTechnologies/Gait-Tracking, {name}): NGIMU on the "
+    "foot, closed loop (the foot ends where it started). {dups} exact duplicate rows removed; {gaps} gaps "
+    "from dropped samples kept in time_s. Imported by kinetrack.io.import_xio."
+)
 
 
 def read_xio_csv(path: str | Path, nominal_rate_hz: float = 400.0) -> ReferenceTrial:
@@ -44,8 +53,15 @@ def read_xio_csv(path: str | Path, nominal_rate_hz: float = 400.0) -> ReferenceT
     dt = np.diff(t)
     gaps = int(np.count_nonzero(dt > 1.5 * np.median(dt)))
     return ReferenceTrial(
-        dataset="xio-gait-tracking", trial=path.stem.lower(), placement="foot", side="",
-        sampling_rate_hz=float(nominal_rate_hz), loop_closed=True,
-        source=SOURCE.format(name=path.name, dups=dups, gaps=gaps), licence="MIT",
-        time_s=t, gyr_rad_s=np.deg2rad(data[:, 1:4]), acc_m_s2=data[:, 4:7] * G,
+        dataset="xio-gait-tracking",
+        trial=path.stem.lower(),
+        placement="foot",
+        side="",
+        sampling_rate_hz=float(nominal_rate_hz),
+        loop_closed=True,
+        source=SOURCE.format(name=path.name, dups=dups, gaps=gaps),
+        licence="MIT",
+        time_s=t,
+        gyr_rad_s=np.deg2rad(data[:, 1:4]),
+        acc_m_s2=data[:, 4:7] * G,
     )

@@ -50,11 +50,15 @@ def write_json_atomic(path: Path, obj) -> None:
 
 
 def table_metadata(meta: dict) -> dict[str, str]:
-    return {"kinetrack.format": FORMAT_NAME, "kinetrack.version": str(FORMAT_VERSION),
-            "kinetrack.device": str(meta.get("device", ""))}
+    return {
+        "kinetrack.format": FORMAT_NAME,
+        "kinetrack.version": str(FORMAT_VERSION),
+        "kinetrack.device": str(meta.get("device", "")),
+    }
 
 
 # -- reading ------------------------------------------------------------------------------
+
 
 def read_meta(path: Path) -> dict:
     path = Path(path)
@@ -72,8 +76,10 @@ def read_meta(path: Path) -> dict:
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
         raise FormatError(f"{meta_path} is not a {FORMAT_NAME} meta file")
     if meta.get("version") != FORMAT_VERSION:
-        raise FormatError(f"{path}: unknown {FORMAT_NAME} version {meta.get('version')!r} "
-                          f"(this kinetrack reads version {FORMAT_VERSION})")
+        raise FormatError(
+            f"{path}: unknown {FORMAT_NAME} version {meta.get('version')!r} "
+            f"(this kinetrack reads version {FORMAT_VERSION})"
+        )
     return meta
 
 
@@ -175,8 +181,10 @@ def read_recording(path) -> Recording:
         try:
             table = pq.read_table(samples_file)
         except (pa.ArrowInvalid, OSError) as exc:
-            raise FormatError(f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
-                              f"`kinetrack decode {path}` rebuilds it from {RAW}") from None
+            raise FormatError(
+                f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
+                f"`kinetrack decode {path}` rebuilds it from {RAW}"
+            ) from None
         return Recording(path, meta, table, events)
     # Crashed or never decoded: the raw bytes are the recording.
     table = _decode_to_table(path, meta)
@@ -184,6 +192,7 @@ def read_recording(path) -> Recording:
 
 
 # -- decoding from raw.bin ------------------------------------------------------------------
+
 
 def _iter_decoded(raw: Path, chunk_bytes: int, wire: str | None = "thesis22"):
     dec = wire_format(wire).decoder()
@@ -200,8 +209,7 @@ def _decode_to_table(path: Path, meta: dict) -> pa.Table:
     profile = profile_from_meta(meta)
     md = table_metadata(meta)
     wire = wire_of(meta)
-    parts = [samples_table(frames, profile, md) for frames, _ in
-             _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire)]
+    parts = [samples_table(frames, profile, md) for frames, _ in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire)]
     parts = [t for t in parts if t.num_rows] or [schema(md, wire).empty_table()]
     return pa.concat_tables(parts)
 
@@ -234,17 +242,14 @@ def decode_recording(path, out=None, chunk_bytes: int = DECODE_CHUNK_BYTES) -> d
                 stats = final_stats
         sink.close()
         if size and sink.rows == 0:
-            raise FormatError(f"{path / RAW} holds {size} bytes but not one "
-                              f"{wire} {wire_format(wire).unit}")
+            raise FormatError(f"{path / RAW} holds {size} bytes but not one {wire} {wire_format(wire).unit}")
         os.replace(tmp, target)
     finally:
         if tmp.exists():
             tmp.unlink()
-    summary = {"file": str(target), "rows": sink.rows, "raw_bytes": size,
-               "decoded_utc": utc_now(), "qc": stats}
+    summary = {"file": str(target), "rows": sink.rows, "raw_bytes": size, "decoded_utc": utc_now(), "qc": stats}
     if target == path / SAMPLES:
-        meta["samples"] = {"file": SAMPLES, "rows": sink.rows, "raw_bytes": size,
-                           "decoded_utc": summary["decoded_utc"]}
+        meta["samples"] = {"file": SAMPLES, "rows": sink.rows, "raw_bytes": size, "decoded_utc": summary["decoded_utc"]}
         meta["qc"] = {**meta.get("qc", {}), **stats}
         if not meta.get("finalised"):
             meta["recovered"] = True

@@ -6,15 +6,25 @@ would build it — just never all at once."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..errors import FormatError
-from .recording import (DECODE_CHUNK_BYTES, RAW, SAMPLES, _iter_decoded, check_raw, profile_from_meta,
-                        read_events, read_meta, table_metadata, wire_of)
+from .recording import (
+    DECODE_CHUNK_BYTES,
+    RAW,
+    SAMPLES,
+    _iter_decoded,
+    check_raw,
+    profile_from_meta,
+    read_events,
+    read_meta,
+    table_metadata,
+    wire_of,
+)
 from .recording_table import samples_table
 
 
@@ -35,8 +45,10 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
         try:
             yield from _row_groups_in_chunks(samples_file, chunk_rows, columns)
         except (pa.ArrowInvalid, OSError) as exc:
-            raise FormatError(f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
-                              f"`kinetrack decode {path}` rebuilds it from {RAW}") from None
+            raise FormatError(
+                f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
+                f"`kinetrack decode {path}` rebuilds it from {RAW}"
+            ) from None
         return
     profile = profile_from_meta(meta)
     md = table_metadata(meta)

@@ -21,8 +21,12 @@ FRAME_COLUMNS = ("time_s", "tick", "tick_unwrapped", "byte_offset")
 
 
 def _schema_fields(wf: WireFormat) -> list[pa.Field]:
-    fields = [pa.field("time_s", pa.float64()), pa.field("tick", pa.int64()),
-              pa.field("tick_unwrapped", pa.int64()), pa.field("byte_offset", pa.int64())]
+    fields = [
+        pa.field("time_s", pa.float64()),
+        pa.field("tick", pa.int64()),
+        pa.field("tick_unwrapped", pa.int64()),
+        pa.field("byte_offset", pa.int64()),
+    ]
     fields += [pa.field(name, t) for name, t in wf.extra]
     fields += [pa.field(f"raw_{i}", wf.raw_type) for i in range(wf.words)]
     fields += [pa.field(f"acc_{a}_m_s2", pa.float64()) for a in AXES]
@@ -46,8 +50,9 @@ def samples_table(frames: dict, profile, metadata: dict[str, str] | None = None)
         cols[f"raw_{i}"] = words[:, i]
     if n:
         cal = profile.apply(wf.counts(words, profile["adc"]["mid_scale_counts"]))
-        acc, gyr, temp = (np.asarray(x, dtype=np.float64).reshape(n, 3)
-                          for x in (cal.acc_m_s2, cal.gyr_rad_s, cal.temp_c))
+        acc, gyr, temp = (
+            np.asarray(x, dtype=np.float64).reshape(n, 3) for x in (cal.acc_m_s2, cal.gyr_rad_s, cal.temp_c)
+        )
         clipped = np.asarray(cal.clipped, dtype=bool).reshape(n, -1)
     else:
         acc = gyr = temp = np.zeros((0, 3))

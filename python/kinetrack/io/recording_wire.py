@@ -66,12 +66,12 @@ class WireFormat:
         """(N, 9) uint16 calibration counts of (N, words) sample words."""
         words = np.asarray(words)
         out = np.full((len(words), CALIB_FIELDS), int(mid_scale_counts), dtype=np.uint16)
-        out[:, :self.words] = (words.astype(np.int64) + self.count_offset).astype(np.uint16)
+        out[:, : self.words] = (words.astype(np.int64) + self.count_offset).astype(np.uint16)
         return out
 
     def words_from_counts(self, counts: np.ndarray) -> np.ndarray:
         """Inverse of `counts` (what a device with these counts puts on the wire)."""
-        c = np.asarray(counts)[:, :self.words].astype(np.int64) - self.count_offset
+        c = np.asarray(counts)[:, : self.words].astype(np.int64) - self.count_offset
         return c.astype(np.uint16 if self.count_offset == 0 else np.int16)
 
     @property
@@ -81,8 +81,7 @@ class WireFormat:
 
 WIRE_FORMATS = {
     "thesis22": WireFormat("thesis22", 22, 9, pa.uint16(), 0),
-    "imu28": WireFormat("imu28", 28, 7, pa.int16(), 32768,
-                        extra=(("seq", pa.int64()), ("sensor_id", pa.int64()))),
+    "imu28": WireFormat("imu28", 28, 7, pa.int16(), 32768, extra=(("seq", pa.int64()), ("sensor_id", pa.int64()))),
 }
 
 

@@ -15,8 +15,18 @@ import time
 from pathlib import Path
 
 from ..errors import KinetrackError
-from .recording import (EVENTS, FORMAT_NAME, FORMAT_VERSION, META, RAW, SAMPLES, SAMPLES_PARTIAL,
-                        table_metadata, utc_now, write_json_atomic)
+from .recording import (
+    EVENTS,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    META,
+    RAW,
+    SAMPLES,
+    SAMPLES_PARTIAL,
+    table_metadata,
+    utc_now,
+    write_json_atomic,
+)
 from .recording_table import TableSink, samples_table
 from .recording_wire import wire_format as wire_by_name
 
@@ -34,28 +44,40 @@ def _write_all(fd: int, data: bytes) -> None:
 
 
 class RecordingWriter:
-    def __init__(self, path, profile, *, port: str, placement: str | None = None,
-                 subject: str | None = None):
+    def __init__(self, path, profile, *, port: str, placement: str | None = None, subject: str | None = None):
         from .. import __version__
 
         try:
             self.wire = wire_by_name(profile.wire_format)  # the profile says how to decode
         except KinetrackError:
-            raise KinetrackError(f"profile {profile.name!r} uses wire format "
-                                 f"{profile.wire_format!r}, which the recorder cannot decode") from None
+            raise KinetrackError(
+                f"profile {profile.name!r} uses wire format {profile.wire_format!r}, which the recorder cannot decode"
+            ) from None
         self.path = Path(path)
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            raise KinetrackError(f"{self.path} already exists and is not empty; "
-                                 "choose a new output directory (nothing was overwritten)")
+            raise KinetrackError(
+                f"{self.path} already exists and is not empty; choose a new output directory (nothing was overwritten)"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
         self.profile = profile
         self.t0 = time.monotonic()
         self.meta = {
-            "format": FORMAT_NAME, "version": FORMAT_VERSION, "kinetrack_version": __version__,
-            "device": profile.name, "wire_format": self.wire.name, "profile": profile.to_dict(),
-            "placement": placement, "subject": subject, "port": port,
-            "start_time_utc": utc_now(), "stop_time_utc": None, "host": socket.gethostname(),
-            "finalised": False, "raw_bytes": None, "samples": None, "qc": {},
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "kinetrack_version": __version__,
+            "device": profile.name,
+            "wire_format": self.wire.name,
+            "profile": profile.to_dict(),
+            "placement": placement,
+            "subject": subject,
+            "port": port,
+            "start_time_utc": utc_now(),
+            "stop_time_utc": None,
+            "host": socket.gethostname(),
+            "finalised": False,
+            "raw_bytes": None,
+            "samples": None,
+            "qc": {},
         }
         write_json_atomic(self.path / META, self.meta)
         flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_EXCL
@@ -72,8 +94,7 @@ class RecordingWriter:
         self._rx: dict | None = None
         self._last_sync = time.monotonic()
         self.closed = False
-        self.event("session_start", port=port, placement=placement, subject=subject,
-                   device=profile.name)
+        self.event("session_start", port=port, placement=placement, subject=subject, device=profile.name)
 
     def host_s(self) -> float:
         return round(time.monotonic() - self.t0, 6)
@@ -144,12 +165,15 @@ class RecordingWriter:
         os.fsync(self._events)
         os.close(self._raw)
         os.close(self._events)
-        self.meta.update({
-            "stop_time_utc": stop, "finalised": True, "raw_bytes": self.raw_bytes,
-            "samples": {"file": SAMPLES, "rows": self.frames, "raw_bytes": self.raw_bytes,
-                        "decoded_utc": stop},
-            "qc": {**self.stats(), **qc_extra},
-        })
+        self.meta.update(
+            {
+                "stop_time_utc": stop,
+                "finalised": True,
+                "raw_bytes": self.raw_bytes,
+                "samples": {"file": SAMPLES, "rows": self.frames, "raw_bytes": self.raw_bytes, "decoded_utc": stop},
+                "qc": {**self.stats(), **qc_extra},
+            }
+        )
         write_json_atomic(self.path / META, self.meta)
         self.closed = True
         return self.meta

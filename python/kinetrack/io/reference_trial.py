@@ -21,10 +21,18 @@ REQUIRED_ATTRS = ("dataset", "trial", "placement", "side", "sampling_rate_hz", "
 OPTIONAL_ATTRS = ("subject_height_m", "sensor_height_m", "leg_length_m")
 PLACEMENTS = ("foot", "lower_back")
 REF_DATASETS = (
-    "ref_time_s", "ref_pos_m",
-    "ref_stride_start_s", "ref_stride_end_s", "ref_stride_length_m", "ref_stride_speed_m_s",
-    "ref_bout_start_s", "ref_bout_end_s", "ref_bout_speed_m_s", "ref_bout_cadence_spm",
-    "ref_bout_stride_length_m", "ref_ic_time_s",
+    "ref_time_s",
+    "ref_pos_m",
+    "ref_stride_start_s",
+    "ref_stride_end_s",
+    "ref_stride_length_m",
+    "ref_stride_speed_m_s",
+    "ref_bout_start_s",
+    "ref_bout_end_s",
+    "ref_bout_speed_m_s",
+    "ref_bout_cadence_spm",
+    "ref_bout_stride_length_m",
+    "ref_ic_time_s",
 )
 
 
@@ -59,8 +67,11 @@ class ReferenceTrial:
                 raise FormatError(f"{self.name}: {name} has shape {arr.shape}, expected ({n}, 3)")
         if n < 2 or not np.all(np.diff(self.time_s) > 0):
             raise FormatError(f"{self.name}: time_s must strictly increase (and hold ≥ 2 samples)")
-        pairs = [("ref_time_s", "ref_pos_m"), ("ref_stride_start_s", "ref_stride_end_s", "ref_stride_length_m"),
-                 ("ref_bout_start_s", "ref_bout_end_s")]
+        pairs = [
+            ("ref_time_s", "ref_pos_m"),
+            ("ref_stride_start_s", "ref_stride_end_s", "ref_stride_length_m"),
+            ("ref_bout_start_s", "ref_bout_end_s"),
+        ]
         for group in pairs:
             present = [g for g in group if g in self.ref]
             if present and len(present) != len(group):
@@ -85,9 +96,14 @@ def read_reference_trial(path: str | Path) -> ReferenceTrial:
         attrs: dict[str, Any] = {a: _attr(f.attrs[a]) for a in REQUIRED_ATTRS}
         opt = {a: float(f.attrs[a]) for a in OPTIONAL_ATTRS if a in f.attrs}
         trial = ReferenceTrial(
-            dataset=str(attrs["dataset"]), trial=str(attrs["trial"]), placement=str(attrs["placement"]),
-            side=str(attrs["side"]), sampling_rate_hz=float(attrs["sampling_rate_hz"]),
-            loop_closed=bool(attrs["loop_closed"]), source=str(attrs["source"]), licence=str(attrs["licence"]),
+            dataset=str(attrs["dataset"]),
+            trial=str(attrs["trial"]),
+            placement=str(attrs["placement"]),
+            side=str(attrs["side"]),
+            sampling_rate_hz=float(attrs["sampling_rate_hz"]),
+            loop_closed=bool(attrs["loop_closed"]),
+            source=str(attrs["source"]),
+            licence=str(attrs["licence"]),
             time_s=np.asarray(f["time_s"][()], dtype=np.float64),
             gyr_rad_s=np.asarray(f["gyr_rad_s"][()], dtype=np.float64),
             acc_m_s2=np.asarray(f["acc_m_s2"][()], dtype=np.float64),
@@ -111,8 +127,9 @@ def write_reference_trial(path: str | Path, trial: ReferenceTrial) -> Path:
             if v is not None:
                 f.attrs[a] = float(v)
         for name in ("time_s", "gyr_rad_s", "acc_m_s2"):
-            f.create_dataset(name, data=np.asarray(getattr(trial, name), dtype=np.float64), compression="gzip",
-                             compression_opts=6)
+            f.create_dataset(
+                name, data=np.asarray(getattr(trial, name), dtype=np.float64), compression="gzip", compression_opts=6
+            )
         for name, arr in trial.ref.items():
             if name not in REF_DATASETS:
                 raise FormatError(f"unknown reference dataset {name!r}; known: {REF_DATASETS}")

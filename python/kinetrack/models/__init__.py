@@ -46,13 +46,15 @@ def export_forest(forest, feature_names, metadata: dict | None = None, digits: i
         leaf = t.children_left < 0
         value = t.value[:, 0, :]
         value = value / np.maximum(value.sum(axis=1, keepdims=True), 1e-300)
-        trees.append({
-            "feature": [int(f) if not lf else -2 for f, lf in zip(t.feature, leaf)],
-            "threshold": [float(x) if not lf else 0.0 for x, lf in zip(t.threshold, leaf)],
-            "left": [int(x) for x in t.children_left],
-            "right": [int(x) for x in t.children_right],
-            "value": [[_compact(v, digits) for v in row] if lf else [] for row, lf in zip(value, leaf)],
-        })
+        trees.append(
+            {
+                "feature": [int(f) if not lf else -2 for f, lf in zip(t.feature, leaf)],
+                "threshold": [float(x) if not lf else 0.0 for x, lf in zip(t.threshold, leaf)],
+                "left": [int(x) for x in t.children_left],
+                "right": [int(x) for x in t.children_right],
+                "value": [[_compact(v, digits) for v in row] if lf else [] for row, lf in zip(value, leaf)],
+            }
+        )
     return {
         "format": FORMAT,
         "feature_names": list(feature_names),

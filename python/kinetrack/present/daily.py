@@ -31,8 +31,9 @@ def _png(fig) -> str:
 SHORT_SPAN_H = 3.0
 
 
-def day_timeline(r: ActivityResult, day: int, events: list[dict] = (), alerts: list[dict] = (),
-                 day_offset_s: float = 0.0):
+def day_timeline(
+    r: ActivityResult, day: int, events: list[dict] = (), alerts: list[dict] = (), day_offset_s: float = 0.0
+):
     """Figure of one day: posture band, ENMO (mg), walking bouts, events. Returns the figure
     and what it drew (for tests)."""
     from matplotlib.figure import Figure
@@ -66,8 +67,12 @@ def day_timeline(r: ActivityResult, day: int, events: list[dict] = (), alerts: l
         ts = float(ev["time_s"])
         if t0 <= ts < t0 + DAY_S:
             ax_e.axvline((ts - t0) / 3600.0, color="red", lw=1.0)
-            ax_e.annotate(str(ev.get("kind") or ev.get("rule")), ((ts - t0) / 3600.0, ax_e.get_ylim()[1] * 0.9),
-                          fontsize=7, color="red")
+            ax_e.annotate(
+                str(ev.get("kind") or ev.get("rule")),
+                ((ts - t0) / 3600.0, ax_e.get_ylim()[1] * 0.9),
+                fontsize=7,
+                color="red",
+            )
             drawn["events"] += 1
     ax_e.set_ylabel("ENMO (mg)")
     ax_e.set_xlabel("hour of day")
@@ -107,15 +112,30 @@ def _table(rows: list[dict], columns: list[str] | None = None) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def write_html(path, r: ActivityResult, days: list[dict], person: dict, events: list[dict],
-               alerts: list[dict], title: str, qc: dict | None = None, day_offset_s: float = 0.0) -> Path:
-    parts = [f"<html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
-             "body{font-family:sans-serif;margin:1em} table{border-collapse:collapse;font-size:11px}"
-             "td,th{border:1px solid #ccc;padding:2px 4px}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>"]
+def write_html(
+    path,
+    r: ActivityResult,
+    days: list[dict],
+    person: dict,
+    events: list[dict],
+    alerts: list[dict],
+    title: str,
+    qc: dict | None = None,
+    day_offset_s: float = 0.0,
+) -> Path:
+    parts = [
+        f"<html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
+        "body{font-family:sans-serif;margin:1em} table{border-collapse:collapse;font-size:11px}"
+        "td,th{border:1px solid #ccc;padding:2px 4px}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+    ]
     if qc:
         parts.append("<h2>Quality</h2>" + _table([qc]))
-    parts.append("<h2>Alerts</h2>" + _table(alerts, ["rule", "time_s", "severity", "message"]) if alerts else "<h2>Alerts</h2><p>none</p>")
+    parts.append(
+        "<h2>Alerts</h2>" + _table(alerts, ["rule", "time_s", "severity", "message"])
+        if alerts
+        else "<h2>Alerts</h2><p>none</p>"
+    )
     parts.append("<h2>Per person (valid days)</h2>" + _table([person]))
     if len(days) > 1:
         parts.append(f"<h2>Trends</h2><img src='data:image/png;base64,{_png(trends(days))}'>")
@@ -124,7 +144,10 @@ def write_html(path, r: ActivityResult, days: list[dict], person: dict, events: 
         fig, _ = day_timeline(r, row["day"], events, alerts, day_offset_s)
         parts.append(f"<h3>Day {row['day']}</h3><img src='data:image/png;base64,{_png(fig)}'>")
     parts.append("<h2>Daily summary</h2>" + _table(days))
-    parts.append("<h2>Data dictionary</h2>" + _table([{"name": k, "unit": u, "definition": d} for k, (u, d) in DICTIONARY.items()]))
+    parts.append(
+        "<h2>Data dictionary</h2>"
+        + _table([{"name": k, "unit": u, "definition": d} for k, (u, d) in DICTIONARY.items()])
+    )
     parts.append("</body></html>")
     out = Path(path)
     out.write_text("\n".join(parts), encoding="utf-8")

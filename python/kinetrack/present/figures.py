@@ -15,9 +15,9 @@ and returns what it drew, read back from the artists, so tests check the picture
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -136,9 +136,7 @@ def _window(src: Source, window_s: tuple[float, float] | None, span_s: float) ->
     return slice(int(a), int(b))
 
 
-def raw_traces(
-    src: Source, path: Path, window_s: tuple[float, float] | None = None, span_s: float = 6.5
-) -> Plotted:
+def raw_traces(src: Source, path: Path, window_s: tuple[float, float] | None = None, span_s: float = 6.5) -> Plotted:
     """Fig. 6-1. By default a `span_s` window starting just before the first motion."""
     sl = _window(src, window_s, span_s)
     sample = np.arange(src.time_s.shape[0])[sl]
@@ -160,9 +158,7 @@ def raw_traces(
     # Time comes from the device tick and the rate is irregular, so the top axis is a mapping,
     # not a constant scale factor.
     s_f, t_f = sample.astype(float), t - t[0]
-    top = axes[0].secondary_xaxis(
-        "top", functions=(lambda s: np.interp(s, s_f, t_f), lambda x: np.interp(x, t_f, s_f))
-    )
+    top = axes[0].secondary_xaxis("top", functions=(lambda s: np.interp(s, s_f, t_f), lambda x: np.interp(x, t_f, s_f)))
     top.set_xlabel("time from window start (s, from device tick)")
     fig.suptitle(f"Fig. 6-1 — raw traces with gravity subtracted: {src.label}")
     drawn = {
@@ -209,7 +205,9 @@ def orientation_arrows(src: Source, path: Path, barb: float = 0.14) -> Plotted:
         p, u = facing[a:b], top[a:b]
         q = p + barb * (u - 0.6 * p)  # the "second point": back from the tip, toward the top
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=c, lw=0.8, alpha=0.5)
-        ax.scatter(p[:, 0], p[:, 1], p[:, 2], color=c, s=9, depthshade=False, label=f"series {k + 1} (samples {a}–{b - 1})")
+        ax.scatter(
+            p[:, 0], p[:, 1], p[:, 2], color=c, s=9, depthshade=False, label=f"series {k + 1} (samples {a}–{b - 1})"
+        )
         for j in range(p.shape[0]):
             ax.plot([p[j, 0], q[j, 0]], [p[j, 1], q[j, 1]], [p[j, 2], q[j, 2]], color=c, lw=0.7)
         ax.scatter(q[:, 0], q[:, 1], q[:, 2], color="k", s=3, depthshade=False)
@@ -219,8 +217,15 @@ def orientation_arrows(src: Source, path: Path, barb: float = 0.14) -> Plotted:
     if src.has_truth:
         ok = np.all(np.isfinite(src.truth_quat), axis=1)
         tf = _heading_aligned(_axes_in_earth(src.truth_quat[ok])[0], facing[ok])
-        ax.plot(tf[:, 0], tf[:, 1], tf[:, 2], color="0.3", ls="--", lw=1.0,
-                label="truth: facing direction (heading aligned at start)")
+        ax.plot(
+            tf[:, 0],
+            tf[:, 1],
+            tf[:, 2],
+            color="0.3",
+            ls="--",
+            lw=1.0,
+            label="truth: facing direction (heading aligned at start)",
+        )
     ax.scatter([], [], color="k", s=3, label="second point: device top")
     ax.plot([], [], color="0.2", lw=2.0, label="shaft: first/last of a series")
     for vec, name in (((1.1, 0, 0), "E"), ((0, 1.1, 0), "N"), ((0, 0, 1.1), "Up")):
@@ -275,15 +280,16 @@ def down_vector(src: Source, path: Path) -> Plotted:
         dt[ok] = down_in_sensor(ref[ok])
         for i in range(3):
             # Wide and pale underneath, so the estimate stays readable where the two agree.
-            ax.plot(t, dt[:, i], color=COLORS[i], lw=3.0, ls="--", alpha=0.4, zorder=1.5,
-                    label=f"down {AXES[i]} (truth)")
+            ax.plot(
+                t, dt[:, i], color=COLORS[i], lw=3.0, ls="--", alpha=0.4, zorder=1.5, label=f"down {AXES[i]} (truth)"
+            )
         drawn["down_truth"] = dt
     ax.set_xlabel("time (s, from device tick)")
     ax.set_ylabel("component of unit down vector (sensor frame)")
     ax.set_ylim(-1.1, 1.1)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    ax.set_title(f"Fig. 6-3 — estimated \"down\" vector: {src.label}; {src.tracks.method.get('orientation', '')}")
+    ax.set_title(f'Fig. 6-3 — estimated "down" vector: {src.label}; {src.tracks.method.get("orientation", "")}')
     return Plotted("6-3", _save(fig, path), drawn)
 
 

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import base64
 import html
+from collections.abc import Iterable
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 # Decoder counters shown first, in this order; any other numeric counter follows.
 DECODER_KEYS = ("frames", "framing_errors", "gaps", "bytes_skipped", "tick_wraps", "duplicate_ticks", "bytes_in")
@@ -39,8 +40,15 @@ def qc_rows(qc: dict[str, Any]) -> list[tuple[str, str]]:
         rows.append(("duration", f"{timing['duration_s']:.2f} s"))
     if "rate_mean_hz" in timing:
         rows.append(("sample rate, mean", f"{timing['rate_mean_hz']:.2f} Hz"))
-        rows.append(("sample interval, mean ± jitter (std)", f"{1e3 * timing['dt_mean_s']:.2f} ± {1e3 * timing['dt_jitter_s']:.2f} ms"))
-        rows.append(("sample interval, min – max", f"{1e3 * timing['dt_min_s']:.2f} – {1e3 * timing['dt_max_s']:.2f} ms"))
+        rows.append(
+            (
+                "sample interval, mean ± jitter (std)",
+                f"{1e3 * timing['dt_mean_s']:.2f} ± {1e3 * timing['dt_jitter_s']:.2f} ms",
+            )
+        )
+        rows.append(
+            ("sample interval, min – max", f"{1e3 * timing['dt_min_s']:.2f} – {1e3 * timing['dt_max_s']:.2f} ms")
+        )
     if "timing_gaps" in timing:
         rows.append(("gaps in time (> 3 median intervals)", f"{timing['timing_gaps']} ({timing['gap_time_s']:.2f} s)"))
     if "rest_fraction" in qc:
@@ -93,7 +101,9 @@ def render(
             src = "data:image/png;base64," + base64.b64encode(fig.read_bytes()).decode("ascii")
         else:
             src = html.escape(fig.name)
-        parts.append(f"<figure><img src='{src}' alt='{html.escape(fig.stem)}'><figcaption>{html.escape(fig.name)}</figcaption></figure>")
+        parts.append(
+            f"<figure><img src='{src}' alt='{html.escape(fig.stem)}'><figcaption>{html.escape(fig.name)}</figcaption></figure>"
+        )
     parts.append("</body></html>\n")
     return "\n".join(parts)
 

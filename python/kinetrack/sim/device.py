@@ -106,18 +106,24 @@ def simulate(
     mode = sampling.get("mode")
     if mode not in DEFAULT_TICK_ERROR_PPM:
         raise ProfileError(f"device profile {profile['name']!r}: unknown sampling mode {mode!r}")
-    spread = sensors.SPREADS.get(profile["name"], sensors.SPREADS["thesis-nelson2005" if mode == "thesis-c1" else "modern-imu"])
+    spread = sensors.SPREADS.get(
+        profile["name"], sensors.SPREADS["thesis-nelson2005" if mode == "thesis-c1" else "modern-imu"]
+    )
     rng_dev, rng_noise, rng_time, rng_clock = (np.random.default_rng([seed, k]) for k in range(1, 5))
     bits = int(profile["adc"]["bits"])
     wire = wire_format(profile.get("wire_format", "thesis22"))
 
     thesis_timing = timing or firmware.ThesisTiming()
     if mode == "thesis-c1":
-        bw = (firmware.noise_bandwidth_hz(spread.acc_bandwidth_hz, thesis_timing.integration_s),
-              firmware.noise_bandwidth_hz(spread.gyr_bandwidth_hz, thesis_timing.integration_s))
+        bw = (
+            firmware.noise_bandwidth_hz(spread.acc_bandwidth_hz, thesis_timing.integration_s),
+            firmware.noise_bandwidth_hz(spread.gyr_bandwidth_hz, thesis_timing.integration_s),
+        )
     else:
-        bw = (firmware.noise_bandwidth_hz(spread.acc_bandwidth_hz, 0.0),
-              firmware.noise_bandwidth_hz(spread.gyr_bandwidth_hz, 0.0))
+        bw = (
+            firmware.noise_bandwidth_hz(spread.acc_bandwidth_hz, 0.0),
+            firmware.noise_bandwidth_hz(spread.gyr_bandwidth_hz, 0.0),
+        )
     sensor = sensors.draw(profile, spread, rng_dev, ideal=ideal, noise=noise, noise_bandwidth_hz=bw)
 
     t = motion.time_s
@@ -129,8 +135,9 @@ def simulate(
         timing_doc = {"mode": mode, **asdict(thesis_timing)}
     else:
         rate_err = 0.0 if ideal else float(rng_clock.normal(0.0, sampling.get("rate_error_ppm", 300.0)))
-        reg = firmware.RegularTiming(rate_hz=float(sampling["rate_hz"]), rate_error_ppm=rate_err,
-                                     packet_bytes=wire.frame_bytes)
+        reg = firmware.RegularTiming(
+            rate_hz=float(sampling["rate_hz"]), rate_error_ppm=rate_err, packet_bytes=wire.frame_bytes
+        )
         sched = firmware.regular_schedule(float(t[-1]), reg, rng_time)
         timing_doc = {"mode": mode, **asdict(reg)}
     if len(sched.send_time_s) == 0:
@@ -165,19 +172,29 @@ def simulate(
     truth["temp_c"] = temps_pkt
     g = profile["gyr"]
     dtemp = sensors.gyro_temperature_c(profile, temps_pkt) - g.get("temp_ref_c", 25.0)
-    nominal_bias = (np.asarray(g["bias_counts"]) + np.asarray(g.get("temp_bias_counts_per_c", [0.0] * 3)) * dtemp
-                    + np.asarray(g.get("temp_bias_counts_per_c2", [0.0] * 3)) * dtemp**2)
+    nominal_bias = (
+        np.asarray(g["bias_counts"])
+        + np.asarray(g.get("temp_bias_counts_per_c", [0.0] * 3)) * dtemp
+        + np.asarray(g.get("temp_bias_counts_per_c2", [0.0] * 3)) * dtemp**2
+    )
     true_bias = sensor.gyr_bias_counts + sensor.gyr_temp_counts_per_c * dtemp + sensor.gyr_temp_counts_per_c2 * dtemp**2
-    truth["gyr_bias_rad_s"] = (true_bias - nominal_bias) * g["counts_to_rad_s"] @ np.asarray(g.get("misalignment", np.eye(3))).T
+    truth["gyr_bias_rad_s"] = (
+        (true_bias - nominal_bias) * g["counts_to_rad_s"] @ np.asarray(g.get("misalignment", np.eye(3))).T
+    )
 
     params = {
         "true_profile": sensors.true_profile(profile, sensor),
         "sensor": sensor.to_json(),
         "ideal": ideal,
         "noise": noise,
-        "clock": {"tick_hz_nominal": tick_hz, "tick_error_ppm": tick_error_ppm,
-                  "tick_phase": phase, "tick_reset_s": reset_s, "tick_bits": clock_bits,
-                  "latched_at": "send" if wire.name == "thesis22" else "sample"},
+        "clock": {
+            "tick_hz_nominal": tick_hz,
+            "tick_error_ppm": tick_error_ppm,
+            "tick_phase": phase,
+            "tick_reset_s": reset_s,
+            "tick_bits": clock_bits,
+            "latched_at": "send" if wire.name == "thesis22" else "sample",
+        },
         "timing": timing_doc,
         "noise_bandwidth_hz": {"acc": bw[0], "gyr": bw[1]},
     }

@@ -15,8 +15,8 @@ CPU cycles it would be ≈ 500/s. See docs/simulator.md.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -73,8 +73,14 @@ class Schedule:
 WindowAverage = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (a (K,), b (K,)) -> (K, 9) counts
 
 
-def thesis_schedule(avg: WindowAverage, t_end_s: float, adc_bits: int, timing: ThesisTiming,
-                    rng: np.random.Generator, max_iter: int = 40) -> Schedule:
+def thesis_schedule(
+    avg: WindowAverage,
+    t_end_s: float,
+    adc_bits: int,
+    timing: ThesisTiming,
+    rng: np.random.Generator,
+    max_iter: int = 40,
+) -> Schedule:
     """Solve the level-dependent conversion times by fixed-point iteration.
 
     Each conversion's duration depends on its own input levels, which depend on when it runs.

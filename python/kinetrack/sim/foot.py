@@ -26,8 +26,16 @@ GAITS = {
 }
 
 
-def foot(seed: int = 0, gait: str = "walk", strides: int = 8, rest_s: float = 2.0, final_rest_s: float = 1.0,
-         turn_every: int = 4, turn_deg: float = 180.0, rate_hz: float = 8000.0) -> Motion:
+def foot(
+    seed: int = 0,
+    gait: str = "walk",
+    strides: int = 8,
+    rest_s: float = 2.0,
+    final_rest_s: float = 1.0,
+    turn_every: int = 4,
+    turn_deg: float = 180.0,
+    rate_hz: float = 8000.0,
+) -> Motion:
     """`rate_hz` is the truth grid: a foot's angular rate changes fast (60° of pitch in a quarter
     of a second when running), so the default 8 kHz keeps the sampled truth consistent to 1e-5 rad
     (gyro integrated against the true orientation); sample it at a sensor's rate with
@@ -42,7 +50,7 @@ def foot(seed: int = 0, gait: str = "walk", strides: int = 8, rest_s: float = 2.
     x = y = 0.0
     mx, my, mz, mp, myaw = [], [], [], [], []
     events, stance = [], []
-    t_prev_mid = None
+    t_prev_mid, prev_xy = None, np.zeros(2)
     for i in range(strides):
         ts = rest_s + i * stride_s  # swing start (the rest / previous stance ends here)
         sw = stride_s * (1.0 - stance_frac)
@@ -61,8 +69,14 @@ def foot(seed: int = 0, gait: str = "walk", strides: int = 8, rest_s: float = 2.
         mid = ts + sw + 0.5 * stride_s * stance_frac
         stance.append((ts - stride_s * stance_frac, ts) if i else (0.0, ts))
         if t_prev_mid is not None:
-            events.append({"type": "stride", "time_s": t_prev_mid, "end_s": mid,
-                           "length_m": float(np.hypot(*(np.array([x, y]) - prev_xy)))})
+            events.append(
+                {
+                    "type": "stride",
+                    "time_s": t_prev_mid,
+                    "end_s": mid,
+                    "length_m": float(np.hypot(*(np.array([x, y]) - prev_xy))),
+                }
+            )
         t_prev_mid, prev_xy = mid, np.array([x, y])
         heading = new_heading
     stance.append((rest_s + strides * stride_s, duration))
@@ -76,8 +90,15 @@ def foot(seed: int = 0, gait: str = "walk", strides: int = 8, rest_s: float = 2.
     for t0, dur, _ in mx:
         moving |= (t > t0) & (t < t0 + dur)
     labels = np.where(moving, "walking", "standing")
-    options = {"gait": gait, "strides": strides, "rest_s": rest_s, "stride_s": stride_s, "stance_fraction": stance_frac,
-               "stance_intervals_s": [(float(a), float(b)) for a, b in stance], "rate_hz": rate_hz}
+    options = {
+        "gait": gait,
+        "strides": strides,
+        "rest_s": rest_s,
+        "stride_s": stride_s,
+        "stance_fraction": stance_frac,
+        "stance_intervals_s": [(float(a), float(b)) for a, b in stance],
+        "rate_hz": rate_hz,
+    }
     return build(f"foot-{gait}", t, track, (px, py, pz), labels, events, options)
 
 

@@ -19,8 +19,14 @@ import numpy as np
 
 G = 9.80665
 DAY_S = 86400.0
-POSTURE_PITCH_DEG = {"lying": -85.0, "lying_side": -88.0, "sitting": -20.0, "standing": 2.0,
-                     "walking": 5.0, "nonwear": 90.0}
+POSTURE_PITCH_DEG = {
+    "lying": -85.0,
+    "lying_side": -88.0,
+    "sitting": -20.0,
+    "standing": 2.0,
+    "walking": 5.0,
+    "nonwear": 90.0,
+}
 LABELS = ("lying", "sitting", "standing", "walking", "nonwear", "fall")
 
 
@@ -45,16 +51,29 @@ class DayPlan:
         dur = lambda *k: sum(s.duration_s for s in self.segments if s.kind in k)  # noqa: E731
         walks = [s for s in self.segments if s.kind == "walking"]
         steps = sum(int(s.duration_s * s.cadence_spm / 60.0) + 1 for s in walks)
-        return {"day": self.day, "steps": steps, "walking_min": dur("walking") / 60.0,
-                "lying_h": dur("lying", "lying_side") / 3600.0, "sitting_h": dur("sitting") / 3600.0,
-                "standing_h": dur("standing") / 3600.0, "nonwear_h": dur("nonwear") / 3600.0,
-                "cadence_spm": self.cadence_spm, "gait_speed_m_s": self.speed_m_s,
-                "falls": sum(1 for s in self.segments if s.kind == "fall")}
+        return {
+            "day": self.day,
+            "steps": steps,
+            "walking_min": dur("walking") / 60.0,
+            "lying_h": dur("lying", "lying_side") / 3600.0,
+            "sitting_h": dur("sitting") / 3600.0,
+            "standing_h": dur("standing") / 3600.0,
+            "nonwear_h": dur("nonwear") / 3600.0,
+            "cadence_spm": self.cadence_spm,
+            "gait_speed_m_s": self.speed_m_s,
+            "falls": sum(1 for s in self.segments if s.kind == "fall"),
+        }
 
 
-def plan_days(n_days: int, seed: int = 0, decline_start_day: int | None = None,
-              decline_per_day: float = 0.01, fall_day: int | None = None,
-              nonwear_day: int | None = None, day_fraction: float = 1.0) -> list[DayPlan]:
+def plan_days(
+    n_days: int,
+    seed: int = 0,
+    decline_start_day: int | None = None,
+    decline_per_day: float = 0.01,
+    fall_day: int | None = None,
+    nonwear_day: int | None = None,
+    day_fraction: float = 1.0,
+) -> list[DayPlan]:
     """Daily plans. From `decline_start_day`, cadence and walking speed fall by
     `decline_per_day` (relative) per day and walks get fewer. `day_fraction` < 1 compresses the
     day (same structure, shorter segments) for fast tests."""
@@ -85,8 +104,8 @@ def plan_days(n_days: int, seed: int = 0, decline_start_day: int | None = None,
             r = rng.uniform()
             if r < 0.35 and n_walks > 0:
                 # ≥ 5 s, so a compressed day still has room to stand up before walking off
-                add("standing", max(float(rng.uniform(20, 60)) * f ** 0.5, 5.0))
-                add("walking", float(rng.uniform(60, 600)) * f ** 0.5, cadence_spm=cadence, speed_m_s=speed)
+                add("standing", max(float(rng.uniform(20, 60)) * f**0.5, 5.0))
+                add("walking", float(rng.uniform(60, 600)) * f**0.5, cadence_spm=cadence, speed_m_s=speed)
                 n_walks -= 1
             elif r < 0.8:
                 add("sitting", float(rng.uniform(600, 3600)) * f)
@@ -97,7 +116,7 @@ def plan_days(n_days: int, seed: int = 0, decline_start_day: int | None = None,
             if d == fall_day and 15 * 3600 * f < t and not any(s.kind == "fall" for s in segs):
                 add("walking", 30.0, cadence_spm=cadence, speed_m_s=speed)
                 add("fall", 1.0)
-                add("lying", 20.0 * 60.0 * f ** 0.5)  # a long lie on the floor
+                add("lying", 20.0 * 60.0 * f**0.5)  # a long lie on the floor
         add("lying", max(DAY_S * f - t, 1.0))
         for s in segs:
             if s.start_s + s.duration_s > DAY_S * f:
@@ -118,8 +137,9 @@ class DaySamples:
 
 
 def _rot_y(pitch_rad: np.ndarray) -> np.ndarray:
-    return np.column_stack([np.cos(pitch_rad / 2), np.zeros_like(pitch_rad), np.sin(pitch_rad / 2),
-                            np.zeros_like(pitch_rad)])
+    return np.column_stack(
+        [np.cos(pitch_rad / 2), np.zeros_like(pitch_rad), np.sin(pitch_rad / 2), np.zeros_like(pitch_rad)]
+    )
 
 
 # Impact duration of `render_day`'s fall (a half-sine that stops the descent).
@@ -136,8 +156,13 @@ def pendulum_excursion_m(step_m: float, height_m: float = SENSOR_HEIGHT_M, k: fl
     return height_m - float(np.sqrt(height_m * height_m - half * half))
 
 
-def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_s: float = DAY_S,
-               window_s: tuple[float, float] | None = None) -> DaySamples:
+def render_day(
+    plan: DayPlan,
+    rate_hz: float = 100.0,
+    seed: int = 0,
+    day_length_s: float = DAY_S,
+    window_s: tuple[float, float] | None = None,
+) -> DaySamples:
     """Samples of one planned day at `rate_hz` (sensor z up when standing). `window_s` renders
     only [from, to) seconds of the day — the same samples as that part of the whole day, so a
     long recording can be produced piece by piece."""
@@ -173,7 +198,9 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
                 fa, fb = np.searchsorted(seg_t, [t_f, t_f + 2.0])
                 if fb <= fa:
                     continue
-                acc_e[a + fa:a + fb, :] += 0.6 * np.sin(2 * np.pi * 1.0 * (seg_t[fa:fb] - t_f))[:, None] * rng.uniform(-1, 1, 3)
+                acc_e[a + fa : a + fb, :] += (
+                    0.6 * np.sin(2 * np.pi * 1.0 * (seg_t[fa:fb] - t_f))[:, None] * rng.uniform(-1, 1, 3)
+                )
         if s.kind == "walking":
             f = s.cadence_spm / 60.0
             phase = 2 * np.pi * f * seg_t
@@ -205,11 +232,11 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
             pitch[a:b] = p0 + (p1 - p0) * sm
             gyr[a:b, 1] += (p1 - p0) * dsm
             nd, ni = int(0.4 * rate_hz), max(int(RENDER_IMPACT_S * rate_hz), 2)
-            acc_e[max(b - ni - nd, a):max(b - ni, a), 2] -= 0.7 * G
+            acc_e[max(b - ni - nd, a) : max(b - ni, a), 2] -= 0.7 * G
             v_down = 0.7 * G * nd / rate_hz
             pulse = np.sin(np.pi * (np.arange(ni) + 0.5) / ni) * (np.pi * v_down / (2 * ni / rate_hz))
-            acc_e[max(b - ni, a):b, 2] += pulse[: b - max(b - ni, a)]
-            acc_e[max(b - ni, a):b, 0] += 0.35 * pulse[: b - max(b - ni, a)]
+            acc_e[max(b - ni, a) : b, 2] += pulse[: b - max(b - ni, a)]
+            acc_e[max(b - ni, a) : b, 0] += 0.35 * pulse[: b - max(b - ni, a)]
             events.append({"type": "fall", "time_s": s.start_s + s.duration_s})
         if s.kind == "nonwear":
             events.append({"type": "nonwear", "time_s": s.start_s, "duration_s": s.duration_s})
@@ -226,8 +253,15 @@ def render_day(plan: DayPlan, rate_hz: float = 100.0, seed: int = 0, day_length_
     acc[~worn] += rng.normal(0.0, 0.002, (int((~worn).sum()), 3))  # still on a table
     gyr += rng.normal(0.0, 0.003, gyr.shape)
     off = plan.day * day_length_s
-    return DaySamples(t + off, acc, gyr, q, labels, np.asarray(ics) + off,
-                      [dict(e, time_s=e["time_s"] + off, day=plan.day) for e in events])
+    return DaySamples(
+        t + off,
+        acc,
+        gyr,
+        q,
+        labels,
+        np.asarray(ics) + off,
+        [dict(e, time_s=e["time_s"] + off, day=plan.day) for e in events],
+    )
 
 
 # --- a planned day as a kinematic Motion (for the device simulator and the emulator) ---------
@@ -242,8 +276,15 @@ _POSE = {
     "prone": dict(pitch=88.0, twist=0.0, z=1.0),  # face down after a forward fall (z: see the fall's drop)
     "nonwear": dict(pitch=90.0, twist=0.0, z=0.75),  # on a table
 }
-_GROUP = {"standing": "upright", "walking": "upright", "lying": "lying", "lying_side": "lying_side",
-          "sitting": "sitting", "nonwear": "nonwear", "fall": "prone"}
+_GROUP = {
+    "standing": "upright",
+    "walking": "upright",
+    "lying": "lying",
+    "lying_side": "lying_side",
+    "sitting": "sitting",
+    "nonwear": "nonwear",
+    "fall": "prone",
+}
 _LABEL = {"lying_side": "lying", "nonwear": "rest", "fall": "falling"}
 FALL_DROP_S, FALL_IMPACT_S, FALL_FINAL_Z_M = 0.55, 0.1, 0.12
 
@@ -306,7 +347,9 @@ def patient_motion(plan: DayPlan, rate_hz: float = 200.0, seed: int = 0, rest_s:
             kf.append(keyframes.Segment(FALL_DROP_S + FALL_IMPACT_S, "falling", _POSE["prone"]))
             if s.duration_s > FALL_DROP_S + FALL_IMPACT_S:
                 kf.append(keyframes.Segment(s.duration_s - FALL_DROP_S - FALL_IMPACT_S, "lying", {}))
-            events.append({"type": "fall", "time_s": s.start_s, "impact_time_s": s.start_s + FALL_DROP_S + 0.5 * FALL_IMPACT_S})
+            events.append(
+                {"type": "fall", "time_s": s.start_s, "impact_time_s": s.start_s + FALL_DROP_S + 0.5 * FALL_IMPACT_S}
+            )
             group = "prone"
             continue
         if group == "prone" and s.kind == "lying":
@@ -331,13 +374,27 @@ def patient_motion(plan: DayPlan, rate_hz: float = 200.0, seed: int = 0, rest_s:
             step_s = 60.0 / (s.cadence_spm or cadence_default)
             n_steps = int((s.duration_s - total * scale) / step_s)
             if n_steps >= 2:
-                fall_next = any(f.kind == "fall" and abs(f.start_s - (s.start_s + s.duration_s)) < 1e-6 for f in plan.segments)
-                p = gait.GaitParams(step_period_s=step_s, speed_m_s=s.speed_m_s or plan.speed_m_s,
-                                    phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)))
+                fall_next = any(
+                    f.kind == "fall" and abs(f.start_s - (s.start_s + s.duration_s)) < 1e-6 for f in plan.segments
+                )
+                p = gait.GaitParams(
+                    step_period_s=step_s,
+                    speed_m_s=s.speed_m_s or plan.speed_m_s,
+                    phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)),
+                )
                 t0 = s.start_s + total * scale
                 if fall_next:
-                    w = gait.walk(t, t0, n_steps + 2, 0.0, [], p, stop="abrupt",
-                                  stop_s=s.start_s + s.duration_s, stop_duration_s=FALL_DROP_S + FALL_IMPACT_S)
+                    w = gait.walk(
+                        t,
+                        t0,
+                        n_steps + 2,
+                        0.0,
+                        [],
+                        p,
+                        stop="abrupt",
+                        stop_s=s.start_s + s.duration_s,
+                        stop_duration_s=FALL_DROP_S + FALL_IMPACT_S,
+                    )
                 else:
                     w = gait.walk(t, t0, n_steps, 0.0, [], p)
                 walks.append(w)
@@ -362,8 +419,10 @@ def patient_motion(plan: DayPlan, rate_hz: float = 200.0, seed: int = 0, rest_s:
         worn = worn * smoothstep(t, rest_s, 2.0)
     breath = worn * (0.02 * linear_phase(t, 0.0, 2.0 * np.pi * 0.25).sin())  # 0.05 m/s² peak
     ch["z"] = ch["z"] + breath
-    track = rotation.compose(rotation.euler_zyx(t, ch["yaw"], ch["pitch"], ch["roll"]),
-                             rotation.fixed_axis(np.array([0.0, 0.0, 1.0]), ch["twist"]))
+    track = rotation.compose(
+        rotation.euler_zyx(t, ch["yaw"], ch["pitch"], ch["roll"]),
+        rotation.fixed_axis(np.array([0.0, 0.0, 1.0]), ch["twist"]),
+    )
     events.sort(key=lambda e: e["time_s"])
     opts = {"day": plan.day, "cadence_spm": plan.cadence_spm, "speed_m_s": plan.speed_m_s, "rest_s": rest_s}
     return build("patient-day", t, track, (ch["x"], ch["y"], ch["z"]), labels, events, opts)

@@ -7,7 +7,8 @@ Every scenario starts at rest for `rest_s` seconds (start-up calibration).
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -37,8 +38,10 @@ def rest(
 ) -> Motion:
     """The device lying still, optionally tilted by `tilt_deg` about `tilt_axis` (earth frame)."""
     t = time_grid(duration_s, rate_hz)
-    q = rotation.qmul(rotation.from_axis_angle(np.asarray(tilt_axis, float), tilt_deg * DEG),
-                      rotation.from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw_deg * DEG))
+    q = rotation.qmul(
+        rotation.from_axis_angle(np.asarray(tilt_axis, float), tilt_deg * DEG),
+        rotation.from_axis_angle(np.array([0.0, 0.0, 1.0]), yaw_deg * DEG),
+    )
     track = rotation.constant(len(t), q)
     pos = (Sig.const(t, 0.0), Sig.const(t, 0.0), Sig.const(t, TABLE_HEIGHT_M))
     labels = np.full(len(t), "rest", dtype="<U12")
@@ -86,8 +89,15 @@ def four_rotations(
         ts = t_rot0 + k * (rotation_s + pause_s)
         angle = smoothstep(t, ts, rotation_s) * (ang * DEG)
         track = rotation.compose(track, rotation.fixed_axis(ax, angle))
-        events.append({"type": "rotation", "time_s": ts, "duration_s": rotation_s,
-                       "axis_sensor": [float(a) for a in ax], "angle_deg": float(ang)})
+        events.append(
+            {
+                "type": "rotation",
+                "time_s": ts,
+                "duration_s": rotation_s,
+                "axis_sensor": [float(a) for a in ax],
+                "angle_deg": float(ang),
+            }
+        )
 
     t_down = t_rot0 + 4 * rotation_s + 3 * pause_s + pause_s
     lift = smoothstep(t, rest_s, lift_s) - smoothstep(t, t_down, lift_s)
@@ -127,16 +137,18 @@ def walking(
     n_steps = max(2, int(round(walk_s / step_period_s)))
     walk_s = n_steps * step_period_s
     t = time_grid(rest_s + walk_s + stand_s, rate_hz)
-    p = gait.GaitParams(step_period_s=step_period_s, speed_m_s=speed_m_s,
-                        phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)))
+    p = gait.GaitParams(step_period_s=step_period_s, speed_m_s=speed_m_s, phases_rad=tuple(rng.uniform(-0.3, 0.3, 3)))
     heading0 = rng.uniform(-np.pi, np.pi)
-    w = gait.walk(t, rest_s, n_steps, heading0, _turns(rng, rest_s, walk_s, n_turns, p.turn_duration_s, step_period_s), p)
+    w = gait.walk(
+        t, rest_s, n_steps, heading0, _turns(rng, rest_s, walk_s, n_turns, p.turn_duration_s, step_period_s), p
+    )
     track = rotation.euler_zyx(t, w.yaw, w.pitch, w.roll)
     pos = (w.x, w.y, w.z + TRUNK_HEIGHT_M)
     labels = np.full(len(t), "standing", dtype="<U12")
     labels[(t >= rest_s) & (t < rest_s + walk_s)] = "walking"
-    opts = dict(rest_s=rest_s, walk_s=walk_s, stand_s=stand_s, n_turns=n_turns,
-                step_period_s=step_period_s, speed_m_s=speed_m_s)
+    opts = dict(
+        rest_s=rest_s, walk_s=walk_s, stand_s=stand_s, n_turns=n_turns, step_period_s=step_period_s, speed_m_s=speed_m_s
+    )
     return _finish("walking", t, track, pos, labels, w.events, opts)
 
 

@@ -49,22 +49,42 @@ class Spread:
 SPREADS = {
     # ADXL203 / ADXRS150 on hand-built boards: the profile's constants are nominal.
     "thesis-nelson2005": Spread(
-        acc_offset_g=0.015, acc_scale_rel=0.01, acc_misalign_rad=0.5 * DEG,
-        gyr_bias_counts=30.0, gyr_scale_rel=0.015, gyr_misalign_rad=0.5 * DEG,
-        gyr_temp_counts_per_c=1.5, gyr_temp_counts_per_c2=0.03,
-        temp_offset_c=1.0, temp_slope_rel=0.03,
-        ambient_c=24.0, warmup_c=6.0, warmup_tau_s=900.0,
-        acc_bandwidth_hz=50.0, gyr_bandwidth_hz=40.0, temp_noise_c=0.05,
+        acc_offset_g=0.015,
+        acc_scale_rel=0.01,
+        acc_misalign_rad=0.5 * DEG,
+        gyr_bias_counts=30.0,
+        gyr_scale_rel=0.015,
+        gyr_misalign_rad=0.5 * DEG,
+        gyr_temp_counts_per_c=1.5,
+        gyr_temp_counts_per_c2=0.03,
+        temp_offset_c=1.0,
+        temp_slope_rel=0.03,
+        ambient_c=24.0,
+        warmup_c=6.0,
+        warmup_tau_s=900.0,
+        acc_bandwidth_hz=50.0,
+        gyr_bandwidth_hz=40.0,
+        temp_noise_c=0.05,
     ),
     # A factory-trimmed MEMS IMU. Gyro counts are its native 16-bit ones (2000/32768 °/s):
     # null 2.4 counts ≈ 0.15 °/s, drift 0.16 counts/°C ≈ 0.01 °/s/°C.
     "modern-imu": Spread(
-        acc_offset_g=0.005, acc_scale_rel=0.003, acc_misalign_rad=0.1 * DEG,
-        gyr_bias_counts=2.4, gyr_scale_rel=0.003, gyr_misalign_rad=0.1 * DEG,
-        gyr_temp_counts_per_c=0.16, gyr_temp_counts_per_c2=0.0,
-        temp_offset_c=0.5, temp_slope_rel=0.01,
-        ambient_c=24.0, warmup_c=4.0, warmup_tau_s=600.0,
-        acc_bandwidth_hz=80.0, gyr_bandwidth_hz=80.0, temp_noise_c=0.02,
+        acc_offset_g=0.005,
+        acc_scale_rel=0.003,
+        acc_misalign_rad=0.1 * DEG,
+        gyr_bias_counts=2.4,
+        gyr_scale_rel=0.003,
+        gyr_misalign_rad=0.1 * DEG,
+        gyr_temp_counts_per_c=0.16,
+        gyr_temp_counts_per_c2=0.0,
+        temp_offset_c=0.5,
+        temp_slope_rel=0.01,
+        ambient_c=24.0,
+        warmup_c=4.0,
+        warmup_tau_s=600.0,
+        acc_bandwidth_hz=80.0,
+        gyr_bandwidth_hz=80.0,
+        temp_noise_c=0.02,
     ),
 }
 
@@ -99,8 +119,14 @@ def _small_rotation_gain(rng, scale_rel, misalign_rad) -> np.ndarray:
     return np.diag(1.0 + rng.normal(0.0, scale_rel, 3)) @ (np.eye(3) + s)
 
 
-def draw(profile: dict, spread: Spread, rng: np.random.Generator, ideal: bool, noise: bool,
-         noise_bandwidth_hz: tuple[float, float]) -> Sensor:
+def draw(
+    profile: dict,
+    spread: Spread,
+    rng: np.random.Generator,
+    ideal: bool,
+    noise: bool,
+    noise_bandwidth_hz: tuple[float, float],
+) -> Sensor:
     """Draw a device. `noise_bandwidth_hz` = equivalent noise bandwidth of (acc, gyr) sampling."""
     n_temp = len(profile["channels"]["temp"])
     z3 = np.zeros(3)
@@ -150,8 +176,9 @@ def gyro_temperature_c(profile: dict, temps_c: np.ndarray) -> np.ndarray:
     return np.repeat(temps_c, 3, axis=1) if temps_c.shape[1] == 1 else temps_c
 
 
-def analog_counts(profile: dict, s: Sensor, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray,
-                  temps_c: np.ndarray) -> np.ndarray:
+def analog_counts(
+    profile: dict, s: Sensor, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, temps_c: np.ndarray
+) -> np.ndarray:
     """(N,9) noise-free counts as real numbers (before averaging, noise, rounding, ADC clip).
 
     Sensor saturation is applied here, in the sensor's own units: |u| ≤ acc.range_g and
@@ -180,7 +207,7 @@ def analog_counts(profile: dict, s: Sensor, acc_m_s2: np.ndarray, gyr_rad_s: np.
 
 def noise_counts(profile: dict, s: Sensor, rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
     """(M,9) white noise in counts, independent per sample and channel."""
-    a, g, tc, ch = profile["acc"], profile["gyr"], profile["temp"], profile["channels"]
+    a, g, ch = profile["acc"], profile["gyr"], profile["channels"]
     sigma = np.zeros(9)
     for i, k in enumerate(ch["acc"]):
         sigma[k] = s.acc_noise_g * abs(a["scale"][i] / a["counts_to_g"])

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -181,9 +182,15 @@ def load_truth(path: str | Path) -> SavedTruth:
     missing = [k for k in meta.get("arrays", []) if k not in arrays]
     if missing:
         raise FormatError(f"{npz}: missing arrays {missing}")
-    truth = {k[len("truth_"):]: v for k, v in arrays.items() if k.startswith("truth_")}
+    truth = {k[len("truth_") :]: v for k, v in arrays.items() if k.startswith("truth_")}
     return SavedTruth(
-        ticks=arrays["ticks"], data=arrays["data"], time_s=arrays["time_s"],
-        sample_time_s=arrays["sample_time_s"], send_time_s=arrays["send_time_s"],
-        send_end_s=arrays["send_end_s"], truth=truth, meta=meta, seq=arrays.get("seq"),
+        ticks=arrays["ticks"],
+        data=arrays["data"],
+        time_s=arrays["time_s"],
+        sample_time_s=arrays["sample_time_s"],
+        send_time_s=arrays["send_time_s"],
+        send_end_s=arrays["send_end_s"],
+        truth=truth,
+        meta=meta,
+        seq=arrays.get("seq"),
     )

@@ -14,9 +14,9 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -65,23 +65,26 @@ class Emission:
         if len(seq) and np.any(np.diff(seq) % 65536 != 1):
             raise ValueError("imu28 frames are sent with consecutive sequence numbers")
         n = len(self.send_s)
-        return bytes(_core.encode_imu(np.asarray(self.ticks, dtype=np.int64),
-                                      np.full(n, self.sensor_id, dtype=np.int64),
-                                      self.words.astype(np.int64), int(seq[0]) if n else 0))
+        return bytes(
+            _core.encode_imu(
+                np.asarray(self.ticks, dtype=np.int64),
+                np.full(n, self.sensor_id, dtype=np.int64),
+                self.words.astype(np.int64),
+                int(seq[0]) if n else 0,
+            )
+        )
 
 
 def simulate_emission(scenario: str, device: str, seed: int, duration_s: float | None):
     """Run the simulator; returns (Emission, DeviceStream), the packets sent in the first
     `duration_s` seconds."""
     from .. import sim
-    from ..errors import KinetrackError
-
     from ..calibrate import load_profile
+    from ..errors import KinetrackError
 
     wire = load_profile(device).wire_format
     if wire not in ("thesis22", "imu28"):
-        raise KinetrackError(f"device {device!r} uses wire format {wire!r}; "
-                             "the emulator sends thesis22 and imu28 only")
+        raise KinetrackError(f"device {device!r} uses wire format {wire!r}; the emulator sends thesis22 and imu28 only")
     known = getattr(sim, "SCENARIOS", None)
     if known is not None and scenario not in known:
         raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")
@@ -95,8 +98,14 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
     if n == 0:
         raise KinetrackError(f"scenario {scenario!r} produced no packets")
     seq = None if stream.seq is None else np.asarray(stream.seq)[:n]
-    em = Emission(np.asarray(stream.ticks)[:n], np.asarray(stream.data)[:n], send_s[:n],
-                  wire_format=stream.wire_format, seq=seq, sensor_id=stream.sensor_id)
+    em = Emission(
+        np.asarray(stream.ticks)[:n],
+        np.asarray(stream.data)[:n],
+        send_s[:n],
+        wire_format=stream.wire_format,
+        seq=seq,
+        sensor_id=stream.sensor_id,
+    )
     return em, stream
 
 
@@ -109,10 +118,18 @@ def schedule(send_s: np.ndarray, speed: float, frame_bytes: int = FRAME_BYTES) -
 
 
 class Emulator:
-    def __init__(self, emission: Emission, *, speed: float = 1.0, faults: FaultSpec = FaultSpec(),
-                 seed: int = 0, link: Path | None = None, wait_reader: bool = False,
-                 on_open: Callable[[str], None] | None = None,
-                 on_fault_log: Callable[[FaultLog], None] | None = None):
+    def __init__(
+        self,
+        emission: Emission,
+        *,
+        speed: float = 1.0,
+        faults: FaultSpec = FaultSpec(),
+        seed: int = 0,
+        link: Path | None = None,
+        wait_reader: bool = False,
+        on_open: Callable[[str], None] | None = None,
+        on_fault_log: Callable[[FaultLog], None] | None = None,
+    ):
         if not speed > 0:
             from ..errors import KinetrackError
 
@@ -165,8 +182,7 @@ class Emulator:
         parts, offsets = [], []
         for k in range(first, last):
             off = k * self.frame_bytes
-            b, o = corrupt_frame(self.clean[off:off + self.frame_bytes], off, k, self.faults, self.rng,
-                                 self.log)
+            b, o = corrupt_frame(self.clean[off : off + self.frame_bytes], off, k, self.faults, self.rng, self.log)
             parts.append(b)
             offsets.append(o)
         chunk = b"".join(parts)
@@ -217,8 +233,14 @@ class Emulator:
         self._settle(timeout_s=1.0)
         self._close()
         resume = int(np.searchsorted(rel, cut.at_s + cut.for_s, side="left"))
-        self.log.add("disconnect", offset=k * self.frame_bytes, length=(resume - k) * self.frame_bytes,
-                     frames=[k, resume], at_s=cut.at_s, for_s=cut.for_s)
+        self.log.add(
+            "disconnect",
+            offset=k * self.frame_bytes,
+            length=(resume - k) * self.frame_bytes,
+            frames=[k, resume],
+            at_s=cut.at_s,
+            for_s=cut.for_s,
+        )
         self.on_fault_log(self.log)
         wake = t0 + (cut.at_s + cut.for_s) / self.speed
         while not stop.is_set() and time.monotonic() < wake:

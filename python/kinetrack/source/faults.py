@@ -101,15 +101,26 @@ class FaultLog:
 
     def add(self, kind: str, **fields) -> None:
         last = self.events[-1] if self.events else None
-        if (kind == "overrun" and last is not None and last["kind"] == "overrun"
-                and last["offset"] + last["length"] == fields["offset"]):
+        if (
+            kind == "overrun"
+            and last is not None
+            and last["kind"] == "overrun"
+            and last["offset"] + last["length"] == fields["offset"]
+        ):
             last["length"] += fields["length"]  # one stall, one event
             return
         self.events.append({"kind": kind, **fields})
 
     def counts(self) -> dict[str, int]:
-        out = {"drop_events": 0, "dropped_bytes": 0, "flips": 0, "overrun_bytes": 0,
-               "disconnects": 0, "disconnect_bytes": 0, "unread_bytes": 0}
+        out = {
+            "drop_events": 0,
+            "dropped_bytes": 0,
+            "flips": 0,
+            "overrun_bytes": 0,
+            "disconnects": 0,
+            "disconnect_bytes": 0,
+            "unread_bytes": 0,
+        }
         for e in self.events:
             k = e["kind"]
             if k == "drop":
@@ -127,8 +138,9 @@ class FaultLog:
         return out
 
 
-def corrupt_frame(frame: bytes, offset: int, index: int, spec: FaultSpec,
-                  rng: np.random.Generator, log: FaultLog) -> tuple[bytes, np.ndarray]:
+def corrupt_frame(
+    frame: bytes, offset: int, index: int, spec: FaultSpec, rng: np.random.Generator, log: FaultLog
+) -> tuple[bytes, np.ndarray]:
     """Apply flip then drop to one packet starting at stream `offset`.
 
     Returns the bytes to send and, for each of them, its offset in the clean stream (so later
@@ -143,8 +155,8 @@ def corrupt_frame(frame: bytes, offset: int, index: int, spec: FaultSpec,
     if spec.drop_p > 0 and rng.random() < spec.drop_p:
         length = int(rng.integers(1, MAX_DROP_RUN_BYTES + 1))
         pos = int(rng.integers(len(buf) - length + 1))
-        del buf[pos:pos + length]
-        offsets = np.delete(offsets, np.s_[pos:pos + length])
+        del buf[pos : pos + length]
+        offsets = np.delete(offsets, np.s_[pos : pos + length])
         log.add("drop", offset=offset + pos, length=length, frame=index)
     return bytes(buf), offsets
 
@@ -168,5 +180,5 @@ def expected_received(clean: bytes, events: list[dict]) -> bytes:
         if e["kind"] == "flip":
             buf[e["offset"]] ^= np.uint8(1 << e["bit"])
         elif "length" in e:
-            keep[e["offset"]:e["offset"] + e["length"]] = False
+            keep[e["offset"] : e["offset"] + e["length"]] = False
     return buf[keep].tobytes()

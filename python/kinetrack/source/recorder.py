@@ -60,8 +60,9 @@ class StatusLine:
         from .. import _core
 
         try:
-            out = self._filter.run(table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"),
-                                   _vectors(table, "acc", "m_s2"))
+            out = self._filter.run(
+                table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"), _vectors(table, "acc", "m_s2")
+            )
             self._quat = np.asarray(out["quat"][-1])
         except _core.CoreError:
             # The live view must never stop a recording (e.g. time restarting after a replug).
@@ -94,9 +95,17 @@ class StatusLine:
         self.out.flush()
 
 
-def record(port_url: str, out, profile, *, placement: str | None = None,
-           subject: str | None = None, duration_s: float | None = None,
-           stop: threading.Event | None = None, status_out: TextIO = sys.stderr) -> dict:
+def record(
+    port_url: str,
+    out,
+    profile,
+    *,
+    placement: str | None = None,
+    subject: str | None = None,
+    duration_s: float | None = None,
+    stop: threading.Event | None = None,
+    status_out: TextIO = sys.stderr,
+) -> dict:
     """Record until `stop`, `duration_s` (host seconds) or error; returns the final meta."""
     stop = stop or threading.Event()
     pending_events: list = []
@@ -131,8 +140,15 @@ def record(port_url: str, out, profile, *, placement: str | None = None,
                 last_status_event = time.monotonic()
                 # The decoder's counters carry `frames` too: the writer's count (what reached the
                 # table) is the one logged.
-                writer.event("status", **{**writer.stats(), "frames": writer.frames,
-                                          "raw_bytes": writer.raw_bytes, "connected": port.connected})
+                writer.event(
+                    "status",
+                    **{
+                        **writer.stats(),
+                        "frames": writer.frames,
+                        "raw_bytes": writer.raw_bytes,
+                        "connected": port.connected,
+                    },
+                )
         # Bytes the OS holds at the stop were received before it: store them too.
         chunk = port.drain()
         if chunk:
@@ -143,8 +159,7 @@ def record(port_url: str, out, profile, *, placement: str | None = None,
         still_down = port.down_for_s()
         if still_down is not None:
             gaps.append(round(still_down, 6))
-        meta = writer.finalise(disconnects=port.disconnects,
-                               disconnected_s=round(float(sum(gaps)), 6))
+        meta = writer.finalise(disconnects=port.disconnects, disconnected_s=round(float(sum(gaps)), 6))
         if status.tty:
             status_out.write("\n")
     return meta

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import serial
 
@@ -72,8 +72,7 @@ class ReconnectingPort:
     `on_event(kind, **fields)` gets `open`, `disconnect` (with the error) and `reconnect` (with
     `gap_s`, host seconds without a port)."""
 
-    def __init__(self, url: str, on_event: Event | None = None, baudrate: int = BAUD,
-                 retry_s: float = RETRY_S):
+    def __init__(self, url: str, on_event: Event | None = None, baudrate: int = BAUD, retry_s: float = RETRY_S):
         self.url = url
         # A pty never comes back under its number, but the kernel reuses the number for the
         # next pty opened, often by someone else: reopening /dev/pts/N would read a stranger's

@@ -9,8 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
 use super::features::median;
+use crate::error::{Error, Result};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -29,7 +29,13 @@ pub struct ChangeParams {
 
 impl Default for ChangeParams {
     fn default() -> Self {
-        ChangeParams { baseline_days: 28, k: 0.5, h: 8.0, direction: -1, min_scale_rel: 0.02 }
+        ChangeParams {
+            baseline_days: 28,
+            k: 0.5,
+            h: 8.0,
+            direction: -1,
+            min_scale_rel: 0.02,
+        }
     }
 }
 
@@ -59,15 +65,26 @@ pub struct ChangeDetector {
 impl ChangeDetector {
     pub fn new(params: ChangeParams) -> Result<Self> {
         if params.baseline_days < 3 {
-            return Err(Error::value("ChangeParams.baseline_days must be at least 3"));
+            return Err(Error::value(
+                "ChangeParams.baseline_days must be at least 3",
+            ));
         }
         if !(params.k >= 0.0 && params.h > 0.0 && params.k.is_finite() && params.h.is_finite()) {
-            return Err(Error::value(format!("ChangeParams needs k ≥ 0 and h > 0; got k={}, h={}", params.k, params.h)));
+            return Err(Error::value(format!(
+                "ChangeParams needs k ≥ 0 and h > 0; got k={}, h={}",
+                params.k, params.h
+            )));
         }
         if params.direction != 1 && params.direction != -1 {
-            return Err(Error::value(format!("ChangeParams.direction must be -1 or +1; got {}", params.direction)));
+            return Err(Error::value(format!(
+                "ChangeParams.direction must be -1 or +1; got {}",
+                params.direction
+            )));
         }
-        Ok(ChangeDetector { params, state: ChangeState::default() })
+        Ok(ChangeDetector {
+            params,
+            state: ChangeState::default(),
+        })
     }
     pub fn params(&self) -> &ChangeParams {
         &self.params
@@ -76,8 +93,13 @@ impl ChangeDetector {
         &self.state
     }
     pub fn set_state(&mut self, s: ChangeState) -> Result<()> {
-        if s.baseline.len() > self.params.baseline_days || s.location.is_some() != s.scale.is_some() || !s.cusum.is_finite() {
-            return Err(Error::state("change-detector state does not fit these parameters"));
+        if s.baseline.len() > self.params.baseline_days
+            || s.location.is_some() != s.scale.is_some()
+            || !s.cusum.is_finite()
+        {
+            return Err(Error::state(
+                "change-detector state does not fit these parameters",
+            ));
         }
         self.state = s;
         Ok(())
@@ -88,7 +110,11 @@ impl ChangeDetector {
         let st = &mut self.state;
         st.days += 1;
         if !value.is_finite() {
-            return ChangeStep { z: f64::NAN, cusum: st.cusum, alarm: false };
+            return ChangeStep {
+                z: f64::NAN,
+                cusum: st.cusum,
+                alarm: false,
+            };
         }
         let (Some(loc), Some(scale)) = (st.location, st.scale) else {
             st.baseline.push(value);
@@ -100,7 +126,11 @@ impl ChangeDetector {
                 st.location = Some(m);
                 st.scale = Some(mad.max(self.params.min_scale_rel * m.abs()).max(1e-12));
             }
-            return ChangeStep { z: f64::NAN, cusum: 0.0, alarm: false };
+            return ChangeStep {
+                z: f64::NAN,
+                cusum: 0.0,
+                alarm: false,
+            };
         };
         let z = (value - loc) / scale;
         st.cusum = (st.cusum + self.params.direction as f64 * z - self.params.k).max(0.0);
@@ -108,7 +138,11 @@ impl ChangeDetector {
         if alarm {
             st.cusum = 0.0;
         }
-        ChangeStep { z, cusum: if alarm { self.params.h } else { st.cusum }, alarm }
+        ChangeStep {
+            z,
+            cusum: if alarm { self.params.h } else { st.cusum },
+            alarm,
+        }
     }
 
     pub fn run(&mut self, values: &[f64]) -> Vec<ChangeStep> {
@@ -123,7 +157,9 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         // Box–Muller on a small LCG: reproducible normal noise without a dependency.
         let mut u = || {
-            *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((*seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
         };
         let (a, b) = (u(), u());
@@ -133,18 +169,25 @@ mod tests {
     #[test]
     fn detects_a_one_sd_decline_within_three_weeks_and_is_quiet_before() {
         let mut seed = 7;
-        let series: Vec<f64> = (0..120).map(|d| 1.2 + 0.05 * lcg(&mut seed) - if d >= 60 { 0.05 } else { 0.0 }).collect();
+        let series: Vec<f64> = (0..120)
+            .map(|d| 1.2 + 0.05 * lcg(&mut seed) - if d >= 60 { 0.05 } else { 0.0 })
+            .collect();
         let mut det = ChangeDetector::new(ChangeParams::default()).unwrap();
         let out = det.run(&series);
         let first = out.iter().position(|s| s.alarm).unwrap();
-        assert!(first >= 60 && first < 60 + 21, "first alarm on day {first}");
+        assert!((60..60 + 21).contains(&first), "first alarm on day {first}");
     }
 
     #[test]
     fn resuming_from_saved_state_equals_one_run() {
         let mut seed = 3;
-        let series: Vec<f64> = (0..80).map(|d| 10.0 + lcg(&mut seed) + if d > 40 { 2.0 } else { 0.0 }).collect();
-        let p = ChangeParams { direction: 1, ..ChangeParams::default() };
+        let series: Vec<f64> = (0..80)
+            .map(|d| 10.0 + lcg(&mut seed) + if d > 40 { 2.0 } else { 0.0 })
+            .collect();
+        let p = ChangeParams {
+            direction: 1,
+            ..ChangeParams::default()
+        };
         let whole = ChangeDetector::new(p.clone()).unwrap().run(&series);
         let mut a = ChangeDetector::new(p.clone()).unwrap();
         let mut out = a.run(&series[..30]);
@@ -158,11 +201,23 @@ mod tests {
 
     #[test]
     fn missing_days_and_bad_params() {
-        let mut det = ChangeDetector::new(ChangeParams { baseline_days: 3, ..ChangeParams::default() }).unwrap();
+        let mut det = ChangeDetector::new(ChangeParams {
+            baseline_days: 3,
+            ..ChangeParams::default()
+        })
+        .unwrap();
         let out = det.run(&[1.0, f64::NAN, 1.1, 0.9, f64::NAN]);
         assert!(out.iter().all(|s| !s.alarm));
         assert_eq!(det.state().baseline.len(), 3);
-        assert!(ChangeDetector::new(ChangeParams { direction: 0, ..ChangeParams::default() }).is_err());
-        assert!(ChangeDetector::new(ChangeParams { h: 0.0, ..ChangeParams::default() }).is_err());
+        assert!(ChangeDetector::new(ChangeParams {
+            direction: 0,
+            ..ChangeParams::default()
+        })
+        .is_err());
+        assert!(ChangeDetector::new(ChangeParams {
+            h: 0.0,
+            ..ChangeParams::default()
+        })
+        .is_err());
     }
 }

@@ -6,8 +6,13 @@ use crate::error::{Error, Result};
 
 /// (first, last) epoch positions of bouts, increasing, non-overlapping. `flags` are consecutive
 /// epochs of `epoch_s`.
-pub fn bouts(flags: &[bool], epoch_s: f64, min_s: f64, min_fraction: f64) -> Result<Vec<(usize, usize)>> {
-    if !(epoch_s > 0.0) || !(min_s > 0.0) || !(0.0 < min_fraction && min_fraction <= 1.0) {
+pub fn bouts(
+    flags: &[bool],
+    epoch_s: f64,
+    min_s: f64,
+    min_fraction: f64,
+) -> Result<Vec<(usize, usize)>> {
+    if !(epoch_s > 0.0) || !(min_s > 0.0) || !(min_fraction > 0.0) || min_fraction > 1.0 {
         return Err(Error::value(format!(
             "bouts need epoch_s > 0, min_s > 0, 0 < min_fraction ≤ 1; got {epoch_s}, {min_s}, {min_fraction}"
         )));
@@ -18,7 +23,9 @@ pub fn bouts(flags: &[bool], epoch_s: f64, min_s: f64, min_fraction: f64) -> Res
     for i in 0..n {
         prefix[i + 1] = prefix[i] + flags[i] as usize;
     }
-    let ok = |a: usize, b: usize| (prefix[b + 1] - prefix[a]) as f64 >= min_fraction * (b + 1 - a) as f64;
+    let ok = |a: usize, b: usize| {
+        (prefix[b + 1] - prefix[a]) as f64 >= min_fraction * (b + 1 - a) as f64
+    };
     let mut out = Vec::new();
     let mut i = 0;
     while i + len <= n {
@@ -56,7 +63,10 @@ mod tests {
         f.extend([false; 3]);
         f.extend([true; 5]);
         assert_eq!(bouts(&f, 60.0, 600.0, 0.8).unwrap(), vec![(0, 11)]);
-        assert_eq!(bouts(&f, 60.0, 300.0, 1.0).unwrap(), vec![(0, 5), (7, 11), (15, 19)]);
+        assert_eq!(
+            bouts(&f, 60.0, 300.0, 1.0).unwrap(),
+            vec![(0, 5), (7, 11), (15, 19)]
+        );
         assert!(bouts(&f, 60.0, 6000.0, 0.8).unwrap().is_empty());
         assert!(bouts(&f, 0.0, 600.0, 0.8).is_err());
     }

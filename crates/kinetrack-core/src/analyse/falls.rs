@@ -116,17 +116,24 @@ impl Params {
         ];
         for (n, v) in pos {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::value(format!("fall detector parameter {n} must be positive; got {v}")));
+                return Err(Error::value(format!(
+                    "fall detector parameter {n} must be positive; got {v}"
+                )));
             }
         }
         if self.pre_s < 1.5 || self.post_s < 1.5 {
             return Err(Error::value("fall detector pre_s and post_s must be at least 1.5 s (features use ±1 s around the peak)"));
         }
         if !(0.0..=1.0).contains(&self.alarm_probability) {
-            return Err(Error::value(format!("alarm_probability must be in [0, 1]; got {}", self.alarm_probability)));
+            return Err(Error::value(format!(
+                "alarm_probability must be in [0, 1]; got {}",
+                self.alarm_probability
+            )));
         }
         if !(self.upright_angle_rad < self.lying_angle_rad) {
-            return Err(Error::value("upright_angle_rad must be smaller than lying_angle_rad"));
+            return Err(Error::value(
+                "upright_angle_rad must be smaller than lying_angle_rad",
+            ));
         }
         Ok(())
     }
@@ -215,17 +222,29 @@ impl FallDetector {
     pub fn new(params: Params, model: Option<TreeEnsemble>) -> Result<Self> {
         params.validate()?;
         if let Some(m) = &model {
-            if m.n_features() != N_FEATURES || m.feature_names.iter().zip(FEATURE_NAMES).any(|(a, b)| a != b) {
+            if m.n_features() != N_FEATURES
+                || m.feature_names
+                    .iter()
+                    .zip(FEATURE_NAMES)
+                    .any(|(a, b)| a != b)
+            {
                 return Err(Error::format(format!(
                     "model features {:?} are not the fall detector's {:?}",
                     m.feature_names, FEATURE_NAMES
                 )));
             }
             if m.classes != [0, 1] {
-                return Err(Error::format(format!("fall model classes must be [0, 1]; got {:?}", m.classes)));
+                return Err(Error::format(format!(
+                    "fall model classes must be [0, 1]; got {:?}",
+                    m.classes
+                )));
             }
         }
-        Ok(FallDetector { params, model, state: State::default() })
+        Ok(FallDetector {
+            params,
+            model,
+            state: State::default(),
+        })
     }
 
     pub fn params(&self) -> &Params {
@@ -237,14 +256,21 @@ impl FallDetector {
     pub fn set_state(&mut self, s: State) -> Result<()> {
         let n = s.t.len();
         if s.acc.len() != n || s.gyr.len() != n {
-            return Err(Error::state("fall detector state: sample buffers differ in length"));
+            return Err(Error::state(
+                "fall detector state: sample buffers differ in length",
+            ));
         }
         self.state = s;
         Ok(())
     }
 
     /// Runs a chunk of samples: time (s), specific force (m/s²), angular rate (rad/s).
-    pub fn run(&mut self, time_s: &[f64], acc_m_s2: &[[f64; 3]], gyr_rad_s: &[[f64; 3]]) -> Result<Output> {
+    pub fn run(
+        &mut self,
+        time_s: &[f64],
+        acc_m_s2: &[[f64; 3]],
+        gyr_rad_s: &[[f64; 3]],
+    ) -> Result<Output> {
         check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
         check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
         check::increasing_time(time_s)?;
@@ -275,19 +301,32 @@ impl FallDetector {
         let alpha = dt / (p.gravity_tau_s + dt);
         s.gravity = Some(match s.gravity {
             None => a,
-            Some(gr) => [gr[0] + alpha * (a[0] - gr[0]), gr[1] + alpha * (a[1] - gr[1]), gr[2] + alpha * (a[2] - gr[2])],
+            Some(gr) => [
+                gr[0] + alpha * (a[0] - gr[0]),
+                gr[1] + alpha * (a[1] - gr[1]),
+                gr[2] + alpha * (a[2] - gr[2]),
+            ],
         });
 
         let m = norm(&a);
         let beta = dt / (p.activity_tau_s + dt);
         let am0 = s.act_mean.unwrap_or(m);
         let am1 = am0 + beta * (m - am0);
-        s.act_sq = if s.act_mean.is_none() { m * m } else { s.act_sq + beta * (m * m - s.act_sq) };
+        s.act_sq = if s.act_mean.is_none() {
+            m * m
+        } else {
+            s.act_sq + beta * (m * m - s.act_sq)
+        };
         s.act_mean = Some(am1);
         let act_std = (s.act_sq - am1 * am1).max(0.0).sqrt();
         // The activity level decays slowly after an impact; that decay is not walking.
-        let after_candidate = s.last_peak_t.is_some_and(|lp| t - lp < p.post_s + p.walking_min_s);
-        if act_std >= p.walking_std_min_m_s2 && act_std <= p.walking_std_max_m_s2 && !after_candidate {
+        let after_candidate = s
+            .last_peak_t
+            .is_some_and(|lp| t - lp < p.post_s + p.walking_min_s);
+        if act_std >= p.walking_std_min_m_s2
+            && act_std <= p.walking_std_max_m_s2
+            && !after_candidate
+        {
             let since = *s.walking_since.get_or_insert(t);
             if t - since >= p.walking_min_s {
                 if let Some(gr) = s.gravity {
@@ -297,7 +336,11 @@ impl FallDetector {
                         None => dir,
                         Some(u) => {
                             let k = dt / (p.upright_tau_s + dt);
-                            let v = [u[0] + k * (dir[0] - u[0]), u[1] + k * (dir[1] - u[1]), u[2] + k * (dir[2] - u[2])];
+                            let v = [
+                                u[0] + k * (dir[0] - u[0]),
+                                u[1] + k * (dir[1] - u[1]),
+                                u[2] + k * (dir[2] - u[2]),
+                            ];
                             let nv = norm(&v).max(1e-9);
                             v.map(|x| x / nv)
                         }
@@ -308,7 +351,10 @@ impl FallDetector {
         } else {
             s.walking_since = None;
         }
-        let searching = s.pending.last().is_some_and(|c| t - c.open_t <= p.peak_search_s);
+        let searching = s
+            .pending
+            .last()
+            .is_some_and(|c| t - c.open_t <= p.peak_search_s);
         if searching {
             let c = s.pending.last_mut().unwrap();
             if m > c.peak_m_s2 {
@@ -316,7 +362,11 @@ impl FallDetector {
                 c.peak_m_s2 = m;
             }
         } else if m >= p.trigger_m_s2 && s.last_peak_t.is_none_or(|lp| t - lp >= p.refractory_s) {
-            s.pending.push(Pending { open_t: t, peak_t: t, peak_m_s2: m });
+            s.pending.push(Pending {
+                open_t: t,
+                peak_t: t,
+                peak_m_s2: m,
+            });
         }
         if let Some(c) = s.pending.last() {
             s.last_peak_t = Some(c.peak_t);
@@ -334,12 +384,29 @@ impl FallDetector {
                 Some(model) => model.predict_proba(&f)?[1],
                 None => f64::NAN,
             };
-            out.candidates.push(Candidate { time_s: c.peak_t, features: f, probability: prob });
+            out.candidates.push(Candidate {
+                time_s: c.peak_t,
+                features: f,
+                probability: prob,
+            });
             if prob >= p.alarm_probability {
-                out.events.push(Event { kind: EventKind::Fall, time_s: c.peak_t, decided_s: t, confidence: prob });
+                out.events.push(Event {
+                    kind: EventKind::Fall,
+                    time_s: c.peak_t,
+                    decided_s: t,
+                    confidence: prob,
+                });
                 let (lo, hi) = span(&s.t, c.peak_t - p.pre_s, c.peak_t - 1.0);
-                let upright = if hi > lo { mean3(&s.t, &s.acc, lo, hi, p.max_dt_s) } else { s.acc[0] };
-                s.lie = Some(LieWatch { fall_t: c.peak_t, confidence: prob, upright });
+                let upright = if hi > lo {
+                    mean3(&s.t, &s.acc, lo, hi, p.max_dt_s)
+                } else {
+                    s.acc[0]
+                };
+                s.lie = Some(LieWatch {
+                    fall_t: c.peak_t,
+                    confidence: prob,
+                    upright,
+                });
             }
         }
 
@@ -348,7 +415,12 @@ impl FallDetector {
             if tilt < p.upright_angle_rad {
                 s.lie = None;
             } else if tilt > p.lying_angle_rad && t - w.fall_t >= p.long_lie_s {
-                out.events.push(Event { kind: EventKind::LongLie, time_s: t, decided_s: t, confidence: w.confidence });
+                out.events.push(Event {
+                    kind: EventKind::LongLie,
+                    time_s: t,
+                    decided_s: t,
+                    confidence: w.confidence,
+                });
                 s.lie = None;
             }
         }
@@ -381,7 +453,8 @@ pub fn features_at(
     let gm = |i: usize| norm(&gyr[i]);
     let w = |i: usize| weight(t, i, p.max_dt_s);
     let win = |a: f64, b: f64| span(t, peak_t + a, peak_t + b);
-    let maxof = |f: &dyn Fn(usize) -> f64, (lo, hi): (usize, usize)| (lo..hi).map(f).fold(0.0, f64::max);
+    let maxof =
+        |f: &dyn Fn(usize) -> f64, (lo, hi): (usize, usize)| (lo..hi).map(f).fold(0.0, f64::max);
 
     let peak_acc = maxof(&am, win(-0.5, 0.5 + 1e-9)).min(p.acc_cap_m_s2);
     let (lo, hi) = win(-1.0, 1.0);
@@ -389,7 +462,11 @@ pub fn features_at(
     let peak_gyr = maxof(&gm, (lo, hi));
     let rotation: f64 = (lo..hi).map(|i| gm(i) * w(i)).sum();
     let (lo, hi) = win(-1.0, 0.0);
-    let min_pre = if hi > lo { (lo..hi).map(am).fold(f64::INFINITY, f64::min) } else { peak_acc };
+    let min_pre = if hi > lo {
+        (lo..hi).map(am).fold(f64::INFINITY, f64::min)
+    } else {
+        peak_acc
+    };
 
     // One-sided CUSUM of (g − |a|): the speed gained while the body is less than fully supported.
     let (lo, hi) = win(-1.5, 0.2);
@@ -450,7 +527,11 @@ mod tests {
     use super::*;
 
     /// Standing still (y up), a free fall, a clipped impact, then lying on the side (x up).
-    fn fall_stream(rate_hz: f64, clip_m_s2: f64, lie_s: f64) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    fn fall_stream(
+        rate_hz: f64,
+        clip_m_s2: f64,
+        lie_s: f64,
+    ) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
         let n = ((10.0 + lie_s) * rate_hz) as usize;
         let (mut t, mut a, mut g) = (vec![], vec![], vec![]);
         for i in 0..n {
@@ -481,10 +562,18 @@ mod tests {
             let c = &out.candidates[0];
             assert!((c.time_s - 5.5).abs() < 0.05, "{}", c.time_s);
             let f = c.features;
-            assert!((f[4] - std::f64::consts::FRAC_PI_2).abs() < 0.05, "orientation change {}", f[4]);
+            assert!(
+                (f[4] - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+                "orientation change {}",
+                f[4]
+            );
             assert!(f[5] < 1e-5 && f[6] < 1e-9, "post-impact stillness {f:?}");
             // 0.5 s at 2 m/s² instead of g: ≈ 3.9 m/s gained.
-            assert!((f[3] - 0.5 * (GRAVITY_M_S2 - 2.0)).abs() < 0.4, "fall speed {}", f[3]);
+            assert!(
+                (f[3] - 0.5 * (GRAVITY_M_S2 - 2.0)).abs() < 0.4,
+                "fall speed {}",
+                f[3]
+            );
             assert!(out.events.is_empty(), "no model, no alarm");
         }
     }
@@ -499,7 +588,9 @@ mod tests {
         let mut o1 = first.run(&t[..k], &a[..k], &g[..k]).unwrap();
         let saved = serde_json::to_string(first.state()).unwrap();
         let mut second = FallDetector::new(Params::default(), None).unwrap();
-        second.set_state(serde_json::from_str(&saved).unwrap()).unwrap();
+        second
+            .set_state(serde_json::from_str(&saved).unwrap())
+            .unwrap();
         let o2 = second.run(&t[k..], &a[k..], &g[k..]).unwrap();
         o1.candidates.extend(o2.candidates);
         assert_eq!(o1.candidates.len(), all.candidates.len());
@@ -511,13 +602,22 @@ mod tests {
     }
 
     /// Walking upright (y up, vertical bounce ±0.15 g at 2 Hz) before `fall_stream`'s fall.
-    fn walk_then(rate_hz: f64, tail: (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>)) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    fn walk_then(
+        rate_hz: f64,
+        tail: (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>),
+    ) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
         let walk_s = 20.0;
         let n = (walk_s * rate_hz) as usize;
         let mut t: Vec<f64> = (0..n).map(|i| i as f64 / rate_hz).collect();
         let mut a: Vec<[f64; 3]> = t
             .iter()
-            .map(|&ti| [0.0, GRAVITY_M_S2 * (1.0 + 0.15 * (2.0 * std::f64::consts::PI * 2.0 * ti).sin()), 0.0])
+            .map(|&ti| {
+                [
+                    0.0,
+                    GRAVITY_M_S2 * (1.0 + 0.15 * (2.0 * std::f64::consts::PI * 2.0 * ti).sin()),
+                    0.0,
+                ]
+            })
             .collect();
         let mut g = vec![[0.0; 3]; n];
         t.extend(tail.0.iter().map(|x| x + walk_s));
@@ -534,7 +634,10 @@ mod tests {
         let u = d.state().upright.expect("walking seen");
         assert!(angle(&u, &[0.0, 1.0, 0.0]) < 0.02, "{u:?}");
         let f = out.candidates.last().unwrap().features;
-        assert!(f[13] < 0.05 && (f[14] - std::f64::consts::FRAC_PI_2).abs() < 0.05, "{f:?}");
+        assert!(
+            f[13] < 0.05 && (f[14] - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+            "{f:?}"
+        );
     }
 
     fn always_fall() -> TreeEnsemble {
@@ -555,7 +658,10 @@ mod tests {
 
     #[test]
     fn long_lie_after_a_fall_but_not_after_getting_up() {
-        let p = Params { long_lie_s: 20.0, ..Params::default() };
+        let p = Params {
+            long_lie_s: 20.0,
+            ..Params::default()
+        };
         let (t, a, g) = fall_stream(50.0, 1e9, 30.0);
         let mut d = FallDetector::new(p.clone(), Some(always_fall())).unwrap();
         let out = d.run(&t, &a, &g).unwrap();
@@ -573,15 +679,28 @@ mod tests {
         }
         let mut d = FallDetector::new(p, Some(always_fall())).unwrap();
         let out = d.run(&t, &a, &g).unwrap();
-        assert!(out.events.iter().all(|e| e.kind == EventKind::Fall), "{:?}", out.events);
+        assert!(
+            out.events.iter().all(|e| e.kind == EventKind::Fall),
+            "{:?}",
+            out.events
+        );
     }
 
     #[test]
     fn bad_input_is_an_error() {
         let mut d = FallDetector::new(Params::default(), None).unwrap();
         assert!(d.run(&[0.0, 0.0], &[[0.0; 3]; 2], &[[0.0; 3]; 2]).is_err());
-        assert!(d.run(&[0.0, 1.0], &[[0.0; 3]; 2], &[[0.0, 100.0, 0.0]; 2]).is_err());
+        assert!(d
+            .run(&[0.0, 1.0], &[[0.0; 3]; 2], &[[0.0, 100.0, 0.0]; 2])
+            .is_err());
         assert!(d.run(&[0.0], &[[0.0; 3]; 2], &[[0.0; 3]; 2]).is_err());
-        assert!(FallDetector::new(Params { post_s: 0.5, ..Params::default() }, None).is_err());
+        assert!(FallDetector::new(
+            Params {
+                post_s: 0.5,
+                ..Params::default()
+            },
+            None
+        )
+        .is_err());
     }
 }

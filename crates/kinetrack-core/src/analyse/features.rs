@@ -10,7 +10,11 @@ pub fn median(v: &mut [f64]) -> f64 {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Euclidean norm of a 3-vector.
@@ -38,12 +42,24 @@ pub fn span(time_s: &[f64], t0: f64, t1: f64) -> (usize, usize) {
 /// Time step of sample `i` for weighting: the gap to the previous sample, capped so that a
 /// gap in the data does not give one sample a huge weight.
 pub fn weight(time_s: &[f64], i: usize, max_dt_s: f64) -> f64 {
-    let dt = if i > 0 { time_s[i] - time_s[i - 1] } else if time_s.len() > 1 { time_s[1] - time_s[0] } else { max_dt_s };
+    let dt = if i > 0 {
+        time_s[i] - time_s[i - 1]
+    } else if time_s.len() > 1 {
+        time_s[1] - time_s[0]
+    } else {
+        max_dt_s
+    };
     dt.clamp(0.0, max_dt_s)
 }
 
 /// Time-weighted mean and standard deviation of a scalar series over `[lo, hi)`.
-pub fn mean_std(time_s: &[f64], x: impl Fn(usize) -> f64, lo: usize, hi: usize, max_dt_s: f64) -> (f64, f64) {
+pub fn mean_std(
+    time_s: &[f64],
+    x: impl Fn(usize) -> f64,
+    lo: usize,
+    hi: usize,
+    max_dt_s: f64,
+) -> (f64, f64) {
     let (mut sw, mut s1, mut s2) = (0.0, 0.0, 0.0);
     for i in lo..hi {
         let w = weight(time_s, i, max_dt_s);
@@ -69,7 +85,13 @@ pub fn mean3(time_s: &[f64], rows: &[[f64; 3]], lo: usize, hi: usize, max_dt_s: 
 }
 
 /// Time-weighted mean and standard deviation per axis over `[lo, hi)`.
-pub fn mean_std3(time_s: &[f64], rows: &[[f64; 3]], lo: usize, hi: usize, max_dt_s: f64) -> ([f64; 3], [f64; 3]) {
+pub fn mean_std3(
+    time_s: &[f64],
+    rows: &[[f64; 3]],
+    lo: usize,
+    hi: usize,
+    max_dt_s: f64,
+) -> ([f64; 3], [f64; 3]) {
     let (mut m, mut s) = ([0.0; 3], [0.0; 3]);
     for k in 0..3 {
         let (a, b) = mean_std(time_s, |i| rows[i][k], lo, hi, max_dt_s);
@@ -109,12 +131,17 @@ mod tests {
         let f = |t: f64| if t < 0.5 { 1.0 } else { 3.0 };
         let (m1, _) = mean_std(&t1, |i| f(t1[i]), 0, t1.len(), 0.1);
         let (m2, _) = mean_std(&t2, |i| f(t2[i]), 0, t2.len(), 0.1);
-        assert!((m1 - 2.0).abs() < 0.03 && (m2 - 2.0).abs() < 0.03, "{m1} {m2}");
+        assert!(
+            (m1 - 2.0).abs() < 0.03 && (m2 - 2.0).abs() < 0.03,
+            "{m1} {m2}"
+        );
     }
 
     #[test]
     fn angle_and_span() {
-        assert!((angle(&[1.0, 0.0, 0.0], &[0.0, 2.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(
+            (angle(&[1.0, 0.0, 0.0], &[0.0, 2.0, 0.0]) - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+        );
         assert_eq!(span(&[0.0, 1.0, 2.0, 3.0], 0.5, 2.5), (1, 3));
         assert_eq!(span(&[0.0, 1.0], 5.0, 2.0), (2, 2));
     }

@@ -18,7 +18,10 @@ pub struct BoutParams {
 
 impl Default for BoutParams {
     fn default() -> Self {
-        BoutParams { max_break_s: 3.0, min_strides: 4 }
+        BoutParams {
+            max_break_s: 3.0,
+            min_strides: 4,
+        }
     }
 }
 
@@ -52,7 +55,10 @@ pub struct Bout {
 /// Walking bouts of increasing contact times.
 pub fn walking_bouts(ic_time_s: &[f64], params: &BoutParams) -> Result<Vec<Bout>> {
     if !(params.max_break_s.is_finite() && params.max_break_s > 0.0) {
-        return Err(Error::value(format!("BoutParams.max_break_s must be positive; got {}", params.max_break_s)));
+        return Err(Error::value(format!(
+            "BoutParams.max_break_s must be positive; got {}",
+            params.max_break_s
+        )));
     }
     if let Some(i) = ic_time_s.iter().position(|t| !t.is_finite()) {
         return Err(Error::value(format!("contact time {i} is not finite")));
@@ -110,16 +116,26 @@ pub fn bout_lengths(
 ) -> Result<Vec<BoutLength>> {
     if bout_start_s.len() != bout_end_s.len() {
         return Err(Error::shape(format!(
-            "bout_start_s has {} values, bout_end_s {}", bout_start_s.len(), bout_end_s.len())));
+            "bout_start_s has {} values, bout_end_s {}",
+            bout_start_s.len(),
+            bout_end_s.len()
+        )));
     }
     let n = step_start_s.len();
     if step_end_s.len() != n || step_length_m.len() != n || step_clipped.len() != n {
         return Err(Error::shape(format!(
             "per-step columns differ in length: start {n}, end {}, length {}, clipped {}",
-            step_end_s.len(), step_length_m.len(), step_clipped.len())));
+            step_end_s.len(),
+            step_length_m.len(),
+            step_clipped.len()
+        )));
     }
-    for (name, v) in [("bout_start_s", bout_start_s), ("bout_end_s", bout_end_s),
-                      ("step_start_s", step_start_s), ("step_end_s", step_end_s)] {
+    for (name, v) in [
+        ("bout_start_s", bout_start_s),
+        ("bout_end_s", bout_end_s),
+        ("step_start_s", step_start_s),
+        ("step_end_s", step_end_s),
+    ] {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(Error::value(format!("{name}[{i}] is not finite")));
         }
@@ -145,7 +161,11 @@ pub fn bout_lengths(
                 }
             }
             let dur = b - a;
-            let (dist, stride) = if k > 0 { (sum, 2.0 * sum / k as f64) } else { (f64::NAN, f64::NAN) };
+            let (dist, stride) = if k > 0 {
+                (sum, 2.0 * sum / k as f64)
+            } else {
+                (f64::NAN, f64::NAN)
+            };
             BoutLength {
                 distance_m: dist,
                 walking_speed_m_s: if dur > 0.0 { dist / dur } else { f64::NAN },
@@ -160,7 +180,11 @@ pub fn bout_lengths(
 fn mean_cv(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let m = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 { v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
     (m, 100.0 * var.sqrt() / m)
 }
 
@@ -229,7 +253,11 @@ mod tests {
         let b = walking_bouts(&t, &BoutParams::default()).unwrap();
         assert_eq!(b.len(), 1);
         let want = (6.0 * 120.0 / 1.0 + 2.0 * 120.0 / 3.0) / 8.0;
-        assert!((b[0].cadence_spm - want).abs() < 1e-9, "{}", b[0].cadence_spm);
+        assert!(
+            (b[0].cadence_spm - want).abs() < 1e-9,
+            "{}",
+            b[0].cadence_spm
+        );
         // 60 / mean step time would be 60 / (6.5 / 9) = 83 spm.
         assert!((60.0 / b[0].step_time_mean_s - 60.0 * 9.0 / 6.5).abs() < 1e-9);
     }
@@ -244,7 +272,9 @@ mod tests {
     #[test]
     fn unordered_contacts_are_refused() {
         assert!(walking_bouts(&[0.0, 1.0, 0.5], &BoutParams::default()).is_err());
-        assert!(walking_bouts(&[], &BoutParams::default()).unwrap().is_empty());
+        assert!(walking_bouts(&[], &BoutParams::default())
+            .unwrap()
+            .is_empty());
     }
     #[test]
     fn bout_lengths_sum_the_steps_inside_each_bout() {
@@ -256,9 +286,13 @@ mod tests {
         clip[1] = true;
         let b = bout_lengths(&[0.0, 10.0], &[2.0, 12.0], &s0, &s1, &len, &clip).unwrap();
         assert_eq!((b[0].n_length_steps, b[0].n_clipped_steps), (4, 1));
-        assert!((b[0].distance_m - 2.8).abs() < 1e-12 && (b[0].walking_speed_m_s - 1.4).abs() < 1e-12);
+        assert!(
+            (b[0].distance_m - 2.8).abs() < 1e-12 && (b[0].walking_speed_m_s - 1.4).abs() < 1e-12
+        );
         assert!((b[0].stride_length_m - 1.4).abs() < 1e-12);
-        assert!(b[1].distance_m.is_nan() && b[1].walking_speed_m_s.is_nan() && b[1].n_length_steps == 0);
+        assert!(
+            b[1].distance_m.is_nan() && b[1].walking_speed_m_s.is_nan() && b[1].n_length_steps == 0
+        );
         assert!(bout_lengths(&[2.0], &[1.0], &s0, &s1, &len, &clip).is_err());
         assert!(bout_lengths(&[0.0], &[1.0], &s0, &s1[..3], &len, &clip).is_err());
         assert!(bout_lengths(&[f64::NAN], &[1.0], &s0, &s1, &len, &clip).is_err());

@@ -67,17 +67,32 @@ impl IcParams {
         positive("IcParams.cutoff_hz", self.cutoff_hz)?;
         positive("IcParams.min_step_s", self.min_step_s)?;
         positive("IcParams.max_step_s", self.max_step_s)?;
-        if !self.min_peak_m_s2.is_finite() || !self.min_prominence_m_s2.is_finite() || self.min_prominence_m_s2 < 0.0 {
-            return Err(Error::value("IcParams.min_peak_m_s2 / min_prominence_m_s2 must be finite (prominence ≥ 0)"));
+        if !self.min_peak_m_s2.is_finite()
+            || !self.min_prominence_m_s2.is_finite()
+            || self.min_prominence_m_s2 < 0.0
+        {
+            return Err(Error::value(
+                "IcParams.min_peak_m_s2 / min_prominence_m_s2 must be finite (prominence ≥ 0)",
+            ));
         }
         if !(self.gap_fill_ratio.is_finite() && self.gap_fill_ratio > 1.0) {
-            return Err(Error::value(format!("IcParams.gap_fill_ratio must exceed 1; got {}", self.gap_fill_ratio)));
+            return Err(Error::value(format!(
+                "IcParams.gap_fill_ratio must exceed 1; got {}",
+                self.gap_fill_ratio
+            )));
         }
-        if !(self.gap_fill_min_prominence_m_s2.is_finite() && self.gap_fill_min_prominence_m_s2 >= 0.0) {
-            return Err(Error::value("IcParams.gap_fill_min_prominence_m_s2 must be finite and ≥ 0"));
+        if !(self.gap_fill_min_prominence_m_s2.is_finite()
+            && self.gap_fill_min_prominence_m_s2 >= 0.0)
+        {
+            return Err(Error::value(
+                "IcParams.gap_fill_min_prominence_m_s2 must be finite and ≥ 0",
+            ));
         }
         if !(self.gap_fill_margin >= 0.0 && self.gap_fill_margin < 0.5) {
-            return Err(Error::value(format!("IcParams.gap_fill_margin must be in [0, 0.5); got {}", self.gap_fill_margin)));
+            return Err(Error::value(format!(
+                "IcParams.gap_fill_margin must be in [0, 0.5); got {}",
+                self.gap_fill_margin
+            )));
         }
         if self.max_step_s <= self.min_step_s {
             return Err(Error::value(format!(
@@ -91,7 +106,12 @@ impl IcParams {
 
 /// Checks shared by the gait analyses: one row per sample, finite, increasing time, rad/s,
 /// unit quaternions.
-pub fn check_inputs(time_s: &[f64], acc_m_s2: &[[f64; 3]], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]]) -> Result<()> {
+pub fn check_inputs(
+    time_s: &[f64],
+    acc_m_s2: &[[f64; 3]],
+    gyr_rad_s: &[[f64; 3]],
+    quat_: &[[f64; 4]],
+) -> Result<()> {
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
     check::same_len("time_s", time_s.len(), "quat", quat_.len())?;
@@ -102,7 +122,7 @@ pub fn check_inputs(time_s: &[f64], acc_m_s2: &[[f64; 3]], gyr_rad_s: &[[f64; 3]
     check_unit_quats(quat_)?;
     // Specific force in g would read ≈ 1 at rest: catch it before it silently finds no steps.
     if !acc_m_s2.is_empty() {
-        let mean_norm = acc_m_s2.iter().map(|a| quat::vnorm(a)).sum::<f64>() / acc_m_s2.len() as f64;
+        let mean_norm = acc_m_s2.iter().map(quat::vnorm).sum::<f64>() / acc_m_s2.len() as f64;
         if mean_norm < 3.0 {
             return Err(Error::value(format!(
                 "acc_m_s2 has a mean magnitude of {mean_norm:.2}: that looks like g, not m/s²; multiply by 9.80665"
@@ -118,7 +138,10 @@ pub fn check_unit_quats(quat_: &[[f64; 4]]) -> Result<()> {
         let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
         !n.is_finite() || (n - 1.0).abs() > 1e-3
     }) {
-        return Err(Error::value(format!("quat row {i} is not a unit quaternion: {:?}", quat_[i])));
+        return Err(Error::value(format!(
+            "quat row {i} is not a unit quaternion: {:?}",
+            quat_[i]
+        )));
     }
     Ok(())
 }
@@ -152,12 +175,27 @@ pub fn detect_initial_contacts(
     // A contact's prominence is judged within one longest step on each side (its own step
     // cycle), which keeps detection local: a chunked stream finds the contacts of one run.
     let prom_w = ((params.max_step_s / dt).round() as usize).max(1);
-    let peaks = find_peaks(&smooth, params.min_peak_m_s2, params.min_prominence_m_s2, min_dist, prom_w);
+    let peaks = find_peaks(
+        &smooth,
+        params.min_peak_m_s2,
+        params.min_prominence_m_s2,
+        min_dist,
+        prom_w,
+    );
     let peak_t: Vec<f64> = peaks.iter().map(|&k| t0 + k as f64 * dt).collect();
     let mut kept = keep_runs(&peak_t, params.max_step_s, params.min_contacts_in_run);
-    let weak = find_peaks(&smooth, f64::NEG_INFINITY, params.gap_fill_min_prominence_m_s2, min_dist, prom_w);
+    let weak = find_peaks(
+        &smooth,
+        f64::NEG_INFINITY,
+        params.gap_fill_min_prominence_m_s2,
+        min_dist,
+        prom_w,
+    );
     let weak_t: Vec<f64> = weak.iter().map(|&k| t0 + k as f64 * dt).collect();
-    let weak_p: Vec<f64> = weak.iter().map(|&k| prominence(&smooth, k, prom_w)).collect();
+    let weak_p: Vec<f64> = weak
+        .iter()
+        .map(|&k| prominence(&smooth, k, prom_w))
+        .collect();
     fill_gaps(&mut kept, &weak_t, &weak_p, params);
     let mut out: Vec<usize> = kept.iter().map(|&t| nearest_index(time_s, t)).collect();
     out.dedup();
@@ -195,7 +233,10 @@ fn fill_gaps(t: &mut Vec<f64>, cand_t: &[f64], cand_prom: &[f64], p: &IcParams) 
                 .filter(|&d| d <= p.max_step_s)
                 .collect();
             if nb.len() >= 2 && gap >= p.gap_fill_ratio * median(&mut nb) {
-                let (a, b) = (t[i] + p.gap_fill_margin * gap, t[i + 1] - p.gap_fill_margin * gap);
+                let (a, b) = (
+                    t[i] + p.gap_fill_margin * gap,
+                    t[i + 1] - p.gap_fill_margin * gap,
+                );
                 let from = cand_t.partition_point(|&x| x <= a);
                 let best = (from..cand_t.len())
                     .take_while(|&k| cand_t[k] < b)
@@ -229,13 +270,24 @@ mod tests {
     use super::*;
 
     /// A level walk: vertical specific force g + A·cos(2π f (t − t_ic)) peaks at every contact.
-    fn walk(fs: f64, dur_s: f64, step_hz: f64, amp: f64, start_s: f64, stop_s: f64) -> (Vec<f64>, Vec<[f64; 3]>, Vec<f64>) {
+    fn walk(
+        fs: f64,
+        dur_s: f64,
+        step_hz: f64,
+        amp: f64,
+        start_s: f64,
+        stop_s: f64,
+    ) -> (Vec<f64>, Vec<[f64; 3]>, Vec<f64>) {
         let n = (dur_s * fs) as usize;
         let t: Vec<f64> = (0..n).map(|i| i as f64 / fs).collect();
         let acc = t
             .iter()
             .map(|&x| {
-                let w = if x >= start_s && x <= stop_s { amp * (2.0 * std::f64::consts::PI * step_hz * (x - start_s)).cos() } else { 0.0 };
+                let w = if x >= start_s && x <= stop_s {
+                    amp * (2.0 * std::f64::consts::PI * step_hz * (x - start_s)).cos()
+                } else {
+                    0.0
+                };
                 [0.0, 0.0, GRAVITY_M_S2 + w]
             })
             .collect();
@@ -255,11 +307,23 @@ mod tests {
         let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
         let found = detect_initial_contacts(&t, &acc, &gyr, &q, &IcParams::default()).unwrap();
         // The edges of the walk are half-steps after filtering; interior contacts all found.
-        assert!(found.len() >= ics.len() - 2 && found.len() <= ics.len(), "{} vs {}", found.len(), ics.len());
+        assert!(
+            found.len() >= ics.len() - 2 && found.len() <= ics.len(),
+            "{} vs {}",
+            found.len(),
+            ics.len()
+        );
         // The first and last contact sit on the truncated edge of the signal: looser there.
         for (k, &i) in found.iter().enumerate() {
-            let d = ics.iter().map(|&r| (r - t[i]).abs()).fold(f64::INFINITY, f64::min);
-            let tol = if k == 0 || k + 1 == found.len() { 0.1 } else { 0.02 };
+            let d = ics
+                .iter()
+                .map(|&r| (r - t[i]).abs())
+                .fold(f64::INFINITY, f64::min);
+            let tol = if k == 0 || k + 1 == found.len() {
+                0.1
+            } else {
+                0.02
+            };
             assert!(d < tol, "contact at {} s is {d} s from truth", t[i]);
         }
         assert!(found.iter().all(|&i| t[i] > 4.7 && t[i] < 25.3));
@@ -277,8 +341,15 @@ mod tests {
         let found = detect_initial_contacts(&t2, &a2, &g2, &q2, &IcParams::default()).unwrap();
         assert!(found.len() >= ics.len() - 2 && found.len() <= ics.len());
         for (k, &i) in found.iter().enumerate() {
-            let d = ics.iter().map(|&r| (r - t2[i]).abs()).fold(f64::INFINITY, f64::min);
-            let tol = if k == 0 || k + 1 == found.len() { 0.1 } else { 0.04 };
+            let d = ics
+                .iter()
+                .map(|&r| (r - t2[i]).abs())
+                .fold(f64::INFINITY, f64::min);
+            let tol = if k == 0 || k + 1 == found.len() {
+                0.1
+            } else {
+                0.04
+            };
             assert!(d < tol, "{d}");
         }
     }
@@ -307,9 +378,15 @@ mod tests {
         }
         let gyr = vec![[0.0; 3]; t.len()];
         let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
-        let no_fill = IcParams { gap_fill_ratio: 1e9, ..IcParams::default() };
+        let no_fill = IcParams {
+            gap_fill_ratio: 1e9,
+            ..IcParams::default()
+        };
         let without = detect_initial_contacts(&t, &acc, &gyr, &q, &no_fill).unwrap();
-        assert!(without.iter().all(|&i| (t[i] - 15.0).abs() > 0.1), "the weak step is found without filling");
+        assert!(
+            without.iter().all(|&i| (t[i] - 15.0).abs() > 0.1),
+            "the weak step is found without filling"
+        );
         let with = detect_initial_contacts(&t, &acc, &gyr, &q, &IcParams::default()).unwrap();
         assert_eq!(with.len(), without.len() + 1);
         assert!(with.iter().any(|&i| (t[i] - 15.0).abs() < 0.05));
@@ -323,13 +400,21 @@ mod tests {
         let acc: Vec<[f64; 3]> = t
             .iter()
             .map(|&x| {
-                let bump = if (x - 5.0).abs() < 0.2 || (x - 12.0).abs() < 0.2 { 3.0 } else { 0.0 };
+                let bump = if (x - 5.0).abs() < 0.2 || (x - 12.0).abs() < 0.2 {
+                    3.0
+                } else {
+                    0.0
+                };
                 [0.0, 0.0, GRAVITY_M_S2 + bump]
             })
             .collect();
         let gyr = vec![[0.0; 3]; t.len()];
         let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
-        assert!(detect_initial_contacts(&t, &acc, &gyr, &q, &IcParams::default()).unwrap().is_empty());
+        assert!(
+            detect_initial_contacts(&t, &acc, &gyr, &q, &IcParams::default())
+                .unwrap()
+                .is_empty()
+        );
     }
 
     #[test]
@@ -351,12 +436,19 @@ mod tests {
         assert!(e.message.contains("unit quaternion"));
         let gd = vec![[0.0, 90.0, 0.0]; 3];
         assert!(detect_initial_contacts(&t, &a, &gd, &q, &IcParams::default()).is_err());
-        let p = IcParams { max_step_s: 0.1, ..IcParams::default() };
+        let p = IcParams {
+            max_step_s: 0.1,
+            ..IcParams::default()
+        };
         assert!(detect_initial_contacts(&t, &a, &g, &q, &p).is_err());
     }
 
     #[test]
     fn empty_input_has_no_contacts() {
-        assert!(detect_initial_contacts(&[], &[], &[], &[], &IcParams::default()).unwrap().is_empty());
+        assert!(
+            detect_initial_contacts(&[], &[], &[], &[], &IcParams::default())
+                .unwrap()
+                .is_empty()
+        );
     }
 }

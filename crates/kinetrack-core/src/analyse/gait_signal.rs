@@ -19,7 +19,11 @@ pub fn to_uniform_grid(time_s: &[f64], values: &[f64]) -> (f64, f64, Vec<f64>) {
             j += 1;
         }
         let (ta, tb) = (time_s[j], time_s[(j + 1).min(n - 1)]);
-        let f = if tb > ta { ((t - ta) / (tb - ta)).clamp(0.0, 1.0) } else { 0.0 };
+        let f = if tb > ta {
+            ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         out.push(values[j] + f * (values[(j + 1).min(n - 1)] - values[j]));
     }
     (t0, dt, out)
@@ -97,7 +101,10 @@ pub fn find_peaks(
             i += 1;
         }
     }
-    let cand: Vec<usize> = cand.into_iter().filter(|&p| prominence(x, p, half_window) >= min_prominence).collect();
+    let cand: Vec<usize> = cand
+        .into_iter()
+        .filter(|&p| prominence(x, p, half_window) >= min_prominence)
+        .collect();
     let mut order: Vec<usize> = (0..cand.len()).collect();
     order.sort_by(|&a, &b| x[cand[b]].total_cmp(&x[cand[a]]));
     let mut keep = vec![true; cand.len()];
@@ -117,7 +124,11 @@ pub fn find_peaks(
             k += 1;
         }
     }
-    cand.into_iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| p).collect()
+    cand.into_iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(p, _)| p)
+        .collect()
 }
 
 /// Height of peak `p` above the higher of the lowest points between it and the next higher
@@ -153,7 +164,9 @@ mod tests {
     #[test]
     fn lowpass_passes_dc_and_kills_high_frequency() {
         let dt = 0.01;
-        let x: Vec<f64> = (0..1000).map(|i| 2.0 + (2.0 * std::f64::consts::PI * 20.0 * i as f64 * dt).sin()).collect();
+        let x: Vec<f64> = (0..1000)
+            .map(|i| 2.0 + (2.0 * std::f64::consts::PI * 20.0 * i as f64 * dt).sin())
+            .collect();
         let y = lowpass_zero_phase(&x, 2.0, dt);
         for v in &y[100..900] {
             assert!((v - 2.0).abs() < 0.01, "{v}");
@@ -163,7 +176,9 @@ mod tests {
     #[test]
     fn zero_phase_keeps_a_sine_peak_in_place() {
         let dt = 0.01;
-        let x: Vec<f64> = (0..1000).map(|i| (2.0 * std::f64::consts::PI * 1.0 * i as f64 * dt).sin()).collect();
+        let x: Vec<f64> = (0..1000)
+            .map(|i| (2.0 * std::f64::consts::PI * 1.0 * i as f64 * dt).sin())
+            .collect();
         let y = lowpass_zero_phase(&x, 3.0, dt);
         let p = find_peaks(&y, 0.5, 0.5, 25, usize::MAX);
         assert_eq!(p.len(), 10);

@@ -51,11 +51,19 @@ impl TurnParams {
         pos("min_peak_rate_deg_s", self.min_peak_rate_deg_s)?;
         pos("bound_rate_deg_s", self.bound_rate_deg_s)?;
         pos("max_duration_s", self.max_duration_s)?;
-        if !(self.min_gap_s.is_finite() && self.min_gap_s >= 0.0 && self.min_duration_s.is_finite() && self.min_duration_s >= 0.0) {
-            return Err(Error::value("TurnParams.min_gap_s and min_duration_s must be finite and ≥ 0"));
+        if !(self.min_gap_s.is_finite()
+            && self.min_gap_s >= 0.0
+            && self.min_duration_s.is_finite()
+            && self.min_duration_s >= 0.0)
+        {
+            return Err(Error::value(
+                "TurnParams.min_gap_s and min_duration_s must be finite and ≥ 0",
+            ));
         }
         if !(self.min_angle_deg.is_finite() && self.min_angle_deg >= 0.0) {
-            return Err(Error::value("TurnParams.min_angle_deg must be finite and ≥ 0"));
+            return Err(Error::value(
+                "TurnParams.min_angle_deg must be finite and ≥ 0",
+            ));
         }
         if self.bound_rate_deg_s > self.min_peak_rate_deg_s {
             return Err(Error::value(format!(
@@ -64,7 +72,9 @@ impl TurnParams {
             )));
         }
         if self.max_duration_s <= self.min_duration_s {
-            return Err(Error::value("TurnParams.max_duration_s must exceed min_duration_s"));
+            return Err(Error::value(
+                "TurnParams.max_duration_s must exceed min_duration_s",
+            ));
         }
         Ok(())
     }
@@ -91,7 +101,12 @@ pub struct BoutTurns {
 }
 
 /// Turns of a trunk / lower-back sensor, in time order. `quat_` is sensor→ENU.
-pub fn detect_turns(time_s: &[f64], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]], params: &TurnParams) -> Result<Vec<Turn>> {
+pub fn detect_turns(
+    time_s: &[f64],
+    gyr_rad_s: &[[f64; 3]],
+    quat_: &[[f64; 4]],
+    params: &TurnParams,
+) -> Result<Vec<Turn>> {
     params.validate()?;
     check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
     check::same_len("time_s", time_s.len(), "quat", quat_.len())?;
@@ -129,7 +144,10 @@ pub fn detect_turns(time_s: &[f64], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]], 
     }
     // Only stretches that peak at min_peak_rate are turns; then merge same-direction neighbours.
     let peak = |a: usize, b: usize| smooth[a..=b].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let spans: Vec<(usize, usize, f64)> = spans.into_iter().filter(|&(a, b, _)| peak(a, b) >= params.min_peak_rate_deg_s).collect();
+    let spans: Vec<(usize, usize, f64)> = spans
+        .into_iter()
+        .filter(|&(a, b, _)| peak(a, b) >= params.min_peak_rate_deg_s)
+        .collect();
     let mut merged: Vec<(usize, usize, f64)> = Vec::new();
     for s in spans {
         match merged.last_mut() {
@@ -143,7 +161,10 @@ pub fn detect_turns(time_s: &[f64], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]], 
         let b1 = (b + 1).min(grid.len() - 1);
         let angle: f64 = (a..b1).map(|k| 0.5 * (grid[k] + grid[k + 1]) * dt).sum();
         let duration = (b1 - a) as f64 * dt;
-        if duration < params.min_duration_s || duration > params.max_duration_s || angle.abs() < params.min_angle_deg {
+        if duration < params.min_duration_s
+            || duration > params.max_duration_s
+            || angle.abs() < params.min_angle_deg
+        {
             continue;
         }
         out.push(Turn {
@@ -158,37 +179,72 @@ pub fn detect_turns(time_s: &[f64], gyr_rad_s: &[[f64; 3]], quat_: &[[f64; 4]], 
 }
 
 /// Turn count and means per bout (bouts given by start and end times).
-pub fn turns_per_bout(turns: &[Turn], bout_start_s: &[f64], bout_end_s: &[f64]) -> Result<Vec<BoutTurns>> {
-    check::same_len("bout_start_s", bout_start_s.len(), "bout_end_s", bout_end_s.len())?;
+pub fn turns_per_bout(
+    turns: &[Turn],
+    bout_start_s: &[f64],
+    bout_end_s: &[f64],
+) -> Result<Vec<BoutTurns>> {
+    check::same_len(
+        "bout_start_s",
+        bout_start_s.len(),
+        "bout_end_s",
+        bout_end_s.len(),
+    )?;
     // A NaN time would match no bout and drop the turn unseen; reversed times give a midpoint
     // and duration that mean nothing.
     for (i, t) in turns.iter().enumerate() {
-        if !(t.start_s.is_finite() && t.end_s.is_finite() && t.duration_s.is_finite() && t.angle_deg.is_finite()) {
+        if !(t.start_s.is_finite()
+            && t.end_s.is_finite()
+            && t.duration_s.is_finite()
+            && t.angle_deg.is_finite())
+        {
             return Err(Error::value(format!(
                 "turn {i}: start_s, end_s, duration_s and angle_deg must be finite; got {}, {}, {}, {}",
                 t.start_s, t.end_s, t.duration_s, t.angle_deg
             )));
         }
         if t.end_s < t.start_s {
-            return Err(Error::time(format!("turn {i} ends ({} s) before it starts ({} s)", t.end_s, t.start_s)));
+            return Err(Error::time(format!(
+                "turn {i} ends ({} s) before it starts ({} s)",
+                t.end_s, t.start_s
+            )));
         }
     }
     for (i, (&s, &e)) in bout_start_s.iter().zip(bout_end_s).enumerate() {
         if !(s.is_finite() && e.is_finite()) {
-            return Err(Error::value(format!("bout {i}: bout_start_s and bout_end_s must be finite; got {s}, {e}")));
+            return Err(Error::value(format!(
+                "bout {i}: bout_start_s and bout_end_s must be finite; got {s}, {e}"
+            )));
         }
         if e < s {
-            return Err(Error::time(format!("bout {i} ends ({e} s) before it starts ({s} s)")));
+            return Err(Error::time(format!(
+                "bout {i} ends ({e} s) before it starts ({s} s)"
+            )));
         }
     }
     Ok(bout_start_s
         .iter()
         .zip(bout_end_s)
         .map(|(&s, &e)| {
-            let inside: Vec<&Turn> = turns.iter().filter(|t| (0.5 * (t.start_s + t.end_s)) >= s && (0.5 * (t.start_s + t.end_s)) <= e).collect();
+            let inside: Vec<&Turn> = turns
+                .iter()
+                .filter(|t| {
+                    (0.5 * (t.start_s + t.end_s)) >= s && (0.5 * (t.start_s + t.end_s)) <= e
+                })
+                .collect();
             let n = inside.len();
-            let mean = |f: fn(&Turn) -> f64| if n == 0 { f64::NAN } else { inside.iter().map(|t| f(t)).sum::<f64>() / n as f64 };
-            BoutTurns { n_turns: n, duration_mean_s: mean(|t| t.duration_s), angle_mean_deg: mean(|t| t.angle_deg.abs()) }
+            let mean = |f: fn(&Turn) -> f64| {
+                if n == 0 {
+                    f64::NAN
+                } else {
+                    inside.iter().map(|t| f(t)).sum::<f64>() / n as f64
+                }
+            };
+            BoutTurns {
+                n_turns: n,
+                duration_mean_s: mean(|t| t.duration_s),
+                angle_mean_deg: mean(|t| t.angle_deg.abs()),
+            }
         })
         .collect())
 }
@@ -211,13 +267,22 @@ mod tests {
         w
     }
 
-    fn walk(turns: &[(f64, f64, f64)], keep: impl Fn(usize) -> bool) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 4]>) {
-        let t: Vec<f64> = (0..6000).filter(|&i| keep(i)).map(|i| i as f64 / 100.0).collect();
+    fn walk(
+        turns: &[(f64, f64, f64)],
+        keep: impl Fn(usize) -> bool,
+    ) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 4]>) {
+        let t: Vec<f64> = (0..6000)
+            .filter(|&i| keep(i))
+            .map(|i| i as f64 / 100.0)
+            .collect();
         // Sensor tilted 20° about x: its z is not vertical, the orientation maps it back.
         let h = 10.0f64.to_radians();
         let q = [h.cos(), h.sin(), 0.0, 0.0];
         let qc = [q[0], -q[1], -q[2], -q[3]];
-        let gyr: Vec<[f64; 3]> = t.iter().map(|&x| quat::rotate(&qc, &[0.0, 0.0, yaw_rate(x, turns).to_radians()])).collect();
+        let gyr: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&x| quat::rotate(&qc, &[0.0, 0.0, yaw_rate(x, turns).to_radians()]))
+            .collect();
         let quats = vec![q; t.len()];
         (t, gyr, quats)
     }
@@ -227,10 +292,20 @@ mod tests {
     fn check_found(found: &[Turn], tol_deg: f64) {
         assert_eq!(found.len(), 3, "{found:?}");
         for (f, &(c, d, a)) in found.iter().zip(TURNS.iter()) {
-            assert!((f.angle_deg - a).abs() < tol_deg, "angle {} vs {a}", f.angle_deg);
-            assert!(((f.start_s + f.end_s) / 2.0 - c).abs() < 0.3, "centre {f:?} vs {c}");
+            assert!(
+                (f.angle_deg - a).abs() < tol_deg,
+                "angle {} vs {a}",
+                f.angle_deg
+            );
+            assert!(
+                ((f.start_s + f.end_s) / 2.0 - c).abs() < 0.3,
+                "centre {f:?} vs {c}"
+            );
             // The bounds sit where the smoothed rate crosses 5 °/s: near the nominal ends.
-            assert!(f.duration_s > 0.5 * d && f.duration_s < 2.5 * d, "{f:?} vs {d}");
+            assert!(
+                f.duration_s > 0.5 * d && f.duration_s < 2.5 * d,
+                "{f:?} vs {d}"
+            );
         }
     }
 
@@ -244,15 +319,25 @@ mod tests {
         check_found(&found, 2.0);
         assert!(found[0].angle_deg > 0.0 && found[1].angle_deg < 0.0);
         let per = turns_per_bout(&found, &[0.0, 20.0, 50.0], &[20.0, 50.0, 60.0]).unwrap();
-        assert_eq!(per.iter().map(|b| b.n_turns).collect::<Vec<_>>(), vec![1, 2, 0]);
-        assert!((per[1].angle_mean_deg - (found[1].angle_deg.abs() + found[2].angle_deg.abs()) / 2.0).abs() < 1e-9);
+        assert_eq!(
+            per.iter().map(|b| b.n_turns).collect::<Vec<_>>(),
+            vec![1, 2, 0]
+        );
+        assert!(
+            (per[1].angle_mean_deg - (found[1].angle_deg.abs() + found[2].angle_deg.abs()) / 2.0)
+                .abs()
+                < 1e-9
+        );
         assert!(per[2].duration_mean_s.is_nan());
     }
 
     #[test]
     fn irregular_thesis_timing_gives_the_same_turns() {
         let (t, g, q) = walk(&TURNS, |i| i % 3 == 0 || i % 7 == 0);
-        check_found(&detect_turns(&t, &g, &q, &TurnParams::default()).unwrap(), 3.0);
+        check_found(
+            &detect_turns(&t, &g, &q, &TurnParams::default()).unwrap(),
+            3.0,
+        );
     }
 
     #[test]
@@ -260,27 +345,50 @@ mod tests {
         let t: Vec<f64> = (0..1000).map(|i| i as f64 / 100.0).collect();
         let g = vec![[0.0; 3]; t.len()];
         let q = vec![[1.0, 0.0, 0.0, 0.0]; t.len()];
-        assert!(detect_turns(&t, &g, &q, &TurnParams::default()).unwrap().is_empty());
+        assert!(detect_turns(&t, &g, &q, &TurnParams::default())
+            .unwrap()
+            .is_empty());
         let gd = vec![[0.0, 0.0, 90.0]; t.len()];
         assert!(detect_turns(&t, &gd, &q, &TurnParams::default()).is_err());
         let e = detect_turns(&t, &g, &q[..10], &TurnParams::default()).unwrap_err();
         assert!(e.message.contains("quat"), "{}", e.message);
-        let p = TurnParams { bound_rate_deg_s: 20.0, ..TurnParams::default() };
+        let p = TurnParams {
+            bound_rate_deg_s: 20.0,
+            ..TurnParams::default()
+        };
         assert!(detect_turns(&t, &g, &q, &p).is_err());
         assert!(turns_per_bout(&[], &[0.0], &[]).is_err());
-        let p = TurnParams { cutoff_hz: f64::NAN, ..TurnParams::default() };
+        let p = TurnParams {
+            cutoff_hz: f64::NAN,
+            ..TurnParams::default()
+        };
         let e = detect_turns(&t, &g, &q, &p).unwrap_err();
         assert!(e.message.contains("TurnParams.cutoff_hz"), "{}", e.message);
     }
 
     #[test]
     fn turns_per_bout_rejects_nan_and_reversed_times() {
-        let turn = |s: f64, e: f64, a: f64| Turn { start_s: s, end_s: e, duration_s: e - s, angle_deg: a, peak_rate_deg_s: f64::NAN };
+        let turn = |s: f64, e: f64, a: f64| Turn {
+            start_s: s,
+            end_s: e,
+            duration_s: e - s,
+            angle_deg: a,
+            peak_rate_deg_s: f64::NAN,
+        };
         let ok = turns_per_bout(&[turn(1.0, 3.0, -90.0)], &[0.0], &[10.0]).unwrap();
         assert_eq!(ok[0].n_turns, 1);
         assert_eq!(ok[0].angle_mean_deg, 90.0);
-        let e = turns_per_bout(&[turn(1.0, 3.0, 90.0), turn(f64::NAN, 5.0, 90.0)], &[0.0], &[10.0]).unwrap_err();
-        assert!(e.message.contains("turn 1") && e.message.contains("finite"), "{}", e.message);
+        let e = turns_per_bout(
+            &[turn(1.0, 3.0, 90.0), turn(f64::NAN, 5.0, 90.0)],
+            &[0.0],
+            &[10.0],
+        )
+        .unwrap_err();
+        assert!(
+            e.message.contains("turn 1") && e.message.contains("finite"),
+            "{}",
+            e.message
+        );
         let e = turns_per_bout(&[turn(1.0, 3.0, f64::NAN)], &[0.0], &[10.0]).unwrap_err();
         assert!(e.message.contains("angle_deg"), "{}", e.message);
         let e = turns_per_bout(&[turn(4.0, 3.0, 90.0)], &[0.0], &[10.0]).unwrap_err();

@@ -148,7 +148,10 @@ const fn same_name(a: &str, b: &str) -> bool {
     true
 }
 
-const fn columns_of<const K: usize, const R: usize>(names: &[&str; K], raw: &[&str; R]) -> [usize; K] {
+const fn columns_of<const K: usize, const R: usize>(
+    names: &[&str; K],
+    raw: &[&str; R],
+) -> [usize; K] {
     let mut out = [0usize; K];
     let mut i = 0;
     while i < K {
@@ -263,12 +266,19 @@ impl Params {
             ("walking_steady_max_rad", self.walking_steady_max_rad),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::value(format!("activity parameter {n} must be positive; got {v}")));
+                return Err(Error::value(format!(
+                    "activity parameter {n} must be positive; got {v}"
+                )));
             }
         }
-        for (n, v) in [("stay_probability", self.stay_probability), ("emission_floor", self.emission_floor)] {
+        for (n, v) in [
+            ("stay_probability", self.stay_probability),
+            ("emission_floor", self.emission_floor),
+        ] {
             if !(v > 0.0 && v < 1.0) {
-                return Err(Error::value(format!("activity parameter {n} must be in (0, 1); got {v}")));
+                return Err(Error::value(format!(
+                    "activity parameter {n} must be in (0, 1); got {v}"
+                )));
             }
         }
         Ok(())
@@ -306,9 +316,15 @@ fn check_input(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]]) -> Result<()>
 pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -> Result<Windows> {
     p.validate()?;
     check_input(time_s, acc, gyr)?;
-    let mut out = RawWindows { centre_s: vec![], features: vec![] };
+    let mut out = RawWindows {
+        centre_s: vec![],
+        features: vec![],
+    };
     if time_s.is_empty() {
-        return Ok(Windows { centre_s: vec![], features: vec![] });
+        return Ok(Windows {
+            centre_s: vec![],
+            features: vec![],
+        });
     }
     let (t0, t1) = (time_s[0], time_s[time_s.len() - 1]);
     let n = ((t1 - t0) / p.step_s).floor() as usize + 1;
@@ -339,7 +355,11 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
         let gn_mean = mean_std(time_s, |i| norm(&gyr[i]), lo, hi, dt).0;
         let ctx = |a: f64, b: f64| {
             let (l, h2) = span(time_s, a, b);
-            if h2 > l { (l, h2) } else { (lo, hi) }
+            if h2 > l {
+                (l, h2)
+            } else {
+                (lo, hi)
+            }
         };
         let before = ctx(c - h - p.context_s, c - h);
         let after = ctx(c + h, c + h + p.context_s);
@@ -356,7 +376,11 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
         let v_std = mean_std(time_s, vert, lo, hi, dt).1;
         let horiz = |i: usize| {
             let v = vert(i);
-            norm(&[acc[i][0] - v * up[0], acc[i][1] - v * up[1], acc[i][2] - v * up[2]])
+            norm(&[
+                acc[i][0] - v * up[0],
+                acc[i][1] - v * up[1],
+                acc[i][2] - v * up[2],
+            ])
         };
         let h_std = mean_std(time_s, horiz, lo, hi, dt).1;
         let (v_mean, _) = mean_std(time_s, vert, lo, hi, dt);
@@ -384,12 +408,21 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
         let gv_std = mean_std(time_s, gyr_up, lo, hi, dt).1;
         let gh = |i: usize| {
             let v = gyr_up(i);
-            norm(&[gyr[i][0] - v * up[0], gyr[i][1] - v * up[1], gyr[i][2] - v * up[2]])
+            norm(&[
+                gyr[i][0] - v * up[0],
+                gyr[i][1] - v * up[1],
+                gyr[i][2] - v * up[2],
+            ])
         };
         let gh_std = mean_std(time_s, gh, lo, hi, dt).1;
         let (h1, h2) = (ctx(c - p.half_s, c), ctx(c, c + p.half_s));
-        let half_diff = mean_std(time_s, vert, h1.0, h1.1, dt).0 - mean_std(time_s, vert, h2.0, h2.1, dt).0;
-        let (l0, l1) = span(time_s, c - p.long_context_s / 2.0, c + p.long_context_s / 2.0);
+        let half_diff =
+            mean_std(time_s, vert, h1.0, h1.1, dt).0 - mean_std(time_s, vert, h2.0, h2.1, dt).0;
+        let (l0, l1) = span(
+            time_s,
+            c - p.long_context_s / 2.0,
+            c + p.long_context_s / 2.0,
+        );
         let wsum = cum_w[l1] - cum_w[l0];
         long_mean.push(if wsum > 0.0 {
             [0, 1, 2].map(|j| (cum_a[l1][j] - cum_a[l0][j]) / wsum)
@@ -398,16 +431,79 @@ pub fn windows(time_s: &[f64], acc: &[[f64; 3]], gyr: &[[f64; 3]], p: &Params) -
         });
         out.centre_s.push(c);
         out.features.push([
-            am_mean[0], am_mean[1], am_mean[2], as_std[0], as_std[1], as_std[2], an_mean, an_std, gm_mean[0],
-            gm_mean[1], gm_mean[2], gs_std[0], gs_std[1], gs_std[2], gn_mean, bm[0], bm[1], bm[2], afm[0], afm[1],
-            afm[2], b_std, a_std, l_std, v_std, h_std, skew, q(0.1), q(0.9), crossings / dur, a_max, a_min, g_std,
-            lv_std, lh_std, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, gv_std, gh_std, half_diff, 0.0, 0.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            am_mean[0],
+            am_mean[1],
+            am_mean[2],
+            as_std[0],
+            as_std[1],
+            as_std[2],
+            an_mean,
+            an_std,
+            gm_mean[0],
+            gm_mean[1],
+            gm_mean[2],
+            gs_std[0],
+            gs_std[1],
+            gs_std[2],
+            gn_mean,
+            bm[0],
+            bm[1],
+            bm[2],
+            afm[0],
+            afm[1],
+            afm[2],
+            b_std,
+            a_std,
+            l_std,
+            v_std,
+            h_std,
+            skew,
+            q(0.1),
+            q(0.9),
+            crossings / dur,
+            a_max,
+            a_min,
+            g_std,
+            lv_std,
+            lh_std,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            gv_std,
+            gh_std,
+            half_diff,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
         ]);
     }
     add_upright_features(&mut out, &long_mean, p);
-    let features = out.features.iter().map(|r| FEATURE_COLUMNS.map(|c| r[c])).collect();
-    Ok(Windows { centre_s: out.centre_s, features })
+    let features = out
+        .features
+        .iter()
+        .map(|r| FEATURE_COLUMNS.map(|c| r[c]))
+        .collect();
+    Ok(Windows {
+        centre_s: out.centre_s,
+        features,
+    })
 }
 
 /// Second pass over the whole recording. The upright direction is the mean gravity direction
@@ -437,15 +533,28 @@ fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) 
     let upright = if n > 0 { Some(unit(sum)) } else { None };
     // Reference intensities: medians over the walking windows (over all windows without any).
     let reference = |col: usize| {
-        let mut v: Vec<f64> = w.features.iter().filter(|f| n == 0 || walking(f)).map(|f| f[col]).collect();
+        let mut v: Vec<f64> = w
+            .features
+            .iter()
+            .filter(|f| n == 0 || walking(f))
+            .map(|f| f[col])
+            .collect();
         v.sort_by(f64::total_cmp);
         let m = if v.is_empty() { 0.0 } else { v[v.len() / 2] };
-        if m > 1e-9 { m } else { 1.0 }
+        if m > 1e-9 {
+            m
+        } else {
+            1.0
+        }
     };
     let refs = [24, 25, 29, 14].map(|c| (c, reference(c)));
     // Still runs: consecutive windows with |a| std below the threshold share their mean direction.
     let nw = w.features.len();
-    let mut run_dir: Vec<[f64; 3]> = w.features.iter().map(|f| unit([f[0], f[1], f[2]])).collect();
+    let mut run_dir: Vec<[f64; 3]> = w
+        .features
+        .iter()
+        .map(|f| unit([f[0], f[1], f[2]]))
+        .collect();
     let mut runs: Vec<(usize, usize)> = vec![];
     let mut i = 0;
     while i < nw {
@@ -499,10 +608,22 @@ fn add_upright_features(w: &mut RawWindows, long_mean: &[[f64; 3]], p: &Params) 
             r += 1;
         }
         let tilt = w.features[k][51];
-        let prev = if r > 0 { tilt - w.features[runs[r - 1].0][51] } else { 0.0 };
+        let prev = if r > 0 {
+            tilt - w.features[runs[r - 1].0][51]
+        } else {
+            0.0
+        };
         // The next run starts after k: skip the one containing k.
-        let n = if r < runs.len() && runs[r].0 <= k { r + 1 } else { r };
-        let next = if n < runs.len() { tilt - w.features[runs[n].0][51] } else { 0.0 };
+        let n = if r < runs.len() && runs[r].0 <= k {
+            r + 1
+        } else {
+            r
+        };
+        let next = if n < runs.len() {
+            tilt - w.features[runs[n].0][51]
+        } else {
+            0.0
+        };
         w.features[k][59] = prev;
         w.features[k][60] = next;
     }
@@ -518,7 +639,13 @@ pub struct Classified {
 }
 
 pub fn check_model(model: &TreeEnsemble) -> Result<()> {
-    if model.n_features() != N_FEATURES || model.feature_names.iter().zip(FEATURE_NAMES).any(|(a, b)| a != b) {
+    if model.n_features() != N_FEATURES
+        || model
+            .feature_names
+            .iter()
+            .zip(FEATURE_NAMES)
+            .any(|(a, b)| a != b)
+    {
         return Err(Error::format(format!(
             "model features {:?} are not the activity recogniser's {:?}",
             model.feature_names, FEATURE_NAMES
@@ -536,7 +663,11 @@ pub fn classify(
 ) -> Result<Classified> {
     check_model(model)?;
     let w = windows(time_s, acc, gyr, p)?;
-    let raw: Vec<Vec<f64>> = w.features.iter().map(|f| model.predict_proba(f)).collect::<Result<_>>()?;
+    let raw: Vec<Vec<f64>> = w
+        .features
+        .iter()
+        .map(|f| model.predict_proba(f))
+        .collect::<Result<_>>()?;
     let nc = model.classes.len();
     let mut prob = vec![vec![0.0; nc]; raw.len()];
     for i in 0..raw.len() {
@@ -550,9 +681,14 @@ pub fn classify(
     }
     let win_label: Vec<i64> = if p.viterbi {
         let log_a = super::har_sequence::log_transitions(&model.classes, p.stay_probability);
-        super::har_sequence::viterbi(&prob, &log_a, p.emission_floor)?.into_iter().map(|i| model.classes[i]).collect()
+        super::har_sequence::viterbi(&prob, &log_a, p.emission_floor)?
+            .into_iter()
+            .map(|i| model.classes[i])
+            .collect()
     } else {
-        prob.iter().map(|q| model.classes[TreeEnsemble::argmax(q)]).collect()
+        prob.iter()
+            .map(|q| model.classes[TreeEnsemble::argmax(q)])
+            .collect()
     };
     let mut label = Vec::with_capacity(time_s.len());
     let mut k = 0usize;
@@ -560,12 +696,18 @@ pub fn classify(
         if win_label.is_empty() {
             break;
         }
-        while k + 1 < w.centre_s.len() && (w.centre_s[k + 1] - t).abs() <= (w.centre_s[k] - t).abs() {
+        while k + 1 < w.centre_s.len() && (w.centre_s[k + 1] - t).abs() <= (w.centre_s[k] - t).abs()
+        {
             k += 1;
         }
         label.push(win_label[k]);
     }
-    Ok(Classified { label, centre_s: w.centre_s, probability: prob, classes: model.classes.clone() })
+    Ok(Classified {
+        label,
+        centre_s: w.centre_s,
+        probability: prob,
+        classes: model.classes.clone(),
+    })
 }
 
 #[cfg(test)]
@@ -579,10 +721,16 @@ mod tests {
             assert_eq!(FEATURE_NAMES[i], RAW_NAMES[c], "feature {i}");
         }
         // The columns the shipped model was trained on (before they were derived by name).
-        let trained = [3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58, 59, 60];
+        let trained = [
+            3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34,
+            35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 51, 55, 56, 57, 58, 59, 60,
+        ];
         assert_eq!(FEATURE_COLUMNS, trained);
         let mut seen = std::collections::HashSet::new();
-        assert!(RAW_NAMES.iter().all(|n| seen.insert(*n)), "RAW_NAMES has a duplicate");
+        assert!(
+            RAW_NAMES.iter().all(|n| seen.insert(*n)),
+            "RAW_NAMES has a duplicate"
+        );
     }
 
     #[test]
@@ -590,15 +738,31 @@ mod tests {
         // Upright (x up) for 10 s, then lying (z up): a window just before the change has the
         // upright posture before it and the lying one after it.
         let t: Vec<f64> = (0..1000).map(|i| i as f64 * 0.02).collect();
-        let acc: Vec<[f64; 3]> =
-            t.iter().map(|&ti| if ti < 10.0 { [GRAVITY_M_S2, 0.0, 0.0] } else { [0.0, 0.0, GRAVITY_M_S2] }).collect();
+        let acc: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&ti| {
+                if ti < 10.0 {
+                    [GRAVITY_M_S2, 0.0, 0.0]
+                } else {
+                    [0.0, 0.0, GRAVITY_M_S2]
+                }
+            })
+            .collect();
         let gyr = vec![[0.0; 3]; t.len()];
         let w = windows(&t, &acc, &gyr, &Params::default()).unwrap();
-        let k = w.centre_s.iter().position(|&c| (c - 8.0).abs() < 1e-9).unwrap();
+        let k = w
+            .centre_s
+            .iter()
+            .position(|&c| (c - 8.0).abs() < 1e-9)
+            .unwrap();
         let f = |name: &str| w.features[k][FEATURE_NAMES.iter().position(|n| *n == name).unwrap()];
         // No walking: the window's own direction stands in for upright.
         assert!(f("before_tilt_from_upright_rad").abs() < 1e-6);
-        assert!((f("after_tilt_from_upright_rad") - std::f64::consts::FRAC_PI_2).abs() < 0.05, "{}", f("after_tilt_from_upright_rad"));
+        assert!(
+            (f("after_tilt_from_upright_rad") - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+            "{}",
+            f("after_tilt_from_upright_rad")
+        );
         assert!(f("acc_std_x_m_s2") < 1e-5 && f("acc_norm_std_m_s2") < 1e-5);
         assert!(f("after_minus_before_dir_z") > 0.9);
     }
@@ -618,11 +782,17 @@ mod tests {
                 }
             })
             .collect();
-        let gyr: Vec<[f64; 3]> = t.iter().map(|&ti| [0.1 * (3.0 * ti).sin(), 0.2 * (2.0 * ti).cos(), 0.05]).collect();
+        let gyr: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&ti| [0.1 * (3.0 * ti).sin(), 0.2 * (2.0 * ti).cos(), 0.05])
+            .collect();
         let turn = |v: &[f64; 3]| [v[0], -v[1], -v[2]];
         let acc2: Vec<[f64; 3]> = acc.iter().map(turn).collect();
         let gyr2: Vec<[f64; 3]> = gyr.iter().map(turn).collect();
-        let (w1, w2) = (windows(&t, &acc, &gyr, &Params::default()).unwrap(), windows(&t, &acc2, &gyr2, &Params::default()).unwrap());
+        let (w1, w2) = (
+            windows(&t, &acc, &gyr, &Params::default()).unwrap(),
+            windows(&t, &acc2, &gyr2, &Params::default()).unwrap(),
+        );
         let signed = [
             "after_minus_before_dir_x",
             "after_minus_before_dir_y",
@@ -636,7 +806,12 @@ mod tests {
                 if signed.contains(name) {
                     assert!((a[j].abs() - b[j].abs()).abs() < 1e-9, "{name}");
                 } else {
-                    assert!((a[j] - b[j]).abs() < 1e-9 * (1.0 + a[j].abs()), "{name}: {} vs {}", a[j], b[j]);
+                    assert!(
+                        (a[j] - b[j]).abs() < 1e-9 * (1.0 + a[j].abs()),
+                        "{name}: {} vs {}",
+                        a[j],
+                        b[j]
+                    );
                 }
             }
         }
@@ -646,7 +821,9 @@ mod tests {
     fn g_units_are_rejected() {
         let t = [0.0, 0.02, 0.04];
         let acc = [[1.0, 0.0, 0.0]; 3];
-        let e = windows(&t, &acc, &[[0.0; 3]; 3], &Params::default()).err().unwrap();
+        let e = windows(&t, &acc, &[[0.0; 3]; 3], &Params::default())
+            .err()
+            .unwrap();
         assert!(e.message.contains("looks like g"), "{e}");
     }
 }

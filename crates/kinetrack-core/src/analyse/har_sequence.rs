@@ -55,18 +55,28 @@ pub fn log_transitions(classes: &[i64], stay_probability: f64) -> Vec<Vec<f64>> 
 pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Result<Vec<usize>> {
     let k = log_a.len();
     if !(emission_floor > 0.0 && emission_floor <= 1.0) {
-        return Err(Error::value(format!("emission_floor must be in (0, 1]; got {emission_floor}")));
+        return Err(Error::value(format!(
+            "emission_floor must be in (0, 1]; got {emission_floor}"
+        )));
     }
     if k == 0 || k > u16::MAX as usize || log_a.iter().any(|r| r.len() != k) {
-        return Err(Error::shape(format!("the transition matrix must be square with 1..=65535 classes; got {k} rows")));
+        return Err(Error::shape(format!(
+            "the transition matrix must be square with 1..=65535 classes; got {k} rows"
+        )));
     }
     for (t, row) in prob.iter().enumerate() {
         if row.len() != k {
-            return Err(Error::shape(format!("window {t} has {} probabilities for {k} classes", row.len())));
+            return Err(Error::shape(format!(
+                "window {t} has {} probabilities for {k} classes",
+                row.len()
+            )));
         }
         // (A rounding error's worth of tolerance: smoothed posteriors are sums of fractions.)
         if let Some(j) = row.iter().position(|p| !(-1e-9..=1.0 + 1e-9).contains(p)) {
-            return Err(Error::value(format!("window {t}: probability of class {j} is {}, not in 0..=1", row[j])));
+            return Err(Error::value(format!(
+                "window {t}: probability of class {j} is {}, not in 0..=1",
+                row[j]
+            )));
         }
     }
     let n = prob.len();
@@ -107,7 +117,10 @@ mod tests {
     const CLASSES: [i64; 12] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12];
 
     fn onehot(c: i64, p: f64) -> Vec<f64> {
-        CLASSES.iter().map(|&k| if k == c { p } else { (1.0 - p) / 11.0 }).collect()
+        CLASSES
+            .iter()
+            .map(|&k| if k == c { p } else { (1.0 - p) / 11.0 })
+            .collect()
     }
 
     #[test]
@@ -130,12 +143,18 @@ mod tests {
             prob.push(p);
         }
         let a = log_transitions(&CLASSES, 0.95);
-        let path: Vec<i64> = viterbi(&prob, &a, 0.01).unwrap().iter().map(|&i| CLASSES[i]).collect();
+        let path: Vec<i64> = viterbi(&prob, &a, 0.01)
+            .unwrap()
+            .iter()
+            .map(|&i| CLASSES[i])
+            .collect();
         assert_eq!(&path[..10], &[5; 10]);
         assert_eq!(&path[10..12], &[7, 7]);
         assert_eq!(&path[12..], &[4; 10], "{path:?}");
         // Per-window argmax would have called them standing.
-        assert!(prob[12..].iter().all(|p| super::super::model::TreeEnsemble::argmax(p) == 4));
+        assert!(prob[12..]
+            .iter()
+            .all(|p| super::super::model::TreeEnsemble::argmax(p) == 4));
     }
 
     #[test]
@@ -151,9 +170,16 @@ mod tests {
         let mut prob = vec![onehot(5, 0.9); 4];
         prob[2][3] = f64::NAN;
         let e = viterbi(&prob, &a, 0.01).unwrap_err();
-        assert!(e.message.contains("window 2") && e.message.contains("class 3"), "{}", e.message);
+        assert!(
+            e.message.contains("window 2") && e.message.contains("class 3"),
+            "{}",
+            e.message
+        );
         prob[2][3] = 1.5;
-        assert!(viterbi(&prob, &a, 0.01).unwrap_err().message.contains("window 2"));
+        assert!(viterbi(&prob, &a, 0.01)
+            .unwrap_err()
+            .message
+            .contains("window 2"));
         let e = viterbi(&[vec![0.5; 3]], &a, 0.01).unwrap_err();
         assert!(e.message.contains("window 0 has 3"), "{}", e.message);
         assert!(viterbi(&[onehot(5, 0.9)], &a, f64::NAN).is_err());

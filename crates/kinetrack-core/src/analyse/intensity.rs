@@ -18,7 +18,9 @@ pub struct EnmoEpochs {
 /// Mean ENMO (mg) of each epoch that has samples.
 pub fn enmo_epochs(time_s: &[f64], acc_m_s2: &[[f64; 3]], epoch_s: f64) -> Result<EnmoEpochs> {
     if !(epoch_s > 0.0 && epoch_s.is_finite()) {
-        return Err(Error::value(format!("epoch_s must be positive; got {epoch_s}")));
+        return Err(Error::value(format!(
+            "epoch_s must be positive; got {epoch_s}"
+        )));
     }
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
@@ -44,10 +46,17 @@ pub fn enmo_epochs(time_s: &[f64], acc_m_s2: &[[f64; 3]], epoch_s: f64) -> Resul
 
 /// Band of each value: 0 below cut_points[0], 1 up to cut_points[1], …; cut-points increasing.
 pub fn intensity_bands(enmo_mg: &[f64], cut_points_mg: &[f64]) -> Result<Vec<u8>> {
-    if cut_points_mg.windows(2).any(|w| !(w[1] > w[0])) || cut_points_mg.iter().any(|c| !c.is_finite()) {
-        return Err(Error::value(format!("cut-points must be finite and increasing; got {cut_points_mg:?}")));
+    if cut_points_mg.windows(2).any(|w| !(w[1] > w[0]))
+        || cut_points_mg.iter().any(|c| !c.is_finite())
+    {
+        return Err(Error::value(format!(
+            "cut-points must be finite and increasing; got {cut_points_mg:?}"
+        )));
     }
-    Ok(enmo_mg.iter().map(|&v| cut_points_mg.iter().filter(|&&c| v >= c).count() as u8).collect())
+    Ok(enmo_mg
+        .iter()
+        .map(|&v| cut_points_mg.iter().filter(|&&c| v >= c).count() as u8)
+        .collect())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -60,7 +69,10 @@ pub struct ActiveWindow {
 /// Least and most active windows of `window` consecutive values (L5 / M10 on hourly or epoch
 /// values of one day); NaN values (non-wear, gaps) are skipped, and a window needs at least
 /// two thirds of its values. None if no window qualifies.
-pub fn least_most_active(values: &[f64], window: usize) -> Result<Option<(ActiveWindow, ActiveWindow)>> {
+pub fn least_most_active(
+    values: &[f64],
+    window: usize,
+) -> Result<Option<(ActiveWindow, ActiveWindow)>> {
     if window == 0 {
         return Err(Error::value("window must be at least one epoch"));
     }
@@ -86,10 +98,16 @@ pub fn least_most_active(values: &[f64], window: usize) -> Result<Option<(Active
             add(values[i - window], &mut s, &mut n, -1.0);
         }
         if i + 1 >= window && n >= need {
-            let w = ActiveWindow { start: i + 1 - window, mean: s / n as f64 };
+            let w = ActiveWindow {
+                start: i + 1 - window,
+                mean: s / n as f64,
+            };
             best = Some(match best {
                 None => (w, w),
-                Some((lo, hi)) => (if w.mean < lo.mean { w } else { lo }, if w.mean > hi.mean { w } else { hi }),
+                Some((lo, hi)) => (
+                    if w.mean < lo.mean { w } else { lo },
+                    if w.mean > hi.mean { w } else { hi },
+                ),
             });
         }
     }
@@ -108,14 +126,19 @@ mod tests {
         assert_eq!(e.index, vec![0, 1]);
         assert!(e.enmo_mg.iter().all(|v| v.abs() < 1e-9));
         // |a| = 1.2 g half the time, 0.8 g the other half: ENMO = 100 mg (negatives are zero).
-        let a: Vec<[f64; 3]> = (0..1000).map(|i| [0.0, if i % 2 == 0 { 1.2 } else { 0.8 } * GRAVITY_M_S2, 0.0]).collect();
+        let a: Vec<[f64; 3]> = (0..1000)
+            .map(|i| [0.0, if i % 2 == 0 { 1.2 } else { 0.8 } * GRAVITY_M_S2, 0.0])
+            .collect();
         let e = enmo_epochs(&t, &a, 5.0).unwrap();
         assert!((e.enmo_mg[0] - 100.0).abs() < 1e-9);
     }
 
     #[test]
     fn bands_and_windows() {
-        assert_eq!(intensity_bands(&[10.0, 50.0, 100.0, 300.0], &[47.4, 69.1, 258.7]).unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(
+            intensity_bands(&[10.0, 50.0, 100.0, 300.0], &[47.4, 69.1, 258.7]).unwrap(),
+            vec![0, 1, 2, 3]
+        );
         assert!(intensity_bands(&[1.0], &[5.0, 2.0]).is_err());
         let v = [5.0, 1.0, 1.0, 9.0, 9.0, f64::NAN, 3.0];
         let (lo, hi) = least_most_active(&v, 2).unwrap().unwrap();

@@ -14,5 +14,5 @@ pub mod posture;
 pub mod falls;
 pub mod features;
 pub mod har;
-pub mod model;
 pub mod har_sequence;
+pub mod model;

@@ -34,8 +34,9 @@ pub struct TreeEnsemble {
 
 impl TreeEnsemble {
     pub fn from_json(text: &str) -> Result<Self> {
-        let m: TreeEnsemble = serde_json::from_str(text)
-            .map_err(|e| Error::format(format!("model file is not a {FORMAT} JSON document: {e}")))?;
+        let m: TreeEnsemble = serde_json::from_str(text).map_err(|e| {
+            Error::format(format!("model file is not a {FORMAT} JSON document: {e}"))
+        })?;
         m.validate()?;
         Ok(m)
     }
@@ -43,7 +44,10 @@ impl TreeEnsemble {
     /// Structural checks once at load, so evaluation can index without bounds surprises.
     pub fn validate(&self) -> Result<()> {
         if self.format != FORMAT {
-            return Err(Error::format(format!("model format is {:?}, expected {FORMAT:?}", self.format)));
+            return Err(Error::format(format!(
+                "model format is {:?}, expected {FORMAT:?}",
+                self.format
+            )));
         }
         let (k, c) = (self.feature_names.len(), self.classes.len());
         if self.trees.is_empty() || c == 0 {
@@ -51,13 +55,23 @@ impl TreeEnsemble {
         }
         for (ti, t) in self.trees.iter().enumerate() {
             let n = t.feature.len();
-            if n == 0 || t.threshold.len() != n || t.left.len() != n || t.right.len() != n || t.value.len() != n {
-                return Err(Error::format(format!("tree {ti}: node arrays differ in length")));
+            if n == 0
+                || t.threshold.len() != n
+                || t.left.len() != n
+                || t.right.len() != n
+                || t.value.len() != n
+            {
+                return Err(Error::format(format!(
+                    "tree {ti}: node arrays differ in length"
+                )));
             }
             for i in 0..n {
                 if t.left[i] < 0 {
                     if t.value[i].len() != c {
-                        return Err(Error::format(format!("tree {ti} leaf {i}: {} values for {c} classes", t.value[i].len())));
+                        return Err(Error::format(format!(
+                            "tree {ti} leaf {i}: {} values for {c} classes",
+                            t.value[i].len()
+                        )));
                     }
                 } else {
                     let ok = (t.feature[i] as usize) < k
@@ -67,7 +81,9 @@ impl TreeEnsemble {
                         && t.left[i] as usize > i
                         && t.right[i] as usize > i;
                     if !ok {
-                        return Err(Error::format(format!("tree {ti} node {i}: bad feature or child index")));
+                        return Err(Error::format(format!(
+                            "tree {ti} node {i}: bad feature or child index"
+                        )));
                     }
                 }
             }
@@ -89,14 +105,21 @@ impl TreeEnsemble {
             )));
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(Error::value(format!("feature {} ({}) is not finite", i, self.feature_names[i])));
+            return Err(Error::value(format!(
+                "feature {} ({}) is not finite",
+                i, self.feature_names[i]
+            )));
         }
         let mut p = vec![0.0; self.classes.len()];
         for t in &self.trees {
             let mut i = 0usize;
             while t.left[i] >= 0 {
                 // Children always follow their parent (checked in validate), so this ends.
-                i = if x[t.feature[i] as usize] <= t.threshold[i] { t.left[i] } else { t.right[i] } as usize;
+                i = if x[t.feature[i] as usize] <= t.threshold[i] {
+                    t.left[i]
+                } else {
+                    t.right[i]
+                } as usize;
             }
             let leaf = &t.value[i];
             let s: f64 = leaf.iter().sum();
@@ -135,7 +158,13 @@ mod tests {
             right: vec![2, -1, -1],
             value: vec![vec![3.0, 2.0], vec![3.0, 1.0], vec![0.0, 2.0]],
         };
-        TreeEnsemble { format: FORMAT.into(), feature_names: vec!["a".into()], classes: vec![0, 1], trees: vec![t], metadata: serde_json::Value::Null }
+        TreeEnsemble {
+            format: FORMAT.into(),
+            feature_names: vec!["a".into()],
+            classes: vec![0, 1],
+            trees: vec![t],
+            metadata: serde_json::Value::Null,
+        }
     }
 
     #[test]
@@ -152,7 +181,9 @@ mod tests {
         let mut m = stump();
         m.trees[0].left[0] = 0;
         assert!(m.validate().is_err());
-        let text = serde_json::to_string(&stump()).unwrap().replace(FORMAT, "other");
+        let text = serde_json::to_string(&stump())
+            .unwrap()
+            .replace(FORMAT, "other");
         assert!(TreeEnsemble::from_json(&text).is_err());
     }
 }

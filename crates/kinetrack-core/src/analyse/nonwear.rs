@@ -23,7 +23,13 @@ pub struct NonwearParams {
 
 impl Default for NonwearParams {
     fn default() -> Self {
-        NonwearParams { block_s: 900.0, window_blocks: 4, std_max_mg: 13.0, range_max_mg: 50.0, min_still_axes: 2 }
+        NonwearParams {
+            block_s: 900.0,
+            window_blocks: 4,
+            std_max_mg: 13.0,
+            range_max_mg: 50.0,
+            min_still_axes: 2,
+        }
     }
 }
 
@@ -41,7 +47,9 @@ pub struct BlockStats {
 /// Per-block statistics of the accelerometer (in g) on the absolute grid of `block_s`.
 pub fn block_stats(time_s: &[f64], acc_m_s2: &[[f64; 3]], block_s: f64) -> Result<BlockStats> {
     if !(block_s > 0.0 && block_s.is_finite()) {
-        return Err(Error::value(format!("block_s must be positive; got {block_s}")));
+        return Err(Error::value(format!(
+            "block_s must be positive; got {block_s}"
+        )));
     }
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
@@ -50,7 +58,12 @@ pub fn block_stats(time_s: &[f64], acc_m_s2: &[[f64; 3]], block_s: f64) -> Resul
     let mut i = 0;
     while i < time_s.len() {
         let k = (time_s[i] / block_s).floor() as i64;
-        let (mut s, mut q, mut lo, mut hi) = ([0.0; 3], [0.0; 3], [f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        let (mut s, mut q, mut lo, mut hi) = (
+            [0.0; 3],
+            [0.0; 3],
+            [f64::INFINITY; 3],
+            [f64::NEG_INFINITY; 3],
+        );
         let mut j = i;
         while j < time_s.len() && (time_s[j] / block_s).floor() as i64 == k {
             for c in 0..3 {
@@ -109,10 +122,16 @@ pub struct NonwearAccumulator {
 impl NonwearAccumulator {
     pub fn new(params: NonwearParams) -> Result<Self> {
         if !(params.block_s > 0.0 && params.block_s.is_finite()) {
-            return Err(Error::value(format!("NonwearParams.block_s must be positive; got {}", params.block_s)));
+            return Err(Error::value(format!(
+                "NonwearParams.block_s must be positive; got {}",
+                params.block_s
+            )));
         }
         nonwear_blocks(&BlockStats::default(), &params)?;
-        Ok(NonwearAccumulator { params, stats: BlockStats::default() })
+        Ok(NonwearAccumulator {
+            params,
+            stats: BlockStats::default(),
+        })
     }
     pub fn params(&self) -> &NonwearParams {
         &self.params
@@ -124,16 +143,38 @@ impl NonwearAccumulator {
     /// increasing, or whose statistics are impossible is refused.
     pub fn set_state(&mut self, s: BlockStats) -> Result<()> {
         let n = s.index.len();
-        if [s.n.len(), s.sum.len(), s.sum_sq.len(), s.min.len(), s.max.len()].iter().any(|&l| l != n) {
-            return Err(Error::state("non-wear state: index, n, sum, sum_sq, min and max must have one entry per block"));
+        if [
+            s.n.len(),
+            s.sum.len(),
+            s.sum_sq.len(),
+            s.min.len(),
+            s.max.len(),
+        ]
+        .iter()
+        .any(|&l| l != n)
+        {
+            return Err(Error::state(
+                "non-wear state: index, n, sum, sum_sq, min and max must have one entry per block",
+            ));
         }
         if let Some(i) = (1..n).find(|&i| s.index[i] <= s.index[i - 1]) {
-            return Err(Error::state(format!("non-wear state: block index {i} ({}) is not after {}", s.index[i], s.index[i - 1])));
+            return Err(Error::state(format!(
+                "non-wear state: block index {i} ({}) is not after {}",
+                s.index[i],
+                s.index[i - 1]
+            )));
         }
         for b in 0..n {
-            let finite = (0..3).all(|c| s.sum[b][c].is_finite() && s.sum_sq[b][c] >= 0.0 && s.sum_sq[b][c].is_finite() && s.min[b][c] <= s.max[b][c]);
+            let finite = (0..3).all(|c| {
+                s.sum[b][c].is_finite()
+                    && s.sum_sq[b][c] >= 0.0
+                    && s.sum_sq[b][c].is_finite()
+                    && s.min[b][c] <= s.max[b][c]
+            });
             if s.n[b] == 0 || !finite {
-                return Err(Error::state(format!("non-wear state: block {b} has impossible statistics")));
+                return Err(Error::state(format!(
+                    "non-wear state: block {b} has impossible statistics"
+                )));
             }
         }
         self.stats = s;
@@ -160,7 +201,9 @@ impl NonwearAccumulator {
 /// Windows need all their blocks present (a gap is not evidence either way).
 pub fn nonwear_blocks(stats: &BlockStats, params: &NonwearParams) -> Result<Vec<bool>> {
     if params.window_blocks == 0 || params.min_still_axes == 0 || params.min_still_axes > 3 {
-        return Err(Error::value("NonwearParams: window_blocks ≥ 1 and 1 ≤ min_still_axes ≤ 3"));
+        return Err(Error::value(
+            "NonwearParams: window_blocks ≥ 1 and 1 ≤ min_still_axes ≤ 3",
+        ));
     }
     let nb = stats.index.len();
     let w = params.window_blocks;
@@ -174,7 +217,8 @@ pub fn nonwear_blocks(stats: &BlockStats, params: &NonwearParams) -> Result<Vec<
         }
         let mut still = 0;
         for c in 0..3 {
-            let (mut n, mut sm, mut sq, mut lo, mut hi) = (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
+            let (mut n, mut sm, mut sq, mut lo, mut hi) =
+                (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
             for b in s..s + w {
                 n += stats.n[b] as f64;
                 sm += stats.sum[b][c];
@@ -182,7 +226,11 @@ pub fn nonwear_blocks(stats: &BlockStats, params: &NonwearParams) -> Result<Vec<
                 lo = lo.min(stats.min[b][c]);
                 hi = hi.max(stats.max[b][c]);
             }
-            let var = if n > 1.0 { ((sq - sm * sm / n) / (n - 1.0)).max(0.0) } else { 0.0 };
+            let var = if n > 1.0 {
+                ((sq - sm * sm / n) / (n - 1.0)).max(0.0)
+            } else {
+                0.0
+            };
             if 1000.0 * var.sqrt() < params.std_max_mg && 1000.0 * (hi - lo) < params.range_max_mg {
                 still += 1;
             }
@@ -200,7 +248,12 @@ pub fn nonwear_blocks(stats: &BlockStats, params: &NonwearParams) -> Result<Vec<
 mod tests {
     use super::*;
 
-    fn series(hours: f64, fs: f64, still_from_h: f64, still_to_h: f64) -> (Vec<f64>, Vec<[f64; 3]>) {
+    fn series(
+        hours: f64,
+        fs: f64,
+        still_from_h: f64,
+        still_to_h: f64,
+    ) -> (Vec<f64>, Vec<[f64; 3]>) {
         let n = (hours * 3600.0 * fs) as usize;
         let t: Vec<f64> = (0..n).map(|i| i as f64 / fs).collect();
         let a = t
@@ -208,7 +261,11 @@ mod tests {
             .map(|&x| {
                 let h = x / 3600.0;
                 // Worn: breathing and small movements, 30 mg on every axis.
-                let m = if h >= still_from_h && h < still_to_h { 0.0 } else { 0.03 * GRAVITY_M_S2 * (x * 1.3).sin() };
+                let m = if h >= still_from_h && h < still_to_h {
+                    0.0
+                } else {
+                    0.03 * GRAVITY_M_S2 * (x * 1.3).sin()
+                };
                 [m, 0.2 * m, GRAVITY_M_S2 + m]
             })
             .collect();
@@ -236,7 +293,9 @@ mod tests {
         first.add(&t[..cut], &a[..cut]).unwrap();
         let saved = serde_json::to_string(first.state()).unwrap();
         let mut resumed = NonwearAccumulator::new(NonwearParams::default()).unwrap();
-        resumed.set_state(serde_json::from_str(&saved).unwrap()).unwrap();
+        resumed
+            .set_state(serde_json::from_str(&saved).unwrap())
+            .unwrap();
         resumed.add(&t[cut..], &a[cut..]).unwrap();
         assert_eq!(resumed.state().index, whole.state().index);
         assert_eq!(resumed.state().n, whole.state().n);
@@ -245,11 +304,23 @@ mod tests {
         assert!(resumed.add(&t[..10], &a[..10]).is_err());
         let mut bad = whole.state().clone();
         bad.n.pop();
-        assert!(resumed.set_state(bad).unwrap_err().message.contains("one entry per block"));
+        assert!(resumed
+            .set_state(bad)
+            .unwrap_err()
+            .message
+            .contains("one entry per block"));
         let mut bad = whole.state().clone();
         bad.index.swap(0, 1);
-        assert!(resumed.set_state(bad).unwrap_err().message.contains("not after"));
-        assert!(NonwearAccumulator::new(NonwearParams { block_s: 0.0, ..NonwearParams::default() }).is_err());
+        assert!(resumed
+            .set_state(bad)
+            .unwrap_err()
+            .message
+            .contains("not after"));
+        assert!(NonwearAccumulator::new(NonwearParams {
+            block_s: 0.0,
+            ..NonwearParams::default()
+        })
+        .is_err());
     }
 
     #[test]
@@ -257,7 +328,10 @@ mod tests {
         let (t, a) = series(1.0, 2.0, 0.0, 0.5);
         let whole = block_stats(&t, &a, 900.0).unwrap();
         let cut = 1234;
-        let m = merge_blocks(block_stats(&t[..cut], &a[..cut], 900.0).unwrap(), block_stats(&t[cut..], &a[cut..], 900.0).unwrap());
+        let m = merge_blocks(
+            block_stats(&t[..cut], &a[..cut], 900.0).unwrap(),
+            block_stats(&t[cut..], &a[cut..], 900.0).unwrap(),
+        );
         assert_eq!(m.index, whole.index);
         assert_eq!(m.n, whole.n);
         for b in 0..m.index.len() {

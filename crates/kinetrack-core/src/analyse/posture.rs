@@ -14,7 +14,13 @@ pub const SITTING: u8 = 1;
 pub const STANDING: u8 = 2;
 pub const UPRIGHT_MOVING: u8 = 3;
 pub const TRANSITION: u8 = 4;
-pub const NAMES: [&str; 5] = ["lying", "sitting", "standing", "upright_moving", "transition"];
+pub const NAMES: [&str; 5] = [
+    "lying",
+    "sitting",
+    "standing",
+    "upright_moving",
+    "transition",
+];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -49,12 +55,20 @@ impl Default for PostureParams {
 impl PostureParams {
     fn validate(&self) -> Result<()> {
         if !(self.epoch_s > 0.0 && self.epoch_s.is_finite()) {
-            return Err(Error::value(format!("PostureParams.epoch_s must be positive; got {}", self.epoch_s)));
+            return Err(Error::value(format!(
+                "PostureParams.epoch_s must be positive; got {}",
+                self.epoch_s
+            )));
         }
-        if quat::vnorm(&self.upright_axis) < 1e-6 || !self.upright_axis.iter().all(|v| v.is_finite()) {
-            return Err(Error::value("PostureParams.upright_axis must be a non-zero vector"));
+        if quat::vnorm(&self.upright_axis) < 1e-6
+            || !self.upright_axis.iter().all(|v| v.is_finite())
+        {
+            return Err(Error::value(
+                "PostureParams.upright_axis must be a non-zero vector",
+            ));
         }
-        if !(0.0 < self.sitting_deg && self.sitting_deg < self.lying_deg && self.lying_deg <= 90.0) {
+        if !(0.0 < self.sitting_deg && self.sitting_deg < self.lying_deg && self.lying_deg <= 90.0)
+        {
             return Err(Error::value(format!(
                 "PostureParams needs 0 < sitting_deg ({}) < lying_deg ({}) ≤ 90",
                 self.sitting_deg, self.lying_deg
@@ -75,12 +89,19 @@ pub struct PostureEpochs {
 }
 
 /// Posture of each epoch that has samples (before transition smoothing).
-pub fn classify_posture(time_s: &[f64], acc_m_s2: &[[f64; 3]], params: &PostureParams) -> Result<PostureEpochs> {
+pub fn classify_posture(
+    time_s: &[f64],
+    acc_m_s2: &[[f64; 3]],
+    params: &PostureParams,
+) -> Result<PostureEpochs> {
     params.validate()?;
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
     check::finite3("acc_m_s2", acc_m_s2)?;
-    let up = quat::vscale(&params.upright_axis, 1.0 / quat::vnorm(&params.upright_axis));
+    let up = quat::vscale(
+        &params.upright_axis,
+        1.0 / quat::vnorm(&params.upright_axis),
+    );
     let mut out = PostureEpochs::default();
     let mut i = 0;
     while i < time_s.len() {
@@ -100,8 +121,19 @@ pub fn classify_posture(time_s: &[f64], acc_m_s2: &[[f64; 3]], params: &PostureP
         let n = (j - i) as f64;
         let mean = quat::vscale(&sum, 1.0 / n);
         let g = quat::vnorm(&mean);
-        let incl = if g > 0.0 { (quat::dot(&mean, &up) / g).clamp(-1.0, 1.0).acos().to_degrees() } else { 90.0 };
-        let var = if n > 1.0 { ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0) } else { 0.0 };
+        let incl = if g > 0.0 {
+            (quat::dot(&mean, &up) / g)
+                .clamp(-1.0, 1.0)
+                .acos()
+                .to_degrees()
+        } else {
+            90.0
+        };
+        let var = if n > 1.0 {
+            ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0)
+        } else {
+            0.0
+        };
         let std = var.sqrt();
         let p = if incl >= params.lying_deg {
             LYING
@@ -136,10 +168,17 @@ pub struct Transition {
 /// TRANSITION; upright-moving and standing are one "upright" posture for that purpose (walking
 /// stops and starts are not postural transitions). Returns the smoothed postures and the
 /// transitions between stable postures (lying, sitting, upright).
-pub fn postural_transitions(index: &[i64], posture: &[u8], params: &PostureParams) -> Result<(Vec<u8>, Vec<Transition>)> {
+pub fn postural_transitions(
+    index: &[i64],
+    posture: &[u8],
+    params: &PostureParams,
+) -> Result<(Vec<u8>, Vec<Transition>)> {
     check::same_len("index", index.len(), "posture", posture.len())?;
     if let Some(i) = posture.iter().position(|&p| p > TRANSITION) {
-        return Err(Error::value(format!("posture {i} is {}; known codes are 0..=4", posture[i])));
+        return Err(Error::value(format!(
+            "posture {i} is {}; known codes are 0..=4",
+            posture[i]
+        )));
     }
     let group = |p: u8| if p == UPRIGHT_MOVING { STANDING } else { p };
     // Runs of the same group over consecutive epochs.
@@ -152,7 +191,10 @@ pub fn postural_transitions(index: &[i64], posture: &[u8], params: &PostureParam
         }
     }
     let min_epochs = (params.min_posture_s / params.epoch_s).ceil() as i64;
-    let stable: Vec<bool> = runs.iter().map(|r| index[r.1] - index[r.0] + 1 >= min_epochs && r.2 != TRANSITION).collect();
+    let stable: Vec<bool> = runs
+        .iter()
+        .map(|r| index[r.1] - index[r.0] + 1 >= min_epochs && r.2 != TRANSITION)
+        .collect();
     let mut smoothed = posture.to_vec();
     let mut transitions = Vec::new();
     let mut last_stable: Option<usize> = None;
@@ -165,7 +207,8 @@ pub fn postural_transitions(index: &[i64], posture: &[u8], params: &PostureParam
         }
         if let Some(ls) = last_stable {
             let prev = runs[ls];
-            let contiguous = (prev.1 + 1..r.0).all(|k| index[k] == index[k - 1] + 1) && index[r.0] == index[r.0 - 1] + 1;
+            let contiguous = (prev.1 + 1..r.0).all(|k| index[k] == index[k - 1] + 1)
+                && index[r.0] == index[r.0 - 1] + 1;
             if prev.2 != r.2 && contiguous {
                 transitions.push(Transition {
                     start_s: (index[prev.1] + 1) as f64 * params.epoch_s,
@@ -198,14 +241,26 @@ impl Default for RefineParams {
     fn default() -> Self {
         // Leaning forward to stand up reads as sitting for an epoch or two: the levels are
         // taken, and the movement searched for, 2 s beyond the coarse bounds.
-        RefineParams { search_s: 2.0, level_s: 2.0, guard_s: 2.0, band_deg: 2.0 }
+        RefineParams {
+            search_s: 2.0,
+            level_s: 2.0,
+            guard_s: 2.0,
+            band_deg: 2.0,
+        }
     }
 }
 
 impl RefineParams {
     fn validate(&self) -> Result<()> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !(ok(self.search_s) && ok(self.guard_s) && self.search_s <= self.guard_s && self.level_s > 0.0 && self.level_s.is_finite() && self.band_deg > 0.0 && self.band_deg.is_finite()) {
+        if !(ok(self.search_s)
+            && ok(self.guard_s)
+            && self.search_s <= self.guard_s
+            && self.level_s > 0.0
+            && self.level_s.is_finite()
+            && self.band_deg > 0.0
+            && self.band_deg.is_finite())
+        {
             return Err(Error::value(format!("RefineParams need search_s, guard_s ≥ 0, level_s, band_deg > 0 and search_s ≤ guard_s; got {self:?}")));
         }
         Ok(())
@@ -238,10 +293,17 @@ pub fn refine_transitions(
     params: &RefineParams,
 ) -> Result<Vec<Transition>> {
     params.validate()?;
-    check::same_len("fine_start_s", fine_start_s.len(), "fine_incl_deg", fine_incl_deg.len())?;
+    check::same_len(
+        "fine_start_s",
+        fine_start_s.len(),
+        "fine_incl_deg",
+        fine_incl_deg.len(),
+    )?;
     check::increasing_time(fine_start_s)?;
     if !(fine_epoch_s > 0.0 && fine_epoch_s.is_finite()) {
-        return Err(Error::value(format!("fine_epoch_s must be positive; got {fine_epoch_s}")));
+        return Err(Error::value(format!(
+            "fine_epoch_s must be positive; got {fine_epoch_s}"
+        )));
     }
     for (i, tr) in transitions.iter().enumerate() {
         if tr.from > STANDING || tr.to > STANDING {
@@ -251,14 +313,22 @@ pub fn refine_transitions(
             )));
         }
         if !(tr.start_s.is_finite() && tr.end_s.is_finite() && tr.end_s >= tr.start_s) {
-            return Err(Error::time(format!("transition {i} runs from {} s to {} s", tr.start_s, tr.end_s)));
+            return Err(Error::time(format!(
+                "transition {i} runs from {} s to {} s",
+                tr.start_s, tr.end_s
+            )));
         }
     }
     let (t, x, p) = (fine_start_s, fine_incl_deg, params);
     let mut out = Vec::with_capacity(transitions.len());
     for tr in transitions {
         let mut r = tr.clone();
-        let before = median_in(t, x, tr.start_s - p.guard_s - p.level_s, tr.start_s - p.guard_s);
+        let before = median_in(
+            t,
+            x,
+            tr.start_s - p.guard_s - p.level_s,
+            tr.start_s - p.guard_s,
+        );
         let after = median_in(t, x, tr.end_s + p.guard_s, tr.end_s + p.guard_s + p.level_s);
         if let (Some(lb), Some(la)) = (before, after) {
             // The movement starts at the first fine epoch out of the old posture's band after
@@ -268,9 +338,13 @@ pub fn refine_transitions(
             let a = t.partition_point(|&v| v < tr.start_s - p.search_s);
             let b = t.partition_point(|&v| v < tr.end_s + p.search_s);
             let i0 = (a..b).find(|&i| (x[i] - lb).abs() > p.band_deg);
-            let i1 = (a..b).rev().find(|&i| (x[i] - la).abs() > p.band_deg).map(|i| i + 1);
+            let i1 = (a..b)
+                .rev()
+                .find(|&i| (x[i] - la).abs() > p.band_deg)
+                .map(|i| i + 1);
             if let (Some(i0), Some(i1)) = (i0, i1) {
-                let contiguous = (i0.max(1)..i1.min(t.len())).all(|i| t[i] - t[i - 1] <= 1.5 * fine_epoch_s);
+                let contiguous =
+                    (i0.max(1)..i1.min(t.len())).all(|i| t[i] - t[i - 1] <= 1.5 * fine_epoch_s);
                 if i1 > i0 && i1 < t.len() && contiguous {
                     r.start_s = t[i0];
                     r.end_s = t[i1];
@@ -297,7 +371,12 @@ mod tests {
         let fs = 50.0;
         let mut t = Vec::new();
         let mut a = Vec::new();
-        let plan = [(2.0, false, STANDING), (25.0, false, SITTING), (85.0, false, LYING), (3.0, true, UPRIGHT_MOVING)];
+        let plan = [
+            (2.0, false, STANDING),
+            (25.0, false, SITTING),
+            (85.0, false, LYING),
+            (3.0, true, UPRIGHT_MOVING),
+        ];
         for (seg, (deg, moving, _)) in plan.iter().enumerate() {
             for i in 0..(10.0 * fs) as usize {
                 let x = seg as f64 * 10.0 + i as f64 / fs;
@@ -348,7 +427,10 @@ mod tests {
     #[test]
     fn chunks_on_epoch_boundaries_equal_one_run() {
         let t: Vec<f64> = (0..1000).map(|i| i as f64 * 0.013).collect();
-        let a: Vec<[f64; 3]> = t.iter().map(|x| tilt(40.0 * (x * 0.3).sin().abs())).collect();
+        let a: Vec<[f64; 3]> = t
+            .iter()
+            .map(|x| tilt(40.0 * (x * 0.3).sin().abs()))
+            .collect();
         let p = PostureParams::default();
         let whole = classify_posture(&t, &a, &p).unwrap();
         let cut = t.iter().position(|&x| x >= 5.0).unwrap();
@@ -381,25 +463,84 @@ mod tests {
         let coarse = classify_posture(&t, &a, &p).unwrap();
         let (_, tr) = postural_transitions(&coarse.index, &coarse.posture, &p).unwrap();
         assert_eq!(tr.len(), 1);
-        let fine = classify_posture(&t, &a, &PostureParams { epoch_s: 0.1, ..p.clone() }).unwrap();
+        let fine = classify_posture(
+            &t,
+            &a,
+            &PostureParams {
+                epoch_s: 0.1,
+                ..p.clone()
+            },
+        )
+        .unwrap();
         let start: Vec<f64> = fine.index.iter().map(|&k| k as f64 * 0.1).collect();
-        let r = refine_transitions(&start, &fine.inclination_deg, 0.1, &tr, &RefineParams::default()).unwrap();
+        let r = refine_transitions(
+            &start,
+            &fine.inclination_deg,
+            0.1,
+            &tr,
+            &RefineParams::default(),
+        )
+        .unwrap();
         assert!((r[0].start_s - 10.3).abs() <= 0.2 + 1e-9, "{r:?}");
         assert!((r[0].end_s - 12.6).abs() <= 0.2 + 1e-9, "{r:?}");
-        assert!(((r[0].end_s - r[0].start_s) - 2.3).abs() < ((tr[0].end_s - tr[0].start_s) - 2.3).abs());
-        assert!(refine_transitions(&start, &fine.inclination_deg[1..], 0.1, &tr, &RefineParams::default()).is_err());
-        assert!(refine_transitions(&start, &fine.inclination_deg, 0.1, &tr, &RefineParams { band_deg: 0.0, ..RefineParams::default() }).is_err());
-        let bad = vec![Transition { to: TRANSITION, ..tr[0].clone() }];
-        let e = refine_transitions(&start, &fine.inclination_deg, 0.1, &bad, &RefineParams::default()).unwrap_err();
+        assert!(
+            ((r[0].end_s - r[0].start_s) - 2.3).abs() < ((tr[0].end_s - tr[0].start_s) - 2.3).abs()
+        );
+        assert!(refine_transitions(
+            &start,
+            &fine.inclination_deg[1..],
+            0.1,
+            &tr,
+            &RefineParams::default()
+        )
+        .is_err());
+        assert!(refine_transitions(
+            &start,
+            &fine.inclination_deg,
+            0.1,
+            &tr,
+            &RefineParams {
+                band_deg: 0.0,
+                ..RefineParams::default()
+            }
+        )
+        .is_err());
+        let bad = vec![Transition {
+            to: TRANSITION,
+            ..tr[0].clone()
+        }];
+        let e = refine_transitions(
+            &start,
+            &fine.inclination_deg,
+            0.1,
+            &bad,
+            &RefineParams::default(),
+        )
+        .unwrap_err();
         assert!(e.message.contains("transition 0 is"), "{}", e.message);
-        let bad = vec![Transition { end_s: f64::NAN, ..tr[0].clone() }];
-        assert!(refine_transitions(&start, &fine.inclination_deg, 0.1, &bad, &RefineParams::default()).is_err());
+        let bad = vec![Transition {
+            end_s: f64::NAN,
+            ..tr[0].clone()
+        }];
+        assert!(refine_transitions(
+            &start,
+            &fine.inclination_deg,
+            0.1,
+            &bad,
+            &RefineParams::default()
+        )
+        .is_err());
     }
 
     #[test]
     fn bad_input() {
-        assert!(classify_posture(&[0.0, 0.0], &[[0.0, 0.0, G]; 2], &PostureParams::default()).is_err());
-        let p = PostureParams { sitting_deg: 70.0, ..PostureParams::default() };
+        assert!(
+            classify_posture(&[0.0, 0.0], &[[0.0, 0.0, G]; 2], &PostureParams::default()).is_err()
+        );
+        let p = PostureParams {
+            sitting_deg: 70.0,
+            ..PostureParams::default()
+        };
         assert!(classify_posture(&[0.0], &[[0.0, 0.0, G]], &p).is_err());
         assert!(postural_transitions(&[0], &[9], &PostureParams::default()).is_err());
     }

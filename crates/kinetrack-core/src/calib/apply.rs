@@ -35,7 +35,13 @@ pub fn apply(p: &Profile, counts: &[[u16; DATA_FIELDS]]) -> Result<Calibrated> {
         clipped: Vec::with_capacity(counts.len()),
     };
     let mut mapped = [false; DATA_FIELDS];
-    for &k in p.channels.acc.iter().chain(&p.channels.gyr).chain(&p.channels.temp) {
+    for &k in p
+        .channels
+        .acc
+        .iter()
+        .chain(&p.channels.gyr)
+        .chain(&p.channels.temp)
+    {
         mapped[k] = true;
     }
     let (a, g) = (&p.acc, &p.gyr);
@@ -66,7 +72,9 @@ pub fn apply(p: &Profile, counts: &[[u16; DATA_FIELDS]]) -> Result<Calibrated> {
         let mut v = [0.0; 3];
         for i in 0..3 {
             let dt = temp_c[i] - g.temp_ref_c;
-            let bias = g.bias_counts[i] + g.temp_bias_counts_per_c[i] * dt + g.temp_bias_counts_per_c2[i] * dt * dt;
+            let bias = g.bias_counts[i]
+                + g.temp_bias_counts_per_c[i] * dt
+                + g.temp_bias_counts_per_c2[i] * dt * dt;
             v[i] = (row[p.channels.gyr[i]] as f64 - bias) * g.counts_to_rad_s;
             if v[i].abs() > g.range_rad_s {
                 clip[p.channels.gyr[i]] = true;
@@ -86,16 +94,36 @@ pub fn apply(p: &Profile, counts: &[[u16; DATA_FIELDS]]) -> Result<Calibrated> {
 /// `six_position` fits), for samples already in m/s² — e.g. a device calibrated from its own
 /// static poses after its counts were converted. Counts go through `apply` and a profile folded
 /// with `Profile::with_acc_correction` instead.
-pub fn correct_acc(acc_m_s2: &[[f64; 3]], offset_m_s2: &[f64; 3], matrix: &[[f64; 3]; 3]) -> Result<Vec<[f64; 3]>> {
-    if !offset_m_s2.iter().chain(matrix.iter().flatten()).all(|v| v.is_finite()) {
+pub fn correct_acc(
+    acc_m_s2: &[[f64; 3]],
+    offset_m_s2: &[f64; 3],
+    matrix: &[[f64; 3]; 3],
+) -> Result<Vec<[f64; 3]>> {
+    if !offset_m_s2
+        .iter()
+        .chain(matrix.iter().flatten())
+        .all(|v| v.is_finite())
+    {
         return Err(Error::value("accelerometer correction is not finite"));
     }
-    if let Some(i) = acc_m_s2.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
+    if let Some(i) = acc_m_s2
+        .iter()
+        .position(|r| !r.iter().all(|v| v.is_finite()))
+    {
         return Err(Error::value(format!("acc_m_s2 row {i} is not finite")));
     }
     Ok(acc_m_s2
         .iter()
-        .map(|a| mat_vec(matrix, &[a[0] - offset_m_s2[0], a[1] - offset_m_s2[1], a[2] - offset_m_s2[2]]))
+        .map(|a| {
+            mat_vec(
+                matrix,
+                &[
+                    a[0] - offset_m_s2[0],
+                    a[1] - offset_m_s2[1],
+                    a[2] - offset_m_s2[2],
+                ],
+            )
+        })
         .collect())
 }
 
@@ -103,13 +131,24 @@ pub fn correct_acc(acc_m_s2: &[[f64; 3]], offset_m_s2: &[f64; 3], matrix: &[[f64
 mod tests {
     use super::*;
 
-    const THESIS: &str = include_str!("../../../../python/kinetrack/calibrate/profiles/thesis-nelson2005.json");
+    const THESIS: &str =
+        include_str!("../../../../python/kinetrack/calibrate/profiles/thesis-nelson2005.json");
 
     #[test]
     fn thesis_c3_numbers() {
         let p = Profile::from_json(THESIS).unwrap();
         // Fields: 0 yaw, 1 z-acc, 2 y-acc, 3 pitch T, 4 roll, 5 roll T, 6 x-acc, 7 pitch, 8 yaw T.
-        let row = [4196, 4096 + 1700, 4096, 4096, 4000, 4096 + 138, 4096, 4096, 4096];
+        let row = [
+            4196,
+            4096 + 1700,
+            4096,
+            4096,
+            4000,
+            4096 + 138,
+            4096,
+            4096,
+            4096,
+        ];
         let c = apply(&p, &[row]).unwrap();
         // process_data.m: g = (v - 4096)·0.0012207, (g + offset) ./ scale.
         let gz = (1700.0 * 0.0012207 - 0.04) / 2.09;
@@ -131,7 +170,10 @@ mod tests {
         let mut row = [4096u16; 9];
         row[6] = 8191; // x-acc on the upper rail
         row[4] = 4096 + 4500; // roll rate beyond 150 °/s... and above the ADC maximum
-        assert!(apply(&p, &[row]).unwrap_err().message.contains("ADC maximum"));
+        assert!(apply(&p, &[row])
+            .unwrap_err()
+            .message
+            .contains("ADC maximum"));
         row[4] = 4096 - 4090; // ≈ 2.61 rad/s: inside
         row[7] = 0; // pitch on the lower rail
         row[1] = 4096 + 3000; // z-acc ≈ 1.75 g > 1.7 g

@@ -18,7 +18,12 @@ pub struct SegmentParams {
 
 impl Default for SegmentParams {
     fn default() -> Self {
-        SegmentParams { window_s: 1.0, min_duration_s: 2.0, gyr_std_max_rad_s: 0.03, acc_std_max_m_s2: 0.1 }
+        SegmentParams {
+            window_s: 1.0,
+            min_duration_s: 2.0,
+            gyr_std_max_rad_s: 0.03,
+            acc_std_max_m_s2: 0.1,
+        }
     }
 }
 
@@ -57,7 +62,9 @@ impl Prefix {
         let mut sd = [0.0; 3];
         for i in 0..3 {
             m[i] = (self.s[b][i] - self.s[a][i]) / n;
-            sd[i] = ((self.s2[b][i] - self.s2[a][i]) / n - m[i] * m[i]).max(0.0).sqrt();
+            sd[i] = ((self.s2[b][i] - self.s2[a][i]) / n - m[i] * m[i])
+                .max(0.0)
+                .sqrt();
         }
         (m, sd)
     }
@@ -67,14 +74,24 @@ fn max3(v: &[f64; 3]) -> f64 {
     v[0].max(v[1]).max(v[2])
 }
 
-pub fn static_segments(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p: &SegmentParams) -> Result<Vec<Segment>> {
+pub fn static_segments(
+    time_s: &[f64],
+    gyr_rad_s: &[[f64; 3]],
+    acc_m_s2: &[[f64; 3]],
+    p: &SegmentParams,
+) -> Result<Vec<Segment>> {
     check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
     check::finite3("gyr_rad_s", gyr_rad_s)?;
     check::finite3("acc_m_s2", acc_m_s2)?;
     check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
-    for (name, v) in [("window_s", p.window_s), ("min_duration_s", p.min_duration_s), ("gyr_std_max_rad_s", p.gyr_std_max_rad_s), ("acc_std_max_m_s2", p.acc_std_max_m_s2)] {
+    for (name, v) in [
+        ("window_s", p.window_s),
+        ("min_duration_s", p.min_duration_s),
+        ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
+        ("acc_std_max_m_s2", p.acc_std_max_m_s2),
+    ] {
         if !(v > 0.0 && v.is_finite()) {
             return Err(Error::value(format!("{name} must be positive; got {v}")));
         }
@@ -115,7 +132,14 @@ pub fn static_segments(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64;
         if duration_s >= p.min_duration_s {
             let (ma, sa) = pa.mean_std(start, k);
             let (mg, _) = pg.mean_std(start, k);
-            out.push(Segment { start, stop: k, duration_s, mean_acc_m_s2: ma, mean_gyr_rad_s: mg, std_acc_m_s2: sa });
+            out.push(Segment {
+                start,
+                stop: k,
+                duration_s,
+                mean_acc_m_s2: ma,
+                mean_gyr_rad_s: mg,
+                std_acc_m_s2: sa,
+            });
         }
     }
     Ok(out)
@@ -129,12 +153,29 @@ mod tests {
     fn finds_the_still_parts_between_turns() {
         // 0–5 s still, 5–7 s turning about x, 7–12 s still in the new pose.
         let t: Vec<f64> = (0..1200).map(|k| k as f64 / 100.0).collect();
-        let angle = |x: f64| if x < 5.0 { 0.0 } else if x < 7.0 { (x - 5.0) / 2.0 * std::f64::consts::FRAC_PI_2 } else { std::f64::consts::FRAC_PI_2 };
-        let acc: Vec<[f64; 3]> = t.iter().map(|&x| [0.0, 9.8 * angle(x).sin(), 9.8 * angle(x).cos()]).collect();
-        let gyr: Vec<[f64; 3]> = t.iter().map(|&x| [if (5.0..7.0).contains(&x) { -0.785 } else { 0.0 }, 0.0, 0.0]).collect();
+        let angle = |x: f64| {
+            if x < 5.0 {
+                0.0
+            } else if x < 7.0 {
+                (x - 5.0) / 2.0 * std::f64::consts::FRAC_PI_2
+            } else {
+                std::f64::consts::FRAC_PI_2
+            }
+        };
+        let acc: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&x| [0.0, 9.8 * angle(x).sin(), 9.8 * angle(x).cos()])
+            .collect();
+        let gyr: Vec<[f64; 3]> = t
+            .iter()
+            .map(|&x| [if (5.0..7.0).contains(&x) { -0.785 } else { 0.0 }, 0.0, 0.0])
+            .collect();
         let segs = static_segments(&t, &gyr, &acc, &SegmentParams::default()).unwrap();
         assert_eq!(segs.len(), 2, "{segs:?}");
-        assert!((segs[0].mean_acc_m_s2[2] - 9.8).abs() < 1e-9 && (segs[1].mean_acc_m_s2[1] - 9.8).abs() < 1e-9);
+        assert!(
+            (segs[0].mean_acc_m_s2[2] - 9.8).abs() < 1e-9
+                && (segs[1].mean_acc_m_s2[1] - 9.8).abs() < 1e-9
+        );
         assert!(time_s_of(&t, segs[0].stop) <= 5.0 && time_s_of(&t, segs[1].start) >= 7.0);
     }
 

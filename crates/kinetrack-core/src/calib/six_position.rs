@@ -7,6 +7,7 @@
 //! defines the frame, y lies in the x–y plane. Models:
 //! - `Diagonal`: offset + per-axis scale (6 unknowns, ≥ 6 poses);
 //! - `Full`: offset + scale + misalignment (9 unknowns, ≥ 9 poses).
+//!
 //! Poses that do not span the sphere leave some unknowns unobservable; the condition number of
 //! the Jacobian at the solution measures that and too large a value is an error, not a result.
 
@@ -28,7 +29,9 @@ impl Model {
             "diagonal" => Ok(Model::Diagonal),
             "full" => Ok(Model::Full),
             "auto" => Ok(Model::Auto),
-            other => Err(Error::value(format!("unknown six-position model '{other}' (known: auto, diagonal, full)"))),
+            other => Err(Error::value(format!(
+                "unknown six-position model '{other}' (known: auto, diagonal, full)"
+            ))),
         }
     }
     pub fn name(self) -> &'static str {
@@ -39,7 +42,11 @@ impl Model {
         }
     }
     fn unknowns(self) -> usize {
-        if self == Model::Full { 9 } else { 6 }
+        if self == Model::Full {
+            9
+        } else {
+            6
+        }
     }
 }
 
@@ -66,7 +73,11 @@ pub struct SixPositionFit {
 
 // Parameter vector: [b0, b1, b2, t00, t11, t22, t01, t02, t12].
 fn matrix_of(p: &[f64]) -> Mat3 {
-    let (t01, t02, t12) = if p.len() == 9 { (p[6], p[7], p[8]) } else { (0.0, 0.0, 0.0) };
+    let (t01, t02, t12) = if p.len() == 9 {
+        (p[6], p[7], p[8])
+    } else {
+        (0.0, 0.0, 0.0)
+    };
     [[p[3], t01, t02], [0.0, p[4], t12], [0.0, 0.0, p[5]]]
 }
 
@@ -80,7 +91,9 @@ fn residuals(p: &[f64], a: &[[f64; 3]], jac: Option<&mut Vec<f64>>) -> Vec<f64> 
     }
     for ak in a {
         let v = [ak[0] - p[0], ak[1] - p[1], ak[2] - p[2]];
-        let w: Vec<f64> = (0..3).map(|i| (0..3).map(|k| t[i][k] * v[k]).sum()).collect();
+        let w: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|k| t[i][k] * v[k]).sum())
+            .collect();
         let norm = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt().max(1e-300);
         r.push(norm - 1.0);
         if let Some(j) = j.as_deref_mut() {
@@ -124,7 +137,11 @@ fn fit_model(a_g: &[[f64; 3]], model: Model) -> Result<(Vec<f64>, f64, usize)> {
             a_g.len()
         )));
     }
-    let mean_norm = a_g.iter().map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()).sum::<f64>() / a_g.len() as f64;
+    let mean_norm = a_g
+        .iter()
+        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+        .sum::<f64>()
+        / a_g.len() as f64;
     let mut p = vec![0.0; n];
     for i in 3..6 {
         p[i] = 1.0 / mean_norm;
@@ -149,7 +166,9 @@ fn fit_model(a_g: &[[f64; 3]], model: Model) -> Result<(Vec<f64>, f64, usize)> {
         }
         let Some(step) = solve(n, &damped, &grad) else {
             lambda *= 10.0;
-            if lambda > 1e12 { break; }
+            if lambda > 1e12 {
+                break;
+            }
             continue;
         };
         let trial: Vec<f64> = p.iter().zip(&step).map(|(a, b)| a + b).collect();
@@ -173,7 +192,11 @@ fn fit_model(a_g: &[[f64; 3]], model: Model) -> Result<(Vec<f64>, f64, usize)> {
         }
     }
     let ev = sym_eigenvalues(n, &normal_matrix(&jac, n));
-    let condition = if ev[0] > 0.0 { (ev[n - 1] / ev[0]).sqrt() } else { f64::INFINITY };
+    let condition = if ev[0] > 0.0 {
+        (ev[n - 1] / ev[0]).sqrt()
+    } else {
+        f64::INFINITY
+    };
     Ok((p, condition, iterations))
 }
 
@@ -183,8 +206,14 @@ pub fn fit(mean_acc_m_s2: &[[f64; 3]], model: Model) -> Result<SixPositionFit> {
     if mean_acc_m_s2.is_empty() {
         return Err(Error::shape("mean_acc_m_s2 is empty: no static poses"));
     }
-    let a_g: Vec<[f64; 3]> = mean_acc_m_s2.iter().map(|a| a.map(|x| x / GRAVITY_M_S2)).collect();
-    let norms: Vec<f64> = a_g.iter().map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()).collect();
+    let a_g: Vec<[f64; 3]> = mean_acc_m_s2
+        .iter()
+        .map(|a| a.map(|x| x / GRAVITY_M_S2))
+        .collect();
+    let norms: Vec<f64> = a_g
+        .iter()
+        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+        .collect();
     let mean_norm = norms.iter().sum::<f64>() / norms.len() as f64;
     if !(0.5..2.0).contains(&mean_norm) {
         return Err(Error::value(format!(
@@ -203,7 +232,11 @@ pub fn fit(mean_acc_m_s2: &[[f64; 3]], model: Model) -> Result<SixPositionFit> {
     let (model, (p, condition, iterations)) = match chosen {
         Some(c) => c,
         None => {
-            let m = if model == Model::Full { Model::Full } else { Model::Diagonal };
+            let m = if model == Model::Full {
+                Model::Full
+            } else {
+                Model::Diagonal
+            };
             (m, fit_model(&a_g, m)?)
         }
     };
@@ -214,12 +247,19 @@ pub fn fit(mean_acc_m_s2: &[[f64; 3]], model: Model) -> Result<SixPositionFit> {
             model.name()
         )));
     }
-    let residual_m_s2: Vec<f64> = residuals(&p, &a_g, None).iter().map(|r| r * GRAVITY_M_S2).collect();
+    let residual_m_s2: Vec<f64> = residuals(&p, &a_g, None)
+        .iter()
+        .map(|r| r * GRAVITY_M_S2)
+        .collect();
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let initial: Vec<f64> = norms.iter().map(|n| (n - 1.0) * GRAVITY_M_S2).collect();
     Ok(SixPositionFit {
         model,
-        offset_m_s2: [p[0] * GRAVITY_M_S2, p[1] * GRAVITY_M_S2, p[2] * GRAVITY_M_S2],
+        offset_m_s2: [
+            p[0] * GRAVITY_M_S2,
+            p[1] * GRAVITY_M_S2,
+            p[2] * GRAVITY_M_S2,
+        ],
         matrix: matrix_of(&p),
         residual_rms_m_s2: rms(&residual_m_s2),
         residual_max_m_s2: residual_m_s2.iter().fold(0.0, |m, r| m.max(r.abs())),
@@ -237,9 +277,22 @@ mod tests {
 
     fn poses() -> Vec<[f64; 3]> {
         // 6 axis poses + 8 diagonal poses: unit vectors.
-        let mut v = vec![[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+        let mut v = vec![
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
         let s = 1.0 / 3f64.sqrt();
-        for &x in &[-s, s] { for &y in &[-s, s] { for &z in &[-s, s] { v.push([x, y, z]); } } }
+        for &x in &[-s, s] {
+            for &y in &[-s, s] {
+                for &z in &[-s, s] {
+                    v.push([x, y, z]);
+                }
+            }
+        }
         v
     }
 
@@ -249,16 +302,27 @@ mod tests {
         let b_true = [0.3, -0.2, 0.5];
         let t_inv = inv3(&t_true).unwrap();
         // Reading a = T⁻¹ a_true + b.
-        let readings: Vec<[f64; 3]> = poses().iter().map(|u| {
-            let r = mat_vec(&t_inv, &u.map(|x| x * GRAVITY_M_S2));
-            [r[0] + b_true[0], r[1] + b_true[1], r[2] + b_true[2]]
-        }).collect();
+        let readings: Vec<[f64; 3]> = poses()
+            .iter()
+            .map(|u| {
+                let r = mat_vec(&t_inv, &u.map(|x| x * GRAVITY_M_S2));
+                [r[0] + b_true[0], r[1] + b_true[1], r[2] + b_true[2]]
+            })
+            .collect();
         let f = fit(&readings, Model::Auto).unwrap();
         assert_eq!(f.model, Model::Full);
         for i in 0..3 {
-            assert!((f.offset_m_s2[i] - b_true[i]).abs() < 1e-8, "{:?}", f.offset_m_s2);
+            assert!(
+                (f.offset_m_s2[i] - b_true[i]).abs() < 1e-8,
+                "{:?}",
+                f.offset_m_s2
+            );
             for j in 0..3 {
-                assert!((f.matrix[i][j] - t_true[i][j]).abs() < 1e-9, "{:?}", f.matrix);
+                assert!(
+                    (f.matrix[i][j] - t_true[i][j]).abs() < 1e-9,
+                    "{:?}",
+                    f.matrix
+                );
             }
         }
         assert!(f.residual_rms_m_s2 < 1e-9 && f.initial_rms_m_s2 > 0.1);
@@ -267,16 +331,25 @@ mod tests {
     #[test]
     fn degenerate_poses_are_refused() {
         // All poses within 20° of z-up: x/y scales and offsets are barely observable.
-        let a: Vec<[f64; 3]> = (0..8).map(|k| {
-            let phi = k as f64 * std::f64::consts::PI / 4.0;
-            let th = 0.35_f64;
-            [th.sin() * phi.cos() * 9.8, th.sin() * phi.sin() * 9.8, th.cos() * 9.8]
-        }).collect();
+        let a: Vec<[f64; 3]> = (0..8)
+            .map(|k| {
+                let phi = k as f64 * std::f64::consts::PI / 4.0;
+                let th = 0.35_f64;
+                [
+                    th.sin() * phi.cos() * 9.8,
+                    th.sin() * phi.sin() * 9.8,
+                    th.cos() * 9.8,
+                ]
+            })
+            .collect();
         let e = fit(&a, Model::Diagonal).unwrap_err();
         assert!(e.message.contains("degenerate"), "{}", e.message);
         let e = fit(&a[..4], Model::Diagonal).unwrap_err();
         assert!(e.message.contains("at least 6"), "{}", e.message);
-        let g_units: Vec<[f64; 3]> = poses().iter().map(|u| *u).collect();
-        assert!(fit(&g_units, Model::Auto).unwrap_err().message.contains("m/s²"));
+        let g_units: Vec<[f64; 3]> = poses().to_vec();
+        assert!(fit(&g_units, Model::Auto)
+            .unwrap_err()
+            .message
+            .contains("m/s²"));
     }
 }

@@ -19,7 +19,12 @@ impl Default for StartupParams {
         // Noise at rest of the thesis parts at ~30 Hz: ≈ 0.004 rad/s (ADXRS150), ≈ 0.01 m/s²
         // (ADXL203 plus quantisation); the limits are several times that, far below hand motion.
         // |a| tolerance ≈ 5 %: an uncalibrated scale may be off by a few per cent.
-        StartupParams { window_s: 5.0, gyr_std_max_rad_s: 0.02, acc_std_max_m_s2: 0.1, acc_norm_tol_m_s2: 0.5 }
+        StartupParams {
+            window_s: 5.0,
+            gyr_std_max_rad_s: 0.02,
+            acc_std_max_m_s2: 0.1,
+            acc_norm_tol_m_s2: 0.5,
+        }
     }
 }
 
@@ -52,14 +57,24 @@ fn mean_std(rows: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
     (m, s)
 }
 
-pub fn startup(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p: &StartupParams) -> Result<StartupStats> {
+pub fn startup(
+    time_s: &[f64],
+    gyr_rad_s: &[[f64; 3]],
+    acc_m_s2: &[[f64; 3]],
+    p: &StartupParams,
+) -> Result<StartupStats> {
     check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
     check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
     check::increasing_time(time_s)?;
     check::finite3("gyr_rad_s", gyr_rad_s)?;
     check::finite3("acc_m_s2", acc_m_s2)?;
     check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
-    for (name, v) in [("window_s", p.window_s), ("gyr_std_max_rad_s", p.gyr_std_max_rad_s), ("acc_std_max_m_s2", p.acc_std_max_m_s2), ("acc_norm_tol_m_s2", p.acc_norm_tol_m_s2)] {
+    for (name, v) in [
+        ("window_s", p.window_s),
+        ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
+        ("acc_std_max_m_s2", p.acc_std_max_m_s2),
+        ("acc_norm_tol_m_s2", p.acc_norm_tol_m_s2),
+    ] {
         if !(v > 0.0 && v.is_finite()) {
             return Err(Error::value(format!("{name} must be positive; got {v}")));
         }
@@ -70,7 +85,11 @@ pub fn startup(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p:
     let t0 = time_s[0];
     let span = time_s[time_s.len() - 1] - t0;
     // Half a typical sample step of slack so a window of exactly the recording's length fits.
-    let slack = if time_s.len() > 1 { span / (time_s.len() - 1) as f64 } else { 0.0 };
+    let slack = if time_s.len() > 1 {
+        span / (time_s.len() - 1) as f64
+    } else {
+        0.0
+    };
     if span + slack < p.window_s {
         return Err(Error::value(format!(
             "the recording covers {span:.2} s; the start-up window needs {:.2} s",
@@ -79,7 +98,10 @@ pub fn startup(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p:
     }
     let n = time_s.iter().take_while(|&&t| t - t0 < p.window_s).count();
     if n < 10 {
-        return Err(Error::value(format!("only {n} samples in the {:.2} s start-up window; need at least 10", p.window_s)));
+        return Err(Error::value(format!(
+            "only {n} samples in the {:.2} s start-up window; need at least 10",
+            p.window_s
+        )));
     }
     let (gm, gs) = mean_std(&gyr_rad_s[..n]);
     let (am, as_) = mean_std(&acc_m_s2[..n]);
@@ -87,11 +109,17 @@ pub fn startup(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p:
     let mut reasons = Vec::new();
     let gmax = gs.iter().cloned().fold(0.0, f64::max);
     if gmax > p.gyr_std_max_rad_s {
-        reasons.push(format!("gyro std {gmax:.4} rad/s exceeds {} rad/s (the sensor turned)", p.gyr_std_max_rad_s));
+        reasons.push(format!(
+            "gyro std {gmax:.4} rad/s exceeds {} rad/s (the sensor turned)",
+            p.gyr_std_max_rad_s
+        ));
     }
     let amax = as_.iter().cloned().fold(0.0, f64::max);
     if amax > p.acc_std_max_m_s2 {
-        reasons.push(format!("accelerometer std {amax:.4} m/s² exceeds {} m/s² (the sensor moved)", p.acc_std_max_m_s2));
+        reasons.push(format!(
+            "accelerometer std {amax:.4} m/s² exceeds {} m/s² (the sensor moved)",
+            p.acc_std_max_m_s2
+        ));
     }
     if (norm - GRAVITY_M_S2).abs() > p.acc_norm_tol_m_s2 {
         reasons.push(format!(
@@ -99,7 +127,11 @@ pub fn startup(time_s: &[f64], gyr_rad_s: &[[f64; 3]], acc_m_s2: &[[f64; 3]], p:
             p.acc_norm_tol_m_s2
         ));
     }
-    let down = if norm > 0.0 { quat::vscale(&am, -1.0 / norm) } else { [0.0, 0.0, -1.0] };
+    let down = if norm > 0.0 {
+        quat::vscale(&am, -1.0 / norm)
+    } else {
+        [0.0, 0.0, -1.0]
+    };
     Ok(StartupStats {
         n,
         window_s: time_s[n - 1] - t0,
@@ -122,17 +154,29 @@ mod tests {
     #[test]
     fn still_window_gives_its_means_and_motion_is_detected() {
         let t: Vec<f64> = (0..600).map(|k| k as f64 / 30.0).collect();
-        let gyr: Vec<[f64; 3]> = t.iter().map(|x| [0.01, -0.02 + 1e-3 * (7.0 * x).sin(), 0.005]).collect();
+        let gyr: Vec<[f64; 3]> = t
+            .iter()
+            .map(|x| [0.01, -0.02 + 1e-3 * (7.0 * x).sin(), 0.005])
+            .collect();
         let acc: Vec<[f64; 3]> = t.iter().map(|_| [0.0, 0.0, 9.80665]).collect();
         let s = startup(&t, &gyr, &acc, &StartupParams::default()).unwrap();
         assert!(s.at_rest, "{:?}", s.reasons);
         assert_eq!(s.n, 150);
         assert!((s.gyr_mean_rad_s[0] - 0.01).abs() < 1e-12);
         assert_eq!(s.down, [0.0, 0.0, -1.0]);
-        let turning: Vec<[f64; 3]> = t.iter().map(|x| [0.0, 0.0, 0.5 * (2.0 * x).sin()]).collect();
+        let turning: Vec<[f64; 3]> = t
+            .iter()
+            .map(|x| [0.0, 0.0, 0.5 * (2.0 * x).sin()])
+            .collect();
         let s = startup(&t, &turning, &acc, &StartupParams::default()).unwrap();
         assert!(!s.at_rest && s.reasons[0].contains("gyro std"));
-        let short = StartupParams { window_s: 60.0, ..Default::default() };
-        assert!(startup(&t, &gyr, &acc, &short).unwrap_err().message.contains("covers"));
+        let short = StartupParams {
+            window_s: 60.0,
+            ..Default::default()
+        };
+        assert!(startup(&t, &gyr, &acc, &short)
+            .unwrap_err()
+            .message
+            .contains("covers"));
     }
 }

@@ -29,13 +29,20 @@ pub struct TemperatureFit {
     pub n: usize,
 }
 
-pub fn fit(temp_c: &[[f64; 3]], gyr_rad_s: &[[f64; 3]], degree: usize, ref_c: f64) -> Result<TemperatureFit> {
+pub fn fit(
+    temp_c: &[[f64; 3]],
+    gyr_rad_s: &[[f64; 3]],
+    degree: usize,
+    ref_c: f64,
+) -> Result<TemperatureFit> {
     check::same_len("temp_c", temp_c.len(), "gyr_rad_s", gyr_rad_s.len())?;
     check::finite3("temp_c", temp_c)?;
     check::finite3("gyr_rad_s", gyr_rad_s)?;
     check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
     if degree > 2 {
-        return Err(Error::value(format!("temperature model degree must be 0, 1 or 2; got {degree}")));
+        return Err(Error::value(format!(
+            "temperature model degree must be 0, 1 or 2; got {degree}"
+        )));
     }
     if !ref_c.is_finite() {
         return Err(Error::value("ref_c is not finite"));
@@ -43,7 +50,10 @@ pub fn fit(temp_c: &[[f64; 3]], gyr_rad_s: &[[f64; 3]], degree: usize, ref_c: f6
     let n = temp_c.len();
     let unknowns = degree + 1;
     if n < unknowns + 2 {
-        return Err(Error::shape(format!("a degree-{degree} temperature fit needs at least {} rest samples; got {n}", unknowns + 2)));
+        return Err(Error::shape(format!(
+            "a degree-{degree} temperature fit needs at least {} rest samples; got {n}",
+            unknowns + 2
+        )));
     }
     let mut out = TemperatureFit {
         degree,
@@ -85,15 +95,27 @@ pub fn fit(temp_c: &[[f64; 3]], gyr_rad_s: &[[f64; 3]], degree: usize, ref_c: f6
                 }
             }
         }
-        let c = solve(unknowns, &ata, &aty)
-            .ok_or_else(|| Error::value(format!("temperature fit of gyro axis {axis} is singular")))?;
-        let c = [c[0], c.get(1).copied().unwrap_or(0.0), c.get(2).copied().unwrap_or(0.0)];
+        let c = solve(unknowns, &ata, &aty).ok_or_else(|| {
+            Error::value(format!("temperature fit of gyro axis {axis} is singular"))
+        })?;
+        let c = [
+            c[0],
+            c.get(1).copied().unwrap_or(0.0),
+            c.get(2).copied().unwrap_or(0.0),
+        ];
         // Re-expand about ref_c: x_mean = x_ref − d with d = mean_t − ref_c.
         let d = mean_t - ref_c;
         out.bias_rad_s[axis] = c[0] - c[1] * d + c[2] * d * d;
         out.slope_rad_s_per_c[axis] = c[1] - 2.0 * c[2] * d;
         out.curvature_rad_s_per_c2[axis] = c[2];
-        let rms = |f: &dyn Fn(f64) -> f64| (t.iter().zip(&y).map(|(ti, yi)| (yi - f(*ti)).powi(2)).sum::<f64>() / n as f64).sqrt();
+        let rms = |f: &dyn Fn(f64) -> f64| {
+            (t.iter()
+                .zip(&y)
+                .map(|(ti, yi)| (yi - f(*ti)).powi(2))
+                .sum::<f64>()
+                / n as f64)
+                .sqrt()
+        };
         out.residual_rms_rad_s[axis] = rms(&|ti| {
             let x = ti - mean_t;
             c[0] + c[1] * x + c[2] * x * x
@@ -109,9 +131,19 @@ mod tests {
 
     #[test]
     fn recovers_a_known_quadratic_about_a_reference_outside_the_data() {
-        let temp: Vec<[f64; 3]> = (0..200).map(|k| { let t = 30.0 + k as f64 * 0.05; [t, t + 0.5, t - 0.5] }).collect();
-        let truth = |t: f64, a: usize| 0.01 * (a as f64 + 1.0) + 2e-4 * (t - 25.0) - 3e-6 * (t - 25.0).powi(2);
-        let gyr: Vec<[f64; 3]> = temp.iter().map(|r| [truth(r[0], 0), truth(r[1], 1), truth(r[2], 2)]).collect();
+        let temp: Vec<[f64; 3]> = (0..200)
+            .map(|k| {
+                let t = 30.0 + k as f64 * 0.05;
+                [t, t + 0.5, t - 0.5]
+            })
+            .collect();
+        let truth = |t: f64, a: usize| {
+            0.01 * (a as f64 + 1.0) + 2e-4 * (t - 25.0) - 3e-6 * (t - 25.0).powi(2)
+        };
+        let gyr: Vec<[f64; 3]> = temp
+            .iter()
+            .map(|r| [truth(r[0], 0), truth(r[1], 1), truth(r[2], 2)])
+            .collect();
         let f = fit(&temp, &gyr, 2, 25.0).unwrap();
         for a in 0..3 {
             assert!((f.bias_rad_s[a] - 0.01 * (a as f64 + 1.0)).abs() < 1e-10);
@@ -120,6 +152,9 @@ mod tests {
             assert!(f.residual_rms_rad_s[a] < 1e-12);
         }
         let flat: Vec<[f64; 3]> = vec![[25.0; 3]; 50];
-        assert!(fit(&flat, &gyr[..50], 1, 25.0).unwrap_err().message.contains("span only"));
+        assert!(fit(&flat, &gyr[..50], 1, 25.0)
+            .unwrap_err()
+            .message
+            .contains("span only"));
     }
 }

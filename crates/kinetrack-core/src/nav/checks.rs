@@ -19,7 +19,7 @@ pub fn imu(time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<()> 
     check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
     // Specific force in g instead of m/s² has a mean magnitude near 1, not near 9.81.
     let mean_norm: f64 =
-        acc_m_s2.iter().map(|a| crate::quat::vnorm(a)).sum::<f64>() / acc_m_s2.len() as f64;
+        acc_m_s2.iter().map(crate::quat::vnorm).sum::<f64>() / acc_m_s2.len() as f64;
     if mean_norm < 3.0 {
         return Err(Error::value(format!(
             "acc_m_s2 has a mean magnitude of {mean_norm:.3}, which looks like g rather than m/s²; \

@@ -69,7 +69,12 @@ pub fn run(
 
 /// Level from the mean specific force over the first stance run; the initial gyro bias is that
 /// run's mean rate only if the sensor was truly still then, else zero (a calibrated gyro).
-pub(crate) fn initial_level(gyr: &[Vec3], acc: &[Vec3], stance: &[bool], still: &[bool]) -> (Vec3, Vec3) {
+pub(crate) fn initial_level(
+    gyr: &[Vec3],
+    acc: &[Vec3],
+    stance: &[bool],
+    still: &[bool],
+) -> (Vec3, Vec3) {
     let start = stance.iter().position(|s| *s).unwrap_or(0);
     let end = stance[start..]
         .iter()

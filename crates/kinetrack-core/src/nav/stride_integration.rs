@@ -253,7 +253,13 @@ pub struct StrideState {
 /// The columns of a run of samples.
 impl StrideState {
     fn cols(&self) -> Cols<'_> {
-        Cols { time_s: &self.time_s, gyr: &self.gyr_rad_s, acc: &self.acc_m_s2, stance: &self.stance, still: &self.still }
+        Cols {
+            time_s: &self.time_s,
+            gyr: &self.gyr_rad_s,
+            acc: &self.acc_m_s2,
+            stance: &self.stance,
+            still: &self.still,
+        }
     }
 }
 
@@ -686,7 +692,9 @@ mod tests {
 
     /// 200 Hz, still 1 s, then `strides` of 0.6 s swing with a smooth forward velocity bump of
     /// `len` m, 0.4 s stance; sensor level (no rotation).
-    fn walk(strides: usize, len: f64) -> (Vec<f64>, Vec<Vec3>, Vec<Vec3>, Vec<bool>, Vec<f64>) {
+    type Walk = (Vec<f64>, Vec<Vec3>, Vec<Vec3>, Vec<bool>, Vec<f64>);
+
+    fn walk(strides: usize, len: f64) -> Walk {
         let (mut t, mut g, mut a, mut st, mut x) = (vec![], vec![], vec![], vec![], vec![]);
         let n = (200.0 * (1.0 + strides as f64)) as usize + 200;
         for k in 0..n {

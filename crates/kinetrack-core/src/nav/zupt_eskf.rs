@@ -259,12 +259,9 @@ impl ZuptEskf {
             }
             if self.params.level_sigma_m > 0.0 {
                 // Stance heights: the first of each stance is compared with the previous one's.
-                match (self.level_z, self.in_stance) {
-                    (Some(z), _) => {
-                        let r = self.params.level_sigma_m.powi(2);
-                        km::scalar_update(&mut self.p, &mut dx, IP + 2, z - self.pos[2], r);
-                    }
-                    (None, _) => {}
+                if let (Some(z), _) = (self.level_z, self.in_stance) {
+                    let r = self.params.level_sigma_m.powi(2);
+                    km::scalar_update(&mut self.p, &mut dx, IP + 2, z - self.pos[2], r);
                 }
             }
             if still {

@@ -30,7 +30,9 @@ pub fn batch(time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<()
         check::increasing_time(time_s)?;
         check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
         // Unreachable in practice: e.g. +inf and −inf summing to NaN is caught by finite3.
-        return Err(Error::value("gyr_rad_s, acc_m_s2 or time_s has an invalid value"));
+        return Err(Error::value(
+            "gyr_rad_s, acc_m_s2 or time_s has an invalid value",
+        ));
     }
     acc_units_m_s2(acc_m_s2)
 }
@@ -61,9 +63,15 @@ pub fn acc_units_m_s2(acc_m_s2: &[Vec3]) -> Result<()> {
 /// Per-sample step for a single update.
 pub fn step(dt_s: f64, gyr_rad_s: &Vec3, acc_m_s2: &Vec3) -> Result<()> {
     if !(dt_s >= 0.0) || !dt_s.is_finite() {
-        return Err(Error::time(format!("time step must be finite and >= 0 s; got {dt_s}")));
+        return Err(Error::time(format!(
+            "time step must be finite and >= 0 s; got {dt_s}"
+        )));
     }
-    if !gyr_rad_s.iter().chain(acc_m_s2.iter()).all(|v| v.is_finite()) {
+    if !gyr_rad_s
+        .iter()
+        .chain(acc_m_s2.iter())
+        .all(|v| v.is_finite())
+    {
         return Err(Error::value(format!(
             "sample is not finite: gyr {gyr_rad_s:?}, acc {acc_m_s2:?}"
         )));

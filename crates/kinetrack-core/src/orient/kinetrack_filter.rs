@@ -125,7 +125,10 @@ impl Coefficients {
             ("velocity_bound_m_s", p.velocity_bound_m_s),
             ("velocity_time_s", p.velocity_time_s),
             ("rest_velocity_m_s", p.rest_velocity_m_s),
-            ("rest_gyr_noise_rad_s_sqrt_hz", p.rest_gyr_noise_rad_s_sqrt_hz),
+            (
+                "rest_gyr_noise_rad_s_sqrt_hz",
+                p.rest_gyr_noise_rad_s_sqrt_hz,
+            ),
             ("kf_period_s", p.kf_period_s),
             ("acc_range_m_s2", p.acc_range_m_s2),
             ("gyr_range_rad_s", p.gyr_range_rad_s),
@@ -135,23 +138,41 @@ impl Coefficients {
         ];
         for (name, v) in positive {
             if !(v > 0.0) || v.is_nan() {
-                return Err(Error::value(format!("parameter {name} must be > 0; got {v}")));
+                return Err(Error::value(format!(
+                    "parameter {name} must be > 0; got {v}"
+                )));
             }
         }
         if !(p.latency_s >= 0.0) || !p.latency_s.is_finite() {
-            return Err(Error::value(format!("parameter latency_s must be finite and >= 0; got {}", p.latency_s)));
+            return Err(Error::value(format!(
+                "parameter latency_s must be finite and >= 0; got {}",
+                p.latency_s
+            )));
         }
         if !(p.max_gap_s >= 0.0) || !p.max_gap_s.is_finite() {
-            return Err(Error::value(format!("parameter max_gap_s must be finite and >= 0; got {}", p.max_gap_s)));
+            return Err(Error::value(format!(
+                "parameter max_gap_s must be finite and >= 0; got {}",
+                p.max_gap_s
+            )));
         }
         if !(p.lever_arm_init_m >= 0.0) || !(p.lever_arm_walk_m_sqrt_s >= 0.0) {
-            return Err(Error::value("lever_arm_init_m and lever_arm_walk_m_sqrt_s must be >= 0"));
+            return Err(Error::value(
+                "lever_arm_init_m and lever_arm_walk_m_sqrt_s must be >= 0",
+            ));
         }
         if !(p.velocity_leak_s >= 0.0) {
-            return Err(Error::value(format!("velocity_leak_s must be >= 0; got {}", p.velocity_leak_s)));
+            return Err(Error::value(format!(
+                "velocity_leak_s must be >= 0; got {}",
+                p.velocity_leak_s
+            )));
         }
-        if !(p.bias_walk_rad_s_sqrt_s >= 0.0) || !(p.gyr_scale_error >= 0.0) || !(p.rest.min_duration_s >= 0.0) {
-            return Err(Error::value("bias_walk_rad_s_sqrt_s and rest.min_duration_s must be >= 0"));
+        if !(p.bias_walk_rad_s_sqrt_s >= 0.0)
+            || !(p.gyr_scale_error >= 0.0)
+            || !(p.rest.min_duration_s >= 0.0)
+        {
+            return Err(Error::value(
+                "bias_walk_rad_s_sqrt_s and rest.min_duration_s must be >= 0",
+            ));
         }
         Ok(Coefficients {
             q_gyr: p.gyr_noise_rad_s_sqrt_hz.powi(2),
@@ -254,7 +275,11 @@ impl KinetrackFilter {
     pub fn new(params: Params) -> Result<Self> {
         let coef = Coefficients::new(&params)?;
         let state = Self::initial_state(&params);
-        Ok(KinetrackFilter { params, coef, state })
+        Ok(KinetrackFilter {
+            params,
+            coef,
+            state,
+        })
     }
 
     fn initial_state(p: &Params) -> State {
@@ -270,7 +295,11 @@ impl KinetrackFilter {
         }
         // Without a lever arm its states are decoupled from everything; a unit variance keeps the
         // covariance invertible for the smoother.
-        let lever_var = if p.lever_arm_init_m > 0.0 { p.lever_arm_init_m.powi(2) } else { 1.0 };
+        let lever_var = if p.lever_arm_init_m > 0.0 {
+            p.lever_arm_init_m.powi(2)
+        } else {
+            1.0
+        };
         for i in 9..12 {
             cov[i][i] = lever_var;
         }
@@ -306,7 +335,9 @@ impl KinetrackFilter {
             && state.cov.iter().all(|r| r.iter().all(|v| v.is_finite()))
             && state.gyr_bias_rad_s.iter().all(|v| v.is_finite());
         if !ok {
-            return Err(Error::state("filter state has a non-unit quaternion or non-finite values"));
+            return Err(Error::state(
+                "filter state has a non-unit quaternion or non-finite values",
+            ));
         }
         self.state = state;
         Ok(())
@@ -316,7 +347,11 @@ impl KinetrackFilter {
     }
     /// Orientation at the latest sample's time (advanced over `latency_s`).
     pub fn quat(&self) -> Quat {
-        advance(&self.state.quat, &self.state.rate_rad_s, self.params.latency_s)
+        advance(
+            &self.state.quat,
+            &self.state.rate_rad_s,
+            self.params.latency_s,
+        )
     }
     pub fn gyr_bias_rad_s(&self) -> Vec3 {
         self.state.gyr_bias_rad_s
@@ -338,7 +373,12 @@ impl KinetrackFilter {
     }
 
     /// Batch over samples with host times; per-sample steps come from the times.
-    pub fn run(&mut self, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<Outputs> {
+    pub fn run(
+        &mut self,
+        time_s: &[f64],
+        gyr_rad_s: &[Vec3],
+        acc_m_s2: &[Vec3],
+    ) -> Result<Outputs> {
         self.run_recording(time_s, gyr_rad_s, acc_m_s2, None)
     }
 
@@ -377,13 +417,27 @@ impl KinetrackFilter {
     }
 
     #[inline]
-    fn step(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3, k: usize, record: Option<&mut Vec<StepRecord>>) {
+    fn step(
+        &mut self,
+        dt: f64,
+        gyr: &Vec3,
+        acc: &Vec3,
+        k: usize,
+        record: Option<&mut Vec<StepRecord>>,
+    ) {
         let p = &self.params;
         let s = &mut self.state;
         if !s.initialised {
-            s.quat = if quat::vnorm(acc) > 0.0 { quat::from_gravity(acc) } else { quat::IDENTITY };
+            s.quat = if quat::vnorm(acc) > 0.0 {
+                quat::from_gravity(acc)
+            } else {
+                quat::IDENTITY
+            };
             s.initialised = true;
-            s.block = Block { quat_start: s.quat, ..Block::default() };
+            s.block = Block {
+                quat_start: s.quat,
+                ..Block::default()
+            };
             let w = quat::vsub(gyr, &s.gyr_bias_rad_s);
             s.rest.update(&p.rest, 0.0, &w, acc);
             return;
@@ -466,7 +520,10 @@ impl KinetrackFilter {
         s.cov = cov;
         s.velocity_m_s = fresh.velocity_m_s;
         s.lever_arm_m = fresh.lever_arm_m;
-        s.block = Block { quat_start: s.quat, ..Block::default() };
+        s.block = Block {
+            quat_start: s.quat,
+            ..Block::default()
+        };
         s.rest = fresh.rest;
         s.rate_rad_s = [0.0; 3];
         s.inclination_std_rad = fresh.inclination_std_rad;
@@ -530,7 +587,8 @@ impl KinetrackFilter {
             }
         }
         km::symmetrize(&mut pp);
-        let (q_pred, b_pred, v_pred, r_pred) = (s.quat, s.gyr_bias_rad_s, s.velocity_m_s, s.lever_arm_m);
+        let (q_pred, b_pred, v_pred, r_pred) =
+            (s.quat, s.gyr_bias_rad_s, s.velocity_m_s, s.lever_arm_m);
 
         let mut dx: V9 = [0.0; km::N];
         let rest_block = b.rest_samples > 0 && b.rest_samples == b.samples;
@@ -606,7 +664,10 @@ impl KinetrackFilter {
                 cov_filt: pf,
             });
         }
-        s.block = Block { quat_start: s.quat, ..Block::default() };
+        s.block = Block {
+            quat_start: s.quat,
+            ..Block::default()
+        };
     }
 }
 
@@ -616,9 +677,16 @@ pub fn advance(q: &Quat, rate_rad_s: &Vec3, dt_s: f64) -> Quat {
     if dt_s == 0.0 {
         return *q;
     }
-    let th = [rate_rad_s[0] * dt_s, rate_rad_s[1] * dt_s, rate_rad_s[2] * dt_s];
+    let th = [
+        rate_rad_s[0] * dt_s,
+        rate_rad_s[1] * dt_s,
+        rate_rad_s[2] * dt_s,
+    ];
     let th2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2];
-    quat::normalize(&quat::mul(q, &[1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]]))
+    quat::normalize(&quat::mul(
+        q,
+        &[1.0 - th2 / 8.0, 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]],
+    ))
 }
 
 #[cfg(test)]
@@ -627,8 +695,14 @@ mod tests {
 
     fn motion(n: usize) -> (Vec<f64>, Vec<Vec3>, Vec<Vec3>) {
         let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
-        let g: Vec<Vec3> = t.iter().map(|&x| [0.5 * (1.1 * x).sin() + 0.01, 0.4 * (0.7 * x).cos(), 0.02]).collect();
-        let a: Vec<Vec3> = t.iter().map(|&x| [0.3 * (0.9 * x).sin(), 0.2, GRAVITY_M_S2]).collect();
+        let g: Vec<Vec3> = t
+            .iter()
+            .map(|&x| [0.5 * (1.1 * x).sin() + 0.01, 0.4 * (0.7 * x).cos(), 0.02])
+            .collect();
+        let a: Vec<Vec3> = t
+            .iter()
+            .map(|&x| [0.3 * (0.9 * x).sin(), 0.2, GRAVITY_M_S2])
+            .collect();
         (t, g, a)
     }
 
@@ -641,9 +715,16 @@ mod tests {
         let part1 = first.run(&t[..777], &g[..777], &a[..777]).unwrap();
         let json = serde_json::to_string(first.state()).unwrap();
         let mut second = KinetrackFilter::new(Params::default()).unwrap();
-        second.set_state(serde_json::from_str(&json).unwrap()).unwrap();
+        second
+            .set_state(serde_json::from_str(&json).unwrap())
+            .unwrap();
         let part2 = second.run(&t[777..], &g[777..], &a[777..]).unwrap();
-        let joined: Vec<Quat> = part1.quat.iter().chain(part2.quat.iter()).copied().collect();
+        let joined: Vec<Quat> = part1
+            .quat
+            .iter()
+            .chain(part2.quat.iter())
+            .copied()
+            .collect();
         assert_eq!(joined, all.quat);
         assert_eq!(second.state(), whole.state());
     }
@@ -655,9 +736,19 @@ mod tests {
         a[3][1] = f64::NAN;
         assert_eq!(f.run(&t, &g, &a).unwrap_err().kind, crate::ErrorKind::Value);
         let (t, g, a) = motion(10);
-        assert_eq!(f.run(&t[..9], &g, &a).unwrap_err().kind, crate::ErrorKind::Shape);
+        assert_eq!(
+            f.run(&t[..9], &g, &a).unwrap_err().kind,
+            crate::ErrorKind::Shape
+        );
         let back: Vec<f64> = t.iter().rev().copied().collect();
-        assert_eq!(f.run(&back, &g, &a).unwrap_err().kind, crate::ErrorKind::Time);
-        assert!(KinetrackFilter::new(Params { velocity_bound_m_s: 0.0, ..Params::default() }).is_err());
+        assert_eq!(
+            f.run(&back, &g, &a).unwrap_err().kind,
+            crate::ErrorKind::Time
+        );
+        assert!(KinetrackFilter::new(Params {
+            velocity_bound_m_s: 0.0,
+            ..Params::default()
+        })
+        .is_err());
     }
 }

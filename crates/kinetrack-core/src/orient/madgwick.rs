@@ -31,7 +31,11 @@ pub struct State {
 
 impl Default for State {
     fn default() -> Self {
-        State { quat: quat::IDENTITY, initialised: false, last_time_s: None }
+        State {
+            quat: quat::IDENTITY,
+            initialised: false,
+            last_time_s: None,
+        }
     }
 }
 
@@ -44,9 +48,15 @@ pub struct MadgwickFilter {
 impl MadgwickFilter {
     pub fn new(params: Params) -> Result<Self> {
         if !(params.beta_rad_s >= 0.0) {
-            return Err(Error::value(format!("Madgwick beta must be >= 0; got {}", params.beta_rad_s)));
+            return Err(Error::value(format!(
+                "Madgwick beta must be >= 0; got {}",
+                params.beta_rad_s
+            )));
         }
-        Ok(MadgwickFilter { params, state: State::default() })
+        Ok(MadgwickFilter {
+            params,
+            state: State::default(),
+        })
     }
     pub fn params(&self) -> &Params {
         &self.params
@@ -111,7 +121,12 @@ impl MadgwickFilter {
                 }
             }
         }
-        s.quat = quat::normalize(&[q[0] + qdot[0] * dt, q[1] + qdot[1] * dt, q[2] + qdot[2] * dt, q[3] + qdot[3] * dt]);
+        s.quat = quat::normalize(&[
+            q[0] + qdot[0] * dt,
+            q[1] + qdot[1] * dt,
+            q[2] + qdot[2] * dt,
+            q[3] + qdot[3] * dt,
+        ]);
     }
 
     pub fn run(&mut self, time_s: &[f64], gyr: &[Vec3], acc: &[Vec3]) -> Result<Outputs> {
@@ -120,7 +135,9 @@ impl MadgwickFilter {
         let mut tp = self.state.last_time_s;
         if let (Some(t_last), Some(t0)) = (tp, time_s.first()) {
             if !(*t0 > t_last) {
-                return Err(Error::time(format!("time_s starts at {t0} s, not after {t_last} s")));
+                return Err(Error::time(format!(
+                    "time_s starts at {t0} s, not after {t_last} s"
+                )));
             }
         }
         for k in 0..time_s.len() {

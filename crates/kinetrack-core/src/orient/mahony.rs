@@ -20,7 +20,10 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Params { kp_per_s: 1.0, ki_per_s2: 0.05 }
+        Params {
+            kp_per_s: 1.0,
+            ki_per_s2: 0.05,
+        }
     }
 }
 
@@ -35,7 +38,12 @@ pub struct State {
 
 impl Default for State {
     fn default() -> Self {
-        State { quat: quat::IDENTITY, integral_rad_s: [0.0; 3], initialised: false, last_time_s: None }
+        State {
+            quat: quat::IDENTITY,
+            integral_rad_s: [0.0; 3],
+            initialised: false,
+            last_time_s: None,
+        }
     }
 }
 
@@ -48,9 +56,14 @@ pub struct MahonyFilter {
 impl MahonyFilter {
     pub fn new(params: Params) -> Result<Self> {
         if !(params.kp_per_s >= 0.0) || !(params.ki_per_s2 >= 0.0) {
-            return Err(Error::value(format!("Mahony gains must be >= 0; got {params:?}")));
+            return Err(Error::value(format!(
+                "Mahony gains must be >= 0; got {params:?}"
+            )));
         }
-        Ok(MahonyFilter { params, state: State::default() })
+        Ok(MahonyFilter {
+            params,
+            state: State::default(),
+        })
     }
     pub fn params(&self) -> &Params {
         &self.params
@@ -59,8 +72,12 @@ impl MahonyFilter {
         &self.state
     }
     pub fn set_state(&mut self, state: State) -> Result<()> {
-        if (quat::norm(&state.quat) - 1.0).abs() > 1e-6 || !state.integral_rad_s.iter().all(|v| v.is_finite()) {
-            return Err(Error::state("Mahony state has a non-unit quaternion or non-finite bias"));
+        if (quat::norm(&state.quat) - 1.0).abs() > 1e-6
+            || !state.integral_rad_s.iter().all(|v| v.is_finite())
+        {
+            return Err(Error::state(
+                "Mahony state has a non-unit quaternion or non-finite bias",
+            ));
         }
         self.state = state;
         Ok(())
@@ -112,7 +129,9 @@ impl MahonyFilter {
         let mut tp = self.state.last_time_s;
         if let (Some(t_last), Some(t0)) = (tp, time_s.first()) {
             if !(*t0 > t_last) {
-                return Err(Error::time(format!("time_s starts at {t0} s, not after {t_last} s")));
+                return Err(Error::time(format!(
+                    "time_s starts at {t0} s, not after {t_last} s"
+                )));
             }
         }
         for k in 0..time_s.len() {

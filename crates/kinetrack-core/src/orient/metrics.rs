@@ -30,7 +30,8 @@ pub fn orientation_errors(quat_est: &[Quat], quat_ref: &[Quat]) -> Result<Errors
         let e = quat::mul(&quat::normalize(qe), &quat::conj(&quat::normalize(qr)));
         out.total_rad.push(2.0 * e[0].abs().min(1.0).acos());
         out.heading_rad.push(2.0 * (e[3] / e[0]).abs().atan());
-        out.inclination_rad.push(2.0 * (e[0] * e[0] + e[3] * e[3]).sqrt().min(1.0).acos());
+        out.inclination_rad
+            .push(2.0 * (e[0] * e[0] + e[3] * e[3]).sqrt().min(1.0).acos());
     }
     Ok(out)
 }
@@ -39,10 +40,14 @@ pub fn orientation_errors(quat_est: &[Quat], quat_ref: &[Quat]) -> Result<Errors
 pub fn rmse(values: &[f64], mask: Option<&[bool]>) -> f64 {
     let (mut s, mut n) = (0.0, 0usize);
     for (i, v) in values.iter().enumerate() {
-        if mask.map_or(true, |m| m[i]) && v.is_finite() {
+        if mask.is_none_or(|m| m[i]) && v.is_finite() {
             s += v * v;
             n += 1;
         }
     }
-    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
 }

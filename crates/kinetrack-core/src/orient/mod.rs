@@ -1,8 +1,5 @@
 //! Orientation filters, one file each.
 
-pub mod thesis;
-pub mod thesis_params;
-pub mod thesis_state;
 pub mod input_checks;
 pub mod kf_math;
 pub mod kinetrack_filter;
@@ -11,3 +8,6 @@ pub mod mahony;
 pub mod metrics;
 pub mod rest_detector;
 pub mod smoother;
+pub mod thesis;
+pub mod thesis_params;
+pub mod thesis_state;

@@ -10,11 +10,19 @@ use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 
 /// Smoothed orientation, bias, rest flag and inclination uncertainty, one row per sample.
-pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<Outputs> {
+pub fn smooth(
+    params: &Params,
+    time_s: &[f64],
+    gyr_rad_s: &[Vec3],
+    acc_m_s2: &[Vec3],
+) -> Result<Outputs> {
     // The forward pass runs without the output advance; the smoothed trajectory is advanced
     // afterwards with the *next* sample's rate (offline, the future is available).
     let latency_s = params.latency_s;
-    let mut filter = KinetrackFilter::new(Params { latency_s: 0.0, ..*params })?;
+    let mut filter = KinetrackFilter::new(Params {
+        latency_s: 0.0,
+        ..*params
+    })?;
     let mut steps: Vec<StepRecord> = Vec::with_capacity(time_s.len() / 4 + 1);
     let mut out = filter.run_recording(time_s, gyr_rad_s, acc_m_s2, Some(&mut steps))?;
     if steps.is_empty() {
@@ -36,7 +44,10 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
         let cur = &steps[k];
         let nxt = &steps[k + 1];
         let p_pred_inv = inverse_with_jitter(&nxt.cov_pred).ok_or_else(|| {
-            Error::value(format!("smoother: predicted covariance at step {} is not positive definite", k + 1))
+            Error::value(format!(
+                "smoother: predicted covariance at step {} is not positive definite",
+                k + 1
+            ))
         })?;
         // C = P_f Φᵀ P_p⁻¹
         let c = km::mul(&km::mul_t(&cur.cov_filt, &nxt.phi), &p_pred_inv);
@@ -51,7 +62,10 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
             diff[9 + i] = r_next[i] - nxt.lever_pred[i];
         }
         let dx = km::mat_vec(&c, &diff);
-        q_s[k] = quat::normalize(&quat::mul(&quat::from_rotvec(&[dx[0], dx[1], dx[2]]), &cur.quat_filt));
+        q_s[k] = quat::normalize(&quat::mul(
+            &quat::from_rotvec(&[dx[0], dx[1], dx[2]]),
+            &cur.quat_filt,
+        ));
         for i in 0..3 {
             b_s[k][i] = cur.bias_filt[i] + dx[3 + i];
             v_next[i] = cur.vel_filt[i] + dx[6 + i];
@@ -69,7 +83,8 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
     // between its two ends. Samples before the first step keep the correction of the first step.
     let n = time_s.len();
     let mut start = 0usize;
-    let mut corr_start: Vec3 = quat::to_rotvec(&quat::mul(&q_s[0], &quat::conj(&steps[0].quat_pred)));
+    let mut corr_start: Vec3 =
+        quat::to_rotvec(&quat::mul(&q_s[0], &quat::conj(&steps[0].quat_pred)));
     let mut t_start = time_s[0];
     let mut b_start = b_s[0];
     let mut std_start = std_s[0];
@@ -80,7 +95,11 @@ pub fn smooth(params: &Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[V
         let t_end = time_s[end];
         let span = (t_end - t_start).max(f64::MIN_POSITIVE);
         for i in start..=end {
-            let a = if k == 0 { 1.0 } else { ((time_s[i] - t_start) / span).clamp(0.0, 1.0) };
+            let a = if k == 0 {
+                1.0
+            } else {
+                ((time_s[i] - t_start) / span).clamp(0.0, 1.0)
+            };
             let mut c = [0.0; 3];
             let mut bb = [0.0; 3];
             for j in 0..3 {

@@ -33,7 +33,12 @@ impl ThesisFilter {
         params.validate()?;
         let coef = Coefficients::new(&params);
         let state = initial_state(&params, &coef);
-        Ok(ThesisFilter { params, coef, state, decay_cache: [(f64::NAN, 0.0, 0.0); DECAY_CACHE_SLOTS] })
+        Ok(ThesisFilter {
+            params,
+            coef,
+            state,
+            decay_cache: [(f64::NAN, 0.0, 0.0); DECAY_CACHE_SLOTS],
+        })
     }
 
     pub fn params(&self) -> &Params {
@@ -77,7 +82,12 @@ impl ThesisFilter {
     }
 
     /// A batch of samples; equal to calling `update` on each (bit for bit).
-    pub fn run(&mut self, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<Outputs> {
+    pub fn run(
+        &mut self,
+        time_s: &[f64],
+        gyr_rad_s: &[Vec3],
+        acc_m_s2: &[Vec3],
+    ) -> Result<Outputs> {
         let mut out = Outputs::with_capacity(time_s.len());
         self.run_into(time_s, gyr_rad_s, acc_m_s2, &mut out)?;
         Ok(out)
@@ -99,7 +109,10 @@ impl ThesisFilter {
         check::finite3("gyr_rad_s", gyr_rad_s)?;
         check::finite3("acc_m_s2", acc_m_s2)?;
         if let Some(i) = time_s.iter().position(|t| !t.is_finite()) {
-            return Err(Error::value(format!("time_s sample {i} is not finite: {}", time_s[i])));
+            return Err(Error::value(format!(
+                "time_s sample {i} is not finite: {}",
+                time_s[i]
+            )));
         }
         check::increasing_time(time_s)?;
         self.check_continues(time_s[0])?;
@@ -216,19 +229,29 @@ impl ThesisFilter {
             let rotz = quat::rotate(&s.quat, &[0.0, 0.0, -1.0]);
             let u = quat::cross(&rotz, &g_lpf);
             let nu = quat::vnorm(&u);
-            let cos_theta = (quat::dot(&g_lpf, &rotz) / quat::vnorm(&rotz) / norm_g).clamp(-1.0, 1.0);
+            let cos_theta =
+                (quat::dot(&g_lpf, &rotz) / quat::vnorm(&rotz) / norm_g).clamp(-1.0, 1.0);
             // The MATLAB divides 0/0 when the vectors are parallel and q becomes NaN; skipping a
             // zero correction is the one guard added here.
             if nu > 0.0 && nu.is_finite() {
                 let sh = ((1.0 - cos_theta) * 0.5).sqrt() / nu;
-                let dq = [((1.0 + cos_theta) * 0.5).sqrt(), u[0] * sh, u[1] * sh, u[2] * sh];
+                let dq = [
+                    ((1.0 + cos_theta) * 0.5).sqrt(),
+                    u[0] * sh,
+                    u[1] * sh,
+                    u[2] * sh,
+                ];
                 s.quat = quat::mul(&dq, &s.quat);
             }
         } else {
             // vel = vel + qvrot(qconj(q), g_lpf)-[0 0 -1]*delta_t*9.81: by precedence only the
             // gravity term is scaled by Δt·9.81; the rotated g (in g) is added per sample.
             let r = quat::rotate_inv(&s.quat, &g_lpf);
-            s.vel_m_s = [s.vel_m_s[0] + r[0], s.vel_m_s[1] + r[1], s.vel_m_s[2] + r[2] + dt * p.gravity_m_s2];
+            s.vel_m_s = [
+                s.vel_m_s[0] + r[0],
+                s.vel_m_s[1] + r[1],
+                s.vel_m_s[2] + r[2] + dt * p.gravity_m_s2,
+            ];
             r_out = r;
         }
         s.pos_m = quat::vadd(&s.pos_m, &quat::vscale(&s.vel_m_s, dt));
@@ -269,7 +292,11 @@ impl ThesisFilter {
                 // Plain mean of the rest samples until one time constant of rest has been seen
                 // (so the first rest gives a usable bias at once), then the IIR.
                 s.bias_rest_s = (s.bias_rest_s + dt).min(c.tau_bias_s);
-                let alpha = if s.bias_rest_s > 0.0 { iir.max(dt / s.bias_rest_s) } else { iir };
+                let alpha = if s.bias_rest_s > 0.0 {
+                    iir.max(dt / s.bias_rest_s)
+                } else {
+                    iir
+                };
                 s.gyr_bias_rad_s = lerp(&s.gyr_bias_rad_s, gyr, 1.0 - alpha);
             }
             let up_earth = quat::rotate(&s.quat, &s.acc_lpf_m_s2);
@@ -280,7 +307,11 @@ impl ThesisFilter {
         } else {
             let a = free(&s.quat, acc, s.acc_norm_ref_m_s2);
             free_acc = a;
-            let v_new = [s.vel_m_s[0] + a[0] * dt, s.vel_m_s[1] + a[1] * dt, s.vel_m_s[2] + a[2] * dt];
+            let v_new = [
+                s.vel_m_s[0] + a[0] * dt,
+                s.vel_m_s[1] + a[1] * dt,
+                s.vel_m_s[2] + a[2] * dt,
+            ];
             let h = 0.5 * dt;
             s.pos_m = [
                 s.pos_m[0] + (s.vel_m_s[0] + v_new[0]) * h,
@@ -326,7 +357,12 @@ impl ThesisFilter {
 }
 
 /// Batch convenience: a fresh filter over one recording.
-pub fn run(params: Params, time_s: &[f64], gyr_rad_s: &[Vec3], acc_m_s2: &[Vec3]) -> Result<Outputs> {
+pub fn run(
+    params: Params,
+    time_s: &[f64],
+    gyr_rad_s: &[Vec3],
+    acc_m_s2: &[Vec3],
+) -> Result<Outputs> {
     ThesisFilter::new(params)?.run(time_s, gyr_rad_s, acc_m_s2)
 }
 
@@ -345,7 +381,11 @@ fn initial_state(p: &Params, c: &Coefficients) -> State {
         startup_gyr_sum_rad_s: [0.0; 3],
         startup_acc_sum_m_s2: [0.0; 3],
         acc_norm_ref_m_s2: p.gravity_m_s2,
-        bias_rest_s: if bias_known { known_bias_rest_s(c) } else { 0.0 },
+        bias_rest_s: if bias_known {
+            known_bias_rest_s(c)
+        } else {
+            0.0
+        },
     }
 }
 
@@ -362,7 +402,11 @@ fn known_bias_rest_s(c: &Coefficients) -> f64 {
 #[inline]
 fn lerp(prev: &Vec3, x: &Vec3, k: f64) -> Vec3 {
     let a = 1.0 - k;
-    [a * x[0] + k * prev[0], a * x[1] + k * prev[1], a * x[2] + k * prev[2]]
+    [
+        a * x[0] + k * prev[0],
+        a * x[1] + k * prev[1],
+        a * x[2] + k * prev[2],
+    ]
 }
 
 /// `normalize(q + ½ q ⊗ (0, ω) Δt)`.
@@ -370,7 +414,12 @@ fn lerp(prev: &Vec3, x: &Vec3, k: f64) -> Vec3 {
 fn integrate(q: &Quat, w: &Vec3, dt: f64) -> Quat {
     let d = quat::mul(q, &[0.0, w[0], w[1], w[2]]);
     let h = 0.5 * dt;
-    quat::normalize(&[q[0] + h * d[0], q[1] + h * d[1], q[2] + h * d[2], q[3] + h * d[3]])
+    quat::normalize(&[
+        q[0] + h * d[0],
+        q[1] + h * d[1],
+        q[2] + h * d[2],
+        q[3] + h * d[3],
+    ])
 }
 
 /// Gravity-free acceleration in the earth frame, m/s².

@@ -130,7 +130,9 @@ impl Params {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::value(format!("{name} must be a positive number; got {v}")))
+                Err(Error::value(format!(
+                    "{name} must be a positive number; got {v}"
+                )))
             }
         };
         positive("reference_rate_hz", self.reference_rate_hz)?;
@@ -151,7 +153,9 @@ impl Params {
         }
         if let Some(b) = self.initial_gyr_bias_rad_s {
             if !b.iter().all(|v| v.is_finite()) {
-                return Err(Error::value(format!("initial_gyr_bias_rad_s is not finite: {b:?}")));
+                return Err(Error::value(format!(
+                    "initial_gyr_bias_rad_s is not finite: {b:?}"
+                )));
             }
             crate::error::check::gyro_units_rad_s("initial_gyr_bias_rad_s", &[b])?;
         }
@@ -189,7 +193,11 @@ pub struct Coefficients {
 impl Coefficients {
     pub fn new(p: &Params) -> Coefficients {
         let ln_kb = p.k_bias.ln() * p.reference_rate_hz;
-        let ln_ka = if p.k_accel > 0.0 { p.k_accel.ln() * p.reference_rate_hz } else { f64::NEG_INFINITY };
+        let ln_ka = if p.k_accel > 0.0 {
+            p.k_accel.ln() * p.reference_rate_hz
+        } else {
+            f64::NEG_INFINITY
+        };
         let (still_gyr, hold_samples, hold_s) = match p.variant {
             Variant::Published => (f64::INFINITY, p.tau_rest, 0.0),
             Variant::Fixed => (
@@ -209,7 +217,11 @@ impl Coefficients {
             },
             ln_k_bias_per_s: ln_kb,
             ln_k_accel_per_s: ln_ka,
-            tau_bias_s: if ln_kb < 0.0 { -1.0 / ln_kb } else { f64::INFINITY },
+            tau_bias_s: if ln_kb < 0.0 {
+                -1.0 / ln_kb
+            } else {
+                f64::INFINITY
+            },
             inv_gravity: 1.0 / p.gravity_m_s2,
         }
     }

@@ -45,14 +45,17 @@ impl State {
             ("acc_prev_m_s2", &self.acc_prev_m_s2),
             ("vel_m_s", &self.vel_m_s),
             ("pos_m", &self.pos_m),
-            ("startup sums", &[
-                self.startup_gyr_sum_rad_s[0],
-                self.startup_gyr_sum_rad_s[1],
-                self.startup_gyr_sum_rad_s[2],
-                self.startup_acc_sum_m_s2[0],
-                self.startup_acc_sum_m_s2[1],
-                self.startup_acc_sum_m_s2[2],
-            ]),
+            (
+                "startup sums",
+                &[
+                    self.startup_gyr_sum_rad_s[0],
+                    self.startup_gyr_sum_rad_s[1],
+                    self.startup_gyr_sum_rad_s[2],
+                    self.startup_acc_sum_m_s2[0],
+                    self.startup_acc_sum_m_s2[1],
+                    self.startup_acc_sum_m_s2[2],
+                ],
+            ),
         ];
         for (name, v) in vecs {
             if !v.iter().all(|x| x.is_finite()) {
@@ -61,7 +64,9 @@ impl State {
         }
         let n = quat::norm(&self.quat);
         if (n - 1.0).abs() > 1e-6 {
-            return Err(Error::state(format!("state quat must have unit norm; got norm {n}")));
+            return Err(Error::state(format!(
+                "state quat must have unit norm; got norm {n}"
+            )));
         }
         if !(self.acc_norm_ref_m_s2.is_finite() && self.acc_norm_ref_m_s2 > 0.0) {
             return Err(Error::state(format!(
@@ -71,7 +76,9 @@ impl State {
         }
         let non_negative = |v: f64| v.is_finite() && v >= 0.0;
         if !(non_negative(self.bias_rest_s) && non_negative(self.rest.still_s)) {
-            return Err(Error::state("state rest times must be finite and non-negative"));
+            return Err(Error::state(
+                "state rest times must be finite and non-negative",
+            ));
         }
         if let Some(t) = self.time_prev_s {
             if !t.is_finite() {

@@ -1,7 +1,7 @@
 //! Wire codecs: byte-exact encoders and streaming decoders of device formats.
 
-pub mod thesis;
 pub mod imu;
+pub mod thesis;
 
 use crate::error::{Error, Result};
 
@@ -22,10 +22,14 @@ pub(crate) fn check_byte_accounting(
 ) -> Result<()> {
     let bad = |m: String| Err(Error::state(format!("{what} state: {m}")));
     if pending_len > max_pending {
-        return bad(format!("{pending_len} pending bytes; a decoder never holds more than {max_pending}"));
+        return bad(format!(
+            "{pending_len} pending bytes; a decoder never holds more than {max_pending}"
+        ));
     }
     if pending_bytes != pending_len as u64 {
-        return bad(format!("stats.pending_bytes is {pending_bytes} but {pending_len} bytes are pending"));
+        return bad(format!(
+            "stats.pending_bytes is {pending_bytes} but {pending_len} bytes are pending"
+        ));
     }
     let accounted = frames
         .checked_mul(frame_len as u64)

@@ -26,7 +26,14 @@ pub const TICK_HZ: f64 = 512.0;
 pub const N_DATA: usize = 9;
 /// Data field names in packet order (Table 5.1); indices match `Frame::data`.
 pub const DATA_FIELDS: [&str; N_DATA] = [
-    "yaw_rate", "acc_z", "acc_y", "temp_pitch", "roll_rate", "temp_roll", "acc_x", "pitch_rate",
+    "yaw_rate",
+    "acc_z",
+    "acc_y",
+    "temp_pitch",
+    "roll_rate",
+    "temp_roll",
+    "acc_x",
+    "pitch_rate",
     "temp_yaw",
 ];
 
@@ -126,10 +133,7 @@ mod tests {
         let f = encode_frame(0x1234, &[0, 1, 2, 3, 4, 5, 6, 7, 0x1FFF]).unwrap();
         assert_eq!(
             f,
-            [
-                0x12, 0x34, 0, 0, 0, 1, 0, 2, 0, 3, 0, 4, 0, 5, 0, 6, 0, 7, 0x1F, 0xFF, 0xFF,
-                0xFF
-            ]
+            [0x12, 0x34, 0, 0, 0, 1, 0, 2, 0, 3, 0, 4, 0, 5, 0, 6, 0, 7, 0x1F, 0xFF, 0xFF, 0xFF]
         );
         assert!(well_formed(&f));
         assert_eq!(parse(&f), (0x1234, [0, 1, 2, 3, 4, 5, 6, 7, 0x1FFF]));
@@ -138,7 +142,11 @@ mod tests {
     #[test]
     fn rejects_fields_wider_than_13_bits() {
         let e = encode_frame(0, &[0, 0, 0x2000, 0, 0, 0, 0, 0, 0]).unwrap_err();
-        assert!(e.message.contains("acc_y") && e.message.contains("13-bit"), "{}", e.message);
+        assert!(
+            e.message.contains("acc_y") && e.message.contains("13-bit"),
+            "{}",
+            e.message
+        );
         let e = encode(&[0, 1], &[[0; 9], [0, 0, 0, 0, 0, 0, 0, 0, 0xFFFF]]).unwrap_err();
         assert!(e.message.starts_with("sample 1"), "{}", e.message);
         let e = encode(&[0, 1], &[[0; 9]]).unwrap_err();

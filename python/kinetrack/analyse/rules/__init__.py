@@ -24,8 +24,9 @@ equal epochs in batch — a rule measures durations from time_s and epoch_s), "e
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -94,12 +95,15 @@ def posture_runs(start_s, posture, nonwear, epoch_s: float = 1.0, cut_s=()) -> l
     first = np.unique(np.concatenate([[0], brk, cuts[(cuts > 0) & (cuts < start_s.size)]])).astype(np.int64)
     last = np.r_[first[1:], start_s.size] - 1
     dur = start_s[last] + epoch_s - start_s[first]
-    return [Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": float(d)})
-            for s, c, w, d in zip(start_s[first], code[first], nw[first], dur)]
+    return [
+        Observation("posture_epoch", float(s), {"posture": int(c), "nonwear": bool(w), "epoch_s": float(d)})
+        for s, c, w, d in zip(start_s[first], code[first], nw[first], dur)
+    ]
 
 
-def observations(result, fall_events: Iterable[dict] = (), days: Iterable[dict] = (),
-                 day_s: float = 86400.0) -> Iterator[Observation]:
+def observations(
+    result, fall_events: Iterable[dict] = (), days: Iterable[dict] = (), day_s: float = 86400.0
+) -> Iterator[Observation]:
     """The observation stream of an analysed recording (`ActivityResult`), time-ordered.
     Posture comes as runs (`posture_runs`); ENMO as 5-s epochs."""
     import heapq
@@ -107,15 +111,30 @@ def observations(result, fall_events: Iterable[dict] = (), days: Iterable[dict] 
     fall_events = list(fall_events)
     streams: list[list[Observation]] = []
     p = result.posture
-    streams.append(posture_runs(p["start_s"], p["posture"], p["nonwear"], 1.0,
-                                [float(ev["time_s"]) for ev in fall_events]))
+    streams.append(
+        posture_runs(p["start_s"], p["posture"], p["nonwear"], 1.0, [float(ev["time_s"]) for ev in fall_events])
+    )
     e = result.enmo
-    streams.append([Observation("enmo_epoch", float(s), {"enmo_mg": float(v), "nonwear": bool(nw), "epoch_s": 5.0})
-                    for s, v, nw in zip(e["start_s"].tolist(), e["enmo_mg"].tolist(), e["nonwear"].tolist())])
+    streams.append(
+        [
+            Observation("enmo_epoch", float(s), {"enmo_mg": float(v), "nonwear": bool(nw), "epoch_s": 5.0})
+            for s, v, nw in zip(e["start_s"].tolist(), e["enmo_mg"].tolist(), e["nonwear"].tolist())
+        ]
+    )
     b = result.bouts
-    streams.append([Observation("bout", float(b["end_s"][i]), {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in b.items()})
-                    for i in range(len(b["start_s"]))])
-    streams.append(sorted((Observation("event", float(ev["time_s"]), dict(ev)) for ev in fall_events), key=lambda o: o.time_s))
+    streams.append(
+        [
+            Observation(
+                "bout",
+                float(b["end_s"][i]),
+                {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in b.items()},
+            )
+            for i in range(len(b["start_s"]))
+        ]
+    )
+    streams.append(
+        sorted((Observation("event", float(ev["time_s"]), dict(ev)) for ev in fall_events), key=lambda o: o.time_s)
+    )
     streams.append([Observation("day", (d["day"] + 1) * day_s, dict(d)) for d in days])
     yield from heapq.merge(*streams, key=lambda o: o.time_s)
 

@@ -22,8 +22,11 @@ class FallRule(Rule):
         self.min_probability = min_probability
 
     def observe(self, obs: Observation) -> list[Alert]:
-        if obs.kind == "event" and obs.data.get("kind") == "fall" and \
-                float(obs.data.get("probability", 1.0)) >= self.min_probability:
+        if (
+            obs.kind == "event"
+            and obs.data.get("kind") == "fall"
+            and float(obs.data.get("probability", 1.0)) >= self.min_probability
+        ):
             return [Alert(self.name, obs.time_s, "urgent", "possible fall", dict(obs.data))]
         return []
 
@@ -59,8 +62,15 @@ class LongLieRule(Rule):
                 self.lying_since_s = obs.time_s
             if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.lying_since_s >= self.max_lie_s:
                 self.alerted = True
-                return [Alert(self.name, self.lying_since_s + self.max_lie_s, "urgent",
-                              f"lying for {self.max_lie_s / 60:.0f} min after a fall", {"fall_time_s": self.fall_time_s})]
+                return [
+                    Alert(
+                        self.name,
+                        self.lying_since_s + self.max_lie_s,
+                        "urgent",
+                        f"lying for {self.max_lie_s / 60:.0f} min after a fall",
+                        {"fall_time_s": self.fall_time_s},
+                    )
+                ]
         elif obs.data["posture"] in (2, 3):
             self.fall_time_s = self.lying_since_s = None
         return []
@@ -73,8 +83,13 @@ class InactivityRule(Rule):
     name = "inactivity"
     _state_fields = ("since_s", "alerted")
 
-    def __init__(self, max_inactive_s: float = 3 * 3600.0, threshold_mg: float = 47.4,
-                 day_start_h: float = 8.0, day_end_h: float = 21.0) -> None:
+    def __init__(
+        self,
+        max_inactive_s: float = 3 * 3600.0,
+        threshold_mg: float = 47.4,
+        day_start_h: float = 8.0,
+        day_end_h: float = 21.0,
+    ) -> None:
         self.max_inactive_s, self.threshold_mg = max_inactive_s, threshold_mg
         self.day_start_h, self.day_end_h = day_start_h, day_end_h
         self.since_s: float | None = None
@@ -84,15 +99,26 @@ class InactivityRule(Rule):
         if obs.kind != "enmo_epoch":
             return []
         hour = (obs.time_s % DAY_S) / 3600.0
-        if obs.data["nonwear"] or not (self.day_start_h <= hour < self.day_end_h) or obs.data["enmo_mg"] >= self.threshold_mg:
+        if (
+            obs.data["nonwear"]
+            or not (self.day_start_h <= hour < self.day_end_h)
+            or obs.data["enmo_mg"] >= self.threshold_mg
+        ):
             self.since_s, self.alerted = None, False
             return []
         if self.since_s is None:
             self.since_s = obs.time_s
         if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.since_s >= self.max_inactive_s:
             self.alerted = True
-            return [Alert(self.name, self.since_s + self.max_inactive_s, "warning",
-                          f"inactive for {self.max_inactive_s / 3600:.1f} h in the day", {"since_s": self.since_s})]
+            return [
+                Alert(
+                    self.name,
+                    self.since_s + self.max_inactive_s,
+                    "warning",
+                    f"inactive for {self.max_inactive_s / 3600:.1f} h in the day",
+                    {"since_s": self.since_s},
+                )
+            ]
         return []
 
 
@@ -117,8 +143,15 @@ class StandingStillRule(Rule):
             self.since_s = obs.time_s
         if not self.alerted and obs.time_s + obs.data["epoch_s"] - self.since_s >= self.max_s:
             self.alerted = True
-            return [Alert(self.name, self.since_s + self.max_s, "warning", f"standing still for {self.max_s / 60:.0f} min",
-                          {"since_s": self.since_s})]
+            return [
+                Alert(
+                    self.name,
+                    self.since_s + self.max_s,
+                    "warning",
+                    f"standing still for {self.max_s / 60:.0f} min",
+                    {"since_s": self.since_s},
+                )
+            ]
         return []
 
 
@@ -142,8 +175,15 @@ class GaitDeclineRule(Rule):
             v = float("nan")
         r = self.detector.run([v])
         if bool(r["alarm"][0]):
-            return [Alert(self.name, obs.time_s, "warning", f"{self.metric} declined against the baseline",
-                          {"day": obs.data.get("day"), "value": v, "z": float(r["z"][0])})]
+            return [
+                Alert(
+                    self.name,
+                    obs.time_s,
+                    "warning",
+                    f"{self.metric} declined against the baseline",
+                    {"day": obs.data.get("day"), "value": v, "z": float(r["z"][0])},
+                )
+            ]
         return []
 
     def get_state(self) -> dict:

@@ -37,7 +37,10 @@ pub struct DecoderParams {
 
 impl Default for DecoderParams {
     fn default() -> Self {
-        DecoderParams { gap_factor: 1.5, gap_warmup_intervals: 4 }
+        DecoderParams {
+            gap_factor: 1.5,
+            gap_warmup_intervals: 4,
+        }
     }
 }
 
@@ -147,7 +150,10 @@ pub struct ThesisDecoder {
 impl ThesisDecoder {
     pub fn new(params: DecoderParams) -> Result<Self> {
         params.validate()?;
-        Ok(ThesisDecoder { params, st: DecoderState::default() })
+        Ok(ThesisDecoder {
+            params,
+            st: DecoderState::default(),
+        })
     }
 
     /// A decoder resuming from a saved state.
@@ -267,7 +273,9 @@ impl ThesisDecoder {
             }
             if well_formed(window(buf, p)) {
                 let next_known = p + 2 * FRAME_LEN <= n;
-                if self.sync_before(buf, p) || (next_known && well_formed(window(buf, p + FRAME_LEN))) {
+                if self.sync_before(buf, p)
+                    || (next_known && well_formed(window(buf, p + FRAME_LEN)))
+                {
                     self.st.skipping = false;
                     self.st.locked = true;
                     continue;
@@ -298,8 +306,16 @@ impl ThesisDecoder {
                 break;
             }
             let (tick, data) = parse(w);
-            let tick_unwrapped = self.st.ticks.step(tick, gap_factor, warmup, &mut self.st.stats);
-            out.push(Frame { tick, tick_unwrapped, data, byte_offset: base + p as u64 });
+            let tick_unwrapped = self
+                .st
+                .ticks
+                .step(tick, gap_factor, warmup, &mut self.st.stats);
+            out.push(Frame {
+                tick,
+                tick_unwrapped,
+                data,
+                byte_offset: base + p as u64,
+            });
             p += FRAME_LEN;
         }
         self.st.stats.frames += ((p - start) / FRAME_LEN) as u64;
@@ -309,7 +325,9 @@ impl ThesisDecoder {
 
 #[inline(always)]
 fn window(buf: &[u8], p: usize) -> &[u8; FRAME_LEN] {
-    buf[p..p + FRAME_LEN].try_into().expect("caller checked p + FRAME_LEN <= len")
+    buf[p..p + FRAME_LEN]
+        .try_into()
+        .expect("caller checked p + FRAME_LEN <= len")
 }
 
 #[cfg(test)]
@@ -354,11 +372,21 @@ mod tests {
     fn one_byte_at_a_time_equals_all_at_once() {
         let b = damaged();
         let all = decode(&b);
-        for sizes in [&[1usize][..], &[2], &[3, 1, 50], &[21, 22, 23], &[43, 44, 45], &[1000]] {
+        for sizes in [
+            &[1usize][..],
+            &[2],
+            &[3, 1, 50],
+            &[21, 22, 23],
+            &[43, 44, 45],
+            &[1000],
+        ] {
             assert_eq!(chunked(&b, sizes), all, "chunk sizes {sizes:?}");
         }
         // Frames 10, 40, 120 (and 199, truncated) are lost; 70 follows the inserted bytes.
-        assert_eq!((all.1.framing_errors, all.1.frames, all.1.bytes_truncated), (4, 196, 15));
+        assert_eq!(
+            (all.1.framing_errors, all.1.frames, all.1.bytes_truncated),
+            (4, 196, 15)
+        );
     }
 
     #[test]
@@ -384,7 +412,10 @@ mod tests {
         let (frames, s) = decode(&b);
         assert_eq!(s.frames, frames.len() as u64);
         assert_eq!(s.bytes_in, b.len() as u64);
-        assert_eq!(s.bytes_in, 22 * s.frames + s.bytes_skipped + s.pending_bytes);
+        assert_eq!(
+            s.bytes_in,
+            22 * s.frames + s.bytes_skipped + s.pending_bytes
+        );
         assert_eq!((s.pending_bytes, s.bytes_truncated), (0, 15));
     }
 
@@ -406,7 +437,10 @@ mod tests {
     #[test]
     fn bad_params_are_refused() {
         for f in [1.0, 0.5, f64::NAN, f64::INFINITY] {
-            let e = ThesisDecoder::new(DecoderParams { gap_factor: f, ..Default::default() });
+            let e = ThesisDecoder::new(DecoderParams {
+                gap_factor: f,
+                ..Default::default()
+            });
             assert!(e.unwrap_err().message.contains("gap_factor"));
         }
     }

@@ -160,7 +160,9 @@ impl TickState {
             )));
         }
         if self.last_unwrapped < 0 || self.prev_unwrapped < 0 {
-            return Err(crate::Error::state("thesis decoder state: unwrapped ticks must be ≥ 0"));
+            return Err(crate::Error::state(
+                "thesis decoder state: unwrapped ticks must be ≥ 0",
+            ));
         }
         Ok(())
     }
@@ -173,7 +175,10 @@ mod tests {
     fn run(ticks: &[u16]) -> (Vec<i64>, DecoderStats) {
         let mut st = TickState::default();
         let mut stats = DecoderStats::default();
-        let out = ticks.iter().map(|&t| st.step(t, 1.5, 4, &mut stats)).collect();
+        let out = ticks
+            .iter()
+            .map(|&t| st.step(t, 1.5, 4, &mut stats))
+            .collect();
         (out, stats)
     }
 
@@ -221,14 +226,23 @@ mod tests {
 
     #[test]
     fn a_damaged_tick_does_not_shift_later_time() {
-        for (start, flip) in [(1000u16, 0x8000u16), (40000, 0x8000), (1000, 0x0020), (1000, 0x0400)] {
+        for (start, flip) in [
+            (1000u16, 0x8000u16),
+            (40000, 0x8000),
+            (1000, 0x0020),
+            (1000, 0x0400),
+        ] {
             let mut t = steady(20, start);
             t[10] ^= flip;
             let (u, s) = run(&t);
             let truth: Vec<i64> = (0..20).map(|i| start as i64 + 17 * i).collect();
             assert_eq!(u[..10], truth[..10], "start {start} flip {flip:#x}");
             assert_eq!(u[11..], truth[11..], "start {start} flip {flip:#x}");
-            assert_eq!((s.tick_outliers, s.gaps, s.missing_frames), (1, 0, 0), "flip {flip:#x}");
+            assert_eq!(
+                (s.tick_outliers, s.gaps, s.missing_frames),
+                (1, 0, 0),
+                "flip {flip:#x}"
+            );
             assert_eq!(s.tick_wraps, 0);
         }
     }
@@ -262,6 +276,10 @@ mod tests {
         }
         let (_, s) = run(&t);
         // The median follows once most of the ring holds the new interval: at most two refreshes.
-        assert!(s.gaps >= 1 && s.gaps <= 2 * TICK_HISTORY as u64, "gaps {}", s.gaps);
+        assert!(
+            s.gaps >= 1 && s.gaps <= 2 * TICK_HISTORY as u64,
+            "gaps {}",
+            s.gaps
+        );
     }
 }
