@@ -26,7 +26,7 @@ build: venv
 demo: build
 	$(VENV)/bin/kinetrack demo -o $(DEMO_OUT)
 
-test: lint test-rust test-firmware-toolchain test-python
+test: lint test-rust test-firmware-toolchain test-engines test-python
 
 lint: build
 	$(VENV)/bin/ruff check python tests scripts
@@ -39,6 +39,10 @@ lint: build
 # can (root + apt-get), otherwise those tests skip with a message saying so.
 test-firmware-toolchain:
 	-@sh scripts/install-firmware-toolchain.sh || echo "firmware toolchain not installed: the QEMU tests will be skipped"
+
+# PostgreSQL and nats-server for the storage / scale-out tests (they skip, naming what is missing).
+test-engines:
+	-@sh scripts/install-engines.sh || echo "engines not installed: the PostgreSQL / NATS tests will be skipped"
 
 test-rust:
 	cargo test -p kinetrack-core --release

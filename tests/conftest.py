@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+# Real PostgreSQL / NATS servers for the storage and scale-out tests (tests/engines.py).
+from engines import nats_server, nats_url, postgres_server, postgres_url  # noqa: F401
 from kinetrack.paths import data_dir
 
 
