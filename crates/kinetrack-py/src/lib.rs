@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 mod analyse_classify;
 mod analyse_falls;
 mod analyse_gait;
+mod analyse_sleep;
 mod arrays;
 mod calib;
 mod errors;
@@ -37,5 +38,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     analyse_gait::register(m)?;
     analyse_classify::register(m)?;
     analyse_falls::register(m)?;
+    analyse_sleep::register(m)?;
     Ok(())
 }

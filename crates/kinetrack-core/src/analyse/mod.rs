@@ -10,6 +10,7 @@ pub mod gait_turns;
 pub mod intensity;
 pub mod nonwear;
 pub mod posture;
+pub mod sleep;
 
 pub mod falls;
 pub mod features;
