@@ -16,6 +16,7 @@ COMMANDS = [
     "process",
     "plot",
     "report",
+    "export",
     "demo",
     "bench",
 ]
