@@ -95,10 +95,14 @@ def nights(
     else:
         lying = lying_per_epoch(posture, origin, n, epoch_s)
         out = _core.sleep_nights(ang["angle_z_deg"], bounds, gravity=ang["gravity"], lying=lying, **params)
+    has = np.flatnonzero(np.isfinite(ang["angle_z_deg"]))
+    first_s, last_s = (origin + epoch_s * has[0], origin + epoch_s * (has[-1] + 1)) if len(has) else (0.0, 0.0)
     for night in out:
         night["bedtime_s"] += origin
         night["wake_s"] += origin
         night["method"] = "HDCZA" if wrist else "lying"
+        # A period that touches the start or end of the data was cut by it (not a whole night).
+        night["complete"] = bool(night["bedtime_s"] > first_s + epoch_s and night["wake_s"] < last_s - epoch_s)
     return out
 
 

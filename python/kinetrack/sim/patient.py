@@ -62,7 +62,20 @@ class DayPlan:
             "cadence_spm": self.cadence_spm,
             "gait_speed_m_s": self.speed_m_s,
             "falls": sum(1 for s in self.segments if s.kind == "fall"),
+            # The night ending this morning (lying, then on the side, from midnight) and the
+            # one starting this evening (the day's last segment), seconds after midnight.
+            "wake_s": _wake_s(self.segments),
+            "bedtime_s": self.segments[-1].start_s if self.segments[-1].kind == "lying" else float("nan"),
         }
+
+
+def _wake_s(segments: list[Segment]) -> float:
+    t = 0.0
+    for s in segments:
+        if s.kind not in ("lying", "lying_side"):
+            return t
+        t = s.start_s + s.duration_s
+    return t
 
 
 def plan_days(
