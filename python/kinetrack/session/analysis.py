@@ -1,0 +1,290 @@
+"""The analyse stage of a session: the streaming `ActivityAnalyzer` (epochs, posture, non-wear,
+contacts, bouts, steps, turns) and the fall detector (`FallStream`), with results emitted as
+they become final and memory bounded by the algorithms' windows.
+
+How it stays exact and bounded: on a grid of device time (`emit_every_s`), at checkpoint T,
+the analysis of everything kept so far is finished on a copy (`get_state` → a second
+analyzer → `finish`), and the rows between the last emitted horizon and H = T − `settle_s`
+are emitted (by then the 60-min non-wear window, posture smoothing and walking bouts around
+them are decided). The live analyzer then drops epochs older than H − `context_s` (contacts,
+steps and turns are kept back to the start of any walking bout not yet emitted). Checkpoints
+sit at fixed device times and the input is split at them, so what is emitted depends only on
+the samples, never on how they were chunked, and a state saved anywhere resumes exactly.
+Days are summarised (`analyse.summary.daily_summary`) from the emitted rows once their local
+midnight has passed H; only the rows of days not yet summarised are kept."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..analyse.activity import ENMO_EPOCH_S, FINE_EPOCH_S, POSTURE_EPOCH_S, ActivityAnalyzer
+from ..analyse.summary import DAY_S, daily_summary
+from ..errors import KinetrackError
+from .output import (
+    ENMO_COLUMNS,
+    NONWEAR_COLUMNS,
+    POSTURE_COLUMNS,
+    STEP_COLUMNS,
+    TRANSITION_COLUMNS,
+    TURN_COLUMNS,
+    ActivityPiece,
+)
+
+# Contacts are kept this much before the earliest walking bout not yet emitted (bouts break
+# at pauses < 3 s, so nothing further back can join it).
+BOUT_MARGIN_S = 10.0
+
+
+def _rows(table: dict[str, np.ndarray], key: str, lo: float, hi: float) -> dict[str, np.ndarray]:
+    v = np.asarray(table[key])
+    m = (v >= lo) & (v < hi)
+    return {k: np.asarray(x)[m] for k, x in table.items()}
+
+
+def _columns(table: dict, cols: tuple[str, ...]) -> dict[str, np.ndarray]:
+    return {c: np.asarray(table[c]) for c in cols if c in table}
+
+
+def _plain_event(ev: dict) -> dict:
+    return {str(k): (v.item() if hasattr(v, "item") else v) for k, v in dict(ev).items()}
+
+
+class AnalysisStage:
+    def __init__(self, settings, acc_range_m_s2: float | None) -> None:
+        self.settings = settings
+        self.every_s = float(settings.emit_every_s)
+        self.settle_s = float(settings.settle_s)
+        self.context_s = float(settings.context_s)
+        self.day_offset_s = settings.day_offset_s
+        self.kw = {
+            "upright_axis": tuple(settings.upright_axis),
+            "sensor_height_m": settings.sensor_height_m,
+            "acc_range_m_s2": acc_range_m_s2,
+        }
+        self.an = ActivityAnalyzer(**self.kw)
+        self.falls = None
+        self.falls_problem: str | None = None
+        if settings.with_falls:
+            try:
+                from ..analyse.falls import FallStream
+
+                self.falls = FallStream()
+            except Exception as exc:  # noqa: BLE001 - a missing model is reported, not fatal
+                self.falls_problem = f"fall detection unavailable: {exc}"
+        else:
+            self.falls_problem = "fall detection skipped"
+        self.last_t = -math.inf
+        self.emitted_to = -math.inf
+        self.open_bout_start = math.inf
+        self.ic_base = 0
+        self.pending_events: list[dict] = []
+        self.unsummarised: ActivityPiece | None = None
+        self.params: dict = {}
+        self.finished = False
+
+    # --- feeding --------------------------------------------------------------------------
+
+    def add(self, t, a, g, q) -> list[tuple[ActivityPiece, list[dict], list[dict]]]:
+        """Add samples (time increasing); returns the emissions (piece, events, days) made."""
+        if len(t) == 0:
+            return []
+        k = np.floor(t / self.every_s)
+        prev_k = math.floor(self.last_t / self.every_s) if math.isfinite(self.last_t) else k[0]
+        ks = np.concatenate([[prev_k], k])
+        cross = np.flatnonzero(np.diff(ks) > 0)  # sample i starts a later grid cell
+        out = []
+        start = 0
+        for i in cross:
+            self._feed(t[start:i], a[start:i], g[start:i], q[start:i])
+            start = int(i)
+            em = self._checkpoint(float(k[i]) * self.every_s)
+            if em is not None:
+                out.append(em)
+        self._feed(t[start:], a[start:], g[start:], q[start:])
+        return out
+
+    def _feed(self, t, a, g, q) -> None:
+        if len(t) == 0:
+            return
+        self.an.add(t, a, g, q)
+        if self.falls is not None:
+            self.pending_events.extend(_plain_event(e) for e in self.falls.update(t, a, g))
+        self.last_t = float(t[-1])
+
+    # --- emitting -------------------------------------------------------------------------
+
+    def _checkpoint(self, T: float):
+        hi = T - self.settle_s
+        if hi <= self.emitted_to or not math.isfinite(self.last_t):
+            return None
+        state = self.an.get_state()
+        tmp = ActivityAnalyzer(**self.kw)
+        tmp.set_state(state)
+        try:
+            r = tmp.finish()
+        except KinetrackError:  # no epochs kept (a long gap): nothing but events to emit
+            r = None
+        em = self._emit(r, hi)
+        self._trim(state, hi)
+        return em
+
+    def finish(self):
+        if self.finished:
+            return None
+        self.finished = True
+        try:
+            r = self.an.finish()
+        except KinetrackError:
+            r = None
+        return self._emit(r, math.inf)
+
+    def _emit(self, r, hi: float):
+        lo = self.emitted_to
+        if r is not None:
+            if not self.params:
+                self.params = r.params
+            bouts = _rows(r.bouts, "end_s", lo, hi)
+            for key in ("first_ic", "last_ic"):
+                if key in bouts:
+                    bouts[key] = bouts[key] + self.ic_base
+            later = r.bouts["end_s"] >= hi
+            self.open_bout_start = float(np.min(r.bouts["start_s"][later])) if later.any() else math.inf
+            ics = np.asarray(r.ic_time_s)
+            piece = ActivityPiece(
+                enmo=_rows(_columns(r.enmo, ENMO_COLUMNS), "start_s", lo, hi),
+                posture=_rows(_columns(r.posture, POSTURE_COLUMNS), "start_s", lo, hi),
+                transitions=_rows(_columns(r.transitions, TRANSITION_COLUMNS), "start_s", lo, hi),
+                ic_time_s=ics[(ics >= lo) & (ics < hi)],
+                bouts=bouts,
+                steps=_rows(_columns(r.steps, STEP_COLUMNS), "step_end_s", lo, hi),
+                turns=_rows(_columns(r.turns, TURN_COLUMNS), "start_s", lo, hi),
+                nonwear_blocks=_rows(_columns(r.nonwear_blocks, NONWEAR_COLUMNS), "start_s", lo, hi),
+            )
+        else:
+            self.open_bout_start = math.inf
+            piece = None
+        events = sorted((e for e in self.pending_events if e["time_s"] < hi), key=lambda e: e["time_s"])
+        self.pending_events = [e for e in self.pending_events if e["time_s"] >= hi]
+        self.emitted_to = hi
+        if piece is not None:
+            self.unsummarised = ActivityPiece.concat([self.unsummarised, piece])
+        days = self._days(hi)
+        return piece, events, days
+
+    def _day(self, start_s: np.ndarray) -> np.ndarray:
+        return np.floor((np.asarray(start_s, np.float64) + self.day_offset_s) / DAY_S).astype(np.int64)
+
+    def day_end_s(self, day: int) -> float:
+        return (day + 1) * DAY_S - self.day_offset_s
+
+    def _days(self, hi: float) -> list[dict]:
+        """Summaries of the days whose local midnight has passed the horizon (and no walking
+        bout begun that day is still open)."""
+        u = self.unsummarised
+        if u is None or not len(u.enmo["start_s"]) and not len(u.posture["start_s"]):
+            return []
+        present = np.unique(np.concatenate([self._day(u.enmo["start_s"]), self._day(u.posture["start_s"])]))
+        limit = min(hi, self.open_bout_start)
+        done = [int(d) for d in present if self.day_end_s(int(d)) <= limit]
+        if not done:
+            return []
+        last = max(done)
+        cut = self.day_end_s(last)
+        keep, take = _split(u, cut)
+        self.unsummarised = keep
+        rows = daily_summary(take.result(self.params), self.day_offset_s)
+        return [r for r in rows if r["day"] <= last]
+
+    # --- bounding memory ------------------------------------------------------------------
+
+    def _trim(self, state: dict, hi: float) -> None:
+        """Drop from the live analyzer what no later emission needs."""
+        ep_from = hi - self.context_s
+        ic_from = min(ep_from, self.open_bout_start) - BOUT_MARGIN_S
+        st = dict(state)
+        spec = {
+            "enmo": ("index", ENMO_EPOCH_S, ep_from),
+            "posture": ("index", POSTURE_EPOCH_S, ep_from),
+            "fine": ("index", FINE_EPOCH_S, ep_from),
+            "ics": ("t", 1.0, ic_from),
+            "steps": ("step_end_s", 1.0, ic_from),
+            "turns": ("start_s", 1.0, ic_from),
+        }
+        for name, (key, scale, frm) in spec.items():
+            if int(st[f"{name}.parts"]) == 0:
+                continue
+            cols = {k[len(name) + 1 :]: v for k, v in st.items() if k.startswith(f"{name}.") and k != f"{name}.parts"}
+            keep = np.asarray(cols[key], np.float64) * scale >= frm
+            if name == "ics":
+                self.ic_base += int(len(keep) - np.count_nonzero(keep))
+            for c in cols:
+                del st[f"{name}.{c}"]
+            if keep.any():
+                for c, v in cols.items():
+                    st[f"{name}.{c}"] = np.asarray(v)[keep]
+                st[f"{name}.parts"] = np.array(1, np.int64)
+            else:
+                st[f"{name}.parts"] = np.array(0, np.int64)
+        self.an.set_state(st)
+
+    # --- state ----------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        return {
+            "analyzer": self.an.get_state(),
+            "falls": None if self.falls is None else self.falls.get_state(),
+            "falls_problem": self.falls_problem,
+            "last_t": self.last_t,
+            "emitted_to": self.emitted_to,
+            "open_bout_start": self.open_bout_start,
+            "ic_base": self.ic_base,
+            "pending_events": [dict(e) for e in self.pending_events],
+            "unsummarised": None if self.unsummarised is None else self.unsummarised.to_state(),
+            "params": self.params,
+            "finished": self.finished,
+        }
+
+    def set_state(self, st: dict[str, Any]) -> None:
+        self.an.set_state(st["analyzer"])
+        if self.falls is not None:
+            if st["falls"] is None:
+                raise KinetrackError("session state has no fall-detector state but the settings run it")
+            self.falls.set_state(st["falls"])
+        self.falls_problem = st["falls_problem"]
+        self.last_t = float(st["last_t"])
+        self.emitted_to = float(st["emitted_to"])
+        self.open_bout_start = float(st["open_bout_start"])
+        self.ic_base = int(st["ic_base"])
+        self.pending_events = [dict(e) for e in st["pending_events"]]
+        self.unsummarised = None if st["unsummarised"] is None else ActivityPiece.from_state(st["unsummarised"])
+        self.params = dict(st["params"])
+        self.finished = bool(st["finished"])
+
+
+def _split(p: ActivityPiece, cut_s: float) -> tuple[ActivityPiece, ActivityPiece]:
+    """(rows at or after cut_s, rows before) by each table's time key (bouts by start)."""
+    keys = {
+        "enmo": "start_s",
+        "posture": "start_s",
+        "transitions": "start_s",
+        "bouts": "start_s",
+        "steps": "step_start_s",
+        "turns": "start_s",
+        "nonwear_blocks": "start_s",
+    }
+    after: dict[str, Any] = {}
+    before: dict[str, Any] = {}
+    for name, key in keys.items():
+        tab = getattr(p, name)
+        if not tab:
+            after[name], before[name] = {}, {}
+            continue
+        m = np.asarray(tab[key]) >= cut_s
+        after[name] = {k: np.asarray(v)[m] for k, v in tab.items()}
+        before[name] = {k: np.asarray(v)[~m] for k, v in tab.items()}
+    ic = np.asarray(p.ic_time_s)
+    after["ic_time_s"], before["ic_time_s"] = ic[ic >= cut_s], ic[ic < cut_s]
+    return ActivityPiece(**after), ActivityPiece(**before)

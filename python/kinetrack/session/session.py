@@ -1,0 +1,235 @@
+"""`Session`: one device's stream through decode → calibrate → estimate → analyse → rules,
+fed byte chunks or sample blocks, emitting what completed at each call, its whole state
+saved and restored as plain data (docs/architecture.md, the contract in notes)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..errors import KinetrackError
+from .analysis import AnalysisStage
+from .decode import DecodeStage, SampleGate, check_samples
+from .estimate import EstimateStage
+from .observe import make_rules, piece_observations
+from .output import SampleBlock, SessionOutput
+from .settings import SessionSettings
+
+STATE_FORMAT = "kinetrack.Session/1"
+G_M_S2 = 9.80665
+# A sample at or beyond this fraction of the measurement range counts as clipped.
+CLIP_LEVEL = 0.999
+
+
+def _load_profile(profile):
+    from ..calibrate import load_profile
+
+    return load_profile(profile)
+
+
+class Session:
+    def __init__(self, profile: Any = "thesis-nelson2005", settings: SessionSettings | None = None) -> None:
+        self.settings = settings if settings is not None else SessionSettings()
+        if not isinstance(self.settings, SessionSettings):
+            raise KinetrackError("settings must be a SessionSettings")
+        self.profile = _load_profile(profile)
+        self._decode: DecodeStage | None = None  # built on the first bytes (sample feeds need none)
+        self._gate = SampleGate()
+        s = self.settings
+        self._estimate = EstimateStage(s.placement, s.variant, s.orientation_method, s.startup)
+        prof = self.profile.to_dict()
+        acc_g = (prof.get("acc") or {}).get("range_g")
+        self.acc_range_m_s2 = float(acc_g) * G_M_S2 if acc_g else None
+        gyr = (prof.get("gyr") or {}).get("range_rad_s")
+        self.gyr_range_rad_s = float(gyr) if gyr else None
+        self._analysis = AnalysisStage(s, self.acc_range_m_s2) if s.analyse else None
+        self.rules = make_rules(s.rules)
+        self._clip = {f"{n}_{ax}": 0 for n in ("acc", "gyr") for ax in "xyz"}
+        self._counts = {"samples_in": 0, "samples": 0, "observations": 0, "alerts": 0, "days": 0}
+        self._finished = False
+
+    # --- public -------------------------------------------------------------------------
+
+    @property
+    def wire_format(self) -> str:
+        return self.profile.wire_format
+
+    def feed_bytes(self, chunk: bytes | bytearray | memoryview) -> SessionOutput:
+        """Raw wire bytes, any chunking (a frame may be cut anywhere)."""
+        self._check_open()
+        if not isinstance(chunk, (bytes, bytearray, memoryview)):
+            raise KinetrackError(f"feed_bytes takes bytes; got {type(chunk).__name__}")
+        t, a, g = self._decoder().feed(chunk)
+        return self._process(t, a, g)
+
+    def feed_samples(self, time_s, acc_m_s2, gyr_rad_s) -> SessionOutput:
+        """An already-decoded SI block: time_s (N,), acc_m_s2 (N, 3), gyr_rad_s (N, 3), time
+        increasing within and across blocks; NaN, inf or impossible values are a ValueError."""
+        self._check_open()
+        t, a, g = check_samples(time_s, acc_m_s2, gyr_rad_s)
+        if len(t) and t[0] <= self._gate.last_t:
+            raise KinetrackError(
+                f"block starts at {t[0]} s, not after the previous block's last sample {self._gate.last_t} s"
+            )
+        return self._process(t, a, g)
+
+    def finish(self) -> SessionOutput:
+        """End of stream: decode the pending bytes and flush open windows, epochs and days."""
+        self._check_open()
+        parts = []
+        if self._decode is not None:
+            parts.append(self._process(*self._decode.finish()))
+        tracks = self._estimate.finish()
+        out = self._emit_tracks(tracks)
+        if self._analysis is not None:
+            out = self._with_emissions(out, [self._analysis.finish()] if not self._analysis.finished else [])
+        self._finished = True
+        out.qc = self.qc()
+        parts.append(out)
+        return SessionOutput.merge(parts)
+
+    def qc(self) -> dict[str, Any]:
+        """Cumulative counters: decoder (frames, bytes, framing/CRC errors, gaps, tick outliers,
+        ...), samples kept and dropped, clipped samples per channel, outputs so far."""
+        q: dict[str, Any] = {}
+        if self._decode is not None:
+            q.update(self._decode.stats())
+            q["bytes"] = self._decode.bytes_in
+        q.update(self._counts)
+        q["samples_dropped_time"] = self._gate.dropped_time
+        q["clipped"] = dict(self._clip)
+        n = max(self._counts["samples_in"] - self._gate.dropped_time, 0)
+        for name, r in (("acc", self.acc_range_m_s2), ("gyr", self.gyr_range_rad_s)):
+            if r and n:
+                for ax in "xyz":
+                    q[f"clip_fraction_{name}_{ax}"] = self._clip[f"{name}_{ax}"] / n
+        if self._analysis is not None:
+            q["analysed_to_s"] = self._analysis.emitted_to
+            if self._analysis.falls_problem:
+                q["falls"] = self._analysis.falls_problem
+        if self._estimate.startup_report is not None:
+            q["startup"] = self._estimate.startup_report
+        q["method"] = dict(self._estimate.method)
+        return q
+
+    @property
+    def analysis_params(self) -> dict:
+        return {} if self._analysis is None else dict(self._analysis.params)
+
+    @property
+    def day_offset_s(self) -> float:
+        return self.settings.day_offset_s
+
+    # --- pipeline -----------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._finished:
+            raise KinetrackError("the session is finished; start a new one")
+
+    def _decoder(self) -> DecodeStage:
+        if self._decode is None:
+            self._decode = DecodeStage(self.profile)
+        return self._decode
+
+    def _process(self, t, a, g) -> SessionOutput:
+        self._counts["samples_in"] += len(t)
+        t, a, g = self._gate.apply(t, a, g)
+        for name, x, r in (("acc", a, self.acc_range_m_s2), ("gyr", g, self.gyr_range_rad_s)):
+            if r and len(x):
+                hits = np.count_nonzero(np.abs(x) >= CLIP_LEVEL * r, axis=0)
+                for i, ax in enumerate("xyz"):
+                    self._clip[f"{name}_{ax}"] += int(hits[i])
+        out = self._emit_tracks(self._estimate.add(t, a, g))
+        out.qc = self.qc()
+        return out
+
+    def _emit_tracks(self, estimated) -> SessionOutput:
+        out = SessionOutput()
+        if estimated is None or len(estimated[0]) == 0:
+            return out
+        tracks, blk = estimated
+        self._counts["samples"] += len(tracks)
+        out.tracks = tracks
+        out.samples = SampleBlock(tracks.time_s, blk["a"], blk["g"], tracks.quat, tracks.down_sensor)
+        if self._analysis is not None:
+            ems = self._analysis.add(tracks.time_s, blk["a"], blk["g"], tracks.quat)
+            out = self._with_emissions(out, ems)
+        return out
+
+    def _with_emissions(self, out: SessionOutput, ems) -> SessionOutput:
+        from .output import ActivityPiece
+
+        pieces = []
+        for em in ems:
+            if em is None:
+                continue
+            piece, events, days = em
+            pieces.append(piece)
+            dated = [(self._analysis.day_end_s(d["day"]), d) for d in days]
+            obs = piece_observations(piece, events, dated)
+            out.observations.extend(obs)
+            for o in obs:
+                for r in self.rules:
+                    out.alerts.extend(r.observe(o))
+            out.days.extend(days)
+            out.events.extend(events)
+        out.activity = ActivityPiece.concat([out.activity, *pieces])
+        self._counts["observations"] += len(out.observations)
+        self._counts["alerts"] += len(out.alerts)
+        self._counts["days"] += len(out.days)
+        return out
+
+    # --- state --------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """The whole running state as plain data (JSON types and numpy arrays)."""
+        return {
+            "format": STATE_FORMAT,
+            "profile": self.profile.to_dict(),
+            "settings": self.settings.to_dict(),
+            "decode": None if self._decode is None else self._decode.get_state(),
+            "gate": self._gate.get_state(),
+            "estimate": self._estimate.get_state(),
+            "analysis": None if self._analysis is None else self._analysis.get_state(),
+            "rules": [{"name": r.name, "state": r.get_state()} for r in self.rules],
+            "clip": dict(self._clip),
+            "counts": dict(self._counts),
+            "finished": self._finished,
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any], rules: list | None = None) -> Session:
+        """A session that continues where `state` (from `get_state`) stopped. Shipped rules
+        are rebuilt by name; pass `rules` (objects) to restore rules of your own."""
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            raise KinetrackError(
+                f"not a session state (format {state.get('format') if isinstance(state, dict) else state!r}, expected {STATE_FORMAT!r})"
+            )
+        try:
+            settings = SessionSettings.from_dict(state["settings"], rules=rules)
+            s = cls(state["profile"], settings)
+            if state["decode"] is not None:
+                s._decoder().set_state(state["decode"])
+            s._gate.set_state(state["gate"])
+            s._estimate.set_state(state["estimate"])
+            if s._analysis is not None:
+                s._analysis.set_state(state["analysis"])
+            saved = state["rules"]
+            if [r["name"] for r in saved] != [r.name for r in s.rules]:
+                raise KinetrackError(
+                    f"session state has rules {[r['name'] for r in saved]}, the session {[r.name for r in s.rules]}"
+                )
+            for r, st in zip(s.rules, saved):
+                r.set_state(st["state"])
+            s._clip = {k: int(v) for k, v in state["clip"].items()}
+            s._counts = {k: int(v) for k, v in state["counts"].items()}
+            s._finished = bool(state["finished"])
+        except KinetrackError:
+            raise
+        except (KeyError, TypeError, ValueError) as e:
+            raise KinetrackError(f"session state is incomplete or damaged: {e!r}") from None
+        return s
+
+    def __repr__(self) -> str:
+        return f"Session(profile={self.profile.name!r}, wire_format={self.wire_format!r}, placement={self.settings.placement!r})"

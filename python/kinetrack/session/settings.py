@@ -1,0 +1,144 @@
+"""`SessionSettings`: what a session runs for one device and patient (placement, orientation
+method, rules, falls, the patient's time zone and the instant of device time 0), checked when
+built, and the derived day offset that cuts days at the patient's local midnight."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+from ..errors import KinetrackError
+
+# How long after a moment its analysis is final: the non-wear decision looks 60 min around a
+# 15-min block, so epochs are emitted once 75 min of later samples are in.
+SETTLE_S = 4500.0
+# Observations are emitted on a grid of device time this fine (the non-wear block).
+EMIT_EVERY_S = 900.0
+# Epochs kept before the emitted horizon as context for posture smoothing and bouts.
+CONTEXT_S = 3600.0
+VARIANTS = ("fixed", "published")
+
+
+def known_placements() -> tuple[str, ...]:
+    """Placements the estimators know (the navigation methods' placement table)."""
+    from ..estimate.position import BY_PLACEMENT
+
+    return tuple(BY_PLACEMENT)
+
+
+def _finite(name: str, v: float, lo: float = 0.0, strict: bool = True) -> float:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise KinetrackError(f"{name} must be a number; got {v!r}") from None
+    if not math.isfinite(v) or (v <= lo if strict else v < lo):
+        raise KinetrackError(f"{name} must be a finite number {'>' if strict else '≥'} {lo}; got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class SessionSettings:
+    placement: str | None = "lower_back"
+    orientation: str | None = None  # "thesis" | "kinetrack" | None (the placement's default)
+    rules: list | None = None  # None: the shipped rules; else Rule objects or their names
+    with_falls: bool = True
+    tz: str = "UTC"
+    start_utc: datetime | None = None
+    upright_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    variant: str = "fixed"  # thesis filter variant (position baseline, and orientation "thesis")
+    startup: bool = True  # start the filter from the start-up calibration of the first seconds
+    analyse: bool = True  # False: decode, calibrate and estimate only (tracks, no observations)
+    sensor_height_m: float | None = None
+    settle_s: float = SETTLE_S
+    emit_every_s: float = EMIT_EVERY_S
+    context_s: float = CONTEXT_S
+    extra: dict = field(default_factory=dict)  # free-form, carried in the state
+
+    def __post_init__(self) -> None:
+        if self.placement is not None:
+            if not isinstance(self.placement, str):
+                raise KinetrackError(f"placement must be a name; got {self.placement!r}")
+            known = known_placements()
+            if self.placement.lower() not in known and self.placement != "unknown":
+                raise KinetrackError(f"unknown placement {self.placement!r} (known: {', '.join(known)}, unknown)")
+        if self.orientation is not None:
+            from ..estimate.pipeline import ORIENTATIONS
+
+            if self.orientation not in ORIENTATIONS:
+                raise KinetrackError(
+                    f"unknown orientation method {self.orientation!r} (known: {', '.join(ORIENTATIONS)})"
+                )
+        if self.variant not in VARIANTS:
+            raise KinetrackError(f"unknown thesis-filter variant {self.variant!r} (known: {', '.join(VARIANTS)})")
+        try:
+            from zoneinfo import ZoneInfo
+
+            ZoneInfo(self.tz)
+        except Exception:
+            raise KinetrackError(f"unknown time zone {self.tz!r} (an IANA name such as 'Europe/Berlin')") from None
+        if self.start_utc is not None:
+            if not isinstance(self.start_utc, datetime) or self.start_utc.tzinfo is None:
+                raise KinetrackError("start_utc must be a time-zone-aware datetime (naive datetimes are refused)")
+        axis = tuple(_finite("upright_axis component", v, -math.inf) for v in self.upright_axis)
+        if len(axis) != 3 or not any(axis):
+            raise KinetrackError(f"upright_axis must be three numbers, not all zero; got {self.upright_axis!r}")
+        object.__setattr__(self, "upright_axis", axis)
+        if self.sensor_height_m is not None:
+            h = _finite("sensor_height_m", self.sensor_height_m)
+            if h > 3.0:
+                raise KinetrackError(f"sensor_height_m {h} m is not a person's; expected 0 < h ≤ 3 m")
+        _finite("settle_s", self.settle_s, 0.0, strict=False)
+        _finite("emit_every_s", self.emit_every_s)
+        _finite("context_s", self.context_s, 0.0, strict=False)
+
+    @property
+    def orientation_method(self) -> str:
+        """The orientation filter that runs: the chosen one or the placement's default
+        (kinetrack's causal filter for every placement today)."""
+        return self.orientation or "kinetrack"
+
+    @property
+    def day_offset_s(self) -> float:
+        """Seconds after the patient's local midnight at device time 0 (0 when unknown)."""
+        if self.start_utc is None:
+            return 0.0
+        from zoneinfo import ZoneInfo
+
+        local = self.start_utc.astimezone(ZoneInfo(self.tz))
+        return local.hour * 3600.0 + local.minute * 60.0 + local.second + local.microsecond / 1e6
+
+    def rule_names(self) -> list[str] | None:
+        if self.rules is None:
+            return None
+        return [r if isinstance(r, str) else r.name for r in self.rules]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "placement": self.placement,
+            "orientation": self.orientation,
+            "rules": self.rule_names(),
+            "with_falls": bool(self.with_falls),
+            "tz": self.tz,
+            "start_utc": None if self.start_utc is None else self.start_utc.isoformat(),
+            "upright_axis": list(self.upright_axis),
+            "variant": self.variant,
+            "startup": bool(self.startup),
+            "analyse": bool(self.analyse),
+            "sensor_height_m": self.sensor_height_m,
+            "settle_s": float(self.settle_s),
+            "emit_every_s": float(self.emit_every_s),
+            "context_s": float(self.context_s),
+            "extra": dict(self.extra),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], rules: list | None = None) -> SessionSettings:
+        d = dict(d)
+        if d.get("start_utc") is not None:
+            d["start_utc"] = datetime.fromisoformat(d["start_utc"])
+        d["upright_axis"] = tuple(d["upright_axis"])
+        if rules is not None:
+            d["rules"] = rules
+        return cls(**d)
