@@ -1,5 +1,7 @@
 """Daily and per-person summaries of an `ActivityResult`, with a data dictionary (every column:
-name, unit, definition). Days are calendar days of the recording clock: day k covers
+name, unit, definition). Days run from local midnight to local midnight: given the device
+times of the local midnights (`midnights_s`, from the patient's clock — a DST day is 23 or
+25 h), day k covers [midnights_s[k], midnights_s[k+1]); without them day k covers
 [k·86400, (k+1)·86400) s of `time_s` plus `day_offset_s` (seconds after local midnight at
 time_s = 0). Aggregation is bookkeeping; every per-sample algorithm ran in the core."""
 
@@ -8,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
+from ..errors import KinetrackError
 from .activity import BAND_NAMES, ENMO_EPOCH_S, POSTURE_EPOCH_S, ActivityResult
 
 DAY_S = 86400.0
@@ -16,6 +19,7 @@ VALID_DAY_WEAR_H = 16.0  # GGIR's default valid-day rule
 # name -> (unit, definition)
 DICTIONARY: dict[str, tuple[str, str]] = {
     "day": ("1", "calendar day index from the start of the recording"),
+    "day_length_h": ("h", "length of the local day (23 or 25 h on a daylight-saving change)"),
     "wear_h": (
         "h",
         "hours with samples not flagged non-wear (van Hees: 60-min windows, 2 of 3 axes SD < 13 mg and range < 50 mg)",
@@ -92,7 +96,7 @@ PERSON_DICTIONARY = {
     **{
         f"{k}_mean": (u, f"mean over valid days of {k}")
         for k, (u, _) in DICTIONARY.items()
-        if k not in ("day", "valid_day")
+        if k not in ("day", "valid_day", "day_length_h")
     },
 }
 
@@ -101,16 +105,36 @@ def _hours(mask: np.ndarray, epoch_s: float) -> float:
     return float(np.count_nonzero(mask)) * epoch_s / 3600.0
 
 
-def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
+def day_starts(r: ActivityResult, day_offset_s: float = 0.0, midnights_s=None) -> np.ndarray:
+    """Device times of the local midnights covering the recording (the days' bounds)."""
+    if midnights_s is not None:
+        m = np.asarray(midnights_s, float)
+        if len(m) < 2 or np.any(np.diff(m) <= 0):
+            raise KinetrackError("midnights_s must be at least two increasing device times")
+        return m
+    t = np.concatenate([r.enmo["start_s"], r.posture["start_s"], [0.0]])
+    k0, k1 = np.floor((t.min() + day_offset_s) / DAY_S), np.floor((t.max() + day_offset_s) / DAY_S)
+    return np.arange(k0, k1 + 2) * DAY_S - day_offset_s
+
+
+def daily_summary(r: ActivityResult, day_offset_s: float = 0.0, midnights_s=None) -> list[dict]:
     e, p, b = r.enmo, r.posture, r.bouts
-    e_day = np.floor((e["start_s"] + day_offset_s) / DAY_S).astype(int)
-    p_day = np.floor((p["start_s"] + day_offset_s) / DAY_S).astype(int)
-    ic_day = np.floor((r.ic_time_s + day_offset_s) / DAY_S).astype(int)
-    b_day = np.floor((b["start_s"] + day_offset_s) / DAY_S).astype(int)
-    tr_day = np.floor((r.transitions["start_s"] + day_offset_s) / DAY_S).astype(int)
+    mids = day_starts(r, day_offset_s, midnights_s)
+    # Day numbers keep the recording-clock numbering (k·86400 − offset) when no clock is given.
+    base = 0 if midnights_s is not None else int(round((mids[0] + day_offset_s) / DAY_S))
+
+    def which(t) -> np.ndarray:
+        return np.searchsorted(mids, np.asarray(t, float), side="right") - 1 + base
+
+    e_day, p_day, ic_day = which(e["start_s"]), which(p["start_s"]), which(r.ic_time_s)
+    b_day, tr_day = which(b["start_s"]), which(r.transitions["start_s"])
     rows = []
     for d in np.unique(np.concatenate([e_day, p_day])):
-        row: dict = {"day": int(d)}
+        if not 0 <= d - base < len(mids) - 1:
+            continue  # outside the given midnights
+        day0 = mids[d - base]
+        day_len = mids[d - base + 1] - day0
+        row: dict = {"day": int(d), "day_length_h": float(day_len / 3600.0)}
         m = e_day == d
         worn = m & ~e["nonwear"]
         row["wear_h"] = _hours(worn, ENMO_EPOCH_S)
@@ -121,10 +145,9 @@ def daily_summary(r: ActivityResult, day_offset_s: float = 0.0) -> list[dict]:
         for k, name in enumerate(BAND_NAMES):
             row[f"{name}_min"] = float(np.count_nonzero(worn & (e["band"] == k))) * ENMO_EPOCH_S / 60.0
         # The day's epochs on a full grid (missing / non-wear = NaN) for bouts and L5/M10.
-        first = int(d * DAY_S // ENMO_EPOCH_S)
-        n_ep = int(DAY_S // ENMO_EPOCH_S)
+        n_ep = int(round(day_len / ENMO_EPOCH_S))
         grid = np.full(n_ep, np.nan)
-        pos = (e["index"][worn] - first + int(day_offset_s // ENMO_EPOCH_S)).astype(int)
+        pos = np.floor((e["start_s"][worn] - day0) / ENMO_EPOCH_S + 1e-9).astype(int)
         ok = (pos >= 0) & (pos < n_ep)
         grid[pos[ok]] = v[ok]
         mv = _core.condition_bouts(np.nan_to_num(grid, nan=0.0) >= 69.1, ENMO_EPOCH_S, 600.0, 0.8)
@@ -220,7 +243,7 @@ def person_summary(days: list[dict]) -> dict:
     valid = [d for d in days if d["valid_day"]]
     out: dict = {"n_days": len(days), "n_valid_days": len(valid)}
     for k in DICTIONARY:
-        if k in ("day", "valid_day"):
+        if k in ("day", "valid_day", "day_length_h"):
             continue
         vals = np.array([d[k] for d in valid], dtype=float)
         out[f"{k}_mean"] = float(np.nanmean(vals)) if np.isfinite(vals).any() else float("nan")

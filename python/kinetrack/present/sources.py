@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import KinetrackError
 from ..estimate.pipeline import estimate_tracks, open_recording, process_recording, recording_arrays
 from .figures import Source
-from .report import recording_label
+from .recording import recording_label
 from .truth import aligned_truth_quat, load_truth, truth_from_stream
 
 DEFAULT_DEVICE = "thesis-nelson2005"

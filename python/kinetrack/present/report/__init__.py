@@ -1,0 +1,13 @@
+"""The patient report: one HTML document a physician reads in a minute (headline against the
+patient's own baseline, then clock-time detail: activity by hour, day timelines with non-wear,
+sleep, alerts, tables, the data dictionary), rendered from Jinja2 templates with autoescaping,
+Plotly (bundled offline) for interactive plots, and a PDF printed by headless Chromium.
+
+`report_recording` (a processed recording's figures and QC summary) lives in `present.recording`
+and is re-exported here for its callers."""
+
+from __future__ import annotations
+
+from ..recording import FIGURES_DIR, SUMMARY_FILE, recording_label, report_recording
+
+__all__ = ["FIGURES_DIR", "SUMMARY_FILE", "recording_label", "report_recording"]
