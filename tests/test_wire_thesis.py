@@ -326,16 +326,29 @@ def test_decoder_follows_the_documented_rule(stream, ops):
     b, _ = corrupt(wire.encode(*stream), ops)
     offsets, counters = reference_decode(b)
     frames, stats = wire.decode(b)
-    assert frames.byte_offset.tolist() == offsets
-    assert {k: getattr(stats, k) for k in counters} == counters
+    assert_framed(offsets, frames.byte_offset.tolist(), stats.frames_dropped)
+    got = {k: getattr(stats, k) for k in counters}
+    got["bytes_skipped"] -= 22 * stats.frames_dropped  # framed, dropped for its time
+    assert got == counters
+    assert np.all(np.diff(frames.tick_unwrapped) > 0), "time strictly increases whatever the damage"
+
+
+def assert_framed(reference: list[int], got: list[int], dropped: int) -> None:
+    """The frames put out are the framed ones less exactly `dropped` (dropped for an impossible
+    time, never for framing)."""
+    assert len(reference) == len(got) + dropped
+    it = iter(reference)
+    assert all(any(r == g for r in it) for g in got), "a frame the rule did not frame"
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_golden_vectors_follow_the_documented_rule(name):
     offsets, counters = reference_decode(read_hex(VECTORS / f"{name}.hex"))
     doc = expected(name)
-    assert offsets == [f["byte_offset"] for f in doc["frames"]]
-    assert counters == {k: doc["stats"][k] for k in counters}
+    assert_framed(offsets, [f["byte_offset"] for f in doc["frames"]], doc["stats"]["frames_dropped"])
+    want = {k: doc["stats"][k] for k in counters}
+    want["bytes_skipped"] -= 22 * doc["stats"]["frames_dropped"]
+    assert counters == want
 
 
 # ---- benchmark helper (no timing assertions) ---------------------------------------------

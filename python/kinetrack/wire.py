@@ -81,8 +81,9 @@ class DecoderStats:
     gaps: int  # intervals clearly longer than typical (a frame or more lost)
     missing_frames: int  # estimated frames lost in those gaps
     duplicate_ticks: int
-    tick_outliers: int  # damaged ticks detected by their neighbours (time not shifted)
+    tick_outliers: int  # damaged ticks detected by their neighbours (time repaired, not shifted)
     pending_bytes: int  # waiting for more input (0 after finish)
+    frames_dropped: int  # framed but dropped: time not after the previous frame's (bytes skipped)
 
     @classmethod
     def from_dict(cls, d: dict[str, int]) -> DecoderStats:

@@ -249,6 +249,19 @@ fn reference_decode(b: &[u8]) -> (Vec<u64>, [u64; 3]) {
     (offsets, [runs, skipped, (n - p) as u64])
 }
 
+/// The frames put out are the framed ones (`reference`) less exactly `dropped` of them (dropped
+/// for an impossible time, never for framing).
+fn assert_framed(reference: &[u64], got: &[u64], dropped: u64, name: &str) {
+    assert_eq!(reference.len() as u64, got.len() as u64 + dropped, "{name}");
+    let mut it = reference.iter();
+    for g in got {
+        assert!(
+            it.any(|r| r == g),
+            "{name}: frame at {g} was not framed by the rule"
+        );
+    }
+}
+
 #[test]
 fn golden_vectors_follow_the_documented_rule() {
     for (name, bytes, doc) in vectors() {
@@ -257,10 +270,12 @@ fn golden_vectors_follow_the_documented_rule() {
             .iter()
             .map(|f| f.byte_offset)
             .collect();
-        assert_eq!(offsets, exp, "{name}");
         let s = &doc["stats"];
+        let dropped = s["frames_dropped"].as_u64().unwrap();
+        assert_framed(&offsets, &exp, dropped, &name);
         let keys = ["framing_errors", "bytes_skipped", "bytes_truncated"];
-        let exp_counters: Vec<u64> = keys.iter().map(|k| s[k].as_u64().unwrap()).collect();
+        let mut exp_counters: Vec<u64> = keys.iter().map(|k| s[k].as_u64().unwrap()).collect();
+        exp_counters[1] -= 22 * dropped; // a dropped frame was framed; its bytes count as skipped
         assert_eq!(counters.to_vec(), exp_counters, "{name}");
     }
 }
@@ -339,8 +354,14 @@ proptest! {
         let (bytes, _) = corrupt(&encode(&ticks, &data).unwrap(), &edits);
         let (frames, s) = decode(&bytes);
         let (offsets, counters) = reference_decode(&bytes);
-        prop_assert_eq!(frames.iter().map(|f| f.byte_offset).collect::<Vec<_>>(), offsets);
-        prop_assert_eq!([s.framing_errors, s.bytes_skipped, s.bytes_truncated], counters);
+        let got: Vec<u64> = frames.iter().map(|f| f.byte_offset).collect();
+        assert_framed(&offsets, &got, s.frames_dropped, "proptest");
+        prop_assert_eq!(
+            [s.framing_errors, s.bytes_skipped - 22 * s.frames_dropped, s.bytes_truncated],
+            counters
+        );
+        // Time strictly increases whatever the damage.
+        prop_assert!(frames.windows(2).all(|w| w[1].tick_unwrapped > w[0].tick_unwrapped));
     }
 
     #[test]

@@ -72,6 +72,7 @@ def stats(n_bytes: int, frames: int, **kw: int) -> dict[str, int]:
         duplicate_ticks=0,
         tick_outliers=0,
         pending_bytes=0,
+        frames_dropped=0,
     )
     s.update(kw)
     assert s["bytes_in"] == FRAME_LEN * frames + s["bytes_skipped"], "every byte accounted for"
@@ -313,11 +314,11 @@ def build() -> None:
     b = b"".join(s.parts)
     vector(
         "duplicate_and_gap",
-        "12 clean frames: frame 7 repeats frame 6's tick (a duplicate), "
-        "and after frame 8 two samples are missing (step 51 = 3 x 17): one gap, two missing.",
+        "12 clean frames: frame 7 repeats frame 6's tick (a duplicate; dropped, time must "
+        "increase, its 22 bytes skipped), and after frame 8 two samples are missing (step 51 = 3 x 17): one gap, two missing.",
         b,
-        s.frames(set()),
-        stats(len(b), 12, duplicate_ticks=1, gaps=1, missing_frames=2),
+        [f for i, f in enumerate(s.frames(set())) if i != 7],
+        stats(len(b), 11, duplicate_ticks=1, gaps=1, missing_frames=2, bytes_skipped=22, frames_dropped=1),
     )
 
     for name, start in (("tick_damaged", 1000), ("tick_damaged_high", 40000)):
@@ -327,16 +328,18 @@ def build() -> None:
         parts[6] = struct.pack(">H", bad_tick) + parts[6][2:]
         b = b"".join(parts)
         expected = s.frames(set())
-        # Frame 6 is decoded with its damaged tick, unwrapped by the forward step from frame 5;
-        # frame 7 sits 34 ticks (2 intervals) after frame 5, so frame 6 was an outlier and time
-        # continues from frame 5: frames 7.. keep their true unwrapped ticks, no gap remains.
+        # Frame 6 is decoded with its damaged tick, a forward step of ~32768 from frame 5 (a
+        # suspect gap, so it is held); frame 7 sits 34 ticks (2 intervals) after frame 5, so
+        # frame 6 was an outlier: its time, which does not fit between frames 5 and 7, is set
+        # midway (start + 17 * 6) and time continues from frame 5; no gap remains.
         expected[6]["tick"] = bad_tick
-        expected[6]["tick_unwrapped"] = (start + 17 * 5) + (bad_tick - (start + 17 * 5)) % 65536
+        expected[6]["tick_unwrapped"] = start + 17 * 6
         vector(
             name,
             f"12 frames, ticks {start} + 17 i; bit 15 of frame 6's tick flipped (the "
-            "format cannot see it). Frame 6 keeps the wrong time; frame 7 on are unshifted "
-            "(without the outlier test they would be 128 s late). One tick outlier, no gap.",
+            "format cannot see it). Frame 6 keeps its raw tick but its time is repaired midway "
+            "between frames 5 and 7; frame 7 on are unshifted (without the outlier test they "
+            "would be 128 s late). One tick outlier, no gap.",
             b,
             expected,
             stats(len(b), 12, tick_outliers=1),

@@ -38,7 +38,7 @@ pub const DATA_FIELDS: [&str; N_DATA] = [
 ];
 
 /// One decoded packet.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Frame {
     /// Raw 16-bit tick as sent.
     pub tick: u16,

@@ -13,6 +13,14 @@
 //! stream: tick 0xFFFF, a tick high byte 0xFF after a sync, a data low byte 0xFF before one.
 //! Rule 2 needs up to 44 bytes from p, so at most 43 bytes wait in `pending` between feeds;
 //! at `finish` a window that would need look-ahead past the end is rejected, never guessed.
+//!
+//! Time only moves forward in the output. A frame whose tick starts a suspect gap is held back
+//! until the next frame shows whether its tick was damaged (`timing`): a damaged tick whose time
+//! does not fit between its neighbours gets the time midway between them (counted in
+//! `tick_outliers`). A frame whose time would not
+//! be later than the last frame out (a repeated tick; a damaged tick with no room to repair) is
+//! dropped: its 22 bytes move from `frames` to `bytes_skipped` and `frames_dropped` counts it. So
+//! one flipped bit costs at most one sample, never the order of the rest.
 
 use serde::{Deserialize, Serialize};
 
@@ -88,6 +96,9 @@ pub struct DecoderStats {
     pub tick_outliers: u64,
     /// Bytes received but not yet decided (waiting for more input or `finish`).
     pub pending_bytes: u64,
+    /// Framed packets dropped because their time was impossible (not after the previous
+    /// frame's); their bytes are counted in `bytes_skipped`.
+    pub frames_dropped: u64,
 }
 
 /// Everything the decoder carries between feeds; save it to resume exactly where it stopped.
@@ -106,6 +117,12 @@ pub struct DecoderState {
     pub consumed: u64,
     pub ticks: TickState,
     pub stats: DecoderStats,
+    /// A decoded frame held back until the next one decides its tick (counted in `frames`).
+    #[serde(default)]
+    pub held: Option<Frame>,
+    /// Unwrapped tick of the last frame put out (output time strictly increases).
+    #[serde(default)]
+    pub last_out: Option<i64>,
 }
 
 impl Default for DecoderState {
@@ -118,6 +135,8 @@ impl Default for DecoderState {
             consumed: 0,
             ticks: TickState::default(),
             stats: DecoderStats::default(),
+            held: None,
+            last_out: None,
         }
     }
 }
@@ -218,6 +237,10 @@ impl ThesisDecoder {
     pub fn finish(&mut self, out: &mut Vec<Frame>) {
         let pending = std::mem::take(&mut self.st.pending);
         let p = self.scan(&pending, true, out);
+        if let Some(held) = self.st.held.take() {
+            self.emit(held, out);
+        }
+        self.st.ticks.settle();
         let left = (pending.len() - p) as u64;
         let stats = &mut self.st.stats;
         stats.bytes_truncated += left;
@@ -306,20 +329,52 @@ impl ThesisDecoder {
                 break;
             }
             let (tick, data) = parse(w);
-            let tick_unwrapped = self
+            let step = self
                 .st
                 .ticks
                 .step(tick, gap_factor, warmup, &mut self.st.stats);
-            out.push(Frame {
+            let frame = Frame {
                 tick,
-                tick_unwrapped,
+                tick_unwrapped: step.unwrapped,
                 data,
                 byte_offset: base + p as u64,
-            });
+            };
+            // Counted now: a held or dropped frame is taken back out in `emit`.
+            self.st.stats.frames += 1;
+            if let Some(mut held) = self.st.held.take() {
+                if let Some((lo, hi)) = step.outlier_between {
+                    // Keep a time that fits between the neighbours (the tick may be genuine,
+                    // just jittered); an impossible one goes midway, or the frame is dropped
+                    // when no tick fits.
+                    if !(lo < held.tick_unwrapped && held.tick_unwrapped < hi) {
+                        held.tick_unwrapped = if hi - lo >= 2 { lo + (hi - lo) / 2 } else { lo };
+                    }
+                }
+                self.emit(held, out);
+            }
+            if step.suspect {
+                self.st.held = Some(frame);
+            } else {
+                self.emit(frame, out);
+            }
             p += FRAME_LEN;
         }
-        self.st.stats.frames += ((p - start) / FRAME_LEN) as u64;
+        debug_assert!(p >= start);
         p
+    }
+
+    /// Put a frame out if its time is after the last one's, else drop it (counted).
+    #[inline]
+    fn emit(&mut self, frame: Frame, out: &mut Vec<Frame>) {
+        if self.st.last_out.is_some_and(|t| frame.tick_unwrapped <= t) {
+            let s = &mut self.st.stats;
+            s.frames -= 1;
+            s.bytes_skipped += FRAME_LEN as u64;
+            s.frames_dropped += 1;
+            return;
+        }
+        self.st.last_out = Some(frame.tick_unwrapped);
+        out.push(frame);
     }
 }
 
@@ -432,6 +487,80 @@ mod tests {
         st.pending = vec![0; 60];
         st.stats.pending_bytes = 60;
         assert!(d.set_state(st).is_err());
+    }
+
+    #[test]
+    fn one_flipped_bit_costs_at_most_one_sample_and_never_the_order() {
+        // Every bit of frame 30 (tick, data, sync), at 30 Hz-like steps of 17 ticks.
+        let b = clean(60);
+        let (truth, _) = decode(&b);
+        let at = 22 * 30;
+        for bit in 0..22 * 8 {
+            let mut d = b.clone();
+            d[at + bit / 8] ^= 1 << (bit % 8);
+            let (frames, s) = decode(&d);
+            let t: Vec<i64> = frames.iter().map(|f| f.tick_unwrapped).collect();
+            assert!(t.windows(2).all(|w| w[1] > w[0]), "bit {bit}: {t:?}");
+            assert!(
+                frames.len() >= truth.len() - 1,
+                "bit {bit}: {}",
+                frames.len()
+            );
+            for f in &frames {
+                let want = truth
+                    .iter()
+                    .find(|g| g.byte_offset == f.byte_offset)
+                    .unwrap();
+                if f.byte_offset != at as u64 {
+                    assert_eq!(f, want, "bit {bit}: an undamaged frame changed");
+                } else if bit < 16 {
+                    // A damaged tick's time stays between its true neighbours.
+                    assert!(
+                        (f.tick_unwrapped - want.tick_unwrapped).abs() < 17,
+                        "bit {bit}"
+                    );
+                }
+            }
+            assert_eq!(s.bytes_in, 22 * s.frames + s.bytes_skipped, "bit {bit}");
+            assert_eq!(s.frames, frames.len() as u64);
+        }
+    }
+
+    #[test]
+    fn a_repeated_tick_is_dropped_and_counted() {
+        let mut b = clean(20);
+        let (tick5, _) = parse(window(&b, 22 * 5));
+        b[22 * 6..22 * 6 + 2].copy_from_slice(&tick5.to_be_bytes());
+        let (frames, s) = decode(&b);
+        assert_eq!(
+            (frames.len(), s.frames_dropped, s.duplicate_ticks),
+            (19, 1, 1)
+        );
+        assert_eq!(s.bytes_skipped, 22);
+        // Chunked and resumed decoding drop the same frame.
+        assert_eq!(chunked(&b, &[1]), (frames, s));
+    }
+
+    #[test]
+    fn a_held_frame_survives_save_and_restore() {
+        let mut b = clean(40);
+        b[22 * 20] ^= 0x80; // tick of frame 20: a suspect gap, held until frame 21
+        let straight = decode(&b);
+        let cut = 22 * 21; // frame 20 decoded and held, frame 21 not yet seen
+        let mut d = ThesisDecoder::default();
+        let mut out = Vec::new();
+        d.feed(&b[..cut], &mut out);
+        assert!(d.state().held.is_some());
+        let saved = serde_json::to_string(d.state()).unwrap();
+        let mut r = ThesisDecoder::from_state(
+            DecoderParams::default(),
+            serde_json::from_str(&saved).unwrap(),
+        )
+        .unwrap();
+        r.feed(&b[cut..], &mut out);
+        r.finish(&mut out);
+        assert_eq!((out, r.stats()), straight);
+        assert_eq!(straight.1.tick_outliers, 1);
     }
 
     #[test]

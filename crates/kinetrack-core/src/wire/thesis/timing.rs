@@ -17,7 +17,8 @@
 //! together span at most 1 + `gap_factor` typical intervals), the middle tick was an outlier:
 //! time continues from the frame before it and the gap is withdrawn. For a real gap the two
 //! steps span more, and even where they do not the time is the same (no wrap is involved);
-//! only the counter differs. The outlier frame's own time cannot be repaired (it is already out).
+//! only the counter differs. The outlier frame's own time is repaired by the decoder, which holds
+//! a suspect frame back until the next one decides (`Step::outlier_between`).
 
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +26,19 @@ use super::DecoderStats;
 
 /// Intervals kept for the typical interval.
 pub const TICK_HISTORY: usize = 16;
+
+/// What one tick step found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Step {
+    /// Unwrapped tick of this frame.
+    pub unwrapped: i64,
+    /// The frame before this one was a tick outlier: the unwrapped ticks of its neighbours (the
+    /// frame before it and this one). Its own time must lie strictly between them.
+    pub outlier_between: Option<(i64, i64)>,
+    /// The step into this frame is a suspect gap: the next frame decides whether this frame's
+    /// tick is damaged, so the decoder holds it until then.
+    pub suspect: bool,
+}
 
 /// Running state of the tick unwrapper and gap detector.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -74,22 +88,34 @@ impl TickState {
         gap_factor: f64,
         warmup: u64,
         stats: &mut DecoderStats,
-    ) -> i64 {
+    ) -> Step {
         let Some(last) = self.last_tick else {
             self.last_tick = Some(tick);
             self.last_unwrapped = tick as i64;
-            return self.last_unwrapped;
+            return Step {
+                unwrapped: self.last_unwrapped,
+                outlier_between: None,
+                suspect: false,
+            };
         };
         let step = tick.wrapping_sub(last);
-        let mut unwrapped = self.last_unwrapped + step as i64;
+        let unwrapped = self.last_unwrapped + step as i64;
         if let Some(missing) = self.suspect_missing.take() {
             let span = tick.wrapping_sub(self.prev_tick);
             if span > 0 && span as f64 <= (1.0 + gap_factor) * self.typical_ticks {
                 stats.tick_outliers += 1;
                 stats.gaps = stats.gaps.saturating_sub(1);
                 stats.missing_frames = stats.missing_frames.saturating_sub(missing);
-                unwrapped = self.prev_unwrapped + span as i64;
-                return self.advance(tick, unwrapped, stats);
+                // Continue from the frame before the outlier, as if it had not been there.
+                let before = self.prev_unwrapped;
+                let unwrapped = before + span as i64;
+                self.last_tick = Some(self.prev_tick);
+                self.last_unwrapped = before;
+                return Step {
+                    unwrapped: self.advance(tick, unwrapped, stats),
+                    outlier_between: Some((before, unwrapped)),
+                    suspect: false,
+                };
             }
         }
         if step == 0 {
@@ -97,7 +123,16 @@ impl TickState {
         } else {
             self.interval(step as u32, gap_factor, warmup, stats);
         }
-        self.advance(tick, unwrapped, stats)
+        Step {
+            unwrapped: self.advance(tick, unwrapped, stats),
+            outlier_between: None,
+            suspect: self.suspect_missing.is_some(),
+        }
+    }
+
+    /// End of input: a gap still awaiting its outlier test stays a gap.
+    pub(crate) fn settle(&mut self) {
+        self.suspect_missing = None;
     }
 
     #[inline]
@@ -177,7 +212,7 @@ mod tests {
         let mut stats = DecoderStats::default();
         let out = ticks
             .iter()
-            .map(|&t| st.step(t, 1.5, 4, &mut stats))
+            .map(|&t| st.step(t, 1.5, 4, &mut stats).unwrapped)
             .collect();
         (out, stats)
     }
