@@ -33,6 +33,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--placement", choices=PLACEMENTS, default=None, help="where the sensor is worn")
     p.add_argument("--subject", default=None, metavar="ID", help="subject identifier")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (host time)")
+    p.add_argument(
+        "--lsl",
+        default=None,
+        metavar="NAME",
+        help="also stream raw and calibrated channels as Lab Streaming Layer outlets NAME-raw / NAME-calibrated",
+    )
+    p.add_argument(
+        "--lsl-wait",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="with --lsl: wait up to S seconds for an LSL inlet (e.g. LabRecorder) before recording starts",
+    )
     p.set_defaults(func=run)
 
 
@@ -44,6 +57,11 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise KinetrackError(f"--duration must be > 0 s, got {args.duration}")
     profile = load_profile(args.profile)  # an unknown profile fails before anything is created
+    on_chunk = None
+    if getattr(args, "lsl", None):
+        from ..export.lsl import recorder_hook
+
+        on_chunk = recorder_hook(profile, args.lsl, args.subject, wait_for_inlet_s=args.lsl_wait)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -55,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
             subject=args.subject,
             duration_s=args.duration,
             stop=stop,
+            on_chunk=on_chunk,
         )
     finally:
         for s, h in previous.items():

@@ -105,8 +105,10 @@ def record(
     duration_s: float | None = None,
     stop: threading.Event | None = None,
     status_out: TextIO = sys.stderr,
+    on_chunk=None,
 ) -> dict:
-    """Record until `stop`, `duration_s` (host seconds) or error; returns the final meta."""
+    """Record until `stop`, `duration_s` (host seconds) or error; returns the final meta.
+    `on_chunk(table, writer)`, when given, sees every newly decoded chunk (e.g. an LSL outlet)."""
     stop = stop or threading.Event()
     pending_events: list = []
     port = ReconnectingPort(port_url, on_event=lambda kind, **f: pending_events.append((kind, f)))
@@ -133,6 +135,8 @@ def record(
             if chunk:
                 writer.write(chunk)
                 status.feed(writer.last_chunk)
+                if on_chunk is not None and writer.last_chunk is not None:
+                    on_chunk(writer.last_chunk, writer)
                 writer.last_chunk = None
             writer.tick()
             status.maybe_print(writer.frames, writer.stats(), port.connected)
@@ -153,6 +157,8 @@ def record(
         chunk = port.drain()
         if chunk:
             writer.write(chunk)
+            if on_chunk is not None and writer.last_chunk is not None:
+                on_chunk(writer.last_chunk, writer)
             writer.last_chunk = None
     finally:
         port.close()
