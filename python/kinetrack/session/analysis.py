@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..analyse.activity import ENMO_EPOCH_S, FINE_EPOCH_S, POSTURE_EPOCH_S, ActivityAnalyzer
-from ..analyse.summary import DAY_S, daily_summary
+from ..analyse.summary import daily_summary
 from ..errors import KinetrackError
 from .output import (
     ENMO_COLUMNS,
@@ -58,7 +58,6 @@ class AnalysisStage:
         self.every_s = float(settings.emit_every_s)
         self.settle_s = float(settings.settle_s)
         self.context_s = float(settings.context_s)
-        self.day_offset_s = settings.day_offset_s
         self.kw = {
             "upright_axis": tuple(settings.upright_axis),
             "sensor_height_m": settings.sensor_height_m,
@@ -175,10 +174,10 @@ class AnalysisStage:
         return piece, events, days
 
     def _day(self, start_s: np.ndarray) -> np.ndarray:
-        return np.floor((np.asarray(start_s, np.float64) + self.day_offset_s) / DAY_S).astype(np.int64)
+        return self.settings.day_of(start_s)
 
     def day_end_s(self, day: int) -> float:
-        return (day + 1) * DAY_S - self.day_offset_s
+        return self.settings.day_start_s(day + 1)
 
     def _days(self, hi: float) -> list[dict]:
         """Summaries of the days whose local midnight has passed the horizon (and no walking
@@ -195,7 +194,11 @@ class AnalysisStage:
         cut = self.day_end_s(last)
         keep, take = _split(u, cut)
         self.unsummarised = keep
-        rows = daily_summary(take.result(self.params), self.day_offset_s)
+        first = int(min(done))
+        mids = np.array([self.settings.day_start_s(d) for d in range(first, last + 2)])
+        rows = daily_summary(take.result(self.params), midnights_s=mids)
+        for r in rows:
+            r["day"] = int(r["day"]) + first
         return [r for r in rows if r["day"] <= last]
 
     # --- bounding memory ------------------------------------------------------------------

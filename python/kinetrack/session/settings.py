@@ -9,7 +9,11 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
+import numpy as np
+
 from ..errors import KinetrackError
+
+DAY_S = 86400.0
 
 # How long after a moment its analysis is final: the non-wear decision looks 60 min around a
 # 15-min block, so epochs are emitted once 75 min of later samples are in.
@@ -108,6 +112,32 @@ class SessionSettings:
 
         local = self.start_utc.astimezone(ZoneInfo(self.tz))
         return local.hour * 3600.0 + local.minute * 60.0 + local.second + local.microsecond / 1e6
+
+    def day_start_s(self, day: int) -> float:
+        """Device second of the local midnight that starts day `day` (day 0 holds device
+        time 0); a DST day is 23 or 25 h long. Without start_utc days are 86,400 s from 0."""
+        if self.start_utc is None:
+            return day * DAY_S
+        from datetime import time, timedelta
+        from zoneinfo import ZoneInfo
+
+        zone = ZoneInfo(self.tz)
+        date0 = self.start_utc.astimezone(zone).date()
+        midnight = datetime.combine(date0 + timedelta(days=int(day)), time(0), tzinfo=zone)
+        return (midnight - self.start_utc).total_seconds()
+
+    def day_of(self, time_s) -> np.ndarray:
+        """Day number (see `day_start_s`) of each device time."""
+        t = np.asarray(time_s, np.float64)
+        d = np.floor((t + self.day_offset_s) / DAY_S).astype(np.int64)
+        if self.start_utc is None or not d.size:
+            return d
+        for k in np.unique(d):  # a few days at most: correct around DST changes
+            lo, hi = self.day_start_s(int(k)), self.day_start_s(int(k) + 1)
+            m = d == k
+            d[m & (t < lo)] -= 1
+            d[m & (t >= hi)] += 1
+        return d
 
     def rule_names(self) -> list[str] | None:
         if self.rules is None:
