@@ -1,0 +1,78 @@
+"""The PostgreSQL backend of the service's storage: the same `Storage` statements (SQLAlchemy 2
+Core through psycopg 3; `storage/sql.py` renders its upserts for either dialect), plus what only
+matters when several processes share one database — the scale-out roles (ingest, workers, api)
+on one or many machines:
+
+* the audit log's hash chain is extended under a transaction-scoped advisory lock, so two
+  processes appending at once cannot both chain onto the same previous entry (SQLite serialises
+  writers by itself; a thread lock only serialises one process);
+* connections are checked before use (`pool_pre_ping`) and the pool is sized for a worker's
+  threads.
+
+`kinetrack serve --database postgresql://…` selects it (a bare `postgresql://` URL is given the
+psycopg 3 driver). Migrations are the shared versioned ones (`storage/migrations.py`)."""
+
+from __future__ import annotations
+
+import time
+
+from sqlalchemy import create_engine, select, text
+
+from ..errors import KinetrackError
+from .storage import schema as s
+from .storage.migrations import migrate
+from .storage.sql import Storage, audit_hash, canonical_json
+
+AUDIT_LOCK_KEY = 0x6B74_6175  # "ktau": the advisory lock id serialising audit appends
+MIGRATE_LOCK_KEY = 0x6B74_6D67  # "ktmg": held while one process migrates
+
+
+def normalise_url(url: str) -> str:
+    """postgresql:// and postgres:// → postgresql+psycopg:// (psycopg 3); others unchanged."""
+    for prefix in ("postgresql://", "postgres://"):
+        if url.startswith(prefix):
+            return "postgresql+psycopg://" + url[len(prefix) :]
+    return url
+
+
+def is_postgres(url: str) -> bool:
+    return url.startswith(("postgresql", "postgres://"))
+
+
+class PgStorage(Storage):
+    """`Storage` on PostgreSQL, safe for several processes at once."""
+
+    def append_audit(self, actor: str, action: str, patient_id: str | None, detail: dict) -> None:
+        with self._audit_lock, self.engine.begin() as c:
+            c.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": AUDIT_LOCK_KEY})
+            prev = c.execute(select(s.audit.c.hash).order_by(s.audit.c.id.desc()).limit(1)).scalar()
+            entry = {
+                "at": time.time(),
+                "actor": actor,
+                "action": action,
+                "patient_id": patient_id,
+                "detail": canonical_json(detail),
+            }
+            prev = prev or "0" * 64
+            c.execute(s.audit.insert().values(**entry, prev_hash=prev, hash=audit_hash(prev, entry)))
+
+
+def open_pg_storage(url: str, pool_size: int = 8, **engine_kw) -> PgStorage:
+    """A migrated `PgStorage` at a postgresql URL; a server that cannot be reached is a clear error."""
+    import sqlalchemy.exc
+
+    url = normalise_url(url)
+    try:
+        engine = create_engine(url, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size, **engine_kw)
+        # Several roles may start at once: one migrates, the others wait and find it done.
+        with engine.connect() as lock:
+            lock.execute(text("SELECT pg_advisory_lock(:k)"), {"k": MIGRATE_LOCK_KEY})
+            try:
+                migrate(engine)
+            finally:
+                lock.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": MIGRATE_LOCK_KEY})
+    except sqlalchemy.exc.OperationalError as exc:
+        raise KinetrackError(f"cannot open PostgreSQL database: {str(exc.orig).strip().splitlines()[0]}") from None
+    except ModuleNotFoundError as exc:
+        raise KinetrackError(f"PostgreSQL driver missing ({exc.name}): pip install 'psycopg[binary]'") from None
+    return PgStorage(engine)
