@@ -1,6 +1,14 @@
-"""From calibrated arrays to the report directory: orientation (if not given), activity
-analysis, fall events (the fall detector of `analyse.falls`), daily and per-person summaries,
-screening rules, tables (CSV + Parquet) with the data dictionary, and the HTML report."""
+"""The analysis report of one stream: a `Session` (decode → calibrate → estimate → analyse →
+rules) fed in blocks, its outputs collected (`ReportCollector`: the analysis rows, days, fall
+events and alerts — never the samples), then tables (CSV + Parquet) with the data dictionary,
+`analysis.json` and the HTML report (`present`), written by `write_report`.
+
+Memory is that of the analysis rows (epochs, bouts, days), not of the samples: a week at
+100 Hz is reported in a few hundred MB (`kinetrack bench week`).
+
+- `report_recording(path, out)`: a recording directory, streamed chunk by chunk.
+- `build_report(out, time_s, acc, gyr, ...)`: arrays in memory (a simulation, a notebook).
+"""
 
 from __future__ import annotations
 
@@ -11,14 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from . import rules as rules_mod
-from .activity import analyse_arrays
-from .summary import daily_summary, person_summary, write_tables
+from ..errors import KinetrackError
+from .summary import person_summary, write_tables
+
+# Samples per block fed to the session from arrays or a recording's table.
+FEED_ROWS = 65536
 
 
 def fall_events(time_s, acc_m_s2, gyr_rad_s) -> tuple[list[dict], str | None]:
-    """Fall / long-lie events of the shipped detector; (events, problem) — a missing model is
-    reported, not fatal (the rest of the report does not depend on it)."""
+    """Fall / long-lie events of the shipped detector over arrays; (events, problem) — a
+    missing model is reported, not fatal (the rest of a report does not depend on it)."""
     try:
         from .falls import detect_falls
 
@@ -27,70 +37,89 @@ def fall_events(time_s, acc_m_s2, gyr_rad_s) -> tuple[list[dict], str | None]:
         return [], f"fall detection unavailable: {exc}"
 
 
-GAP_RESTART_S = 5.0
-
-
-def orientation_by_segment(time_s, gyr_rad_s, acc_m_s2, gap_s: float = GAP_RESTART_S) -> np.ndarray:
-    """Orientation restarted after every gap longer than `gap_s` (device off, out of range):
-    nothing is known of the rotation during a gap, so the filter starts again from gravity
-    rather than integrating the gyro over it."""
-    from ..estimate.orientation import estimate_orientation
-
-    cuts = np.flatnonzero(np.diff(time_s) > gap_s) + 1
-    bounds = np.r_[0, cuts, len(time_s)]
-    parts = [
-        estimate_orientation(time_s[a:b], gyr_rad_s[a:b], acc_m_s2[a:b])["quat"]
-        for a, b in zip(bounds[:-1], bounds[1:])
-        if b > a
-    ]
-    return np.concatenate(parts)
-
-
 def clip_fractions(acc_m_s2, gyr_rad_s, acc_range_m_s2: float | None, gyr_range_rad_s: float | None) -> dict:
+    """Fraction of samples at the measurement range per channel (what the hardware cannot
+    capture), for arrays in memory; a session counts the same as it goes (`qc`)."""
+    from ..session.session import CLIP_LEVEL
+
     out = {}
     for name, x, r in (("acc", acc_m_s2, acc_range_m_s2), ("gyr", gyr_rad_s, gyr_range_rad_s)):
         if r:
             for i, ax in enumerate("xyz"):
-                out[f"clip_fraction_{name}_{ax}"] = float(np.mean(np.abs(x[:, i]) >= 0.999 * r))
+                out[f"clip_fraction_{name}_{ax}"] = float(np.mean(np.abs(x[:, i]) >= CLIP_LEVEL * r))
     return out
 
 
-def build_report(
+class ReportCollector:
+    """What a report keeps of a session's outputs: analysis rows, days, events, alerts."""
+
+    def __init__(self) -> None:
+        self.pieces: list = []
+        self.days: list[dict] = []
+        self.events: list[dict] = []
+        self.alerts: list[dict] = []
+        self.qc: dict = {}
+        self.samples = 0
+
+    def add(self, out) -> None:
+        if out.activity is not None:
+            self.pieces.append(out.activity)
+        self.days.extend(out.days)
+        self.events.extend(out.events)
+        self.alerts.extend(a.to_dict() for a in out.alerts)
+        self.qc = out.qc
+        self.samples += 0 if out.samples is None else len(out.samples)
+
+    def result(self, params: dict):
+        from ..session.output import ActivityPiece
+
+        piece = ActivityPiece.concat(self.pieces)
+        if piece is None or not len(piece.enmo.get("start_s", ())):
+            raise KinetrackError("no samples to analyse")
+        return piece.result(params)
+
+
+def run_session(session, blocks) -> ReportCollector:
+    """Feed `blocks` ((time_s, acc, gyr) tuples, or bytes) to the session, then finish it."""
+    col = ReportCollector()
+    for blk in blocks:
+        col.add(
+            session.feed_bytes(blk)
+            if isinstance(blk, (bytes, bytearray, memoryview))
+            else session.feed_samples(*blk, drop_unordered=True)
+        )
+    col.add(session.finish())
+    return col
+
+
+def session_qc(session_qc: dict) -> dict:
+    """The report's QC of a session's counters: clipping per channel, dropped samples, falls."""
+    qc = {k: v for k, v in session_qc.items() if k.startswith("clip_fraction_")}
+    if session_qc.get("samples_dropped_time"):
+        qc["samples_dropped_time"] = session_qc["samples_dropped_time"]
+    if "falls" in session_qc:
+        qc["falls"] = session_qc["falls"]
+    return qc
+
+
+def write_report(
     out_dir,
-    time_s,
-    acc_m_s2,
-    gyr_rad_s,
-    quat=None,
-    title: str = "kinetrack report",
-    upright_axis=(0.0, 0.0, 1.0),
-    qc: dict | None = None,
+    col: ReportCollector,
+    params: dict,
+    title: str,
+    qc: dict,
     day_offset_s: float = 0.0,
-    with_falls: bool = True,
     html_report: bool = True,
-    acc_range_m_s2: float | None = None,
+    timings: dict | None = None,
 ) -> dict[str, Any]:
+    """Tables, analysis.json and the HTML report of collected session outputs. The renderer
+    gets only analysis results: ActivityResult, days, person, events, alerts, QC."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    if quat is None:
-        quat = orientation_by_segment(time_s, gyr_rad_s, acc_m_s2)
-    timings["orientation_s"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    result = analyse_arrays(time_s, acc_m_s2, gyr_rad_s, quat, upright_axis=upright_axis, acc_range_m_s2=acc_range_m_s2)
-    timings["activity_s"] = time.perf_counter() - t1
-    t1 = time.perf_counter()
-    events, problem = fall_events(time_s, acc_m_s2, gyr_rad_s) if with_falls else ([], "fall detection skipped")
-    timings["falls_s"] = time.perf_counter() - t1
-    days = daily_summary(result, day_offset_s)
+    result = col.result(params)
+    days, events, alerts = col.days, col.events, col.alerts
     person = person_summary(days)
-    alerts = [
-        a.to_dict()
-        for a in rules_mod.run_rules(rules_mod.default_rules(), rules_mod.observations(result, events, days))
-    ]
-    qc = dict(qc or {})
-    if problem:
-        qc["falls"] = problem
     bouts = [
         {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in result.bouts.items()}
         for i in range(len(result.bouts["start_s"]))
@@ -120,7 +149,8 @@ def build_report(
 
         write_html(out / "report.html", result, days, person, events, alerts, title, qc, day_offset_s)
         files.append("report.html")
-    timings["total_s"] = time.perf_counter() - t0
+    timings = dict(timings or {})
+    timings["write_s"] = time.perf_counter() - t0
     (out / "analysis.json").write_text(
         json.dumps({"qc": qc, "timings": timings, "params": result.params, "files": files}, indent=1, default=str)
     )
@@ -134,3 +164,104 @@ def build_report(
         "qc": qc,
         "timings": timings,
     }
+
+
+def build_report(
+    out_dir,
+    time_s,
+    acc_m_s2,
+    gyr_rad_s,
+    quat=None,
+    title: str = "kinetrack report",
+    upright_axis=(0.0, 0.0, 1.0),
+    qc: dict | None = None,
+    day_offset_s: float = 0.0,
+    with_falls: bool = True,
+    html_report: bool = True,
+    acc_range_m_s2: float | None = None,
+    placement: str | None = "lower_back",
+) -> dict[str, Any]:
+    """The report of calibrated arrays in memory, through a Session fed in blocks (its
+    orientation filter, analysis, fall detector and rules). `quat` must be None: the session
+    estimates orientation itself. `day_offset_s`: seconds after local midnight at time 0."""
+    if quat is not None:
+        raise KinetrackError("build_report estimates orientation in its session; pass quat=None")
+    from ..session import Session, SessionSettings
+
+    t0 = time.perf_counter()
+    settings = SessionSettings(
+        placement=placement,
+        upright_axis=tuple(upright_axis),
+        with_falls=with_falls,
+        ranges_from_profile=False,
+        acc_range_m_s2=acc_range_m_s2,
+        start_utc=_start_for_offset(day_offset_s),
+    )
+    session = Session("modern-imu", settings)
+    t, a, g = (np.asarray(x, np.float64) for x in (time_s, acc_m_s2, gyr_rad_s))
+    blocks = ((t[i : i + FEED_ROWS], a[i : i + FEED_ROWS], g[i : i + FEED_ROWS]) for i in range(0, len(t), FEED_ROWS))
+    col = run_session(session, blocks)
+    qc = {**dict(qc or {}), **{k: v for k, v in session_qc(col.qc).items() if k == "falls"}}
+    timings = {"session_s": time.perf_counter() - t0}
+    return write_report(out_dir, col, session.analysis_params, title, qc, day_offset_s, html_report, timings)
+
+
+def _start_for_offset(day_offset_s: float):
+    """A UTC start instant whose time of day is `day_offset_s` (days cut at UTC midnight),
+    or None for 0 (the recording clock)."""
+    if not day_offset_s:
+        return None
+    from datetime import datetime, timedelta, timezone
+
+    return datetime(2000, 1, 1, tzinfo=timezone.utc) + timedelta(seconds=float(day_offset_s) % 86400.0)
+
+
+def report_recording(
+    recording,
+    out,
+    upright_axis=(0.0, 0.0, 1.0),
+    with_falls: bool = True,
+    title: str | None = None,
+    chunk_rows: int = FEED_ROWS,
+) -> dict[str, Any]:
+    """The analysis report (tables, data dictionary, report.html) of a recording directory,
+    its samples streamed chunk by chunk through a Session with the recording's device
+    profile and placement; QC with the clipping fraction per channel against the profile's
+    ranges."""
+    from ..estimate.pipeline import arrays_from_table, open_recording_checks
+    from ..io.recording_chunks import iter_samples, open_meta
+    from ..session import Session, SessionSettings
+
+    path = Path(recording)
+    open_recording_checks(path)
+    meta, _ = open_meta(path)
+    t0 = time.perf_counter()
+    profile = meta.get("profile") if isinstance(meta.get("profile"), dict) else "thesis-nelson2005"
+    placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
+    from ..session.settings import known_placements
+
+    if placement is not None and placement.lower() not in known_placements():
+        placement = None  # an unknown placement is analysed like one not given
+    settings = SessionSettings(placement=placement, upright_axis=tuple(upright_axis), with_falls=with_falls)
+    session = Session(profile, settings)
+
+    def blocks():
+        for table in iter_samples(path, chunk_rows):
+            arr = arrays_from_table(table, meta)
+            yield arr.time_s, arr.acc_m_s2, arr.gyr_rad_s
+
+    col = run_session(session, blocks())
+    if col.samples < 10:
+        raise KinetrackError(f"{recording}: too few samples to report ({col.samples})")
+    qc = {"source": str(recording), **session_qc(col.qc)}
+    timings = {"session_s": time.perf_counter() - t0}
+    return write_report(
+        out,
+        col,
+        session.analysis_params,
+        title or f"kinetrack report: {path.name}",
+        qc,
+        session.day_offset_s,
+        True,
+        timings,
+    )

@@ -266,9 +266,9 @@ def run(args: argparse.Namespace) -> int:
         },
         window_s=window,
     )
-    from .report import report_of_recording
+    from ..analyse.report import report_recording
 
-    rep = report_of_recording(rec_dir, out / "report", title=f"kinetrack demo: {args.scenario}, activity report")
+    rep = report_recording(rec_dir, out / "report", title=f"kinetrack demo: {args.scenario}, activity report")
     written += [out / "report" / f for f in rep["files"]]
     comparison = out / "truth_comparison.json"
     comparison.write_text(json.dumps(truth_comparison(truth_dir, rep), indent=1) + "\n")

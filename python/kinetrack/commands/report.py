@@ -38,7 +38,7 @@ def _axis(text: str) -> list[float]:
 
 
 def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool):
-    from ..bench import thesis_device
+    from ..sim import thesis_device
     from ..sim.patient import plan_days, render_day
 
     plans = plan_days(days, seed=seed, fall_day=fall_day, day_fraction=day_fraction)
@@ -50,41 +50,6 @@ def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool)
         t, g, a, _ = thesis_device.reduce(t, g, a, seed=seed)
     truth = [p.truth() for p in plans]
     return t, a, g, truth
-
-
-def report_of_recording(
-    recording, out, upright_axis=(0.0, 0.0, 1.0), with_falls: bool = True, title: str | None = None
-) -> dict:
-    """The analysis report (tables, data dictionary, report.html) of a recording directory:
-    orientation by kinetrack's filter, then `analyse.report.build_report`; QC with the clipping
-    fraction per channel against the recorded profile's ranges."""
-    from ..analyse.report import build_report, clip_fractions
-    from ..errors import KinetrackError
-    from ..estimate.pipeline import open_recording, process_recording, recording_arrays
-
-    arrays = recording_arrays(open_recording(recording))
-    if arrays.time_s.shape[0] < 10:
-        raise KinetrackError(f"{recording}: too few samples to report ({arrays.time_s.shape[0]})")
-    tracks = process_recording(recording, arrays=arrays, write=False, orientation="kinetrack")
-    prof = arrays.meta.get("profile") if isinstance(arrays.meta.get("profile"), dict) else {}
-    acc_range_g = (prof.get("acc") or {}).get("range_g")
-    gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
-    qc = {"source": str(recording)}
-    # What the hardware cannot capture: the fraction of samples at the range limit.
-    acc_range = acc_range_g * 9.80665 if acc_range_g else None
-    qc.update(clip_fractions(arrays.acc_m_s2, arrays.gyr_rad_s, acc_range, gyr_range))
-    return build_report(
-        out,
-        arrays.time_s,
-        arrays.acc_m_s2,
-        arrays.gyr_rad_s,
-        tracks.quat,
-        title or f"kinetrack report: {Path(recording).name}",
-        upright_axis,
-        qc,
-        with_falls=with_falls,
-        acc_range_m_s2=acc_range,
-    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         qc = {"source": "simulated patient" + (" (thesis device)" if args.as_thesis_device else " (modern IMU)")}
         acc_range = None
         if args.as_thesis_device:
-            from ..bench import thesis_device
+            from ..sim import thesis_device
 
             acc_range = thesis_device.ACC_RANGE_M_S2
             qc.update(clip_fractions(a, g, thesis_device.ACC_RANGE_M_S2, thesis_device.GYR_RANGE_RAD_S))
@@ -126,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
-        rep = report_of_recording(args.recording, out, up, with_falls=not args.no_falls)
+        from ..analyse.report import report_recording
+
+        rep = report_recording(args.recording, out, up, with_falls=not args.no_falls)
     print(
         f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
         f"{len(rep['alerts'])} alert(s) → {out}/report.html"

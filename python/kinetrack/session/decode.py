@@ -60,9 +60,10 @@ class DecodeStage:
         self.bytes_in = int(st["bytes_in"])
 
 
-def check_samples(time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def check_samples(time_s, acc_m_s2, gyr_rad_s, ordered: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A caller's sample block as float64 arrays of the right shapes, finite and physically
-    possible, time strictly increasing; anything else is a ValueError naming it."""
+    possible, time strictly increasing (unless not `ordered`: then the gate drops what goes
+    back); anything else is a ValueError naming it."""
     t = np.asarray(time_s, np.float64)
     a = np.asarray(acc_m_s2, np.float64)
     g = np.asarray(gyr_rad_s, np.float64)
@@ -80,7 +81,7 @@ def check_samples(time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, np.ndarray, 
         if big.any():
             i = int(np.argmax(big.any(axis=1)))
             raise KinetrackError(f"{name} row {i} is {x[i].tolist()} — beyond ±{lim:g} {unit}; wrong units?")
-    if n > 1 and np.any(np.diff(t) <= 0):
+    if ordered and n > 1 and np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0)) + 1
         raise KinetrackError(f"time_s goes backwards or repeats at sample {i} of the block")
     return t, a, g

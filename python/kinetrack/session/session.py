@@ -40,9 +40,12 @@ class Session:
         self._estimate = EstimateStage(s.placement, s.variant, s.orientation_method, s.startup)
         prof = self.profile.to_dict()
         acc_g = (prof.get("acc") or {}).get("range_g")
-        self.acc_range_m_s2 = float(acc_g) * G_M_S2 if acc_g else None
         gyr = (prof.get("gyr") or {}).get("range_rad_s")
-        self.gyr_range_rad_s = float(gyr) if gyr else None
+        if s.ranges_from_profile:
+            self.acc_range_m_s2 = float(acc_g) * G_M_S2 if acc_g else None
+            self.gyr_range_rad_s = float(gyr) if gyr else None
+        else:
+            self.acc_range_m_s2, self.gyr_range_rad_s = s.acc_range_m_s2, s.gyr_range_rad_s
         self._analysis = AnalysisStage(s, self.acc_range_m_s2) if s.analyse else None
         self.rules = make_rules(s.rules)
         self._clip = {f"{n}_{ax}": 0 for n in ("acc", "gyr") for ax in "xyz"}
@@ -63,12 +66,14 @@ class Session:
         t, a, g = self._decoder().feed(chunk)
         return self._process(t, a, g)
 
-    def feed_samples(self, time_s, acc_m_s2, gyr_rad_s) -> SessionOutput:
+    def feed_samples(self, time_s, acc_m_s2, gyr_rad_s, *, drop_unordered: bool = False) -> SessionOutput:
         """An already-decoded SI block: time_s (N,), acc_m_s2 (N, 3), gyr_rad_s (N, 3), time
-        increasing within and across blocks; NaN, inf or impossible values are a ValueError."""
+        increasing within and across blocks; NaN, inf or impossible values are a ValueError.
+        `drop_unordered`: samples whose time does not increase (a recording's damaged ticks)
+        are dropped and counted (`qc["samples_dropped_time"]`) instead of refused."""
         self._check_open()
-        t, a, g = check_samples(time_s, acc_m_s2, gyr_rad_s)
-        if len(t) and t[0] <= self._gate.last_t:
+        t, a, g = check_samples(time_s, acc_m_s2, gyr_rad_s, ordered=not drop_unordered)
+        if not drop_unordered and len(t) and t[0] <= self._gate.last_t:
             raise KinetrackError(
                 f"block starts at {t[0]} s, not after the previous block's last sample {self._gate.last_t} s"
             )

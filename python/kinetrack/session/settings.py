@@ -55,6 +55,10 @@ class SessionSettings:
     startup: bool = True  # start the filter from the start-up calibration of the first seconds
     analyse: bool = True  # False: decode, calibrate and estimate only (tracks, no observations)
     sensor_height_m: float | None = None
+    # Measurement ranges for clipping counts and step flags: the profile's, or these.
+    ranges_from_profile: bool = True
+    acc_range_m_s2: float | None = None
+    gyr_range_rad_s: float | None = None
     settle_s: float = SETTLE_S
     emit_every_s: float = EMIT_EVERY_S
     context_s: float = CONTEXT_S
@@ -93,6 +97,9 @@ class SessionSettings:
             h = _finite("sensor_height_m", self.sensor_height_m)
             if h > 3.0:
                 raise KinetrackError(f"sensor_height_m {h} m is not a person's; expected 0 < h ≤ 3 m")
+        for name in ("acc_range_m_s2", "gyr_range_rad_s"):
+            if getattr(self, name) is not None:
+                _finite(name, getattr(self, name))
         _finite("settle_s", self.settle_s, 0.0, strict=False)
         _finite("emit_every_s", self.emit_every_s)
         _finite("context_s", self.context_s, 0.0, strict=False)
@@ -157,6 +164,9 @@ class SessionSettings:
             "startup": bool(self.startup),
             "analyse": bool(self.analyse),
             "sensor_height_m": self.sensor_height_m,
+            "ranges_from_profile": bool(self.ranges_from_profile),
+            "acc_range_m_s2": self.acc_range_m_s2,
+            "gyr_range_rad_s": self.gyr_range_rad_s,
             "settle_s": float(self.settle_s),
             "emit_every_s": float(self.emit_every_s),
             "context_s": float(self.context_s),
