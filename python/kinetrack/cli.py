@@ -19,6 +19,9 @@ COMMANDS = [
     "export",
     "demo",
     "bench",
+    "serve",
+    "admin",
+    "demo_serve",
 ]
 
 

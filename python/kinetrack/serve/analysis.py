@@ -1,0 +1,387 @@
+"""Live analysis: one streaming `Session` per (device, stream), run by a small pool of worker
+threads. A stream always belongs to the same worker (hash of its key), so its chunks are
+analysed strictly in seq order while other streams proceed on the other workers; ingest never
+waits for analysis (it only publishes `ChunkReady`).
+
+Each chunk's outputs (epochs, events, days, completeness, alerts) are stored in one transaction,
+and every `checkpoint_every_s` together with the session state and the seq it covers. After a
+restart a stream resumes from its checkpoint and re-analyses the chunks after it: derived rows
+are upserted and alerts inserted by their idempotency key, so nothing is lost or doubled.
+
+The session emits observations once they are final (its settle time); a fall must reach the
+clinician at once, so the worker also runs the fall detector on the session's calibrated samples
+as they come out and raises the fall rule's alert immediately — with the same rule, time and
+therefore the same idempotency key as the session's own, which is then ignored."""
+
+from __future__ import annotations
+
+import logging
+import math
+import queue
+import threading
+import time
+import zlib
+from collections import deque
+from datetime import datetime, timezone
+from zoneinfo import ZoneInfo
+
+import numpy as np
+
+from ..analyse.falls import FallStream
+from ..analyse.rules import Observation
+from ..analyse.rules.shipped import FallRule
+from ..session import Session, SessionSettings, dump_state, load_state
+from .bus import ChunkReady
+from .config import ServeConfig
+from .rawlog import RawLog
+from .storage import Storage
+from .storage.sql import canonical_json
+
+log = logging.getLogger("kinetrack.serve.analysis")
+
+# The server's sessions emit observations this soon after their moment (device time); the
+# session's default (75 min, what the non-wear decision needs to equal batch) is for files.
+LIVE_SETTLE_S = 120.0
+LIVE_EMIT_EVERY_S = 5.0
+LIVE_CONTEXT_S = 900.0
+MAX_FEED_BYTES = 1 << 18  # a backlog is fed in pieces up to this size
+POSTURES = ("lying", "sitting", "standing", "walking", "transition")
+
+
+def plain(x):
+    """JSON-safe: numpy scalars/arrays to Python, NaN/inf to None."""
+    if isinstance(x, dict):
+        return {str(k): plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [plain(v) for v in x]
+    if hasattr(x, "tolist"):
+        return plain(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def session_settings(patient: dict, start_utc: float | None) -> SessionSettings:
+    return SessionSettings(
+        placement=patient.get("placement") or "lower_back",
+        tz=patient.get("tz") or "UTC",
+        start_utc=None if start_utc is None else datetime.fromtimestamp(start_utc, timezone.utc),
+        settle_s=LIVE_SETTLE_S,
+        emit_every_s=LIVE_EMIT_EVERY_S,
+        context_s=LIVE_CONTEXT_S,
+    )
+
+
+class StreamWorker:
+    """The analysis state of one stream (lives on one worker thread)."""
+
+    def __init__(self, pool: AnalysisPool, device_id: str, stream: str) -> None:
+        self.pool, self.device_id, self.stream = pool, device_id, stream
+        st = pool.storage
+        srow = st.get_stream(device_id, stream)
+        self.patient_id = srow["patient_id"]
+        patient = st.get_patient(self.patient_id) or {}
+        self.tz = ZoneInfo(patient.get("tz") or "UTC")
+        self.start_utc = srow["start_utc"] if srow["start_utc"] is not None else srow["created_at"]
+        ck = st.load_checkpoint(device_id, stream)
+        self.fall_rule = FallRule()
+        if ck is not None:
+            state = load_state(ck["state"])
+            self.session = Session.from_state(state["session"])
+            self.falls = FallStream()
+            self.falls.set_state(state["falls"])
+            w = state["worker"]
+            self.seq = int(ck["seq"])
+            self.received_s = {str(k): float(v) for k, v in w["received_s"].items()}
+            self.nonwear_since = w.get("nonwear_since")
+        else:
+            self.session = Session(profile=srow["profile"], settings=session_settings(patient, self.start_utc))
+            self.falls = FallStream()
+            self.seq = -1
+            self.received_s: dict[str, float] = {}
+            self.nonwear_since = None
+        self.checkpointed_at = time.monotonic()
+        self.pending: dict[int, bytes | None] = {}
+        self.arrived: dict[int, float] = {}
+
+    # -- time ----------------------------------------------------------------------------------
+    def utc(self, time_s: float) -> float:
+        return float(self.start_utc + time_s)
+
+    def local_day(self, utc: float) -> str:
+        return datetime.fromtimestamp(utc, self.tz).date().isoformat()
+
+    # -- feeding -------------------------------------------------------------------------------
+    def offer(self, msg: ChunkReady) -> None:
+        if msg.seq > self.seq:
+            self.pending[msg.seq] = msg.data
+            self.arrived[msg.seq] = msg.arrived_monotonic
+        self.ack_seq = max(getattr(self, "ack_seq", -1), msg.ack_seq)
+        while True:
+            seqs, parts, size = [], [], 0
+            q = self.seq + 1
+            while q <= self.ack_seq and size < MAX_FEED_BYTES:
+                data = self.pending.pop(q, None)
+                if data is None:
+                    data = self.pool.read_chunk(self.device_id, self.stream, q)
+                seqs.append(q)
+                parts.append(data)
+                size += len(data)
+                q += 1
+            if not seqs:
+                return
+            self.feed(seqs, b"".join(parts))
+
+    def feed(self, seqs: list[int], data: bytes) -> None:
+        now = time.time()
+        out = self.session.feed_bytes(data)
+        epochs, events, days, alerts = [], [], [], []
+        live_fall = []
+        if out.samples is not None and len(out.samples):
+            smp = out.samples
+            for ev in self.falls.update(smp.time_s, smp.acc_m_s2, smp.gyr_rad_s):
+                live_fall.extend(self.fall_rule.observe(Observation("event", float(ev["time_s"]), dict(ev))))
+            self._count_received(smp.time_s)
+        for o in out.observations:
+            utc = self.utc(o.time_s)
+            if o.kind in ("enmo_epoch", "posture_epoch"):
+                epochs.append(
+                    {
+                        "patient_id": self.patient_id,
+                        "kind": o.kind,
+                        "time_utc": utc,
+                        "device_id": self.device_id,
+                        "time_s": float(o.time_s),
+                        "epoch_s": float(o.data.get("epoch_s", 0.0)),
+                        "data": canonical_json(plain(o.data)),
+                    }
+                )
+                self._track_wear(o, utc)
+            elif o.kind in ("event", "bout"):
+                kind = str(o.data.get("kind", "event")) if o.kind == "event" else "bout"
+                events.append(
+                    {
+                        "patient_id": self.patient_id,
+                        "device_id": self.device_id,
+                        "kind": kind,
+                        "time_utc": utc,
+                        "time_s": float(o.time_s),
+                        "data": canonical_json(plain(o.data)),
+                    }
+                )
+            elif o.kind == "day":
+                days.append(
+                    {
+                        "patient_id": self.patient_id,
+                        "day": self.local_day(utc - 1.0),
+                        "data": canonical_json(plain(o.data)),
+                        "updated_at": now,
+                    }
+                )
+        for a in [*live_fall, *out.alerts]:
+            alerts.append(
+                self.pool.alert_row(
+                    self.patient_id,
+                    self.device_id,
+                    a.rule,
+                    a.severity,
+                    a.message,
+                    self.utc(a.time_s),
+                    float(a.time_s),
+                    plain(a.data),
+                    now,
+                )
+            )
+        for a in self.pool.health_alerts(self, now):
+            alerts.append(a)
+        self.seq = seqs[-1]
+        checkpoint = None
+        if time.monotonic() - self.checkpointed_at >= self.pool.config.checkpoint_every_s:
+            checkpoint = self._checkpoint(now)
+        completeness = [
+            {"patient_id": self.patient_id, "day": d, "received_s": v} for d, v in self._touched_days.items()
+        ]
+        new = self.pool.storage.store_outputs(
+            epochs=epochs, events=events, days=days, completeness=completeness, alerts=alerts, checkpoint=checkpoint
+        )
+        if checkpoint is not None:
+            self.checkpointed_at = time.monotonic()
+        self.pool.after_chunk(self, seqs, out, new, epochs)
+
+    def _checkpoint(self, now: float) -> dict:
+        state = {
+            "session": self.session.get_state(),
+            "falls": self.falls.get_state(),
+            "worker": {"received_s": dict(self.received_s), "nonwear_since": self.nonwear_since},
+        }
+        return {
+            "device_id": self.device_id,
+            "stream": self.stream,
+            "seq": self.seq,
+            "state": dump_state(state),
+            "updated_at": now,
+        }
+
+    def checkpoint_now(self) -> None:
+        ck = self._checkpoint(time.time())
+        self.pool.storage.store_outputs(epochs=[], events=[], days=[], completeness=[], alerts=[], checkpoint=ck)
+        self.checkpointed_at = time.monotonic()
+
+    def _count_received(self, t: np.ndarray) -> None:
+        self._touched_days = {}
+        if len(t) < 2:
+            dt = 0.01
+        else:
+            dt = float(np.median(np.diff(t)))
+        utc0 = self.utc(float(t[0]))
+        day = self.local_day(utc0)
+        end_day = self.local_day(self.utc(float(t[-1])))
+        if day == end_day:
+            self.received_s[day] = self.received_s.get(day, 0.0) + len(t) * dt
+            self._touched_days[day] = self.received_s[day]
+            return
+        for ti in t:
+            d = self.local_day(self.utc(float(ti)))
+            self.received_s[d] = self.received_s.get(d, 0.0) + dt
+            self._touched_days[d] = self.received_s[d]
+
+    _touched_days: dict[str, float] = {}
+
+    def _track_wear(self, o: Observation, utc: float) -> None:
+        if o.kind != "enmo_epoch":
+            return
+        if o.data.get("nonwear"):
+            if self.nonwear_since is None:
+                self.nonwear_since = utc
+        else:
+            self.nonwear_since = None
+
+
+class AnalysisPool:
+    def __init__(self, config: ServeConfig, storage: Storage, rawlog: RawLog, events) -> None:
+        self.config, self.storage, self.rawlog, self.events = config, storage, rawlog, events
+        n = max(1, int(config.analysis_workers))
+        self._queues: list[queue.Queue] = [queue.Queue() for _ in range(n)]
+        self._workers: dict[tuple[str, str], StreamWorker] = {}
+        self._threads = [
+            threading.Thread(target=self._run, args=(q,), name=f"analysis-{i}", daemon=True)
+            for i, q in enumerate(self._queues)
+        ]
+        self.latency_s: deque[float] = deque(maxlen=200_000)
+        self.chunks_analysed = 0
+        self.errors = 0
+        self.status: dict[str, dict] = {}  # patient id → live status
+
+    def start(self) -> None:
+        for t in self._threads:
+            t.start()
+        self.resume_all()
+
+    def stop(self) -> None:
+        for q in self._queues:
+            q.put(None)
+        for t in self._threads:
+            t.join(timeout=30)
+
+    def submit(self, msg: ChunkReady) -> None:
+        key = f"{msg.device_id}\n{msg.stream}".encode()
+        self._queues[zlib.crc32(key) % len(self._queues)].put(msg)
+
+    def backlog(self) -> int:
+        return sum(q.qsize() for q in self._queues)
+
+    def resume_all(self) -> None:
+        """Analyse what was acknowledged but not analysed before the last stop (or crash)."""
+        for s in self.storage.list_streams():
+            ck = self.storage.load_checkpoint(s["device_id"], s["stream"])
+            if s["ack_seq"] > (ck["seq"] if ck else -1):
+                self.submit(
+                    ChunkReady(s["device_id"], s["stream"], s["patient_id"], s["ack_seq"], s["ack_seq"], None, 0.0)
+                )
+
+    def read_chunk(self, device_id: str, stream: str, seq: int) -> bytes:
+        row = self.storage.get_chunk(device_id, stream, seq)
+        return self.rawlog.read(row["segment"], row["position"])[1]
+
+    def _run(self, q: queue.Queue) -> None:
+        while True:
+            msg = q.get()
+            if msg is None:
+                for w in list(self._workers.values()):
+                    if self._shard_of(w) is q:
+                        try:
+                            w.checkpoint_now()
+                        except Exception:  # noqa: BLE001 - shutting down: log, keep going
+                            log.exception("checkpoint at stop failed")
+                return
+            key = (msg.device_id, msg.stream)
+            try:
+                w = self._workers.get(key)
+                if w is None:
+                    w = self._workers[key] = StreamWorker(self, msg.device_id, msg.stream)
+                w.offer(msg)
+            except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
+                self.errors += 1
+                self._workers.pop(key, None)  # re-created from its checkpoint on the next chunk
+                log.exception("analysis of %s/%s failed", *key)
+
+    def _shard_of(self, w: StreamWorker) -> queue.Queue:
+        key = f"{w.device_id}\n{w.stream}".encode()
+        return self._queues[zlib.crc32(key) % len(self._queues)]
+
+    # -- hooks used by StreamWorker ------------------------------------------------------------
+    def alert_row(self, pid, did, rule, severity, message, event_time, time_s, data, now) -> dict:
+        return {
+            "patient_id": pid,
+            "device_id": did,
+            "rule": rule,
+            "severity": severity,
+            "message": message,
+            "event_time": event_time,
+            "time_s": time_s,
+            "raised_at": now,
+            "late": (now - event_time) > self.config.late_after_s,
+            "state": "new",
+            "data": canonical_json(data),
+        }
+
+    def health_alerts(self, w: StreamWorker, now: float) -> list[dict]:
+        """Not worn: non-wear epochs for `not_worn_s` (dated at its start: raised once per run)."""
+        if w.nonwear_since is not None and now - w.nonwear_since >= self.config.not_worn_s:
+            return [
+                self.alert_row(
+                    w.patient_id, w.device_id, "not_worn", "warning", "sensor not worn", w.nonwear_since, None, {}, now
+                )
+            ]
+        return []
+
+    def after_chunk(self, w: StreamWorker, seqs: list[int], out, new_alerts: list[dict], epochs: list[dict]) -> None:
+        done = time.monotonic()
+        for q in seqs:
+            t = w.arrived.pop(q, None)
+            if t:
+                self.latency_s.append(done - t)
+        self.chunks_analysed += len(seqs)
+        st = self.status.setdefault(w.patient_id, {"patient_id": w.patient_id})
+        st.update(device_id=w.device_id, stream=w.stream, analysed_seq=w.seq, ack_seq=w.ack_seq, qc=out.qc)
+        smp = out.samples
+        if smp is not None and len(smp):
+            st.update(
+                device_time_s=float(smp.time_s[-1]),
+                sample_utc=w.utc(float(smp.time_s[-1])),
+                quat=[float(x) for x in smp.quat[-1]],
+                down=[float(x) for x in smp.down_sensor[-1]],
+            )
+        for e in epochs:
+            d = e["data"]
+            if e["kind"] == "posture_epoch":
+                import json
+
+                code = json.loads(d).get("posture")
+                st["posture"] = POSTURES[code] if isinstance(code, int) and 0 <= code < len(POSTURES) else None
+            elif e["kind"] == "enmo_epoch":
+                import json
+
+                dd = json.loads(d)
+                st["enmo_mg"], st["nonwear"] = dd.get("enmo_mg"), dd.get("nonwear")
+        self.events.analysed(w, out, new_alerts, st)

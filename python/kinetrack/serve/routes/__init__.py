@@ -1,0 +1,1 @@
+"""The API's routers, one file per area; `deps` holds authentication and access checks."""

@@ -1,0 +1,200 @@
+"""Test helpers for the service: a real `kinetrack serve` subprocess on a free 127.0.0.1 port
+with a fresh data directory, an admin, a clinician, a patient and a device; and a signed chunk
+uploader (the gateway's wire protocol, independent of source/uploader.py)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+from kinetrack.serve.auth import sign_chunk
+
+ADMIN_PW = "admin-password-1"
+CLIN_PW = "clinician-password-1"
+
+
+def kt(*args: str, input: str | None = None, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "kinetrack", *args], capture_output=True, text=True, input=input, env=env, check=False
+    )
+
+
+def setup_data(data: Path) -> dict:
+    """Admin, clinicians a and b, patients p1 (a), p2 (b), devices d1 (p1), d2 (p2)."""
+    pw = data.parent / f"{data.name}-pw"
+    pw.write_text(ADMIN_PW)
+    cp = data.parent / f"{data.name}-cpw"
+    cp.write_text(CLIN_PW)
+    out = {}
+    for cmd in (
+        ["admin", "init", "--data", str(data), "--password-file", str(pw)],
+        ["admin", "user", "add", "--data", str(data), "dr_a", "--role", "clinician", "--password-file", str(cp)],
+        ["admin", "user", "add", "--data", str(data), "dr_b", "--role", "clinician", "--password-file", str(cp)],
+        ["admin", "user", "add", "--data", str(data), "viewer_a", "--role", "viewer", "--password-file", str(cp)],
+        [
+            "admin",
+            "patient",
+            "add",
+            "--data",
+            str(data),
+            "--id",
+            "p1",
+            "--name",
+            "Ann <b>Example</b>",
+            "--clinician",
+            "dr_a",
+            "--clinician",
+            "viewer_a",
+        ],
+        [
+            "admin",
+            "patient",
+            "add",
+            "--data",
+            str(data),
+            "--id",
+            "p2",
+            "--name",
+            "Bob'); DROP TABLE patients;--",
+            "--clinician",
+            "dr_b",
+        ],
+    ):
+        r = kt(*cmd)
+        assert r.returncode == 0, r.stderr
+    for did, pid in (("d1", "p1"), ("d2", "p2")):
+        r = kt("admin", "device", "add", "--data", str(data), "--patient", pid, "--id", did)
+        assert r.returncode == 0, r.stderr
+        out[did] = json.loads(r.stdout)["token"]
+    return out
+
+
+class Server:
+    def __init__(self, data: Path, *extra: str, preexec=None) -> None:
+        self.data = data
+        self.extra = extra
+        self.preexec = preexec
+        self.proc: subprocess.Popen | None = None
+        self.port: int | None = None
+
+    def start(self, timeout_s: float = 30.0) -> Server:
+        pf = self.data.parent / f"{self.data.name}.port"
+        pf.unlink(missing_ok=True)
+        log = open(self.data.parent / f"{self.data.name}.log", "ab")
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "kinetrack",
+                "serve",
+                "--data",
+                str(self.data),
+                "--port",
+                str(self.port or 0),
+                "--port-file",
+                str(pf),
+                *self.extra,
+            ],
+            stdout=log,
+            stderr=log,
+            preexec_fn=self.preexec,
+        )
+        deadline = time.monotonic() + timeout_s
+        while not pf.exists():
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(
+                    f"server did not start: {(self.data.parent / f'{self.data.name}.log').read_text()[-2000:]}"
+                )
+            time.sleep(0.05)
+        self.port = int(pf.read_text())
+        return self
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def kill9(self) -> None:
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait()
+
+    def stop(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+    def log(self) -> str:
+        return (self.data.parent / f"{self.data.name}.log").read_text(errors="replace")
+
+
+def login(base: str, user: str, pw: str) -> str:
+    r = httpx.post(f"{base}/api/v1/auth/login", json={"username": user, "password": pw})
+    assert r.status_code == 200, r.text
+    return r.json()["token"]
+
+
+def auth(token: str) -> dict:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def register(client: httpx.Client, did: str, stream: str, token: str, start_utc: str | None = None) -> dict:
+    r = client.put(f"/api/v1/devices/{did}/streams/{stream}", json={"start_utc": start_utc}, headers=auth(token))
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
+def chunk_request(did: str, stream: str, seq: int, offset: int, data: bytes, token: str, sent_at: float | None = None):
+    sha = hashlib.sha256(data).hexdigest()
+    sent = f"{time.time() if sent_at is None else sent_at:.3f}"
+    headers = {
+        **auth(token),
+        "Content-Type": "application/octet-stream",
+        "X-Kinetrack-Offset": str(offset),
+        "X-Kinetrack-SHA256": sha,
+        "X-Kinetrack-Sent-At": sent,
+        "X-Kinetrack-Signature": sign_chunk(token, did, stream, seq, offset, sha, sent),
+    }
+    return f"/api/v1/devices/{did}/streams/{stream}/chunks/{seq}", headers
+
+
+def send(
+    client: httpx.Client, did: str, stream: str, seq: int, offset: int, data: bytes, token: str, **kw
+) -> httpx.Response:
+    path, headers = chunk_request(did, stream, seq, offset, data, token, **kw)
+    return client.post(path, content=data, headers=headers)
+
+
+def cut(raw: bytes, size: int) -> list[tuple[int, bytes]]:
+    return [(o, raw[o : o + size]) for o in range(0, len(raw), size)]
+
+
+def fall_bytes(seed: int = 0) -> bytes:
+    from kinetrack.source.emulator import simulate_emission
+
+    em, _ = simulate_emission("fall", "thesis-nelson2005", seed, None)
+    return em.encode()
+
+
+def wait_for(fn, timeout_s: float = 20.0, every_s: float = 0.1):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        v = fn()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            return v
+        time.sleep(every_s)
+
+
+os.environ.setdefault("KINETRACK_SERVE_TEST", "1")
