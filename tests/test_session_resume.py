@@ -53,8 +53,8 @@ def summary(out: SessionOutput) -> dict:
     }
 
 
-def straight(wire: str) -> dict:
-    s = Session(DEVICES[wire], SETTINGS)
+def straight(wire: str, settings: SessionSettings = SETTINGS) -> dict:
+    s = Session(DEVICES[wire], settings)
     return summary(SessionOutput.merge([s.feed_bytes(stream_bytes(wire)), s.finish()]))
 
 
@@ -67,9 +67,9 @@ def reference(wire: str) -> dict:
     return _REFERENCE[wire]
 
 
-def run_with_cuts(wire: str, cuts: list[int], chunk: int) -> dict:
+def run_with_cuts(wire: str, cuts: list[int], chunk: int, settings: SessionSettings = SETTINGS) -> dict:
     data = stream_bytes(wire)
-    s = Session(DEVICES[wire], SETTINGS)
+    s = Session(DEVICES[wire], settings)
     outs, pos = [], 0
     for cut in sorted(cuts) + [len(data)]:
         while pos < cut:
@@ -101,6 +101,18 @@ def test_resume_at_random_cuts_equals_one_run(wire, data):
     cuts = data.draw(st.lists(st.integers(1, n - 1), min_size=1, max_size=3))
     chunk = data.draw(st.sampled_from([61, 333, 4096, n]))
     assert run_with_cuts(wire, cuts, chunk) == reference(wire)
+
+
+BATCHED = SessionSettings(**{**SETTINGS.__dict__, "batch_s": 3.0})
+
+
+@pytest.mark.parametrize("wire", sorted(DEVICES))
+def test_batched_session_resumes_and_equals_the_unbatched(wire):
+    """Gathering samples before estimation (batch_s) changes when outputs come, not what."""
+    ref = reference(wire)
+    n = len(stream_bytes(wire))
+    assert straight(wire, BATCHED) == ref
+    assert run_with_cuts(wire, [n // 3 + 1, 2 * n // 3 + 5], 500, BATCHED) == ref
 
 
 def test_cut_mid_frame_and_mid_epoch_explicitly():

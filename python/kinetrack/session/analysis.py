@@ -33,6 +33,9 @@ from .output import (
     ActivityPiece,
 )
 
+# Samples are gathered into blocks of at least this span before the analyzer sees them (its
+# gait detector re-reads 10 s of context per block; emissions wait for checkpoints anyway).
+FEED_BLOCK_S = 60.0
 # Contacts are kept this much before the earliest walking bout not yet emitted (bouts break
 # at pauses < 3 s, so nothing further back can join it).
 BOUT_MARGIN_S = 10.0
@@ -83,6 +86,7 @@ class AnalysisStage:
         self.unsummarised: ActivityPiece | None = None
         self.params: dict = {}
         self.finished = False
+        self._buf: list[tuple[np.ndarray, ...]] = []
 
     # --- feeding --------------------------------------------------------------------------
 
@@ -108,10 +112,19 @@ class AnalysisStage:
     def _feed(self, t, a, g, q) -> None:
         if len(t) == 0:
             return
+        self._buf.append((t, a, g, q))
+        self.last_t = float(t[-1])
+        if self.last_t - float(self._buf[0][0][0]) >= FEED_BLOCK_S:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._buf:
+            return
+        t, a, g, q = (np.concatenate([b[i] for b in self._buf]) for i in range(4))
+        self._buf = []
         self.an.add(t, a, g, q)
         if self.falls is not None:
             self.pending_events.extend(_plain_event(e) for e in self.falls.update(t, a, g))
-        self.last_t = float(t[-1])
 
     # --- emitting -------------------------------------------------------------------------
 
@@ -119,6 +132,7 @@ class AnalysisStage:
         hi = T - self.settle_s
         if hi <= self.emitted_to or not math.isfinite(self.last_t):
             return None
+        self._flush()
         state = self.an.get_state()
         tmp = ActivityAnalyzer(**self.kw)
         tmp.set_state(state)
@@ -134,6 +148,7 @@ class AnalysisStage:
         if self.finished:
             return None
         self.finished = True
+        self._flush()
         try:
             r = self.an.finish()
         except KinetrackError:
@@ -236,7 +251,10 @@ class AnalysisStage:
     # --- state ----------------------------------------------------------------------------
 
     def get_state(self) -> dict[str, Any]:
+        shapes = ((0,), (0, 3), (0, 3), (0, 4))
+        buf = [np.concatenate([b[i] for b in self._buf]) if self._buf else np.zeros(s) for i, s in enumerate(shapes)]
         return {
+            "buffer": {"time_s": buf[0], "acc_m_s2": buf[1], "gyr_rad_s": buf[2], "quat": buf[3]},
             "analyzer": self.an.get_state(),
             "falls": None if self.falls is None else self.falls.get_state(),
             "falls_problem": self.falls_problem,
@@ -251,6 +269,21 @@ class AnalysisStage:
         }
 
     def set_state(self, st: dict[str, Any]) -> None:
+        b = st["buffer"]
+        t = np.asarray(b["time_s"], np.float64)
+        self._buf = (
+            [
+                (
+                    t,
+                    *(
+                        np.asarray(b[k], np.float64).reshape(-1, w)
+                        for k, w in (("acc_m_s2", 3), ("gyr_rad_s", 3), ("quat", 4))
+                    ),
+                )
+            ]
+            if len(t)
+            else []
+        )
         self.an.set_state(st["analyzer"])
         if self.falls is not None:
             if st["falls"] is None:

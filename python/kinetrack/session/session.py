@@ -20,6 +20,8 @@ STATE_FORMAT = "kinetrack.Session/1"
 G_M_S2 = 9.80665
 # A sample at or beyond this fraction of the measurement range counts as clipped.
 CLIP_LEVEL = 0.999
+# With `batch_s` > 0, bytes are decoded once this many are pending.
+BATCH_BYTES = 1 << 16
 
 
 def _load_profile(profile):
@@ -51,6 +53,8 @@ class Session:
         self._clip = {f"{n}_{ax}": 0 for n in ("acc", "gyr") for ax in "xyz"}
         self._counts = {"samples_in": 0, "samples": 0, "observations": 0, "alerts": 0, "days": 0}
         self._finished = False
+        self._bytes = bytearray()  # with batch_s: bytes not yet decoded
+        self._held: list[tuple[np.ndarray, ...]] = []  # with batch_s: samples not yet estimated
 
     # --- public -------------------------------------------------------------------------
 
@@ -63,6 +67,13 @@ class Session:
         self._check_open()
         if not isinstance(chunk, (bytes, bytearray, memoryview)):
             raise KinetrackError(f"feed_bytes takes bytes; got {type(chunk).__name__}")
+        if self.settings.batch_s > 0:
+            self._bytes.extend(chunk)
+            if len(self._bytes) < BATCH_BYTES:
+                out = SessionOutput()
+                out.qc = self.qc()
+                return out
+            chunk, self._bytes = bytes(self._bytes), bytearray()
         t, a, g = self._decoder().feed(chunk)
         return self._process(t, a, g)
 
@@ -83,8 +94,12 @@ class Session:
         """End of stream: decode the pending bytes and flush open windows, epochs and days."""
         self._check_open()
         parts = []
+        if self._bytes:
+            chunk, self._bytes = bytes(self._bytes), bytearray()
+            parts.append(self._process(*self._decoder().feed(chunk)))
         if self._decode is not None:
             parts.append(self._process(*self._decode.finish()))
+        parts.append(self._run(*self._take_held()))
         tracks = self._estimate.finish()
         out = self._emit_tracks(tracks)
         if self._analysis is not None:
@@ -145,6 +160,28 @@ class Session:
                 hits = np.count_nonzero(np.abs(x) >= CLIP_LEVEL * r, axis=0)
                 for i, ax in enumerate("xyz"):
                     self._clip[f"{name}_{ax}"] += int(hits[i])
+        if self.settings.batch_s > 0:
+            if len(t):
+                self._held.append((t, a, g))
+            if not self._held or self._held[-1][0][-1] - self._held[0][0][0] < self.settings.batch_s:
+                out = SessionOutput()
+                out.qc = self.qc()
+                return out
+            t, a, g = self._take_held()
+        return self._run(t, a, g)
+
+    def _take_held(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        held, self._held = self._held, []
+        if not held:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        return tuple(np.concatenate([h[i] for h in held]) for i in range(3))
+
+    def _take_held_copy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not self._held:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        return tuple(np.concatenate([h[i] for h in self._held]) for i in range(3))
+
+    def _run(self, t, a, g) -> SessionOutput:
         out = self._emit_tracks(self._estimate.add(t, a, g))
         out.qc = self.qc()
         return out
@@ -199,6 +236,8 @@ class Session:
             "analysis": None if self._analysis is None else self._analysis.get_state(),
             "rules": [{"name": r.name, "state": r.get_state()} for r in self.rules],
             "clip": dict(self._clip),
+            "pending_bytes": np.frombuffer(bytes(self._bytes), np.uint8).copy(),
+            "held": dict(zip(("time_s", "acc_m_s2", "gyr_rad_s"), self._take_held_copy())),
             "counts": dict(self._counts),
             "finished": self._finished,
         }
@@ -228,6 +267,17 @@ class Session:
             for r, st in zip(s.rules, saved):
                 r.set_state(st["state"])
             s._clip = {k: int(v) for k, v in state["clip"].items()}
+            s._bytes = bytearray(np.asarray(state["pending_bytes"], np.uint8).tobytes())
+            h = state["held"]
+            ht = np.asarray(h["time_s"], np.float64)
+            if len(ht):
+                s._held = [
+                    (
+                        ht,
+                        np.asarray(h["acc_m_s2"], np.float64).reshape(-1, 3),
+                        np.asarray(h["gyr_rad_s"], np.float64).reshape(-1, 3),
+                    )
+                ]
             s._counts = {k: int(v) for k, v in state["counts"].items()}
             s._finished = bool(state["finished"])
         except KinetrackError:

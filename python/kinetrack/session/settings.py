@@ -59,6 +59,10 @@ class SessionSettings:
     ranges_from_profile: bool = True
     acc_range_m_s2: float | None = None
     gyr_range_rad_s: float | None = None
+    # > 0: samples are gathered until they span this many seconds before estimation (and
+    # bytes decoded 64 KiB at a time): far fewer core calls for input in small chunks, at the
+    # cost of that much latency for the sample outputs. 0: every call is processed at once.
+    batch_s: float = 0.0
     settle_s: float = SETTLE_S
     emit_every_s: float = EMIT_EVERY_S
     context_s: float = CONTEXT_S
@@ -101,6 +105,7 @@ class SessionSettings:
             if getattr(self, name) is not None:
                 _finite(name, getattr(self, name))
         _finite("settle_s", self.settle_s, 0.0, strict=False)
+        _finite("batch_s", self.batch_s, 0.0, strict=False)
         _finite("emit_every_s", self.emit_every_s)
         _finite("context_s", self.context_s, 0.0, strict=False)
 
@@ -167,6 +172,7 @@ class SessionSettings:
             "ranges_from_profile": bool(self.ranges_from_profile),
             "acc_range_m_s2": self.acc_range_m_s2,
             "gyr_range_rad_s": self.gyr_range_rad_s,
+            "batch_s": float(self.batch_s),
             "settle_s": float(self.settle_s),
             "emit_every_s": float(self.emit_every_s),
             "context_s": float(self.context_s),
