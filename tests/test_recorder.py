@@ -141,8 +141,8 @@ def test_faults_are_accounted_for(tmp_path):
     # nothing decoded out of thin air: at most one unaligned (false) packet per fault
     assert int((~aligned).sum()) <= len(events)
     assert qc["frames"] == r.samples.num_rows
-    # every received byte is a decoded packet's or counted as skipped
-    assert 22 * qc["frames"] + qc["bytes_skipped"] + qc.get("bytes_truncated", 0) == len(raw)
+    # every received byte is a decoded packet's or counted as skipped (the truncated tail too)
+    assert 22 * qc["frames"] + qc["bytes_skipped"] == len(raw)
 
 
 def test_overrun_of_a_stalled_recorder_is_accounted_for(tmp_path):

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -217,14 +218,48 @@ def test_truncated_raw_of_an_unfinalised_recording(tmp_path):
         read_recording(path)
 
 
-def test_truncated_parquet(rec):
-    path, *_ = rec
+def test_truncated_parquet_costs_nothing(rec):
+    path, ticks, *_ = rec
     p = path / "samples.parquet"
     p.write_bytes(p.read_bytes()[:300])
-    with pytest.raises(FormatError, match="kinetrack decode"):
-        read_recording(path)
-    decode_recording(path)  # and the raw bytes bring it back
-    assert read_recording(path).samples.num_rows == 700
+    r = read_recording(path)  # the manifest no longer matches: the samples come from raw.bin
+    assert r.decoded_from_raw and r.samples.num_rows == 700
+    np.testing.assert_array_equal(r.column("tick"), ticks.astype(np.int64))
+    decode_recording(path)  # and the raw bytes bring the table back, manifest updated
+    r = read_recording(path)
+    assert not r.decoded_from_raw and r.samples.num_rows == 700
+
+
+def test_a_flipped_bit_in_the_table_is_never_used(rec):
+    """Page checksums and the manifest: a table changed in place is replaced by raw.bin's."""
+    path, ticks, *_ = rec
+    p = path / "samples.parquet"
+    clean = read_recording(path).samples
+    data = bytearray(p.read_bytes())
+    for k, at in enumerate(range(64, len(data) - 64, max(1, (len(data) - 128) // 10))):
+        d = bytearray(data)
+        d[at] ^= 1 << (k % 8)
+        p.write_bytes(bytes(d))
+        assert read_recording(path).samples.equals(clean), f"flip at byte {at}"
+    p.write_bytes(bytes(data))
+    (path / "manifest.json").unlink()  # an older recording: page checksums alone guard it
+    from kinetrack.io.recording_chunks import iter_samples
+
+    d = bytearray(data)
+    d[len(d) // 2] ^= 0x10
+    p.write_bytes(bytes(d))
+    assert pa.concat_tables(list(iter_samples(path))).equals(clean)
+
+
+def test_manifest_records_the_raw_bytes(rec):
+    from kinetrack.io.manifest import verify
+
+    path, *_ = rec
+    assert verify(path)["status"] == "verified"
+    with open(path / "raw.bin", "ab") as f:
+        f.write(b"garbage")
+    v = verify(path)
+    assert v["status"] == "damaged" and "7 bytes appended" in v["files"]["raw.bin"]
 
 
 def test_garbage_raw_does_not_replace_a_table(rec):

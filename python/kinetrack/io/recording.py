@@ -7,10 +7,17 @@
 
 `read_recording` reads one (an unfinalised one is decoded from raw.bin); `decode_recording`
 rebuilds samples.parquet from raw.bin in chunks.
+
+A finalised recording also has manifest.json (length + sha256 of raw.bin, events.jsonl,
+samples.parquet; `io/manifest.py`). samples.parquet is used only when it is the table of exactly
+the raw bytes on disk (the manifest verifies, or for a recording without one, its recorded raw
+length matches); otherwise — and when its page checksums fail — the samples come from decoding
+raw.bin, so damage to the table costs nothing and damage to raw.bin shows in the decoder's QC.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -21,8 +28,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..errors import FormatError, KinetrackError
-from .recording_table import TableSink, samples_table, schema
+from ..errors import FormatError
+from . import manifest as manifest_io
+from .atomic import atomic_path, write_json_atomic
+from .lock import folder_lock
+from .outputs import open_raw, output_file
+from .recording_table import READ_OPTIONS, TableSink, samples_table, schema
 from .recording_wire import wire_format
 
 FORMAT_NAME = "kinetrack-recording"
@@ -32,21 +43,13 @@ EVENTS = "events.jsonl"
 META = "meta.json"
 SAMPLES = "samples.parquet"
 SAMPLES_PARTIAL = "samples.parquet.partial"
+# Names earlier versions left behind after a crash; removed by the next `decode` (under the lock).
+STALE = (SAMPLES_PARTIAL, "samples.parquet.decoding", "meta.json.tmp")
 DECODE_CHUNK_BYTES = 1 << 20
 
 
 def utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
-
-
-def write_json_atomic(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def table_metadata(meta: dict) -> dict[str, str]:
@@ -80,7 +83,51 @@ def read_meta(path: Path) -> dict:
             f"{path}: unknown {FORMAT_NAME} version {meta.get('version')!r} "
             f"(this kinetrack reads version {FORMAT_VERSION})"
         )
+    problem = meta_problem(meta)
+    if problem:
+        raise FormatError(f"{meta_path}: {problem}")
     return meta
+
+
+def _count(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+# meta.json's fields: name -> (test, what it must be). Absent optional fields are fine.
+META_SCHEMA = {
+    "finalised": (lambda v: isinstance(v, bool), "true or false"),
+    "raw_bytes": (lambda v: v is None or _count(v), "null or a byte count ≥ 0"),
+    "device": (lambda v: v is None or isinstance(v, str), "a profile name"),
+    "wire_format": (lambda v: v is None or isinstance(v, str), "a wire format name"),
+    "profile": (lambda v: v is None or isinstance(v, (dict, str)), "an embedded profile (object)"),
+    "placement": (lambda v: v is None or isinstance(v, str), "null or a placement name"),
+    "subject": (lambda v: v is None or isinstance(v, str), "null or a subject id"),
+    "start_time_utc": (lambda v: v is None or isinstance(v, str), "an ISO 8601 UTC time"),
+    "stop_time_utc": (lambda v: v is None or isinstance(v, str), "null or an ISO 8601 UTC time"),
+    "qc": (lambda v: v is None or isinstance(v, dict), "an object of counters"),
+    "samples": (
+        lambda v: v is None or (isinstance(v, dict) and _count(v.get("rows", 0)) and _count(v.get("raw_bytes", 0))),
+        "null or {file, rows, raw_bytes, decoded_utc} with counts ≥ 0",
+    ),
+}
+
+
+def meta_problem(meta: dict) -> str | None:
+    """What is wrong with meta.json's fields (None if nothing): a hand-written schema check, so
+    a malformed field is a one-line error, not a traceback deep in a reader."""
+    for name, (ok, want) in META_SCHEMA.items():
+        if name in meta and not ok(meta[name]):
+            return f"field {name!r} is {meta[name]!r}; it must be {want}"
+    return None
+
+
+def event_problem(event) -> str | None:
+    """What is wrong with one events.jsonl entry (None if nothing)."""
+    if not isinstance(event, dict) or not isinstance(event.get("event"), str):
+        return "not an object with an 'event' name"
+    if event["event"] == "rx" and not (_count(event.get("offset")) and _count(event.get("length"))):
+        return "an rx event needs byte counts 'offset' and 'length' ≥ 0"
+    return None
 
 
 def read_events(path: Path) -> list[dict]:
@@ -94,11 +141,15 @@ def read_events(path: Path) -> list[dict]:
         if not line.strip():
             continue
         try:
-            events.append(json.loads(line))
+            event = json.loads(line)
         except (json.JSONDecodeError, UnicodeDecodeError):
             if i == len(lines) - 1:  # no trailing newline: the write was cut short
                 break
             raise FormatError(f"{p}: line {i + 1} is not JSON") from None
+        problem = event_problem(event)
+        if problem:
+            raise FormatError(f"{p}: line {i + 1}: {problem}")
+        events.append(event)
     return events
 
 
@@ -170,23 +221,40 @@ class Recording:
         return wire_format(self.wire_format).counts(self.words, mid)
 
 
+def integrity(path: Path, meta: dict, size: int) -> dict:
+    """The manifest check and whether samples.parquet may be used: {"manifest": verify(...),
+    "samples_trusted": bool, "reason": why not}."""
+    path = Path(path)
+    report = manifest_io.verify(path)
+    info = meta.get("samples") or {}
+    samples_ok = (path / SAMPLES).is_file() and info.get("raw_bytes") == size
+    reason = None if samples_ok else "samples.parquet absent or not of these raw bytes"
+    if report["status"] != "absent":
+        bad = {k: v for k, v in report["files"].items() if v != "ok" and k in (RAW, SAMPLES)}
+        if bad:
+            samples_ok, reason = False, "; ".join(f"{k}: {v}" for k, v in bad.items())
+    return {"manifest": report, "samples_trusted": samples_ok, "reason": reason}
+
+
+def read_samples_file(samples_file: Path) -> pa.Table:
+    """samples.parquet with its page checksums verified (FormatError if damaged)."""
+    try:
+        return pq.read_table(samples_file, **READ_OPTIONS)
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise FormatError(f"{samples_file} is damaged ({' '.join(str(exc).split())})") from None
+
+
 def read_recording(path) -> Recording:
     path = Path(path)
     meta = read_meta(path)
     events = read_events(path)
     size = check_raw(path, meta, events)
-    samples_file = path / SAMPLES
-    info = meta.get("samples") or {}
-    if samples_file.is_file() and info.get("raw_bytes") == size:
+    if integrity(path, meta, size)["samples_trusted"]:
         try:
-            table = pq.read_table(samples_file)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise FormatError(
-                f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
-                f"`kinetrack decode {path}` rebuilds it from {RAW}"
-            ) from None
-        return Recording(path, meta, table, events)
-    # Crashed or never decoded: the raw bytes are the recording.
+            return Recording(path, meta, read_samples_file(path / SAMPLES), events)
+        except FormatError:
+            pass  # a damaged table costs nothing: the raw bytes are the recording
+    # Crashed, never decoded, or a damaged table: the raw bytes are the recording.
     table = _decode_to_table(path, meta)
     return Recording(path, meta, table, events, decoded_from_raw=True)
 
@@ -196,7 +264,7 @@ def read_recording(path) -> Recording:
 
 def _iter_decoded(raw: Path, chunk_bytes: int, wire: str | None = "thesis22"):
     dec = wire_format(wire).decoder()
-    with open(raw, "rb") as f:
+    with open_raw(raw) as f:
         while True:
             chunk = f.read(chunk_bytes)
             if not chunk:
@@ -228,30 +296,46 @@ def decode_recording(path, out=None, chunk_bytes: int = DECODE_CHUNK_BYTES) -> d
     target = path / SAMPLES if out is None else Path(out)
     if target.is_dir():
         target = target / SAMPLES
-    if not target.parent.is_dir():
-        raise KinetrackError(f"output directory {target.parent} does not exist")
-    tmp = target.with_name(target.name + ".decoding")
+    into_recording = os.path.realpath(target) == os.path.realpath(path / SAMPLES)
+    output_file(target, inputs=[path], allow=(SAMPLES,) if into_recording else ())
     md = table_metadata(meta)
     wire = wire_of(meta)
-    sink = TableSink(tmp, md, wire)
+    check = manifest_io.verify(path, (RAW,))
     stats: dict = {}
-    try:
-        for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes, wire):
-            sink.write(samples_table(frames, profile, md))
-            if final_stats is not None:
-                stats = final_stats
-        sink.close()
-        if size and sink.rows == 0:
-            raise FormatError(f"{path / RAW} holds {size} bytes but not one {wire} {wire_format(wire).unit}")
-        os.replace(tmp, target)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    summary = {"file": str(target), "rows": sink.rows, "raw_bytes": size, "decoded_utc": utc_now(), "qc": stats}
-    if target == path / SAMPLES:
-        meta["samples"] = {"file": SAMPLES, "rows": sink.rows, "raw_bytes": size, "decoded_utc": summary["decoded_utc"]}
-        meta["qc"] = {**meta.get("qc", {}), **stats}
-        if not meta.get("finalised"):
-            meta["recovered"] = True
-        write_json_atomic(path / META, meta)
+    # Writing into the recording: one writer at a time (a live `record` holds this lock too).
+    lock = folder_lock(path, what="recording") if into_recording else contextlib.nullcontext()
+    with lock:
+        if into_recording:
+            for name in STALE:
+                with contextlib.suppress(FileNotFoundError):
+                    (path / name).unlink()
+        with atomic_path(target) as tmp:
+            sink = TableSink(tmp, md, wire)
+            for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes, wire):
+                sink.write(samples_table(frames, profile, md))
+                if final_stats is not None:
+                    stats = final_stats
+            sink.close()
+            if size and sink.rows == 0:
+                raise FormatError(f"{path / RAW} holds {size} bytes but not one {wire} {wire_format(wire).unit}")
+        summary = {
+            "file": str(target),
+            "rows": sink.rows,
+            "raw_bytes": size,
+            "decoded_utc": utc_now(),
+            "qc": stats,
+            "manifest": check,
+        }
+        if into_recording:
+            meta["samples"] = {
+                "file": SAMPLES,
+                "rows": sink.rows,
+                "raw_bytes": size,
+                "decoded_utc": summary["decoded_utc"],
+            }
+            meta["qc"] = {**meta.get("qc", {}), **stats}
+            if not meta.get("finalised"):
+                meta["recovered"] = True
+            write_json_atomic(path / META, meta)
+            manifest_io.update_manifest(path, SAMPLES)
     return summary

@@ -2,7 +2,12 @@
 
 The table comes from samples.parquet when it is complete (row batches), otherwise straight from
 raw.bin through the decoder (a crashed or never-decoded recording), exactly as `read_recording`
-would build it — just never all at once."""
+would build it — just never all at once. A table whose manifest entry or page checksums do not
+verify is not used: the samples then come from raw.bin.
+
+`recording_qc` is the recording's QC as the bytes say it: the decoder's counters from decoding
+raw.bin (framing errors, skipped bytes, gaps, tick outliers, dropped frames, appended garbage),
+for finalised and unfinalised recordings alike, and the manifest check."""
 
 from __future__ import annotations
 
@@ -19,13 +24,14 @@ from .recording import (
     SAMPLES,
     _iter_decoded,
     check_raw,
+    integrity,
     profile_from_meta,
     read_events,
     read_meta,
     table_metadata,
     wire_of,
 )
-from .recording_table import samples_table
+from .recording_table import READ_OPTIONS, samples_table
 
 
 def open_meta(path) -> tuple[dict, int]:
@@ -40,13 +46,13 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
     path = Path(path)
     meta, size = open_meta(path)
     samples_file = path / SAMPLES
-    info = meta.get("samples") or {}
-    if samples_file.is_file() and info.get("raw_bytes") == size:
+    check = integrity(path, meta, size)
+    if check["samples_trusted"] and (check["manifest"]["status"] == "verified" or _readable(samples_file)):
         try:
             yield from _row_groups_in_chunks(samples_file, chunk_rows, columns)
         except (pa.ArrowInvalid, OSError) as exc:
             raise FormatError(
-                f"{samples_file} is truncated or not parquet ({' '.join(str(exc).split())}); "
+                f"{samples_file} is damaged ({' '.join(str(exc).split())}); "
                 f"`kinetrack decode {path}` rebuilds it from {RAW}"
             ) from None
         return
@@ -59,11 +65,44 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
             yield part.select(columns) if columns else part
 
 
+def _readable(samples_file: Path) -> bool:
+    """Every page of a table without a manifest entry passes its checksum (read once, page by
+    page; only for recordings older than the manifest)."""
+    try:
+        pf = pq.ParquetFile(samples_file, pre_buffer=False, memory_map=False, **READ_OPTIONS)
+        for rg in range(pf.num_row_groups):
+            pf.read_row_group(rg, use_threads=False)
+    except (pa.ArrowInvalid, OSError):
+        return False
+    return True
+
+
+def recording_qc(path) -> dict:
+    """{"decoder": counters from decoding raw.bin, "integrity": manifest check, "samples_source"}.
+    Flat memory (one chunk of bytes); the bytes, not meta.json, are the source."""
+    path = Path(path)
+    meta, size = open_meta(path)
+    check = integrity(path, meta, size)
+    stats: dict = {}
+    for _frames, final in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta)):
+        if final is not None:
+            stats = final
+    recorded = meta.get("raw_bytes")
+    if isinstance(recorded, int) and size > recorded:
+        stats["bytes_after_finalise"] = size - recorded
+    return {
+        "decoder": {k: int(v) for k, v in stats.items()},
+        "integrity": check["manifest"],
+        "samples_source": SAMPLES if check["samples_trusted"] else f"{RAW} ({check['reason']})",
+        "finalised": bool(meta.get("finalised")),
+    }
+
+
 def _row_groups_in_chunks(samples_file: Path, chunk_rows: int, columns: list[str] | None) -> Iterator[pa.Table]:
     """Row group by row group, regrouped into `chunk_rows` tables. (`iter_batches` read ahead and
     its memory grew with the file: 155 → 244 MB over a day of thesis data, against a flat
     100 MB this way.)"""
-    pf = pq.ParquetFile(samples_file, pre_buffer=False, memory_map=False)
+    pf = pq.ParquetFile(samples_file, pre_buffer=False, memory_map=False, **READ_OPTIONS)
     pending: list[pa.Table] = []
     rows = 0
     for rg in range(pf.num_row_groups):

@@ -66,6 +66,12 @@ def samples_table(frames: dict, profile, metadata: dict[str, str] | None = None)
     return pa.Table.from_pydict(cols, schema=schema(metadata, wf.name))
 
 
+# Every data page carries a CRC (verified on read: `READ_OPTIONS`), so a flipped bit in a table
+# is an error, never a silently different value.
+WRITE_OPTIONS = {"compression": "zstd", "write_page_checksum": True}
+READ_OPTIONS = {"page_checksum_verification": True}
+
+
 class TableSink:
     """Appends chunks to a parquet file as row groups; memory stays at one chunk."""
 
@@ -78,12 +84,12 @@ class TableSink:
 
     def write(self, table: pa.Table) -> None:
         if self._writer is None:
-            self._writer = pq.ParquetWriter(self.path, table.schema, compression="zstd")
+            self._writer = pq.ParquetWriter(self.path, table.schema, **WRITE_OPTIONS)
         if table.num_rows:
             self._writer.write_table(table)
             self.rows += table.num_rows
 
     def close(self) -> None:
         if self._writer is None:  # no rows at all: still a valid, empty table
-            self._writer = pq.ParquetWriter(self.path, schema(self.metadata, self.wire), compression="zstd")
+            self._writer = pq.ParquetWriter(self.path, schema(self.metadata, self.wire), **WRITE_OPTIONS)
         self._writer.close()

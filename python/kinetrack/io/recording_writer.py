@@ -3,11 +3,15 @@
 raw.bin and events.jsonl are written with unbuffered os.write (a SIGKILL loses nothing the
 process was handed) and fsync'd at least once a second (a power cut loses at most ~1 s).
 samples.parquet is written as samples.parquet.partial and renamed at finalise; after a crash
-the table is rebuilt from raw.bin.
+the table is rebuilt from raw.bin. raw.bin is hashed as it is written, so finalise writes the
+manifest (length + sha256 of raw.bin, events.jsonl, samples.parquet) without reading it back.
+The writer holds the recording's lock (`io/lock.py`) from creation to finalise: a second run
+into the same folder, or a `decode` of it while live, is refused.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import socket
@@ -15,6 +19,9 @@ import time
 from pathlib import Path
 
 from ..errors import KinetrackError
+from . import manifest as manifest_io
+from .atomic import fsync_dir, replace_durably
+from .lock import LOCK_FILE, folder_lock
 from .recording import (
     EVENTS,
     FORMAT_NAME,
@@ -54,11 +61,15 @@ class RecordingWriter:
                 f"profile {profile.name!r} uses wire format {profile.wire_format!r}, which the recorder cannot decode"
             ) from None
         self.path = Path(path)
-        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            raise KinetrackError(
-                f"{self.path} already exists and is not empty; choose a new output directory (nothing was overwritten)"
-            )
+        self._refuse_existing()
         self.path.mkdir(parents=True, exist_ok=True)
+        self._lock = folder_lock(self.path, what="recording")
+        self._lock.__enter__()  # released at finalise (or by the kernel if the process dies)
+        try:
+            self._refuse_existing(LOCK_FILE)  # another run created it between the check and the lock
+        except KinetrackError:
+            self._lock.__exit__(None, None, None)
+            raise
         self.profile = profile
         self.t0 = time.monotonic()
         self.meta = {
@@ -83,7 +94,9 @@ class RecordingWriter:
         flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_EXCL
         self._raw = os.open(self.path / RAW, flags, 0o644)
         self._events = os.open(self.path / EVENTS, flags, 0o644)
+        fsync_dir(self.path)
         self.raw_bytes = 0
+        self._raw_sha = hashlib.sha256()
         self.decoder = self.wire.decoder()
         self._md = table_metadata(self.meta)
         self._sink = TableSink(self.path / SAMPLES_PARTIAL, self._md, self.wire.name)
@@ -95,6 +108,13 @@ class RecordingWriter:
         self._last_sync = time.monotonic()
         self.closed = False
         self.event("session_start", port=port, placement=placement, subject=subject, device=profile.name)
+
+    def _refuse_existing(self, *ignore: str) -> None:
+        p = self.path
+        if p.exists() and (not p.is_dir() or any(e.name not in ignore for e in p.iterdir())):
+            raise KinetrackError(
+                f"{p} already exists and is not empty; choose a new output directory (nothing was overwritten)"
+            )
 
     def host_s(self) -> float:
         return round(time.monotonic() - self.t0, 6)
@@ -108,6 +128,7 @@ class RecordingWriter:
         if not chunk:
             return
         _write_all(self._raw, chunk)
+        self._raw_sha.update(chunk)
         if self._rx is None:
             self._rx = {"offset": self.raw_bytes, "length": 0, "first_host_s": self.host_s()}
         self._rx["length"] += len(chunk)
@@ -157,7 +178,7 @@ class RecordingWriter:
         self._add(self.decoder.finish())
         self._flush_table()
         self._sink.close()
-        os.replace(self.path / SAMPLES_PARTIAL, self.path / SAMPLES)
+        replace_durably(self.path / SAMPLES_PARTIAL, self.path / SAMPLES)
         self._flush_rx()
         stop = utc_now()
         self.event("session_stop", raw_bytes=self.raw_bytes, frames=self.frames)
@@ -174,6 +195,15 @@ class RecordingWriter:
                 "qc": {**self.stats(), **qc_extra},
             }
         )
+        manifest_io.write_manifest(
+            self.path,
+            {
+                RAW: {"bytes": self.raw_bytes, "sha256": self._raw_sha.hexdigest()},
+                EVENTS: manifest_io.entry(self.path / EVENTS),
+                SAMPLES: manifest_io.entry(self.path / SAMPLES),
+            },
+        )
         write_json_atomic(self.path / META, self.meta)
         self.closed = True
+        self._lock.__exit__(None, None, None)
         return self.meta
