@@ -1,11 +1,17 @@
 """`kinetrack bench week`: a simulated 7-day patient at 100 Hz (modern IMU; `--as-thesis-device`
-for the thesis hardware) through the whole pipeline, hour by hour: encode on the wire (the
-device's part, timed apart) → decode → calibrate (profile) → orientation and position
-(`TrackEstimator`, lower-back method, state carried across chunks) → analytics (activity,
-posture, gait, falls) → daily summaries, rules, tables and the HTML report. Prints and writes
-wall and CPU time per stage and peak memory (ru_maxrss) as flat records. `wall_s` is the
-pipeline's (decode → report); simulating the patient and encoding its packets are the device's
-part and are timed apart (`wall_total_with_simulation_s`)."""
+for the thesis hardware) through the whole pipeline.
+
+`--path session` (default): the device's bytes, simulated and encoded hour by hour in this
+process, are piped to a child process that reads them in 1-s blocks and feeds a `Session`
+(decode → calibrate → orientation → analytics, falls, rules) and writes the report
+(`analyse.report.write_report`); the child measures its own peak memory (ru_maxrss and
+/proc VmHWM), so the figure is the decode → report path's alone, without the simulator.
+
+`--path stages`: the stages called one by one in this process, hour by hour (decode →
+calibrate → `TrackEstimator` → `ActivityAnalyzer` → falls → summaries, rules, report), with
+wall and CPU time per stage; its peak RSS includes the simulation.
+
+Both print and write flat JSON records; `wall_s` is the pipeline's (decode → report)."""
 
 from __future__ import annotations
 
@@ -17,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import thesis_device
+from ..sim import thesis_device
 
 CHUNK_S = 3600.0
 
@@ -29,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="JSON file for the records")
     p.add_argument("--report-dir", default=None, help="write the report here (default: a temp dir)")
     thesis_device.add_argument(p, "simulate the thesis device instead of the modern IMU")
+    p.add_argument("--path", choices=("session", "stages"), default="session", help="what runs decode → report")
+    p.add_argument("--block-s", type=float, default=1.0, help="(session) seconds of bytes per feed_bytes call")
+    p.add_argument("--batch-s", type=float, default=60.0, help="(session) SessionSettings.batch_s")
 
 
 class _Stages:
@@ -54,7 +63,189 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _device_bytes(args: argparse.Namespace):
+    """(device name, frame bytes, nominal rate, iterator of the encoded hours, plans): the
+    simulated week on the wire, hour by hour, as the device would send it."""
+    from .. import _core
+    from ..calibrate import load_profile
+    from ..io.recording_wire import wire_format
+    from ..sim import sensors
+    from ..sim.device import load_profile_dict
+    from ..sim.patient import plan_days, render_day
+
+    device = "thesis-nelson2005" if args.as_thesis_device else "modern-imu"
+    prof_d = load_profile_dict(device)
+    profile = load_profile(device)
+    wf = wire_format(profile.wire_format)
+    sensor = sensors.draw(
+        prof_d,
+        sensors.SPREADS[device],
+        np.random.default_rng(args.seed),
+        True,
+        False,
+        (args.rate_hz / 2, args.rate_hz / 2),
+    )
+    plans = plan_days(args.days, seed=args.seed, fall_day=min(3, args.days - 1))
+
+    def hours():
+        sent = 0
+        for plan in plans:
+            for h0 in np.arange(0.0, 86400.0, CHUNK_S):
+                d = render_day(plan, rate_hz=args.rate_hz, seed=args.seed, window_s=(h0, h0 + CHUNK_S))
+                if len(d.time_s) == 0:
+                    continue
+                t, a, g = d.time_s, d.acc_m_s2, d.gyr_rad_s
+                if args.as_thesis_device:
+                    t, g, a, _ = thesis_device.reduce(t, g, a, seed=args.seed + int(t[0]))
+                counts = sensors.quantise(
+                    sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
+                )
+                if wf.name == "imu28":
+                    tick = np.round(t * 1e6).astype(np.int64) % 2**32
+                    wire = _core.encode_imu(
+                        tick, np.zeros(len(t), np.int64), wf.words_from_counts(counts).astype(np.int64), sent % 65536
+                    )
+                else:
+                    tick = (np.round(t * profile.tick_hz).astype(np.int64) % 2**16).astype(np.uint16)
+                    wire = _core.encode_thesis(tick, counts)
+                sent += len(t)
+                yield bytes(wire), len(t)
+
+    rate = args.rate_hz if not args.as_thesis_device else thesis_device.NOMINAL_RATE_HZ
+    return device, wf.frame_bytes, rate, hours(), plans
+
+
+def session_child() -> None:
+    """The decode → report path of `--path session`, in its own process: bytes from stdin in
+    blocks, through a Session, into a report; prints one JSON line with its figures."""
+    import sys
+    import tempfile
+
+    from ..analyse.report import ReportCollector, session_qc, write_report
+    from ..session import Session, SessionSettings
+
+    cfg = json.loads(sys.argv[1])
+    t_wall, t_cpu = time.perf_counter(), time.process_time()
+    session = Session(cfg["device"], SessionSettings(placement="lower_back", batch_s=cfg["batch_s"]))
+    col = ReportCollector()
+    block = int(cfg["block_bytes"])
+    src = sys.stdin.buffer
+    calls = 0
+    while True:
+        chunk = src.read(block)
+        if not chunk:
+            break
+        col.add(session.feed_bytes(chunk))
+        calls += 1
+    col.add(session.finish())
+    out_dir = Path(cfg["report_dir"] or tempfile.mkdtemp(prefix="kinetrack-week-"))
+    rep = write_report(out_dir, col, session.analysis_params, "kinetrack bench week", session_qc(col.qc))
+    vm_hwm_mb = None
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                vm_hwm_mb = int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    print(
+        json.dumps(
+            {
+                "wall_s": time.perf_counter() - t_wall,
+                "cpu_s": time.process_time() - t_cpu,
+                "peak_rss_mb": _peak_rss_mb(),
+                "vm_hwm_mb": vm_hwm_mb,
+                "calls": calls,
+                "samples": col.samples,
+                "days": rep["days"],
+                "steps": sum(d["steps"] for d in rep["days"]),
+                "events": len(rep["events"]),
+                "alerts": len(rep["alerts"]),
+                "qc": {k: v for k, v in col.qc.items() if isinstance(v, (int, float))},
+                "report_dir": str(out_dir),
+            },
+            default=str,
+        )
+    )
+
+
+def run_session_path(args: argparse.Namespace) -> int:
+    import subprocess
+    import sys
+
+    device, frame_bytes, rate, hours, plans = _device_bytes(args)
+    cfg = {
+        "device": device,
+        "batch_s": args.batch_s,
+        "block_bytes": int(round(frame_bytes * rate * args.block_s)),
+        "report_dir": args.report_dir,
+    }
+    code = "from kinetrack.bench.week import session_child; session_child()"
+    child = subprocess.Popen(
+        [sys.executable, "-c", code, json.dumps(cfg)], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+    t_wall = time.perf_counter()
+    sim_s = 0.0
+    n_sent = 0
+    try:
+        t = time.perf_counter()
+        for wire, n in hours:
+            sim_s += time.perf_counter() - t
+            child.stdin.write(wire)
+            n_sent += n
+            t = time.perf_counter()
+        child.stdin.close()
+        out = child.stdout.read()
+    finally:
+        rc = child.wait()
+    if rc != 0:
+        print(f"the session child failed (exit {rc})")
+        return 1
+    res = json.loads(out.decode().strip().splitlines()[-1])
+    wall = time.perf_counter() - t_wall
+    truth = [p.truth() for p in plans]
+    true_steps = sum(x["steps"] for x in truth)
+    method = "kinetrack-session" + ("+thesis-device" if args.as_thesis_device else "")
+    rec = lambda m, v, u: {  # noqa: E731
+        "dataset": "sim-patient-week",
+        "trial": "all",
+        "method": method,
+        "metric": m,
+        "value": float(v),
+        "unit": u,
+    }
+    records = [
+        rec("wall_s", res["wall_s"], "s"),
+        rec("cpu_s", res["cpu_s"], "s"),
+        rec("wall_total_with_simulation_s", wall, "s"),
+        rec("peak_rss_mb", res["peak_rss_mb"], "MB"),
+        rec("samples", res["samples"], "1"),
+        rec("feed_calls", res["calls"], "1"),
+        rec("step_count_error_pct", 100.0 * abs(res["steps"] - true_steps) / true_steps, "%"),
+    ]
+    print(
+        f"{args.days} days, {n_sent} samples sent at {rate:g} Hz ({device}); Session fed "
+        f"{res['calls']} blocks of {args.block_s:g} s (batch_s {args.batch_s:g})"
+    )
+    print(
+        f"decode → report (child process): wall {res['wall_s']:.1f} s, cpu {res['cpu_s']:.1f} s, "
+        f"peak RSS {res['peak_rss_mb']:.0f} MB (VmHWM {res['vm_hwm_mb']} MB); with simulation: wall {wall:.1f} s"
+    )
+    print(
+        f"steps {res['steps']} (truth {true_steps}), {res['events']} fall-detector events, "
+        f"{res['alerts']} alerts, {len(res['days'])} days; report in {res['report_dir']}"
+    )
+    if args.out:
+        Path(args.out).write_text(json.dumps(records, indent=1))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.path == "session":
+        return run_session_path(args)
+    return run_stages(args)
+
+
+def run_stages(args: argparse.Namespace) -> int:
     import tempfile
 
     from .. import _core
