@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT / "python"))
 
 from kinetrack import models  # noqa: E402
 from kinetrack.analyse import activity_recognition as ar  # noqa: E402
+from kinetrack.evaluation import activity_training as at  # noqa: E402
 from kinetrack.io.import_hapt import read_hapt  # noqa: E402
 from kinetrack.paths import data_dir  # noqa: E402
 
@@ -31,16 +32,16 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=models.model_path(ar.MODEL_NAME))
     args = ap.parse_args()
     sessions = read_hapt(args.data)
-    rows = ar.training_windows(sessions) + ar.training_windows(sessions, as_thesis_device=True)
+    rows = at.training_windows(sessions) + at.training_windows(sessions, as_thesis_device=True)
     X = np.vstack([r[1] for r in rows])
     y = np.concatenate([r[2] for r in rows])
-    rf = ar.fit_forest(X, y)
+    rf = at.fit_forest(X, y)
     meta = {
         "task": "activity recognition (HAPT activities 1-6 and postural transitions 7-12)",
         "training_data": f"UCI HAPT training subjects {sorted({s.user for s in sessions})} "
         "(full rate and thesis-device reduction)",
         "n_windows": int(len(y)),
-        "trainer": f"sklearn RandomForestClassifier({', '.join(f'{k}={v}' for k, v in ar.FOREST.items())}, random_state=0)",
+        "trainer": f"sklearn RandomForestClassifier({', '.join(f'{k}={v}' for k, v in at.FOREST.items())}, random_state=0)",
         "n_features": len(ar.FEATURE_NAMES),
     }
     models.write(models.export_forest(rf, ar.FEATURE_NAMES, meta), args.out)

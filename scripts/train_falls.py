@@ -4,7 +4,7 @@ python/kinetrack/models/falls.json. Features come from the Rust detector (one im
 training data are every subject's concatenated stream at full fidelity AND reduced to the thesis
 device (≈30 Hz irregular, ±1.7 g, ±150 °/s), so one model serves both. Each trial is calibrated
 leave-one-trial-out (six-position fit over the static poses of the subject's other trials, on
-the samples of that fidelity: `analyse.falls.calibrate_trials`), exactly as the benchmark does.
+the samples of that fidelity: `evaluation.falls_training.calibrate_trials`), exactly as the benchmark does.
 
     .venv/bin/python scripts/train_falls.py [--data DIR] [--out FILE]
 
@@ -24,17 +24,18 @@ sys.path.insert(0, str(ROOT / "python"))
 
 from kinetrack import models  # noqa: E402
 from kinetrack.analyse import falls  # noqa: E402
+from kinetrack.evaluation import falls_training as ft  # noqa: E402
 from kinetrack.io.import_sisfall import read_subject, subjects  # noqa: E402
 from kinetrack.paths import data_dir  # noqa: E402
 
 
-def build(data: Path) -> dict[tuple[str, bool], falls.SubjectCandidates]:
+def build(data: Path) -> dict[tuple[str, bool], ft.SubjectCandidates]:
     out = {}
     for folder in subjects(data):
         stream = read_subject(folder)
-        calibrated, cal = falls.self_calibrate(stream)
-        print(falls.describe_calibration(cal), file=sys.stderr)
-        for key, c in falls.variant_candidates(stream, calibrated).items():
+        calibrated, cal = ft.self_calibrate(stream)
+        print(ft.describe_calibration(cal), file=sys.stderr)
+        for key, c in ft.variant_candidates(stream, calibrated).items():
             out[key] = c
             print(f"{key}: {len(c.label)} candidates, {int((c.label == 1).sum())} impacts", file=sys.stderr)
     return out
@@ -46,13 +47,13 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=models.model_path(falls.MODEL_NAME))
     args = ap.parse_args()
     cands = build(args.data)
-    curve = falls.loso_curve(cands)
-    threshold = falls.choose_threshold(curve)
+    curve = ft.loso_curve(cands)
+    threshold = ft.choose_threshold(curve)
     for th, sens, fa in curve:
         print(f"threshold {th:.3f}: CV sensitivity {sens:.3f}, false-alarm candidates {fa}", file=sys.stderr)
     print(f"chosen alarm_probability {threshold}", file=sys.stderr)
-    X, y = falls.stack(cands, lambda k: True)
-    rf = falls.fit_forest(X, y)
+    X, y = ft.stack(cands, lambda k: True)
+    rf = ft.fit_forest(X, y)
     meta = {
         "task": "fall detection (impact candidates on a continuous stream)",
         "training_data": "SisFall subjects "
@@ -62,8 +63,8 @@ def main() -> int:
         "n_impacts": int(y.sum()),
         "alarm_probability": threshold,
         "loso_curve": [{"threshold": t, "sensitivity": s, "adl_false_alarm_candidates": f} for t, s, f in curve],
-        "trainer": f"sklearn RandomForestClassifier(n_estimators={falls.N_TREES}, max_depth=10, min_samples_leaf=5, class_weight=balanced_subsample, random_state=0)",
-        "preprocessing": "each trial's accelerometer calibrated leave-one-trial-out (analyse.falls.calibrate_trials: six-position fit over the static poses of the subject's other trials, found on the samples of each fidelity after any thesis-device reduction; left as read when those are < 6 or degenerate: SE01, SE02)",
+        "trainer": f"sklearn RandomForestClassifier(n_estimators={ft.N_TREES}, max_depth=10, min_samples_leaf=5, class_weight=balanced_subsample, random_state=0)",
+        "preprocessing": "each trial's accelerometer calibrated leave-one-trial-out (evaluation.falls_training.calibrate_trials: six-position fit over the static poses of the subject's other trials, found on the samples of each fidelity after any thesis-device reduction; left as read when those are < 6 or degenerate: SE01, SE02)",
     }
     model = models.export_forest(rf, falls.FEATURE_NAMES, meta)
     models.write(model, args.out)

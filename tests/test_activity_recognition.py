@@ -13,6 +13,7 @@ import pytest
 from kinetrack import _core, models
 from kinetrack.analyse import activity_recognition as ar
 from kinetrack.errors import FormatError
+from kinetrack.evaluation import activity_training as at
 from kinetrack.io.import_hapt import read_hapt
 
 G = 9.80665
@@ -156,7 +157,7 @@ def test_bad_input():
 def test_score_definitions():
     true = np.array([1, 1, 4, 7, 7, 8, -1])
     pred = np.array([1, 2, 4, 7, 8, 8, 7])
-    s = ar.score(true, pred)
+    s = at.score(true, pred)
     assert s["accuracy"] == pytest.approx(2 / 3)
     # class 7: tp 1, fn 1, fp 0 (the -1 sample does not count) → 2/3; class 8: tp 1, fp 1 → 2/3
     assert s["transition_macro_f1"] == pytest.approx(2 / 3)
@@ -184,14 +185,14 @@ def test_held_out_subjects_on_hapt(data_root):
     sessions = read_hapt(data_root / "hapt" / "hapt_train_subjects.csv.gz")
     users = sorted({s.user for s in sessions})
     held = users[::7]
-    rows = [r for r in ar.training_windows([s for s in sessions if s.user not in held])]
-    rf = ar.fit_forest(np.vstack([r[1] for r in rows]), np.concatenate([r[2] for r in rows]))
-    model = ar.to_model(rf)
+    rows = [r for r in at.training_windows([s for s in sessions if s.user not in held])]
+    rf = at.fit_forest(np.vstack([r[1] for r in rows]), np.concatenate([r[2] for r in rows]))
+    model = at.to_model(rf)
     true, pred = [], []
     for s in (s for s in sessions if s.user in held):
         true.append(s.label)
         pred.append(ar.recognise_activities(s.time_s, s.acc_m_s2, s.gyr_rad_s, model=model).label)
-    sc = ar.score(np.concatenate(true), np.concatenate(pred))
+    sc = at.score(np.concatenate(true), np.concatenate(pred))
     # 7-fold subject CV over all 21 users: see docs/activity-recognition.md. These three users
     # scored 0.97-0.99 accuracy there; the bounds leave room for the single fold's training set.
     assert sc["accuracy"] > 0.92

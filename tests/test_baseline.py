@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.analyse.baseline import detect_changes, study
+from kinetrack.analyse.baseline import detect_changes
+from kinetrack.evaluation.baseline_study import study
 
 
 def test_decline_detected_and_false_alarms_low():
@@ -48,7 +49,7 @@ def test_decline_detected_through_the_pipeline():
     """A declining and a stable simulated patient, every (compressed) day through orientation,
     activity analysis and the daily summary: the measured cadence finds the decline about
     when the true one does, and the stable patient raises no alarm."""
-    from kinetrack.analyse.baseline import pipeline_study
+    from kinetrack.evaluation.baseline_study import pipeline_study
 
     r = pipeline_study(
         n_patients=1,

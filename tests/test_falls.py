@@ -11,10 +11,10 @@ import pytest
 
 from kinetrack import _core
 from kinetrack.analyse import falls
-from kinetrack.bench import thesis_device
 from kinetrack.errors import FormatError
+from kinetrack.evaluation import falls_training as ft
 from kinetrack.io import import_sisfall
-from kinetrack.sim import scenario
+from kinetrack.sim import scenario, thesis_device
 
 G = 9.80665
 
@@ -128,7 +128,7 @@ def _posed_stream(n_poses: int, offset_m_s2, scale):
 def test_self_calibration_recovers_a_known_accelerometer_error():
     offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
     st, true = _posed_stream(8, offset, scale)
-    cal, rep = falls.self_calibrate(st)
+    cal, rep = ft.self_calibrate(st)
     assert rep["calibrated"] and rep["n_poses"] == 8 and rep["trials_calibrated"] == 8
     for tr in rep["per_trial"]:
         # Each trial is fitted on the other seven trials' poses, never on its own.
@@ -145,13 +145,13 @@ def test_self_calibration_never_uses_the_trial_itself():
     corrected samples move by exactly T·Δ, as a calibration fitted elsewhere would."""
     offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
     st, _ = _posed_stream(8, offset, scale)
-    cal, rep = falls.self_calibrate(st)
+    cal, rep = ft.self_calibrate(st)
     delta = np.array([0.5, -0.3, 0.8])
-    rows = falls.trial_of(st, st.time_s) == 2
+    rows = ft.trial_of(st, st.time_s) == 2
     import dataclasses
 
     moved = dataclasses.replace(st, acc_m_s2=st.acc_m_s2 + np.where(rows[:, None], delta, 0.0))
-    cal2, rep2 = falls.self_calibrate(moved)
+    cal2, rep2 = ft.self_calibrate(moved)
     T = np.diag(rep["per_trial"][2]["scale"])
     # (pose means are running sums over the whole stream: equal to rounding, not bit for bit)
     assert rep2["per_trial"][2]["offset_m_s2"] == pytest.approx(rep["per_trial"][2]["offset_m_s2"], abs=1e-9)
@@ -167,10 +167,10 @@ def test_too_few_poses_in_the_other_trials_leave_the_stream_as_read():
     offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
     # Six poses: every trial's other trials hold five, too few for offset and scale.
     st, _ = _posed_stream(6, offset, scale)
-    same, rep = falls.self_calibrate(st)
+    same, rep = ft.self_calibrate(st)
     assert not rep["calibrated"] and same is st and rep["trials_calibrated"] == 0
     assert rep["uncalibrated_trials"] == st.trials
-    assert "NOT calibrated" in falls.describe_calibration(rep)
+    assert "NOT calibrated" in ft.describe_calibration(rep)
 
 
 def test_thesis_device_calibration_is_fitted_on_the_reduced_stream():
@@ -178,8 +178,8 @@ def test_thesis_device_calibration_is_fitted_on_the_reduced_stream():
     the reported poses are found in the reduced stream and its samples come out corrected."""
     offset, scale = [0.7, -0.2, -1.6], [0.97, 1.02, 1.01]
     st, true = _posed_stream(8, offset, scale)
-    t, a, g, rep = falls.reduce_stream(st, seed=1)
-    raw_t, raw_a, _, none = falls.reduce_stream(st, seed=1, calibrate=False)
+    t, a, g, rep = ft.reduce_stream(st, seed=1)
+    raw_t, raw_a, _, none = ft.reduce_stream(st, seed=1, calibrate=False)
     assert none is None and np.array_equal(t, raw_t)
     assert rep["trials_calibrated"] == 8 and rep["held_out_pose_rms_after_m_s2"] < 0.03
     still = np.linalg.norm(np.diff(a, axis=0), axis=1) < 0.2  # inside the still poses
@@ -251,11 +251,11 @@ def test_held_out_sisfall_subject(data_root):
     cands = {}
     for name, st in streams.items():
         if name != "SA02":
-            cands.update(falls.variant_candidates(st))  # calibrated leave-one-trial-out
-    rf = falls.fit_forest(*falls.stack(cands, lambda k: True))
-    model = falls.to_model(rf, {"alarm_probability": falls.load_model().metadata["alarm_probability"]})
+            cands.update(ft.variant_candidates(st))  # calibrated leave-one-trial-out
+    rf = ft.fit_forest(*ft.stack(cands, lambda k: True))
+    model = ft.to_model(rf, {"alarm_probability": falls.load_model().metadata["alarm_probability"]})
     for thesis in (False, True):
-        r = falls.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
+        r = ft.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
         assert r["falls"] == 75
         # Measured with this recipe (bench falls --cv, forest seeds 0-3): 75/75 at 200 Hz,
         # 72-73/75 thesis device.

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.analyse import gait, gait_eval
+from kinetrack.analyse import gait
 from kinetrack.analyse.activity import analyse_arrays
-from kinetrack.bench import thesis_device
+from kinetrack.evaluation import gait_scoring as gait_eval
+from kinetrack.sim import thesis_device
 from kinetrack.sim.patient import DayPlan, Segment, render_day
 
 

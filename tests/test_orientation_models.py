@@ -12,9 +12,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from kinetrack import _core
-from kinetrack.bench import thesis_device
 from kinetrack.errors import KinetrackError
 from kinetrack.estimate.orientation import estimate_orientation
+from kinetrack.sim import thesis_device
 
 G = 9.80665
 

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from kinetrack import _core
-from kinetrack.bench import thesis_device
-from kinetrack.sim import scenario
+from kinetrack.sim import scenario, thesis_device
 
 NAMES = ["lying", "sitting", "standing", "upright_moving", "transition"]
 

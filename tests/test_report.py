@@ -94,8 +94,7 @@ def test_saturated_fall_in_a_patient_day_report(tmp_path):
     """A patient day on the thesis hardware: the fall's impact clips at ±1.7 g, the report's
     QC says how much, and the fall and the long lie after it still come out as alerts."""
     from kinetrack.analyse.report import build_report, clip_fractions
-    from kinetrack.bench import thesis_device
-    from kinetrack.sim import scenario
+    from kinetrack.sim import scenario, thesis_device
 
     m = scenario("patient-day", seed=0, day_fraction=0.005, rate_hz=100.0)
     t, g, a, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)

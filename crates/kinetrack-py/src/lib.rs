@@ -26,6 +26,12 @@ mod wire_imu;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The core's physical and format constants Python re-exports (kinetrack.constants).
+    m.add("GRAVITY_M_S2", kinetrack_core::GRAVITY_M_S2)?;
+    m.add(
+        "GAP_FACTOR",
+        kinetrack_core::wire::thesis::DecoderParams::default().gap_factor,
+    )?;
     errors::register(m)?;
     quat::register(m)?;
     wire::register(m)?;

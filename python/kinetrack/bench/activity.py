@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import thesis_device
+from ..sim import thesis_device
 
 N_FOLDS = 7
 
@@ -45,6 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..analyse import activity_recognition as ar
+    from ..evaluation import activity_training as at
     from ..io.import_hapt import read_hapt
     from ..paths import data_dir
 
@@ -60,13 +61,13 @@ def run(args: argparse.Namespace) -> int:
 
     model_of = {}
     if args.cv:
-        full = ar.training_windows(sessions)
-        red = ar.training_windows(sessions, as_thesis_device=True)
+        full = at.training_windows(sessions)
+        red = at.training_windows(sessions, as_thesis_device=True)
         folds = [users[i::N_FOLDS] for i in range(N_FOLDS)]
         for k, held in enumerate(folds):
             tr = [r for r in full + red if r[0] not in held]
-            rf = ar.fit_forest(np.vstack([r[1] for r in tr]), np.concatenate([r[2] for r in tr]))
-            m = ar.to_model(rf)
+            rf = at.fit_forest(np.vstack([r[1] for r in tr]), np.concatenate([r[2] for r in tr]))
+            m = at.to_model(rf)
             for u in held:
                 model_of[u] = m
             print(f"fold {k + 1}/{N_FOLDS}: held out users {held}", flush=True)
@@ -107,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             tu.append(true)
             pu.append(res.label)
         tu, pu = np.concatenate(tu), np.concatenate(pu)
-        sc = ar.score(tu, pu)
+        sc = at.score(tu, pu)
         rec(f"user{u:02d}", "accuracy", sc["accuracy"], "1", n=sc["n_activity_samples"])
         rec(f"user{u:02d}", "transition_macro_f1", sc["transition_macro_f1"], "1", n=sc["n_transition_samples"])
         print(
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         )
         true_all.append(tu)
         pred_all.append(pu)
-    sc = ar.score(np.concatenate(true_all), np.concatenate(pred_all))
+    sc = at.score(np.concatenate(true_all), np.concatenate(pred_all))
     rec("all", "accuracy", sc["accuracy"], "1", n=sc["n_activity_samples"])
     rec("all", "transition_macro_f1", sc["transition_macro_f1"], "1", n=sc["n_transition_samples"])
     if thesis:

@@ -10,7 +10,7 @@ pooled, `elderly` pooled over SE subjects):
 - with --as-thesis-device, clip_fraction_{acc,gyr}_{x,y,z}: what the ±1.7 g / ±150 °/s parts
   cannot capture.
 The detector takes calibrated samples: each trial is calibrated with a six-position fit over the
-static poses of the subject's OTHER trials (leave-one-trial-out, `analyse.falls.calibrate_trials`),
+static poses of the subject's OTHER trials (leave-one-trial-out, `evaluation.falls_training.calibrate_trials`),
 on the samples of the fidelity under test (at full rate, or after the thesis-device reduction);
 each subject's calibration report is a `trials_self_calibrated` record (value: fraction of its
 trials calibrated; `calibration`: the report, per trial).
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 from ..errors import KinetrackError
-from . import thesis_device
+from ..sim import thesis_device
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -126,13 +126,11 @@ def evaluate(
     report_calibration: bool,
 ) -> tuple[list[dict], list[dict]]:
     """Records and per-subject results of one fidelity with the given models."""
-    from ..analyse import falls
+    from ..evaluation import falls_training as ft
 
     records, results, elderly = [], [], []
     for st in streams:
-        r = falls.evaluate_stream(
-            st, models_for(st.subject), as_thesis_device=thesis, calibrated=calibrated[st.subject]
-        )
+        r = ft.evaluate_stream(st, models_for(st.subject), as_thesis_device=thesis, calibrated=calibrated[st.subject])
         results.append(r)
         if st.elderly:
             elderly.append(r)
@@ -140,7 +138,7 @@ def evaluate(
         if thesis and report_calibration:
             records.append(calibration_record(dataset, method, r["calibration"]))
             print(
-                log_prefix + "  " + falls.describe_calibration(r["calibration"]) + " (on the thesis-device stream)",
+                log_prefix + "  " + ft.describe_calibration(r["calibration"]) + " (on the thesis-device stream)",
                 flush=True,
             )
         if r["clip_fraction"]:
@@ -189,6 +187,7 @@ def evaluate(
 
 def run(args: argparse.Namespace) -> int:
     from ..analyse import falls
+    from ..evaluation import falls_training as ft
     from ..io.import_sisfall import read_subject, subjects
     from ..paths import data_dir
 
@@ -202,17 +201,17 @@ def run(args: argparse.Namespace) -> int:
     streams, calibrated, records = [], {}, []
     for f in subjects(data):
         st = read_subject(f)  # as read: each fidelity is calibrated on its own samples
-        cal_st, cal = falls.self_calibrate(st)
+        cal_st, cal = ft.self_calibrate(st)
         streams.append(st)
         calibrated[st.subject] = cal_st
         if False in fidelities:
             records.append(calibration_record("sisfall", method, cal))
-        print(falls.describe_calibration(cal), flush=True)
+        print(ft.describe_calibration(cal), flush=True)
 
     cands = {}
     if args.cv:
         for st in streams:
-            cands.update(falls.variant_candidates(st, calibrated[st.subject]))
+            cands.update(ft.variant_candidates(st, calibrated[st.subject]))
     else:
         shipped = falls.load_model(args.model)
 
@@ -221,9 +220,9 @@ def run(args: argparse.Namespace) -> int:
         if args.cv:
             for st in streams:
                 train = {k: v for k, v in cands.items() if k[0] != st.subject}
-                threshold = falls.choose_threshold(falls.loso_curve(train, seed=seed))
-                rf = falls.fit_forest(*falls.stack(train, lambda k: True), seed=seed)
-                models_per_subject[st.subject] = falls.to_model(rf, {"alarm_probability": threshold})
+                threshold = ft.choose_threshold(ft.loso_curve(train, seed=seed))
+                rf = ft.fit_forest(*ft.stack(train, lambda k: True), seed=seed)
+                models_per_subject[st.subject] = ft.to_model(rf, {"alarm_probability": threshold})
                 print(
                     f"[forest seed {seed}] {st.subject}: retrained without it, alarm threshold {threshold}", flush=True
                 )

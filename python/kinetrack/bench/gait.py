@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analyse import gait, gait_eval
+from ..analyse import gait
+from ..evaluation import gait_scoring as gait_eval
 from ..paths import data_dir
-from . import thesis_device
+from ..sim import thesis_device
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import _core
 from ..io import broad
-from . import thesis_device
+from ..sim import thesis_device
 
 BROAD_LATENCY_S = 0.0026
 QuatFn = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]

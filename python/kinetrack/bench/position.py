@@ -23,7 +23,7 @@ import numpy as np
 from ..estimate.position import estimate_position
 from ..io.reference_trial import ReferenceTrial, list_reference_trials, read_reference_trial
 from ..paths import data_dir
-from . import thesis_device
+from ..sim import thesis_device
 
 Track = tuple[np.ndarray, np.ndarray]  # (time_s, pos_m)
 
