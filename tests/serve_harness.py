@@ -5,7 +5,6 @@ uploader (the gateway's wire protocol, independent of source/uploader.py)."""
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import signal
 import subprocess
@@ -28,52 +27,29 @@ def kt(*args: str, input: str | None = None, env=None) -> subprocess.CompletedPr
 
 
 def setup_data(data: Path) -> dict:
-    """Admin, clinicians a and b, patients p1 (a), p2 (b), devices d1 (p1), d2 (p2)."""
-    pw = data.parent / f"{data.name}-pw"
-    pw.write_text(ADMIN_PW)
-    cp = data.parent / f"{data.name}-cpw"
-    cp.write_text(CLIN_PW)
+    """Admin, clinicians dr_a and dr_b, viewer_a; patients p1 (dr_a, viewer_a), p2 (dr_b) with
+    hostile names; devices d1 (p1), d2 (p2). Written through Storage (the admin CLI has its own
+    test); returns the device tokens."""
+    from kinetrack.serve.auth import hash_password, new_token
+    from kinetrack.serve.config import ServeConfig
+    from kinetrack.serve.storage import open_storage
+
+    data.mkdir(parents=True, exist_ok=True)
+    st = open_storage(ServeConfig(data).db_url)
+    st.create_user("admin", hash_password(ADMIN_PW), "admin", "Admin")
+    clin = hash_password(CLIN_PW)
+    for name, role in (("dr_a", "clinician"), ("dr_b", "clinician"), ("viewer_a", "viewer")):
+        st.create_user(name, clin, role, name)
+    st.create_patient("p1", "Ann <b>Example</b>", "UTC", "lower_back", "thesis-nelson2005")
+    st.create_patient("p2", "Bob'); DROP TABLE patients;--", "Europe/Berlin", "lower_back", "thesis-nelson2005")
+    for pid, u in (("p1", "dr_a"), ("p1", "viewer_a"), ("p2", "dr_b")):
+        st.assign(pid, u)
     out = {}
-    for cmd in (
-        ["admin", "init", "--data", str(data), "--password-file", str(pw)],
-        ["admin", "user", "add", "--data", str(data), "dr_a", "--role", "clinician", "--password-file", str(cp)],
-        ["admin", "user", "add", "--data", str(data), "dr_b", "--role", "clinician", "--password-file", str(cp)],
-        ["admin", "user", "add", "--data", str(data), "viewer_a", "--role", "viewer", "--password-file", str(cp)],
-        [
-            "admin",
-            "patient",
-            "add",
-            "--data",
-            str(data),
-            "--id",
-            "p1",
-            "--name",
-            "Ann <b>Example</b>",
-            "--clinician",
-            "dr_a",
-            "--clinician",
-            "viewer_a",
-        ],
-        [
-            "admin",
-            "patient",
-            "add",
-            "--data",
-            str(data),
-            "--id",
-            "p2",
-            "--name",
-            "Bob'); DROP TABLE patients;--",
-            "--clinician",
-            "dr_b",
-        ],
-    ):
-        r = kt(*cmd)
-        assert r.returncode == 0, r.stderr
     for did, pid in (("d1", "p1"), ("d2", "p2")):
-        r = kt("admin", "device", "add", "--data", str(data), "--patient", pid, "--id", did)
-        assert r.returncode == 0, r.stderr
-        out[did] = json.loads(r.stdout)["token"]
+        token, h = new_token("ktd")
+        st.create_device(did, pid, "", h)
+        out[did] = token
+    st.engine.dispose()
     return out
 
 

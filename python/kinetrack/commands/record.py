@@ -46,6 +46,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="with --lsl: wait up to S seconds for an LSL inlet (e.g. LabRecorder) before recording starts",
     )
+    from ..source.uploader import add_upload_args
+
+    add_upload_args(p)
     p.set_defaults(func=run)
 
 
@@ -62,8 +65,11 @@ def run(args: argparse.Namespace) -> int:
         from ..export.lsl import recorder_hook
 
         on_chunk = recorder_hook(profile, args.lsl, args.subject, wait_for_inlet_s=args.lsl_wait)
+    from ..source.uploader import start_from_args
+
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    uploader = start_from_args(args)  # gateway: uploads raw.bin as the recorder writes it
     try:
         meta = record(
             args.port,
@@ -78,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        if uploader is not None:
+            uploader.stop(drain_s=args.upload_drain)
     qc = meta["qc"]
     print(
         f"kinetrack record: wrote {args.out}: raw.bin {meta['raw_bytes']} bytes, "

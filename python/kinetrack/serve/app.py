@@ -43,7 +43,8 @@ def create_app(config: ServeConfig, service: Service | None = None) -> FastAPI:
     def health() -> dict:
         return {"status": "ok", "version": __version__}
 
-    for r in (users.router, patients.router, alerts.router, ingest.router, ws.router):
+    # ingest first: its /devices/self must win over /devices/{did}
+    for r in (users.router, ingest.router, patients.router, alerts.router, ws.router):
         app.include_router(r, prefix=PREFIX)
     try:
         from . import web

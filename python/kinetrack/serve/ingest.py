@@ -68,6 +68,7 @@ class _Pending:
 
 
 RECENT_KEEP = 256
+MAX_SEQ = (1 << 31) - 1  # seq is a 32-bit column (a chunk a second: 68 years)
 
 
 class Ingest:
@@ -100,7 +101,7 @@ class Ingest:
             if row is None:
                 return None
             st = StreamAck(row["patient_id"], row["ack_seq"], row["next_offset"], row["max_seq"])
-            for c in self.storage.chunks_between(device_id, stream, max(0, row["ack_seq"] - RECENT_KEEP), 1 << 62):
+            for c in self.storage.chunks_between(device_id, stream, max(0, row["ack_seq"] - RECENT_KEEP), MAX_SEQ):
                 entry = (c["byte_offset"], c["length"], c["sha256"])
                 (st.held if c["seq"] > st.ack_seq else st.recent)[c["seq"]] = entry
             self._acks[key] = st

@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field
 
 from ...errors import KinetrackError
 from ..auth import check_chunk_signature, chunk_message
-from ..ingest import ChunkConflict
+from ..ingest import MAX_SEQ, ChunkConflict
 from ..problems import Problem
 from ..rawlog import StorageError, StorageFull
 from .deps import STREAM_RE, device_from_token, own_device, svc
@@ -40,6 +40,12 @@ def _stream(stream: str) -> str:
             400, "bad-request", "stream names are 1-100 of A-Z a-z 0-9 . _ - (starting with a letter or digit)"
         )
     return stream
+
+
+@router.get("/devices/self")
+def whoami(dev: dict = Depends(device_from_token)) -> dict:
+    """The device a token belongs to (the gateway learns its device id from its token)."""
+    return {"device_id": dev["id"], "patient_id": dev["patient_id"]}
 
 
 @router.put("/devices/{did}/streams/{stream}")
@@ -96,8 +102,8 @@ async def upload_chunk(
     own_device(did, dev)
     s = svc(request)
     _stream(stream)
-    if not 0 <= seq < (1 << 62):
-        raise Problem(400, "bad-request", "seq must be ≥ 0")
+    if not 0 <= seq <= MAX_SEQ:
+        raise Problem(400, "bad-request", f"seq must be in 0..{MAX_SEQ}")
     h = request.headers
     try:
         offset = int(h.get("x-kinetrack-offset", ""))

@@ -5,6 +5,7 @@ backend stores them alike. Raw chunk bytes live in files (`serve.rawlog`); `chun
 from __future__ import annotations
 
 from sqlalchemy import (
+    BigInteger,
     Boolean,
     Column,
     Float,
@@ -93,7 +94,7 @@ streams = Table(
     Column("profile", String(100), nullable=False),
     Column("placement", String(32), nullable=False),
     Column("ack_seq", Integer, nullable=False, default=-1),
-    Column("next_offset", Integer, nullable=False, default=0),
+    Column("next_offset", BigInteger, nullable=False, default=0),
     Column("max_seq", Integer, nullable=False, default=-1),
     Column("last_chunk_at", Float, nullable=True),
     Column("created_at", Float, nullable=False),
@@ -105,11 +106,11 @@ chunks = Table(
     Column("device_id", String(64), primary_key=True),
     Column("stream", String(100), primary_key=True),
     Column("seq", Integer, primary_key=True),
-    Column("byte_offset", Integer, nullable=False),
+    Column("byte_offset", BigInteger, nullable=False),
     Column("length", Integer, nullable=False),
     Column("sha256", String(64), nullable=False),
     Column("segment", Integer, nullable=False),
-    Column("position", Integer, nullable=False),
+    Column("position", BigInteger, nullable=False),
     Column("received_at", Float, nullable=False),
 )
 
