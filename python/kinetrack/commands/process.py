@@ -4,7 +4,6 @@ write `tracks.parquet` and `qc.json` into it."""
 from __future__ import annotations
 
 import argparse
-import json
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -45,26 +44,38 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording, process_recording, read_qc, recording_arrays
+    from ..errors import KinetrackError
+    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording, process_recording, recording_arrays
     from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
 
     rec = Path(args.recording)
     truth = load_truth(args.truth) if args.truth is not None else None  # a bad path fails first
     if truth is None:
-        # Streams the recording chunk by chunk: memory stays flat however long it is (unless
-        # navigation asks for the whole recording).
+        # Streams the recording chunk by chunk through a session: memory stays flat however
+        # long it is (unless navigation asks for the whole recording).
         process_recording(
             rec, variant=args.variant, profile=args.profile, orientation=args.orientation, collect=args.navigation
         )
     else:
         arrays = recording_arrays(open_recording(rec), args.profile)
-        tracks = process_recording(
-            rec, variant=args.variant, profile=args.profile, orientation=args.orientation, arrays=arrays
-        )
         ref = aligned_truth_quat(truth, arrays.tick, arrays.time_s, arrays.raw)
-        qc = read_qc(rec)
-        qc["inclination_error"] = error_stats_deg(inclination_error_rad(tracks.quat, ref))
-        (rec / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
+
+        def truth_qc(tracks) -> dict:
+            if len(tracks) != len(ref):
+                raise KinetrackError(
+                    f"{rec}: {len(arrays.time_s) - len(tracks)} samples with damaged times were dropped; "
+                    "they cannot be matched to the truth"
+                )
+            return {"inclination_error": error_stats_deg(inclination_error_rad(tracks.quat, ref))}
+
+        process_recording(
+            rec,
+            variant=args.variant,
+            profile=args.profile,
+            orientation=args.orientation,
+            arrays=arrays,
+            qc_extra=truth_qc,
+        )
     print(rec / TRACKS_FILE)
     print(rec / QC_FILE)
     return 0

@@ -9,9 +9,8 @@ produced each column so a later reader knows what it is looking at.
 
 from __future__ import annotations
 
-import itertools
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -464,38 +463,43 @@ def process_recording(
     orientation: str = "thesis",
     arrays: RecordingArrays | None = None,
     collect: bool = True,
+    qc_extra: dict[str, Any] | Callable[[Tracks], dict[str, Any]] | None = None,
     **params: Any,
 ) -> Tracks | None:
-    """Estimate tracks for the recording in `path`, chunk by chunk; with `write`, also write
-    `tracks.parquet` (one row group per chunk) and `qc.json` next to the samples. With `startup`,
-    the fixed filter starts from the start-up calibration of the first seconds (when they are at
-    rest). `arrays` from `recording_arrays` saves reading the recording again (`profile` is then
-    already applied); without it the samples are read lazily, so with `collect=False` (return
-    nothing, keep only one chunk in memory) memory stays flat however long the recording is."""
+    """Estimate tracks for the recording in `path` through a `Session` (estimate stage only)
+    fed chunk by chunk; with `write`, also write `tracks.parquet` (one row group per chunk) and
+    `qc.json` (with `qc_extra` merged in: a dict, or a function of the collected tracks) next to the samples. With `startup`, the fixed filter
+    starts from the start-up calibration of the first seconds (when they are at rest).
+    `params` go to the thesis filter. `arrays` from `recording_arrays` saves reading the
+    recording again (`profile` is then already applied); without it the samples are read
+    lazily, so with `collect=False` (return nothing, keep only one chunk in memory) memory
+    stays flat however long the recording is. Samples whose time does not increase (damaged
+    ticks) are dropped and counted in the QC (`samples_dropped_time`)."""
+    from ..session import Session, SessionSettings
+    from ..session.settings import known_placements
+
     path = Path(path)
-    if chunk_rows < 1:
-        raise KinetrackError("chunk_rows must be at least 1")
+    if not isinstance(chunk_rows, (int, np.integer)) or chunk_rows < 1:
+        raise KinetrackError("chunk_rows must be an integer of at least 1")
     if arrays is not None:
         meta, chunks = arrays.meta, _slices(arrays, chunk_rows)
     else:
         meta, chunks = _file_chunks(path, chunk_rows, profile)
-    # Hold back the first chunks until they span the start-up window, whatever the chunk size,
-    # so chunked processing equals one straight run.
-    head: list[RecordingArrays] = []
-    for chunk in chunks:
-        head.append(chunk)
-        if chunk.time_s.shape[0] and chunk.time_s[-1] - head[0].time_s[0] >= STARTUP_SPAN_S:
-            break
-    if not head or sum(c.time_s.shape[0] for c in head) == 0:
-        raise FormatError(f"{path}: the recording holds no samples")
-    placement = meta.get("placement")
-    method = choose_method(placement if isinstance(placement, str) else None, variant, orientation)
-    startup_report = None
-    if startup:
-        t0, g0, a0 = (np.concatenate([getattr(c, n) for c in head]) for n in ("time_s", "gyr_rad_s", "acc_m_s2"))
-        extra, startup_report = startup_params(t0, g0, a0, variant, params)
-        params = {**params, **extra}
-    estimator = TrackEstimator(method, **params)
+    placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
+    if placement is not None and placement.lower() not in known_placements():
+        placement = None
+    choose_method(placement, variant, orientation)  # names checked before any work
+    settings = SessionSettings(
+        placement=placement,
+        orientation=orientation,
+        variant=variant,
+        startup=startup,
+        analyse=False,
+        with_falls=False,
+        rules=[],
+        filter_params=dict(params),
+    )
+    session = Session(_session_profile(meta, profile), settings)
     parts: list[Tracks] = []
     timing = TimingQC()
     n_rest = n_total = 0
@@ -503,26 +507,38 @@ def process_recording(
     nav_parts: list[RecordingArrays] = []
     writer = None
     tmp = path / (TRACKS_FILE + ".partial")
-    try:
-        for chunk in itertools.chain(head, chunks):
-            part = estimator.run(chunk.time_s, chunk.gyr_rad_s, chunk.acc_m_s2)
-            timing.add(chunk.time_s)
-            n_rest += int(np.count_nonzero(part.rest))
-            n_total += len(part)
-            last = part
-            if collect:
-                parts.append(part)
-                nav_parts.append(chunk)
-            if write:
-                import pyarrow.parquet as pq
 
-                table = part.to_table()
-                if writer is None:
-                    writer = pq.ParquetWriter(tmp, table.schema)
-                writer.write_table(table)
+    def take(out) -> None:
+        nonlocal n_rest, n_total, last, writer
+        part = out.tracks
+        if part is None or not len(part):
+            return
+        timing.add(part.time_s)
+        n_rest += int(np.count_nonzero(part.rest))
+        n_total += len(part)
+        last = part
+        if collect:
+            parts.append(part)
+            nav_parts.append(RecordingArrays(part.time_s, out.samples.acc_m_s2, out.samples.gyr_rad_s, meta=meta))
+        if write:
+            import pyarrow.parquet as pq
+
+            table = part.to_table()
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table)
+
+    try:
+        for chunk in chunks:
+            take(session.feed_samples(chunk.time_s, chunk.acc_m_s2, chunk.gyr_rad_s, drop_unordered=True))
+        final = session.finish()
+        take(final)
     finally:
         if writer is not None:
             writer.close()
+    if n_total == 0:
+        tmp.unlink(missing_ok=True)
+        raise FormatError(f"{path}: the recording holds no samples")
     tracks = Tracks.concatenate(parts) if collect else None
     if write:
         # Rename only a complete file, so a crash never leaves a short tracks.parquet behind.
@@ -532,7 +548,8 @@ def process_recording(
         qc["rest_fraction"] = n_rest / n_total
         qc["final_pos_m"] = [float(v) for v in last.pos_m[-1]]
         qc["recording"] = str(path)
-        qc["startup"] = startup_report
+        qc["startup"] = final.qc.get("startup")
+        qc["samples_dropped_time"] = int(final.qc.get("samples_dropped_time", 0))
         recorded = meta.get("profile")
         qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
         qc["navigation"] = (
@@ -540,8 +557,26 @@ def process_recording(
             if collect
             else {"status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
         )
+        qc.update((qc_extra(tracks) if callable(qc_extra) else qc_extra) or {})
         (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
     return tracks
+
+
+def _session_profile(meta: dict, profile: str | None):
+    """The device profile a processing session is built with: the re-calibration profile,
+    the one embedded in the recording, or the thesis device's (the samples come decoded, so
+    the profile only names the device here)."""
+    if profile is not None:
+        return profile
+    embedded = meta.get("profile")
+    if isinstance(embedded, dict):
+        try:
+            from ..calibrate import load_profile
+
+            return load_profile(embedded)
+        except KinetrackError:
+            pass
+    return "thesis-nelson2005"
 
 
 def navigation_qc(meta: dict, chunks: list[RecordingArrays]) -> dict[str, Any]:

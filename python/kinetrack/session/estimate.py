@@ -24,18 +24,22 @@ def _cat(parts: list[dict]) -> dict[str, np.ndarray]:
 
 
 class EstimateStage:
-    def __init__(self, placement: str | None, variant: str, orientation: str, startup: bool) -> None:
+    def __init__(
+        self, placement: str | None, variant: str, orientation: str, startup: bool, filter_params: dict | None = None
+    ) -> None:
         self.method = choose_method(placement, variant, orientation)
         self.variant = variant
         self.startup = startup
-        self.params: dict[str, Any] = {}
+        self.user_params = dict(filter_params or {})
+        self.params: dict[str, Any] = dict(self.user_params)
         self.startup_report: dict | None = None
         self.estimator: TrackEstimator | None = None
         self._head: list[dict] = []
 
     def _start(self, head: dict) -> None:
         if self.startup and len(head["t"]):
-            self.params, self.startup_report = startup_params(head["t"], head["g"], head["a"], self.variant, {})
+            extra, self.startup_report = startup_params(head["t"], head["g"], head["a"], self.variant, self.user_params)
+            self.params = {**self.user_params, **extra}
         self.estimator = TrackEstimator(self.method, **self.params)
 
     def add(self, t, a, g) -> tuple[Tracks, dict] | None:

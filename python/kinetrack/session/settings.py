@@ -66,6 +66,7 @@ class SessionSettings:
     settle_s: float = SETTLE_S
     emit_every_s: float = EMIT_EVERY_S
     context_s: float = CONTEXT_S
+    filter_params: dict = field(default_factory=dict)  # keyword parameters of the thesis filter
     extra: dict = field(default_factory=dict)  # free-form, carried in the state
 
     def __post_init__(self) -> None:
@@ -176,6 +177,7 @@ class SessionSettings:
             "settle_s": float(self.settle_s),
             "emit_every_s": float(self.emit_every_s),
             "context_s": float(self.context_s),
+            "filter_params": dict(self.filter_params),
             "extra": dict(self.extra),
         }
 
