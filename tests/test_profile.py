@@ -11,6 +11,7 @@ import pytest
 from kinetrack import _core
 from kinetrack.calibrate import builtin_profiles, load_profile
 from kinetrack.errors import ProfileError
+from kinetrack.formats import FORMATS
 
 G0 = 9.80665
 
@@ -178,4 +179,4 @@ def test_every_builtin_profile_validates_and_applies(name):
     mid = p["adc"]["mid_scale_counts"]
     c = p.apply(np.full((2, 9), int(mid), dtype=np.uint16))
     assert c.acc_m_s2.shape == (2, 3) and np.isfinite(c.acc_m_s2).all()
-    assert p.wire_format in ("thesis22", "imu28")
+    assert p.wire_format in FORMATS

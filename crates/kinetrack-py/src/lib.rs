@@ -22,6 +22,7 @@ mod orient_filters;
 mod quat;
 mod wire;
 mod wire_imu;
+mod wire_wt901;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -36,6 +37,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     quat::register(m)?;
     wire::register(m)?;
     wire_imu::register(m)?;
+    wire_wt901::register(m)?;
     orient::register(m)?;
     orient_filters::register(m)?;
     calib::register(m)?;

@@ -34,7 +34,7 @@ from .atomic import atomic_path, write_json_atomic
 from .lock import folder_lock
 from .outputs import open_raw, output_file
 from .recording_table import READ_OPTIONS, TableSink, samples_table, schema
-from .recording_wire import wire_format
+from .recording_wire import DEFAULT_FORMAT, wire_format
 
 FORMAT_NAME = "kinetrack-recording"
 FORMAT_VERSION = 1
@@ -169,9 +169,10 @@ def check_raw(path: Path, meta: dict, events: list[dict]) -> int:
 
 
 def wire_of(meta: dict) -> str:
-    """The recording's wire format: meta's, else its embedded profile's, else thesis22."""
+    """The recording's wire format: meta's, else its embedded profile's, else the registry's
+    default (a version-1 recording from before the field)."""
     prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
-    return str(meta.get("wire_format") or prof.get("wire_format") or "thesis22")
+    return str(meta.get("wire_format") or prof.get("wire_format") or DEFAULT_FORMAT)
 
 
 def profile_from_meta(meta: dict):
@@ -209,14 +210,14 @@ class Recording:
 
     @property
     def words(self) -> np.ndarray:
-        """(N, words) the sample words as sent: 9 uint16 fields (thesis22), 7 int16 (imu28)."""
+        """(N, words) the sample words as sent (the wire format's `raw_*` columns)."""
         wf = wire_format(self.wire_format)
         return np.column_stack([self.column(f"raw_{i}") for i in range(wf.words)])
 
     @property
     def raw(self) -> np.ndarray:
-        """(N, 9) uint16 counts as the profile reads them (`Profile.apply`); for thesis22 these
-        are the words as sent, for imu28 the int16 words as offset binary (word + 32768)."""
+        """(N, 9) uint16 counts as the profile reads them (`Profile.apply`): the words plus the
+        format's count offset (int16 words as offset binary, word + 32768)."""
         mid = ((self.meta.get("profile") or {}).get("adc") or {}).get("mid_scale_counts", 4096.0)
         return wire_format(self.wire_format).counts(self.words, mid)
 
@@ -262,8 +263,8 @@ def read_recording(path) -> Recording:
 # -- decoding from raw.bin ------------------------------------------------------------------
 
 
-def _iter_decoded(raw: Path, chunk_bytes: int, wire: str | None = "thesis22"):
-    dec = wire_format(wire).decoder()
+def _iter_decoded(raw: Path, chunk_bytes: int, wire: str | None, profile=None):
+    dec = wire_format(wire).decoder(profile)
     with open_raw(raw) as f:
         while True:
             chunk = f.read(chunk_bytes)
@@ -277,7 +278,9 @@ def _decode_to_table(path: Path, meta: dict) -> pa.Table:
     profile = profile_from_meta(meta)
     md = table_metadata(meta)
     wire = wire_of(meta)
-    parts = [samples_table(frames, profile, md) for frames, _ in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire)]
+    parts = [
+        samples_table(frames, profile, md) for frames, _ in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire, profile)
+    ]
     parts = [t for t in parts if t.num_rows] or [schema(md, wire).empty_table()]
     return pa.concat_tables(parts)
 
@@ -311,7 +314,7 @@ def decode_recording(path, out=None, chunk_bytes: int = DECODE_CHUNK_BYTES) -> d
                     (path / name).unlink()
         with atomic_path(target) as tmp:
             sink = TableSink(tmp, md, wire)
-            for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes, wire):
+            for frames, final_stats in _iter_decoded(path / RAW, chunk_bytes, wire, profile):
                 sink.write(samples_table(frames, profile, md))
                 if final_stats is not None:
                     stats = final_stats

@@ -58,7 +58,7 @@ def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None
         return
     profile = profile_from_meta(meta)
     md = table_metadata(meta)
-    for frames, _stats in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta)):
+    for frames, _stats in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta), profile):
         table = samples_table(frames, profile, md)
         for start in range(0, table.num_rows, chunk_rows):
             part = table.slice(start, chunk_rows)
@@ -84,7 +84,7 @@ def recording_qc(path) -> dict:
     meta, size = open_meta(path)
     check = integrity(path, meta, size)
     stats: dict = {}
-    for _frames, final in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta)):
+    for _frames, final in _iter_decoded(path / RAW, DECODE_CHUNK_BYTES, wire_of(meta), profile_from_meta(meta)):
         if final is not None:
             stats = final
     recorded = meta.get("raw_bytes")

@@ -36,7 +36,7 @@ def _schema_fields(wf: WireFormat) -> list[pa.Field]:
     return fields
 
 
-def schema(metadata: dict[str, str] | None = None, wire: str | None = "thesis22") -> pa.Schema:
+def schema(metadata: dict[str, str] | None = None, wire: str | None = None) -> pa.Schema:
     return pa.schema(_schema_fields(wire_format(wire)), metadata=metadata)
 
 
@@ -75,7 +75,7 @@ READ_OPTIONS = {"page_checksum_verification": True}
 class TableSink:
     """Appends chunks to a parquet file as row groups; memory stays at one chunk."""
 
-    def __init__(self, path: Path, metadata: dict[str, str] | None = None, wire: str | None = "thesis22"):
+    def __init__(self, path: Path, metadata: dict[str, str] | None = None, wire: str | None = None):
         self.path = path
         self.metadata = metadata
         self.wire = wire

@@ -97,7 +97,7 @@ class RecordingWriter:
         fsync_dir(self.path)
         self.raw_bytes = 0
         self._raw_sha = hashlib.sha256()
-        self.decoder = self.wire.decoder()
+        self.decoder = self.wire.decoder(profile)
         self._md = table_metadata(self.meta)
         self._sink = TableSink(self.path / SAMPLES_PARTIAL, self._md, self.wire.name)
         self._pending: list = []

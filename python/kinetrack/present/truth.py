@@ -12,18 +12,19 @@ import numpy as np
 
 from ..errors import FormatError, KinetrackError
 
-TICK_MODULUS = 1 << 16  # thesis22: the 16-bit 512 Hz tick
-# Each wire format's device clock wraps at its own width: recorded ticks are unwrapped with it, so
-# frames further apart than one wrap of a narrower modulus (65.5 ms of imu28's µs clock) still match.
-TICK_MODULI = {"thesis22": 1 << 16, "imu28": 1 << 32}
+# A clock that never wraps (a sample index: wt901) is matched modulo this: beyond any recording.
+NO_WRAP_MODULUS = 1 << 62
 
 
-def tick_modulus(wire_format: str) -> int:
-    """The device tick's wrap modulus of a wire format (`thesis22`, `imu28`)."""
-    try:
-        return TICK_MODULI[wire_format]
-    except KeyError:
-        raise FormatError(f"unknown wire format {wire_format!r}; known: {sorted(TICK_MODULI)}") from None
+def tick_modulus(wire_format: str | None) -> int:
+    """The device tick's wrap modulus of a wire format (its registry entry's clock width).
+    Each format's clock wraps at its own width: recorded ticks are unwrapped with it, so frames
+    further apart than one wrap of a narrower modulus (65.5 ms of imu28's µs clock) still
+    match. A format whose tick is the sample index (wt901) assumes the recording starts at the
+    device's first sample."""
+    from ..formats import wire_format as by_name
+
+    return by_name(wire_format).tick_modulus or NO_WRAP_MODULUS
 
 
 @dataclass
@@ -35,7 +36,7 @@ class Truth:
     tick: np.ndarray | None = None  # (M,) wrapped device ticks as sent, when known
     labels: np.ndarray | None = None
     data: np.ndarray | None = None  # (M, 9) the packets' counts, to check a recording is of it
-    tick_modulus: int = TICK_MODULUS  # wrap of `tick` (see `tick_modulus`)
+    tick_modulus: int = 1 << 16  # wrap of `tick` (see `tick_modulus`)
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -50,7 +51,7 @@ def truth_from_stream(stream: Any) -> Truth:
         tick=np.asarray(stream.ticks).astype(np.int64),
         labels=np.asarray(t["labels"]) if "labels" in t else None,
         data=np.asarray(stream.data) if getattr(stream, "data", None) is not None else None,
-        tick_modulus=tick_modulus(str(getattr(stream, "wire_format", "thesis22"))),
+        tick_modulus=tick_modulus(getattr(stream, "wire_format", None)),
     )
 
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KinetrackError, ProfileError
-from ..io.recording_wire import wire_format
+from ..formats import DEFAULT_FORMAT, wire_format
 from . import firmware, sensors
 from .motion import Motion, sample
 from .scenarios import scenario as make_scenario
@@ -111,7 +111,7 @@ def simulate(
     )
     rng_dev, rng_noise, rng_time, rng_clock = (np.random.default_rng([seed, k]) for k in range(1, 5))
     bits = int(profile["adc"]["bits"])
-    wire = wire_format(profile.get("wire_format", "thesis22"))
+    wire = wire_format(profile.get("wire_format", DEFAULT_FORMAT))
 
     thesis_timing = timing or firmware.ThesisTiming()
     if mode == "thesis-c1":
@@ -161,10 +161,14 @@ def simulate(
     # The thesis firmware latches its tick when it starts sending; a framed IMU stamps each frame
     # with the device clock at the sample's data-ready (docs/wire-imu.md: "when the sample was
     # taken").
-    latch_s = sched.send_time_s if wire.name == "thesis22" else sched.sample_time_s[:, 0]
-    unwrapped = firmware.ticks_at(latch_s, tick_hz, tick_error_ppm, phase, reset_s)
-    clock_bits = 16 if wire.name == "thesis22" else 32
-    clock_dtype = np.uint16 if clock_bits == 16 else np.uint32
+    latch_s = sched.send_time_s if wire.latched_at == "send" else sched.sample_time_s[:, 0]
+    if wire.clock_bits is None:  # no device clock on the wire: the sample index
+        unwrapped = np.arange(len(latch_s), dtype=np.int64)
+        clock_bits, clock_dtype = 62, np.int64
+    else:
+        unwrapped = firmware.ticks_at(latch_s, tick_hz, tick_error_ppm, phase, reset_s)
+        clock_bits = wire.clock_bits
+        clock_dtype = np.uint16 if clock_bits <= 16 else np.uint32
 
     truth = sample(motion, sched.send_time_s)
     truth["time_s"] = sched.send_time_s.copy()
@@ -193,7 +197,7 @@ def simulate(
             "tick_phase": phase,
             "tick_reset_s": reset_s,
             "tick_bits": clock_bits,
-            "latched_at": "send" if wire.name == "thesis22" else "sample",
+            "latched_at": wire.latched_at,
         },
         "timing": timing_doc,
         "noise_bandwidth_hz": {"acc": bw[0], "gyr": bw[1]},
@@ -213,6 +217,7 @@ def simulate(
         motion=motion,
         seed=seed,
         wire_format=wire.name,
-        seq=None if wire.name == "thesis22" else (np.arange(len(unwrapped)) % 65536).astype(np.uint16),
+        seq=(np.arange(len(unwrapped)) % 65536).astype(np.uint16) if wire.sequence_counter else None,
         sensor_id=int(sampling.get("sensor_id", 0)),
+        angle=None if wire.attitude_words is None else wire.attitude_words(truth["quat"]),
     )

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError
+from ..formats import DEFAULT_FORMAT
 from .motion import Motion
 
 
@@ -30,10 +31,13 @@ class DeviceStream:
     - `params`: the true calibration — `true_profile` (a device profile dict that decodes the
       noise-free counts to the truth), `sensor` (drawn non-idealities), `clock`, `timing`.
     - `events`: the scenario's events (times on the true time axis).
-    - `wire_format`: the profile's (`thesis22`, `imu28`). For `imu28` the device clock is the
-      32-bit µs timestamp: `ticks` (M,) uint32 latched at each sample's instant, `time_s` =
-      unwrapped µs / 1e6; `seq` (M,) uint16 the frame counter; `sensor_id` the IMU on the link;
-      `data` holds the seven int16 words as offset-binary counts (`words` gives them as sent).
+    - `wire_format`: the profile's (a `kinetrack.formats` entry, which says how the clock is
+      latched and how wide it is). For `imu28` the device clock is the 32-bit µs timestamp:
+      `ticks` (M,) uint32 latched at each sample's instant, `time_s` = unwrapped µs / 1e6;
+      `seq` (M,) uint16 the frame counter; `sensor_id` the IMU on the link; `data` holds the
+      seven int16 words as offset-binary counts (`words` gives them as sent). For `wt901` the
+      clock is the sample index (`time_s` = index / rate) and `angle` (M, 3) int16 holds the
+      roll, pitch, yaw words the device's own attitude output sends (from the true attitude).
     """
 
     device: str
@@ -49,9 +53,10 @@ class DeviceStream:
     events: list[dict[str, Any]] = field(default_factory=list)
     motion: Motion | None = field(default=None, repr=False)
     seed: int = 0
-    wire_format: str = "thesis22"
+    wire_format: str = DEFAULT_FORMAT
     seq: np.ndarray | None = None
     sensor_id: int = 0
+    angle: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ticks)
@@ -60,7 +65,7 @@ class DeviceStream:
     def words(self) -> np.ndarray:
         """(M, words) the sample words the device puts on the wire: the nine uint16 fields
         (thesis22) or the seven int16 words acc xyz, gyr xyz, temperature (imu28)."""
-        from ..io.recording_wire import wire_format
+        from ..formats import wire_format
 
         return wire_format(self.wire_format).words_from_counts(self.data)
 
@@ -134,7 +139,7 @@ class SavedTruth:
 
     @property
     def wire_format(self) -> str:
-        return str(self.meta.get("wire_format", "thesis22"))
+        return str(self.meta.get("wire_format", DEFAULT_FORMAT))
 
     @property
     def params(self) -> dict[str, Any]:

@@ -3,9 +3,9 @@
 It behaves like a device's UART at 115200 baud 8N1 (11,520 bytes/s): each packet leaves when the
 device produced it (its own irregular timing) or when the line is free, whichever is later;
 `speed` runs the clock (and the line) N times faster. The device profile's wire format picks the
-encoder: `thesis22` 22-byte packets (`_core.encode_thesis`) or `imu28` 28-byte framed IMU frames
-(`_core.encode_imu`: µs timestamp, sequence counter, sensor id, CRC-16). Faults (see `faults.py`)
-are seeded, act per frame of either format, and are logged in clean-stream byte offsets.
+encoder (its registry entry in `kinetrack.formats`: the thesis packet, the framed IMU frame, the
+WT901's acc + gyr + angle packets). Faults (see `faults.py`) are seeded, act per frame (per
+sample) of any format, and are logged in clean-stream byte offsets.
 """
 
 from __future__ import annotations
@@ -25,54 +25,43 @@ from .pty_port import PtyPort
 
 BAUD = 115200
 BYTES_PER_S = BAUD / 10  # 8N1: start + 8 data + stop bits per byte
-FRAME_BYTES = 22  # thesis22; `Emission.frame_bytes` is the one in use
+FRAME_BYTES = 22  # the thesis packet; `Emission.frame_bytes` is the one in use
 _RECENT = 1 << 16  # clean offsets of the last bytes sent, to log what a closed pty loses
 
 
 @dataclass
 class Emission:
-    """The packets to send: device clock (`ticks`: 16-bit tick, or the 32-bit µs timestamp for
-    imu28), the counts (M, 9) as the simulator produced them, and the true time (s) at which the
-    device starts sending each one (the simulator's `send_time_s`). For imu28 also the frame
-    sequence numbers and the sensor id."""
+    """The packets to send: device clock (`ticks`, as the format's clock: the 16-bit tick, the
+    32-bit µs timestamp, a sample index), the counts (M, 9) as the simulator produced them, and
+    the true time (s) at which the device starts sending each one (the simulator's
+    `send_time_s`). For a format with a sequence counter also the frame sequence numbers and
+    the sensor id; for one that sends the device's attitude (wt901) its angle words."""
 
     ticks: np.ndarray
     data: np.ndarray
     send_s: np.ndarray
-    wire_format: str = "thesis22"
+    wire_format: str | None = None  # the registry's default format
     seq: np.ndarray | None = None
     sensor_id: int = 0
+    angle: np.ndarray | None = None
 
     @property
     def frame_bytes(self) -> int:
-        from ..io.recording_wire import wire_format
+        from ..formats import wire_format
 
         return wire_format(self.wire_format).frame_bytes
 
     @property
     def words(self) -> np.ndarray:
         """The sample words on the wire (what a recording's raw_* columns must equal)."""
-        from ..io.recording_wire import wire_format
+        from ..formats import wire_format
 
         return wire_format(self.wire_format).words_from_counts(self.data)
 
     def encode(self) -> bytes:
-        from .. import _core
+        from ..formats import wire_format
 
-        if self.wire_format == "thesis22":
-            return bytes(_core.encode_thesis(np.asarray(self.ticks), np.asarray(self.data)))
-        seq = np.asarray(self.seq, dtype=np.int64)
-        if len(seq) and np.any(np.diff(seq) % 65536 != 1):
-            raise ValueError("imu28 frames are sent with consecutive sequence numbers")
-        n = len(self.send_s)
-        return bytes(
-            _core.encode_imu(
-                np.asarray(self.ticks, dtype=np.int64),
-                np.full(n, self.sensor_id, dtype=np.int64),
-                self.words.astype(np.int64),
-                int(seq[0]) if n else 0,
-            )
-        )
+        return wire_format(self.wire_format).encode(self)
 
 
 def simulate_emission(scenario: str, device: str, seed: int, duration_s: float | None):
@@ -81,10 +70,11 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
     from .. import sim
     from ..calibrate import load_profile
     from ..errors import KinetrackError
+    from ..formats import FORMATS, wire_format
 
-    wire = load_profile(device).wire_format
-    if wire not in ("thesis22", "imu28"):
-        raise KinetrackError(f"device {device!r} uses wire format {wire!r}; the emulator sends thesis22 and imu28 only")
+    if device in FORMATS:  # a wire format's name stands for its default device profile
+        device = FORMATS[device].default_profile
+    wire_format(load_profile(device).wire_format)  # a format the registry knows (else: one line)
     known = getattr(sim, "SCENARIOS", None)
     if known is not None and scenario not in known:
         raise KinetrackError(f"unknown scenario {scenario!r} (known: {', '.join(sorted(known))})")
@@ -105,6 +95,7 @@ def simulate_emission(scenario: str, device: str, seed: int, duration_s: float |
         wire_format=stream.wire_format,
         seq=seq,
         sensor_id=stream.sensor_id,
+        angle=None if stream.angle is None else np.asarray(stream.angle)[:n],
     )
     return em, stream
 

@@ -22,7 +22,7 @@ use crate::GRAVITY_M_S2;
 pub const PROFILE_FORMAT: &str = "kinetrack-device-profile";
 pub const PROFILE_VERSION: u64 = 1;
 /// Wire formats a profile may name; the decoder must know each one.
-pub const WIRE_FORMATS: &[&str] = &["thesis22", "imu28"];
+pub const WIRE_FORMATS: &[&str] = &["thesis22", "imu28", "wt901"];
 /// Data fields per sample row of the calibration (the thesis packet's nine fields without tick
 /// and sync). A wire format with fewer words uses the first ones; the rest are unmapped.
 pub const DATA_FIELDS: usize = 9;
@@ -52,7 +52,9 @@ pub fn wire_layout(wire_format: &str) -> Option<WireLayout> {
             bits: None,
             count_offset: 0,
         }),
-        "imu28" => Some(WireLayout {
+        // imu28 and wt901 (docs/wire-wt901.md: acc xyz, gyr xyz, temperature) carry the same
+        // seven int16 words.
+        "imu28" | "wt901" => Some(WireLayout {
             words: 7,
             bits: Some(16),
             count_offset: 32768,

@@ -2,6 +2,7 @@
 
 pub mod imu;
 pub mod thesis;
+pub mod wt901;
 
 use crate::error::{Error, Result};
 
