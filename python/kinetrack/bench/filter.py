@@ -11,9 +11,10 @@ import time
 import numpy as np
 
 from .. import _core
+from ..constants import GRAVITY_M_S2
 from .matlab_port import run_port
 
-G_M_S2 = 9.80665
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 
 
 def synthetic(n_samples: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..constants import GRAVITY_M_S2
 from ..errors import KinetrackError
 from .orientation import estimate_orientation
 
-G = 9.80665
+G = GRAVITY_M_S2  # kinetrack.constants
 METHODS = ("zupt-stride", "zupt", "zupt-causal", "step-heading", "double-integration")
 HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
 BY_PLACEMENT = {"foot": "zupt-stride", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}

@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import GRAVITY_M_S2
 from ..errors import FormatError
 
 SAMPLE_RATE_HZ = 50.0
-G_M_S2 = 9.80665
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 COLUMNS = (
     "user",
     "session",

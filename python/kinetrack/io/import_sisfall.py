@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import GRAVITY_M_S2
 from ..errors import FormatError
 
 SAMPLE_RATE_HZ = 200.0
-G_M_S2 = 9.80665
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 ACC_M_S2_PER_COUNT = 32.0 / 2**13 * G_M_S2
 GYR_RAD_S_PER_COUNT = np.deg2rad(4000.0 / 2**16)
 _NAME = re.compile(r"^([DF]\d\d)_([A-Z]{2}\d\d)_R(\d\d)\.txt(\.gz)?$")

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import GRAVITY_M_S2
 from ..errors import FormatError
 from .reference_trial import ReferenceTrial
 
-G = 9.80665
+G = GRAVITY_M_S2  # kinetrack.constants
 COLUMNS = (
     "Time (s)",
     "Gyroscope X (deg/s)",

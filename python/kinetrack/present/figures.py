@@ -21,10 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import GRAVITY_M_S2
 from ..errors import KinetrackError
 from ..estimate.pipeline import Tracks, down_in_sensor
 
-G_M_S2 = 9.80665
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 AXES = ("x", "y", "z")
 COLORS = ("tab:red", "tab:green", "tab:blue")
 # The thesis device's body rates: x = roll, y = pitch, z = yaw (process_data.m).

@@ -7,10 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import GRAVITY_M_S2
 from .rotation import Track, rotate_inv
 from .signals import Sig
-
-GRAVITY_M_S2 = 9.80665
 
 # Per-sample labels (numpy str array). Posture/activity of the wearer, or what the hand does.
 LABELS = (

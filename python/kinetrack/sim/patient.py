@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-G = 9.80665
+from ..constants import GRAVITY_M_S2
+
+G = GRAVITY_M_S2  # kinetrack.constants
 DAY_S = 86400.0
 POSTURE_PITCH_DEG = {
     "lying": -85.0,

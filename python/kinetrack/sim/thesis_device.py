@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-G_M_S2 = 9.80665
+from ..constants import GRAVITY_M_S2
+
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 ACC_RANGE_M_S2 = 1.7 * G_M_S2
 GYR_RANGE_RAD_S = np.deg2rad(150.0)
 NOMINAL_RATE_HZ = 30.0
