@@ -39,8 +39,19 @@ def is_postgres(url: str) -> bool:
     return url.startswith(("postgresql", "postgres://"))
 
 
+def _int_max(column) -> int:
+    """The largest value a PostgreSQL integer column holds (int4 or int8)."""
+    from sqlalchemy import BigInteger
+
+    return (1 << 63) - 1 if isinstance(column.type, BigInteger) else (1 << 31) - 1
+
+
 class PgStorage(Storage):
     """`Storage` on PostgreSQL, safe for several processes at once."""
+
+    def chunks_between(self, did: str, stream: str, first: int, last: int) -> list[dict]:
+        # PostgreSQL refuses a bound outside the column's type (SQLite compares any integer).
+        return super().chunks_between(did, stream, first, min(int(last), _int_max(s.chunks.c.seq)))
 
     def append_audit(self, actor: str, action: str, patient_id: str | None, detail: dict) -> None:
         with self._audit_lock, self.engine.begin() as c:

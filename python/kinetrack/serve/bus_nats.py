@@ -1,0 +1,348 @@
+"""The service's bus on NATS JetStream: the durable log between the scale-out roles.
+
+* `publish` (ingest role) stores a chunk — its bytes and (device, stream, seq, ack_seq) in
+  headers — on the stream `KT_CHUNKS`, subject `kt.chunk.<patient hex>`, and returns only when
+  JetStream has acknowledged storing it (so ingest acknowledges the gateway after that). The
+  message id `device/stream/seq` lets JetStream drop a re-publish within its duplicate window.
+* `consume` (worker role) runs the ownership loop: every worker heartbeats in the KV bucket
+  `kt_workers` and holds a lease per patient in `kt_leases` (bucket TTL = `lease_ttl_s`; an owner
+  renews with compare-and-set on the revision, so exactly one worker holds a patient, and a
+  lease nobody renews disappears). A worker takes up to ceil(patients / live workers) patients
+  and gives up any surplus, so patients spread over the workers and a dead worker's patients
+  are taken within about `lease_ttl_s` + one tick. For each patient it owns, an ordered
+  consumer replays the patient's subject from the start; the analysis resumes from its
+  checkpoint in the shared database and skips what the checkpoint covers, and its outputs are
+  upserts and alerts inserted by their idempotency key (patient, rule, event time), so a chunk
+  analysed twice during a hand-over changes nothing.
+
+The NATS client is asyncio; `NatsBus` runs it on a thread of its own so the service's
+synchronous code calls `publish` / `consume` as on `InProcessBus`."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import hashlib
+import logging
+import math
+import threading
+import time
+import uuid
+from collections.abc import Callable
+
+from ..errors import KinetrackError
+from .bus import ChunkReady
+
+log = logging.getLogger("kinetrack.serve.bus_nats")
+
+STREAM = "KT_CHUNKS"
+SUBJECT_PREFIX = "kt.chunk"
+LEASES, PATIENTS, WORKERS = "kt_leases", "kt_patients", "kt_workers"
+DUPLICATE_WINDOW_S = 120.0
+
+
+class BusUnavailable(KinetrackError):
+    """NATS did not store a chunk (down, unreachable, or too slow): nothing is acknowledged."""
+
+
+def patient_token(pid: str) -> str:
+    """A subject / KV key token for any patient id (ids may hold '.', '*', '>' or spaces)."""
+    return pid.encode().hex()
+
+
+class NatsBus:
+    """`Bus` on JetStream; `worker_id` names this process in the ownership buckets."""
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        lease_ttl_s: float = 3.0,
+        publish_timeout_s: float = 5.0,
+        worker_id: str | None = None,
+        read_chunk: Callable[[str, str, int], bytes] | None = None,
+    ) -> None:
+        self.url = url
+        self.lease_ttl_s = float(lease_ttl_s)
+        self.publish_timeout_s = float(publish_timeout_s)
+        self.worker_id = worker_id or f"w-{uuid.uuid4().hex[:8]}"
+        self.read_chunk = read_chunk
+        self.owned: dict[str, int] = {}  # patient token → lease revision
+        self.patient_ids: dict[str, str] = {}  # token → patient id
+        self.published = 0
+        self.delivered = 0
+        self.takeovers = 0
+        self.on_owned_change: Callable[[set[str]], None] | None = None
+        self._subs: dict[str, object] = {}
+        self._known: set[str] = set()
+        self._callback: Callable[[ChunkReady], None] | None = None
+        self._closing = False
+        self._task: asyncio.Task | None = None
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name="nats-bus", daemon=True)
+        self._thread.start()
+        try:
+            self._call(self._connect(), 15.0)
+        except BaseException:
+            self._stop_loop()
+            raise
+
+    # -- plumbing ------------------------------------------------------------------------------
+    def _call(self, coro, timeout_s: float):
+        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
+        try:
+            return fut.result(timeout_s)
+        except concurrent.futures.TimeoutError:
+            fut.cancel()
+            raise BusUnavailable(f"NATS at {self.url} did not answer within {timeout_s:.0f} s") from None
+
+    async def _connect(self) -> None:
+        import nats
+        from nats.js.api import StorageType, StreamConfig
+
+        try:
+            self.nc = await nats.connect(
+                self.url, connect_timeout=5, max_reconnect_attempts=-1, reconnect_time_wait=0.5, name=self.worker_id
+            )
+        except Exception as exc:  # noqa: BLE001 - any connect failure is "unavailable"
+            raise BusUnavailable(f"cannot connect to NATS at {self.url}: {exc}") from None
+        self.js = self.nc.jetstream()
+        cfg = StreamConfig(
+            name=STREAM,
+            subjects=[f"{SUBJECT_PREFIX}.>"],
+            storage=StorageType.FILE,
+            duplicate_window=DUPLICATE_WINDOW_S,
+        )
+        try:
+            await self.js.add_stream(cfg)
+        except Exception:  # noqa: BLE001 - exists with another config: keep the operator's
+            await self.js.stream_info(STREAM)
+        self.leases = await self._bucket(LEASES, ttl=self.lease_ttl_s)
+        self.patients = await self._bucket(PATIENTS)
+        self.workers = await self._bucket(WORKERS, ttl=self.lease_ttl_s)
+
+    async def _bucket(self, name: str, ttl: float | None = None):
+        """Bind to a KV bucket, creating it when absent (the first process sets its TTL)."""
+        from nats.js.errors import BucketNotFoundError
+
+        try:
+            kv = await self.js.key_value(name)
+        except BucketNotFoundError:
+            try:
+                return await self.js.create_key_value(bucket=name, ttl=ttl, history=1)
+            except Exception:  # noqa: BLE001 - another process created it just now
+                kv = await self.js.key_value(name)
+        if name in (LEASES, WORKERS):
+            info = await self.js.stream_info(f"KV_{name}")
+            self.lease_ttl_s = float(info.config.max_age or self.lease_ttl_s)  # the bucket's TTL rules
+        return kv
+
+    def _stop_loop(self) -> None:
+        self._loop.call_soon_threadsafe(self._loop.stop)
+        self._thread.join(5)
+
+    def close(self) -> None:
+        """Give up leases (so others take over at once) and disconnect."""
+        self._closing = True
+        try:
+            self._call(self._close(), 10.0)
+        except Exception:  # noqa: BLE001 - closing: the lease expires by itself anyway
+            log.warning("NATS bus close was not clean", exc_info=True)
+        self._stop_loop()
+
+    async def _close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+        for tok in list(self.owned):
+            await self._release(tok)
+        await self.nc.drain()
+        if not self.nc.is_closed:
+            await self.nc.close()
+        # The client's reader/flusher tasks end with the connection; collect them before the loop stops.
+        rest = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        for t in rest:
+            t.cancel()
+        await asyncio.gather(*rest, return_exceptions=True)
+
+    # -- ingest side ---------------------------------------------------------------------------
+    def publish(self, msg: ChunkReady) -> None:
+        """Store the chunk on JetStream; returns once stored (else raises `BusUnavailable`)."""
+        data = msg.data
+        if data is None:
+            if self.read_chunk is None:
+                raise BusUnavailable(f"chunk {msg.device_id}/{msg.stream}/{msg.seq} has no bytes to publish")
+            data = self.read_chunk(msg.device_id, msg.stream, msg.seq)
+        self._call(self._publish(msg, data), self.publish_timeout_s + 1.0)
+        self.published += 1
+
+    async def _publish(self, msg: ChunkReady, data: bytes) -> None:
+        tok = patient_token(msg.patient_id)
+        headers = {
+            "Nats-Msg-Id": f"{msg.device_id}/{msg.stream}/{msg.seq}",
+            "kt-device": msg.device_id,
+            "kt-stream": msg.stream,
+            "kt-patient": msg.patient_id,
+            "kt-seq": str(msg.seq),
+            "kt-ack": str(msg.ack_seq),
+            "kt-sent": repr(time.time()),
+        }
+        try:
+            if tok not in self._known:
+                await self.patients.put(tok, msg.patient_id.encode())
+                self._known.add(tok)
+            await self.js.publish(
+                f"{SUBJECT_PREFIX}.{tok}", data, timeout=self.publish_timeout_s, stream=STREAM, headers=headers
+            )
+        except Exception as exc:  # noqa: BLE001 - timeout, no responders, disconnected
+            raise BusUnavailable(f"JetStream did not store chunk {headers['Nats-Msg-Id']}: {exc!r}") from None
+
+    def notify(self, subject: str, payload: bytes) -> None:
+        """Fire-and-forget core NATS message (e.g. a new alert for the api role's clients)."""
+        self._loop.call_soon_threadsafe(lambda: self._loop.create_task(self.nc.publish(subject, payload)))
+
+    def subscribe_events(self, subject: str, callback: Callable[[bytes], None]) -> None:
+        """Core NATS subscription; `callback(payload)` runs on the bus thread."""
+
+        async def _sub() -> None:
+            async def handler(m) -> None:
+                callback(bytes(m.data))
+
+            await self.nc.subscribe(subject, cb=handler)
+
+        self._call(_sub(), 10.0)
+
+    # -- worker side ---------------------------------------------------------------------------
+    def consume(self, callback: Callable[[ChunkReady], None]) -> None:
+        """Start owning patients; `callback` gets every chunk of an owned patient, in order."""
+        self._callback = callback
+        self._call(self._start(), 10.0)
+
+    async def _start(self) -> None:
+        self._task = self._loop.create_task(self._ownership_loop())
+
+    @property
+    def tick_s(self) -> float:
+        return self.lease_ttl_s / 3.0
+
+    async def _ownership_loop(self) -> None:
+        await self.workers.put(self.worker_id, b"alive")
+        await asyncio.sleep(self.tick_s)  # let the other workers' heartbeats show first
+        while not self._closing:
+            try:
+                await self._tick()
+            except asyncio.CancelledError:
+                raise
+            except Exception:  # noqa: BLE001 - a NATS hiccup: try again next tick
+                log.warning("ownership tick failed", exc_info=True)
+            await asyncio.sleep(self.tick_s)
+
+    async def _keys(self, kv) -> list[str]:
+        from nats.js.errors import NoKeysError
+
+        try:
+            return list(await kv.keys())
+        except NoKeysError:
+            return []
+
+    async def _tick(self) -> None:
+        from nats.js.errors import KeyWrongLastSequenceError
+
+        await self.workers.put(self.worker_id, b"alive")
+        for tok, rev in list(self.owned.items()):
+            try:
+                self.owned[tok] = await self.leases.update(tok, self.worker_id.encode(), last=rev)
+            except Exception:  # noqa: BLE001 - lost it (expired and taken): stop at once
+                log.warning("lease of patient %s lost", tok)
+                await self._drop(tok)
+        workers = await self._keys(self.workers)
+        patients = await self._keys(self.patients)
+        target = math.ceil(len(patients) / max(1, len(workers)))
+        changed = False
+        while len(self.owned) > target:
+            await self._release(max(self.owned))
+            changed = True
+        # Each worker tries the patients in its own order, so workers starting together collide little.
+        order = sorted(patients, key=lambda t: hashlib.sha1(f"{self.worker_id}/{t}".encode()).digest())
+        for tok in order:
+            if len(self.owned) >= target:
+                break
+            if tok in self.owned:
+                continue
+            try:
+                rev = await self.leases.create(tok, self.worker_id.encode())
+            except KeyWrongLastSequenceError:
+                continue  # someone holds it
+            self.owned[tok] = rev
+            self.takeovers += 1
+            await self._subscribe(tok)
+            changed = True
+        if changed and self.on_owned_change is not None:
+            self.on_owned_change({self.patient_ids.get(t, t) for t in self.owned})
+
+    async def _subscribe(self, tok: str) -> None:
+        from nats.js.api import DeliverPolicy
+
+        if tok not in self.patient_ids:
+            try:
+                self.patient_ids[tok] = (await self.patients.get(tok)).value.decode()
+            except Exception:  # noqa: BLE001 - the registry entry is informative only
+                self.patient_ids[tok] = tok
+
+        async def handler(m) -> None:
+            if tok not in self.owned or self._callback is None:
+                return
+            h = m.headers or {}
+            try:
+                msg = ChunkReady(
+                    device_id=h["kt-device"],
+                    stream=h["kt-stream"],
+                    patient_id=h["kt-patient"],
+                    seq=int(h["kt-seq"]),
+                    ack_seq=int(h["kt-ack"]),
+                    data=bytes(m.data),
+                    # When ingest stored it, on this host's monotonic clock (wall clocks synced).
+                    arrived_monotonic=time.monotonic() - max(0.0, time.time() - float(h.get("kt-sent", time.time()))),
+                )
+            except (KeyError, ValueError):
+                log.error("chunk message without kinetrack headers on %s: skipped", m.subject)
+                return
+            self.delivered += 1
+            self._callback(msg)
+
+        self._subs[tok] = await self.js.subscribe(
+            f"{SUBJECT_PREFIX}.{tok}", cb=handler, ordered_consumer=True, deliver_policy=DeliverPolicy.ALL
+        )
+
+    async def _drop(self, tok: str) -> None:
+        self.owned.pop(tok, None)
+        sub = self._subs.pop(tok, None)
+        if sub is not None:
+            try:
+                await sub.unsubscribe()
+            except Exception:  # noqa: BLE001 - already gone
+                pass
+
+    async def _release(self, tok: str) -> None:
+        rev = self.owned.get(tok)
+        await self._drop(tok)
+        if rev is not None:
+            try:
+                await self.leases.delete(tok, last=rev)
+            except Exception:  # noqa: BLE001 - expired meanwhile: nothing to give back
+                pass
+
+    def owners(self) -> dict[str, str]:
+        """patient id → worker id of every live lease (for metrics and tests)."""
+
+        async def _owners() -> dict[str, str]:
+            out = {}
+            for tok in await self._keys(self.leases):
+                try:
+                    e = await self.leases.get(tok)
+                except Exception:  # noqa: BLE001 - expired between keys() and get()
+                    continue
+                pid = self.patient_ids.get(tok) or bytes.fromhex(tok).decode(errors="replace")
+                out[pid] = e.value.decode()
+            return out
+
+        return self._call(_owners(), 10.0)

@@ -1,0 +1,239 @@
+"""Scale-out roles of `kinetrack serve`: several processes, on one or many machines, sharing one
+PostgreSQL database and one NATS JetStream (docs/deploy.md).
+
+* `ingest` — the HTTP ingest of the one-node service with `NatsBus` as its bus: a chunk is
+  acknowledged once it is on disk, in the database and stored by JetStream.
+* `worker` — no HTTP API: owns patients through leases (`bus_nats`), runs their live analysis
+  (`serve.analysis`) from their checkpoints, stores outputs and alerts (exactly once by the
+  idempotency key) and queues webhooks; new alerts are also published on `kt.event.alert` for
+  the api role's WebSocket clients. Serves `/healthz`, `/readyz` and `/metrics` on its own port.
+* `api` — the REST/WebSocket API over the shared database, forwarding `kt.event.alert` to
+  connected clinicians.
+
+`python -m kinetrack.serve.roles worker --database URL --nats URL --data-dir DIR` runs a worker
+(what `kinetrack serve --role worker` calls)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+from .analysis import AnalysisPool
+from .bus import ChunkReady
+from .bus_nats import NatsBus
+from .config import ServeConfig
+from .metrics import Metrics
+from .rawlog import RawLog
+
+log = logging.getLogger("kinetrack.serve.roles")
+ALERT_SUBJECT = "kt.event.alert"
+
+
+class JsonLogFormatter(logging.Formatter):
+    """One JSON object per line: time, level, logger, message and any `extra` fields."""
+
+    _SKIP = set(vars(logging.makeLogRecord({}))) | {"message", "asctime"}
+
+    def format(self, record: logging.LogRecord) -> str:
+        doc = {
+            "t": round(record.created, 3),
+            "level": record.levelname,
+            "logger": record.name,
+            "msg": record.getMessage(),
+        }
+        doc.update({k: v for k, v in vars(record).items() if k not in self._SKIP})
+        if record.exc_info:
+            doc["exc"] = self.formatException(record.exc_info)
+        return json.dumps(doc, default=str)
+
+
+def structured_logging(level: int = logging.INFO) -> None:
+    h = logging.StreamHandler(sys.stderr)
+    h.setFormatter(JsonLogFormatter())
+    root = logging.getLogger()
+    root.handlers[:] = [h]
+    root.setLevel(level)
+
+
+def open_shared_storage(url: str):
+    from .storage_pg import is_postgres, open_pg_storage
+
+    if is_postgres(url):
+        return open_pg_storage(url)
+    from .storage import open_storage
+
+    return open_storage(url)
+
+
+class WorkerPool(AnalysisPool):
+    """The one-node analysis pool, fed by the bus: the stream is replayed from JetStream, so
+    there is no local catch-up from a raw log, and a chunk's bytes always come with it."""
+
+    def resume_all(self) -> None:  # the owned patients' subjects are replayed instead
+        return None
+
+    def read_chunk(self, device_id: str, stream: str, seq: int) -> bytes:
+        raise LookupError(f"chunk {device_id}/{stream}/{seq} not delivered yet (waiting for the stream)")
+
+
+class WorkerEvents:
+    """After each analysed chunk: alerts announced once (webhooks queued, the api role told
+    through NATS), metrics and structured logs."""
+
+    def __init__(self, config: ServeConfig, storage, bus: NatsBus, metrics: Metrics) -> None:
+        from .alerts import AlertService
+        from .hub import Hub
+
+        self.alerts = AlertService(config, storage, Hub())
+        self.bus, self.metrics = bus, metrics
+
+    def analysed(self, worker, out, new_alerts: list[dict], status: dict) -> None:
+        from . import views
+
+        self.alerts.analysed(worker, out, new_alerts, status)
+        for a in new_alerts:
+            self.metrics.alerts.labels(a["rule"]).inc()
+            log.info(
+                "alert raised",
+                extra={"event": "alert", "patient": a["patient_id"], "rule": a["rule"], "event_time": a["event_time"]},
+            )
+            self.bus.notify(
+                ALERT_SUBJECT,
+                json.dumps({"type": "alert", "event": "new", "alert": views.alert(a)}, default=str).encode(),
+            )
+
+
+def _http(metrics: Metrics, ready: threading.Event, addr: str) -> ThreadingHTTPServer:
+    host, _, port = addr.rpartition(":")
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args) -> None:
+            pass
+
+        def do_GET(self) -> None:
+            if self.path == "/healthz":
+                body, ctype, code = b'{"status":"ok"}', "application/json", 200
+            elif self.path == "/readyz":
+                ok = ready.is_set()
+                body = json.dumps({"ready": ok}).encode()
+                ctype, code = "application/json", 200 if ok else 503
+            elif self.path == "/metrics":
+                body, ctype = metrics.exposition()
+                code = 200
+            else:
+                body, ctype, code = b'{"status":404}', "application/json", 404
+            self.send_response(code)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+    srv = ThreadingHTTPServer((host or "127.0.0.1", int(port or 0)), Handler)
+    threading.Thread(target=srv.serve_forever, daemon=True, name="worker-http").start()
+    return srv
+
+
+def run_worker(
+    config: ServeConfig,
+    nats_url: str,
+    *,
+    worker_id: str | None = None,
+    lease_ttl_s: float = 3.0,
+    http_addr: str = "127.0.0.1:0",
+    stop: threading.Event | None = None,
+    on_ready=None,
+) -> None:
+    """Run one worker until `stop` (SIGTERM/SIGINT from `main`)."""
+    stop = stop or threading.Event()
+    ready = threading.Event()
+    metrics = Metrics("worker")
+    storage = open_shared_storage(config.db_url)
+    rawlog = RawLog(Path(config.data_dir) / "worker-raw")  # unused by WorkerPool; its constructor wants one
+    bus = NatsBus(nats_url, worker_id=worker_id, lease_ttl_s=lease_ttl_s)
+    events = WorkerEvents(config, storage, bus, metrics)
+    pool = WorkerPool(config, storage, rawlog, events)
+    srv = _http(metrics, ready, http_addr)
+
+    def owned(pids: set[str]) -> None:
+        metrics.owned.labels(bus.worker_id).set(len(pids))
+        log.info("patients owned", extra={"event": "owned", "worker": bus.worker_id, "patients": sorted(pids)})
+
+    def submit(msg: ChunkReady) -> None:
+        pool.submit(msg)
+
+    bus.on_owned_change = owned
+    pool.start()
+    bus.consume(submit)
+    ready.set()
+    log.info("worker ready", extra={"event": "ready", "worker": bus.worker_id, "port": srv.server_address[1]})
+    if on_ready is not None:
+        on_ready(bus, srv.server_address[1])
+    seen_latency = 0
+    takeovers = 0
+    try:
+        while not stop.wait(0.5):
+            metrics.backlog.set(pool.backlog())
+            for pid, st in list(pool.status.items()):
+                metrics.lag.labels(pid).set(max(0, int(st.get("ack_seq", -1)) - int(st.get("analysed_seq", -1))))
+            lat = list(pool.latency_s)
+            n_total = len(lat)
+            for v in lat[min(seen_latency, n_total) :]:
+                metrics.latency.observe(v)
+            seen_latency = n_total
+            if bus.takeovers > takeovers:
+                metrics.takeovers.inc(bus.takeovers - takeovers)
+                takeovers = bus.takeovers
+    finally:
+        ready.clear()
+        bus.close()  # give the leases back first: another worker takes over at once
+        pool.stop()
+        srv.shutdown()
+        storage.engine.dispose()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m kinetrack.serve.roles", description=__doc__)
+    p.add_argument("role", choices=("worker",))
+    p.add_argument("--database", required=True, help="postgresql://… shared by every role")
+    p.add_argument("--nats", required=True, help="nats://host:port of the JetStream server")
+    p.add_argument("--data-dir", type=Path, required=True)
+    p.add_argument("--worker-id", default=None)
+    p.add_argument("--lease-ttl-s", type=float, default=3.0)
+    p.add_argument("--checkpoint-every-s", type=float, default=5.0)
+    p.add_argument("--threads", type=int, default=2, help="analysis threads")
+    p.add_argument("--http", default="127.0.0.1:0", help="health/metrics address (host:port)")
+    args = p.parse_args(argv)
+    structured_logging()
+    config = ServeConfig(
+        data_dir=args.data_dir,
+        database_url=args.database,
+        checkpoint_every_s=args.checkpoint_every_s,
+        analysis_workers=args.threads,
+    )
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+
+    def announce(bus, port) -> None:
+        print(json.dumps({"ready": True, "worker": bus.worker_id, "port": port}), flush=True)
+
+    run_worker(
+        config,
+        args.nats,
+        worker_id=args.worker_id,
+        lease_ttl_s=args.lease_ttl_s,
+        http_addr=args.http,
+        stop=stop,
+        on_ready=announce,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
