@@ -166,6 +166,7 @@ class Uploader:
         heartbeat_s: float = HEARTBEAT_S,
         timeout_s: float = 10.0,
         verify: bool | str = True,
+        backoff_s: tuple[float, ...] = BACKOFF_S,
     ) -> None:
         if not chunk_s >= MIN_CHUNK_S:
             raise KinetrackError(f"the chunk period must be ≥ {MIN_CHUNK_S} s, got {chunk_s}")
@@ -175,6 +176,7 @@ class Uploader:
         self.token = token
         self.spool_dir = Path(spool_dir)
         self.chunk_s, self.max_chunk_bytes, self.heartbeat_s = chunk_s, max_chunk_bytes, heartbeat_s
+        self.backoff_s = tuple(backoff_s)
         self.client = httpx.Client(base_url=self.url, timeout=timeout_s, verify=verify)
         self.device_id: str | None = None
         self.streams: list[StreamSpool] = []
@@ -360,15 +362,15 @@ class Uploader:
                 self.last_error = str(exc)
                 log.error("upload refused: %s", exc)
                 if exc.fatal:
-                    self.stop_event.wait(BACKOFF_S[-1])
+                    self.stop_event.wait(self.backoff_s[-1])
                 else:
-                    self.stop_event.wait(BACKOFF_S[min(backoff, len(BACKOFF_S) - 1)])
+                    self.stop_event.wait(self.backoff_s[min(backoff, len(self.backoff_s) - 1)])
                     backoff += 1
             except (_Retry, httpx.HTTPError, OSError, ValueError, KeyError) as exc:
                 self.online = False
                 self.last_error = f"{type(exc).__name__}: {exc}"
                 self.stats["retries"] += 1
-                self.stop_event.wait(BACKOFF_S[min(backoff, len(BACKOFF_S) - 1)])
+                self.stop_event.wait(self.backoff_s[min(backoff, len(self.backoff_s) - 1)])
                 backoff += 1
 
 
