@@ -40,9 +40,18 @@ def add_server_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-data-after", type=float, default=900.0, metavar="S", help="device-health alert after S s without data"
     )
+    p.add_argument("--check-every", type=float, default=None, metavar="S", help="device-health/escalation check period (s)")
     p.add_argument("--checkpoint-every", type=float, default=None, metavar="S", help="session checkpoint interval (s)")
     p.add_argument("--port-file", type=Path, default=None, help="write the bound port to this file once listening")
     p.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
+    p.add_argument(
+        "--role",
+        default="all",
+        choices=("all", "ingest", "worker", "api"),
+        help="scale-out role (docs/deploy.md): all = one node (default); ingest / worker / api share "
+        "--database postgresql://… and --nats",
+    )
+    p.add_argument("--nats", default=None, metavar="URL", help="NATS JetStream server of the scale-out roles")
 
 
 def config_from(args):
@@ -55,6 +64,8 @@ def config_from(args):
         escalate_after_s=args.escalate_after,
         no_data_s=args.no_data_after,
     )
+    if args.check_every is not None:
+        cfg.health_check_s = args.check_every
     if args.checkpoint_every is not None:
         cfg.checkpoint_every_s = args.checkpoint_every
     return cfg
@@ -74,8 +85,20 @@ def run(args: argparse.Namespace) -> int:
     # A full disk or a file-size limit must fail a write (and answer 507), not kill the server.
     if hasattr(signal, "SIGXFSZ"):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    role = getattr(args, "role", "all")
+    if role != "all" and not args.nats:
+        raise KinetrackError(f"--role {role} needs --nats nats://host:port")
+    if role == "worker":
+        from ..serve.roles import run_worker_cli
+
+        return run_worker_cli(args, config_from(args))
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    app = create_app(config_from(args))
+    if role == "all":
+        app = create_app(config_from(args))
+    else:
+        from ..serve.roles import role_app
+
+        app = role_app(config_from(args), role, args.nats)
     config = uvicorn.Config(
         app,
         host=args.host,

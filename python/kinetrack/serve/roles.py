@@ -237,3 +237,136 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# -- ingest and api roles: the one-node HTTP service with NATS behind it ---------------------
+
+
+class PublishOnlyBus:
+    """The ingest side of `NatsBus`: chunks go to JetStream; analysis happens on the workers."""
+
+    def __init__(self, bus: NatsBus) -> None:
+        self.bus = bus
+
+    def publish(self, msg: ChunkReady) -> None:
+        self.bus.publish(msg)
+
+    def consume(self, callback) -> None:
+        return None
+
+
+class NoAnalysis:
+    """Stands in for the analysis pool in the HTTP roles (the workers analyse)."""
+
+    def __init__(self) -> None:
+        from collections import deque
+
+        self.status: dict[str, dict] = {}
+        self.latency_s = deque(maxlen=1)
+        self.chunks_analysed = 0
+        self.errors = 0
+
+    def start(self) -> None:
+        return None
+
+    def stop(self) -> None:
+        return None
+
+    def submit(self, msg: ChunkReady) -> None:
+        return None
+
+    def backlog(self) -> int:
+        return 0
+
+
+def role_service(config: ServeConfig, role: str, nats_url: str):
+    """The `Service` of an ingest or api process. ingest: chunk uploads (acknowledged after
+    JetStream stored them) and the read API; api: the same plus the periodic checks
+    (escalation, device health), webhook delivery and WebSocket pushes of the workers' alerts —
+    run exactly one api process, or webhooks are sent once per api process."""
+    from .service import Service
+
+    if role not in ("ingest", "api"):
+        raise ValueError(role)
+
+    class RoleService(Service):
+        def __init__(self) -> None:
+            self.nats = NatsBus(nats_url, worker_id=f"{role}-{uuid4_hex()}")
+            super().__init__(config, bus=PublishOnlyBus(self.nats))
+            self.role = role
+            self.pool = NoAnalysis()
+
+        async def start(self) -> None:
+            import asyncio
+
+            if self.role == "api":
+                await super().start()
+
+                def forward(payload: bytes) -> None:
+                    doc = json.loads(payload)
+                    self.hub.publish_alert(doc.get("event", "new"), doc["alert"])
+
+                self.nats.subscribe_events(ALERT_SUBJECT, forward)
+            else:
+                self.hub.bind(asyncio.get_running_loop())
+                self.ingest.start()
+
+        async def stop(self) -> None:
+            import asyncio
+
+            await super().stop()
+            await asyncio.to_thread(self.nats.close)
+
+    return RoleService()
+
+
+def uuid4_hex() -> str:
+    import uuid
+
+    return uuid.uuid4().hex[:8]
+
+
+def role_app(config: ServeConfig, role: str, nats_url: str):
+    """The FastAPI app of an ingest / api process, with /readyz and /metrics beside the API."""
+    from fastapi import Response
+
+    from .app import create_app
+    from .storage_pg import is_postgres
+
+    if config.database_url is None or not is_postgres(config.database_url):
+        from ..errors import KinetrackError
+
+        raise KinetrackError("the scale-out roles share one PostgreSQL database: give --database postgresql://…")
+    svc = role_service(config, role, nats_url)
+    app = create_app(config, service=svc)
+    metrics = Metrics(role)
+    seen = {"chunks": 0, "bytes": 0}
+
+    @app.get("/readyz", include_in_schema=False)
+    def readyz() -> Response:
+        ok = not svc.nats.nc.is_closed and svc.nats.nc.is_connected
+        return Response(json.dumps({"ready": ok}), status_code=200 if ok else 503, media_type="application/json")
+
+    @app.get("/metrics", include_in_schema=False)
+    def prometheus() -> Response:
+        metrics.chunks.inc(max(0, svc.ingest.chunks_stored - seen["chunks"]))
+        metrics.bytes.inc(max(0, svc.ingest.bytes_stored - seen["bytes"]))
+        seen.update(chunks=svc.ingest.chunks_stored, bytes=svc.ingest.bytes_stored)
+        body, ctype = metrics.exposition()
+        return Response(body, media_type=ctype)
+
+    return app
+
+
+def run_worker_cli(args, config: ServeConfig) -> int:
+    """`kinetrack serve --role worker`: health and metrics on --host:--port, until SIGTERM."""
+    structured_logging(getattr(logging, str(getattr(args, "log_level", "info")).upper(), logging.INFO))
+    if not args.nats:
+        from ..errors import KinetrackError
+
+        raise KinetrackError("--role worker needs --nats nats://host:port")
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    run_worker(config, args.nats, http_addr=f"{args.host}:{args.port}", stop=stop)
+    return 0
