@@ -28,6 +28,17 @@ from ..sim import thesis_device
 CHUNK_S = 3600.0
 
 
+def encode_chunk(wf, profile, time_s: np.ndarray, counts: np.ndarray, first_seq: int = 0) -> bytes:
+    """A chunk's samples as the device sends them: its clock (time × the profile's tick rate,
+    wrapped at the format's width) and the format's encoder (`kinetrack.formats`)."""
+    from ..source.emulator import Emission
+
+    n = len(time_s)
+    tick = np.round(time_s * profile.tick_hz).astype(np.int64) % (wf.tick_modulus or 1 << 62)
+    seq = (first_seq + np.arange(n)) % 65536
+    return wf.encode(Emission(tick, counts, time_s, wire_format=wf.name, seq=seq))
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--days", type=int, default=7)
     p.add_argument("--rate-hz", type=float, default=100.0)
@@ -66,7 +77,6 @@ def _peak_rss_mb() -> float:
 def _device_bytes(args: argparse.Namespace):
     """(device name, frame bytes, nominal rate, iterator of the encoded hours, plans): the
     simulated week on the wire, hour by hour, as the device would send it."""
-    from .. import _core
     from ..calibrate import load_profile
     from ..io.recording_wire import wire_format
     from ..sim import sensors
@@ -100,16 +110,9 @@ def _device_bytes(args: argparse.Namespace):
                 counts = sensors.quantise(
                     sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
                 )
-                if wf.name == "imu28":
-                    tick = np.round(t * 1e6).astype(np.int64) % 2**32
-                    wire = _core.encode_imu(
-                        tick, np.zeros(len(t), np.int64), wf.words_from_counts(counts).astype(np.int64), sent % 65536
-                    )
-                else:
-                    tick = (np.round(t * profile.tick_hz).astype(np.int64) % 2**16).astype(np.uint16)
-                    wire = _core.encode_thesis(tick, counts)
+                wire = encode_chunk(wf, profile, t, counts, first_seq=sent)
                 sent += len(t)
-                yield bytes(wire), len(t)
+                yield wire, len(t)
 
     rate = args.rate_hz if not args.as_thesis_device else thesis_device.NOMINAL_RATE_HZ
     return device, wf.frame_bytes, rate, hours(), plans
@@ -248,7 +251,6 @@ def run(args: argparse.Namespace) -> int:
 def run_stages(args: argparse.Namespace) -> int:
     import tempfile
 
-    from .. import _core
     from ..analyse import rules as rules_mod
     from ..analyse.activity import ActivityAnalyzer
     from ..analyse.summary import daily_summary, person_summary, write_tables
@@ -282,7 +284,7 @@ def run_stages(args: argparse.Namespace) -> int:
         fall_stream = FallStream()
     except Exception as exc:  # noqa: BLE001 - optional stage
         print(f"fall detection unavailable: {exc}")
-    decoder = _core.ImuDecoder() if wf.name == "imu28" else _core.ThesisDecoder()
+    decoder = wf.decoder(profile)
     clock = _Stages(
         ["simulate", "encode", "decode", "calibrate", "orientation_position", "analytics", "falls", "rules", "report"]
     )
@@ -304,22 +306,17 @@ def run_stages(args: argparse.Namespace) -> int:
                 sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
             )
             clock.stop("simulate")
-            if wf.name == "imu28":
-                tick = (np.round(t * 1e6).astype(np.int64) % 2**32).astype(np.uint32)
-                wire = _core.encode_imu(tick, np.zeros(len(t), np.uint8), wf.words_from_counts(counts))
-            else:
-                tick = (np.round(t * profile.tick_hz).astype(np.int64) % 2**16).astype(np.uint16)
-                wire = _core.encode_thesis(tick, counts)
+            wire = encode_chunk(wf, profile, t, counts, first_seq=0)
             clock.stop("encode")
             frames = decoder.feed(wire)
             words = wf.words_of(frames)
             # The decoder's device clock, unwrapped against the known chunk start (a real
             # recording unwraps it as it goes; the tick never jumps a whole period here).
-            period = 2**32 / 1e6 if wf.name == "imu28" else 2**16 / profile.tick_hz
-            ticks = np.asarray(frames["time_us"] if "time_us" in frames else frames["tick"], np.float64)
-            tt = ticks / (1e6 if wf.name == "imu28" else profile.tick_hz)
-            tt = tt + np.round((t[0] - tt[0]) / period) * period
-            tt = tt + np.concatenate([[0.0], np.cumsum(np.diff(tt) < 0)]) * period
+            tt = np.asarray(frames[wf.clock_key], np.float64) / profile.tick_hz
+            if wf.tick_modulus is not None:
+                period = wf.tick_modulus / profile.tick_hz
+                tt = tt + np.round((t[0] - tt[0]) / period) * period
+                tt = tt + np.concatenate([[0.0], np.cumsum(np.diff(tt) < 0)]) * period
             clock.stop("decode")
             cal = profile.apply(wf.counts(words, prof_d["adc"]["mid_scale_counts"]))
             acc, gyr = cal.acc_m_s2, cal.gyr_rad_s
