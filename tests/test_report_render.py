@@ -188,7 +188,8 @@ def test_report_renders_in_chromium_without_console_errors(tmp_path):
 def test_demo_report_sections_and_sleep_against_truth(tmp_path):
     from kinetrack.present.report.demo import simulated_days_report
 
-    rep = simulated_days_report(tmp_path, pdf=True)
+    rep = simulated_days_report(tmp_path, pdf=True, edf=False)  # EDF: tests/test_export_edf.py
+    assert "fhir_bundle.json" in rep["files"]
     head = {f["key"]: f for f in rep["headline"]["figures"]}
     assert all(f["value"] != "–" for f in head.values()), head  # no headline figure missing
     assert head["ws_all_avg"]["beyond"]  # the injected decline, against the baseline

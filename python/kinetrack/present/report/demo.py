@@ -16,6 +16,7 @@ from ...analyse import rules
 from ...analyse.activity import analyse_arrays
 from ...analyse.report import fall_events
 from ...analyse.summary import daily_summary, person_summary, write_tables
+from .exports import write_exports
 from .localtime import Clock
 from .render import render_report
 
@@ -53,6 +54,7 @@ def simulated_days_report(
     rate_hz: float = 25.0,
     patient_name: str = "Simulated patient",
     pdf: bool = True,
+    edf: bool = True,
 ) -> dict:
     """Simulate, analyse (true orientation, so the demo runs in seconds), run the fall
     detector and the shipped rules, and report."""
@@ -64,7 +66,15 @@ def simulated_days_report(
     days = daily_summary(r, midnights_s=mids)
     events, problem = fall_events(t, acc, gyr)
     alerts = [a.to_dict() for a in rules.run_rules(rules.default_rules(), rules.observations(r, events, days))]
-    files = write_tables(out, days, person_summary(days))
+    b = r.bouts
+    bouts = [
+        {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in b.items()} for i in range(len(b["start_s"]))
+    ]
+    files = write_tables(out, days, person_summary(days), {"walking_bouts": bouts})
+    more, missing = write_exports(
+        out, days, bouts, alerts, events, clock, (t, acc, gyr) if edf else None, patient="demo-patient"
+    )
+    files += more
     rep = render_report(
         out,
         r,
@@ -72,7 +82,7 @@ def simulated_days_report(
         person_summary(days),
         events,
         alerts,
-        qc={"falls": problem} if problem else {},
+        qc={**({"falls": problem} if problem else {}), **{f"export {k}": v for k, v in missing.items()}},
         meta={"source": f"simulated ({n_days} days at {rate_hz:g} Hz, seed {seed})"},
         samples=(t, acc),
         clock=clock,
