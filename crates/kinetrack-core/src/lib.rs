@@ -6,6 +6,7 @@
 
 pub mod analyse;
 pub mod calib;
+pub mod devicefile;
 pub mod error;
 pub mod nav;
 pub mod orient;

@@ -13,6 +13,7 @@ mod analyse_gait;
 mod analyse_sleep;
 mod arrays;
 mod calib;
+mod devicefile;
 mod errors;
 mod json;
 mod nav;
@@ -41,6 +42,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     orient::register(m)?;
     orient_filters::register(m)?;
     calib::register(m)?;
+    devicefile::register(m)?;
     nav::register(m)?;
     nav_pdr::register(m)?;
     analyse_gait::register(m)?;

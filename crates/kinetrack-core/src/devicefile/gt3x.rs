@@ -1,0 +1,364 @@
+//! ActiGraph `.gt3x` payloads (the zip archive is opened by the caller): the `log.bin` record
+//! stream of current devices (GT3X format documentation, actigraph/GT3X-File-Format) and the
+//! `activity.bin` sample stream of the older GT3X+ layout (NEO/MRA firmware ≤ 2.5.0).
+//!
+//! `log.bin` records: 0x1E, type, u32 timestamp (device clock, s), u16 payload size, payload,
+//! checksum (one's complement of the XOR of header and payload). ACTIVITY (0x00) holds one
+//! second of 12-bit packed samples in Y, X, Z order; ACTIVITY2 (0x1A) little-endian int16 in
+//! X, Y, Z order; a 1-byte activity payload is a USB event, not data. EVENT (0x03) payload
+//! 0x08 / 0x09 marks entering / leaving idle sleep mode: the seconds from the last stored
+//! second to the exit are filled with the last sample, flagged `filled` (the convention of
+//! pygt3x and ActiLife). A record whose checksum fails is skipped and reported.
+
+use super::{unpack_12bit, Decoded, Issue, NS_PER_S};
+
+const SEPARATOR: u8 = 0x1e;
+const HEADER: usize = 8;
+const ACTIVITY: u8 = 0x00;
+const EVENT: u8 = 0x03;
+const ACTIVITY2: u8 = 0x1a;
+/// Largest payload kinetrack accepts before calling a header damaged (real records are < 2 KiB
+/// except metadata).
+const MAX_PAYLOAD: usize = 65_535;
+
+/// Streaming decoder of `log.bin`.
+#[derive(Debug, Clone)]
+pub struct LogDecoder {
+    rate_hz: u32,
+    scale_counts_per_g: f64,
+    pending: Vec<u8>,
+    consumed: u64,
+    record_index: u64,
+    idle_since: Option<u32>,
+    last_second: Option<u32>,
+    last_values: Option<[f64; 3]>,
+    last_timestamp: Option<u32>,
+    resyncing: bool,
+}
+
+impl LogDecoder {
+    pub fn new(rate_hz: u32, scale_counts_per_g: f64) -> Self {
+        LogDecoder {
+            rate_hz: rate_hz.max(1),
+            scale_counts_per_g,
+            pending: Vec::new(),
+            consumed: 0,
+            record_index: 0,
+            idle_since: None,
+            last_second: None,
+            last_values: None,
+            last_timestamp: None,
+            resyncing: false,
+        }
+    }
+
+    pub fn records(&self) -> u64 {
+        self.record_index
+    }
+
+    pub fn feed(&mut self, data: &[u8]) -> Decoded {
+        self.pending.extend_from_slice(data);
+        let mut out = Decoded::default();
+        let mut pos = 0usize;
+        let buf = std::mem::take(&mut self.pending);
+        while pos < buf.len() {
+            if buf[pos] != SEPARATOR {
+                let skip_from = pos;
+                while pos < buf.len() && buf[pos] != SEPARATOR {
+                    pos += 1;
+                }
+                if pos == buf.len() && buf[skip_from..].iter().all(|&b| b == 0) {
+                    // Zero padding at the end of log.bin, or a record still to come: decide
+                    // when more bytes arrive or at finish.
+                    pos = skip_from;
+                    break;
+                }
+                if !self.resyncing {
+                    out.issues.push(Issue {
+                        unit: "record",
+                        index: self.record_index,
+                        byte_offset: self.consumed + skip_from as u64,
+                        message: format!(
+                            "log.bin byte {}: no record separator after record {}; bytes skipped to the next separator",
+                            self.consumed + skip_from as u64,
+                            self.record_index
+                        ),
+                    });
+                    self.resyncing = true;
+                }
+                continue;
+            }
+            if buf.len() - pos < HEADER {
+                break;
+            }
+            let size = usize::from(u16::from_le_bytes([buf[pos + 6], buf[pos + 7]]));
+            if size > MAX_PAYLOAD || buf.len() - pos < HEADER + size + 1 {
+                break;
+            }
+            let rec = &buf[pos..pos + HEADER + size + 1];
+            let xor = rec[..HEADER + size].iter().fold(0u8, |a, &b| a ^ b);
+            let offset = self.consumed + pos as u64;
+            if !xor != rec[HEADER + size] {
+                let end = pos + HEADER + size + 1;
+                let size_plausible = end == buf.len() || buf[end] == SEPARATOR;
+                if !self.resyncing {
+                    out.issues.push(Issue {
+                        unit: "record",
+                        index: self.record_index,
+                        byte_offset: offset,
+                        message: format!(
+                            "log.bin record {} at byte {offset} (type 0x{:02x}): checksum fails; skipped",
+                            self.record_index, rec[1]
+                        ),
+                    });
+                    self.record_index += 1;
+                }
+                if size_plausible {
+                    pos = end;
+                    self.resyncing = false;
+                } else {
+                    // A damaged size would swallow good records: resume at the next separator.
+                    pos += 1;
+                    self.resyncing = true;
+                }
+                continue;
+            }
+            self.resyncing = false;
+            let kind = rec[1];
+            let ts = u32::from_le_bytes([rec[2], rec[3], rec[4], rec[5]]);
+            self.record(kind, ts, &rec[HEADER..HEADER + size], &mut out);
+            self.record_index += 1;
+            pos += HEADER + size + 1;
+        }
+        self.consumed += pos as u64;
+        self.pending = buf[pos..].to_vec();
+        out
+    }
+
+    /// End of `log.bin`: an idle sleep still open is filled to the last record's time; a
+    /// partial record is reported.
+    pub fn finish(&mut self) -> Decoded {
+        let mut out = Decoded::default();
+        if self.idle_since.is_some() {
+            if let Some(end) = self.last_timestamp {
+                self.fill_to(end, &mut out);
+            }
+            self.idle_since = None;
+        }
+        if self.pending.iter().all(|&b| b == 0) {
+            self.pending.clear(); // zero padding after the last record
+        }
+        if !self.pending.is_empty() {
+            out.issues.push(Issue {
+                unit: "record",
+                index: self.record_index,
+                byte_offset: self.consumed,
+                message: format!(
+                    "log.bin ends inside record {} ({} bytes at byte {})",
+                    self.record_index,
+                    self.pending.len(),
+                    self.consumed
+                ),
+            });
+            self.pending.clear();
+        }
+        out
+    }
+
+    fn fill_to(&mut self, end_s: u32, out: &mut Decoded) {
+        let (Some(last), Some(values)) = (self.last_second, self.last_values) else {
+            return;
+        };
+        let mut sec = last + 1;
+        while sec < end_s {
+            self.push_second(sec, &[values], true, out);
+            sec += 1;
+        }
+        if end_s > last + 1 {
+            self.last_second = Some(end_s - 1);
+        }
+    }
+
+    fn push_second(&self, sec: u32, rows: &[[f64; 3]], filled: bool, out: &mut Decoded) {
+        let n = if filled {
+            self.rate_hz as usize
+        } else {
+            rows.len()
+        };
+        let s = &mut out.samples;
+        for i in 0..n {
+            s.time_ns
+                .push(i64::from(sec) * NS_PER_S + i as i64 * NS_PER_S / i64::from(self.rate_hz));
+            s.acc_g.push(if filled { rows[0] } else { rows[i] });
+            s.filled.push(filled);
+        }
+    }
+
+    fn record(&mut self, kind: u8, ts: u32, payload: &[u8], out: &mut Decoded) {
+        self.last_timestamp = Some(ts);
+        match kind {
+            EVENT if payload == [0x08] => {
+                self.idle_since = Some(ts);
+            }
+            EVENT if payload == [0x09] && self.idle_since.is_some() => {
+                self.idle_since = None;
+                self.fill_to(ts, out);
+            }
+            ACTIVITY | ACTIVITY2 if payload.len() > 1 => {
+                let k = self.scale_counts_per_g;
+                let rows: Vec<[f64; 3]> = if kind == ACTIVITY {
+                    unpack_12bit(payload)
+                        .chunks_exact(3)
+                        .map(|v| {
+                            [
+                                f64::from(v[1]) / k,
+                                f64::from(v[0]) / k,
+                                f64::from(v[2]) / k,
+                            ]
+                        })
+                        .collect()
+                } else {
+                    payload
+                        .chunks_exact(6)
+                        .map(|c| {
+                            let a = |o: usize| f64::from(i16::from_le_bytes([c[o], c[o + 1]])) / k;
+                            [a(0), a(2), a(4)]
+                        })
+                        .collect()
+                };
+                if rows.is_empty() {
+                    return;
+                }
+                self.idle_since = None;
+                self.push_second(ts, &rows, false, out);
+                self.last_second = Some(ts);
+                self.last_values = rows.last().copied();
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Streaming decoder of the older layout's `activity.bin`: 12-bit packed samples (Y, X, Z)
+/// back to back from the start time at the configured rate.
+#[derive(Debug, Clone)]
+pub struct ActivityBinDecoder {
+    start_ns: i64,
+    rate_hz: f64,
+    scale_counts_per_g: f64,
+    pending: Vec<u8>,
+    samples: u64,
+}
+
+impl ActivityBinDecoder {
+    pub fn new(start_ns: i64, rate_hz: f64, scale_counts_per_g: f64) -> Self {
+        ActivityBinDecoder {
+            start_ns,
+            rate_hz,
+            scale_counts_per_g,
+            pending: Vec::new(),
+            samples: 0,
+        }
+    }
+
+    /// Two samples are 9 bytes; whole pairs are decoded, the rest waits for more bytes.
+    pub fn feed(&mut self, data: &[u8]) -> Decoded {
+        self.pending.extend_from_slice(data);
+        let whole = self.pending.len() / 9 * 9;
+        let out = self.decode(whole);
+        self.pending.drain(..whole);
+        out
+    }
+
+    /// End of the stream: a final single sample (odd count) is decoded.
+    pub fn finish(&mut self) -> Decoded {
+        let n = self.pending.len();
+        let out = self.decode(n);
+        self.pending.clear();
+        out
+    }
+
+    fn decode(&mut self, n_bytes: usize) -> Decoded {
+        let mut out = Decoded::default();
+        let k = self.scale_counts_per_g;
+        for v in unpack_12bit(&self.pending[..n_bytes]).chunks_exact(3) {
+            let t = self.start_ns + (self.samples as f64 * 1e9 / self.rate_hz).round() as i64;
+            out.samples.time_ns.push(t);
+            out.samples.acc_g.push([
+                f64::from(v[1]) / k,
+                f64::from(v[0]) / k,
+                f64::from(v[2]) / k,
+            ]);
+            self.samples += 1;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(kind: u8, ts: u32, payload: &[u8]) -> Vec<u8> {
+        let mut r = vec![SEPARATOR, kind];
+        r.extend(ts.to_le_bytes());
+        r.extend((payload.len() as u16).to_le_bytes());
+        r.extend(payload);
+        let x = r.iter().fold(0u8, |a, &b| a ^ b);
+        r.push(!x);
+        r
+    }
+
+    fn second(value: i16, n: usize) -> Vec<u8> {
+        (0..n)
+            .flat_map(|_| [value, 0, 256].into_iter().flat_map(i16::to_le_bytes))
+            .collect()
+    }
+
+    #[test]
+    fn idle_sleep_is_filled_and_flagged_and_bad_records_reported() {
+        let mut log = record(ACTIVITY2, 100, &second(128, 4));
+        log.extend(record(EVENT, 101, &[0x08]));
+        log.extend(record(EVENT, 104, &[0x09]));
+        log.extend(record(ACTIVITY2, 104, &second(64, 4)));
+        let mut bad = record(ACTIVITY2, 105, &second(64, 4));
+        bad[10] ^= 1;
+        log.extend(bad);
+        log.extend(record(ACTIVITY2, 106, &second(32, 4)));
+        let mut d = LogDecoder::new(4, 256.0);
+        let mut all = Decoded::default();
+        for c in log.chunks(5) {
+            let o = d.feed(c);
+            all.samples.time_ns.extend(o.samples.time_ns);
+            all.samples.acc_g.extend(o.samples.acc_g);
+            all.samples.filled.extend(o.samples.filled);
+            all.issues.extend(o.issues);
+        }
+        assert!(d.feed(&[0, 0, 0]).issues.is_empty());
+        assert!(d.finish().issues.is_empty());
+        // 100 stored, 101..103 filled, 104 stored, 105 skipped, 106 stored.
+        assert_eq!(all.samples.len(), 4 * 6);
+        assert_eq!(all.samples.filled.iter().filter(|&&f| f).count(), 12);
+        assert_eq!(all.samples.acc_g[4], [0.5, 0.0, 1.0]);
+        assert_eq!(all.samples.time_ns[4], 101 * NS_PER_S);
+        assert_eq!(all.samples.time_ns[5] - all.samples.time_ns[4], 250_000_000);
+        assert_eq!(all.issues.len(), 1);
+        assert!(all.issues[0].message.contains("record 4"));
+    }
+
+    #[test]
+    fn activity_bin_pairs_span_chunks() {
+        // Y=6, X=8, Z=-323 then a second sample.
+        let bytes = [0x00, 0x60, 0x08, 0xEB, 0xD0, 0x07, 0x00, 0x9E, 0xBF];
+        let mut d = ActivityBinDecoder::new(0, 30.0, 341.0);
+        let a = d.feed(&bytes[..4]);
+        assert!(a.samples.is_empty());
+        let b = d.feed(&bytes[4..]);
+        assert_eq!(b.samples.len(), 2);
+        assert_eq!(
+            b.samples.acc_g[0],
+            [8.0 / 341.0, 6.0 / 341.0, -323.0 / 341.0]
+        );
+        assert_eq!(b.samples.time_ns[1], 33_333_333);
+    }
+}

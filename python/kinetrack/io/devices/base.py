@@ -1,0 +1,243 @@
+"""The recording object every device-file reader returns: metadata plus a stream of sample
+chunks in SI units on a clock whose start instant (UTC) and zone are known.
+
+A reader supplies the file's header facts and a generator of decoded pieces (the dicts the
+Rust decoders return: device-clock `time_ns`, `acc_g`, `gyr_dps`, ...); this base class turns
+them into chunks of at most `max_samples` samples, converts units (g → m/s², deg/s → rad/s)
+and times (device clock → seconds since the first sample), and collects the damaged units
+the decoder reported (logged as warnings; reading goes on)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ... import timebase
+from ...errors import FormatError
+
+log = logging.getLogger(__name__)
+
+G_M_S2 = timebase.GRAVITY_M_S2
+DEG_TO_RAD = np.pi / 180.0
+#: Bytes read from the file per decoder call.
+READ_BYTES = 1 << 20
+#: Samples per chunk unless the caller asks otherwise (about ten minutes at 100 Hz).
+DEFAULT_CHUNK_SAMPLES = 60_000
+
+
+class DeviceChunk(NamedTuple):
+    """One block of samples: `time_s` seconds since the recording's first sample (device time
+    0, the instant `meta.start_utc`), `acc_m_s2` (N, 3) specific force, `gyr_rad_s` (N, 3) or
+    None, `extra`: `time_ns` (device clock, ns, as written), and where the device has them
+    `temperature_c`, `light`, `filled` (True = not measured, filled in over idle sleep)."""
+
+    time_s: np.ndarray
+    acc_m_s2: np.ndarray
+    gyr_rad_s: np.ndarray | None
+    extra: dict[str, np.ndarray]
+
+
+@dataclass
+class DeviceMeta:
+    """What the file says about the device and the recording.
+
+    `start_utc` is the instant of the first sample; `tz` the zone the patient's days are cut in
+    (an IANA name); `zone_source` says where it came from: "device" (the file states a UTC
+    offset), "argument" (the caller's `tz`), or "assumed" (neither: the device clock is taken
+    as UTC and the report says so)."""
+
+    format: str
+    path: str
+    device: str
+    serial: str
+    rate_hz: float
+    range_g: float | None
+    gyro_range_dps: float | None
+    has_gyro: bool
+    start_utc: datetime
+    tz: str
+    zone_source: str
+    utc_offset_s: float
+    device_clock_start: str
+    channels: list[str] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["start_utc"] = self.start_utc.isoformat()
+        return d
+
+
+def resolve_zone(device_offset_s: float | None, tz: str | None) -> tuple[str, str, float | None]:
+    """(zone for days, where it came from, UTC offset of the device clock or None if the
+    device clock's zone must come from `tz`). The device's own offset, when it states one,
+    fixes the instant; the caller's `tz` still decides where the days are cut (a fixed offset
+    knows no daylight saving)."""
+    if tz is not None:
+        timebase.check_zone(tz)
+    if device_offset_s is not None:
+        zone = tz or timebase.fixed_offset_zone(device_offset_s)
+        if zone is None:
+            raise FormatError(
+                f"the device clock is UTC{timebase.format_offset(device_offset_s)}, which no IANA zone "
+                "names; give the patient's zone with --tz"
+            )
+        return zone, "argument" if tz else "device", device_offset_s
+    if tz is not None:
+        return tz, "argument", None
+    return "UTC", "assumed", None
+
+
+class DeviceRecording:
+    """Base of the readers. Subclasses set `meta` in `__init__` (using `_first_time_ns` and
+    `_make_meta`) and implement `_pieces()`, a generator of decoder dicts over the whole file."""
+
+    meta: DeviceMeta
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.issues: list[dict[str, Any]] = []
+        self._t0_ns: int = 0
+        self._local_ns_to_utc: float | None = None
+
+    # -- to implement -------------------------------------------------------------------
+    def _pieces(self) -> Iterator[dict[str, Any]]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # -- helpers for subclasses ----------------------------------------------------------
+    def _first_time_ns(self) -> int:
+        for piece in self._pieces():
+            if len(piece["time_ns"]):
+                return int(piece["time_ns"][0])
+        raise FormatError(f"{self.path.name}: no samples could be read from this file")
+
+    def _make_meta(self, *, device_offset_s: float | None, tz: str | None, **fields: Any) -> DeviceMeta:
+        zone, source, offset_s = resolve_zone(device_offset_s, tz)
+        self._t0_ns = self._first_time_ns()
+        self.issues.clear()
+        clock_start = datetime(1970, 1, 1) + timedelta(microseconds=self._t0_ns // 1000)
+        if offset_s is None:
+            start = timebase.localize(clock_start, zone)
+            offset_s = start.utcoffset().total_seconds()
+        else:
+            start = (clock_start - timedelta(seconds=offset_s)).replace(tzinfo=timezone.utc)
+        if source == "assumed":
+            log.warning(
+                "%s: the file does not say which zone its clock is in; taken as UTC (give --tz)",
+                self.path.name,
+            )
+        return DeviceMeta(
+            path=str(self.path),
+            start_utc=start.astimezone(timezone.utc),
+            tz=zone,
+            zone_source=source,
+            utc_offset_s=float(offset_s),
+            device_clock_start=clock_start.isoformat(),
+            **fields,
+        )
+
+    def _note(self, issues: list[dict[str, Any]]) -> None:
+        for issue in issues:
+            self.issues.append(issue)
+            log.warning("%s: %s", self.path.name, issue["message"])
+
+    # -- public --------------------------------------------------------------------------
+    def iter_chunks(self, max_samples: int = DEFAULT_CHUNK_SAMPLES) -> Iterator[DeviceChunk]:
+        """Chunks of at most `max_samples` samples, in time order, from the start of the file.
+        Memory stays bounded by one chunk plus one read of the file."""
+        if max_samples < 1:
+            raise ValueError("max_samples must be at least 1")
+        self.issues.clear()
+        buf: list[dict[str, Any]] = []
+        n_buf = 0
+        for piece in self._pieces():
+            self._note(piece.get("issues", []))
+            n = len(piece["time_ns"])
+            if n == 0:
+                continue
+            buf.append(piece)
+            n_buf += n
+            while n_buf >= max_samples:
+                chunk, buf, n_buf = self._take(buf, max_samples)
+                yield chunk
+        while n_buf > 0:
+            chunk, buf, n_buf = self._take(buf, min(max_samples, n_buf))
+            yield chunk
+
+    def _take(self, buf: list[dict[str, Any]], n: int) -> tuple[DeviceChunk, list[dict[str, Any]], int]:
+        keys = [
+            k for k in ("time_ns", "acc_g", "gyr_dps", "temperature_c", "light", "filled") if buf[0].get(k) is not None
+        ]
+        joined = {k: np.concatenate([p[k] for p in buf]) if len(buf) > 1 else buf[0][k] for k in keys}
+        head = {k: v[:n] for k, v in joined.items()}
+        rest = {k: v[n:] for k, v in joined.items()}
+        left = len(rest["time_ns"])
+        t_ns = head["time_ns"]
+        time_s = (t_ns - self._t0_ns).astype(np.float64) / 1e9
+        acc = np.ascontiguousarray(head["acc_g"], dtype=np.float64) * G_M_S2
+        gyr = head.get("gyr_dps")
+        gyr = None if gyr is None else np.ascontiguousarray(gyr, dtype=np.float64) * DEG_TO_RAD
+        extra = {"time_ns": t_ns}
+        for k in ("temperature_c", "light", "filled"):
+            if k in head:
+                extra[k] = head[k]
+        return DeviceChunk(time_s, acc, gyr, extra), ([rest] if left else []), left
+
+    def read_all(self) -> DeviceChunk:
+        """The whole recording as one chunk (small files, tests)."""
+        parts = list(self.iter_chunks(max_samples=10_000_000))
+        if not parts:
+            raise FormatError(f"{self.path.name}: no samples")
+        if len(parts) == 1:
+            return parts[0]
+        gyr = None if parts[0].gyr_rad_s is None else np.concatenate([p.gyr_rad_s for p in parts])
+        extra = {k: np.concatenate([p.extra[k] for p in parts]) for k in parts[0].extra}
+        return DeviceChunk(
+            np.concatenate([p.time_s for p in parts]),
+            np.concatenate([p.acc_m_s2 for p in parts]),
+            gyr,
+            extra,
+        )
+
+    def to_pandas(self):
+        """A DataFrame indexed by UTC time (tz-aware) with `time_s`, `acc_{x,y,z}_m_s2`,
+        `gyr_{x,y,z}_rad_s` (if present) and the extra channels. Loads the whole file."""
+        import pandas as pd
+
+        c = self.read_all()
+        cols: dict[str, Any] = {"time_s": c.time_s}
+        for i, a in enumerate("xyz"):
+            cols[f"acc_{a}_m_s2"] = c.acc_m_s2[:, i]
+        if c.gyr_rad_s is not None:
+            for i, a in enumerate("xyz"):
+                cols[f"gyr_{a}_rad_s"] = c.gyr_rad_s[:, i]
+        for k, v in c.extra.items():
+            if k != "time_ns":
+                cols[k] = v
+        start_ns = int(pd.Timestamp(self.meta.start_utc).value)
+        index = pd.DatetimeIndex(start_ns + (c.extra["time_ns"] - self._t0_ns), tz="UTC", name="time_utc")
+        return pd.DataFrame(cols, index=index)
+
+    def __repr__(self) -> str:
+        m = self.meta
+        return f"<{type(self).__name__} {m.device} {m.serial} {m.rate_hz:g} Hz from {m.start_utc.isoformat()} ({m.tz})>"
+
+
+def read_file_pieces(
+    path: Path, decoder: Any, start: int = 0, read_bytes: int = READ_BYTES
+) -> Iterator[dict[str, Any]]:
+    """Feed a file's bytes from `start` through a Rust streaming decoder, then finish it."""
+    with open(path, "rb") as fh:
+        fh.seek(start)
+        while True:
+            data = fh.read(read_bytes)
+            if not data:
+                break
+            yield decoder.feed(data)
+    yield decoder.finish()
