@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+
 DEFAULT_SCENARIO = "patient-day"
 # The thesis device sends ≈ 660 B/s and the emulated link carries 11,520 B/s, so up to ≈ 17×
 # stays below the baud limit; 8× leaves margin on a loaded 2-core machine.
@@ -37,10 +39,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"simulated scenario (default {DEFAULT_SCENARIO})")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED, help=f"emulator speed-up (default {DEFAULT_SPEED:g}×)")
-    p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.add_argument("--variant", choices=THESIS_VARIANTS, default="fixed", help="thesis filter variant")
     p.add_argument(
         "--orientation",
-        choices=("thesis", "kinetrack"),
+        choices=STREAM_ORIENTATIONS,
         default="thesis",
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",

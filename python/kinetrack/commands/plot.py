@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plot", help="draw the thesis figures from a recording or a simulation", description=__doc__)
@@ -14,10 +16,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed for --scenario")
     p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
     p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
-    p.add_argument("--variant", choices=("fixed", "published"), default="fixed", help="thesis filter variant")
+    p.add_argument("--variant", choices=THESIS_VARIANTS, default="fixed", help="thesis filter variant")
     p.add_argument(
         "--orientation",
-        choices=("thesis", "kinetrack"),
+        choices=STREAM_ORIENTATIONS,
         default="thesis",
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",

@@ -5,19 +5,21 @@ from __future__ import annotations
 
 import argparse
 
+from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("process", help="estimate tracks for a recording", description=__doc__)
     p.add_argument("recording", metavar="DIR", help="recording directory written by `kinetrack record`")
     p.add_argument(
         "--variant",
-        choices=("fixed", "published"),
+        choices=THESIS_VARIANTS,
         default="fixed",
         help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)",
     )
     p.add_argument(
         "--orientation",
-        choices=("thesis", "kinetrack"),
+        choices=STREAM_ORIENTATIONS,
         default="thesis",
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",

@@ -11,7 +11,9 @@ import sys
 import threading
 from pathlib import Path
 
-PLACEMENTS = ("lower_back", "foot", "thigh", "shank", "wrist", "chest", "head", "other")
+from ..estimate.methods import PLACEMENTS as PLACEMENTS_REGISTRY
+
+PLACEMENTS = tuple(PLACEMENTS_REGISTRY)  # estimate.methods
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

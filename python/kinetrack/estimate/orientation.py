@@ -1,6 +1,7 @@
-"""Choosing and running the orientation filters of the Rust core: the causal kinetrack filter
-(default), the offline smoother, and the classic Mahony / Madgwick baselines. Each returns the
-same dict: quat (N,4) sensor→ENU, gyr_bias_rad_s (N,3), rest (N,), inclination_std_rad (N,)."""
+"""Running the orientation filters of the Rust core by name (the registry
+`estimate.methods.ORIENTATION_METHODS`: the causal kinetrack filter (default), the offline
+smoother, and the classic Mahony / Madgwick baselines). Each returns the same dict: quat (N,4)
+sensor→ENU, gyr_bias_rad_s (N,3), rest (N,), inclination_std_rad (N,)."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import _core
+from .methods import DEFAULT_CAUSAL_ORIENTATION, DEFAULT_OFFLINE_ORIENTATION, ORIENTATION_METHODS, orientation_method
 
-METHODS = ("kinetrack", "smoother", "mahony", "madgwick")
-DEFAULT_CAUSAL = "kinetrack"
-DEFAULT_OFFLINE = "smoother"
+METHODS = tuple(ORIENTATION_METHODS)
+DEFAULT_CAUSAL = DEFAULT_CAUSAL_ORIENTATION
+DEFAULT_OFFLINE = DEFAULT_OFFLINE_ORIENTATION
 
 
 def device_params(
@@ -32,14 +33,4 @@ def device_params(
 def estimate_orientation(
     time_s, gyr_rad_s, acc_m_s2, method: str = DEFAULT_CAUSAL, **params: Any
 ) -> dict[str, np.ndarray]:
-    if method == "kinetrack":
-        return _core.KinetrackFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
-    if method == "smoother":
-        return _core.smooth_orientation(time_s, gyr_rad_s, acc_m_s2, **params)
-    if method == "mahony":
-        return _core.MahonyFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
-    if method == "madgwick":
-        return _core.MadgwickFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
-    from ..errors import KinetrackError
-
-    raise KinetrackError(f"unknown orientation method {method!r}; known: {', '.join(METHODS)}")
+    return orientation_method(method).run(time_s, gyr_rad_s, acc_m_s2, **params)

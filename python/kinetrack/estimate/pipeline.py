@@ -18,13 +18,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError, KinetrackError
+from .methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
 
 TRACKS_FILE = "tracks.parquet"
 QC_FILE = "qc.json"
 QC_FORMAT = "kinetrack-qc"
 QC_VERSION = 1
-VARIANTS = ("fixed", "published")
-ORIENTATIONS = ("thesis", "kinetrack")
+VARIANTS = THESIS_VARIANTS  # estimate.methods
+ORIENTATIONS = STREAM_ORIENTATIONS
 # 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
 # per-call overhead of the binding is negligible.
 DEFAULT_CHUNK_ROWS = 65536

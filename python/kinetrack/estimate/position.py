@@ -1,4 +1,5 @@
-"""Choosing and running the navigation methods of the Rust core by sensor placement.
+"""Running the navigation methods of the Rust core by sensor placement (the registry
+`estimate.methods`: POSITION_METHODS, and each placement's default in PLACEMENTS).
 
 - foot → ``zupt-stride``: stride-wise zero-velocity integration over the stance the adaptive
   detector finds (tilt re-levelled at each stance, velocity drift removed per swing; latency one
@@ -21,12 +22,12 @@ import numpy as np
 from .. import _core
 from ..constants import GRAVITY_M_S2
 from ..errors import KinetrackError
+from .methods import POSITION_METHODS, has_drift_compensation, position_method, position_method_for
 from .orientation import estimate_orientation
 
 G = GRAVITY_M_S2  # kinetrack.constants
-METHODS = ("zupt-stride", "zupt", "zupt-causal", "step-heading", "double-integration")
+METHODS = tuple(POSITION_METHODS)
 HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
-BY_PLACEMENT = {"foot": "zupt-stride", "lower_back": "step-heading", "trunk": "step-heading", "belt": "step-heading"}
 # What a foot sees in running (literature: peaks of 10–16 g and 15–25 rad/s); below this the
 # strapdown integration through swing is not recoverable.
 FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
@@ -53,7 +54,7 @@ class PositionResult:
 
 
 def method_for(placement: str | None) -> str:
-    return BY_PLACEMENT.get((placement or "").lower(), "double-integration")
+    return position_method_for(placement)
 
 
 def clipping(x: np.ndarray, range_: float | None) -> float:
@@ -72,7 +73,7 @@ def device_qc(
 ) -> list[str]:
     """Reasons the device cannot support `method` (empty when it can)."""
     problems = []
-    if method.startswith("zupt"):
+    if position_method(method).needs_foot_ranges:
         if acc_range_m_s2 is not None and acc_range_m_s2 < FOOT_MIN_ACC_RANGE_M_S2:
             problems.append(f"accelerometer range ±{acc_range_m_s2 / G:.2g} g is below the ±8 g a foot needs")
         if gyr_range_rad_s is not None and gyr_range_rad_s < FOOT_MIN_GYR_RANGE_RAD_S:
@@ -158,10 +159,9 @@ def _estimate(
     gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
     acc = np.ascontiguousarray(acc_m_s2, dtype=np.float64)
     method = method or method_for(placement)
-    if method not in METHODS:
-        raise KinetrackError(f"unknown position method {method!r}; known: {', '.join(METHODS)}")
+    entry = position_method(method)
     qc: dict[str, Any] = {"method": method, "placement": placement or "unknown", "status": "ok", "messages": []}
-    if placement is None or placement.lower() not in BY_PLACEMENT:
+    if not has_drift_compensation(placement):
         qc["messages"].append(
             f"placement {placement or 'unknown'!r}: no drift-compensated method applies; position is the "
             "thesis double integration, which diverges within seconds — do not use it as a distance"
@@ -171,9 +171,9 @@ def _estimate(
     if problems:
         qc.update(status="unsupported", messages=qc["messages"] + problems)
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc)
-    if method.startswith("zupt"):
+    if entry.family in ("stride", "eskf"):
         return _zupt(time_s, gyr, acc, method, qc, params)
-    if method == "double-integration":
+    if entry.family == "double-integration":
         # The thesis's own displacement: its attitude filter (fixed variant), acceleration rotated
         # to earth, gravity removed, integrated twice (`nav_double_integrate` does the same on any
         # orientation).
@@ -240,7 +240,8 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
     }
     det = {k: v for k, v in params.items() if k in det_keys}
     nav = {k: v for k, v in params.items() if k not in det_keys}
-    if method == "zupt-stride":
+    entry = position_method(method)
+    if entry.family == "stride":
         try:
             out = _core.nav_foot(time_s, gyr, acc, detector=det, stride=nav)
         except _core.CoreError as e:
@@ -253,8 +254,8 @@ def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
     if not stance.any():
         qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
-    if method != "zupt-stride":
-        out = _core.nav_zupt(time_s, gyr, acc, stance, out["still"], smooth=(method == "zupt"), **nav)
+    if entry.family == "eskf":
+        out = _core.nav_zupt(time_s, gyr, acc, stance, out["still"], smooth=entry.smooth, **nav)
     else:
         # Before the first and after the last stance the foot is integrated as still: a trial cut
         # mid-stride loses that stride's distance. Longer than a stance's detection edge: say so.

@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from .methods import THESIS_VARIANTS
 
-VARIANTS = ("fixed", "published")
+VARIANTS = THESIS_VARIANTS  # estimate.methods
 
 
 @dataclass(frozen=True)

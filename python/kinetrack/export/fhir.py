@@ -186,12 +186,8 @@ def _day_value(row: Mapping, m: Measure) -> tuple[bool, float | None]:
     return True, sum(vals) * m.scale  # type: ignore[arg-type]
 
 
-def _alert_resources(a: Mapping, inp: ExportInput, sensor_url: str, pkey: str) -> list[dict]:
-    t_s = _finite(a.get("time_s"))
-    if t_s is None:
-        raise KinetrackError(f"alert {a.get('rule')!r} has no finite time_s")
+def _alert_resources(a: Mapping, when: datetime, patient: str, sensor_url: str, pkey: str) -> list[dict]:
     rule = str(a.get("rule", "alert"))
-    when = inp.start + timedelta(seconds=t_s)
     key = f"{pkey}/alert/{rule}/{_iso(when)}"  # the alert idempotency key: patient, rule, event time
     severity = _SEVERITY.get(str(a.get("severity", "")), "moderate")
     message = str(a.get("message") or rule)
@@ -201,7 +197,7 @@ def _alert_resources(a: Mapping, inp: ExportInput, sensor_url: str, pkey: str) -
         "status": "preliminary",
         "code": {"coding": [{"system": KINETRACK_CODE_SYSTEM, "code": f"alert-{rule}", "display": message}]},
         "severity": severity,
-        "patient": _patient_ref(inp.patient),
+        "patient": _patient_ref(patient),
         "identifiedDateTime": _iso(when),
         "author": {"reference": sensor_url},
         "detail": message,
@@ -215,7 +211,7 @@ def _alert_resources(a: Mapping, inp: ExportInput, sensor_url: str, pkey: str) -
             "status": "active",
             "category": [{"coding": [{"system": FLAG_CATEGORY, "code": "safety", "display": "Safety"}]}],
             "code": {"coding": [{"system": KINETRACK_CODE_SYSTEM, "code": f"alert-{rule}", "display": message}]},
-            "subject": _patient_ref(inp.patient),
+            "subject": _patient_ref(patient),
             "period": {"start": _iso(when)},
             "author": {"reference": sensor_url},
         }
@@ -227,46 +223,85 @@ def build_bundle(inp: ExportInput) -> dict:
     """The transaction Bundle of one export (deterministic: same input, same bytes)."""
     if inp.start.tzinfo is None:
         raise KinetrackError("the recording start must carry a timezone offset (e.g. 2026-03-01T08:00:00+01:00)")
-    pkey = _patient_key(inp.patient)
-    entries: list[dict] = []
-    gw_url = None
-    if inp.gateway is not None:
-        gw, gw_ident = _device(inp.gateway, None)
-        entries.append(_entry(gw, gw_ident))
-        gw_url = entries[-1]["fullUrl"]
-    sensor, s_ident = _device(inp.sensor, gw_url)
-    entries.append(_entry(sensor, s_ident))
-    sensor_url = entries[-1]["fullUrl"]
-
     start = inp.start
     if inp.day_offset_s is None:
         midnight = start.replace(hour=0, minute=0, second=0, microsecond=0)
     else:
         midnight = start - timedelta(seconds=float(inp.day_offset_s))
+    days = []
     for row in inp.days:
         if "day" not in row:
             raise KinetrackError("daily table has no 'day' column")
-        d = int(row["day"])
-        d0 = midnight + timedelta(days=d)
-        d1 = d0 + timedelta(days=1)
+        d0 = midnight + timedelta(days=int(row["day"]))
+        days.append((d0, d0 + timedelta(days=1), row))
+    bouts = []
+    for b in inp.bouts:
+        t0, t1 = _finite(b.get("start_s")), _finite(b.get("end_s"))
+        if t0 is None or t1 is None or t1 < t0:
+            raise KinetrackError(f"walking bout with start_s={b.get('start_s')} end_s={b.get('end_s')}")
+        bouts.append((start + timedelta(seconds=t0), start + timedelta(seconds=t1), _finite(b.get("n_steps"))))
+    alerts = []
+    for a in inp.alerts:
+        t_s = _finite(a.get("time_s"))
+        if t_s is None:
+            raise KinetrackError(f"alert {a.get('rule')!r} has no finite time_s")
+        alerts.append((start + timedelta(seconds=t_s), a))
+    return bundle_from_records(inp.patient, days, bouts, alerts, inp.sensor, inp.gateway)
+
+
+def bundle_from_records(
+    patient: str,
+    days: list[tuple[datetime, datetime, Mapping]],
+    bouts: list[tuple[datetime, datetime, float | None]],
+    alerts: list[tuple[datetime, Mapping]],
+    sensor: DeviceInfo,
+    gateway: DeviceInfo | None = None,
+) -> dict:
+    """The transaction Bundle from records already placed in time: (day start, day end, daily
+    row), (bout start, bout end, steps) and (event time, alert row); times timezone-aware."""
+    pkey = _patient_key(patient)
+    entries: list[dict] = []
+    gw_url = None
+    if gateway is not None:
+        gw, gw_ident = _device(gateway, None)
+        entries.append(_entry(gw, gw_ident))
+        gw_url = entries[-1]["fullUrl"]
+    dev, s_ident = _device(sensor, gw_url)
+    entries.append(_entry(dev, s_ident))
+    sensor_url = entries[-1]["fullUrl"]
+    for d0, d1, row in days:
         for key, m in DAILY_MEASURES.items():
             present, value = _day_value(row, m)
             if not present:
                 continue
             ident = f"{pkey}/{key}/{d0.date().isoformat()}"
-            entries.append(_entry(_observation(ident, m, value, d0, d1, inp.patient, sensor_url), ident))
-    for b in inp.bouts:
-        t0, t1 = _finite(b.get("start_s")), _finite(b.get("end_s"))
-        if t0 is None or t1 is None or t1 < t0:
-            raise KinetrackError(f"walking bout with start_s={b.get('start_s')} end_s={b.get('end_s')}")
-        b0, b1 = start + timedelta(seconds=t0), start + timedelta(seconds=t1)
+            entries.append(_entry(_observation(ident, m, value, d0, d1, patient, sensor_url), ident))
+    for b0, b1, steps in bouts:
         ident = f"{pkey}/steps_bout/{_iso(b0)}"
-        entries.append(
-            _entry(_observation(ident, BOUT_STEPS, _finite(b.get("n_steps")), b0, b1, inp.patient, sensor_url), ident)
-        )
-    for a in inp.alerts:
-        entries.extend(_alert_resources(a, inp, sensor_url, pkey))
+        entries.append(_entry(_observation(ident, BOUT_STEPS, steps, b0, b1, patient, sensor_url), ident))
+    for when, a in alerts:
+        entries.extend(_alert_resources(a, when, patient, sensor_url, pkey))
     return {"resourceType": "Bundle", "type": "transaction", "entry": entries}
+
+
+def as_searchset(bundle: Mapping, base_url: str, types: set[str] | None = None) -> dict:
+    """The same resources as a read-only `searchset` Bundle (ids from the stable identifiers;
+    references between them rewritten from urn:uuid to Type/id)."""
+    ids = {e["fullUrl"]: f"{e['resource']['resourceType']}/{e['fullUrl'].rsplit(':', 1)[1]}" for e in bundle["entry"]}
+    out = []
+    for e in bundle["entry"]:
+        res = e["resource"]
+        if types is not None and res["resourceType"] not in types:
+            continue
+        text = json.dumps(res)
+        for urn, ref in ids.items():
+            text = text.replace(f'"{urn}"', f'"{ref}"')
+        res = json.loads(text)
+        res["id"] = ids[e["fullUrl"]].split("/", 1)[1]
+        out.append(
+            {"fullUrl": f"{base_url.rstrip('/')}/{ids[e['fullUrl']]}", "resource": res, "search": {"mode": "match"}}
+        )
+    return {"resourceType": "Bundle", "type": "searchset", "total": len(out), "entry": out}
 
 
 # --- reading a report folder -------------------------------------------------------------------

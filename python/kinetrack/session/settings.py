@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KinetrackError
+from ..estimate.methods import THESIS_VARIANTS
 
 DAY_S = 86400.0
 
@@ -22,14 +23,14 @@ SETTLE_S = 4500.0
 EMIT_EVERY_S = 900.0
 # Epochs kept before the emitted horizon as context for posture smoothing and bouts.
 CONTEXT_S = 3600.0
-VARIANTS = ("fixed", "published")
+VARIANTS = THESIS_VARIANTS  # estimate.methods
 
 
 def known_placements() -> tuple[str, ...]:
-    """Placements the estimators know (the navigation methods' placement table)."""
-    from ..estimate.position import BY_PLACEMENT
+    """Placements the estimators know (the placement registry, `estimate.methods.PLACEMENTS`)."""
+    from ..estimate.methods import PLACEMENTS
 
-    return tuple(BY_PLACEMENT)
+    return tuple(PLACEMENTS)
 
 
 def _finite(name: str, v: float, lo: float = 0.0, strict: bool = True) -> float:

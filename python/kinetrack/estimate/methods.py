@@ -1,0 +1,170 @@
+"""The registry of estimation methods and sensor placements, as data: which orientation and
+position methods exist, what each needs, and which one a placement gets by default. The CLI
+(argparse choices), the pipeline, the session settings and the benchmarks read these tables;
+code elsewhere asks an entry (`orientation_method(name)`, `position_method(name)`,
+`placement(name)`) instead of comparing method names.
+
+Adding a method: an entry here (its runner or its properties), its core implementation and
+binding (docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import KinetrackError
+
+# -- orientation ---------------------------------------------------------------------------
+
+
+def _kinetrack(time_s, gyr_rad_s, acc_m_s2, **params):
+    from .. import _core
+
+    return _core.KinetrackFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+
+
+def _smoother(time_s, gyr_rad_s, acc_m_s2, **params):
+    from .. import _core
+
+    return _core.smooth_orientation(time_s, gyr_rad_s, acc_m_s2, **params)
+
+
+def _mahony(time_s, gyr_rad_s, acc_m_s2, **params):
+    from .. import _core
+
+    return _core.MahonyFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+
+
+def _madgwick(time_s, gyr_rad_s, acc_m_s2, **params):
+    from .. import _core
+
+    return _core.MadgwickFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+
+
+@dataclass(frozen=True)
+class OrientationMethod:
+    name: str
+    #: Uses only past samples (can run live); an offline method sees the whole recording.
+    causal: bool
+    #: (time_s, gyr_rad_s, acc_m_s2, **params) → {quat, gyr_bias_rad_s, rest, inclination_std_rad}.
+    run: Callable[..., dict[str, Any]]
+    doc: str
+
+
+ORIENTATION_METHODS: dict[str, OrientationMethod] = {
+    m.name: m
+    for m in (
+        OrientationMethod("kinetrack", True, _kinetrack, "kinetrack's causal filter (rest-aware, bias-estimating)"),
+        OrientationMethod("smoother", False, _smoother, "the offline forward-backward smoother"),
+        OrientationMethod("mahony", True, _mahony, "Mahony complementary filter (baseline)"),
+        OrientationMethod("madgwick", True, _madgwick, "Madgwick gradient-descent filter (baseline)"),
+    )
+}
+DEFAULT_CAUSAL_ORIENTATION = "kinetrack"
+DEFAULT_OFFLINE_ORIENTATION = "smoother"
+
+#: The thesis filter's variants: `fixed` (its faults corrected) and `published` (as printed).
+THESIS_VARIANTS = ("fixed", "published")
+DEFAULT_THESIS_VARIANT = "fixed"
+#: Orientation sources of the streaming track estimator (process, record, the session): the
+#: thesis filter itself, or kinetrack's causal filter beside the thesis filter's position.
+STREAM_ORIENTATIONS = ("thesis", "kinetrack")
+DEFAULT_STREAM_ORIENTATION = "thesis"
+
+
+def orientation_method(name: str) -> OrientationMethod:
+    try:
+        return ORIENTATION_METHODS[name]
+    except KeyError:
+        raise KinetrackError(f"unknown orientation method {name!r}; known: {', '.join(ORIENTATION_METHODS)}") from None
+
+
+# -- position ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PositionMethod:
+    name: str
+    #: How it integrates: "stride" (stride-wise ZUPT), "eskf" (strapdown ESKF with zero-velocity
+    #: updates), "step-heading" (dead reckoning from initial contacts), "double-integration".
+    family: str
+    #: Needs a foot-mounted sensor with a foot's ranges (≥ ±8 g, ≥ ±1000 °/s) and no clipping.
+    needs_foot_ranges: bool
+    #: (eskf) RTS-smoothed after the forward pass.
+    smooth: bool = False
+    doc: str = ""
+
+
+POSITION_METHODS: dict[str, PositionMethod] = {
+    m.name: m
+    for m in (
+        PositionMethod("zupt-stride", "stride", True, doc="stride-wise zero-velocity integration (latency one stride)"),
+        PositionMethod("zupt", "eskf", True, smooth=True, doc="strapdown ESKF with ZUPT/ZARU, RTS-smoothed"),
+        PositionMethod("zupt-causal", "eskf", True, doc="the forward ESKF only"),
+        PositionMethod("step-heading", "step-heading", False, doc="step-and-heading from initial contacts"),
+        PositionMethod("double-integration", "double-integration", False, doc="the thesis baseline; diverges"),
+    )
+}
+#: Where no drift-compensated method applies.
+BASELINE_POSITION = "double-integration"
+
+
+def position_method(name: str) -> PositionMethod:
+    try:
+        return POSITION_METHODS[name]
+    except KeyError:
+        raise KinetrackError(f"unknown position method {name!r}; known: {', '.join(POSITION_METHODS)}") from None
+
+
+# -- placements ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Placement:
+    name: str
+    #: The drift-compensated position method for this placement; None: only the baseline.
+    position: str | None
+    doc: str = ""
+
+
+PLACEMENTS: dict[str, Placement] = {
+    p.name: p
+    for p in (
+        Placement("lower_back", "step-heading", "belt or clip at L3-L5 (the analyses' reference placement)"),
+        Placement("trunk", "step-heading", "sternum or upper back"),
+        Placement("belt", "step-heading", "waist belt"),
+        Placement("foot", "zupt-stride", "instep or heel"),
+        Placement("thigh", None),
+        Placement("shank", None),
+        Placement("wrist", None),
+        Placement("left_wrist", None),
+        Placement("right_wrist", None),
+        Placement("chest", None),
+        Placement("head", None),
+        Placement("other", None),
+    )
+}
+
+
+def placement(name: str | None) -> Placement | None:
+    """The placement entry (None for an unknown placement: None); a name not in the registry is
+    an error naming the known ones."""
+    if name is None:
+        return None
+    try:
+        return PLACEMENTS[name.lower()]
+    except KeyError:
+        raise KinetrackError(f"unknown placement {name!r}; known: {', '.join(PLACEMENTS)}") from None
+
+
+def position_method_for(placement_name: str | None) -> str:
+    """The default position method of a placement (the baseline where none applies)."""
+    p = PLACEMENTS.get((placement_name or "").lower())
+    return p.position if p is not None and p.position is not None else BASELINE_POSITION
+
+
+def has_drift_compensation(placement_name: str | None) -> bool:
+    p = PLACEMENTS.get((placement_name or "").lower())
+    return p is not None and p.position is not None
