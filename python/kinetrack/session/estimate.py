@@ -1,8 +1,9 @@
 """The estimate stage of a session: the start-up calibration from the first seconds, then
 the core filters of `estimate.pipeline.TrackEstimator` run sample block by sample block.
 
-The first STARTUP_SPAN_S of samples are held back until the start-up window is complete, so
-a session starts its filter exactly as `process_recording` does, however the input is cut."""
+With `startup`, the first STARTUP_SPAN_S of samples are held back until the start-up window
+is complete, so the filter starts the same way however the input is cut; without it (a live
+view) samples are estimated at once."""
 
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ class EstimateStage:
             if len(blk["t"]):
                 self._head.append(blk)
             head = _cat(self._head)
-            if not len(head["t"]) or head["t"][-1] - head["t"][0] < STARTUP_SPAN_S:
+            if not len(head["t"]) or (self.startup and head["t"][-1] - head["t"][0] < STARTUP_SPAN_S):
                 return None
             self._head = []
             self._start(head)

@@ -4,6 +4,7 @@ saved and restored as plain data (docs/architecture.md, the contract in notes)."
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -118,6 +119,7 @@ class Session:
             q["bytes"] = self._decode.bytes_in
         q.update(self._counts)
         q["samples_dropped_time"] = self._gate.dropped_time
+        q["last_time_s"] = self._gate.last_t if math.isfinite(self._gate.last_t) else None
         q["clipped"] = dict(self._clip)
         n = max(self._counts["samples_in"] - self._gate.dropped_time, 0)
         for name, r in (("acc", self.acc_range_m_s2), ("gyr", self.gyr_range_rad_s)):
@@ -125,7 +127,8 @@ class Session:
                 for ax in "xyz":
                     q[f"clip_fraction_{name}_{ax}"] = self._clip[f"{name}_{ax}"] / n
         if self._analysis is not None:
-            q["analysed_to_s"] = self._analysis.emitted_to
+            e = self._analysis.emitted_to
+            q["analysed_to_s"] = e if math.isfinite(e) else (q["last_time_s"] if e > 0 else None)
             if self._analysis.falls_problem:
                 q["falls"] = self._analysis.falls_problem
         if self._estimate.startup_report is not None:

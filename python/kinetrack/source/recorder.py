@@ -34,48 +34,64 @@ def link_health(stats: dict) -> str:
 
 @dataclass
 class StatusLine:
-    """frames/s, the link's loss counters, and the current orientation: the thesis filter's
-    quaternion (sensor→earth) and the "down" vector it implies in the sensor frame."""
+    """frames/s, the link's loss counters, and the current orientation: the quaternion
+    (sensor→earth) and the "down" vector it implies in the sensor frame, from a `Session`
+    (estimate stage only, the thesis filter) fed with the rows the recorder decodes."""
 
     out: TextIO = sys.stderr
     interval_s: float = 1.0
+    profile: object = "thesis-nelson2005"
+    placement: str | None = None
     _last_t: float = field(default_factory=time.monotonic)
     _last_frames: int = 0
-    _filter: object = None
+    _session: object = None
     _quat: np.ndarray | None = None
+    _down: np.ndarray | None = None
     tty: bool = False
 
     def __post_init__(self) -> None:
         self.tty = bool(getattr(self.out, "isatty", lambda: False)())
         if not self.tty:
             self.interval_s = max(self.interval_s, 2.0)  # a log, not an animation
-        from .. import _core
+        self._session = self._new_session()
 
-        self._filter = _core.ThesisFilter("fixed")
+    def _new_session(self):
+        from ..session import Session, SessionSettings
+        from ..session.settings import known_placements
+
+        placement = self.placement if self.placement in known_placements() else None
+        # The live view needs the orientation now: no start-up hold, no analysis.
+        settings = SessionSettings(
+            placement=placement, orientation="thesis", startup=False, analyse=False, with_falls=False, rules=[]
+        )
+        return Session(self.profile, settings)
 
     def feed(self, table) -> None:
-        """Run the core filter over the newly decoded rows (one call per chunk)."""
+        """Feed the newly decoded rows to the session (one call per chunk)."""
         if table is None or table.num_rows == 0:
             return
         from .. import _core
+        from ..errors import KinetrackError
 
+        t = table["time_s"].to_numpy()
         try:
-            out = self._filter.run(
-                table["time_s"].to_numpy(), _vectors(table, "gyr", "rad_s"), _vectors(table, "acc", "m_s2")
+            last = self._session.qc().get("last_time_s")
+            if len(t) and last is not None and t[0] < last:
+                self._session = self._new_session()  # the device restarted its clock
+            out = self._session.feed_samples(
+                t, _vectors(table, "acc", "m_s2"), _vectors(table, "gyr", "rad_s"), drop_unordered=True
             )
-            self._quat = np.asarray(out["quat"][-1])
-        except _core.CoreError:
-            # The live view must never stop a recording (e.g. time restarting after a replug).
-            self._filter.reset()
-            self._quat = None
+            if out.samples is not None and len(out.samples):
+                self._quat = np.asarray(out.samples.quat[-1])
+                self._down = np.asarray(out.samples.down_sensor[-1])
+        except (KinetrackError, _core.CoreError):
+            # The live view must never stop a recording.
+            self._session = self._new_session()
+            self._quat = self._down = None
 
     def down(self) -> np.ndarray | None:
-        """Earth's down seen from the sensor (the thesis's "down" vector), from the filter."""
-        if self._quat is None:
-            return None
-        from ..estimate.pipeline import down_in_sensor
-
-        return down_in_sensor(self._quat[None, :])[0]
+        """Earth's down seen from the sensor (the thesis's "down" vector), from the session."""
+        return self._down
 
     def maybe_print(self, frames: int, stats: dict, connected: bool, force: bool = False) -> None:
         now = time.monotonic()
@@ -126,7 +142,7 @@ def record(
     for kind, fields in pending_events:
         on_event(kind, **fields)
     port.on_event = on_event
-    status = StatusLine(out=status_out)
+    status = StatusLine(out=status_out, profile=profile, placement=placement)
     t_end = None if duration_s is None else time.monotonic() + duration_s
     last_status_event = time.monotonic()
     try:
