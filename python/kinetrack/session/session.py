@@ -55,6 +55,7 @@ class Session:
         self._counts = {"samples_in": 0, "samples": 0, "observations": 0, "alerts": 0, "days": 0}
         self._finished = False
         self._bytes = bytearray()  # with batch_s: bytes not yet decoded
+        self._last_qc: dict | None = None
         self._held: list[tuple[np.ndarray, ...]] = []  # with batch_s: samples not yet estimated
 
     # --- public -------------------------------------------------------------------------
@@ -71,9 +72,7 @@ class Session:
         if self.settings.batch_s > 0:
             self._bytes.extend(chunk)
             if len(self._bytes) < BATCH_BYTES:
-                out = SessionOutput()
-                out.qc = self.qc()
-                return out
+                return SessionOutput(qc=self._cached_qc())  # nothing decoded: counters as they were
             chunk, self._bytes = bytes(self._bytes), bytearray()
         t, a, g = self._decoder().feed(chunk)
         return self._process(t, a, g)
@@ -110,6 +109,11 @@ class Session:
         parts.append(out)
         return SessionOutput.merge(parts)
 
+    def _cached_qc(self) -> dict[str, Any]:
+        if self._last_qc is None:
+            self._last_qc = self.qc()
+        return dict(self._last_qc)
+
     def qc(self) -> dict[str, Any]:
         """Cumulative counters: decoder (frames, bytes, framing/CRC errors, gaps, tick outliers,
         ...), samples kept and dropped, clipped samples per channel, outputs so far."""
@@ -134,7 +138,8 @@ class Session:
         if self._estimate.startup_report is not None:
             q["startup"] = self._estimate.startup_report
         q["method"] = dict(self._estimate.method)
-        return q
+        self._last_qc = q
+        return dict(q)
 
     @property
     def analysis_params(self) -> dict:
