@@ -40,7 +40,9 @@ def add_server_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-data-after", type=float, default=900.0, metavar="S", help="device-health alert after S s without data"
     )
-    p.add_argument("--check-every", type=float, default=None, metavar="S", help="device-health/escalation check period (s)")
+    p.add_argument(
+        "--check-every", type=float, default=None, metavar="S", help="device-health/escalation check period (s)"
+    )
     p.add_argument("--checkpoint-every", type=float, default=None, metavar="S", help="session checkpoint interval (s)")
     p.add_argument("--port-file", type=Path, default=None, help="write the bound port to this file once listening")
     p.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 from http import HTTPStatus
 
 from fastapi import FastAPI, Request
@@ -10,6 +11,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from ..errors import KinetrackError
+
+log = logging.getLogger("kinetrack.serve")
 TYPE_BASE = "https://kinetrack.invalid/problems/"
 MEDIA_TYPE = "application/problem+json"
 
@@ -48,6 +52,15 @@ def install(app: FastAPI) -> None:
         return problem_response(
             request, exc.status_code, _CODES.get(exc.status_code, "error"), detail, getattr(exc, "headers", None)
         )
+
+    @app.exception_handler(Exception)
+    async def _bug(request: Request, exc: Exception):
+        log.error("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+        return problem_response(request, 500, "internal", "internal error (logged on the server)")
+
+    @app.exception_handler(KinetrackError)
+    async def _bad_input(request: Request, exc: KinetrackError):
+        return problem_response(request, 400, "bad-request", str(exc))
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):

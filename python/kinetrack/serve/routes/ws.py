@@ -21,6 +21,8 @@ async def socket(ws: WebSocket) -> None:
     try:
         user = await asyncio.to_thread(user_from_token, s, token)
     except Problem as exc:
+        # Accept, then close with 4401: a browser sees the reason (a refused handshake is opaque).
+        await ws.accept()
         await ws.close(code=4401, reason=exc.code)
         return
     await ws.accept()
