@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 
@@ -16,6 +17,7 @@ COMMANDS = [
     "process",
     "plot",
     "report",
+    "batch",
     "export",
     "demo",
     "bench",
@@ -25,8 +27,16 @@ COMMANDS = [
 ]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A usage error is one line naming the command and the problem (exit 2), not the usage
+    block; `--help` still shows the usage."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="kinetrack",
         description="Wearable inertial sensing for patient monitoring: emulate a device, record it, "
         "decode, calibrate, estimate orientation and position, plot and report.",
@@ -66,8 +76,40 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except user_errors() as exc:
-        print(f"kinetrack {args.command}: error: {exc}", file=sys.stderr)
+        print(f"kinetrack {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        if exc.errno not in OS_ADVICE:
+            raise
+        print(f"kinetrack {args.command}: error: {os_error_message(exc)}", file=sys.stderr)
+        return 2
+
+
+# Errors of the machine, not of kinetrack: errno -> what to do. Anything else is a bug and keeps
+# its traceback.
+OS_ADVICE = {
+    errno.ENOSPC: "the disk is full; free space and run again",
+    errno.EFBIG: "the file size limit was reached; raise the limit (ulimit -f) or write elsewhere",
+    errno.EDQUOT: "the disk quota is exhausted; free space and run again",
+    errno.EACCES: "permission denied; check the file's and its folder's permissions",
+    errno.EPERM: "operation not permitted; check the file's and its folder's permissions",
+    errno.EROFS: "the file system is read-only; write elsewhere",
+    errno.EIO: "an input/output error from the device; check the disk or port",
+    errno.ENOTDIR: "a path component is not a directory",
+    errno.EISDIR: "it is a directory; give a file",
+    errno.EEXIST: "it already exists",
+    errno.ENAMETOOLONG: "the file name is too long",
+    errno.EMFILE: "too many open files; raise the limit (ulimit -n)",
+}
+
+
+def os_error_message(exc: OSError) -> str:
+    where = exc.filename if exc.filename is not None else "a file"
+    return f"{where}: {OS_ADVICE[exc.errno]} ({exc.strerror or exc})"
+
+
+def one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

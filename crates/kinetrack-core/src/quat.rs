@@ -126,6 +126,43 @@ pub fn from_gravity(acc_sensor: &Vec3) -> Quat {
     from_two_vectors(acc_sensor, &[0.0, 0.0, 1.0])
 }
 
+/// Largest specific force a body-worn accelerometer can report, m/s² (≈ 1000 g; shock-rated
+/// parts top out near 400 g). Larger is not a measurement.
+pub const MAX_SPECIFIC_FORCE_M_S2: f64 = 1.0e4;
+/// Smallest specific force that still has a direction, m/s² (free fall reads ≈ 0).
+pub const MIN_SPECIFIC_FORCE_M_S2: f64 = 1.0e-3;
+
+/// `from_gravity` for measured rows: refuses a row that is not finite, has no direction (≈ 0,
+/// e.g. free fall) or is beyond any accelerometer (`MAX_SPECIFIC_FORCE_M_S2`), naming the row.
+pub fn from_gravity_checked(rows: &[Vec3]) -> crate::Result<Vec<Quat>> {
+    rows.iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let n = (a[0].abs().max(a[1].abs()).max(a[2].abs()), norm3(a));
+            if !a.iter().all(|v| v.is_finite()) {
+                Err(crate::Error::value(format!(
+                    "acc row {i} is not finite: {a:?}"
+                )))
+            } else if n.0 > MAX_SPECIFIC_FORCE_M_S2 {
+                Err(crate::Error::value(format!(
+                    "acc row {i} is {a:?} m/s²; no accelerometer reads more than \
+                     {MAX_SPECIFIC_FORCE_M_S2} m/s² (check the units: m/s², not counts)"
+                )))
+            } else if n.1 < MIN_SPECIFIC_FORCE_M_S2 {
+                Err(crate::Error::value(format!(
+                    "acc row {i} is {a:?} m/s²: too small to give a direction for gravity"
+                )))
+            } else {
+                Ok(from_gravity(a))
+            }
+        })
+        .collect()
+}
+
+fn norm3(a: &Vec3) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
 /// Hamilton `[w,x,y,z]` to scipy's scalar-last `[x,y,z,w]`.
 #[inline]
 pub fn to_scalar_last(q: &Quat) -> [f64; 4] {
@@ -187,6 +224,29 @@ pub fn vadd(a: &Vec3, b: &Vec3) -> Vec3 {
 #[inline]
 pub fn vsub(a: &Vec3, b: &Vec3) -> Vec3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[cfg(test)]
+mod checked_gravity_tests {
+    use super::*;
+
+    #[test]
+    fn impossible_gravity_is_refused_naming_the_row() {
+        assert!(from_gravity_checked(&[[0.0, 0.0, 9.81]]).is_ok());
+        for (a, m) in [
+            ([f64::NAN, 0.0, 9.8], "not finite"),
+            ([f64::INFINITY, 0.0, 0.0], "not finite"),
+            ([0.0, 0.0, 0.0], "too small"),
+            ([1e300, 0.0, 0.0], "no accelerometer"),
+        ] {
+            let e = from_gravity_checked(&[[0.0, 0.0, 9.8], a]).unwrap_err();
+            assert!(
+                e.message.contains("row 1") && e.message.contains(m),
+                "{}",
+                e.message
+            );
+        }
+    }
 }
 
 #[cfg(test)]

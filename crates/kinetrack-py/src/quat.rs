@@ -72,7 +72,7 @@ fn quat_from_gravity<'py>(
     acc: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let r = rows::<3>("acc", acc)?;
-    let out: Vec<[f64; 4]> = r.iter().map(q::from_gravity).collect();
+    let out = q::from_gravity_checked(&r).map_err(crate::errors::to_py)?;
     Ok(to_array2(py, &out))
 }
 

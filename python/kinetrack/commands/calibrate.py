@@ -41,11 +41,23 @@ def recording_arrays(path: str | Path, profile: str | None = None) -> RecordingA
         if profile is None and isinstance(rec.meta.get("profile"), dict):
             embedded = profile_from_meta(rec.meta)
     elif path.suffix == ".npz" and path.is_file():
-        with np.load(path, allow_pickle=False) as z:
-            missing = {"time_s", "data"} - set(z.files)
-            if missing:
-                raise FormatError(f"{path} lacks {', '.join(sorted(missing))}: expected time_s (N,) and data (N, 9)")
-            time_s, counts = z["time_s"], z["data"]
+        import zipfile
+
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = {"time_s", "data"} - set(z.files)
+                if missing:
+                    raise FormatError(
+                        f"{path} lacks {', '.join(sorted(missing))}: expected time_s (N,) and data (N, 9)"
+                    )
+                time_s, counts = z["time_s"], z["data"]
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+            if isinstance(exc, FormatError):
+                raise
+            raise FormatError(f"{path} is not a readable .npz file ({' '.join(str(exc).split())})") from None
+        time_s, counts = np.asarray(time_s), np.asarray(counts)
+        if time_s.ndim != 1 or counts.ndim != 2 or counts.shape != (len(time_s), 9):
+            raise FormatError(f"{path}: time_s must be (N,) and data (N, 9); got {time_s.shape} and {counts.shape}")
     elif not path.exists():
         raise FileNotFoundError(f"recording {path} does not exist")
     else:
@@ -98,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from ..calibrate import six_position_calibration, startup_calibration, temperature_calibration
+    from ..io.outputs import output_file
 
+    output_file(args.output, inputs=[args.recording])
     arrays = recording_arrays(args.recording, args.profile)
     base = arrays.profile
     cal = base.apply(arrays.counts)

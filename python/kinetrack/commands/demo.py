@@ -86,15 +86,10 @@ def _tail(proc: subprocess.Popen, log: Path) -> str:
 
 
 def _stop(proc: subprocess.Popen, grace_s: float) -> None:
-    """SIGTERM (the recorder finalises on it), then SIGKILL if it hangs."""
-    if proc.poll() is not None:
-        return
-    proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(timeout=grace_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    """SIGTERM to the child's process group (the recorder finalises on it), then SIGKILL."""
+    from .children import stop
+
+    stop(proc, grace_s)
 
 
 def _fresh(path: Path, out: Path) -> None:
@@ -183,11 +178,17 @@ def run(args: argparse.Namespace) -> int:
     # Validate the scenario (and learn its length) before starting any process.
     stream = simulate_stream(args.scenario)
     duration_s = float(stream.time_s[-1] - stream.time_s[0])
-    out = Path(args.out)
+    from ..io.lock import folder_lock
+    from ..io.outputs import output_dir
+
+    out = output_dir(Path(args.out))
+    # One demo per folder, held until this function returns: a second one at once would clear
+    # and interleave this one's recording.
+    demo_lock = folder_lock(out, what="demo folder")
+    demo_lock.__enter__()
     truth_dir, rec_dir = out / "truth", out / "recording"
     for p in (truth_dir, rec_dir):
         _fresh(p, out)
-    out.mkdir(parents=True, exist_ok=True)
     (out / MARKER).write_text("written by kinetrack demo\n")
 
     wall_s = duration_s / args.speed
@@ -200,7 +201,10 @@ def run(args: argparse.Namespace) -> int:
     logs = {"emulate": out / "emulate.log", "record": out / "record.log"}
     emu_log = open(logs["emulate"], "wb")
     rec_log = open(logs["record"], "wb")
-    emu = subprocess.Popen(
+    from .children import popen, terminate_on_sigterm
+
+    terminate_on_sigterm()  # a plain kill stops the children through the finally below
+    emu = popen(
         _kinetrack(
             "emulate",
             "--scenario",
@@ -219,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
     rec = None
     try:
         _read_port(emu, PORT_TIMEOUT_S, logs["emulate"])
-        rec = subprocess.Popen(
+        rec = popen(
             _kinetrack("record", "--port", str(link), "-o", str(rec_dir), "--duration", f"{wall_s + 5.0:.3f}"),
             stdout=rec_log,
             stderr=subprocess.STDOUT,

@@ -12,6 +12,8 @@ import sys
 import threading
 from pathlib import Path
 
+from .options import non_negative_int, positive_float
+
 DEFAULT_DEVICE = "thesis-nelson2005"
 
 
@@ -24,10 +26,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--scenario", required=True, help="simulator scenario (kinetrack.sim.SCENARIOS)")
     p.add_argument("--device", default=DEFAULT_DEVICE, help=f"device profile (default {DEFAULT_DEVICE})")
-    p.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    p.add_argument("--speed", type=float, default=1.0, help="run N times faster than real time")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="simulator seed (default 0)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="run N times faster than real time")
     p.add_argument(
-        "--duration", type=float, default=None, metavar="S", help="send only the packets of the first S seconds"
+        "--duration",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="send only the packets of the first S seconds",
     )
     p.add_argument(
         "--faults", default=None, metavar="SPEC", help="e.g. drop=0.01,flip=0.01,overrun=512,disconnect=3+1.5,seed=7"
@@ -47,14 +53,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..io.outputs import output_dir
     from ..source.emulator import Emulator, simulate_emission, write_json_atomic
     from ..source.faults import parse_faults
 
     faults = parse_faults(args.faults)
-    emission, stream = simulate_emission(args.scenario, args.device, args.seed, args.duration)
     truth = args.truth
     if truth is not None:
-        truth.mkdir(parents=True, exist_ok=True)
+        output_dir(truth)  # an existing file or an unwritable folder fails before the simulation
+    emission, stream = simulate_emission(args.scenario, args.device, args.seed, args.duration)
+    if truth is not None:
         stream.save_truth(truth / "truth.npz")  # + truth.json
 
     def opened(path: str) -> None:

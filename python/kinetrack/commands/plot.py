@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from .options import non_negative_int
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -13,7 +14,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("recording", nargs="?", metavar="RECORDING", help="recording directory")
     p.add_argument("--scenario", help="simulate this scenario instead of reading a recording")
     p.add_argument("--device", default="thesis-nelson2005", help="device profile for --scenario")
-    p.add_argument("--seed", type=int, default=0, help="simulation seed for --scenario")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="simulation seed for --scenario")
     p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
     p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
     p.add_argument("--variant", choices=THESIS_VARIANTS, default="fixed", help="thesis filter variant")
@@ -31,10 +32,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import KinetrackError
+    from ..io.outputs import output_dir
     from ..present import figures, sources
 
     if (args.recording is None) == (args.scenario is None):
         raise KinetrackError("give either a RECORDING directory or --scenario NAME")
+    output_dir(args.out, inputs=[args.recording, args.truth])
     # Reject a bad figure name before the (slower) simulation or processing.
     figures.figure_names(args.figure, has_truth=True)
     if args.scenario is not None:

@@ -10,16 +10,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .options import fraction, non_negative_int, positive_int
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="activity, posture and gait report of a recording", description=__doc__)
     p.add_argument("recording", nargs="?", help="recording directory")
     p.add_argument("-o", "--out", required=True, help="output directory")
     p.add_argument("--upright-axis", default="0,0,1", help="sensor axis pointing up when standing (x,y,z)")
-    p.add_argument("--simulate-patient", type=int, metavar="DAYS", help="report a simulated patient of DAYS days")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fall-day", type=int, default=None, help="(simulated) day with a fall")
-    p.add_argument("--day-fraction", type=float, default=1.0, help="(simulated) compress each day")
+    p.add_argument(
+        "--simulate-patient", type=positive_int, metavar="DAYS", help="report a simulated patient of DAYS days"
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--fall-day", type=non_negative_int, default=None, help="(simulated) day with a fall, 0 .. DAYS-1")
+    p.add_argument("--day-fraction", type=fraction, default=1.0, help="(simulated) compress each day, in (0, 1]")
     p.add_argument("--as-thesis-device", action="store_true", help="(simulated) thesis hardware")
     p.add_argument("--no-falls", action="store_true", help="skip fall detection")
     p.set_defaults(func=run)
@@ -53,14 +57,50 @@ def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import KinetrackError
+    from ..io.lock import folder_lock
+    from ..io.outputs import output_dir
+
+    up = _axis(args.upright_axis)
+    if args.recording and args.simulate_patient:
+        raise KinetrackError("give a RECORDING or --simulate-patient DAYS, not both")
+    sim_only = [o for o, v in (("--fall-day", args.fall_day), ("--as-thesis-device", args.as_thesis_device)) if v]
+    if args.recording and sim_only:
+        raise KinetrackError(f"{', '.join(sim_only)} only apply to --simulate-patient")
+    if args.simulate_patient and args.fall_day is not None and args.fall_day >= args.simulate_patient:
+        raise KinetrackError(
+            f"--fall-day {args.fall_day} is outside the {args.simulate_patient} simulated day(s) "
+            f"(0 .. {args.simulate_patient - 1})"
+        )
+    out = output_dir(Path(args.out), inputs=[args.recording])
+    lock = folder_lock(out, what="report folder")  # one report into a folder at a time
+    lock.__enter__()  # held until this process's run returns
+    # Everything is written into a staging folder and committed as one unit (io/atomic.py): a
+    # crash or a full disk leaves the previous report whole, never a mix of two.
+    from ..io.atomic import Commit
+
+    commit = Commit(out).__enter__()
+    try:
+        rep = _write(args, commit.staging_dir(), up, commit)
+    except BaseException as exc:
+        commit.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    commit.__exit__(None, None, None)
+    print(
+        f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
+        f"{len(rep['alerts'])} alert(s) → {out}/report.html"
+    )
+    for a in rep["alerts"]:
+        print(f"  {a['severity']:<7} {a['rule']:<15} t={a['time_s']:.0f} s  {a['message']}")
+    return 0
+
+
+def _write(args: argparse.Namespace, out: Path, up: list[float], commit) -> dict:
+    """The report into `out` (a staging folder), adopted by `commit`."""
     from ..analyse.report import build_report, clip_fractions
     from ..errors import KinetrackError
 
-    up = _axis(args.upright_axis)
-    out = Path(args.out)
     if args.simulate_patient:
-        if args.simulate_patient < 1:
-            raise KinetrackError("--simulate-patient needs at least one day")
         t, a, g, truth = simulated(
             args.simulate_patient, args.seed, args.fall_day, args.day_fraction, args.as_thesis_device
         )
@@ -94,10 +134,5 @@ def run(args: argparse.Namespace) -> int:
         from ..analyse.report import report_recording
 
         rep = report_recording(args.recording, out, up, with_falls=not args.no_falls)
-    print(
-        f"{len(rep['days'])} day(s), {sum(d['steps'] for d in rep['days'])} steps, "
-        f"{len(rep['alerts'])} alert(s) → {out}/report.html"
-    )
-    for a in rep["alerts"]:
-        print(f"  {a['severity']:<7} {a['rule']:<15} t={a['time_s']:.0f} s  {a['message']}")
-    return 0
+    commit.adopt_tree(out)
+    return rep

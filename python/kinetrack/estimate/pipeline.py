@@ -507,7 +507,19 @@ def process_recording(
     last: Tracks | None = None
     nav_parts: list[RecordingArrays] = []
     writer = None
-    tmp = path / (TRACKS_FILE + ".partial")
+    # One writer per recording; tracks + QC are committed as one unit (io/atomic.py), so a crash
+    # or a full disk leaves the previous pair, never a new file beside an old one.
+    import contextlib
+
+    from ..io.atomic import Commit
+    from ..io.lock import folder_lock
+
+    stack = contextlib.ExitStack()
+    commit = None
+    if write:
+        stack.enter_context(folder_lock(path, what="recording"))
+        commit = stack.enter_context(Commit(path))
+    tmp = commit.path(TRACKS_FILE) if commit is not None else None
 
     def take(out) -> None:
         nonlocal n_rest, n_total, last, writer
@@ -534,33 +546,54 @@ def process_recording(
             take(session.feed_samples(chunk.time_s, chunk.acc_m_s2, chunk.gyr_rad_s, drop_unordered=True))
         final = session.finish()
         take(final)
-    finally:
+    except BaseException as exc:
         if writer is not None:
             writer.close()
+        stack.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    if writer is not None:
+        writer.close()
     if n_total == 0:
-        tmp.unlink(missing_ok=True)
+        stack.__exit__(FormatError, None, None)
         raise FormatError(f"{path}: the recording holds no samples")
     tracks = Tracks.concatenate(parts) if collect else None
     if write:
-        # Rename only a complete file, so a crash never leaves a short tracks.parquet behind.
-        tmp.replace(path / TRACKS_FILE)
-        qc = qc_summary(meta, None, None, timing=timing)
-        qc["method"] = dict(last.method)
-        qc["rest_fraction"] = n_rest / n_total
-        qc["final_pos_m"] = [float(v) for v in last.pos_m[-1]]
-        qc["recording"] = str(path)
-        qc["startup"] = final.qc.get("startup")
-        qc["samples_dropped_time"] = int(final.qc.get("samples_dropped_time", 0))
-        recorded = meta.get("profile")
-        qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
-        qc["navigation"] = (
-            navigation_qc(meta, nav_parts)
-            if collect
-            else {"status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
-        )
-        qc.update((qc_extra(tracks) if callable(qc_extra) else qc_extra) or {})
-        (path / QC_FILE).write_text(json.dumps(qc, indent=2) + "\n")
+        try:
+            qc = _qc_to_write(path, meta, timing)
+            qc["method"] = dict(last.method)
+            qc["rest_fraction"] = n_rest / n_total
+            qc["final_pos_m"] = [float(v) for v in last.pos_m[-1]]
+            qc["recording"] = str(path)
+            qc["startup"] = final.qc.get("startup")
+            qc["samples_dropped_time"] = int(final.qc.get("samples_dropped_time", 0))
+            recorded = meta.get("profile")
+            qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
+            qc["navigation"] = (
+                navigation_qc(meta, nav_parts)
+                if collect
+                else {"status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
+            )
+            qc.update((qc_extra(tracks) if callable(qc_extra) else qc_extra) or {})
+            commit.write_json(QC_FILE, qc)
+        except BaseException as exc:
+            stack.__exit__(type(exc), exc, exc.__traceback__)
+            raise
+        stack.close()  # commits tracks.parquet + qc.json together, then releases the lock
     return tracks
+
+
+def _qc_to_write(path: Path, meta: dict, timing: TimingQC) -> dict[str, Any]:
+    """The QC summary with the decoder's counters taken from decoding raw.bin itself (so an
+    unfinalised or damaged recording reports what the bytes hold) and the manifest check."""
+    from ..io.recording_chunks import recording_qc
+
+    qc = qc_summary(meta, None, None, timing=timing)
+    if (path / "raw.bin").is_file():
+        rq = recording_qc(path)
+        qc["decoder"] = rq["decoder"]
+        qc["integrity"] = rq["integrity"]
+        qc["samples_source"] = rq["samples_source"]
+    return qc
 
 
 def _session_profile(meta: dict, profile: str | None):

@@ -25,6 +25,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -139,7 +140,10 @@ def sweep_temporaries(folder: Path) -> list[Path]:
         m = _TMP.match(p.name)
         if m and not _pid_alive(int(m.group(1))):
             with contextlib.suppress(OSError):
-                p.unlink()
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p)
+                else:
+                    p.unlink()
                 removed.append(p)
     return removed
 
@@ -174,6 +178,7 @@ def recover(folder: Path) -> bool:
     for tmp_name, name in renames:
         tmp = folder / tmp_name
         if tmp.exists():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
             os.replace(tmp, folder / name)
     write_json_atomic(folder / OUTPUTS_MANIFEST, manifest)
     journal.unlink()
@@ -194,6 +199,7 @@ class Commit:
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self._staged: dict[str, Path] = {}
+        self._dirs: list[Path] = []
 
     def __enter__(self) -> Commit:
         recover(self.folder)
@@ -207,6 +213,24 @@ class Commit:
         tmp = temporary_name(self.folder / name)
         self._staged[name] = tmp
         return tmp
+
+    def staging_dir(self) -> Path:
+        """A fresh folder inside `folder` for a writer that wants a whole directory (e.g. a
+        report and its assets); `adopt_tree` commits what it holds."""
+        d = temporary_name(self.folder / "staging")
+        d.mkdir()
+        self._dirs.append(d)
+        return d
+
+    def adopt_tree(self, staging: Path) -> list[str]:
+        """Commit every file under `staging` at the same relative path in `folder`."""
+        names = []
+        for p in sorted(staging.rglob("*")):
+            if p.is_file():
+                name = p.relative_to(staging).as_posix()
+                self._staged[name] = p
+                names.append(name)
+        return names
 
     def write_bytes(self, name: str, data: bytes) -> None:
         with open(self.path(name), "wb") as f:
@@ -226,6 +250,8 @@ class Commit:
             for tmp in self._staged.values():
                 with contextlib.suppress(FileNotFoundError):
                     tmp.unlink()
+            for d in self._dirs:
+                shutil.rmtree(d, ignore_errors=True)
 
     def _commit(self) -> None:
         manifest = read_outputs_manifest(self.folder)
@@ -234,7 +260,7 @@ class Commit:
                 raise FormatError(f"output {name} was never written")
             fsync_file(tmp)
             manifest["files"][name] = {"bytes": tmp.stat().st_size, "sha256": sha256_of(tmp)}
-        renames = [[tmp.name, name] for name, tmp in self._staged.items()]
+        renames = [[tmp.relative_to(self.folder).as_posix(), name] for name, tmp in self._staged.items()]
         write_json_atomic(self.folder / JOURNAL, {"renames": renames, "manifest": manifest})
         recover(self.folder)
 
