@@ -1,7 +1,8 @@
 """A session saved to bytes at any cut point of the byte stream — mid-frame, mid-epoch, across
 a local midnight, between emissions — and restored into a new Session gives exactly the outputs
-of one straight run (samples, observations, alerts, days, QC), for both wire formats. The
-streams are the simulator's fall scenario encoded by the emulator's encoders."""
+of one straight run (samples, observations, alerts, days, QC), for every wire format of the
+registry (thesis22, imu28, wt901). The streams are the simulator's fall scenario encoded by
+the emulator's encoders."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from hypothesis import strategies as st
 from kinetrack.session import Session, SessionOutput, SessionSettings, dump_state, load_state
 from kinetrack.source.emulator import simulate_emission
 
-DEVICES = {"thesis22": "thesis-nelson2005", "imu28": "modern-imu"}
+DEVICES = {"thesis22": "thesis-nelson2005", "imu28": "modern-imu", "wt901": "witmotion-wt901"}
 # Short windows, so a 35-s stream crosses several emissions; device time 0 is 10 s before the
 # patient's midnight, so a day ends inside the stream.
 SETTINGS = SessionSettings(

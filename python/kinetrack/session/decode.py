@@ -16,8 +16,8 @@ MAX_GYR_RAD_S = 200.0
 
 
 def wire_format(name: str | None):
-    """The wire format entry (frame size, decoder, words → counts) by registry name."""
-    from ..io.recording_wire import wire_format as by_name
+    """The wire format's registry entry (decoder, words → counts) by name."""
+    from ..formats import wire_format as by_name
 
     return by_name(name)
 
@@ -28,7 +28,7 @@ class DecodeStage:
     def __init__(self, profile) -> None:
         self.profile = profile
         self.wire = wire_format(profile.wire_format)
-        self.decoder = self.wire.decoder()
+        self.decoder = self.wire.decoder(profile)
         self.mid_scale = profile["adc"]["mid_scale_counts"]
         self.bytes_in = 0
 
