@@ -109,7 +109,7 @@ class WorkerEvents:
             )
 
 
-def _http(metrics: Metrics, ready: threading.Event, addr: str) -> ThreadingHTTPServer:
+def _http(metrics: Metrics, ready: threading.Event, addr: str, stats=None) -> ThreadingHTTPServer:
     host, _, port = addr.rpartition(":")
 
     class Handler(BaseHTTPRequestHandler):
@@ -126,6 +126,9 @@ def _http(metrics: Metrics, ready: threading.Event, addr: str) -> ThreadingHTTPS
             elif self.path == "/metrics":
                 body, ctype = metrics.exposition()
                 code = 200
+            elif self.path.startswith("/stats") and stats is not None:
+                body = json.dumps(stats(reset=self.path.endswith("reset=1"))).encode()
+                ctype, code = "application/json", 200
             else:
                 body, ctype, code = b'{"status":404}', "application/json", 404
             self.send_response(code)
@@ -158,7 +161,27 @@ def run_worker(
     bus = NatsBus(nats_url, worker_id=worker_id, lease_ttl_s=lease_ttl_s)
     events = WorkerEvents(config, storage, bus, metrics)
     pool = WorkerPool(config, storage, rawlog, events)
-    srv = _http(metrics, ready, http_addr)
+
+    def stats(reset: bool = False) -> dict:
+        """Latencies since the last reset and each patient's analysed seq (for benchmarks)."""
+        import numpy as np
+
+        lat = np.asarray(list(pool.latency_s), dtype=np.float64) * 1e3
+        if reset:
+            pool.latency_s.clear()
+        out = {f"latency_p{p}_ms": float(np.percentile(lat, p)) if lat.size else None for p in (50, 90, 99)}
+        out.update(
+            worker=bus.worker_id,
+            latency_n=int(lat.size),
+            chunks_analysed=pool.chunks_analysed,
+            backlog=pool.backlog(),
+            errors=pool.errors,
+            owned=sorted(bus.patient_ids.get(t, t) for t in bus.owned),
+            analysed_seq={pid: st.get("analysed_seq") for pid, st in list(pool.status.items())},
+        )
+        return out
+
+    srv = _http(metrics, ready, http_addr, stats)
 
     def owned(pids: set[str]) -> None:
         metrics.owned.labels(bus.worker_id).set(len(pids))

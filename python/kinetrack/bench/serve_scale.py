@@ -1,0 +1,373 @@
+"""`kinetrack bench serve_scale --database postgresql://… --nats nats://…`: the scale-out figures
+of the service on NATS JetStream + PostgreSQL, as JSON records (`metric`, `value`, `unit`, …).
+
+* For 1 and for 2 worker processes (`kinetrack serve --role worker`, each with one analysis
+  thread, pinned to its own core when there are enough), a ramp of simulated devices, each
+  uploading a 1-s chunk per second (modern-imu profile: 200 Hz, 5.6 kB/chunk) through the
+  service's `Ingest` (in this process, no HTTP) → JetStream → workers. Per step: chunks offered,
+  acknowledged, analysed; ingest acknowledgement latency (submit → on disk, in PostgreSQL and
+  stored by JetStream) and worker latency (stored by JetStream → analysis done and alerts
+  stored on the worker), p50/p99. A step
+  is *sustained* when the workers analysed ≥ 99 % of its chunks within 3 s of its end and the
+  end-to-end p99 ≤ `--p99-ms`. `devices` is the largest sustained step.
+* Takeover: with two workers under load, SIGKILL the one owning the most patients and time
+  until every one of its patients is analysed again by the survivor.
+* FHIR: export of `--fhir-patient-days` patient-days (a full daily row, `--fhir-bouts` walking
+  bouts and one alert per day) — wall time and bytes.
+
+Every process shares this machine's cores with the database, NATS and the load generator; the
+records say so (`cores`)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("kinetrack.bench.serve_scale")
+PROFILE = "modern-imu"
+CHUNK_S = 1.0
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--database", required=True, help="postgresql://… (a fresh database is created per run)")
+    p.add_argument("--nats", required=True, help="nats://host:port with JetStream")
+    p.add_argument("--workers", default="1,2", help="worker counts to measure (default 1,2)")
+    p.add_argument("--devices", default="10,20,40,60,80", help="device ramp (default 10,20,40,60,80)")
+    p.add_argument("--step-s", type=float, default=15.0, help="seconds of load per step")
+    p.add_argument("--p99-ms", type=float, default=100.0, help="sustained: end-to-end p99 at most this")
+    p.add_argument("--no-takeover", action="store_true", help="skip the kill -9 takeover measurement")
+    p.add_argument("--fhir-patient-days", type=int, default=1000)
+    p.add_argument("--fhir-bouts", type=int, default=40, help="walking bouts per day in the FHIR export")
+    p.add_argument("--out", type=Path, default=None, help="also write the records here (JSON)")
+    p.add_argument("--work-dir", type=Path, default=Path("bench-out/serve_scale"))
+
+
+def record(metric: str, value, unit: str, **kw) -> dict:
+    r = {"metric": metric, "value": value, "unit": unit, "cores": os.cpu_count(), **kw}
+    print(json.dumps(r), flush=True)
+    return r
+
+
+# -- engines ---------------------------------------------------------------------------------
+
+
+def fresh_database(url: str) -> str:
+    import psycopg
+
+    from ..serve.storage_pg import normalise_url
+
+    base, _, _ = normalise_url(url).rpartition("/")
+    name = "kt_bench_" + uuid.uuid4().hex[:10]
+    with psycopg.connect(base.replace("postgresql+psycopg://", "postgresql://") + "/postgres", autocommit=True) as c:
+        c.execute(f'CREATE DATABASE "{name}"')
+    return f"{base}/{name}"
+
+
+def purge_nats(url: str) -> None:
+    """Drop the bus's stream and buckets so each run starts empty."""
+    import asyncio
+
+    import nats
+
+    from ..serve import bus_nats
+
+    async def _purge() -> None:
+        nc = await nats.connect(url)
+        js = nc.jetstream()
+        for name in (bus_nats.STREAM, *(f"KV_{b}" for b in (bus_nats.LEASES, bus_nats.PATIENTS, bus_nats.WORKERS))):
+            try:
+                await js.delete_stream(name)
+            except Exception:  # noqa: BLE001 - not there yet
+                pass
+        await nc.close()
+
+    asyncio.run(_purge())
+
+
+class Worker:
+    def __init__(self, db: str, nats_url: str, work: Path, name: str, cpu: int | None) -> None:
+        self.name = name
+        cmd = [sys.executable, "-m", "kinetrack.serve.roles", "worker", "--database", db, "--nats", nats_url]
+        cmd += ["--data-dir", str(work / name), "--worker-id", name, "--threads", "1", "--lease-ttl-s", "3"]
+        pre = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
+        self.proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=open(work / f"{name}.log", "ab"), text=True, preexec_fn=pre
+        )
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"worker {name} did not start: {(work / f'{name}.log').read_text()[-2000:]}")
+        self.port = json.loads(line)["port"]
+
+    def stats(self, reset: bool = False) -> dict:
+        url = f"http://127.0.0.1:{self.port}/stats" + ("?reset=1" if reset else "")
+        with urllib.request.urlopen(url, timeout=10) as r:
+            return json.loads(r.read())
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+# -- load --------------------------------------------------------------------------------------
+
+
+FRAME_BYTES = 28  # imu28
+RATE_HZ = 200.0  # the modern-imu profile's output data rate
+
+
+def device_chunks(seconds: int) -> list[bytes]:
+    """`seconds` consecutive 1-s chunks of a simulated patient day on the modern-imu profile."""
+    from ..source.emulator import simulate_emission
+
+    em, _ = simulate_emission("patient-day", PROFILE, 1, None)
+    raw = em.encode()
+    step = int(RATE_HZ * CHUNK_S) * FRAME_BYTES
+    return [raw[i : i + step] for i in range(0, min(len(raw), step * seconds), step)]
+
+
+def register(storage, ids: list[str], start_utc: float) -> None:
+    for pid in ids:
+        storage.create_patient(pid, pid, "UTC", "lower_back", PROFILE)
+        storage.create_device(f"d-{pid}", pid, "bench", None)
+        storage.upsert_stream(f"d-{pid}", "s1", pid, start_utc, PROFILE, "lower_back")
+
+
+def run_step(ing, ids: list[str], chunks: list[bytes], first: int, last: int) -> dict:
+    """Chunks first..last-1 of every device, one per CHUNK_S per device, phases spread over the
+    period; returns the ingest acknowledgement latencies."""
+    n = len(ids)
+    ack_ms: list[float] = []
+    lock = threading.Lock()
+    t0 = time.monotonic() + 0.2
+    pending = []
+    for k, seq in enumerate(range(first, last)):
+        data = chunks[seq]
+        sha = hashlib.sha256(data).hexdigest()
+        for i, pid in enumerate(ids):
+            delay = t0 + k * CHUNK_S + CHUNK_S * i / n - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            t_sub = time.monotonic()
+            fut = ing.submit(f"d-{pid}", "s1", seq, seq * len(chunks[0]), sha, data, t_sub)
+
+            def done(f, t_sub=t_sub) -> None:
+                with lock:
+                    ack_ms.append((time.monotonic() - t_sub) * 1e3)
+
+            fut.add_done_callback(done)
+            pending.append(fut)
+    for f in pending:
+        f.result(timeout=120)
+    a = np.asarray(ack_ms)
+    return {"sent": len(pending), "ack_p50_ms": float(np.percentile(a, 50)), "ack_p99_ms": float(np.percentile(a, 99))}
+
+
+def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> None:
+    from ..serve.bus_nats import NatsBus
+    from ..serve.ingest import Ingest
+    from ..serve.rawlog import RawLog
+    from ..serve.roles import open_shared_storage
+
+    work = args.work_dir / f"w{n_workers}"
+    work.mkdir(parents=True, exist_ok=True)
+    purge_nats(args.nats)
+    db = fresh_database(args.database)
+    storage = open_shared_storage(db)
+    cpus = sorted(os.sched_getaffinity(0))
+    pin = n_workers > 1 and len(cpus) >= n_workers
+    workers = [Worker(db, args.nats, work, f"w{i}", cpus[i] if pin else None) for i in range(n_workers)]
+    bus = NatsBus(args.nats, worker_id="bench-ingest")
+    ing = Ingest(storage, RawLog(work / "ingest-raw"), bus)
+    ing.start()
+    best = 0
+    try:
+        for step, n in enumerate(int(x) for x in args.devices.split(",")):
+            ids = [f"s{step}-{i:04d}" for i in range(n)]
+            register(storage, ids, time.time())
+            # Chunk 0 of every device first: the workers lease the new patients before the clock starts.
+            run_step(ing, ids, chunks, 0, 1)
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
+                time.sleep(0.2)
+            time.sleep(1.0)
+            for w in workers:
+                w.stats(reset=True)
+            t_start = time.monotonic()
+            ingest = run_step(ing, ids, chunks, 1, int(args.step_s) + 1)
+            expected = ingest["sent"]
+            deadline = time.monotonic() + 3.0
+            while True:
+                st = [w.stats() for w in workers]
+                done = sum(s["latency_n"] for s in st)
+                if done >= 0.99 * expected or time.monotonic() > deadline:
+                    break
+                time.sleep(0.2)
+            lat = [s for s in st if s["latency_n"]]
+            p99 = max((s["latency_p99_ms"] for s in lat), default=None)
+            p50 = float(np.median([s["latency_p50_ms"] for s in lat])) if lat else None
+            sustained = done >= 0.99 * expected and p99 is not None and p99 <= args.p99_ms
+            if sustained:
+                best = n
+            records.append(
+                record(
+                    "step",
+                    n,
+                    "devices",
+                    workers=n_workers,
+                    pinned=pin,
+                    rate_hz=RATE_HZ,
+                    chunks_sent=expected,
+                    chunks_analysed=done,
+                    e2e_p50_ms=p50,
+                    e2e_p99_ms=p99,
+                    ack_p50_ms=ingest["ack_p50_ms"],
+                    ack_p99_ms=ingest["ack_p99_ms"],
+                    wall_s=round(time.monotonic() - t_start, 2),
+                    sustained=sustained,
+                )
+            )
+            if not sustained:
+                break
+        records.append(
+            record("devices", best, "devices", workers=n_workers, pinned=pin, rate_hz=RATE_HZ, p99_goal_ms=args.p99_ms)
+        )
+        if n_workers >= 2 and not args.no_takeover and best:
+            records.append(takeover(storage, ing, bus, workers, chunks, best))
+    finally:
+        ing.stop()
+        bus.close()
+        for w in workers:
+            w.stop()
+        storage.engine.dispose()
+
+
+def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
+    """Kill -9 the busiest worker under a load of `n` devices; seconds until all its patients
+    are analysed again by the others (their analysed seq moves past where it stood)."""
+    ids = [f"k-{i:04d}" for i in range(n)]
+    register(storage, ids, time.time())
+    time.sleep(4.0)
+    stop = threading.Event()
+
+    def load() -> None:
+        seq = 0
+        while not stop.is_set() and seq < len(chunks):
+            t = time.monotonic()
+            for pid in ids:
+                d = chunks[seq]
+                ing.submit(
+                    f"d-{pid}", "s1", seq, seq * len(chunks[0]), hashlib.sha256(d).hexdigest(), d, time.monotonic()
+                )
+            seq += 1
+            time.sleep(max(0.0, CHUNK_S - (time.monotonic() - t)))
+
+    th = threading.Thread(target=load, daemon=True)
+    th.start()
+    time.sleep(6.0)
+    st = {w.name: w.stats() for w in workers}
+    victim = max(workers, key=lambda w: len([p for p in st[w.name]["owned"] if p in ids]))
+    theirs = [p for p in st[victim.name]["owned"] if p in ids]
+    survivors = [w for w in workers if w is not victim]
+    t_kill = time.monotonic()
+    victim.proc.kill()
+    victim.proc.wait()
+    resumed_at = None
+    seqs = st[victim.name]["analysed_seq"]
+    base = {p: -1 if seqs.get(p) is None else int(seqs[p]) for p in theirs}
+    while time.monotonic() - t_kill < 60:
+        got: dict[str, int] = {}
+        for w in survivors:
+            got.update({k: v for k, v in w.stats()["analysed_seq"].items() if v is not None})
+        if all(got.get(p, -1) > base[p] for p in theirs):
+            resumed_at = time.monotonic()
+            break
+        time.sleep(0.1)
+    stop.set()
+    th.join(30)
+    return record(
+        "takeover_s",
+        None if resumed_at is None else round(resumed_at - t_kill, 2),
+        "s",
+        devices=n,
+        patients_moved=len(theirs),
+        lease_ttl_s=3.0,
+        what="SIGKILL of the busiest worker to all its patients analysed again by the survivor",
+    )
+
+
+def fhir_export(patient_days: int, bouts_per_day: int) -> list[dict]:
+    from datetime import datetime, timezone
+
+    from ..analyse.summary import DICTIONARY
+    from ..export import fhir
+
+    rng = np.random.default_rng(0)
+    days_per_patient = 10
+    n_pat = max(1, patient_days // days_per_patient)
+    t0 = time.perf_counter()
+    total_bytes = 0
+    entries = 0
+    for p in range(n_pat):
+        days = [
+            {k: (d if k == "day" else float(rng.uniform(0, 100))) for k in DICTIONARY} for d in range(days_per_patient)
+        ]
+        bouts = []
+        for d in range(days_per_patient):
+            starts = np.sort(rng.uniform(0, 86000, bouts_per_day)) + d * 86400.0
+            bouts += [{"start_s": float(s), "end_s": float(s) + 40.0, "n_steps": 70} for s in starts]
+        alerts = [
+            {"rule": "inactivity", "time_s": d * 86400.0 + 50000.0, "severity": "warning", "message": "inactive"}
+            for d in range(days_per_patient)
+        ]
+        inp = fhir.ExportInput(
+            patient=f"p{p:05d}",
+            start=datetime(2026, 3, 1, tzinfo=timezone.utc),
+            days=days,
+            bouts=bouts,
+            alerts=alerts,
+            sensor=fhir.DeviceInfo(f"imu-{p}", "trunk IMU", "sensor"),
+            gateway=fhir.DeviceInfo(f"gw-{p}", "gateway", "gateway"),
+        )
+        b = fhir.build_bundle(inp)
+        entries += len(b["entry"])
+        total_bytes += len(json.dumps(b, separators=(",", ":")).encode())
+    wall = time.perf_counter() - t0
+    pd = n_pat * days_per_patient
+    return [
+        record("fhir_export_s", round(wall, 3), "s", patient_days=pd, bouts_per_day=bouts_per_day, entries=entries),
+        record("fhir_export_bytes", total_bytes, "bytes", patient_days=pd, per_patient_day=round(total_bytes / pd)),
+    ]
+
+
+def run(args) -> int:
+    logging.basicConfig(level=logging.WARNING)
+    args.work_dir.mkdir(parents=True, exist_ok=True)
+    records: list[dict] = []
+    chunks = device_chunks(int(max(args.step_s, 40.0)) + 1)
+    for n in (int(x) for x in args.workers.split(",")):
+        measure(args, n, chunks, records)
+    by_w = {r["workers"]: r["value"] for r in records if r["metric"] == "devices"}
+    if 1 in by_w and 2 in by_w and by_w[1]:
+        records.append(record("two_worker_ratio", round(by_w[2] / by_w[1], 3), "ratio", one=by_w[1], two=by_w[2]))
+    records += fhir_export(args.fhir_patient_days, args.fhir_bouts)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(records, indent=1))
+    return 0
