@@ -1,0 +1,140 @@
+"""`kinetrack batch`: a study folder of real device files (three formats, one with a corrupt
+packet, one file that cannot be analysed, one that is not a recording) through the pipeline
+with one settings file, on two local worker processes; resumable; study outputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from kinetrack.batch import load_settings, parse_settings, run_batch, summary_table
+from kinetrack.cli import main
+from kinetrack.errors import KinetrackError
+
+DATA = Path(os.environ.get("KINETRACK_DATA", "/work/shared/data")) / "device-files"
+if not DATA.is_dir():
+    pytest.skip(f"device files not found at {DATA}", allow_module_level=True)
+
+SETTINGS = """
+[session]
+placement = "lower_back"
+with_falls = false
+tz = "America/New_York"
+[output]
+html = true
+"""
+
+
+def make_study(root: Path) -> Path:
+    data = root / "data"
+    (data / "site1").mkdir(parents=True)
+    (data / "site2").mkdir()
+    for f in ("gnactv_sample.bin", "mtx_corrupted.bin"):
+        shutil.copy(DATA / f, data / "site1" / f)
+    shutil.copy(DATA / "actigraph.gt3x", data / "site2" / "p7.dat")  # content decides, not the name
+    (data / "site2" / "notes.md").write_bytes(b"\x00\x01binary, not a recording" * 10)
+    (data / "site2" / "empty.cwa").write_bytes((DATA / "ax3_sample.cwa").read_bytes()[:1024])  # header only
+    return data
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    data = make_study(root)
+    (root / "settings.toml").write_text(SETTINGS)
+    out = root / "out"
+    res = run_batch(data, out, load_settings(root / "settings.toml"), workers=2, quiet=True)
+    return root, data, out, res
+
+
+def test_every_recording_is_analysed_and_a_bad_one_is_listed(study):
+    root, data, out, res = study
+    rows = {r["id"]: r for r in res["rows"]}
+    assert set(rows) == {"site1__gnactv_sample.bin", "site1__mtx_corrupted.bin", "site2__p7.dat", "site2__empty.cwa"}
+    assert rows["site2__empty.cwa"]["status"] == "error"
+    assert "no samples" in rows["site2__empty.cwa"]["error"]
+    for k in ("site1__gnactv_sample.bin", "site1__mtx_corrupted.bin", "site2__p7.dat"):
+        assert rows[k]["status"] == "ok", rows[k]
+    assert rows["site1__mtx_corrupted.bin"]["samples"] == 34168 and rows["site1__mtx_corrupted.bin"]["issues"] == 1
+    assert rows["site2__p7.dat"]["samples"] == 4860
+    assert any(p.endswith("notes.md") for p, _ in res["passed"])
+    table = summary_table(res["rows"])
+    assert "3 analysed, 0 already done, 1 failed" in table and "no samples" in table
+    # Two worker processes did the work.
+    pids = {
+        json.loads((out / "recordings" / k / "recording.json").read_text())["worker_pid"]
+        for k in rows
+        if rows[k]["status"] == "ok"
+    }
+    assert os.getpid() not in pids
+
+
+def test_study_outputs_person_days_persons_dictionary_reports(study):
+    root, data, out, res = study
+    days = pd.read_parquet(out / "study" / "person_days.parquet")
+    persons = pd.read_csv(out / "study" / "persons.csv")
+    dic = pd.read_csv(out / "study" / "data_dictionary.csv")
+    assert sorted(persons["person"]) == ["site1__gnactv_sample", "site1__mtx_corrupted", "site2__p7"]
+    assert set(days["person"]) == set(persons["person"])
+    # Local dates in the settings' zone: the GENEActiv recording starts 2019-05-21 16:16 at GMT-4.
+    gn = days[days["person"] == "site1__gnactv_sample"]
+    assert list(gn["date"]) == ["2019-05-21"]
+    assert {"person", "date", "enmo_mean_mg"} <= set(dic["name"])
+    for c in days.columns:
+        assert c in set(dic["name"]) or c in ("day",), c
+    for k in ("site1__gnactv_sample.bin", "site2__p7.dat"):
+        assert (out / "recordings" / k / "report.html").stat().st_size > 1000
+    assert "site2__p7" in (out / "study" / "reports.html").read_text()
+    echoed = json.loads((out / "settings.json").read_text())
+    assert echoed["session"]["tz"] == "America/New_York" and echoed["read"]["chunk_samples"] == 60000
+
+
+def test_resume_skips_done_recordings_and_redoes_changed_ones(study):
+    root, data, out, res = study
+    before = pd.read_csv(out / "study" / "person_days.csv")
+    again = run_batch(data, out, load_settings(root / "settings.toml"), workers=1, quiet=True)
+    st = {r["id"]: r["status"] for r in again["rows"]}
+    assert st["site1__gnactv_sample.bin"] == st["site2__p7.dat"] == "skipped (done)"
+    assert st["site2__empty.cwa"] == "error"  # failures are retried
+    pd.testing.assert_frame_equal(before, pd.read_csv(out / "study" / "person_days.csv"))
+    # Other content: only that recording is analysed again.
+    shutil.copy(DATA / "gnactv_sample.bin", data / "site1" / "mtx_corrupted.bin")
+    third = run_batch(data, out, load_settings(root / "settings.toml"), workers=1, quiet=True)
+    st = {r["id"]: r for r in third["rows"]}
+    assert st["site1__mtx_corrupted.bin"]["status"] == "ok" and st["site1__mtx_corrupted.bin"]["samples"] == 900
+    assert st["site1__gnactv_sample.bin"]["status"] == "skipped (done)"
+    shutil.copy(DATA / "mtx_corrupted.bin", data / "site1" / "mtx_corrupted.bin")
+    # Other settings: everything again.
+    s2 = parse_settings({"session": {"with_falls": False, "tz": "UTC"}})
+    fourth = run_batch(data, out, s2, workers=1, quiet=True)
+    assert all(r["status"] in ("ok", "error") for r in fourth["rows"])
+
+
+def test_settings_are_validated_naming_the_key(tmp_path):
+    with pytest.raises(KinetrackError, match=r"\[session\]: unknown keys \['plasement'\]"):
+        parse_settings({"session": {"plasement": "wrist"}})
+    with pytest.raises(KinetrackError, match="with_falls must be bool"):
+        parse_settings({"session": {"with_falls": "yes"}})
+    with pytest.raises(KinetrackError, match="unknown time zone"):
+        parse_settings({"session": {"tz": "Europe/Atlantis"}})
+    with pytest.raises(KinetrackError, match="unknown sections"):
+        parse_settings({"sesion": {}})
+    bad = tmp_path / "s.toml"
+    bad.write_text("[session\n")
+    with pytest.raises(KinetrackError, match="not valid TOML"):
+        load_settings(bad)
+
+
+def test_cli_prints_the_summary_and_exits_1_when_a_recording_failed(tmp_path, capsys):
+    data = make_study(tmp_path)
+    shutil.rmtree(data / "site1")
+    rc = main(["batch", str(data), "-o", str(tmp_path / "o"), "--workers", "1", "--quiet", "--tz", "UTC"])
+    outp = capsys.readouterr().out
+    assert rc == 1
+    assert "site2__p7.dat" in outp and "1 analysed, 0 already done, 1 failed" in outp
+    assert main(["batch", str(tmp_path / "nowhere"), "-o", str(tmp_path / "o2")]) == 2
