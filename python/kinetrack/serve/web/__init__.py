@@ -7,7 +7,9 @@ JavaScript (three.js, uPlot, qrcode-generator) is vendored with its licence unde
 `static/vendor/` and ships in the wheel, so `pip install kinetrack` alone gives a working app
 and nothing is fetched from a CDN at run time.
 
-`mount(app)` adds the pages and the static files to a Starlette/FastAPI application:
+`mount(app)` adds the pages, the static files and the few API endpoints the pages need beyond
+the core API (`serve/web_api.py`: today's sparkline figures, trends with the baseline band) to
+the FastAPI application:
 `/` redirects to `/app/`, `/app/` is the patient list, `/app/login`, `/app/patients/{id}`,
 `/app/alerts`, `/app/admin`, and `/app/static/...` the assets. Every page answers with a
 strict Content-Security-Policy (scripts, styles, connections and images from this origin only).
@@ -22,6 +24,7 @@ from starlette.staticfiles import StaticFiles
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 APP_PREFIX = "/app"
+API_PREFIX = "/api/v1"
 
 # URL path under APP_PREFIX -> page file in STATIC_DIR. The patient page takes the id from the URL.
 PAGES: dict[str, str] = {
@@ -62,6 +65,9 @@ def mount(app) -> None:
     missing = [name for name in set(PAGES.values()) if not (STATIC_DIR / name).is_file()]
     if missing:
         raise FileNotFoundError(f"web app pages missing from the package: {sorted(missing)} in {STATIC_DIR}")
+    from ..web_api import router
+
+    app.include_router(router, prefix=API_PREFIX)
     app.mount(APP_PREFIX + "/static", StaticFiles(directory=STATIC_DIR), name="webapp-static")
     for route, filename in PAGES.items():
         app.add_route(APP_PREFIX + route, _page(filename), methods=["GET"], include_in_schema=False)

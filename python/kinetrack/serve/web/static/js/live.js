@@ -35,7 +35,9 @@ class Window {
   }
   push(t, acc, gyr) {
     const c = this.cols;
-    if (c[0].length && t <= c[0][c[0].length - 1]) return; // a repeated or older sample
+    const last = c[0].length ? c[0][c[0].length - 1] : null;
+    if (last !== null && t < last - 5) for (const col of c) col.length = 0; // a new stream: device time restarts
+    else if (last !== null && t <= last) return; // a repeated sample
     c[0].push(t);
     for (let k = 0; k < 3; k++) {
       c[1 + k].push(acc[k]);
@@ -64,7 +66,7 @@ function chart(el, label, unit) {
   const colors = ["#c62828", "#2e7d32", "#1565c0"];
   const opts = {
     width: Math.max(300, el.clientWidth || 600),
-    height: 200,
+    height: 180,
     scales: { x: { time: false, range: [-WINDOW_S, 0] } },
     axes: [{ label: "seconds before the newest sample" }, { label: unit, size: 56 }],
     series: [{ label: "t (s)" }, ...["x", "y", "z"].map((a, i) => ({ label: `${label} ${a}`, stroke: colors[i], width: 1.5 }))],
@@ -149,7 +151,7 @@ export class Live {
     }
     this.charts = [chart(document.getElementById("chart-acc"), "acc", "m/s²"), chart(document.getElementById("chart-gyr"), "gyr", "rad/s")];
     new ResizeObserver(() => {
-      for (const c of this.charts) c.setSize({ width: Math.max(300, c.root.parentElement.clientWidth), height: 200 });
+      for (const c of this.charts) c.setSize({ width: Math.max(300, c.root.parentElement.clientWidth), height: 180 });
     }).observe(document.getElementById("chart-acc"));
     this.loadStatus();
     this.sock = new Socket((m) => this.onMessage(m));

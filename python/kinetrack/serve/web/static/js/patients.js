@@ -1,5 +1,5 @@
 // Patient list: state now, open alerts, wear time and activity today; most urgent first.
-import { getAll, Socket } from "./api.js";
+import { get, getAll, Socket } from "./api.js";
 import { ago, clear, h, hours, localTime, severityChips, showFatal, startPage } from "./ui.js";
 
 const STATE_RANK = { offline: 1, streaming: 2, never_seen: 3 };
@@ -52,6 +52,8 @@ function sparkline(values) {
   return c;
 }
 
+const hasActivity = (values) => Array.isArray(values) && values.some((v) => v !== null && v !== undefined);
+
 function row(p) {
   const tz = p.tz || "UTC";
   const today = p.today || {};
@@ -66,8 +68,8 @@ function row(p) {
     ),
     h("td", {}, stateCell(p)),
     h("td", { class: "alerts" }, severityChips(p.open_alerts)),
-    h("td", {}, today.wear_s !== undefined && today.wear_s !== null ? hours(today.wear_s / 3600) : "—"),
-    h("td", {}, sparkline(today.enmo_hourly_mg)),
+    h("td", {}, today.wear_s ? hours(today.wear_s / 3600) : "—"),
+    h("td", {}, hasActivity(today.enmo_hourly_mg) ? sparkline(today.enmo_hourly_mg) : h("span", { class: "muted" }, "no data today")),
     h("td", { class: "hide-narrow" }, p.last_data_at ? `${localTime(p.last_data_at, tz)} (${ago(p.last_data_at)})` : "—"),
   );
 }
@@ -88,7 +90,10 @@ function render() {
 }
 
 async function load() {
-  patients = await getAll("/patients");
+  const [list, today] = await Promise.all([getAll("/patients"), get("/web/today")]);
+  const byId = new Map(today.items.map((t) => [t.patient_id, t]));
+  for (const p of list) p.today = byId.get(p.id) || {};
+  patients = list;
   render();
 }
 

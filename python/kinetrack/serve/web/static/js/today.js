@@ -72,8 +72,8 @@ async function draw(patient) {
     getAll(`${base}/alerts?${range}`),
   ]);
   const span_ms = end.getTime() - start.getTime();
-  const x = (iso) => LEFT + ((W - LEFT - 10) * (new Date(iso).getTime() - start.getTime())) / span_ms;
-  const dx = (sec) => ((W - LEFT - 10) * sec * 1000) / span_ms;
+  const x = (iso) => LEFT + ((W - LEFT - 24) * (new Date(iso).getTime() - start.getTime())) / span_ms;
+  const dx = (sec) => ((W - LEFT - 24) * sec * 1000) / span_ms;
   let y = 24;
   const rowY = {};
   for (const [key, , height] of ROWS) {
