@@ -78,7 +78,7 @@ class SessionSettings:
             if self.placement.lower() not in known and self.placement != "unknown":
                 raise KinetrackError(f"unknown placement {self.placement!r} (known: {', '.join(known)}, unknown)")
         if self.orientation is not None:
-            from ..estimate.pipeline import ORIENTATIONS
+            from ..estimate.methods import STREAM_ORIENTATIONS as ORIENTATIONS
 
             if self.orientation not in ORIENTATIONS:
                 raise KinetrackError(
@@ -113,9 +113,11 @@ class SessionSettings:
 
     @property
     def orientation_method(self) -> str:
-        """The orientation filter that runs: the chosen one or the placement's default
-        (kinetrack's causal filter for every placement today)."""
-        return self.orientation or "kinetrack"
+        """The orientation filter that runs: the chosen one or the default causal filter of
+        the method registry (the same for every placement today)."""
+        from ..estimate.methods import DEFAULT_CAUSAL_ORIENTATION
+
+        return self.orientation or DEFAULT_CAUSAL_ORIENTATION
 
     @property
     def day_offset_s(self) -> float:
