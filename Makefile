@@ -48,6 +48,7 @@ test-rust:
 	cargo test -p kinetrack-core --release
 
 test-python: build
+	-@sh scripts/install-browser.sh || echo "chromium not installed: the web app's browser tests will be skipped"
 	$(PY) -m pytest
 
 test-fast: build
