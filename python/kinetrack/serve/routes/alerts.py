@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from pydantic import BaseModel, Field
 
 from .. import views
@@ -13,6 +13,7 @@ from .deps import audit, current_user, require, svc, visible_ids, visible_patien
 from .patients import Limit, _t
 
 router = APIRouter()
+Id = Annotated[int, Path(ge=1, le=(1 << 62))]
 
 
 class NoteIn(BaseModel):
@@ -84,7 +85,7 @@ def patient_alerts(
 
 
 @router.get("/alerts/{aid}", tags=["alerts"])
-def get_alert(aid: int, request: Request, user: dict = Depends(current_user)) -> dict:
+def get_alert(aid: Id, request: Request, user: dict = Depends(current_user)) -> dict:
     s = svc(request)
     a = _alert_for(s, user, aid)
     audit(s, user, "alert.read", a["patient_id"], alert_id=aid)
@@ -104,26 +105,28 @@ def _act(request: Request, aid: int, user: dict, action: str, note: str, minutes
 
 
 @router.post("/alerts/{aid}/acknowledge", tags=["alerts"])
-def acknowledge(aid: int, body: NoteIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
+def acknowledge(aid: Id, body: NoteIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
     return _act(request, aid, user, "acknowledged", body.note)
 
 
 @router.post("/alerts/{aid}/resolve", tags=["alerts"])
-def resolve(aid: int, body: NoteIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
+def resolve(aid: Id, body: NoteIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
     return _act(request, aid, user, "resolved", body.note)
 
 
 @router.post("/alerts/{aid}/snooze", tags=["alerts"])
-def snooze(aid: int, body: SnoozeIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
+def snooze(aid: Id, body: SnoozeIn, request: Request, user: dict = Depends(require("clinician"))) -> dict:
     return _act(request, aid, user, "snoozed", body.note, body.minutes)
+
+
+def _params(rule) -> dict:
+    """A rule's plain parameters (numbers, strings, flags), not its running state objects."""
+    return {k: v for k, v in vars(rule).items() if not k.startswith("_") and isinstance(v, (int, float, str, bool))}
 
 
 @router.get("/rules", tags=["alerts"])
 def rules(request: Request, limit: int = Limit, cursor: str | None = None, user: dict = Depends(current_user)) -> dict:
-    items = [
-        {"name": r.name, "source": "shipped", "params": {k: v for k, v in vars(r).items() if not k.startswith("_")}}
-        for r in svc(request).rule_objects()
-    ]
+    items = [{"name": r.name, "source": "shipped", "params": _params(r)} for r in svc(request).rule_objects()]
     for name in ("no_data", "not_worn", "link_loss"):
         items.append({"name": name, "source": "device-health", "params": {}})
     return {"items": items[:limit], "next_cursor": None}
@@ -152,7 +155,7 @@ def add_webhook(body: WebhookIn, request: Request, user: dict = Depends(require(
 
 
 @router.delete("/webhooks/{wid}", status_code=204, tags=["webhooks"])
-def delete_webhook(wid: int, request: Request, user: dict = Depends(require("admin"))) -> Response:
+def delete_webhook(wid: Id, request: Request, user: dict = Depends(require("admin"))) -> Response:
     s = svc(request)
     if not s.storage.delete_webhook(wid):
         raise Problem(404, "not-found", f"no webhook {wid}")
