@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import GAP_FACTOR
 from ..errors import FormatError, KinetrackError
 from .methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
 
@@ -336,10 +337,9 @@ def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
         yield slice(start, min(n, start + chunk_rows))
 
 
-# An interval longer than this many median intervals is a gap (lost frames, a disconnect), not
-# jitter; the thesis device's own intervals vary by less than 2× (conversion time 7,868–14,972
-# cycles).
-GAP_FACTOR = 3.0
+# An interval longer than GAP_FACTOR (kinetrack.constants: the core decoder's 1.5) median
+# intervals is a gap (lost frames, a disconnect), not jitter: one lost frame (2×) is a gap here as
+# in the decoder's counters.
 
 
 class TimingQC:

@@ -11,6 +11,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from ..constants import GAP_FACTOR
+
 # Decoder counters shown first, in this order; any other numeric counter follows.
 DECODER_KEYS = ("frames", "framing_errors", "gaps", "bytes_skipped", "tick_wraps", "duplicate_ticks", "bytes_in")
 
@@ -50,7 +52,12 @@ def qc_rows(qc: dict[str, Any]) -> list[tuple[str, str]]:
             ("sample interval, min – max", f"{1e3 * timing['dt_min_s']:.2f} – {1e3 * timing['dt_max_s']:.2f} ms")
         )
     if "timing_gaps" in timing:
-        rows.append(("gaps in time (> 3 median intervals)", f"{timing['timing_gaps']} ({timing['gap_time_s']:.2f} s)"))
+        rows.append(
+            (
+                f"gaps in time (> {GAP_FACTOR:g} median intervals)",
+                f"{timing['timing_gaps']} ({timing['gap_time_s']:.2f} s)",
+            )
+        )
     if "rest_fraction" in qc:
         rows.append(("time at rest (filter)", f"{100 * qc['rest_fraction']:.1f} %"))
     return rows
