@@ -17,6 +17,8 @@ BENCHMARKS = {
     "activity": "activity and transition recognition on HAPT-format CSV",
     "gait": "initial contacts, steps and cadence on lower-back reference trials beside mobgap",
     "week": "a simulated 7-day recording through the whole pipeline: wall time and peak memory",
+    "read": "device-file read throughput beside actfast, pygt3x and scikit-digital-health; a synthetic AX6 week read+processed+reported",
+    "sleep": "sleep periods (bedtime / wake) and the rest-activity rhythm beside skdh and pyActigraphy on simulated nights",
     "webapp": "web app in headless Chromium: live view frames/s and sample-to-screen latency, list load, page memory",
     "serve_scale": "scale-out on NATS JetStream + PostgreSQL: devices per worker, p99, takeover; FHIR export size/time",
 }

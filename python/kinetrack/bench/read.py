@@ -1,0 +1,301 @@
+"""`kinetrack bench read`: device-file read throughput side by side — kinetrack's readers
+(core decoders, SI chunks) against actfast, pygt3x and scikit-digital-health on the same files,
+in MB/s of file and samples/s (best of `--repeats`, each reader in this process, files in the
+page cache) — and a synthetic Axivity AX6 week at 100 Hz (the patient simulator's week, written
+as a real .cwa) read + processed (Session) + reported, in a child process that measures its own
+wall time, CPU time and peak RSS (VmHWM).
+
+Peers: `actfast.read(path)` (.cwa, GENEActiv .bin, .gt3x), `pygt3x.reader.FileReader(path)
+.to_pandas()` (.gt3x), `skdh.io.ReadCwa / ReadBin().predict(file=path)`; a reader that cannot
+read a file (actfast on GT9X Link and NEO layouts, skdh on the truncated GENEActiv file) is
+recorded with its error, not timed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_FILES = (
+    "ax3_sample.cwa",
+    "ax6_testfile.cwa",
+    "geneactiv.bin",
+    "GENEActiv_testfile.bin",
+    "actigraph.gt3x",
+    "small.gt3x",
+    "neo.gt3x",
+    "mtx_100Hz_acc_HR_temp.BIN",
+)
+PEAK_TAG = "kinetrack-read-child="
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data-dir", default=None, help="device files (default: $KINETRACK_DATA/device-files)")
+    p.add_argument("--files", nargs="*", default=list(DEFAULT_FILES))
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--synthetic-day", action="store_true", help="also time all readers on a synthetic 1-day AX6 .cwa")
+    p.add_argument("--week-days", type=int, default=7, help="days of the synthetic AX6 recording (0: skip)")
+    p.add_argument("--work-dir", default=None, help="keep the synthetic .cwa files here (reused when present)")
+    p.add_argument("--out", default=None, help="JSON file for the records")
+
+
+# --- readers ------------------------------------------------------------------------------
+
+
+def _kinetrack(path: Path) -> int:
+    from ..io.devices import open_device_file
+
+    return sum(len(c.time_s) for c in open_device_file(path).iter_chunks(200_000))
+
+
+def _actfast(path: Path) -> int:
+    import actfast
+
+    d = actfast.read(str(path))
+    n = max((len(v["acceleration"]) for v in d["timeseries"].values() if "acceleration" in v), default=0)
+    if n == 0:
+        raise RuntimeError("no acceleration samples returned")
+    return n
+
+
+def _pygt3x(path: Path) -> int:
+    from pygt3x.reader import FileReader
+
+    with FileReader(str(path)) as r:
+        return len(r.to_pandas())
+
+
+def _skdh(path: Path) -> int:
+    import skdh
+
+    reader = skdh.io.ReadCwa() if path.suffix.lower() == ".cwa" else skdh.io.ReadBin()
+    res = reader.predict(file=str(path))
+    return len(res["time"])
+
+
+def readers_for(fmt: str) -> dict:
+    peers = {"cwa": ("actfast", "skdh"), "geneactiv": ("actfast", "skdh"), "gt3x": ("actfast", "pygt3x")}
+    table = {"kinetrack": _kinetrack, "actfast": _actfast, "pygt3x": _pygt3x, "skdh": _skdh}
+    return {name: table[name] for name in ("kinetrack", *peers.get(fmt, ()))}
+
+
+def time_reader(fn, path: Path, repeats: int) -> tuple[float, int]:
+    best, n = float("inf"), 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = fn(path)
+        best = min(best, time.perf_counter() - t0)
+    return best, n
+
+
+# --- synthetic AX6 .cwa --------------------------------------------------------------------
+
+ACC_COUNTS_PER_G = 2048.0  # ±16 g in int16 (light-field accel scale code 3)
+GYR_DPS = 2000.0  # gyro range (code 2)
+SAMPLES_PER_BLOCK = 40
+RATE_CODE_100HZ_16G = 0x0A
+
+
+def _packed_timestamps(unix_s: np.ndarray) -> np.ndarray:
+    import pandas as pd
+
+    d = pd.DatetimeIndex(pd.to_datetime(unix_s, unit="s"))
+    return (
+        ((d.year.to_numpy() - 2000) << 26)
+        | (d.month.to_numpy() << 22)
+        | (d.day.to_numpy() << 17)
+        | (d.hour.to_numpy() << 12)
+        | (d.minute.to_numpy() << 6)
+        | d.second.to_numpy()
+    ).astype(np.uint32)
+
+
+def cwa_header(device_id: int = 4242) -> bytes:
+    h = bytearray(b"\xff" * 1024)
+    h[0:2] = b"MD"
+    h[2:4] = (1020).to_bytes(2, "little")
+    h[4] = 0x64  # AX6
+    h[5:7] = (device_id & 0xFFFF).to_bytes(2, "little")
+    h[7:11] = (1).to_bytes(4, "little")
+    h[11:13] = (device_id >> 16).to_bytes(2, "little")
+    h[35] = 2  # gyro 2000 dps
+    h[36] = RATE_CODE_100HZ_16G
+    h[41] = 54
+    h[64:512] = b" " * 448
+    return bytes(h)
+
+
+def cwa_blocks(t0_unix_s: float, first_sequence: int, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray) -> bytes:
+    """AX6 data blocks (40 samples each, 100 Hz) of samples starting at `t0_unix_s`."""
+    from ..constants import GRAVITY_M_S2
+
+    n_blocks = len(acc_m_s2) // SAMPLES_PER_BLOCK
+    n = n_blocks * SAMPLES_PER_BLOCK
+    acc = np.clip(np.round(acc_m_s2[:n] / GRAVITY_M_S2 * ACC_COUNTS_PER_G), -32768, 32767).astype("<i2")
+    gyr = np.clip(np.round(np.degrees(gyr_rad_s[:n]) * 32768.0 / GYR_DPS), -32768, 32767).astype("<i2")
+    data = np.concatenate([gyr, acc], axis=1).reshape(n_blocks, SAMPLES_PER_BLOCK * 6)
+    blocks = np.zeros((n_blocks, 512), dtype=np.uint8)
+    start = t0_unix_s + np.arange(n_blocks) * (SAMPLES_PER_BLOCK / 100.0)
+    whole = np.floor(start)
+    frac15 = np.round((start - whole) * 32768.0).astype(np.int64)
+    carry = frac15 >= 32768
+    whole[carry] += 1
+    frac15[carry] = 0
+    f16 = frac15 << 1
+    ts_offset = -((f16 * 100) >> 16)  # sample 0 at whole + fraction
+    blocks[:, 0:2] = np.frombuffer(b"AX", np.uint8)
+    blocks[:, 2:4] = np.frombuffer((508).to_bytes(2, "little"), np.uint8)
+    blocks[:, 4:6] = (0x8000 | frac15).astype("<u2").view(np.uint8).reshape(-1, 2)
+    blocks[:, 10:14] = (first_sequence + np.arange(n_blocks)).astype("<u4").view(np.uint8).reshape(-1, 4)
+    blocks[:, 14:18] = _packed_timestamps(whole).astype("<u4").view(np.uint8).reshape(-1, 4)
+    light = (3 << 13) | (2 << 10) | 300
+    blocks[:, 18:20] = np.frombuffer(light.to_bytes(2, "little"), np.uint8)
+    blocks[:, 20:22] = np.frombuffer((256).to_bytes(2, "little"), np.uint8)
+    blocks[:, 23] = 200
+    blocks[:, 24] = RATE_CODE_100HZ_16G
+    blocks[:, 25] = 0x62
+    blocks[:, 26:28] = ts_offset.astype("<i2").view(np.uint8).reshape(-1, 2)
+    blocks[:, 28:30] = np.frombuffer((SAMPLES_PER_BLOCK).to_bytes(2, "little"), np.uint8)
+    blocks[:, 30:510] = data.view(np.uint8).reshape(n_blocks, 480)
+    words = blocks.view("<u2")
+    words[:, 255] = (-(words[:, :255].sum(axis=1, dtype=np.int64))) & 0xFFFF
+    return blocks.tobytes()
+
+
+def write_synthetic_ax6(path: Path, days: int, seed: int = 0, start: str = "2026-03-23T00:00:00") -> int:
+    """The patient simulator's `days` at 100 Hz (lower back) as an AX6 .cwa; returns samples."""
+    import pandas as pd
+
+    from ..sim.patient import plan_days, render_day
+
+    t0 = pd.Timestamp(start).value / 1e9
+    plans = plan_days(days, seed=seed, fall_day=min(3, days - 1))
+    written, seq = 0, 0
+    carry_a = np.zeros((0, 3))
+    carry_g = np.zeros((0, 3))
+    tmp = path.with_suffix(".part")
+    with open(tmp, "wb") as fh:
+        fh.write(cwa_header())
+        for k, plan in enumerate(plans):
+            for h0 in np.arange(0.0, 86400.0, 3600.0):
+                d = render_day(plan, rate_hz=100.0, seed=seed, window_s=(h0, h0 + 3600.0))
+                a = np.concatenate([carry_a, d.acc_m_s2])
+                g = np.concatenate([carry_g, d.gyr_rad_s])
+                nb = len(a) // SAMPLES_PER_BLOCK
+                fh.write(cwa_blocks(t0 + written / 100.0, seq, a, g))
+                used = nb * SAMPLES_PER_BLOCK
+                carry_a, carry_g = a[used:], g[used:]
+                written += used
+                seq += nb
+    os.replace(tmp, path)
+    return written
+
+
+# --- the week: read + process + report in a child ----------------------------------------
+
+
+def week_child(path: str, out_dir: str) -> None:
+    """Read → Session → report of one device file, in this (fresh) process; prints figures."""
+    from ..batch.settings import parse_settings
+    from ..batch.worker import process_one
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    settings = parse_settings({"session": {"tz": "Europe/Berlin"}}).to_dict()
+    settings["columns"] = None
+    row = process_one({"id": Path(path).name, "path": path, "kind": "cwa"}, settings, out_dir, "-", "-")
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    with open("/proc/self/status") as fh:
+        hwm_kb = next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM:"))
+    print(PEAK_TAG + json.dumps({"row": row, "wall_s": wall, "cpu_s": cpu, "peak_rss_mb": hwm_kb / 1024.0}))
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..io.devices import detect_format
+
+    data = Path(args.data_dir or Path(os.environ.get("KINETRACK_DATA", "/work/shared/data")) / "device-files")
+    work = Path(args.work_dir) if args.work_dir else Path(tempfile.mkdtemp(prefix="kinetrack-bench-read-"))
+    work.mkdir(parents=True, exist_ok=True)
+    records: list[dict] = []
+
+    def rec(trial, method, metric, value, unit, **extra):
+        r = {
+            "dataset": "device-files",
+            "trial": trial,
+            "method": method,
+            "metric": metric,
+            "value": value,
+            "unit": unit,
+            **extra,
+        }
+        records.append(r)
+        print(json.dumps(r), flush=True)
+
+    paths = [data / f for f in args.files]
+    if args.synthetic_day:
+        day = work / "synthetic_ax6_1day.cwa"
+        if not day.exists():
+            print(f"writing {day} ...", file=sys.stderr)
+            write_synthetic_ax6(day, 1)
+        paths.append(day)
+    for path in paths:
+        fmt = detect_format(path)
+        mb = path.stat().st_size / 1e6
+        for name, fn in readers_for(fmt).items():
+            try:
+                best, n = time_reader(fn, path, args.repeats)
+            except Exception as exc:  # noqa: BLE001 - a peer that cannot read a file is recorded
+                rec(path.name, name, "error", " ".join(str(exc).split())[:200], "")
+                continue
+            rec(path.name, name, "read_s", best, "s", samples=n)
+            rec(path.name, name, "mb_per_s", mb / best, "MB/s")
+            rec(path.name, name, "samples_per_s", n / best, "1/s")
+    if args.week_days > 0:
+        week = work / f"synthetic_ax6_{args.week_days}d.cwa"
+        if not week.exists():
+            print(f"writing {week} (the simulator's {args.week_days} days at 100 Hz) ...", file=sys.stderr)
+            t0 = time.perf_counter()
+            n = write_synthetic_ax6(week, args.week_days)
+            print(
+                f"  {n} samples, {week.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - t0:.0f} s",
+                file=sys.stderr,
+            )
+        out_dir = work / "week-report"
+        proc = subprocess.run(
+            [sys.executable, "-m", "kinetrack.bench.read", "week-child", str(week), str(out_dir)],
+            capture_output=True,
+            text=True,
+        )
+        tag = [ln for ln in proc.stdout.splitlines() if ln.startswith(PEAK_TAG)]
+        if proc.returncode != 0 or not tag:
+            print(proc.stderr[-2000:], file=sys.stderr)
+            raise RuntimeError("the week child failed")
+        got = json.loads(tag[-1][len(PEAK_TAG) :])
+        trial = week.name
+        for metric, unit in (("wall_s", "s"), ("cpu_s", "s"), ("peak_rss_mb", "MB")):
+            rec(
+                trial,
+                "kinetrack read+session+report",
+                metric,
+                got[metric],
+                unit,
+                status=got["row"]["status"],
+                samples=got["row"].get("samples"),
+                days=got["row"].get("days"),
+                error=got["row"].get("error"),
+            )
+        rec(trial, "kinetrack", "file_mb", week.stat().st_size / 1e6, "MB")
+    if args.out:
+        Path(args.out).write_text(json.dumps(records, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "week-child":
+        week_child(sys.argv[2], sys.argv[3])
