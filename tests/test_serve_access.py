@@ -64,7 +64,8 @@ def test_every_endpoint_without_credentials_is_401(env):
     base = env["srv"].url
     n = 0
     for path, ops in _paths(env["tmp"]).items():
-        if path in ("/api/v1/health", "/api/v1/auth/login"):
+        # public: health, sign-in, and the FHIR CapabilityStatement (public by FHIR convention)
+        if path in ("/api/v1/health", "/api/v1/auth/login", "/api/v1/fhir/metadata"):
             continue
         url = base + path.replace("{pid}", "p1").replace("{did}", "d1").replace("{aid}", "1").replace("{wid}", "1")
         url = url.replace("{username}", "dr_a").replace("{stream}", "s").replace("{seq}", "0")

@@ -38,7 +38,9 @@ def test_openapi_fuzz_no_server_errors(tmp_path):
                 elif r.status_code >= 400:
                     ct = {k.lower(): v for k, v in r.headers.items()}.get("content-type", "")
                     ct = ct[0] if isinstance(ct, list) else ct
-                    if not ct.startswith("application/problem+json"):
+                    # FHIR endpoints answer errors as FHIR OperationOutcome (application/fhir+json).
+                    want = ("application/problem+json", "application/fhir+json")
+                    if not ct.startswith(want if op.path.startswith("/api/v1/fhir") else want[:1]):
                         failures.append(
                             (case.method, case.formatted_path, r.status_code, f"not a problem document: {ct}")
                         )

@@ -57,6 +57,7 @@ class AlertService:
                     "down": np.round(smp.down_sensor[idx], 4).tolist(),
                     "posture": status.get("posture"),
                     "enmo_mg": status.get("enmo_mg"),
+                    "sent_at": time.time(),
                 },
             )
 

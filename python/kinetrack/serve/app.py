@@ -46,6 +46,9 @@ def create_app(config: ServeConfig, service: Service | None = None) -> FastAPI:
     # ingest first: its /devices/self must win over /devices/{did}
     for r in (users.router, ingest.router, patients.router, alerts.router, ws.router):
         app.include_router(r, prefix=PREFIX)
+    from . import fhir_api  # read-only FHIR R4 export (/api/v1/fhir/...)
+
+    app.include_router(fhir_api.router, prefix=PREFIX)
     try:
         from . import web
     except ImportError:

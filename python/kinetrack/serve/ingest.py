@@ -191,6 +191,13 @@ class Ingest:
                     ]
                 )
             rows, updates, new_gaps, filled, ready = self._apply(batch, where, now)
+            # A durable bus (JetStream) must hold the chunks before they are acknowledged: publish
+            # first, so a bus failure rolls the batch back and the gateway re-sends. The in-process
+            # bus hands chunks to analysis, which must not see a chunk whose index may still fail:
+            # it is published after the commit.
+            publish_batch = getattr(self.bus, "publish_batch", None)
+            if publish_batch is not None:
+                publish_batch(ready)
             self.storage.commit_chunks(rows, updates, new_gaps, filled)
         except Exception as exc:  # disk full, database error: nothing is acknowledged
             self._rollback(batch, exc)
@@ -203,8 +210,9 @@ class Ingest:
                 st = self._acks[(p.device_id, p.stream)]
                 st.inflight.pop(p.seq, None)
                 answers[id(p)] = self._answer_locked(st, p.stream, p.seq, "stored")
-        for msg in ready:
-            self.bus.publish(msg)
+        if publish_batch is None:
+            for msg in ready:
+                self.bus.publish(msg)
         for p in batch:
             if not p.future.done():
                 p.future.set_result(answers[id(p)])
