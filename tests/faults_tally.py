@@ -87,3 +87,22 @@ def classify_error(rc, err, exc=None) -> str:
     if rc is None:
         return "hang"
     return "clear_error" if one_line_error(rc, err) else "traceback"
+
+
+def markdown_table(doc: dict) -> str:
+    """The tally as the table in docs/reliability.md (`python tests/faults_tally.py`)."""
+    cols = ("tried", *OUTCOMES)
+    head = "| category | " + " | ".join(c.replace("_", " ") for c in cols) + " |"
+    lines = [head, "|" + "---|" * (len(cols) + 1)]
+    total = dict.fromkeys(cols, 0)
+    for name in sorted(doc):
+        row = doc[name]
+        lines.append(f"| {name} | " + " | ".join(str(row[c]) for c in cols) + " |")
+        for c in cols:
+            total[c] += row[c]
+    lines.append("| **total** | " + " | ".join(f"**{total[c]}**" for c in cols) + " |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(markdown_table(json.loads(tally_path().read_text())))
