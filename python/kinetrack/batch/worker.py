@@ -65,7 +65,8 @@ def _run_device(item: dict, settings: dict, out: Path) -> dict[str, Any]:
     )
     clock = Clock(m.start_utc, m.tz)
     t_end = float(col.qc.get("last_time_s", 0.0) or 0.0)
-    dates = [d.isoformat() for d, _, _ in clock.days(0.0, max(t_end, 1.0) + 40 * 86400.0)]
+    # Day k of the session is the k-th local day from the one holding device time 0.
+    dates = [d.isoformat() for d, _, _ in clock.days(0.0, max(t_end, 1.0) + 86400.0)]
     return {"meta": m.to_dict(), "issues": rec.issues, "samples": col.samples, "report": report, "dates": dates}
 
 

@@ -42,7 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--synthetic-day", action="store_true", help="also time all readers on a synthetic 1-day AX6 .cwa")
     p.add_argument("--week-days", type=int, default=7, help="days of the synthetic AX6 recording (0: skip)")
+    p.add_argument("--week-html", action="store_true", help="the week's report includes report.html")
     p.add_argument("--work-dir", default=None, help="keep the synthetic .cwa files here (reused when present)")
+    p.add_argument(
+        "--batch-copies", type=int, default=0, help="also time `batch` of this many copies on 1 and 2 workers"
+    )
+    p.add_argument("--batch-file", default="small.gt3x", help="the device file copied for --batch-copies")
     p.add_argument("--out", default=None, help="JSON file for the records")
 
 
@@ -201,13 +206,14 @@ def write_synthetic_ax6(path: Path, days: int, seed: int = 0, start: str = "2026
 # --- the week: read + process + report in a child ----------------------------------------
 
 
-def week_child(path: str, out_dir: str) -> None:
-    """Read → Session → report of one device file, in this (fresh) process; prints figures."""
+def week_child(path: str, out_dir: str, html: bool) -> None:
+    """Read → Session → report (tables, data dictionary; report.html with `html`) of one device
+    file, in this (fresh) process; prints figures."""
     from ..batch.settings import parse_settings
     from ..batch.worker import process_one
 
     w0, c0 = time.perf_counter(), time.process_time()
-    settings = parse_settings({"session": {"tz": "Europe/Berlin"}}).to_dict()
+    settings = parse_settings({"session": {"tz": "Europe/Berlin"}, "output": {"html": html}}).to_dict()
     settings["columns"] = None
     row = process_one({"id": Path(path).name, "path": path, "kind": "cwa"}, settings, out_dir, "-", "-")
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -268,7 +274,15 @@ def run(args: argparse.Namespace) -> int:
             )
         out_dir = work / "week-report"
         proc = subprocess.run(
-            [sys.executable, "-m", "kinetrack.bench.read", "week-child", str(week), str(out_dir)],
+            [
+                sys.executable,
+                "-m",
+                "kinetrack.bench.read",
+                "week-child",
+                str(week),
+                str(out_dir),
+                str(int(args.week_html)),
+            ],
             capture_output=True,
             text=True,
         )
@@ -291,11 +305,43 @@ def run(args: argparse.Namespace) -> int:
                 error=got["row"].get("error"),
             )
         rec(trial, "kinetrack", "file_mb", week.stat().st_size / 1e6, "MB")
+    if args.batch_copies > 0:
+        _batch_scaling(data / args.batch_file, args.batch_copies, work, rec)
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=1))
     return 0
 
 
+def _batch_scaling(src: Path, copies: int, work: Path, rec) -> None:
+    """`run_batch` of `copies` copies of one file on 1 and on 2 local workers (wall time and
+    speed-up); the two runs' study tables must be equal."""
+    import shutil
+
+    import pandas as pd
+
+    from ..batch import parse_settings, run_batch
+
+    data = work / "batch-data"
+    shutil.rmtree(data, ignore_errors=True)
+    data.mkdir(parents=True)
+    for i in range(copies):
+        shutil.copy(src, data / f"p{i:03d}{src.suffix}")
+    settings = parse_settings({"session": {"with_falls": False}, "output": {"html": False}})
+    walls = {}
+    for workers in (1, 2):
+        out = work / f"batch-out-{workers}"
+        shutil.rmtree(out, ignore_errors=True)
+        t0 = time.perf_counter()
+        res = run_batch(data, out, settings, workers=workers, quiet=True)
+        walls[workers] = time.perf_counter() - t0
+        ok = sum(r["status"] == "ok" for r in res["rows"])
+        rec(f"batch {copies} x {src.name}", f"{workers} workers", "wall_s", walls[workers], "s", ok=ok)
+    same = pd.read_parquet(work / "batch-out-1/study/person_days.parquet").equals(
+        pd.read_parquet(work / "batch-out-2/study/person_days.parquet")
+    )
+    rec(f"batch {copies} x {src.name}", "2 vs 1 workers", "speedup", walls[1] / walls[2], "x", identical_outputs=same)
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "week-child":
-        week_child(sys.argv[2], sys.argv[3])
+        week_child(sys.argv[2], sys.argv[3], sys.argv[4] == "1")
