@@ -48,6 +48,9 @@ def add_arguments(p) -> None:
     p.add_argument("--step-s", type=float, default=15.0, help="seconds of load per step")
     p.add_argument("--p99-ms", type=float, default=100.0, help="sustained: end-to-end p99 at most this")
     p.add_argument("--no-takeover", action="store_true", help="skip the kill -9 takeover measurement")
+    p.add_argument("--drain-devices", type=int, default=60, help="backlog-drain capacity test: devices (0 = skip)")
+    p.add_argument("--drain-s", type=float, default=20.0, help="seconds of chunks per device in the backlog")
+    p.add_argument("--no-ramp", action="store_true", help="skip the live device ramp")
     p.add_argument("--fhir-patient-days", type=int, default=1000)
     p.add_argument("--fhir-bouts", type=int, default=40, help="walking bouts per day in the FHIR export")
     p.add_argument("--out", type=Path, default=None, help="also write the records here (JSON)")
@@ -312,6 +315,108 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
     )
 
 
+def drain(args, chunks: list[bytes], records: list[dict]) -> None:
+    """Analysis capacity without the ingest path: a backlog of `--drain-devices` devices ×
+    `--drain-s` one-second chunks, analysed (a) by the one-node pool with one thread, fed
+    directly, and (b) by 1 and 2 worker processes after it was stored on JetStream. Rate in
+    chunks/s (first to last analysed chunk) = devices a configuration keeps up with, each
+    device sending 1 chunk/s, when latency is not the limit."""
+    from ..serve.analysis import AnalysisPool
+    from ..serve.bus import ChunkReady
+    from ..serve.bus_nats import NatsBus
+    from ..serve.config import ServeConfig
+    from ..serve.rawlog import RawLog
+    from ..serve.roles import NoAnalysis, open_shared_storage
+
+    n_dev, n_s = args.drain_devices, int(args.drain_s)
+    work = args.work_dir / "drain"
+    work.mkdir(parents=True, exist_ok=True)
+    total = n_dev * n_s
+
+    def msgs(ids):
+        return [
+            ChunkReady(f"d-{pid}", "s1", pid, seq, seq, chunks[seq], time.monotonic())
+            for seq in range(n_s)
+            for pid in ids
+        ]
+
+    # (a) one node: the service's own pool, one analysis thread, fed in-process.
+    db = fresh_database(args.database)
+    st = open_shared_storage(db)
+    ids = [f"one-{i:04d}" for i in range(n_dev)]
+    register(st, ids, time.time())
+    cfg = ServeConfig(data_dir=work / "one", database_url=db, analysis_workers=1)
+
+    class Quiet(NoAnalysis):
+        def analysed(self, *a) -> None:
+            pass
+
+    class Timed(AnalysisPool):
+        first = last = None
+
+        def after_chunk(self, *a) -> None:
+            super().after_chunk(*a)
+            self.last = time.time()
+            self.first = self.first or self.last
+
+    pool = Timed(cfg, st, RawLog(work / "one" / "raw"), Quiet())
+    pool.start()
+    t0 = time.monotonic()
+    for m in msgs(ids):
+        pool.submit(m)
+    while pool.chunks_analysed < total and time.monotonic() - t0 < 600:
+        time.sleep(0.05)
+    one = (total - 1) / (pool.last - pool.first)  # first to last analysed chunk
+    pool.stop()
+    st.engine.dispose()
+    records.append(
+        record("drain_rate", round(one, 1), "chunks/s", mode="one-node pool, 1 thread", chunks=total, rate_hz=RATE_HZ)
+    )
+    rates = {}
+    cpus = sorted(os.sched_getaffinity(0))
+    for n_w in (1, 2):
+        purge_nats(args.nats)
+        db = fresh_database(args.database)
+        st = open_shared_storage(db)
+        ids = [f"w{n_w}-{i:04d}" for i in range(n_dev)]
+        register(st, ids, time.time())
+        bus = NatsBus(args.nats, worker_id="bench-drain")
+        batch = msgs(ids)
+        for i in range(0, len(batch), 500):  # the whole backlog is on JetStream before a worker starts
+            bus.publish_batch(batch[i : i + 500])
+        pin = n_w > 1 and len(cpus) >= n_w
+        wk = [Worker(db, args.nats, work, f"d{n_w}-{i}", cpus[i] if pin else None) for i in range(n_w)]
+        t0 = time.monotonic()
+        done = 0
+        try:
+            while done < total and time.monotonic() - t0 < 600:
+                time.sleep(0.2)
+                stats = [w.stats() for w in wk]
+                done = sum(s["chunks_analysed"] for s in stats)
+            first = min(s["first_done_at"] for s in stats if s["first_done_at"])
+            last = max(s["last_done_at"] for s in stats if s["last_done_at"])
+            rate = (done - 1) / (last - first)  # first to last analysed chunk over all workers
+        finally:
+            for w in wk:
+                w.stop()
+            bus.close()
+            st.engine.dispose()
+        rates[n_w] = rate
+        records.append(
+            record(
+                "drain_rate",
+                round(rate, 1),
+                "chunks/s",
+                mode=f"{n_w} worker process(es), 1 thread each",
+                pinned=pin,
+                chunks=total,
+                rate_hz=RATE_HZ,
+            )
+        )
+    records.append(record("worker_vs_one_node", round(rates[1] / one, 3), "ratio", goal=">= 0.9"))
+    records.append(record("two_vs_one_worker", round(rates[2] / rates[1], 3), "ratio", goal=">= 1.6"))
+
+
 def fhir_export(patient_days: int, bouts_per_day: int) -> list[dict]:
     from datetime import datetime, timezone
 
@@ -361,8 +466,11 @@ def run(args) -> int:
     args.work_dir.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
     chunks = device_chunks(int(max(args.step_s, 40.0)) + 1)
-    for n in (int(x) for x in args.workers.split(",")):
-        measure(args, n, chunks, records)
+    if not args.no_ramp:
+        for n in (int(x) for x in args.workers.split(",")):
+            measure(args, n, chunks, records)
+    if args.drain_devices:
+        drain(args, chunks, records)
     by_w = {r["workers"]: r["value"] for r in records if r["metric"] == "devices"}
     if 1 in by_w and 2 in by_w and by_w[1]:
         records.append(record("two_worker_ratio", round(by_w[2] / by_w[1], 3), "ratio", one=by_w[1], two=by_w[2]))

@@ -175,6 +175,26 @@ class NatsBus:
         self._call(self._publish(msg, data), self.publish_timeout_s + 1.0)
         self.published += 1
 
+    def publish_batch(self, msgs: list[ChunkReady]) -> None:
+        """Store several chunks at once (publishes in flight together, one wait for all the
+        acknowledgements); returns once JetStream stored every one, else raises `BusUnavailable`."""
+        if not msgs:
+            return
+        items = []
+        for msg in msgs:
+            data = msg.data
+            if data is None:
+                if self.read_chunk is None:
+                    raise BusUnavailable(f"chunk {msg.device_id}/{msg.stream}/{msg.seq} has no bytes to publish")
+                data = self.read_chunk(msg.device_id, msg.stream, msg.seq)
+            items.append((msg, data))
+
+        async def _all() -> None:
+            await asyncio.gather(*(self._publish(m, d) for m, d in items))
+
+        self._call(_all(), self.publish_timeout_s + 1.0)
+        self.published += len(items)
+
     async def _publish(self, msg: ChunkReady, data: bytes) -> None:
         tok = patient_token(msg.patient_id)
         headers = {

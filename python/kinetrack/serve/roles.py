@@ -21,6 +21,7 @@ import logging
 import signal
 import sys
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
@@ -80,6 +81,16 @@ class WorkerPool(AnalysisPool):
 
     def read_chunk(self, device_id: str, stream: str, seq: int) -> bytes:
         raise LookupError(f"chunk {device_id}/{stream}/{seq} not delivered yet (waiting for the stream)")
+
+    first_done_at: float | None = None  # wall clock of the first / latest analysed chunk
+    last_done_at: float | None = None
+
+    def after_chunk(self, w, seqs, out, new_alerts, epochs) -> None:
+        super().after_chunk(w, seqs, out, new_alerts, epochs)
+        now = time.time()
+        if self.first_done_at is None:
+            self.first_done_at = now
+        self.last_done_at = now
 
 
 class WorkerEvents:
@@ -178,6 +189,8 @@ def run_worker(
             errors=pool.errors,
             owned=sorted(bus.patient_ids.get(t, t) for t in bus.owned),
             analysed_seq={pid: st.get("analysed_seq") for pid, st in list(pool.status.items())},
+            first_done_at=pool.first_done_at,
+            last_done_at=pool.last_done_at,
         )
         return out
 
