@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import clipped
 from ..errors import KinetrackError
 from .summary import person_summary, write_tables
 
@@ -40,13 +41,12 @@ def fall_events(time_s, acc_m_s2, gyr_rad_s) -> tuple[list[dict], str | None]:
 def clip_fractions(acc_m_s2, gyr_rad_s, acc_range_m_s2: float | None, gyr_range_rad_s: float | None) -> dict:
     """Fraction of samples at the measurement range per channel (what the hardware cannot
     capture), for arrays in memory; a session counts the same as it goes (`qc`)."""
-    from ..session.session import CLIP_LEVEL
-
     out = {}
     for name, x, r in (("acc", acc_m_s2, acc_range_m_s2), ("gyr", gyr_rad_s, gyr_range_rad_s)):
         if r:
+            frac = clipped(x, r).mean(axis=0)
             for i, ax in enumerate("xyz"):
-                out[f"clip_fraction_{name}_{ax}"] = float(np.mean(np.abs(x[:, i]) >= CLIP_LEVEL * r))
+                out[f"clip_fraction_{name}_{ax}"] = float(frac[i])
     return out
 
 

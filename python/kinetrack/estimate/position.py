@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from ..constants import GRAVITY_M_S2
+from ..constants import GRAVITY_M_S2, clipped
 from ..errors import KinetrackError
 from .methods import POSITION_METHODS, has_drift_compensation, position_method, position_method_for
 from .orientation import estimate_orientation
@@ -32,7 +32,6 @@ HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
 # strapdown integration through swing is not recoverable.
 FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
 FOOT_MIN_GYR_RANGE_RAD_S = np.deg2rad(1000.0)
-CLIP_FRACTION = 0.98
 # Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known.
 DEFAULT_SENSOR_HEIGHT_M = 0.93
 
@@ -58,10 +57,10 @@ def method_for(placement: str | None) -> str:
 
 
 def clipping(x: np.ndarray, range_: float | None) -> float:
-    """Fraction of samples with any axis at ≥ 98 % of the measurement range."""
+    """Fraction of samples with any axis at the rails (`kinetrack.constants.clipped`)."""
     if range_ is None or len(x) == 0:
         return 0.0
-    return float(np.mean(np.any(np.abs(x) >= CLIP_FRACTION * range_, axis=1)))
+    return float(np.mean(clipped(x, range_).any(axis=1)))
 
 
 def device_qc(

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import CLIP_THRESHOLD, GRAVITY_M_S2, clipped
 from ..errors import KinetrackError
 from .analysis import AnalysisStage
 from .decode import DecodeStage, SampleGate, check_samples
@@ -18,9 +19,9 @@ from .output import SampleBlock, SessionOutput
 from .settings import SessionSettings
 
 STATE_FORMAT = "kinetrack.Session/1"
-G_M_S2 = 9.80665
+G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 # A sample at or beyond this fraction of the measurement range counts as clipped.
-CLIP_LEVEL = 0.999
+CLIP_LEVEL = CLIP_THRESHOLD  # kinetrack.constants (`clipped`)
 # With `batch_s` > 0, bytes are decoded once this many are pending.
 BATCH_BYTES = 1 << 16
 
@@ -165,7 +166,7 @@ class Session:
         t, a, g = self._gate.apply(t, a, g)
         for name, x, r in (("acc", a, self.acc_range_m_s2), ("gyr", g, self.gyr_range_rad_s)):
             if r and len(x):
-                hits = np.count_nonzero(np.abs(x) >= CLIP_LEVEL * r, axis=0)
+                hits = np.count_nonzero(clipped(x, r), axis=0)
                 for i, ax in enumerate("xyz"):
                     self._clip[f"{name}_{ax}"] += int(hits[i])
         if self.settings.batch_s > 0:

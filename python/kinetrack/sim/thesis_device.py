@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constants import GRAVITY_M_S2
+from ..constants import GRAVITY_M_S2, clipped
 
 G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 ACC_RANGE_M_S2 = 1.7 * G_M_S2
@@ -28,8 +28,8 @@ def clipped_counts(acc_m_s2, gyr_rad_s) -> dict[str, np.ndarray]:
     """Samples per axis at the thesis parts' rails ({"acc": (3,), "gyr": (3,)}): what the
     hardware cannot capture. Divide by the sample count for `clip_fraction_*` records."""
     return {
-        "acc": np.sum(np.abs(acc_m_s2) >= ACC_RANGE_M_S2 * (1 - 1e-9), axis=0),
-        "gyr": np.sum(np.abs(gyr_rad_s) >= GYR_RANGE_RAD_S * (1 - 1e-9), axis=0),
+        "acc": clipped(acc_m_s2, ACC_RANGE_M_S2).sum(axis=0),
+        "gyr": clipped(gyr_rad_s, GYR_RANGE_RAD_S).sum(axis=0),
     }
 
 
