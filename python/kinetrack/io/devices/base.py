@@ -112,9 +112,13 @@ class DeviceRecording:
 
     # -- helpers for subclasses ----------------------------------------------------------
     def _first_time_ns(self) -> int:
-        for piece in self._pieces():
-            if len(piece["time_ns"]):
-                return int(piece["time_ns"][0])
+        pieces = self._pieces()
+        try:
+            for piece in pieces:
+                if len(piece["time_ns"]):
+                    return int(piece["time_ns"][0])
+        finally:
+            pieces.close()  # releases the open file now, not at garbage collection
         raise FormatError(f"{self.path.name}: no samples could be read from this file")
 
     def _make_meta(self, *, device_offset_s: float | None, tz: str | None, **fields: Any) -> DeviceMeta:

@@ -27,7 +27,9 @@ class MatrixRecording(DeviceRecording):
         h = _core.matrix_header(self._head)
         remarks = self._head[:512].rstrip(b"\x00 \xff").decode("latin-1")
         self._packets_seen = 0
-        first = next(self._pieces_raw(), None)
+        pieces = self._pieces_raw()
+        first = next(pieces, None)
+        pieces.close()
         has_gyro = bool(first is not None and first.get("gyr_dps") is not None and len(first["gyr_dps"]))
         self.meta = self._make_meta(
             device_offset_s=0.0,
@@ -46,11 +48,15 @@ class MatrixRecording(DeviceRecording):
     def _nominal_rate(self) -> float:
         """The header stores no rate: the packets' rate rounded to the device's settings
         (12.5, 25, 50, 100 Hz), as the maker's tools do."""
-        for piece in self._pieces_raw():
-            t = piece["time_ns"]
-            if len(t) > 10:
-                measured = (len(t) - 1) / ((t[-1] - t[0]) / 1e9)
-                return min((12.5, 25.0, 50.0, 100.0), key=lambda r: abs(r - measured))
+        pieces = self._pieces_raw()
+        try:
+            for piece in pieces:
+                t = piece["time_ns"]
+                if len(t) > 10:
+                    measured = (len(t) - 1) / ((t[-1] - t[0]) / 1e9)
+                    return min((12.5, 25.0, 50.0, 100.0), key=lambda r: abs(r - measured))
+        finally:
+            pieces.close()
         return float("nan")
 
     def _pieces_raw(self) -> Iterator[dict[str, Any]]:

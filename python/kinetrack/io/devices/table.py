@@ -149,10 +149,14 @@ class TableRecording(DeviceRecording):
         self.meta.zone_source = "argument" if zone else "file (UTC)"
 
     def _measured_rate(self) -> float:
-        for piece in self._pieces():
-            t = piece["time_ns"]
-            if len(t) > 1:
-                return float((len(t) - 1) / ((t[-1] - t[0]) / 1e9))
+        pieces = self._pieces()
+        try:
+            for piece in pieces:
+                t = piece["time_ns"]
+                if len(t) > 1:
+                    return float((len(t) - 1) / ((t[-1] - t[0]) / 1e9))
+        finally:
+            pieces.close()
         return float("nan")
 
     def _frames(self) -> Iterator[Any]:
