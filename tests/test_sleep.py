@@ -98,3 +98,23 @@ def test_bad_input_is_refused_clearly():
         _core.sleep_epoch_angles(np.array([1.0, 0.0]), np.zeros((2, 3)), 0.0, 5.0, 1)
     with pytest.raises(ValueError, match="SleepParams"):
         _core.sleep_nights(np.zeros(4), [(0, 4)], lying=np.zeros(4), min_block_s=-1.0)
+
+
+def test_sleep_epochs_chunked_and_resumed_equal_one_call():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.02, 0.06, 20000))
+    acc = rng.normal(0.0, 1.0, (len(t), 3)) + np.array([0.0, 0.0, 9.81])
+    whole = sleep.sleep_epochs(t, acc)
+    s = sleep.SleepEpochs()
+    cuts = np.sort(rng.choice(len(t), 12, replace=False))
+    parts = np.split(np.arange(len(t)), cuts)
+    for i, idx in enumerate(parts):
+        s.add(t[idx], acc[idx])
+        if i == 5:  # save and resume mid-way, through plain arrays
+            state = {k: np.array(v) for k, v in s.get_state().items()}
+            s = sleep.SleepEpochs()
+            s.set_state(state)
+    got = s.finish()
+    for k in ("index", "angle_z_deg", "gravity"):
+        np.testing.assert_array_equal(got[k], whole[k])
+    assert len(whole["index"]) == int(t[-1] // 5.0) - int(t[0] // 5.0) + 1

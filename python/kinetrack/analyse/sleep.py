@@ -63,6 +63,78 @@ def lying_per_epoch(posture: dict, origin_s: float, n_epochs: int, epoch_s: floa
     return out
 
 
+class SleepEpochs:
+    """The sleep method's per-epoch input (median angle-z, mean gravity direction) computed
+    block by block, so a streaming session need not keep the samples: epochs lie on
+    `k · epoch_s` of device time; the open epoch's samples wait for the next block (so any
+    chunking gives the same epochs as one call). State: plain arrays (`get_state`)."""
+
+    def __init__(self, epoch_s: float = SLEEP_EPOCH_S) -> None:
+        self.epoch_s = float(epoch_s)
+        self._tail_t = np.zeros(0)
+        self._tail_a = np.zeros((0, 3))
+        self._k: list[np.ndarray] = []
+        self._z: list[np.ndarray] = []
+        self._g: list[np.ndarray] = []
+
+    def add(self, time_s, acc_m_s2) -> None:
+        t = np.concatenate([self._tail_t, np.asarray(time_s, float)])
+        a = np.concatenate([self._tail_a, np.asarray(acc_m_s2, float).reshape(-1, 3)])
+        if len(t) == 0:
+            return
+        last = np.floor(t[-1] / self.epoch_s)
+        done = int(np.searchsorted(t, last * self.epoch_s, side="left"))
+        self._emit(t[:done], a[:done])
+        self._tail_t, self._tail_a = t[done:], a[done:]
+
+    def _emit(self, t: np.ndarray, a: np.ndarray) -> None:
+        if len(t) == 0:
+            return
+        k0 = int(np.floor(t[0] / self.epoch_s))
+        n = int(np.floor(t[-1] / self.epoch_s)) - k0 + 1
+        ang = _core.sleep_epoch_angles(t, a, k0 * self.epoch_s, self.epoch_s, n)
+        has = np.isfinite(ang["angle_z_deg"])
+        self._k.append(np.arange(k0, k0 + n)[has])
+        self._z.append(ang["angle_z_deg"][has])
+        self._g.append(ang["gravity"][has])
+
+    def finish(self) -> dict[str, np.ndarray]:
+        """{index, angle_z_deg, gravity} of every epoch with samples (the open one included)."""
+        self._emit(self._tail_t, self._tail_a)
+        self._tail_t, self._tail_a = np.zeros(0), np.zeros((0, 3))
+        return self.epochs()
+
+    def epochs(self) -> dict[str, np.ndarray]:
+        cat = lambda x, shape: np.concatenate(x) if x else np.zeros(shape)  # noqa: E731
+        return {
+            "epoch_s": np.array(self.epoch_s),
+            "index": cat(self._k, (0,)).astype(np.int64),
+            "angle_z_deg": cat(self._z, (0,)),
+            "gravity": cat(self._g, (0, 3)),
+        }
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        return {**self.epochs(), "tail_t": self._tail_t.copy(), "tail_a": self._tail_a.copy()}
+
+    def set_state(self, state) -> None:
+        if float(state["epoch_s"]) != self.epoch_s:
+            raise KinetrackError(f"sleep epoch state is for {float(state['epoch_s'])}-s epochs, not {self.epoch_s}")
+        self._k, self._z, self._g = (
+            [np.asarray(state["index"])],
+            [np.asarray(state["angle_z_deg"])],
+            [np.asarray(state["gravity"]).reshape(-1, 3)],
+        )
+        self._tail_t = np.asarray(state["tail_t"], float)
+        self._tail_a = np.asarray(state["tail_a"], float).reshape(-1, 3)
+
+
+def sleep_epochs(time_s, acc_m_s2, epoch_s: float = SLEEP_EPOCH_S) -> dict[str, np.ndarray]:
+    """SleepEpochs of a whole recording in one call."""
+    s = SleepEpochs(epoch_s)
+    s.add(time_s, acc_m_s2)
+    return s.finish()
+
+
 def nights(
     time_s,
     acc_m_s2,
@@ -71,31 +143,48 @@ def nights(
     placement: str | None = None,
     **params,
 ) -> list[dict]:
-    """The night of each window (device seconds [from, to)) that has a sleep period. Trunk
-    sensors need the activity analysis's `posture` epochs (the lying rule); wrist placements
-    use HDCZA on the samples alone. Each night: window, bedtime_s / wake_s (device seconds),
-    time_in_bed_s, total_sleep_s, efficiency, sleep_latency_s, waso_s, awakenings,
-    threshold_deg, method."""
+    """`nights_from_epochs` of the samples (see there)."""
+    epoch_s = float(params.get("epoch_s", SLEEP_EPOCH_S))
+    return nights_from_epochs(sleep_epochs(time_s, acc_m_s2, epoch_s), windows_s, posture, placement, **params)
+
+
+def nights_from_epochs(
+    epochs: dict,
+    windows_s: list[tuple[float, float]],
+    posture: dict | None = None,
+    placement: str | None = None,
+    **params,
+) -> list[dict]:
+    """The night of each window (device seconds [from, to), rounded to the epoch grid) that
+    has a sleep period. Trunk sensors need the activity analysis's `posture` epochs (the lying
+    rule); wrist placements use HDCZA on the epochs alone. Each night: window, bedtime_s /
+    wake_s (device seconds), time_in_bed_s, total_sleep_s, efficiency, sleep_latency_s,
+    waso_s, awakenings, threshold_deg, method, complete (False when the data cut it)."""
     if not windows_s:
         return []
-    t = np.asarray(time_s, float)
-    acc = np.asarray(acc_m_s2, float)
-    epoch_s = float(params.get("epoch_s", SLEEP_EPOCH_S))
-    origin = float(windows_s[0][0])
+    epoch_s = float(epochs["epoch_s"])
+    params = {**params, "epoch_s": epoch_s}
+    k0 = int(np.floor(windows_s[0][0] / epoch_s))
+    origin = k0 * epoch_s
     bounds = [(int(round((a - origin) / epoch_s)), int(round((b - origin) / epoch_s))) for a, b in windows_s]
-    if any(b < a for a, b in bounds):
-        raise KinetrackError("sleep windows must not end before they start")
+    if any(b < a or a < 0 for a, b in bounds):
+        raise KinetrackError("sleep windows must be in time order and not end before they start")
     n = max(b for _, b in bounds)
-    ang = _core.sleep_epoch_angles(t, acc, origin, epoch_s, n)
+    pos = np.asarray(epochs["index"], np.int64) - k0
+    ok = (pos >= 0) & (pos < n)
+    az = np.full(n, np.nan)
+    grav = np.full((n, 3), np.nan)
+    az[pos[ok]] = np.asarray(epochs["angle_z_deg"])[ok]
+    grav[pos[ok]] = np.asarray(epochs["gravity"]).reshape(-1, 3)[ok]
     wrist = is_wrist(placement)
     if not wrist and posture is None:
         raise KinetrackError(f"sleep of a {placement or 'trunk'}-worn sensor needs the posture epochs")
     if wrist:
-        out = _core.sleep_nights(ang["angle_z_deg"], bounds, **params)
+        out = _core.sleep_nights(az, bounds, **params)
     else:
         lying = lying_per_epoch(posture, origin, n, epoch_s)
-        out = _core.sleep_nights(ang["angle_z_deg"], bounds, gravity=ang["gravity"], lying=lying, **params)
-    has = np.flatnonzero(np.isfinite(ang["angle_z_deg"]))
+        out = _core.sleep_nights(az, bounds, gravity=grav, lying=lying, **params)
+    has = np.flatnonzero(np.isfinite(az))
     first_s, last_s = (origin + epoch_s * has[0], origin + epoch_s * (has[-1] + 1)) if len(has) else (0.0, 0.0)
     for night in out:
         night["bedtime_s"] += origin

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 
+from ...analyse import sleep as sleep_mod
 from ...analyse.activity import ActivityResult
 from ...analyse.sleep import NIGHT_DICTIONARY, RHYTHM_DICTIONARY
 from ...analyse.summary import DICTIONARY, VALID_DAY_WEAR_H
@@ -114,6 +115,7 @@ def render_report(
     meta: dict | None = None,
     *,
     samples: tuple[np.ndarray, np.ndarray] | None = None,
+    sleep_epochs: dict | None = None,
     clock: Clock | None = None,
     midnights_s=None,
     placement: str | None = "lower_back",
@@ -125,7 +127,10 @@ def render_report(
 ) -> dict:
     """Write report.html (+ report_files/, report.pdf) to `out_dir`; returns {"html", "pdf",
     "pdf_problem", "nights", "rhythm", "days", "headline"}. `days` must have been cut at the
-    same local midnights (`midnights_s`; default: the clock's)."""
+    same local midnights (`midnights_s`; default: the clock's). Sleep needs `sleep_epochs`
+    (`analyse.sleep.SleepEpochs(...).finish()`, which a streaming session fills block by block)
+    or the `samples` (time_s, acc_m_s2) to compute them from; without either there are no
+    nights."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     clock = clock or Clock()
@@ -140,7 +145,9 @@ def render_report(
         days_base = int(round((mids[0] + clock.day_offset_s) / 86400.0))
     else:
         days_base = 0
-    nights, rhythm = view.sleep_of(samples, result, clock, placement)
+    if sleep_epochs is None and samples is not None:
+        sleep_epochs = sleep_mod.sleep_epochs(*samples)
+    nights, rhythm = view.sleep_of(sleep_epochs, result, clock, placement)
     local_mids = mids  # day k starts at local_mids[k - days_base]
     rows = view.enrich_days([dict(d, day=d["day"] - days_base) for d in days], clock, local_mids, nights)
     for r, d in zip(rows, days):

@@ -256,26 +256,31 @@ def _spans(t: np.ndarray, flag: np.ndarray, epoch_s: float) -> list[tuple[float,
     return out
 
 
-def sleep_of(samples, result: ActivityResult, clock: Clock, placement: str | None) -> tuple[list[dict], dict]:
-    """Nights (noon-to-noon local windows) and the rest-activity rhythm of hourly ENMO."""
+def sleep_of(
+    epochs: dict | None, result: ActivityResult, clock: Clock, placement: str | None
+) -> tuple[list[dict], dict]:
+    """Nights (noon-to-noon local windows) from the sleep epochs (`analyse.sleep.SleepEpochs`)
+    and the rest-activity rhythm of hourly ENMO (from local midnight; an hour counts when at
+    least 2/3 of it was worn)."""
     e = result.enmo
-    if samples is None or len(e["start_s"]) == 0:
+    if len(e["start_s"]) == 0:
         return [], {k: float("nan") for k in sleep_mod.RHYTHM_DICTIONARY}
-    t_s, acc = samples
-    t0, t1 = float(np.min(t_s)), float(np.max(t_s))
-    noons = clock.noons(t0, t1)
-    windows = list(zip(noons[:-1], noons[1:]))
-    nights = sleep_mod.nights(t_s, acc, windows, posture=result.posture, placement=placement)
-    for n in nights:
-        n["bedtime"] = clock.stamp(n["bedtime_s"])
-        n["wake"] = clock.stamp(n["wake_s"])
+    t0, t1 = float(np.min(e["start_s"])), float(np.max(e["start_s"])) + 5.0
+    nights: list[dict] = []
+    if epochs is not None and len(epochs["index"]):
+        noons = clock.noons(t0, t1)
+        nights = sleep_mod.nights_from_epochs(
+            epochs, list(zip(noons[:-1], noons[1:])), posture=result.posture, placement=placement
+        )
+        for n in nights:
+            n["bedtime"] = clock.stamp(n["bedtime_s"])
+            n["wake"] = clock.stamp(n["wake_s"])
     mids = clock.midnights(t0, t1)
     hour = np.floor((e["start_s"] - mids[0]) / 3600.0).astype(int)
     worn = ~np.asarray(e["nonwear"], bool)
     n_h = int(np.ceil((t1 - mids[0]) / 3600.0)) + 1
     s = np.bincount(hour[worn], weights=e["enmo_mg"][worn], minlength=n_h)
     n = np.bincount(hour[worn], minlength=n_h)
-    # An hour counts when at least 2/3 of it was worn.
     hourly = np.where(n >= 480, s / np.maximum(n, 1), np.nan)
     return nights, sleep_mod.rest_activity(hourly)
 
