@@ -87,31 +87,42 @@ class AnalysisStage:
         self.params: dict = {}
         self.finished = False
         self._buf: list[tuple[np.ndarray, ...]] = []
+        self._log: list[tuple[str, Any]] = []
 
     # --- feeding --------------------------------------------------------------------------
 
-    def add(self, t, a, g, q) -> list[tuple[ActivityPiece, list[dict], list[dict]]]:
-        """Add samples (time increasing); returns the emissions (piece, events, days) made."""
+    def add(self, t, a, g, q) -> list[tuple[str, Any]]:
+        """Add samples (time increasing). Returns what happened, in order: ("detected",
+        events) when the fall detector decided events, ("emit", (piece, events, days)) when
+        a checkpoint emitted settled rows."""
         if len(t) == 0:
-            return []
+            return self._take_log()
         k = np.floor(t / self.every_s)
         prev_k = math.floor(self.last_t / self.every_s) if math.isfinite(self.last_t) else k[0]
         ks = np.concatenate([[prev_k], k])
         cross = np.flatnonzero(np.diff(ks) > 0)  # sample i starts a later grid cell
-        out = []
         start = 0
         for i in cross:
             self._feed(t[start:i], a[start:i], g[start:i], q[start:i])
             start = int(i)
-            em = self._checkpoint(float(k[i]) * self.every_s)
-            if em is not None:
-                out.append(em)
+            self._checkpoint(float(k[i]) * self.every_s)
         self._feed(t[start:], a[start:], g[start:], q[start:])
-        return out
+        return self._take_log()
+
+    def _take_log(self) -> list[tuple[str, Any]]:
+        log, self._log = self._log, []
+        return log
 
     def _feed(self, t, a, g, q) -> None:
         if len(t) == 0:
             return
+        # The fall detector sees every block at once (an event is out seconds after it);
+        # the analyzer gets blocks of at least FEED_BLOCK_S.
+        if self.falls is not None:
+            new = [_plain_event(e) for e in self.falls.update(t, a, g)]
+            if new:
+                self.pending_events.extend(new)
+                self._log.append(("detected", new))
         self._buf.append((t, a, g, q))
         self.last_t = float(t[-1])
         if self.last_t - float(self._buf[0][0][0]) >= FEED_BLOCK_S:
@@ -123,8 +134,6 @@ class AnalysisStage:
         t, a, g, q = (np.concatenate([b[i] for b in self._buf]) for i in range(4))
         self._buf = []
         self.an.add(t, a, g, q)
-        if self.falls is not None:
-            self.pending_events.extend(_plain_event(e) for e in self.falls.update(t, a, g))
 
     # --- emitting -------------------------------------------------------------------------
 
@@ -140,20 +149,20 @@ class AnalysisStage:
             r = tmp.finish()
         except KinetrackError:  # no epochs kept (a long gap): nothing but events to emit
             r = None
-        em = self._emit(r, hi)
+        self._log.append(("emit", self._emit(r, hi)))
         self._trim(state, hi)
-        return em
 
-    def finish(self):
+    def finish(self) -> list[tuple[str, Any]]:
         if self.finished:
-            return None
+            return []
         self.finished = True
         self._flush()
         try:
             r = self.an.finish()
         except KinetrackError:
             r = None
-        return self._emit(r, math.inf)
+        self._log.append(("emit", self._emit(r, math.inf)))
+        return self._take_log()
 
     def _emit(self, r, hi: float):
         lo = self.emitted_to

@@ -104,7 +104,7 @@ class Session:
         tracks = self._estimate.finish()
         out = self._emit_tracks(tracks)
         if self._analysis is not None:
-            out = self._with_emissions(out, [self._analysis.finish()] if not self._analysis.finished else [])
+            out = self._with_emissions(out, self._analysis.finish())
         self._finished = True
         out.qc = self.qc()
         parts.append(out)
@@ -208,21 +208,32 @@ class Session:
             out = self._with_emissions(out, ems)
         return out
 
-    def _with_emissions(self, out: SessionOutput, ems) -> SessionOutput:
+    def _with_emissions(self, out: SessionOutput, log) -> SessionOutput:
+        """Outputs of the analysis log: detected fall events go to the fast rules at once
+        (an alert seconds after the event), settled rows to the other rules as observations."""
+        from ..analyse.rules import Observation
         from .output import ActivityPiece
 
+        fast = set(self.settings.fast_rules)
         pieces = []
-        for em in ems:
-            if em is None:
+        for kind, item in log:
+            if kind == "detected":
+                for ev in item:
+                    o = Observation("event", float(ev["time_s"]), dict(ev))
+                    for r in self.rules:
+                        if r.name in fast:
+                            out.alerts.extend(r.observe(o))
                 continue
-            piece, events, days = em
-            pieces.append(piece)
+            piece, events, days = item
+            if piece is not None:
+                pieces.append(piece)
             dated = [(self._analysis.day_end_s(d["day"]), d) for d in days]
             obs = piece_observations(piece, events, dated)
             out.observations.extend(obs)
             for o in obs:
                 for r in self.rules:
-                    out.alerts.extend(r.observe(o))
+                    if r.name not in fast:
+                        out.alerts.extend(r.observe(o))
             out.days.extend(days)
             out.events.extend(events)
         out.activity = ActivityPiece.concat([out.activity, *pieces])

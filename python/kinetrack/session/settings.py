@@ -48,6 +48,9 @@ class SessionSettings:
     placement: str | None = "lower_back"
     orientation: str | None = None  # "thesis" | "kinetrack" | None (the placement's default)
     rules: list | None = None  # None: the shipped rules; else Rule objects or their names
+    # Rules that read fall-detector events only: they see each event as soon as it is
+    # detected (seconds), not when the epochs around it are settled.
+    fast_rules: tuple[str, ...] = ("fall",)
     with_falls: bool = True
     tz: str = "UTC"
     start_utc: datetime | None = None
@@ -95,6 +98,9 @@ class SessionSettings:
         if self.start_utc is not None:
             if not isinstance(self.start_utc, datetime) or self.start_utc.tzinfo is None:
                 raise KinetrackError("start_utc must be a time-zone-aware datetime (naive datetimes are refused)")
+        if isinstance(self.fast_rules, str) or not all(isinstance(r, str) for r in self.fast_rules):
+            raise KinetrackError(f"fast_rules must be a list of rule names; got {self.fast_rules!r}")
+        object.__setattr__(self, "fast_rules", tuple(self.fast_rules))
         axis = tuple(_finite("upright_axis component", v, -math.inf) for v in self.upright_axis)
         if len(axis) != 3 or not any(axis):
             raise KinetrackError(f"upright_axis must be three numbers, not all zero; got {self.upright_axis!r}")
@@ -165,6 +171,7 @@ class SessionSettings:
             "placement": self.placement,
             "orientation": self.orientation,
             "rules": self.rule_names(),
+            "fast_rules": list(self.fast_rules),
             "with_falls": bool(self.with_falls),
             "tz": self.tz,
             "start_utc": None if self.start_utc is None else self.start_utc.isoformat(),
@@ -190,6 +197,7 @@ class SessionSettings:
         if d.get("start_utc") is not None:
             d["start_utc"] = datetime.fromisoformat(d["start_utc"])
         d["upright_axis"] = tuple(d["upright_axis"])
+        d["fast_rules"] = tuple(d.get("fast_rules", ()))
         if rules is not None:
             d["rules"] = rules
         return cls(**d)
