@@ -231,3 +231,30 @@ def test_actilife_csv_equals_its_gt3x(tmp_path):
     assert np.abs(csv.acc_m_s2 - g3.acc_m_s2).max() / G <= 0.0005 + 1e-9  # ActiLife rounds to 3 decimals
     shutil.copy(DATA / "neo.csv", tmp_path / "renamed.bin")
     assert detect_format(tmp_path / "renamed.bin") == "actilife_csv"
+
+
+def test_a_written_ax6_file_decodes_to_what_was_written(tmp_path):
+    """Closed loop through the benchmark's AX6 writer: 2.5 MB (several 1 MiB reads, blocks cut
+    across reads), fractional block timestamps; times to the fraction's 1/32768 s, values to half
+    a count, the local start placed in the given zone across the London DST change."""
+    from kinetrack.bench.read import cwa_blocks, cwa_header
+
+    rng = np.random.default_rng(3)
+    n = 200_000
+    acc = rng.normal(0.0, 4.0, (n, 3))
+    gyr = rng.normal(0.0, 2.0, (n, 3))
+    t0 = datetime(2026, 3, 29, 0, 30, 0, 250000).timestamp() - datetime(1970, 1, 1).timestamp()  # naive local
+    p = tmp_path / "week.cwa"
+    p.write_bytes(cwa_header() + cwa_blocks(t0, 0, acc, gyr))
+    rec = open_device_file(p, tz="Europe/London")
+    parts = list(rec.iter_chunks(max_samples=33_333))
+    t = np.concatenate([c.time_s for c in parts])
+    a = np.concatenate([c.acc_m_s2 for c in parts])
+    g = np.concatenate([c.gyr_rad_s for c in parts])
+    assert len(t) == n and rec.issues == []
+    assert np.abs(t - np.arange(n) / 100.0).max() < 1 / 32768 + 1e-9
+    assert np.abs(a - acc).max() <= G / 2048 / 2 + 1e-12
+    assert np.abs(g - gyr).max() <= np.radians(2000 / 32768) / 2 + 1e-12
+    # 00:30 local on 29 March 2026 in London is still GMT (clocks go forward at 01:00).
+    assert rec.meta.start_utc == datetime(2026, 3, 29, 0, 30, 0, 250000, tzinfo=timezone.utc)
+    assert rec.meta.has_gyro and rec.meta.device == "Axivity AX6"
