@@ -212,7 +212,7 @@ def test_fall_alert_reaches_the_inbox_without_reload_and_acknowledgement_is_audi
     assert seen_wall - raised_wall < 5.0, f"fall alert shown {seen_wall - raised_wall:.1f} s after it was raised"
     if t_fall is not None:  # and after the simulated impact (log only: the detector decides)
         print(
-            f"fall: impact → screen {seen_wall - (fall.t0_wall + t_fall):.1f} s, raised → screen {seen_wall - raised_wall:.1f} s"
+            f"fall: impact → screen {seen_wall - fall.wall_of(t_fall):.1f} s, raised → screen {seen_wall - raised_wall:.1f} s"
         )
     screenshot(b, "alerts")
     card.find_element(By.CSS_SELECTOR, "button.ack").click()

@@ -151,9 +151,10 @@ def add_device(server: Server, pid: str, did: str) -> str:
 class SimGateway:
     """One patient's gateway streaming one simulated recording in real time.
 
-    `chunk_s` is the upload period; `t0_wall` the wall-clock instant of device time 0 (sent to
-    the server as the stream's start_utc). `truth_at(t)` is the simulator's orientation at
-    device time t (the decoder's time axis: unwrapped ticks from the first packet)."""
+    `chunk_s` is the upload period; `t0_wall` the wall-clock instant the first packet left;
+    `wall_of(t)` maps device time to wall clock (its value at 0 is sent as the stream's
+    start_utc). `truth_at(t)` is the simulator's orientation at device time t (the decoder's
+    time axis: unwrapped ticks / tick rate)."""
 
     port: int
     device_id: str
@@ -191,7 +192,8 @@ class SimGateway:
         self.wire = em.encode()
         self.frame_bytes = em.frame_bytes
         self.send_rel_s = np.asarray(sim.send_time_s, np.float64) - float(sim.send_time_s[0])
-        self.dev_time_s = np.asarray(sim.time_s, np.float64) - float(sim.time_s[0])
+        # The decoder's time axis: unwrapped ticks / tick rate, as the simulator's `time_s`.
+        self.dev_time_s = np.asarray(sim.time_s, np.float64)
         self.duration_s = float(self.send_rel_s[-1])
         self._stop = threading.Event()
         self.thread: threading.Thread | None = None
@@ -205,8 +207,11 @@ class SimGateway:
 
     def event_times(self, kind: str) -> list[float]:
         """Device times of the scenario's events of one type (e.g. 'fall')."""
-        t0 = float(self.sim.send_time_s[0])
-        return [float(e["time_s"]) - t0 for e in self.sim.events if e.get("type") == kind]
+        return [float(e["time_s"]) for e in self.sim.events if e.get("type") == kind]
+
+    def wall_of(self, t: float) -> float:
+        """The wall-clock instant of device time t in this run (packet 0 left at t0_wall)."""
+        return self.t0_wall - float(self.sim.send_time_s[0]) + t
 
     def start(self) -> SimGateway:
         self.thread = threading.Thread(target=self._run, name=f"gateway-{self.device_id}", daemon=True)
@@ -236,7 +241,10 @@ class SimGateway:
 
         base = f"/devices/{self.device_id}/streams/{self.stream}"
         self.t0_wall = time.time()
-        start = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(self.t0_wall)) + f".{int(self.t0_wall % 1 * 1000):03d}Z"
+        # start_utc is the wall-clock instant of device time 0, so the server's t_utc of a sample
+        # is when the simulated device took it (packet 0, at device time send_time_s[0], leaves now).
+        t_start = self.wall_of(0.0)
+        start = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(t_start)) + f".{int(t_start % 1 * 1000):03d}Z"
         status, out = api.call("PUT", base, {"start_utc": start})
         if status != 200:
             self.errors.append(f"register {status} {out}")

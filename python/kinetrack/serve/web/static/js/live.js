@@ -7,8 +7,10 @@ import { get, enc, Socket } from "./api.js";
 import { localTime } from "./ui.js";
 
 const WINDOW_S = 20;
+const MAX_FPS = 30;
+const MIN_FRAME_MS = 1000 / MAX_FPS - 2; // rAF ticks jitter by a millisecond or two
 const CHART_PERIOD_MS = 50; // traces redrawn at most 20 times a second; the 3-D view every frame
-const LATENCY_KEEP = 4000; // recent sample-to-screen delays kept for the benchmark (bounded)
+const LATENCY_KEEP = 20000; // recent sample-to-screen delays kept for the benchmark (bounded)
 const POSTURE_NAMES = ["lying", "sitting", "standing", "upright, moving", "transition"];
 const BANDS = [
   [258.7, "vigorous"],
@@ -123,11 +125,13 @@ export class Live {
     this.tz = patient.tz || "UTC";
     this.win = new Window();
     this.latest = null; // newest sample: {t, t_utc, quat, down, acc, gyr}
+    this.pending = []; // wall-clock times of the samples received since the last frame
     this.drawnT = null;
     this.frames = 0;
     this.fpsFrames = 0;
     this.fpsSince = performance.now();
     this.lastChart = 0;
+    this.lastFrame = 0;
     this.paused = false;
     this.state = {
       quat: null,
@@ -194,6 +198,9 @@ export class Live {
     for (let i = 0; i < n; i++) this.win.push(m.t[i], m.acc[i], m.gyr[i]);
     const last = n - 1;
     const t_utc = m.t_utc ? m.t_utc[last] : null;
+    // Drawn with the next frame; bounded while frames do not run (tab hidden or paused).
+    if (m.t_utc && !this.paused) for (const u of m.t_utc) this.pending.push(u);
+    if (this.pending.length > 5000) this.pending.splice(0, this.pending.length - 5000);
     this.latest = {
       t: m.t[last],
       t_utc,
@@ -214,6 +221,8 @@ export class Live {
   frame() {
     if (this.paused) return;
     const now = performance.now();
+    if (now - this.lastFrame < MIN_FRAME_MS) return; // at most MAX_FPS: enough for motion, half the CPU of 60
+    this.lastFrame = now;
     const s = this.latest;
     if (s && s.t !== this.drawnT) {
       if (this.gl && s.quat) {
@@ -235,11 +244,13 @@ export class Live {
       this.state.t = s.t;
       this.state.t_utc = s.t_utc;
       if (this.box) this.box.dataset.quat = JSON.stringify(this.state.quat);
-      if (s.t_utc !== null && s.t_utc !== undefined) {
-        const lat = performance.timeOrigin + performance.now() - s.t_utc * 1000; // after the draw call
-        this.state.latency_ms = lat;
-        this.state.latencies_ms.push(lat);
-        if (this.state.latencies_ms.length > LATENCY_KEEP) this.state.latencies_ms.splice(0, LATENCY_KEEP / 2);
+      if (this.pending.length) {
+        // Every sample that reached the screen with this frame (traces and 3-D view), after the draw call.
+        const now_ms = performance.timeOrigin + performance.now();
+        for (const u of this.pending) this.state.latencies_ms.push(now_ms - u * 1000);
+        this.state.latency_ms = now_ms - this.pending[this.pending.length - 1] * 1000;
+        this.pending.length = 0;
+        if (this.state.latencies_ms.length > LATENCY_KEEP) this.state.latencies_ms.splice(0, this.state.latencies_ms.length - LATENCY_KEEP / 2);
       }
       if (now - this.lastChart >= CHART_PERIOD_MS) {
         this.lastChart = now;

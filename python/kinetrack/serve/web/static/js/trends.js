@@ -3,6 +3,8 @@
 import { enc, get } from "./api.js";
 import { clear, h } from "./ui.js";
 
+const num = (v) => Number(v.toPrecision(3)).toLocaleString("en-GB");
+
 function dayTs(day) {
   return Date.parse(`${day}T12:00:00Z`) / 1000; // noon UTC of the local date: one point per day
 }
@@ -44,13 +46,13 @@ export async function showTrends(patient) {
     const summary =
       m.location === null || m.location === undefined
         ? `baseline not yet formed (needs ${res.baseline_days} valid days)`
-        : `baseline ${m.location.toPrecision(3)} ${m.unit}, band ${m.band_low.toPrecision(3)}–${m.band_high.toPrecision(3)}`;
+        : `baseline ${num(m.location)} ${m.unit}, band ${num(m.band_low)}–${num(m.band_high)}`;
     const chartEl = h("div", { class: "chart" });
     const card = h(
       "div",
       { class: "trend", dataset: { metric: m.name, flagged: String(flaggedDays.length) } },
       h("h3", {}, m.label),
-      h("div", { class: "muted" }, `latest ${last === undefined ? "—" : last.toPrecision(3)} ${m.unit}; ${summary}`),
+      h("div", { class: "muted" }, `latest ${last === undefined ? "—" : num(last)} ${m.unit}; ${summary}`),
       chartEl,
       flaggedDays.length
         ? h("div", { class: "msg error" }, `Change flagged on ${flaggedDays.join(", ")}`)
