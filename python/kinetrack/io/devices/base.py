@@ -25,8 +25,10 @@ log = logging.getLogger(__name__)
 
 G_M_S2 = timebase.GRAVITY_M_S2
 DEG_TO_RAD = np.pi / 180.0
-#: Bytes read from the file per decoder call.
+#: Bytes read from the file per decoder call; the first read is small, so finding the first
+#: sample (for `meta.start_utc`) does not decode a whole small file twice.
 READ_BYTES = 1 << 20
+FIRST_READ_BYTES = 1 << 14
 #: Samples per chunk unless the caller asks otherwise (about ten minutes at 100 Hz).
 DEFAULT_CHUNK_SAMPLES = 60_000
 
@@ -239,9 +241,11 @@ def read_file_pieces(
     """Feed a file's bytes from `start` through a Rust streaming decoder, then finish it."""
     with open(path, "rb") as fh:
         fh.seek(start)
+        size = min(FIRST_READ_BYTES, read_bytes)
         while True:
-            data = fh.read(read_bytes)
+            data = fh.read(size)
             if not data:
                 break
             yield decoder.feed(data)
+            size = read_bytes
     yield decoder.finish()

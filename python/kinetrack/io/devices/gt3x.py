@@ -12,7 +12,7 @@ from typing import Any
 
 from ... import _core, timebase
 from ...errors import FormatError
-from .base import READ_BYTES, DeviceRecording
+from .base import FIRST_READ_BYTES, READ_BYTES, DeviceRecording
 
 #: .NET ticks (100 ns since 0001-01-01) of 1970-01-01.
 TICKS_AT_UNIX_EPOCH = 621_355_968_000_000_000
@@ -79,9 +79,11 @@ class Gt3xRecording(DeviceRecording):
                 raise FormatError(f'{self.path.name}: info.txt has no usable "Start Date"') from None
             dec = _core.Gt3xActivityBinDecoder(start_ns, float(self.rate_hz), self.scale)
         with zipfile.ZipFile(self.path) as z, z.open(self.layout) as fh:
+            size = FIRST_READ_BYTES
             while True:
-                data = fh.read(READ_BYTES)
+                data = fh.read(size)
                 if not data:
                     break
                 yield dec.feed(data)
+                size = READ_BYTES
         yield dec.finish()
