@@ -123,6 +123,8 @@ def test_disk_bit_flips_in_raw_are_reported(clean, tmp_path):
         (rec / "raw.bin").write_bytes(bad)
         outcome = outcome_of_process(f"raw.bin bit flip on disk ({fmt}, finalised)", rec, clean, bad)
         assert outcome == "damage_reported", outcome
+        rc, err, exc = invoke("decode", rec)  # decode says so too
+        assert rc == 0 and "raw.bin DIFFERS from its manifest" in err and "sha256" in err, (err, exc)
 
 
 def test_raw_appended_garbage_is_reported(clean, tmp_path):

@@ -1,7 +1,9 @@
 """`kinetrack decode DIR`: rebuild a recording's sample table from its raw bytes alone.
 
 Reads raw.bin in chunks with the profile embedded in meta.json and writes samples.parquet
-(or OUT) atomically, so a failure never destroys the table that was there."""
+(or OUT) atomically, so a failure never destroys the table that was there; OUT may not be one of
+the recording's own files. Reports the decoder's counters and whether raw.bin still matches the
+recording's manifest."""
 
 from __future__ import annotations
 
@@ -29,10 +31,17 @@ def run(args: argparse.Namespace) -> int:
 
     summary = decode_recording(args.recording, args.out)
     qc = summary["qc"]
+    check = summary.get("manifest") or {}
+    manifest = {"verified": "raw.bin matches its manifest", "absent": "no manifest (not finalised)"}.get(
+        check.get("status"),
+        "raw.bin DIFFERS from its manifest: "
+        + "; ".join(f"{k} {v}" for k, v in (check.get("files") or {}).items() if v != "ok"),
+    )
     print(
         f"kinetrack decode: wrote {summary['file']}: {summary['rows']} rows from "
         f"{summary['raw_bytes']} bytes (framing errors {qc.get('framing_errors', 0)}, "
-        f"bytes skipped {qc.get('bytes_skipped', 0)}, gaps {qc.get('gaps', 0)})",
+        f"bytes skipped {qc.get('bytes_skipped', 0)}, gaps {qc.get('gaps', 0)}, "
+        f"tick outliers {qc.get('tick_outliers', 0)}, frames dropped {qc.get('frames_dropped', 0)}); {manifest}",
         file=sys.stderr,
     )
     return 0
