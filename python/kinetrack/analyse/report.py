@@ -118,7 +118,8 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     result = col.result(params)
-    days, events, alerts = col.days, col.events, col.alerts
+    # Fall alerts come out as soon as detected, the others once settled: time order here.
+    days, events, alerts = col.days, col.events, sorted(col.alerts, key=lambda a: a["time_s"])
     person = person_summary(days)
     bouts = [
         {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in result.bouts.items()}
