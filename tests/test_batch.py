@@ -20,6 +20,8 @@ DATA = Path(os.environ.get("KINETRACK_DATA", "/work/shared/data")) / "device-fil
 if not DATA.is_dir():
     pytest.skip(f"device files not found at {DATA}", allow_module_level=True)
 
+pytestmark = pytest.mark.slow  # worker processes and whole recordings: seconds per test
+
 SETTINGS = """
 [session]
 placement = "lower_back"

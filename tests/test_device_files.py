@@ -75,7 +75,9 @@ def _rows(samples: list[dict], keys: tuple[str, ...]) -> np.ndarray:
     return np.array([[s[k] for k in keys] for s in samples])
 
 
-@pytest.mark.parametrize("name", sorted(FILES))
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if n == "small.gt3x" else n for n in sorted(FILES)]
+)
 def test_counts_values_and_times_match_the_reference(name):
     fmt, res_g, res_dps = FILES[name]
     ref, entry = reference(name)
@@ -120,6 +122,7 @@ def test_the_device_offset_places_the_first_sample_in_utc(name, offset_h):
     assert rec.meta.zone_source == "device"
 
 
+@pytest.mark.slow
 def test_idle_sleep_is_filled_and_marked_like_pygt3x():
     ref, _ = reference("small.gt3x")
     rec, c = decoded("small.gt3x")
