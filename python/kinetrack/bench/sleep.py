@@ -103,7 +103,9 @@ def kinetrack_periods(t, acc, posture, placement) -> list[tuple[float, float]]:
     return [(n["bedtime_s"], n["wake_s"]) for n in sleep.nights(t, acc, windows, posture=posture, placement=placement)]
 
 
-def skdh_periods(t, acc, rate_hz) -> list[tuple[float, float]]:
+def skdh_periods(t, acc, rate_hz, wear_check: bool = True) -> list[tuple[float, float]]:
+    """skdh's TSO windows; `wear_check` False turns off its internal movement-based non-wear
+    (30-min SD of 5-s means < 1 mg on any axis), which a still sleeper's wrist can trip."""
     import warnings
 
     from skdh.preprocessing import GetDayWindowIndices
@@ -113,7 +115,8 @@ def skdh_periods(t, acc, rate_hz) -> list[tuple[float, float]]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         de = GetDayWindowIndices(bases=[12], periods=[24]).predict(time=ts, fs=rate_hz, tz_name="UTC")
-        res = Sleep(min_day_hours=6, downsample=False).predict(
+        kw = {} if wear_check else {"internal_wear_move_thresh": 0.0}
+        res = Sleep(min_day_hours=6, downsample=False, **kw).predict(
             time=ts, accel=acc / 9.80665, fs=rate_hz, tz_name="UTC", **de
         )
     start = np.asarray(res["TSO Start Timestamp"], float) - START_UNIX_S
@@ -268,6 +271,7 @@ def run(args: argparse.Namespace) -> int:
             runs += [
                 ("sim-trunk", "skdh", lambda: skdh_periods(t, acc, args.rate_hz)),
                 ("sim-wrist", "skdh", lambda: skdh_periods(tw, aw, args.rate_hz)),
+                ("sim-wrist", "skdh-no-wear-check", lambda: skdh_periods(tw, aw, args.rate_hz, wear_check=False)),
             ]
         for dataset, method, fn in runs:
             t0 = time.perf_counter()
