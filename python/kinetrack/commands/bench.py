@@ -20,6 +20,7 @@ BENCHMARKS = {
     "read": "device-file read throughput beside actfast, pygt3x and scikit-digital-health; a synthetic AX6 week read+processed+reported",
     "sleep": "sleep periods (bedtime / wake) and the rest-activity rhythm beside skdh and pyActigraphy on simulated nights",
     "webapp": "web app in headless Chromium: live view frames/s and sample-to-screen latency, list load, page memory",
+    "serve": "one-node service: sustained 100-Hz devices, chunk→analysed p50/p99, fall→socket, 24-h backlog × real time",
     "serve_scale": "scale-out on NATS JetStream + PostgreSQL: devices per worker, p99, takeover; FHIR export size/time",
 }
 

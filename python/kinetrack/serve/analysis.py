@@ -44,7 +44,7 @@ log = logging.getLogger("kinetrack.serve.analysis")
 LIVE_SETTLE_S = 120.0
 LIVE_EMIT_EVERY_S = 5.0
 LIVE_CONTEXT_S = 900.0
-MAX_FEED_BYTES = 1 << 18  # a backlog is fed in pieces up to this size
+MAX_FEED_BYTES = 1 << 16  # a backlog is fed in pieces up to this size (≈ 23 s of 100-Hz imu28)
 POSTURES = ("lying", "sitting", "standing", "walking", "transition")
 
 
@@ -103,6 +103,9 @@ class StreamWorker:
         self.checkpointed_at = time.monotonic()
         self.pending: dict[int, bytes | None] = {}
         self.arrived: dict[int, float] = {}
+        self.ack_seq = -1
+        self._touched_days: dict[str, float] = {}
+        self._stored_days: dict[str, float] = {}
 
     # -- time ----------------------------------------------------------------------------------
     def utc(self, time_s: float) -> float:
@@ -113,11 +116,14 @@ class StreamWorker:
 
     # -- feeding -------------------------------------------------------------------------------
     def offer(self, msg: ChunkReady) -> None:
-        if msg.seq > self.seq:
+        if msg.seq > self.seq and (msg.data is not None or msg.seq not in self.pending):
             self.pending[msg.seq] = msg.data
-            self.arrived[msg.seq] = msg.arrived_monotonic
-        self.ack_seq = max(getattr(self, "ack_seq", -1), msg.ack_seq)
-        while True:
+            if msg.arrived_monotonic:
+                self.arrived[msg.seq] = msg.arrived_monotonic
+        self.ack_seq = max(self.ack_seq, msg.ack_seq)
+        # One piece per turn: a backlog yields to the other streams of this worker between
+        # pieces (it is re-queued behind them) instead of holding the thread until caught up.
+        for _ in range(1):
             seqs, parts, size = [], [], 0
             q = self.seq + 1
             while q <= self.ack_seq and size < MAX_FEED_BYTES:
@@ -131,6 +137,10 @@ class StreamWorker:
             if not seqs:
                 return
             self.feed(seqs, b"".join(parts))
+        if self.seq < self.ack_seq:
+            self.pool.submit(
+                ChunkReady(self.device_id, self.stream, self.patient_id, self.ack_seq, self.ack_seq, None, 0.0)
+            )
 
     def feed(self, seqs: list[int], data: bytes) -> None:
         now = time.time()
@@ -198,12 +208,22 @@ class StreamWorker:
         checkpoint = None
         if time.monotonic() - self.checkpointed_at >= self.pool.config.checkpoint_every_s:
             checkpoint = self._checkpoint(now)
-        completeness = [
-            {"patient_id": self.patient_id, "day": d, "received_s": v} for d, v in self._touched_days.items()
-        ]
-        new = self.pool.storage.store_outputs(
-            epochs=epochs, events=events, days=days, completeness=completeness, alerts=alerts, checkpoint=checkpoint
-        )
+        # Completeness is a running count in the (checkpointed) worker state: written with each
+        # checkpoint, when a new day starts, and with any other rows — not as a transaction of its own.
+        new_day = any(d not in self._stored_days for d in self._touched_days)
+        completeness = []
+        if checkpoint is not None or new_day or epochs or events or days or alerts:
+            completeness = [
+                {"patient_id": self.patient_id, "day": d, "received_s": v}
+                for d, v in self.received_s.items()
+                if self._stored_days.get(d) != v
+            ]
+        new = []
+        if completeness or epochs or events or days or alerts or checkpoint is not None:
+            new = self.pool.storage.store_outputs(
+                epochs=epochs, events=events, days=days, completeness=completeness, alerts=alerts, checkpoint=checkpoint
+            )
+            self._stored_days.update({c["day"]: c["received_s"] for c in completeness})
         if checkpoint is not None:
             self.checkpointed_at = time.monotonic()
         self.pool.after_chunk(self, seqs, out, new, epochs)
@@ -245,8 +265,6 @@ class StreamWorker:
             self.received_s[d] = self.received_s.get(d, 0.0) + dt
             self._touched_days[d] = self.received_s[d]
 
-    _touched_days: dict[str, float] = {}
-
     def _track_wear(self, o: Observation, utc: float) -> None:
         if o.kind != "enmo_epoch":
             return
@@ -267,7 +285,7 @@ class AnalysisPool:
             threading.Thread(target=self._run, args=(q,), name=f"analysis-{i}", daemon=True)
             for i, q in enumerate(self._queues)
         ]
-        self.latency_s: deque[float] = deque(maxlen=200_000)
+        self.latency_s: deque[tuple[float, str]] = deque(maxlen=500_000)  # (arrival → analysed s, patient)
         self.chunks_analysed = 0
         self.errors = 0
         self.status: dict[str, dict] = {}  # patient id → live status
@@ -360,7 +378,7 @@ class AnalysisPool:
         for q in seqs:
             t = w.arrived.pop(q, None)
             if t:
-                self.latency_s.append(done - t)
+                self.latency_s.append((done - t, w.patient_id))
         self.chunks_analysed += len(seqs)
         st = self.status.setdefault(w.patient_id, {"patient_id": w.patient_id})
         st.update(device_id=w.device_id, stream=w.stream, analysed_seq=w.seq, ack_seq=w.ack_seq, qc=out.qc)

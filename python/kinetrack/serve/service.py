@@ -96,8 +96,8 @@ class Service:
             except asyncio.TimeoutError:
                 pass
 
-    def metrics(self) -> dict:
-        lat = np.asarray(self.pool.latency_s, dtype=np.float64) * 1e3
+    def metrics(self, exclude_patient: str | None = None) -> dict:
+        lat = np.asarray([s for s, pid in list(self.pool.latency_s) if pid != exclude_patient], dtype=np.float64) * 1e3
         pct = {f"latency_p{p}_ms": (float(np.percentile(lat, p)) if lat.size else None) for p in (50, 90, 99)}
         return {
             "chunks_stored": self.ingest.chunks_stored,

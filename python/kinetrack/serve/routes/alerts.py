@@ -185,5 +185,15 @@ def verify_audit(request: Request, user: dict = Depends(require("admin"))) -> di
 
 
 @router.get("/metrics", tags=["health"])
-def metrics(request: Request, user: dict = Depends(require("admin"))) -> dict:
-    return svc(request).metrics()
+def metrics(
+    request: Request,
+    reset: bool = False,
+    exclude_patient: str | None = Query(None, max_length=64),
+    user: dict = Depends(require("admin")),
+) -> dict:
+    """Counters and the chunk arrival → analysed latency; `reset` starts a new latency window."""
+    s = svc(request)
+    out = s.metrics(exclude_patient)
+    if reset:
+        s.pool.latency_s.clear()
+    return out
