@@ -44,10 +44,17 @@ def make_study(root: Path) -> Path:
     return data
 
 
+def add_kinetrack_recording(data: Path) -> None:
+    from kinetrack.bench.memory import make_recording
+
+    make_recording(data / "site3" / "rec1", 0.02)
+
+
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     root = tmp_path_factory.mktemp("study")
     data = make_study(root)
+    add_kinetrack_recording(data)
     (root / "settings.toml").write_text(SETTINGS)
     out = root / "out"
     res = run_batch(data, out, load_settings(root / "settings.toml"), workers=2, quiet=True)
@@ -57,7 +64,14 @@ def study(tmp_path_factory):
 def test_every_recording_is_analysed_and_a_bad_one_is_listed(study):
     root, data, out, res = study
     rows = {r["id"]: r for r in res["rows"]}
-    assert set(rows) == {"site1__gnactv_sample.bin", "site1__mtx_corrupted.bin", "site2__p7.dat", "site2__empty.cwa"}
+    assert set(rows) == {
+        "site1__gnactv_sample.bin",
+        "site1__mtx_corrupted.bin",
+        "site2__p7.dat",
+        "site2__empty.cwa",
+        "site3__rec1",
+    }
+    assert rows["site3__rec1"]["kind"] == "kinetrack" and rows["site3__rec1"]["status"] == "ok"
     assert rows["site2__empty.cwa"]["status"] == "error"
     assert "no samples" in rows["site2__empty.cwa"]["error"]
     for k in ("site1__gnactv_sample.bin", "site1__mtx_corrupted.bin", "site2__p7.dat"):
@@ -66,7 +80,7 @@ def test_every_recording_is_analysed_and_a_bad_one_is_listed(study):
     assert rows["site2__p7.dat"]["samples"] == 4860
     assert any(p.endswith("notes.md") for p, _ in res["passed"])
     table = summary_table(res["rows"])
-    assert "3 analysed, 0 already done, 1 failed" in table and "no samples" in table
+    assert "4 analysed, 0 already done, 1 failed" in table and "no samples" in table
     # Two worker processes did the work.
     pids = {
         json.loads((out / "recordings" / k / "recording.json").read_text())["worker_pid"]
@@ -81,7 +95,7 @@ def test_study_outputs_person_days_persons_dictionary_reports(study):
     days = pd.read_parquet(out / "study" / "person_days.parquet")
     persons = pd.read_csv(out / "study" / "persons.csv")
     dic = pd.read_csv(out / "study" / "data_dictionary.csv")
-    assert sorted(persons["person"]) == ["site1__gnactv_sample", "site1__mtx_corrupted", "site2__p7"]
+    assert sorted(persons["person"]) == ["site1__gnactv_sample", "site1__mtx_corrupted", "site2__p7", "site3__rec1"]
     assert set(days["person"]) == set(persons["person"])
     # Local dates in the settings' zone: the GENEActiv recording starts 2019-05-21 16:16 at GMT-4.
     gn = days[days["person"] == "site1__gnactv_sample"]
@@ -101,7 +115,7 @@ def test_resume_skips_done_recordings_and_redoes_changed_ones(study):
     before = pd.read_csv(out / "study" / "person_days.csv")
     again = run_batch(data, out, load_settings(root / "settings.toml"), workers=1, quiet=True)
     st = {r["id"]: r["status"] for r in again["rows"]}
-    assert st["site1__gnactv_sample.bin"] == st["site2__p7.dat"] == "skipped (done)"
+    assert st["site1__gnactv_sample.bin"] == st["site2__p7.dat"] == st["site3__rec1"] == "skipped (done)"
     assert st["site2__empty.cwa"] == "error"  # failures are retried
     pd.testing.assert_frame_equal(before, pd.read_csv(out / "study" / "person_days.csv"))
     # Other content: only that recording is analysed again.

@@ -26,7 +26,8 @@ class Item:
 def content_hash(path: str | Path) -> str:
     p = Path(path)
     h = hashlib.sha256()
-    files = sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p]
+    # In a recording directory, dot-files (its lock) are not content.
+    files = sorted(q for q in p.rglob("*") if q.is_file() and not q.name.startswith(".")) if p.is_dir() else [p]
     for f in files:
         if p.is_dir():
             h.update(str(f.relative_to(p)).encode() + b"\0")
