@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, func, or_, select, update
+from sqlalchemy import Engine, bindparam, create_engine, event, func, or_, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 
 from . import paging
@@ -297,15 +297,38 @@ class Storage:
         with self.engine.begin() as c:
             if rows:
                 c.execute(self._insert(s.chunks, ["device_id", "stream", "seq"]), rows)
-            for u in stream_updates:
+            if stream_updates:
+                # One executemany per table for the whole batch (not two statements per stream).
                 c.execute(
                     update(s.streams)
-                    .where((s.streams.c.device_id == u["device_id"]) & (s.streams.c.stream == u["stream"]))
-                    .values(
-                        ack_seq=u["ack_seq"], next_offset=u["next_offset"], max_seq=u["max_seq"], last_chunk_at=u["at"]
+                    .where(
+                        (s.streams.c.device_id == bindparam("b_did")) & (s.streams.c.stream == bindparam("b_stream"))
                     )
+                    .values(
+                        ack_seq=bindparam("b_ack"),
+                        next_offset=bindparam("b_next"),
+                        max_seq=bindparam("b_max"),
+                        last_chunk_at=bindparam("b_at"),
+                    ),
+                    [
+                        {
+                            "b_did": u["device_id"],
+                            "b_stream": u["stream"],
+                            "b_ack": u["ack_seq"],
+                            "b_next": u["next_offset"],
+                            "b_max": u["max_seq"],
+                            "b_at": u["at"],
+                        }
+                        for u in stream_updates
+                    ],
                 )
-                c.execute(update(s.devices).where(s.devices.c.id == u["device_id"]).values(last_seen_at=u["at"]))
+                seen = {u["device_id"]: u["at"] for u in stream_updates}
+                c.execute(
+                    update(s.devices)
+                    .where(s.devices.c.id == bindparam("b_did"))
+                    .values(last_seen_at=bindparam("b_at")),
+                    [{"b_did": k, "b_at": v} for k, v in seen.items()],
+                )
             if new_gaps:
                 c.execute(s.gaps.insert(), new_gaps)
             for g in filled:
