@@ -223,11 +223,23 @@ def week_child(path: str, out_dir: str, html: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..io.devices import detect_format
 
     data = Path(args.data_dir or Path(os.environ.get("KINETRACK_DATA", "/work/shared/data")) / "device-files")
+    own_tmp = not args.work_dir
     work = Path(args.work_dir) if args.work_dir else Path(tempfile.mkdtemp(prefix="kinetrack-bench-read-"))
     work.mkdir(parents=True, exist_ok=True)
+    try:
+        return _run(args, data, work)
+    finally:
+        if own_tmp:
+            import shutil
+
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def _run(args: argparse.Namespace, data: Path, work: Path) -> int:
+    from ..io.devices import detect_format
+
     records: list[dict] = []
 
     def rec(trial, method, metric, value, unit, **extra):
