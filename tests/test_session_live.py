@@ -52,3 +52,25 @@ def test_estimate_only_session_gives_orientation_at_once():
     # Earth's down seen from the sensor points along −y once the filter has levelled.
     assert out.samples.down_sensor[-1] @ np.array([0.0, -1.0, 0.0]) > 0.9
     assert out.observations == [] and out.alerts == []
+
+
+def test_the_analyzer_keeps_its_windows_not_the_recording():
+    """Memory is bounded by settle + context + one emission step, however long the stream:
+    the live analyzer's posture epochs stop growing once the first rows are emitted."""
+    rate_hz, hours = 10.0, 3.0
+    settings = SessionSettings(settle_s=600.0, emit_every_s=300.0, context_s=600.0, with_falls=False)
+    s = Session("modern-imu", settings)
+    rng = np.random.default_rng(0)
+    kept = []
+    block = int(600 * rate_hz)
+    n = int(hours * 3600 * rate_hz)
+    for i in range(0, n, block):
+        t = np.arange(i, min(n, i + block)) / rate_hz
+        acc = np.tile([0.0, 0.0, 9.81], (len(t), 1)) + rng.normal(0, 0.3, (len(t), 3))
+        s.feed_samples(t, acc, rng.normal(0, 0.05, (len(t), 3)))
+        kept.append(len(s.get_state()["analysis"]["analyzer"].get("posture.index", [])))
+    bound_s = settings.settle_s + settings.context_s + settings.emit_every_s + 600.0 + 60.0
+    assert max(kept[3:]) <= bound_s, kept  # 1-s posture epochs
+    assert kept[-1] <= kept[len(kept) // 2] + 1  # flat, not growing with the stream
+    out = s.finish()
+    assert out.days and out.days[0]["wear_h"] + out.days[0]["nonwear_h"] > 2.9
