@@ -104,6 +104,13 @@ def test_ingest_worker_api_processes(tmp_path, postgres_url, nats_server):
         m_w = httpx.get(f"{base['worker']}/metrics").text
         assert 'kinetrack_alerts_raised_total{rule="fall"} 1.0' in m_w
         assert "kinetrack_worker_patients{" in m_w and 'kinetrack_patient_lag_chunks{patient="p1"} 0.0' in m_w
+        # Reads were audited by two processes (ingest, api) into one chain.
+        from kinetrack.serve.storage_pg import open_pg_storage
+
+        st = open_pg_storage(postgres_url)
+        chain = st.verify_audit()
+        st.engine.dispose()
+        assert chain["ok"] and chain["entries"] > 0, chain
     finally:
         for p, _ in procs.values():
             if p.poll() is None:

@@ -72,6 +72,11 @@ def open_shared_storage(url: str):
     return open_storage(url)
 
 
+def latency_of(entry) -> float:
+    """Seconds of one `AnalysisPool.latency_s` entry: a number, or (seconds, patient id)."""
+    return float(entry[0]) if isinstance(entry, tuple) else float(entry)
+
+
 class WorkerPool(AnalysisPool):
     """The one-node analysis pool, fed by the bus: the stream is replayed from JetStream, so
     there is no local catch-up from a raw log, and a chunk's bytes always come with it."""
@@ -177,7 +182,7 @@ def run_worker(
         """Latencies since the last reset and each patient's analysed seq (for benchmarks)."""
         import numpy as np
 
-        lat = np.asarray(list(pool.latency_s), dtype=np.float64) * 1e3
+        lat = np.asarray([latency_of(v) for v in list(pool.latency_s)], dtype=np.float64) * 1e3
         if reset:
             pool.latency_s.clear()
         out = {f"latency_p{p}_ms": float(np.percentile(lat, p)) if lat.size else None for p in (50, 90, 99)}
@@ -220,7 +225,7 @@ def run_worker(
             lat = list(pool.latency_s)
             n_total = len(lat)
             for v in lat[min(seen_latency, n_total) :]:
-                metrics.latency.observe(v)
+                metrics.latency.observe(latency_of(v))
             seen_latency = n_total
             if bus.takeovers > takeovers:
                 metrics.takeovers.inc(bus.takeovers - takeovers)
@@ -327,8 +332,17 @@ def role_service(config: ServeConfig, role: str, nats_url: str):
 
     class RoleService(Service):
         def __init__(self) -> None:
+            from . import service as service_mod
+
             self.nats = NatsBus(nats_url, worker_id=f"{role}-{uuid4_hex()}")
-            super().__init__(config, bus=PublishOnlyBus(self.nats))
+            # Several processes append to one audit chain: open PgStorage (advisory-locked
+            # appends), not the one-process Storage that Service opens by default.
+            default_open = service_mod.open_storage
+            service_mod.open_storage = open_shared_storage
+            try:
+                super().__init__(config, bus=PublishOnlyBus(self.nats))
+            finally:
+                service_mod.open_storage = default_open
             self.role = role
             self.pool = NoAnalysis()
 
