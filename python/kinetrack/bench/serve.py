@@ -277,6 +277,16 @@ async def _main(args) -> int:
                 )
                 _emit(records, "server_cpu_cores", cpu, "cores", **ctx)
                 _emit(records, "server_cpu_per_device", cpu / n * 1e3, "millicores", **ctx)
+                analysed = max(1, m["latency_samples"])
+                _emit(
+                    records,
+                    "server_cpu_ms_per_chunk",
+                    cpu * wall / analysed * 1e3,
+                    "ms",
+                    note="CPU time, load-independent",
+                    **ctx,
+                )
+                _emit(records, "load_average_1min", os.getloadavg()[0], "", cores=os.cpu_count(), **ctx)
                 _emit(records, "server_rss_per_device", (rss - rss0) / n * 1024, "KiB", rss_mb=rss, **ctx)
                 _emit(
                     records,

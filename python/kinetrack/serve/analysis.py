@@ -8,10 +8,8 @@ and every `checkpoint_every_s` together with the session state and the seq it co
 restart a stream resumes from its checkpoint and re-analyses the chunks after it: derived rows
 are upserted and alerts inserted by their idempotency key, so nothing is lost or doubled.
 
-The session emits observations once they are final (its settle time); a fall must reach the
-clinician at once, so the worker also runs the fall detector on the session's calibrated samples
-as they come out and raises the fall rule's alert immediately — with the same rule, time and
-therefore the same idempotency key as the session's own, which is then ignored."""
+The session raises the fast rules' alerts (a fall) as soon as the detector decides, and the
+other rules' once their observations are final (its settle time, shortened here for live use)."""
 
 from __future__ import annotations
 
@@ -27,9 +25,7 @@ from zoneinfo import ZoneInfo
 
 import numpy as np
 
-from ..analyse.falls import FallStream
 from ..analyse.rules import Observation
-from ..analyse.rules.shipped import FallRule
 from ..session import Session, SessionSettings, dump_state, load_state
 from .bus import ChunkReady
 from .config import ServeConfig
@@ -84,19 +80,15 @@ class StreamWorker:
         self.tz = ZoneInfo(patient.get("tz") or "UTC")
         self.start_utc = srow["start_utc"] if srow["start_utc"] is not None else srow["created_at"]
         ck = st.load_checkpoint(device_id, stream)
-        self.fall_rule = FallRule()
         if ck is not None:
             state = load_state(ck["state"])
             self.session = Session.from_state(state["session"])
-            self.falls = FallStream()
-            self.falls.set_state(state["falls"])
             w = state["worker"]
             self.seq = int(ck["seq"])
             self.received_s = {str(k): float(v) for k, v in w["received_s"].items()}
             self.nonwear_since = w.get("nonwear_since")
         else:
             self.session = Session(profile=srow["profile"], settings=session_settings(patient, self.start_utc))
-            self.falls = FallStream()
             self.seq = -1
             self.received_s: dict[str, float] = {}
             self.nonwear_since = None
@@ -146,12 +138,8 @@ class StreamWorker:
         now = time.time()
         out = self.session.feed_bytes(data)
         epochs, events, days, alerts = [], [], [], []
-        live_fall = []
         if out.samples is not None and len(out.samples):
-            smp = out.samples
-            for ev in self.falls.update(smp.time_s, smp.acc_m_s2, smp.gyr_rad_s):
-                live_fall.extend(self.fall_rule.observe(Observation("event", float(ev["time_s"]), dict(ev))))
-            self._count_received(smp.time_s)
+            self._count_received(out.samples.time_s)
         for o in out.observations:
             utc = self.utc(o.time_s)
             if o.kind in ("enmo_epoch", "posture_epoch"):
@@ -188,7 +176,7 @@ class StreamWorker:
                         "updated_at": now,
                     }
                 )
-        for a in [*live_fall, *out.alerts]:
+        for a in out.alerts:
             alerts.append(
                 self.pool.alert_row(
                     self.patient_id,
@@ -231,7 +219,6 @@ class StreamWorker:
     def _checkpoint(self, now: float) -> dict:
         state = {
             "session": self.session.get_state(),
-            "falls": self.falls.get_state(),
             "worker": {"received_s": dict(self.received_s), "nonwear_since": self.nonwear_since},
         }
         return {

@@ -143,7 +143,7 @@ async def upload_chunk(
     data = bytes(body)
     if hashlib.sha256(data).hexdigest() != sha.lower():
         raise Problem(422, "sha256-mismatch", "the body's SHA-256 differs from X-Kinetrack-SHA256")
-    if s.storage.get_stream(did, stream) is None and s.ingest.ack_state(did, stream) is None:
+    if s.ingest.ack_state(did, stream) is None:  # cached after the first chunk (no query per request)
         raise Problem(404, "not-found", f"no stream {stream!r}; register it with PUT first")
     try:
         fut = s.ingest.submit(did, stream, seq, offset, sha.lower(), data, arrived)
