@@ -16,11 +16,7 @@ PAGE_MARK = b"Recorded Data"
 
 
 def sniff(head: bytes) -> bool:
-    return (
-        head.startswith(b"Device Identity")
-        and b"GENEActiv" in head[:2048]
-        or (head.startswith(b"Device Identity") and PAGE_MARK in head)
-    )
+    return head.startswith(b"Device Identity") and (b"GENEActiv" in head[:2048] or PAGE_MARK in head)
 
 
 def read_header(path: Path) -> tuple[dict[str, str], int]:
