@@ -183,6 +183,9 @@ def test_chunks_are_bounded_and_concatenate_to_the_whole():
     assert np.array_equal(np.concatenate([p.acc_m_s2 for p in parts]), whole.acc_m_s2)
     df = rec.to_pandas()
     assert len(df) == len(whole.time_s) and str(df.index.tz) == "UTC"
+    assert df.attrs["units"]["acc_x_m_s2"] == "m/s²" and df.attrs["meta"]["serial"] == "51888"
+    t, a, g = rec.arrays()
+    assert np.array_equal(t, whole.time_s) and g is None
 
 
 def test_unknown_content_is_refused_naming_what_was_looked_for(tmp_path):

@@ -211,9 +211,24 @@ class DeviceRecording:
             extra,
         )
 
+    # -- the same face as kinetrack.read()'s Recording ----------------------------------
+    @property
+    def start_time_utc(self) -> str:
+        return self.meta.start_utc.isoformat()
+
+    @property
+    def placement(self) -> str | None:
+        return None  # device files do not say where the device was worn
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(time_s (N,), acc_m_s2 (N, 3), gyr_rad_s (N, 3) or None) of the whole file."""
+        c = self.read_all()
+        return c.time_s, c.acc_m_s2, c.gyr_rad_s
+
     def to_pandas(self):
         """A DataFrame indexed by UTC time (tz-aware) with `time_s`, `acc_{x,y,z}_m_s2`,
-        `gyr_{x,y,z}_rad_s` (if present) and the extra channels. Loads the whole file."""
+        `gyr_{x,y,z}_rad_s` (if present) and the extra channels; `df.attrs["units"]` and
+        `df.attrs["meta"]` as kinetrack.read()'s view. Loads the whole file."""
         import pandas as pd
 
         c = self.read_all()
@@ -228,7 +243,17 @@ class DeviceRecording:
                 cols[k] = v
         start_ns = int(pd.Timestamp(self.meta.start_utc).value)
         index = pd.DatetimeIndex(start_ns + (c.extra["time_ns"] - self._t0_ns), tz="UTC", name="time_utc")
-        return pd.DataFrame(cols, index=index)
+        df = pd.DataFrame(cols, index=index)
+        units = {
+            "time_s": "s",
+            "temperature_c": "°C",
+            "light": self.meta.extra.get("light_units", "device units"),
+            "filled": "bool",
+        }
+        units.update({k: ("m/s²" if k.startswith("acc_") else "rad/s") for k in cols if k.startswith(("acc_", "gyr_"))})
+        df.attrs["units"] = {k: v for k, v in units.items() if k in cols}
+        df.attrs["meta"] = self.meta.to_dict()
+        return df
 
     def __repr__(self) -> str:
         m = self.meta
