@@ -49,7 +49,9 @@ def _worker(url: str, start_at: float, n: int, out) -> None:
 
 
 def test_processes_share_one_database(postgres_url):
-    st = open_pg_storage(postgres_url)
+    from kinetrack.serve.storage import open_storage
+
+    st = open_storage(postgres_url)  # the service's own entry point picks the PostgreSQL backend
     st.create_patient("p1", "P", "UTC", "lower_back", "thesis-nelson2005")
     st.create_device("d1", "p1", "lab", None)
     assert isinstance(st, PgStorage)

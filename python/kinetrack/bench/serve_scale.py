@@ -3,7 +3,7 @@ of the service on NATS JetStream + PostgreSQL, as JSON records (`metric`, `value
 
 * For 1 and for 2 worker processes (`kinetrack serve --role worker`, each with one analysis
   thread, pinned to its own core when there are enough), a ramp of simulated devices, each
-  uploading a 1-s chunk per second (modern-imu profile: 200 Hz, 5.6 kB/chunk) through the
+  uploading a 1-s chunk per second (the one-node benchmark's 100-Hz imu28 stream, 2.8 kB) through the
   service's `Ingest` (in this process, no HTTP) → JetStream → workers. Per step: chunks offered,
   acknowledged, analysed; ingest acknowledgement latency (submit → on disk, in PostgreSQL and
   stored by JetStream) and worker latency (stored by JetStream → analysis done and alerts
@@ -35,7 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .serve import RATE_HZ  # the one-node benchmark's device rate (100 Hz)
+
 log = logging.getLogger("kinetrack.bench.serve_scale")
+
 PROFILE = "modern-imu"
 CHUNK_S = 1.0
 
@@ -131,17 +134,13 @@ class Worker:
 # -- load --------------------------------------------------------------------------------------
 
 
-FRAME_BYTES = 28  # imu28
-RATE_HZ = 200.0  # the modern-imu profile's output data rate
-
-
 def device_chunks(seconds: int) -> list[bytes]:
-    """`seconds` consecutive 1-s chunks of a simulated patient day on the modern-imu profile."""
-    from ..source.emulator import simulate_emission
+    """`seconds` consecutive 1-s chunks of the one-node benchmark's device stream (bench/serve.py:
+    the simulator's walking as 100-Hz imu28 frames), so the two benchmarks load alike."""
+    from .serve import FRAME, imu_stream
 
-    em, _ = simulate_emission("patient-day", PROFILE, 1, None)
-    raw = em.encode()
-    step = int(RATE_HZ * CHUNK_S) * FRAME_BYTES
+    raw, _ = imu_stream(float(seconds))
+    step = int(RATE_HZ * CHUNK_S) * FRAME
     return [raw[i : i + step] for i in range(0, min(len(raw), step * seconds), step)]
 
 

@@ -63,10 +63,7 @@ def structured_logging(level: int = logging.INFO) -> None:
 
 
 def open_shared_storage(url: str):
-    from .storage_pg import is_postgres, open_pg_storage
-
-    if is_postgres(url):
-        return open_pg_storage(url)
+    """The service's storage at `url` (PgStorage for postgresql URLs)."""
     from .storage import open_storage
 
     return open_storage(url)
@@ -292,6 +289,9 @@ class PublishOnlyBus:
     def publish(self, msg: ChunkReady) -> None:
         self.bus.publish(msg)
 
+    def publish_batch(self, msgs: list[ChunkReady]) -> None:
+        self.bus.publish_batch(msgs)
+
     def consume(self, callback) -> None:
         return None
 
@@ -332,17 +332,8 @@ def role_service(config: ServeConfig, role: str, nats_url: str):
 
     class RoleService(Service):
         def __init__(self) -> None:
-            from . import service as service_mod
-
             self.nats = NatsBus(nats_url, worker_id=f"{role}-{uuid4_hex()}")
-            # Several processes append to one audit chain: open PgStorage (advisory-locked
-            # appends), not the one-process Storage that Service opens by default.
-            default_open = service_mod.open_storage
-            service_mod.open_storage = open_shared_storage
-            try:
-                super().__init__(config, bus=PublishOnlyBus(self.nats))
-            finally:
-                service_mod.open_storage = default_open
+            super().__init__(config, bus=PublishOnlyBus(self.nats))  # opens PgStorage for postgresql URLs
             self.role = role
             self.pool = NoAnalysis()
 

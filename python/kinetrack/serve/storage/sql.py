@@ -66,6 +66,10 @@ def open_storage(url: str, **engine_kw: Any) -> Storage:
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=30000")
             cur.close()
+    elif url.startswith(("postgresql", "postgres://")):
+        from ..storage_pg import open_pg_storage  # PgStorage: several processes may share it
+
+        return open_pg_storage(url, **engine_kw)
     else:
         engine = create_engine(url, pool_pre_ping=True, **engine_kw)
     migrate(engine)
