@@ -379,7 +379,7 @@ pub struct Rhythm {
 /// run over midnight) of `values`, `per_day` values a day (24 hourly, 1440 minute), NaN
 /// skipped. Needs at least two days of finite values.
 pub fn rest_activity(values: &[f64], per_day: usize) -> Result<Rhythm> {
-    if per_day == 0 || per_day % 24 != 0 {
+    if per_day == 0 || !per_day.is_multiple_of(24) {
         return Err(Error::value(format!(
             "per_day must be a positive multiple of 24; got {per_day}"
         )));
