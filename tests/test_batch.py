@@ -154,3 +154,31 @@ def test_cli_prints_the_summary_and_exits_1_when_a_recording_failed(tmp_path, ca
     assert rc == 1
     assert "site2__p7.dat" in outp and "1 analysed, 0 already done, 1 failed" in outp
     assert main(["batch", str(tmp_path / "nowhere"), "-o", str(tmp_path / "o2")]) == 2
+
+
+def test_person_days_are_local_days_across_a_dst_change(tmp_path):
+    """A device clock set in Berlin on 28 March 2026 (it does not jump at the DST change):
+    bursts every 30 min for 3 days. Person-days are the local calendar days; 29 March has 23 h;
+    after the change the device clock reads an hour behind the wall clock, so the last burst
+    (device 30 March 23:30) falls on the local 31 March."""
+    from datetime import datetime
+
+    import numpy as np
+
+    from kinetrack.bench.read import cwa_blocks, cwa_header
+
+    rng = np.random.default_rng(0)
+    start = (datetime(2026, 3, 28, 0, 0) - datetime(1970, 1, 1)).total_seconds()
+    parts = [cwa_header()]
+    for k in range(3 * 24 * 2):
+        n = 400
+        acc = np.column_stack([rng.normal(0, 0.3, n), rng.normal(0, 0.3, n), 9.81 + rng.normal(0, 0.3, n)])
+        parts.append(cwa_blocks(start + k * 1800.0, 10 * k, acc, rng.normal(0, 0.05, (n, 3))))
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "p1.cwa").write_bytes(b"".join(parts))
+    settings = parse_settings({"session": {"tz": "Europe/Berlin", "with_falls": False}, "output": {"html": False}})
+    res = run_batch(tmp_path / "d", tmp_path / "o", settings, workers=1, quiet=True)
+    assert res["rows"][0]["status"] == "ok"
+    days = pd.read_csv(tmp_path / "o" / "study" / "person_days.csv")
+    assert list(days["date"]) == ["2026-03-28", "2026-03-29", "2026-03-30", "2026-03-31"]
+    assert list(days["day_length_h"]) == [24.0, 23.0, 24.0, 24.0]
