@@ -43,6 +43,18 @@ SYNC_INTERVAL_S = 1.0
 TABLE_FLUSH_ROWS = 65536
 
 
+def _warm_table_builder() -> None:
+    """Build one small table now, at import: pyarrow imports pandas lazily on the first
+    `Table.from_pydict` (≈1 s), and a recorder that stalls that long on its first chunk lets a
+    live port's buffer overrun (the emulator's 4 KiB pty dropped ~400 bytes)."""
+    import pyarrow as pa
+
+    pa.Table.from_pydict({"x": [1]}, schema=pa.schema([pa.field("x", pa.int64())], metadata={"k": "v"}))
+
+
+_warm_table_builder()
+
+
 def _write_all(fd: int, data: bytes) -> None:
     view = memoryview(data)
     while view:
