@@ -218,3 +218,33 @@ def test_demo_report_sections_and_sleep_against_truth(tmp_path):
             el.screenshot(str(SHOTS / f"report-{sec}.png"))
     finally:
         d.quit()
+
+
+def test_unknown_start_is_said_and_days_stay_numbered(tmp_path):
+    r = _synthetic_result(0.0, 2 * 86400.0)
+    days = daily_summary(r, day_offset_s=3600.0)  # time 0 is 01:00 on the recording clock
+    rep = render_report(tmp_path, r, days, person_summary(days), [], [], clock=Clock(day_offset_s=3600.0), pdf=False)
+    text = rep["html"].read_text()
+    assert "recording clock" in text
+    assert [d["day"] for d in rep["days"]] == [d["day"] for d in days] == [0, 1, 2]
+    assert rep["days"][0]["wear_h"] == pytest.approx(23.0)  # 01:00 to midnight
+    assert [d["date"] for d in rep["days"]] == ["day 0", "day 1", "day 2"]
+
+
+def test_headline_flags_a_change_beyond_the_baseline_only():
+    from kinetrack.present.report.view import headline
+
+    def days(last_steps, last_valid=True):
+        base = [6000.0, 6150.0, 5900.0, 6050.0]
+        vals = base + [last_steps]
+        return [
+            {"day": i, "valid_day": i < 4 or last_valid, "steps": v, "wear_h": 23.0} for i, v in enumerate(vals)
+        ] + [{"day": 5, "valid_day": False, "steps": 10.0, "wear_h": 3.0}]  # invalid: never averaged
+
+    drop = {f["key"]: f for f in headline(days(4000.0), [])["figures"]}
+    assert drop["steps"]["beyond"] and drop["steps"]["concern"]
+    assert drop["steps"]["value"] == "4,000" and drop["steps"]["baseline"] == "6,025"
+    same = {f["key"]: f for f in headline(days(6020.0), [])["figures"]}
+    assert same["steps"]["beyond"] is False
+    h = headline(days(4000.0, last_valid=False), [])
+    assert h["n_valid"] == 4 and h["baseline_days"] == 3  # the baseline shrinks to keep a current day
