@@ -273,3 +273,37 @@ def test_public_api_refuses_impossible_values(acc):
         outcome = "clear_error"
     record("public API impossible value", outcome)
     assert outcome == "clear_error"
+
+
+def test_damaged_ticks_cost_samples_not_the_recording(clean, tmp_path):
+    """The reproduction of issue 17: single flipped tick bits in a thesis22 stream made process,
+    report and plot refuse the whole recording ("time goes backwards"). Now they succeed and the
+    QC counts the damage."""
+    fmt, _, data, *_ = clean
+    if fmt != "thesis22":
+        pytest.skip("imu28 frames with a damaged timestamp fail their CRC")
+    rnd = random.Random("ticks")
+    n = len(data) // 22
+    for k in range(3):
+        b = bytearray(data)
+        first, second = rnd.sample(range(20, n - 20), 2)
+        b[22 * first] ^= 0x80  # tick bit 15: read alone, a step of ~64 s, then back again
+        b[22 * second + rnd.randrange(2)] ^= 1 << rnd.randrange(8)  # any tick bit
+        rec = tmp_path / f"r{k}"
+        write(rec, fmt, bytes(b))
+        for argv in (
+            ("process", rec),
+            ("plot", rec, "--figure", "6-1", "-o", tmp_path / f"p{k}"),
+            ("report", rec, "-o", tmp_path / f"rep{k}"),
+        ):
+            rc, err, exc = invoke(*argv)
+            if rc == 0 and exc is None:
+                outcome = "handled"
+                if argv[0] == "process":
+                    dec = json.loads((rec / "qc.json").read_text())["decoder"]
+                    moved = {k: v for k, v in dec.items() if v != clean[4]["decoder"].get(k)}
+                    outcome = "damage_reported" if set(moved) - {"bytes_in"} else "silent_wrong"
+            else:
+                outcome = classify_error(rc, err, exc)
+            record(f"damaged ticks ({fmt}): {argv[0]}", outcome, err.strip()[:120])
+            assert rc == 0 and exc is None, (argv, err, exc)
