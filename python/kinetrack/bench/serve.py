@@ -34,9 +34,15 @@ GOAL_P99_MS = 100.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--devices", default="50,200,500,1000", help="device counts of the steps (comma-separated)")
-    p.add_argument("--step-s", type=float, default=20.0, help="measured seconds per step (after a 5-s warm-up)")
+    p.add_argument("--devices", default="50,100,200,400,700,1000", help="device counts of the steps (comma-separated)")
+    p.add_argument("--step-s", type=float, default=20.0, help="measured seconds per step (after the warm-up)")
     p.add_argument("--chunk-s", type=float, default=1.0, help="gateway chunk period")
+    p.add_argument(
+        "--warmup-s",
+        type=float,
+        default=30.0,
+        help="unmeasured seconds before each step (a new stream's start-up costs more)",
+    )
     p.add_argument("--workers", type=int, default=2, help="server analysis threads")
     p.add_argument("--backlog-hours", type=float, default=24.0, help="backlog length of the catch-up phase (0: skip)")
     p.add_argument(
@@ -106,6 +112,7 @@ class Device:
         self.seq = 0
         self.offset = 0
         self.stream = "bench"
+        self.conn: RawHttp | None = None
 
     def headers(self, seq: int, offset: int, data: bytes) -> dict:
         import hmac
@@ -132,6 +139,44 @@ async def _register(client, d: Device, start_utc: str) -> None:
     r.raise_for_status()
 
 
+class RawHttp:
+    """One keep-alive HTTP/1.1 connection per simulated gateway, written by hand: httpx's pool
+    scans all its connections per request, which made the load generator — not the server —
+    the bottleneck at a few hundred devices."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self.host, self.port = host, port
+        self.reader = self.writer = None
+
+    async def post(self, path: str, body: bytes, headers: dict) -> int:
+        for attempt in range(2):
+            try:
+                if self.writer is None:
+                    self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+                head = f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nContent-Length: {len(body)}\r\n"
+                head += "".join(f"{k}: {v}\r\n" for k, v in headers.items()) + "\r\n"
+                self.writer.write(head.encode() + body)
+                await self.writer.drain()
+                status_line = await self.reader.readline()
+                status = int(status_line.split()[1])
+                length = 0
+                while True:
+                    line = await self.reader.readline()
+                    if line in (b"\r\n", b""):
+                        break
+                    if line.lower().startswith(b"content-length:"):
+                        length = int(line.split(b":")[1])
+                await self.reader.readexactly(length)
+                return status
+            except (OSError, ValueError, IndexError, asyncio.IncompleteReadError):
+                if self.writer is not None:
+                    self.writer.close()
+                self.reader = self.writer = None
+                if attempt:
+                    raise
+        return 0
+
+
 async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until: float, acks: list, lag: list) -> None:
     """Send 1 chunk per period at real time (a phase offset per device spreads the load)."""
     per = int(chunk_s * RATE_HZ) * FRAME
@@ -149,18 +194,30 @@ async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until:
         data = raw[start : start + per]
         a = time.monotonic()
         try:
-            r = await client.post(
-                f"/api/v1/devices/{d.did}/streams/{d.stream}/chunks/{d.seq}",
-                content=data,
-                headers=d.headers(d.seq, d.offset, data),
+            status = await d.conn.post(
+                f"/api/v1/devices/{d.did}/streams/{d.stream}/chunks/{d.seq}", data, d.headers(d.seq, d.offset, data)
             )
-            if r.status_code == 200:
+            if status == 200:
                 acks.append(time.monotonic() - a)
                 d.seq += 1
                 d.offset += len(data)
         except Exception:  # noqa: BLE001 - an overloaded server: counted as a missing ack
             pass
         k += 1
+
+
+async def _post(client, path: str, data: bytes, d: Device, seq: int, offset: int, tries: int = 100) -> None:
+    """Send until acknowledged (an overloaded server may drop a connection; re-sending is idempotent)."""
+    import httpx
+
+    for _ in range(tries):
+        try:
+            if await d.conn.post(path, data, d.headers(seq, offset, data)) == 200:
+                return
+        except (httpx.HTTPError, OSError, ValueError, asyncio.IncompleteReadError):
+            pass
+        await asyncio.sleep(0.5)
+    raise RuntimeError(f"chunk {seq} of {d.did} was not acknowledged after {tries} tries")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -219,7 +276,10 @@ async def _main(args) -> int:
             if server.poll() is not None:
                 raise RuntimeError((tmp / "server.log").read_text()[-2000:])
             await asyncio.sleep(0.05)
-        url = f"http://127.0.0.1:{int(port_file.read_text())}"
+        port = int(port_file.read_text())
+        url = f"http://127.0.0.1:{port}"
+        for d in devices:
+            d.conn = RawHttp("127.0.0.1", port)
         limits = httpx.Limits(max_connections=512, max_keepalive_connections=512)
         async with httpx.AsyncClient(base_url=url, timeout=30.0, limits=limits) as client:
             adm = (
@@ -237,7 +297,7 @@ async def _main(args) -> int:
                 acks: list = []
                 lag: list = []
                 t0 = time.monotonic()
-                warm_until = t0 + 5.0
+                warm_until = t0 + args.warmup_s
                 until = warm_until + args.step_s
                 tasks = [
                     asyncio.create_task(_live(client, d, raw, args.chunk_s, t0, until, acks, lag)) for d in devices[:n]
@@ -360,11 +420,7 @@ async def _fall_phase(client, url, adm, ah, devices, bg, raw, args, records, sta
             due = t0 + (k + 1) * args.chunk_s
             await asyncio.sleep(max(0.0, due - time.monotonic()))
             data = fraw[k * per : (k + 1) * per]
-            await client.post(
-                f"/api/v1/devices/{fall_dev.did}/streams/fall/chunks/{k}",
-                content=data,
-                headers=fall_dev.headers(k, k * per, data),
-            )
+            await _post(client, f"/api/v1/devices/{fall_dev.did}/streams/fall/chunks/{k}", data, fall_dev, k, k * per)
             k += 1
 
     sender = asyncio.create_task(fall_sender())
@@ -421,13 +477,7 @@ async def _backlog_phase(client, ah, devices, bg, raw, args, records, start_utc)
     seq = 0
     for off in range(0, len(braw), chunk):
         data = braw[off : off + chunk]
-        for _ in range(100):
-            r = await client.post(
-                f"/api/v1/devices/{d.did}/streams/backlog/chunks/{seq}", content=data, headers=d.headers(seq, off, data)
-            )
-            if r.status_code == 200:
-                break
-            await asyncio.sleep(0.5)
+        await _post(client, f"/api/v1/devices/{d.did}/streams/backlog/chunks/{seq}", data, d, seq, off)
         seq += 1
     uploaded = time.monotonic() - t0
     last = seq - 1

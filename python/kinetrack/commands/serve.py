@@ -44,6 +44,12 @@ def add_server_args(p: argparse.ArgumentParser) -> None:
         "--check-every", type=float, default=None, metavar="S", help="device-health/escalation check period (s)"
     )
     p.add_argument("--checkpoint-every", type=float, default=None, metavar="S", help="session checkpoint interval (s)")
+    p.add_argument(
+        "--rules",
+        default=None,
+        metavar="MODULE:FACTORY",
+        help="user rules besides the shipped ones (a callable returning Rule objects)",
+    )
     p.add_argument("--port-file", type=Path, default=None, help="write the bound port to this file once listening")
     p.add_argument("--log-level", default="warning", choices=("debug", "info", "warning", "error"))
     p.add_argument(
@@ -66,6 +72,7 @@ def config_from(args):
         escalate_after_s=args.escalate_after,
         no_data_s=args.no_data_after,
     )
+    cfg.rules = args.rules
     if args.check_every is not None:
         cfg.health_check_s = args.check_every
     if args.checkpoint_every is not None:

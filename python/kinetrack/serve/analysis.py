@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import queue
+import random
 import threading
 import time
 import zlib
@@ -57,8 +58,36 @@ def plain(x):
     return x
 
 
-def session_settings(patient: dict, start_utc: float | None) -> SessionSettings:
+def load_rules(spec: str | None) -> list:
+    """The shipped rules plus the user rules of `spec` ("module:factory", the factory returning
+    `analyse.rules.Rule` objects), fresh objects on every call (one set per session)."""
+    from ..analyse.rules import Rule, default_rules
+
+    rules = default_rules()
+    if not spec:
+        return rules
+    import importlib
+
+    from ..errors import KinetrackError
+
+    mod, _, name = spec.partition(":")
+    try:
+        factory = getattr(importlib.import_module(mod), name or "rules")
+    except (ImportError, AttributeError) as exc:
+        raise KinetrackError(f"--rules {spec!r}: {exc}") from None
+    extra = list(factory())
+    bad = [r for r in extra if not isinstance(r, Rule)]
+    if bad:
+        raise KinetrackError(f"--rules {spec!r} returned non-Rule objects: {bad!r}")
+    names = [r.name for r in rules + extra]
+    if len(set(names)) != len(names):
+        raise KinetrackError(f"--rules {spec!r}: rule names must be unique, got {names}")
+    return rules + extra
+
+
+def session_settings(patient: dict, start_utc: float | None, rules: list | None = None) -> SessionSettings:
     return SessionSettings(
+        rules=rules,
         placement=patient.get("placement") or "lower_back",
         tz=patient.get("tz") or "UTC",
         start_utc=None if start_utc is None else datetime.fromtimestamp(start_utc, timezone.utc),
@@ -82,17 +111,21 @@ class StreamWorker:
         ck = st.load_checkpoint(device_id, stream)
         if ck is not None:
             state = load_state(ck["state"])
-            self.session = Session.from_state(state["session"])
+            self.session = Session.from_state(state["session"], rules=load_rules(pool.config.rules))
             w = state["worker"]
             self.seq = int(ck["seq"])
             self.received_s = {str(k): float(v) for k, v in w["received_s"].items()}
             self.nonwear_since = w.get("nonwear_since")
         else:
-            self.session = Session(profile=srow["profile"], settings=session_settings(patient, self.start_utc))
+            self.session = Session(
+                profile=srow["profile"],
+                settings=session_settings(patient, self.start_utc, load_rules(pool.config.rules)),
+            )
             self.seq = -1
             self.received_s: dict[str, float] = {}
             self.nonwear_since = None
-        self.checkpointed_at = time.monotonic()
+        # A random phase: streams started together (a server restart) do not all checkpoint at once.
+        self.checkpointed_at = time.monotonic() - random.random() * pool.config.checkpoint_every_s
         self.pending: dict[int, bytes | None] = {}
         self.arrived: dict[int, float] = {}
         self.ack_seq = -1

@@ -25,6 +25,9 @@ class ServeConfig:
     login_window_s: float = 60.0  # … within this window, then 429
     health_check_s: float = 10.0  # how often device health and escalations are checked
     segment_bytes: int = 256 << 20  # raw log segment size before rotating
+    rules: str | None = (
+        None  # "module:factory": user rules (a callable returning Rule objects) besides the shipped ones
+    )
 
     def __post_init__(self) -> None:
         self.data_dir = Path(self.data_dir)

@@ -42,6 +42,7 @@ class Service:
         self._stop = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
         self.started_at = time.time()
+        self.rule_objects()  # a bad --rules fails at start, not at the first chunk
 
     # -- devices by token (cached: every chunk needs it) ---------------------------------------
     def device_cache_get(self, token_hash: str) -> dict | None:
@@ -60,9 +61,9 @@ class Service:
             self._devices.clear()
 
     def rule_objects(self) -> list:
-        from ..analyse.rules import default_rules
+        from .analysis import load_rules
 
-        return default_rules()
+        return load_rules(self.config.rules)
 
     # -- lifecycle -----------------------------------------------------------------------------
     async def start(self) -> None:

@@ -126,7 +126,13 @@ def _params(rule) -> dict:
 
 @router.get("/rules", tags=["alerts"])
 def rules(request: Request, limit: int = Limit, cursor: str | None = None, user: dict = Depends(current_user)) -> dict:
-    items = [{"name": r.name, "source": "shipped", "params": _params(r)} for r in svc(request).rule_objects()]
+    from ...analyse.rules import default_rules
+
+    shipped = {r.name for r in default_rules()}
+    items = [
+        {"name": r.name, "source": "shipped" if r.name in shipped else "user", "params": _params(r)}
+        for r in svc(request).rule_objects()
+    ]
     for name in ("no_data", "not_worn", "link_loss"):
         items.append({"name": name, "source": "device-health", "params": {}})
     return {"items": items[:limit], "next_cursor": None}
