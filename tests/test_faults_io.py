@@ -17,6 +17,7 @@ from kinetrack.io.atomic import (
     JOURNAL,
     OUTPUTS_MANIFEST,
     Commit,
+    read_outputs_manifest,
     recover,
     sweep_temporaries,
     temporary_name,
@@ -175,3 +176,18 @@ def test_an_unwritable_folder_is_named(tmp_path):
     ro.mkdir(mode=0o555)
     with pytest.raises(OutputError, match="not writable"):
         output_file(ro / "x.json")
+
+
+def test_a_units_next_commit_never_mixes_with_its_previous_set(tmp_path):
+    with Commit(tmp_path, unit="report") as c:
+        for name in ("report.html", "day-1.csv", "day-2.csv"):
+            c.write_bytes(name, b"old " + name.encode())
+    with Commit(tmp_path, unit="other") as c:
+        c.write_bytes("tracks.parquet", b"t")
+    with Commit(tmp_path, unit="report") as c:  # a shorter report: one day
+        for name in ("report.html", "day-1.csv"):
+            c.write_bytes(name, b"new " + name.encode())
+    files = read_outputs_manifest(tmp_path)["files"]
+    assert sorted(files) == ["day-1.csv", "report.html", "tracks.parquet"]
+    assert not (tmp_path / "day-2.csv").exists()
+    verify_outputs(tmp_path, list(files))

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     # crash or a full disk leaves the previous report whole, never a mix of two.
     from ..io.atomic import Commit
 
-    commit = Commit(out).__enter__()
+    commit = Commit(out, unit="report").__enter__()
     try:
         rep = _write(args, commit.staging_dir(), up, commit)
     except BaseException as exc:

@@ -518,7 +518,7 @@ def process_recording(
     commit = None
     if write:
         stack.enter_context(folder_lock(path, what="recording"))
-        commit = stack.enter_context(Commit(path))
+        commit = stack.enter_context(Commit(path, unit="process"))
     tmp = commit.path(TRACKS_FILE) if commit is not None else None
 
     def take(out) -> None:

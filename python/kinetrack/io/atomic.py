@@ -180,6 +180,9 @@ def recover(folder: Path) -> bool:
         if tmp.exists():
             (folder / name).parent.mkdir(parents=True, exist_ok=True)
             os.replace(tmp, folder / name)
+    for name in plan.get("remove", []):  # the unit's files of the previous commit not in this one
+        with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+            (folder / name).unlink()
     write_json_atomic(folder / OUTPUTS_MANIFEST, manifest)
     journal.unlink()
     fsync_dir(folder)
@@ -196,8 +199,11 @@ class Commit:
     On a clean exit every file appears at once (see the module docstring); on an exception none
     does and the previous outputs stay as they were."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, unit: str | None = None):
+        """`unit` names the set (e.g. "report"): files the previous commit of the same unit
+        listed and this one does not are removed with it, so a folder never mixes two sets."""
         self.folder = Path(folder)
+        self.unit = unit
         self._staged: dict[str, Path] = {}
         self._dirs: list[Path] = []
 
@@ -259,9 +265,15 @@ class Commit:
             if not tmp.is_file():
                 raise FormatError(f"output {name} was never written")
             fsync_file(tmp)
-            manifest["files"][name] = {"bytes": tmp.stat().st_size, "sha256": sha256_of(tmp)}
+        remove = []
+        if self.unit is not None:
+            remove = [n for n, e in manifest["files"].items() if e.get("unit") == self.unit and n not in self._staged]
+            for n in remove:
+                del manifest["files"][n]
+        for name, tmp in self._staged.items():
+            manifest["files"][name] = {"bytes": tmp.stat().st_size, "sha256": sha256_of(tmp), "unit": self.unit}
         renames = [[tmp.relative_to(self.folder).as_posix(), name] for name, tmp in self._staged.items()]
-        write_json_atomic(self.folder / JOURNAL, {"renames": renames, "manifest": manifest})
+        write_json_atomic(self.folder / JOURNAL, {"renames": renames, "remove": remove, "manifest": manifest})
         recover(self.folder)
 
 
