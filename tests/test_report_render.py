@@ -248,3 +248,13 @@ def test_headline_flags_a_change_beyond_the_baseline_only():
     assert same["steps"]["beyond"] is False
     h = headline(days(4000.0, last_valid=False), [])
     assert h["n_valid"] == 4 and h["baseline_days"] == 3  # the baseline shrinks to keep a current day
+
+
+def test_headline_baseline_with_a_missing_value_keeps_the_current_day_out_of_it():
+    from kinetrack.present.report.view import headline
+
+    sleep_h = [np.nan, 7.0, 7.4, 7.6, 8.8]  # the first night cut by the recording
+    days = [{"day": i, "valid_day": True, "sleep_h": v, "wear_h": 24.0} for i, v in enumerate(sleep_h)]
+    f = {x["key"]: x for x in headline(days, [])["figures"]}["sleep_h"]
+    assert f["baseline"] == "7.4" and f["value"] == "8.8"
+    assert f["beyond"]  # (8.8 − 7.4) / (1.4826 · 0.2) ≈ 4.7 baseline SDs

@@ -122,8 +122,14 @@ def headline(days: list[dict], alerts: list[dict]) -> dict:
         }
         item.update({"baseline": None, "change": None, "beyond": None, "z": None})
         if b >= MIN_BASELINE_DAYS and np.isfinite(vals[:b]).sum() >= MIN_BASELINE_DAYS and np.isfinite(vals[b:]).any():
-            det = _core.ChangeDetector(direction=direction, baseline_days=b).run(vals)
-            z = det["z"][b:]
+            # The detector's baseline is its first `baseline_days` values: give it the
+            # baseline days that have a value, then the current days (a missing baseline
+            # value must not pull a current day into the baseline).
+            base_vals = vals[:b][np.isfinite(vals[:b])]
+            nb = len(base_vals)
+            det = _core.ChangeDetector(direction=direction, baseline_days=nb).run(np.r_[base_vals, vals[b:]])
+            z = det["z"][nb:]
+            det = {"alarm": det["alarm"][nb:]}
             cur = float(np.nanmean(vals[b:]))
             base = float(np.nanmedian(vals[:b]))
             zm = float(np.nanmean(z)) if np.isfinite(z).any() else float("nan")
@@ -135,7 +141,7 @@ def headline(days: list[dict], alerts: list[dict]) -> dict:
             item["change"] = ("+" if delta > 0 else "−" if delta < 0 else "±") + fmt(abs(delta), dec)
             item["change_pct"] = (("+" if delta > 0 else "−") + fmt(abs(100.0 * delta / base), 0)) if base else "–"
             item["z"] = fmt(zm, 1)
-            item["beyond"] = bool(det["alarm"][b:].any() or (np.isfinite(zm) and abs(zm) >= BEYOND_Z))
+            item["beyond"] = bool(det["alarm"].any() or (np.isfinite(zm) and abs(zm) >= BEYOND_Z))
             item["concern"] = bool(item["beyond"] and np.sign(delta) == direction)
         figures.append(item)
     n_urgent = sum(1 for a in alerts if a.get("severity") == "urgent")
