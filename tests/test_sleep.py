@@ -118,3 +118,29 @@ def test_sleep_epochs_chunked_and_resumed_equal_one_call():
     for k in ("index", "angle_z_deg", "gravity"):
         np.testing.assert_array_equal(got[k], whole[k])
     assert len(whole["index"]) == int(t[-1] // 5.0) - int(t[0] // 5.0) + 1
+
+
+def test_waso_and_awakenings_closed_form():
+    # 8 h in bed on 5-s epochs; two restless spells (posture changes of 10° every epoch) of
+    # 10 and 3 min in the middle: WASO = 13 min, 2 awakenings, latency one epoch (the first
+    # epoch has no previous one to be still against).
+    n = 8 * 720
+    theta = np.zeros(n)
+    for a, m in ((2000, 120), (4000, 36)):
+        theta[a : a + m] = np.where(np.arange(m) % 2 == 0, 10.0, 0.0)
+    g = np.column_stack([np.sin(np.deg2rad(theta)), np.zeros(n), np.cos(np.deg2rad(theta))])
+    lying = np.ones(n)
+    (night,) = _core.sleep_nights(np.zeros(n), [(0, n)], gravity=g, lying=lying)
+    assert night["time_in_bed_s"] == 8 * 3600.0
+    assert night["waso_s"] == pytest.approx(13 * 60.0)
+    assert night["awakenings"] == 2
+    assert night["sleep_latency_s"] == 5.0
+    assert night["total_sleep_s"] == pytest.approx(8 * 3600.0 - 13 * 60.0 - 5.0)
+    assert night["efficiency"] == pytest.approx(night["total_sleep_s"] / night["time_in_bed_s"])
+    # Still for 2.5 min (under the 5-min rule) between two moves is not sleep: the first
+    # spell grows by the still gap and the second move (30 + 10 epochs), still 2 awakenings.
+    theta2 = theta.copy()
+    theta2[2150:2160] = np.where(np.arange(10) % 2 == 0, 10.0, 0.0)
+    g2 = np.column_stack([np.sin(np.deg2rad(theta2)), np.zeros(n), np.cos(np.deg2rad(theta2))])
+    (n2,) = _core.sleep_nights(np.zeros(n), [(0, n)], gravity=g2, lying=lying)
+    assert n2["waso_s"] == pytest.approx((160 + 36) * 5.0) and n2["awakenings"] == 2
