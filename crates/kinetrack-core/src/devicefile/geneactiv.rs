@@ -158,7 +158,7 @@ impl PageDecoder {
                     .parse::<f64>()
                     .ok()
             })
-            .filter(|f| *f > 0.0 && f.is_finite())
+            .filter(|f| (0.01..=100_000.0).contains(f))
         else {
             out.issues.push(issue(format!(
                 "page {index} at byte {offset}: no readable \"Measurement Frequency\"; skipped"
@@ -198,7 +198,8 @@ impl PageDecoder {
             };
             let raw = [axis(36), axis(24), axis(12)];
             let light_raw = ((v >> 2) & 0x3ff) as f64;
-            s.time_ns.push(t0 + (i as f64 * 1e9 / freq).round() as i64);
+            s.time_ns
+                .push(t0.saturating_add((i as f64 * 1e9 / freq).round() as i64));
             s.acc_g.push([
                 (raw[0] * 100.0 - c.offset[0]) / c.gain[0],
                 (raw[1] * 100.0 - c.offset[1]) / c.gain[1],

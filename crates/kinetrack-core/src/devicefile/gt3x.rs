@@ -17,6 +17,9 @@ const HEADER: usize = 8;
 const ACTIVITY: u8 = 0x00;
 const EVENT: u8 = 0x03;
 const ACTIVITY2: u8 = 0x1a;
+/// Longest idle sleep filled in; a longer one is a damaged timestamp, reported and not filled
+/// (it would otherwise fill years of samples).
+pub const MAX_IDLE_FILL_S: u32 = 31 * 86_400;
 /// Largest payload kinetrack accepts before calling a header damaged (real records are < 2 KiB
 /// except metadata).
 const MAX_PAYLOAD: usize = 65_535;
@@ -34,6 +37,7 @@ pub struct LogDecoder {
     last_values: Option<[f64; 3]>,
     last_timestamp: Option<u32>,
     resyncing: bool,
+    record_offset: u64,
 }
 
 impl LogDecoder {
@@ -49,6 +53,7 @@ impl LogDecoder {
             last_values: None,
             last_timestamp: None,
             resyncing: false,
+            record_offset: 0,
         }
     }
 
@@ -126,6 +131,7 @@ impl LogDecoder {
             self.resyncing = false;
             let kind = rec[1];
             let ts = u32::from_le_bytes([rec[2], rec[3], rec[4], rec[5]]);
+            self.record_offset = offset;
             self.record(kind, ts, &rec[HEADER..HEADER + size], &mut out);
             self.record_index += 1;
             pos += HEADER + size + 1;
@@ -169,14 +175,29 @@ impl LogDecoder {
         let (Some(last), Some(values)) = (self.last_second, self.last_values) else {
             return;
         };
-        let mut sec = last + 1;
-        while sec < end_s {
+        let first = last.saturating_add(1);
+        if end_s <= first {
+            return;
+        }
+        if end_s - first > MAX_IDLE_FILL_S {
+            out.issues.push(Issue {
+                unit: "record",
+                index: self.record_index,
+                byte_offset: self.record_offset,
+                message: format!(
+                    "log.bin record {} at byte {}: idle sleep of {} s (more than {} days) not filled; its end time looks damaged",
+                    self.record_index,
+                    self.record_offset,
+                    end_s - first,
+                    MAX_IDLE_FILL_S / 86_400
+                ),
+            });
+            return;
+        }
+        for sec in first..end_s {
             self.push_second(sec, &[values], true, out);
-            sec += 1;
         }
-        if end_s > last + 1 {
-            self.last_second = Some(end_s - 1);
-        }
+        self.last_second = Some(end_s - 1);
     }
 
     fn push_second(&self, sec: u32, rows: &[[f64; 3]], filled: bool, out: &mut Decoded) {
@@ -282,7 +303,9 @@ impl ActivityBinDecoder {
         let mut out = Decoded::default();
         let k = self.scale_counts_per_g;
         for v in unpack_12bit(&self.pending[..n_bytes]).chunks_exact(3) {
-            let t = self.start_ns + (self.samples as f64 * 1e9 / self.rate_hz).round() as i64;
+            let t = self
+                .start_ns
+                .saturating_add((self.samples as f64 * 1e9 / self.rate_hz).round() as i64);
             out.samples.time_ns.push(t);
             out.samples.acc_g.push([
                 f64::from(v[1]) / k,
@@ -344,6 +367,17 @@ mod tests {
         assert_eq!(all.samples.time_ns[5] - all.samples.time_ns[4], 250_000_000);
         assert_eq!(all.issues.len(), 1);
         assert!(all.issues[0].message.contains("record 4"));
+    }
+
+    #[test]
+    fn a_damaged_idle_sleep_end_is_reported_not_filled() {
+        let mut log = record(ACTIVITY2, 100, &second(128, 4));
+        log.extend(record(EVENT, 101, &[0x08]));
+        log.extend(record(EVENT, 4_000_000_000, &[0x09]));
+        let mut d = LogDecoder::new(4, 256.0);
+        let o = d.feed(&log);
+        assert_eq!(o.samples.len(), 4);
+        assert!(o.issues[0].message.contains("not filled"), "{:?}", o.issues);
     }
 
     #[test]

@@ -132,3 +132,73 @@ mod tests {
         assert_eq!(&v[..3], &[6, 8, -323]);
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    //! Arbitrary bytes, and real-looking files cut and flipped anywhere, never make a decoder
+    //! panic (a panic would cross into Python) or invent non-finite values.
+    use super::*;
+    use proptest::prelude::*;
+
+    fn check(d: &Decoded) {
+        let s = &d.samples;
+        assert_eq!(s.acc_g.len(), s.time_ns.len());
+        assert!(s.acc_g.iter().all(|r| r.iter().all(|v| v.is_finite())));
+        assert!(s.gyr_dps.is_empty() || s.gyr_dps.len() == s.time_ns.len());
+    }
+
+    fn run_all(bytes: &[u8], split: usize) {
+        let (a, b) = bytes.split_at(split.min(bytes.len()));
+        let mut c = cwa::CwaDecoder::new(Some(2000.0));
+        let mut g = gt3x::LogDecoder::new(30, 256.0);
+        let mut n = gt3x::ActivityBinDecoder::new(0, 30.0, 341.0);
+        let cal = geneactiv::Calibration {
+            gain: [25_000.0; 3],
+            offset: [0.0; 3],
+            volts: 300.0,
+            lux: 800.0,
+        };
+        let mut p = geneactiv::PageDecoder::new(cal, 0);
+        let mut m = matrix::PacketDecoder::new(matrix::MatrixHeader {
+            declared_packets: 1,
+            acc_range_g: 8.0,
+            gyro_range_dps: 2000.0,
+        });
+        for part in [a, b] {
+            check(&c.feed(part));
+            check(&g.feed(part));
+            check(&n.feed(part));
+            check(&p.feed(part));
+            check(&m.feed(part));
+        }
+        check(&c.finish());
+        check(&g.finish());
+        check(&n.finish());
+        check(&p.finish());
+        check(&m.finish());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        #[test]
+        fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..3000), split in 0usize..3000) {
+            run_all(&bytes, split);
+        }
+
+        #[test]
+        fn headers_with_random_bodies_never_panic(
+            body in proptest::collection::vec(any::<u8>(), 0..2000),
+            kind in 0usize..4,
+            split in 0usize..2000,
+        ) {
+            let mut bytes: Vec<u8> = match kind {
+                0 => b"AX\xfc\x01".to_vec(),
+                1 => vec![0x1e, 0x1a, 0, 0, 0, 0, 0xb4, 0x00],
+                2 => b"Recorded Data\r\nx\r\nx\r\nPage Time:2019-05-21 16:16:43:500\r\nx\r\nTemperature:2\r\nx\r\nx\r\nMeasurement Frequency:1e-300\r\n".to_vec(),
+                _ => b"MDTCPACK".to_vec(),
+            };
+            bytes.extend(body);
+            run_all(&bytes, split);
+        }
+    }
+}
