@@ -180,6 +180,16 @@ def test_report_renders_in_chromium_without_console_errors(tmp_path):
         errors = [m for m in d.get_log("browser") if m["level"] in ("SEVERE", "ERROR")]
         assert errors == []
         assert "<script>" in d.find_element("tag name", "h1").text  # the name, shown literally
+        # Non-wear (2 h from device second 40000: 23:50 + 11:06:40 = Tue 02 Jun 10:56:40 CEST) grey on
+        # that day's timeline, at its local hours.
+        rects = d.execute_script(
+            "return document.getElementById('day1').layout.shapes"
+            ".filter(s => s.fillcolor === '#999').map(s => [s.x0, s.x1])"
+        )
+        start_h = 10 + 56 / 60 + 40 / 3600
+        assert rects == [[pytest.approx(start_h, abs=0.01), pytest.approx(start_h + 2.0, abs=0.01)]]
+        ticks = d.execute_script("return document.getElementById('day1').layout.xaxis.ticktext")
+        assert ticks[:3] == ["00:00", "02:00", "04:00"]
     finally:
         d.quit()
 

@@ -95,7 +95,7 @@ def day_timeline(tl: dict, title: str) -> dict:
                 "line": {"width": 0},
             }
         )
-    for m in tl["marks"]:
+    for k, m in enumerate(sorted(tl["marks"], key=lambda m: m["x"])):
         shapes.append(
             {
                 "type": "line",
@@ -118,6 +118,8 @@ def day_timeline(tl: dict, title: str) -> dict:
                 "showarrow": False,
                 "text": html.escape(f"{m['text']} {m['when']}"),
                 "font": {"color": "#d62728", "size": 10},
+                "yshift": -12 * (k % 3),  # neighbours on three rows, not on top of each other
+                "xanchor": "left",
             }
         )
     data = [
