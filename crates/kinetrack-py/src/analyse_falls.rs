@@ -8,8 +8,8 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::analyse_classify::PyTreeModel;
 use crate::arrays::{into_array2, to_array1, vector, RowsView};
-use crate::errors::{to_py, CoreError};
-use crate::json::{to_py_obj, typed_params};
+use crate::errors::to_py;
+use crate::json::{state_from, to_py_obj, typed_params};
 
 /// Streaming fall detector: feed chunks with `run`; alarms need a model.
 #[pyclass(module = "kinetrack._core", name = "FallDetector")]
@@ -83,23 +83,13 @@ impl PyFallDetector {
     }
 
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(self.inner.state()))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))
-            .map_err(|e| {
-                CoreError::new_err(format!(
-                    "FallDetector state must be a dict from get_state(): {e}"
-                ))
-            })?
-            .extract()?;
-        let s: falls::State = serde_json::from_str(&text)
-            .map_err(|e| CoreError::new_err(format!("state does not fit FallDetector: {e}")))?;
-        self.inner.set_state(s).map_err(to_py)
+        self.inner
+            .set_state(state_from!(falls::State, "FallDetector", state))
+            .map_err(to_py)
     }
 }
 

@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{rows, vector};
 use crate::errors::{to_py, CoreError};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
+use crate::json::{bad_param, params_from_kwargs, state_from, to_py_obj, typed_params};
 
 /// Initial contacts (sample indices, int64, increasing) of a trunk / lower-back sensor.
 #[pyfunction]
@@ -477,14 +477,12 @@ impl PyNonwear {
         to_py_obj(py, serde_json::to_string(self.inner.params()))
     }
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(self.inner.state()))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text = json_text("NonwearAccumulator state", state)?;
-        let s: BlockStats = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state does not fit NonwearAccumulator: {e}"))
-        })?;
-        self.inner.set_state(s).map_err(to_py)
+        self.inner
+            .set_state(state_from!(BlockStats, "NonwearAccumulator", state))
+            .map_err(to_py)
     }
 }
 
@@ -522,20 +520,12 @@ impl PyChange {
         Ok(d)
     }
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.state())
-            .map_err(|e| CoreError::new_err(e.to_string()))?;
-        py.import("json")?.call_method1("loads", (text,))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))?
-            .extract()?;
-        let s: ChangeState = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state must be a dict from get_state(): {e}"))
-        })?;
-        self.inner.set_state(s).map_err(to_py)
+        self.inner
+            .set_state(state_from!(ChangeState, "ChangeDetector", state))
+            .map_err(to_py)
     }
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let text = serde_json::to_string(self.inner.params())

@@ -92,6 +92,22 @@ pub fn json_text(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
         .extract()
 }
 
+/// Every binding's `set_state` argument: a dict from `get_state()` as the core's state type
+/// (`$what` names the class in the error); the core's own `set_state` then checks that the state
+/// is consistent. Every `get_state` is `to_py_obj(py, serde_json::to_string(&self.inner.state()))`.
+macro_rules! state_from {
+    ($ty:ty, $what:expr, $state:expr) => {{
+        let text = $crate::json::json_text(&format!("{} state", $what), $state)?;
+        serde_json::from_str::<$ty>(&text).map_err(|e| {
+            $crate::errors::CoreError::new_err(format!(
+                "state does not fit {} (pass the dict from get_state()): {e}",
+                $what
+            ))
+        })?
+    }};
+}
+pub(crate) use state_from;
+
 /// Typed core parameters from keyword arguments over the type's serde defaults (unknown keys
 /// are an error naming the key).
 macro_rules! typed_params {

@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{rows, to_array1, to_array2, vec3, vector, RowsView};
 use crate::errors::{to_py, CoreError};
-use crate::json::{json_text, to_py_obj, typed_params};
+use crate::json::{state_from, to_py_obj, typed_params};
 
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> PyResult<Bound<'py, PyAny>> {
     Ok(numpy::PyArray1::from_slice(py, v).into_any())
@@ -240,9 +240,9 @@ impl PyZuptFilter {
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let s: zupt_eskf::EskfState = serde_json::from_str(&json_text("state", state)?)
-            .map_err(|e| CoreError::new_err(format!("bad ZuptFilter state: {e}")))?;
-        self.inner.set_state(&s).map_err(to_py)
+        self.inner
+            .set_state(&state_from!(zupt_eskf::EskfState, "ZuptFilter", state))
+            .map_err(to_py)
     }
 }
 
@@ -297,9 +297,13 @@ impl PyStrideIntegrator {
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let s: stride_integration::StrideState = serde_json::from_str(&json_text("state", state)?)
-            .map_err(|e| CoreError::new_err(format!("bad StrideIntegrator state: {e}")))?;
-        self.inner.set_state(&s).map_err(to_py)
+        self.inner
+            .set_state(&state_from!(
+                stride_integration::StrideState,
+                "StrideIntegrator",
+                state
+            ))
+            .map_err(to_py)
     }
 }
 

@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
 use crate::errors::{to_py, CoreError};
-use crate::json::{encode_err, from_json, to_json};
+use crate::json::{encode_err, from_json, state_from, to_json, to_py_obj};
 
 #[pyclass(module = "kinetrack._core", name = "ThesisFilter")]
 struct PyThesisFilter {
@@ -123,24 +123,14 @@ impl PyThesisFilter {
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(
-            py,
-            &serde_json::to_string(self.inner.state()).map_err(encode_err)?,
-        )
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     /// Restore a state from `get_state()` (possibly after a trip through JSON).
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))
-            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?
-            .extract()?;
-        let s: State = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state does not fit the thesis filter: {e}"))
-        })?;
-        self.inner.set_state(s).map_err(to_py)
+        self.inner
+            .set_state(state_from!(State, "ThesisFilter", state))
+            .map_err(to_py)
     }
 
     /// Back to the state before the first sample (parameters kept).

@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::{into_array2, to_array1, vec3, vector, RowsView};
 use crate::errors::{to_py, CoreError};
-use crate::json::{bad_param, json_text, params_from_kwargs, to_py_obj, typed_params};
+use crate::json::{bad_param, params_from_kwargs, state_from, to_py_obj, typed_params};
 
 fn outputs_dict<'py>(py: Python<'py>, out: Outputs) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -103,15 +103,13 @@ macro_rules! filter_class {
 
             /// The running state as a JSON-serialisable dict.
             fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-                to_py_obj(py, serde_json::to_string(self.inner.state()))
+                to_py_obj(py, serde_json::to_string(&self.inner.state()))
             }
 
             fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-                let text = json_text(concat!($name, " state"), state)?;
-                let s: $state = serde_json::from_str(&text).map_err(|e| {
-                    CoreError::new_err(format!("state does not fit {}: {e}", $name))
-                })?;
-                self.inner.set_state(s).map_err(to_py)
+                self.inner
+                    .set_state(state_from!($state, $name, state))
+                    .map_err(to_py)
             }
 
             fn __repr__(&self) -> String {

@@ -11,7 +11,7 @@ use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
 use crate::errors::{to_py, CoreError};
-use crate::json::{encode_err, from_json};
+use crate::json::{encode_err, from_json, state_from, to_py_obj};
 
 /// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
 #[pyfunction]
@@ -141,24 +141,14 @@ impl PyThesisDecoder {
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(
-            py,
-            &serde_json::to_string(self.inner.state()).map_err(encode_err)?,
-        )
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     /// Restore a state from `get_state()` (possibly after a trip through JSON).
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))
-            .map_err(|e| CoreError::new_err(format!("state must be a dict from get_state(): {e}")))?
-            .extract()?;
-        let s: DecoderState = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state does not fit the thesis decoder: {e}"))
-        })?;
-        self.inner.set_state(s).map_err(to_py)
+        self.inner
+            .set_state(state_from!(DecoderState, "ThesisDecoder", state))
+            .map_err(to_py)
     }
 
     fn __repr__(&self) -> String {

@@ -12,6 +12,7 @@ use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
 use crate::errors::{to_py, CoreError};
+use crate::json::{state_from, to_py_obj};
 
 /// Frames for samples: `time_us` (N,) integers 0..2^32-1, `sensor_id` (N,) 0..255, `data`
 /// (N, 7) int16 counts (acc xyz, gyr xyz, temperature); `first_seq` starts the counter.
@@ -119,21 +120,13 @@ impl PyImuDecoder {
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.state())
-            .map_err(|e| CoreError::new_err(format!("cannot encode state: {e}")))?;
-        py.import("json")?.call_method1("loads", (text,))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))?
-            .extract()?;
-        let st: ImuDecoderState = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state must be a dict from get_state(): {e}"))
-        })?;
-        self.inner.set_state(st).map_err(to_py)
+        self.inner
+            .set_state(state_from!(ImuDecoderState, "ImuDecoder", state))
+            .map_err(to_py)
     }
 
     fn __repr__(&self) -> String {

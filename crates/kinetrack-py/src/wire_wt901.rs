@@ -12,6 +12,7 @@ use pyo3::types::PyDict;
 
 use crate::arrays::as_bytes;
 use crate::errors::{to_py, CoreError};
+use crate::json::{state_from, to_py_obj};
 
 /// Decode a whole recording: returns `(samples, stats)`.
 #[pyfunction]
@@ -77,21 +78,13 @@ impl PyWt901Decoder {
 
     /// The running state as a dict of plain numbers and lists (JSON-serialisable).
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.inner.state())
-            .map_err(|e| CoreError::new_err(format!("cannot encode state: {e}")))?;
-        py.import("json")?.call_method1("loads", (text,))
+        to_py_obj(py, serde_json::to_string(&self.inner.state()))
     }
 
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let text: String = state
-            .py()
-            .import("json")?
-            .call_method1("dumps", (state,))?
-            .extract()?;
-        let st: Wt901DecoderState = serde_json::from_str(&text).map_err(|e| {
-            CoreError::new_err(format!("state must be a dict from get_state(): {e}"))
-        })?;
-        self.inner.set_state(st).map_err(to_py)
+        self.inner
+            .set_state(state_from!(Wt901DecoderState, "Wt901Decoder", state))
+            .map_err(to_py)
     }
 
     fn __repr__(&self) -> String {
