@@ -188,6 +188,12 @@ def test_report_renders_in_chromium_without_console_errors(tmp_path):
         )
         start_h = 10 + 56 / 60 + 40 / 3600
         assert rects == [[pytest.approx(start_h, abs=0.01), pytest.approx(start_h + 2.0, abs=0.01)]]
+        # Static PNG twins for print: loaded, hidden on screen.
+        imgs = d.execute_script(
+            "return [...document.querySelectorAll('img.print-only')]"
+            ".map(i => [i.naturalWidth > 0, getComputedStyle(i).display])"
+        )
+        assert len(imgs) == 2 + len(rep["days"]) and all(ok and disp == "none" for ok, disp in imgs)
         ticks = d.execute_script("return document.getElementById('day1').layout.xaxis.ticktext")
         assert ticks[:3] == ["00:00", "02:00", "04:00"]
     finally:

@@ -124,6 +124,7 @@ def render_report(
     notes: str = "",
     exports: list[str] = (),
     pdf: bool = True,
+    static_png: bool = True,
 ) -> dict:
     """Write report.html (+ report_files/, report.pdf) to `out_dir`; returns {"html", "pdf",
     "pdf_problem", "nights", "rhythm", "days", "headline"}. `days` must have been cut at the
@@ -180,6 +181,8 @@ def render_report(
                 "date": r["date"],
                 "valid": bool(r.get("valid_day")),
                 "fig": plots.day_timeline(tl, f"{r['date']} — {valid}"),
+                "tl": tl,
+                "title": f"{r['date']} — {valid}",
             }
         )
     alert_rows = [
@@ -217,6 +220,18 @@ def render_report(
     qc_rows = [{"name": str(k), "value": str(v)} for k, v in (qc or {}).items()]
     assets = out / ASSETS_DIR
     copy_plotly(assets)
+    pngs: dict[str, str] = {}
+    if static_png:
+        from . import static
+
+        pngs["steps_heat"] = static.heatmap_png(
+            assets / "steps_heat.png", steps_m, labels, "Steps per hour", "steps", "YlGnBu"
+        ).name
+        pngs["enmo_heat"] = static.heatmap_png(
+            assets / "enmo_heat.png", enmo_m, labels, "Mean ENMO per hour, worn time", "mg", "YlOrRd"
+        ).name
+        for i, t in enumerate(timelines):
+            pngs[f"day{i}"] = static.timeline_png(assets / f"day{i}.png", t["tl"], t["title"]).name
     html_text = (
         environment()
         .get_template("report.html.j2")
@@ -244,6 +259,7 @@ def render_report(
             qc=qc_rows,
             exports=list(exports),
             assets=ASSETS_DIR,
+            pngs=pngs,
             person_valid=person.get("n_valid_days"),
         )
     )
