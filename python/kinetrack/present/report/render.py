@@ -221,7 +221,7 @@ def render_report(
     assets = out / ASSETS_DIR
     copy_plotly(assets)
     pngs: dict[str, str] = {}
-    if static_png:
+    if static_png and labels:
         from . import static
 
         pngs["steps_heat"] = static.heatmap_png(
