@@ -40,7 +40,7 @@ def test_simulated_fall_and_long_lie_full_rate(fall_motion):
 
 def test_saturated_fall_on_the_thesis_device(fall_motion):
     m = fall_motion
-    t, g, a, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=1)
+    t, a, g, _ = thesis_device.reduce(m.time_s, m.acc_m_s2, m.gyr_rad_s, seed=1)
     # The impact is beyond what the part measures: it clips.
     assert np.max(np.abs(a)) >= thesis_device.ACC_RANGE_M_S2 * (1 - 1e-12)
     assert np.max(np.linalg.norm(m.acc_m_s2, axis=1)) > 3 * G
@@ -52,7 +52,7 @@ def test_saturated_fall_on_the_thesis_device(fall_motion):
 @pytest.mark.parametrize("name", ["walking", "sit-stand-lie"])
 def test_no_alarm_in_daily_activities(name):
     m = scenario(name, seed=0)
-    tt, gt, at, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2)
+    tt, at, gt, _ = thesis_device.reduce(m.time_s, m.acc_m_s2, m.gyr_rad_s)
     for t, a, g in ((m.time_s[::10], m.acc_m_s2[::10], m.gyr_rad_s[::10]), (tt, at, gt)):
         assert falls.detect_falls(t, a, g).falls == []
 
@@ -199,7 +199,7 @@ def test_simulated_patient_day_fall_and_long_lie():
         pytest.skip("the kinematic patient-day scenario (sim.patient.patient_motion) is not in this tree")
     m = scenario("patient-day", seed=0)
     impact = next(e["impact_time_s"] for e in m.events if e["type"] == "fall")
-    tt, gt, at, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)
+    tt, at, gt, _ = thesis_device.reduce(m.time_s, m.acc_m_s2, m.gyr_rad_s, seed=0)
     for t, a, g in ((m.time_s, m.acc_m_s2, m.gyr_rad_s), (tt, at, gt)):
         r = falls.detect_falls(t, a, g)
         assert [e["kind"] for e in r.events] == ["fall", "long_lie"], r.events

@@ -46,7 +46,7 @@ def test_estimated_orientation_gives_the_same_steps():
 
 def test_thesis_device_timing_and_clipping():
     d = _walk_day()
-    t, g, a, idx = thesis_device.reduce(d.time_s, d.gyr_rad_s, d.acc_m_s2, seed=1)
+    t, a, g, idx = thesis_device.reduce(d.time_s, d.acc_m_s2, d.gyr_rad_s, seed=1)
     found = t[gait.initial_contacts(t, a, g, d.quat[idx])]
     assert gait_eval.ic_f1(found, d.ic_time_s, 0.1) > 0.95
 
@@ -178,7 +178,7 @@ def test_turns_of_a_simulated_walk_with_estimated_orientation():
     t, acc, gyr = _turning_walk(truth + [(35.0, 4.0, 20.0)])  # the 20° drift is no turn
     from kinetrack.estimate.orientation import estimate_orientation
 
-    q = estimate_orientation(t, gyr, acc)["quat"]
+    q = estimate_orientation(t, acc, gyr)["quat"]
     found = _core.detect_turns(t, gyr, q)
     assert len(found["start_s"]) == 3
     for s, e, a, (c, d, want) in zip(found["start_s"], found["end_s"], found["angle_deg"], truth):
@@ -210,7 +210,7 @@ def test_turns_agree_with_mobgaps_el_gohary_on_the_lab_trials(data_root):
         from mobgap.utils.conversions import to_body_frame
     for p in sorted((data_root / "reference-trials").glob("mobgap-lab__*test11*.h5")):
         tr = bench.load_trial(p)
-        q = estimate_orientation(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])["quat"]
+        q = estimate_orientation(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])["quat"]
         k = _core.detect_turns(tr["time_s"], tr["gyr_rad_s"], q)
         df = to_body_frame(
             pd.DataFrame(

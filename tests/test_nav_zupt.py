@@ -39,7 +39,7 @@ def test_stationary_sensor_stays_at_the_origin():
     rng = np.random.default_rng(1)
     gyr = 0.003 * rng.standard_normal((len(t), 3))
     acc = np.array([0.0, 0.0, G]) + 0.03 * rng.standard_normal((len(t), 3))
-    res = estimate_position(t, gyr, acc, "foot")
+    res = estimate_position(t, acc, gyr, "foot")
     assert res.ok and res.stance.all()
     assert np.max(np.linalg.norm(res.pos_m, axis=1)) < 1e-3
 
@@ -72,7 +72,7 @@ def test_stance_detection_on_simulated_walking_and_running(gait):
 @pytest.mark.parametrize("method", ["zupt-stride", "zupt"])
 def test_track_and_strides_match_the_simulated_truth(gait, method):
     name, m, gyr, acc = gait
-    res = estimate_position(m.time_s, gyr, acc, "foot", method=method)
+    res = estimate_position(m.time_s, acc, gyr, "foot", method=method)
     assert ate(res.pos_m, m.pos_m) < 0.06, name
     for e in m.events:
         p0 = np.array([np.interp(e["time_s"], m.time_s, res.pos_m[:, i]) for i in range(2)])
@@ -82,8 +82,8 @@ def test_track_and_strides_match_the_simulated_truth(gait, method):
 
 def test_smoother_is_no_worse_than_the_forward_filter(gait):
     name, m, gyr, acc = gait
-    res = estimate_position(m.time_s, gyr, acc, "foot", method="zupt")
-    causal = estimate_position(m.time_s, gyr, acc, "foot", method="zupt-causal")
+    res = estimate_position(m.time_s, acc, gyr, "foot", method="zupt")
+    causal = estimate_position(m.time_s, acc, gyr, "foot", method="zupt-causal")
     assert ate(res.pos_m, m.pos_m) <= ate(causal.pos_m, m.pos_m) + 1e-3, name
 
 
@@ -96,7 +96,7 @@ def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_r
             m = foot(gait=g, seed=4, strides=12, turn_every=10, rate_hz=rate * step)
             gyr, acc = noisy(m, seed=1)
             t, gyr, acc, pos = m.time_s[::step], gyr[::step], acc[::step], m.pos_m[::step]
-            res = estimate_position(t, gyr, acc, "foot")
+            res = estimate_position(t, acc, gyr, "foot")
             assert res.method == "zupt-stride" and res.ok
             assert ate(res.pos_m, pos) < 0.04, (rate, g, ate(res.pos_m, pos))
             est = [
@@ -239,13 +239,14 @@ def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_sta
     gyr, acc = noisy(m, seed=3)
     k0 = int(np.searchsorted(m.time_s, m.options["rest_s"] + 0.15))
     t, gyr, acc = m.time_s[k0:], gyr[k0:], acc[k0:]
-    res = estimate_position(t, gyr, acc, "foot")
+    res = estimate_position(t, acc, gyr, "foot")
     assert res.ok and not res.stance[0]
     # The cut-off stride is reported (its distance before the first stance is not integrated).
     first_stance_s = t[np.argmax(res.stance)] - t[0]
     assert res.qc["unanchored_start_s"] == pytest.approx(first_stance_s) and first_stance_s > 0.1
     assert any("starts mid-stride" in msg for msg in res.qc["messages"]), res.qc["messages"]
-    whole = estimate_position(m.time_s, *noisy(m, seed=3), "foot")
+    gyr3, acc3 = noisy(m, seed=3)
+    whole = estimate_position(m.time_s, acc3, gyr3, "foot")
     assert whole.qc["unanchored_start_s"] <= 0.1 and whole.qc["unanchored_end_s"] <= 0.1, whole.qc
     assert not any("mid-stride" in msg for msg in whole.qc["messages"])
 
@@ -257,7 +258,7 @@ def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_sta
     assert true_tilt[0] > 5.0
     # Without re-levelling the attitude before the first stance is the gyro's alone: integrated
     # back from the first stance's level, not forward from a guess at sample 0.
-    gyro_only = estimate_position(t, gyr, acc, "foot", relevel=False)
+    gyro_only = estimate_position(t, acc, gyr, "foot", relevel=False)
     np.testing.assert_allclose(up_tilt_deg(gyro_only.quat[:30]), true_tilt[:30], atol=1.0)
     np.testing.assert_allclose(up_tilt_deg(res.quat[:30]), true_tilt[:30], atol=1.0)
     for e in m.events[1:]:
@@ -270,7 +271,7 @@ def test_a_trial_without_stance_is_refused_not_integrated():
     t = np.arange(0, 4, 0.005)
     gyr = np.column_stack([np.zeros_like(t), 6 + np.sin(5 * t), np.zeros_like(t)])
     acc = np.column_stack([4 * np.cos(7 * t), np.zeros_like(t), np.full_like(t, G)])
-    res = estimate_position(t, gyr, acc, "foot")
+    res = estimate_position(t, acc, gyr, "foot")
     assert res.qc["status"] == "unsupported" and "no stance" in " ".join(res.qc["messages"])
     assert np.isnan(res.pos_m).all()
     with pytest.raises(_core.CoreError, match="no stance"):
@@ -281,7 +282,7 @@ def test_a_trial_without_stance_is_refused_not_integrated():
 
 def test_unknown_placement_falls_back_to_the_flagged_baseline():
     m = foot(gait="walk", seed=0, strides=4, turn_every=10, rate_hz=200.0)
-    res = estimate_position(m.time_s, m.gyr_rad_s, m.acc_m_s2, None)
+    res = estimate_position(m.time_s, m.acc_m_s2, m.gyr_rad_s, None)
     assert res.method == "double-integration" and res.qc["status"] == "baseline-only"
     assert "diverges" in res.qc["messages"][0]
 
@@ -291,7 +292,7 @@ def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
     acc_r, gyr_r = 1.7 * G, np.deg2rad(150.0)
     acc = np.clip(m.acc_m_s2, -acc_r, acc_r)
     gyr = np.clip(m.gyr_rad_s, -gyr_r, gyr_r)
-    res = estimate_position(m.time_s, gyr, acc, "foot", acc_range_m_s2=acc_r, gyr_range_rad_s=gyr_r)
+    res = estimate_position(m.time_s, acc, gyr, "foot", acc_range_m_s2=acc_r, gyr_range_rad_s=gyr_r)
     assert res.qc["status"] == "unsupported" and np.isnan(res.pos_m).all()
     text = " ".join(res.qc["messages"])
     assert "±8 g" in text and "clipped" in text
@@ -330,7 +331,7 @@ def test_long_walks_are_smoothed_in_bounded_segments_without_losing_accuracy():
     # 60 strides × 1.1 s > 60 s: the smoother closes one segment at a stance and starts another.
     m = foot(gait="walk", seed=7, strides=60, turn_every=15, rate_hz=200.0)
     gyr, acc = noisy(m, seed=7)
-    res = estimate_position(m.time_s, gyr, acc, "foot")
+    res = estimate_position(m.time_s, acc, gyr, "foot")
     assert m.time_s[-1] > 60.0
     assert ate(res.pos_m, m.pos_m) < 0.08
     # Continuous across the segment boundary: no jump larger than a sample's motion.

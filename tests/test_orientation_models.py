@@ -86,7 +86,7 @@ def test_thesis_device_reduction():
     t = np.arange(n) / 285.7
     gyr = np.column_stack([np.deg2rad(300.0) * np.sin(t), np.zeros(n), np.zeros(n)])
     acc = np.column_stack([30.0 * np.sin(t), np.zeros(n), np.full(n, G)])
-    tr, gr, ar, idx = thesis_device.reduce(t, gyr, acc)
+    tr, ar, gr, idx = thesis_device.reduce(t, acc, gyr)
     dts = np.diff(tr)
     assert 28.0 < 1.0 / dts.mean() < 32.0
     assert dts.std() > 0.003  # irregular
@@ -101,10 +101,10 @@ def test_estimate_api_dispatches_and_rejects_unknown_methods():
     g = np.zeros((300, 3))
     a = np.tile([0.0, 0.0, G], (300, 1))
     for m in ("kinetrack", "smoother", "mahony", "madgwick"):
-        out = estimate_orientation(t, g, a, method=m)
+        out = estimate_orientation(t, a, g, method=m)
         np.testing.assert_allclose(out["quat"][-1], [1, 0, 0, 0], atol=1e-9)
     with pytest.raises(KinetrackError, match="unknown orientation method"):
-        estimate_orientation(t, g, a, method="kalman9000")
+        estimate_orientation(t, a, g, method="kalman9000")
 
 
 def _write_trial(path, seed):

@@ -25,7 +25,7 @@ def _epoch_truth(t, labels, index):
 def test_every_held_posture_epoch_is_right(ssl, thesis):
     t, a, lab = ssl
     if thesis:
-        t2, _, a, idx = thesis_device.reduce(t, np.zeros_like(a), a, seed=3)
+        t2, a, _, idx = thesis_device.reduce(t, a, np.zeros_like(a), seed=3)
         lab, t = lab[idx], t2
     e = _core.classify_posture(t, a)
     smoothed, tr = _core.postural_transitions(e["index"], e["posture"])
@@ -89,7 +89,7 @@ def test_sit_to_stand_duration_below_the_epoch():
         m.acc_m_s2 + rng.normal(0, 0.02, m.acc_m_s2.shape),
         m.gyr_rad_s + rng.normal(0, 0.003, m.gyr_rad_s.shape),
     )
-    r = analyse_arrays(t, a, g, estimate_orientation(t, g, a)["quat"])
+    r = analyse_arrays(t, a, g, estimate_orientation(t, a, g)["quat"])
     tr = r.transitions
     err, durations = [], []
     for e in (e for e in m.events if e["type"] == "sit_to_stand"):

@@ -97,7 +97,7 @@ def test_saturated_fall_in_a_patient_day_report(tmp_path):
     from kinetrack.sim import scenario, thesis_device
 
     m = scenario("patient-day", seed=0, day_fraction=0.005, rate_hz=100.0)
-    t, g, a, _ = thesis_device.reduce(m.time_s, m.gyr_rad_s, m.acc_m_s2, seed=0)
+    t, a, g, _ = thesis_device.reduce(m.time_s, m.acc_m_s2, m.gyr_rad_s, seed=0)
     (fall,) = [e for e in m.events if e["type"] == "fall"]
     qc = clip_fractions(a, g, thesis_device.ACC_RANGE_M_S2, thesis_device.GYR_RANGE_RAD_S)
     assert np.linalg.norm(m.acc_m_s2, axis=1).max() > 3 * 9.80665  # the truth is far beyond the part

@@ -201,7 +201,7 @@ def test_fixed_displacement_of_constant_acceleration_is_half_a_t_squared():
     t = ticks(n)
     a = np.array([3.0, -1.0, 0.0])  # |f| = 1.05 g: not rest
     acc = np.tile(a + [0.0, 0.0, G], (n, 1))
-    out = run_thesis_filter(t, np.zeros((n, 3)), acc, initial_quat=[1.0, 0.0, 0.0, 0.0])
+    out = run_thesis_filter(t, acc, np.zeros((n, 3)), initial_quat=[1.0, 0.0, 0.0, 0.0])
     assert not out.rest.any()
     tau = t - t[0]
     np.testing.assert_allclose(out.vel_m_s, np.outer(tau, a), atol=1e-9)
@@ -215,7 +215,7 @@ def test_fixed_zeroes_velocity_at_rest():
     acc = np.tile([0.0, 0.0, G], (n, 1))
     acc[:60] += [3.0, 0.0, 0.0]
     acc[60:120] -= [3.0, 0.0, 0.0]
-    out = run_thesis_filter(t, np.zeros((n, 3)), acc, initial_quat=[1.0, 0.0, 0.0, 0.0])
+    out = run_thesis_filter(t, acc, np.zeros((n, 3)), initial_quat=[1.0, 0.0, 0.0, 0.0])
     rest = out.rest
     assert rest[-200:].all() and not rest[:120].any()
     assert np.all(out.vel_m_s[rest] == 0.0)
@@ -280,7 +280,7 @@ def test_params_and_wrapper():
     assert p["variant"] == "published" and p["k_bias"] == 0.999 and p["startup_samples"] == 1000
     assert _core.ThesisFilter().params()["variant"] == "fixed"
     t, gyr, acc = recording(500)
-    res = run_thesis_filter(t, gyr, acc, variant="published", startup_samples=10)
+    res = run_thesis_filter(t, acc, gyr, variant="published", startup_samples=10)
     assert isinstance(res, ThesisResult)
     direct = _core.ThesisFilter("published", startup_samples=10).run(t, gyr, acc)
     assert all(np.array_equal(getattr(res, k), direct[k]) for k in KEYS)

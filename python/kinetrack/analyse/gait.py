@@ -19,7 +19,7 @@ def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> n
     if quat is None:
         from ..estimate.orientation import estimate_orientation
 
-        quat = estimate_orientation(time_s, gyr_rad_s, acc_m_s2)["quat"]
+        quat = estimate_orientation(time_s, acc_m_s2, gyr_rad_s)["quat"]
     return _core.detect_initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat, **params)
 
 

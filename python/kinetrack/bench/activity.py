@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         tu, pu = [], []
         for s in (s for s in sessions if s.user == u):
             if thesis:
-                t, g, a, idx = thesis_device.reduce(s.time_s, s.gyr_rad_s, s.acc_m_s2, seed=s.session)
+                t, a, g, idx = thesis_device.reduce(s.time_s, s.acc_m_s2, s.gyr_rad_s, seed=s.session)
                 true = s.label[idx]
                 for ch, n in thesis_device.clipped_counts(a, g).items():
                     clip_n[ch] += n

@@ -60,7 +60,7 @@ def kinetrack_turns(tr: dict) -> int:
     from .. import _core
     from ..estimate.orientation import estimate_orientation
 
-    q = estimate_orientation(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])["quat"]
+    q = estimate_orientation(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])["quat"]
     return len(_core.detect_turns(tr["time_s"], tr["gyr_rad_s"], q)["start_s"])
 
 
@@ -133,7 +133,7 @@ def mobgap_ics(tr: dict) -> np.ndarray:
 
 
 def as_thesis_device(tr: dict) -> tuple[dict, dict]:
-    t, g, a, _ = thesis_device.reduce(tr["time_s"], tr["gyr_rad_s"], tr["acc_m_s2"])
+    t, a, g, _ = thesis_device.reduce(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])
     qc = {
         f"clip_fraction_{ch}_{ax}": float(v) / len(t)
         for ch, n in thesis_device.clipped_counts(a, g).items()

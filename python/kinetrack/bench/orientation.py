@@ -173,7 +173,7 @@ def rmse_deg(values_rad: np.ndarray, mask: np.ndarray) -> float:
 def _prepare(trial: broad.BroadTrial, thesis: bool):
     if not thesis:
         return trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, trial.quat_ref, trial.movement
-    t, g, a, idx = thesis_device.reduce(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2)
+    t, a, g, idx = thesis_device.reduce(trial.time_s, trial.acc_m_s2, trial.gyr_rad_s)
     return t, g, a, trial.quat_ref[idx], trial.movement[idx]
 
 

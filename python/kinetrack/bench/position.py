@@ -128,8 +128,8 @@ def _kinetrack(
         ic = trial.ref.get("ref_ic_time_s") if reference_steps else None
         res = estimate_position(
             trial.time_s,
-            trial.gyr_rad_s,
             trial.acc_m_s2,
+            trial.gyr_rad_s,
             trial.placement,
             method=method,
             ic_time_s=ic,
@@ -169,7 +169,7 @@ def _gaitmap(detector: str) -> Callable[[ReferenceTrial, dict], Track]:
 
 
 def _double_integration(trial: ReferenceTrial, device: dict) -> Track:
-    res = estimate_position(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, None, method="double-integration")
+    res = estimate_position(trial.time_s, trial.acc_m_s2, trial.gyr_rad_s, None, method="double-integration")
     return res.time_s, res.pos_m
 
 
@@ -196,7 +196,7 @@ def applicable(method: str, trial: ReferenceTrial) -> bool:
 
 
 def as_thesis_device(trial: ReferenceTrial, seed: int = 0) -> ReferenceTrial:
-    t, g, a, _ = thesis_device.reduce(trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, seed=seed)
+    t, a, g, _ = thesis_device.reduce(trial.time_s, trial.acc_m_s2, trial.gyr_rad_s, seed=seed)
     import dataclasses
 
     return dataclasses.replace(trial, time_s=t, gyr_rad_s=g, acc_m_s2=a, sampling_rate_hz=thesis_device.NOMINAL_RATE_HZ)

@@ -106,7 +106,7 @@ def _device_bytes(args: argparse.Namespace):
                     continue
                 t, a, g = d.time_s, d.acc_m_s2, d.gyr_rad_s
                 if args.as_thesis_device:
-                    t, g, a, _ = thesis_device.reduce(t, g, a, seed=args.seed + int(t[0]))
+                    t, a, g, _ = thesis_device.reduce(t, a, g, seed=args.seed + int(t[0]))
                 counts = sensors.quantise(
                     sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
                 )
@@ -301,7 +301,7 @@ def run_stages(args: argparse.Namespace) -> int:
                 continue
             t, a, g = d.time_s, d.acc_m_s2, d.gyr_rad_s
             if args.as_thesis_device:
-                t, g, a, _ = thesis_device.reduce(t, g, a, seed=args.seed + int(t[0]))
+                t, a, g, _ = thesis_device.reduce(t, a, g, seed=args.seed + int(t[0]))
             counts = sensors.quantise(
                 sensors.analog_counts(prof_d, sensor, a, g, np.full((len(t), 3), 25.0)), prof_d["adc"]["bits"]
             )

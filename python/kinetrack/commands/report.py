@@ -51,7 +51,7 @@ def simulated(days: int, seed: int, fall_day, day_fraction: float, thesis: bool)
     a = np.concatenate([d.acc_m_s2 for d in parts])
     g = np.concatenate([d.gyr_rad_s for d in parts])
     if thesis:
-        t, g, a, _ = thesis_device.reduce(t, g, a, seed=seed)
+        t, a, g, _ = thesis_device.reduce(t, a, g, seed=seed)
     truth = [p.truth() for p in plans]
     return t, a, g, truth
 

@@ -19,25 +19,25 @@ from ..errors import KinetrackError
 # -- orientation ---------------------------------------------------------------------------
 
 
-def _kinetrack(time_s, gyr_rad_s, acc_m_s2, **params):
+def _kinetrack(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
     return _core.KinetrackFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
 
 
-def _smoother(time_s, gyr_rad_s, acc_m_s2, **params):
+def _smoother(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
     return _core.smooth_orientation(time_s, gyr_rad_s, acc_m_s2, **params)
 
 
-def _mahony(time_s, gyr_rad_s, acc_m_s2, **params):
+def _mahony(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
     return _core.MahonyFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
 
 
-def _madgwick(time_s, gyr_rad_s, acc_m_s2, **params):
+def _madgwick(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
     return _core.MadgwickFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
@@ -48,7 +48,8 @@ class OrientationMethod:
     name: str
     #: Uses only past samples (can run live); an offline method sees the whole recording.
     causal: bool
-    #: (time_s, gyr_rad_s, acc_m_s2, **params) → {quat, gyr_bias_rad_s, rest, inclination_std_rad}.
+    #: (time_s, acc_m_s2, gyr_rad_s, **params) → {quat, gyr_bias_rad_s, rest, inclination_std_rad}
+    #: (the core's filters take the gyroscope first; the runners put it in the project's order).
     run: Callable[..., dict[str, Any]]
     doc: str
 

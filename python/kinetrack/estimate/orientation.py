@@ -31,6 +31,6 @@ def device_params(
 
 
 def estimate_orientation(
-    time_s, gyr_rad_s, acc_m_s2, method: str = DEFAULT_CAUSAL, **params: Any
+    time_s, acc_m_s2, gyr_rad_s, method: str = DEFAULT_CAUSAL, **params: Any
 ) -> dict[str, np.ndarray]:
-    return orientation_method(method).run(time_s, gyr_rad_s, acc_m_s2, **params)
+    return orientation_method(method).run(time_s, acc_m_s2, gyr_rad_s, **params)

@@ -627,8 +627,8 @@ def navigation_qc(meta: dict, chunks: list[RecordingArrays]) -> dict[str, Any]:
     try:
         res = estimate_position(
             t,
-            g,
             a,
+            g,
             placement,
             sensor_height_m=meta.get("sensor_height_m"),
             acc_range_m_s2=None if acc_range is None else float(acc_range) * 9.80665,

@@ -88,8 +88,8 @@ def device_qc(
 
 def estimate_position(
     time_s,
-    gyr_rad_s,
     acc_m_s2,
+    gyr_rad_s,
     placement: str | None = None,
     *,
     method: str | None = None,
@@ -182,7 +182,7 @@ def _estimate(
 
 
 def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params) -> PositionResult:
-    orient = estimate_orientation(time_s, gyr, acc, method="smoother")
+    orient = estimate_orientation(time_s, acc, gyr, method="smoother")
     quat = np.asarray(orient["quat"])
     if ic_time_s is None:
         ic = np.asarray(_core.detect_initial_contacts(time_s, acc, gyr, quat), dtype=np.int64)

@@ -28,7 +28,7 @@ class ThesisResult:
     acc_earth_free_m_s2: np.ndarray  # (N, 3)
 
 
-def run_thesis_filter(time_s, gyr_rad_s, acc_m_s2, variant: str = "fixed", **params: Any) -> ThesisResult:
+def run_thesis_filter(time_s, acc_m_s2, gyr_rad_s, variant: str = "fixed", **params: Any) -> ThesisResult:
     """One run of ``ThesisFilter(variant, **params)`` over a recording (calibrated SI input)."""
     out = _core.ThesisFilter(variant, **params).run(time_s, gyr_rad_s, acc_m_s2)
     return ThesisResult(**out)

@@ -55,7 +55,7 @@ def prepare(session, as_thesis_device: bool = False, seed: int = 0):
         return session.time_s, session.acc_m_s2, session.gyr_rad_s
     from ..sim import thesis_device
 
-    t, g, a, _ = thesis_device.reduce(session.time_s, session.gyr_rad_s, session.acc_m_s2, seed=seed)
+    t, a, g, _ = thesis_device.reduce(session.time_s, session.acc_m_s2, session.gyr_rad_s, seed=seed)
     return t, a, g
 
 

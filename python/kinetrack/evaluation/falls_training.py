@@ -163,7 +163,7 @@ def reduce_stream(stream, seed: int = 0, rotation: np.ndarray | None = None, cal
     acc, gyr = stream.acc_m_s2, stream.gyr_rad_s
     if rotation is not None:
         acc, gyr = acc @ rotation.T, gyr @ rotation.T
-    t, g, a, _ = thesis_device.reduce(stream.time_s, gyr, acc, seed=seed)
+    t, a, g, _ = thesis_device.reduce(stream.time_s, acc, gyr, seed=seed)
     report = None
     if calibrate:
         a, report = calibrate_trials(stream, t, a, g)

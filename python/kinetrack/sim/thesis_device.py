@@ -54,8 +54,8 @@ def sample_times(t0_s: float, t1_s: float, seed: int = 0) -> np.ndarray:
     return t[t <= t1_s]
 
 
-def reduce(time_s, gyr_rad_s, acc_m_s2, seed: int = 0):
-    """Returns (time_s, gyr_rad_s, acc_m_s2, index) at the device's times; `index` is the
+def reduce(time_s, acc_m_s2, gyr_rad_s, seed: int = 0):
+    """Returns (time_s, acc_m_s2, gyr_rad_s, index) at the device's times; `index` is the
     nearest original sample of each (for comparing with a reference at the original rate).
 
     The device samples its (analogue, band-limited) signals at one instant per packet; the
@@ -69,4 +69,4 @@ def reduce(time_s, gyr_rad_s, acc_m_s2, seed: int = 0):
     idx = np.clip(np.searchsorted(time_s, t), 0, len(time_s) - 1)
     prev = np.clip(idx - 1, 0, len(time_s) - 1)
     idx = np.where(np.abs(time_s[prev] - t) < np.abs(time_s[idx] - t), prev, idx)
-    return t, gyr, acc, idx
+    return t, acc, gyr, idx
