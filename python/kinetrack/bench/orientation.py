@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
+from ..estimate.methods import ORIENTATION_METHODS
 from ..io import broad
 from ..sim import thesis_device
 
@@ -54,12 +55,11 @@ def _mean_dt(t: np.ndarray) -> float:
     return float((t[-1] - t[0]) / (len(t) - 1))
 
 
-def _kinetrack(device: dict, latency: float) -> QuatFn:
-    return lambda t, g, a: _core.KinetrackFilter(**device, latency_s=latency).run(t, g, a)["quat"]
-
-
-def _smoother(device: dict, latency: float) -> QuatFn:
-    return lambda t, g, a: _core.smooth_orientation(t, g, a, **device, latency_s=latency)["quat"]
+def _ours(method, device: dict, latency: float | None) -> QuatFn:
+    """One entry of the orientation registry (`estimate.methods`), with the device's ranges and
+    a latency where the method takes them."""
+    params = {**device, "latency_s": latency} if method.device_params else {}
+    return lambda t, g, a: method.run(t, a, g, **params)["quat"]
 
 
 def _vqf(latency: float) -> QuatFn:
@@ -139,14 +139,11 @@ def _ahrs(name: str) -> QuatFn:
 
 def build_methods(device: dict) -> tuple[dict[str, tuple[QuatFn, bool]], dict[str, str]]:
     """name -> (function, slow); and name -> reason for peers missing from the environment."""
-    methods: dict[str, tuple[QuatFn, bool]] = {
-        "kinetrack": (_kinetrack(device, 0.0), False),
-        "kinetrack+latency": (_kinetrack(device, BROAD_LATENCY_S), False),
-        "kinetrack_smoother": (_smoother(device, 0.0), False),
-        "kinetrack_smoother+latency": (_smoother(device, BROAD_LATENCY_S), False),
-        "kinetrack_mahony": (lambda t, g, a: _core.MahonyFilter().run(t, g, a)["quat"], False),
-        "kinetrack_madgwick": (lambda t, g, a: _core.MadgwickFilter().run(t, g, a)["quat"], False),
-    }
+    methods: dict[str, tuple[QuatFn, bool]] = {}
+    for m in ORIENTATION_METHODS.values():  # ours: every registered method
+        methods[m.record_name] = (_ours(m, device, 0.0), False)
+        if m.device_params:
+            methods[m.record_name + "+latency"] = (_ours(m, device, BROAD_LATENCY_S), False)
     missing: dict[str, str] = {}
     peers: list[tuple[str, Callable[[], QuatFn], bool]] = [
         ("vqf", lambda: _vqf(0.0), False),

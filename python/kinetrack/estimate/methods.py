@@ -52,15 +52,25 @@ class OrientationMethod:
     #: (the core's filters take the gyroscope first; the runners put it in the project's order).
     run: Callable[..., dict[str, Any]]
     doc: str
+    #: Takes the device's ranges and a latency (`orientation.device_params`, `latency_s`).
+    device_params: bool = False
+    #: Its name in benchmark records (`bench orientation`).
+    record_name: str = ""
 
 
 ORIENTATION_METHODS: dict[str, OrientationMethod] = {
     m.name: m
     for m in (
-        OrientationMethod("kinetrack", True, _kinetrack, "kinetrack's causal filter (rest-aware, bias-estimating)"),
-        OrientationMethod("smoother", False, _smoother, "the offline forward-backward smoother"),
-        OrientationMethod("mahony", True, _mahony, "Mahony complementary filter (baseline)"),
-        OrientationMethod("madgwick", True, _madgwick, "Madgwick gradient-descent filter (baseline)"),
+        OrientationMethod(
+            "kinetrack", True, _kinetrack, "kinetrack's causal filter (rest-aware, bias-estimating)", True, "kinetrack"
+        ),
+        OrientationMethod(
+            "smoother", False, _smoother, "the offline forward-backward smoother", True, "kinetrack_smoother"
+        ),
+        OrientationMethod("mahony", True, _mahony, "Mahony complementary filter (baseline)", False, "kinetrack_mahony"),
+        OrientationMethod(
+            "madgwick", True, _madgwick, "Madgwick gradient-descent filter (baseline)", False, "kinetrack_madgwick"
+        ),
     )
 }
 DEFAULT_CAUSAL_ORIENTATION = "kinetrack"
