@@ -63,8 +63,8 @@ class DeviceStream:
 
     @property
     def words(self) -> np.ndarray:
-        """(M, words) the sample words the device puts on the wire: the nine uint16 fields
-        (thesis22) or the seven int16 words acc xyz, gyr xyz, temperature (imu28)."""
+        """(M, words) the sample words the device puts on the wire (its wire format's `raw_*`
+        words: `kinetrack.formats`)."""
         from ..formats import wire_format
 
         return wire_format(self.wire_format).words_from_counts(self.data)
