@@ -16,7 +16,7 @@ import pytest
 
 from kinetrack.serve.rawlog import RawLog
 from kinetrack.serve.storage import open_storage
-from kinetrack.source.uploader import Uploader
+from kinetrack.source.uploader import DEFAULT_MAX_CHUNK_BYTES, Uploader
 from serve_harness import CLIN_PW, Server, auth, fall_bytes, login, setup_data, wait_for
 
 pytestmark = pytest.mark.slow
@@ -93,7 +93,7 @@ def test_offline_spool_then_backlog_loses_and_doubles_nothing(tmp_path):
         got = server_bytes(data)
         assert got == raw  # 0 lost, 0 duplicated, in order
         # the backlog went out in big chunks, not 0.1-s ones
-        assert up.stats["sent"] <= len(raw) // (256 * 1024) + 2
+        assert up.stats["sent"] <= len(raw) // DEFAULT_MAX_CHUNK_BYTES + 2
     finally:
         srv.stop()
 

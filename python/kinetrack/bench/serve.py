@@ -463,7 +463,9 @@ async def _backlog_phase(client, ah, devices, bg, raw, args, records, start_utc)
     print(f"bench serve: generating a {args.backlog_hours:g}-h backlog", file=sys.stderr)
     braw, _ = imu_stream(args.backlog_hours * 3600.0)
     await _register(client, d, start_utc)
-    chunk = 256 * 1024 // FRAME * FRAME
+    from ..source.uploader import DEFAULT_MAX_CHUNK_BYTES
+
+    chunk = DEFAULT_MAX_CHUNK_BYTES // FRAME * FRAME  # as the gateway's uploader cuts a backlog
     await client.get("/api/v1/metrics", params={"reset": "true"}, headers=ah)
     t0 = time.monotonic()
     stop_live = [False]

@@ -41,6 +41,13 @@ def add_server_args(p: argparse.ArgumentParser) -> None:
         "--no-data-after", type=float, default=900.0, metavar="S", help="device-health alert after S s without data"
     )
     p.add_argument(
+        "--link-loss-after",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="device-health alert when a chunk gap stays open S s",
+    )
+    p.add_argument(
         "--check-every", type=float, default=None, metavar="S", help="device-health/escalation check period (s)"
     )
     p.add_argument("--checkpoint-every", type=float, default=None, metavar="S", help="session checkpoint interval (s)")
@@ -73,6 +80,7 @@ def config_from(args):
         no_data_s=args.no_data_after,
     )
     cfg.rules = args.rules
+    cfg.link_loss_after_s = args.link_loss_after
     if args.check_every is not None:
         cfg.health_check_s = args.check_every
     if args.checkpoint_every is not None:

@@ -38,10 +38,10 @@ log = logging.getLogger("kinetrack.serve.analysis")
 
 # The server's sessions emit observations this soon after their moment (device time); the
 # session's default (75 min, what the non-wear decision needs to equal batch) is for files.
-LIVE_SETTLE_S = 120.0
+LIVE_SETTLE_S = 30.0
 LIVE_EMIT_EVERY_S = 5.0
 LIVE_CONTEXT_S = 900.0
-MAX_FEED_BYTES = 1 << 16  # a backlog is fed in pieces up to this size (≈ 23 s of 100-Hz imu28)
+MAX_FEED_BYTES = 1 << 16  # a backlog is fed in pieces of about this size (≈ 23 s of 100-Hz imu28)
 POSTURES = ("lying", "sitting", "standing", "walking", "transition")
 
 
@@ -140,32 +140,36 @@ class StreamWorker:
         return datetime.fromtimestamp(utc, self.tz).date().isoformat()
 
     # -- feeding -------------------------------------------------------------------------------
-    def offer(self, msg: ChunkReady) -> None:
+    def note(self, msg: ChunkReady) -> None:
+        """Take a chunk's notification (its bytes, if carried); analysis happens in `step`."""
         if msg.seq > self.seq and (msg.data is not None or msg.seq not in self.pending):
             self.pending[msg.seq] = msg.data
             if msg.arrived_monotonic:
                 self.arrived[msg.seq] = msg.arrived_monotonic
         self.ack_seq = max(self.ack_seq, msg.ack_seq)
-        # One piece per turn: a backlog yields to the other streams of this worker between
-        # pieces (it is re-queued behind them) instead of holding the thread until caught up.
-        for _ in range(1):
-            seqs, parts, size = [], [], 0
-            q = self.seq + 1
-            while q <= self.ack_seq and size < MAX_FEED_BYTES:
-                data = self.pending.pop(q, None)
-                if data is None:
-                    data = self.pool.read_chunk(self.device_id, self.stream, q)
-                seqs.append(q)
-                parts.append(data)
-                size += len(data)
-                q += 1
-            if not seqs:
-                return
+
+    def step(self) -> bool:
+        """Analyse one piece (the next contiguous chunks, up to MAX_FEED_BYTES); True if more
+        acknowledged chunks are waiting."""
+        seqs, parts, size = [], [], 0
+        q = self.seq + 1
+        while q <= self.ack_seq and size < MAX_FEED_BYTES:
+            data = self.pending.pop(q, None)
+            if data is None:
+                data = self.pool.read_chunk(self.device_id, self.stream, q)
+            seqs.append(q)
+            parts.append(data)
+            size += len(data)
+            q += 1
+        if seqs:
             self.feed(seqs, b"".join(parts))
-        if self.seq < self.ack_seq:
-            self.pool.submit(
-                ChunkReady(self.device_id, self.stream, self.patient_id, self.ack_seq, self.ack_seq, None, 0.0)
-            )
+        return self.seq < self.ack_seq
+
+    def offer(self, msg: ChunkReady) -> None:
+        """Note and analyse everything acknowledged (one stream alone, e.g. in tests)."""
+        self.note(msg)
+        while self.step():
+            pass
 
     def feed(self, seqs: list[int], data: bytes) -> None:
         now = time.time()
@@ -342,26 +346,56 @@ class AnalysisPool:
         return self.rawlog.read(row["segment"], row["position"])[1]
 
     def _run(self, q: queue.Queue) -> None:
+        """Round robin over this worker's streams with work: every message waiting is noted
+        first, then one piece of the stream whose turn it is; a stream with more to do goes to
+        the back. A live chunk so waits for at most one piece of each busy stream, however long
+        another patient's backlog is."""
+        ready: dict[tuple[str, str], None] = {}  # insertion-ordered: the turn order
         while True:
-            msg = q.get()
-            if msg is None:
-                for w in list(self._workers.values()):
-                    if self._shard_of(w) is q:
-                        try:
-                            w.checkpoint_now()
-                        except Exception:  # noqa: BLE001 - shutting down: log, keep going
-                            log.exception("checkpoint at stop failed")
-                return
-            key = (msg.device_id, msg.stream)
+            msgs = [q.get()] if not ready else []
+            while True:
+                try:
+                    msgs.append(q.get_nowait())
+                except queue.Empty:
+                    break
+            for msg in msgs:
+                if msg is None:
+                    self._stop_worker(q)
+                    return
+                key = (msg.device_id, msg.stream)
+                try:
+                    w = self._workers.get(key)
+                    if w is None:
+                        w = self._workers[key] = StreamWorker(self, msg.device_id, msg.stream)
+                    w.note(msg)
+                    ready.setdefault(key, None)
+                except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
+                    self._failed(key)
+            if not ready:
+                continue
+            key = next(iter(ready))
+            del ready[key]
+            w = self._workers.get(key)
+            if w is None:
+                continue
             try:
-                w = self._workers.get(key)
-                if w is None:
-                    w = self._workers[key] = StreamWorker(self, msg.device_id, msg.stream)
-                w.offer(msg)
+                if w.step():
+                    ready[key] = None
             except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
-                self.errors += 1
-                self._workers.pop(key, None)  # re-created from its checkpoint on the next chunk
-                log.exception("analysis of %s/%s failed", *key)
+                self._failed(key)
+
+    def _failed(self, key: tuple[str, str]) -> None:
+        self.errors += 1
+        self._workers.pop(key, None)  # re-created from its checkpoint on the next chunk
+        log.exception("analysis of %s/%s failed", *key)
+
+    def _stop_worker(self, q: queue.Queue) -> None:
+        for w in list(self._workers.values()):
+            if self._shard_of(w) is q:
+                try:
+                    w.checkpoint_now()
+                except Exception:  # noqa: BLE001 - shutting down: log, keep going
+                    log.exception("checkpoint at stop failed")
 
     def _shard_of(self, w: StreamWorker) -> queue.Queue:
         key = f"{w.device_id}\n{w.stream}".encode()

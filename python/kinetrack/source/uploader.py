@@ -7,7 +7,7 @@ byte range after the last acknowledged chunk. A chunk is cut (seq, offset, lengt
 it is first sent and written to a journal (`chunks.jsonl`, fsynced) before the request, so a
 re-send after a restart carries exactly the same bytes under the same seq (the server answers
 `duplicate` for what it already holds). Online, a chunk is cut every `chunk_s` (default 1 s); after
-an outage the backlog goes out oldest first in chunks of up to `max_chunk_bytes`, with exponential
+an outage the backlog goes out oldest first in chunks of up to `max_chunk_bytes` (64 KiB), with exponential
 backoff while the server is unreachable or refuses (507 disk full, 5xx). A heartbeat tells the
 server the gateway is alive even when the sensor sends nothing.
 
@@ -33,7 +33,7 @@ log = logging.getLogger("kinetrack.uploader")
 
 DEFAULT_CHUNK_S = 1.0
 MIN_CHUNK_S = 0.1
-DEFAULT_MAX_CHUNK_BYTES = 256 * 1024
+DEFAULT_MAX_CHUNK_BYTES = 64 * 1024  # a backlog chunk: ≈ 23 s of 100-Hz imu28, one analysis piece on the server
 HEARTBEAT_S = 10.0
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0)
 STATE = "upload.json"
