@@ -95,7 +95,7 @@ def test_six_position_recovers_offset_scale_and_misalignment_from_a_continuous_r
     counts = to_counts(true_device(), acc_true, gyr_true, np.full((len(time_s), 3), 25.0), rng)
     cal = nominal().apply(counts)
 
-    poses = find_static_poses(time_s, cal.gyr_rad_s, cal.acc_m_s2)
+    poses = find_static_poses(time_s, cal.acc_m_s2, cal.gyr_rad_s)
     assert len(poses) == len(dirs)
     new = six_position_calibration(
         nominal(), time_s=time_s, acc_m_s2=cal.acc_m_s2, gyr_rad_s=cal.gyr_rad_s, name="fitted"

@@ -65,8 +65,8 @@ class SixPositionResult:
 
 def find_static_poses(
     time_s: Any,
-    gyr_rad_s: Any,
     acc_m_s2: Any,
+    gyr_rad_s: Any,
     *,
     window_s: float | None = None,
     min_duration_s: float | None = None,
@@ -131,7 +131,7 @@ def six_position_calibration(
     if mean_acc_m_s2 is None:
         if time_s is None or acc_m_s2 is None or gyr_rad_s is None:
             raise TypeError("give mean_acc_m_s2, or time_s, acc_m_s2 and gyr_rad_s of a recording")
-        poses = find_static_poses(time_s, gyr_rad_s, acc_m_s2, window_s=window_s, min_duration_s=min_duration_s)
+        poses = find_static_poses(time_s, acc_m_s2, gyr_rad_s, window_s=window_s, min_duration_s=min_duration_s)
         mean_acc_m_s2 = poses.mean_acc_m_s2
     fit = fit_six_position(mean_acc_m_s2, model, poses)
     out = p.with_acc_correction(fit.offset_m_s2, fit.matrix).with_history("six-position", **fit.report())

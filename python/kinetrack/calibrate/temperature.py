@@ -82,7 +82,7 @@ def temperature_calibration(
     if rest_only:
         if acc_m_s2 is None:
             raise TypeError("rest_only needs acc_m_s2 to find the rest segments")
-        poses = find_static_poses(time_s, gyr, acc_m_s2, min_duration_s=min_duration_s)
+        poses = find_static_poses(time_s, acc_m_s2, gyr, min_duration_s=min_duration_s)
         if len(poses) == 0:
             raise KinetrackError("no rest segment found: the temperature calibration needs the sensor still")
         keep = np.zeros(len(gyr), dtype=bool)

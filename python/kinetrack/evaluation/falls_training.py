@@ -43,7 +43,7 @@ def calibrate_trials(stream, time_s, acc_m_s2, gyr_rad_s) -> tuple[np.ndarray, d
 
     time_s = np.asarray(time_s, np.float64)
     acc = np.asarray(acc_m_s2, np.float64)
-    poses = find_static_poses(time_s, gyr_rad_s, acc)
+    poses = find_static_poses(time_s, acc, gyr_rad_s)
     pose_trial = _pose_trials(stream, time_s, poses)
     usable = pose_trial >= 0
     sample_trial = trial_of(stream, time_s)
