@@ -191,3 +191,27 @@ def test_a_units_next_commit_never_mixes_with_its_previous_set(tmp_path):
     assert sorted(files) == ["day-1.csv", "report.html", "tracks.parquet"]
     assert not (tmp_path / "day-2.csv").exists()
     verify_outputs(tmp_path, list(files))
+
+
+def test_a_journal_naming_paths_outside_the_folder_is_ignored(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    write_json_atomic(
+        folder / JOURNAL, {"renames": [["x", "../victim.txt"]], "remove": ["../victim.txt"], "manifest": {}}
+    )
+    (folder / "x").write_text("evil")
+    assert not recover(folder)
+    assert victim.read_text() == "keep" and not (folder / JOURNAL).exists()
+
+
+def test_readers_of_tracks_and_qc_trust_only_the_committed_pair(tmp_path):
+    from kinetrack.estimate.pipeline import read_qc
+
+    with Commit(tmp_path, unit="process") as c:
+        c.write_json("qc.json", {"a": 1})
+    assert read_qc(tmp_path) == {"a": 1}
+    (tmp_path / "qc.json").write_text('{"a": 2}')  # written behind the commit's back
+    with pytest.raises(Exception, match="differs from what was written"):
+        read_qc(tmp_path)

@@ -651,6 +651,9 @@ def read_tracks(path: str | Path) -> Tracks:
     file = path / TRACKS_FILE if path.is_dir() else path
     if not file.is_file():
         raise FormatError(f"{file}: no tracks; run `kinetrack process` on the recording first")
+    from ..io.atomic import check_output
+
+    check_output(file)  # only the tracks its commit listed, byte for byte
     try:
         table = pq.read_table(file)
     except Exception as exc:  # pyarrow raises several types for a damaged file
@@ -662,4 +665,7 @@ def read_qc(path: str | Path) -> dict[str, Any]:
     file = Path(path) / QC_FILE
     if not file.is_file():
         raise FormatError(f"{file}: no QC summary; run `kinetrack process` first")
+    from ..io.atomic import check_output
+
+    check_output(file)
     return json.loads(file.read_text())

@@ -175,18 +175,31 @@ def recover(folder: Path) -> bool:
         # cannot be trusted to form a set; keep the previous outputs.
         journal.unlink()
         return False
+    removes = plan.get("remove", [])
+    if not all(_inside(folder, n) for pair in renames for n in pair) or not all(_inside(folder, n) for n in removes):
+        journal.unlink()  # names outside the folder: not a journal we wrote
+        return False
     for tmp_name, name in renames:
         tmp = folder / tmp_name
-        if tmp.exists():
+        # Another process (a reader) may be finishing the same commit: a missing temporary
+        # has been renamed already.
+        with contextlib.suppress(FileNotFoundError):
             (folder / name).parent.mkdir(parents=True, exist_ok=True)
             os.replace(tmp, folder / name)
-    for name in plan.get("remove", []):  # the unit's files of the previous commit not in this one
+    for name in removes:  # the unit's files of the previous commit not in this one
         with contextlib.suppress(FileNotFoundError, IsADirectoryError):
             (folder / name).unlink()
     write_json_atomic(folder / OUTPUTS_MANIFEST, manifest)
-    journal.unlink()
+    journal.unlink(missing_ok=True)
     fsync_dir(folder)
     return True
+
+
+def _inside(folder: Path, name) -> bool:
+    if not isinstance(name, str):
+        return False
+    full = os.path.normpath(os.path.join(folder, name))
+    return full.startswith(os.path.normpath(folder) + os.sep)
 
 
 class Commit:
@@ -280,7 +293,8 @@ class Commit:
 def verify_outputs(folder: Path, names: list[str] | tuple[str, ...]) -> None:
     """Refuse outputs the folder's manifest does not list or whose bytes differ from it."""
     folder = Path(folder)
-    recover(folder) if os.access(folder, os.W_OK) else None
+    if os.access(folder, os.W_OK):
+        recover(folder)
     files = read_outputs_manifest(folder)["files"]
     for name in names:
         entry = files.get(name)
@@ -289,3 +303,12 @@ def verify_outputs(folder: Path, names: list[str] | tuple[str, ...]) -> None:
             raise FormatError(f"{path} is not a complete output (not in {OUTPUTS_MANIFEST}); re-run the command")
         if path.stat().st_size != entry.get("bytes") or sha256_of(path) != entry.get("sha256"):
             raise FormatError(f"{path} differs from what was written (size or sha256 mismatch); re-run the command")
+
+
+def check_output(file: Path) -> None:
+    """For a reader of one output: refuse it if its folder's `outputs.json` does not list it or
+    lists other bytes (an interrupted or foreign write). A folder without `outputs.json` (written
+    before it existed) is taken as it is."""
+    file = Path(file)
+    if (file.parent / OUTPUTS_MANIFEST).is_file() or (file.parent / JOURNAL).is_file():
+        verify_outputs(file.parent, [file.name])
