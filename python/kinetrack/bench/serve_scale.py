@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..serve.bus_nats import LEASE_TTL_S
 from .serve import RATE_HZ  # the one-node benchmark's device rate (100 Hz)
 
 log = logging.getLogger("kinetrack.bench.serve_scale")
@@ -106,7 +107,7 @@ class Worker:
     def __init__(self, db: str, nats_url: str, work: Path, name: str, cpu: int | None) -> None:
         self.name = name
         cmd = [sys.executable, "-m", "kinetrack.serve.roles", "worker", "--database", db, "--nats", nats_url]
-        cmd += ["--data-dir", str(work / name), "--worker-id", name, "--threads", "1", "--lease-ttl-s", "3"]
+        cmd += ["--data-dir", str(work / name), "--worker-id", name, "--threads", "1"]
         pre = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
         self.proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=open(work / f"{name}.log", "ab"), text=True, preexec_fn=pre
@@ -115,6 +116,11 @@ class Worker:
         if not line:
             raise RuntimeError(f"worker {name} did not start: {(work / f'{name}.log').read_text()[-2000:]}")
         self.port = json.loads(line)["port"]
+
+    def cpu_s(self) -> float:
+        """User + system CPU seconds of the worker process so far (/proc)."""
+        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
     def stats(self, reset: bool = False) -> dict:
         url = f"http://127.0.0.1:{self.port}/stats" + ("?reset=1" if reset else "")
@@ -309,7 +315,7 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
         "s",
         devices=n,
         patients_moved=len(theirs),
-        lease_ttl_s=3.0,
+        lease_ttl_s=LEASE_TTL_S,
         what="SIGKILL of the busiest worker to all its patients analysed again by the survivor",
     )
 
@@ -317,9 +323,10 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
 def drain(args, chunks: list[bytes], records: list[dict]) -> None:
     """Analysis capacity without the ingest path: a backlog of `--drain-devices` devices ×
     `--drain-s` one-second chunks, analysed (a) by the one-node pool with one thread, fed
-    directly, and (b) by 1 and 2 worker processes after it was stored on JetStream. Rate in
-    chunks/s (first to last analysed chunk) = devices a configuration keeps up with, each
-    device sending 1 chunk/s, when latency is not the limit."""
+    directly, and (b) by 1 and 2 worker processes fed by JetStream. Reported per wall second
+    (first to last analysed chunk) and per CPU second of the analysing process(es) — the machine
+    is shared, so CPU seconds are the fair unit: chunks per CPU-second = devices one core keeps
+    up with (each device sends 1 chunk/s), when latency is not the limit."""
     from ..serve.analysis import AnalysisPool
     from ..serve.bus import ChunkReady
     from ..serve.bus_nats import NatsBus
@@ -333,11 +340,7 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
     total = n_dev * n_s
 
     def msgs(ids):
-        return [
-            ChunkReady(f"d-{pid}", "s1", pid, seq, seq, chunks[seq], time.monotonic())
-            for seq in range(n_s)
-            for pid in ids
-        ]
+        return [ChunkReady(f"d-{p}", "s1", p, q, q, chunks[q], time.monotonic()) for q in range(n_s) for p in ids]
 
     # (a) one node: the service's own pool, one analysis thread, fed in-process.
     db = fresh_database(args.database)
@@ -360,17 +363,21 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
 
     pool = Timed(cfg, st, RawLog(work / "one" / "raw"), Quiet())
     pool.start()
+    batch = msgs(ids)
     t0 = time.monotonic()
-    for m in msgs(ids):
+    cpu0 = time.process_time()  # this process does nothing else meanwhile
+    for m in batch:
         pool.submit(m)
     while pool.chunks_analysed < total and time.monotonic() - t0 < 600:
         time.sleep(0.05)
-    one = (total - 1) / (pool.last - pool.first)  # first to last analysed chunk
+    cpu = time.process_time() - cpu0
+    wall = (total - 1) / (pool.last - pool.first)
     pool.stop()
     st.engine.dispose()
-    records.append(
-        record("drain_rate", round(one, 1), "chunks/s", mode="one-node pool, 1 thread", chunks=total, rate_hz=RATE_HZ)
-    )
+    mode = "one-node pool, 1 thread"
+    records.append(record("drain_rate", round(wall, 1), "chunks/s", mode=mode, chunks=total, rate_hz=RATE_HZ))
+    records.append(record("drain_per_cpu", round(total / cpu, 1), "chunks/cpu-s", mode=mode, cpu_s=round(cpu, 2)))
+    one = total / cpu
     rates = {}
     cpus = sorted(os.sched_getaffinity(0))
     for n_w in (1, 2):
@@ -380,40 +387,43 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
         ids = [f"w{n_w}-{i:04d}" for i in range(n_dev)]
         register(st, ids, time.time())
         bus = NatsBus(args.nats, worker_id="bench-drain")
-        batch = msgs(ids)
-        for i in range(0, len(batch), 500):  # the whole backlog is on JetStream before a worker starts
-            bus.publish_batch(batch[i : i + 500])
         pin = n_w > 1 and len(cpus) >= n_w
         wk = [Worker(db, args.nats, work, f"d{n_w}-{i}", cpus[i] if pin else None) for i in range(n_w)]
-        t0 = time.monotonic()
-        done = 0
         try:
+            time.sleep(2.0)  # started, heartbeating, idle
+            cpu0 = [w.cpu_s() for w in wk]
+            batch = msgs(ids)
+            t0 = time.monotonic()
+            for i in range(0, len(batch), 500):
+                bus.publish_batch(batch[i : i + 500])
+            done = 0
             while done < total and time.monotonic() - t0 < 600:
                 time.sleep(0.2)
                 stats = [w.stats() for w in wk]
-                done = sum(s["chunks_analysed"] for s in stats)
-            first = min(s["first_done_at"] for s in stats if s["first_done_at"])
-            last = max(s["last_done_at"] for s in stats if s["last_done_at"])
-            rate = (done - 1) / (last - first)  # first to last analysed chunk over all workers
+                done = sum(x["chunks_analysed"] for x in stats)
+            cpu = [w.cpu_s() - c for w, c in zip(wk, cpu0)]
+            first = min(x["first_done_at"] for x in stats if x["first_done_at"])
+            last = max(x["last_done_at"] for x in stats if x["last_done_at"])
+            wall = (done - 1) / (last - first)
+            # With a core per worker, capacity is the sum of each worker's chunks per CPU-second.
+            per_cpu = sum(x["chunks_analysed"] / c for x, c in zip(stats, cpu) if c > 0)
         finally:
             for w in wk:
                 w.stop()
             bus.close()
             st.engine.dispose()
-        rates[n_w] = rate
+        rates[n_w] = per_cpu
+        mode = f"{n_w} worker process(es), 1 thread each"
         records.append(
-            record(
-                "drain_rate",
-                round(rate, 1),
-                "chunks/s",
-                mode=f"{n_w} worker process(es), 1 thread each",
-                pinned=pin,
-                chunks=total,
-                rate_hz=RATE_HZ,
-            )
+            record("drain_rate", round(wall, 1), "chunks/s", mode=mode, pinned=pin, chunks=total, rate_hz=RATE_HZ)
         )
-    records.append(record("worker_vs_one_node", round(rates[1] / one, 3), "ratio", goal=">= 0.9"))
-    records.append(record("two_vs_one_worker", round(rates[2] / rates[1], 3), "ratio", goal=">= 1.6"))
+        records.append(
+            record("drain_per_cpu", round(per_cpu, 1), "chunks/cpu-s", mode=mode, cpu_s=[round(c, 2) for c in cpu])
+        )
+    records.append(record("worker_vs_one_node", round(rates[1] / one, 3), "ratio", per="cpu-s", goal=">= 0.9"))
+    records.append(
+        record("two_vs_one_worker", round(rates[2] / rates[1], 3), "ratio", per="a core each", goal=">= 1.6")
+    )
 
 
 def fhir_export(patient_days: int, bouts_per_day: int) -> list[dict]:

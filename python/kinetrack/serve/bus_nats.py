@@ -39,6 +39,10 @@ STREAM = "KT_CHUNKS"
 SUBJECT_PREFIX = "kt.chunk"
 LEASES, PATIENTS, WORKERS = "kt_leases", "kt_patients", "kt_workers"
 DUPLICATE_WINDOW_S = 120.0
+# A lease nobody renews for this long is free. Long enough that a worker starved of CPU for a few
+# seconds (a loaded machine) keeps its patients; short enough that a dead worker's patients
+# resume within the 10-s goal (TTL + one tick of TTL/3 + replay from the checkpoint).
+LEASE_TTL_S = 6.0
 
 
 class BusUnavailable(KinetrackError):
@@ -57,7 +61,7 @@ class NatsBus:
         self,
         url: str,
         *,
-        lease_ttl_s: float = 3.0,
+        lease_ttl_s: float = LEASE_TTL_S,
         publish_timeout_s: float = 5.0,
         worker_id: str | None = None,
         read_chunk: Callable[[str, str, int], bytes] | None = None,
@@ -268,12 +272,15 @@ class NatsBus:
         from nats.js.errors import KeyWrongLastSequenceError
 
         await self.workers.put(self.worker_id, b"alive")
-        for tok, rev in list(self.owned.items()):
+
+        async def renew(tok: str, rev: int) -> None:
             try:
                 self.owned[tok] = await self.leases.update(tok, self.worker_id.encode(), last=rev)
             except Exception:  # noqa: BLE001 - lost it (expired and taken): stop at once
                 log.warning("lease of patient %s lost", tok)
                 await self._drop(tok)
+
+        await asyncio.gather(*(renew(t, r) for t, r in list(self.owned.items())))
         workers = await self._keys(self.workers)
         patients = await self._keys(self.patients)
         target = math.ceil(len(patients) / max(1, len(workers)))
@@ -283,19 +290,22 @@ class NatsBus:
             changed = True
         # Each worker tries the patients in its own order, so workers starting together collide little.
         order = sorted(patients, key=lambda t: hashlib.sha1(f"{self.worker_id}/{t}".encode()).digest())
-        for tok in order:
-            if len(self.owned) >= target:
-                break
-            if tok in self.owned:
-                continue
+        held = set(await self._keys(self.leases))  # leases live now (any worker's)
+        want = [t for t in order if t not in self.owned and t not in held][: max(0, target - len(self.owned))]
+
+        async def lease(tok: str) -> str | None:
             try:
-                rev = await self.leases.create(tok, self.worker_id.encode())
+                self.owned[tok] = await self.leases.create(tok, self.worker_id.encode())
             except KeyWrongLastSequenceError:
-                continue  # someone holds it
-            self.owned[tok] = rev
-            self.takeovers += 1
-            await self._subscribe(tok)
-            changed = True
+                return None  # someone holds it
+            return tok
+
+        # Leases and consumers in parallel: a worker taking over many patients must not
+        # create their consumers one round trip after another.
+        got = [t for t in await asyncio.gather(*(lease(t) for t in want)) if t is not None]
+        await asyncio.gather(*(self._subscribe(t) for t in got))
+        self.takeovers += len(got)
+        changed = changed or bool(got)
         if changed and self.on_owned_change is not None:
             self.on_owned_change({self.patient_ids.get(t, t) for t in self.owned})
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .analysis import AnalysisPool
 from .bus import ChunkReady
-from .bus_nats import NatsBus
+from .bus_nats import LEASE_TTL_S, NatsBus
 from .config import ServeConfig
 from .metrics import Metrics
 from .rawlog import RawLog
@@ -160,7 +160,7 @@ def run_worker(
     nats_url: str,
     *,
     worker_id: str | None = None,
-    lease_ttl_s: float = 3.0,
+    lease_ttl_s: float = LEASE_TTL_S,
     http_addr: str = "127.0.0.1:0",
     stop: threading.Event | None = None,
     on_ready=None,
@@ -242,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--nats", required=True, help="nats://host:port of the JetStream server")
     p.add_argument("--data-dir", type=Path, required=True)
     p.add_argument("--worker-id", default=None)
-    p.add_argument("--lease-ttl-s", type=float, default=3.0)
+    p.add_argument("--lease-ttl-s", type=float, default=LEASE_TTL_S)
     p.add_argument("--checkpoint-every-s", type=float, default=5.0)
     p.add_argument("--threads", type=int, default=2, help="analysis threads")
     p.add_argument("--http", default="127.0.0.1:0", help="health/metrics address (host:port)")
