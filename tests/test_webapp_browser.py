@@ -131,7 +131,7 @@ def test_live_view_orientation_follows_the_emulated_device(world):
     wait_for(b, "document.body.dataset.rendered !== undefined")
     b.driver.get(srv.url + "/app/patients/p1")
     wait_for(b, "window.kinetrackLive && window.kinetrackLive.quat", timeout_s=40, what="live samples")
-    errors, truth_tilts, seen = [], [], []
+    errors, truth_tilts, seen, shot = [], [], [], False
     deadline = time.monotonic() + max(5.0, live.duration_s - (time.time() - live.t0_wall)) + 2
     while time.monotonic() < deadline and len(errors) < 60:
         st = b.driver.execute_script("const s = window.kinetrackLive; return {quat: s.quat, t: s.t, fps: s.fps}")
@@ -140,9 +140,12 @@ def test_live_view_orientation_follows_the_emulated_device(world):
             truth = live.truth_at(st["t"])
             errors.append(tilt_error_deg(st["quat"], truth))
             truth_tilts.append(tilt_error_deg(truth, [1.0, 0.0, 0.0, 0.0]))
-            if len(seen) == 5:
+            if truth_tilts[-1] > 40.0 and not shot:  # mid-rotation: the picture worth keeping
                 screenshot(b, "patient-live")
+                shot = True
         time.sleep(0.25)
+    if not shot:
+        screenshot(b, "patient-live")
     assert len(errors) >= 10, f"only {len(errors)} distinct live states seen"
     # The device really moved during the comparison (rotations of ~90°), and the page followed it.
     assert max(truth_tilts) - min(truth_tilts) > 45.0, truth_tilts
@@ -312,6 +315,13 @@ def test_every_page_renders_without_console_errors(world):
     screenshot(b, "patient-trends")
     b.driver.find_element(By.ID, "tab-trends").send_keys(Keys.ARROW_RIGHT)
     wait_for(b, "!document.getElementById('panel-report').hidden")
+    b.driver.find_element(By.CSS_SELECTOR, "#report-form button[type=submit]").click()
+    done = wait_for(
+        b,
+        "document.getElementById('report-msg').className === 'msg ok' && document.getElementById('report-msg').textContent",
+        30,
+    )
+    assert done.startswith("Report for ") and "(Europe/Zurich)" in done
     screenshot(b, "patient-report")
     assert b.console_errors(ALLOWED_CONSOLE) == []
 

@@ -4,7 +4,9 @@
 1. Live view while the server streams `--patients` simulated patients (one watched, the others
    uploading in the background): frames/s of the page's render loop and sample-to-screen
    latency (the page's clock when the sample is drawn minus the sample's wall-clock time,
-   `t_utc` = the stream's start + device time; p50 / p99 over every drawn sample).
+   `t_utc` = the stream's start + device time; p50 / p99 over every drawn sample), split into
+   the page's own part (WebSocket message in → on screen) and the server's analysis lag (its
+   status `lag_s`, polled each second).
 2. Page load of the patient list with `--list-patients` patients: navigation start until the
    table is rendered (the page's own mark), median of `--repeats` loads.
 3. Page memory during a bounded live view (`--memory-s`): JS heap (CDP Performance metrics)
@@ -105,13 +107,18 @@ def _start_streaming(srv, n: int, watched_chunk_s: float, background_chunk_s: fl
 def _live(browser, srv, args, rec) -> None:
     browser.driver.get(srv.url + "/app/patients/p0000")
     _wait(browser, "window.kinetrackLive && window.kinetrackLive.quat", 120, "live samples on the page")
-    browser.driver.execute_script("window.kinetrackLive.latencies_ms.length = 0")
-    fps, t_end = [], time.monotonic() + args.live_s
+    browser.driver.execute_script(
+        "window.kinetrackLive.latencies_ms.length = 0; window.kinetrackLive.page_latencies_ms.length = 0"
+    )
+    fps, lag, t_end = [], [], time.monotonic() + args.live_s
     frames0 = browser.driver.execute_script("return window.kinetrackLive.frames")
     t0 = time.monotonic()
     while time.monotonic() < t_end:
         time.sleep(1.0)
         fps.append(browser.driver.execute_script("return window.kinetrackLive.fps"))
+        status = srv.admin.ok("GET", "/patients/p0000/status")
+        if status.get("lag_s") is not None:
+            lag.append(1000.0 * status["lag_s"])  # the server's: sample taken → analysed
     frames1 = browser.driver.execute_script("return window.kinetrackLive.frames")
     elapsed = time.monotonic() - t0
     lat = np.asarray(browser.driver.execute_script("return window.kinetrackLive.latencies_ms"), np.float64)
@@ -122,6 +129,13 @@ def _live(browser, srv, args, rec) -> None:
         rec("sample_to_screen_p99_ms", float(np.percentile(lat, 99)), "ms")
         rec("sample_to_screen_max_ms", float(np.max(lat)), "ms")
     rec("samples_drawn", float(len(lat)), "1")
+    page = np.asarray(browser.driver.execute_script("return window.kinetrackLive.page_latencies_ms"), np.float64)
+    if len(page):
+        rec("message_to_screen_p50_ms", float(np.percentile(page, 50)), "ms")
+        rec("message_to_screen_p99_ms", float(np.percentile(page, 99)), "ms")
+    if lag:
+        rec("server_lag_p50_ms", float(np.percentile(lag, 50)), "ms")
+        rec("server_lag_max_ms", float(np.max(lag)), "ms")
 
 
 def _memory(browser, srv, args, rec) -> None:
@@ -167,6 +181,15 @@ def _list_load(browser, srv, args, rec) -> None:
         times.append(browser.driver.execute_script("return window.kinetrackListLoaded"))
     rec("patient_list_load_ms_median", float(np.median(times)), "ms")
     rec("patient_list_load_ms_max", float(np.max(times)), "ms")
+    # The two API reads the list makes, timed from Python against the same server (its share;
+    # /web/today answers from its 20-s per-user cache after the first read).
+    for path, name in (("/patients?limit=1000", "api_patients_1000_ms"), ("/web/today", "api_web_today_ms")):
+        api_times = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            srv.admin.ok("GET", path)
+            api_times.append(1000.0 * (time.perf_counter() - t0))
+        rec(f"{name}_median", float(np.median(api_times)), "ms")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -198,14 +221,16 @@ def run(args: argparse.Namespace) -> int:
     gateways = []
     try:
         add_user(srv, "dr_watch", display_name="Dr Watch")
-        if "live" not in args.skip or "memory" not in args.skip:
-            gateways = _start_streaming(srv, args.patients, args.chunk_s, args.background_chunk_s)
         with Browser() as browser:
+            # A loaded machine answers slowly; the figures are what is measured, not the timeouts.
+            browser.driver.set_page_load_timeout(180)
+            browser.driver.set_script_timeout(180)
+            _sign_in(browser, srv.url, "dr_watch")
+            if "live" not in args.skip or "memory" not in args.skip:
+                gateways = _start_streaming(srv, args.patients, args.chunk_s, args.background_chunk_s)
             if "live" not in args.skip:
-                _sign_in(browser, srv.url, "dr_watch")
                 _live(browser, srv, args, rec)
             if "memory" not in args.skip:
-                _sign_in(browser, srv.url, "dr_watch")
                 _memory(browser, srv, args, rec)
             for g in gateways:
                 g.stop()

@@ -20,9 +20,18 @@ function wanted(a) {
   return f === "open" ? a.state !== "resolved" : a.state === f;
 }
 
+// The alert's history as the server keeps it; a list item without one shows its lifecycle fields.
+function history(a) {
+  if (a.history) return a.history;
+  const out = [{ at: a.raised_at, by: "system", action: "raised" }];
+  if (a.acknowledged_at) out.push({ at: a.acknowledged_at, by: a.acknowledged_by, action: "acknowledged" });
+  if (a.resolved_at) out.push({ at: a.resolved_at, by: a.resolved_by, action: "resolved" });
+  return out;
+}
+
 function historyList(a) {
   const tz = tzOf(a);
-  const items = (a.history || []).map((e) =>
+  const items = history(a).map((e) =>
     h("li", {}, `${localTime(e.at, tz, { seconds: true })} — ${e.by || "system"}: ${e.action}${e.note ? ` — “${e.note}”` : ""}`),
   );
   return h("ol", { class: "history", "aria-label": "History" }, items.length ? items : h("li", {}, "raised; no action yet"));

@@ -79,7 +79,8 @@ function chart(el, label, unit) {
 }
 
 function setupScene(container) {
-  const renderer = new THREE.WebGLRenderer({ antialias: true });
+  // No multisampling: it is costly where WebGL is rendered in software (headless Chromium here).
+  const renderer = new THREE.WebGLRenderer({ antialias: false, powerPreference: "low-power" });
   renderer.setPixelRatio(1);
   const scene = new THREE.Scene();
   scene.background = new THREE.Color(0xf7f9fb);
@@ -126,6 +127,7 @@ export class Live {
     this.win = new Window();
     this.latest = null; // newest sample: {t, t_utc, quat, down, acc, gyr}
     this.pending = []; // wall-clock times of the samples received since the last frame
+    this.received = []; // page times at which the messages of those samples arrived
     this.drawnT = null;
     this.frames = 0;
     this.fpsFrames = 0;
@@ -141,6 +143,7 @@ export class Live {
       fps: 0,
       latency_ms: null,
       latencies_ms: [],
+      page_latencies_ms: [],
       samples: 0,
       posture: null,
       enmo_mg: null,
@@ -200,7 +203,9 @@ export class Live {
     const t_utc = m.t_utc ? m.t_utc[last] : null;
     // Drawn with the next frame; bounded while frames do not run (tab hidden or paused).
     if (m.t_utc && !this.paused) for (const u of m.t_utc) this.pending.push(u);
+    if (!this.paused) this.received.push(performance.now()); // the page's own part: message in → on screen
     if (this.pending.length > 5000) this.pending.splice(0, this.pending.length - 5000);
+    if (this.received.length > 500) this.received.splice(0, this.received.length - 500);
     this.latest = {
       t: m.t[last],
       t_utc,
@@ -250,6 +255,10 @@ export class Live {
         for (const u of this.pending) this.state.latencies_ms.push(now_ms - u * 1000);
         this.state.latency_ms = now_ms - this.pending[this.pending.length - 1] * 1000;
         this.pending.length = 0;
+        const now_rel = performance.now();
+        for (const r of this.received) this.state.page_latencies_ms.push(now_rel - r);
+        this.received.length = 0;
+        if (this.state.page_latencies_ms.length > LATENCY_KEEP) this.state.page_latencies_ms.splice(0, this.state.page_latencies_ms.length - LATENCY_KEEP / 2);
         if (this.state.latencies_ms.length > LATENCY_KEEP) this.state.latencies_ms.splice(0, this.state.latencies_ms.length - LATENCY_KEEP / 2);
       }
       if (now - this.lastChart >= CHART_PERIOD_MS) {
