@@ -235,6 +235,9 @@ def timeline(result: ActivityResult, t0: float, t1: float, clock: Clock, events,
         ts = float(a.get("time_s", np.nan))
         if t0 <= ts < t1:
             marks.append({"x": float(h(ts)), "text": str(a.get("rule", "alert")), "when": clock.hhmm(ts)})
+    # An event and the alert it raised name the same moment: one label.
+    seen: set[tuple[str, str]] = set()
+    marks = [m for m in marks if (m["text"], m["when"]) not in seen and not seen.add((m["text"], m["when"]))]
     walks = [(float(h(a)), float(h(z))) for a, z in zip(b["start_s"], b["end_s"]) if t0 <= a < t1]
     return {
         "x_h": (np.arange(n_min) / 60.0).round(4).tolist(),
