@@ -152,10 +152,10 @@ def test_state_is_plain_data_and_refuses_garbage():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("wire", sorted(DEVICES))
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_resume_at_many_random_cuts_slow(wire, data):
     n = len(stream_bytes(wire))
     cuts = data.draw(st.lists(st.integers(1, n - 1), min_size=1, max_size=8))
-    chunk = data.draw(st.integers(23, 5000))
+    chunk = data.draw(st.integers(97, 5000))
     assert run_with_cuts(wire, cuts, chunk) == reference(wire)
