@@ -284,7 +284,8 @@ class Commit:
             for n in remove:
                 del manifest["files"][n]
         for name, tmp in self._staged.items():
-            manifest["files"][name] = {"bytes": tmp.stat().st_size, "sha256": sha256_of(tmp), "unit": self.unit}
+            unit = self.unit if self.unit is not None else manifest["files"].get(name, {}).get("unit")
+            manifest["files"][name] = {"bytes": tmp.stat().st_size, "sha256": sha256_of(tmp), "unit": unit}
         renames = [[tmp.relative_to(self.folder).as_posix(), name] for name, tmp in self._staged.items()]
         write_json_atomic(self.folder / JOURNAL, {"renames": renames, "remove": remove, "manifest": manifest})
         recover(self.folder)

@@ -3,10 +3,17 @@ in an output directory. Returns every file written, in order."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording, process_recording, qc_summary, recording_arrays
+from ..estimate.pipeline import (
+    QC_FILE,
+    TRACKS_FILE,
+    open_recording,
+    process_recording,
+    qc_summary,
+    read_qc,
+    recording_arrays,
+)
 from . import figures
 from .summary import write_summary
 from .truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
@@ -46,9 +53,12 @@ def report_recording(
         truth_quat = aligned_truth_quat(load_truth(truth), arrays.tick, arrays.time_s, arrays.raw)
         errors = error_stats_deg(inclination_error_rad(tracks.quat, truth_quat))
         qc["inclination_error"] = errors
-        on_disk = json.loads((recording / QC_FILE).read_text())
+        on_disk = read_qc(recording)
         on_disk["inclination_error"] = errors
-        (recording / QC_FILE).write_text(json.dumps(on_disk, indent=2) + "\n")
+        from ..io.atomic import Commit
+
+        with Commit(recording) as commit:  # through the recording's output manifest, atomically
+            commit.write_json(QC_FILE, on_disk)
     import numpy as np
 
     sel = np.ones(arrays.time_s.shape[0], dtype=bool)
