@@ -256,8 +256,9 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
         records.append(
             record("devices", best, "devices", workers=n_workers, pinned=pin, rate_hz=RATE_HZ, p99_goal_ms=args.p99_ms)
         )
-        if n_workers >= 2 and not args.no_takeover and best:
-            records.append(takeover(storage, ing, bus, workers, chunks, best))
+        if n_workers >= 2 and not args.no_takeover:
+            first_step = int(args.devices.split(",")[0])
+            records.append(takeover(storage, ing, bus, workers, chunks, best or first_step))
     finally:
         ing.stop()
         bus.close()
