@@ -137,6 +137,13 @@ impl CwaDecoder {
             start = need;
         }
         let rest = &data[start..];
+        // At most 120 samples a block: reserve once instead of growing four vectors.
+        let room = (rest.len() / BLOCK_LEN + 1) * 120;
+        let s = &mut out.samples;
+        s.time_ns.reserve(room);
+        s.acc_g.reserve(room);
+        s.temperature_c.reserve(room);
+        s.light.reserve(room);
         let mut chunks = rest.chunks_exact(BLOCK_LEN);
         for block in &mut chunks {
             self.block(block, &mut out);
