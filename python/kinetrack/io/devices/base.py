@@ -155,45 +155,29 @@ class DeviceRecording:
 
     # -- public --------------------------------------------------------------------------
     def iter_chunks(self, max_samples: int = DEFAULT_CHUNK_SAMPLES) -> Iterator[DeviceChunk]:
-        """Chunks of at most `max_samples` samples, in time order, from the start of the file.
-        Memory stays bounded by one chunk plus one read of the file."""
+        """Chunks of at most `max_samples` samples, in time order, from the start of the file
+        (each decoded piece is cut, never joined: no copies). Memory stays bounded by one read
+        of the file and its samples."""
         if max_samples < 1:
             raise ValueError("max_samples must be at least 1")
         self.issues.clear()
-        buf: list[dict[str, Any]] = []
-        n_buf = 0
         for piece in self._pieces():
             self._note(piece.get("issues", []))
             n = len(piece["time_ns"])
-            if n == 0:
-                continue
-            buf.append(piece)
-            n_buf += n
-            while n_buf >= max_samples:
-                chunk, buf, n_buf = self._take(buf, max_samples)
-                yield chunk
-        while n_buf > 0:
-            chunk, buf, n_buf = self._take(buf, min(max_samples, n_buf))
-            yield chunk
+            for a in range(0, n, max_samples):
+                yield self._chunk(piece, a, min(a + max_samples, n))
 
-    def _take(self, buf: list[dict[str, Any]], n: int) -> tuple[DeviceChunk, list[dict[str, Any]], int]:
-        keys = [
-            k for k in ("time_ns", "acc_g", "gyr_dps", "temperature_c", "light", "filled") if buf[0].get(k) is not None
-        ]
-        joined = {k: np.concatenate([p[k] for p in buf]) if len(buf) > 1 else buf[0][k] for k in keys}
-        head = {k: v[:n] for k, v in joined.items()}
-        rest = {k: v[n:] for k, v in joined.items()}
-        left = len(rest["time_ns"])
-        t_ns = head["time_ns"]
+    def _chunk(self, piece: dict[str, Any], a: int, b: int) -> DeviceChunk:
+        t_ns = piece["time_ns"][a:b]
         time_s = (t_ns - self._t0_ns).astype(np.float64) / 1e9
-        acc = np.ascontiguousarray(head["acc_g"], dtype=np.float64) * G_M_S2
-        gyr = head.get("gyr_dps")
-        gyr = None if gyr is None else np.ascontiguousarray(gyr, dtype=np.float64) * DEG_TO_RAD
+        acc = np.asarray(piece["acc_g"][a:b], dtype=np.float64) * G_M_S2
+        gyr = piece.get("gyr_dps")
+        gyr = None if gyr is None else np.asarray(gyr[a:b], dtype=np.float64) * DEG_TO_RAD
         extra = {"time_ns": t_ns}
         for k in ("temperature_c", "light", "filled"):
-            if k in head:
-                extra[k] = head[k]
-        return DeviceChunk(time_s, acc, gyr, extra), ([rest] if left else []), left
+            if piece.get(k) is not None:
+                extra[k] = piece[k][a:b]
+        return DeviceChunk(time_s, acc, gyr, extra)
 
     def read_all(self) -> DeviceChunk:
         """The whole recording as one chunk (small files, tests)."""
