@@ -298,12 +298,20 @@ class NatsBus:
                 self.owned[tok] = await self.leases.create(tok, self.worker_id.encode())
             except KeyWrongLastSequenceError:
                 return None  # someone holds it
+            except Exception:  # noqa: BLE001 - timeout etc.: not ours; an orphan lease expires
+                log.warning("lease of patient %s not taken", tok, exc_info=True)
+                return None
             return tok
 
         # Leases and consumers in parallel: a worker taking over many patients must not
         # create their consumers one round trip after another.
         got = [t for t in await asyncio.gather(*(lease(t) for t in want)) if t is not None]
-        await asyncio.gather(*(self._subscribe(t) for t in got))
+        subscribed = await asyncio.gather(*(self._subscribe(t) for t in got), return_exceptions=True)
+        for tok, res in zip(got, subscribed):
+            if isinstance(res, BaseException):  # a lease we cannot consume goes back at once
+                log.warning("consumer for patient %s failed: %r", tok, res)
+                await self._release(tok)
+        got = [t for t in got if t in self.owned]
         self.takeovers += len(got)
         changed = changed or bool(got)
         if changed and self.on_owned_change is not None:
