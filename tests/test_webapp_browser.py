@@ -39,7 +39,8 @@ def world(tmp_path_factory):
     missing = browser_missing()
     if missing:
         pytest.skip(f"browser tests need headless Chromium: {missing}")
-    srv = start_server(tmp_path_factory.mktemp("webapp-serve"))
+    # Device-health alerts after 20 s without data, so the list has open alerts of several kinds.
+    srv = start_server(tmp_path_factory.mktemp("webapp-serve"), extra_args=("--no-data-after", "20"))
     gateways: list[SimGateway] = []
     try:
         add_user(srv, "dr_a", display_name="Dr Ada Alpha")
@@ -87,6 +88,20 @@ def wait_for(browser: Browser, script: str, timeout_s: float = 10.0, what: str =
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what or script}")
         time.sleep(0.1)
+
+
+def decode_qr(data_url: str) -> str:
+    """The text of the QR code in an image data URL, read by an independent decoder (zxing-cpp)."""
+    import base64
+    import io
+
+    zxingcpp = pytest.importorskip("zxingcpp", reason="the QR check needs the zxing-cpp package")
+    from PIL import Image
+
+    img = Image.open(io.BytesIO(base64.b64decode(data_url.split(",", 1)[1]))).convert("L")
+    codes = zxingcpp.read_barcodes(img)
+    assert len(codes) == 1, f"{len(codes)} QR codes found"
+    return codes[0].text
 
 
 def screenshot(browser: Browser, name: str, size=(1280, 800)) -> None:
@@ -227,11 +242,36 @@ def test_fall_alert_reaches_the_inbox_without_reload_and_acknowledgement_is_audi
     audit = srv.admin.ok("GET", "/audit?patient_id=p4&limit=1000")["items"]
     acks = [a for a in audit if a["actor"] == "user:dr_a" and "ack" in a["action"]]
     assert acks, f"no audited acknowledgement among {[a['action'] for a in audit]}"
+    # Resolve with a note: stored, in the history and in the audit log.
+    note = b.driver.find_element(By.CSS_SELECTOR, f'.alert-card[data-alert-id="{aid}"] input[aria-label=Note]')
+    note.send_keys("helped up, no injury")
+    b.driver.find_element(By.CSS_SELECTOR, f'.alert-card[data-alert-id="{aid}"] button.resolve').click()
+    wait_for(
+        b,
+        f"!document.querySelector('.alert-card[data-alert-id=\"{aid}\"]')",
+        what="the resolved card to leave the open list",
+    )
+    stored = srv.admin.ok("GET", f"/alerts/{aid}")
+    assert stored["state"] == "resolved" and stored["resolved_by"] == "dr_a"
+    assert stored["history"][-1]["note"] == "helped up, no injury"
+    audit = srv.admin.ok("GET", "/audit?patient_id=p4&limit=1000")["items"]
+    assert any(a["action"] == "alert.resolved" and a["actor"] == "user:dr_a" for a in audit)
+    b.driver.execute_script(
+        "document.getElementById('filter').value = 'resolved'; document.getElementById('filter').dispatchEvent(new Event('change'))"
+    )
+    wait_for(
+        b, f"document.querySelector('.alert-card[data-alert-id=\"{aid}\"]')", what="the card among resolved alerts"
+    )
+    b.driver.find_element(By.CSS_SELECTOR, f'.alert-card[data-alert-id="{aid}"] details.hist summary').click()
+    wait_for(
+        b, f"document.querySelector('.alert-card[data-alert-id=\"{aid}\"] details.hist').dataset.loaded", what="history"
+    )
     # The card shows who did what, in the patient's zone.
     history = b.driver.execute_script(
         f"return document.querySelector('.alert-card[data-alert-id=\"{aid}\"] ol.history').textContent"
     )
-    assert "dr_a" in history and ("GMT" in history or "BST" in history)
+    assert "dr_a: acknowledged" in history and "dr_a: resolved — “helped up, no injury”" in history
+    assert "GMT" in history or "BST" in history
     assert b.console_errors(ALLOWED_CONSOLE) == []
 
 
@@ -257,8 +297,20 @@ def test_patient_list_shows_the_states_and_urgent_first(world):
     assert by_id["p2"][1] == "offline" and by_id["p2"][2].startswith("offline since")
     assert "EST" in by_id["p2"][2] or "EDT" in by_id["p2"][2] or "GMT-" in by_id["p2"][2]
     assert by_id["p5"][1] == "never_seen" and by_id["p5"][2] == "never seen"
-    # p4 has the open urgent fall alert: first.
-    assert rows[0][0] == "p4" and "urgent" in rows[0][3]
+    # Most urgent first: open alerts by severity, then offline, streaming, never seen; then name.
+    rank = {"offline": 1, "streaming": 2, "never_seen": 3}
+    api = {p["id"]: p for p in srv.login("dr_a").ok("GET", "/patients")["items"]}
+    want = sorted(
+        api.values(),
+        key=lambda p: (
+            *(-p["open_alerts"].get(k, 0) for k in ("urgent", "warning", "info")),
+            rank[p["state"]],
+            p["name"],
+        ),
+    )
+    assert [r[0] for r in rows] == [p["id"] for p in want]
+    assert any(r[3] for r in rows), "no open alerts to order by (p2's no-data alert expected)"
+    assert by_id["p4"][3] == ""  # its fall alert was resolved in the inbox test
     screenshot(b, "patients")
     screenshot(b, "patients-tablet", TABLET)
     from selenium.webdriver.common.by import By
@@ -341,8 +393,13 @@ def test_every_page_renders_without_console_errors(world):
     b.driver.find_element(By.CSS_SELECTOR, "#device-form button[type=submit]").click()
     token = wait_for(b, "document.getElementById('token-text') && document.getElementById('token-text').textContent")
     payload = b.driver.execute_script("return document.getElementById('token').dataset.payload")
-    assert token in payload.replace("%2D", "-").replace("%5F", "_") or token in payload
-    assert b.driver.execute_script("return document.getElementById('token-qr').naturalWidth") > 50
+    assert payload.startswith("kinetrack-pair:?server=")
+    qr = decode_qr(b.driver.execute_script("return document.getElementById('token-qr').src"))
+    assert qr == payload
+    from urllib.parse import parse_qs
+
+    fields = parse_qs(payload.split("?", 1)[1])
+    assert fields["token"] == [token] and fields["server"] == [srv.url]
     screenshot(b, "admin")
     # The token works for that device's uploads until revoked.
     did = wait_for(
@@ -366,3 +423,12 @@ def test_every_page_renders_without_console_errors(world):
     wait_for(b, "document.body.dataset.ready === '1'")
     screenshot(b, "patient-live-tablet", TABLET)
     assert b.console_errors(ALLOWED_CONSOLE) == []
+    # Sign out: back on the sign-in page, told so, and the session is gone on the server too.
+    token = b.driver.get_cookie("kinetrack_session")["value"]
+    b.driver.find_element(By.ID, "signout").click()
+    msg = wait_for(
+        b,
+        "location.pathname === '/app/login' && !document.getElementById('msg').hidden && document.getElementById('msg').textContent",
+    )
+    assert msg == "You have signed out."
+    assert Api(srv.port, token).call("GET", "/auth/me")[0] == 401

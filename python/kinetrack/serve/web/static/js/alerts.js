@@ -37,6 +37,23 @@ function historyList(a) {
   return h("ol", { class: "history", "aria-label": "History" }, items.length ? items : h("li", {}, "raised; no action yet"));
 }
 
+// The history, folded; opening it reads the alert's full history (with notes) from the server.
+function historyDetails(a) {
+  const box = h("details", { class: "hist", open: Boolean(a.history) }, h("summary", {}, "History"), historyList(a));
+  box.addEventListener("toggle", async () => {
+    if (!box.open || box.dataset.loaded) return;
+    try {
+      const full = await get(`/alerts/${enc(a.id)}`);
+      box.querySelector("ol.history").replaceWith(historyList(full));
+      box.dataset.loaded = "1";
+    } catch (err) {
+      message(document.getElementById("msg"), "error", `Could not read the alert's history: ${err.message}`);
+    }
+  });
+  if (a.history) box.dataset.loaded = "1";
+  return box;
+}
+
 function card(a, fresh = false) {
   const tz = tzOf(a);
   const p = patients.get(a.patient_id);
@@ -69,7 +86,7 @@ function card(a, fresh = false) {
     ),
     h("div", {}, a.message),
     h("div", { class: "muted" }, `event ${localTime(a.event_time, tz, { seconds: true })} · raised ${localTime(a.raised_at, tz, { seconds: true })}`),
-    historyList(a),
+    historyDetails(a),
     actions,
   );
 }
