@@ -232,7 +232,14 @@ proptest! {
             if i == victim {
                 match edit {
                     0 => f[at] ^= value | 1,
-                    1 => { f.remove(at); }
+                    // Dropping the last CRC byte when it equals the next frame's first sync
+                    // byte leaves a valid frame (the next frame's A5 completes it) and costs
+                    // the next frame instead: the two streams are the same bytes, not damage
+                    // the decoder could attribute.
+                    1 => {
+                        prop_assume!(!(at == FRAME_LEN - 1 && f[at] == SYNC[0]));
+                        f.remove(at);
+                    }
                     // Inserting before the frame, or a byte equal to the one before it at
                     // position 1 (A5 A5 5A ..), leaves an intact frame: not damage.
                     _ => {
