@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -181,7 +182,11 @@ async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until:
     """Send 1 chunk per period at real time (a phase offset per device spreads the load)."""
     per = int(chunk_s * RATE_HZ) * FRAME
     k = 0
-    phase = (hash(d.did) % 1000) / 1000.0 * chunk_s
+    from ..serve.analysis import LIVE_EMIT_EVERY_S
+
+    # Devices start at different times, as real ones do: spread over the session's emission
+    # period, or every stream would emit its settled epochs in the same second.
+    phase = (zlib.crc32(d.did.encode()) % 1000) / 1000.0 * max(chunk_s, LIVE_EMIT_EVERY_S)
     while True:
         due = t0 + phase + (k + 1) * chunk_s
         now = time.monotonic()
