@@ -102,12 +102,20 @@ class Recording:
         return int(n) if n is not None else len(self.arrays()[0])
 
 
-def read(path) -> Recording:
-    """Open a recording directory (meta.json, events.jsonl, raw.bin, samples.parquet)."""
+def read(path, *, tz: str | None = None, columns: dict | None = None):
+    """Open a recording: a kinetrack recording directory (meta.json, events.jsonl, raw.bin,
+    samples.parquet), or a research device's file (Axivity .cwa, ActiGraph .gt3x, GENEActiv
+    .bin, Matrix .BIN, CSV/Parquet with a `columns` map; format from the content). Both give
+    `arrays()`, `to_pandas()`, `start_time_utc` and metadata. `tz`: the patient's zone where
+    the device does not state one."""
     from .estimate.pipeline import open_recording_checks
     from .io.recording import read_events
     from .io.recording_chunks import open_meta
 
+    if isinstance(path, (str, Path)) and Path(path).is_file():
+        from .io.devices import open_device_file
+
+        return open_device_file(path, tz=tz, columns=columns)
     p = _path(path)
     open_recording_checks(p)
     meta, _ = open_meta(p)
@@ -133,10 +141,23 @@ def process(
     )
 
 
-def report(path, out, *, upright_axis=(0.0, 0.0, 1.0), with_falls: bool = True, title: str | None = None) -> dict:
-    """The activity report of a recording into `out` (tables, data dictionary, report.html);
-    returns days, person, events, alerts, files and QC."""
+def report(
+    path,
+    out,
+    *,
+    upright_axis=(0.0, 0.0, 1.0),
+    with_falls: bool = True,
+    title: str | None = None,
+    tz: str | None = None,
+    pdf: bool = False,
+) -> dict:
+    """The activity report of a recording into `out` (tables, data dictionary, analysis.json,
+    report.html with report_files/, report.pdf with `pdf` when Chromium is installed), days
+    cut at local midnights of `tz` (default: the recording's zone, else UTC); returns days,
+    person, events, alerts, files and QC."""
     from .analyse.report import report_recording
 
     rec = path.path if isinstance(path, Recording) else _path(path)
-    return report_recording(rec, _path(out, "out"), _axis(upright_axis), with_falls=bool(with_falls), title=title)
+    return report_recording(
+        rec, _path(out, "out"), _axis(upright_axis), with_falls=bool(with_falls), title=title, tz=tz, pdf=bool(pdf)
+    )

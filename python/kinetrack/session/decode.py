@@ -60,10 +60,29 @@ class DecodeStage:
         self.bytes_in = int(st["bytes_in"])
 
 
+def _is_datetime(x) -> bool:
+    """A datetime64 array, a pandas datetime index/series (naive or tz-aware) or datetime objects."""
+    import datetime as _dt
+
+    dtype = getattr(x, "dtype", None)
+    if dtype is not None and (getattr(dtype, "kind", "") == "M" or str(dtype).startswith("datetime64")):
+        return True
+    if dtype is not None and getattr(dtype, "kind", "") != "O":
+        return False
+    first = next(iter(x), None) if isinstance(x, (list, tuple)) or dtype is not None else None
+    return isinstance(first, (_dt.datetime, _dt.date, np.datetime64))
+
+
 def check_samples(time_s, acc_m_s2, gyr_rad_s, ordered: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A caller's sample block as float64 arrays of the right shapes, finite and physically
     possible, time strictly increasing (unless not `ordered`: then the gate drops what goes
-    back); anything else is a ValueError naming it."""
+    back); anything else is a ValueError naming it. Datetimes are refused: a datetime64 or
+    pandas DatetimeIndex would otherwise read as nanoseconds since 1970."""
+    if _is_datetime(time_s):
+        raise KinetrackError(
+            "time_s must be seconds, not datetimes; convert with kinetrack.timebase.as_time_s(time, tz=...) "
+            "(gives seconds and the start instant in UTC)"
+        )
     t = np.asarray(time_s, np.float64)
     a = np.asarray(acc_m_s2, np.float64)
     g = np.asarray(gyr_rad_s, np.float64)
