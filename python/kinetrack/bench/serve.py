@@ -270,8 +270,6 @@ async def _main(args) -> int:
             str(port_file),
             "--workers",
             str(args.workers),
-            "--checkpoint-every",
-            "60",
         ],
         stdout=log,
         stderr=log,

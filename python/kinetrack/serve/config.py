@@ -18,7 +18,9 @@ class ServeConfig:
     not_worn_s: float = 1800.0  # device health: non-wear for this long
     link_loss_after_s: float = 60.0  # device health: a sequence gap still open after this long
     late_after_s: float = 60.0  # an alert raised this long after its event is marked late
-    checkpoint_every_s: float = 30.0  # session state saved at most this often (a dump costs ≈ 25 ms)
+    checkpoint_every_s: float = (
+        120.0  # session state saved this often (a dump costs 25-50 ms; a restart re-analyses ≤ 2 min)
+    )
     analysis_workers: int = 2  # threads; each stream belongs to one of them
     live_max_hz: float = 25.0  # live samples on the WebSocket are decimated to this rate
     login_max_failures: int = 5  # per username and client address …
