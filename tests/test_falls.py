@@ -5,6 +5,7 @@ input; the SisFall importer on a tiny synthetic folder."""
 from __future__ import annotations
 
 import gzip
+import re
 
 import numpy as np
 import pytest
@@ -243,21 +244,31 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
 
 @pytest.mark.slow
 def test_held_out_sisfall_subject(data_root):
-    """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream."""
+    """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream.
+
+    The recipe includes the training subjects: the alarm threshold is the shipped model's,
+    chosen by leave-one-subject-out on the subjects it was trained on (its metadata names
+    them), and it only fits a forest trained on those. A folder holding more subjects (the
+    shared data has 16; the model was trained on 6) gives a forest whose probabilities that
+    threshold was not chosen for (docs/falls.md)."""
+    meta = falls.load_model().metadata
+    recipe = re.findall(r"\bS[AE]\d\d\b", meta["training_data"])
+    assert "SA02" in recipe, meta["training_data"]
     folders = import_sisfall.subjects(data_root / "sisfall")
-    streams = {f.name: import_sisfall.read_subject(f) for f in folders}  # as read
-    if "SA02" not in streams:
-        pytest.skip("SA02 not in the data")
+    streams = {f.name: import_sisfall.read_subject(f) for f in folders if f.name in recipe}  # as read
+    if set(streams) != set(recipe):
+        pytest.skip(f"SisFall subjects {sorted(set(recipe) - set(streams))} of the model's recipe not in the data")
     cands = {}
     for name, st in streams.items():
         if name != "SA02":
             cands.update(ft.variant_candidates(st))  # calibrated leave-one-trial-out
     rf = ft.fit_forest(*ft.stack(cands, lambda k: True))
-    model = ft.to_model(rf, {"alarm_probability": falls.load_model().metadata["alarm_probability"]})
+    model = ft.to_model(rf, {"alarm_probability": meta["alarm_probability"]})
     for thesis in (False, True):
         r = ft.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
         assert r["falls"] == 75
-        # Measured with this recipe (bench falls --cv, forest seeds 0-3): 75/75 at 200 Hz,
-        # 72-73/75 thesis device.
+        # Measured with this computation (forest seeds 0-3, 2026-12-24): 74/75 at 200 Hz,
+        # 71-72/75 thesis device, 0 false alarms. Trained on all 15 other subjects of the
+        # shared folder instead (seed 0): 73/75 and 69/75.
         assert r["falls_detected"] >= 70, r["missed"]
         assert r["false_alarms"] <= 2, r["alarmed_adl"]
