@@ -51,6 +51,9 @@ def summary(out: SessionOutput) -> dict:
         "alerts": json.dumps(_plain([a.to_dict() for a in out.alerts])),
         "days": json.dumps(_plain(out.days)),
         "qc": json.dumps(_plain(out.qc)),
+        "sleep": None
+        if out.sleep is None
+        else [np.asarray(out.sleep[k]).tobytes() for k in ("index", "angle_z_deg", "gravity")],
     }
 
 
@@ -92,6 +95,23 @@ def test_straight_run_sees_the_fall_and_the_midnight():
         assert [d["day"] for d in days] == [0, 1]  # 10 s before midnight, then the next day
         obs = json.loads(ref["observations"])
         assert [o[1] for o in obs] == sorted(o[1] for o in obs)  # time-ordered
+
+
+def test_streamed_sleep_epochs_equal_one_call_over_the_samples():
+    """The session's sleep epochs, handed out block by block, are those of
+    `analyse.sleep.sleep_epochs` over all its calibrated samples at once."""
+    from kinetrack.analyse.sleep import sleep_epochs
+
+    data = stream_bytes("imu28")
+    s = Session(DEVICES["imu28"], SETTINGS)
+    outs = [s.feed_bytes(data[i : i + 700]) for i in range(0, len(data), 700)]
+    kept = s.get_state()["sleep"]  # only the open epoch's samples, not the epochs handed out
+    assert len(kept["index"]) == 0 and 0 < len(kept["tail_t"]) and np.ptp(kept["tail_t"]) < 5.0
+    out = SessionOutput.merge([*outs, s.finish()])
+    one = sleep_epochs(out.samples.time_s, out.samples.acc_m_s2)
+    assert len(one["index"]) >= 6  # a 35-s stream: 5-s epochs
+    for k in ("index", "angle_z_deg", "gravity"):
+        np.testing.assert_array_equal(out.sleep[k], one[k])
 
 
 @pytest.mark.parametrize("wire", sorted(DEVICES))

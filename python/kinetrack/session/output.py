@@ -111,6 +111,17 @@ class SessionOutput:
     activity: ActivityPiece | None = None  # the analysis rows behind the observations
     tracks: Any = None  # estimate.pipeline.Tracks of `samples` (bias, rest, velocity, position)
     events: list[dict] = field(default_factory=list)  # fall detector events emitted (also observations)
+    # Sleep epochs completed (analyse.sleep.SleepEpochs: epoch_s, index, angle_z_deg, gravity).
+    sleep: dict | None = None
+
+    @staticmethod
+    def merge_sleep(parts: list[dict | None]) -> dict | None:
+        """Consecutive sleep-epoch pieces as one (what `render_report(sleep_epochs=...)` takes)."""
+        parts = [p for p in parts if p is not None and len(p["index"])]
+        if not parts:
+            return None
+        out = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in ("index", "angle_z_deg", "gravity")}
+        return {"epoch_s": np.asarray(parts[0]["epoch_s"]), **out}
 
     @staticmethod
     def merge(outputs: list[SessionOutput]) -> SessionOutput:
@@ -127,4 +138,5 @@ class SessionOutput:
             activity=ActivityPiece.concat([o.activity for o in outputs]),
             tracks=Tracks.concatenate(tracks) if tracks else None,
             events=[x for o in outputs for x in o.events],
+            sleep=SessionOutput.merge_sleep([o.sleep for o in outputs]),
         )

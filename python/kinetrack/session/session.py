@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analyse.sleep import SleepEpochs
 from ..constants import CLIP_THRESHOLD, GRAVITY_M_S2, clipped
 from ..errors import KinetrackError
 from .analysis import AnalysisStage
@@ -51,6 +52,10 @@ class Session:
         else:
             self.acc_range_m_s2, self.gyr_range_rad_s = s.acc_range_m_s2, s.gyr_range_rad_s
         self._analysis = AnalysisStage(s, self.acc_range_m_s2) if s.analyse else None
+        # The sleep method's 5-s epochs (median angle-z, gravity direction), computed per block
+        # and handed out as they complete (`SessionOutput.sleep`): the state keeps only the
+        # open epoch's samples.
+        self._sleep = SleepEpochs() if s.analyse else None
         self.rules = make_rules(s.rules)
         self._clip = {f"{n}_{ax}": 0 for n in ("acc", "gyr") for ax in "xyz"}
         self._counts = {"samples_in": 0, "samples": 0, "observations": 0, "alerts": 0, "days": 0}
@@ -105,6 +110,8 @@ class Session:
         out = self._emit_tracks(tracks)
         if self._analysis is not None:
             out = self._with_emissions(out, self._analysis.finish())
+        if self._sleep is not None:
+            out.sleep = SessionOutput.merge_sleep([out.sleep, self._sleep.finish()])
         self._finished = True
         out.qc = self.qc()
         parts.append(out)
@@ -206,7 +213,28 @@ class Session:
         if self._analysis is not None:
             ems = self._analysis.add(tracks.time_s, blk["a"], blk["g"], tracks.quat)
             out = self._with_emissions(out, ems)
+        if self._sleep is not None:
+            out.sleep = self._take_sleep(tracks.time_s, blk["a"])
         return out
+
+    def _take_sleep(self, t, a) -> dict | None:
+        """Add a block to the sleep epochs and take the epochs it completed (the state keeps
+        only the open epoch's samples)."""
+        self._sleep.add(t, a)
+        st = self._sleep.get_state()
+        if not len(st["index"]):
+            return None
+        self._sleep.set_state(
+            {
+                "epoch_s": st["epoch_s"],
+                "index": np.zeros(0, np.int64),
+                "angle_z_deg": np.zeros(0),
+                "gravity": np.zeros((0, 3)),
+                "tail_t": st["tail_t"],
+                "tail_a": st["tail_a"],
+            }
+        )
+        return {k: st[k] for k in ("epoch_s", "index", "angle_z_deg", "gravity")}
 
     def _with_emissions(self, out: SessionOutput, log) -> SessionOutput:
         """Outputs of the analysis log: detected fall events go to the fast rules at once
@@ -254,6 +282,7 @@ class Session:
             "gate": self._gate.get_state(),
             "estimate": self._estimate.get_state(),
             "analysis": None if self._analysis is None else self._analysis.get_state(),
+            "sleep": None if self._sleep is None else self._sleep.get_state(),
             "rules": [{"name": r.name, "state": r.get_state()} for r in self.rules],
             "clip": dict(self._clip),
             "pending_bytes": np.frombuffer(bytes(self._bytes), np.uint8).copy(),
@@ -279,6 +308,9 @@ class Session:
             s._estimate.set_state(state["estimate"])
             if s._analysis is not None:
                 s._analysis.set_state(state["analysis"])
+            # A state saved before sleep epochs were kept has none: they start afresh.
+            if s._sleep is not None and state.get("sleep") is not None:
+                s._sleep.set_state(state["sleep"])
             saved = state["rules"]
             if [r["name"] for r in saved] != [r.name for r in s.rules]:
                 raise KinetrackError(
