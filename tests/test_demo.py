@@ -12,7 +12,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow.csv as pcsv
 import pytest
+
+# The patient report's sections, in page order (present/report/templates/report.html.j2).
+SECTIONS = ("headline", "alerts", "activity", "trends", "sleep", "days", "tables")
 
 
 def run_cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
@@ -46,6 +50,7 @@ def test_demo_end_to_end(tmp_path):
         "events.csv",
         "alerts.csv",
         "truth_comparison.json",
+        "plotly.min.js",
     ):
         assert expected in names, (expected, names)
 
@@ -74,7 +79,7 @@ def test_demo_end_to_end(tmp_path):
     assert "framing errors" in text and "inclination RMSE" in text and "the fall at" in text
     assert f"{err['rmse_deg']:.2f}°" in text and f"{err['max_deg']:.2f}°" in text
     images = re.findall(r"src='data:image/png;base64,([^']+)'", page)
-    assert len(images) == len([p for p in printed if p.suffix == ".png"])
+    assert len(images) == len([p for p in printed if p.suffix == ".png" and p.parent.name == "figures"])
     assert all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" for i in images)
 
     # The activity report of the recorded day against the simulator's truth of it.
@@ -87,7 +92,27 @@ def test_demo_end_to_end(tmp_path):
     assert 0 < m["sit_to_stand"] <= t["sit_to_stand"]
     assert m["fall_events"] == 1 and "fall" in m["alerts"]
     report = (out / "report" / "report.html").read_text()
-    assert len(re.findall(r"src='data:image/png;base64,", report)) >= 1  # the day timeline
+    # The patient report's page (present/report): a compressed day gives one (partial) day
+    # without a day-by-day trend.
+    assert re.findall(r'<section id="(\w+)"', report) == [s for s in SECTIONS if s != "trends"]
+    assert report.count('class="plot day') == 1 and (out / "report" / "report_files" / "plotly.min.js").is_file()
+
+    # The summary points to both reports; the patient report of simulated clock days has
+    # whole days, a night, every headline figure and a change against the baseline.
+    links = re.findall(r"<li><a href='([^']+)'>", page)
+    assert links == ["report/report.html", "patient-report/report.html"]
+    assert all((out / link).is_file() for link in links)
+    patient = out / "patient-report"
+    assert patient / "report.html" in printed
+    days = pcsv.read_csv(patient / "daily.csv").to_pylist()
+    assert len(days) >= 2 and all(d["steps"] > 0 for d in days)
+    text = (patient / "report.html").read_text()
+    assert re.findall(r'<section id="(\w+)"', text) == list(SECTIONS)
+    head = text.split('<section id="headline">')[1].split("</section>")[0]
+    values = re.findall(r'<div class="value">([^<]*)<', head)
+    assert values and not [v for v in values if v.strip().startswith("–")], values
+    assert "beyond normal</span>" in head  # the declining last day against the baseline
+    assert '<div class="plot" id="nights">' in text
 
 
 def test_demo_unknown_scenario(tmp_path):

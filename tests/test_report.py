@@ -4,6 +4,9 @@ real recording directory; bad input on one line."""
 from __future__ import annotations
 
 import argparse
+import json
+import re
+from datetime import datetime
 
 import numpy as np
 import pyarrow.csv as pcsv
@@ -12,6 +15,9 @@ import pytest
 from kinetrack.analyse.summary import DICTIONARY
 from kinetrack.commands import report
 from kinetrack.errors import KinetrackError
+
+# The patient report's sections, in page order (present/report/templates/report.html.j2).
+SECTIONS = ("headline", "alerts", "activity", "trends", "sleep", "days", "tables")
 
 
 def _args(*argv):
@@ -36,7 +42,12 @@ def test_simulated_patient_report(tmp_path, capsys):
     for s, t in zip(steps, truth):
         assert s == pytest.approx(t["steps"], rel=0.05)
     html = (tmp_path / "report.html").read_text()
-    assert html.count("<h3>Day") == 2 and "data:image/png;base64," in html
+    assert re.findall(r'<section id="(\w+)"', html) == list(SECTIONS)
+    assert html.count('class="plot day') == 2 and 'draw("day1"' in html  # a timeline per day
+    assert (tmp_path / "report_files" / "plotly.min.js").is_file()  # offline: no CDN
+    files = json.loads((tmp_path / "analysis.json").read_text())["files"]
+    assert {"report.html", "report_files/plotly.min.js", "daily.csv"} <= set(files)
+    assert all((tmp_path / f).is_file() for f in files)
     assert "steps" in capsys.readouterr().out
 
 
@@ -74,7 +85,11 @@ def test_recording_directory_report(tmp_path):
     assert a.func(a) == 0
     daily = pcsv.read_csv(out / "daily.csv").to_pylist()
     assert len(daily) == 1 and daily[0]["steps"] > 0
-    assert "clip_fraction_acc_x" in (out / "report.html").read_text()
+    html = (out / "report.html").read_text()
+    assert "clip_fraction_acc_x" in html
+    # Days are on the recording's clock: meta.json's start time (UTC, no zone recorded).
+    start = json.loads((rec / "meta.json").read_text())["start_time_utc"]
+    assert datetime.fromisoformat(start.replace("Z", "+00:00")).strftime("%d %b %Y") in html
 
 
 def test_bad_input_is_one_line(tmp_path):

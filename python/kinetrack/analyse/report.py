@@ -1,7 +1,8 @@
 """The analysis report of one stream: a `Session` (decode → calibrate → estimate → analyse →
 rules) fed in blocks, its outputs collected (`ReportCollector`: the analysis rows, days, fall
 events and alerts — never the samples), then tables (CSV + Parquet) with the data dictionary,
-`analysis.json` and the HTML report (`present`), written by `write_report`.
+`analysis.json` and the patient report (`present.report.render_report`: report.html with
+report_files/, report.pdf on request), written by `write_report`.
 
 Memory is that of the analysis rows (epochs, bouts, days), not of the samples: a week at
 100 Hz is reported in a few hundred MB (`kinetrack bench week`).
@@ -12,6 +13,7 @@ Memory is that of the analysis rows (epochs, bouts, days), not of the samples: a
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from pathlib import Path
@@ -60,6 +62,7 @@ class ReportCollector:
         self.alerts: list[dict] = []
         self.qc: dict = {}
         self.samples = 0
+        self.sleep: list[dict] = []  # sleep epochs as the session completed them
 
     def add(self, out) -> None:
         if out.activity is not None:
@@ -69,6 +72,14 @@ class ReportCollector:
         self.alerts.extend(a.to_dict() for a in out.alerts)
         self.qc = out.qc
         self.samples += 0 if out.samples is None else len(out.samples)
+        if out.sleep is not None:
+            self.sleep.append(out.sleep)
+
+    def sleep_epochs(self) -> dict | None:
+        """The recording's sleep epochs (`render_report(sleep_epochs=...)`), None without any."""
+        from ..session.output import SessionOutput
+
+        return SessionOutput.merge_sleep(self.sleep)
 
     def result(self, params: dict):
         from ..session.output import ActivityPiece
@@ -102,6 +113,30 @@ def session_qc(session_qc: dict) -> dict:
     return qc
 
 
+def session_clock(settings):
+    """The clock a session cut its days with (`SessionSettings` tz / start_utc)."""
+    from ..timebase import Clock
+
+    return Clock(settings.start_utc, settings.tz) if settings.start_utc is not None else Clock(None, settings.tz)
+
+
+def recording_start_utc(meta: dict, first_time_s: float):
+    """The instant of device time 0 of a recording: meta.json's start_time_utc (when the
+    recorder received the first sample) less the first sample's device time; None without it."""
+    from datetime import datetime, timedelta
+
+    text = meta.get("start_time_utc")
+    if not isinstance(text, str):
+        return None
+    try:
+        start = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        return None
+    if start.tzinfo is None:
+        return None
+    return start - timedelta(seconds=float(first_time_s))
+
+
 def write_report(
     out_dir,
     col: ReportCollector,
@@ -111,9 +146,17 @@ def write_report(
     day_offset_s: float = 0.0,
     html_report: bool = True,
     timings: dict | None = None,
+    *,
+    clock=None,
+    meta: dict | None = None,
+    placement: str | None = "lower_back",
+    pdf: bool = False,
 ) -> dict[str, Any]:
-    """Tables, analysis.json and the HTML report of collected session outputs. The renderer
-    gets only analysis results: ActivityResult, days, person, events, alerts, QC."""
+    """Tables, analysis.json and the patient report of collected session outputs. The renderer
+    gets only analysis results: ActivityResult, days, person, events, alerts, QC, the sleep
+    epochs and the clock. `clock` (`timebase.Clock`) must be the one the session cut its days
+    with (`session_clock`); default: the recording clock with days `day_offset_s` after local
+    midnight at time 0. `pdf`: also print report.pdf (headless Chromium, when installed)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -145,16 +188,46 @@ def write_report(
             "alerts": [{k: (json.dumps(v) if isinstance(v, dict) else v) for k, v in a.items()} for a in alerts],
         },
     )
+    pdf_problem = None
     if html_report:
-        from ..present.daily import write_html
+        from ..present.report.render import ASSETS_DIR, render_report
+        from ..timebase import Clock
 
-        write_html(out / "report.html", result, days, person, events, alerts, title, qc, day_offset_s)
-        files.append("report.html")
+        clock = clock if clock is not None else Clock(None, "UTC", day_offset_s)
+        t_end = max(
+            [float(np.max(result.enmo["start_s"], initial=0.0)), float(np.max(result.posture["start_s"], initial=0.0))]
+        )
+        # Session day d starts at the d-th local midnight from the one at or before time 0.
+        midnights_s = clock.midnights(0.0, t_end)
+        rendered = render_report(
+            out,
+            result,
+            days,
+            person,
+            events,
+            alerts,
+            qc,
+            meta,
+            sleep_epochs=col.sleep_epochs(),
+            clock=clock,
+            midnights_s=midnights_s,
+            placement=placement,
+            title=title,
+            exports=list(files),
+            pdf=pdf,
+        )
+        files.append(rendered["html"].name)
+        files += sorted(f"{ASSETS_DIR}/{p.name}" for p in (out / ASSETS_DIR).iterdir())
+        if rendered["pdf"] is not None:
+            files.append(rendered["pdf"].name)
+        elif pdf:
+            pdf_problem = rendered["pdf_problem"]
     timings = dict(timings or {})
     timings["write_s"] = time.perf_counter() - t0
-    (out / "analysis.json").write_text(
-        json.dumps({"qc": qc, "timings": timings, "params": result.params, "files": files}, indent=1, default=str)
-    )
+    doc = {"qc": qc, "timings": timings, "params": result.params, "files": files}
+    if pdf_problem:
+        doc["pdf_problem"] = pdf_problem
+    (out / "analysis.json").write_text(json.dumps(doc, indent=1, default=str))
     return {
         "result": result,
         "days": days,
@@ -181,6 +254,7 @@ def build_report(
     html_report: bool = True,
     acc_range_m_s2: float | None = None,
     placement: str | None = "lower_back",
+    pdf: bool = False,
 ) -> dict[str, Any]:
     """The report of calibrated arrays in memory, through a Session fed in blocks (its
     orientation filter, analysis, fall detector and rules). `quat` must be None: the session
@@ -204,7 +278,18 @@ def build_report(
     col = run_session(session, blocks)
     qc = {**dict(qc or {}), **{k: v for k, v in session_qc(col.qc).items() if k == "falls"}}
     timings = {"session_s": time.perf_counter() - t0}
-    return write_report(out_dir, col, session.analysis_params, title, qc, day_offset_s, html_report, timings)
+    return write_report(
+        out_dir,
+        col,
+        session.analysis_params,
+        title,
+        qc,
+        day_offset_s,
+        html_report,
+        timings,
+        placement=placement,
+        pdf=pdf,
+    )
 
 
 def _start_for_offset(day_offset_s: float):
@@ -224,11 +309,14 @@ def report_recording(
     with_falls: bool = True,
     title: str | None = None,
     chunk_rows: int = FEED_ROWS,
+    tz: str | None = None,
+    pdf: bool = False,
 ) -> dict[str, Any]:
     """The analysis report (tables, data dictionary, report.html) of a recording directory,
     its samples streamed chunk by chunk through a Session with the recording's device
     profile and placement; QC with the clipping fraction per channel against the profile's
-    ranges."""
+    ranges. Days are cut at local midnights of `tz` (default meta.json's "tz", else UTC) from
+    meta.json's start_time_utc; without a start time, every 86,400 s of device time."""
     from ..estimate.pipeline import arrays_from_table, open_recording_checks
     from ..io.recording_chunks import iter_samples, open_meta
     from ..session import Session, SessionSettings
@@ -243,15 +331,21 @@ def report_recording(
 
     if placement is not None and placement.lower() not in known_placements():
         placement = None  # an unknown placement is analysed like one not given
-    settings = SessionSettings(placement=placement, upright_axis=tuple(upright_axis), with_falls=with_falls)
-    session = Session(profile, settings)
 
     def blocks():
         for table in iter_samples(path, chunk_rows):
             arr = arrays_from_table(table, meta)
             yield arr.time_s, arr.acc_m_s2, arr.gyr_rad_s
 
-    col = run_session(session, blocks())
+    feed = blocks()
+    first = next(feed, None)
+    zone = tz or (meta.get("tz") if isinstance(meta.get("tz"), str) else None) or "UTC"
+    start_utc = recording_start_utc(meta, first[0][0]) if first is not None and len(first[0]) else None
+    settings = SessionSettings(
+        placement=placement, upright_axis=tuple(upright_axis), with_falls=with_falls, tz=zone, start_utc=start_utc
+    )
+    session = Session(profile, settings)
+    col = run_session(session, itertools.chain([] if first is None else [first], feed))
     if col.samples < 10:
         raise KinetrackError(f"{recording}: too few samples to report ({col.samples})")
     qc = {"source": str(recording), **session_qc(col.qc)}
@@ -265,4 +359,8 @@ def report_recording(
         session.day_offset_s,
         True,
         timings,
+        clock=session_clock(settings),
+        meta=meta,
+        placement=placement,
+        pdf=pdf,
     )

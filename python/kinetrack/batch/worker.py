@@ -37,7 +37,7 @@ def _device_blocks(rec, chunk_samples: int):
 
 
 def _run_device(item: dict, settings: dict, out: Path) -> dict[str, Any]:
-    from ..analyse.report import run_session, session_qc, write_report
+    from ..analyse.report import run_session, session_clock, session_qc, write_report
     from ..constants import GRAVITY_M_S2
     from ..io.devices import open_device_file
     from ..session import Session, SessionSettings
@@ -61,7 +61,16 @@ def _run_device(item: dict, settings: dict, out: Path) -> dict[str, Any]:
     qc = {"source": item["path"], "issues": len(rec.issues), **session_qc(col.qc)}
     title = f"kinetrack report: {item['id']} ({m.device} {m.serial})".strip()
     report = write_report(
-        out, col, session.analysis_params, title, qc, session.day_offset_s, settings["output"]["html"]
+        out,
+        col,
+        session.analysis_params,
+        title,
+        qc,
+        session.day_offset_s,
+        settings["output"]["html"],
+        clock=session_clock(session.settings),
+        meta=m.to_dict(),
+        placement=s["placement"],
     )
     clock = Clock(m.start_utc, m.tz)
     t_end = float(col.qc.get("last_time_s", 0.0) or 0.0)

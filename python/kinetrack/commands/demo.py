@@ -1,13 +1,17 @@
 """`kinetrack demo -o DIR`: the whole chain on an emulated device. Starts the emulator on a
 pseudo-terminal, records it with the recorder (both as subprocesses, exactly as a user would run
 them), processes the recording, draws the thesis figures (for the scenario's key moment: the
-fall, when there is one) with the HTML summary, then writes the activity report (`kinetrack
-report`: daily tables, data dictionary, `report/report.html` with the day timeline) and a
-comparison with the simulator's truth; prints each file.
+fall, when there is one) with the HTML summary, then writes the activity report of the
+recording (`kinetrack report`: daily tables, data dictionary, `report/report.html`), a
+comparison with the simulator's truth, and the patient report of several simulated clock
+days (`patient-report/report.html` (+ report.pdf with Chromium): a baseline, a decline on the
+last day, nights — what a physician would read); the summary links both reports; prints each
+file.
 
 The default scenario is a simulated patient's day (`patient-day`: night, sitting, standing,
 walks, a fall and a lie on the floor) compressed 100× (24 h in 14.4 min) so that the thesis
-device, emulated at 8× real time, streams it in under two minutes."""
+device, emulated at 8× real time, streams it in under two minutes. The compressed day has no
+whole clock day, hence the simulated patient days (`--patient-days`, 25 Hz, ≈ 1 min)."""
 
 from __future__ import annotations
 
@@ -32,6 +36,11 @@ DEFAULT_SPEED = 8.0
 MOMENT_BEFORE_S, MOMENT_AFTER_S = 25.0, 35.0
 PORT_TIMEOUT_S = 30.0
 MARKER = ".kinetrack-demo"
+# The patient report: this many simulated clock days (the last one declining) at this rate —
+# enough for a baseline, a change against it and nights, in about a minute.
+PATIENT_DAYS = 5
+PATIENT_RATE_HZ = 25.0
+PATIENT_REPORT_DIR = "patient-report"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -46,6 +55,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default="thesis",
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",
+    )
+    p.add_argument(
+        "--patient-days",
+        type=int,
+        default=PATIENT_DAYS,
+        metavar="N",
+        help=f"simulated clock days in the patient report (default {PATIENT_DAYS}; 0 skips it; at least 2)",
     )
     p.set_defaults(func=run)
 
@@ -90,6 +106,18 @@ def _stop(proc: subprocess.Popen, grace_s: float) -> None:
     from .children import stop
 
     stop(proc, grace_s)
+
+
+def _patient_report(out_dir: Path, n_days: int) -> list[Path]:
+    """The patient report of `n_days` simulated clock days (`present.report.demo`); its files,
+    report.html first."""
+    from ..present.report.demo import simulated_days_report
+    from ..present.report.render import ASSETS_DIR
+
+    rep = simulated_days_report(out_dir, n_days=n_days, rate_hz=PATIENT_RATE_HZ, pdf=True, edf=False)
+    files = [rep["html"]] + ([rep["pdf"]] if rep["pdf"] else [])
+    files += [out_dir / f for f in rep["files"]]
+    return files + sorted((out_dir / ASSETS_DIR).iterdir())
 
 
 def _fresh(path: Path, out: Path) -> None:
@@ -175,6 +203,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.speed > 0:
         raise KinetrackError(f"--speed must be positive, got {args.speed}")
+    if args.patient_days < 0 or args.patient_days == 1:
+        raise KinetrackError(f"--patient-days must be 0 (skip) or at least 2, got {args.patient_days}")
     # Validate the scenario (and learn its length) before starting any process.
     stream = simulate_stream(args.scenario)
     duration_s = float(stream.time_s[-1] - stream.time_s[0])
@@ -186,8 +216,8 @@ def run(args: argparse.Namespace) -> int:
     # and interleave this one's recording.
     demo_lock = folder_lock(out, what="demo folder")
     demo_lock.__enter__()
-    truth_dir, rec_dir = out / "truth", out / "recording"
-    for p in (truth_dir, rec_dir):
+    truth_dir, rec_dir, patient_dir = out / "truth", out / "recording", out / PATIENT_REPORT_DIR
+    for p in (truth_dir, rec_dir, patient_dir):
         _fresh(p, out)
     (out / MARKER).write_text("written by kinetrack demo\n")
 
@@ -271,6 +301,14 @@ def run(args: argparse.Namespace) -> int:
             **({"figures": moment} if moment else {}),
         },
         window_s=window,
+        links={
+            "activity report of this recording": "report/report.html",
+            **(
+                {f"patient report ({args.patient_days} simulated days)": f"{PATIENT_REPORT_DIR}/report.html"}
+                if args.patient_days
+                else {}
+            ),
+        },
     )
     from ..analyse.report import report_recording
 
@@ -279,6 +317,8 @@ def run(args: argparse.Namespace) -> int:
     comparison = out / "truth_comparison.json"
     comparison.write_text(json.dumps(truth_comparison(truth_dir, rep), indent=1) + "\n")
     written.append(comparison)
+    if args.patient_days:
+        written += _patient_report(patient_dir, args.patient_days)
     seen: set[Path] = set()
     for p in written:
         if p not in seen:

@@ -1,6 +1,7 @@
 """`kinetrack report RECORDING -o DIR`: daily and per-person tables (CSV + Parquet) with a
-data dictionary, walking bouts, transitions, events and alerts, and an HTML report with a
-timeline per day. `--simulate-patient DAYS` reports a simulated patient instead (ground truth
+data dictionary, walking bouts, transitions, events and alerts, and the patient report
+(report.html + report_files/: headline against baseline, hourly heat maps, sleep, a
+timeline per local day; report.pdf with --pdf). `--simulate-patient DAYS` reports a simulated patient instead (ground truth
 in `truth.csv`), at modern-IMU or, with `--as-thesis-device`, thesis-device fidelity."""
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--day-fraction", type=fraction, default=1.0, help="(simulated) compress each day, in (0, 1]")
     p.add_argument("--as-thesis-device", action="store_true", help="(simulated) thesis hardware")
     p.add_argument("--no-falls", action="store_true", help="skip fall detection")
+    p.add_argument("--tz", default=None, help="patient's time zone (IANA name; default: the recording's, else UTC)")
+    p.add_argument("--pdf", action="store_true", help="also print report.pdf (headless Chromium, when installed)")
     p.set_defaults(func=run)
 
 
@@ -127,12 +130,13 @@ def _write(args: argparse.Namespace, out: Path, up: list[float], commit) -> dict
             qc,
             with_falls=not args.no_falls,
             acc_range_m_s2=acc_range,
+            pdf=args.pdf,
         )
     else:
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
         from ..analyse.report import report_recording
 
-        rep = report_recording(args.recording, out, up, with_falls=not args.no_falls)
+        rep = report_recording(args.recording, out, up, with_falls=not args.no_falls, tz=args.tz, pdf=args.pdf)
     commit.adopt_tree(out)
     return rep

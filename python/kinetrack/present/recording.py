@@ -40,9 +40,11 @@ def report_recording(
     details: dict[str, str] | None = None,
     label: str | None = None,
     window_s: tuple[float, float] | None = None,
+    links: dict[str, str] | None = None,
 ) -> list[Path]:
     """Tracks and QC of the whole recording; the figures of `window_s` (recording seconds,
-    e.g. the moments around a fall in a day-long recording) or of all of it."""
+    e.g. the moments around a fall in a day-long recording) or of all of it. `links`: label →
+    address (relative to `out_dir`) of reports the summary points to."""
     recording, out_dir = Path(recording), Path(out_dir)
     arrays = recording_arrays(open_recording(recording))
     tracks = process_recording(recording, variant=variant, orientation=orientation, arrays=arrays)
@@ -89,6 +91,7 @@ def report_recording(
             pngs,
             errors=errors,
             details=run,
+            links=links,
         )
     )
     return written

@@ -70,8 +70,10 @@ def render(
     errors: dict[str, Any] | None = None,
     details: dict[str, str] | None = None,
     embed: bool = True,
+    links: dict[str, str] | None = None,
 ) -> str:
-    """The HTML text. `errors` holds inclination `rmse_deg`, `max_deg`, `samples` (or None)."""
+    """The HTML text. `errors` holds inclination `rmse_deg`, `max_deg`, `samples` (or None);
+    `links`: label → relative address of related pages (the reports), listed first."""
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{html.escape(title)}</title><style>",
@@ -83,6 +85,12 @@ def render(
         f"<h1>{html.escape(title)}</h1>",
         f"<p>Generated {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} by kinetrack.</p>",
     ]
+    if links:
+        items = "".join(
+            f"<li><a href='{html.escape(href, quote=True)}'>{html.escape(label)}</a></li>"
+            for label, href in links.items()
+        )
+        parts += ["<h2>Reports</h2><ul id='reports'>", items, "</ul>"]
     if details:
         parts += ["<h2>Run</h2><table>", _rows(details.items()), "</table>"]
     parts += ["<h2>Quality control</h2><table>", _rows(qc_rows(qc)) or "<tr><td>no counters</td></tr>", "</table>"]
