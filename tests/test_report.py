@@ -122,3 +122,22 @@ def test_saturated_fall_in_a_patient_day_report(tmp_path):
     assert len(falls) == 1 and abs(falls[0]["time_s"] - fall["impact_time_s"]) < 1.0
     assert {"fall", "long_lie"} <= {x["rule"] for x in rep["alerts"]}
     assert "clip_fraction_acc_x" in (tmp_path / "report.html").read_text()
+
+
+@pytest.mark.slow
+def test_streamed_report_finds_the_nights_of_simulated_days(tmp_path):
+    """Three simulated clock days through a Session (no samples kept): the sleep epochs it
+    hands out give the report nights whose bedtime and wake are the simulator's."""
+    from kinetrack.analyse.report import build_report
+    from kinetrack.present.report.demo import simulated_days
+
+    t, a, g, _, plans = simulated_days(3, seed=3, rate_hz=25.0)
+    rep = build_report(tmp_path, t, a, g, None, "three days", with_falls=False)
+    truth = [p.truth() for p in plans]
+    whole = [n for n in rep["nights"] if n["complete"]]
+    assert len(whole) == 2
+    for n in whole:
+        d = n["window"] - 1
+        assert abs(n["bedtime_s"] - (d * 86400.0 + truth[d]["bedtime_s"])) < 600.0
+        assert abs(n["wake_s"] - ((d + 1) * 86400.0 + truth[d + 1]["wake_s"])) < 600.0
+    assert '<div class="plot" id="nights">' in (tmp_path / "report.html").read_text()

@@ -188,7 +188,7 @@ def write_report(
             "alerts": [{k: (json.dumps(v) if isinstance(v, dict) else v) for k, v in a.items()} for a in alerts],
         },
     )
-    pdf_problem = None
+    pdf_problem, nights = None, []
     if html_report:
         from ..present.report.render import ASSETS_DIR, render_report
         from ..timebase import Clock
@@ -217,6 +217,7 @@ def write_report(
             pdf=pdf,
         )
         files.append(rendered["html"].name)
+        nights = rendered["nights"]
         files += sorted(f"{ASSETS_DIR}/{p.name}" for p in (out / ASSETS_DIR).iterdir())
         if rendered["pdf"] is not None:
             files.append(rendered["pdf"].name)
@@ -237,6 +238,7 @@ def write_report(
         "files": files,
         "qc": qc,
         "timings": timings,
+        "nights": nights,
     }
 
 
