@@ -23,8 +23,12 @@ venv: $(VENV)/.deps
 build: venv
 	$(VENV)/bin/maturin develop --release --extras dev --quiet
 
+# The device side (emulated device -> recorder -> process -> figures and reports), then the
+# monitoring service (server + gateways + a fall reaching the clinician's socket + web app).
 demo: build
 	$(VENV)/bin/kinetrack demo -o $(DEMO_OUT)
+	rm -rf $(DEMO_OUT)-serve
+	$(VENV)/bin/kinetrack demo-serve -o $(DEMO_OUT)-serve
 
 test: lint test-rust test-firmware-toolchain test-engines test-python
 
@@ -59,4 +63,4 @@ bench: build
 	$(VENV)/bin/kinetrack bench core --out $(BENCH_OUT)/core.json
 
 clean:
-	rm -rf $(VENV) target $(DEMO_OUT) $(BENCH_OUT)
+	rm -rf $(VENV) target $(DEMO_OUT) $(DEMO_OUT)-serve $(BENCH_OUT)
