@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
+from zoneinfo import ZoneInfo
 
 from ..errors import KinetrackError
 
@@ -93,6 +94,10 @@ class ExportInput:
     # Seconds after local midnight at time_s = 0, as the report's days were cut (summary.py);
     # None: the start's own local time of day.
     day_offset_s: float | None = None
+    # The patient's IANA zone: day d is the local calendar day d after the start's local date,
+    # from one local midnight to the next (23 or 25 h across a daylight-saving change). Without
+    # it, days are 24-h periods from the start offset's midnight.
+    tz: str | None = None
 
 
 def _iso(t: datetime) -> str:
@@ -224,16 +229,33 @@ def build_bundle(inp: ExportInput) -> dict:
     if inp.start.tzinfo is None:
         raise KinetrackError("the recording start must carry a timezone offset (e.g. 2026-03-01T08:00:00+01:00)")
     start = inp.start
-    if inp.day_offset_s is None:
-        midnight = start.replace(hour=0, minute=0, second=0, microsecond=0)
+    if inp.tz is not None:
+        from datetime import time as _time
+
+        from ..timebase import check_zone
+
+        check_zone(inp.tz)
+        zone = ZoneInfo(inp.tz)
+        date0 = start.astimezone(zone).date()
+
+        def day_bounds(d: int) -> tuple[datetime, datetime]:
+            a, b = (datetime.combine(date0 + timedelta(days=k), _time(0), tzinfo=zone) for k in (d, d + 1))
+            return a, b
     else:
-        midnight = start - timedelta(seconds=float(inp.day_offset_s))
+        if inp.day_offset_s is None:
+            midnight = start.replace(hour=0, minute=0, second=0, microsecond=0)
+        else:
+            midnight = start - timedelta(seconds=float(inp.day_offset_s))
+
+        def day_bounds(d: int) -> tuple[datetime, datetime]:
+            return midnight + timedelta(days=d), midnight + timedelta(days=d + 1)
+
     days = []
     for row in inp.days:
         if "day" not in row:
             raise KinetrackError("daily table has no 'day' column")
-        d0 = midnight + timedelta(days=int(row["day"]))
-        days.append((d0, d0 + timedelta(days=1), row))
+        d0, d1 = day_bounds(int(row["day"]))
+        days.append((d0, d1, row))
     bouts = []
     for b in inp.bouts:
         t0, t1 = _finite(b.get("start_s")), _finite(b.get("end_s"))

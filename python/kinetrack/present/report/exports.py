@@ -36,6 +36,7 @@ def write_exports(
         inp = fhir.ExportInput(
             patient=patient,
             start=clock.start_utc,
+            tz=clock.tz,
             days=days,
             bouts=bouts,
             alerts=alerts,
