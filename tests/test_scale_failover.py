@@ -133,7 +133,8 @@ def test_kill9_worker_midstream_equals_single_process(tmp_path, chunks, postgres
     try:
         ingest(ing, chunks, 0, n // 2)
         # Let both workers own patients and the victim's analysis checkpoint mid-stream.
-        deadline = time.monotonic() + 60
+        # Bounded, but generous: on a loaded 2-core machine the first checkpoint took over 60 s.
+        deadline = time.monotonic() + 180
         victim = None
         while time.monotonic() < deadline:
             owners = bus.owners()
