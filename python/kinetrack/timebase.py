@@ -76,6 +76,17 @@ def localize(naive: datetime, tz: str) -> datetime:
     return naive.replace(tzinfo=check_zone(tz))
 
 
+def is_datetime_like(x: Any) -> bool:
+    """A datetime64 array, a pandas datetime index/series (naive or tz-aware) or datetime objects."""
+    dtype = getattr(x, "dtype", None)
+    if dtype is not None and (getattr(dtype, "kind", "") == "M" or str(dtype).startswith("datetime64")):
+        return True
+    if dtype is not None and getattr(dtype, "kind", "") != "O":
+        return False
+    first = next(iter(x), None) if isinstance(x, (list, tuple)) or dtype is not None else None
+    return isinstance(first, (datetime, date, np.datetime64))
+
+
 def as_time_s(time: Any, *, tz: str | None = None) -> tuple[np.ndarray, datetime | None]:
     """Time stamps as (seconds since the first, instant of the first in UTC).
 

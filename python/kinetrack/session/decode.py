@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KinetrackError
+from ..timebase import is_datetime_like
 
 # Beyond these no body-worn sensor reads: a value past them is a unit or scaling mistake.
 MAX_ACC_M_S2 = 2000.0
@@ -60,25 +61,12 @@ class DecodeStage:
         self.bytes_in = int(st["bytes_in"])
 
 
-def _is_datetime(x) -> bool:
-    """A datetime64 array, a pandas datetime index/series (naive or tz-aware) or datetime objects."""
-    import datetime as _dt
-
-    dtype = getattr(x, "dtype", None)
-    if dtype is not None and (getattr(dtype, "kind", "") == "M" or str(dtype).startswith("datetime64")):
-        return True
-    if dtype is not None and getattr(dtype, "kind", "") != "O":
-        return False
-    first = next(iter(x), None) if isinstance(x, (list, tuple)) or dtype is not None else None
-    return isinstance(first, (_dt.datetime, _dt.date, np.datetime64))
-
-
 def check_samples(time_s, acc_m_s2, gyr_rad_s, ordered: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A caller's sample block as float64 arrays of the right shapes, finite and physically
     possible, time strictly increasing (unless not `ordered`: then the gate drops what goes
     back); anything else is a ValueError naming it. Datetimes are refused: a datetime64 or
     pandas DatetimeIndex would otherwise read as nanoseconds since 1970."""
-    if _is_datetime(time_s):
+    if is_datetime_like(time_s):
         raise KinetrackError(
             "time_s must be seconds, not datetimes; convert with kinetrack.timebase.as_time_s(time, tz=...) "
             "(gives seconds and the start instant in UTC)"
