@@ -199,7 +199,7 @@ def startup_data(rng, moving: bool):
 def test_startup_at_rest_gives_bias_and_down():
     rng = np.random.default_rng(5)
     time_s, cal, up = startup_data(rng, moving=False)
-    r = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, time_s, window_s=5.0)
+    r = startup_calibration(time_s, cal.acc_m_s2, cal.gyr_rad_s, window_s=5.0)
     assert r.at_rest and r.reasons == ()
     k = 0.07324 / 180 * np.pi / 2
     true_bias = -(np.array(TRUE_GYR["bias_counts"]) - 4096.0) * k  # counts_to_rad_s is negative
@@ -216,10 +216,10 @@ def test_startup_refuses_a_moving_window_or_warns_when_not_strict():
     rng = np.random.default_rng(6)
     time_s, cal, _ = startup_data(rng, moving=True)
     with pytest.raises(KinetrackError, match="not at rest"):
-        startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, time_s, window_s=5.0)
+        startup_calibration(time_s, cal.acc_m_s2, cal.gyr_rad_s, window_s=5.0)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        r = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, time_s, window_s=5.0, strict=False)
+        r = startup_calibration(time_s, cal.acc_m_s2, cal.gyr_rad_s, window_s=5.0, strict=False)
     assert not r.at_rest and any(issubclass(x.category, CalibrationWarning) for x in w)
     assert any("gyro std" in s for s in r.reasons)
 
@@ -228,11 +228,11 @@ def test_startup_input_errors():
     t = np.arange(100) / RATE_HZ
     acc = np.tile([0.0, 0.0, G0], (100, 1))
     with pytest.raises(_core.CoreError, match="deg/s"):
-        startup_calibration(np.full((100, 3), 90.0), acc, t, window_s=1.0)
+        startup_calibration(t, acc, np.full((100, 3), 90.0), window_s=1.0)
     with pytest.raises(_core.CoreError, match="backwards"):
-        startup_calibration(np.zeros((100, 3)), acc, t[::-1], window_s=1.0)
+        startup_calibration(t[::-1], acc, np.zeros((100, 3)), window_s=1.0)
     with pytest.raises(_core.CoreError, match="covers"):
-        startup_calibration(np.zeros((100, 3)), acc, t, window_s=30.0)
+        startup_calibration(t, acc, np.zeros((100, 3)), window_s=30.0)
 
 
 def test_cli_six_position_and_startup_write_profiles(tmp_path):
@@ -274,7 +274,7 @@ def test_startup_on_the_simulated_thesis_device_finds_its_bias():
     sim = pytest.importorskip("kinetrack.sim")
     stream = sim.simulate("rest", device="thesis-nelson2005", seed=0)
     cal = nominal().apply(stream.data)
-    r = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, stream.time_s)
+    r = startup_calibration(stream.time_s, cal.acc_m_s2, cal.gyr_rad_s)
     assert r.at_rest
     first = stream.time_s - stream.time_s[0] < 5.0
     true_bias = np.asarray(stream.truth["gyr_bias_rad_s"])[first].mean(axis=0)

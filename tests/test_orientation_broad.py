@@ -30,7 +30,7 @@ def results():
     vqf = pytest.importorskip("vqf")
     out = {k: [] for k in ("kt", "kt_lat", "sm", "sm_lat", "vqf", "vqf_lat", "vqf_off")}
     for tr in _trials():
-        args = (tr.time_s, tr.gyr_rad_s, tr.acc_m_s2)
+        args = (tr.time_s, tr.acc_m_s2, tr.gyr_rad_s)
         out["kt"].append(_incl(_core.KinetrackFilter().run(*args)["quat"], tr))
         out["kt_lat"].append(_incl(_core.KinetrackFilter(latency_s=BROAD_LATENCY_S).run(*args)["quat"], tr))
         out["sm"].append(_incl(_core.smooth_orientation(*args)["quat"], tr))

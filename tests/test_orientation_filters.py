@@ -50,7 +50,7 @@ def incl_err_deg(q_est, q_ref):
 def test_flat_at_rest_is_identity_and_up_reads_plus_g(name):
     t = np.arange(500) * 0.01
     acc = np.tile([0.0, 0.0, G], (500, 1))
-    out = FILTERS[name]().run(t, np.zeros((500, 3)), acc)
+    out = FILTERS[name]().run(t, acc, np.zeros((500, 3)))
     np.testing.assert_allclose(out["quat"][-1], [1, 0, 0, 0], atol=1e-9)
     up = _core.quat_rotate(out["quat"], acc)
     np.testing.assert_allclose(up[-1], [0, 0, G], atol=1e-6)
@@ -86,7 +86,7 @@ def test_orientation_errors_closed_form():
 def test_static_tilt(name):
     r0 = Rotation.from_euler("xy", [25.0, -40.0], degrees=True)
     t, g, a, q_true = simulate(lambda _: np.zeros(3), 300, 0.01, r0=r0)
-    out = FILTERS[name]().run(t, g, a)
+    out = FILTERS[name]().run(t, a, g)
     assert incl_err_deg(out["quat"][-1:], q_true[-1:])[0] < 0.05
 
 
@@ -94,7 +94,7 @@ def test_static_tilt(name):
 def test_constant_rotation_about_vertical(name):
     w = 1.0  # rad/s about earth z (sensor flat, so also sensor z)
     t, g, a, q_true = simulate(lambda _: np.array([0, 0, w]), 1001, 0.01)
-    out = FILTERS[name]().run(t, g, a)
+    out = FILTERS[name]().run(t, a, g)
     heading = 2 * np.arctan2(out["quat"][-1, 3], out["quat"][-1, 0])
     assert heading == pytest.approx(np.angle(np.exp(1j * w * t[-1])), abs=1e-3)
     assert incl_err_deg(out["quat"], q_true).max() < 0.05
@@ -107,7 +107,7 @@ def test_pure_translation_does_not_tilt_the_kinetrack_estimate():
     # Sanity: the accelerometer alone is far off (the test can fail).
     naive = _core.quat_from_gravity(a)
     assert incl_err_deg(naive, q_true).max() > 10.0
-    out = _core.KinetrackFilter().run(t, g, a)
+    out = _core.KinetrackFilter().run(t, a, g)
     # It starts from the (contaminated) first accelerometer sample and must converge regardless,
     # to a small fraction of what the accelerometer alone would say.
     err = incl_err_deg(out["quat"], q_true)[3000:]
@@ -122,7 +122,7 @@ def _wavy_rate(tk):
 def test_bias_converges_in_motion():
     bias = np.array([0.01, -0.02, 0.015])
     t, g, a, q_true = simulate(_wavy_rate, 12000, 0.01, bias=bias)
-    out = _core.KinetrackFilter().run(t, g, a)
+    out = _core.KinetrackFilter().run(t, a, g)
     np.testing.assert_allclose(out["gyr_bias_rad_s"][-1], bias, atol=2e-3)
     assert incl_err_deg(out["quat"], q_true)[6000:].max() < 0.5
     # Without bias estimation, integrating the gyro alone drifts by degrees: the test can fail.
@@ -132,7 +132,7 @@ def test_bias_converges_in_motion():
 def test_bias_at_rest_and_rest_flag():
     bias = np.array([0.005, -0.004, 0.003])
     t, g, a, _ = simulate(lambda _: np.zeros(3), 1000, 0.01, bias=bias)
-    out = _core.KinetrackFilter().run(t, g, a)
+    out = _core.KinetrackFilter().run(t, a, g)
     assert not out["rest"][:100].any() and out["rest"][-1]
     np.testing.assert_allclose(out["gyr_bias_rad_s"][-1], bias, atol=3e-4)
 
@@ -141,11 +141,11 @@ def test_irregular_time_steps_are_used():
     rng = np.random.default_rng(3)
     time_s = np.cumsum(rng.uniform(0.02, 0.045, 3000))
     t, g, a, q_true = simulate(_wavy_rate, 3000, None, time_s=time_s)
-    out = _core.KinetrackFilter().run(t, g, a)
+    out = _core.KinetrackFilter().run(t, a, g)
     assert incl_err_deg(out["quat"], q_true).max() < 0.3
     # Integrating with a nominal rate instead is wrong by much more.
     nominal = np.arange(3000) * float(np.mean(np.diff(time_s)))
-    wrong = _core.KinetrackFilter(velocity_bound_m_s=100.0).run(nominal, g, a)
+    wrong = _core.KinetrackFilter(velocity_bound_m_s=100.0).run(nominal, a, g)
     assert incl_err_deg(wrong["quat"], q_true).max() > 1.0
 
 
@@ -153,8 +153,8 @@ def test_smoother_beats_filter_and_reports_uncertainty():
     bias = np.array([0.01, -0.02, 0.015])
     lin = lambda tk: np.array([2.0 * np.sin(1.3 * tk), 0.0, 1.0 * np.sin(0.9 * tk)])
     t, g, a, q_true = simulate(_wavy_rate, 6000, 0.01, bias=bias, lin_acc_fn=lin)
-    f = _core.KinetrackFilter().run(t, g, a)
-    s = _core.smooth_orientation(t, g, a)
+    f = _core.KinetrackFilter().run(t, a, g)
+    s = _core.smooth_orientation(t, a, g)
     ef, es = incl_err_deg(f["quat"], q_true), incl_err_deg(s["quat"], q_true)
     assert np.sqrt(np.mean(es**2)) < 0.8 * np.sqrt(np.mean(ef**2))
     assert np.all(np.isfinite(s["inclination_std_rad"])) and np.all(s["inclination_std_rad"] > 0)
@@ -165,8 +165,8 @@ def test_smoother_beats_filter_and_reports_uncertainty():
 def test_latency_advance_matches_later_truth():
     w = np.array([0.0, 0.0, 3.0])
     t, g, a, q_true = simulate(lambda _: w, 200, 0.01)
-    plain = _core.KinetrackFilter().run(t, g, a)["quat"]
-    ahead = _core.KinetrackFilter(latency_s=0.01).run(t, g, a)["quat"]
+    plain = _core.KinetrackFilter().run(t, a, g)["quat"]
+    ahead = _core.KinetrackFilter(latency_s=0.01).run(t, a, g)["quat"]
     # Advanced by one step, the output equals the unadvanced output one sample later (up to the
     # Kalman steps' tiny corrections, which the advance cannot know of).
     e = np.degrees(_core.orientation_errors(ahead[1:-1], plain[2:])["total_rad"])
@@ -180,22 +180,22 @@ def test_latency_advance_matches_later_truth():
 @pytest.mark.parametrize("name", FILTERS)
 def test_resume_equals_continuous(name):
     t, g, a, _ = simulate(_wavy_rate, 3000, 0.01, bias=(0.01, 0, -0.01))
-    whole = FILTERS[name]().run(t, g, a)
+    whole = FILTERS[name]().run(t, a, g)
     first = FILTERS[name]()
-    part1 = first.run(t[:1234], g[:1234], a[:1234])
+    part1 = first.run(t[:1234], a[:1234], g[:1234])
     state = json.loads(json.dumps(first.get_state()))
     second = FILTERS[name]()
     second.set_state(state)
-    part2 = second.run(t[1234:], g[1234:], a[1234:])
+    part2 = second.run(t[1234:], a[1234:], g[1234:])
     for key in ("quat", "gyr_bias_rad_s", "rest"):
         np.testing.assert_array_equal(np.concatenate([part1[key], part2[key]]), whole[key])
 
 
 def test_update_equals_run():
     t, g, a, _ = simulate(_wavy_rate, 500, 0.01)
-    batch = _core.KinetrackFilter().run(t, g, a)["quat"]
+    batch = _core.KinetrackFilter().run(t, a, g)["quat"]
     f = _core.KinetrackFilter()
-    qs = [f.update(0.0 if k == 0 else t[k] - t[k - 1], g[k], a[k]) for k in range(len(t))]
+    qs = [f.update(0.0 if k == 0 else t[k] - t[k - 1], a[k], g[k]) for k in range(len(t))]
     np.testing.assert_array_equal(np.array(qs), batch)
 
 
@@ -207,19 +207,19 @@ def test_bad_input_is_a_clear_error(name):
     t, g, a, _ = simulate(_wavy_rate, 100, 0.01)
     f = FILTERS[name]()
     with pytest.raises(_core.CoreError, match=r"shape \(N, 3\)"):
-        f.run(t, g[:, :2], a)
+        f.run(t, a, g[:, :2])
     with pytest.raises(_core.CoreError, match="deg/s"):
-        f.run(t, np.degrees(g) * 100, a)
+        f.run(t, a, np.degrees(g) * 100)
     with pytest.raises(_core.CoreError, match="not finite"):
         bad = g.copy()
         bad[5, 1] = np.nan
-        f.run(t, bad, a)
+        f.run(t, a, bad)
     with pytest.raises(_core.CoreError, match="backwards"):
-        f.run(t[::-1], g, a)
+        f.run(t[::-1], a, g)
     with pytest.raises(_core.CoreError, match="looks like g"):
-        f.run(t, g, a / G)
+        f.run(t, a / G, g)
     with pytest.raises(_core.CoreError, match="samples"):
-        f.run(t[:-1], g, a)
+        f.run(t[:-1], a, g)
 
 
 def test_bad_parameters_and_state():
@@ -231,6 +231,6 @@ def test_bad_parameters_and_state():
     with pytest.raises(_core.CoreError):
         f.set_state({"quat": [1, 0, 0]})
     t, g, a, _ = simulate(_wavy_rate, 100, 0.01)
-    f.run(t, g, a)
+    f.run(t, a, g)
     with pytest.raises(_core.CoreError, match="not after the last sample"):
-        f.run(t, g, a)
+        f.run(t, a, g)

@@ -32,7 +32,7 @@ def _incl_deg(quat, truth):
 
 def test_tilt_is_recovered_at_once_after_a_gap():
     time_s, gyr, acc, truth, n0 = _gap_stream()
-    out = _core.KinetrackFilter().run(time_s, gyr, acc)
+    out = _core.KinetrackFilter().run(time_s, acc, gyr)
     err = _incl_deg(out["quat"], truth)
     assert err[:n0].max() < 0.5
     assert err[n0:].max() < 0.5
@@ -40,7 +40,7 @@ def test_tilt_is_recovered_at_once_after_a_gap():
 
 def test_without_the_restart_the_gap_leaves_a_tilt_error():
     time_s, gyr, acc, truth, n0 = _gap_stream()
-    out = _core.KinetrackFilter(max_gap_s=0.0).run(time_s, gyr, acc)
+    out = _core.KinetrackFilter(max_gap_s=0.0).run(time_s, acc, gyr)
     err = _incl_deg(out["quat"], truth)
     # The unseen 60° are only partly corrected by the small-angle Kalman update, and stay wrong.
     assert err[n0:].mean() > 5.0 and err[-1] > 5.0

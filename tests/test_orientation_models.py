@@ -49,9 +49,9 @@ def test_lever_arm_is_estimated_and_explains_turning_about_a_pivot():
     lever = np.array([0.15, -0.05, 0.08])
     t, g, a, q_true = pivot_motion(lever)
     with_arm = _core.KinetrackFilter(lever_arm_init_m=0.2)
-    out = with_arm.run(t, g, a)
+    out = with_arm.run(t, a, g)
     np.testing.assert_allclose(with_arm.get_state()["lever_arm_m"], lever, atol=0.02)
-    without = _core.KinetrackFilter(lever_arm_init_m=0.0).run(t, g, a)
+    without = _core.KinetrackFilter(lever_arm_init_m=0.0).run(t, a, g)
     e_with = np.sqrt(np.mean(incl_deg(out["quat"], q_true)[5000:] ** 2))
     e_without = np.sqrt(np.mean(incl_deg(without["quat"], q_true)[5000:] ** 2))
     assert e_with < 0.5 * e_without
@@ -70,8 +70,8 @@ def test_clipped_gyro_is_distrusted_and_tilt_recovers():
     rng_rad_s = np.deg2rad(150.0)
     clipped = np.clip(rate, -rng_rad_s, rng_rad_s)
     q_true = to_wxyz(rot)
-    told = _core.KinetrackFilter(gyr_range_rad_s=rng_rad_s * 0.999).run(t, clipped, acc)
-    blind = _core.KinetrackFilter().run(t, clipped, acc)
+    told = _core.KinetrackFilter(gyr_range_rad_s=rng_rad_s * 0.999).run(t, acc, clipped)
+    blind = _core.KinetrackFilter().run(t, acc, clipped)
     # Right after the burst both are far off (250° of rotation were never measured) ...
     assert incl_deg(blind["quat"][610:611], q_true[610:611])[0] > 20
     # ... but knowing the range, the filter re-levels within seconds of rest.

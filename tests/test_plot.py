@@ -212,11 +212,11 @@ def test_scenario_down_vector_equals_the_filter_output(tmp_path):
     cal = load_profile("thesis-nelson2005").apply(stream.data)
     from kinetrack.calibrate import startup_calibration
 
-    st = startup_calibration(cal.gyr_rad_s, cal.acc_m_s2, stream.time_s)  # the scenario starts at rest
+    st = startup_calibration(stream.time_s, cal.acc_m_s2, cal.gyr_rad_s)  # the scenario starts at rest
     flt = _core.ThesisFilter(
         variant="fixed", initial_gyr_bias_rad_s=list(st.gyr_bias_rad_s), initial_quat=list(st.quat)
     )
-    ref = flt.run(stream.time_s, cal.gyr_rad_s, cal.acc_m_s2)
+    ref = flt.run(stream.time_s, cal.acc_m_s2, cal.gyr_rad_s)
     down = rot_matrix(np.asarray(ref["quat"])).transpose(0, 2, 1) @ np.array([0, 0, -1.0])
     sample = out.data["sample"]
     np.testing.assert_allclose(out.data["down"], down[sample], atol=1e-12)

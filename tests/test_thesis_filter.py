@@ -53,8 +53,8 @@ def rotate(q, v):
 @pytest.mark.parametrize("startup", [1000, 200, 0])
 def test_published_variant_matches_the_matlab_port(startup):
     t, gyr, acc = recording()
-    port = run_port(t, gyr, acc, calibration_packets=startup)
-    rust = _core.ThesisFilter("published", startup_samples=startup).run(t, gyr, acc)
+    port = run_port(t, acc, gyr, calibration_packets=startup)
+    rust = _core.ThesisFilter("published", startup_samples=startup).run(t, acc, gyr)
     assert np.array_equal(port.rest, rust["rest"])
     assert port.rest.mean() > 0.2 and (~port.rest).mean() > 0.2, "both branches must run"
     for key in KEYS:
@@ -80,7 +80,7 @@ def test_published_velocity_line_keeps_its_operator_precedence():
     f = _core.ThesisFilter(
         "published", startup_samples=0, rest_norm_min=1.5, rest_norm_max=2.0, initial_quat=[1.0, 0.0, 0.0, 0.0]
     )
-    out = f.run(t, np.zeros((n, 3)), np.tile([0.0, 0.0, 9.81], (n, 1)))
+    out = f.run(t, np.tile([0.0, 0.0, 9.81], (n, 1)), np.zeros((n, 3)))
     assert not out["rest"].any()
     # lpf starts at zero (accumulators of capture.m), so g_lpf_z = −(1 − 0.7^(i+1)).
     i = np.arange(n)
@@ -97,7 +97,7 @@ def test_published_velocity_line_keeps_its_operator_precedence():
 @pytest.mark.parametrize("variant", ["published", "fixed"])
 def test_flat_at_rest_stays_identity_with_no_bias_growth(variant):
     n = 3000
-    out = _core.ThesisFilter(variant).run(ticks(n), np.zeros((n, 3)), np.tile([0.0, 0.0, G], (n, 1)))
+    out = _core.ThesisFilter(variant).run(ticks(n), np.tile([0.0, 0.0, G], (n, 1)), np.zeros((n, 3)))
     np.testing.assert_allclose(out["quat"], np.tile([1.0, 0, 0, 0], (n, 1)), atol=1e-12)
     assert np.all(out["gyr_bias_rad_s"] == 0.0)
     assert out["rest"][-1000:].all()
@@ -116,7 +116,7 @@ def test_fixed_recovers_a_static_tilt_exactly():
     axis = np.array([0.6, -0.8, 0.0])
     q_true = np.r_[math.cos(tilt_rad / 2), math.sin(tilt_rad / 2) * axis]
     acc = rotate(q_true * [1, -1, -1, -1], [0.0, 0.0, G])  # earth up seen in the sensor frame
-    out = _core.ThesisFilter("fixed").run(ticks(n), np.zeros((n, 3)), np.tile(acc, (n, 1)))
+    out = _core.ThesisFilter("fixed").run(ticks(n), np.tile(acc, (n, 1)), np.zeros((n, 3)))
     q = out["quat"][-1]
     np.testing.assert_allclose(rotate(q, acc), [0.0, 0.0, G], atol=1e-9)
     np.testing.assert_allclose(np.abs(q), np.abs(q_true), atol=1e-9)
@@ -130,7 +130,7 @@ def test_published_gets_the_inclination_but_mirrors_the_tilt():
     tilt_rad = 0.5
     q_true = np.array([math.cos(tilt_rad / 2), math.sin(tilt_rad / 2), 0.0, 0.0])
     acc = rotate(q_true * [1, -1, -1, -1], [0.0, 0.0, 9.81])
-    out = _core.ThesisFilter("published").run(ticks(n), np.zeros((n, 3)), np.tile(acc, (n, 1)))
+    out = _core.ThesisFilter("published").run(ticks(n), np.tile(acc, (n, 1)), np.zeros((n, 3)))
     q = out["quat"][-1]
     up_z = rotate(q, [0.0, 0.0, 1.0])[2]
     assert math.acos(up_z) == pytest.approx(tilt_rad, abs=1e-9)
@@ -146,7 +146,7 @@ def test_constant_rate_about_z_integrates_to_omega_t(variant):
     acc = np.tile([0.0, 0.0, G], (n, 1))
     # Published: bias frozen (k_bias = 1), else its IIR learns the rotation (tested below).
     params = {"k_bias": 1.0, "startup_samples": 0} if variant == "published" else {}
-    out = _core.ThesisFilter(variant, **params).run(t, gyr, acc)
+    out = _core.ThesisFilter(variant, **params).run(t, acc, gyr)
     # Each Euler step of angle ωΔt turns by exactly 2·atan(ωΔt/2) after normalising; ≈ ωt.
     steps = 2.0 * np.arctan(0.5 * omega * np.diff(t))
     expect = np.concatenate([[0.0], np.cumsum(steps)])
@@ -161,7 +161,7 @@ def test_fixed_learns_a_constant_bias_at_rest():
     bias = np.array([0.02, -0.012, 0.03])
     gyr = bias + rng.normal(0.0, 0.002, (n, 3))
     acc = np.tile([0.0, 0.0, G], (n, 1)) + rng.normal(0.0, 0.01, (n, 3))
-    out = _core.ThesisFilter("fixed").run(ticks(n), gyr, acc)
+    out = _core.ThesisFilter("fixed").run(ticks(n), acc, gyr)
     np.testing.assert_allclose(out["gyr_bias_rad_s"][-1], bias, atol=5e-4)
     assert np.all(out["gyr_bias_rad_s"][0] == 0.0)
     tilt = np.degrees(np.arccos(np.clip([rotate(q, [0, 0, 1])[2] for q in out["quat"]], -1, 1)))
@@ -176,7 +176,7 @@ def test_published_learns_the_start_up_bias():
     n = 2000
     bias = np.array([-0.015, 0.01, 0.025])
     gyr = bias + rng.normal(0.0, 0.002, (n, 3))
-    out = _core.ThesisFilter("published").run(ticks(n), gyr, np.tile([0.0, 0.0, 9.81], (n, 1)))
+    out = _core.ThesisFilter("published").run(ticks(n), np.tile([0.0, 0.0, 9.81], (n, 1)), gyr)
     np.testing.assert_allclose(out["gyr_bias_rad_s"][999], gyr[:1000].mean(axis=0), atol=1e-15)
     np.testing.assert_allclose(out["gyr_bias_rad_s"][-1], bias, atol=5e-4)
 
@@ -186,8 +186,8 @@ def test_published_learns_rotation_as_bias_fixed_does_not():
     omega = 0.3
     gyr = np.tile([0.0, 0.0, omega], (n, 1))
     acc = np.tile([0.0, 0.0, G], (n, 1))
-    pub = _core.ThesisFilter("published", startup_samples=0).run(ticks(n), gyr, acc)
-    fix = _core.ThesisFilter("fixed").run(ticks(n), gyr, acc)
+    pub = _core.ThesisFilter("published", startup_samples=0).run(ticks(n), acc, gyr)
+    fix = _core.ThesisFilter("fixed").run(ticks(n), acc, gyr)
     # Published: b_n = ω(1 − k^n) — the rotation is absorbed into the bias.
     k_n = 0.9995 ** np.arange(1, n + 1)
     np.testing.assert_allclose(pub["gyr_bias_rad_s"][:, 2], omega * (1.0 - k_n), rtol=1e-9)
@@ -229,16 +229,16 @@ def test_fixed_rest_survives_a_scale_error_and_a_high_rate():
     n = 600
     acc = np.tile([0.0, 0.0, 1.015 * 9.81], (n, 1)) + rng.normal(0.0, 0.005, (n, 3))
     gyr = np.zeros((n, 3))
-    assert not _core.ThesisFilter("published", startup_samples=100).run(ticks(n), gyr, acc)["rest"].any()
-    assert _core.ThesisFilter("fixed").run(ticks(n), gyr, acc)["rest"][60:].all()
+    assert not _core.ThesisFilter("published", startup_samples=100).run(ticks(n), acc, gyr)["rest"].any()
+    assert _core.ThesisFilter("fixed").run(ticks(n), acc, gyr)["rest"][60:].all()
     # 286 Hz (BROAD's rate) with noise whose sample-to-sample change exceeds 0.01 g.
     n = 3000
     t = np.arange(n) / 285.7
     acc = np.tile([0.0, 0.0, 9.81], (n, 1)) + rng.normal(0.0, 0.06, (n, 3))
     gyr = rng.normal(0.0, 0.005, (n, 3))
     assert np.median(np.linalg.norm(np.diff(acc, axis=0), axis=1)) / 9.81 > 0.01
-    assert not _core.ThesisFilter("published", startup_samples=100).run(t, gyr, acc)["rest"].any()
-    fixed = _core.ThesisFilter("fixed").run(t, gyr, acc)["rest"]
+    assert not _core.ThesisFilter("published", startup_samples=100).run(t, acc, gyr)["rest"].any()
+    fixed = _core.ThesisFilter("fixed").run(t, acc, gyr)["rest"]
     assert fixed[400:].all()  # 1 s hold (30 samples at the 30 Hz reference) = 286 samples
 
 
@@ -248,14 +248,14 @@ def test_fixed_rest_survives_a_scale_error_and_a_high_rate():
 @pytest.mark.parametrize("variant,params", [("published", {}), ("fixed", {}), ("fixed", {"startup_samples": 300})])
 def test_chunked_runs_after_json_state_restore_equal_one_run(variant, params):
     t, gyr, acc = recording()
-    whole = _core.ThesisFilter(variant, **params).run(t, gyr, acc)
+    whole = _core.ThesisFilter(variant, **params).run(t, acc, gyr)
     parts = {k: [] for k in KEYS}
     state = None
     for lo, hi in [(0, 1), (1, 299), (299, 1000), (1000, 1001), (1001, 2718), (2718, len(t))]:
         f = _core.ThesisFilter(variant, **params)
         if state is not None:
             f.set_state(json.loads(json.dumps(state)))
-        out = f.run(t[lo:hi], gyr[lo:hi], acc[lo:hi])
+        out = f.run(t[lo:hi], acc[lo:hi], gyr[lo:hi])
         for k in KEYS:
             parts[k].append(out[k])
         state = f.get_state()
@@ -265,10 +265,10 @@ def test_chunked_runs_after_json_state_restore_equal_one_run(variant, params):
 
 def test_streaming_updates_equal_the_batch():
     t, gyr, acc = recording(1600)
-    whole = _core.ThesisFilter("fixed").run(t, gyr, acc)
+    whole = _core.ThesisFilter("fixed").run(t, acc, gyr)
     f = _core.ThesisFilter("fixed")
     for i in range(len(t)):
-        o = f.update(float(t[i]), gyr[i], acc[i])
+        o = f.update(float(t[i]), acc[i], gyr[i])
         assert np.array_equal(o["quat"], whole["quat"][i])
         assert o["rest"] == whole["rest"][i]
         assert np.array_equal(o["pos_m"], whole["pos_m"][i])
@@ -282,7 +282,7 @@ def test_params_and_wrapper():
     t, gyr, acc = recording(500)
     res = run_thesis_filter(t, acc, gyr, variant="published", startup_samples=10)
     assert isinstance(res, ThesisResult)
-    direct = _core.ThesisFilter("published", startup_samples=10).run(t, gyr, acc)
+    direct = _core.ThesisFilter("published", startup_samples=10).run(t, acc, gyr)
     assert all(np.array_equal(getattr(res, k), direct[k]) for k in KEYS)
     assert res.rest.dtype == bool and res.quat.shape == (500, 4)
 
@@ -294,24 +294,24 @@ def test_bad_input_errors_name_the_problem():
     t, gyr, acc = recording(200)
     f = _core.ThesisFilter()
     with pytest.raises(_core.CoreError, match="samples"):
-        f.run(t[:-1], gyr, acc)
+        f.run(t[:-1], acc, gyr)
     with pytest.raises(_core.CoreError, match=r"shape \(N, 3\)"):
-        f.run(t, gyr[:, :2], acc)
+        f.run(t, acc, gyr[:, :2])
     with pytest.raises(_core.CoreError, match="deg/s"):
-        f.run(t, np.degrees(gyr) + [0, 0, 100.0], acc)
+        f.run(t, acc, np.degrees(gyr) + [0, 0, 100.0])
     with pytest.raises(_core.CoreError, match="units of g"):
-        f.run(t, gyr, acc / 9.81)
+        f.run(t, acc / 9.81, gyr)
     bad = acc.copy()
     bad[7, 1] = np.nan
     with pytest.raises(_core.CoreError, match="not finite"):
-        f.run(t, gyr, bad)
+        f.run(t, bad, gyr)
     back = t.copy()
     back[50] = back[49]
     with pytest.raises(_core.CoreError, match="time"):
-        f.run(back, gyr, acc)
-    f.run(t, gyr, acc)
+        f.run(back, acc, gyr)
+    f.run(t, acc, gyr)
     with pytest.raises(_core.CoreError, match="time must increase"):
-        f.run(t, gyr, acc)
+        f.run(t, acc, gyr)
     with pytest.raises(_core.CoreError, match="unknown ThesisFilter parameter"):
         _core.ThesisFilter(k_bais=0.9)
     with pytest.raises(_core.CoreError, match="variant"):
@@ -375,7 +375,7 @@ def test_broad_inclination_fixed_beats_published(data_root):
         t, gyr, acc, ref, movement = broad_trial(path)
         ok = movement & np.all(np.isfinite(ref), axis=1)
         for variant in rmse:
-            q = _core.ThesisFilter(variant).run(t, gyr, acc)["quat"]
+            q = _core.ThesisFilter(variant).run(t, acc, gyr)["quat"]
             err = inclination_errors_deg(q, ref)[ok]
             rmse[variant].append(float(np.sqrt(np.mean(err**2))))
     pub, fix = np.mean(rmse["published"]), np.mean(rmse["fixed"])

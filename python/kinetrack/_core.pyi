@@ -61,9 +61,9 @@ class ThesisFilter:
     def __init__(self, variant: str = "fixed", **params: Any) -> None: ...
     @property
     def variant(self) -> str: ...
-    def update(self, time_s: float, gyr: npt.ArrayLike, acc: npt.ArrayLike) -> dict[str, Any]: ...
+    def update(self, time_s: float, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike) -> dict[str, Any]: ...
     def run(
-        self, time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike
+        self, time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike
     ) -> dict[str, npt.NDArray[Any]]: ...
     def params(self) -> dict[str, Any]: ...
     def get_state(self) -> dict[str, Any]: ...
@@ -73,10 +73,10 @@ class ThesisFilter:
 # --- orient_filters.rs ---
 class _OrientationFilter:
     def run(
-        self, time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike
+        self, time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike
     ) -> dict[str, npt.NDArray[Any]]:
         """Returns quat (N,4), gyr_bias_rad_s (N,3), rest (N,) bool, inclination_std_rad (N,)."""
-    def update(self, dt_s: float, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+    def update(self, dt_s: float, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
     def params(self) -> dict[str, Any]: ...
     def get_state(self) -> dict[str, Any]: ...
     def set_state(self, state: dict[str, Any]) -> None: ...
@@ -91,7 +91,7 @@ class MadgwickFilter(_OrientationFilter):
     def __init__(self, *, beta_rad_s: float = ...) -> None: ...
 
 def smooth_orientation(
-    time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, **params: Any
+    time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, **params: Any
 ) -> dict[str, npt.NDArray[Any]]: ...
 def kinetrack_filter_defaults() -> dict[str, Any]: ...
 def orientation_errors(quat_est: npt.ArrayLike, quat_ref: npt.ArrayLike) -> dict[str, npt.NDArray[np.float64]]: ...
@@ -136,8 +136,8 @@ def calib_fit_temperature(
 
 def calib_startup(
     time_s: npt.ArrayLike,
-    gyr_rad_s: npt.ArrayLike,
     acc_m_s2: npt.ArrayLike,
+    gyr_rad_s: npt.ArrayLike,
     window_s: float | None = None,
     gyr_std_max_rad_s: float | None = None,
     acc_std_max_m_s2: float | None = None,
@@ -149,8 +149,8 @@ def calib_startup(
 
 def calib_static_segments(
     time_s: npt.ArrayLike,
-    gyr_rad_s: npt.ArrayLike,
     acc_m_s2: npt.ArrayLike,
+    gyr_rad_s: npt.ArrayLike,
     window_s: float | None = None,
     min_duration_s: float | None = None,
     gyr_std_max_rad_s: float | None = None,

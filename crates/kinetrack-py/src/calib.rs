@@ -204,13 +204,13 @@ fn calib_fit_temperature<'py>(
 
 /// Start-up window statistics and rest test; unset limits take the core's defaults.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, window_s=None, gyr_std_max_rad_s=None, acc_std_max_m_s2=None, acc_norm_tol_m_s2=None))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, window_s=None, gyr_std_max_rad_s=None, acc_std_max_m_s2=None, acc_norm_tol_m_s2=None))]
 #[allow(clippy::too_many_arguments)]
 fn calib_startup<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     window_s: Option<f64>,
     gyr_std_max_rad_s: Option<f64>,
     acc_std_max_m_s2: Option<f64>,
@@ -251,13 +251,13 @@ fn calib_startup<'py>(
 
 /// Static segments of a continuous recording (the poses of a six-position calibration).
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, window_s=None, min_duration_s=None, gyr_std_max_rad_s=None, acc_std_max_m_s2=None))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, window_s=None, min_duration_s=None, gyr_std_max_rad_s=None, acc_std_max_m_s2=None))]
 #[allow(clippy::too_many_arguments)]
 fn calib_static_segments<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     window_s: Option<f64>,
     min_duration_s: Option<f64>,
     gyr_std_max_rad_s: Option<f64>,

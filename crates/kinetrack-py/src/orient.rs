@@ -61,13 +61,13 @@ impl PyThesisFilter {
         }
     }
 
-    /// One sample: time in s, gyro (3,) rad/s, specific force (3,) m/s². Returns a dict of arrays.
+    /// One sample: time in s, specific force (3,) m/s², gyro (3,) rad/s. Returns a dict of arrays.
     fn update<'py>(
         &mut self,
         py: Python<'py>,
         time_s: f64,
-        gyr_rad_s: &Bound<'py, PyAny>,
         acc_m_s2: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let g = vec3("gyr_rad_s", gyr_rad_s)?;
         let a = vec3("acc_m_s2", acc_m_s2)?;
@@ -85,14 +85,14 @@ impl PyThesisFilter {
         Ok(d)
     }
 
-    /// A batch: time (N,), gyro (N,3) rad/s, specific force (N,3) m/s². Continues from the
+    /// A batch: time (N,), specific force (N,3) m/s², gyro (N,3) rad/s. Continues from the
     /// current state, so chunks run one after another equal one run over the whole.
     fn run<'py>(
         &mut self,
         py: Python<'py>,
         time_s: &Bound<'py, PyAny>,
-        gyr_rad_s: &Bound<'py, PyAny>,
         acc_m_s2: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = vector("time_s", time_s)?;
         let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;

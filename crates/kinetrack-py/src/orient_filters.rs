@@ -35,8 +35,8 @@ struct Batch<'py> {
 
 fn batch<'py>(
     time_s: &Bound<'py, PyAny>,
-    gyr: &Bound<'py, PyAny>,
     acc: &Bound<'py, PyAny>,
+    gyr: &Bound<'py, PyAny>,
 ) -> PyResult<Batch<'py>> {
     Ok(Batch {
         t: vector("time_s", time_s)?,
@@ -67,16 +67,16 @@ macro_rules! filter_class {
                 })
             }
 
-            /// Batch: time (N,) s, gyro (N,3) rad/s, specific force (N,3) m/s². Continues from
+            /// Batch: time (N,) s, specific force (N,3) m/s², gyro (N,3) rad/s. Continues from
             /// the current state, so chunks run one after another equal one run over the whole.
             fn run<'py>(
                 &mut self,
                 py: Python<'py>,
                 time_s: &Bound<'py, PyAny>,
-                gyr_rad_s: &Bound<'py, PyAny>,
                 acc_m_s2: &Bound<'py, PyAny>,
+                gyr_rad_s: &Bound<'py, PyAny>,
             ) -> PyResult<Bound<'py, PyDict>> {
-                let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
+                let b = batch(time_s, acc_m_s2, gyr_rad_s)?;
                 let (g, a) = (b.g.rows(), b.a.rows());
                 let inner = &mut self.inner;
                 let out = py.detach(|| inner.run(&b.t, g, a)).map_err(to_py)?;
@@ -88,8 +88,8 @@ macro_rules! filter_class {
                 &mut self,
                 py: Python<'py>,
                 dt_s: f64,
-                gyr_rad_s: &Bound<'py, PyAny>,
                 acc_m_s2: &Bound<'py, PyAny>,
+                gyr_rad_s: &Bound<'py, PyAny>,
             ) -> PyResult<Bound<'py, PyArray1<f64>>> {
                 let g = vec3("gyr_rad_s", gyr_rad_s)?;
                 let a = vec3("acc_m_s2", acc_m_s2)?;
@@ -140,16 +140,16 @@ filter_class!(
 
 /// Offline smoother over a whole recording; same parameters as `KinetrackFilter`.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, **params))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, **params))]
 fn smooth_orientation<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = typed_params!("smooth_orientation", kf::Params, params);
-    let b = batch(time_s, gyr_rad_s, acc_m_s2)?;
+    let b = batch(time_s, acc_m_s2, gyr_rad_s)?;
     let (g, a) = (b.g.rows(), b.a.rows());
     let out = py
         .detach(|| smoother::smooth(&p, &b.t, g, a))

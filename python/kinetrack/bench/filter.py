@@ -49,18 +49,18 @@ def measure(n_samples: int = 1_000_000, chunk: int = 1024, port_samples: int = 2
     trial = f"n={n_samples}"
     records = []
     for variant in ("published", "fixed"):
-        best = min(_timed(lambda: _core.ThesisFilter(variant).run(t, gyr, acc)) for _ in range(repeats))
+        best = min(_timed(lambda: _core.ThesisFilter(variant).run(t, acc, gyr)) for _ in range(repeats))
         records.append(_record(trial, f"thesis-{variant}-rust-batch", _rate(n_samples, best)))
 
         def chunked() -> None:
             f = _core.ThesisFilter(variant)
             for i in range(0, n_samples, chunk):
-                f.run(t[i : i + chunk], gyr[i : i + chunk], acc[i : i + chunk])
+                f.run(t[i : i + chunk], acc[i : i + chunk], gyr[i : i + chunk])
 
         best = min(_timed(chunked) for _ in range(repeats))
         records.append(_record(trial, f"thesis-{variant}-rust-chunks-{chunk}", _rate(n_samples, best)))
     m = min(port_samples, n_samples)
-    seconds = _timed(lambda: run_port(t[:m], gyr[:m], acc[:m]))
+    seconds = _timed(lambda: run_port(t[:m], acc[:m], gyr[:m]))
     records.append(_record(f"n={m}", "thesis-published-python-port", _rate(m, seconds)))
     return records
 

@@ -213,11 +213,12 @@ class ProcessData:
 
 def run_port(
     time_s: np.ndarray,
-    gyr_rad_s: np.ndarray,
     acc_m_s2: np.ndarray,
+    gyr_rad_s: np.ndarray,
     **options: float,
 ) -> PortOutput:
-    """Run the port over a recording; outputs in kinetrack layout (quaternions scalar-first)."""
+    """Run the port over a recording; outputs in kinetrack layout (quaternions scalar-first).
+    `ProcessData.process` keeps the MATLAB function's own argument order (gyro first)."""
     proc = ProcessData(**options)  # type: ignore[arg-type]
     n = len(time_s)
     quat = np.empty((n, 4))

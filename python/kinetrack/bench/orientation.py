@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-# ---- methods: (time_s, gyr, acc) -> quat; `fixed_ts` peers need a constant sample time ----
+# ---- methods: (time_s, acc, gyr) -> quat; `fixed_ts` peers need a constant sample time ----
 
 
 def _mean_dt(t: np.ndarray) -> float:
@@ -59,13 +59,13 @@ def _ours(method, device: dict, latency: float | None) -> QuatFn:
     """One entry of the orientation registry (`estimate.methods`), with the device's ranges and
     a latency where the method takes them."""
     params = {**device, "latency_s": latency} if method.device_params else {}
-    return lambda t, g, a: method.run(t, a, g, **params)["quat"]
+    return lambda t, a, g: method.run(t, a, g, **params)["quat"]
 
 
 def _vqf(latency: float) -> QuatFn:
     from vqf import VQF
 
-    def run(t, g, a):
+    def run(t, a, g):
         out = VQF(_mean_dt(t)).updateBatch(np.ascontiguousarray(g), np.ascontiguousarray(a))
         q = out["quat6D"]
         if latency:
@@ -78,7 +78,7 @@ def _vqf(latency: float) -> QuatFn:
 def _vqf_offline(latency: float) -> QuatFn:
     from vqf import offlineVQF
 
-    def run(t, g, a):
+    def run(t, a, g):
         out = offlineVQF(np.ascontiguousarray(g), np.ascontiguousarray(a), None, _mean_dt(t))
         q = out["quat6D"]
         if latency:
@@ -95,7 +95,7 @@ def _fusion(device: dict) -> QuatFn:
     if not (hasattr(imufusion, "AhrsSettings") and hasattr(imufusion, "Bias")):
         raise ImportError("imufusion without the 1.3 API (AhrsSettings, Bias)")
 
-    def run(t, g, a):
+    def run(t, a, g):
         rate = 1.0 / _mean_dt(t)
         ahrs = imufusion.Ahrs()
         gyr_range = float(np.rad2deg(device.get("gyr_range_rad_s", np.deg2rad(2000.0))))
@@ -130,7 +130,7 @@ def _ahrs(name: str) -> QuatFn:
 
     cls = getattr(ahrs.filters, name)
 
-    def run(t, g, a):
+    def run(t, a, g):
         q = cls(gyr=np.ascontiguousarray(g), acc=np.ascontiguousarray(a), frequency=1.0 / _mean_dt(t)).Q
         return np.asarray(q, dtype=np.float64)
 
@@ -169,9 +169,9 @@ def rmse_deg(values_rad: np.ndarray, mask: np.ndarray) -> float:
 
 def _prepare(trial: broad.BroadTrial, thesis: bool):
     if not thesis:
-        return trial.time_s, trial.gyr_rad_s, trial.acc_m_s2, trial.quat_ref, trial.movement
+        return trial.time_s, trial.acc_m_s2, trial.gyr_rad_s, trial.quat_ref, trial.movement
     t, a, g, idx = thesis_device.reduce(trial.time_s, trial.acc_m_s2, trial.gyr_rad_s)
-    return t, g, a, trial.quat_ref[idx], trial.movement[idx]
+    return t, a, g, trial.quat_ref[idx], trial.movement[idx]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -219,9 +219,9 @@ def run(args: argparse.Namespace) -> int:
     long_t = long_g = long_a = None
     for f in files:
         trial = broad.read_trial(f, groups)
-        t, g, a, qref, mov = _prepare(trial, thesis)
+        t, a, g, qref, mov = _prepare(trial, thesis)
         for name, (fn, _slow) in methods.items():
-            q = fn(t, g, a)
+            q = fn(t, a, g)
             e = _core.orientation_errors(q, qref)
             inc, head = rmse_deg(e["inclination_rad"], mov), rmse_deg(e["heading_rad"], mov)
             per_trial[name][trial.name] = inc
@@ -247,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         best = float("inf")
         for _ in range(1 if slow else 3):
             t0 = time.process_time()
-            fn(long_t[:n], long_g[:n], long_a[:n])
+            fn(long_t[:n], long_a[:n], long_g[:n])
             best = min(best, time.process_time() - t0)
         rate = n / best
         records.append(

@@ -322,7 +322,7 @@ def run_stages(args: argparse.Namespace) -> int:
             acc, gyr = cal.acc_m_s2, cal.gyr_rad_s
             clip += np.r_[cal.acc_clipped.sum(0), cal.gyr_clipped.sum(0)]
             clock.stop("calibrate")
-            tracks = estimator.run(tt, gyr, acc)
+            tracks = estimator.run(tt, acc, gyr)
             clock.stop("orientation_position")
             analyzer.add(tt, acc, gyr, tracks.quat)
             clock.stop("analytics")

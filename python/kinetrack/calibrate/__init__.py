@@ -1,7 +1,7 @@
 """kinetrack.calibrate: device profiles (counts → SI) and the procedures that fit them.
 
 - `load_profile(name_or_path) -> Profile`; `Profile.apply(counts) -> Calibrated`
-- `startup_calibration(gyr_rad_s, acc_m_s2, time_s, window_s)` → gyro bias, "down", rest test
+- `startup_calibration(time_s, acc_m_s2, gyr_rad_s, window_s)` → gyro bias, "down", rest test
 - `six_position_calibration(profile, mean_acc | recording arrays) -> Profile`
 - `temperature_calibration(profile, time_s, gyr_rad_s, temp_c, acc_m_s2) -> Profile`
 

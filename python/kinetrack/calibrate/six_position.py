@@ -75,7 +75,7 @@ def find_static_poses(
 ) -> StaticPoses:
     """Static segments of a continuous recording (core `calib_static_segments`)."""
     d = _core.calib_static_segments(
-        time_s, gyr_rad_s, acc_m_s2, window_s, min_duration_s, gyr_std_max_rad_s, acc_std_max_m_s2
+        time_s, acc_m_s2, gyr_rad_s, window_s, min_duration_s, gyr_std_max_rad_s, acc_std_max_m_s2
     )
     t = np.asarray(time_s, dtype=np.float64)
     start = np.asarray(d["start"], dtype=np.int64)

@@ -59,9 +59,9 @@ class StartupResult:
 
 
 def startup_calibration(
-    gyr_rad_s: Any,
-    acc_m_s2: Any,
     time_s: Any,
+    acc_m_s2: Any,
+    gyr_rad_s: Any,
     window_s: float | None = None,
     *,
     strict: bool = True,
@@ -75,7 +75,7 @@ def startup_calibration(
     (`CalibrationWarning`) and returns the result with `at_rest=False`.
     """
     d = _core.calib_startup(
-        time_s, gyr_rad_s, acc_m_s2, window_s, gyr_std_max_rad_s, acc_std_max_m_s2, acc_norm_tol_m_s2
+        time_s, acc_m_s2, gyr_rad_s, window_s, gyr_std_max_rad_s, acc_std_max_m_s2, acc_norm_tol_m_s2
     )
     t0 = float(np.asarray(time_s, dtype=np.float64)[0])
     result = StartupResult(

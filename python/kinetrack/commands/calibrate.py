@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             r = startup_calibration(
-                cal.gyr_rad_s, cal.acc_m_s2, arrays.time_s, args.window_s, strict=not args.no_strict
+                arrays.time_s, cal.acc_m_s2, cal.gyr_rad_s, args.window_s, strict=not args.no_strict
             )
         for w in caught:
             print(f"kinetrack calibrate: warning: {w.message}")

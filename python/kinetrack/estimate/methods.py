@@ -22,25 +22,25 @@ from ..errors import KinetrackError
 def _kinetrack(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
-    return _core.KinetrackFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+    return _core.KinetrackFilter(**params).run(time_s, acc_m_s2, gyr_rad_s)
 
 
 def _smoother(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
-    return _core.smooth_orientation(time_s, gyr_rad_s, acc_m_s2, **params)
+    return _core.smooth_orientation(time_s, acc_m_s2, gyr_rad_s, **params)
 
 
 def _mahony(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
-    return _core.MahonyFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+    return _core.MahonyFilter(**params).run(time_s, acc_m_s2, gyr_rad_s)
 
 
 def _madgwick(time_s, acc_m_s2, gyr_rad_s, **params):
     from .. import _core
 
-    return _core.MadgwickFilter(**params).run(time_s, gyr_rad_s, acc_m_s2)
+    return _core.MadgwickFilter(**params).run(time_s, acc_m_s2, gyr_rad_s)
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,7 @@ class OrientationMethod:
     name: str
     #: Uses only past samples (can run live); an offline method sees the whole recording.
     causal: bool
-    #: (time_s, acc_m_s2, gyr_rad_s, **params) → {quat, gyr_bias_rad_s, rest, inclination_std_rad}
-    #: (the core's filters take the gyroscope first; the runners put it in the project's order).
+    #: (time_s, acc_m_s2, gyr_rad_s, **params) → {quat, gyr_bias_rad_s, rest, inclination_std_rad}.
     run: Callable[..., dict[str, Any]]
     doc: str
     #: Takes the device's ranges and a latency (`orientation.device_params`, `latency_s`).

@@ -169,11 +169,11 @@ class TrackEstimator:
         if self._orient is not None:
             self._orient.set_state(state["orientation"])
 
-    def run(self, time_s: np.ndarray, gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray) -> Tracks:
+    def run(self, time_s: np.ndarray, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray) -> Tracks:
         args = (
             np.ascontiguousarray(time_s, dtype=np.float64),
-            np.ascontiguousarray(gyr_rad_s, dtype=np.float64),
             np.ascontiguousarray(acc_m_s2, dtype=np.float64),
+            np.ascontiguousarray(gyr_rad_s, dtype=np.float64),
         )
         out = self._thesis.run(*args)
         orient = out if self._orient is None else self._orient.run(*args)
@@ -191,7 +191,7 @@ class TrackEstimator:
 
 
 def startup_params(
-    time_s: np.ndarray, gyr_rad_s: np.ndarray, acc_m_s2: np.ndarray, variant: str, params: dict[str, Any]
+    time_s: np.ndarray, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, variant: str, params: dict[str, Any]
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Initial gyro bias and orientation from the start-up window (DESIGN: "average the first
     samples at rest"), for the fixed variant; the published one keeps the MATLAB's own 1000-packet
@@ -206,7 +206,7 @@ def startup_params(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a moving start is reported in the QC instead
         try:
-            st = startup_calibration(gyr_rad_s, acc_m_s2, time_s, strict=False)
+            st = startup_calibration(time_s, acc_m_s2, gyr_rad_s, strict=False)
         except ValueError as exc:  # too short a recording for the window
             return {}, {"used": False, "at_rest": False, "reasons": [str(exc)]}
     report = {
@@ -229,8 +229,8 @@ def startup_params(
 
 def estimate_tracks(
     time_s: np.ndarray,
-    gyr_rad_s: np.ndarray,
     acc_m_s2: np.ndarray,
+    gyr_rad_s: np.ndarray,
     variant: str = "fixed",
     placement: str | None = None,
     startup: bool = True,
@@ -240,8 +240,8 @@ def estimate_tracks(
     """Tracks from calibrated arrays in memory (a simulation, a test, a notebook)."""
     method = choose_method(placement, variant, orientation)
     if startup:
-        params = {**params, **startup_params(time_s, gyr_rad_s, acc_m_s2, variant, params)[0]}
-    return TrackEstimator(method, **params).run(time_s, gyr_rad_s, acc_m_s2)
+        params = {**params, **startup_params(time_s, acc_m_s2, gyr_rad_s, variant, params)[0]}
+    return TrackEstimator(method, **params).run(time_s, acc_m_s2, gyr_rad_s)
 
 
 # --- recordings -----------------------------------------------------------------------------

@@ -107,8 +107,8 @@ def estimate_position(
         raise KinetrackError(f"unknown heading constraint {heading!r}; known: {', '.join(HEADING_CONSTRAINTS)}")
     res = _estimate(
         time_s,
-        gyr_rad_s,
         acc_m_s2,
+        gyr_rad_s,
         placement,
         method,
         ic_time_s,
@@ -152,11 +152,11 @@ def _constrain_heading(res: PositionResult, heading: str) -> None:
 
 
 def _estimate(
-    time_s, gyr_rad_s, acc_m_s2, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2, gyr_range_rad_s, params
+    time_s, acc_m_s2, gyr_rad_s, placement, method, ic_time_s, sensor_height_m, acc_range_m_s2, gyr_range_rad_s, params
 ) -> PositionResult:
     time_s = np.ascontiguousarray(time_s, dtype=np.float64)
-    gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
     acc = np.ascontiguousarray(acc_m_s2, dtype=np.float64)
+    gyr = np.ascontiguousarray(gyr_rad_s, dtype=np.float64)
     method = method or method_for(placement)
     entry = position_method(method)
     qc: dict[str, Any] = {"method": method, "placement": placement or "unknown", "status": "ok", "messages": []}
@@ -171,17 +171,17 @@ def _estimate(
         qc.update(status="unsupported", messages=qc["messages"] + problems)
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc)
     if entry.family in ("stride", "eskf"):
-        return _zupt(time_s, gyr, acc, method, qc, params)
+        return _zupt(time_s, acc, gyr, method, qc, params)
     if entry.family == "double-integration":
         # The thesis's own displacement: its attitude filter (fixed variant), acceleration rotated
         # to earth, gravity removed, integrated twice (`nav_double_integrate` does the same on any
         # orientation).
-        out = _core.ThesisFilter(variant="fixed").run(time_s, gyr, acc)
+        out = _core.ThesisFilter(variant="fixed").run(time_s, acc, gyr)
         return PositionResult(time_s, np.asarray(out["pos_m"]), method, qc, quat=np.asarray(out["quat"]))
-    return _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params)
+    return _step_heading(time_s, acc, gyr, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params)
 
 
-def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params) -> PositionResult:
+def _step_heading(time_s, acc, gyr, ic_time_s, sensor_height_m, acc_range_m_s2, qc, params) -> PositionResult:
     orient = estimate_orientation(time_s, acc, gyr, method="smoother")
     quat = np.asarray(orient["quat"])
     if ic_time_s is None:
@@ -226,7 +226,7 @@ def _step_heading(time_s, gyr, acc, ic_time_s, sensor_height_m, acc_range_m_s2, 
     )
 
 
-def _zupt(time_s, gyr, acc, method, qc, params) -> PositionResult:
+def _zupt(time_s, acc, gyr, method, qc, params) -> PositionResult:
     det_keys = {
         "window_s",
         "sigma_acc_m_s2",

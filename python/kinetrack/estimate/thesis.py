@@ -30,5 +30,5 @@ class ThesisResult:
 
 def run_thesis_filter(time_s, acc_m_s2, gyr_rad_s, variant: str = "fixed", **params: Any) -> ThesisResult:
     """One run of ``ThesisFilter(variant, **params)`` over a recording (calibrated SI input)."""
-    out = _core.ThesisFilter(variant, **params).run(time_s, gyr_rad_s, acc_m_s2)
+    out = _core.ThesisFilter(variant, **params).run(time_s, acc_m_s2, gyr_rad_s)
     return ThesisResult(**out)

@@ -118,7 +118,7 @@ def pipeline_study(
             an = ActivityAnalyzer()
             for p in plans:
                 d = render_day(p, rate_hz=rate_hz, seed=pseed)
-                an.add(d.time_s, d.acc_m_s2, d.gyr_rad_s, est.run(d.time_s, d.gyr_rad_s, d.acc_m_s2).quat)
+                an.add(d.time_s, d.acc_m_s2, d.gyr_rad_s, est.run(d.time_s, d.acc_m_s2, d.gyr_rad_s).quat)
             rows = {r["day"]: r for r in daily_summary(an.finish())}
             measured = []
             for p in plans:

@@ -61,7 +61,7 @@ def from_scenario(
     time_s = np.asarray(stream.time_s, dtype=np.float64)
     acc = np.asarray(cal.acc_m_s2, dtype=np.float64)
     gyr = np.asarray(cal.gyr_rad_s, dtype=np.float64)
-    tracks = estimate_tracks(time_s, gyr, acc, variant=variant, orientation=orientation)
+    tracks = estimate_tracks(time_s, acc, gyr, variant=variant, orientation=orientation)
     truth = truth_from_stream(stream)
     return Source(
         label=f"simulated {scenario} ({device}, seed {seed})",

@@ -39,7 +39,7 @@ class EstimateStage:
 
     def _start(self, head: dict) -> None:
         if self.startup and len(head["t"]):
-            extra, self.startup_report = startup_params(head["t"], head["g"], head["a"], self.variant, self.user_params)
+            extra, self.startup_report = startup_params(head["t"], head["a"], head["g"], self.variant, self.user_params)
             self.params = {**self.user_params, **extra}
         self.estimator = TrackEstimator(self.method, **self.params)
 
@@ -61,7 +61,7 @@ class EstimateStage:
     def _run(self, blk: dict) -> tuple[Tracks, dict] | None:
         if not len(blk["t"]):
             return None
-        return self.estimator.run(blk["t"], blk["g"], blk["a"]), blk
+        return self.estimator.run(blk["t"], blk["a"], blk["g"]), blk
 
     def finish(self) -> tuple[Tracks, dict] | None:
         if self.estimator is None:
