@@ -13,9 +13,9 @@ import numpy as np
 
 from .. import _core
 from ..errors import KinetrackError
+from ..estimate.methods import is_wrist  # the placement registry
 
 SLEEP_EPOCH_S = 5.0
-WRIST_PLACEMENTS = ("wrist", "left_wrist", "right_wrist")
 
 # name -> (unit, definition), for the report's data dictionary and the exports.
 NIGHT_DICTIONARY: dict[str, tuple[str, str]] = {
@@ -43,10 +43,6 @@ RHYTHM_DICTIONARY: dict[str, tuple[str, str]] = {
     "M10_mg": ("mg", "mean ENMO of the most active 10 h of the mean daily profile"),
     "M10_start_h": ("h", "start of M10, hours after local midnight"),
 }
-
-
-def is_wrist(placement: str | None) -> bool:
-    return bool(placement) and "wrist" in str(placement)
 
 
 def lying_per_epoch(posture: dict, origin_s: float, n_epochs: int, epoch_s: float = SLEEP_EPOCH_S) -> np.ndarray:

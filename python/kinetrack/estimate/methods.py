@@ -75,20 +75,107 @@ ORIENTATION_METHODS: dict[str, OrientationMethod] = {
 DEFAULT_CAUSAL_ORIENTATION = "kinetrack"
 DEFAULT_OFFLINE_ORIENTATION = "smoother"
 
-#: The thesis filter's variants: `fixed` (its faults corrected) and `published` (as printed).
-THESIS_VARIANTS = ("fixed", "published")
-DEFAULT_THESIS_VARIANT = "fixed"
-#: Orientation sources of the streaming track estimator (process, record, the session): the
-#: thesis filter itself, or kinetrack's causal filter beside the thesis filter's position.
-STREAM_ORIENTATIONS = ("thesis", "kinetrack")
-DEFAULT_STREAM_ORIENTATION = "thesis"
-
 
 def orientation_method(name: str) -> OrientationMethod:
     try:
         return ORIENTATION_METHODS[name]
     except KeyError:
         raise KinetrackError(f"unknown orientation method {name!r}; known: {', '.join(ORIENTATION_METHODS)}") from None
+
+
+# -- the streaming track estimator (process, record, the session) --------------------------
+
+
+@dataclass(frozen=True)
+class ThesisVariant:
+    name: str
+    #: Starts from the start-up calibration of the first seconds (gyro bias and orientation
+    #: averaged at rest); False: the filter's own start-up (the MATLAB's 1000 packets).
+    startup_calibration: bool
+    doc: str = ""
+
+    @property
+    def label(self) -> str:
+        """Its name in a Tracks `method` dict and in qc.json ("thesis-fixed")."""
+        return f"thesis-{self.name}"
+
+
+THESIS_VARIANT_ENTRIES: dict[str, ThesisVariant] = {
+    v.name: v
+    for v in (
+        ThesisVariant("fixed", True, "the thesis filter with its faults corrected"),
+        ThesisVariant("published", False, "process_data.m as printed"),
+    )
+}
+THESIS_VARIANTS = tuple(THESIS_VARIANT_ENTRIES)
+DEFAULT_THESIS_VARIANT = "fixed"
+
+
+def thesis_variant(name: str) -> ThesisVariant:
+    try:
+        return THESIS_VARIANT_ENTRIES[name]
+    except KeyError:
+        raise KinetrackError(
+            f"unknown thesis-filter variant {name!r}; choose one of {', '.join(THESIS_VARIANTS)}"
+        ) from None
+
+
+def thesis_variant_of_label(label: str) -> ThesisVariant:
+    """The variant a `method` label names ("thesis-fixed" → fixed)."""
+    for v in THESIS_VARIANT_ENTRIES.values():
+        if v.label == label:
+            return v
+    raise KinetrackError(f"unknown position method {label!r}")
+
+
+def _kinetrack_stream_filter():
+    from .. import _core
+
+    return _core.KinetrackFilter()
+
+
+@dataclass(frozen=True)
+class StreamOrientation:
+    """Where the streaming estimator's orientation, gyro bias and rest come from; the thesis
+    filter always runs for the per-sample position."""
+
+    name: str
+    #: A core filter (with run / get_state / set_state) beside the thesis filter; None: the
+    #: thesis filter's own outputs.
+    make_filter: Callable[[], Any] | None
+    doc: str = ""
+
+    def label(self, variant: ThesisVariant) -> str:
+        """Its name in a Tracks `method` dict: the thesis filter's label, or its own name."""
+        return variant.label if self.make_filter is None else self.name
+
+
+STREAM_ORIENTATION_ENTRIES: dict[str, StreamOrientation] = {
+    o.name: o
+    for o in (
+        StreamOrientation("thesis", None, "the thesis filter itself"),
+        StreamOrientation("kinetrack", _kinetrack_stream_filter, "kinetrack's causal filter"),
+    )
+}
+STREAM_ORIENTATIONS = tuple(STREAM_ORIENTATION_ENTRIES)
+DEFAULT_STREAM_ORIENTATION = "thesis"
+
+
+def stream_orientation(name: str) -> StreamOrientation:
+    try:
+        return STREAM_ORIENTATION_ENTRIES[name]
+    except KeyError:
+        raise KinetrackError(
+            f"unknown orientation filter {name!r}; choose one of {', '.join(STREAM_ORIENTATIONS)}"
+        ) from None
+
+
+def stream_orientation_of_label(label: str, variant: ThesisVariant) -> StreamOrientation:
+    """The entry whose `method` label (with this thesis variant) is `label`."""
+    for o in STREAM_ORIENTATION_ENTRIES.values():
+        if o.label(variant) == label:
+            return o
+    raise KinetrackError(f"unknown orientation method {label!r}")
 
 
 # -- position ------------------------------------------------------------------------------
@@ -137,6 +224,8 @@ class Placement:
     #: The drift-compensated position method for this placement; None: only the baseline.
     position: str | None
     doc: str = ""
+    #: Worn on a wrist (sleep scoring reads the arm's angle rather than the trunk's posture).
+    wrist: bool = False
 
 
 PLACEMENTS: dict[str, Placement] = {
@@ -148,9 +237,9 @@ PLACEMENTS: dict[str, Placement] = {
         Placement("foot", "zupt-stride", "instep or heel"),
         Placement("thigh", None),
         Placement("shank", None),
-        Placement("wrist", None),
-        Placement("left_wrist", None),
-        Placement("right_wrist", None),
+        Placement("wrist", None, wrist=True),
+        Placement("left_wrist", None, wrist=True),
+        Placement("right_wrist", None, wrist=True),
         Placement("chest", None),
         Placement("head", None),
         Placement("other", None),
@@ -173,6 +262,12 @@ def position_method_for(placement_name: str | None) -> str:
     """The default position method of a placement (the baseline where none applies)."""
     p = PLACEMENTS.get((placement_name or "").lower())
     return p.position if p is not None and p.position is not None else BASELINE_POSITION
+
+
+def is_wrist(placement_name: str | None) -> bool:
+    """Worn on a wrist (an unknown or missing placement: no)."""
+    p = PLACEMENTS.get((placement_name or "").lower())
+    return p is not None and p.wrist
 
 
 def has_drift_compensation(placement_name: str | None) -> bool:

@@ -19,7 +19,14 @@ import numpy as np
 
 from ..constants import GAP_FACTOR
 from ..errors import FormatError, KinetrackError
-from .methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from .methods import (
+    STREAM_ORIENTATIONS,
+    THESIS_VARIANTS,
+    stream_orientation,
+    stream_orientation_of_label,
+    thesis_variant,
+    thesis_variant_of_label,
+)
 
 TRACKS_FILE = "tracks.parquet"
 QC_FILE = "qc.json"
@@ -124,18 +131,15 @@ def choose_method(placement: str | None = None, variant: str = "fixed", orientat
     (`orientation="kinetrack"`). This is the single place where the choice by placement — a
     better orientation filter, ZUPT for a foot, step-and-heading for the trunk — will be made.
     """
-    if variant not in VARIANTS:
-        raise KinetrackError(f"unknown thesis-filter variant {variant!r}; choose one of {', '.join(VARIANTS)}")
-    if orientation not in ORIENTATIONS:
-        raise KinetrackError(f"unknown orientation filter {orientation!r}; choose one of {', '.join(ORIENTATIONS)}")
+    thesis = thesis_variant(variant)
+    source = stream_orientation(orientation)
     from .position import method_for
 
-    thesis = f"thesis-{variant}"
     return {
-        "orientation": thesis if orientation == "thesis" else orientation,
+        "orientation": source.label(thesis),
         # The per-sample displacement column stays the thesis's (the baseline); the placement's
         # drift-compensated navigation runs on the whole recording after the stream (`navigation`).
-        "position": thesis,
+        "position": thesis.label,
         "navigation": method_for(placement),
         "placement": placement or "unknown",
     }
@@ -148,15 +152,11 @@ class TrackEstimator:
     def __init__(self, method: dict[str, str], **params: Any) -> None:
         from .. import _core
 
-        position = method.get("position", "")
-        if not position.startswith("thesis-"):
-            raise KinetrackError(f"unknown position method {position!r}")
-        orientation = method.get("orientation", "")
-        if orientation != position and orientation != "kinetrack":
-            raise KinetrackError(f"unknown orientation method {orientation!r}")
+        variant = thesis_variant_of_label(method.get("position", ""))
+        source = stream_orientation_of_label(method.get("orientation", ""), variant)
         self.method = dict(method)
-        self._thesis = _core.ThesisFilter(variant=position.removeprefix("thesis-"), **params)
-        self._orient = _core.KinetrackFilter() if orientation == "kinetrack" else None
+        self._thesis = _core.ThesisFilter(variant=variant.name, **params)
+        self._orient = source.make_filter() if source.make_filter is not None else None
 
     def get_state(self) -> dict:
         state = {"thesis": self._thesis.get_state()}
@@ -194,10 +194,14 @@ def startup_params(
     time_s: np.ndarray, acc_m_s2: np.ndarray, gyr_rad_s: np.ndarray, variant: str, params: dict[str, Any]
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Initial gyro bias and orientation from the start-up window (DESIGN: "average the first
-    samples at rest"), for the fixed variant; the published one keeps the MATLAB's own 1000-packet
-    start-up. Returns the filter parameters to add and a report for the QC (None if not used).
+    samples at rest"), for a variant that takes it (`ThesisVariant.startup_calibration`: the
+    fixed one; the published one keeps the MATLAB's own 1000-packet start-up). Returns the filter parameters to add and a report for the QC (None if not used).
     A start that is not at rest is reported, and the filter starts from its own defaults."""
-    if variant != "fixed" or "initial_quat" in params or "initial_gyr_bias_rad_s" in params:
+    if (
+        not thesis_variant(variant).startup_calibration
+        or "initial_quat" in params
+        or "initial_gyr_bias_rad_s" in params
+    ):
         return {}, None
     import warnings
 
