@@ -14,8 +14,9 @@ from kinetrack.source.emulator import simulate_emission
 
 @pytest.mark.parametrize("startup", [False, True])
 def test_fall_alert_within_seconds_of_the_fall(startup):
-    """Default settle_s (epochs settle 75 min later); the start-up calibration holds the
-    first 30 s back, so with it the alert waits for that window to fill."""
+    """Default settle_s (epochs settle 75 min later). The fall is inside the first 30 s, the
+    window the start-up calibration holds back from the estimator: the fall detector sees the
+    samples before it, so the alert is as quick with the start-up as without."""
     em, stream = simulate_emission("fall", "modern-imu", 1, None)
     data = em.encode()
     per_s = int(round(28 / np.median(np.diff(em.send_s))))  # bytes per second of stream
@@ -33,8 +34,8 @@ def test_fall_alert_within_seconds_of_the_fall(startup):
     # The alert names the impact (device time ≈ true time: the µs clock is 20 ppm off) and
     # comes at most 5 s of stream after it; the settled epochs would take settle_s (75 min).
     assert abs(alert.time_s - impact_s) < 0.5
-    held_s = STARTUP_SPAN_S if startup else 0.0
-    assert fed_to_s - max(alert.time_s, held_s + float(stream.time_s[0])) <= 5.0
+    assert impact_s < STARTUP_SPAN_S  # the case this test is about
+    assert fed_to_s - alert.time_s <= 5.0
     end = s.finish()
     assert [a.rule for a in end.alerts].count("fall") == 0  # raised once
 

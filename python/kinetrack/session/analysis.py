@@ -113,16 +113,24 @@ class AnalysisStage:
         log, self._log = self._log, []
         return log
 
+    def detect(self, t, a, g) -> list[tuple[str, Any]]:
+        """The fall detector on calibrated samples as they arrive, before orientation is
+        estimated (it needs none): a fall is decided seconds after the impact also while the
+        estimator's start-up window holds the first samples back. Every sample reaches it once,
+        in order, whatever the chunking, so the events equal those of one run."""
+        if self.falls is None or len(t) == 0:
+            return []
+        new = [_plain_event(e) for e in self.falls.update(t, a, g)]
+        if not new:
+            return []
+        self.pending_events.extend(new)
+        return [("detected", new)]
+
     def _feed(self, t, a, g, q) -> None:
         if len(t) == 0:
             return
-        # The fall detector sees every block at once (an event is out seconds after it);
-        # the analyzer gets blocks of at least FEED_BLOCK_S.
-        if self.falls is not None:
-            new = [_plain_event(e) for e in self.falls.update(t, a, g)]
-            if new:
-                self.pending_events.extend(new)
-                self._log.append(("detected", new))
+        # The analyzer gets blocks of at least FEED_BLOCK_S (the fall detector has seen the
+        # samples already, in `detect`).
         self._buf.append((t, a, g, q))
         self.last_t = float(t[-1])
         if self.last_t - float(self._buf[0][0][0]) >= FEED_BLOCK_S:

@@ -198,21 +198,24 @@ class Session:
         return tuple(np.concatenate([h[i] for h in self._held]) for i in range(3))
 
     def _run(self, t, a, g) -> SessionOutput:
-        out = self._emit_tracks(self._estimate.add(t, a, g))
+        # The fall detector sees the samples before the estimator (which may hold them back
+        # for its start-up window): a fall alert needs no orientation.
+        detected = self._analysis.detect(t, a, g) if self._analysis is not None else []
+        out = self._emit_tracks(self._estimate.add(t, a, g), detected)
         out.qc = self.qc()
         return out
 
-    def _emit_tracks(self, estimated) -> SessionOutput:
+    def _emit_tracks(self, estimated, detected: list | None = None) -> SessionOutput:
         out = SessionOutput()
         if estimated is None or len(estimated[0]) == 0:
-            return out
+            return self._with_emissions(out, detected) if detected else out
         tracks, blk = estimated
         self._counts["samples"] += len(tracks)
         out.tracks = tracks
         out.samples = SampleBlock(tracks.time_s, blk["a"], blk["g"], tracks.quat, tracks.down_sensor)
         if self._analysis is not None:
             ems = self._analysis.add(tracks.time_s, blk["a"], blk["g"], tracks.quat)
-            out = self._with_emissions(out, ems)
+            out = self._with_emissions(out, [*(detected or []), *ems])
         if self._sleep is not None:
             out.sleep = self._take_sleep(tracks.time_s, blk["a"])
         return out
