@@ -11,10 +11,12 @@
 pub mod apply;
 mod linalg;
 pub mod profile;
+mod profile_json;
 pub mod segments;
 pub mod six_position;
 pub mod startup;
 pub mod temperature;
+pub mod wire_layout;
 
 pub use apply::{apply, Calibrated};
 pub use profile::Profile;

@@ -3,6 +3,8 @@
 pub mod input_checks;
 pub mod kf_math;
 pub mod kinetrack_filter;
+pub mod kinetrack_params;
+pub mod kinetrack_state;
 pub mod madgwick;
 pub mod mahony;
 pub mod metrics;
