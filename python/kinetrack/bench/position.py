@@ -42,6 +42,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--repeats", type=int, default=5, help="runtime_s is the minimum over this many runs of each method (default 5)"
     )
+    p.add_argument(
+        "--no-cv",
+        action="store_true",
+        help="skip the foot settings' in-sample / leave-one-dataset-out figures (bench.position_cv)",
+    )
 
 
 # ---- metrics -------------------------------------------------------------------------------
@@ -263,10 +268,13 @@ def run(args: argparse.Namespace) -> int:
     if args.no_peers:
         methods = [m for m in methods if m not in PEERS]
     records: list[dict] = []
+    foot_trials: list[ReferenceTrial] = []
     peers_cold = any(m in PEERS for m in methods)
     ours_cold = "kinetrack-zupt-stride" in methods
     for path in list_reference_trials(directory):
         trial = read_reference_trial(path)
+        if trial.placement == "foot":
+            foot_trials.append(trial)
         if ours_cold and trial.placement == "foot":
             # kinetrack's first call in this process (the extension is compiled ahead of time).
             t0 = time.perf_counter()
@@ -306,9 +314,41 @@ def run(args: argparse.Namespace) -> int:
         if args.as_thesis_device:
             device = {"acc_range_m_s2": thesis_device.ACC_RANGE_M_S2, "gyr_range_rad_s": thesis_device.GYR_RANGE_RAD_S}
             records += run_trial(as_thesis_device(trial), methods, device, dataset_suffix="+thesis-device")
+    summary = None
+    if not args.no_cv and foot_trials:
+        summary, cv_records, default, peers = cross_validate(foot_trials, methods, records)
+        records += cv_records
     Path(args.out).write_text(json.dumps(records, indent=1))
-    print_summary(records)
+    print_summary([r for r in records if r["trial"] != "*"])
+    if summary is not None:
+        from . import position_cv
+
+        position_cv.print_cv(summary, default, peers)
     return 0
+
+
+def cross_validate(foot_trials: list[ReferenceTrial], methods: list[str], records: list[dict]):
+    """The foot settings' grids (`position_cv`), the shipped default and gaitmap's default (from
+    this run's `records`) per foot dataset, also on the gaitmap example resampled to 60 Hz (a rate
+    nothing was tuned at). Returns (summary, records, default figures, other rows)."""
+    from . import position_cv as cv
+
+    cv_records, summary = cv.evaluate(foot_trials, metrics)
+    default = cv.default_figures(foot_trials, metrics)
+    rows: dict[str, dict] = {}
+    gm60 = [resampled(t, 60.0) for t in foot_trials if t.dataset == "gaitmap-example"]
+    if gm60:
+        rows["shipped default @60Hz"] = cv.default_figures(gm60, metrics)
+    if "gaitmap-rtskalman" in methods:
+        rows["gaitmap default"] = cv.peer_figures(records, "gaitmap-rtskalman")
+        if gm60:
+            recs60 = [r for t in gm60 for r in run_trial(t, ["gaitmap-rtskalman"], {})]
+            rows["gaitmap default @60Hz"] = cv.peer_figures(recs60, "gaitmap-rtskalman")
+    for label, table in [("shipped default", default), *rows.items()]:
+        for d, figs in table.items():
+            for k, v in figs.items():
+                cv_records.append({"dataset": d, "trial": "*", "method": label, "metric": k, "value": v, "unit": "m"})
+    return summary, cv_records, default, rows
 
 
 def print_summary(records: list[dict]) -> None:

@@ -236,6 +236,7 @@ def _zupt(time_s, acc, gyr, method, qc, params) -> PositionResult:
         "floor",
         "ceiling",
         "min_stance_s",
+        "max_range",
     }
     det = {k: v for k, v in params.items() if k in det_keys}
     nav = {k: v for k, v in params.items() if k not in det_keys}

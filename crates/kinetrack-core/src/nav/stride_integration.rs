@@ -53,7 +53,7 @@ impl Default for StrideParams {
         StrideParams {
             jerk_ref_m_s3: 1000.0,
             relevel: true,
-            tilt_window_s: 3.0,
+            tilt_window_s: 1.5,
         }
     }
 }

@@ -38,6 +38,12 @@ pub struct DetectorParams {
     pub ceiling: f64,
     /// Stance runs shorter than this are dropped, s.
     pub min_stance_s: f64,
+    /// Largest ratio between the context's maximum and minimum statistic the threshold is
+    /// placed in (0: unlimited). Where a context holds standing (T ≈ 0.01–1) beside running
+    /// swings (T ≈ 10⁴), the full range puts the threshold below the short running stances next
+    /// to the standing; capping the range at the moving part keeps them.
+    #[serde(default)]
+    pub max_range: f64,
 }
 
 impl Default for DetectorParams {
@@ -51,6 +57,7 @@ impl Default for DetectorParams {
             floor: 1.0,
             ceiling: 2000.0,
             min_stance_s: 0.02,
+            max_range: 1000.0,
         }
     }
 }
@@ -64,6 +71,12 @@ impl DetectorParams {
         checks::positive("alpha", self.alpha)?;
         checks::positive("floor", self.floor)?;
         checks::positive("ceiling", self.ceiling)?;
+        if !(self.max_range == 0.0 || self.max_range > 1.0) || !self.max_range.is_finite() {
+            return Err(crate::Error::value(format!(
+                "max_range must be 0 (unlimited) or > 1; got {}",
+                self.max_range
+            )));
+        }
         if self.ceiling <= self.floor || self.alpha >= 1.0 {
             return Err(crate::Error::value(format!(
                 "detector needs floor < ceiling and 0 < alpha < 1; got floor {}, ceiling {}, alpha {}",
@@ -140,6 +153,11 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
     let n = stat.len();
     let half = 0.5 * p.context_s;
     let (lf, lc) = (p.floor.ln(), p.ceiling.ln());
+    let lr = if p.max_range > 0.0 {
+        p.max_range.ln()
+    } else {
+        f64::INFINITY
+    };
     // Sliding min and max of T over the centred context (monotonic deques). The threshold lies
     // at `alpha` of the way from min to max in log T; the logarithm is monotonic, so the deques
     // order T itself and logarithms are taken only when the window's min or max sample changes
@@ -173,7 +191,8 @@ pub fn detect(time_s: &[f64], gyr: &[Vec3], acc: &[Vec3], p: &DetectorParams) ->
             *qmax.front().expect("window holds sample k"),
         );
         if ext != last {
-            let (lo_v, hi_v) = (stat[ext.0].ln(), stat[ext.1].ln());
+            let hi_v = stat[ext.1].ln();
+            let lo_v = stat[ext.0].ln().max(hi_v - lr);
             th = (lo_v + p.alpha * (hi_v - lo_v)).clamp(lf, lc);
             th_t = th.exp();
             last = ext;
@@ -245,6 +264,46 @@ mod tests {
             // Every stance of the truth has detected samples in its middle.
             for s in 0..5 {
                 assert!(d.stance[s * 200 + 40], "stride {s} rate {rate}");
+            }
+        }
+    }
+
+    /// Running strides whose stances still rock (0.5 rad/s), then standing (0.01 rad/s): the
+    /// contexts that reach into the standing span 10⁶ in T. Without the range cap the threshold
+    /// falls to the floor there and the last running stances are lost; with it they are kept.
+    #[test]
+    fn running_stances_next_to_standing_are_kept_by_the_range_cap() {
+        let (mut t, mut g, mut a, _) = trial(15.0);
+        for (k, w) in g.iter_mut().enumerate() {
+            if w[1] == 0.0 {
+                w[0] = 0.5 * (k as f64 * 0.7).sin();
+            }
+        }
+        for k in 1000..1600 {
+            t.push(k as f64 / 200.0);
+            g.push([0.01 * (k as f64 * 1.3).sin(), 0.0, 0.0]);
+            a.push([0.0, 0.0, GRAVITY_M_S2]);
+        }
+        // Mid-stance of the last stride before the standing (t = 4.2 s).
+        let last = 4 * 200 + 40;
+        let uncapped = DetectorParams {
+            max_range: 0.0,
+            ..DetectorParams::default()
+        };
+        let d0 = detect(&t, &g, &a, &uncapped).unwrap();
+        assert!(
+            !d0.stance[last],
+            "the uncapped threshold was expected to miss it"
+        );
+        let d = detect(&t, &g, &a, &DetectorParams::default()).unwrap();
+        for s in 0..5 {
+            assert!(d.stance[s * 200 + 40], "stride {s}");
+        }
+        assert!(d.stance[1300], "standing");
+        // No swing sample becomes stance.
+        for k in 0..1000 {
+            if g[k][1] != 0.0 && (k % 200) > 100 && (k % 200) < 180 {
+                assert!(!d.stance[k], "swing sample {k}");
             }
         }
     }

@@ -189,7 +189,15 @@ impl ZuptEskf {
         self.time_s = s.time_s;
         self.pos = s.pos_m;
         self.vel = s.vel_m_s;
-        self.q = quat::normalize(&s.quat);
+        // A saved attitude is unit to rounding; renormalising it would change its last bits and
+        // make the resumed run differ from the straight one. Only a state that is not unit is
+        // normalised.
+        let n = quat::vnorm(&[s.quat[1], s.quat[2], s.quat[3]]).hypot(s.quat[0]);
+        self.q = if (n - 1.0).abs() < 1e-12 {
+            s.quat
+        } else {
+            quat::normalize(&s.quat)
+        };
         self.bias = s.gyr_bias_rad_s;
         self.level_z = s.level_z_m;
         self.in_stance = s.in_stance;
