@@ -91,26 +91,39 @@ class DeviceIn(BaseModel):
 
 
 def patient_view(s, p: dict) -> dict:
-    streams = s.storage.list_streams(pid=p["id"])
-    last = max((x["last_chunk_at"] for x in streams if x["last_chunk_at"]), default=None)
-    if last is None:
-        state = "never_seen"
-    elif time.time() - last <= STREAMING_WITHIN_S:
-        state = "streaming"
-    else:
-        state = "offline"
-    return {
-        "id": p["id"],
-        "name": p["name"],
-        "tz": p["tz"],
-        "placement": p["placement"],
-        "profile": p["profile"],
-        "notes": p["notes"],
-        "created_at": views.iso(p["created_at"]),
-        "state": state,
-        "last_data_at": views.iso(last),
-        "open_alerts": s.storage.open_alert_counts(p["id"]),
-    }
+    return patient_views(s, [p])[0]
+
+
+def patient_views(s, ps: list[dict]) -> list[dict]:
+    """Patients as the API shows them; their state and open alerts come from one batched
+    storage read for the whole list (a 1000-patient page is two queries, not 2000)."""
+    act = s.storage.patient_activity([p["id"] for p in ps])
+    now = time.time()
+    out = []
+    for p in ps:
+        a = act[p["id"]]
+        last = a["last_chunk_at"]
+        if last is None:
+            state = "never_seen"
+        elif now - last <= STREAMING_WITHIN_S:
+            state = "streaming"
+        else:
+            state = "offline"
+        out.append(
+            {
+                "id": p["id"],
+                "name": p["name"],
+                "tz": p["tz"],
+                "placement": p["placement"],
+                "profile": p["profile"],
+                "notes": p["notes"],
+                "created_at": views.iso(p["created_at"]),
+                "state": state,
+                "last_data_at": views.iso(last),
+                "open_alerts": a["open_alerts"],
+            }
+        )
+    return out
 
 
 def _t(v: str | None, name: str) -> float | None:
@@ -139,7 +152,7 @@ def list_patients(
     s = svc(request)
     page = s.storage.list_patients(None if user["role"] == "admin" else user["username"], q, cursor, limit)
     audit(s, user, "patients.list", None, q=q, count=len(page.items))
-    return {"items": [patient_view(s, p) for p in page.items], "next_cursor": page.next_cursor}
+    return {"items": patient_views(s, page.items), "next_cursor": page.next_cursor}
 
 
 @router.post("/patients", status_code=201)

@@ -506,14 +506,30 @@ class Storage:
         return self._page(stmt, [s.alerts.c.event_time, s.alerts.c.id], ["event_time", "id"], cursor, limit)
 
     def open_alert_counts(self, pid: str) -> dict[str, int]:
+        return self.patient_activity([pid])[pid]["open_alerts"]
+
+    def patient_activity(self, pids: list[str]) -> dict[str, dict]:
+        """Per patient: the last chunk's arrival over its streams (`last_chunk_at`, None if never)
+        and its open (unresolved) alerts by severity — two grouped queries for a whole page of
+        patients, not two per patient."""
+        out = {p: {"last_chunk_at": None, "open_alerts": {"urgent": 0, "warning": 0, "info": 0}} for p in pids}
         with self.engine.connect() as c:
-            rows = c.execute(
-                select(s.alerts.c.severity, func.count())
-                .where((s.alerts.c.patient_id == pid) & (s.alerts.c.state != "resolved"))
-                .group_by(s.alerts.c.severity)
-            )
-            got = {k: int(v) for k, v in rows}
-        return {k: got.get(k, 0) for k in ("urgent", "warning", "info")}
+            for k in range(0, len(pids), 500):  # bound the IN list (SQLite's variable limit)
+                part = pids[k : k + 500]
+                for pid, last in c.execute(
+                    select(s.streams.c.patient_id, func.max(s.streams.c.last_chunk_at))
+                    .where(s.streams.c.patient_id.in_(part))
+                    .group_by(s.streams.c.patient_id)
+                ):
+                    out[pid]["last_chunk_at"] = last
+                for pid, sev, n in c.execute(
+                    select(s.alerts.c.patient_id, s.alerts.c.severity, func.count())
+                    .where(s.alerts.c.patient_id.in_(part) & (s.alerts.c.state != "resolved"))
+                    .group_by(s.alerts.c.patient_id, s.alerts.c.severity)
+                ):
+                    if sev in out[pid]["open_alerts"]:
+                        out[pid]["open_alerts"][sev] = int(n)
+        return out
 
     def change_alert(self, aid: int, by: str, action: str, note: str, **values: Any) -> dict | None:
         with self.engine.begin() as c:
