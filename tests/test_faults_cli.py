@@ -138,20 +138,68 @@ def test_raw_appended_garbage_is_reported(clean, tmp_path):
     assert qc["decoder"]["bytes_after_finalise"] == 333 and qc["decoder"]["bytes_skipped"] >= 300
 
 
-def test_raw_truncations_are_clear(clean, tmp_path):
+def _truncated_outcome(cmd: str, rec, out, cut: bytes) -> str:
+    """`process`, `report` or `plot` on a recording whose raw.bin was cut: it must succeed and
+    say so (qc.json / analysis.json `truncated`, or plot's warning line)."""
+    argv = {
+        "process": ("process", rec),
+        "report": ("report", rec, "-o", out),
+        "plot": ("plot", rec, "--figure", "6-1", "-o", out),
+    }
+    rc, err, exc = invoke(*argv[cmd])
+    if (rec / "raw.bin").read_bytes() != cut:
+        return "data_lost"
+    if rc != 0 or exc is not None:
+        return classify_error(rc, err, exc)
+    if cmd == "plot":
+        return "damage_reported" if "truncated" in err else "silent_wrong"
+    qc = (
+        json.loads((rec / "qc.json").read_text())
+        if cmd == "process"
+        else json.loads((out / "analysis.json").read_text())["qc"]
+    )
+    cutqc = qc.get("truncated") or {}
+    return (
+        "damage_reported"
+        if cutqc.get("raw_bytes") == len(cut) and cutqc.get("missing_bytes", 0) > 0
+        else "silent_wrong"
+    )
+
+
+@pytest.mark.parametrize("finalised", [True, False], ids=["finalised", "crashed"])
+def test_raw_truncations_cost_samples_never_the_recording(clean, tmp_path, finalised):
+    """raw.bin cut short (mid-frame, at random points): process, report and plot succeed on
+    what is left and report the loss; decode refuses to rebuild samples.parquet from fewer
+    bytes (the table may hold more than is left). Finalised: the verified samples.parquet still
+    holds every sample, so the tracks equal the undamaged ones."""
     fmt, _, data, *_ = clean
-    rnd = random.Random(fmt)
+    rnd = random.Random(f"{fmt}-cut-{finalised}")
+    state = "finalised" if finalised else "crashed, no manifest"
     for k in range(3):
         rec = tmp_path / f"r{k}"
-        shutil.copytree(clean[1], rec)
-        cut = data[: rnd.randrange(1, len(data))]
+        if finalised:
+            shutil.copytree(clean[1], rec)
+            for name in ("tracks.parquet", "qc.json", "outputs.json"):
+                (rec / name).unlink(missing_ok=True)
+        else:
+            write(rec, fmt, data, finalise=False)
+        at = rnd.randrange(len(data) // 4, len(data) - 1)
+        at -= 0 if at % (22 if fmt == "thesis22" else 28) else 1  # mid-frame
+        cut = data[:at]
         (rec / "raw.bin").write_bytes(cut)
-        rc, err, exc = invoke("process", rec)
+        for cmd in ("process", "report", "plot"):
+            outcome = _truncated_outcome(cmd, rec, tmp_path / f"{cmd}{k}", cut)
+            record(f"raw.bin truncated ({fmt}, {state}): {cmd}", outcome, f"cut at byte {at} of {len(data)}")
+            assert outcome == "damage_reported", (cmd, outcome)
+        if finalised:
+            assert pq.read_table(rec / "tracks.parquet").equals(clean[3])  # every sample still there
+        before = {n: (rec / n).read_bytes() for n in ("raw.bin", "meta.json", "samples.parquet") if (rec / n).exists()}
+        rc, err, exc = invoke("decode", rec)
         outcome = classify_error(rc, err, exc)
-        if (rec / "raw.bin").read_bytes() != cut:
+        if any((rec / n).read_bytes() != b for n, b in before.items()):
             outcome = "data_lost"
-        record(f"raw.bin truncated ({fmt})", outcome, err.strip()[:120])
-        assert outcome == "clear_error" and "truncated" in err, err
+        record(f"raw.bin truncated ({fmt}, {state}): decode", outcome, err.strip()[:120])
+        assert outcome == "clear_error" and "truncated" in err, (err, exc)
 
 
 def test_samples_parquet_damage_costs_nothing(clean, tmp_path):
@@ -298,9 +346,12 @@ def test_damaged_ticks_cost_samples_not_the_recording(clean, tmp_path):
         ):
             rc, err, exc = invoke(*argv)
             if rc == 0 and exc is None:
-                outcome = "handled"
-                if argv[0] == "process":
-                    dec = json.loads((rec / "qc.json").read_text())["decoder"]
+                if argv[0] == "plot":
+                    outcome = "damage_reported" if "damaged bytes" in err else "silent_wrong"
+                else:
+                    qc_file = rec / "qc.json" if argv[0] == "process" else tmp_path / f"rep{k}" / "analysis.json"
+                    qc = json.loads(qc_file.read_text())
+                    dec = (qc if argv[0] == "process" else qc["qc"])["decoder"]
                     moved = {k: v for k, v in dec.items() if v != clean[4]["decoder"].get(k)}
                     outcome = "damage_reported" if set(moved) - {"bytes_in"} else "silent_wrong"
             else:

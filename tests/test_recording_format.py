@@ -15,6 +15,7 @@ import pytest
 from kinetrack.calibrate import load_profile
 from kinetrack.errors import FormatError, KinetrackError
 from kinetrack.io.recording import FORMAT_NAME, FORMAT_VERSION, decode_recording, read_events, read_recording
+from kinetrack.io.recording_chunks import recording_qc
 from kinetrack.io.recording_writer import RecordingWriter
 
 PROFILE = "thesis-nelson2005"
@@ -201,10 +202,12 @@ def test_truncated_raw(rec):
     raw = (path / "raw.bin").read_bytes()
     before = (path / "samples.parquet").read_bytes()
     (path / "raw.bin").write_bytes(raw[:1000])
+    # Readers go on: the verified table of all the bytes is still the recording's samples.
+    r = read_recording(path)
+    assert not r.decoded_from_raw and r.samples.num_rows == 700
+    assert recording_qc(path)["truncated"]["missing_bytes"] == len(raw) - 1000
     with pytest.raises(FormatError, match="raw.bin is truncated: 1000 bytes"):
-        read_recording(path)
-    with pytest.raises(FormatError, match="truncated"):
-        decode_recording(path)
+        decode_recording(path)  # never rebuilds the table from fewer bytes
     assert (path / "samples.parquet").read_bytes() == before  # nothing lost
 
 
@@ -214,8 +217,11 @@ def test_truncated_raw_of_an_unfinalised_recording(tmp_path):
     w = write_recording(path, oracle_encode(ticks, data), finalise=False)
     w.tick(force=True)  # the arrivals are now logged in events.jsonl
     os.truncate(path / "raw.bin", 100)
-    with pytest.raises(FormatError, match="events.jsonl logged 4400 received"):
-        read_recording(path)
+    r = read_recording(path)  # what is left is read (4 whole frames of the 100 bytes)
+    assert r.decoded_from_raw and r.samples.num_rows == 4
+    cut = recording_qc(path)["truncated"]
+    assert cut["per"] == "events.jsonl" and cut["expected_bytes"] == 4400 and cut["raw_bytes"] == 100
+    assert "events.jsonl logged 4400 received" in cut["message"]
 
 
 def test_truncated_parquet_costs_nothing(rec):

@@ -304,6 +304,17 @@ def _start_for_offset(day_offset_s: float):
     return datetime(2000, 1, 1, tzinfo=timezone.utc) + timedelta(seconds=float(day_offset_s) % 86400.0)
 
 
+def _bytes_qc(path: Path) -> dict[str, Any]:
+    """The recording's QC as its bytes say it (decoder counters, manifest check, truncation),
+    for a recording directory with raw.bin; {} otherwise."""
+    if not (path / "raw.bin").is_file():
+        return {}
+    from ..io.recording_chunks import recording_qc
+
+    rq = recording_qc(path)
+    return {k: rq[k] for k in ("decoder", "integrity", "samples_source", "truncated") if k in rq}
+
+
 def report_recording(
     recording,
     out,
@@ -350,7 +361,7 @@ def report_recording(
     col = run_session(session, itertools.chain([] if first is None else [first], feed))
     if col.samples < 10:
         raise KinetrackError(f"{recording}: too few samples to report ({col.samples})")
-    qc = {"source": str(recording), **session_qc(col.qc)}
+    qc = {"source": str(recording), **session_qc(col.qc), **_bytes_qc(path)}
     timings = {"session_s": time.perf_counter() - t0}
     return write_report(
         out,

@@ -48,6 +48,33 @@ def run(args: argparse.Namespace) -> int:
         src = sources.from_recording(
             args.recording, variant=args.variant, profile=args.profile, truth=args.truth, orientation=args.orientation
         )
+        _warn_damage(args.recording)
     for plotted in figures.make_figures(src, args.figure, args.out):
         print(plotted.path)
     return 0
+
+
+# Decoder counters (kinetrack.wire.DecoderStats) that only move when bytes are damaged.
+DAMAGE_COUNTERS = ("framing_errors", "bytes_skipped", "tick_outliers", "frames_dropped", "duplicate_ticks")
+
+
+def _warn_damage(recording: str) -> None:
+    """A plot has no QC file: damage the bytes show (a truncated raw.bin, a manifest that no
+    longer matches) is said on stderr, one line each, and the figures are drawn from what is left."""
+    import sys
+    from pathlib import Path
+
+    from ..io.recording_chunks import recording_qc
+
+    if not (Path(recording) / "raw.bin").is_file():
+        return
+    qc = recording_qc(recording)
+    if "truncated" in qc:
+        print(f"warning: {qc['truncated']['message']}; plotted what is left", file=sys.stderr)
+    elif qc["integrity"].get("status") == "damaged":
+        bad = "; ".join(f"{k}: {v}" for k, v in qc["integrity"]["files"].items() if v != "ok")
+        print(f"warning: {recording}: differs from its manifest ({bad})", file=sys.stderr)
+    seen = {k: qc["decoder"].get(k, 0) for k in DAMAGE_COUNTERS if qc["decoder"].get(k, 0)}
+    if seen:
+        said = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in seen.items())
+        print(f"warning: {recording}: damaged bytes in raw.bin ({said}); plotted what decodes", file=sys.stderr)

@@ -153,19 +153,41 @@ def read_events(path: Path) -> list[dict]:
     return events
 
 
-def check_raw(path: Path, meta: dict, events: list[dict]) -> int:
-    """raw.bin must exist and hold at least every byte the meta and the log say arrived."""
+def raw_shortfall(path: Path, meta: dict, events: list[dict]) -> dict | None:
+    """How much shorter raw.bin is than the meta and the log say arrived (a file cut after
+    recording: a copy stopped early, a full disk, a bad sector), or None when it is whole."""
     raw = Path(path) / RAW
     if not raw.is_file():
         raise FormatError(f"{path} has no {RAW}: the raw bytes of this recording are missing")
     size = raw.stat().st_size
     expected = meta.get("raw_bytes")
-    if expected is not None and size < expected:
-        raise FormatError(f"{raw} is truncated: {size} bytes, {META} recorded {expected}")
+    if isinstance(expected, int) and size < expected:
+        return {"raw_bytes": size, "expected_bytes": expected, "missing_bytes": expected - size, "per": META}
     seen = max((e["offset"] + e["length"] for e in events if e.get("event") == "rx"), default=0)
     if size < seen:
-        raise FormatError(f"{raw} is truncated: {size} bytes, {EVENTS} logged {seen} received")
-    return size
+        return {"raw_bytes": size, "expected_bytes": seen, "missing_bytes": seen - size, "per": EVENTS}
+    return None
+
+
+def truncation_message(path: Path, cut: dict) -> str:
+    return (
+        f"{Path(path) / RAW} is truncated: {cut['raw_bytes']} bytes, {cut['per']} "
+        f"{'recorded' if cut['per'] == META else 'logged'} {cut['expected_bytes']} received"
+    )
+
+
+def check_raw(path: Path, meta: dict, events: list[dict], strict: bool = False) -> int:
+    """The size of raw.bin, which must exist. A truncated raw.bin costs the samples it lost,
+    not the recording: readers go on (the QC reports it, `recording_chunks.recording_qc`);
+    with `strict` (rebuilding samples.parquet, which may hold more than the bytes left) it
+    is refused."""
+    cut = raw_shortfall(path, meta, events)
+    if cut is not None and strict:
+        raise FormatError(
+            truncation_message(path, cut) + "; not rebuilding samples.parquet from fewer bytes "
+            "(`kinetrack process`/`report` still read it and report the loss)"
+        )
+    return (Path(path) / RAW).stat().st_size
 
 
 def wire_of(meta: dict) -> str:
@@ -232,7 +254,12 @@ def integrity(path: Path, meta: dict, size: int) -> dict:
     reason = None if samples_ok else "samples.parquet absent or not of these raw bytes"
     if report["status"] != "absent":
         bad = {k: v for k, v in report["files"].items() if v != "ok" and k in (RAW, SAMPLES)}
-        if bad:
+        whole = (manifest_io.read_manifest(path) or {}).get(RAW, {}).get("bytes")
+        if set(bad) == {RAW} and isinstance(whole, int) and size < whole and info.get("raw_bytes") == whole:
+            # raw.bin was cut after finalise, and the verified table is of all its bytes: the
+            # table is the better source (nothing that was recorded is lost).
+            samples_ok, reason = True, None
+        elif bad:
             samples_ok, reason = False, "; ".join(f"{k}: {v}" for k, v in bad.items())
     return {"manifest": report, "samples_trusted": samples_ok, "reason": reason}
 
@@ -294,7 +321,7 @@ def decode_recording(path, out=None, chunk_bytes: int = DECODE_CHUNK_BYTES) -> d
     path = Path(path)
     meta = read_meta(path)
     events = read_events(path)
-    size = check_raw(path, meta, events)
+    size = check_raw(path, meta, events, strict=True)
     profile = profile_from_meta(meta)
     target = path / SAMPLES if out is None else Path(out)
     if target.is_dir():

@@ -26,9 +26,11 @@ from .recording import (
     check_raw,
     integrity,
     profile_from_meta,
+    raw_shortfall,
     read_events,
     read_meta,
     table_metadata,
+    truncation_message,
     wire_of,
 )
 from .recording_table import READ_OPTIONS, samples_table
@@ -90,12 +92,16 @@ def recording_qc(path) -> dict:
     recorded = meta.get("raw_bytes")
     if isinstance(recorded, int) and size > recorded:
         stats["bytes_after_finalise"] = size - recorded
-    return {
+    qc = {
         "decoder": {k: int(v) for k, v in stats.items()},
         "integrity": check["manifest"],
         "samples_source": SAMPLES if check["samples_trusted"] else f"{RAW} ({check['reason']})",
         "finalised": bool(meta.get("finalised")),
     }
+    cut = raw_shortfall(path, meta, read_events(path))
+    if cut is not None:
+        qc["truncated"] = {**cut, "message": truncation_message(path, cut)}
+    return qc
 
 
 def _row_groups_in_chunks(samples_file: Path, chunk_rows: int, columns: list[str] | None) -> Iterator[pa.Table]:
