@@ -597,6 +597,8 @@ def _qc_to_write(path: Path, meta: dict, timing: TimingQC) -> dict[str, Any]:
         qc["decoder"] = rq["decoder"]
         qc["integrity"] = rq["integrity"]
         qc["samples_source"] = rq["samples_source"]
+        if "truncated" in rq:
+            qc["truncated"] = rq["truncated"]
     return qc
 
 
