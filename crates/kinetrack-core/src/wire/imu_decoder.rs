@@ -13,6 +13,7 @@ use super::{
     VERSION,
 };
 use crate::error::{Error, Result};
+use crate::wire::{resync, Resync, Step};
 
 /// Counters of everything the decoder saw. Every byte fed is in exactly one of: a decoded
 /// frame (`frames · 28`), `bytes_skipped`, or `pending_bytes`.
@@ -92,15 +93,6 @@ pub struct ImuDecoder {
     st: ImuDecoderState,
 }
 
-enum Step {
-    /// Not enough bytes to decide.
-    Wait,
-    /// Drop one byte and search on.
-    Skip,
-    /// A CRC-valid frame of this many bytes.
-    Frame(usize),
-}
-
 impl ImuDecoder {
     pub fn new() -> Self {
         Self::default()
@@ -139,6 +131,18 @@ impl ImuDecoder {
         self.scan(true, out);
     }
 
+    fn scan(&mut self, eof: bool, out: &mut Vec<Frame>) {
+        let pending = std::mem::take(&mut self.st.pending);
+        let pos = resync(self, &pending, self.st.consumed, eof, out);
+        self.st.consumed += pos as u64;
+        self.st.pending = pending[pos..].to_vec();
+        self.st.stats.pending_bytes = self.st.pending.len() as u64;
+    }
+}
+
+impl Resync for ImuDecoder {
+    type Out = Frame;
+
     fn classify(&mut self, w: &[u8]) -> Step {
         if w[0] != SYNC[0] {
             return Step::Skip;
@@ -168,29 +172,9 @@ impl ImuDecoder {
         Step::Frame(n)
     }
 
-    fn scan(&mut self, eof: bool, out: &mut Vec<Frame>) {
-        let pending = std::mem::take(&mut self.st.pending);
-        let mut pos = 0usize;
-        while pos < pending.len() {
-            let w = &pending[pos..];
-            match self.classify(w) {
-                Step::Wait if !eof => break,
-                Step::Wait | Step::Skip => {
-                    self.st.stats.bytes_skipped += 1;
-                    if eof {
-                        self.st.stats.bytes_truncated += 1;
-                    }
-                    pos += 1;
-                }
-                Step::Frame(n) => {
-                    self.accept(&w[..n], self.st.consumed + pos as u64, out);
-                    pos += n;
-                }
-            }
-        }
-        self.st.consumed += pos as u64;
-        self.st.pending = pending[pos..].to_vec();
-        self.st.stats.pending_bytes = self.st.pending.len() as u64;
+    fn skip_counters(&mut self) -> (&mut u64, &mut u64) {
+        let s = &mut self.st.stats;
+        (&mut s.bytes_skipped, &mut s.bytes_truncated)
     }
 
     fn accept(&mut self, w: &[u8], byte_offset: u64, out: &mut Vec<Frame>) {

@@ -20,6 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::wire::{resync, Resync, Step};
 
 /// Bytes of every packet.
 pub const PACKET_LEN: usize = 11;
@@ -189,12 +190,6 @@ pub struct Wt901Decoder {
     st: Wt901DecoderState,
 }
 
-enum Step {
-    Wait,
-    Skip,
-    Packet,
-}
-
 impl Wt901Decoder {
     pub fn new(params: Wt901Params) -> Result<Self> {
         params.validate()?;
@@ -242,6 +237,26 @@ impl Wt901Decoder {
         }
     }
 
+    fn scan(&mut self, eof: bool, out: &mut Vec<Sample>) {
+        let pending = std::mem::take(&mut self.st.pending);
+        let pos = resync(self, &pending, self.st.consumed, eof, out);
+        self.st.consumed += pos as u64;
+        self.st.pending = pending[pos..].to_vec();
+        self.st.stats.pending_bytes = self.st.pending.len() as u64;
+    }
+
+    fn drop_cycle(&mut self) {
+        let s = &mut self.st.stats;
+        s.dropped_packets += u64::from(self.st.cycle.packets);
+        s.incomplete_samples += 1;
+        self.st.next_index += 1;
+        self.st.cycle = Cycle::default();
+    }
+}
+
+impl Resync for Wt901Decoder {
+    type Out = Sample;
+
     fn classify(&mut self, w: &[u8]) -> Step {
         if w[0] != HEADER {
             return Step::Skip;
@@ -259,40 +274,12 @@ impl Wt901Decoder {
             self.st.stats.checksum_errors += 1;
             return Step::Skip;
         }
-        Step::Packet
+        Step::Frame(PACKET_LEN)
     }
 
-    fn scan(&mut self, eof: bool, out: &mut Vec<Sample>) {
-        let pending = std::mem::take(&mut self.st.pending);
-        let mut pos = 0usize;
-        while pos < pending.len() {
-            let w = &pending[pos..];
-            match self.classify(w) {
-                Step::Wait if !eof => break,
-                Step::Wait | Step::Skip => {
-                    self.st.stats.bytes_skipped += 1;
-                    if eof {
-                        self.st.stats.bytes_truncated += 1;
-                    }
-                    pos += 1;
-                }
-                Step::Packet => {
-                    self.accept(&w[..PACKET_LEN], self.st.consumed + pos as u64, out);
-                    pos += PACKET_LEN;
-                }
-            }
-        }
-        self.st.consumed += pos as u64;
-        self.st.pending = pending[pos..].to_vec();
-        self.st.stats.pending_bytes = self.st.pending.len() as u64;
-    }
-
-    fn drop_cycle(&mut self) {
+    fn skip_counters(&mut self) -> (&mut u64, &mut u64) {
         let s = &mut self.st.stats;
-        s.dropped_packets += u64::from(self.st.cycle.packets);
-        s.incomplete_samples += 1;
-        self.st.next_index += 1;
-        self.st.cycle = Cycle::default();
+        (&mut s.bytes_skipped, &mut s.bytes_truncated)
     }
 
     fn accept(&mut self, p: &[u8], byte_offset: u64, out: &mut Vec<Sample>) {
