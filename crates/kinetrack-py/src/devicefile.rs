@@ -80,7 +80,7 @@ fn matrix_header<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bou
 }
 
 macro_rules! streaming_decoder {
-    ($py_name:literal, $rust:ident, $inner:ty, $count:ident, { $($ctor:tt)* }) => {
+    ($py_name:literal, $rust:ident, $inner:ty, $($count:ident)?, { $($ctor:tt)* }) => {
         #[pyclass(module = "kinetrack._core", name = $py_name)]
         struct $rust {
             inner: $inner,
@@ -108,11 +108,13 @@ macro_rules! streaming_decoder {
                 decoded_dict(py, d)
             }
 
-            /// Units (blocks, records, pages, packets) seen so far.
-            #[getter]
-            fn units(&self) -> u64 {
-                self.inner.$count()
-            }
+            $(
+                /// Units (blocks, records, pages, packets) seen so far.
+                #[getter]
+                fn units(&self) -> u64 {
+                    self.inner.$count()
+                }
+            )?
         }
     };
 }
@@ -196,41 +198,25 @@ streaming_decoder!(
     }
 );
 
-#[pyclass(module = "kinetrack._core", name = "Gt3xActivityBinDecoder")]
-struct PyGt3xActivityBinDecoder {
-    inner: gt3x::ActivityBinDecoder,
-}
-
-#[pymethods]
-impl PyGt3xActivityBinDecoder {
-    #[new]
-    fn new(start_ns: i64, rate_hz: f64, scale_counts_per_g: f64) -> PyResult<Self> {
-        if !(rate_hz > 0.0 && rate_hz.is_finite() && scale_counts_per_g > 0.0) {
-            return Err(crate::errors::CoreError::new_err(format!(
-                "activity.bin needs a positive rate and scale; got {rate_hz} Hz, {scale_counts_per_g} counts/g"
-            )));
+streaming_decoder!(
+    "Gt3xActivityBinDecoder",
+    PyGt3xActivityBinDecoder,
+    gt3x::ActivityBinDecoder,
+    ,
+    {
+        #[new]
+        fn new(start_ns: i64, rate_hz: f64, scale_counts_per_g: f64) -> PyResult<Self> {
+            if !(rate_hz > 0.0 && rate_hz.is_finite() && scale_counts_per_g > 0.0) {
+                return Err(crate::errors::CoreError::new_err(format!(
+                    "activity.bin needs a positive rate and scale; got {rate_hz} Hz, {scale_counts_per_g} counts/g"
+                )));
+            }
+            Ok(Self {
+                inner: gt3x::ActivityBinDecoder::new(start_ns, rate_hz, scale_counts_per_g),
+            })
         }
-        Ok(Self {
-            inner: gt3x::ActivityBinDecoder::new(start_ns, rate_hz, scale_counts_per_g),
-        })
     }
-
-    fn feed<'py>(
-        &mut self,
-        py: Python<'py>,
-        data: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let bytes = as_bytes(data)?;
-        let inner = &mut self.inner;
-        let d = py.detach(|| inner.feed(&bytes));
-        decoded_dict(py, d)
-    }
-
-    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = self.inner.finish();
-        decoded_dict(py, d)
-    }
-}
+);
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cwa_header, m)?)?;

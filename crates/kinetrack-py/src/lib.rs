@@ -13,6 +13,7 @@ mod analyse_gait;
 mod analyse_sleep;
 mod arrays;
 mod calib;
+mod decoders;
 mod devicefile;
 mod errors;
 mod json;

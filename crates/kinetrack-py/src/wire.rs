@@ -3,15 +3,16 @@
 //! as a plain dict (through JSON, so it can be stored and restored exactly).
 
 use kinetrack_core::wire::thesis::{
-    self as thesis, DecoderParams, DecoderState, DecoderStats, Frame, N_DATA, TICK_HZ,
+    self as thesis, DecoderParams, DecoderState, Frame, N_DATA, TICK_HZ,
 };
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
+use crate::decoders::{counters_dict, wire_decoder_class};
 use crate::errors::{to_py, CoreError};
-use crate::json::{encode_err, from_json, state_from, to_py_obj};
+use crate::json::{encode_err, from_json};
 
 /// Packets for samples: `ticks` (N,) integers 0..65535, `data` (N, 9) integers 0..8191.
 #[pyfunction]
@@ -83,82 +84,47 @@ fn decode_thesis<'py>(
         cols.extend(&buf);
         cols
     });
-    Ok((cols.into_dict(py)?, stats_dict(py, &dec.stats())?))
+    Ok((
+        cols.into_dict(py)?,
+        counters_dict(py, serde_json::to_value(dec.stats()))?,
+    ))
 }
 
 const BATCH_PIECE_BYTES: usize = 64 * 1024;
 
-#[pyclass(module = "kinetrack._core", name = "ThesisDecoder")]
-struct PyThesisDecoder {
-    inner: thesis::ThesisDecoder,
-}
+wire_decoder_class!(
+    "ThesisDecoder",
+    PyThesisDecoder,
+    thesis::ThesisDecoder,
+    DecoderState,
+    |py, rows: &[Frame], _: &thesis::ThesisDecoder| frames_dict(py, rows),
+    {
+        /// `ThesisDecoder(**params)`: gap detector settings (`gap_factor`, `gap_warmup_intervals`).
+        #[new]
+        #[pyo3(signature = (**params))]
+        fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+            let params = parse_params(params)?;
+            Ok(PyThesisDecoder {
+                inner: thesis::ThesisDecoder::new(params).map_err(to_py)?,
+            })
+        }
 
-#[pymethods]
-impl PyThesisDecoder {
-    /// `ThesisDecoder(**params)`: gap detector settings (`gap_factor`, `gap_warmup_intervals`).
-    #[new]
-    #[pyo3(signature = (**params))]
-    fn new(params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let params = parse_params(params)?;
-        Ok(PyThesisDecoder {
-            inner: thesis::ThesisDecoder::new(params).map_err(to_py)?,
-        })
-    }
+        fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+            from_json(
+                py,
+                &serde_json::to_string(self.inner.params()).map_err(encode_err)?,
+            )
+        }
 
-    /// Decode the frames completed by these bytes (any chunk size); returns a frames dict.
-    fn feed<'py>(
-        &mut self,
-        py: Python<'py>,
-        data: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let bytes = as_bytes(data)?;
-        let inner = &mut self.inner;
-        let frames = py.detach(|| {
-            let mut out = Vec::with_capacity(bytes.len() / thesis::FRAME_LEN + 1);
-            inner.feed(&bytes, &mut out);
-            out
-        });
-        frames_dict(py, &frames)
+        fn __repr__(&self) -> String {
+            let s = self.inner.stats();
+            format!(
+                "ThesisDecoder(frames={}, framing_errors={}, pending_bytes={})",
+                s.frames, s.framing_errors, s.pending_bytes
+            )
+        }
     }
-
-    /// End of stream: decide the pending bytes (leftovers count as truncated).
-    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let mut out = Vec::new();
-        self.inner.finish(&mut out);
-        frames_dict(py, &out)
-    }
-
-    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        stats_dict(py, &self.inner.stats())
-    }
-
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        from_json(
-            py,
-            &serde_json::to_string(self.inner.params()).map_err(encode_err)?,
-        )
-    }
-
-    /// The running state as a dict of plain numbers and lists (JSON-serialisable).
-    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(&self.inner.state()))
-    }
-
-    /// Restore a state from `get_state()` (possibly after a trip through JSON).
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner
-            .set_state(state_from!(DecoderState, "ThesisDecoder", state))
-            .map_err(to_py)
-    }
-
-    fn __repr__(&self) -> String {
-        let s = self.inner.stats();
-        format!(
-            "ThesisDecoder(frames={}, framing_errors={}, pending_bytes={})",
-            s.frames, s.framing_errors, s.pending_bytes
-        )
-    }
-}
+);
 
 fn parse_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<DecoderParams> {
     let Some(kw) = params else {
@@ -238,16 +204,6 @@ fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, Py
     let mut cols = Columns::with_capacity(frames.len());
     cols.extend(frames);
     cols.into_dict(py)
-}
-
-fn stats_dict<'py>(py: Python<'py>, s: &DecoderStats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    if let serde_json::Value::Object(m) = serde_json::to_value(s).map_err(encode_err)? {
-        for (k, v) in m {
-            d.set_item(k, v.as_u64().unwrap_or(0))?;
-        }
-    }
-    Ok(d)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

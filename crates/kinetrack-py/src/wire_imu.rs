@@ -3,16 +3,14 @@
 //! Frames cross as a dict of numpy arrays, statistics as a dict of ints, state as a plain dict
 //! (through JSON, so it can be stored and restored exactly).
 
-use kinetrack_core::wire::imu::{
-    self, Frame, ImuDecoder, ImuDecoderState, ImuStats, N_WORDS, TIME_HZ,
-};
+use kinetrack_core::wire::imu::{self, Frame, ImuDecoder, ImuDecoderState, N_WORDS, TIME_HZ};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use crate::arrays::{as_bytes, int_array};
+use crate::decoders::{counters_dict, wire_decoder_class};
 use crate::errors::{to_py, CoreError};
-use crate::json::{state_from, to_py_obj};
 
 /// Frames for samples: `time_us` (N,) integers 0..2^32-1, `sensor_id` (N,) 0..255, `data`
 /// (N, 7) int16 counts (acc xyz, gyr xyz, temperature); `first_seq` starts the counter.
@@ -78,65 +76,35 @@ fn decode_imu<'py>(
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let bytes = as_bytes(data)?;
     let (frames, stats) = py.detach(|| imu::decode(&bytes));
-    Ok((frames_dict(py, &frames)?, stats_dict(py, &stats)?))
+    Ok((
+        frames_dict(py, &frames)?,
+        counters_dict(py, serde_json::to_value(stats))?,
+    ))
 }
 
-#[pyclass(module = "kinetrack._core", name = "ImuDecoder")]
-struct PyImuDecoder {
-    inner: ImuDecoder,
-}
+wire_decoder_class!(
+    "ImuDecoder",
+    PyImuDecoder,
+    ImuDecoder,
+    ImuDecoderState,
+    |py, rows: &[Frame], _: &ImuDecoder| frames_dict(py, rows),
+    {
+        #[new]
+        fn new() -> Self {
+            PyImuDecoder {
+                inner: ImuDecoder::new(),
+            }
+        }
 
-#[pymethods]
-impl PyImuDecoder {
-    #[new]
-    fn new() -> Self {
-        PyImuDecoder {
-            inner: ImuDecoder::new(),
+        fn __repr__(&self) -> String {
+            let s = self.inner.stats();
+            format!(
+                "ImuDecoder(frames={}, crc_errors={}, lost_frames={}, bytes_skipped={}, pending_bytes={})",
+                s.frames, s.crc_errors, s.lost_frames, s.bytes_skipped, s.pending_bytes
+            )
         }
     }
-
-    /// Decode the frames completed by these bytes (any chunk size); returns a frames dict.
-    fn feed<'py>(
-        &mut self,
-        py: Python<'py>,
-        data: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let bytes = as_bytes(data)?;
-        let mut frames = Vec::new();
-        self.inner.feed(&bytes, &mut frames);
-        frames_dict(py, &frames)
-    }
-
-    /// The stream ended: frames still complete in the pending bytes; the rest is truncated.
-    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let mut frames = Vec::new();
-        self.inner.finish(&mut frames);
-        frames_dict(py, &frames)
-    }
-
-    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        stats_dict(py, &self.inner.stats())
-    }
-
-    /// The running state as a dict of plain numbers and lists (JSON-serialisable).
-    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(&self.inner.state()))
-    }
-
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner
-            .set_state(state_from!(ImuDecoderState, "ImuDecoder", state))
-            .map_err(to_py)
-    }
-
-    fn __repr__(&self) -> String {
-        let s = self.inner.stats();
-        format!(
-            "ImuDecoder(frames={}, crc_errors={}, lost_frames={}, bytes_skipped={}, pending_bytes={})",
-            s.frames, s.crc_errors, s.lost_frames, s.bytes_skipped, s.pending_bytes
-        )
-    }
-}
+);
 
 fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyDict>> {
     let n = frames.len();
@@ -166,18 +134,6 @@ fn frames_dict<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, Py
     d.set_item("sensor_id", PyArray1::from_vec(py, sid))?;
     d.set_item("data", PyArray1::from_vec(py, data).reshape([n, N_WORDS])?)?;
     d.set_item("byte_offset", PyArray1::from_vec(py, off))?;
-    Ok(d)
-}
-
-fn stats_dict<'py>(py: Python<'py>, s: &ImuStats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    if let serde_json::Value::Object(m) = serde_json::to_value(s)
-        .map_err(|e| CoreError::new_err(format!("cannot encode stats: {e}")))?
-    {
-        for (k, v) in m {
-            d.set_item(k, v.as_u64().unwrap_or(0))?;
-        }
-    }
     Ok(d)
 }
 

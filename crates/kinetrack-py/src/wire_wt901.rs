@@ -4,15 +4,15 @@
 //! byte_offset, plus the angle words), statistics as a dict of ints, state as a plain dict.
 
 use kinetrack_core::wire::wt901::{
-    self, Sample, Wt901Decoder, Wt901DecoderState, Wt901Params, Wt901Stats, N_WORDS,
+    self, Sample, Wt901Decoder, Wt901DecoderState, Wt901Params, N_WORDS,
 };
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::as_bytes;
-use crate::errors::{to_py, CoreError};
-use crate::json::{state_from, to_py_obj};
+use crate::decoders::{counters_dict, wire_decoder_class};
+use crate::errors::to_py;
 
 /// Decode a whole recording: returns `(samples, stats)`.
 #[pyfunction]
@@ -27,74 +27,41 @@ fn decode_wt901<'py>(
     let (samples, stats) = py.detach(|| wt901::decode(params, &bytes)).map_err(to_py)?;
     Ok((
         samples_dict(py, &samples, rate_hz)?,
-        stats_dict(py, &stats)?,
+        counters_dict(py, serde_json::to_value(stats))?,
     ))
 }
 
-#[pyclass(module = "kinetrack._core", name = "Wt901Decoder")]
-struct PyWt901Decoder {
-    inner: Wt901Decoder,
-}
+wire_decoder_class!(
+    "Wt901Decoder",
+    PyWt901Decoder,
+    Wt901Decoder,
+    Wt901DecoderState,
+    |py, rows: &[Sample], d: &Wt901Decoder| samples_dict(py, rows, d.params().rate_hz),
+    {
+        /// `Wt901Decoder(rate_hz=100.0)`: the device's output rate gives the sample times.
+        #[new]
+        #[pyo3(signature = (rate_hz = 100.0))]
+        fn new(rate_hz: f64) -> PyResult<Self> {
+            Ok(PyWt901Decoder {
+                inner: Wt901Decoder::new(Wt901Params { rate_hz }).map_err(to_py)?,
+            })
+        }
 
-#[pymethods]
-impl PyWt901Decoder {
-    /// `Wt901Decoder(rate_hz=100.0)`: the device's output rate gives the sample times.
-    #[new]
-    #[pyo3(signature = (rate_hz = 100.0))]
-    fn new(rate_hz: f64) -> PyResult<Self> {
-        Ok(PyWt901Decoder {
-            inner: Wt901Decoder::new(Wt901Params { rate_hz }).map_err(to_py)?,
-        })
-    }
+        fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+            let d = PyDict::new(py);
+            d.set_item("rate_hz", self.inner.params().rate_hz)?;
+            Ok(d)
+        }
 
-    /// Decode the samples completed by these bytes (any chunk size).
-    fn feed<'py>(
-        &mut self,
-        py: Python<'py>,
-        data: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let bytes = as_bytes(data)?;
-        let mut out = Vec::new();
-        self.inner.feed(&bytes, &mut out);
-        samples_dict(py, &out, self.inner.params().rate_hz)
+        fn __repr__(&self) -> String {
+            let s = self.inner.stats();
+            format!(
+                "Wt901Decoder(rate_hz={}, frames={}, checksum_errors={}, incomplete_samples={}, bytes_skipped={})",
+                self.inner.params().rate_hz, s.frames, s.checksum_errors, s.incomplete_samples, s.bytes_skipped
+            )
+        }
     }
-
-    /// The stream ended: the pending bytes are truncated, an open cycle is incomplete.
-    fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let mut out = Vec::new();
-        self.inner.finish(&mut out);
-        samples_dict(py, &out, self.inner.params().rate_hz)
-    }
-
-    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        stats_dict(py, &self.inner.stats())
-    }
-
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        d.set_item("rate_hz", self.inner.params().rate_hz)?;
-        Ok(d)
-    }
-
-    /// The running state as a dict of plain numbers and lists (JSON-serialisable).
-    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py_obj(py, serde_json::to_string(&self.inner.state()))
-    }
-
-    fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner
-            .set_state(state_from!(Wt901DecoderState, "Wt901Decoder", state))
-            .map_err(to_py)
-    }
-
-    fn __repr__(&self) -> String {
-        let s = self.inner.stats();
-        format!(
-            "Wt901Decoder(rate_hz={}, frames={}, checksum_errors={}, incomplete_samples={}, bytes_skipped={})",
-            self.inner.params().rate_hz, s.frames, s.checksum_errors, s.incomplete_samples, s.bytes_skipped
-        )
-    }
-}
+);
 
 fn samples_dict<'py>(
     py: Python<'py>,
@@ -122,18 +89,6 @@ fn samples_dict<'py>(
         d.set_item(*name, PyArray1::from_vec(py, col))?;
     }
     d.set_item("byte_offset", PyArray1::from_vec(py, offset))?;
-    Ok(d)
-}
-
-fn stats_dict<'py>(py: Python<'py>, s: &Wt901Stats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    if let serde_json::Value::Object(m) = serde_json::to_value(s)
-        .map_err(|e| CoreError::new_err(format!("cannot encode stats: {e}")))?
-    {
-        for (k, v) in m {
-            d.set_item(k, v.as_u64().unwrap_or(0))?;
-        }
-    }
     Ok(d)
 }
 
