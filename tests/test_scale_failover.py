@@ -99,6 +99,8 @@ def single_process(tmp_path, url: str, chunks) -> tuple[list[tuple], dict]:
         if all(done):
             break
         time.sleep(0.2)
+    else:
+        raise AssertionError(f"the single-process reference did not finish in 120 s: {pool.status}")
     pool.stop()
     ing.stop()
     out = results(st)
@@ -118,12 +120,6 @@ def start_worker(tmp_path, name: str, db: str, nats_url: str) -> subprocess.Pope
     return p
 
 
-# Known intermittent failure, cause not yet found: in 4 of 6 runs here (two clean-clone CI runs
-# and two local runs of the scale tests together) a worker owned p1 from the start but p1 never
-# reached its first checkpoint within 180 s; the two passing runs took 10-20 s. Kept running (not skipped) so that a pass is seen and a fix can be verified.
-@pytest.mark.xfail(
-    strict=False, reason="intermittent: a worker that owns a patient from the start sometimes never analyses it"
-)
 def test_kill9_worker_midstream_equals_single_process(tmp_path, chunks, postgres_server, nats_server):
     ref_alerts, ref_days = single_process(tmp_path, postgres_server.create_database(), chunks)
     assert any(r == "fall" for _, r, _ in ref_alerts) and ref_days, (ref_alerts, ref_days)
@@ -139,8 +135,8 @@ def test_kill9_worker_midstream_equals_single_process(tmp_path, chunks, postgres
     try:
         ingest(ing, chunks, 0, n // 2)
         # Let both workers own patients and the victim's analysis checkpoint mid-stream.
-        # Bounded, but generous: on a loaded 2-core machine the first checkpoint took over 60 s.
-        deadline = time.monotonic() + 180
+        # A stream analysed in one burst is checkpointed by the idle sweep (checkpoint_every_s = 1).
+        deadline = time.monotonic() + 60
         victim = None
         while time.monotonic() < deadline:
             owners = bus.owners()

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..analyse.rules import Observation
 from ..session import Session, SessionSettings, dump_state, load_state
-from .bus import ChunkReady
+from .bus import ChunkNotDelivered, ChunkReady
 from .config import ServeConfig
 from .rawlog import RawLog
 from .storage import Storage
@@ -126,6 +126,7 @@ class StreamWorker:
             self.nonwear_since = None
         # A random phase: streams started together (a server restart) do not all checkpoint at once.
         self.checkpointed_at = time.monotonic() - random.random() * pool.config.checkpoint_every_s
+        self.checkpointed_seq = self.seq  # the seq the stored checkpoint covers
         self.pending: dict[int, bytes | None] = {}
         self.arrived: dict[int, float] = {}
         self.ack_seq = -1
@@ -153,17 +154,22 @@ class StreamWorker:
         acknowledged chunks are waiting."""
         seqs, parts, size = [], [], 0
         q = self.seq + 1
+        missing = False
         while q <= self.ack_seq and size < MAX_FEED_BYTES:
             data = self.pending.pop(q, None)
             if data is None:
-                data = self.pool.read_chunk(self.device_id, self.stream, q)
+                try:
+                    data = self.pool.read_chunk(self.device_id, self.stream, q)
+                except ChunkNotDelivered:  # the bus redelivers it; analysis goes on from there
+                    missing = True
+                    break
             seqs.append(q)
             parts.append(data)
             size += len(data)
             q += 1
         if seqs:
             self.feed(seqs, b"".join(parts))
-        return self.seq < self.ack_seq
+        return self.seq < self.ack_seq and not missing
 
     def offer(self, msg: ChunkReady) -> None:
         """Note and analyse everything acknowledged (one stream alone, e.g. in tests)."""
@@ -250,7 +256,7 @@ class StreamWorker:
             )
             self._stored_days.update({c["day"]: c["received_s"] for c in completeness})
         if checkpoint is not None:
-            self.checkpointed_at = time.monotonic()
+            self.checkpointed_at, self.checkpointed_seq = time.monotonic(), self.seq
         self.pool.after_chunk(self, seqs, out, new, epochs)
 
     def _checkpoint(self, now: float) -> dict:
@@ -269,7 +275,7 @@ class StreamWorker:
     def checkpoint_now(self) -> None:
         ck = self._checkpoint(time.time())
         self.pool.storage.store_outputs(epochs=[], events=[], days=[], completeness=[], alerts=[], checkpoint=ck)
-        self.checkpointed_at = time.monotonic()
+        self.checkpointed_at, self.checkpointed_seq = time.monotonic(), self.seq
 
     def _count_received(self, t: np.ndarray) -> None:
         self._touched_days = {}
@@ -351,8 +357,18 @@ class AnalysisPool:
         the back. A live chunk so waits for at most one piece of each busy stream, however long
         another patient's backlog is."""
         ready: dict[tuple[str, str], None] = {}  # insertion-ordered: the turn order
+        every_s = max(0.05, float(self.config.checkpoint_every_s))
+        swept_at = time.monotonic()
         while True:
-            msgs = [q.get()] if not ready else []
+            if time.monotonic() - swept_at >= every_s:
+                self.checkpoint_idle(q)
+                swept_at = time.monotonic()
+            msgs = []
+            if not ready:
+                try:
+                    msgs.append(q.get(timeout=every_s))
+                except queue.Empty:
+                    continue
             while True:
                 try:
                     msgs.append(q.get_nowait())
@@ -383,6 +399,29 @@ class AnalysisPool:
                     ready[key] = None
             except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
                 self._failed(key)
+
+    def checkpoint_idle(self, q: queue.Queue) -> None:
+        """Checkpoint this shard's streams whose analysis went past their checkpoint at least
+        `checkpoint_every_s` after it (checkpoints are otherwise written only as chunks are fed):
+        a stream that went quiet — or a backlog analysed in one burst — keeps its latest state,
+        so a restart or another worker resumes from there."""
+        now = time.monotonic()
+        for w in list(self._workers.values()):
+            if (
+                w.seq > w.checkpointed_seq
+                and now - w.checkpointed_at >= self.config.checkpoint_every_s
+                and self._shard_of(w) is q
+                and self.owns(w)
+            ):
+                try:
+                    w.checkpoint_now()
+                except Exception:  # noqa: BLE001 - retried at the next sweep
+                    log.exception("checkpoint of %s/%s failed", w.device_id, w.stream)
+
+    def owns(self, w: StreamWorker) -> bool:
+        """Whether this process still analyses `w`'s patient (a scale-out worker may have
+        handed it to another; one process always does)."""
+        return True
 
     def _failed(self, key: tuple[str, str]) -> None:
         self.errors += 1

@@ -22,6 +22,11 @@ class ChunkReady:
     arrived_monotonic: float  # when its request arrived (time.monotonic of this host)
 
 
+class ChunkNotDelivered(LookupError):
+    """A chunk the analysis needs is not here yet: the bus delivers (or redelivers) it later.
+    Analysis of that stream waits for it instead of failing and dropping what it holds."""
+
+
 class Bus(Protocol):
     def publish(self, msg: ChunkReady) -> None: ...
 

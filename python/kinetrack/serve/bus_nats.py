@@ -43,6 +43,7 @@ DUPLICATE_WINDOW_S = 120.0
 # seconds (a loaded machine) keeps its patients; short enough that a dead worker's patients
 # resume within the 10-s goal (TTL + one tick of TTL/3 + replay from the checkpoint).
 LEASE_TTL_S = 6.0
+REPLAY_MIN_S, REPLAY_MAX_S = 1.0, 60.0  # back-off between replays of one patient's subject
 
 
 class BusUnavailable(KinetrackError):
@@ -76,6 +77,9 @@ class NatsBus:
         self.published = 0
         self.delivered = 0
         self.takeovers = 0
+        self.ignored = 0  # delivered after this worker gave the patient up (its new owner replays them)
+        self.replays = 0
+        self._replay_due: dict[str, tuple[float, float]] = {}  # token → (last replay, back-off s)
         self.on_owned_change: Callable[[set[str]], None] | None = None
         self._subs: dict[str, object] = {}
         self._known: set[str] = set()
@@ -328,6 +332,7 @@ class NatsBus:
 
         async def handler(m) -> None:
             if tok not in self.owned or self._callback is None:
+                self.ignored += 1
                 return
             h = m.headers or {}
             try:
@@ -350,6 +355,43 @@ class NatsBus:
         self._subs[tok] = await self.js.subscribe(
             f"{SUBJECT_PREFIX}.{tok}", cb=handler, ordered_consumer=True, deliver_policy=DeliverPolicy.ALL
         )
+
+    def owns(self, patient_id: str) -> bool:
+        """Whether this worker holds `patient_id`'s lease now."""
+        return patient_token(patient_id) in self.owned
+
+    def replay(self, patient_id: str) -> bool:
+        """Deliver an owned patient's chunks again from the start of its subject: the analysis
+        lost or lacks some it was delivered (it failed and restarted from its checkpoint, or a
+        chunk is missing) and skips again what its state already covers. Requests within the
+        back-off (REPLAY_MIN_S, doubling to REPLAY_MAX_S while they keep coming) are merged.
+        Thread-safe; True when a replay was started."""
+        tok = patient_token(patient_id)
+        now = time.monotonic()
+        last, wait_s = self._replay_due.get(tok, (-math.inf, REPLAY_MIN_S))
+        if now - last < wait_s:
+            return False
+        wait_s = min(REPLAY_MAX_S, wait_s * 2.0) if now - last < 4.0 * wait_s else REPLAY_MIN_S
+        self._replay_due[tok] = (now, wait_s)
+        self.replays += 1
+        log.info("replaying patient %s", patient_id, extra={"event": "replay", "patient": patient_id})
+        self._loop.call_soon_threadsafe(lambda: self._loop.create_task(self._resubscribe(tok)))
+        return True
+
+    async def _resubscribe(self, tok: str) -> None:
+        if tok not in self.owned:
+            return  # given up meanwhile: the new owner replays it anyway
+        sub = self._subs.pop(tok, None)
+        if sub is not None:
+            try:
+                await sub.unsubscribe()
+            except Exception:  # noqa: BLE001 - already gone
+                pass
+        try:
+            await self._subscribe(tok)
+        except Exception as exc:  # noqa: BLE001 - not consumable now: give the lease back
+            log.warning("consumer for patient %s failed on replay: %r", tok, exc)
+            await self._release(tok)
 
     async def _drop(self, tok: str) -> None:
         self.owned.pop(tok, None)

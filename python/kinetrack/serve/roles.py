@@ -26,7 +26,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 from .analysis import AnalysisPool
-from .bus import ChunkReady
+from .bus import ChunkNotDelivered, ChunkReady
 from .bus_nats import LEASE_TTL_S, NatsBus
 from .config import ServeConfig
 from .metrics import Metrics
@@ -76,13 +76,38 @@ def latency_of(entry) -> float:
 
 class WorkerPool(AnalysisPool):
     """The one-node analysis pool, fed by the bus: the stream is replayed from JetStream, so
-    there is no local catch-up from a raw log, and a chunk's bytes always come with it."""
+    there is no local catch-up from a raw log, and a chunk's bytes always come with it. What
+    the bus delivered is never lost: when a stream's analysis fails (it restarts from its
+    checkpoint, dropping the chunks it held) or lacks a chunk, the bus replays the patient."""
+
+    bus: NatsBus | None = None
+
+    def __init__(self, *args, **kw) -> None:
+        super().__init__(*args, **kw)
+        self._patient_of: dict[tuple[str, str], str] = {}
 
     def resume_all(self) -> None:  # the owned patients' subjects are replayed instead
         return None
 
+    def submit(self, msg: ChunkReady) -> None:
+        self._patient_of[(msg.device_id, msg.stream)] = msg.patient_id
+        super().submit(msg)
+
     def read_chunk(self, device_id: str, stream: str, seq: int) -> bytes:
-        raise LookupError(f"chunk {device_id}/{stream}/{seq} not delivered yet (waiting for the stream)")
+        self._replay((device_id, stream))
+        raise ChunkNotDelivered(f"chunk {device_id}/{stream}/{seq} not delivered yet (replay requested)")
+
+    def owns(self, w) -> bool:
+        return self.bus is None or self.bus.owns(w.patient_id)
+
+    def _failed(self, key: tuple[str, str]) -> None:
+        super()._failed(key)
+        self._replay(key)
+
+    def _replay(self, key: tuple[str, str]) -> None:
+        pid = self._patient_of.get(key)
+        if pid is not None and self.bus is not None:
+            self.bus.replay(pid)
 
     first_done_at: float | None = None  # wall clock of the first / latest analysed chunk
     last_done_at: float | None = None
@@ -174,6 +199,7 @@ def run_worker(
     bus = NatsBus(nats_url, worker_id=worker_id, lease_ttl_s=lease_ttl_s)
     events = WorkerEvents(config, storage, bus, metrics)
     pool = WorkerPool(config, storage, rawlog, events)
+    pool.bus = bus
 
     def stats(reset: bool = False) -> dict:
         """Latencies since the last reset and each patient's analysed seq (for benchmarks)."""
@@ -189,6 +215,8 @@ def run_worker(
             chunks_analysed=pool.chunks_analysed,
             backlog=pool.backlog(),
             errors=pool.errors,
+            replays=bus.replays,
+            ignored=bus.ignored,
             owned=sorted(bus.patient_ids.get(t, t) for t in bus.owned),
             analysed_seq={pid: st.get("analysed_seq") for pid, st in list(pool.status.items())},
             first_done_at=pool.first_done_at,
