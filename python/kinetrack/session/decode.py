@@ -80,8 +80,8 @@ def check_samples(time_s, acc_m_s2, gyr_rad_s, ordered: bool = True) -> tuple[np
             f"samples must be time_s (N,), acc_m_s2 (N, 3), gyr_rad_s (N, 3); got {t.shape}, {a.shape}, {g.shape}"
         )
     for name, x in (("time_s", t), ("acc_m_s2", a), ("gyr_rad_s", g)):
-        bad = ~np.isfinite(x) if x.ndim == 1 else ~np.all(np.isfinite(x), axis=1)
-        if bad.any():
+        if not np.isfinite(x).all():  # one flat pass; the row is found only on failure
+            bad = ~np.isfinite(x) if x.ndim == 1 else ~np.isfinite(x).all(axis=1)
             raise KinetrackError(f"{name} row {int(np.argmax(bad))} is not finite")
     for name, x, lim, unit in (("acc_m_s2", a, MAX_ACC_M_S2, "m/s²"), ("gyr_rad_s", g, MAX_GYR_RAD_S, "rad/s")):
         big = np.abs(x) > lim

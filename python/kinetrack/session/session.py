@@ -173,7 +173,10 @@ class Session:
         t, a, g = self._gate.apply(t, a, g)
         for name, x, r in (("acc", a, self.acc_range_m_s2), ("gyr", g, self.gyr_range_rad_s)):
             if r and len(x):
-                hits = np.count_nonzero(clipped(x, r), axis=0)
+                at_rails = clipped(x, r)
+                if not at_rails.any():  # the usual case: one flat pass, no per-axis reduction
+                    continue
+                hits = np.count_nonzero(at_rails, axis=0)
                 for i, ax in enumerate("xyz"):
                     self._clip[f"{name}_{ax}"] += int(hits[i])
         if self.settings.batch_s > 0:
