@@ -41,12 +41,18 @@ def encode_samples(words: np.ndarray, angle: np.ndarray | None = None) -> bytes:
     angle = np.zeros((n, 3), np.int64) if angle is None else np.asarray(angle, dtype=np.int64)
     if words.shape != (n, 7) or angle.shape != (n, 3):
         raise ValueError(f"words must be (N, 7) and angle (N, 3); got {words.shape} and {angle.shape}")
-    out = bytearray()
-    for w, a in zip(words, angle):
-        out += packet(TYPE_ACC, (w[0], w[1], w[2], w[6]))
-        out += packet(TYPE_GYR, (w[3], w[4], w[5], w[6]))
-        out += packet(TYPE_ANGLE, (a[0], a[1], a[2], ANGLE_VERSION_WORD))
-    return bytes(out)
+    return b"".join(b"".join(sample_packets(w, a)) for w, a in zip(words, angle))
+
+
+def sample_packets(words, angle) -> list[bytes]:
+    """The three packets of one sample (acc, gyr, angle): words (7,) acc xyz, gyr xyz,
+    temperature; angle (3,) roll, pitch, yaw."""
+    w, a = words, angle
+    return [
+        packet(TYPE_ACC, (w[0], w[1], w[2], w[6])),
+        packet(TYPE_GYR, (w[3], w[4], w[5], w[6])),
+        packet(TYPE_ANGLE, (a[0], a[1], a[2], ANGLE_VERSION_WORD)),
+    ]
 
 
 def angle_words(quat_wxyz: np.ndarray) -> np.ndarray:

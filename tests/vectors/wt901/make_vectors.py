@@ -1,7 +1,7 @@
 """Builds the WT901 golden vectors: `<name>.hex` (the bytes) and `<name>.expected.json` (the
 samples and counters a decoder must report), by construction — the expectations are written
 from what was done to the stream, not by running a decoder. The packets come from the device
-side encoder (`kinetrack.formats.wt901.packet`); the Rust tests and tests/test_wire_wt901.py
+side encoder (`kinetrack.formats.wt901.sample_packets` / `packet`); the Rust tests and tests/test_wire_wt901.py
 read the same files.
 
     .venv/bin/python tests/vectors/wt901/make_vectors.py
@@ -14,22 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from kinetrack.formats.wt901 import TYPE_ACC, TYPE_ANGLE, TYPE_GYR, TYPE_MAG, TYPE_TIME, packet
+from kinetrack.formats.wt901 import FORMAT, TYPE_MAG, TYPE_TIME, packet, sample_packets
 
 HERE = Path(__file__).parent
 RATE_HZ = 100.0
-STATS = (
-    "bytes_in",
-    "packets",
-    "frames",
-    "checksum_errors",
-    "other_packets",
-    "dropped_packets",
-    "incomplete_samples",
-    "bytes_skipped",
-    "bytes_truncated",
-    "pending_bytes",
-)
+STATS = FORMAT.qc_counters
 
 
 def no_header(b: bytes) -> bool:
@@ -49,14 +38,6 @@ def samples(n: int, seed: int):
             out_w.append(w)
             out_a.append(a)
     return np.array(out_w), np.array(out_a)
-
-
-def sample_packets(w, a) -> list[bytes]:
-    return [
-        packet(TYPE_ACC, (w[0], w[1], w[2], w[6])),
-        packet(TYPE_GYR, (w[3], w[4], w[5], w[6])),
-        packet(TYPE_ANGLE, (a[0], a[1], a[2], 0)),
-    ]
 
 
 def write(name: str, description: str, data: bytes, rows: list[dict], **stats) -> None:
