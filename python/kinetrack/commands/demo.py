@@ -198,7 +198,7 @@ def truth_comparison(truth_dir: Path, rep: dict) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import DeviceError, KinetrackError
-    from ..present.report import report_recording
+    from ..present.report import present_recording
     from ..present.sources import simulate_stream
 
     if not args.speed > 0:
@@ -287,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     window, moment = _key_moment(rec_dir, truth_dir)
     written += sorted(p for p in rec_dir.iterdir() if p.is_file())
     written += sorted(p for p in truth_dir.rglob("*") if p.is_file())
-    written += report_recording(
+    written += present_recording(
         rec_dir,
         out,
         truth=truth_dir,

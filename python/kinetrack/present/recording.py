@@ -29,7 +29,7 @@ def recording_label(path: Path, meta: dict) -> str:
     return f"{path.name} ({', '.join(parts)})" if parts else path.name
 
 
-def report_recording(
+def present_recording(
     recording: str | Path,
     out_dir: str | Path,
     truth: str | Path | None = None,
@@ -42,7 +42,9 @@ def report_recording(
     window_s: tuple[float, float] | None = None,
     links: dict[str, str] | None = None,
 ) -> list[Path]:
-    """Tracks and QC of the whole recording; the figures of `window_s` (recording seconds,
+    """Process a recording and present it (the device-side demo's report: tracks and QC,
+    figures, summary.html; the patient report is `analyse.report.report_recording`). Tracks and
+    QC of the whole recording; the figures of `window_s` (recording seconds,
     e.g. the moments around a fall in a day-long recording) or of all of it. `links`: label →
     address (relative to `out_dir`) of reports the summary points to."""
     recording, out_dir = Path(recording), Path(out_dir)
