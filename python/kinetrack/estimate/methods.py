@@ -16,6 +16,15 @@ from typing import Any
 
 from ..errors import KinetrackError
 
+
+def _lookup(table: dict, name: str, what: str, hint: str = "known:"):
+    """`table[name]`, or an error naming `what` and the known names."""
+    try:
+        return table[name]
+    except (KeyError, TypeError):
+        raise KinetrackError(f"unknown {what} {name!r}; {hint} {', '.join(table)}") from None
+
+
 # -- orientation ---------------------------------------------------------------------------
 
 
@@ -77,10 +86,7 @@ DEFAULT_OFFLINE_ORIENTATION = "smoother"
 
 
 def orientation_method(name: str) -> OrientationMethod:
-    try:
-        return ORIENTATION_METHODS[name]
-    except KeyError:
-        raise KinetrackError(f"unknown orientation method {name!r}; known: {', '.join(ORIENTATION_METHODS)}") from None
+    return _lookup(ORIENTATION_METHODS, name, "orientation method")
 
 
 # -- the streaming track estimator (process, record, the session) --------------------------
@@ -112,12 +118,7 @@ DEFAULT_THESIS_VARIANT = "fixed"
 
 
 def thesis_variant(name: str) -> ThesisVariant:
-    try:
-        return THESIS_VARIANT_ENTRIES[name]
-    except KeyError:
-        raise KinetrackError(
-            f"unknown thesis-filter variant {name!r}; choose one of {', '.join(THESIS_VARIANTS)}"
-        ) from None
+    return _lookup(THESIS_VARIANT_ENTRIES, name, "thesis-filter variant", "choose one of")
 
 
 def thesis_variant_of_label(label: str) -> ThesisVariant:
@@ -162,12 +163,7 @@ DEFAULT_STREAM_ORIENTATION = "thesis"
 
 
 def stream_orientation(name: str) -> StreamOrientation:
-    try:
-        return STREAM_ORIENTATION_ENTRIES[name]
-    except KeyError:
-        raise KinetrackError(
-            f"unknown orientation filter {name!r}; choose one of {', '.join(STREAM_ORIENTATIONS)}"
-        ) from None
+    return _lookup(STREAM_ORIENTATION_ENTRIES, name, "orientation filter", "choose one of")
 
 
 def stream_orientation_of_label(label: str, variant: ThesisVariant) -> StreamOrientation:
@@ -209,10 +205,7 @@ BASELINE_POSITION = "double-integration"
 
 
 def position_method(name: str) -> PositionMethod:
-    try:
-        return POSITION_METHODS[name]
-    except KeyError:
-        raise KinetrackError(f"unknown position method {name!r}; known: {', '.join(POSITION_METHODS)}") from None
+    return _lookup(POSITION_METHODS, name, "position method")
 
 
 # -- placements ----------------------------------------------------------------------------
