@@ -91,13 +91,22 @@ def dataset_figures(per_trial: Iterable[dict[str, float]]) -> dict[str, float]:
 
     out: dict[str, float] = {}
     if (a := vals("ate_rmse_m")) is not None:
-        out["ate_median_m"] = float(np.median(a))
-        out["ate_p90_m"] = float(np.percentile(a, 90))
+        out["ate_median_m"] = _percentile(a, 50)
+        out["ate_p90_m"] = _percentile(a, 90)
     if (lc := vals("loop_closure_m")) is not None:
-        out["loop_closure_m"] = float(np.median(lc))
+        out["loop_closure_m"] = _percentile(lc, 50)
     if (sl := vals("stride_length_mae_m")) is not None:
-        out["stride_mae_median_m"] = float(np.median(sl))
+        out["stride_mae_median_m"] = _percentile(sl, 50)
     return out
+
+
+def _percentile(x: np.ndarray, q: float) -> float:
+    """numpy's linear percentile, infinite where it would interpolate towards a failed trial."""
+    finite = x[np.isfinite(x)]
+    if not len(finite):
+        return float("inf")
+    v = float(np.percentile(np.where(np.isfinite(x), x, 2 * finite.max() + 1.0), q))
+    return v if v <= finite.max() else float("inf")
 
 
 def goal_ratio(figs: dict[str, float]) -> float:
