@@ -37,8 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--navigation",
         action="store_true",
         help="also run drift-compensated position by placement (ZUPT for a foot, step-and-heading "
-        "for the trunk) and add it to the QC; it needs the whole recording in memory, so it is "
-        "off by default (processing otherwise streams in chunks with flat memory)",
+        "for the trunk) and add it to the QC; it runs segment by segment (cut at rest, ≤ 10 min "
+        "each unless no rest is met), so memory stays flat however long the recording is",
     )
     p.set_defaults(func=run)
 
@@ -56,7 +56,12 @@ def run(args: argparse.Namespace) -> int:
         # Streams the recording chunk by chunk through a session: memory stays flat however
         # long it is (unless navigation asks for the whole recording).
         process_recording(
-            rec, variant=args.variant, profile=args.profile, orientation=args.orientation, collect=args.navigation
+            rec,
+            variant=args.variant,
+            profile=args.profile,
+            orientation=args.orientation,
+            collect=False,
+            navigation=args.navigation,
         )
     else:
         arrays = recording_arrays(open_recording(rec), args.profile)

@@ -469,6 +469,7 @@ def process_recording(
     arrays: RecordingArrays | None = None,
     collect: bool = True,
     qc_extra: dict[str, Any] | Callable[[Tracks], dict[str, Any]] | None = None,
+    navigation: bool | None = None,
     **params: Any,
 ) -> Tracks | None:
     """Estimate tracks for the recording in `path` through a `Session` (estimate stage only)
@@ -479,7 +480,9 @@ def process_recording(
     recording again (`profile` is then already applied); without it the samples are read
     lazily, so with `collect=False` (return nothing, keep only one chunk in memory) memory
     stays flat however long the recording is. Samples whose time does not increase (damaged
-    ticks) are dropped and counted in the QC (`samples_dropped_time`)."""
+    ticks) are dropped and counted in the QC (`samples_dropped_time`). `navigation` (default:
+    as `collect`) adds the placement's drift-compensated navigation to the QC, run segment by
+    segment (`nav_segments.SegmentedNavigation`), so it too needs one segment of memory."""
     from ..session import Session, SessionSettings
     from ..session.settings import known_placements
 
@@ -509,7 +512,7 @@ def process_recording(
     timing = TimingQC()
     n_rest = n_total = 0
     last: Tracks | None = None
-    nav_parts: list[RecordingArrays] = []
+    nav = _navigator(meta) if (collect if navigation is None else navigation) else None
     writer = None
     # One writer per recording; tracks + QC are committed as one unit (io/atomic.py), so a crash
     # or a full disk leaves the previous pair, never a new file beside an old one.
@@ -536,7 +539,8 @@ def process_recording(
         last = part
         if collect:
             parts.append(part)
-            nav_parts.append(RecordingArrays(part.time_s, out.samples.acc_m_s2, out.samples.gyr_rad_s, meta=meta))
+        if nav is not None:
+            nav.add(part.time_s, out.samples.acc_m_s2, out.samples.gyr_rad_s)
         if write:
             import pyarrow.parquet as pq
 
@@ -573,9 +577,9 @@ def process_recording(
             recorded = meta.get("profile")
             qc["profile"] = profile or (recorded.get("name") if isinstance(recorded, dict) else recorded)
             qc["navigation"] = (
-                navigation_qc(meta, nav_parts)
-                if collect
-                else {"status": "skipped", "messages": ["navigation needs the whole recording (run with collect=True)"]}
+                nav.finish()
+                if nav is not None
+                else {"status": "skipped", "messages": ["navigation not asked for (`kinetrack process --navigation`)"]}
             )
             qc.update((qc_extra(tracks) if callable(qc_extra) else qc_extra) or {})
             commit.write_json(QC_FILE, qc)
@@ -619,34 +623,22 @@ def _session_profile(meta: dict, profile: str | None):
     return "thesis-nelson2005"
 
 
-def navigation_qc(meta: dict, chunks: list[RecordingArrays]) -> dict[str, Any]:
-    """Drift-compensated position of the whole recording by placement (ZUPT for a foot,
-    step-and-heading for the trunk, flagged double integration otherwise), summarised for QC:
-    method, status, messages (why a device cannot support it), distance walked."""
-    from .position import estimate_position
+def _navigator(meta: dict):
+    """The recording's segmented navigation: its placement, sensor height and device ranges."""
+    from ..constants import GRAVITY_M_S2
+    from .nav_segments import SegmentedNavigation
 
-    t, g, a = (np.concatenate([getattr(c, n) for c in chunks]) for n in ("time_s", "gyr_rad_s", "acc_m_s2"))
     prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
     acc_range = (prof.get("acc") or {}).get("range_g")
     gyr_range = (prof.get("gyr") or {}).get("range_rad_s")
     placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
-    try:
-        res = estimate_position(
-            t,
-            a,
-            g,
-            placement,
-            sensor_height_m=meta.get("sensor_height_m"),
-            acc_range_m_s2=None if acc_range is None else float(acc_range) * 9.80665,
-            gyr_range_rad_s=None if gyr_range is None else float(gyr_range),
-        )
-    except ValueError as e:  # CoreError and KinetrackError: bad input for navigation, not a crash
-        return {"status": "failed", "messages": [str(e)]}
-    qc = dict(res.qc)
-    if res.ok or qc["status"] == "baseline-only":
-        qc["distance_walked_m"] = float(np.sum(np.linalg.norm(np.diff(res.pos_m[:, :2], axis=0), axis=1)))
-        qc["final_pos_m"] = [float(v) for v in res.pos_m[-1]]
-    return qc
+    height = meta.get("sensor_height_m")
+    return SegmentedNavigation(
+        placement,
+        sensor_height_m=float(height) if isinstance(height, (int, float)) else None,
+        acc_range_m_s2=None if acc_range is None else float(acc_range) * GRAVITY_M_S2,
+        gyr_range_rad_s=None if gyr_range is None else float(gyr_range),
+    )
 
 
 def read_tracks(path: str | Path) -> Tracks:
