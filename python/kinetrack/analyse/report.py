@@ -324,12 +324,14 @@ def report_recording(
     chunk_rows: int = FEED_ROWS,
     tz: str | None = None,
     pdf: bool = False,
+    progress=None,
 ) -> dict[str, Any]:
     """The analysis report (tables, data dictionary, report.html) of a recording directory,
     its samples streamed chunk by chunk through a Session with the recording's device
     profile and placement; QC with the clipping fraction per channel against the profile's
     ranges. Days are cut at local midnights of `tz` (default meta.json's "tz", else UTC) from
-    meta.json's start_time_utc; without a start time, every 86,400 s of device time."""
+    meta.json's start_time_utc; without a start time, every 86,400 s of device time.
+    `progress(n)` is called with each block's number of samples as it is fed."""
     from ..estimate.pipeline import arrays_from_table, open_recording_checks
     from ..io.recording_chunks import iter_samples, open_meta
     from ..session import Session, SessionSettings
@@ -349,6 +351,8 @@ def report_recording(
         for table in iter_samples(path, chunk_rows):
             arr = arrays_from_table(table, meta)
             yield arr.time_s, arr.acc_m_s2, arr.gyr_rad_s
+            if progress is not None:
+                progress(len(arr.time_s))
 
     feed = blocks()
     first = next(feed, None)

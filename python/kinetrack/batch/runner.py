@@ -8,12 +8,12 @@ from __future__ import annotations
 import json
 import logging
 import os
-import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
+from .. import progress
 from ..errors import KinetrackError
 from .discover import Item, content_hash, find_recordings
 from .settings import BatchSettings
@@ -34,40 +34,16 @@ def _already_done(out: Path, item: Item, digest: str, chash: str) -> dict | None
     return None
 
 
-class Progress:
-    """A tqdm bar on a terminal, else one log line per finished recording with an ETA."""
+class Progress(progress.Progress):
+    """One recording per step: the bar shows which finished; without a terminal, a log line
+    for every recording (with the ETA)."""
 
     def __init__(self, total: int, quiet: bool = False) -> None:
-        self.total, self.done, self.t0, self.quiet = total, 0, time.monotonic(), quiet
-        self.bar = None
-        if not quiet and sys.stderr.isatty():
-            from tqdm import tqdm
+        super().__init__(total, "batch", "rec", quiet=quiet)
 
-            self.bar = tqdm(total=total, unit="rec", desc="batch", file=sys.stderr)
-
-    def update(self, row: dict) -> None:
-        self.done += 1
-        if self.bar is not None:
-            self.bar.set_postfix_str(f"{row['id'][:30]} {row['status']}")
-            self.bar.update(1)
-            return
-        if self.quiet:
-            return
-        el = time.monotonic() - self.t0
-        eta = el / self.done * (self.total - self.done)
-        log.info(
-            "[%d/%d] %s: %s (%.1f s); ETA %.0f s",
-            self.done,
-            self.total,
-            row["id"],
-            row["status"],
-            row.get("seconds") or 0,
-            eta,
-        )
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+    def update(self, row: dict) -> None:  # type: ignore[override]
+        note = f"{row['id']}: {row['status']} ({row.get('seconds') or 0:.1f} s)"
+        super().update(1, note=note, force_log=True)
 
 
 def _local(jobs: list[tuple], workers: int, progress: Progress, rows: list[dict]) -> None:

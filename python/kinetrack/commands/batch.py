@@ -7,8 +7,8 @@ content are skipped; study tables in OUT/study/, one report per person in OUT/re
 from __future__ import annotations
 
 import argparse
-import logging
 
+from ..progress import add_log_options
 from .options import positive_int
 
 
@@ -20,16 +20,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=positive_int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--tz", help="patients' IANA zone (overrides [session] tz)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--verbose", action="store_true", help="debug log lines")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..batch import load_settings, parse_settings, run_batch, summary_table
+    from ..progress import configure_logging
 
-    level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.quiet, args.verbose)
     settings = load_settings(args.settings)
     if args.tz:
         d = settings.to_dict()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from ..progress import add_log_options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -40,21 +41,40 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "for the trunk) and add it to the QC; it runs segment by segment (cut at rest, ≤ 10 min "
         "each unless no rest is met), so memory stays flat however long the recording is",
     )
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..errors import KinetrackError
-    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording, process_recording, recording_arrays
-    from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth
+    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording_checks
+    from ..io.recording_chunks import expected_rows
+    from ..present.truth import load_truth
+    from ..progress import Progress, configure_logging
 
     rec = Path(args.recording)
     truth = load_truth(args.truth) if args.truth is not None else None  # a bad path fails first
+    configure_logging(args.quiet, args.verbose)
+    open_recording_checks(rec)
+    bar = Progress(expected_rows(rec), "process", "samples", quiet=args.quiet)
+    try:
+        _process(args, rec, truth, bar.update)
+    finally:
+        bar.close()
+    print(rec / TRACKS_FILE)
+    print(rec / QC_FILE)
+    return 0
+
+
+def _process(args: argparse.Namespace, rec, truth, progress) -> None:
+    from ..errors import KinetrackError
+    from ..estimate.pipeline import open_recording, process_recording, recording_arrays
+    from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad
+
     if truth is None:
-        # Streams the recording chunk by chunk through a session: memory stays flat however
-        # long it is (unless navigation asks for the whole recording).
+        # Streams the recording chunk by chunk through a session (navigation segment by
+        # segment): memory stays flat however long it is.
         process_recording(
             rec,
             variant=args.variant,
@@ -62,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
             orientation=args.orientation,
             collect=False,
             navigation=args.navigation,
+            progress=progress,
         )
     else:
         arrays = recording_arrays(open_recording(rec), args.profile)
@@ -82,7 +103,5 @@ def run(args: argparse.Namespace) -> int:
             orientation=args.orientation,
             arrays=arrays,
             qc_extra=truth_qc,
+            progress=progress,
         )
-    print(rec / TRACKS_FILE)
-    print(rec / QC_FILE)
-    return 0

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..progress import add_log_options
 from .options import fraction, non_negative_int, positive_int
 
 
@@ -29,6 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-falls", action="store_true", help="skip fall detection")
     p.add_argument("--tz", default=None, help="patient's time zone (IANA name; default: the recording's, else UTC)")
     p.add_argument("--pdf", action="store_true", help="also print report.pdf (headless Chromium, when installed)")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
@@ -136,7 +138,13 @@ def _write(args: argparse.Namespace, out: Path, up: list[float], commit) -> dict
         if not args.recording:
             raise KinetrackError("give a RECORDING directory or --simulate-patient DAYS")
         from ..analyse.report import report_recording
+        from ..io.recording_chunks import expected_rows
+        from ..progress import Progress, configure_logging
 
-        rep = report_recording(args.recording, out, up, with_falls=not args.no_falls, tz=args.tz, pdf=args.pdf)
+        configure_logging(args.quiet, args.verbose)
+        with Progress(expected_rows(args.recording), "report", "samples", quiet=args.quiet) as bar:
+            rep = report_recording(
+                args.recording, out, up, with_falls=not args.no_falls, tz=args.tz, pdf=args.pdf, progress=bar.update
+            )
     commit.adopt_tree(out)
     return rep

@@ -470,6 +470,7 @@ def process_recording(
     collect: bool = True,
     qc_extra: dict[str, Any] | Callable[[Tracks], dict[str, Any]] | None = None,
     navigation: bool | None = None,
+    progress: Callable[[int], Any] | None = None,
     **params: Any,
 ) -> Tracks | None:
     """Estimate tracks for the recording in `path` through a `Session` (estimate stage only)
@@ -482,7 +483,8 @@ def process_recording(
     stays flat however long the recording is. Samples whose time does not increase (damaged
     ticks) are dropped and counted in the QC (`samples_dropped_time`). `navigation` (default:
     as `collect`) adds the placement's drift-compensated navigation to the QC, run segment by
-    segment (`nav_segments.SegmentedNavigation`), so it too needs one segment of memory."""
+    segment (`nav_segments.SegmentedNavigation`), so it too needs one segment of memory.
+    `progress(n)` is called with the number of samples of each chunk as it is done."""
     from ..session import Session, SessionSettings
     from ..session.settings import known_placements
 
@@ -552,6 +554,8 @@ def process_recording(
     try:
         for chunk in chunks:
             take(session.feed_samples(chunk.time_s, chunk.acc_m_s2, chunk.gyr_rad_s, drop_unordered=True))
+            if progress is not None:
+                progress(len(chunk.time_s))
         final = session.finish()
         take(final)
     except BaseException as exc:

@@ -43,6 +43,19 @@ def open_meta(path) -> tuple[dict, int]:
     return meta, check_raw(path, meta, read_events(path))
 
 
+def expected_rows(path) -> int:
+    """About how many samples the recording holds, for progress: the table's row count when
+    meta.json has it for these raw bytes, else raw.bin's size over the format's frame size."""
+    from .recording_wire import wire_format
+
+    path = Path(path)
+    meta, size = open_meta(path)
+    info = meta.get("samples") if isinstance(meta.get("samples"), dict) else {}
+    if isinstance(info.get("rows"), int) and info.get("raw_bytes") == size:
+        return int(info["rows"])
+    return max(1, size // max(1, int(wire_format(wire_of(meta)).frame_bytes)))
+
+
 def iter_samples(path, chunk_rows: int = 65536, columns: list[str] | None = None) -> Iterator[pa.Table]:
     """Tables of at most `chunk_rows` rows (fewer at the end), in order."""
     path = Path(path)
