@@ -11,12 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kinetrack import _core
 from kinetrack.analyse import gait
 from kinetrack.analyse.activity import analyse_arrays
 from kinetrack.analyse.summary import DICTIONARY, daily_summary
 
 G = 9.80665
-K = 4.739 / 4  # the core's default pendulum factor
+K = float(_core.pdr_default_params()["k_factor"])  # the core's default pendulum factor
 HEIGHT_M = 0.95
 
 

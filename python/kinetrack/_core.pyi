@@ -273,6 +273,8 @@ def nav_step_heading(
     params: sensor_height_m, k_factor, highpass_hz, max_step_s, min_step_s, forward_x/y/z,
     acc_range_m_s2 (None: unknown, no clipping flags)."""
 
+def pdr_default_params() -> dict[str, Any]: ...
+
 # --- analyse_gait.rs ---
 
 def detect_initial_contacts(

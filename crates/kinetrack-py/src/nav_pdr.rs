@@ -50,7 +50,16 @@ fn nav_step_heading<'py>(
     Ok(d)
 }
 
+/// Default step-and-heading parameters as a dict (the core's `PdrParams::default()`).
+#[pyfunction]
+fn pdr_default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    let text = serde_json::to_string(&pdr::PdrParams::default())
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nav_step_heading, m)?)?;
+    m.add_function(wrap_pyfunction!(pdr_default_params, m)?)?;
     Ok(())
 }

@@ -67,11 +67,16 @@ class ActivityAnalyzer:
         posture_params: dict | None = None,
         sensor_height_m: float | None = None,
         acc_range_m_s2: float | None = None,
+        height_m: float | None = None,
     ) -> None:
-        """`sensor_height_m`: lower-back sensor height for step lengths (None: an adult's
-        0.93 m, said in `params`). `acc_range_m_s2`: the accelerometer's range, so steps whose
+        """`sensor_height_m`: lower-back sensor height for step lengths; `height_m`: the
+        person's body height, used when the sensor height is not known
+        (`gait.pendulum_length_m`; neither: an adult's 0.93 m — `params` says which,
+        `pendulum_length_source`). `acc_range_m_s2`: the accelerometer's range, so steps whose
         samples reach it are flagged (their lengths are cut) per bout and per day."""
         self.sensor_height_m = sensor_height_m
+        self.height_m = height_m
+        self._pendulum_m, self._pendulum_source = gait.pendulum_length_m(sensor_height_m, height_m)
         self.acc_range_m_s2 = acc_range_m_s2
         self._steps: list[dict] = []
         self._turns: list[dict] = []
@@ -93,6 +98,7 @@ class ActivityAnalyzer:
             "posture": self.posture_params,
             "ic": self.ic_params,
             "sensor_height_m": self.sensor_height_m,
+            "height_m": self.height_m,
             "acc_range_m_s2": self.acc_range_m_s2,
             "nonwear": self._nonwear.params(),
             "enmo_epoch_s": ENMO_EPOCH_S,
@@ -356,7 +362,7 @@ class ActivityAnalyzer:
                 break
         prev = prev[prev >= g["t"][0]]
         kw = {} if self.acc_range_m_s2 is None else {"acc_range_m_s2": float(self.acc_range_m_s2)}
-        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self.sensor_height_m, **kw)
+        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self._pendulum_m, **kw)
         self._steps.append(s)
 
     def finish(self) -> ActivityResult:
@@ -399,6 +405,10 @@ class ActivityAnalyzer:
         }
         steps["clipped"] = steps["clipped"].astype(bool)
         bouts.update(gait.bout_distance_speed(bouts, steps))
+        # The step model's pendulum length and whether it was assumed (no sensor height given),
+        # on every bout: the gait table says what its lengths and speeds rest on.
+        bouts["pendulum_length_m"] = np.full(len(bouts["start_s"]), self._pendulum_m)
+        bouts["pendulum_length_assumed"] = np.full(len(bouts["start_s"]), self._pendulum_source != "sensor_height")
         turns = (
             {k: np.concatenate([p[k] for p in self._turns]) for k in self._turns[0]}
             if self._turns
@@ -407,7 +417,6 @@ class ActivityAnalyzer:
         bouts.update(
             _core.turns_per_bout(turns["start_s"], turns["end_s"], turns["angle_deg"], bouts["start_s"], bouts["end_s"])
         )
-        height = self.sensor_height_m if self.sensor_height_m is not None else gait.DEFAULT_SENSOR_HEIGHT_M
         return ActivityResult(
             enmo,
             post,
@@ -419,8 +428,9 @@ class ActivityAnalyzer:
                 "cut_points_mg": list(CUT_POINTS_MG),
                 "posture": self.posture_params,
                 "ic": self.ic_params or _core.ic_default_params(),
-                "sensor_height_m": height,
-                "sensor_height_assumed": self.sensor_height_m is None,
+                "sensor_height_m": self._pendulum_m,
+                "sensor_height_assumed": self._pendulum_source != "sensor_height",
+                "pendulum_length_source": self._pendulum_source,
                 "acc_range_m_s2": self.acc_range_m_s2,
             },
             steps,

@@ -26,6 +26,29 @@ def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> n
 # Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known;
 # the same assumption as `estimate.position`.
 DEFAULT_SENSOR_HEIGHT_M = 0.93
+# Lower-back sensor height over body height, for a person whose height is known but not the
+# sensor's: the pendulum length of the step model is the sensor's height above the floor (as
+# Mobilise-D's), and a belt-worn sensor at L4–L5 sits at 0.606 × (HA/001: 0.964 m of 1.59 m)
+# and 0.580 × (MS/001: 0.975 of 1.68 m) body height on the two development participants; their
+# mean. docs/analysis.md "Stride length and walking speed".
+SENSOR_HEIGHT_PER_BODY_HEIGHT = 0.593
+
+
+def pendulum_length_m(sensor_height_m: float | None = None, height_m: float | None = None) -> tuple[float, str]:
+    """The step model's pendulum length and where it came from: the measured sensor height
+    (`"sensor_height"`), else `SENSOR_HEIGHT_PER_BODY_HEIGHT` × the person's body height
+    (`"body_height"`), else the population value `DEFAULT_SENSOR_HEIGHT_M`
+    (`"population_default"`: step lengths then scale with √(true / 0.93 m) for this person)."""
+    for name, v, lo, hi in (("sensor_height_m", sensor_height_m, 0.3, 1.6), ("height_m", height_m, 0.5, 2.6)):
+        if v is not None and not (np.isfinite(v) and lo <= float(v) <= hi):
+            from ..errors import KinetrackError
+
+            raise KinetrackError(f"{name} = {v} is not a person's (expected {lo}–{hi} m; cm instead of m?)")
+    if sensor_height_m is not None:
+        return float(sensor_height_m), "sensor_height"
+    if height_m is not None:
+        return SENSOR_HEIGHT_PER_BODY_HEIGHT * float(height_m), "body_height"
+    return DEFAULT_SENSOR_HEIGHT_M, "population_default"
 
 
 def step_lengths(

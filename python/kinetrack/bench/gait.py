@@ -1,9 +1,11 @@
-"""`kinetrack bench gait`: initial contacts, step count and cadence per bout on lower-back
-reference trials (kinetrack reference-trial HDF5, `placement == "lower_back"`), kinetrack's
+"""`kinetrack bench gait`: initial contacts, step count, cadence, stride length and walking speed
+per bout on lower-back reference trials (kinetrack reference-trial HDF5, `placement == "lower_back"`), kinetrack's
 detector side by side with the Mobilise-D pipeline's gait-sequence + initial-contact stages
 (mobgap GsdIluz → IcdIonescu, as in MobilisedPipelineHealthy). Both are scored by the same
-code (`kinetrack.analyse.gait_eval`). Records `{dataset, trial, method, metric, value, unit}`;
-one `trial = "all"` record per method and metric pools all contacts / bouts."""
+code (`kinetrack.evaluation.gait_scoring`). Records `{dataset, trial, method, metric, value,
+unit}`; one `trial = "all"` record per method and metric pools all contacts / bouts. Stride
+length and walking speed per reference bout, and the leave-subjects-out figures of the step
+model's factor, come from `bench.gait_lengths` (records with `trial = "subject:<id>"`)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from ..analyse import gait
 from ..evaluation import gait_scoring as gait_eval
 from ..paths import data_dir
 from ..sim import thesis_device
+from . import gait_lengths
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,14 +47,28 @@ def load_trial(path: Path) -> dict | None:
                 "ref_bout_cadence_spm",
             )
         }
+        for k in ("ref_bout_stride_length_m", "ref_bout_speed_m_s"):
+            if k in h:
+                out[k] = h[k][()]
+        for k in ("subject_height_m", "sensor_height_m"):
+            out[k] = float(h.attrs[k]) if k in h.attrs else None
         out["dataset"] = str(h.attrs["dataset"])
         out["trial"] = str(h.attrs["trial"])
+        # The participant: the trial name's first part (mobgap-lab: "ha001_test5_trial1").
+        out["subject"] = out["trial"].split("_")[0]
         out["rate_hz"] = float(h.attrs["sampling_rate_hz"])
     return out
 
 
-def kinetrack_ics(tr: dict) -> np.ndarray:
-    idx = gait.initial_contacts(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])
+def kinetrack_quat(tr: dict) -> np.ndarray:
+    """The kinetrack filter's orientation of a trial (what the analyzer gets by default)."""
+    from ..estimate.orientation import estimate_orientation
+
+    return np.asarray(estimate_orientation(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"])["quat"])
+
+
+def kinetrack_ics(tr: dict, quat: np.ndarray | None = None) -> np.ndarray:
+    idx = gait.initial_contacts(tr["time_s"], tr["acc_m_s2"], tr["gyr_rad_s"], quat)
     return tr["time_s"][idx]
 
 
@@ -185,6 +202,9 @@ def run(args: argparse.Namespace) -> int:
     suffix = "+thesis-device" if args.as_thesis_device else ""
     records: list[dict] = []
     pooled = {m: {"tp": 0, "n_det": 0, "n_ref": 0, "cad": []} for m in methods}
+    dets: dict[str, list[np.ndarray]] = {m: [] for m in methods}
+    quats: list[np.ndarray] = []
+    run_trials: list[dict] = []
     for tr in trials:
         if args.as_thesis_device:
             tr, qc = as_thesis_device(tr)
@@ -199,8 +219,11 @@ def run(args: argparse.Namespace) -> int:
                         "unit": "1",
                     }
                 )
+        quats.append(kinetrack_quat(tr))
+        run_trials.append(tr)
         for name, fn in methods.items():
-            det = fn(tr)
+            det = fn(tr, quats[-1]) if name == "kinetrack" else fn(tr)
+            dets[name].append(det)
             m = name + suffix
             records += score(m, tr["dataset"], tr["trial"], det, tr)
             # Turns: no reference in the data; the count beside the peer's (TdElGohary).
@@ -307,12 +330,14 @@ def run(args: argparse.Namespace) -> int:
             "unit": "%",
         }
     )
+    length_recs = gait_lengths.length_records(run_trials, dets, quats, not args.no_mobgap, suffix)
+    records += length_recs
     Path(args.out).write_text(json.dumps(records, indent=1))
     print(
         f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}"
     )
     keys = sorted(
-        {(r["method"], r["trial"]) for r in records if r["method"] not in ("qc", "reference-contacts")},
+        {(r["method"], r["trial"]) for r in records if r["metric"] == "ic_f1"},
         key=lambda k: (k[0], k[1] == "all", k[1]),
     )
     for m, t in keys:
@@ -323,6 +348,7 @@ def run(args: argparse.Namespace) -> int:
             f"{v['cadence_mare_found_bouts_pct']:>12.1f}{v['bouts_found_fraction']:>7.2f}{v['n_turns']:>7.0f}"
         )
     print(f"scoring floor: the reference's own contacts give cadence MARE {floor_pct:.1f} % by this rule")
+    gait_lengths.print_lengths(length_recs)
     qc = [r for r in records if r["method"] == "qc"]
     if qc:
         # What the thesis hardware cannot capture: the fraction of samples at full scale.

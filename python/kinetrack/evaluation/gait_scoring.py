@@ -92,3 +92,27 @@ def cadence_mare_pct(errors_pct) -> float:
     """Mean over all reference bouts, a bout not found counting as 100 %."""
     e = np.asarray(errors_pct, dtype=np.float64)
     return float(np.mean(np.where(np.isfinite(e), e, 100.0))) if len(e) else float("nan")
+
+
+def per_bout_mean(time_s, values, bout_start_s, bout_end_s) -> np.ndarray:
+    """Mean of a per-time series (e.g. a peer's per-second stride length) over each bout's
+    [start, end]; NaN for a bout without a finite value inside."""
+    t = np.asarray(time_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    out = []
+    for s, e in zip(bout_start_s, bout_end_s):
+        m = (t >= s) & (t <= e) & np.isfinite(v)
+        out.append(float(np.mean(v[m])) if m.any() else float("nan"))
+    return np.asarray(out, dtype=np.float64)
+
+
+def bout_mae(estimate, reference) -> tuple[float, float]:
+    """(mean absolute error over the bouts where both are finite, fraction of the reference's
+    finite bouts that have an estimate) — Mobilise-D reports stride length and walking speed
+    per walking bout, on the bouts a method found."""
+    est = np.asarray(estimate, dtype=np.float64)
+    ref = np.asarray(reference, dtype=np.float64)
+    has_ref = np.isfinite(ref)
+    both = has_ref & np.isfinite(est)
+    mae = float(np.mean(np.abs(est[both] - ref[both]))) if both.any() else float("nan")
+    return mae, float(both.sum() / has_ref.sum()) if has_ref.any() else float("nan")

@@ -159,9 +159,18 @@ def _rot_y(pitch_rad: np.ndarray) -> np.ndarray:
 
 # Impact duration of `render_day`'s fall (a half-sine that stops the descent).
 RENDER_IMPACT_S = 0.12
-# Lower-back height and Mobilise-D's pendulum factor of the simulated walker.
+# Lower-back height of the simulated walker; its trunk bounces as the step model says (the
+# core's pendulum factor, `nav::pdr`), so the analysis reads the planned speed back.
 SENSOR_HEIGHT_M = 0.93
-PENDULUM_K = 4.739 / 4
+
+
+def _core_pendulum_k() -> float:
+    from .. import _core
+
+    return float(_core.pdr_default_params()["k_factor"])
+
+
+PENDULUM_K = _core_pendulum_k()
 
 
 def pendulum_excursion_m(step_m: float, height_m: float = SENSOR_HEIGHT_M, k: float = PENDULUM_K) -> float:
@@ -222,8 +231,8 @@ def render_day(
             env = np.clip(np.minimum(seg_t, s.duration_s - seg_t) / 1.0, 0.0, 1.0)
             # The trunk's vertical bounce carries the walking speed: its peak-to-peak height per
             # step is the inverted-pendulum excursion of the planned step length (speed / step
-            # frequency) at a lower-back height of 0.93 m (Zijlstra & Hof 2003, with Mobilise-D's
-            # factor 4.739 / 4), so a slower walk with the same cadence bounces less.
+            # frequency) at a lower-back height of 0.93 m (Zijlstra & Hof 2003, with the core's
+            # factor, `PENDULUM_K`), so a slower walk with the same cadence bounces less.
             a_amp = 0.5 * pendulum_excursion_m(s.speed_m_s / f) * (2 * np.pi * f) ** 2
             acc_e[a:b, 2] += env * a_amp * (np.cos(phase) + 0.5 * np.cos(2 * phase))
             acc_e[a:b, 0] += env * 1.0 * np.sin(phase)

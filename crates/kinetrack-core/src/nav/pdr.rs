@@ -11,11 +11,14 @@
 //! height after removing its end-to-end trend (the trunk returns to the same height each step;
 //! mobgap takes the raw peak-to-peak — on the Mobilise-D daily-life trials the trend removal
 //! lowers stride-length MAE by about 0.02 m, docs/position.md). `K` corrects the model for the
-//! foot length and double support: 1.25 in Zijlstra & Hof; 1.185 (4.739 / 4) is the value
-//! Mobilise-D trained on its own cohorts (all groups, mobgap
-//! `SlZijlstra.step_length_scaling_factor_ms_all`), the default — fitted on either Mobilise-D
-//! lab participant here it comes out at 1.18 / 1.20. Heading is the mean horizontal direction
-//! of the sensor's forward axis over the step, from the orientation filter.
+//! foot length and double support (the feet reach beyond the pendulum's point of contact):
+//! 1.25 in Zijlstra & Hof (leg length as `l`), 1.185 (4.739 / 4) in Mobilise-D's all-cohort
+//! training and 1.147 in mobgap's default (both with the sensor height as `l`). The default,
+//! 1.13, is the value best on the worst development participant by leave-subjects-out
+//! (`kinetrack bench gait`: chosen on either participant alone it is 1.13 / 1.14, on the
+//! larger of each one's stride-length and walking-speed error per bout over the issue-16
+//! goals; docs/analysis.md). Heading is the mean horizontal direction of the sensor's
+//! forward axis over the step, from the orientation filter.
 //!
 //! Streaming latency: one step (a step's length is known at its end contact).
 
@@ -54,7 +57,7 @@ impl Default for PdrParams {
     fn default() -> Self {
         PdrParams {
             sensor_height_m: 1.0,
-            k_factor: 4.739 / 4.0,
+            k_factor: 1.13,
             highpass_hz: 1.0,
             max_step_s: 1.5,
             min_step_s: 0.25,

@@ -4,8 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::input_checks;
 use super::kinetrack_filter::Outputs;
+use super::{baseline, input_checks};
 use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 
@@ -84,11 +84,7 @@ impl MadgwickFilter {
     #[inline]
     fn step(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3) {
         let s = &mut self.state;
-        if !s.initialised {
-            if quat::vnorm(acc) > 0.0 {
-                s.quat = quat::from_gravity(acc);
-            }
-            s.initialised = true;
+        if baseline::level_on_first(&mut s.initialised, &mut s.quat, acc) {
             return;
         }
         if dt <= 0.0 {
@@ -129,27 +125,23 @@ impl MadgwickFilter {
         ]);
     }
 
+    /// A batch (see `baseline::run`): continues after the last batch.
     pub fn run(&mut self, time_s: &[f64], gyr: &[Vec3], acc: &[Vec3]) -> Result<Outputs> {
-        input_checks::batch(time_s, gyr, acc)?;
-        let mut out = Outputs::with_capacity(time_s.len());
-        let mut tp = self.state.last_time_s;
-        if let (Some(t_last), Some(t0)) = (tp, time_s.first()) {
-            if !(*t0 > t_last) {
-                return Err(Error::time(format!(
-                    "time_s starts at {t0} s, not after {t_last} s"
-                )));
-            }
-        }
-        for k in 0..time_s.len() {
-            let dt = tp.map_or(0.0, |t| time_s[k] - t);
-            tp = Some(time_s[k]);
-            self.step(dt, &gyr[k], &acc[k]);
-            out.quat.push(self.state.quat);
-            out.gyr_bias_rad_s.push([0.0; 3]);
-            out.rest.push(false);
-            out.inclination_std_rad.push(f64::NAN);
-        }
-        self.state.last_time_s = tp;
-        Ok(out)
+        baseline::run(self, time_s, gyr, acc)
+    }
+}
+
+impl baseline::Stepper for MadgwickFilter {
+    fn step(&mut self, dt_s: f64, gyr: &Vec3, acc: &Vec3) {
+        MadgwickFilter::step(self, dt_s, gyr, acc);
+    }
+    fn last_time_s(&mut self) -> &mut Option<f64> {
+        &mut self.state.last_time_s
+    }
+    fn current_quat(&self) -> Quat {
+        self.state.quat
+    }
+    fn current_gyr_bias_rad_s(&self) -> Vec3 {
+        [0.0; 3]
     }
 }

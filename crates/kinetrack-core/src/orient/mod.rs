@@ -1,5 +1,6 @@
 //! Orientation filters, one file each.
 
+mod baseline;
 pub mod input_checks;
 pub mod kf_math;
 pub mod kinetrack_filter;
