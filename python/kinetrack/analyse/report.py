@@ -157,12 +157,54 @@ def write_report(
     epochs and the clock. `clock` (`timebase.Clock`) must be the one the session cut its days
     with (`session_clock`); default: the recording clock with days `day_offset_s` after local
     midnight at time 0. `pdf`: also print report.pdf (headless Chromium, when installed)."""
+    t0 = time.perf_counter()
+    return write_results(
+        out_dir,
+        col.result(params),
+        col.days,
+        col.events,
+        col.alerts,
+        title,
+        qc,
+        day_offset_s,
+        html_report,
+        timings,
+        sleep_epochs=col.sleep_epochs(),
+        clock=clock,
+        meta=meta,
+        placement=placement,
+        pdf=pdf,
+        t0=t0,
+    )
+
+
+def write_results(
+    out_dir,
+    result,
+    days: list[dict],
+    events: list[dict],
+    alerts: list[dict],
+    title: str,
+    qc: dict,
+    day_offset_s: float = 0.0,
+    html_report: bool = True,
+    timings: dict | None = None,
+    *,
+    sleep_epochs: dict | None = None,
+    clock=None,
+    meta: dict | None = None,
+    placement: str | None = "lower_back",
+    pdf: bool = False,
+    t0: float | None = None,
+) -> dict[str, Any]:
+    """`write_report` of analysis results however they were made (an `ActivityResult`, the
+    daily rows, fall events, alert dicts, sleep epochs): tables, analysis.json, the patient
+    report (`present.report.render_report`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    result = col.result(params)
+    t0 = time.perf_counter() if t0 is None else t0
     # Fall alerts come out as soon as detected, the others once settled: time order here.
-    days, events, alerts = col.days, col.events, sorted(col.alerts, key=lambda a: a["time_s"])
+    alerts = sorted(alerts, key=lambda a: a["time_s"])
     person = person_summary(days)
     bouts = [
         {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in result.bouts.items()}
@@ -208,7 +250,7 @@ def write_report(
             alerts,
             qc,
             meta,
-            sleep_epochs=col.sleep_epochs(),
+            sleep_epochs=sleep_epochs,
             clock=clock,
             midnights_s=midnights_s,
             placement=placement,

@@ -8,8 +8,15 @@ process, are piped to a child process that reads them in 1-s blocks and feeds a 
 /proc VmHWM), so the figure is the decode → report path's alone, without the simulator.
 
 `--path stages`: the stages called one by one in this process, hour by hour (decode →
-calibrate → `TrackEstimator` → `ActivityAnalyzer` → falls → summaries, rules, report), with
-wall and CPU time per stage; its peak RSS includes the simulation.
+calibrate → `TrackEstimator` → `ActivityAnalyzer` → falls → summaries, rules, report via
+`analyse.report.write_results`), with wall and CPU time per stage; its peak RSS includes the
+simulation.
+
+`--path process`: the simulated week written as a recording by the recorder's writer
+(`--work-dir`), then `kinetrack process REC --navigation` in its own process: its wall and CPU
+time and peak RSS (VmHWM) — the tracks and the segmented navigation of a whole week.
+
+A progress bar (or log lines) follows the simulated hours; `--quiet` turns it off.
 
 Both print and write flat JSON records; `wall_s` is the pipeline's (decode → report)."""
 
@@ -46,7 +53,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="JSON file for the records")
     p.add_argument("--report-dir", default=None, help="write the report here (default: a temp dir)")
     thesis_device.add_argument(p, "simulate the thesis device instead of the modern IMU")
-    p.add_argument("--path", choices=("session", "stages"), default="session", help="what runs decode → report")
+    p.add_argument(
+        "--path", choices=("session", "stages", "process"), default="session", help="what runs decode → report"
+    )
+    p.add_argument("--work-dir", default=None, help="(process) write the recording here (default: a temp dir)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or progress log lines")
     p.add_argument("--block-s", type=float, default=1.0, help="(session) seconds of bytes per feed_bytes call")
     p.add_argument("--batch-s", type=float, default=60.0, help="(session) SessionSettings.batch_s")
 
@@ -191,11 +202,13 @@ def run_session_path(args: argparse.Namespace) -> int:
     n_sent = 0
     try:
         t = time.perf_counter()
-        for wire, n in hours:
-            sim_s += time.perf_counter() - t
-            child.stdin.write(wire)
-            n_sent += n
-            t = time.perf_counter()
+        with _hours_bar(args) as bar:
+            for wire, n in hours:
+                sim_s += time.perf_counter() - t
+                child.stdin.write(wire)
+                n_sent += n
+                bar.update(1)
+                t = time.perf_counter()
         child.stdin.close()
         out = child.stdout.read()
     finally:
@@ -243,9 +256,94 @@ def run_session_path(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..progress import configure_logging
+
+    configure_logging(args.quiet)
     if args.path == "session":
         return run_session_path(args)
+    if args.path == "process":
+        return run_process_path(args)
     return run_stages(args)
+
+
+def _hours_bar(args: argparse.Namespace):
+    from ..progress import Progress
+
+    return Progress(args.days * 24, "bench week", "h simulated", quiet=args.quiet)
+
+
+def run_process_path(args: argparse.Namespace) -> int:
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    from ..calibrate import load_profile
+    from ..io.recording_writer import RecordingWriter
+    from .memory import PEAK_TAG
+
+    device, _frame_bytes, rate, hours, _plans = _device_bytes(args)
+    own = args.work_dir is None
+    work = Path(tempfile.mkdtemp(prefix="kinetrack-week-rec-") if own else args.work_dir)
+    rec = work / "rec"
+    try:
+        if rec.exists():
+            shutil.rmtree(rec)
+        writer = RecordingWriter(rec, load_profile(device), port="bench://week", placement="lower_back")
+        n_sent = 0
+        with _hours_bar(args) as bar:
+            for wire, n in hours:
+                for i in range(0, len(wire), 1 << 20):
+                    writer.write(wire[i : i + (1 << 20)])
+                writer.tick()
+                n_sent += n
+                bar.update(1)
+        writer.finalise()
+        raw_mb = (rec / "raw.bin").stat().st_size / 1e6
+        argv = [sys.executable, "-m", "kinetrack.bench.memory", "cli", "process", str(rec), "--navigation", "--quiet"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            print(f"process failed ({proc.returncode}): {proc.stderr.strip()[-800:]}")
+            return 1
+        peak_mb = int([ln for ln in proc.stderr.splitlines() if ln.startswith(PEAK_TAG)][-1][len(PEAK_TAG) :]) / 1024
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+        nav = json.loads((rec / "qc.json").read_text())["navigation"]
+    finally:
+        if own:
+            shutil.rmtree(work, ignore_errors=True)
+    method = "kinetrack process --navigation" + (" (thesis device)" if args.as_thesis_device else "")
+    rec_ = lambda m, v, u: {  # noqa: E731
+        "dataset": "sim-patient-week",
+        "trial": "all",
+        "method": method,
+        "metric": m,
+        "value": float(v),
+        "unit": u,
+    }
+    records = [
+        rec_("wall_s", wall, "s"),
+        rec_("cpu_s", cpu, "s"),
+        rec_("peak_rss_mb", peak_mb, "MB"),
+        rec_("samples", n_sent, "1"),
+        rec_("raw_mb", raw_mb, "MB"),
+        rec_("nav_segments", nav.get("segments", 0), "1"),
+        rec_("nav_steps", nav.get("steps", 0), "1"),
+        rec_("nav_distance_walked_m", nav.get("distance_walked_m", float("nan")), "m"),
+    ]
+    print(f"{args.days} days, {n_sent} samples at {rate:g} Hz ({device}), raw.bin {raw_mb:.0f} MB")
+    print(
+        f"kinetrack process --navigation (child process): wall {wall:.1f} s, cpu {cpu:.1f} s, peak RSS {peak_mb:.0f} MB; "
+        f"navigation {nav.get('status')} ({nav.get('method')}): {nav.get('segments')} segments, "
+        f"{nav.get('steps')} steps, {nav.get('distance_walked_m', float('nan')):.0f} m, "
+        f"{nav.get('cuts_in_motion')} cuts in motion"
+    )
+    if args.out:
+        Path(args.out).write_text(json.dumps(records, indent=1))
+    return 0
 
 
 def run_stages(args: argparse.Namespace) -> int:
@@ -253,11 +351,11 @@ def run_stages(args: argparse.Namespace) -> int:
 
     from ..analyse import rules as rules_mod
     from ..analyse.activity import ActivityAnalyzer
-    from ..analyse.summary import daily_summary, person_summary, write_tables
+    from ..analyse.report import write_results
+    from ..analyse.summary import daily_summary
     from ..calibrate import load_profile
     from ..estimate.pipeline import TrackEstimator, choose_method
     from ..io.recording_wire import wire_format
-    from ..present.daily import write_html
     from ..sim import sensors
     from ..sim.device import load_profile_dict
     from ..sim.patient import plan_days, render_day
@@ -292,8 +390,10 @@ def run_stages(args: argparse.Namespace) -> int:
     events: list[dict] = []
     clip = np.zeros(6)
     t_wall = time.perf_counter()
+    bar = _hours_bar(args)
     for plan in plans:
         for h0 in np.arange(0.0, 86400.0, CHUNK_S):
+            bar.update(1)
             clock.start()
             d = render_day(plan, rate_hz=args.rate_hz, seed=args.seed, window_s=(h0, h0 + CHUNK_S))
             if len(d.time_s) == 0:
@@ -330,10 +430,10 @@ def run_stages(args: argparse.Namespace) -> int:
                 events += fall_stream.update(tt, acc, gyr)
             clock.stop("falls")
             n_samples += len(tt)
+    bar.close()
     clock.start()
     result = analyzer.finish()
     days = daily_summary(result)
-    person = person_summary(days)
     clock.stop("analytics")
     alerts = [
         a.to_dict()
@@ -341,8 +441,7 @@ def run_stages(args: argparse.Namespace) -> int:
     ]
     clock.stop("rules")
     out_dir = Path(args.report_dir or tempfile.mkdtemp(prefix="kinetrack-week-"))
-    write_tables(out_dir, days, person)
-    write_html(out_dir / "report.html", result, days, person, events, alerts, "kinetrack bench week")
+    write_results(out_dir, result, days, events, alerts, "kinetrack bench week", {"source": "bench week (stages)"})
     clock.stop("report")
     wall = time.perf_counter() - t_wall
     pipeline_s = wall - clock.wall["simulate"] - clock.wall["encode"]
