@@ -20,3 +20,27 @@ pub mod wire_layout;
 
 pub use apply::{apply, Calibrated};
 pub use profile::Profile;
+
+use crate::error::{check, Error, Result};
+
+/// Input checks of the rest-finding steps (start-up window, static segments): matching
+/// lengths, increasing time, finite values, a gyroscope in rad/s, and every limit positive.
+pub(crate) fn check_rest_input(
+    time_s: &[f64],
+    gyr_rad_s: &[[f64; 3]],
+    acc_m_s2: &[[f64; 3]],
+    limits: &[(&str, f64)],
+) -> Result<()> {
+    check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
+    check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
+    check::increasing_time(time_s)?;
+    check::finite3("gyr_rad_s", gyr_rad_s)?;
+    check::finite3("acc_m_s2", acc_m_s2)?;
+    check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
+    for &(name, v) in limits {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(Error::value(format!("{name} must be positive; got {v}")));
+        }
+    }
+    Ok(())
+}

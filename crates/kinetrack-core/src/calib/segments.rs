@@ -6,7 +6,7 @@
 //! motion around it, so transitions do not leak into the pose means. This is a batch,
 //! non-causal test over whole poses; the streaming rest detector of the filters is `crate::rest`.
 
-use crate::error::{check, Error, Result};
+use crate::error::Result;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentParams {
@@ -80,22 +80,17 @@ pub fn static_segments(
     acc_m_s2: &[[f64; 3]],
     p: &SegmentParams,
 ) -> Result<Vec<Segment>> {
-    check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
-    check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
-    check::increasing_time(time_s)?;
-    check::finite3("gyr_rad_s", gyr_rad_s)?;
-    check::finite3("acc_m_s2", acc_m_s2)?;
-    check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
-    for (name, v) in [
-        ("window_s", p.window_s),
-        ("min_duration_s", p.min_duration_s),
-        ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
-        ("acc_std_max_m_s2", p.acc_std_max_m_s2),
-    ] {
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(Error::value(format!("{name} must be positive; got {v}")));
-        }
-    }
+    super::check_rest_input(
+        time_s,
+        gyr_rad_s,
+        acc_m_s2,
+        &[
+            ("window_s", p.window_s),
+            ("min_duration_s", p.min_duration_s),
+            ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
+            ("acc_std_max_m_s2", p.acc_std_max_m_s2),
+        ],
+    )?;
     let n = time_s.len();
     let pa = Prefix::new(acc_m_s2);
     let pg = Prefix::new(gyr_rad_s);

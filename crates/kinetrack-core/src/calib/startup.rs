@@ -2,7 +2,7 @@
 //! seconds of a recording, and a rest test saying whether those means can be trusted.
 //! The thesis averaged its first 1000 packets for the same purpose (C.3) without testing rest.
 
-use crate::error::{check, Error, Result};
+use crate::error::{Error, Result};
 use crate::{quat, GRAVITY_M_S2};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,22 +63,17 @@ pub fn startup(
     acc_m_s2: &[[f64; 3]],
     p: &StartupParams,
 ) -> Result<StartupStats> {
-    check::same_len("time_s", time_s.len(), "gyr_rad_s", gyr_rad_s.len())?;
-    check::same_len("time_s", time_s.len(), "acc_m_s2", acc_m_s2.len())?;
-    check::increasing_time(time_s)?;
-    check::finite3("gyr_rad_s", gyr_rad_s)?;
-    check::finite3("acc_m_s2", acc_m_s2)?;
-    check::gyro_units_rad_s("gyr_rad_s", gyr_rad_s)?;
-    for (name, v) in [
-        ("window_s", p.window_s),
-        ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
-        ("acc_std_max_m_s2", p.acc_std_max_m_s2),
-        ("acc_norm_tol_m_s2", p.acc_norm_tol_m_s2),
-    ] {
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(Error::value(format!("{name} must be positive; got {v}")));
-        }
-    }
+    super::check_rest_input(
+        time_s,
+        gyr_rad_s,
+        acc_m_s2,
+        &[
+            ("window_s", p.window_s),
+            ("gyr_std_max_rad_s", p.gyr_std_max_rad_s),
+            ("acc_std_max_m_s2", p.acc_std_max_m_s2),
+            ("acc_norm_tol_m_s2", p.acc_norm_tol_m_s2),
+        ],
+    )?;
     if time_s.is_empty() {
         return Err(Error::shape("no samples for the start-up window"));
     }
