@@ -8,6 +8,8 @@
 //! `log T` lies in the lowest `alpha` fraction of the window's `log T` range (min to max). Two
 //! absolute bounds keep the physics: below `floor` a sensor is still whatever the context
 //! (standing), above `ceiling` it is moving whatever the context (a trial without stance has none).
+//! The range is capped at `max_range` (the minimum counts as at least max / `max_range`), so a
+//! context reaching into standing does not put the threshold below the running stances beside it.
 //!
 //! Streaming latency: half the statistic window plus half the context window.
 
