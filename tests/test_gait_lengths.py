@@ -97,3 +97,26 @@ def test_lab_trials_stride_and_speed_beside_mobgap(data_root):
         assert v[("kinetrack", f"subject:{s}", "k_in_sample")] == pytest.approx(_core.pdr_default_params()["k_factor"])
     # Healthy participant's bouts within the stride-length goal region (≤ 0.08 m).
     assert v[("kinetrack", "subject:ha001", "stride_length_mae_m")] <= 0.08
+
+
+def test_contact_detector_choice_keeps_cadence_then_takes_the_best_worst_fold():
+    from kinetrack.bench import gait_ic_cv as cv
+
+    grid = cv.settings()
+    folds = [("full", "a"), ("full", "b")]
+    shipped = {f: {"ic_f1": 0.8, "step_count_error_pct": 4.0, "cadence_mare_found_bouts_pct": 3.0} for f in folds}
+
+    def fig(p, fold):
+        # A lower prominence counts steps better but, with a 2.5-Hz corner, spoils cadence;
+        # subject b's step error is larger everywhere (it is the worst fold).
+        steps = 4.0 * p["min_prominence_m_s2"] / 0.8 + (1.0 if fold[1] == "b" else 0.0)
+        cad = 9.0 if p["cutoff_hz"] == 2.5 else 3.0
+        return {"ic_f1": 0.8, "step_count_error_pct": steps, "cadence_mare_found_bouts_pct": cad}
+
+    figs = [{f: fig(p, f) for f in folds} for p in grid]
+    chosen = grid[cv.choose(figs, shipped, folds)]
+    assert chosen["min_prominence_m_s2"] == min(cv.GRID["min_prominence_m_s2"]) and chosen["cutoff_hz"] != 2.5
+    # All settings equal: the shipped one is kept.
+    flat = [{f: dict(shipped[f]) for f in folds} for _ in grid]
+    default = {k: v for k, v in _core.ic_default_params().items() if k in cv.GRID}
+    assert grid[cv.choose(flat, shipped, folds)] == default

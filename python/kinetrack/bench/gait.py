@@ -19,7 +19,7 @@ from ..analyse import gait
 from ..evaluation import gait_scoring as gait_eval
 from ..paths import data_dir
 from ..sim import thesis_device
-from . import gait_lengths
+from . import gait_ic_cv, gait_lengths
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,6 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
     p.add_argument("--no-mobgap", action="store_true", help="skip the mobgap peer")
+    p.add_argument(
+        "--no-cv", action="store_true", help="skip the leave-subjects-out grid of the contact detector (≈ 1 min)"
+    )
 
 
 def load_trial(path: Path) -> dict | None:
@@ -332,12 +335,25 @@ def run(args: argparse.Namespace) -> int:
     )
     length_recs = gait_lengths.length_records(run_trials, dets, quats, not args.no_mobgap, suffix)
     records += length_recs
+    cv_recs = gait_ic_cv.per_subject_records(run_trials, dets, suffix)
+    if not args.no_cv:
+        # One detector setting for the full-rate sensor and the thesis device alike.
+        full_q = [kinetrack_quat(t) for t in trials] if args.as_thesis_device else quats
+        thesis = [as_thesis_device(t)[0] for t in trials]
+        cv_recs += gait_ic_cv.ic_cv_records(
+            {"full": (trials, full_q), "thesis-device": (thesis, [kinetrack_quat(t) for t in thesis])}
+        )
+    records += cv_recs
     Path(args.out).write_text(json.dumps(records, indent=1))
     print(
         f"{'method':<30}{'trial':<22}{'ic_f1':>7}{'steps %':>9}{'raw %':>7}{'cad %':>7}{'cad found %':>12}{'bouts':>7}{'turns':>7}"
     )
     keys = sorted(
-        {(r["method"], r["trial"]) for r in records if r["metric"] == "ic_f1"},
+        {
+            (r["method"], r["trial"])
+            for r in records
+            if r["metric"] == "ic_f1" and not r["trial"].startswith("subject:")
+        },
         key=lambda k: (k[0], k[1] == "all", k[1]),
     )
     for m, t in keys:
@@ -349,6 +365,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"scoring floor: the reference's own contacts give cadence MARE {floor_pct:.1f} % by this rule")
     gait_lengths.print_lengths(length_recs)
+    gait_ic_cv.print_ic_cv(cv_recs)
     qc = [r for r in records if r["method"] == "qc"]
     if qc:
         # What the thesis hardware cannot capture: the fraction of samples at full scale.
