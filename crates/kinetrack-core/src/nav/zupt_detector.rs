@@ -43,7 +43,9 @@ pub struct DetectorParams {
     /// Largest ratio between the context's maximum and minimum statistic the threshold is
     /// placed in (0: unlimited). Where a context holds standing (T ≈ 0.01–1) beside running
     /// swings (T ≈ 10⁴), the full range puts the threshold below the short running stances next
-    /// to the standing; capping the range at the moving part keeps them.
+    /// to the standing; capping the range at the moving part keeps them. In ordinary walking
+    /// (stance T ≈ 1–2) the cap binds as well: the threshold is then relative to the context's
+    /// peak, `max / max_range^(1 − alpha)`.
     #[serde(default)]
     pub max_range: f64,
 }
