@@ -8,7 +8,7 @@ types. The rules are in ``docs/wire-thesis.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .wire_types import Counters, FrameColumns, TypedDecoder
 
 FRAME_LEN: int = _core.THESIS_FRAME_LEN  # 22 bytes
 SYNC: int = _core.THESIS_SYNC  # 0xFFFF
@@ -27,7 +28,7 @@ DATA_FIELDS: tuple[str, ...] = _core.THESIS_DATA_FIELDS
 
 
 @dataclass(frozen=True, eq=False)  # arrays: compare fields with numpy, not ==
-class Frames:
+class Frames(FrameColumns):
     """Decoded packets, one row per frame."""
 
     tick: npt.NDArray[np.int64]  # (N,) raw 16-bit tick as sent
@@ -35,10 +36,6 @@ class Frames:
     time_s: npt.NDArray[np.float64]  # (N,) tick_unwrapped / 512
     data: npt.NDArray[np.uint16]  # (N, 9) counts, columns DATA_FIELDS
     byte_offset: npt.NDArray[np.int64]  # (N,) stream position of each frame's first byte
-
-    @classmethod
-    def from_dict(cls, d: dict[str, npt.NDArray[Any]]) -> Frames:
-        return cls(**{f.name: d[f.name] for f in fields(cls)})
 
     @classmethod
     def empty(cls) -> Frames:
@@ -50,16 +47,6 @@ class Frames:
             byte_offset=np.zeros(0, np.int64),
         )
 
-    @classmethod
-    def concat(cls, parts: list[Frames]) -> Frames:
-        """Frames of consecutive feeds joined in order."""
-        if not parts:
-            return cls.empty()
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
-
-    def __len__(self) -> int:
-        return int(self.tick.shape[0])
-
     def field(self, name: str) -> npt.NDArray[np.uint16]:
         """One data column by name (see ``DATA_FIELDS``)."""
         try:
@@ -69,7 +56,7 @@ class Frames:
 
 
 @dataclass(frozen=True)
-class DecoderStats:
+class DecoderStats(Counters):
     """Counters of a decode; ``bytes_in == 22 * frames + bytes_skipped + pending_bytes``."""
 
     bytes_in: int
@@ -84,13 +71,6 @@ class DecoderStats:
     tick_outliers: int  # damaged ticks detected by their neighbours (time repaired, not shifted)
     pending_bytes: int  # waiting for more input (0 after finish)
     frames_dropped: int  # framed but dropped: time not after the previous frame's (bytes skipped)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, int]) -> DecoderStats:
-        return cls(**{f.name: int(d[f.name]) for f in fields(cls)})
-
-    def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def encode(ticks: npt.ArrayLike, data: npt.ArrayLike) -> bytes:
@@ -109,7 +89,7 @@ def decode_file(path: str | PathLike[str], **params: Any) -> tuple[Frames, Decod
     return decode(Path(path).read_bytes(), **params)
 
 
-class ThesisDecoder:
+class ThesisDecoder(TypedDecoder):
     """Streaming decoder: ``feed`` chunks of any size, then ``finish``. Chunked feeding gives
     exactly the frames and counters of one ``decode`` over the whole stream.
 
@@ -117,29 +97,11 @@ class ThesisDecoder:
     intervals is a gap), ``gap_warmup_intervals`` (default 4).
     """
 
+    frames_type = Frames
+    stats_type = DecoderStats
+
     def __init__(self, **params: Any) -> None:
-        self._inner = _core.ThesisDecoder(**params)
-
-    def feed(self, data: bytes | bytearray | memoryview) -> Frames:
-        return Frames.from_dict(self._inner.feed(data))
-
-    def finish(self) -> Frames:
-        """End of stream: decide the pending bytes; what cannot make a frame is truncated."""
-        return Frames.from_dict(self._inner.finish())
-
-    def stats(self) -> DecoderStats:
-        return DecoderStats.from_dict(self._inner.stats())
+        super().__init__(_core.ThesisDecoder(**params))
 
     def params(self) -> dict[str, Any]:
         return self._inner.params()
-
-    def get_state(self) -> dict[str, Any]:
-        """The running state as a JSON-serialisable dict."""
-        return self._inner.get_state()
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Resume from ``get_state()``; an inconsistent state raises CoreError."""
-        self._inner.set_state(state)
-
-    def __repr__(self) -> str:
-        return repr(self._inner)

@@ -10,15 +10,15 @@ this module only gives the results types. The firmware's encoder is ``firmware/c
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .wire_types import Counters, FrameColumns, TypedDecoder
 
 FRAME_LEN: int = _core.IMU_FRAME_LEN  # 28 bytes
 TIME_HZ: float = 1e6  # the timestamp counts microseconds
@@ -27,7 +27,7 @@ DATA_FIELDS: tuple[str, ...] = tuple(_core.IMU_DATA_FIELDS)
 
 
 @dataclass(frozen=True, eq=False)  # arrays: compare fields with numpy, not ==
-class ImuFrames:
+class ImuFrames(FrameColumns):
     """Decoded frames, one row per frame (all sensors of the link, in arrival order)."""
 
     seq: npt.NDArray[np.int64]  # (N,) 16-bit link sequence counter
@@ -39,18 +39,8 @@ class ImuFrames:
     byte_offset: npt.NDArray[np.int64]  # (N,) stream position of each frame's sync byte
 
     @classmethod
-    def from_dict(cls, d: dict[str, npt.NDArray[Any]]) -> ImuFrames:
-        return cls(**{f.name: d[f.name] for f in fields(cls)})
-
-    @classmethod
-    def concat(cls, parts: list[ImuFrames]) -> ImuFrames:
-        """Frames of consecutive feeds joined in order."""
-        if not parts:
-            return cls.from_dict(_core.decode_imu(b"")[0])
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)})
-
-    def __len__(self) -> int:
-        return int(self.seq.shape[0])
+    def empty(cls) -> ImuFrames:
+        return cls.from_dict(_core.decode_imu(b"")[0])
 
     @property
     def acc_counts(self) -> npt.NDArray[np.int64]:
@@ -66,12 +56,11 @@ class ImuFrames:
 
     def sensor(self, sensor_id: int) -> ImuFrames:
         """The frames of one sensor of the link."""
-        keep = self.sensor_id == sensor_id
-        return ImuFrames(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+        return self.rows(self.sensor_id == sensor_id)
 
 
 @dataclass(frozen=True)
-class ImuStats:
+class ImuStats(Counters):
     """Counters of a decode; ``bytes_in == 28 * frames + bytes_skipped + pending_bytes``."""
 
     bytes_in: int
@@ -86,13 +75,6 @@ class ImuStats:
     bytes_skipped: int
     bytes_truncated: int
     pending_bytes: int
-
-    @classmethod
-    def from_dict(cls, d: dict[str, int]) -> ImuStats:
-        return cls(**{f.name: int(d[f.name]) for f in fields(cls)})
-
-    def as_dict(self) -> dict[str, int]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def encode(time_us: npt.ArrayLike, sensor_id: npt.ArrayLike, data: npt.ArrayLike, first_seq: int = 0) -> bytes:
@@ -111,30 +93,12 @@ def decode_file(path: str | PathLike[str]) -> tuple[ImuFrames, ImuStats]:
     return decode(Path(path).read_bytes())
 
 
-class ImuDecoder:
+class ImuDecoder(TypedDecoder):
     """Streaming decoder: ``feed`` chunks of any size, then ``finish``; chunked feeding gives
     exactly the frames and counters of one ``decode``. No parameters: the format fixes the rules."""
 
+    frames_type = ImuFrames
+    stats_type = ImuStats
+
     def __init__(self) -> None:
-        self._inner = _core.ImuDecoder()
-
-    def feed(self, data: bytes | bytearray | memoryview) -> ImuFrames:
-        return ImuFrames.from_dict(self._inner.feed(data))
-
-    def finish(self) -> ImuFrames:
-        """End of stream: frames complete in the pending bytes; the rest is truncated."""
-        return ImuFrames.from_dict(self._inner.finish())
-
-    def stats(self) -> ImuStats:
-        return ImuStats.from_dict(self._inner.stats())
-
-    def get_state(self) -> dict[str, Any]:
-        """The running state as a JSON-serialisable dict."""
-        return self._inner.get_state()
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Resume from ``get_state()``; an inconsistent state raises CoreError."""
-        self._inner.set_state(state)
-
-    def __repr__(self) -> str:
-        return repr(self._inner)
+        super().__init__(_core.ImuDecoder())
