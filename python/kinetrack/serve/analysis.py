@@ -41,7 +41,15 @@ log = logging.getLogger("kinetrack.serve.analysis")
 LIVE_SETTLE_S = 30.0
 LIVE_EMIT_EVERY_S = 5.0
 LIVE_CONTEXT_S = 900.0
-MAX_FEED_BYTES = 1 << 16  # a backlog is fed in pieces of about this size (≈ 23 s of 100-Hz imu28)
+MAX_FEED_BYTES = 1 << 16  # a live stream behind by a few chunks is fed them at once, up to this size
+# A stream with more than this many acknowledged bytes waiting is catching up — a gateway's
+# backlog: it is analysed in the backlog lane, in pieces of
+# BACKLOG_PIECE_BYTES (≈ 6 s of 100-Hz imu28, a few ms of CPU), only while no live stream waits
+# on any worker, or once it has been held back BACKLOG_MAX_DEFER_S (so it progresses under load).
+BACKLOG_BYTES = 1 << 14
+BACKLOG_PIECE_BYTES = 1 << 14
+BACKLOG_MAX_DEFER_S = 0.02
+UNKNOWN_CHUNK_BYTES = 1 << 16  # a chunk known only by its seq (after a restart) counts as this big
 POSTURES = ("lying", "sitting", "standing", "walking", "transition")
 
 
@@ -128,6 +136,11 @@ class StreamWorker:
         self.checkpointed_at = time.monotonic() - random.random() * pool.config.checkpoint_every_s
         self.checkpointed_seq = self.seq  # the seq the stored checkpoint covers
         self.pending: dict[int, bytes | None] = {}
+        self.pending_bytes = 0  # bytes carried in `pending`
+        self.last_piece_bytes = 0  # bytes fed by the latest `step`
+        # [seq, bytes, offset fed] of a chunk being fed in slices (a backlog's big chunk); the
+        # session state is checkpointed only between chunks, never inside one.
+        self.partial: list | None = None
         self.arrived: dict[int, float] = {}
         self.ack_seq = -1
         self._touched_days: dict[str, float] = {}
@@ -144,30 +157,66 @@ class StreamWorker:
     def note(self, msg: ChunkReady) -> None:
         """Take a chunk's notification (its bytes, if carried); analysis happens in `step`."""
         if msg.seq > self.seq and (msg.data is not None or msg.seq not in self.pending):
+            self.pending_bytes += len(msg.data or b"") - len(self.pending.get(msg.seq) or b"")
             self.pending[msg.seq] = msg.data
             if msg.arrived_monotonic:
                 self.arrived[msg.seq] = msg.arrived_monotonic
         self.ack_seq = max(self.ack_seq, msg.ack_seq)
 
-    def step(self) -> bool:
-        """Analyse one piece (the next contiguous chunks, up to MAX_FEED_BYTES); True if more
+    def catching_up(self) -> bool:
+        """True while the stream is a backlog: more than BACKLOG_BYTES acknowledged and not yet
+        analysed (a live 1-s chunk is a few KiB; a chunk known only by its seq counts as
+        UNKNOWN_CHUNK_BYTES)."""
+        waiting = self.ack_seq - self.seq
+        rest = len(self.partial[1]) - self.partial[2] if self.partial is not None else 0
+        if waiting <= 0 and not rest:
+            return False
+        carried = sum(1 for d in self.pending.values() if d is not None)
+        unknown = max(0, waiting - carried - (self.partial is not None))
+        return self.pending_bytes + rest + unknown * UNKNOWN_CHUNK_BYTES > BACKLOG_BYTES
+
+    def _take(self, q: int) -> bytes | None:
+        data = self.pending.pop(q, None)
+        if data is not None:
+            self.pending_bytes -= len(data)
+            return data
+        try:
+            return self.pool.read_chunk(self.device_id, self.stream, q)
+        except ChunkNotDelivered:  # the bus redelivers it; analysis goes on from there
+            return None
+
+    def step(self, max_bytes: int = MAX_FEED_BYTES) -> bool:
+        """Analyse one piece (the next contiguous chunks, up to `max_bytes`; a chunk bigger
+        than that is fed in slices of `max_bytes`, its seq done with the last); True if more
         acknowledged chunks are waiting."""
-        seqs, parts, size = [], [], 0
         q = self.seq + 1
+        if self.partial is None and q <= self.ack_seq:
+            nxt = self.pending.get(q)
+            if nxt is not None and len(nxt) > max_bytes:
+                self.partial = [q, self._take(q), 0]
+        if self.partial is not None:
+            q, data, off = self.partial
+            piece = data[off : off + max_bytes]
+            self.partial[2] = off + len(piece)
+            done = self.partial[2] >= len(data)
+            if done:
+                self.partial = None
+            self.last_piece_bytes = len(piece)
+            self.feed([q] if done else [], piece)
+            return self.seq < self.ack_seq or self.partial is not None
+        seqs, parts, size = [], [], 0
         missing = False
-        while q <= self.ack_seq and size < MAX_FEED_BYTES:
-            data = self.pending.pop(q, None)
+        while q <= self.ack_seq and size < max_bytes:
+            data = self._take(q)
             if data is None:
-                try:
-                    data = self.pool.read_chunk(self.device_id, self.stream, q)
-                except ChunkNotDelivered:  # the bus redelivers it; analysis goes on from there
-                    missing = True
-                    break
+                missing = True
+                break
             seqs.append(q)
             parts.append(data)
             size += len(data)
             q += 1
         if seqs:
+            self.last_piece_bytes = size
             self.feed(seqs, b"".join(parts))
         return self.seq < self.ack_seq and not missing
 
@@ -235,9 +284,10 @@ class StreamWorker:
             )
         for a in self.pool.health_alerts(self, now):
             alerts.append(a)
-        self.seq = seqs[-1]
+        if seqs:
+            self.seq = seqs[-1]
         checkpoint = None
-        if time.monotonic() - self.checkpointed_at >= self.pool.config.checkpoint_every_s:
+        if self.partial is None and time.monotonic() - self.checkpointed_at >= self.pool.config.checkpoint_every_s:
             checkpoint = self._checkpoint(now)
         # Completeness is a running count in the (checkpointed) worker state: written with each
         # checkpoint, when a new day starts, and with any other rows — not as a transaction of its own.
@@ -273,6 +323,8 @@ class StreamWorker:
         }
 
     def checkpoint_now(self) -> None:
+        while self.partial is not None:  # a checkpoint covers whole chunks: finish the one in slices
+            self.step(MAX_FEED_BYTES)
         ck = self._checkpoint(time.time())
         self.pool.storage.store_outputs(epochs=[], events=[], days=[], completeness=[], alerts=[], checkpoint=ck)
         self.checkpointed_at, self.checkpointed_seq = time.monotonic(), self.seq
@@ -319,6 +371,7 @@ class AnalysisPool:
         self.chunks_analysed = 0
         self.errors = 0
         self.status: dict[str, dict] = {}  # patient id → live status
+        self._live_waiting = [0] * n  # per worker thread: its live streams ready (the others read it)
 
     def start(self) -> None:
         for t in self._threads:
@@ -352,11 +405,18 @@ class AnalysisPool:
         return self.rawlog.read(row["segment"], row["position"])[1]
 
     def _run(self, q: queue.Queue) -> None:
-        """Round robin over this worker's streams with work: every message waiting is noted
-        first, then one piece of the stream whose turn it is; a stream with more to do goes to
-        the back. A live chunk so waits for at most one piece of each busy stream, however long
-        another patient's backlog is."""
-        ready: dict[tuple[str, str], None] = {}  # insertion-ordered: the turn order
+        """Two lanes per worker thread, each round robin over its streams: every message
+        waiting is noted first, then one piece of the stream whose turn it is; a stream with
+        more to do goes to the back of its lane. A stream catching up (`catching_up`: a backlog)
+        is in the backlog lane, whose small pieces run only while no live stream waits on any
+        worker (the threads share one interpreter lock, so a backlog anywhere slows live work
+        everywhere), or once held back BACKLOG_MAX_DEFER_S. A live chunk so waits for at most
+        one small backlog piece, however long another patient's backlog is. Streams someone
+        watches live (`wants_live`) take their turn first."""
+        me = self._queues.index(q)
+        live: dict[tuple[str, str], None] = {}  # insertion-ordered: the turn order
+        backlog: dict[tuple[str, str], None] = {}
+        deferred_since: float | None = None
         every_s = max(0.05, float(self.config.checkpoint_every_s))
         swept_at = time.monotonic()
         while True:
@@ -364,11 +424,19 @@ class AnalysisPool:
                 self.checkpoint_idle(q)
                 swept_at = time.monotonic()
             msgs = []
-            if not ready:
+            if not live and not backlog:
                 try:
                     msgs.append(q.get(timeout=every_s))
                 except queue.Empty:
                     continue
+            elif not live and self._live_elsewhere(me):
+                # Only a backlog here while live work waits on another worker: give way briefly.
+                deferred_since = deferred_since or time.monotonic()
+                if time.monotonic() - deferred_since < BACKLOG_MAX_DEFER_S:
+                    try:
+                        msgs.append(q.get(timeout=0.002))
+                    except queue.Empty:
+                        continue
             while True:
                 try:
                     msgs.append(q.get_nowait())
@@ -376,6 +444,7 @@ class AnalysisPool:
                     break
             for msg in msgs:
                 if msg is None:
+                    self._live_waiting[me] = 0
                     self._stop_worker(q)
                     return
                 key = (msg.device_id, msg.stream)
@@ -384,21 +453,52 @@ class AnalysisPool:
                     if w is None:
                         w = self._workers[key] = StreamWorker(self, msg.device_id, msg.stream)
                     w.note(msg)
-                    ready.setdefault(key, None)
+                    if key not in backlog:
+                        live.setdefault(key, None)
                 except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
                     self._failed(key)
-            if not ready:
+            for key in [k for k in live if k in self._workers and self._workers[k].catching_up()]:
+                del live[key]
+                backlog[key] = None
+            self._live_waiting[me] = len(live)
+            if live:
+                key = self._next_live(live)
+                lane, max_bytes = live, MAX_FEED_BYTES
+            elif backlog:
+                if msgs and self._live_elsewhere(me):
+                    continue  # note the new messages' lanes first
+                key = next(iter(backlog))
+                lane, max_bytes = backlog, BACKLOG_PIECE_BYTES
+                deferred_since = None
+            else:
                 continue
-            key = next(iter(ready))
-            del ready[key]
+            del lane[key]
             w = self._workers.get(key)
             if w is None:
                 continue
             try:
-                if w.step():
-                    ready[key] = None
+                if w.step(max_bytes):
+                    (backlog if w.catching_up() else live)[key] = None
             except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
                 self._failed(key)
+            self._live_waiting[me] = len(live)
+
+    def _next_live(self, live: dict[tuple[str, str], None]) -> tuple[str, str]:
+        """The live stream whose turn it is: the first one someone watches, else the first."""
+        hub = getattr(self.events, "hub", None)
+        watched = hub.watched() if hub is not None and len(live) > 1 else None
+        if watched:
+            for key in live:
+                w = self._workers.get(key)
+                if w is not None and w.patient_id in watched:
+                    return key
+        return next(iter(live))
+
+    def _live_elsewhere(self, me: int) -> bool:
+        """Live work waiting on another worker thread (streams ready, or messages not taken)."""
+        return any(n for i, n in enumerate(self._live_waiting) if i != me) or any(
+            q.qsize() for i, q in enumerate(self._queues) if i != me
+        )
 
     def checkpoint_idle(self, q: queue.Queue) -> None:
         """Checkpoint this shard's streams whose analysis went past their checkpoint at least

@@ -39,6 +39,13 @@ class Hub:
     def wants_live(self, pid: str) -> bool:
         return any(pid in c.live for c in list(self.clients))
 
+    def watched(self) -> set[str]:
+        """Patients someone is watching live now (their analysis goes first)."""
+        out: set[str] = set()
+        for c in list(self.clients):
+            out |= c.live
+        return out
+
     # -- thread-safe entry points --------------------------------------------------------------
     def publish_alert(self, event: str, alert: dict, escalated_to_admins: bool = False) -> None:
         msg = json.dumps({"type": "alert", "event": event, "alert": alert}, default=str)
