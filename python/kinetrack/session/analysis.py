@@ -78,6 +78,7 @@ class AnalysisStage:
                 self.falls_problem = f"fall detection unavailable: {exc}"
         else:
             self.falls_problem = "fall detection skipped"
+        self.first_t = -math.inf  # the first sample's time (-inf: none yet, or a state without it)
         self.last_t = -math.inf
         self.emitted_to = -math.inf
         self.open_bout_start = math.inf
@@ -132,6 +133,8 @@ class AnalysisStage:
         # The analyzer gets blocks of at least FEED_BLOCK_S (the fall detector has seen the
         # samples already, in `detect`).
         self._buf.append((t, a, g, q))
+        if not math.isfinite(self.last_t):
+            self.first_t = float(t[0])
         self.last_t = float(t[-1])
         if self.last_t - float(self._buf[0][0][0]) >= FEED_BLOCK_S:
             self._flush()
@@ -148,6 +151,13 @@ class AnalysisStage:
     def _checkpoint(self, T: float):
         hi = T - self.settle_s
         if hi <= self.emitted_to or not math.isfinite(self.last_t):
+            return None
+        if hi <= self.first_t:
+            # Nothing before the horizon yet (a new stream's first settle_s): no row, event or
+            # day can be emitted, so the finish on a copy is skipped; the analyzer is fed and the
+            # horizon moves as at a full checkpoint, so every later emission is the same.
+            self._flush()
+            self.emitted_to = hi
             return None
         self._flush()
         state = self.an.get_state()
@@ -275,6 +285,7 @@ class AnalysisStage:
             "analyzer": self.an.get_state(),
             "falls": None if self.falls is None else self.falls.get_state(),
             "falls_problem": self.falls_problem,
+            "first_t": self.first_t,
             "last_t": self.last_t,
             "emitted_to": self.emitted_to,
             "open_bout_start": self.open_bout_start,
@@ -307,6 +318,7 @@ class AnalysisStage:
                 raise KinetrackError("session state has no fall-detector state but the settings run it")
             self.falls.set_state(st["falls"])
         self.falls_problem = st["falls_problem"]
+        self.first_t = float(st.get("first_t", -math.inf))  # older states: no skipping
         self.last_t = float(st["last_t"])
         self.emitted_to = float(st["emitted_to"])
         self.open_bout_start = float(st["open_bout_start"])
