@@ -86,3 +86,35 @@ def test_bare_url_and_unreachable_server():
 
     with pytest.raises(KinetrackError, match="cannot open PostgreSQL"):
         open_pg_storage(f"postgresql://postgres@127.0.0.1:{free_port()}/x", connect_args={"connect_timeout": 2})
+
+
+def test_storage_recovers_after_the_server_restarts(postgres_server):
+    """Connections are not pinged before use: after a restart at most the first statement on a
+    dead pooled connection fails (with a clear storage error), and the next ones reconnect."""
+    import sqlalchemy.exc
+
+    st = open_pg_storage(postgres_server.create_database())
+    st.create_patient("p1", "P", "UTC", "lower_back", "thesis-nelson2005")
+    assert st.get_patient("p1")["id"] == "p1"
+    r = postgres_server._run(
+        str(postgres_server.bindir / "pg_ctl"),
+        "-D",
+        str(postgres_server.data),
+        "-l",
+        str(postgres_server.dir / "log"),
+        "-m",
+        "fast",
+        "-w",
+        "restart",
+    )
+    assert r.returncode == 0, r.stderr
+    failures = 0
+    for _ in range(3):
+        try:
+            assert st.get_patient("p1")["id"] == "p1"
+        except sqlalchemy.exc.DBAPIError as exc:
+            assert exc.connection_invalidated  # recognised as a lost connection, the pool renews
+            failures += 1
+    assert failures <= 1
+    assert st.get_patient("p1")["id"] == "p1"
+    st.engine.dispose()

@@ -42,6 +42,7 @@ log = logging.getLogger("kinetrack.bench.serve_scale")
 
 PROFILE = "modern-imu"
 CHUNK_S = 1.0
+LIVE_WARMUP_S = 35  # chunks sent before a live measurement: past the session's 30-s start-up
 
 
 def add_arguments(p) -> None:
@@ -53,7 +54,17 @@ def add_arguments(p) -> None:
     p.add_argument("--p99-ms", type=float, default=100.0, help="sustained: end-to-end p99 at most this")
     p.add_argument("--no-takeover", action="store_true", help="skip the kill -9 takeover measurement")
     p.add_argument("--drain-devices", type=int, default=60, help="backlog-drain capacity test: devices (0 = skip)")
-    p.add_argument("--drain-s", type=float, default=20.0, help="seconds of chunks per device in the backlog")
+    p.add_argument(
+        "--drain-s",
+        type=float,
+        default=90.0,
+        help="seconds of chunks per device in the backlog (> the session's 30-s start-up, or little is analysed)",
+    )
+    p.add_argument("--drain-timeout-s", type=float, default=300.0, help="give up a drain after this long")
+    p.add_argument(
+        "--live-devices", type=int, default=40, help="fixed live load for the 1-vs-2-worker comparison (0 = skip)"
+    )
+    p.add_argument("--live-s", type=float, default=30.0, help="seconds of the fixed live load")
     p.add_argument("--no-ramp", action="store_true", help="skip the live device ramp")
     p.add_argument("--fhir-patient-days", type=int, default=1000)
     p.add_argument("--fhir-bouts", type=int, default=40, help="walking bouts per day in the FHIR export")
@@ -122,8 +133,8 @@ class Worker:
         fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-    def stats(self, reset: bool = False) -> dict:
-        url = f"http://127.0.0.1:{self.port}/stats" + ("?reset=1" if reset else "")
+    def stats(self, reset: bool = False, counts: bool = False) -> dict:
+        url = f"http://127.0.0.1:{self.port}/stats?reset={int(reset)}&counts={int(counts)}"
         with urllib.request.urlopen(url, timeout=10) as r:
             return json.loads(r.read())
 
@@ -321,6 +332,104 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
     )
 
 
+def live_compare(args, chunks: list[bytes], records: list[dict]) -> None:
+    """The same live load — `--live-devices` devices × `--live-s` one-second chunks at real
+    time, the same bytes and schedule — through ingest → JetStream → 1 worker, then → 2 workers
+    (pinned to a core each). Per configuration: chunks analysed by the end of the load + 5 s,
+    end-to-end latency (stored by JetStream → analysed), the workers' CPU-s per chunk and this
+    process's (load generator + ingest) CPU-s per chunk, which says whether ingest or the
+    analysis is the bottleneck on this machine."""
+    from ..serve.bus_nats import NatsBus
+    from ..serve.ingest import Ingest
+    from ..serve.rawlog import RawLog
+    from ..serve.roles import open_shared_storage
+
+    n_dev, n_s = args.live_devices, int(args.live_s)
+    cpus = sorted(os.sched_getaffinity(0))
+    out: dict[int, dict] = {}
+    for n_w in (1, 2):
+        work = args.work_dir / f"live{n_w}"
+        work.mkdir(parents=True, exist_ok=True)
+        purge_nats(args.nats)
+        db = fresh_database(args.database)
+        storage = open_shared_storage(db)
+        pin = n_w > 1 and len(cpus) >= n_w
+        wk = [Worker(db, args.nats, work, f"l{n_w}-{i}", cpus[i] if pin else None) for i in range(n_w)]
+        bus = NatsBus(args.nats, worker_id="bench-live")
+        ing = Ingest(storage, RawLog(work / "ingest-raw"), bus)
+        ing.start()
+        try:
+            ids = [f"l{n_w}-{i:04d}" for i in range(n_dev)]
+            register(storage, ids, time.time())
+            run_step(ing, ids, chunks, 0, 1)  # chunk 0: the workers lease every patient first
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
+                time.sleep(0.2)
+            # Past the sessions' start-up (the first ≈ 30 s are held for calibration, then
+            # analysed at once): sent as a backlog, not measured.
+            warm = [
+                ing.submit(f"d-{p}", "s1", q, q * len(chunks[0]), hashlib.sha256(chunks[q]).hexdigest(), chunks[q], 0.0)
+                for q in range(1, LIVE_WARMUP_S + 1)
+                for p in ids
+            ]
+            for f in warm:
+                f.result(timeout=120)
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                if sum(w.stats(counts=True)["chunks_analysed"] for w in wk) >= n_dev * (LIVE_WARMUP_S + 1):
+                    break
+                time.sleep(0.5)
+            base = [w.stats(reset=True, counts=True)["chunks_analysed"] for w in wk]
+            cpu0, me0 = [w.cpu_s() for w in wk], time.process_time()
+            t0 = time.monotonic()
+            sent = run_step(ing, ids, chunks, LIVE_WARMUP_S + 1, LIVE_WARMUP_S + n_s + 1)
+            me = time.process_time() - me0
+            end = time.monotonic() + 5.0
+            while time.monotonic() < end:
+                got = sum(w.stats(counts=True)["chunks_analysed"] - b for w, b in zip(wk, base))
+                if got >= sent["sent"]:
+                    break
+                time.sleep(0.5)
+            wall = time.monotonic() - t0
+            cpu = [w.cpu_s() - c for w, c in zip(wk, cpu0)]
+            st = [w.stats() for w in wk]
+            got = sum(x["chunks_analysed"] - b for x, b in zip(st, base))
+            lat = [x for x in st if x["latency_n"]]
+            r = {
+                "chunks_sent": sent["sent"],
+                "chunks_analysed": got,
+                "analysed_per_s": round(got / wall, 1),
+                "e2e_p50_ms": float(np.median([x["latency_p50_ms"] for x in lat])) if lat else None,
+                "e2e_p99_ms": max((x["latency_p99_ms"] for x in lat), default=None),
+                "ack_p99_ms": round(sent["ack_p99_ms"], 1),
+                "worker_cpu_ms_per_chunk": round(1e3 * sum(cpu) / max(1, got), 3),
+                "ingest_cpu_ms_per_chunk": round(1e3 * me / max(1, sent["sent"]), 3),
+            }
+            out[n_w] = r
+            records.append(record("live", n_dev, "devices", workers=n_w, pinned=pin, rate_hz=RATE_HZ, **r))
+        finally:
+            ing.stop()
+            bus.close()
+            for w in wk:
+                w.stop()
+            storage.engine.dispose()
+    one, two = out[1], out[2]
+    records.append(
+        record(
+            "live_two_vs_one_worker",
+            round(two["chunks_analysed"] / max(1, one["chunks_analysed"]), 3),
+            "ratio",
+            what="chunks analysed under the same live load, 2 workers / 1 worker (1.0 = both kept up)",
+            devices=n_dev,
+            p99_ms_one=one["e2e_p99_ms"],
+            p99_ms_two=two["e2e_p99_ms"],
+            worker_cpu_ms_per_chunk_one=one["worker_cpu_ms_per_chunk"],
+            worker_cpu_ms_per_chunk_two=two["worker_cpu_ms_per_chunk"],
+            ingest_cpu_ms_per_chunk=one["ingest_cpu_ms_per_chunk"],
+        )
+    )
+
+
 def drain(args, chunks: list[bytes], records: list[dict]) -> None:
     """Analysis capacity without the ingest path: a backlog of `--drain-devices` devices ×
     `--drain-s` one-second chunks, analysed (a) by the one-node pool with one thread, fed
@@ -328,12 +437,14 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
     (first to last analysed chunk) and per CPU second of the analysing process(es) — the machine
     is shared, so CPU seconds are the fair unit: chunks per CPU-second = devices one core keeps
     up with (each device sends 1 chunk/s), when latency is not the limit."""
+    from ..serve.alerts import AlertService
     from ..serve.analysis import AnalysisPool
     from ..serve.bus import ChunkReady
     from ..serve.bus_nats import NatsBus
     from ..serve.config import ServeConfig
+    from ..serve.hub import Hub
     from ..serve.rawlog import RawLog
-    from ..serve.roles import NoAnalysis, open_shared_storage
+    from ..serve.roles import open_shared_storage
 
     n_dev, n_s = args.drain_devices, int(args.drain_s)
     work = args.work_dir / "drain"
@@ -350,10 +461,6 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
     register(st, ids, time.time())
     cfg = ServeConfig(data_dir=work / "one", database_url=db, analysis_workers=1)
 
-    class Quiet(NoAnalysis):
-        def analysed(self, *a) -> None:
-            pass
-
     class Timed(AnalysisPool):
         first = last = None
 
@@ -362,14 +469,15 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
             self.last = time.time()
             self.first = self.first or self.last
 
-    pool = Timed(cfg, st, RawLog(work / "one" / "raw"), Quiet())
+    # The one-node service's own alert path (AlertService, as Service wires it), like the workers'.
+    pool = Timed(cfg, st, RawLog(work / "one" / "raw"), AlertService(cfg, st, Hub()))
     pool.start()
     batch = msgs(ids)
     t0 = time.monotonic()
     cpu0 = time.process_time()  # this process does nothing else meanwhile
     for m in batch:
         pool.submit(m)
-    while pool.chunks_analysed < total and time.monotonic() - t0 < 600:
+    while pool.chunks_analysed < total and time.monotonic() - t0 < args.drain_timeout_s:
         time.sleep(0.05)
     cpu = time.process_time() - cpu0
     wall = (total - 1) / (pool.last - pool.first)
@@ -398,9 +506,9 @@ def drain(args, chunks: list[bytes], records: list[dict]) -> None:
             for i in range(0, len(batch), 500):
                 bus.publish_batch(batch[i : i + 500])
             done = 0
-            while done < total and time.monotonic() - t0 < 600:
-                time.sleep(0.2)
-                stats = [w.stats() for w in wk]
+            while done < total and time.monotonic() - t0 < args.drain_timeout_s:
+                time.sleep(0.5)
+                stats = [w.stats(counts=True) for w in wk]
                 done = sum(x["chunks_analysed"] for x in stats)
             cpu = [w.cpu_s() - c for w, c in zip(wk, cpu0)]
             first = min(x["first_done_at"] for x in stats if x["first_done_at"])
@@ -475,10 +583,12 @@ def run(args) -> int:
     logging.basicConfig(level=logging.WARNING)
     args.work_dir.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
-    chunks = device_chunks(int(max(args.step_s, 40.0)) + 1)
+    chunks = device_chunks(int(max(args.step_s, 40.0, args.drain_s, args.live_s + LIVE_WARMUP_S)) + 1)
     if not args.no_ramp:
         for n in (int(x) for x in args.workers.split(",")):
             measure(args, n, chunks, records)
+    if args.live_devices:
+        live_compare(args, chunks, records)
     if args.drain_devices:
         drain(args, chunks, records)
     by_w = {r["workers"]: r["value"] for r in records if r["metric"] == "devices"}

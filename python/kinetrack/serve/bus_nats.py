@@ -292,10 +292,12 @@ class NatsBus:
         while len(self.owned) > target:
             await self._release(max(self.owned))
             changed = True
-        # Each worker tries the patients in its own order, so workers starting together collide little.
-        order = sorted(patients, key=lambda t: hashlib.sha1(f"{self.worker_id}/{t}".encode()).digest())
-        held = set(await self._keys(self.leases))  # leases live now (any worker's)
-        want = [t for t in order if t not in self.owned and t not in held][: max(0, target - len(self.owned))]
+        want: list[str] = []
+        if len(self.owned) < target:  # listing the leases costs a consumer on the server: only when taking more
+            # Each worker tries the patients in its own order, so workers starting together collide little.
+            order = sorted(patients, key=lambda t: hashlib.sha1(f"{self.worker_id}/{t}".encode()).digest())
+            held = set(await self._keys(self.leases))  # leases live now (any worker's)
+            want = [t for t in order if t not in self.owned and t not in held][: target - len(self.owned)]
 
         async def lease(tok: str) -> str | None:
             try:

@@ -165,7 +165,10 @@ def _http(metrics: Metrics, ready: threading.Event, addr: str, stats=None) -> Th
                 body, ctype = metrics.exposition()
                 code = 200
             elif self.path.startswith("/stats") and stats is not None:
-                body = json.dumps(stats(reset=self.path.endswith("reset=1"))).encode()
+                from urllib.parse import parse_qs, urlsplit
+
+                q = parse_qs(urlsplit(self.path).query)
+                body = json.dumps(stats(reset=q.get("reset") == ["1"], counts=q.get("counts") == ["1"])).encode()
                 ctype, code = "application/json", 200
             else:
                 body, ctype, code = b'{"status":404}', "application/json", 404
@@ -201,10 +204,20 @@ def run_worker(
     pool = WorkerPool(config, storage, rawlog, events)
     pool.bus = bus
 
-    def stats(reset: bool = False) -> dict:
-        """Latencies since the last reset and each patient's analysed seq (for benchmarks)."""
+    def stats(reset: bool = False, counts: bool = False) -> dict:
+        """Latencies since the last reset and each patient's analysed seq (for benchmarks);
+        `counts`: only the counters (cheap enough to poll while measuring CPU)."""
         import numpy as np
 
+        if counts:
+            return {
+                "latency_n": len(pool.latency_s),
+                "chunks_analysed": pool.chunks_analysed,
+                "backlog": pool.backlog(),
+                "errors": pool.errors,
+                "first_done_at": pool.first_done_at,
+                "last_done_at": pool.last_done_at,
+            }
         lat = np.asarray([latency_of(v) for v in list(pool.latency_s)], dtype=np.float64) * 1e3
         if reset:
             pool.latency_s.clear()
@@ -271,7 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data-dir", type=Path, required=True)
     p.add_argument("--worker-id", default=None)
     p.add_argument("--lease-ttl-s", type=float, default=LEASE_TTL_S)
-    p.add_argument("--checkpoint-every-s", type=float, default=5.0)
+    p.add_argument(
+        "--checkpoint-every-s",
+        type=float,
+        default=ServeConfig.checkpoint_every_s,
+        help="session checkpoint interval (the one-node default; a takeover re-analyses at most this much)",
+    )
     p.add_argument("--threads", type=int, default=2, help="analysis threads")
     p.add_argument("--http", default="127.0.0.1:0", help="health/metrics address (host:port)")
     args = p.parse_args(argv)

@@ -6,8 +6,12 @@ on one or many machines:
 * the audit log's hash chain is extended under a transaction-scoped advisory lock, so two
   processes appending at once cannot both chain onto the same previous entry (SQLite serialises
   writers by itself; a thread lock only serialises one process);
-* connections are checked before use (`pool_pre_ping`) and the pool is sized for a worker's
-  threads.
+* the pool is sized for a worker's threads, and connections are not pinged before each use
+  (`pool_pre_ping` cost a database round trip per transaction — a quarter of a worker's
+  samples in a profile): after the server restarts, the first statement on a dead connection
+  fails — a worker replays that patient, ingest answers 503 and the gateway re-sends — and
+  SQLAlchemy then replaces the pool's connections; connections are also renewed every
+  `POOL_RECYCLE_S`.
 
 `kinetrack serve --database postgresql://…` selects it (a bare `postgresql://` URL is given the
 psycopg 3 driver). Migrations are the shared versioned ones (`storage/migrations.py`)."""
@@ -25,6 +29,7 @@ from .storage.sql import Storage, audit_hash, canonical_json
 
 AUDIT_LOCK_KEY = 0x6B74_6175  # "ktau": the advisory lock id serialising audit appends
 MIGRATE_LOCK_KEY = 0x6B74_6D67  # "ktmg": held while one process migrates
+POOL_RECYCLE_S = 600  # a pooled connection older than this is replaced at checkout
 
 
 def normalise_url(url: str) -> str:
@@ -74,7 +79,9 @@ def open_pg_storage(url: str, pool_size: int = 8, **engine_kw) -> PgStorage:
 
     url = normalise_url(url)
     try:
-        engine = create_engine(url, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size, **engine_kw)
+        engine = create_engine(
+            url, pool_size=pool_size, max_overflow=pool_size, pool_recycle=POOL_RECYCLE_S, **engine_kw
+        )
         # Several roles may start at once: one migrates, the others wait and find it done.
         with engine.connect() as lock:
             lock.execute(text("SELECT pg_advisory_lock(:k)"), {"k": MIGRATE_LOCK_KEY})
