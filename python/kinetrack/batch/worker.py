@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import time
 import traceback
 from pathlib import Path
@@ -92,10 +93,22 @@ def _run_kinetrack(item: dict, settings: dict, out: Path) -> dict[str, Any]:
     }
 
 
+def _usage_since(ru0) -> dict[str, Any]:
+    """This recording's CPU seconds and context switches: `waits` (voluntary: blocked on I/O, a
+    lock, a pipe) and `preempted` (involuntary: the core was given to another process — load)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    return {
+        "cpu_s": round(ru.ru_utime + ru.ru_stime - ru0.ru_utime - ru0.ru_stime, 3),
+        "waits": ru.ru_nvcsw - ru0.ru_nvcsw,
+        "preempted": ru.ru_nivcsw - ru0.ru_nivcsw,
+    }
+
+
 def process_one(item: dict, settings: dict, out_root: str, content_hash: str, settings_digest: str) -> dict[str, Any]:
     """Analyse one recording into `out_root/recordings/<id>/`; returns its summary row (status
     "ok" or "error" with the message)."""
     t0 = time.perf_counter()
+    ru0 = resource.getrusage(resource.RUSAGE_SELF)
     out = Path(out_root) / "recordings" / item["id"]
     out.mkdir(parents=True, exist_ok=True)
     done = out / DONE_FILE
@@ -119,6 +132,7 @@ def process_one(item: dict, settings: dict, out_root: str, content_hash: str, se
             days=len(days),
             issues=len(got["issues"]),
             seconds=round(time.perf_counter() - t0, 3),
+            **_usage_since(ru0),
         )
         record = {
             "row": row,

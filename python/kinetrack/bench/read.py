@@ -348,6 +348,12 @@ def _batch_scaling(src: Path, copies: int, work: Path, rec) -> None:
         walls[workers] = time.perf_counter() - t0
         ok = sum(r["status"] == "ok" for r in res["rows"])
         rec(f"batch {copies} x {src.name}", f"{workers} workers", "wall_s", walls[workers], "s", ok=ok)
+        # Load or serialisation? The workers' CPU seconds, their voluntary context switches
+        # (blocked: I/O, a lock, a pipe) and involuntary ones (preempted: other processes).
+        for key, unit in (("cpu_s", "s"), ("waits", "1"), ("preempted", "1")):
+            total = sum(float(r.get(key) or 0) for r in res["rows"])
+            rec(f"batch {copies} x {src.name}", f"{workers} workers", f"workers_{key}", total, unit)
+        rec(f"batch {copies} x {src.name}", f"{workers} workers", "loadavg_1min", os.getloadavg()[0], "1")
     same = pd.read_parquet(work / "batch-out-1/study/person_days.parquet").equals(
         pd.read_parquet(work / "batch-out-2/study/person_days.parquet")
     )
