@@ -2,30 +2,16 @@
 //! the Python tests; expected values built by construction, see that folder's README) and
 //! property tests of resynchronisation under random corruption.
 
-use std::path::PathBuf;
-
 use kinetrack_core::wire::thesis::{
     decode, encode, encode_frame, DecoderStats, Frame, ThesisDecoder, FRAME_LEN,
 };
 use proptest::prelude::*;
 use serde_json::Value;
 
-fn vectors_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors/thesis")
-}
-
-fn read_hex(text: &str) -> Vec<u8> {
-    let digits: String = text
-        .lines()
-        .map(|l| l.split('#').next().unwrap_or(""))
-        .flat_map(|l| l.split_whitespace())
-        .collect();
-    assert!(digits.len().is_multiple_of(2), "odd number of hex digits");
-    (0..digits.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&digits[i..i + 2], 16).expect("hex digit"))
-        .collect()
-}
+#[path = "../src/wire/golden.rs"]
+#[allow(dead_code)]
+mod golden;
+use golden::vectors;
 
 fn expected_frames(doc: &Value) -> Vec<Frame> {
     doc["frames"]
@@ -53,30 +39,9 @@ fn stats_json(s: &DecoderStats) -> Value {
     serde_json::to_value(s).unwrap()
 }
 
-fn vectors() -> Vec<(String, Vec<u8>, Value)> {
-    let mut names: Vec<PathBuf> = std::fs::read_dir(vectors_dir())
-        .expect("tests/vectors/thesis exists")
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "hex"))
-        .collect();
-    names.sort();
-    names
-        .into_iter()
-        .map(|p| {
-            let name = p.file_stem().unwrap().to_string_lossy().into_owned();
-            let bytes = read_hex(&std::fs::read_to_string(&p).unwrap());
-            let doc: Value = serde_json::from_str(
-                &std::fs::read_to_string(p.with_extension("expected.json")).unwrap(),
-            )
-            .unwrap();
-            (name, bytes, doc)
-        })
-        .collect()
-}
-
 #[test]
 fn golden_vectors_decode_as_expected() {
-    let all = vectors();
+    let all = vectors("thesis");
     assert!(all.len() >= 15, "only {} vectors found", all.len());
     for (name, bytes, doc) in &all {
         let (frames, stats) = decode(bytes);
@@ -87,7 +52,7 @@ fn golden_vectors_decode_as_expected() {
 
 #[test]
 fn golden_vectors_byte_by_byte_equal_batch() {
-    for (name, bytes, _) in vectors() {
+    for (name, bytes, _) in vectors("thesis") {
         let mut d = ThesisDecoder::default();
         let mut out = Vec::new();
         for b in &bytes {
@@ -108,7 +73,7 @@ fn clean_vectors_are_what_the_encoder_writes() {
         "ff_runs",
         "rate200_gap",
     ] {
-        let (_, bytes, doc) = vectors().into_iter().find(|v| v.0 == name).unwrap();
+        let (_, bytes, doc) = vectors("thesis").into_iter().find(|v| v.0 == name).unwrap();
         let frames = expected_frames(&doc);
         let ticks: Vec<u16> = frames.iter().map(|f| f.tick).collect();
         let data: Vec<[u16; 9]> = frames.iter().map(|f| f.data).collect();
@@ -264,7 +229,7 @@ fn assert_framed(reference: &[u64], got: &[u64], dropped: u64, name: &str) {
 
 #[test]
 fn golden_vectors_follow_the_documented_rule() {
-    for (name, bytes, doc) in vectors() {
+    for (name, bytes, doc) in vectors("thesis") {
         let (offsets, counters) = reference_decode(&bytes);
         let exp: Vec<u64> = expected_frames(&doc)
             .iter()

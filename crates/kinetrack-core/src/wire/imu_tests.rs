@@ -2,12 +2,11 @@
 //! vectors in `tests/vectors/imu` (shared with the firmware's C tests; expected values built by
 //! construction in their `make_vectors.py`), save/restore, and resynchronisation properties.
 
-use std::path::PathBuf;
-
 use proptest::prelude::*;
 use serde_json::Value;
 
 use super::*;
+use crate::wire::golden::vectors;
 
 #[test]
 fn crc_check_value() {
@@ -65,22 +64,6 @@ fn encode_checks_lengths() {
     assert!(check_length(8).is_err() && check_length(10).is_err() && check_length(23).is_ok());
 }
 
-fn vectors_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors/imu")
-}
-
-fn read_hex(text: &str) -> Vec<u8> {
-    let digits: String = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .flat_map(|l| l.split_whitespace())
-        .collect();
-    (0..digits.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&digits[i..i + 2], 16).unwrap())
-        .collect()
-}
-
 fn expected_frames(doc: &Value) -> Vec<Frame> {
     doc["frames"]
         .as_array()
@@ -105,31 +88,9 @@ fn expected_frames(doc: &Value) -> Vec<Frame> {
         .collect()
 }
 
-fn vectors() -> Vec<(String, Vec<u8>, Value)> {
-    let mut names: Vec<PathBuf> = std::fs::read_dir(vectors_dir())
-        .expect("tests/vectors/imu exists")
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "hex"))
-        .collect();
-    names.sort();
-    names
-        .into_iter()
-        .map(|p| {
-            let name = p.file_stem().unwrap().to_string_lossy().to_string();
-            let bytes = read_hex(&std::fs::read_to_string(&p).unwrap());
-            let doc: Value = serde_json::from_str(
-                &std::fs::read_to_string(vectors_dir().join(format!("{name}.expected.json")))
-                    .unwrap(),
-            )
-            .unwrap();
-            (name, bytes, doc)
-        })
-        .collect()
-}
-
 #[test]
 fn golden_vectors_decode_as_constructed() {
-    let all = vectors();
+    let all = vectors("imu");
     assert!(all.len() >= 15, "only {} vectors", all.len());
     for (name, bytes, doc) in all {
         let (frames, stats) = decode(&bytes);
@@ -144,7 +105,7 @@ fn golden_vectors_decode_as_constructed() {
 
 #[test]
 fn golden_vectors_byte_by_byte_and_through_saved_state() {
-    for (name, bytes, doc) in vectors() {
+    for (name, bytes, doc) in vectors("imu") {
         let mut dec = ImuDecoder::new();
         let mut frames = Vec::new();
         for (i, b) in bytes.iter().enumerate() {

@@ -1,5 +1,7 @@
 //! Wire codecs: byte-exact encoders and streaming decoders of device formats.
 
+#[cfg(test)]
+mod golden;
 pub mod imu;
 pub mod thesis;
 pub mod wt901;

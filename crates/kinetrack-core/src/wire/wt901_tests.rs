@@ -2,27 +2,10 @@
 //! `make_vectors.py`, also read by tests/test_wire_wt901.py), byte-by-byte feeding through
 //! saved state, and resynchronisation after damage anywhere.
 
-use std::path::PathBuf;
-
 use serde_json::Value;
 
 use super::*;
-
-fn vectors_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors/wt901")
-}
-
-fn read_hex(text: &str) -> Vec<u8> {
-    let digits: String = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .flat_map(|l| l.split_whitespace())
-        .collect();
-    (0..digits.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&digits[i..i + 2], 16).unwrap())
-        .collect()
-}
+use crate::wire::golden::vectors;
 
 fn expected_samples(doc: &Value) -> Vec<Sample> {
     doc["samples"]
@@ -30,24 +13,6 @@ fn expected_samples(doc: &Value) -> Vec<Sample> {
         .unwrap()
         .iter()
         .map(|s| serde_json::from_value(s.clone()).unwrap())
-        .collect()
-}
-
-fn vectors() -> Vec<(String, Vec<u8>, Value)> {
-    let mut names: Vec<PathBuf> = std::fs::read_dir(vectors_dir())
-        .expect("tests/vectors/wt901 exists")
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "hex"))
-        .collect();
-    names.sort();
-    names
-        .into_iter()
-        .map(|p| {
-            let name = p.file_stem().unwrap().to_string_lossy().to_string();
-            let bytes = read_hex(&std::fs::read_to_string(&p).unwrap());
-            let text = std::fs::read_to_string(vectors_dir().join(format!("{name}.expected.json")));
-            (name, bytes, serde_json::from_str(&text.unwrap()).unwrap())
-        })
         .collect()
 }
 
@@ -59,7 +24,7 @@ fn params(doc: &Value) -> Wt901Params {
 
 #[test]
 fn golden_vectors_decode_as_constructed() {
-    let all = vectors();
+    let all = vectors("wt901");
     assert!(all.len() >= 9, "only {} vectors", all.len());
     for (name, bytes, doc) in all {
         let (samples, stats) = decode(params(&doc), &bytes).unwrap();
@@ -74,7 +39,7 @@ fn golden_vectors_decode_as_constructed() {
 
 #[test]
 fn golden_vectors_byte_by_byte_and_through_saved_state() {
-    for (name, bytes, doc) in vectors() {
+    for (name, bytes, doc) in vectors("wt901") {
         let mut dec = Wt901Decoder::new(params(&doc)).unwrap();
         let mut out = Vec::new();
         for (i, b) in bytes.iter().enumerate() {
@@ -108,7 +73,10 @@ fn checksum_is_the_low_byte_of_the_sum() {
 
 #[test]
 fn one_damaged_byte_costs_at_most_two_samples_and_never_the_clock() {
-    let (_, clean, doc) = vectors().into_iter().find(|v| v.0 == "clean").unwrap();
+    let (_, clean, doc) = vectors("wt901")
+        .into_iter()
+        .find(|v| v.0 == "clean")
+        .unwrap();
     let (good, _) = decode(params(&doc), &clean).unwrap();
     for pos in 0..clean.len() {
         for flip in [0x01u8, 0x80, 0xFF] {
