@@ -17,11 +17,14 @@ number still counts. `lost_frames` sums (seq - previous seq - 1) over forward st
 
 from __future__ import annotations
 
-import json
 import struct
+import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from vector_files import counters, write_vectors  # noqa: E402  (tests/vectors/vector_files.py)
+
 FRAME_LEN = 28
 SYNC = b"\xa5\x5a"
 
@@ -88,24 +91,24 @@ class Stream:
         return out
 
 
+COUNTERS = (
+    "bytes_in",
+    "frames",
+    "crc_errors",
+    "bad_lengths",
+    "unknown_frames",
+    "lost_frames",
+    "duplicate_frames",
+    "seq_resets",
+    "time_wraps",
+    "bytes_skipped",
+    "bytes_truncated",
+    "pending_bytes",
+)
+
+
 def stats(n_bytes, frames, **kw):
-    s = dict(
-        bytes_in=n_bytes,
-        frames=frames,
-        crc_errors=0,
-        bad_lengths=0,
-        unknown_frames=0,
-        lost_frames=0,
-        duplicate_frames=0,
-        seq_resets=0,
-        time_wraps=0,
-        bytes_skipped=0,
-        bytes_truncated=0,
-        pending_bytes=0,
-    )
-    s.update(kw)
-    assert s["bytes_in"] == FRAME_LEN * frames + s["bytes_skipped"], "every byte accounted for"
-    return s
+    return counters(COUNTERS, FRAME_LEN, n_bytes, frames, **kw)
 
 
 VECTORS = []
@@ -384,18 +387,9 @@ def build():
     )
 
 
-def to_hex(b: bytes) -> str:
-    return "\n".join(" ".join(f"{x:02X}" for x in b[i : i + FRAME_LEN]) for i in range(0, len(b), FRAME_LEN)) + "\n"
-
-
 def main() -> None:
     build()
-    for name, description, data, frames, st in VECTORS:
-        header = f"# {name}: {description}\n# {len(data)} bytes, 28 per line from offset 0.\n"
-        (HERE / f"{name}.hex").write_text(header + to_hex(data))
-        doc = {"name": name, "description": description, "frames": frames, "stats": st}
-        (HERE / f"{name}.expected.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {len(VECTORS)} vectors to {HERE}")
+    write_vectors(HERE, VECTORS, FRAME_LEN)
 
 
 if __name__ == "__main__":

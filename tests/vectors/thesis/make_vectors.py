@@ -10,11 +10,14 @@ README.md). Only `struct` is used to lay out bytes, so this file shares no code 
 
 from __future__ import annotations
 
-import json
 import struct
+import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from vector_files import counters, write_vectors  # noqa: E402  (tests/vectors/vector_files.py)
+
 FRAME_LEN = 22
 
 
@@ -59,24 +62,24 @@ def ticks(n: int, start: int = 1000, step: int = 17) -> list[int]:
     return [start + step * i for i in range(n)]
 
 
+COUNTERS = (
+    "bytes_in",
+    "frames",
+    "framing_errors",
+    "bytes_skipped",
+    "bytes_truncated",
+    "tick_wraps",
+    "gaps",
+    "missing_frames",
+    "duplicate_ticks",
+    "tick_outliers",
+    "pending_bytes",
+    "frames_dropped",
+)
+
+
 def stats(n_bytes: int, frames: int, **kw: int) -> dict[str, int]:
-    s = dict(
-        bytes_in=n_bytes,
-        frames=frames,
-        framing_errors=0,
-        bytes_skipped=0,
-        bytes_truncated=0,
-        tick_wraps=0,
-        gaps=0,
-        missing_frames=0,
-        duplicate_ticks=0,
-        tick_outliers=0,
-        pending_bytes=0,
-        frames_dropped=0,
-    )
-    s.update(kw)
-    assert s["bytes_in"] == FRAME_LEN * frames + s["bytes_skipped"], "every byte accounted for"
-    return s
+    return counters(COUNTERS, FRAME_LEN, n_bytes, frames, **kw)
 
 
 VECTORS: list[tuple[str, str, bytes, list, dict]] = []
@@ -358,21 +361,9 @@ def build() -> None:
     )
 
 
-def to_hex(b: bytes) -> str:
-    lines = []
-    for i in range(0, len(b), FRAME_LEN):
-        lines.append(" ".join(f"{x:02X}" for x in b[i : i + FRAME_LEN]))
-    return "\n".join(lines) + "\n"
-
-
 def main() -> None:
     build()
-    for name, description, data, frames, st in VECTORS:
-        header = f"# {name}: {description}\n# {len(data)} bytes, 22 per line from offset 0.\n"
-        (HERE / f"{name}.hex").write_text(header + to_hex(data))
-        doc = {"name": name, "description": description, "frames": frames, "stats": st}
-        (HERE / f"{name}.expected.json").write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {len(VECTORS)} vectors to {HERE}")
+    write_vectors(HERE, VECTORS, FRAME_LEN)
 
 
 if __name__ == "__main__":
