@@ -210,3 +210,5 @@ def print_cv(summary: dict[str, Any], default: dict[str, dict[str, float]], peer
             print(f"{label:<28}{d:<20}{'':<10}{_cells(figs)}  {goal_ratio(figs):5.2f}")
     b = summary["best"]
     print(f"best on the worst held-out fold: {b['setting']} with {b['params']} (chosen on all foot datasets)")
+    same = default == summary["settings"][b["setting"]]["in_sample"]["figures"]
+    print(f"the shipped default gives {'the same' if same else 'OTHER'} figures as that choice")
