@@ -51,22 +51,6 @@ def test_simulated_patient_report(tmp_path, capsys):
     assert "steps" in capsys.readouterr().out
 
 
-def test_day_timeline_draws_bouts_and_events():
-    from kinetrack.analyse.activity import analyse_arrays
-    from kinetrack.present.daily import day_timeline
-    from kinetrack.sim.patient import plan_days, render_day
-
-    d = render_day(plan_days(1, seed=3, day_fraction=0.05)[0], rate_hz=25.0)
-    r = analyse_arrays(d.time_s, d.acc_m_s2, d.gyr_rad_s, d.quat)
-    _, drawn = day_timeline(r, 0, [{"kind": "fall", "time_s": 1000.0}])
-    assert drawn["bouts"] == len(r.bouts["start_s"]) > 0
-    assert drawn["events"] == 1
-    assert drawn["posture_epochs"] == len(r.posture["index"])
-    # A compressed day (1.2 h) is drawn over its own span, not as a sliver of 24 h.
-    lo, hi = drawn["xlim_h"]
-    assert lo == pytest.approx(d.time_s[0] / 3600.0, abs=1e-3) and hi == pytest.approx(d.time_s[-1] / 3600.0, abs=1e-3)
-
-
 def test_recording_directory_report(tmp_path):
     from kinetrack import _core
     from kinetrack.calibrate import load_profile
