@@ -194,6 +194,15 @@ def test_kill_9_of_demo_leaves_no_orphans_and_a_second_demo_is_refused(tmp_path)
     rnd = random.Random(8)
     for k in range(3):
         out = tmp_path / f"demo{k}"
+        before = None
+        if k == 2:  # a finished demo first: the killed one must leave it whole (one-unit commit)
+            rc, err = run_sub(
+                "demo", "-o", out, "--scenario", "walking", "--speed", "16", "--patient-days", "0", env=ENV
+            )
+            assert rc == 0, err
+            listed = read_outputs_manifest(out)["files"]
+            before = {n: (out / n).read_bytes() for n in listed}
+            assert "recording/raw.bin" in before and "summary.html" in before
         demo = start("demo", "-o", out, "--scenario", "walking", "--speed", "4")
         deadline = time.monotonic() + 30
         while not processes_mentioning(f"{out}/port") and time.monotonic() < deadline:
@@ -213,8 +222,13 @@ def test_kill_9_of_demo_leaves_no_orphans_and_a_second_demo_is_refused(tmp_path)
         orphans = processes_mentioning(str(out))
         for pid in orphans:  # do not leave them running if the test fails
             os.kill(pid, signal.SIGKILL)
-        record("kill -9 of demo", "handled" if not orphans else "data_lost", f"orphans {orphans}")
-        assert not orphans
+        intact = True
+        if before is not None:
+            verify_outputs(out, list(before))  # still exactly the previous demo's bytes
+            intact = {n: (out / n).read_bytes() for n in read_outputs_manifest(out)["files"]} == before
+        ok = not orphans and intact
+        record("kill -9 of demo", "handled" if ok else "data_lost", f"orphans {orphans}, previous demo intact {intact}")
+        assert ok, (orphans, intact)
 
 
 def test_two_runs_at_once_one_waits_or_is_refused(rec, tmp_path):

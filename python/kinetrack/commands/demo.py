@@ -120,14 +120,25 @@ def _patient_report(out_dir: Path, n_days: int) -> list[Path]:
     return files + sorted((out_dir / ASSETS_DIR).iterdir())
 
 
-def _fresh(path: Path, out: Path) -> None:
-    """Remove a previous demo's recording/truth — only inside a directory this command made."""
-    if path.exists():
-        if not (out / MARKER).exists():
-            from ..errors import KinetrackError
+def _foreign(path: Path, out: Path) -> None:
+    """Refuse an -o whose recording/truth folders this command did not make (before any work)."""
+    if path.exists() and not (out / MARKER).exists():
+        from ..errors import KinetrackError
 
-            raise KinetrackError(f"{path} exists and was not written by `kinetrack demo`; choose another -o")
-        shutil.rmtree(path)
+        raise KinetrackError(f"{path} exists and was not written by `kinetrack demo`; choose another -o")
+
+
+def _drop_legacy(out: Path) -> None:
+    """A demo folder from before outputs.json: its files are not in any commit's set, so they
+    are removed here, just before the new set is committed (only in a folder this command made)."""
+    from ..io.atomic import read_outputs_manifest
+
+    if not (out / MARKER).exists():
+        return
+    listed = read_outputs_manifest(out)["files"]
+    for name in ("truth", "recording", "report", PATIENT_REPORT_DIR):
+        if (out / name).is_dir() and not any(k.startswith(name + "/") for k in listed):
+            shutil.rmtree(out / name)
 
 
 def _key_moment(rec_dir: Path, truth_dir: Path) -> tuple[tuple[float, float] | None, str | None]:
@@ -197,8 +208,7 @@ def truth_comparison(truth_dir: Path, rep: dict) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import DeviceError, KinetrackError
-    from ..present.report import present_recording
+    from ..errors import KinetrackError
     from ..present.sources import simulate_stream
 
     if not args.speed > 0:
@@ -216,10 +226,48 @@ def run(args: argparse.Namespace) -> int:
     # and interleave this one's recording.
     demo_lock = folder_lock(out, what="demo folder")
     demo_lock.__enter__()
-    truth_dir, rec_dir, patient_dir = out / "truth", out / "recording", out / PATIENT_REPORT_DIR
-    for p in (truth_dir, rec_dir, patient_dir):
-        _fresh(p, out)
-    (out / MARKER).write_text("written by kinetrack demo\n")
+    for p in (out / "truth", out / "recording", out / PATIENT_REPORT_DIR):
+        _foreign(p, out)
+    # Everything is made in a staging folder inside `out` and committed as one unit at the end
+    # (io/atomic.Commit, unit "demo": journalled renames, outputs.json listing every file with
+    # its sha256): a killed or failed demo leaves the previous demo whole, never a mix of two.
+    from ..io.atomic import Commit
+
+    commit = Commit(out, unit="demo").__enter__()
+    cwd = os.getcwd()
+    try:
+        stage = commit.staging_dir()
+        # Made from inside the staging folder with relative paths, so every path written into
+        # the outputs ("recording", "truth") is still right once they are renamed into `out`.
+        os.chdir(stage)
+        try:
+            staged = _demo(args, out.resolve(), Path("."), duration_s)
+        finally:
+            os.chdir(cwd)
+        (stage / MARKER).write_text("written by kinetrack demo\n")
+        _drop_legacy(out)
+        commit.adopt_tree(stage)
+    except BaseException as exc:
+        commit.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    commit.__exit__(None, None, None)
+    seen: set[Path] = set()
+    for p in staged:
+        final = out / p
+        if final not in seen:
+            seen.add(final)
+            print(final)
+    return 0
+
+
+def _demo(args: argparse.Namespace, out: Path, stage: Path, duration_s: float) -> list[Path]:
+    """The demo's outputs, written under `stage` (the working directory, "."); returns their
+    paths relative to it."""
+    from ..analyse.report import report_recording
+    from ..errors import DeviceError
+    from ..present.report import present_recording
+
+    truth_dir, rec_dir, patient_dir = stage / "truth", stage / "recording", stage / PATIENT_REPORT_DIR
 
     wall_s = duration_s / args.speed
     # The recorder opens the emulator's symlink, not the pty itself: the emulator removes the
@@ -228,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
     link = out / "port"
     # Their messages and the recorder's status line go to log files: a pipe nobody drains
     # would fill up and block them.
-    logs = {"emulate": out / "emulate.log", "record": out / "record.log"}
+    logs = {"emulate": stage / "emulate.log", "record": stage / "record.log"}
     emu_log = open(logs["emulate"], "wb")
     rec_log = open(logs["record"], "wb")
     from .children import popen, terminate_on_sigterm
@@ -285,11 +333,11 @@ def run(args: argparse.Namespace) -> int:
 
     written = [logs["emulate"], logs["record"]]
     window, moment = _key_moment(rec_dir, truth_dir)
-    written += sorted(p for p in rec_dir.iterdir() if p.is_file())
+    written += sorted(p for p in rec_dir.iterdir() if p.is_file() and not p.name.startswith("."))
     written += sorted(p for p in truth_dir.rglob("*") if p.is_file())
     written += present_recording(
         rec_dir,
-        out,
+        stage,
         truth=truth_dir,
         variant=args.variant,
         orientation=args.orientation,
@@ -310,18 +358,11 @@ def run(args: argparse.Namespace) -> int:
             ),
         },
     )
-    from ..analyse.report import report_recording
-
-    rep = report_recording(rec_dir, out / "report", title=f"kinetrack demo: {args.scenario}, activity report")
-    written += [out / "report" / f for f in rep["files"]]
-    comparison = out / "truth_comparison.json"
+    rep = report_recording(rec_dir, stage / "report", title=f"kinetrack demo: {args.scenario}, activity report")
+    written += [stage / "report" / f for f in rep["files"]]
+    comparison = stage / "truth_comparison.json"
     comparison.write_text(json.dumps(truth_comparison(truth_dir, rep), indent=1) + "\n")
     written.append(comparison)
     if args.patient_days:
         written += _patient_report(patient_dir, args.patient_days)
-    seen: set[Path] = set()
-    for p in written:
-        if p not in seen:
-            seen.add(p)
-            print(p)
-    return 0
+    return written
