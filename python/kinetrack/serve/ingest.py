@@ -238,6 +238,7 @@ class Ingest:
                         "received_at": now,
                     }
                 )
+                had_gap = st.max_seq > st.ack_seq  # chunks held above a missing one
                 if p.seq > st.max_seq + 1:
                     new_gaps.append(
                         {
@@ -258,7 +259,7 @@ class Ingest:
                     st.ack_seq, st.next_offset = q, off + ln
                 for q in [q for q in st.recent if q < st.ack_seq - RECENT_KEEP]:
                     del st.recent[q]
-                if st.ack_seq > before:
+                if st.ack_seq > before and had_gap:  # in-order chunks close no gap: no statement
                     filled.append({"device_id": p.device_id, "stream": p.stream, "ack_seq": st.ack_seq, "at": now})
                 touched[key] = st
                 ready.append(ChunkReady(p.device_id, p.stream, st.patient_id, p.seq, st.ack_seq, p.data, p.arrived))

@@ -56,6 +56,13 @@ class Service:
             self._devices[token_hash] = dev
         return dev
 
+    def device_cache_peek(self, token_hash: str) -> tuple[bool, dict | None]:
+        """(cached?, device) without touching the database."""
+        with self._dev_lock:
+            if token_hash in self._devices:
+                return True, self._devices[token_hash]
+        return False, None
+
     def device_cache_clear(self) -> None:
         with self._dev_lock:
             self._devices.clear()

@@ -3,6 +3,7 @@ checks, per-patient access (a patient you may not see does not exist: 404), and 
 
 from __future__ import annotations
 
+import asyncio
 import re
 import time
 
@@ -93,7 +94,7 @@ def audit(service, user: dict | str, action: str, pid: str | None, **detail) -> 
     service.storage.append_audit(actor, action, pid, detail)
 
 
-def device_from_token(request: Request) -> dict:
+def _device_token_hash(request: Request) -> str:
     token = bearer(request)
     if not token:
         raise Problem(
@@ -102,13 +103,29 @@ def device_from_token(request: Request) -> dict:
             "a device token is required (Authorization: Bearer <token>)",
             {"WWW-Authenticate": "Bearer"},
         )
-    service = svc(request)
-    dev = service.device_cache_get(token_hash(token))
+    return token_hash(token)
+
+
+def _valid_device(dev: dict | None) -> dict:
     if dev is None or dev["revoked"]:
         raise Problem(
             401, "unauthenticated", "the device token is not valid or was revoked", {"WWW-Authenticate": "Bearer"}
         )
     return dev
+
+
+def device_from_token(request: Request) -> dict:
+    return _valid_device(svc(request).device_cache_get(_device_token_hash(request)))
+
+
+async def device_from_token_async(request: Request) -> dict:
+    """`device_from_token` for the chunk upload, on the event loop: a cached token (every
+    chunk after a device's first) needs no database read, so no hop to a worker thread."""
+    service, h = svc(request), _device_token_hash(request)
+    hit, dev = service.device_cache_peek(h)
+    if not hit:
+        dev = await asyncio.to_thread(service.device_cache_get, h)
+    return _valid_device(dev)
 
 
 def own_device(did: str, dev: dict) -> None:

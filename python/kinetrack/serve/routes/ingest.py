@@ -16,7 +16,7 @@ from ..auth import check_chunk_signature, chunk_message
 from ..ingest import MAX_SEQ, ChunkConflict
 from ..problems import Problem
 from ..rawlog import StorageError, StorageFull
-from .deps import STREAM_RE, device_from_token, own_device, svc
+from .deps import STREAM_RE, device_from_token, device_from_token_async, own_device, svc
 
 router = APIRouter(tags=["ingest"])
 HEX64 = re.compile(r"^[0-9a-fA-F]{64}$")
@@ -96,7 +96,7 @@ def stream_state(did: str, stream: str, request: Request, dev: dict = Depends(de
 
 @router.post("/devices/{did}/streams/{stream}/chunks/{seq}")
 async def upload_chunk(
-    did: str, stream: str, seq: int, request: Request, dev: dict = Depends(device_from_token)
+    did: str, stream: str, seq: int, request: Request, dev: dict = Depends(device_from_token_async)
 ) -> dict:
     arrived = time.monotonic()
     own_device(did, dev)

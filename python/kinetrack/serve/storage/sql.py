@@ -81,10 +81,27 @@ class Storage:
         self.engine = engine
         self.dialect = engine.dialect.name
         self._audit_lock = threading.Lock()
+        self._stmts: dict = {}  # statements of the hot paths, built once
 
     # -- helpers -------------------------------------------------------------------------------
     def _insert(self, table, ignore_on: list[str] | None = None, update_cols: list[str] | None = None):
-        """INSERT … ON CONFLICT (ignore_on) DO NOTHING / DO UPDATE SET update_cols."""
+        """INSERT … ON CONFLICT (ignore_on) DO NOTHING / DO UPDATE SET update_cols; built once per
+        shape (a statement object keeps its cache key, so the hot paths do not recompute it)."""
+        key = (table.name, tuple(ignore_on or ()), ignore_on is None, tuple(update_cols or ()))
+        got = self._stmts.get(key)
+        if got is None:
+            got = self._stmts[key] = self._build_insert(table, ignore_on, update_cols)
+        return got
+
+    def _insert_alert_returning(self):
+        got = self._stmts.get("alert-returning")
+        if got is None:
+            got = self._stmts["alert-returning"] = self._insert(
+                s.alerts, ["patient_id", "rule", "event_time"]
+            ).returning(s.alerts.c.id)
+        return got
+
+    def _build_insert(self, table, ignore_on: list[str] | None, update_cols: list[str] | None):
         ins = (postgresql if self.dialect == "postgresql" else sqlite).insert(table)
         if ignore_on is None:
             return ins
@@ -335,16 +352,20 @@ class Storage:
                 )
             if new_gaps:
                 c.execute(s.gaps.insert(), new_gaps)
-            for g in filled:
+            if filled:
                 c.execute(
                     update(s.gaps)
                     .where(
-                        (s.gaps.c.device_id == g["device_id"])
-                        & (s.gaps.c.stream == g["stream"])
-                        & (s.gaps.c.to_seq <= g["ack_seq"])
+                        (s.gaps.c.device_id == bindparam("b_did"))
+                        & (s.gaps.c.stream == bindparam("b_stream"))
+                        & (s.gaps.c.to_seq <= bindparam("b_ack"))
                         & s.gaps.c.filled_at.is_(None)
                     )
-                    .values(filled_at=g["at"])
+                    .values(filled_at=bindparam("b_at")),
+                    [
+                        {"b_did": g["device_id"], "b_stream": g["stream"], "b_ack": g["ack_seq"], "b_at": g["at"]}
+                        for g in filled
+                    ],
                 )
 
     def get_chunk(self, did: str, stream: str, seq: int) -> dict | None:
@@ -422,9 +443,7 @@ class Storage:
                 # replay after a restart rewrites the same value instead of adding twice.
                 c.execute(self._insert(s.completeness, ["patient_id", "day"], ["received_s"]), completeness)
             for a in alerts:
-                res = c.execute(
-                    self._insert(s.alerts, ["patient_id", "rule", "event_time"]).values(**a).returning(s.alerts.c.id)
-                )
+                res = c.execute(self._insert_alert_returning(), a)
                 got = res.first()
                 if got is not None:
                     new.append({**a, "id": int(got[0])})
@@ -435,9 +454,7 @@ class Storage:
                     )
             if checkpoint is not None:
                 c.execute(
-                    self._insert(s.checkpoints, ["device_id", "stream"], ["seq", "state", "updated_at"]).values(
-                        **checkpoint
-                    )
+                    self._insert(s.checkpoints, ["device_id", "stream"], ["seq", "state", "updated_at"]), checkpoint
                 )
         for a in new:
             if isinstance(a.get("data"), str):
