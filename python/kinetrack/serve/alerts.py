@@ -57,6 +57,8 @@ class AlertService:
                     "down": np.round(smp.down_sensor[idx], 4).tolist(),
                     "posture": status.get("posture"),
                     "enmo_mg": status.get("enmo_mg"),
+                    "posture_now": status.get("posture_now"),
+                    "enmo_mg_now": status.get("enmo_mg_now"),
                     "sent_at": time.time(),
                 },
             )

@@ -66,6 +66,29 @@ def plain(x):
     return x
 
 
+def now_values(time_s: np.ndarray, acc_m_s2: np.ndarray, upright_axis) -> dict:
+    """Provisional posture and ENMO of the latest samples (for a patient watched live): the
+    analyzer's own epoch classifiers (kinetrack core) on the last posture epoch and the last
+    ENMO epoch the block reaches, unsmoothed and before non-wear — what the settled `posture`
+    and `enmo_mg` (LIVE_SETTLE_S later) will usually say, seconds after the samples."""
+    from .. import _core
+    from ..analyse.activity import ENMO_EPOCH_S, POSTURE_EPOCH_S
+
+    out: dict = {"posture_now": None, "enmo_mg_now": None}
+    if len(time_s) < 2:
+        return out
+    p = _core.classify_posture(time_s, acc_m_s2, epoch_s=POSTURE_EPOCH_S, upright_axis=[float(v) for v in upright_axis])
+    if len(p["index"]):
+        k = int(np.argmax(np.asarray(p["n_samples"])[::-1]))  # the latest of the fullest epochs
+        code = int(np.asarray(p["posture"])[::-1][k])
+        out["posture_now"] = POSTURES[code] if 0 <= code < len(POSTURES) else None
+    e = _core.enmo_epochs(time_s, acc_m_s2, ENMO_EPOCH_S)
+    if len(e["index"]):
+        v = float(np.asarray(e["enmo_mg"])[-1])
+        out["enmo_mg_now"] = v if math.isfinite(v) else None
+    return out
+
+
 def load_rules(spec: str | None) -> list:
     """The shipped rules plus the user rules of `spec` ("module:factory", the factory returning
     `analyse.rules.Rule` objects), fresh objects on every call (one set per session)."""
@@ -494,6 +517,10 @@ class AnalysisPool:
                     return key
         return next(iter(live))
 
+    def _watched(self, pid: str) -> bool:
+        wants = getattr(getattr(self.events, "hub", None), "wants_live", None)
+        return bool(wants is not None and wants(pid))
+
     def _live_elsewhere(self, me: int) -> bool:
         """Live work waiting on another worker thread (streams ready, or messages not taken)."""
         return any(n for i, n in enumerate(self._live_waiting) if i != me) or any(
@@ -583,6 +610,8 @@ class AnalysisPool:
                 quat=[float(x) for x in smp.quat[-1]],
                 down=[float(x) for x in smp.down_sensor[-1]],
             )
+            if self._watched(w.patient_id):
+                st.update(now_values(smp.time_s, smp.acc_m_s2, w.session.settings.upright_axis))
         for e in epochs:
             d = e["data"]
             if e["kind"] == "posture_epoch":

@@ -225,7 +225,19 @@ def status(pid: str, request: Request, user: dict = Depends(current_user)) -> di
         "lag_s": None if sample_utc is None else max(0.0, time.time() - sample_utc),
         **{
             k: live.get(k)
-            for k in ("device_time_s", "posture", "enmo_mg", "nonwear", "quat", "down", "ack_seq", "analysed_seq", "qc")
+            for k in (
+                "device_time_s",
+                "posture",
+                "enmo_mg",
+                "posture_now",
+                "enmo_mg_now",
+                "nonwear",
+                "quat",
+                "down",
+                "ack_seq",
+                "analysed_seq",
+                "qc",
+            )
         },
     }
 

@@ -172,7 +172,7 @@ export class Live {
 
   async loadStatus() {
     const s = await get(`/patients/${enc(this.patient.id)}/status`);
-    if (s.posture !== undefined) this.showFacts(s.posture, s.enmo_mg);
+    if (s.posture !== undefined) this.showFacts(s.posture_now ?? s.posture, s.enmo_mg_now ?? s.enmo_mg);
     if (s.state !== "streaming") {
       const msg = document.getElementById("live-msg");
       msg.hidden = false;
@@ -213,7 +213,8 @@ export class Live {
       down: m.down ? m.down[last] : null,
     };
     this.state.samples += n;
-    if ("posture" in m || "enmo_mg" in m) this.showFacts(m.posture, m.enmo_mg);
+    // The provisional values of the latest second first (seconds old), else the settled ones.
+    if ("posture" in m || "enmo_mg" in m) this.showFacts(m.posture_now ?? m.posture, m.enmo_mg_now ?? m.enmo_mg);
   }
 
   pause() {
