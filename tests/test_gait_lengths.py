@@ -82,20 +82,31 @@ def test_k_is_chosen_on_the_worst_subject_and_held_out():
 def test_lab_trials_stride_and_speed_beside_mobgap(data_root):
     """On both Mobilise-D lab participants, per bout, kinetrack's stride length and walking
     speed are closer to the INDIP than mobgap's pipeline in the same run, and the shipped K is
-    the leave-subjects-out choice."""
+    the leave-subjects-out choice over the full-rate sensor and the thesis device together,
+    the same whichever participant is held out."""
     from kinetrack.bench import gait as bench
 
     trials = [bench.load_trial(p) for p in sorted((data_root / "reference-trials").glob("mobgap-lab__*.h5"))]
     quats = [bench.kinetrack_quat(tr) for tr in trials]
-    ics = {"kinetrack": [bench.kinetrack_ics(tr, q) for tr, q in zip(trials, quats)]}
-    recs = gl.length_records(trials, ics, quats, with_mobgap=True)
+    ics = [bench.kinetrack_ics(tr, q) for tr, q in zip(trials, quats)]
+    recs = gl.length_records(trials, {"kinetrack": ics}, quats, with_mobgap=True)
+    thesis = [bench.as_thesis_device(tr)[0] for tr in trials]
+    tq = [bench.kinetrack_quat(tr) for tr in thesis]
+    recs += gl.joint_k_records(
+        {
+            "full": (trials, ics, quats),
+            "thesis-device": (thesis, [bench.kinetrack_ics(t, q) for t, q in zip(thesis, tq)], tq),
+        }
+    )
     v = {(r["method"], r["trial"], r["metric"]): r["value"] for r in recs}
+    shipped = _core.pdr_default_params()["k_factor"]
+    assert v[("kinetrack", "all", "k_joint_in_sample")] == pytest.approx(shipped)
     for s in ("ha001", "ms001"):
         for metric in ("stride_length_mae_m", "walking_speed_mae_m_s"):
             ours, peer = v[("kinetrack", f"subject:{s}", metric)], v[("mobgap-ionescu", f"subject:{s}", metric)]
             assert ours < peer, (s, metric, ours, peer)
-        assert v[("kinetrack", f"subject:{s}", "k_in_sample")] == pytest.approx(_core.pdr_default_params()["k_factor"])
-    # Healthy participant's bouts within the issue's stride-length goal region (≤ 0.08 m).
+        assert v[("kinetrack", f"subject:{s}", "k_joint_held_out")] == pytest.approx(shipped, abs=0.02)
+    # The healthy participant's bouts within the issue's stride-length goal region (≤ 0.08 m).
     assert v[("kinetrack", "subject:ha001", "stride_length_mae_m")] <= 0.08
 
 

@@ -340,8 +340,12 @@ def run(args: argparse.Namespace) -> int:
         # One detector setting for the full-rate sensor and the thesis device alike.
         full_q = [kinetrack_quat(t) for t in trials] if args.as_thesis_device else quats
         thesis = [as_thesis_device(t)[0] for t in trials]
-        cv_recs += gait_ic_cv.ic_cv_records(
-            {"full": (trials, full_q), "thesis-device": (thesis, [kinetrack_quat(t) for t in thesis])}
+        thesis_q = [kinetrack_quat(t) for t in thesis]
+        cv_recs += gait_ic_cv.ic_cv_records({"full": (trials, full_q), "thesis-device": (thesis, thesis_q)})
+        full_ics = [kinetrack_ics(t, q) for t, q in zip(trials, full_q)]
+        thesis_ics = [kinetrack_ics(t, q) for t, q in zip(thesis, thesis_q)]
+        cv_recs += gait_lengths.joint_k_records(
+            {"full": (trials, full_ics, full_q), "thesis-device": (thesis, thesis_ics, thesis_q)}
         )
     records += cv_recs
     Path(args.out).write_text(json.dumps(records, indent=1))
@@ -365,6 +369,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"scoring floor: the reference's own contacts give cadence MARE {floor_pct:.1f} % by this rule")
     gait_lengths.print_lengths(length_recs)
+    gait_lengths.print_joint_k(cv_recs)
     gait_ic_cv.print_ic_cv(cv_recs)
     qc = [r for r in records if r["method"] == "qc"]
     if qc:

@@ -260,3 +260,67 @@ def print_lengths(records: list[dict]) -> None:
         "SL/WS mae: mean |error| over the reference bouts a method measured, at the shipped K; "
         "K in / out: K chosen on all subjects / on the other subjects (minimax), and the subject's MAE at it"
     )
+
+
+def joint_k_records(conditions: dict[str, tuple[list[dict], list[np.ndarray], list[np.ndarray]]]) -> list[dict]:
+    """Leave-subjects-out choice of K over every device condition at once (`conditions`: name →
+    (trials, kinetrack contacts per trial, orientations)): one K must serve the full-rate
+    sensor and the thesis device alike, so the folds are subject × condition and a subject is
+    held out on all conditions. Records `k_joint_in_sample` (chosen on every subject) and, per
+    subject, `k_joint_held_out` with the subject's MAE per condition at it."""
+    by: dict[tuple[str, str], tuple[list[dict], list[dict]]] = {}
+    for c, (trials, ics, quats) in conditions.items():
+        trials_ok = [i for i, t in enumerate(trials) if "ref_bout_stride_length_m" in t]
+        for i in trials_ok:
+            tr = trials[i]
+            ts, bs = by.setdefault((c, tr["subject"]), ([], []))
+            ts.append(tr)
+            bs.append(unit_k_bouts(tr, ics[i], quats[i], "sensor_height"))
+    if not by:
+        return []
+    keys = sorted(by)
+    subjects = sorted({s for _, s in keys})
+    ds = next(iter(by.values()))[0][0]["dataset"]
+    out = [_rec(ds, "all", "kinetrack", "k_joint_in_sample", choose_k(by, keys), "1")]
+    for s in subjects:
+        train = [k for k in keys if k[1] != s]
+        if not train:
+            continue
+        k = choose_k(by, train)
+        out.append(_rec(ds, f"subject:{s}", "kinetrack", "k_joint_held_out", k, "1"))
+        for c, s2 in keys:
+            if s2 == s:
+                m = "kinetrack" + ("" if c == "full" else f"+{c}")
+                out.append(
+                    _rec(ds, f"subject:{s}", m, "stride_length_mae_m_joint_held_out", subject_mae(*by[(c, s)], k), "m")
+                )
+                out.append(
+                    _rec(
+                        ds,
+                        f"subject:{s}",
+                        m,
+                        "walking_speed_mae_m_s_joint_held_out",
+                        subject_mae(*by[(c, s)], k, "walking_speed_mae_m_s"),
+                        "m/s",
+                    )
+                )
+    return out
+
+
+def print_joint_k(records: list[dict]) -> None:
+    rows = [r for r in records if "joint" in r["metric"]]
+    if not rows:
+        return
+    k_all = next((r["value"] for r in rows if r["metric"] == "k_joint_in_sample"), float("nan"))
+    print(f"\nK over full rate and thesis device together: chosen on all subjects {k_all:.2f}")
+    for r in rows:
+        if r["metric"] == "k_joint_held_out":
+            print(f"  {r['trial'].removeprefix('subject:')}: K chosen on the other subjects {r['value']:.2f}")
+    for m, t in sorted(
+        {(r["method"], r["trial"]) for r in rows if r["metric"].endswith("_joint_held_out") and "mae" in r["metric"]}
+    ):
+        v = {r["metric"]: r["value"] for r in rows if r["method"] == m and r["trial"] == t}
+        print(
+            f"  {m:<36}{t.removeprefix('subject:'):<10} held out: SL {v['stride_length_mae_m_joint_held_out']:.3f} m"
+            f"  WS {v['walking_speed_mae_m_s_joint_held_out']:.3f} m/s"
+        )

@@ -14,11 +14,12 @@
 //! foot length and double support (the feet reach beyond the pendulum's point of contact):
 //! 1.25 in Zijlstra & Hof (leg length as `l`), 1.185 (4.739 / 4) in Mobilise-D's all-cohort
 //! training and 1.147 in mobgap's default (both with the sensor height as `l`). The default,
-//! 1.13, is the value best on the worst development participant by leave-subjects-out
-//! (`kinetrack bench gait`: chosen on either participant alone it is 1.13 / 1.14, on the
-//! larger of each one's stride-length and walking-speed error per bout over the issue-16
-//! goals; docs/analysis.md). Heading is the mean horizontal direction of the sensor's
-//! forward axis over the step, from the orientation filter.
+//! 1.17, is the value best on the worst development participant by leave-subjects-out over
+//! the full-rate sensor and the thesis device together (`kinetrack bench gait`: chosen on
+//! either participant alone it is 1.17 too; the score is the larger of the stride-length and
+//! walking-speed error per bout, each over its issue-16 goal; docs/analysis.md). Heading is
+//! the mean horizontal direction of the sensor's forward axis over the step, from the
+//! orientation filter.
 //!
 //! Streaming latency: one step (a step's length is known at its end contact).
 
@@ -57,7 +58,7 @@ impl Default for PdrParams {
     fn default() -> Self {
         PdrParams {
             sensor_height_m: 1.0,
-            k_factor: 1.13,
+            k_factor: 1.17,
             highpass_hz: 1.0,
             max_step_s: 1.5,
             min_step_s: 0.25,
