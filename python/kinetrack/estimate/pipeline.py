@@ -4,20 +4,20 @@ summary (`qc.json`) into the recording directory.
 
 The filters themselves live in the Rust core; this module only chooses one (by placement, later
 by more), feeds it in chunks so memory stays flat for long recordings, and records which `method`
-produced each column so a later reader knows what it is looking at.
+produced each column so a later reader knows what it is looking at. The pieces it uses have
+their own files and are re-exported here: `tracks.py` (`Tracks`, `read_tracks`), `qc.py`
+(`TimingQC`, `qc_summary`, `read_qc`), `recording_arrays.py` (`RecordingArrays`,
+`arrays_from_table`, `open_recording`).
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..constants import GAP_FACTOR
 from ..errors import FormatError, KinetrackError
 from .methods import (
     STREAM_ORIENTATIONS,
@@ -27,11 +27,43 @@ from .methods import (
     thesis_variant,
     thesis_variant_of_label,
 )
+from .qc import QC_FILE, QC_FORMAT, QC_VERSION, TimingQC, qc_summary, read_qc, timing_qc
+from .recording_arrays import (
+    RecordingArrays,
+    arrays_from_table,
+    file_chunks,
+    open_recording,
+    open_recording_checks,
+    recording_arrays,
+    slice_arrays,
+)
+from .tracks import TRACKS_FILE, Tracks, down_in_sensor, read_tracks
 
-TRACKS_FILE = "tracks.parquet"
-QC_FILE = "qc.json"
-QC_FORMAT = "kinetrack-qc"
-QC_VERSION = 1
+__all__ = [
+    "DEFAULT_CHUNK_ROWS",
+    "QC_FILE",
+    "QC_FORMAT",
+    "QC_VERSION",
+    "STARTUP_SPAN_S",
+    "TRACKS_FILE",
+    "RecordingArrays",
+    "TimingQC",
+    "TrackEstimator",
+    "Tracks",
+    "arrays_from_table",
+    "choose_method",
+    "down_in_sensor",
+    "estimate_tracks",
+    "open_recording",
+    "open_recording_checks",
+    "process_recording",
+    "qc_summary",
+    "read_qc",
+    "read_tracks",
+    "recording_arrays",
+    "startup_params",
+    "timing_qc",
+]
 VARIANTS = THESIS_VARIANTS  # estimate.methods
 ORIENTATIONS = STREAM_ORIENTATIONS
 # 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
@@ -39,88 +71,6 @@ ORIENTATIONS = STREAM_ORIENTATIONS
 DEFAULT_CHUNK_ROWS = 65536
 # Seconds of samples read before filtering starts: more than the start-up calibration's window.
 STARTUP_SPAN_S = 30.0
-_DOWN_EARTH = np.array([0.0, 0.0, -1.0])
-
-
-@dataclass
-class Tracks:
-    """Per-sample estimates, one row per sample (float64 unless noted).
-
-    `down_sensor` is earth's down (ENU −z) seen from the sensor: R(q)ᵀ·[0, 0, −1], a unit vector —
-    the thesis's "down" vector (Fig. 6-3). `method` names the estimator of each quantity.
-    """
-
-    time_s: np.ndarray  # (N,)
-    quat: np.ndarray  # (N, 4) [w, x, y, z] sensor→ENU
-    gyr_bias_rad_s: np.ndarray  # (N, 3)
-    rest: np.ndarray  # (N,) bool
-    vel_m_s: np.ndarray  # (N, 3) earth frame
-    pos_m: np.ndarray  # (N, 3) earth frame
-    down_sensor: np.ndarray  # (N, 3) unit vector in the sensor frame
-    method: dict[str, str] = field(default_factory=dict)
-
-    def __len__(self) -> int:
-        return int(self.time_s.shape[0])
-
-    @staticmethod
-    def concatenate(parts: list[Tracks]) -> Tracks:
-        if not parts:
-            raise KinetrackError("no samples to concatenate")
-        cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAY_FIELDS}
-        return Tracks(**cat, method=dict(parts[0].method))
-
-    def window(self, mask: np.ndarray) -> Tracks:
-        """The rows selected by a boolean mask (a moment of a long recording)."""
-        return Tracks(**{name: getattr(self, name)[mask] for name in _ARRAY_FIELDS}, method=dict(self.method))
-
-    def to_table(self):
-        """A pyarrow table with one column per scalar (quat_w, vel_x_m_s, ...)."""
-        import pyarrow as pa
-
-        cols: dict[str, Any] = {"time_s": self.time_s}
-        for name, (prefix, suffixes, unit) in _COLUMNS.items():
-            arr = getattr(self, name)
-            for i, s in enumerate(suffixes):
-                cols[f"{prefix}_{s}{unit}"] = arr[:, i]
-        cols["rest"] = self.rest.astype(bool)
-        meta = {b"kinetrack.method": json.dumps(self.method).encode()}
-        return pa.table(cols).replace_schema_metadata(meta)
-
-    @classmethod
-    def from_table(cls, table) -> Tracks:
-        names = set(table.column_names)
-
-        def col(n: str) -> np.ndarray:
-            if n not in names:
-                raise FormatError(f"tracks table has no column {n!r}")
-            return table.column(n).to_numpy()
-
-        arrays = {"time_s": col("time_s").astype(np.float64), "rest": col("rest").astype(bool)}
-        for name, (prefix, suffixes, unit) in _COLUMNS.items():
-            arrays[name] = np.column_stack([col(f"{prefix}_{s}{unit}") for s in suffixes]).astype(np.float64)
-        meta = table.schema.metadata or {}
-        method = json.loads(meta.get(b"kinetrack.method", b"{}"))
-        return cls(**arrays, method=method)
-
-
-_ARRAY_FIELDS = ("time_s", "quat", "gyr_bias_rad_s", "rest", "vel_m_s", "pos_m", "down_sensor")
-# Column layout of tracks.parquet: field -> (prefix, component suffixes, unit suffix).
-_COLUMNS = {
-    "quat": ("quat", ("w", "x", "y", "z"), ""),
-    "gyr_bias_rad_s": ("gyr_bias", ("x", "y", "z"), "_rad_s"),
-    "vel_m_s": ("vel", ("x", "y", "z"), "_m_s"),
-    "pos_m": ("pos", ("x", "y", "z"), "_m"),
-    "down_sensor": ("down", ("x", "y", "z"), ""),
-}
-
-
-def down_in_sensor(quat: np.ndarray) -> np.ndarray:
-    """Earth's down (ENU −z) in the sensor frame for each sensor→earth quaternion."""
-    from .. import _core
-
-    quat = np.asarray(quat, dtype=np.float64)
-    conj = quat * np.array([1.0, -1.0, -1.0, -1.0])
-    return _core.quat_rotate(conj, np.broadcast_to(_DOWN_EARTH, (quat.shape[0], 3)))
 
 
 def choose_method(placement: str | None = None, variant: str = "fixed", orientation: str = "thesis") -> dict[str, str]:
@@ -248,214 +198,9 @@ def estimate_tracks(
     return TrackEstimator(method, **params).run(time_s, acc_m_s2, gyr_rad_s)
 
 
-# --- recordings -----------------------------------------------------------------------------
-
-
-@dataclass
-class RecordingArrays:
-    """The columns of a recording the estimators need, in SI, and its metadata."""
-
-    time_s: np.ndarray
-    acc_m_s2: np.ndarray
-    gyr_rad_s: np.ndarray
-    tick: np.ndarray | None = None
-    tick_unwrapped: np.ndarray | None = None
-    meta: dict = field(default_factory=dict)
-    raw: np.ndarray | None = None  # (N, 9) counts as received
-
-
-def open_recording(path: str | Path):
-    """`read_recording` with the errors a user can act on."""
-    path = Path(path)
-    open_recording_checks(path)
-    from ..io.recording import read_recording
-
-    return read_recording(path)
-
-
-def _column(samples: Any, name: str) -> np.ndarray | None:
-    """One column of the recording's sample table (a pyarrow table), None if it has none."""
-    return samples.column(name).to_numpy() if name in samples.column_names else None
-
-
-def _columns3(samples: Any, fmt: str) -> np.ndarray | None:
-    cols = [_column(samples, fmt.format(a)) for a in "xyz"]
-    if any(c is None for c in cols):
-        return None
-    return np.column_stack(cols).astype(np.float64)
-
-
-def recording_arrays(recording: Any, profile: str | None = None) -> RecordingArrays:
-    """Time and calibrated SI arrays of a recording; with `profile`, re-calibrate the raw counts."""
-    from ..calibrate import load_profile
-
-    cal = load_profile(profile) if profile is not None else None
-    return arrays_from_table(recording.samples, dict(getattr(recording, "meta", {}) or {}), cal)
-
-
-def _calibration_counts(samples: Any, meta: dict, cal_profile: Any) -> np.ndarray | None:
-    """(N, 9) counts for `Profile.apply` from the table's raw words, read by the recording's
-    wire format (thesis22 fields as they are; imu28 int16 words as offset binary)."""
-    from ..io.recording_wire import table_counts
-
-    prof = meta.get("profile") if isinstance(meta.get("profile"), dict) else {}
-    wire = meta.get("wire_format") or prof.get("wire_format")
-    if cal_profile is not None:
-        mid = cal_profile["adc"]["mid_scale_counts"]
-    else:
-        mid = (prof.get("adc") or {}).get("mid_scale_counts", 4096.0)
-    return table_counts(samples, wire, mid)
-
-
-def arrays_from_table(samples: Any, meta: dict, cal_profile: Any = None) -> RecordingArrays:
-    """`RecordingArrays` of one sample table (a whole recording or one chunk of it);
-    `cal_profile` (a loaded Profile) re-calibrates the raw counts."""
-    time_s = _column(samples, "time_s")
-    if time_s is None:
-        raise FormatError("recording samples have no time_s column")
-    time_s = np.asarray(time_s, dtype=np.float64)
-    raw = _calibration_counts(samples, meta, cal_profile)
-    if cal_profile is not None:
-        if raw is None:
-            raise FormatError("recording samples have no raw_0.. columns (sample words) to re-calibrate")
-        cal = cal_profile.apply(raw)
-        acc, gyr = np.asarray(cal.acc_m_s2, np.float64), np.asarray(cal.gyr_rad_s, np.float64)
-    else:
-        acc = _columns3(samples, "acc_{}_m_s2")
-        gyr = _columns3(samples, "gyr_{}_rad_s")
-        if acc is None or gyr is None:
-            raise FormatError("recording samples have no acc_{x,y,z}_m_s2 / gyr_{x,y,z}_rad_s columns")
-    return RecordingArrays(
-        time_s,
-        acc,
-        gyr,
-        tick=_column(samples, "tick"),
-        tick_unwrapped=_column(samples, "tick_unwrapped"),
-        meta=meta,
-        raw=raw,
-    )
-
-
-def _chunks(n: int, chunk_rows: int) -> Iterator[slice]:
-    for start in range(0, n, chunk_rows):
-        yield slice(start, min(n, start + chunk_rows))
-
-
 # An interval longer than GAP_FACTOR (kinetrack.constants: the core decoder's 1.5) median
 # intervals is a gap (lost frames, a disconnect), not jitter: one lost frame (2×) is a gap here as
 # in the decoder's counters.
-
-
-class TimingQC:
-    """Sample rate and its irregularity, accumulated chunk by chunk from the per-sample times
-    (which come from the tick). Rate and jitter are over the intervals between consecutive
-    frames; gaps (longer than GAP_FACTOR typical intervals, the typical one being the median of
-    the first chunk) are counted apart so one disconnect does not swamp the jitter."""
-
-    def __init__(self) -> None:
-        self.samples = 0
-        self.first_s: float | None = None
-        self.last_s: float | None = None
-        self.median_dt_s: float | None = None
-        self.n_ok = 0
-        self.sum_ok = 0.0
-        self.sumsq_ok = 0.0
-        self.min_ok = float("inf")
-        self.max_ok = 0.0
-        self.gaps = 0
-        self.gap_time_s = 0.0
-
-    def add(self, time_s: np.ndarray) -> TimingQC:
-        time_s = np.asarray(time_s, dtype=np.float64)
-        if time_s.size == 0:
-            return self
-        joined = time_s if self.last_s is None else np.concatenate([[self.last_s], time_s])
-        self.first_s = float(time_s[0]) if self.first_s is None else self.first_s
-        self.last_s = float(time_s[-1])
-        self.samples += int(time_s.size)
-        dt = np.diff(joined)
-        if dt.size == 0:
-            return self
-        if self.median_dt_s is None:
-            self.median_dt_s = float(np.median(dt))
-        gap = dt > GAP_FACTOR * self.median_dt_s
-        ok = dt[~gap]
-        self.gaps += int(gap.sum())
-        self.gap_time_s += float(dt[gap].sum())
-        if ok.size:
-            self.n_ok += int(ok.size)
-            self.sum_ok += float(ok.sum())
-            self.sumsq_ok += float(np.dot(ok, ok))
-            self.min_ok = min(self.min_ok, float(ok.min()))
-            self.max_ok = max(self.max_ok, float(ok.max()))
-        return self
-
-    def result(self) -> dict[str, float]:
-        if self.samples < 2 or self.n_ok == 0:
-            return {"samples": int(self.samples), "duration_s": 0.0}
-        mean = self.sum_ok / self.n_ok
-        var = max(self.sumsq_ok / self.n_ok - mean * mean, 0.0)
-        return {
-            "samples": int(self.samples),
-            "duration_s": float(self.last_s - self.first_s),
-            "rate_mean_hz": float(1.0 / mean),
-            "dt_mean_s": float(mean),
-            "dt_jitter_s": float(np.sqrt(var)),
-            "dt_min_s": float(self.min_ok),
-            "dt_max_s": float(self.max_ok),
-            "timing_gaps": int(self.gaps),
-            "gap_time_s": float(self.gap_time_s),
-        }
-
-
-def timing_qc(time_s: np.ndarray) -> dict[str, float]:
-    """`TimingQC` of one array of sample times."""
-    return TimingQC().add(time_s).result()
-
-
-def qc_summary(
-    meta: dict, time_s: np.ndarray | None, tracks: Tracks | None = None, timing: TimingQC | None = None
-) -> dict[str, Any]:
-    """QC of one processed recording: the decoder's counters (from meta.json) and the timing
-    (from `time_s`, or from a `TimingQC` accumulated while streaming)."""
-    decoder = meta.get("qc") or {}
-    qc: dict[str, Any] = {
-        "format": QC_FORMAT,
-        "version": QC_VERSION,
-        "decoder": {k: v for k, v in decoder.items() if isinstance(v, (int, float))},
-        "timing": timing.result() if timing is not None else timing_qc(time_s),
-    }
-    if tracks is not None and len(tracks):
-        qc["method"] = dict(tracks.method)
-        qc["rest_fraction"] = float(np.mean(tracks.rest))
-        qc["final_pos_m"] = [float(v) for v in tracks.pos_m[-1]]
-    return qc
-
-
-def _slices(arrays: RecordingArrays, chunk_rows: int) -> Iterator[RecordingArrays]:
-    for sl in _chunks(arrays.time_s.shape[0], chunk_rows):
-        yield RecordingArrays(arrays.time_s[sl], arrays.acc_m_s2[sl], arrays.gyr_rad_s[sl], meta=arrays.meta)
-
-
-def _file_chunks(path: Path, chunk_rows: int, profile: str | None) -> tuple[dict, Iterator[RecordingArrays]]:
-    """The recording's meta and its samples as `RecordingArrays` chunks, read lazily."""
-    from ..io.recording_chunks import iter_samples, open_meta
-
-    open_recording_checks(path)
-    meta, _ = open_meta(path)
-    cal = None
-    if profile is not None:
-        from ..calibrate import load_profile
-
-        cal = load_profile(profile)
-    return meta, (arrays_from_table(t, meta, cal) for t in iter_samples(path, chunk_rows))
-
-
-def open_recording_checks(path: Path) -> None:
-    if not path.exists():
-        raise FormatError(f"{path}: no such recording directory")
-    if not path.is_dir():
-        raise FormatError(f"{path}: not a recording (expected a directory with meta.json)")
 
 
 def process_recording(
@@ -492,9 +237,9 @@ def process_recording(
     if not isinstance(chunk_rows, (int, np.integer)) or chunk_rows < 1:
         raise KinetrackError("chunk_rows must be an integer of at least 1")
     if arrays is not None:
-        meta, chunks = arrays.meta, _slices(arrays, chunk_rows)
+        meta, chunks = arrays.meta, slice_arrays(arrays, chunk_rows)
     else:
-        meta, chunks = _file_chunks(path, chunk_rows, profile)
+        meta, chunks = file_chunks(path, chunk_rows, profile)
     placement = meta.get("placement") if isinstance(meta.get("placement"), str) else None
     if placement is not None and placement.lower() not in known_placements():
         placement = None
@@ -643,31 +388,3 @@ def _navigator(meta: dict):
         acc_range_m_s2=None if acc_range is None else float(acc_range) * GRAVITY_M_S2,
         gyr_range_rad_s=None if gyr_range is None else float(gyr_range),
     )
-
-
-def read_tracks(path: str | Path) -> Tracks:
-    """Tracks written by `process_recording` (a recording directory or the parquet file)."""
-    import pyarrow.parquet as pq
-
-    path = Path(path)
-    file = path / TRACKS_FILE if path.is_dir() else path
-    if not file.is_file():
-        raise FormatError(f"{file}: no tracks; run `kinetrack process` on the recording first")
-    from ..io.atomic import check_output
-
-    check_output(file)  # only the tracks its commit listed, byte for byte
-    try:
-        table = pq.read_table(file)
-    except Exception as exc:  # pyarrow raises several types for a damaged file
-        raise FormatError(f"{file}: not a readable parquet file ({exc})") from None
-    return Tracks.from_table(table)
-
-
-def read_qc(path: str | Path) -> dict[str, Any]:
-    file = Path(path) / QC_FILE
-    if not file.is_file():
-        raise FormatError(f"{file}: no QC summary; run `kinetrack process` first")
-    from ..io.atomic import check_output
-
-    check_output(file)
-    return json.loads(file.read_text())
