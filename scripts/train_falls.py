@@ -2,20 +2,24 @@
 """Train the shipped fall model from SisFall (../shared/data/sisfall) and write
 python/kinetrack/models/falls.json. Features come from the Rust detector (one implementation);
 training data are every subject's concatenated stream at full fidelity AND reduced to the thesis
-device (≈30 Hz irregular, ±1.7 g, ±150 °/s), so one model serves both. Each trial is calibrated
-leave-one-trial-out (six-position fit over the static poses of the subject's other trials, on
-the samples of that fidelity: `evaluation.falls_training.calibrate_trials`), exactly as the benchmark does.
+device (≈30 Hz irregular, ±1.7 g, ±150 °/s, and once more at a random mounting), so one model
+serves both. Each trial is calibrated leave-one-trial-out (six-position fit over the static
+poses of the subject's other trials, on the samples of that fidelity:
+`evaluation.falls_training.calibrate_trials`), exactly as the benchmark does.
 
-    .venv/bin/python scripts/train_falls.py [--data DIR] [--out FILE]
+    .venv/bin/python scripts/train_falls.py [--data DIR] [--out FILE] [--recipe NAME]
 
-The alarm threshold is fixed by principle before looking at any held-out subject: the operating
-point on the pooled leave-one-subject-out curve of the training data where sensitivity first
-reaches 0.97 (the issue's target), see MODEL_CARD.md. `kinetrack bench falls --cv` re-runs that
-evaluation on streams."""
+The recipe (features, forest, threshold rule) is `evaluation.falls_cv.RECIPES[--recipe]`
+(default: DEFAULT_RECIPE). The alarm threshold is chosen on the leave-one-subject-out
+probabilities of all training subjects by the recipe's rule (worst fold: pooled sensitivity
+≥ 0.97 and every subject with falls ≥ 0.90 on both fidelities, then the highest such threshold,
+i.e. the fewest false alarms in every fold). `kinetrack bench falls --cv` re-runs that choice
+nested, with each tested subject held out of it."""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
@@ -24,12 +28,13 @@ sys.path.insert(0, str(ROOT / "python"))
 
 from kinetrack import models  # noqa: E402
 from kinetrack.analyse import falls  # noqa: E402
+from kinetrack.evaluation import falls_cv  # noqa: E402
 from kinetrack.evaluation import falls_training as ft  # noqa: E402
 from kinetrack.io.import_sisfall import read_subject, subjects  # noqa: E402
 from kinetrack.paths import data_dir  # noqa: E402
 
 
-def build(data: Path) -> dict[tuple[str, bool], ft.SubjectCandidates]:
+def build(data: Path) -> dict:
     out = {}
     for folder in subjects(data):
         stream = read_subject(folder)
@@ -45,28 +50,46 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=data_dir() / "sisfall")
     ap.add_argument("--out", type=Path, default=models.model_path(falls.MODEL_NAME))
+    ap.add_argument("--recipe", default=falls_cv.DEFAULT_RECIPE)
     args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    rec = falls_cv.recipe(args.recipe)
     cands = build(args.data)
-    curve = ft.loso_curve(cands)
-    threshold = ft.choose_threshold(curve)
-    for th, sens, fa in curve:
-        print(f"threshold {th:.3f}: CV sensitivity {sens:.3f}, false-alarm candidates {fa}", file=sys.stderr)
+    probs = falls_cv.loso_probabilities(rec, cands)
+    threshold = falls_cv.choose_threshold(cands, probs, rec.threshold_rule)
+    curve = []
+    for th in falls_cv.THRESHOLD_GRID:
+        row = {"threshold": th}
+        for v in falls_cv.EVAL_VARIANTS:
+            rs = [falls_cv.score(c, probs[k], th) for k, c in cands.items() if k[1] == v]
+            p = {f: sum(r[f] for r in rs) for f in ("falls", "falls_detected", "false_alarms", "adl_hours")}
+            row[v] = {
+                "sensitivity": round(p["falls_detected"] / p["falls"], 4),
+                "worst_subject_sensitivity": round(min(r["falls_detected"] / r["falls"] for r in rs if r["falls"]), 4),
+                "false_alarms_per_hour": round(p["false_alarms"] / p["adl_hours"], 3),
+            }
+        curve.append(row)
+        print(f"threshold {th:.3f}: {row['full']} | thesis {row['thesis']}", file=sys.stderr)
     print(f"chosen alarm_probability {threshold}", file=sys.stderr)
-    X, y = ft.stack(cands, lambda k: True)
-    rf = ft.fit_forest(X, y)
+    rf = falls_cv.fit(rec, cands, lambda k: True)
+    n_cand = sum(int((c.label >= 0).sum()) for c in cands.values())
     meta = {
         "task": "fall detection (impact candidates on a continuous stream)",
         "training_data": "SisFall subjects "
         + ", ".join(sorted({k[0] for k in cands}))
         + " (full fidelity, thesis-device reduction, and the reduction at a random mounting)",
-        "n_candidates": int(len(y)),
-        "n_impacts": int(y.sum()),
+        "recipe": rec.name,
+        "recipe_about": rec.about,
+        "n_candidates": n_cand,
+        "n_impacts": sum(int((c.label == 1).sum()) for c in cands.values()),
         "alarm_probability": threshold,
-        "loso_curve": [{"threshold": t, "sensitivity": s, "adl_false_alarm_candidates": f} for t, s, f in curve],
-        "trainer": f"sklearn RandomForestClassifier(n_estimators={ft.N_TREES}, max_depth=10, min_samples_leaf=5, class_weight=balanced_subsample, random_state=0)",
-        "preprocessing": "each trial's accelerometer calibrated leave-one-trial-out (evaluation.falls_training.calibrate_trials: six-position fit over the static poses of the subject's other trials, found on the samples of each fidelity after any thesis-device reduction; left as read when those are < 6 or degenerate: SE01, SE02)",
+        "threshold_rule": rec.threshold_rule,
+        "loso_curve": curve,
+        "trainer": f"sklearn RandomForestClassifier(n_estimators={rec.n_trees}, max_depth={rec.max_depth}, "
+        f"min_samples_leaf={rec.min_samples_leaf}, class_weight=balanced_subsample, random_state=0)",
+        "preprocessing": "each trial's accelerometer calibrated leave-one-trial-out (evaluation.falls_training.calibrate_trials: six-position fit over the static poses of the subject's other trials, found on the samples of each fidelity after any thesis-device reduction; left as read when those are < 6 or degenerate)",
     }
-    model = models.export_forest(rf, falls.FEATURE_NAMES, meta)
+    model = models.export_forest(rf, list(rec.features), meta)
     models.write(model, args.out)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB)", file=sys.stderr)
     return 0

@@ -13,6 +13,7 @@ import pytest
 from kinetrack import _core
 from kinetrack.analyse import falls
 from kinetrack.errors import FormatError
+from kinetrack.evaluation import falls_cv
 from kinetrack.evaluation import falls_training as ft
 from kinetrack.io import import_sisfall
 from kinetrack.sim import scenario, thesis_device
@@ -94,7 +95,10 @@ def test_bad_input_is_a_clear_error():
 
 def test_shipped_model_is_small_and_documented():
     m = falls.load_model()
-    assert m.feature_names == falls.FEATURE_NAMES and m.classes == [0, 1]
+    # The model reads a subset of the detector's features by name (its recipe's).
+    assert set(m.feature_names) <= set(falls.FEATURE_NAMES) and m.classes == [0, 1]
+    assert m.metadata["recipe"] in falls_cv.RECIPES
+    assert m.feature_names == list(falls_cv.RECIPES[m.metadata["recipe"]].features)
     assert 0.0 < m.metadata["alarm_probability"] < 1.0
     path = falls.models.model_path("falls")
     assert path.stat().st_size < 3e6
@@ -244,31 +248,129 @@ def test_sisfall_reader_units_and_concatenation(tmp_path):
 
 @pytest.mark.slow
 def test_held_out_sisfall_subject(data_root):
-    """Retrained without SA02 (the recipe of the shipped model), judged on SA02's stream.
-
-    The recipe includes the training subjects: the alarm threshold is the shipped model's,
-    chosen by leave-one-subject-out on the subjects it was trained on (its metadata names
-    them), and it only fits a forest trained on those. A folder holding more subjects (the
-    shared data has 16; the model was trained on 6) gives a forest whose probabilities that
-    threshold was not chosen for (docs/falls.md)."""
+    """Retrained without SA02 by the shipped model's recipe (its metadata names the recipe and
+    the training subjects), judged on SA02's stream at the shipped threshold (chosen by
+    leave-one-subject-out on those subjects, docs/falls.md)."""
     meta = falls.load_model().metadata
-    recipe = re.findall(r"\bS[AE]\d\d\b", meta["training_data"])
-    assert "SA02" in recipe, meta["training_data"]
+    rec = falls_cv.recipe(meta["recipe"])
+    subjects = re.findall(r"\bS[AE]\d\d\b", meta["training_data"])
+    assert "SA02" in subjects, meta["training_data"]
     folders = import_sisfall.subjects(data_root / "sisfall")
-    streams = {f.name: import_sisfall.read_subject(f) for f in folders if f.name in recipe}  # as read
-    if set(streams) != set(recipe):
-        pytest.skip(f"SisFall subjects {sorted(set(recipe) - set(streams))} of the model's recipe not in the data")
+    streams = {f.name: import_sisfall.read_subject(f) for f in folders if f.name in subjects}  # as read
+    if set(streams) != set(subjects):
+        pytest.skip(f"SisFall subjects {sorted(set(subjects) - set(streams))} of the model's recipe not in the data")
     cands = {}
     for name, st in streams.items():
         if name != "SA02":
             cands.update(ft.variant_candidates(st))  # calibrated leave-one-trial-out
-    rf = ft.fit_forest(*ft.stack(cands, lambda k: True))
-    model = ft.to_model(rf, {"alarm_probability": meta["alarm_probability"]})
+    rf = falls_cv.fit(rec, cands, lambda k: True)
+    model = falls_cv.to_model(rec, rf, {"alarm_probability": meta["alarm_probability"]})
     for thesis in (False, True):
         r = ft.evaluate_stream(streams["SA02"], model, as_thesis_device=thesis)
         assert r["falls"] == 75
-        # Measured with this computation (forest seeds 0-3, 2026-12-24): 74/75 at 200 Hz,
-        # 71-72/75 thesis device, 0 false alarms. Trained on all 15 other subjects of the
-        # shared folder instead (seed 0): 73/75 and 69/75.
+        # Leave-one-subject-out with this recipe (200-tree forests on the same folds, seed 0):
+        # 75/75 at 200 Hz, 71/75 on the thesis device, no false alarm.
         assert r["falls_detected"] >= 70, r["missed"]
-        assert r["false_alarms"] <= 2, r["alarmed_adl"]
+        assert r["false_alarms"] <= 1, r["alarmed_adl"]
+
+
+def _one_split_model(names, feature, threshold):
+    """A one-tree model over `names` that says fall (p = 1) when names[feature] > threshold."""
+    import json
+
+    tree = {
+        "feature": [feature, -2, -2],
+        "threshold": [threshold, 0.0, 0.0],
+        "left": [1, -1, -1],
+        "right": [2, -1, -1],
+        "value": [[], [1.0, 0.0], [0.0, 1.0]],
+    }
+    doc = {"format": "kinetrack-tree-ensemble", "feature_names": names, "classes": [0, 1], "trees": [tree]}
+    return _core.TreeModel(json.dumps(doc))
+
+
+def test_model_reads_a_subset_of_the_features_by_name(fall_motion):
+    """A model names the features it reads (any subset, any order): its probabilities are those
+    of its tree applied to the detector's features of those names."""
+    m = fall_motion
+    t, a, g = m.time_s[::10], m.acc_m_s2[::10], m.gyr_rad_s[::10]
+    plain = falls.detect_falls(t, a, g, model=None)
+    k = falls.FEATURE_NAMES.index("rotation_rad")
+    cut = float(np.median(plain.candidate_features[:, k])) if len(plain.candidate_time_s) > 1 else 0.5
+    model = _one_split_model(["peak_acc_capped_m_s2", "rotation_rad"], 1, cut)
+    r = falls.detect_falls(t, a, g, model=model, alarm_probability=0.5)
+    np.testing.assert_array_equal(r.candidate_probability, (plain.candidate_features[:, k] > cut).astype(float))
+    assert len(r.falls) == int(np.sum(plain.candidate_features[:, k] > cut))
+    with pytest.raises(_core.CoreError, match="not one of the fall detector"):
+        falls.detect_falls(t, a, g, model=_one_split_model(["no_such_feature"], 0, 0.0))
+
+
+def _fake_subject(name, n_falls, fall_p, adl_p):
+    """Candidates of a subject with one fall trial per fall probability and one ADL trial per
+    ADL probability (each trial 100 s), as falls_cv.score reads them."""
+    import types
+
+    codes = ["F01"] * n_falls + ["D01"] * len(adl_p)
+    start = np.arange(len(codes)) * 100.0
+    st = types.SimpleNamespace(
+        trials=[f"{c}_{name}_R{i:02d}" for i, c in enumerate(codes)],
+        codes=codes,
+        start_s=start,
+        end_s=start + 100.0,
+        is_fall=np.array([c.startswith("F") for c in codes]),
+    )
+    p = np.concatenate([fall_p, adl_p])
+    c = ft.SubjectCandidates(
+        name,
+        name.startswith("SE"),
+        start + 50.0,
+        np.zeros((len(p), len(falls.FEATURE_NAMES))),
+        np.array([1] * n_falls + [0] * len(adl_p)),
+        np.arange(len(p)),
+        st,
+    )
+    return c, p
+
+
+def test_threshold_rule_best_on_the_worst_fold():
+    """Two subjects: A's 90 falls score 0.9, B's falls 0.9 except 2 of 10 at 0.5; an ADL of A at
+    0.6. Pooled sensitivity 0.97 of 100 falls tolerates B's two misses, so the pooled rule picks
+    the highest threshold (0.9) while the worst-fold rule (B ≥ 0.9 sensitivity) must keep B's
+    0.5 falls: 0.5; the false alarm at 0.6 is counted in A's score."""
+    a, pa = _fake_subject("SA90", 90, np.full(90, 0.9), np.array([0.6, 0.1]))
+    b, pb = _fake_subject("SA91", 10, np.r_[np.full(8, 0.9), 0.5, 0.5], np.array([0.1]))
+    cands = {(s, v): c for v in falls_cv.EVAL_VARIANTS for s, c in (("SA90", a), ("SA91", b))}
+    probs = {(s, v): p for v in falls_cv.EVAL_VARIANTS for s, p in (("SA90", pa), ("SA91", pb))}
+    assert falls_cv.choose_threshold(cands, probs, "pooled") == 0.9
+    assert falls_cv.choose_threshold(cands, probs, "worst-fold") == 0.5
+    r = falls_cv.score(a, pa, 0.5)
+    assert r["false_alarms"] == 1 and r["falls_detected"] == 90 and r["adl_hours"] == pytest.approx(200 / 3600)
+    assert r["false_alarm_list"][0]["trial"] == "D01_SA90_R90"
+
+
+def test_bench_summary_names_the_worst_subject(capsys):
+    from kinetrack.bench.falls import summarise
+
+    def res(falls_, det, fa, hours):
+        return dict(
+            falls=falls_,
+            falls_detected=det,
+            adl_trials=10,
+            adl_trials_clean=10 - fa,
+            false_alarms=fa,
+            adl_hours=hours,
+            alarmed_adl=[f"D10_X_R0{i}" for i in range(fa)],
+        )
+
+    per = {"SA01": res(75, 74, 1, 0.5), "SE01": res(0, 0, 2, 0.25), "SE02": res(0, 0, 0, 0.25)}
+    recs = summarise("sisfall", "m", per, {}, {"SA01"})
+    worst = next(r for r in recs if r["metric"] == "worst_subject_false_alarms_per_hour")
+    assert worst["trial"] == "SE01" and worst["value"] == pytest.approx(8.0)
+    fah = {r["trial"]: r["value"] for r in recs if r["metric"] == "false_alarms_per_hour"}
+    assert (
+        fah["older"] == pytest.approx(4.0) and fah["young"] == pytest.approx(2.0) and fah["all"] == pytest.approx(3.0)
+    )
+    assert fah["held_out"] == pytest.approx(4.0)
+    by = next(r for r in recs if r["metric"] == "false_alarms_by_activity")
+    assert by["by_code"] == {"D10": 3}
+    assert "worst subject SE01" in capsys.readouterr().out

@@ -3,25 +3,32 @@ subject, trials `<code>_<subject>_R<nn>.txt[.gz]`). Per subject the trials are c
 into one continuous stream and the detector runs over it, as it would on a patient.
 
 Metrics (flat records {dataset, trial, method, metric, value, unit}; trial = subject, `all`
-pooled, `elderly` pooled over SE subjects):
+pooled, `young` (SA) and `older` (SE) pooled):
 - sensitivity: fall trials with a fall alarm whose impact lies inside the trial / fall trials;
-- false_alarms_per_hour: fall alarms inside ADL trials per hour of ADL;
+- false_alarms_per_hour: fall alarms inside ADL trials per hour of ADL (per subject: each
+  subject's own; `worst_subject_false_alarms_per_hour` names the worst subject in `trial`);
 - specificity: ADL trials without a fall alarm / ADL trials;
+- false_alarms_by_activity: the false alarms counted by SisFall activity code (`by_code`);
 - with --as-thesis-device, clip_fraction_{acc,gyr}_{x,y,z}: what the ±1.7 g / ±150 °/s parts
   cannot capture.
 The detector takes calibrated samples: each trial is calibrated with a six-position fit over the
 static poses of the subject's OTHER trials (leave-one-trial-out, `evaluation.falls_training.calibrate_trials`),
 on the samples of the fidelity under test (at full rate, or after the thesis-device reduction);
-each subject's calibration report is a `trials_self_calibrated` record (value: fraction of its
-trials calibrated; `calibration`: the report, per trial).
-Default: the shipped model. --cv: leave-one-subject-out — for each subject the model is
-retrained on the other subjects, with its alarm threshold chosen by an inner leave-one-subject-
-out on those subjects only (nothing of the tested subject is seen)."""
+each subject's calibration report is a `trials_self_calibrated` record.
+
+Default: the shipped model (or --model FILE), run over each stream. Subjects named in the
+model's training data are marked `in_sample` (their figures are a fit, not a test); the others
+are pooled as `held_out`. --cv: nested leave-one-subject-out with --recipe (default: the
+shipped model's recipe): per subject a forest trained on the other subjects, its threshold
+chosen on inner folds of those subjects only (`evaluation.falls_cv`)."""
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
+import logging
+import re
 import resource
 import sys
 import time
@@ -35,7 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, help="SisFall-layout folder (default: <data dir>/sisfall)")
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
-    p.add_argument("--cv", action="store_true", help="leave-one-subject-out retraining")
+    p.add_argument("--cv", action="store_true", help="nested leave-one-subject-out retraining")
+    p.add_argument("--recipe", default=None, help="with --cv: training recipe (evaluation.falls_cv.RECIPES)")
     p.add_argument("--model", default=None, help="model file instead of the shipped one")
     p.add_argument(
         "--both-fidelities",
@@ -54,32 +62,32 @@ def _ratio(num: int, den: int) -> float | None:
     return num / den if den else None
 
 
-def records_for(dataset: str, trial: str, method: str, r: dict) -> list[dict]:
+def records_for(dataset: str, trial: str, method: str, r: dict, **extra) -> list[dict]:
+    base = {"dataset": dataset, "trial": trial, "method": method, **extra}
     out = []
-
-    def rec(metric, value, unit, **extra):
-        out.append(
-            {
-                "dataset": dataset,
-                "trial": trial,
-                "method": method,
-                "metric": metric,
-                "value": value,
-                "unit": unit,
-                **extra,
-            }
-        )
-
     if r["falls"]:
-        rec("sensitivity", _ratio(r["falls_detected"], r["falls"]), "1", n=r["falls"])
+        out.append(
+            dict(base, metric="sensitivity", value=_ratio(r["falls_detected"], r["falls"]), unit="1", n=r["falls"])
+        )
     if r["adl_trials"]:
-        rec("specificity", _ratio(r["adl_trials_clean"], r["adl_trials"]), "1", n=r["adl_trials"])
-        rec(
-            "false_alarms_per_hour",
-            r["false_alarms"] / r["adl_hours"],
-            "1/h",
-            false_alarms=r["false_alarms"],
-            adl_hours=r["adl_hours"],
+        out.append(
+            dict(
+                base,
+                metric="specificity",
+                value=_ratio(r["adl_trials_clean"], r["adl_trials"]),
+                unit="1",
+                n=r["adl_trials"],
+            )
+        )
+        out.append(
+            dict(
+                base,
+                metric="false_alarms_per_hour",
+                value=r["false_alarms"] / r["adl_hours"],
+                unit="1/h",
+                false_alarms=r["false_alarms"],
+                adl_hours=r["adl_hours"],
+            )
         )
     return out
 
@@ -91,8 +99,7 @@ def pool(results: list[dict]) -> dict:
 
 def calibration_record(dataset: str, method: str, cal: dict) -> dict:
     """A subject's self-calibration in the output: the fraction of its trials calibrated (each
-    from the subject's other trials), with the full report (per trial: poses used, offset,
-    scale; which trials were left as read)."""
+    from the subject's other trials), with the full report."""
     return {
         "dataset": dataset,
         "trial": cal["subject"],
@@ -114,79 +121,114 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def evaluate(
-    streams,
-    calibrated,
-    models_for,
-    thesis: bool,
-    dataset: str,
-    method: str,
-    seed_field: dict,
-    log_prefix: str,
-    report_calibration: bool,
-) -> tuple[list[dict], list[dict]]:
-    """Records and per-subject results of one fidelity with the given models."""
-    from ..evaluation import falls_training as ft
+def training_subjects(model) -> set[str]:
+    """Subjects a model was trained on, from its metadata (empty if it does not say)."""
+    return set(re.findall(r"\bS[AE]\d\d\b", str((model.metadata or {}).get("training_data", ""))))
 
-    records, results, elderly = [], [], []
-    for st in streams:
-        r = ft.evaluate_stream(st, models_for(st.subject), as_thesis_device=thesis, calibrated=calibrated[st.subject])
-        results.append(r)
-        if st.elderly:
-            elderly.append(r)
-        records += [dict(x, **seed_field) for x in records_for(dataset, st.subject, method, r)]
-        if thesis and report_calibration:
-            records.append(calibration_record(dataset, method, r["calibration"]))
-            print(
-                log_prefix + "  " + ft.describe_calibration(r["calibration"]) + " (on the thesis-device stream)",
-                flush=True,
-            )
-        if r["clip_fraction"]:
-            for ch in ("acc", "gyr"):
-                for ax, v in zip("xyz", r["clip_fraction"][ch]):
-                    records.append(
-                        {
-                            "dataset": dataset,
-                            "trial": st.subject,
-                            "method": method,
-                            "metric": f"clip_fraction_{ch}_{ax}",
-                            "value": v,
-                            "unit": "1",
-                            **seed_field,
-                        }
-                    )
+
+def summarise(
+    dataset: str, method: str, per_subject: dict[str, dict], extra: dict, in_sample: set | None
+) -> list[dict]:
+    """Per-subject records, the pooled groups, the worst subject and the false alarms by
+    activity; prints one table (subject lines, then the groups)."""
+    records = []
+    for s, r in per_subject.items():
+        flag = {} if in_sample is None else {"in_sample": s in in_sample}
+        records += records_for(dataset, s, method, r, **extra, **flag)
+    groups = {
+        "all": list(per_subject),
+        "young": [s for s in per_subject if s.startswith("SA")],
+        "older": [s for s in per_subject if s.startswith("SE")],
+    }
+    if in_sample is not None:
+        groups["held_out"] = [s for s in per_subject if s not in in_sample]
+        groups["in_sample"] = [s for s in per_subject if s in in_sample]
+    for g, subs in groups.items():
+        if subs:
+            records += records_for(dataset, g, method, pool([per_subject[s] for s in subs]), **extra, subjects=subs)
+    worst = max(per_subject, key=lambda s: per_subject[s]["false_alarms"] / max(per_subject[s]["adl_hours"], 1e-9))
+    rw = per_subject[worst]
+    records.append(
+        dict(
+            dataset=dataset,
+            trial=worst,
+            method=method,
+            metric="worst_subject_false_alarms_per_hour",
+            value=rw["false_alarms"] / rw["adl_hours"],
+            unit="1/h",
+            false_alarms=rw["false_alarms"],
+            adl_hours=rw["adl_hours"],
+            **extra,
+        )
+    )
+    by_code = collections.Counter(
+        (a["code"] if isinstance(a, dict) else a.split("_")[0])
+        for r in per_subject.values()
+        for a in r.get("false_alarm_list", r["alarmed_adl"])
+    )
+    records.append(
+        dict(
+            dataset=dataset,
+            trial="all",
+            method=method,
+            metric="false_alarms_by_activity",
+            value=int(sum(by_code.values())),
+            unit="1",
+            by_code=dict(by_code.most_common()),
+            **extra,
+        )
+    )
+    head = f"[{dataset}{', seed ' + str(extra['forest_seed']) if 'forest_seed' in extra else ''}]"
+    print(f"{head} subject  group  in-sample  sensitivity  FA   ADL h  FA/h  threshold  alarmed ADL")
+    for s, r in per_subject.items():
         sens = f"{r['falls_detected']}/{r['falls']}" if r["falls"] else "-"
+        ins = "-" if in_sample is None else ("yes" if s in in_sample else "no")
+        th = f"{r['threshold']:.3f}" if r.get("threshold") is not None else "-"
         print(
-            f"{log_prefix}{st.subject}: falls detected {sens}, ADL trials clean {r['adl_trials_clean']}/{r['adl_trials']}, "
-            f"false alarms {r['false_alarms']} in {r['adl_hours']:.2f} h"
-            + (f"; missed {r['missed']}" if r["missed"] else "")
-            + (f"; alarmed ADL {r['alarmed_adl']}" if r["alarmed_adl"] else ""),
+            f"{head} {s:7s}  {'young' if s.startswith('SA') else 'older':5s}  {ins:9s}  {sens:11s}  "
+            f"{r['false_alarms']:3d}  {r['adl_hours']:.3f}  {r['false_alarms'] / r['adl_hours']:.2f}  {th:9s}  "
+            f"{' '.join(r['alarmed_adl'])}",
             flush=True,
         )
-    records += [dict(x, **seed_field) for x in records_for(dataset, "all", method, pool(results))]
-    if elderly:
-        pe = pool(elderly)
-        records += [dict(x, **seed_field) for x in records_for(dataset, "elderly", method, pe)]
-        if not pe["falls"]:
-            # Stated in the output rather than left out: the target asks for it.
-            records.append(
+    for g, subs in groups.items():
+        if not subs:
+            continue
+        p = pool([per_subject[s] for s in subs])
+        sens = f"{p['falls_detected']}/{p['falls']} = {p['falls_detected'] / p['falls']:.3f}" if p["falls"] else "n/a"
+        print(
+            f"{head} {g:9s} sensitivity {sens:18s} specificity {p['adl_trials_clean']}/{p['adl_trials']} "
+            f"FA {p['false_alarms']} in {p['adl_hours']:.2f} h = {p['false_alarms'] / p['adl_hours']:.2f}/h"
+        )
+    if rw["false_alarms"]:
+        print(
+            f"{head} worst subject {worst}: {rw['false_alarms']} false alarms = {rw['false_alarms'] / rw['adl_hours']:.2f}/h"
+        )
+    else:
+        print(f"{head} worst subject: none (no subject has a false alarm)")
+    print(f"{head} false alarms by activity: {dict(by_code.most_common())}")
+    return records
+
+
+def _clip_records(dataset, subject, method, r):
+    out = []
+    for ch in ("acc", "gyr"):
+        for ax, v in zip("xyz", r["clip_fraction"][ch]):
+            out.append(
                 {
                     "dataset": dataset,
-                    "trial": "elderly",
+                    "trial": subject,
                     "method": method,
-                    "metric": "sensitivity",
-                    "value": None,
+                    "metric": f"clip_fraction_{ch}_{ax}",
+                    "value": v,
                     "unit": "1",
-                    "n": 0,
-                    **seed_field,
-                    "note": "no elderly subject with falls in this data; cannot be measured",
                 }
             )
-    return records, results
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     from ..analyse import falls
+    from ..evaluation import falls_cv
     from ..evaluation import falls_training as ft
     from ..io.import_sisfall import read_subject, subjects
     from ..paths import data_dir
@@ -195,9 +237,10 @@ def run(args: argparse.Namespace) -> int:
     data = Path(args.data) if args.data else data_dir() / "sisfall"
     fidelities = [False, True] if args.both_fidelities else [bool(args.as_thesis_device)]
     seeds = parse_seeds(args.forest_seeds)
-    if not args.cv and args.forest_seeds != "0":
-        raise KinetrackError("--forest-seeds needs --cv (the shipped model has one seed)")
-    method = "kinetrack-falls-rf" + ("-loso-cv" if args.cv else "")
+    if not args.cv and (args.forest_seeds != "0" or args.recipe):
+        raise KinetrackError("--forest-seeds and --recipe need --cv (they are training choices)")
+    rec = falls_cv.recipe(args.recipe or falls_cv.DEFAULT_RECIPE) if args.cv else None
+    method = "kinetrack-falls-rf" + (f"-loso-cv-{rec.name}" if rec else "")
     streams, calibrated, records = [], {}, []
     for f in subjects(data):
         st = read_subject(f)  # as read: each fidelity is calibrated on its own samples
@@ -207,61 +250,82 @@ def run(args: argparse.Namespace) -> int:
         if False in fidelities:
             records.append(calibration_record("sisfall", method, cal))
         print(ft.describe_calibration(cal), flush=True)
+    if not streams:
+        raise KinetrackError(f"{data}: no SisFall subject folders")
 
-    cands = {}
     if args.cv:
+        log = logging.getLogger("kinetrack.evaluation.falls_cv")
+        if not log.handlers:  # progress of the ~140 forest fits on stdout
+            log.addHandler(logging.StreamHandler(sys.stdout))
+            log.setLevel(logging.INFO)
+        cands = {}
         for st in streams:
             cands.update(ft.variant_candidates(st, calibrated[st.subject]))
+        for seed in seeds:
+            cv = falls_cv.nested_loso(rec, cands, seed)
+            for thesis in fidelities:
+                variant = "thesis" if thesis else "full"
+                dataset = "sisfall-thesis-device" if thesis else "sisfall"
+                per = {
+                    st.subject: falls_cv.score(
+                        cands[(st.subject, variant)],
+                        cv[st.subject]["probabilities"][variant],
+                        cv[st.subject]["threshold"],
+                    )
+                    for st in streams
+                }
+                records += summarise(dataset, method, per, {"forest_seed": seed}, None)
+                for s, r in per.items():
+                    records.append(
+                        dict(
+                            dataset=dataset,
+                            trial=s,
+                            method=method,
+                            metric="alarm_threshold",
+                            value=r["threshold"],
+                            unit="1",
+                            forest_seed=seed,
+                            false_alarm_list=r["false_alarm_list"],
+                            missed=r["missed"],
+                        )
+                    )
     else:
         shipped = falls.load_model(args.model)
-
-    for seed in seeds:
-        models_per_subject = {}
-        if args.cv:
-            for st in streams:
-                train = {k: v for k, v in cands.items() if k[0] != st.subject}
-                threshold = ft.choose_threshold(ft.loso_curve(train, seed=seed))
-                rf = ft.fit_forest(*ft.stack(train, lambda k: True), seed=seed)
-                models_per_subject[st.subject] = ft.to_model(rf, {"alarm_probability": threshold})
-                print(
-                    f"[forest seed {seed}] {st.subject}: retrained without it, alarm threshold {threshold}", flush=True
-                )
-        seed_field = {"forest_seed": seed} if args.cv else {}
+        in_sample = training_subjects(shipped)
         for thesis in fidelities:
             dataset = "sisfall-thesis-device" if thesis else "sisfall"
-            prefix = f"[forest seed {seed}, {dataset}] " if args.cv else f"[{dataset}] "
-            recs, _ = evaluate(
-                streams,
-                calibrated,
-                (lambda s: models_per_subject[s]) if args.cv else (lambda s: shipped),
-                thesis,
-                dataset,
-                method,
-                seed_field,
-                prefix,
-                report_calibration=seed == seeds[0],
-            )
-            records += recs
+            per = {}
+            for st in streams:
+                r = ft.evaluate_stream(st, shipped, as_thesis_device=thesis, calibrated=calibrated[st.subject])
+                r["threshold"] = float(shipped.metadata.get("alarm_probability", 0.5))
+                per[st.subject] = r
+                if thesis:
+                    records.append(calibration_record(dataset, method, r["calibration"]))
+                if r["clip_fraction"]:
+                    records += _clip_records(dataset, st.subject, method, r)
+                records.append(
+                    dict(
+                        dataset=dataset,
+                        trial=st.subject,
+                        method=method,
+                        metric="alarm_threshold",
+                        value=r["threshold"],
+                        unit="1",
+                        alarmed_adl=r["alarmed_adl"],
+                        missed=r["missed"],
+                    )
+                )
+            records += summarise(dataset, method, per, {}, in_sample)
 
     wall = time.perf_counter() - t_start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     run_dataset = "sisfall-thesis-device" if fidelities == [True] else "sisfall"
-    records.append(
-        {"dataset": run_dataset, "trial": "all", "method": method, "metric": "wall_s", "value": wall, "unit": "s"}
-    )
-    records.append(
-        {"dataset": run_dataset, "trial": "all", "method": method, "metric": "peak_rss_mb", "value": rss, "unit": "MB"}
-    )
+    for metric, value, unit in (("wall_s", wall, "s"), ("peak_rss_mb", rss, "MB")):
+        records.append(
+            {"dataset": run_dataset, "trial": "all", "method": method, "metric": metric, "value": value, "unit": unit}
+        )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(records, indent=1))
-    for rec in records:
-        if rec["trial"] in ("all", "elderly"):
-            value = "n/a" if rec["value"] is None else f"{rec['value']:.4f}"
-            head = f"{rec['dataset']:22s}" + (f" seed {rec['forest_seed']}" if "forest_seed" in rec else "")
-            print(
-                f"{head} {rec['trial']:8s} {rec['metric']:22s} {value} {rec['unit']}"
-                + (f"  ({rec['note']})" if "note" in rec else "")
-            )
     if args.cv and len(seeds) > 1:
         for dataset in sorted({r["dataset"] for r in records if "forest_seed" in r}):
             for metric in ("sensitivity", "false_alarms_per_hour"):
@@ -279,8 +343,9 @@ def run(args: argparse.Namespace) -> int:
                 )
     if not any(st.elderly and st.is_fall.any() for st in streams):
         print(
-            "note: no elderly subject with falls in this data; elderly sensitivity cannot be measured here",
+            "note: no older subject with falls in this data (SisFall's one, SE06, is held back): "
+            "older adults' sensitivity cannot be measured here",
             file=sys.stderr,
         )
-    print(f"wrote {len(records)} records to {args.out}")
+    print(f"wrote {len(records)} records to {args.out} ({wall:.0f} s)")
     return 0

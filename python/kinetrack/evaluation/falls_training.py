@@ -1,7 +1,7 @@
 """Training and evaluation data of the fall detector (SisFall layout): leave-one-trial-out
 self-calibration, labelled candidates (full rate and as the thesis device would have measured
-them), the forest recipe (scikit-learn, evaluation only: the shipped model is a plain JSON tree
-ensemble the core reads), leave-one-subject-out curves and the operating point."""
+them) and the stream-level evaluation of a model. The training recipes, the leave-subjects-out
+evaluation and the operating point are `evaluation.falls_cv`."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _core, models
-from ..analyse.falls import FEATURE_NAMES, detect_falls
+from .. import _core
+from ..analyse.falls import detect_falls
 from ..constants import GRAVITY_M_S2 as _G
 
 # --- training / evaluation data (SisFall layout) ------------------------------------------
@@ -224,33 +224,6 @@ def subject_candidates(
     )
 
 
-# 500 trees (was 60): with four subjects with falls, the vote of many trees is what keeps one
-# subject's unusual ADL from riding on a few splits, and keeps the CV result from depending on
-# the forest's seed (docs/falls.md: seeds 0-3 measured).
-N_TREES = 500
-
-
-def fit_forest(X: np.ndarray, y: np.ndarray, seed: int = 0):
-    """The training recipe (one place, used by the script and by `bench falls --cv`)."""
-    from sklearn.ensemble import RandomForestClassifier
-
-    rf = RandomForestClassifier(
-        n_estimators=N_TREES,
-        max_depth=10,
-        min_samples_leaf=5,
-        class_weight="balanced_subsample",
-        random_state=seed,
-        n_jobs=1,
-    )
-    return rf.fit(X, y)
-
-
-def to_model(forest, metadata: dict | None = None) -> _core.TreeModel:
-    import json
-
-    return _core.TreeModel(json.dumps(models.export_forest(forest, FEATURE_NAMES, metadata)))
-
-
 def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0, calibrated=None, **params) -> dict:
     """Run the detector over the stream (as read; calibrated leave-one-trial-out here, at full
     rate or after the thesis-device reduction; `calibrated` = the full-rate `self_calibrate`d
@@ -290,12 +263,18 @@ def evaluate_stream(stream, model, as_thesis_device: bool = False, seed: int = 0
         "clip_fraction": clip,
         "missed": [stream.trials[i] for i in np.flatnonzero(is_fall & ~hit)],
         "alarmed_adl": [stream.trials[i] for i in np.flatnonzero(adl & hit)],
+        "false_alarm_list": [
+            {
+                "trial": stream.trials[ki],
+                "code": stream.codes[ki],
+                "time_in_trial_s": round(float(e["time_s"] - stream.start_s[ki]), 3),
+                "probability": round(float(e["confidence"]), 4),
+            }
+            for e, ki in zip(res.falls, k)
+            if ki >= 0 and adl[ki]
+        ],
         "calibration": calibration,
     }
-
-
-TARGET_SENSITIVITY = 0.97
-THRESHOLD_GRID = tuple(round(0.20 + 0.025 * i, 3) for i in range(31))
 
 
 def variant_candidates(stream, calibrated=None) -> dict:
@@ -310,38 +289,3 @@ def variant_candidates(stream, calibrated=None) -> dict:
             stream, as_thesis_device=True, remount=True, calibrated=calibrated
         ),
     }
-
-
-def stack(cands: dict, keep) -> tuple[np.ndarray, np.ndarray]:
-    """Training matrix from candidates {(subject, thesis): SubjectCandidates} passing `keep`."""
-    X = np.vstack([c.features[c.label >= 0] for k, c in cands.items() if keep(k)])
-    y = np.concatenate([c.label[c.label >= 0] for k, c in cands.items() if keep(k)])
-    return X, y
-
-
-def loso_curve(cands: dict, seed: int = 0) -> list[tuple[float, float, int]]:
-    """Pooled leave-one-subject-out (threshold, sensitivity over fall trials, ADL candidates
-    above threshold) on the given subjects, both fidelities; `seed`: the forests' seed."""
-    subs = sorted({k[0] for k in cands})
-    fall_best, adl = [], []
-    for s in subs:
-        rf = fit_forest(*stack(cands, lambda k: k[0] != s), seed=seed)
-        for (subj, _thesis), c in cands.items():
-            if subj != s:
-                continue
-            p = rf.predict_proba(c.features)[:, 1] if len(c.label) else np.zeros(0)
-            adl += list(p[c.label == 0])
-            for k in set(c.trial_index[c.label != 0]):
-                fall_best.append(p[(c.trial_index == k) & (c.label != 0)].max())
-    fall_best, adl = np.array(fall_best), np.array(adl)
-    return [
-        (th, float(np.mean(fall_best >= th)) if len(fall_best) else float("nan"), int(np.sum(adl >= th)))
-        for th in THRESHOLD_GRID
-    ]
-
-
-def choose_threshold(curve) -> float:
-    """The operating point: the highest threshold whose CV sensitivity still reaches the
-    target (fewest false alarms at the sensitivity a fall monitor needs)."""
-    ok = [th for th, sens, _ in curve if sens >= TARGET_SENSITIVITY]
-    return max(ok) if ok else min(th for th, _, _ in curve)
