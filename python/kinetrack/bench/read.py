@@ -343,9 +343,12 @@ def _batch_scaling(src: Path, copies: int, work: Path, rec) -> None:
     for workers in (1, 2):
         out = work / f"batch-out-{workers}"
         shutil.rmtree(out, ignore_errors=True)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = run_batch(data, out, settings, workers=workers, quiet=True)
         walls[workers] = time.perf_counter() - t0
+        # The batch's own serial part (finding and hashing the files, the study tables; with a
+        # pool, also handing the jobs out), in this process.
+        rec(f"batch {copies} x {src.name}", f"{workers} workers", "parent_cpu_s", time.process_time() - c0, "s")
         ok = sum(r["status"] == "ok" for r in res["rows"])
         rec(f"batch {copies} x {src.name}", f"{workers} workers", "wall_s", walls[workers], "s", ok=ok)
         # Load or serialisation? The workers' CPU seconds, their voluntary context switches

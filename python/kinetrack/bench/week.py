@@ -129,6 +129,22 @@ def _device_bytes(args: argparse.Namespace):
     return device, wf.frame_bytes, rate, hours(), plans
 
 
+def _recorder(method: str):
+    """The benchmark's flat JSON record maker for one method."""
+
+    def rec(metric: str, value, unit: str) -> dict:
+        return {
+            "dataset": "sim-patient-week",
+            "trial": "all",
+            "method": method,
+            "metric": metric,
+            "value": float(value),
+            "unit": unit,
+        }
+
+    return rec
+
+
 def session_child() -> None:
     """The decode → report path of `--path session`, in its own process: bytes from stdin in
     blocks, through a Session, into a report; prints one JSON line with its figures."""
@@ -221,14 +237,7 @@ def run_session_path(args: argparse.Namespace) -> int:
     truth = [p.truth() for p in plans]
     true_steps = sum(x["steps"] for x in truth)
     method = "kinetrack-session" + ("+thesis-device" if args.as_thesis_device else "")
-    rec = lambda m, v, u: {  # noqa: E731
-        "dataset": "sim-patient-week",
-        "trial": "all",
-        "method": method,
-        "metric": m,
-        "value": float(v),
-        "unit": u,
-    }
+    rec = _recorder(method)
     records = [
         rec("wall_s", res["wall_s"], "s"),
         rec("cpu_s", res["cpu_s"], "s"),
@@ -316,14 +325,7 @@ def run_process_path(args: argparse.Namespace) -> int:
         if own:
             shutil.rmtree(work, ignore_errors=True)
     method = "kinetrack process --navigation" + (" (thesis device)" if args.as_thesis_device else "")
-    rec_ = lambda m, v, u: {  # noqa: E731
-        "dataset": "sim-patient-week",
-        "trial": "all",
-        "method": method,
-        "metric": m,
-        "value": float(v),
-        "unit": u,
-    }
+    rec_ = _recorder(method)
     records = [
         rec_("wall_s", wall, "s"),
         rec_("cpu_s", cpu, "s"),
@@ -452,14 +454,7 @@ def run_stages(args: argparse.Namespace) -> int:
         100.0 * abs(sum(d["steps"] for d in days) - sum(x["steps"] for x in truth)) / sum(x["steps"] for x in truth)
     )
     method = "kinetrack" + ("+thesis-device" if args.as_thesis_device else "")
-    rec = lambda m, v, u: {
-        "dataset": "sim-patient-week",
-        "trial": "all",
-        "method": method,
-        "metric": m,
-        "value": float(v),
-        "unit": u,
-    }  # noqa: E731
+    rec = _recorder(method)
     records = [
         rec("wall_s", pipeline_s, "s"),
         rec("cpu_s", pipeline_cpu_s, "s"),
