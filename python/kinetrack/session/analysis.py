@@ -3,8 +3,8 @@ contacts, bouts, steps, turns) and the fall detector (`FallStream`), with result
 they become final and memory bounded by the algorithms' windows.
 
 How it stays exact and bounded: on a grid of device time (`emit_every_s`), at checkpoint T,
-the analysis of everything kept so far is finished on a copy (`get_state` → a second
-analyzer → `finish`), and the rows between the last emitted horizon and H = T − `settle_s`
+the analysis of everything kept so far is finished (its state saved first, `get_state` →
+`finish`, a fresh analyzer then restored from the trimmed state), and the rows between the last emitted horizon and H = T − `settle_s`
 are emitted (by then the 60-min non-wear window, posture smoothing and walking bouts around
 them are decided). The live analyzer then drops epochs older than H − `context_s` (contacts,
 steps and turns are kept back to the start of any walking bout not yet emitted). Checkpoints
@@ -160,13 +160,14 @@ class AnalysisStage:
             self.emitted_to = hi
             return None
         self._flush()
+        # The live analyzer is finished itself (its state saved first) and a fresh one takes
+        # the trimmed state: the same result as finishing a copy, one state restore fewer.
         state = self.an.get_state()
-        tmp = ActivityAnalyzer(**self.kw)
-        tmp.set_state(state)
         try:
-            r = tmp.finish()
+            r = self.an.finish()
         except KinetrackError:  # no epochs kept (a long gap): nothing but events to emit
             r = None
+        self.an = ActivityAnalyzer(**self.kw)
         self._log.append(("emit", self._emit(r, hi)))
         self._trim(state, hi)
 
