@@ -138,8 +138,44 @@ def test_sequence_decoding_keeps_the_physics_on_hapt_like_input():
     lab = res.label
     for x, y in zip(lab[:-1], lab[1:]):
         assert x == y or y in allowed[int(x)], (x, y)
-    with pytest.raises(_core.CoreError, match="stay_probability"):
-        ar.recognise_activities(t, a, g, stay_probability=1.0)
+    with pytest.raises(_core.CoreError, match="transition_mean_s"):
+        ar.recognise_activities(t, a, g, transition_min_s=2.0, transition_mean_s=1.0)
+
+
+def test_decoding_window_probabilities_equals_recognising_from_samples():
+    """`decode` is the decoding step of `recognise_activities` alone: the shipped model's window
+    probabilities decoded give the same labels, under the default and under another setting."""
+    t, a, g = _walk_then_still(np.radians(25.0), walk_s=20.0, still_s=40.0)
+    a = a + np.random.default_rng(2).normal(scale=0.02 * G, size=a.shape)
+    model = ar.load_model()
+    c, F = ar.windows(t, a, g)
+    prob = model.predict_proba(F)
+    for params in (
+        {},
+        {"activity_mean_s": 20.0, "transition_min_s": 1.28, "transition_mean_s": 3.5},
+        {"viterbi": False},
+    ):
+        want = ar.recognise_activities(t, a, g, model=model, **params)
+        got = ar.decode(t, c, prob, model.classes, **params)
+        np.testing.assert_array_equal(got.label, want.label)
+        np.testing.assert_allclose(got.probability, want.probability)
+    with pytest.raises(_core.CoreError, match="probabilities for 12 classes"):
+        ar.decode(t, c, prob[:, :3], model.classes)
+
+
+def test_subject_folds_and_the_worst_fold_rule():
+    users = list(range(1, 22))
+    f = at.folds(users, 7)
+    assert sorted(u for k in f for u in k) == users and all(len(k) == 3 for k in f)
+    assert at.folds(users, 21) == [[u] for u in users]  # LOSO
+    with pytest.raises(ValueError):
+        at.folds(users, 22)
+    # "b" has the better mean but the worse worst fold; "c" ties "a" on the worst fold within
+    # TIE_S and wins on its mean.
+    scores = {"a": [0.90, 0.95, 0.95], "b": [0.80, 0.99, 0.99], "c": [0.8995, 0.97, 0.97]}
+    assert at.choose(scores) == "c"
+    assert at.choose({"a": scores["a"], "b": scores["b"]}) == "a"
+    assert at.fold_score(0.96, 0.84) == pytest.approx(0.90)
 
 
 def test_bad_input():
@@ -161,6 +197,9 @@ def test_score_definitions():
     assert s["accuracy"] == pytest.approx(2 / 3)
     # class 7: tp 1, fn 1, fp 0 (the -1 sample does not count) → 2/3; class 8: tp 1, fp 1 → 2/3
     assert s["transition_macro_f1"] == pytest.approx(2 / 3)
+    # Counts add up over users: the pooled score of two halves is the score of the whole.
+    pooled = at.score_counts(at.counts(true[:3], pred[:3]) + at.counts(true[3:], pred[3:]))
+    assert pooled == s
 
 
 def test_hapt_reader(tmp_path):

@@ -403,7 +403,8 @@ def activity_windows(
     """(centre_s (W,), features (W, 43), columns activity_feature_names()). params:
     walking_std_min_m_s2, walking_std_max_m_s2, walking_steady_max_rad, window_s, step_s,
     context_s, long_window_s, long_context_s, still_std_max_m_s2, still_run_min_windows, half_s,
-    smooth_windows, viterbi (bool), stay_probability, emission_floor, max_dt_s."""
+    smooth_windows, viterbi (bool), activity_mean_s, transition_min_s, transition_mean_s,
+    emission_floor, max_dt_s (activity_default_params())."""
 
 def classify_activity(
     time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, model: TreeModel, **params: float
@@ -413,5 +414,12 @@ def classify_activity(
     sequence under the postural-transition physics (viterbi=True, default) or the argmax of the
     averaged probabilities; each sample takes its nearest window's label."""
 
+def decode_activity(
+    time_s: npt.ArrayLike, centre_s: npt.ArrayLike, probability: npt.ArrayLike, classes: list[int], **params: float
+) -> dict[str, Any]:
+    """classify_activity's decoding step alone, from window probabilities (W, C) at centres (W,):
+    the same dict."""
+
 def activity_feature_names() -> list[str]: ...
 def activity_names() -> list[str]: ...
+def activity_default_params() -> dict[str, Any]: ...

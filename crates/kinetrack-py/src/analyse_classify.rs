@@ -107,6 +107,40 @@ fn classify_activity<'py>(
     let c = py
         .detach(|| har::classify(&t, ar, gr, m, &p))
         .map_err(to_py)?;
+    classified_dict(py, c)
+}
+
+/// Activity per sample from window probabilities (W, C) at window centres (W,) — the decoding
+/// step of `classify_activity` alone: the same dict.
+#[pyfunction]
+#[pyo3(signature = (time_s, centre_s, probability, classes, **params))]
+fn decode_activity<'py>(
+    py: Python<'py>,
+    time_s: &Bound<'py, PyAny>,
+    centre_s: &Bound<'py, PyAny>,
+    probability: &Bound<'py, PyAny>,
+    classes: Vec<i64>,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = typed_params!("activity", har::Params, params);
+    let t = vector("time_s", time_s)?;
+    let c = vector("centre_s", centre_s)?;
+    let arr: numpy::PyReadonlyArray2<f64> = probability
+        .extract()
+        .map_err(|_| CoreError::new_err("probability must be a 2-D float64 array (W, C)"))?;
+    let raw: Vec<Vec<f64>> = arr
+        .as_array()
+        .rows()
+        .into_iter()
+        .map(|r| r.to_vec())
+        .collect();
+    let out = py
+        .detach(|| har::decode(&t, c, &raw, &classes, &p))
+        .map_err(to_py)?;
+    classified_dict(py, out)
+}
+
+fn classified_dict<'py>(py: Python<'py>, c: har::Classified) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("label", PyArray1::from_vec(py, c.label))?;
     d.set_item("centre_s", to_array1(py, c.centre_s))?;
@@ -131,11 +165,19 @@ fn activity_names() -> Vec<&'static str> {
     har::ACTIVITY_NAMES.to_vec()
 }
 
+/// Default activity-recogniser parameters (windows and decoder) as a dict.
+#[pyfunction]
+fn activity_default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    to_py_obj(py, serde_json::to_string(&har::Params::default()))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTreeModel>()?;
     m.add_function(wrap_pyfunction!(activity_windows, m)?)?;
     m.add_function(wrap_pyfunction!(classify_activity, m)?)?;
+    m.add_function(wrap_pyfunction!(decode_activity, m)?)?;
     m.add_function(wrap_pyfunction!(activity_feature_names, m)?)?;
     m.add_function(wrap_pyfunction!(activity_names, m)?)?;
+    m.add_function(wrap_pyfunction!(activity_default_params, m)?)?;
     Ok(())
 }

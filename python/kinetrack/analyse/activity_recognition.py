@@ -60,3 +60,17 @@ def recognise_activities(time_s, acc_m_s2, gyr_rad_s, model=None, **params) -> A
         **params,
     )
     return Activities(out["label"], out["centre_s"], out["probability"], list(out["classes"]))
+
+
+def decode(time_s, centre_s, probability, classes, **params) -> Activities:
+    """Labels per sample from a model's window probabilities (W, C) at window centres (W,): the
+    decoding step of `recognise_activities` alone (the same result for the same windows), so
+    that one set of probabilities can be decoded under several settings."""
+    out = _core.decode_activity(
+        np.asarray(time_s, np.float64),
+        np.asarray(centre_s, np.float64),
+        np.asarray(probability, np.float64),
+        [int(c) for c in classes],
+        **params,
+    )
+    return Activities(out["label"], out["centre_s"], out["probability"], list(out["classes"]))

@@ -1,21 +1,30 @@
-"""`kinetrack bench activity`: activity recognition on HAPT-format CSV (per-sample labels).
+"""`kinetrack bench activity`: activity recognition on HAPT-format CSV (per-sample labels),
+in-sample and leave-subjects-out.
 
-Metrics (flat records {dataset, trial, method, metric, value, unit}; trial = user, `all` pooled
-over every labelled sample):
+Metrics (flat records {dataset, trial, method, metric, value, unit}; trial = user, fold or `all`
+pooled over every labelled sample):
 - accuracy: per-sample accuracy on the six activities (labels 1–6);
 - transition_macro_f1: per-sample F1 of each postural transition (7–12), averaged;
+- fold_score: (accuracy + transition_macro_f1) / 2 of a held-out fold, the selection score;
 - with --as-thesis-device the data are reduced to the thesis device (labels follow the nearest
   original sample) and clip_fraction_{acc,gyr}_{x,y,z} are reported.
-Default: the shipped model (trained on these subjects: an in-sample figure). --cv: subject-wise
-cross-validation, 7 folds of 3 users; each fold's model is trained (same recipe as the shipped
-one, full rate + thesis-device windows) on the other 18 users only. Labels come from the
-sequence decoder (transition physics, `har_sequence.rs`) unless --no-viterbi."""
+
+Two measures, both printed: `in-sample` is the shipped model on the subjects it was trained
+on; `lso` (leave-subjects-out) is grouped k-fold by subject (--folds, default 7 folds of 3 users;
+--folds 21 is leave-one-subject-out): each fold's forest is trained (the shipped recipe, full
+rate + thesis-device windows) on the other users only and decoded with the shipped decoder;
+per fold and per user, with the worst named. --select also runs every candidate forest and
+decoder setting of `evaluation.activity_training` on the same folds and names the one the rule
+there chooses (best worst fold). Labels come from the sequence decoder unless --no-viterbi.
+Window features are cached in --cache-dir (they only change with the data or the core build)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import resource
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,6 +33,7 @@ import numpy as np
 from ..sim import thesis_device
 
 N_FOLDS = 7
+log = logging.getLogger(__name__)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -34,12 +44,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", required=True, help="JSON file for the records")
     thesis_device.add_argument(p)
-    p.add_argument("--cv", action="store_true", help=f"subject-wise {N_FOLDS}-fold cross-validation")
-    p.add_argument("--model", default=None, help="model file instead of the shipped one")
+    p.add_argument("--folds", type=int, default=N_FOLDS, help=f"subject folds (default {N_FOLDS}; 21 = LOSO)")
+    p.add_argument("--no-cv", action="store_true", help="in-sample only (seconds instead of minutes)")
+    p.add_argument("--select", action="store_true", help="also compare the candidate settings (minutes per forest)")
+    p.add_argument("--model", default=None, help="model file instead of the shipped one (in-sample)")
     p.add_argument(
         "--no-viterbi",
         action="store_true",
         help="label each window by its averaged probabilities, without the transition model",
+    )
+    p.add_argument(
+        "--cache-dir",
+        default=str(Path(tempfile.gettempdir()) / "kinetrack-bench-activity"),
+        help="where window features are cached (default: %(default)s)",
     )
 
 
@@ -55,30 +72,15 @@ def run(args: argparse.Namespace) -> int:
         data = data / "hapt_train_subjects.csv.gz"
     thesis = bool(args.as_thesis_device)
     dataset = "hapt-thesis-device" if thesis else "hapt"
-    method = "kinetrack-har-rf" + ("-argmax" if args.no_viterbi else "") + ("-subject-cv" if args.cv else "")
+    decoder = {"viterbi": False} if args.no_viterbi else {}
+    shipped_name = f"{at.FOREST_NAME}+{'argmax' if args.no_viterbi else 'shipped-decoder'}"
     sessions = read_hapt(data)
     users = sorted({s.user for s in sessions})
+    cache = Path(args.cache_dir) if args.cache_dir else None
+    ev = at.session_windows(sessions, "thesis-eval" if thesis else "full", cache)
+    records = []
 
-    model_of = {}
-    if args.cv:
-        full = at.training_windows(sessions)
-        red = at.training_windows(sessions, as_thesis_device=True)
-        folds = [users[i::N_FOLDS] for i in range(N_FOLDS)]
-        for k, held in enumerate(folds):
-            tr = [r for r in full + red if r[0] not in held]
-            rf = at.fit_forest(np.vstack([r[1] for r in tr]), np.concatenate([r[2] for r in tr]))
-            m = at.to_model(rf)
-            for u in held:
-                model_of[u] = m
-            print(f"fold {k + 1}/{N_FOLDS}: held out users {held}", flush=True)
-    else:
-        shipped = ar.load_model(args.model)
-
-    records, true_all, pred_all = [], [], []
-    clip_n = {"acc": np.zeros(3), "gyr": np.zeros(3)}
-    n_samples = 0
-
-    def rec(trial, metric, value, unit, **extra):
+    def rec(trial, method, metric, value, unit="1", **extra):
         records.append(
             {
                 "dataset": dataset,
@@ -91,45 +93,132 @@ def run(args: argparse.Namespace) -> int:
             }
         )
 
+    def decode_counts(model, held, decoders: dict) -> dict:
+        """{decoder name: {user: counts}} for the held users' sessions."""
+        out = {d: {} for d in decoders}
+        for w in (w for w in ev if w.user in held):
+            prob = model.predict_proba(w.X)
+            for d, params in decoders.items():
+                lab = ar.decode(w.time_s, w.centre_s, prob, model.classes, **params).label
+                c = at.counts(w.true, lab)
+                out[d][w.user] = out[d].get(w.user, 0) + c
+        return out
+
+    # In-sample: the shipped model on the users it was trained on.
+    shipped = ar.load_model(args.model)
+    ins = decode_counts(shipped, set(users), {"in-sample": decoder})["in-sample"]
+    method = f"kinetrack-har-{shipped_name}-in-sample"
     for u in users:
-        tu, pu = [], []
-        for s in (s for s in sessions if s.user == u):
-            if thesis:
-                t, a, g, idx = thesis_device.reduce(s.time_s, s.acc_m_s2, s.gyr_rad_s, seed=s.session)
-                true = s.label[idx]
-                for ch, n in thesis_device.clipped_counts(a, g).items():
-                    clip_n[ch] += n
-                n_samples += len(t)
-            else:
-                t, g, a, true = s.time_s, s.gyr_rad_s, s.acc_m_s2, s.label
-            res = ar.recognise_activities(
-                t, a, g, model=model_of[u] if args.cv else shipped, viterbi=not args.no_viterbi
-            )
-            tu.append(true)
-            pu.append(res.label)
-        tu, pu = np.concatenate(tu), np.concatenate(pu)
-        sc = at.score(tu, pu)
-        rec(f"user{u:02d}", "accuracy", sc["accuracy"], "1", n=sc["n_activity_samples"])
-        rec(f"user{u:02d}", "transition_macro_f1", sc["transition_macro_f1"], "1", n=sc["n_transition_samples"])
-        print(
-            f"user {u:2d}: accuracy {sc['accuracy']:.4f}, transition macro-F1 {sc['transition_macro_f1']:.4f}",
-            flush=True,
-        )
-        true_all.append(tu)
-        pred_all.append(pu)
-    sc = at.score(np.concatenate(true_all), np.concatenate(pred_all))
-    rec("all", "accuracy", sc["accuracy"], "1", n=sc["n_activity_samples"])
-    rec("all", "transition_macro_f1", sc["transition_macro_f1"], "1", n=sc["n_transition_samples"])
+        sc = at.score_counts(ins[u])
+        rec(f"user{u:02d}", method, "accuracy", sc["accuracy"], n=sc["n_activity_samples"])
+        rec(f"user{u:02d}", method, "transition_macro_f1", sc["transition_macro_f1"], n=sc["n_transition_samples"])
+    pooled = at.score_counts(sum(ins.values()))
+    rec("all", method, "accuracy", pooled["accuracy"], n=pooled["n_activity_samples"])
+    rec("all", method, "transition_macro_f1", pooled["transition_macro_f1"], n=pooled["n_transition_samples"])
+    print(
+        f"in-sample (shipped model, trained on these {len(users)} users): accuracy {pooled['accuracy']:.4f}, "
+        f"transition F1 {pooled['transition_macro_f1']:.4f}",
+        flush=True,
+    )
+
+    if not args.no_cv:
+        folds = at.folds(users, args.folds)
+        train = at.session_windows(sessions, "full", cache) + at.session_windows(sessions, "thesis-train", cache)
+        forests = at.FOREST_CANDIDATES if args.select else {at.FOREST_NAME: at.FOREST}
+        decoders = {"shipped-decoder": decoder}
+        if args.select:
+            decoders |= {d: {**decoder, **p} for d, p in at.DECODER_CANDIDATES.items()}
+        per_user: dict[str, dict] = {}
+        for fname, setting in forests.items():
+            for k, held in enumerate(folds):
+                t0 = time.perf_counter()
+                X, y = at.stack([r for r in train if r.user not in held])
+                model = at.to_model(at.fit_forest(X, y, setting=setting))
+                for d, cu in decode_counts(model, set(held), decoders).items():
+                    per_user.setdefault(f"{fname}+{d}", {}).update(cu)
+                print(
+                    f"{fname}: fold {k + 1}/{len(folds)} (held out users {held}) {time.perf_counter() - t0:.0f} s",
+                    flush=True,
+                )
+        fold_scores = {}
+        for name, cu in per_user.items():
+            method = f"kinetrack-har-{name}-lso{len(folds)}"
+            fs = []
+            for k, held in enumerate(folds):
+                sc = at.score_counts(sum(cu[u] for u in held))
+                f = at.fold_score(sc["accuracy"], sc["transition_macro_f1"])
+                fs.append(f)
+                users_s = "+".join(str(u) for u in held)
+                rec(f"fold{k + 1}", method, "accuracy", sc["accuracy"], users=users_s)
+                rec(f"fold{k + 1}", method, "transition_macro_f1", sc["transition_macro_f1"], users=users_s)
+                rec(f"fold{k + 1}", method, "fold_score", f, users=users_s)
+            fold_scores[name] = fs
+            for u in users:
+                sc = at.score_counts(cu[u])
+                rec(f"user{u:02d}", method, "accuracy", sc["accuracy"], n=sc["n_activity_samples"])
+                rec(
+                    f"user{u:02d}",
+                    method,
+                    "transition_macro_f1",
+                    sc["transition_macro_f1"],
+                    n=sc["n_transition_samples"],
+                )
+            sc = at.score_counts(sum(cu.values()))
+            rec("all", method, "accuracy", sc["accuracy"], n=sc["n_activity_samples"])
+            rec("all", method, "transition_macro_f1", sc["transition_macro_f1"], n=sc["n_transition_samples"])
+            rec("all", method, "mean_fold_score", float(np.mean(fs)))
+            w = int(np.argmin(fs))
+            rec("all", method, "worst_fold_score", fs[w], worst_fold=f"fold{w + 1}", users="+".join(map(str, folds[w])))
+        _print_lso(per_user, fold_scores, folds, users, at, shipped_name=f"{at.FOREST_NAME}+shipped-decoder")
+        if args.select:
+            best = at.choose(fold_scores)
+            rec("all", "selection", "chosen", best, unit="")
+            print(f"chosen (best worst fold, ties within {at.TIE_S} by mean): {best}")
     if thesis:
-        for ch in ("acc", "gyr"):
-            for ax, v in zip("xyz", clip_n[ch] / max(n_samples, 1)):
-                rec("all", f"clip_fraction_{ch}_{ax}", float(v), "1")
-    rec("all", "wall_s", time.perf_counter() - t_start, "s")
-    rec("all", "peak_rss_mb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, "MB")
+        n = sum(w.clipped for w in ev)
+        n_samples = sum(len(w.time_s) for w in ev)
+        for i, (ch, ax) in enumerate((c, a) for c in ("acc", "gyr") for a in "xyz"):
+            rec("all", "thesis-device", f"clip_fraction_{ch}_{ax}", float(n[i] / max(n_samples, 1)))
+    rec("all", "run", "wall_s", time.perf_counter() - t_start, "s")
+    rec("all", "run", "peak_rss_mb", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, "MB")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(records, indent=1))
-    for r in records:
-        if r["trial"] == "all":
-            print(f"all {r['metric']:22s} {r['value']:.4f} {r['unit']}")
     print(f"wrote {len(records)} records to {args.out}")
     return 0
+
+
+def _print_lso(per_user, fold_scores, folds, users, at, shipped_name: str) -> None:
+    """The leave-subjects-out table: per fold and per user for the shipped setting, one line per
+    setting (pooled, mean and worst fold) when several were run."""
+    cu = per_user[shipped_name]
+    print(f"leave-subjects-out ({len(folds)} folds by subject), shipped setting {shipped_name}:")
+    for k, held in enumerate(folds):
+        sc = at.score_counts(sum(cu[u] for u in held))
+        print(
+            f"  fold {k + 1} users {held}: accuracy {sc['accuracy']:.4f}, transition F1 "
+            f"{sc['transition_macro_f1']:.4f}, score {fold_scores[shipped_name][k]:.4f}"
+        )
+    per = {u: at.score_counts(cu[u]) for u in users}
+    for u in users:
+        print(f"  user {u:2d}: accuracy {per[u]['accuracy']:.4f}, transition F1 {per[u]['transition_macro_f1']:.4f}")
+    w = int(np.argmin(fold_scores[shipped_name]))
+    wa = min(users, key=lambda u: per[u]["accuracy"])
+    wf = min(users, key=lambda u: per[u]["transition_macro_f1"])
+    sc = at.score_counts(sum(cu.values()))
+    print(
+        f"  pooled: accuracy {sc['accuracy']:.4f}, transition F1 {sc['transition_macro_f1']:.4f}; worst fold "
+        f"{w + 1} (users {folds[w]}); worst user accuracy {wa} ({per[wa]['accuracy']:.4f}), transition F1 {wf} "
+        f"({per[wf]['transition_macro_f1']:.4f})"
+    )
+    if len(per_user) > 1:
+        print(f"  {'setting':44s} {'acc':>6s} {'trF1':>6s} {'mean':>6s} {'worst':>6s} worst fold (acc, F1)")
+        for name in sorted(per_user, key=lambda n: -min(fold_scores[n])):
+            c = per_user[name]
+            sc = at.score_counts(sum(c.values()))
+            fs = fold_scores[name]
+            k = int(np.argmin(fs))
+            sk = at.score_counts(sum(c[u] for u in folds[k]))
+            print(
+                f"  {name:44s} {sc['accuracy']:.4f} {sc['transition_macro_f1']:.4f} {np.mean(fs):.4f} {fs[k]:.4f} "
+                f"fold {k + 1} ({sk['accuracy']:.4f}, {sk['transition_macro_f1']:.4f})"
+            )

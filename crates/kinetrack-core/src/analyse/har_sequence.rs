@@ -1,8 +1,12 @@
 //! Temporal decoding of the activity windows: the most probable label sequence (Viterbi) under
-//! a transition model that respects how postures change — sitting becomes standing only through
-//! a sit-to-stand transition, lying is left only by getting up, walking and the stairs follow
-//! standing. Window probabilities act as emissions (the forest's posteriors, floored; flat
-//! priors: the protocol's class frequencies say nothing about a patient's day).
+//! a model of how postures change and how long they last. Moves: sitting becomes standing only
+//! through a sit-to-stand transition, lying is left only by getting up, walking and the stairs
+//! follow standing. Durations, in seconds: a postural transition lasts at least
+//! `transition_min_s` (a chain of windows the decoder must pass through) and on average
+//! `transition_mean_s`; an activity bout lasts on average `activity_mean_s` (a geometric tail:
+//! the chance of leaving per window is the window step over the mean). Window probabilities act
+//! as emissions (the forest's posteriors, floored; flat priors: the protocol's class frequencies
+//! say nothing about a patient's day).
 
 use crate::error::{Error, Result};
 
@@ -27,47 +31,165 @@ pub fn allowed_moves(c: i64) -> Option<&'static [i64]> {
     })
 }
 
+/// The postural transitions (HAPT 7–12): the classes with a minimum duration.
+pub fn is_transition(c: i64) -> bool {
+    (7..=12).contains(&c)
+}
+
 /// Probability of a move the physics forbids (not zero: a recording may start or resume
 /// mid-transition, and a sensor can be taken off and put on again).
 pub const FORBIDDEN_PROBABILITY: f64 = 1e-12;
 
-/// Log transition matrix over `classes` (row: from, column: to); each row sums to one.
-pub fn log_transitions(classes: &[i64], stay_probability: f64) -> Vec<Vec<f64>> {
-    let k = classes.len();
-    let mut a = vec![vec![FORBIDDEN_PROBABILITY; k]; k];
-    for (i, &c) in classes.iter().enumerate() {
-        a[i][i] = stay_probability;
-        let to: Vec<usize> = match allowed_moves(c) {
-            Some(m) => (0..k).filter(|&j| m.contains(&classes[j])).collect(),
-            None => (0..k).filter(|&j| j != i).collect(),
-        };
-        for &j in &to {
-            a[i][j] = (1.0 - stay_probability) / to.len() as f64;
-        }
-        let s: f64 = a[i].iter().sum();
-        a[i].iter_mut().for_each(|v| *v = (*v / s).ln());
-    }
-    a
+/// Bout durations of the decoder, s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Durations {
+    pub activity_mean_s: f64,
+    pub transition_min_s: f64,
+    pub transition_mean_s: f64,
 }
 
-/// Index of the most probable class per window; `prob` rows are window probabilities (one
-/// per class of `log_a`, in 0..=1: a NaN would otherwise become the floor unseen).
-pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Result<Vec<usize>> {
+impl Durations {
+    /// Windows in the chain of a class (at least one) and the stay probability of its last one,
+    /// so that the mean duration is `mean_s`: (n − 1) forced steps + a geometric tail of mean
+    /// 1 / (1 − stay) windows.
+    fn chain(min_s: f64, mean_s: f64, step_s: f64) -> (usize, f64) {
+        let n = ((min_s / step_s).round() as usize).max(1);
+        let tail = mean_s / step_s - n as f64 + 1.0;
+        (n, 1.0 - 1.0 / tail)
+    }
+
+    pub fn validate(&self, step_s: f64) -> Result<()> {
+        for (name, v) in [
+            ("activity_mean_s", self.activity_mean_s),
+            ("transition_min_s", self.transition_min_s),
+            ("transition_mean_s", self.transition_mean_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::value(format!(
+                    "activity parameter {name} must be positive; got {v}"
+                )));
+            }
+        }
+        let (_, stay) = Self::chain(step_s, self.activity_mean_s, step_s);
+        if !(stay > 0.0 && stay < 1.0) {
+            return Err(Error::value(format!(
+                "activity parameter activity_mean_s ({} s) must exceed one window step ({step_s} s)",
+                self.activity_mean_s
+            )));
+        }
+        let (n, stay) = Self::chain(self.transition_min_s, self.transition_mean_s, step_s);
+        if !(stay > 0.0 && stay < 1.0) {
+            return Err(Error::value(format!(
+                "activity parameter transition_mean_s ({} s) must exceed transition_min_s ({} s, {n} windows) by more than a window step ({step_s} s)",
+                self.transition_mean_s, self.transition_min_s
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The expanded state space: each class is a chain of states (one for an activity, the
+/// minimum duration's worth of windows for a transition), with log transition probabilities.
+pub struct DurationModel {
+    /// Class index (column of the window probabilities) of each state.
+    pub class_of: Vec<usize>,
+    /// First state of each class's chain (where moves into the class arrive).
+    pub first: Vec<usize>,
+    /// Log transition matrix over states (row: from, column: to); each row sums to one.
+    pub log_a: Vec<Vec<f64>>,
+}
+
+impl DurationModel {
+    pub fn new(classes: &[i64], step_s: f64, d: &Durations) -> Result<Self> {
+        d.validate(step_s)?;
+        let chains: Vec<(usize, f64)> = classes
+            .iter()
+            .map(|&c| {
+                if is_transition(c) {
+                    Durations::chain(d.transition_min_s, d.transition_mean_s, step_s)
+                } else {
+                    Durations::chain(step_s, d.activity_mean_s, step_s)
+                }
+            })
+            .collect();
+        let (mut class_of, mut first) = (vec![], vec![]);
+        for (ci, &(n, _)) in chains.iter().enumerate() {
+            first.push(class_of.len());
+            class_of.extend(std::iter::repeat_n(ci, n));
+        }
+        let s = class_of.len();
+        if s > u16::MAX as usize {
+            return Err(Error::shape(format!(
+                "{s} decoder states: too many classes or too long a minimum duration"
+            )));
+        }
+        let mut log_a = vec![vec![FORBIDDEN_PROBABILITY; s]; s];
+        for (ci, &c) in classes.iter().enumerate() {
+            let (n, stay) = chains[ci];
+            let f = first[ci];
+            for k in 0..n - 1 {
+                log_a[f + k][f + k + 1] = 1.0;
+            }
+            let last = f + n - 1;
+            log_a[last][last] = stay;
+            let to: Vec<usize> = match allowed_moves(c) {
+                Some(m) => (0..classes.len())
+                    .filter(|&j| m.contains(&classes[j]))
+                    .collect(),
+                None => (0..classes.len()).filter(|&j| j != ci).collect(),
+            };
+            for &j in &to {
+                log_a[last][first[j]] = (1.0 - stay) / to.len() as f64;
+            }
+        }
+        for row in log_a.iter_mut() {
+            let sum: f64 = row.iter().sum();
+            row.iter_mut().for_each(|v| *v = (*v / sum).ln());
+        }
+        Ok(DurationModel {
+            class_of,
+            first,
+            log_a,
+        })
+    }
+
+    /// Class index of the most probable state sequence, per window.
+    pub fn decode(&self, prob: &[Vec<f64>], emission_floor: f64) -> Result<Vec<usize>> {
+        let k = self.first.len();
+        let path = viterbi(prob, k, &self.class_of, &self.log_a, emission_floor)?;
+        Ok(path.into_iter().map(|s| self.class_of[s]).collect())
+    }
+}
+
+/// Most probable state per window. `prob` rows are window probabilities over `n_classes` (in
+/// 0..=1: a NaN would otherwise become the floor unseen); state `s` emits column `emit[s]`.
+pub fn viterbi(
+    prob: &[Vec<f64>],
+    n_classes: usize,
+    emit: &[usize],
+    log_a: &[Vec<f64>],
+    emission_floor: f64,
+) -> Result<Vec<usize>> {
     let k = log_a.len();
     if !(emission_floor > 0.0 && emission_floor <= 1.0) {
         return Err(Error::value(format!(
             "emission_floor must be in (0, 1]; got {emission_floor}"
         )));
     }
-    if k == 0 || k > u16::MAX as usize || log_a.iter().any(|r| r.len() != k) {
+    if k == 0
+        || k > u16::MAX as usize
+        || log_a.iter().any(|r| r.len() != k)
+        || emit.len() != k
+        || emit.iter().any(|&c| c >= n_classes)
+    {
         return Err(Error::shape(format!(
-            "the transition matrix must be square with 1..=65535 classes; got {k} rows"
+            "the transition matrix must be square with 1..=65535 states, each emitting one of {n_classes} classes; got {k} rows"
         )));
     }
     for (t, row) in prob.iter().enumerate() {
-        if row.len() != k {
+        if row.len() != n_classes {
             return Err(Error::shape(format!(
-                "window {t} has {} probabilities for {k} classes",
+                "window {t} has {} probabilities for {n_classes} classes",
                 row.len()
             )));
         }
@@ -83,11 +205,14 @@ pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Re
     if n == 0 {
         return Ok(vec![]);
     }
-    let emit = |t: usize, j: usize| prob[t][j].max(emission_floor).ln();
-    let mut score: Vec<f64> = (0..k).map(|j| emit(0, j)).collect();
+    let log_emit =
+        |t: usize| -> Vec<f64> { prob[t].iter().map(|p| p.max(emission_floor).ln()).collect() };
+    let e0 = log_emit(0);
+    let mut score: Vec<f64> = (0..k).map(|s| e0[emit[s]]).collect();
     let mut back = vec![0u16; n * k];
     let mut next = vec![0.0; k];
     for t in 1..n {
+        let e = log_emit(t);
         for j in 0..k {
             let (mut best, mut arg) = (f64::NEG_INFINITY, 0usize);
             for i in 0..k {
@@ -97,7 +222,7 @@ pub fn viterbi(prob: &[Vec<f64>], log_a: &[Vec<f64>], emission_floor: f64) -> Re
                     arg = i;
                 }
             }
-            next[j] = best + emit(t, j);
+            next[j] = best + e[emit[j]];
             back[t * k + j] = arg as u16;
         }
         std::mem::swap(&mut score, &mut next);
@@ -115,6 +240,7 @@ mod tests {
     use super::*;
 
     const CLASSES: [i64; 12] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12];
+    const STEP_S: f64 = 0.32;
 
     fn onehot(c: i64, p: f64) -> Vec<f64> {
         CLASSES
@@ -123,12 +249,48 @@ mod tests {
             .collect()
     }
 
+    fn durations(activity_mean_s: f64, transition_min_s: f64, transition_mean_s: f64) -> Durations {
+        Durations {
+            activity_mean_s,
+            transition_min_s,
+            transition_mean_s,
+        }
+    }
+
+    /// Stay probability 0.95 for every class, one state each (the decoder before durations).
+    fn flat() -> DurationModel {
+        DurationModel::new(&CLASSES, STEP_S, &durations(6.4, STEP_S, 6.4)).unwrap()
+    }
+
+    fn decode(m: &DurationModel, prob: &[Vec<f64>]) -> Vec<i64> {
+        m.decode(prob, 0.01)
+            .unwrap()
+            .iter()
+            .map(|&i| CLASSES[i])
+            .collect()
+    }
+
     #[test]
-    fn rows_are_distributions() {
-        for row in log_transitions(&CLASSES, 0.95) {
+    fn rows_are_distributions_and_the_mean_durations_hold() {
+        let d = durations(20.0, 1.6, 3.5);
+        let m = DurationModel::new(&CLASSES, STEP_S, &d).unwrap();
+        assert_eq!(m.class_of.len(), 6 + 6 * 5);
+        for row in &m.log_a {
             let s: f64 = row.iter().map(|v| v.exp()).sum();
             assert!((s - 1.0).abs() < 1e-12);
         }
+        // Expected windows in a class = forced chain + geometric tail of its last state.
+        for (ci, &c) in CLASSES.iter().enumerate() {
+            let f = m.first[ci];
+            let n = m.class_of.iter().filter(|&&x| x == ci).count();
+            let stay = m.log_a[f + n - 1][f + n - 1].exp();
+            let mean_s = ((n - 1) as f64 + 1.0 / (1.0 - stay)) * STEP_S;
+            let want = if is_transition(c) { 3.5 } else { 20.0 };
+            assert!((mean_s - want).abs() < 1e-6, "class {c}: {mean_s}");
+        }
+        let flat = flat();
+        assert_eq!(flat.class_of.len(), 12);
+        assert!((flat.log_a[0][0].exp() - 0.95).abs() < 1e-9);
     }
 
     #[test]
@@ -142,12 +304,7 @@ mod tests {
             p[4] = 0.5; // standing slightly ahead
             prob.push(p);
         }
-        let a = log_transitions(&CLASSES, 0.95);
-        let path: Vec<i64> = viterbi(&prob, &a, 0.01)
-            .unwrap()
-            .iter()
-            .map(|&i| CLASSES[i])
-            .collect();
+        let path = decode(&flat(), &prob);
         assert_eq!(&path[..10], &[5; 10]);
         assert_eq!(&path[10..12], &[7, 7]);
         assert_eq!(&path[12..], &[4; 10], "{path:?}");
@@ -158,30 +315,67 @@ mod tests {
     }
 
     #[test]
+    fn a_transition_lasts_at_least_its_minimum() {
+        // One window of stand-to-sit evidence between standing and sitting: with a 1.6 s
+        // minimum the decoder labels five windows of transition (the neighbours are ambiguous
+        // enough to give up), with none it labels one.
+        let mut prob = vec![onehot(5, 0.9); 10];
+        for _ in 0..2 {
+            prob.push(onehot(5, 0.5));
+        }
+        prob.push(onehot(7, 0.9));
+        for _ in 0..2 {
+            prob.push(onehot(4, 0.5));
+        }
+        prob.extend(vec![onehot(4, 0.9); 10]);
+        let m = DurationModel::new(&CLASSES, STEP_S, &durations(20.0, 1.6, 3.5)).unwrap();
+        let path = decode(&m, &prob);
+        assert_eq!(path.iter().filter(|&&c| c == 7).count(), 5, "{path:?}");
+        assert_eq!(
+            decode(&flat(), &prob).iter().filter(|&&c| c == 7).count(),
+            1
+        );
+    }
+
+    #[test]
     fn empty_and_single() {
-        let a = log_transitions(&CLASSES, 0.95);
-        assert!(viterbi(&[], &a, 0.01).unwrap().is_empty());
-        assert_eq!(viterbi(&[onehot(6, 0.8)], &a, 0.01).unwrap(), vec![5]);
+        let m = flat();
+        assert!(m.decode(&[], 0.01).unwrap().is_empty());
+        assert_eq!(m.decode(&[onehot(6, 0.8)], 0.01).unwrap(), vec![5]);
+    }
+
+    #[test]
+    fn bad_durations_name_the_parameter() {
+        let e = DurationModel::new(&CLASSES, STEP_S, &durations(20.0, 3.2, 3.0))
+            .err()
+            .unwrap();
+        assert!(e.message.contains("transition_mean_s"), "{}", e.message);
+        let e = DurationModel::new(&CLASSES, STEP_S, &durations(0.3, 1.6, 3.5))
+            .err()
+            .unwrap();
+        assert!(e.message.contains("activity_mean_s"), "{}", e.message);
+        assert!(DurationModel::new(&CLASSES, STEP_S, &durations(f64::NAN, 1.6, 3.5)).is_err());
     }
 
     #[test]
     fn a_nan_probability_is_an_error_naming_the_window() {
-        let a = log_transitions(&CLASSES, 0.95);
+        let m = flat();
         let mut prob = vec![onehot(5, 0.9); 4];
         prob[2][3] = f64::NAN;
-        let e = viterbi(&prob, &a, 0.01).unwrap_err();
+        let e = m.decode(&prob, 0.01).unwrap_err();
         assert!(
             e.message.contains("window 2") && e.message.contains("class 3"),
             "{}",
             e.message
         );
         prob[2][3] = 1.5;
-        assert!(viterbi(&prob, &a, 0.01)
+        assert!(m
+            .decode(&prob, 0.01)
             .unwrap_err()
             .message
             .contains("window 2"));
-        let e = viterbi(&[vec![0.5; 3]], &a, 0.01).unwrap_err();
+        let e = m.decode(&[vec![0.5; 3]], 0.01).unwrap_err();
         assert!(e.message.contains("window 0 has 3"), "{}", e.message);
-        assert!(viterbi(&[onehot(5, 0.9)], &a, f64::NAN).is_err());
+        assert!(m.decode(&[onehot(5, 0.9)], f64::NAN).is_err());
     }
 }

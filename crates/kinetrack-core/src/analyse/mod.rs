@@ -16,4 +16,6 @@ pub mod falls;
 pub mod features;
 pub mod har;
 pub mod har_sequence;
+mod har_upright;
+mod har_windows;
 pub mod model;
