@@ -258,7 +258,8 @@ def print_lengths(records: list[dict]) -> None:
         )
     print(
         "SL/WS mae: mean |error| over the reference bouts a method measured, at the shipped K; "
-        "K in / out: K chosen on all subjects / on the other subjects (minimax), and the subject's MAE at it"
+        "K in / out: K chosen on all subjects / on the other subjects (minimax) on this run's device alone, and the "
+        "subject's MAE at it (the shipped K is the choice over both devices, below)"
     )
 
 
