@@ -74,8 +74,9 @@ DICTIONARY: dict[str, tuple[str, str]] = {
     "walking_distance_m": (
         "m",
         "distance walked in walking bouts: sum of their step lengths (step-and-heading: "
-        "inverted pendulum on the trunk's vertical excursion, Zijlstra & Hof 2003 with "
-        "Mobilise-D's factor; needs the sensor height, 0.93 m when unknown)",
+        "inverted pendulum on the trunk's vertical excursion, Zijlstra & Hof 2003, factor 1.17; "
+        "pendulum length = the sensor height, else 0.593 × body height, else 0.93 m — see the "
+        "bouts' pendulum_length_assumed)",
     ),
     "ws_all_avg": ("m/s", "mean walking speed over all walking bouts (bout speed = its distance / its duration)"),
     "ws_1030_avg": ("m/s", "mean walking speed of walking bouts of 10–30 s (Mobilise-D name)"),
