@@ -60,3 +60,44 @@ pub(crate) fn run<F: Stepper>(
     *f.last_time_s() = tp;
     Ok(out)
 }
+
+/// The public `update` / `run` of a baseline filter with a private `step(dt_s, gyr, acc)` and
+/// `state.quat` / `state.last_time_s`, and its `Stepper`; `$bias` gives its gyro-bias estimate.
+macro_rules! baseline_filter {
+    ($ty:ty, $bias:expr) => {
+        impl $ty {
+            /// One sample after a step of `dt_s` seconds (checked like a batch).
+            pub fn update(&mut self, dt_s: f64, gyr: &Vec3, acc: &Vec3) -> Result<()> {
+                super::input_checks::step(dt_s, gyr, acc)?;
+                self.step(dt_s, gyr, acc);
+                Ok(())
+            }
+
+            /// A batch (see `baseline::run`): continues after the last batch.
+            pub fn run(
+                &mut self,
+                time_s: &[f64],
+                gyr: &[Vec3],
+                acc: &[Vec3],
+            ) -> Result<super::kinetrack_filter::Outputs> {
+                super::baseline::run(self, time_s, gyr, acc)
+            }
+        }
+
+        impl super::baseline::Stepper for $ty {
+            fn step(&mut self, dt_s: f64, gyr: &Vec3, acc: &Vec3) {
+                <$ty>::step(self, dt_s, gyr, acc);
+            }
+            fn last_time_s(&mut self) -> &mut Option<f64> {
+                &mut self.state.last_time_s
+            }
+            fn current_quat(&self) -> Quat {
+                self.state.quat
+            }
+            fn current_gyr_bias_rad_s(&self) -> Vec3 {
+                ($bias)(self)
+            }
+        }
+    };
+}
+pub(crate) use baseline_filter;

@@ -4,8 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::kinetrack_filter::Outputs;
-use super::{baseline, input_checks};
+use super::baseline;
 use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 
@@ -89,12 +88,6 @@ impl MahonyFilter {
         quat::vscale(&self.state.integral_rad_s, -1.0)
     }
 
-    pub fn update(&mut self, dt_s: f64, gyr: &Vec3, acc: &Vec3) -> Result<()> {
-        input_checks::step(dt_s, gyr, acc)?;
-        self.step(dt_s, gyr, acc);
-        Ok(())
-    }
-
     #[inline]
     fn step(&mut self, dt: f64, gyr: &Vec3, acc: &Vec3) {
         let s = &mut self.state;
@@ -118,24 +111,6 @@ impl MahonyFilter {
         let th = quat::vscale(&w, dt);
         s.quat = quat::normalize(&quat::mul(&s.quat, &quat::from_rotvec(&th)));
     }
-
-    /// A batch (see `baseline::run`): continues after the last batch.
-    pub fn run(&mut self, time_s: &[f64], gyr: &[Vec3], acc: &[Vec3]) -> Result<Outputs> {
-        baseline::run(self, time_s, gyr, acc)
-    }
 }
 
-impl baseline::Stepper for MahonyFilter {
-    fn step(&mut self, dt_s: f64, gyr: &Vec3, acc: &Vec3) {
-        MahonyFilter::step(self, dt_s, gyr, acc);
-    }
-    fn last_time_s(&mut self) -> &mut Option<f64> {
-        &mut self.state.last_time_s
-    }
-    fn current_quat(&self) -> Quat {
-        self.state.quat
-    }
-    fn current_gyr_bias_rad_s(&self) -> Vec3 {
-        self.gyr_bias_rad_s()
-    }
-}
+baseline::baseline_filter!(MahonyFilter, |f: &MahonyFilter| f.gyr_bias_rad_s());
