@@ -131,3 +131,22 @@ def test_contact_detector_choice_keeps_cadence_then_takes_the_best_worst_fold():
     flat = [{f: dict(shipped[f]) for f in folds} for _ in grid]
     default = {k: v for k, v in _core.ic_default_params().items() if k in cv.GRID}
     assert grid[cv.choose(flat, shipped, folds)] == default
+
+
+def test_a_session_takes_the_persons_height_for_step_lengths():
+    from kinetrack.session import Session, SessionSettings
+
+    t, acc, gyr, _, _ = walk_recording([(40.0, 110.0, 0.65)])
+    with pytest.raises(KinetrackError, match="cm instead of m"):
+        SessionSettings(height_m=170.0)
+    rows = []
+    s = Session("modern-imu", SessionSettings(height_m=1.60, startup=False, settle_s=0.0, emit_every_s=5.0))
+    for i in range(0, len(t), 2000):
+        out = s.feed_samples(t[i : i + 2000], acc[i : i + 2000], gyr[i : i + 2000])
+        rows.append(out.activity)
+    rows.append(s.finish().activity)
+    bouts = [p.bouts for p in rows if p is not None and len(p.bouts["start_s"])]
+    assert bouts, "no walking bout reached the session's output"
+    length = np.concatenate([b["pendulum_length_m"] for b in bouts])
+    np.testing.assert_allclose(length, gait.SENSOR_HEIGHT_PER_BODY_HEIGHT * 1.60)
+    assert np.concatenate([b["pendulum_length_assumed"] for b in bouts]).all()

@@ -400,8 +400,15 @@ def report_recording(
     first = next(feed, None)
     zone = tz or (meta.get("tz") if isinstance(meta.get("tz"), str) else None) or "UTC"
     start_utc = recording_start_utc(meta, first[0][0]) if first is not None and len(first[0]) else None
+    # The person, for step lengths: meta.json's sensor_height_m / height_m (m) when given.
+    person = {k: float(meta[k]) for k in ("sensor_height_m", "height_m") if type(meta.get(k)) in (int, float)}
     settings = SessionSettings(
-        placement=placement, upright_axis=tuple(upright_axis), with_falls=with_falls, tz=zone, start_utc=start_utc
+        placement=placement,
+        upright_axis=tuple(upright_axis),
+        with_falls=with_falls,
+        tz=zone,
+        start_utc=start_utc,
+        **person,
     )
     session = Session(profile, settings)
     col = run_session(session, itertools.chain([] if first is None else [first], feed))

@@ -64,6 +64,7 @@ class AnalysisStage:
         self.kw = {
             "upright_axis": tuple(settings.upright_axis),
             "sensor_height_m": settings.sensor_height_m,
+            "height_m": settings.height_m,
             "acc_range_m_s2": acc_range_m_s2,
         }
         self.an = ActivityAnalyzer(**self.kw)

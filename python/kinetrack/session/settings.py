@@ -59,6 +59,9 @@ class SessionSettings:
     startup: bool = True  # start the filter from the start-up calibration of the first seconds
     analyse: bool = True  # False: decode, calibrate and estimate only (tracks, no observations)
     sensor_height_m: float | None = None
+    # The person's body height, m: the step model's pendulum length when the sensor height is
+    # not known (analyse.gait.pendulum_length_m).
+    height_m: float | None = None
     # Measurement ranges for clipping counts and step flags: the profile's, or these.
     ranges_from_profile: bool = True
     acc_range_m_s2: float | None = None
@@ -109,6 +112,10 @@ class SessionSettings:
             h = _finite("sensor_height_m", self.sensor_height_m)
             if h > 3.0:
                 raise KinetrackError(f"sensor_height_m {h} m is not a person's; expected 0 < h ≤ 3 m")
+        if self.height_m is not None:
+            h = _finite("height_m", self.height_m)
+            if not 0.5 <= h <= 2.6:
+                raise KinetrackError(f"height_m {h} m is not a person's height; expected 0.5–2.6 m (cm instead of m?)")
         for name in ("acc_range_m_s2", "gyr_range_rad_s"):
             if getattr(self, name) is not None:
                 _finite(name, getattr(self, name))
@@ -180,6 +187,7 @@ class SessionSettings:
             "startup": bool(self.startup),
             "analyse": bool(self.analyse),
             "sensor_height_m": self.sensor_height_m,
+            "height_m": self.height_m,
             "ranges_from_profile": bool(self.ranges_from_profile),
             "acc_range_m_s2": self.acc_range_m_s2,
             "gyr_range_rad_s": self.gyr_range_rad_s,
