@@ -16,7 +16,8 @@ static poses of the subject's OTHER trials (leave-one-trial-out, `evaluation.fal
 on the samples of the fidelity under test (at full rate, or after the thesis-device reduction);
 each subject's calibration report is a `trials_self_calibrated` record.
 
-Default: the shipped model (or --model FILE), run over each stream. Subjects named in the
+Default: the shipped model (or --model FILE), run over each stream (with --cv only when
+--model is given, so a CV run can print a model's in-sample figures next to it). Subjects named in the
 model's training data are marked `in_sample` (their figures are a fit, not a test); the others
 are pooled as `held_out`. --cv: nested leave-one-subject-out with --recipe (default: the
 shipped model's recipe): per subject a forest trained on the other subjects, its threshold
@@ -289,8 +290,9 @@ def run(args: argparse.Namespace) -> int:
                             missed=r["missed"],
                         )
                     )
-    else:
+    if not args.cv or args.model:  # in-sample figures of the shipped (or given) model beside the CV
         shipped = falls.load_model(args.model)
+        model_method = "kinetrack-falls-rf"
         in_sample = training_subjects(shipped)
         for thesis in fidelities:
             dataset = "sisfall-thesis-device" if thesis else "sisfall"
@@ -300,14 +302,14 @@ def run(args: argparse.Namespace) -> int:
                 r["threshold"] = float(shipped.metadata.get("alarm_probability", 0.5))
                 per[st.subject] = r
                 if thesis:
-                    records.append(calibration_record(dataset, method, r["calibration"]))
+                    records.append(calibration_record(dataset, model_method, r["calibration"]))
                 if r["clip_fraction"]:
-                    records += _clip_records(dataset, st.subject, method, r)
+                    records += _clip_records(dataset, st.subject, model_method, r)
                 records.append(
                     dict(
                         dataset=dataset,
                         trial=st.subject,
-                        method=method,
+                        method=model_method,
                         metric="alarm_threshold",
                         value=r["threshold"],
                         unit="1",
@@ -315,7 +317,7 @@ def run(args: argparse.Namespace) -> int:
                         missed=r["missed"],
                     )
                 )
-            records += summarise(dataset, method, per, {}, in_sample)
+            records += summarise(dataset, model_method, per, {}, in_sample)
 
     wall = time.perf_counter() - t_start
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
