@@ -60,3 +60,24 @@ def test_placement_table_says_which_are_wrists():
 
     assert [p for p in methods.PLACEMENTS if is_wrist(p)] == ["wrist", "left_wrist", "right_wrist"]
     assert is_wrist("Left_Wrist") and not is_wrist(None) and not is_wrist("wristband")
+
+
+def test_without_position_the_thesis_filter_does_not_run_and_resume_still_equals_straight():
+    t, acc, gyr = _still(n=600)
+    full = TrackEstimator(choose_method("lower_back", "fixed", "kinetrack")).run(t, acc, gyr)
+    method = choose_method("lower_back", "fixed", "kinetrack", position=False)
+    assert method["position"] == methods.NO_POSITION
+    whole = TrackEstimator(method).run(t, acc, gyr)
+    np.testing.assert_array_equal(whole.quat, full.quat)  # same orientation, bias, rest
+    np.testing.assert_array_equal(whole.rest, full.rest)
+    assert np.isnan(whole.pos_m).all() and np.isnan(whole.vel_m_s).all()
+    first = TrackEstimator(method)
+    a = first.run(t[:250], acc[:250], gyr[:250])
+    state = first.get_state()
+    assert set(state) == {"orientation"}  # nothing of the thesis filter is kept
+    second = TrackEstimator(method)
+    second.set_state(state)
+    b = second.run(t[250:], acc[250:], gyr[250:])
+    np.testing.assert_array_equal(np.vstack([a.quat, b.quat]), whole.quat)
+    with pytest.raises(KinetrackError, match="needs an orientation filter of its own"):
+        choose_method("lower_back", "fixed", "thesis", position=False)

@@ -121,8 +121,16 @@ def thesis_variant(name: str) -> ThesisVariant:
     return _lookup(THESIS_VARIANT_ENTRIES, name, "thesis-filter variant", "choose one of")
 
 
-def thesis_variant_of_label(label: str) -> ThesisVariant:
-    """The variant a `method` label names ("thesis-fixed" → fixed)."""
+#: The `method["position"]` label of a stream estimated without the per-sample position: the
+#: thesis filter does not run, velocity and position are NaN (an orientation source with a filter
+#: of its own gives orientation, gyro bias and rest).
+NO_POSITION = "none"
+
+
+def thesis_variant_of_label(label: str) -> ThesisVariant | None:
+    """The variant a `method` label names ("thesis-fixed" → fixed); None for `NO_POSITION`."""
+    if label == NO_POSITION:
+        return None
     for v in THESIS_VARIANT_ENTRIES.values():
         if v.label == label:
             return v
@@ -146,7 +154,7 @@ class StreamOrientation:
     make_filter: Callable[[], Any] | None
     doc: str = ""
 
-    def label(self, variant: ThesisVariant) -> str:
+    def label(self, variant: ThesisVariant | None) -> str:
         """Its name in a Tracks `method` dict: the thesis filter's label, or its own name."""
         return variant.label if self.make_filter is None else self.name
 
@@ -166,10 +174,11 @@ def stream_orientation(name: str) -> StreamOrientation:
     return _lookup(STREAM_ORIENTATION_ENTRIES, name, "orientation filter", "choose one of")
 
 
-def stream_orientation_of_label(label: str, variant: ThesisVariant) -> StreamOrientation:
-    """The entry whose `method` label (with this thesis variant) is `label`."""
+def stream_orientation_of_label(label: str, variant: ThesisVariant | None) -> StreamOrientation:
+    """The entry whose `method` label (with this thesis variant; None: no thesis filter runs) is
+    `label`."""
     for o in STREAM_ORIENTATION_ENTRIES.values():
-        if o.label(variant) == label:
+        if (o.make_filter is not None or variant is not None) and o.label(variant) == label:
             return o
     raise KinetrackError(f"unknown orientation method {label!r}")
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import FormatError, KinetrackError
 from .methods import (
+    NO_POSITION,
     STREAM_ORIENTATIONS,
     THESIS_VARIANTS,
     stream_orientation,
@@ -73,23 +74,31 @@ DEFAULT_CHUNK_ROWS = 65536
 STARTUP_SPAN_S = 30.0
 
 
-def choose_method(placement: str | None = None, variant: str = "fixed", orientation: str = "thesis") -> dict[str, str]:
+def choose_method(
+    placement: str | None = None, variant: str = "fixed", orientation: str = "thesis", position: bool = True
+) -> dict[str, str]:
     """Which estimator runs for a sensor placement.
 
     Position (velocity, displacement) comes from the thesis filter for every placement today;
     orientation, gyro bias and rest come from the thesis filter or from kinetrack's causal filter
-    (`orientation="kinetrack"`). This is the single place where the choice by placement — a
+    (`orientation="kinetrack"`). With `position=False` (for an orientation source with a filter of
+    its own) the thesis filter does not run and velocity and position are NaN: what an analysis
+    that never reads them saves. This is the single place where the choice by placement — a
     better orientation filter, ZUPT for a foot, step-and-heading for the trunk — will be made.
     """
     thesis = thesis_variant(variant)
     source = stream_orientation(orientation)
+    if not position and source.make_filter is None:
+        raise KinetrackError(
+            f"position=False needs an orientation filter of its own; orientation {orientation!r} is the thesis filter"
+        )
     from .position import method_for
 
     return {
         "orientation": source.label(thesis),
         # The per-sample displacement column stays the thesis's (the baseline); the placement's
         # drift-compensated navigation runs on the whole recording after the stream (`navigation`).
-        "position": thesis.label,
+        "position": thesis.label if position else NO_POSITION,
         "navigation": method_for(placement),
         "placement": placement or "unknown",
     }
@@ -105,17 +114,20 @@ class TrackEstimator:
         variant = thesis_variant_of_label(method.get("position", ""))
         source = stream_orientation_of_label(method.get("orientation", ""), variant)
         self.method = dict(method)
-        self._thesis = _core.ThesisFilter(variant=variant.name, **params)
+        self._thesis = None if variant is None else _core.ThesisFilter(variant=variant.name, **params)
         self._orient = source.make_filter() if source.make_filter is not None else None
 
     def get_state(self) -> dict:
-        state = {"thesis": self._thesis.get_state()}
+        state = {}
+        if self._thesis is not None:
+            state["thesis"] = self._thesis.get_state()
         if self._orient is not None:
             state["orientation"] = self._orient.get_state()
         return state
 
     def set_state(self, state: dict) -> None:
-        self._thesis.set_state(state["thesis"])
+        if self._thesis is not None:
+            self._thesis.set_state(state["thesis"])
         if self._orient is not None:
             self._orient.set_state(state["orientation"])
 
@@ -125,8 +137,11 @@ class TrackEstimator:
             np.ascontiguousarray(acc_m_s2, dtype=np.float64),
             np.ascontiguousarray(gyr_rad_s, dtype=np.float64),
         )
-        out = self._thesis.run(*args)
+        n = args[0].shape[0]
+        out = self._thesis.run(*args) if self._thesis is not None else None
         orient = out if self._orient is None else self._orient.run(*args)
+        if out is None:
+            out = {"vel_m_s": np.full((n, 3), np.nan), "pos_m": np.full((n, 3), np.nan)}
         quat = np.asarray(orient["quat"], dtype=np.float64)
         return Tracks(
             time_s=args[0].copy(),
