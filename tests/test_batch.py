@@ -9,6 +9,7 @@ import os
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -182,3 +183,34 @@ def test_person_days_are_local_days_across_a_dst_change(tmp_path):
     days = pd.read_csv(tmp_path / "o" / "study" / "person_days.csv")
     assert list(days["date"]) == ["2026-03-28", "2026-03-29", "2026-03-30", "2026-03-31"]
     assert list(days["day_length_h"]) == [24.0, 23.0, 24.0, 24.0]
+
+
+def test_batch_sessions_skip_the_position_baseline_and_keep_everything_else():
+    """The batch worker's Session runs without the per-sample position baseline
+    (SessionSettings(position=False)): same orientation, rest and analysis, NaN position, and a
+    state that resumes to the same result."""
+    from kinetrack.present.sources import from_scenario
+    from kinetrack.session import Session, SessionSettings
+
+    src = from_scenario("walking", device="modern-imu", seed=3)
+    t, a, g = src.time_s, src.acc_m_s2, src.gyr_rad_s
+
+    def run(position: bool, split: bool = False):
+        s = Session("modern-imu", SessionSettings(position=position, with_falls=False, startup=False))
+        outs = []
+        half = len(t) // 2
+        outs.append(s.feed_samples(t[:half], a[:half], g[:half]))
+        if split:
+            s = Session.from_state(s.get_state())
+        outs.append(s.feed_samples(t[half:], a[half:], g[half:]))
+        outs.append(s.finish())
+        tr = [o.tracks for o in outs if o.tracks is not None and len(o.tracks)]
+        return np.concatenate([x.quat for x in tr]), np.concatenate([x.pos_m for x in tr]), tr[0].method
+
+    q1, p1, m1 = run(True)
+    q0, p0, m0 = run(False)
+    qr, pr, _ = run(False, split=True)
+    np.testing.assert_array_equal(q0, q1)
+    np.testing.assert_array_equal(qr, q0)
+    assert np.isfinite(p1).all() and np.isnan(p0).all() and np.isnan(pr).all()
+    assert m0["position"] == "none" and m1["position"] != "none"

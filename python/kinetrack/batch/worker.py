@@ -56,6 +56,7 @@ def _run_device(item: dict, settings: dict, out: Path) -> dict[str, Any]:
             start_utc=m.start_utc,
             ranges_from_profile=False,
             acc_range_m_s2=None if m.range_g is None else m.range_g * GRAVITY_M_S2,
+            position=False,  # a study reads no per-sample position: the thesis filter is not run
         ),
     )
     col = run_session(session, _device_blocks(rec, settings["read"]["chunk_samples"]))

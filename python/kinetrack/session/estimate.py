@@ -26,9 +26,15 @@ def _cat(parts: list[dict]) -> dict[str, np.ndarray]:
 
 class EstimateStage:
     def __init__(
-        self, placement: str | None, variant: str, orientation: str, startup: bool, filter_params: dict | None = None
+        self,
+        placement: str | None,
+        variant: str,
+        orientation: str,
+        startup: bool,
+        filter_params: dict | None = None,
+        position: bool = True,
     ) -> None:
-        self.method = choose_method(placement, variant, orientation)
+        self.method = choose_method(placement, variant, orientation, position)
         self.variant = variant
         self.startup = startup
         self.user_params = dict(filter_params or {})

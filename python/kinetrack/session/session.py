@@ -42,7 +42,9 @@ class Session:
         self._decode: DecodeStage | None = None  # built on the first bytes (sample feeds need none)
         self._gate = SampleGate()
         s = self.settings
-        self._estimate = EstimateStage(s.placement, s.variant, s.orientation_method, s.startup, s.filter_params)
+        self._estimate = EstimateStage(
+            s.placement, s.variant, s.orientation_method, s.startup, s.filter_params, position=s.position
+        )
         prof = self.profile.to_dict()
         acc_g = (prof.get("acc") or {}).get("range_g")
         gyr = (prof.get("gyr") or {}).get("range_rad_s")

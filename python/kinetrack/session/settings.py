@@ -58,6 +58,9 @@ class SessionSettings:
     variant: str = "fixed"  # thesis filter variant (position baseline, and orientation "thesis")
     startup: bool = True  # start the filter from the start-up calibration of the first seconds
     analyse: bool = True  # False: decode, calibrate and estimate only (tracks, no observations)
+    # False: no per-sample position baseline (the thesis filter does not run; tracks' velocity
+    # and position are NaN) — for an orientation filter of its own, when nothing reads them.
+    position: bool = True
     sensor_height_m: float | None = None
     # The person's body height, m: the step model's pendulum length when the sensor height is
     # not known (analyse.gait.pendulum_length_m).
@@ -186,6 +189,7 @@ class SessionSettings:
             "variant": self.variant,
             "startup": bool(self.startup),
             "analyse": bool(self.analyse),
+            "position": bool(self.position),
             "sensor_height_m": self.sensor_height_m,
             "height_m": self.height_m,
             "ranges_from_profile": bool(self.ranges_from_profile),
