@@ -2,7 +2,7 @@
 in small pieces that give way to live streams — a live chunk waits for at most the one backlog
 piece in progress — and a stream someone watches live takes its turn before the others. Order
 and piece sizes are asserted (what the scheduler decides), not times. A real SQLite store and
-raw log in a temp dir; the thesis device's encoded patient day as the data."""
+raw log in a temp dir; the benchmark's 100-Hz imu28 walking stream as the data."""
 
 from __future__ import annotations
 
@@ -11,23 +11,23 @@ import time
 
 import pytest
 
-from kinetrack.serve.analysis import BACKLOG_PIECE_BYTES, MAX_FEED_BYTES, AnalysisPool, StreamWorker
+from kinetrack.serve.analysis import BACKLOG_BYTES, BACKLOG_PIECE_BYTES, MAX_FEED_BYTES, AnalysisPool, StreamWorker
 from kinetrack.serve.bus import ChunkReady
 from kinetrack.serve.config import ServeConfig
 from kinetrack.serve.rawlog import RawLog
 from kinetrack.serve.storage import open_storage
-from thesis_stream_oracle import oracle_encode, sent_packets
 
-PROFILE = "thesis-nelson2005"
-LIVE_BYTES = 660  # one second of the thesis device (22-byte packets at 30 Hz)
+PROFILE = "modern-imu"
+LIVE_BYTES = 2800  # one second of 100-Hz imu28 frames
 BACKLOG_CHUNK = 1 << 16  # as the gateway cuts a backlog
-BACKLOG_CHUNKS = 6  # ≈ 10 min of the thesis device
+BACKLOG_CHUNKS = 24  # ≈ 9 min at 100 Hz, six times BACKLOG_BYTES
 
 
 @pytest.fixture(scope="module")
 def raw() -> bytes:
-    ticks, data, _ = sent_packets("patient-day", 1, 1e9)
-    return oracle_encode(ticks, data)
+    from kinetrack.bench.serve import imu_stream
+
+    return imu_stream(600.0)[0]
 
 
 class Recorder:
@@ -80,6 +80,7 @@ def test_backlog_gives_way_to_a_live_stream(tmp_path, raw):
     ev = pool.events
     backlog = [raw[k : k + BACKLOG_CHUNK] for k in range(0, BACKLOG_CHUNK * BACKLOG_CHUNKS, BACKLOG_CHUNK)]
     live_at = BACKLOG_CHUNK * BACKLOG_CHUNKS  # the live device streams later bytes of the same day
+    assert len(raw) >= live_at + 8 * LIVE_BYTES and sum(map(len, backlog)) > BACKLOG_BYTES
     for q, data in enumerate(backlog):  # the whole backlog is acknowledged before analysis starts
         pool.submit(ChunkReady("d0", "backlog", "p0", q, q, data, time.monotonic()))
     pool.start()
@@ -105,8 +106,10 @@ def test_backlog_gives_way_to_a_live_stream(tmp_path, raw):
     assert first_live < last_backlog
     # ... each live chunk waiting for at most the one backlog piece in progress,
     assert max(waited) <= 1, waited
-    # and the backlog was fed in small pieces (one 64-KiB gateway chunk is several), in order.
-    assert max(pieces) <= BACKLOG_PIECE_BYTES < MAX_FEED_BYTES
+    # and the backlog was fed in small pieces while far behind (one 64-KiB gateway chunk is
+    # several; its last BACKLOG_BYTES go in the live lane's bigger pieces), in order.
+    far = (BACKLOG_CHUNKS * BACKLOG_CHUNK - BACKLOG_BYTES) // BACKLOG_PIECE_BYTES
+    assert max(pieces[:far]) <= BACKLOG_PIECE_BYTES < MAX_FEED_BYTES, (far, pieces)
     assert sum(pieces) == sum(len(c) for c in backlog)
     seqs = [seq for s, seq, _ in ev.log if s == "backlog"]
     assert seqs == sorted(seqs) and seqs[-1] == BACKLOG_CHUNKS - 1

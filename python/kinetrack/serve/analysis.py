@@ -43,11 +43,12 @@ LIVE_EMIT_EVERY_S = 5.0
 LIVE_CONTEXT_S = 900.0
 MAX_FEED_BYTES = 1 << 16  # a live stream behind by a few chunks is fed them at once, up to this size
 # A stream with more than this many acknowledged bytes waiting is catching up — a gateway's
-# backlog: it is analysed in the backlog lane, in pieces of
-# BACKLOG_PIECE_BYTES (≈ 6 s of 100-Hz imu28, a few ms of CPU), only while no live stream waits
-# on any worker, or once it has been held back BACKLOG_MAX_DEFER_S (so it progresses under load).
-BACKLOG_BYTES = 1 << 14
-BACKLOG_PIECE_BYTES = 1 << 14
+# backlog (≈ 90 s of 100-Hz imu28; a live stream a few seconds behind is fed up to MAX_FEED_BYTES
+# at once instead): it is analysed in the backlog lane, in pieces of BACKLOG_PIECE_BYTES
+# (≈ 12 s of 100-Hz imu28, a few ms of CPU), only while no live stream waits on any worker, or
+# once it has been held back BACKLOG_MAX_DEFER_S (so it progresses under load).
+BACKLOG_BYTES = 1 << 18
+BACKLOG_PIECE_BYTES = 1 << 15
 BACKLOG_MAX_DEFER_S = 0.02
 UNKNOWN_CHUNK_BYTES = 1 << 16  # a chunk known only by its seq (after a restart) counts as this big
 POSTURES = ("lying", "sitting", "standing", "walking", "transition")
