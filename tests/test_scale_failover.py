@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import time
+import urllib.request
 from datetime import datetime, timezone
 
 import pytest
@@ -112,11 +113,12 @@ def start_worker(tmp_path, name: str, db: str, nats_url: str) -> subprocess.Pope
     p = subprocess.Popen(
         [sys.executable, "-m", "kinetrack.serve.roles", "worker", "--database", db, "--nats", nats_url,
          "--data-dir", str(tmp_path / name), "--worker-id", name, "--checkpoint-every-s", "1",
-         "--threads", "1", "--lease-ttl-s", "2"],
+         "--threads", "1", "--lease-ttl-s", "2", "--start-margin-s", "0.5"],
         stdout=subprocess.PIPE, stderr=open(tmp_path / f"{name}.log", "wb"), text=True,
     )  # fmt: skip
     line = p.stdout.readline()
     assert line and json.loads(line)["ready"], (tmp_path / f"{name}.log").read_text()[-2000:]
+    p.port = json.loads(line)["port"]  # type: ignore[attr-defined]
     return p
 
 
@@ -161,6 +163,8 @@ def test_kill9_worker_midstream_equals_single_process(tmp_path, chunks, postgres
         assert got_alerts == ref_alerts  # none lost, none doubled (each key once)
         assert got_days == ref_days  # every daily figure equal
         assert set(bus.owners().values()) == {survivor}
+        with urllib.request.urlopen(f"http://127.0.0.1:{workers[survivor].port}/stats", timeout=10) as r:
+            assert json.loads(r.read())["errors"] == 0
         log = (tmp_path / f"{survivor}.log").read_text().splitlines()
         owned = [json.loads(x) for x in log if '"event": "owned"' in x]
         assert owned and owned[-1]["patients"] == sorted(PATIENTS)

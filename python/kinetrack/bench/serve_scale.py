@@ -1,15 +1,26 @@
 """`kinetrack bench serve_scale --database postgresql://… --nats nats://…`: the scale-out figures
 of the service on NATS JetStream + PostgreSQL, as JSON records (`metric`, `value`, `unit`, …).
+Everything listens on 127.0.0.1; every phase is bounded (steps, seconds, timeouts).
 
-* For 1 and for 2 worker processes (`kinetrack serve --role worker`, each with one analysis
-  thread, pinned to its own core when there are enough), a ramp of simulated devices, each
-  uploading a 1-s chunk per second (the one-node benchmark's 100-Hz imu28 stream, 2.8 kB) through the
-  service's `Ingest` (in this process, no HTTP) → JetStream → workers. Per step: chunks offered,
-  acknowledged, analysed; ingest acknowledgement latency (submit → on disk, in PostgreSQL and
-  stored by JetStream) and worker latency (stored by JetStream → analysis done and alerts
-  stored on the worker), p50/p99. A step
-  is *sustained* when the workers analysed ≥ 99 % of its chunks within 3 s of its end and the
-  end-to-end p99 ≤ `--p99-ms`. `devices` is the largest sustained step.
+Devices send the one-node benchmark's 100-Hz imu28 stream (bench/serve.py), one 1-s chunk per
+second, through the service's `Ingest` (in this process, no HTTP) → JetStream → worker
+processes (`python -m kinetrack.serve.roles worker`, one analysis thread each, pinned to a core
+each when there are two). Before any measured window every device's first `LIVE_WARMUP_S`
+chunks are sent as a backlog and analysed, so the window times live analysis, not the
+session's 30-s start-up (which holds samples, then analyses them at once).
+
+* Ramp (`--workers`, `--devices`, `--step-s`): for 1 and 2 workers, steps of devices; per step
+  chunks offered / analysed, ingest acknowledgement latency (submit → on disk, in PostgreSQL
+  and stored by JetStream) and worker latency (stored by JetStream → analysed, alerts stored),
+  p50/p99. A step is *sustained* when ≥ 99 % of its chunks were analysed within 3 s of its end
+  and the p99 ≤ `--p99-ms`; `devices` is the largest sustained step, `two_worker_ratio` 2 / 1.
+* Live comparison (`--live-devices`, `--live-s`): the same fixed load through 1 worker, then
+  2; chunks analysed, latency, and CPU ms per chunk of the workers and of this process (load
+  generator + ingest) — which of the two is the bottleneck on this machine.
+* Drain (`--drain-devices`, `--drain-s`): a backlog analysed by the one-node pool (in-process,
+  the service's own alert path) and by 1 and 2 workers fed by JetStream: chunks per wall
+  second and per CPU-second of the analysing processes (`worker_vs_one_node`,
+  `two_vs_one_worker`).
 * Takeover: with two workers under load, SIGKILL the one owning the most patients and time
   until every one of its patients is analysed again by the survivor.
 * FHIR: export of `--fhir-patient-days` patient-days (a full daily row, `--fhir-bouts` walking
@@ -35,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..serve.analysis import LIVE_EMIT_EVERY_S
 from ..serve.bus_nats import LEASE_TTL_S
 from .serve import RATE_HZ  # the one-node benchmark's device rate (100 Hz)
 
@@ -168,18 +180,20 @@ def register(storage, ids: list[str], start_utc: float) -> None:
         storage.upsert_stream(f"d-{pid}", "s1", pid, start_utc, PROFILE, "lower_back")
 
 
-def run_step(ing, ids: list[str], chunks: list[bytes], first: int, last: int) -> dict:
-    """Chunks first..last-1 of every device, one per CHUNK_S per device, phases spread over the
-    period; returns the ingest acknowledgement latencies."""
+def run_step(ing, ids: list[str], chunks: list[bytes], first: int, last: int, skew: bool = False) -> dict:
+    """Chunks first..last-1 of every device (each `skew_of` later with `skew`), one per CHUNK_S
+    per device, phases spread over the period; returns the ingest acknowledgement latencies."""
     n = len(ids)
     ack_ms: list[float] = []
     lock = threading.Lock()
     t0 = time.monotonic() + 0.2
     pending = []
-    for k, seq in enumerate(range(first, last)):
-        data = chunks[seq]
-        sha = hashlib.sha256(data).hexdigest()
+    shas = {}
+    for k, base in enumerate(range(first, last)):
         for i, pid in enumerate(ids):
+            seq = base + (skew_of(i) if skew else 0)
+            data = chunks[seq]
+            sha = shas.get(seq) or shas.setdefault(seq, hashlib.sha256(data).hexdigest())
             delay = t0 + k * CHUNK_S + CHUNK_S * i / n - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -196,6 +210,38 @@ def run_step(ing, ids: list[str], chunks: list[bytes], first: int, last: int) ->
         f.result(timeout=120)
     a = np.asarray(ack_ms)
     return {"sent": len(pending), "ack_p50_ms": float(np.percentile(a, 50)), "ack_p99_ms": float(np.percentile(a, 99))}
+
+
+def skew_of(i: int) -> int:
+    """Extra warm-up chunks of device i: devices stand at different points of the session's
+    emission period, as devices started at different times do — else every stream would emit
+    its settled epochs in the same second."""
+    return i % int(LIVE_EMIT_EVERY_S)
+
+
+def warm_up(ing, bus, workers, ids: list[str], chunks: list[bytes]) -> int:
+    """Chunk 0 of every device (the workers lease the new patients), then chunks 1..
+    LIVE_WARMUP_S (+ `skew_of`) as a backlog, until analysed: past the sessions' start-up (the
+    first ≈ 30 s are held for calibration, then analysed at once), so a measured step times the
+    live analysis, not the start-up. Returns the first chunk index to send (with skew=True)."""
+    run_step(ing, ids, chunks, 0, 1)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
+        time.sleep(0.2)
+    base = sum(w.stats(counts=True)["chunks_analysed"] for w in workers)
+    warm = [
+        ing.submit(f"d-{p}", "s1", q, q * len(chunks[0]), hashlib.sha256(chunks[q]).hexdigest(), chunks[q], 0.0)
+        for i, p in enumerate(ids)
+        for q in range(1, LIVE_WARMUP_S + 1 + skew_of(i))
+    ]
+    for f in warm:
+        f.result(timeout=120)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if sum(w.stats(counts=True)["chunks_analysed"] for w in workers) - base >= len(warm):
+            break
+        time.sleep(0.5)
+    return LIVE_WARMUP_S + 1
 
 
 def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> None:
@@ -220,16 +266,11 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
         for step, n in enumerate(int(x) for x in args.devices.split(",")):
             ids = [f"s{step}-{i:04d}" for i in range(n)]
             register(storage, ids, time.time())
-            # Chunk 0 of every device first: the workers lease the new patients before the clock starts.
-            run_step(ing, ids, chunks, 0, 1)
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
-                time.sleep(0.2)
-            time.sleep(1.0)
+            first = warm_up(ing, bus, workers, ids, chunks)
             for w in workers:
                 w.stats(reset=True)
             t_start = time.monotonic()
-            ingest = run_step(ing, ids, chunks, 1, int(args.step_s) + 1)
+            ingest = run_step(ing, ids, chunks, first, first + int(args.step_s), skew=True)
             expected = ingest["sent"]
             deadline = time.monotonic() + 3.0
             while True:
@@ -361,28 +402,11 @@ def live_compare(args, chunks: list[bytes], records: list[dict]) -> None:
         try:
             ids = [f"l{n_w}-{i:04d}" for i in range(n_dev)]
             register(storage, ids, time.time())
-            run_step(ing, ids, chunks, 0, 1)  # chunk 0: the workers lease every patient first
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
-                time.sleep(0.2)
-            # Past the sessions' start-up (the first ≈ 30 s are held for calibration, then
-            # analysed at once): sent as a backlog, not measured.
-            warm = [
-                ing.submit(f"d-{p}", "s1", q, q * len(chunks[0]), hashlib.sha256(chunks[q]).hexdigest(), chunks[q], 0.0)
-                for q in range(1, LIVE_WARMUP_S + 1)
-                for p in ids
-            ]
-            for f in warm:
-                f.result(timeout=120)
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                if sum(w.stats(counts=True)["chunks_analysed"] for w in wk) >= n_dev * (LIVE_WARMUP_S + 1):
-                    break
-                time.sleep(0.5)
+            first = warm_up(ing, bus, wk, ids, chunks)
             base = [w.stats(reset=True, counts=True)["chunks_analysed"] for w in wk]
             cpu0, me0 = [w.cpu_s() for w in wk], time.process_time()
             t0 = time.monotonic()
-            sent = run_step(ing, ids, chunks, LIVE_WARMUP_S + 1, LIVE_WARMUP_S + n_s + 1)
+            sent = run_step(ing, ids, chunks, first, first + n_s, skew=True)
             me = time.process_time() - me0
             end = time.monotonic() + 5.0
             while time.monotonic() < end:
@@ -583,7 +607,9 @@ def run(args) -> int:
     logging.basicConfig(level=logging.WARNING)
     args.work_dir.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
-    chunks = device_chunks(int(max(args.step_s, 40.0, args.drain_s, args.live_s + LIVE_WARMUP_S)) + 1)
+    chunks = device_chunks(
+        int(max(args.step_s, args.drain_s, args.live_s, 40.0) + LIVE_WARMUP_S + LIVE_EMIT_EVERY_S) + 2
+    )
     if not args.no_ramp:
         for n in (int(x) for x in args.workers.split(",")):
             measure(args, n, chunks, records)

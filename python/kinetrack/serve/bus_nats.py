@@ -44,6 +44,9 @@ DUPLICATE_WINDOW_S = 120.0
 # resume within the 10-s goal (TTL + one tick of TTL/3 + replay from the checkpoint).
 LEASE_TTL_S = 6.0
 REPLAY_MIN_S, REPLAY_MAX_S = 1.0, 60.0  # back-off between replays of one patient's subject
+# A taken patient's consumer starts this long before its start hint (clock skew between the
+# ingest host, whose clock dates the chunk index, and the NATS server, whose clock dates messages).
+START_MARGIN_S = 60.0
 
 
 class BusUnavailable(KinetrackError):
@@ -66,12 +69,14 @@ class NatsBus:
         publish_timeout_s: float = 5.0,
         worker_id: str | None = None,
         read_chunk: Callable[[str, str, int], bytes] | None = None,
+        start_margin_s: float = START_MARGIN_S,
     ) -> None:
         self.url = url
         self.lease_ttl_s = float(lease_ttl_s)
         self.publish_timeout_s = float(publish_timeout_s)
         self.worker_id = worker_id or f"w-{uuid.uuid4().hex[:8]}"
         self.read_chunk = read_chunk
+        self.start_margin_s = float(start_margin_s)
         self.owned: dict[str, int] = {}  # patient token → lease revision
         self.patient_ids: dict[str, str] = {}  # token → patient id
         self.published = 0
@@ -81,6 +86,9 @@ class NatsBus:
         self.replays = 0
         self._replay_due: dict[str, tuple[float, float]] = {}  # token → (last replay, back-off s)
         self.on_owned_change: Callable[[set[str]], None] | None = None
+        # patient id → UTC seconds when the first chunk its analysis still needs was received
+        # (None: replay from the start); called on a worker thread when a patient is taken.
+        self.start_hint: Callable[[str], float | None] | None = None
         self._subs: dict[str, object] = {}
         self._known: set[str] = set()
         self._callback: Callable[[ChunkReady], None] | None = None
@@ -323,14 +331,31 @@ class NatsBus:
         if changed and self.on_owned_change is not None:
             self.on_owned_change({self.patient_ids.get(t, t) for t in self.owned})
 
-    async def _subscribe(self, tok: str) -> None:
-        from nats.js.api import DeliverPolicy
+    async def _subscribe(self, tok: str, from_start: bool = False) -> None:
+        from datetime import datetime, timezone
+
+        from nats.js.api import ConsumerConfig, DeliverPolicy
 
         if tok not in self.patient_ids:
             try:
                 self.patient_ids[tok] = (await self.patients.get(tok)).value.decode()
             except Exception:  # noqa: BLE001 - the registry entry is informative only
                 self.patient_ids[tok] = tok
+        config = ConsumerConfig(deliver_policy=DeliverPolicy.ALL)
+        if not from_start and self.start_hint is not None:
+            # Not the patient's whole history: from a little before the first chunk its
+            # analysis still needs (a missing chunk makes it ask for a replay from the start).
+            try:
+                t = await asyncio.to_thread(self.start_hint, self.patient_ids[tok])
+            except Exception:  # noqa: BLE001 - no hint: from the start
+                log.warning("start hint for patient %s failed", tok, exc_info=True)
+                t = None
+            log.info("consuming patient", extra={"event": "consume", "patient": self.patient_ids[tok], "from_utc": t})
+            if t is not None:
+                config = ConsumerConfig(
+                    deliver_policy=DeliverPolicy.BY_START_TIME,
+                    opt_start_time=datetime.fromtimestamp(t - self.start_margin_s, tz=timezone.utc),
+                )
 
         async def handler(m) -> None:
             if tok not in self.owned or self._callback is None:
@@ -355,7 +380,7 @@ class NatsBus:
             self._callback(msg)
 
         self._subs[tok] = await self.js.subscribe(
-            f"{SUBJECT_PREFIX}.{tok}", cb=handler, ordered_consumer=True, deliver_policy=DeliverPolicy.ALL
+            f"{SUBJECT_PREFIX}.{tok}", cb=handler, ordered_consumer=True, stream=STREAM, config=config
         )
 
     def owns(self, patient_id: str) -> bool:
@@ -383,26 +408,24 @@ class NatsBus:
     async def _resubscribe(self, tok: str) -> None:
         if tok not in self.owned:
             return  # given up meanwhile: the new owner replays it anyway
-        sub = self._subs.pop(tok, None)
-        if sub is not None:
-            try:
-                await sub.unsubscribe()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
+        await self._unsubscribe(tok)
         try:
-            await self._subscribe(tok)
+            await self._subscribe(tok, from_start=True)
         except Exception as exc:  # noqa: BLE001 - not consumable now: give the lease back
             log.warning("consumer for patient %s failed on replay: %r", tok, exc)
             await self._release(tok)
 
-    async def _drop(self, tok: str) -> None:
-        self.owned.pop(tok, None)
+    async def _unsubscribe(self, tok: str) -> None:
         sub = self._subs.pop(tok, None)
         if sub is not None:
             try:
                 await sub.unsubscribe()
             except Exception:  # noqa: BLE001 - already gone
                 pass
+
+    async def _drop(self, tok: str) -> None:
+        self.owned.pop(tok, None)
+        await self._unsubscribe(tok)
 
     async def _release(self, tok: str) -> None:
         rev = self.owned.get(tok)

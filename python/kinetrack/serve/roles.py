@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import signal
 import sys
 import threading
@@ -27,13 +28,14 @@ from pathlib import Path
 
 from .analysis import AnalysisPool
 from .bus import ChunkNotDelivered, ChunkReady
-from .bus_nats import LEASE_TTL_S, NatsBus
+from .bus_nats import LEASE_TTL_S, START_MARGIN_S, NatsBus
 from .config import ServeConfig
 from .metrics import Metrics
 from .rawlog import RawLog
 
 log = logging.getLogger("kinetrack.serve.roles")
 ALERT_SUBJECT = "kt.event.alert"
+START_HINT_CHUNKS = 64  # chunks after a stream's state whose arrival times bound a takeover's replay
 
 
 class JsonLogFormatter(logging.Formatter):
@@ -97,6 +99,28 @@ class WorkerPool(AnalysisPool):
         self._replay((device_id, stream))
         raise ChunkNotDelivered(f"chunk {device_id}/{stream}/{seq} not delivered yet (replay requested)")
 
+    def start_hint(self, patient_id: str) -> float | None:
+        """When (UTC s) ingest received the first chunk this worker's analysis of the patient
+        still needs — after its in-memory state, else after its checkpoint — so a takeover
+        replays the patient's subject from there, not from its first chunk; None (from the
+        start) when a stream has no state yet or its next chunks are not indexed."""
+        t = math.inf
+        for srow in self.storage.list_streams(pid=patient_id):
+            key = (srow["device_id"], srow["stream"])
+            w = self._workers.get(key)
+            if w is not None:
+                seq = w.seq
+            else:
+                ck = self.storage.load_checkpoint(*key)
+                seq = -1 if ck is None else int(ck["seq"])
+            if seq < 0:
+                return None
+            rows = self.storage.chunks_between(key[0], key[1], seq, seq + START_HINT_CHUNKS)
+            if not rows:
+                return None
+            t = min(t, min(float(r["received_at"]) for r in rows))
+        return None if t == math.inf else t
+
     def owns(self, w) -> bool:
         return self.bus is None or self.bus.owns(w.patient_id)
 
@@ -112,8 +136,14 @@ class WorkerPool(AnalysisPool):
     first_done_at: float | None = None  # wall clock of the first / latest analysed chunk
     last_done_at: float | None = None
 
+    latency_hist = None  # a prometheus Histogram observing each chunk's latency (seconds)
+
     def after_chunk(self, w, seqs, out, new_alerts, epochs) -> None:
+        timed = sum(1 for q in seqs if w.arrived.get(q))  # chunks whose latency the pool records now
         super().after_chunk(w, seqs, out, new_alerts, epochs)
+        if self.latency_hist is not None:
+            for i in range(1, min(timed, len(self.latency_s)) + 1):
+                self.latency_hist.observe(latency_of(self.latency_s[-i]))
         now = time.time()
         if self.first_done_at is None:
             self.first_done_at = now
@@ -189,6 +219,7 @@ def run_worker(
     *,
     worker_id: str | None = None,
     lease_ttl_s: float = LEASE_TTL_S,
+    start_margin_s: float = START_MARGIN_S,
     http_addr: str = "127.0.0.1:0",
     stop: threading.Event | None = None,
     on_ready=None,
@@ -199,10 +230,12 @@ def run_worker(
     metrics = Metrics("worker")
     storage = open_shared_storage(config.db_url)
     rawlog = RawLog(Path(config.data_dir) / "worker-raw")  # unused by WorkerPool; its constructor wants one
-    bus = NatsBus(nats_url, worker_id=worker_id, lease_ttl_s=lease_ttl_s)
+    bus = NatsBus(nats_url, worker_id=worker_id, lease_ttl_s=lease_ttl_s, start_margin_s=start_margin_s)
     events = WorkerEvents(config, storage, bus, metrics)
     pool = WorkerPool(config, storage, rawlog, events)
     pool.bus = bus
+    bus.start_hint = pool.start_hint
+    pool.latency_hist = metrics.latency
 
     def stats(reset: bool = False, counts: bool = False) -> dict:
         """Latencies since the last reset and each patient's analysed seq (for benchmarks);
@@ -230,6 +263,7 @@ def run_worker(
             errors=pool.errors,
             replays=bus.replays,
             ignored=bus.ignored,
+            delivered=bus.delivered,
             owned=sorted(bus.patient_ids.get(t, t) for t in bus.owned),
             analysed_seq={pid: st.get("analysed_seq") for pid, st in list(pool.status.items())},
             first_done_at=pool.first_done_at,
@@ -253,18 +287,12 @@ def run_worker(
     log.info("worker ready", extra={"event": "ready", "worker": bus.worker_id, "port": srv.server_address[1]})
     if on_ready is not None:
         on_ready(bus, srv.server_address[1])
-    seen_latency = 0
     takeovers = 0
     try:
         while not stop.wait(0.5):
             metrics.backlog.set(pool.backlog())
             for pid, st in list(pool.status.items()):
                 metrics.lag.labels(pid).set(max(0, int(st.get("ack_seq", -1)) - int(st.get("analysed_seq", -1))))
-            lat = list(pool.latency_s)
-            n_total = len(lat)
-            for v in lat[min(seen_latency, n_total) :]:
-                metrics.latency.observe(latency_of(v))
-            seen_latency = n_total
             if bus.takeovers > takeovers:
                 metrics.takeovers.inc(bus.takeovers - takeovers)
                 takeovers = bus.takeovers
@@ -284,6 +312,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data-dir", type=Path, required=True)
     p.add_argument("--worker-id", default=None)
     p.add_argument("--lease-ttl-s", type=float, default=LEASE_TTL_S)
+    p.add_argument(
+        "--start-margin-s",
+        type=float,
+        default=START_MARGIN_S,
+        help="a taken patient is replayed from this long before its first needed chunk (clock skew)",
+    )
     p.add_argument(
         "--checkpoint-every-s",
         type=float,
@@ -312,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
         args.nats,
         worker_id=args.worker_id,
         lease_ttl_s=args.lease_ttl_s,
+        start_margin_s=args.start_margin_s,
         http_addr=args.http,
         stop=stop,
         on_ready=announce,
