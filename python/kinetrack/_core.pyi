@@ -386,7 +386,9 @@ class FallDetector:
     """Streaming fall detector; without a model it only reports candidates. params:
     trigger_m_s2, peak_search_s, refractory_s, pre_s, post_s, acc_cap_m_s2, high_acc_m_s2,
     max_dt_s, alarm_probability, long_lie_s, lying_angle_rad, upright_angle_rad, gravity_tau_s,
-    walking_std_min_m_s2, walking_std_max_m_s2, walking_min_s, activity_tau_s, upright_tau_s."""
+    walking_std_min_m_s2, walking_std_max_m_s2, walking_min_s, activity_tau_s, upright_tau_s,
+    free_fall_fraction, end_window_s, horizontal_angle_rad, rest_gyr_rad_s, rest_acc_m_s2,
+    rest_min_s. The model reads any subset of feature_names(), by name."""
     def __init__(self, model: TreeModel | None = None, **params: float) -> None: ...
     @staticmethod
     def feature_names() -> list[str]: ...
