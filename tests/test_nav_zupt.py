@@ -15,11 +15,11 @@ G = 9.80665
 
 
 def noisy(m, seed=0, gyr_sd=0.005, acc_sd=0.05):
+    """(acc_m_s2, gyr_rad_s) with white sensor noise (the gyroscope's drawn first)."""
     rng = np.random.default_rng(seed)
-    return (
-        m.gyr_rad_s + gyr_sd * rng.standard_normal(m.gyr_rad_s.shape),
-        m.acc_m_s2 + acc_sd * rng.standard_normal(m.acc_m_s2.shape),
-    )
+    gyr = m.gyr_rad_s + gyr_sd * rng.standard_normal(m.gyr_rad_s.shape)
+    acc = m.acc_m_s2 + acc_sd * rng.standard_normal(m.acc_m_s2.shape)
+    return acc, gyr
 
 
 def ate(est, ref):
@@ -30,8 +30,8 @@ def ate(est, ref):
 @pytest.fixture(scope="module", params=["walk", "run"])
 def gait(request):
     m = foot(gait=request.param, seed=3, strides=20, turn_every=10, rate_hz=200.0)
-    gyr, acc = noisy(m)
-    return request.param, m, gyr, acc
+    acc, gyr = noisy(m)
+    return request.param, m, acc, gyr
 
 
 def test_stationary_sensor_stays_at_the_origin():
@@ -51,16 +51,16 @@ def test_free_strapdown_follows_constant_acceleration_then_constant_velocity():
     acc = np.column_stack([a_x, np.zeros_like(t), np.full_like(t, G)])
     gyr = np.zeros_like(acc)
     stance = t <= 1.0
-    out = _core.nav_zupt(t, gyr, acc, stance, stance, smooth=False)
+    out = _core.nav_zupt(t, acc, gyr, stance, stance, smooth=False)
     x_true = np.where(t <= 1, 0, np.where(t <= 3, 0.25 * (t - 1) ** 2, 1.0 + (t - 3)))
     assert np.max(np.abs(out["pos_m"][:, 0] - x_true)) < 5e-3
     assert abs(out["vel_m_s"][-1, 0] - 1.0) < 5e-3
 
 
 def test_stance_detection_on_simulated_walking_and_running(gait):
-    name, m, gyr, acc = gait
+    name, m, acc, gyr = gait
     truth = stance_truth(m)
-    det = np.asarray(_core.nav_detect_stance(m.time_s, gyr, acc)["stance"])
+    det = np.asarray(_core.nav_detect_stance(m.time_s, acc, gyr)["stance"])
     # Never zero velocity while the foot moves; most of each stance found; every stance found.
     assert np.mean(det & ~truth) < 0.005, name
     assert np.sum(det & truth) / np.sum(truth) > 0.6, name
@@ -71,7 +71,7 @@ def test_stance_detection_on_simulated_walking_and_running(gait):
 
 @pytest.mark.parametrize("method", ["zupt-stride", "zupt"])
 def test_track_and_strides_match_the_simulated_truth(gait, method):
-    name, m, gyr, acc = gait
+    name, m, acc, gyr = gait
     res = estimate_position(m.time_s, acc, gyr, "foot", method=method)
     assert ate(res.pos_m, m.pos_m) < 0.06, name
     for e in m.events:
@@ -81,7 +81,7 @@ def test_track_and_strides_match_the_simulated_truth(gait, method):
 
 
 def test_smoother_is_no_worse_than_the_forward_filter(gait):
-    name, m, gyr, acc = gait
+    name, m, acc, gyr = gait
     res = estimate_position(m.time_s, acc, gyr, "foot", method="zupt")
     causal = estimate_position(m.time_s, acc, gyr, "foot", method="zupt-causal")
     assert ate(res.pos_m, m.pos_m) <= ate(causal.pos_m, m.pos_m) + 1e-3, name
@@ -94,8 +94,8 @@ def test_foot_default_is_the_stride_wise_method_and_follows_the_truth_at_other_r
     for rate, step in ((60.0, 4), (100.0, 1), (400.0, 1)):
         for g in ("walk", "run"):
             m = foot(gait=g, seed=4, strides=12, turn_every=10, rate_hz=rate * step)
-            gyr, acc = noisy(m, seed=1)
-            t, gyr, acc, pos = m.time_s[::step], gyr[::step], acc[::step], m.pos_m[::step]
+            acc, gyr = noisy(m, seed=1)
+            t, acc, gyr, pos = m.time_s[::step], acc[::step], gyr[::step], m.pos_m[::step]
             res = estimate_position(t, acc, gyr, "foot")
             assert res.method == "zupt-stride" and res.ok
             assert ate(res.pos_m, pos) < 0.04, (rate, g, ate(res.pos_m, pos))
@@ -123,7 +123,7 @@ def test_stride_wise_integration_closed_form_constant_velocity_swing():
     acc = np.column_stack([a_x, np.zeros_like(t), np.full_like(t, G)])
     gyr = np.zeros_like(acc)
     stance = (t < 1.0 + h) | (t > 2.0 + h)
-    out = _core.nav_stride(t, gyr, acc, stance, stance)
+    out = _core.nav_stride(t, acc, gyr, stance, stance)
     # Closed form outside the ramps: x = 0 before, 0.06 + 1.2 (t − 1.1) in the coast, 1.08 after.
     mid = (t > 1.2) & (t < 1.8)
     np.testing.assert_allclose(out["pos_m"][mid, 0], 0.06 + 1.2 * (t[mid] - 1.1 - h), atol=1e-3)
@@ -135,10 +135,10 @@ def test_stride_wise_integration_closed_form_constant_velocity_swing():
 
 def test_resuming_from_saved_state_equals_running_straight_through():
     m = foot(gait="walk", seed=5, strides=6, turn_every=10, rate_hz=200.0)
-    gyr, acc = noisy(m)
-    d = _core.nav_detect_stance(m.time_s, gyr, acc)
+    acc, gyr = noisy(m)
+    d = _core.nav_detect_stance(m.time_s, acc, gyr)
     st, still = d["stance"], d["still"]
-    args = (m.time_s, gyr, acc, st, still)
+    args = (m.time_s, acc, gyr, st, still)
     a = _core.ZuptFilter(acc[0], np.zeros(3))
     straight = a.update_batch(*args)
     b = _core.ZuptFilter(acc[0], np.zeros(3))
@@ -155,9 +155,9 @@ def test_resuming_from_saved_state_equals_running_straight_through():
 def test_stride_integrator_resumed_from_saved_state_equals_one_batch_run():
     # 45 s of walking: a segment closes at the first stance after 30 s, inside the second chunk.
     m = foot(gait="walk", seed=6, strides=38, turn_every=10, rate_hz=200.0)
-    gyr, acc = noisy(m, seed=2)
-    d = _core.nav_detect_stance(m.time_s, gyr, acc)
-    args = (m.time_s, gyr, acc, d["stance"], d["still"])
+    acc, gyr = noisy(m, seed=2)
+    d = _core.nav_detect_stance(m.time_s, acc, gyr)
+    args = (m.time_s, acc, gyr, d["stance"], d["still"])
     straight = _core.nav_stride(*args)
     a = _core.StrideIntegrator()
     k = 2 * len(m.time_s) // 5
@@ -176,9 +176,9 @@ def test_stride_integrator_resumed_from_saved_state_equals_one_batch_run():
 @pytest.fixture(scope="module")
 def walk45():
     m = foot(gait="walk", seed=6, strides=38, turn_every=10, rate_hz=200.0)
-    gyr, acc = noisy(m, seed=2)
-    d = _core.nav_detect_stance(m.time_s, gyr, acc)
-    return m, (m.time_s, gyr, acc, d["stance"], d["still"])
+    acc, gyr = noisy(m, seed=2)
+    d = _core.nav_detect_stance(m.time_s, acc, gyr)
+    return m, (m.time_s, acc, gyr, d["stance"], d["still"])
 
 
 def test_stride_integrator_resumed_after_a_segment_closed_equals_one_batch_run(walk45):
@@ -206,46 +206,46 @@ def test_a_failed_push_changes_nothing_and_the_good_data_then_gives_the_batch_re
     s = _core.StrideIntegrator()
     first = s.push(*(x[:k] for x in args))
     before = s.get_state()
-    t, gyr, acc, st, still = (np.array(x[k:]) for x in args)
+    t, acc, gyr, st, still = (np.array(x[k:]) for x in args)
     j = int(np.searchsorted(t, 40.3))
     bad_t = t.copy()
     bad_t[j] = bad_t[j - 1]  # a repeated time stamp after the 30 s close
     with pytest.raises(_core.CoreError, match="time goes backwards"):
-        s.push(bad_t, gyr, acc, st, still)
+        s.push(bad_t, acc, gyr, st, still)
     assert s.get_state() == before
     # The checks nav_stride makes on a trial, on each chunk.
     with pytest.raises(_core.CoreError, match="deg/s"):
-        s.push(t, np.rad2deg(gyr), acc, st, still)
+        s.push(t, acc, np.rad2deg(gyr), st, still)
     with pytest.raises(_core.CoreError, match="g rather than m/s²"):
-        s.push(t, gyr, acc / G, st, still)
+        s.push(t, acc / G, gyr, st, still)
     assert s.get_state() == before
-    rest = s.push(t, gyr, acc, st, still)
+    rest = s.push(t, acc, gyr, st, still)
     end = s.finish()
     np.testing.assert_array_equal(np.vstack([first["pos_m"], rest["pos_m"], end["pos_m"]]), straight["pos_m"])
 
 
 def test_stride_integrator_refuses_deg_s_like_nav_stride(walk45):
     m, args = walk45
-    t, gyr, acc, st, still = args
+    t, acc, gyr, st, still = args
     with pytest.raises(_core.CoreError, match="looks like deg/s"):
-        _core.nav_stride(t, np.rad2deg(gyr), acc, st, still)
+        _core.nav_stride(t, acc, np.rad2deg(gyr), st, still)
     with pytest.raises(_core.CoreError, match="looks like deg/s"):
-        _core.StrideIntegrator().push(t, np.rad2deg(gyr), acc, st, still)
+        _core.StrideIntegrator().push(t, acc, np.rad2deg(gyr), st, still)
 
 
 def test_a_trial_that_starts_in_motion_gets_its_attitude_back_from_the_first_stance():
     # Cut 0.15 s into the first swing (the foot pitched), so the level is found only later.
     m = foot(gait="walk", seed=8, strides=8, turn_every=10, rate_hz=200.0)
-    gyr, acc = noisy(m, seed=3)
+    acc, gyr = noisy(m, seed=3)
     k0 = int(np.searchsorted(m.time_s, m.options["rest_s"] + 0.15))
-    t, gyr, acc = m.time_s[k0:], gyr[k0:], acc[k0:]
+    t, acc, gyr = m.time_s[k0:], acc[k0:], gyr[k0:]
     res = estimate_position(t, acc, gyr, "foot")
     assert res.ok and not res.stance[0]
     # The cut-off stride is reported (its distance before the first stance is not integrated).
     first_stance_s = t[np.argmax(res.stance)] - t[0]
     assert res.qc["unanchored_start_s"] == pytest.approx(first_stance_s) and first_stance_s > 0.1
     assert any("starts mid-stride" in msg for msg in res.qc["messages"]), res.qc["messages"]
-    gyr3, acc3 = noisy(m, seed=3)
+    acc3, gyr3 = noisy(m, seed=3)
     whole = estimate_position(m.time_s, acc3, gyr3, "foot")
     assert whole.qc["unanchored_start_s"] <= 0.1 and whole.qc["unanchored_end_s"] <= 0.1, whole.qc
     assert not any("mid-stride" in msg for msg in whole.qc["messages"])
@@ -275,9 +275,9 @@ def test_a_trial_without_stance_is_refused_not_integrated():
     assert res.qc["status"] == "unsupported" and "no stance" in " ".join(res.qc["messages"])
     assert np.isnan(res.pos_m).all()
     with pytest.raises(_core.CoreError, match="no stance"):
-        _core.nav_zupt(t, gyr, acc, np.zeros(len(t)), np.zeros(len(t)))
+        _core.nav_zupt(t, acc, gyr, np.zeros(len(t)), np.zeros(len(t)))
     with pytest.raises(_core.CoreError, match="no stance"):
-        _core.nav_stride(t, gyr, acc, np.zeros(len(t)), np.zeros(len(t)))
+        _core.nav_stride(t, acc, gyr, np.zeros(len(t)), np.zeros(len(t)))
 
 
 def test_unknown_placement_falls_back_to_the_flagged_baseline():
@@ -309,7 +309,7 @@ def test_a_device_that_saturates_on_a_foot_gets_qc_not_numbers():
 )
 def test_bad_input_is_named(bad, match):
     m = foot(gait="walk", seed=0, strides=3, turn_every=10, rate_hz=200.0)
-    t, gyr, acc = m.time_s.copy(), m.gyr_rad_s.copy(), m.acc_m_s2.copy()
+    t, acc, gyr = m.time_s.copy(), m.acc_m_s2.copy(), m.gyr_rad_s.copy()
     if bad == "deg":
         gyr = np.rad2deg(gyr)
     elif bad == "g":
@@ -319,7 +319,7 @@ def test_bad_input_is_named(bad, match):
     else:
         gyr = gyr[:, :2]
     with pytest.raises(_core.CoreError, match=match):
-        _core.nav_detect_stance(t, gyr, acc)
+        _core.nav_detect_stance(t, acc, gyr)
 
 
 def test_unknown_parameters_are_refused():
@@ -330,7 +330,7 @@ def test_unknown_parameters_are_refused():
 def test_long_walks_are_smoothed_in_bounded_segments_without_losing_accuracy():
     # 60 strides × 1.1 s > 60 s: the smoother closes one segment at a stance and starts another.
     m = foot(gait="walk", seed=7, strides=60, turn_every=15, rate_hz=200.0)
-    gyr, acc = noisy(m, seed=7)
+    acc, gyr = noisy(m, seed=7)
     res = estimate_position(m.time_s, acc, gyr, "foot")
     assert m.time_s[-1] > 60.0
     assert ate(res.pos_m, m.pos_m) < 0.08

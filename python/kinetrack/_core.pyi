@@ -167,7 +167,7 @@ def nav_double_integrate(
     """The thesis baseline: (vel_m_s, pos_m) (N,3) from q ⊗ f ⊗ q* − g ẑ integrated twice."""
 
 def nav_detect_stance(
-    time_s: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, **params: float
+    time_s: npt.ArrayLike, acc_m_s2: npt.ArrayLike, gyr_rad_s: npt.ArrayLike, **params: float
 ) -> dict[str, np.ndarray]:
     """Adaptive SHOE zero-velocity detector → {stance (N,) bool, still (N,) bool, statistic (N,),
     threshold (N,)}. params: window_s, sigma_acc_m_s2, sigma_gyr_rad_s, context_s, alpha, floor,
@@ -175,8 +175,8 @@ def nav_detect_stance(
 
 def nav_zupt(
     time_s: npt.ArrayLike,
-    gyr_rad_s: npt.ArrayLike,
     acc_m_s2: npt.ArrayLike,
+    gyr_rad_s: npt.ArrayLike,
     stance: npt.ArrayLike,
     still: npt.ArrayLike,
     smooth: bool = True,
@@ -188,8 +188,8 @@ def nav_zupt(
 
 def nav_stride(
     time_s: npt.ArrayLike,
-    gyr_rad_s: npt.ArrayLike,
     acc_m_s2: npt.ArrayLike,
+    gyr_rad_s: npt.ArrayLike,
     stance: npt.ArrayLike,
     still: npt.ArrayLike,
     **params: float | bool,
@@ -202,8 +202,8 @@ def nav_stride(
 
 def nav_foot(
     time_s: npt.ArrayLike,
-    gyr_rad_s: npt.ArrayLike,
     acc_m_s2: npt.ArrayLike,
+    gyr_rad_s: npt.ArrayLike,
     detector: dict[str, float] | None = None,
     stride: dict[str, float | bool] | None = None,
 ) -> dict[str, Any]:
@@ -219,8 +219,8 @@ class StrideIntegrator:
     def push(
         self,
         time_s: npt.ArrayLike,
-        gyr_rad_s: npt.ArrayLike,
         acc_m_s2: npt.ArrayLike,
+        gyr_rad_s: npt.ArrayLike,
         stance: npt.ArrayLike,
         still: npt.ArrayLike,
     ) -> dict[str, np.ndarray]: ...
@@ -235,8 +235,8 @@ class ZuptFilter:
     def update_batch(
         self,
         time_s: npt.ArrayLike,
-        gyr_rad_s: npt.ArrayLike,
         acc_m_s2: npt.ArrayLike,
+        gyr_rad_s: npt.ArrayLike,
         stance: npt.ArrayLike,
         still: npt.ArrayLike,
     ) -> dict[str, np.ndarray]: ...

@@ -1,6 +1,8 @@
 //! Binding of kinetrack_core::nav (strapdown + ZUPT, smoothing, step-and-heading).
 //! Parameters cross as keyword dicts (unknown keys are an error), state as a plain dict
 //! through JSON (f64 round-trips exactly), so a saved state restores bit for bit.
+//! Sample arrays are taken in the project's order (time_s, acc_m_s2, gyr_rad_s); the core's
+//! navigation functions take the gyroscope first, and the binding hands them on in that order.
 
 use kinetrack_core::nav::{
     double_integration, heading_drift, rts, stride_integration, zupt_detector, zupt_eskf,
@@ -38,20 +40,20 @@ fn nav_double_integrate<'py>(
     Ok((to_array2(py, &v), to_array2(py, &p)))
 }
 
-/// `nav_detect_stance(time_s, gyr_rad_s, acc_m_s2, **params) -> dict(stance, statistic, threshold)`.
+/// `nav_detect_stance(time_s, acc_m_s2, gyr_rad_s, **params) -> dict(stance, statistic, threshold)`.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, **kw))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, **kw))]
 fn nav_detect_stance<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     kw: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = typed_params!("detector", zupt_detector::DetectorParams, kw);
     let t = vector("time_s", time_s)?;
-    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let d = zupt_detector::detect(&t, &g, &a, &p).map_err(to_py)?;
     let out = PyDict::new(py);
     out.set_item("stance", bools(py, &d.stance)?)?;
@@ -83,15 +85,15 @@ fn outputs_dict<'py>(py: Python<'py>, outs: &[zupt_eskf::Output]) -> PyResult<Bo
     Ok(d)
 }
 
-/// `nav_zupt(time_s, gyr_rad_s, acc_m_s2, stance, smooth=True, **eskf_params) -> dict` with
+/// `nav_zupt(time_s, acc_m_s2, gyr_rad_s, stance, still, smooth=True, **eskf_params) -> dict` with
 /// `pos_m`, `vel_m_s`, `quat`, `gyr_bias_rad_s`: the ZUPT/ZARU ESKF, RTS-smoothed if `smooth`.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, still, smooth = true, **kw))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, stance, still, smooth = true, **kw))]
 fn nav_zupt<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     stance: &Bound<'py, PyAny>,
     still: &Bound<'py, PyAny>,
     smooth: bool,
@@ -99,32 +101,32 @@ fn nav_zupt<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = typed_params!("ZUPT filter", zupt_eskf::EskfParams, kw);
     let t = vector("time_s", time_s)?;
-    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let s = stance_vec("stance", stance)?;
     let st = stance_vec("still", still)?;
     let outs = rts::run(&t, &g, &a, &s, &st, &p, smooth).map_err(to_py)?;
     outputs_dict(py, &outs)
 }
 
-/// `nav_stride(time_s, gyr_rad_s, acc_m_s2, stance, still, **params) -> dict` with `pos_m`,
+/// `nav_stride(time_s, acc_m_s2, gyr_rad_s, stance, still, **params) -> dict` with `pos_m`,
 /// `vel_m_s`, `quat`, `gyr_bias_rad_s`, `unanchored_start_s`, `unanchored_end_s`: stride-wise
 /// zero-velocity integration.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, stance, still, **kw))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, stance, still, **kw))]
 fn nav_stride<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     stance: &Bound<'py, PyAny>,
     still: &Bound<'py, PyAny>,
     kw: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = typed_params!("stride integration", stride_integration::StrideParams, kw);
     let t = vector("time_s", time_s)?;
-    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+    let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
     let s = stance_vec("stance", stance)?;
     let st = stance_vec("still", still)?;
     let outs = stride_integration::run(&t, &g, &a, &s, &st, &p).map_err(to_py)?;
@@ -141,17 +143,17 @@ fn set_unanchored(out: &Bound<'_, PyDict>, t: &[f64], stance: &[bool]) -> PyResu
     out.set_item("unanchored_end_s", b)
 }
 
-/// `nav_foot(time_s, gyr_rad_s, acc_m_s2, detector=None, stride=None) -> dict` with `stance`,
+/// `nav_foot(time_s, acc_m_s2, gyr_rad_s, detector=None, stride=None) -> dict` with `stance`,
 /// `still` and the `nav_stride` outputs (with `unanchored_*_s`): detection and stride-wise
 /// integration in one call (inputs borrowed, not copied). `detector` / `stride`: parameter dicts
 /// of the two.
 #[pyfunction]
-#[pyo3(signature = (time_s, gyr_rad_s, acc_m_s2, detector = None, stride = None))]
+#[pyo3(signature = (time_s, acc_m_s2, gyr_rad_s, detector = None, stride = None))]
 fn nav_foot<'py>(
     py: Python<'py>,
     time_s: &Bound<'py, PyAny>,
-    gyr_rad_s: &Bound<'py, PyAny>,
     acc_m_s2: &Bound<'py, PyAny>,
+    gyr_rad_s: &Bound<'py, PyAny>,
     detector: Option<&Bound<'py, PyDict>>,
     stride: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -162,8 +164,8 @@ fn nav_foot<'py>(
         stride
     );
     let t = vector("time_s", time_s)?;
-    let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
     let a = RowsView::<3>::new("acc_m_s2", acc_m_s2)?;
+    let g = RowsView::<3>::new("gyr_rad_s", gyr_rad_s)?;
     let (g, a) = (g.rows(), a.rows());
     let d = zupt_detector::detect(&t, g, a, &dp).map_err(to_py)?;
     let outs = stride_integration::run(&t, g, a, &d.stance, &d.still, &sp).map_err(to_py)?;
@@ -202,21 +204,21 @@ impl PyZuptFilter {
         &mut self,
         py: Python<'py>,
         time_s: &Bound<'py, PyAny>,
-        gyr_rad_s: &Bound<'py, PyAny>,
         acc_m_s2: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
         stance: &Bound<'py, PyAny>,
         still: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = vector("time_s", time_s)?;
-        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
         let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
         let s = stance_vec("stance", stance)?;
         let st = stance_vec("still", still)?;
         let n = t.len();
         if g.len() != n || a.len() != n || s.len() != n || st.len() != n {
             return Err(CoreError::new_err(format!(
-                "time_s, gyr_rad_s, acc_m_s2, stance and still need one row per sample; got {n}, {}, {}, {}, {}",
-                g.len(), a.len(), s.len(), st.len()
+                "time_s, acc_m_s2, gyr_rad_s, stance and still need one row per sample; got {n}, {}, {}, {}, {}",
+                a.len(), g.len(), s.len(), st.len()
             )));
         }
         let mut outs = Vec::with_capacity(n);
@@ -269,14 +271,14 @@ impl PyStrideIntegrator {
         &mut self,
         py: Python<'py>,
         time_s: &Bound<'py, PyAny>,
-        gyr_rad_s: &Bound<'py, PyAny>,
         acc_m_s2: &Bound<'py, PyAny>,
+        gyr_rad_s: &Bound<'py, PyAny>,
         stance: &Bound<'py, PyAny>,
         still: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = vector("time_s", time_s)?;
-        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
         let a = rows::<3>("acc_m_s2", acc_m_s2)?;
+        let g = rows::<3>("gyr_rad_s", gyr_rad_s)?;
         let s = stance_vec("stance", stance)?;
         let st = stance_vec("still", still)?;
         let outs = self.inner.push(&t, &g, &a, &s, &st).map_err(to_py)?;

@@ -243,19 +243,19 @@ def _zupt(time_s, acc, gyr, method, qc, params) -> PositionResult:
     entry = position_method(method)
     if entry.family == "stride":
         try:
-            out = _core.nav_foot(time_s, gyr, acc, detector=det, stride=nav)
+            out = _core.nav_foot(time_s, acc, gyr, detector=det, stride=nav)
         except _core.CoreError as e:
             if "no stance" not in str(e):
                 raise
             out = None
     else:
-        out = _core.nav_detect_stance(time_s, gyr, acc, **det)
+        out = _core.nav_detect_stance(time_s, acc, gyr, **det)
     stance = np.asarray(out["stance"]) if out is not None else np.zeros(len(time_s), dtype=bool)
     if not stance.any():
         qc.update(status="unsupported", messages=qc["messages"] + ["no stance phase detected: not a foot-mounted walk"])
         return PositionResult(time_s, np.full((len(time_s), 3), np.nan), method, qc, stance=stance)
     if entry.family == "eskf":
-        out = _core.nav_zupt(time_s, gyr, acc, stance, out["still"], smooth=entry.smooth, **nav)
+        out = _core.nav_zupt(time_s, acc, gyr, stance, out["still"], smooth=entry.smooth, **nav)
     else:
         # Before the first and after the last stance the foot is integrated as still: a trial cut
         # mid-stride loses that stride's distance. Longer than a stance's detection edge: say so.
