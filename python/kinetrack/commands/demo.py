@@ -26,7 +26,12 @@ import sys
 import time
 from pathlib import Path
 
-from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from ..estimate.methods import (
+    DEFAULT_STREAM_ORIENTATION,
+    DEFAULT_THESIS_VARIANT,
+    STREAM_ORIENTATIONS,
+    THESIS_VARIANTS,
+)
 
 DEFAULT_SCENARIO = "patient-day"
 # The thesis device sends ≈ 660 B/s and the emulated link carries 11,520 B/s, so up to ≈ 17×
@@ -48,11 +53,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"simulated scenario (default {DEFAULT_SCENARIO})")
     p.add_argument("--speed", type=float, default=DEFAULT_SPEED, help=f"emulator speed-up (default {DEFAULT_SPEED:g}×)")
-    p.add_argument("--variant", choices=THESIS_VARIANTS, default="fixed", help="thesis filter variant")
+    p.add_argument("--variant", choices=THESIS_VARIANTS, default=DEFAULT_THESIS_VARIANT, help="thesis filter variant")
     p.add_argument(
         "--orientation",
         choices=STREAM_ORIENTATIONS,
-        default="thesis",
+        default=DEFAULT_STREAM_ORIENTATION,
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",
     )

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import argparse
 
-from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from ..estimate.methods import (
+    DEFAULT_STREAM_ORIENTATION,
+    DEFAULT_THESIS_VARIANT,
+    STREAM_ORIENTATIONS,
+    THESIS_VARIANTS,
+)
 from .options import non_negative_int
 
 
@@ -17,11 +22,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=non_negative_int, default=0, help="simulation seed for --scenario")
     p.add_argument("--truth", metavar="DIR", help="ground truth for a recording (from `kinetrack emulate --truth`)")
     p.add_argument("--figure", default="all", help="6-1, 6-2, 6-3, error or all (default)")
-    p.add_argument("--variant", choices=THESIS_VARIANTS, default="fixed", help="thesis filter variant")
+    p.add_argument("--variant", choices=THESIS_VARIANTS, default=DEFAULT_THESIS_VARIANT, help="thesis filter variant")
     p.add_argument(
         "--orientation",
         choices=STREAM_ORIENTATIONS,
-        default="thesis",
+        default=DEFAULT_STREAM_ORIENTATION,
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",
     )

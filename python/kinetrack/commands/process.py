@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import argparse
 
-from ..estimate.methods import STREAM_ORIENTATIONS, THESIS_VARIANTS
+from ..estimate.methods import (
+    DEFAULT_STREAM_ORIENTATION,
+    DEFAULT_THESIS_VARIANT,
+    STREAM_ORIENTATIONS,
+    THESIS_VARIANTS,
+)
 from ..progress import add_log_options
 
 
@@ -15,13 +20,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--variant",
         choices=THESIS_VARIANTS,
-        default="fixed",
-        help="thesis filter variant (default: fixed; 'published' keeps the MATLAB's faults)",
+        default=DEFAULT_THESIS_VARIANT,
+        help=f"thesis filter variant (default: {DEFAULT_THESIS_VARIANT}; 'published' keeps the MATLAB's faults)",
     )
     p.add_argument(
         "--orientation",
         choices=STREAM_ORIENTATIONS,
-        default="thesis",
+        default=DEFAULT_STREAM_ORIENTATION,
         help="orientation filter: the thesis filter (default) or kinetrack's causal filter; "
         "position always comes from the thesis filter",
     )
