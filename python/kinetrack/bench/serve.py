@@ -54,6 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--stop-after-unsustained", action="store_true", default=True)
     p.add_argument("--json", type=Path, default=None, help="also write the records here")
+    p.add_argument(
+        "--parts",
+        action="store_true",
+        help="only the server's parts in this process, CPU ms per chunk (ingest, analysis pool, one session)",
+    )
 
 
 def _emit(records: list, metric: str, value, unit: str, **ctx) -> None:
@@ -226,6 +231,14 @@ async def _post(client, path: str, data: bytes, d: Device, seq: int, offset: int
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.parts:
+        from .serve_parts import run_parts
+
+        records: list = []
+        run_parts(_emit, records)
+        if args.json:
+            args.json.write_text(json.dumps(records, indent=1))
+        return 0
     return asyncio.run(_main(args))
 
 
