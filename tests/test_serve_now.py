@@ -1,4 +1,4 @@
-"""The live view's provisional posture and ENMO (`serve.analysis.now_values`, shown while the
+"""The live view's provisional posture and ENMO (`serve.live.now_values`, shown while the
 settled epochs are LIVE_SETTLE_S behind): against closed forms — a sensor at rest upright is
 standing, flat is lying, ENMO at rest is 0 and for |a| = g + A·sin(ωt) it is A/π."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kinetrack.constants import GRAVITY_M_S2
-from kinetrack.serve.analysis import now_values
+from kinetrack.serve.live import now_values
 
 RATE_HZ = 100.0
 

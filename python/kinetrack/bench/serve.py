@@ -187,7 +187,7 @@ async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until:
     """Send 1 chunk per period at real time (a phase offset per device spreads the load)."""
     per = int(chunk_s * RATE_HZ) * FRAME
     k = 0
-    from ..serve.analysis import LIVE_EMIT_EVERY_S
+    from ..serve.live import LIVE_EMIT_EVERY_S
 
     # Devices start at different times, as real ones do: spread over the session's emission
     # period, or every stream would emit its settled epochs in the same second.

@@ -90,7 +90,7 @@ def pool_ms_per_chunk(raw: bytes, devices: int = 20, seconds: int = 120) -> floa
 
 
 def session_ms_per_chunk(raw: bytes) -> float:
-    from ..serve.analysis import load_rules, session_settings
+    from ..serve.live import load_rules, session_settings
     from ..session import Session
 
     s = Session(profile="modern-imu", settings=session_settings({"tz": "UTC"}, 1.77e9, load_rules(None)))

@@ -68,7 +68,7 @@ class Service:
             self._devices.clear()
 
     def rule_objects(self) -> list:
-        from .analysis import load_rules
+        from .live import load_rules
 
         return load_rules(self.config.rules)
 
