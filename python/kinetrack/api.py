@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .errors import KinetrackError
+from .estimate.methods import DEFAULT_STREAM_ORIENTATION, DEFAULT_THESIS_VARIANT
 
 # Columns of the DataFrame view: name → unit.
 FRAME_UNITS = {
@@ -125,8 +126,8 @@ def read(path, *, tz: str | None = None, columns: dict | None = None):
 def process(
     path,
     *,
-    orientation: str = "thesis",
-    variant: str = "fixed",
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
+    variant: str = DEFAULT_THESIS_VARIANT,
     profile: str | None = None,
     write: bool = True,
     startup: bool = True,

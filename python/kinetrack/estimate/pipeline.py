@@ -20,6 +20,8 @@ import numpy as np
 
 from ..errors import FormatError, KinetrackError
 from .methods import (
+    DEFAULT_STREAM_ORIENTATION,
+    DEFAULT_THESIS_VARIANT,
     NO_POSITION,
     STREAM_ORIENTATIONS,
     THESIS_VARIANTS,
@@ -75,7 +77,10 @@ STARTUP_SPAN_S = 30.0
 
 
 def choose_method(
-    placement: str | None = None, variant: str = "fixed", orientation: str = "thesis", position: bool = True
+    placement: str | None = None,
+    variant: str = DEFAULT_THESIS_VARIANT,
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
+    position: bool = True,
 ) -> dict[str, str]:
     """Which estimator runs for a sensor placement.
 
@@ -200,10 +205,10 @@ def estimate_tracks(
     time_s: np.ndarray,
     acc_m_s2: np.ndarray,
     gyr_rad_s: np.ndarray,
-    variant: str = "fixed",
+    variant: str = DEFAULT_THESIS_VARIANT,
     placement: str | None = None,
     startup: bool = True,
-    orientation: str = "thesis",
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
     **params: Any,
 ) -> Tracks:
     """Tracks from calibrated arrays in memory (a simulation, a test, a notebook)."""
@@ -220,12 +225,12 @@ def estimate_tracks(
 
 def process_recording(
     path: str | Path,
-    variant: str = "fixed",
+    variant: str = DEFAULT_THESIS_VARIANT,
     profile: str | None = None,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     write: bool = True,
     startup: bool = True,
-    orientation: str = "thesis",
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
     arrays: RecordingArrays | None = None,
     collect: bool = True,
     qc_extra: dict[str, Any] | Callable[[Tracks], dict[str, Any]] | None = None,

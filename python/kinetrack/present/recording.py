@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..estimate.methods import DEFAULT_STREAM_ORIENTATION, DEFAULT_THESIS_VARIANT
 from ..estimate.pipeline import (
     QC_FILE,
     TRACKS_FILE,
@@ -33,8 +34,8 @@ def present_recording(
     recording: str | Path,
     out_dir: str | Path,
     truth: str | Path | None = None,
-    variant: str = "fixed",
-    orientation: str = "thesis",
+    variant: str = DEFAULT_THESIS_VARIANT,
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
     figure_spec: str = "all",
     title: str | None = None,
     details: dict[str, str] | None = None,

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KinetrackError
+from ..estimate.methods import DEFAULT_STREAM_ORIENTATION, DEFAULT_THESIS_VARIANT
 from ..estimate.pipeline import estimate_tracks, open_recording, process_recording, recording_arrays
 from .figures import Source
 from .recording import recording_label
@@ -17,11 +18,11 @@ DEFAULT_DEVICE = "thesis-nelson2005"
 
 def from_recording(
     path: str | Path,
-    variant: str = "fixed",
+    variant: str = DEFAULT_THESIS_VARIANT,
     profile: str | None = None,
     truth: str | Path | None = None,
     write: bool = False,
-    orientation: str = "thesis",
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
 ) -> Source:
     """Samples of a recording, its tracks (estimated now) and, with `truth`, the aligned truth."""
     path = Path(path)
@@ -51,7 +52,11 @@ def simulate_stream(scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0):
 
 
 def from_scenario(
-    scenario: str, device: str = DEFAULT_DEVICE, seed: int = 0, variant: str = "fixed", orientation: str = "thesis"
+    scenario: str,
+    device: str = DEFAULT_DEVICE,
+    seed: int = 0,
+    variant: str = DEFAULT_THESIS_VARIANT,
+    orientation: str = DEFAULT_STREAM_ORIENTATION,
 ) -> Source:
     """A simulated device stream decoded with its profile, estimated, with its truth."""
     stream = simulate_stream(scenario, device, seed)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import KinetrackError
-from ..estimate.methods import THESIS_VARIANTS
+from ..estimate.methods import DEFAULT_THESIS_VARIANT, THESIS_VARIANTS
 
 DAY_S = 86400.0
 
@@ -55,7 +55,7 @@ class SessionSettings:
     tz: str = "UTC"
     start_utc: datetime | None = None
     upright_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    variant: str = "fixed"  # thesis filter variant (position baseline, and orientation "thesis")
+    variant: str = DEFAULT_THESIS_VARIANT  # thesis filter variant (position baseline, and orientation "thesis")
     startup: bool = True  # start the filter from the start-up calibration of the first seconds
     analyse: bool = True  # False: decode, calibrate and estimate only (tracks, no observations)
     # False: no per-sample position baseline (the thesis filter does not run; tracks' velocity
