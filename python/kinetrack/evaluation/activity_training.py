@@ -38,7 +38,7 @@ FOREST_CANDIDATES: dict[str, dict] = {
     "rf50-d18-l2": dict(n_estimators=50, max_depth=18, min_samples_leaf=2),
     "rf80-d18-l2": dict(n_estimators=80, max_depth=18, min_samples_leaf=2),
 }
-FOREST_NAME = "rf50-d18-l2"
+FOREST_NAME = "rf80-d18-l2"
 FOREST = FOREST_CANDIDATES[FOREST_NAME]
 
 # Sequence-decoder settings compared on the same held-out window probabilities (core `har::Params`

@@ -99,7 +99,7 @@ impl Default for Params {
             viterbi: true,
             activity_mean_s: 10.0,
             transition_min_s: 1.92,
-            transition_mean_s: 3.5,
+            transition_mean_s: 5.0,
             emission_floor: 0.01,
             max_dt_s: 0.1,
         }
