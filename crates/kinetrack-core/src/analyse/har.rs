@@ -108,7 +108,7 @@ impl Default for Params {
 
 impl Params {
     pub fn validate(&self) -> Result<()> {
-        for (n, v) in [
+        check_positive(&[
             ("window_s", self.window_s),
             ("step_s", self.step_s),
             ("context_s", self.context_s),
@@ -118,13 +118,7 @@ impl Params {
             ("still_std_max_m_s2", self.still_std_max_m_s2),
             ("half_s", self.half_s),
             ("walking_steady_max_rad", self.walking_steady_max_rad),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::value(format!(
-                    "activity parameter {n} must be positive; got {v}"
-                )));
-            }
-        }
+        ])?;
         if !(self.emission_floor > 0.0 && self.emission_floor < 1.0) {
             return Err(Error::value(format!(
                 "activity parameter emission_floor must be in (0, 1); got {}",
@@ -141,6 +135,19 @@ impl Params {
             transition_mean_s: self.transition_mean_s,
         }
     }
+}
+
+/// Each named activity parameter must be finite and positive (the error names the first that
+/// is not).
+pub(super) fn check_positive(params: &[(&str, f64)]) -> Result<()> {
+    for &(n, v) in params {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::value(format!(
+                "activity parameter {n} must be positive; got {v}"
+            )));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug)]

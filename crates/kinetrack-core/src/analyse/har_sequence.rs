@@ -59,17 +59,11 @@ impl Durations {
     }
 
     pub fn validate(&self, step_s: f64) -> Result<()> {
-        for (name, v) in [
+        super::har::check_positive(&[
             ("activity_mean_s", self.activity_mean_s),
             ("transition_min_s", self.transition_min_s),
             ("transition_mean_s", self.transition_mean_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::value(format!(
-                    "activity parameter {name} must be positive; got {v}"
-                )));
-            }
-        }
+        ])?;
         let (_, stay) = Self::chain(step_s, self.activity_mean_s, step_s);
         if !(stay > 0.0 && stay < 1.0) {
             return Err(Error::value(format!(
