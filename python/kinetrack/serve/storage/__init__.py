@@ -3,7 +3,7 @@
 The embedded default is SQLite in WAL mode (`sqlite:///DIR/kinetrack.db`) next to the raw chunk
 files (`serve.rawlog`). The same SQLAlchemy Core statements run on PostgreSQL
 (`postgresql+psycopg://…`): the only dialect-specific parts are insert-or-ignore / upsert
-(`sql._insert`) and connection set-up (`open_storage`)."""
+(`base.StorageBase._insert`) and connection set-up (`open_storage`)."""
 
 from __future__ import annotations
 
