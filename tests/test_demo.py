@@ -19,16 +19,19 @@ import pytest
 SECTIONS = ("headline", "alerts", "activity", "trends", "sleep", "days", "tables")
 
 
-def run_cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "kinetrack", *args], capture_output=True, text=True, timeout=timeout)
+def run_cli(*args: str, timeout: float = 180, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "kinetrack", *args], capture_output=True, text=True, timeout=timeout, cwd=cwd
+    )
 
 
 @pytest.mark.slow
 def test_demo_end_to_end(tmp_path):
     """The default demo: a compressed simulated patient day streamed by the emulated thesis
-    device, recorded, processed and reported, checked against the simulator's truth."""
+    device, recorded, processed and reported, checked against the simulator's truth. Run as
+    `make demo` runs it: a relative output folder, from the folder that will hold it."""
     out = tmp_path / "demo-out"
-    r = run_cli("demo", "-o", str(out), timeout=600)
+    r = run_cli("demo", "-o", "demo-out", timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     printed = [Path(p) for p in r.stdout.split()]
     assert printed and all(p.is_file() and p.stat().st_size > 0 for p in printed), r.stdout

@@ -226,7 +226,9 @@ def run(args: argparse.Namespace) -> int:
     from ..io.lock import folder_lock
     from ..io.outputs import output_dir
 
-    out = output_dir(Path(args.out))
+    # Absolute before anything changes the working directory (the demo runs inside its staging
+    # folder): a relative -o such as the README's `demo-out` must still name the same folder.
+    out = output_dir(Path(args.out)).resolve()
     # One demo per folder, held until this function returns: a second one at once would clear
     # and interleave this one's recording.
     demo_lock = folder_lock(out, what="demo folder")
