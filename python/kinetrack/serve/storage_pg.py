@@ -18,14 +18,12 @@ psycopg 3 driver). Migrations are the shared versioned ones (`storage/migrations
 
 from __future__ import annotations
 
-import time
-
-from sqlalchemy import create_engine, select, text
+from sqlalchemy import create_engine, text
 
 from ..errors import KinetrackError
 from .storage import schema as s
 from .storage.migrations import migrate
-from .storage.sql import Storage, audit_hash, canonical_json
+from .storage.sql import Storage
 
 AUDIT_LOCK_KEY = 0x6B74_6175  # "ktau": the advisory lock id serialising audit appends
 MIGRATE_LOCK_KEY = 0x6B74_6D67  # "ktmg": held while one process migrates
@@ -58,19 +56,9 @@ class PgStorage(Storage):
         # PostgreSQL refuses a bound outside the column's type (SQLite compares any integer).
         return super().chunks_between(did, stream, first, min(int(last), _int_max(s.chunks.c.seq)))
 
-    def append_audit(self, actor: str, action: str, patient_id: str | None, detail: dict) -> None:
-        with self._audit_lock, self.engine.begin() as c:
-            c.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": AUDIT_LOCK_KEY})
-            prev = c.execute(select(s.audit.c.hash).order_by(s.audit.c.id.desc()).limit(1)).scalar()
-            entry = {
-                "at": time.time(),
-                "actor": actor,
-                "action": action,
-                "patient_id": patient_id,
-                "detail": canonical_json(detail),
-            }
-            prev = prev or "0" * 64
-            c.execute(s.audit.insert().values(**entry, prev_hash=prev, hash=audit_hash(prev, entry)))
+    def _lock_audit_chain(self, conn) -> None:
+        # Several processes append to one chain: without this they fork it (two entries on one tail).
+        conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": AUDIT_LOCK_KEY})
 
 
 def open_pg_storage(url: str, pool_size: int = 8, **engine_kw) -> PgStorage:

@@ -70,6 +70,7 @@ class NotifyQueries(StorageBase):
     def append_audit(self, actor: str, action: str, patient_id: str | None, detail: dict) -> None:
         """Append one entry; `hash` chains it to the previous one (see `audit_hash`)."""
         with self._audit_lock, self.engine.begin() as c:
+            self._lock_audit_chain(c)
             prev = c.execute(select(s.audit.c.hash).order_by(s.audit.c.id.desc()).limit(1)).scalar()
             entry = {
                 "at": time.time(),
@@ -80,6 +81,10 @@ class NotifyQueries(StorageBase):
             }
             prev = prev or "0" * 64
             c.execute(s.audit.insert().values(**entry, prev_hash=prev, hash=audit_hash(prev, entry)))
+
+    def _lock_audit_chain(self, conn) -> None:
+        """Hold the chain's tail for this transaction against other processes (the thread lock
+        covers this process; one SQLite file has one writer). PostgreSQL overrides it."""
 
     def list_audit(self, patient_id=None, actor=None, since=None, until=None, cursor=None, limit=100) -> Page:
         stmt = select(s.audit)
