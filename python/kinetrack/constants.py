@@ -31,3 +31,8 @@ def clipped(x_si, range_si: float | None) -> np.ndarray:
     if range_si is None:
         return np.zeros(x.shape, dtype=bool)
     return np.abs(x) >= CLIP_THRESHOLD * float(range_si)
+
+
+# Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m), assumed by the step
+# model when neither the sensor's nor the person's height is known.
+DEFAULT_SENSOR_HEIGHT_M: float = 0.93

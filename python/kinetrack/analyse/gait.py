@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..constants import DEFAULT_SENSOR_HEIGHT_M
 
 
 def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> np.ndarray:
@@ -23,9 +24,6 @@ def initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat=None, **params: Any) -> n
     return _core.detect_initial_contacts(time_s, acc_m_s2, gyr_rad_s, quat, **params)
 
 
-# Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known;
-# the same assumption as `estimate.position`.
-DEFAULT_SENSOR_HEIGHT_M = 0.93
 # Lower-back sensor height over body height, for a person whose height is known but not the
 # sensor's: the pendulum length of the step model is the sensor's height above the floor (as
 # Mobilise-D's), and a belt-worn sensor at L4–L5 sits at 0.606 × (HA/001: 0.964 m of 1.59 m)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from ..constants import GRAVITY_M_S2, clipped
+from ..constants import DEFAULT_SENSOR_HEIGHT_M, GRAVITY_M_S2, clipped
 from ..errors import KinetrackError
 from .methods import POSITION_METHODS, has_drift_compensation, position_method, position_method_for
 from .orientation import estimate_orientation
@@ -32,8 +32,6 @@ HEADING_CONSTRAINTS = ("none", "dominant-direction", "loop-closure")
 # strapdown integration through swing is not recoverable.
 FOOT_MIN_ACC_RANGE_M_S2 = 8 * G
 FOOT_MIN_GYR_RANGE_RAD_S = np.deg2rad(1000.0)
-# Lower-back sensor height of an adult (≈ 0.53 × body height of 1.75 m) when nothing is known.
-DEFAULT_SENSOR_HEIGHT_M = 0.93
 
 
 @dataclass

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import GRAVITY_M_S2
+from ..constants import DEFAULT_SENSOR_HEIGHT_M, GRAVITY_M_S2
 
 G = GRAVITY_M_S2  # kinetrack.constants
 DAY_S = 86400.0
@@ -161,7 +161,7 @@ def _rot_y(pitch_rad: np.ndarray) -> np.ndarray:
 RENDER_IMPACT_S = 0.12
 # Lower-back height of the simulated walker; its trunk bounces as the step model says (the
 # core's pendulum factor, `nav::pdr`), so the analysis reads the planned speed back.
-SENSOR_HEIGHT_M = 0.93
+SENSOR_HEIGHT_M = DEFAULT_SENSOR_HEIGHT_M  # the population adult the analysis assumes
 
 
 def _core_pendulum_k() -> float:
