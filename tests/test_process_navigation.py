@@ -1,5 +1,6 @@
 """`process --navigation` in bounded memory: the recording's navigation runs segment by segment
-(estimate.nav_segments), cut at rest, and joins to what one run over the whole array gives."""
+(estimate.nav_segments), cut at the orientation filter's rest flags, and joins to what one run over
+the whole array gives."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from kinetrack.estimate.nav_segments import SegmentedNavigation
+from kinetrack.estimate.pipeline import estimate_tracks
 from kinetrack.estimate.position import estimate_position
 
 
@@ -26,8 +28,10 @@ def three_walks():
 
 
 def feed(nav, t, a, g, block=997):
+    """Blocks with the rest flags of the stream's orientation filter (the core's, as in `process`)."""
+    rest = estimate_tracks(t, a, g).rest
     for i in range(0, len(t), block):
-        nav.add(t[i : i + block], a[i : i + block], g[i : i + block])
+        nav.add(t[i : i + block], a[i : i + block], g[i : i + block], rest[i : i + block])
     return nav.finish()
 
 
@@ -64,6 +68,8 @@ def test_bad_segment_lengths_are_refused():
         SegmentedNavigation("foot", max_segment_s=0.0)
     with pytest.raises(ValueError):
         SegmentedNavigation("foot", min_rest_s=float("nan"))
+    with pytest.raises(ValueError, match="rest flags"):
+        SegmentedNavigation("foot").add(np.arange(3.0), np.zeros((3, 3)), np.zeros((3, 3)), [True])
 
 
 @pytest.mark.slow

@@ -2,9 +2,11 @@
 
 The navigation methods (`estimate.position.estimate_position`: ZUPT for a foot, step-and-heading
 for the trunk) work on arrays. A recording is streamed instead: samples are buffered up to
-`max_segment_s`, and the buffer is cut in the middle of its last stretch at rest (gyroscope
-below STILL_GYR_RAD_S and acceleration within STILL_ACC_M_S2 of gravity) of at least
-`min_rest_s` — where a foot is in stance and the trunk takes no step, so no stride is split. Each
+`max_segment_s`, and the buffer is cut in the middle of its last stretch at rest of at least
+`min_rest_s` that starts after the buffer's first `max_segment_s / HARD_LIMIT` — where a foot is in stance and the trunk takes no step, so no stride is split. Rest
+is the core's rest flag, the one the recording's orientation filter reports with each sample
+(`Tracks.rest`, from `crate::rest` / the kinetrack filter's rest detector), so the cut and the
+filter agree on what rest is. Each
 segment goes through `estimate_position`; the samples after the cut start the next one. Only
 when a buffer reaches `max_segment_s × HARD_LIMIT` without any rest is it cut where it is (counted
 in the QC as `cuts_in_motion`). Memory is one segment's, whatever the recording's length.
@@ -20,11 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import GRAVITY_M_S2
-
 HARD_LIMIT = 2.0  # a buffer without rest is cut at this multiple of max_segment_s
-STILL_GYR_RAD_S = 0.2  # still without rest flags: |gyr| and ||acc| - g| below these
-STILL_ACC_M_S2 = 0.5
 
 
 def _yaw(q: np.ndarray) -> float:
@@ -41,7 +39,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 class SegmentedNavigation:
-    """Feed calibrated blocks in time order (`add`), then `finish()` for the navigation QC
+    """Feed calibrated blocks with their rest flags in time order (`add`), then `finish()` for the navigation QC
     (the same fields `estimate_position` gives, joined over the segments, plus `segments`,
     `cuts_in_motion`, `distance_walked_m` and `final_pos_m`)."""
 
@@ -71,12 +69,15 @@ class SegmentedNavigation:
         self._failed: str | None = None
         self.peak_samples = 0  # the most samples ever buffered (the memory bound, in the QC)
 
-    def add(self, time_s, acc_m_s2, gyr_rad_s) -> None:
+    def add(self, time_s, acc_m_s2, gyr_rad_s, rest) -> None:
+        """One block of calibrated samples and the orientation filter's rest flag of each
+        (`Tracks.rest` of the same samples)."""
         t = np.asarray(time_s, np.float64)
         if not len(t):
             return
-        a_norm = np.linalg.norm(acc_m_s2, axis=1)
-        rest = (np.linalg.norm(gyr_rad_s, axis=1) < STILL_GYR_RAD_S) & (np.abs(a_norm - GRAVITY_M_S2) < STILL_ACC_M_S2)
+        rest = np.asarray(rest, bool)
+        if rest.shape != t.shape:
+            raise ValueError(f"rest flags {rest.shape} do not match the {t.shape} samples")
         self._buf.append((t, np.asarray(acc_m_s2, np.float64), np.asarray(gyr_rad_s, np.float64), rest))
         self.peak_samples = max(self.peak_samples, sum(len(p[0]) for p in self._buf))
         while self._buf and self._buf[-1][0][-1] - self._buf[0][0][0] >= self.max_segment_s:
@@ -93,7 +94,12 @@ class SegmentedNavigation:
         t, a, g, r = self._joined()
         rate_hz = (len(t) - 1) / max(t[-1] - t[0], 1e-9)
         need = max(2, int(round(self.min_rest_s * rate_hz)))
-        runs = [(s, e) for s, e in _runs(r) if e - s >= need and s > 0]
+        # Only rests in the buffer's second half: a segment is then at least max_segment_s /
+        # HARD_LIMIT long (each cut costs the heading chaining a little), and the rest the buffer
+        # starts in (the one of the previous cut, or the filter's hold at the recording's start)
+        # is never cut again.
+        first = t[0] + self.max_segment_s / HARD_LIMIT
+        runs = [(s, e) for s, e in _runs(r) if e - s >= need and t[s] >= first]
         if runs:
             s, e = runs[-1]
             at = (s + e) // 2

@@ -307,7 +307,7 @@ def process_recording(
         if collect:
             parts.append(part)
         if nav is not None:
-            nav.add(part.time_s, out.samples.acc_m_s2, out.samples.gyr_rad_s)
+            nav.add(part.time_s, out.samples.acc_m_s2, out.samples.gyr_rad_s, part.rest)
         if write:
             import pyarrow.parquet as pq
 
