@@ -115,7 +115,8 @@ def test_device_tokens(server, client):
     # a user token is not a device token
     user = login(srv.url, "dr_a", CLIN_PW)
     assert client.get("/api/v1/devices/d1/streams/tok", headers=auth(user)).status_code == 401
-    assert client.get("/api/v1/devices/self", headers=auth(tok["d1"])).json() == {"device_id": "d1", "patient_id": "p1"}
+    me = client.get("/api/v1/devices/self", headers=auth(tok["d1"])).json()
+    assert (me["device_id"], me["patient_id"]) == ("d1", "p1")
 
 
 def test_revoked_device_token_is_refused(server, client, tmp_path):

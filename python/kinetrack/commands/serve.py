@@ -93,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..errors import KinetrackError
     from ..serve.app import create_app
+    from ..serve.ingest_wire import MAX_FRAME_BYTES
 
     if (args.tls_cert is None) != (args.tls_key is None):
         raise KinetrackError("give both --tls-cert and --tls-key, or neither")
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         ssl_keyfile=str(args.tls_key) if args.tls_key else None,
         proxy_headers=True,
         forwarded_allow_ips="127.0.0.1",
-        ws_max_size=1 << 20,
+        ws_max_size=MAX_FRAME_BYTES,  # the gateway ingest's largest frame (web app messages are small)
         timeout_graceful_shutdown=5,
     )
     server = uvicorn.Server(config)

@@ -10,7 +10,7 @@ from fastapi import FastAPI
 from .. import __version__
 from . import problems
 from .config import ServeConfig
-from .routes import alerts, ingest, patients, users, ws
+from .routes import alerts, ingest, ingest_ws, patients, users, ws
 from .service import Service
 
 PREFIX = "/api/v1"
@@ -44,7 +44,7 @@ def create_app(config: ServeConfig, service: Service | None = None) -> FastAPI:
         return {"status": "ok", "version": __version__}
 
     # ingest first: its /devices/self must win over /devices/{did}
-    for r in (users.router, ingest.router, patients.router, alerts.router, ws.router):
+    for r in (users.router, ingest.router, ingest_ws.router, patients.router, alerts.router, ws.router):
         app.include_router(r, prefix=PREFIX)
     from . import fhir_api  # read-only FHIR R4 export (/api/v1/fhir/...)
 

@@ -14,6 +14,7 @@ from pydantic import BaseModel, Field
 from ...errors import KinetrackError
 from ..auth import check_chunk_signature, chunk_message
 from ..ingest import MAX_SEQ, ChunkConflict
+from ..ingest_wire import WS_PATH
 from ..problems import Problem
 from ..rawlog import StorageError, StorageFull
 from .deps import STREAM_RE, device_from_token, device_from_token_async, own_device, svc
@@ -44,8 +45,9 @@ def _stream(stream: str) -> str:
 
 @router.get("/devices/self")
 def whoami(dev: dict = Depends(device_from_token)) -> dict:
-    """The device a token belongs to (the gateway learns its device id from its token)."""
-    return {"device_id": dev["id"], "patient_id": dev["patient_id"]}
+    """The device a token belongs to (the gateway learns its device id from its token) and the
+    ingest transports this server offers besides HTTP (a gateway uses the WebSocket if present)."""
+    return {"device_id": dev["id"], "patient_id": dev["patient_id"], "ingest": {"websocket": WS_PATH}}
 
 
 @router.put("/devices/{did}/streams/{stream}")
@@ -148,14 +150,21 @@ async def upload_chunk(
     try:
         fut = s.ingest.submit(did, stream, seq, offset, sha.lower(), data, arrived)
         return await asyncio.wrap_future(fut)
-    except ChunkConflict as exc:
-        raise Problem(409, exc.slug, str(exc)) from None
-    except StorageFull as exc:
-        raise Problem(507, "storage-full", f"{exc}; keep the chunk and retry later", {"Retry-After": "30"}) from None
-    except StorageError as exc:
-        raise Problem(503, "storage-error", f"{exc}; retry later", {"Retry-After": "10"}) from None
-    except KinetrackError as exc:
-        raise Problem(404, "not-found", str(exc)) from None
+    except (KinetrackError, StorageError) as exc:
+        raise submit_problem(exc) from None
+
+
+def submit_problem(exc: Exception) -> Problem:
+    """The answer to a chunk `Ingest` refused or could not store (HTTP and WebSocket ingest)."""
+    if isinstance(exc, ChunkConflict):
+        return Problem(409, exc.slug, str(exc))
+    if isinstance(exc, StorageFull):
+        return Problem(507, "storage-full", f"{exc}; keep the chunk and retry later", {"Retry-After": "30"})
+    if isinstance(exc, StorageError):
+        return Problem(503, "storage-error", f"{exc}; retry later", {"Retry-After": "10"})
+    if isinstance(exc, KinetrackError):
+        return Problem(404, "not-found", str(exc))
+    raise exc
 
 
 @router.post("/devices/{did}/heartbeat", status_code=204)

@@ -1,0 +1,203 @@
+"""The gateway WebSocket ingest (`/api/v1/ingest/ws`) against a real `kinetrack serve`: the
+same guarantees as the HTTP upload — acknowledged bytes are on disk before the ack, a repeat is
+`duplicate`, out of order is kept with its gap, the ack is the highest contiguous seq, a frame
+replayed from another connection or wrongly signed is refused, a malformed frame is refused
+without affecting the connection or other chunks, a wrong or revoked token cannot upload — and
+one frame carrying several devices' chunks, each acknowledged on its own."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import httpx
+import pytest
+from websockets.sync.client import connect
+
+from kinetrack.serve.ingest_wire import WS_PATH, chunk_key, encode_chunk, encode_frame, sign_wire
+from kinetrack.serve.rawlog import RawLog
+from kinetrack.serve.storage import open_storage
+from serve_harness import ADMIN_PW, Server, auth, cut, login, register, setup_data
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    data = tmp_path_factory.mktemp("ingest-ws") / "data"
+    tokens = setup_data(data)
+    srv = Server(data).start()
+    yield srv, tokens
+    srv.stop()
+
+
+@pytest.fixture()
+def client(server):
+    with httpx.Client(base_url=server[0].url, timeout=30) as c:
+        yield c
+
+
+class Gateway:
+    """A minimal gateway over the WebSocket, written from API.md (independent of the uploader)."""
+
+    def __init__(self, url: str, tokens: list[str]) -> None:
+        self._conn = connect(url.replace("http", "ws", 1) + WS_PATH)
+        self.ws = self._conn.__enter__()
+        self.ws.send(json.dumps({"type": "hello", "tokens": tokens}))
+        self.welcome = json.loads(self.ws.recv(timeout=10))
+        self.tokens = tokens
+
+    def chunk(self, slot: int, stream: str, seq: int, offset: int, data: bytes, nonce: str | None = None, **bad):
+        devs = self.welcome["devices"]
+        did = devs[slot].get("device_id", "d1") if slot < len(devs) else "d1"
+        sha = hashlib.sha256(data).digest()
+        sig = sign_wire(
+            chunk_key(self.tokens[min(slot, len(self.tokens) - 1)]),
+            did,
+            stream,
+            seq,
+            offset,
+            sha.hex(),
+            nonce or self.welcome["nonce"],
+        )
+        return encode_chunk(slot, stream, seq, offset, bad.get("body", data), bad.get("sha", sha), bad.get("sig", sig))
+
+    def send(self, *chunks: bytes) -> dict:
+        self.ws.send(encode_frame(list(chunks)))
+        return json.loads(self.ws.recv(timeout=30))
+
+    def close(self) -> None:
+        self._conn.__exit__(None, None, None)
+
+
+def stored(data_dir, did: str, stream: str) -> bytes:
+    st = open_storage(f"sqlite:///{data_dir / 'kinetrack.db'}")
+    log = RawLog(data_dir / "raw")
+    try:
+        rows = st.chunks_between(did, stream, 0, 1 << 30)
+        return b"".join(log.read(r["segment"], r["position"])[1] for r in rows)
+    finally:
+        log.close()
+        st.engine.dispose()
+
+
+def test_server_offers_the_websocket(server, client):
+    _, tok = server
+    me = client.get("/api/v1/devices/self", headers=auth(tok["d1"])).json()
+    assert me["ingest"]["websocket"] == WS_PATH
+
+
+def test_ack_after_durable_duplicate_out_of_order_gap_conflict(server, client):
+    srv, tok = server
+    register(client, "d1", "ws-order", tok["d1"])
+    parts = cut(bytes(range(256)) * 40, 1000)
+    gw = Gateway(srv.url, [tok["d1"]])
+    try:
+        a = gw.send(gw.chunk(0, "ws-order", 0, *parts[0]))["acks"][0]
+        assert (a["status"], a["ack_seq"], a["slot"], a["seq"]) == ("stored", 0, 0, 0)
+        # write first: what was acknowledged is in the raw log and the index already
+        assert stored(srv.data, "d1", "ws-order") == parts[0][1]
+        a = gw.send(gw.chunk(0, "ws-order", 0, *parts[0]))["acks"][0]
+        assert (a["status"], a["ack_seq"]) == ("duplicate", 0)
+        a = gw.send(gw.chunk(0, "ws-order", 3, *parts[3]))["acks"][0]
+        assert a["status"] == "stored" and a["ack_seq"] == 0 and a["gaps"] == [[1, 2]]
+        acks = gw.send(gw.chunk(0, "ws-order", 2, *parts[2]), gw.chunk(0, "ws-order", 1, *parts[1]))["acks"]
+        assert [x["ack_seq"] for x in acks] == [3, 3] and acks[1]["gaps"] == []
+        # the same seq with other bytes; an offset that does not continue the previous chunk
+        a = gw.send(gw.chunk(0, "ws-order", 1, parts[1][0], b"x" * 1000))["acks"][0]
+        assert a["status"] == "refused" and a["problem"]["status"] == 409 and a["problem"]["code"] == "chunk-conflict"
+        a = gw.send(gw.chunk(0, "ws-order", 4, parts[4][0] + 1, parts[4][1]))["acks"][0]
+        assert a["problem"]["code"] == "offset-conflict"
+    finally:
+        gw.close()
+    st = client.get("/api/v1/devices/d1/streams/ws-order", headers=auth(tok["d1"])).json()
+    assert st["ack_seq"] == 3 and stored(srv.data, "d1", "ws-order") == b"".join(p[1] for p in parts[:4])
+
+
+def test_bad_chunks_are_refused_one_by_one_and_the_rest_is_stored(server, client):
+    srv, tok = server
+    register(client, "d1", "ws-bad", tok["d1"])
+    data = b"\x01" * 100
+    gw = Gateway(srv.url, [tok["d1"]])
+    try:
+        good = gw.chunk(0, "ws-bad", 0, 0, data)
+        acks = gw.send(
+            gw.chunk(0, "ws-bad", 0, 0, data, sig=b"\x00" * 32),  # wrongly signed
+            gw.chunk(0, "ws-bad", 0, 0, data, nonce="another-connection"),  # replayed from elsewhere
+            gw.chunk(0, "ws-bad", 0, 0, data, body=b"\x02" * 100),  # bytes differ from their SHA-256
+            gw.chunk(0, "ws-bad", 0, 0, b"\x00" * ((1 << 20) + 1)),  # oversized
+            gw.chunk(0, "nostream", 0, 0, data),  # not registered
+            gw.chunk(5, "ws-bad", 0, 0, data),  # no such device slot
+            good,
+        )["acks"]
+        got = [(a["status"], a.get("problem", {}).get("status"), a.get("problem", {}).get("code")) for a in acks]
+        assert got == [
+            ("refused", 401, "bad-signature"),
+            ("refused", 401, "bad-signature"),
+            ("refused", 422, "sha256-mismatch"),
+            ("refused", 413, "chunk-too-large"),
+            ("refused", 404, "not-found"),
+            ("refused", 401, "unauthenticated"),
+            ("stored", None, None),
+        ]
+        # malformed frames: an error message, the connection keeps working
+        for frame in (b"KT", b"XX\x01\x00\x01", encode_frame([good])[:-10], encode_frame([good]) + b"\x00"):
+            gw.ws.send(frame)
+            m = json.loads(gw.ws.recv(timeout=10))
+            assert m["type"] == "error" and m["problem"]["status"] == 400 and m["problem"]["code"] == "bad-frame"
+        gw.ws.send("not binary")
+        assert json.loads(gw.ws.recv(timeout=10))["problem"]["status"] == 400
+        a = gw.send(good)["acks"][0]
+        assert (a["status"], a["ack_seq"]) == ("duplicate", 0)
+    finally:
+        gw.close()
+    assert stored(srv.data, "d1", "ws-bad") == data  # nothing of the refused chunks was stored
+
+
+def test_tokens_bind_devices_and_one_frame_carries_several_devices(server, client):
+    srv, tok = server
+    register(client, "d1", "ws-multi", tok["d1"])
+    register(client, "d2", "ws-multi", tok["d2"])
+    # a made-up token: its slot is refused, the others work
+    gw = Gateway(srv.url, [tok["d1"], "ktd_nonsense", tok["d2"]])
+    try:
+        devs = gw.welcome["devices"]
+        assert devs[0] == {"slot": 0, "device_id": "d1", "patient_id": "p1"}
+        assert devs[1]["problem"]["status"] == 401 and devs[2]["device_id"] == "d2"
+        acks = gw.send(
+            gw.chunk(0, "ws-multi", 0, 0, b"one"),
+            gw.chunk(2, "ws-multi", 0, 0, b"two"),
+            gw.chunk(1, "ws-multi", 0, 0, b"x"),
+        )["acks"]
+        assert [(a["slot"], a["status"]) for a in acks] == [(0, "stored"), (2, "stored"), (1, "refused")]
+    finally:
+        gw.close()
+    # each device's bytes went to its own stream (a token uploads only for its own device)
+    assert stored(srv.data, "d1", "ws-multi") == b"one" and stored(srv.data, "d2", "ws-multi") == b"two"
+    # only bad tokens, or no hello: refused and closed
+    with connect(srv.url.replace("http", "ws", 1) + WS_PATH) as ws:
+        ws.send(json.dumps({"type": "hello", "tokens": ["ktd_nonsense"]}))
+        assert json.loads(ws.recv(timeout=10))["devices"][0]["problem"]["status"] == 401
+        with pytest.raises(Exception):
+            ws.recv(timeout=10)
+        assert ws.close_code == 4401
+    with connect(srv.url.replace("http", "ws", 1) + WS_PATH) as ws:
+        ws.send("{}")
+        assert json.loads(ws.recv(timeout=10))["problem"]["status"] == 400
+
+
+def test_revoked_token_stops_uploading_on_an_open_connection(server, client):
+    srv, tok = server
+    admin = login(srv.url, "admin", ADMIN_PW)
+    r = client.post("/api/v1/patients/p1/devices", json={"id": "d-wsrev"}, headers=auth(admin))
+    t = r.json()["token"]
+    register(client, "d-wsrev", "s", t)
+    gw = Gateway(srv.url, [t])
+    try:
+        assert gw.send(gw.chunk(0, "s", 0, 0, b"abc"))["acks"][0]["status"] == "stored"
+        assert client.delete("/api/v1/devices/d-wsrev/token", headers=auth(admin)).status_code == 204
+        a = gw.send(gw.chunk(0, "s", 1, 3, b"def"))["acks"][0]
+        assert a["status"] == "refused" and a["problem"]["status"] == 401
+    finally:
+        gw.close()
+    assert stored(srv.data, "d-wsrev", "s") == b"abc"
