@@ -9,7 +9,12 @@
   renews with compare-and-set on the revision, so exactly one worker holds a patient, and a
   lease nobody renews disappears). A worker takes up to ceil(patients / live workers) patients
   and gives up any surplus, so patients spread over the workers and a dead worker's patients
-  are taken within about `lease_ttl_s` + one tick. For each patient it owns, an ordered
+  are taken within about `lease_ttl_s` + one tick. A worker whose process died (kill -9, crash)
+  is noticed sooner: each worker answers on its own core-NATS subject `kt.worker.<id hex>`, and
+  the others probe their peers every `PROBE_S`; the server answers "no responders" at once when
+  a peer's connection is gone (a live but CPU-starved peer merely answers late, which counts as
+  alive), and the prober then deletes the dead peer's heartbeat and leases and takes its patients
+  without waiting for the TTL. For each patient it owns, an ordered
   consumer replays the patient's subject from the start; the analysis resumes from its
   checkpoint in the shared database and skips what the checkpoint covers, and its outputs are
   upserts and alerts inserted by their idempotency key (patient, rule, event time), so a chunk
@@ -47,6 +52,11 @@ REPLAY_MIN_S, REPLAY_MAX_S = 1.0, 60.0  # back-off between replays of one patien
 # A taken patient's consumer starts this long before its start hint (clock skew between the
 # ingest host, whose clock dates the chunk index, and the NATS server, whose clock dates messages).
 START_MARGIN_S = 60.0
+# How often a worker probes its peers' liveness subjects (a dead peer's patients move this soon),
+# and how long a probe may wait for a slow (starved) peer before it counts as alive anyway.
+PROBE_S, PROBE_TIMEOUT_S = 0.5, 2.0
+TICK_MAX_S = 1.5  # renewal and balancing period: TTL / 4, at most this (a new worker gets its share soon)
+LIVENESS_PREFIX = "kt.worker"
 
 
 class BusUnavailable(KinetrackError):
@@ -56,6 +66,11 @@ class BusUnavailable(KinetrackError):
 def patient_token(pid: str) -> str:
     """A subject / KV key token for any patient id (ids may hold '.', '*', '>' or spaces)."""
     return pid.encode().hex()
+
+
+def liveness_subject(worker_id: str) -> str:
+    """The core-NATS subject a consuming worker answers liveness probes on."""
+    return f"{LIVENESS_PREFIX}.{worker_id.encode().hex()}"
 
 
 class NatsBus:
@@ -84,6 +99,9 @@ class NatsBus:
         self.takeovers = 0
         self.ignored = 0  # delivered after this worker gave the patient up (its new owner replays them)
         self.replays = 0
+        self.reaped = 0  # dead peers whose leases this worker removed (found by the liveness probe)
+        self._peers: set[str] = set()  # other workers' ids from the last heartbeat listing
+        self._owning = asyncio.Lock()  # one ownership change at a time (tick, renewal, reaping)
         self._replay_due: dict[str, tuple[float, float]] = {}  # token → (last replay, back-off s)
         self.on_owned_change: Callable[[set[str]], None] | None = None
         # patient id → UTC seconds when the first chunk its analysis still needs was received
@@ -94,6 +112,7 @@ class NatsBus:
         self._callback: Callable[[ChunkReady], None] | None = None
         self._closing = False
         self._task: asyncio.Task | None = None
+        self._probe_task: asyncio.Task | None = None
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, name="nats-bus", daemon=True)
         self._thread.start()
@@ -167,8 +186,9 @@ class NatsBus:
         self._stop_loop()
 
     async def _close(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
+        for task in (self._task, self._probe_task):
+            if task is not None:
+                task.cancel()
         for tok in list(self.owned):
             await self._release(tok)
         await self.nc.drain()
@@ -254,23 +274,82 @@ class NatsBus:
         self._call(self._start(), 10.0)
 
     async def _start(self) -> None:
+        async def alive(m) -> None:
+            await m.respond(b"alive")
+
+        # Answer liveness probes before holding any lease, so a peer never finds us leasing but mute.
+        await self.nc.subscribe(liveness_subject(self.worker_id), cb=alive)
         self._task = self._loop.create_task(self._ownership_loop())
+        self._probe_task = self._loop.create_task(self._probe_loop())
 
     @property
     def tick_s(self) -> float:
-        return self.lease_ttl_s / 3.0
+        """Renewal and balancing period: a quarter of the TTL (at most TICK_MAX_S), so a starved
+        worker may miss two renewals and still keep its leases."""
+        return min(self.lease_ttl_s / 4.0, TICK_MAX_S)
 
     async def _ownership_loop(self) -> None:
         await self.workers.put(self.worker_id, b"alive")
         await asyncio.sleep(self.tick_s)  # let the other workers' heartbeats show first
         while not self._closing:
             try:
-                await self._tick()
+                async with self._owning:
+                    await self._tick()
             except asyncio.CancelledError:
                 raise
             except Exception:  # noqa: BLE001 - a NATS hiccup: try again next tick
                 log.warning("ownership tick failed", exc_info=True)
             await asyncio.sleep(self.tick_s)
+
+    async def _probe_loop(self) -> None:
+        """Every PROBE_S, ask each peer whether it lives; a peer whose connection is gone (the
+        server says "no responders") is reaped at once and its patients taken in a tick."""
+        from nats.errors import NoRespondersError
+
+        async def dead(peer: str) -> bool:
+            try:
+                await self.nc.request(liveness_subject(peer), b"", timeout=PROBE_TIMEOUT_S)
+            except NoRespondersError:
+                return True
+            except Exception:  # noqa: BLE001 - timeout (a starved peer) or our own hiccup: alive
+                return False
+            return False
+
+        while not self._closing:
+            await asyncio.sleep(PROBE_S)
+            peers = sorted(self._peers)
+            try:
+                gone = [p for p, d in zip(peers, await asyncio.gather(*(dead(p) for p in peers))) if d]
+                if gone:
+                    async with self._owning:
+                        await self._reap(set(gone))
+                        await self._tick()
+            except asyncio.CancelledError:
+                raise
+            except Exception:  # noqa: BLE001 - try again at the next probe; the TTL still frees leases
+                log.warning("liveness probe failed", exc_info=True)
+
+    async def _reap(self, gone: set[str]) -> None:
+        """Delete the heartbeat and every lease of the dead workers `gone` (compare-and-delete on
+        the lease's revision, so a lease renewed or re-taken meanwhile is left alone)."""
+        for peer in gone:
+            log.info("worker gone", extra={"event": "peer_gone", "worker": self.worker_id, "peer": peer})
+            try:
+                await self.workers.delete(peer)
+            except Exception:  # noqa: BLE001 - expired meanwhile
+                pass
+            self._peers.discard(peer)
+        for tok in await self._keys(self.leases):
+            try:
+                e = await self.leases.get(tok)
+            except Exception:  # noqa: BLE001 - expired or deleted between keys() and get()
+                continue
+            if e.value is not None and e.value.decode() in gone:
+                try:
+                    await self.leases.delete(tok, last=e.revision)
+                    self.reaped += 1
+                except Exception:  # noqa: BLE001 - changed meanwhile: its holder lives
+                    pass
 
     async def _keys(self, kv) -> list[str]:
         from nats.js.errors import NoKeysError
@@ -294,6 +373,7 @@ class NatsBus:
 
         await asyncio.gather(*(renew(t, r) for t, r in list(self.owned.items())))
         workers = await self._keys(self.workers)
+        self._peers = set(workers) - {self.worker_id}
         patients = await self._keys(self.patients)
         target = math.ceil(len(patients) / max(1, len(workers)))
         changed = False
