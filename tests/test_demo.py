@@ -58,7 +58,8 @@ def test_demo_end_to_end(tmp_path):
         assert expected in names, (expected, names)
 
     # The recording holds what the emulator sent: its ticks are the simulator's, in order.
-    from kinetrack.estimate.pipeline import open_recording, read_tracks
+    from kinetrack.estimate.recording_arrays import open_recording
+    from kinetrack.estimate.tracks import read_tracks
     from kinetrack.present.truth import load_truth, match_by_tick
 
     rec = open_recording(out / "recording")

@@ -207,7 +207,7 @@ def test_a_journal_naming_paths_outside_the_folder_is_ignored(tmp_path):
 
 
 def test_readers_of_tracks_and_qc_trust_only_the_committed_pair(tmp_path):
-    from kinetrack.estimate.pipeline import read_qc
+    from kinetrack.estimate.qc import read_qc
 
     with Commit(tmp_path, unit="process") as c:
         c.write_json("qc.json", {"a": 1})

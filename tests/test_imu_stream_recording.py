@@ -11,7 +11,7 @@ import pyarrow as pa
 import pytest
 
 from kinetrack.calibrate import load_profile
-from kinetrack.estimate.pipeline import arrays_from_table
+from kinetrack.estimate.recording_arrays import arrays_from_table
 from kinetrack.io.recording import decode_recording, read_recording
 from kinetrack.io.recording_chunks import iter_samples
 from kinetrack.io.recording_writer import RecordingWriter

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from kinetrack.cli import main
-from kinetrack.estimate.pipeline import Tracks
+from kinetrack.estimate.tracks import Tracks
 from kinetrack.present import figures
 
 G = 9.80665

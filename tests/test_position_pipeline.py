@@ -10,6 +10,7 @@ import pytest
 
 from kinetrack.estimate import pipeline
 from kinetrack.estimate.position import method_for
+from kinetrack.estimate.qc import QC_FILE
 
 DEVICE = "thesis-nelson2005"
 
@@ -45,7 +46,7 @@ def test_methods_by_placement():
 def test_trunk_recording_gets_step_and_heading(tmp_path, walking_stream):
     path = _record(tmp_path / "walk", walking_stream, "lower_back")
     pipeline.process_recording(path)
-    nav = json.loads((path / pipeline.QC_FILE).read_text())["navigation"]
+    nav = json.loads((path / QC_FILE).read_text())["navigation"]
     assert nav["method"] == "step-heading" and nav["status"] == "ok", nav
     assert nav["steps"] > 10 and nav["distance_walked_m"] > 5.0
 
@@ -54,7 +55,7 @@ def test_trunk_recording_gets_step_and_heading(tmp_path, walking_stream):
 def test_foot_placement_on_the_thesis_device_is_refused_in_qc(tmp_path, walking_stream):
     path = _record(tmp_path / "foot", walking_stream, "foot")
     pipeline.process_recording(path)
-    nav = json.loads((path / pipeline.QC_FILE).read_text())["navigation"]
+    nav = json.loads((path / QC_FILE).read_text())["navigation"]
     assert nav["method"] == "zupt-stride" and nav["status"] == "unsupported"
     assert any("±8 g" in m for m in nav["messages"])
     assert "distance_walked_m" not in nav

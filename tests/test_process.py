@@ -13,6 +13,8 @@ import pytest
 
 from kinetrack.cli import main
 from kinetrack.estimate import pipeline
+from kinetrack.estimate.recording_arrays import open_recording, recording_arrays
+from kinetrack.estimate.tracks import Tracks, read_tracks
 from kinetrack.present import truth as truth_mod
 
 DEVICE = "thesis-nelson2005"
@@ -74,7 +76,7 @@ def test_process_gives_inclination_close_to_truth(rotations_recording, rotations
     assert main(["process", str(rotations_recording)]) == 0
     printed = capsys.readouterr().out.split()
     assert printed == [str(rotations_recording / "tracks.parquet"), str(rotations_recording / "qc.json")]
-    tracks = pipeline.read_tracks(rotations_recording)
+    tracks = read_tracks(rotations_recording)
     assert len(tracks) == rotations_stream.ticks.size
     assert tracks.method["orientation"] == "thesis-fixed"
     err = inclination_deg(tracks.quat, np.asarray(rotations_stream.truth["quat"]))
@@ -100,7 +102,7 @@ def test_down_vector_is_earth_down_in_the_sensor_frame(rotations_recording):
 def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
     whole = pipeline.process_recording(rotations_recording, write=False, chunk_rows=10**9)
     chunked = pipeline.process_recording(rotations_recording, write=True, chunk_rows=97)
-    on_disk = pipeline.read_tracks(rotations_recording)
+    on_disk = read_tracks(rotations_recording)
     for name in ("time_s", "quat", "gyr_bias_rad_s", "rest", "vel_m_s", "pos_m", "down_sensor"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name), err_msg=name)
         np.testing.assert_array_equal(getattr(on_disk, name), getattr(whole, name), err_msg=name)
@@ -112,7 +114,7 @@ def test_chunked_processing_equals_one_run(rotations_recording, tmp_path):
 def test_recalibrating_with_the_recorded_profile_changes_nothing(rotations_recording):
     plain = pipeline.process_recording(rotations_recording, write=False)
     assert main(["process", str(rotations_recording), "--profile", DEVICE]) == 0
-    recal = pipeline.read_tracks(rotations_recording)
+    recal = read_tracks(rotations_recording)
     np.testing.assert_array_equal(recal.quat, plain.quat)
     assert json.loads((rotations_recording / "qc.json").read_text())["profile"] == DEVICE
 
@@ -134,7 +136,7 @@ def test_kinetrack_orientation_chunked_and_named(rotations_recording, rotations_
 def test_lost_frames_are_matched_to_truth_by_tick(tmp_path, rotations_stream):
     path = tmp_path / "lossy"
     keep = write_recording(path, rotations_stream, drop_frames=slice(300, 340))
-    arrays = pipeline.recording_arrays(pipeline.open_recording(path))
+    arrays = recording_arrays(open_recording(path))
     t = truth_mod.truth_from_stream(rotations_stream)
     # Discard the first frames too, as when the recorder starts late.
     idx = truth_mod.match_by_tick(t, arrays.tick[5:], arrays.time_s[5:])
@@ -151,12 +153,12 @@ def test_process_with_truth_and_published_variant(tmp_path, rotations_stream):
     rotations_stream.save_truth(truth_dir / "truth.npz")
     assert main(["process", str(path), "--truth", str(truth_dir)]) == 0
     fixed = json.loads((path / "qc.json").read_text())
-    err = inclination_deg(pipeline.read_tracks(path).quat, np.asarray(rotations_stream.truth["quat"]))
+    err = inclination_deg(read_tracks(path).quat, np.asarray(rotations_stream.truth["quat"]))
     assert fixed["inclination_error"]["rmse_deg"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
     assert fixed["inclination_error"]["max_deg"] == pytest.approx(err.max(), rel=1e-6)
     assert fixed["startup"]["used"] is True and fixed["startup"]["at_rest"] is True
     assert main(["process", str(path), "--variant", "published"]) == 0
-    published = pipeline.read_tracks(path)
+    published = read_tracks(path)
     assert published.method["orientation"] == "thesis-published"
     # The published variant keeps the MATLAB's own start-up (no start-up calibration given).
     assert json.loads((path / "qc.json").read_text())["startup"] is None
@@ -196,7 +198,7 @@ def test_tracks_table_round_trip():
     n = 50
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    tr = pipeline.Tracks(
+    tr = Tracks(
         time_s=np.cumsum(rng.uniform(0.02, 0.04, n)),
         quat=q,
         gyr_bias_rad_s=rng.normal(size=(n, 3)),
@@ -206,7 +208,7 @@ def test_tracks_table_round_trip():
         down_sensor=rng.normal(size=(n, 3)),
         method={"orientation": "thesis-fixed", "position": "thesis-fixed"},
     )
-    back = pipeline.Tracks.from_table(tr.to_table())
+    back = Tracks.from_table(tr.to_table())
     for name in ("time_s", "quat", "gyr_bias_rad_s", "rest", "vel_m_s", "pos_m", "down_sensor"):
         np.testing.assert_array_equal(getattr(back, name), getattr(tr, name))
     assert back.method == tr.method
@@ -241,7 +243,7 @@ def test_process_not_a_recording(tmp_path):
 
 def test_read_tracks_before_processing(tmp_path):
     with pytest.raises(ValueError, match="run `kinetrack process`"):
-        pipeline.read_tracks(tmp_path)
+        read_tracks(tmp_path)
 
 
 def test_truth_of_another_run_is_refused(tmp_path, rotations_recording):

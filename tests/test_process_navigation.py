@@ -77,7 +77,7 @@ def test_process_navigation_writes_the_segmented_qc(tmp_path):
     from faults_tally import invoke
     from kinetrack import wire_imu
     from kinetrack.calibrate import load_profile
-    from kinetrack.estimate import pipeline
+    from kinetrack.estimate.qc import QC_FILE
     from kinetrack.io.recording_writer import RecordingWriter
     from kinetrack.sim import simulate
 
@@ -89,6 +89,6 @@ def test_process_navigation_writes_the_segmented_qc(tmp_path):
     w.finalise()
     rc, err, exc = invoke("process", tmp_path / "rec", "--navigation")
     assert rc == 0 and exc is None, err
-    nav = json.loads((tmp_path / "rec" / pipeline.QC_FILE).read_text())["navigation"]
+    nav = json.loads((tmp_path / "rec" / QC_FILE).read_text())["navigation"]
     assert nav["method"] == "step-heading" and nav["status"] == "ok", nav
     assert nav["segments"] == 1 and nav["steps"] > 10 and nav["distance_walked_m"] > 10.0

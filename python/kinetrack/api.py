@@ -3,7 +3,7 @@ it into tracks, `report` it, or drive a `Session` yourself. Re-exported by `kine
 
     import kinetrack as kt
     rec = kt.read("REC")          # rec.meta, rec.to_pandas()
-    tracks = kt.process("REC")    # kinetrack.estimate.pipeline.Tracks
+    tracks = kt.process("REC")    # kinetrack.estimate.tracks.Tracks
     rep = kt.report("REC", "OUT") # tables, report.html; rep["days"], rep["alerts"]
 
 Bad input (a missing recording, NaN or inf, an impossible value) is a ValueError
@@ -77,7 +77,7 @@ class Recording:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(time_s (N,), acc_m_s2 (N, 3), gyr_rad_s (N, 3)) of the whole recording."""
-        from .estimate.pipeline import open_recording, recording_arrays
+        from .estimate.recording_arrays import open_recording, recording_arrays
 
         arr = recording_arrays(open_recording(self.path))
         return arr.time_s, arr.acc_m_s2, arr.gyr_rad_s
@@ -109,7 +109,7 @@ def read(path, *, tz: str | None = None, columns: dict | None = None):
     .bin, Matrix .BIN, CSV/Parquet with a `columns` map; format from the content). Both give
     `arrays()`, `to_pandas()`, `start_time_utc` and metadata. `tz`: the patient's zone where
     the device does not state one."""
-    from .estimate.pipeline import open_recording_checks
+    from .estimate.recording_arrays import open_recording_checks
     from .io.recording import read_events
     from .io.recording_chunks import open_meta
 

@@ -5,7 +5,7 @@ constant, it is re-exported from the core (so Python and the core cannot disagre
   +`GRAVITY_M_S2` up (specific force), ranges given in g convert with it.
 - `GAP_FACTOR`: an interval longer than this many typical intervals is a gap (frames lost, a
   disconnect), not jitter: the core's thesis decoder default (1.5, midway between one interval
-  and two, so one lost frame is a gap). The recording's timing QC (`estimate.pipeline.TimingQC`)
+  and two, so one lost frame is a gap). The recording's timing QC (`estimate.qc.TimingQC`)
   uses the same factor, so its `timing_gaps` and the decoder's `gaps` agree on a lost frame.
 - `CLIP_THRESHOLD`: a sample is at the rails (clipped) when its magnitude reaches this fraction
   of the measurement range (`clipped`). 0.98, not 1: a saturated count, once calibrated

@@ -151,7 +151,7 @@ def _key_moment(rec_dir: Path, truth_dir: Path) -> tuple[tuple[float, float] | N
     the recorded frames by tick), or None for a short scenario drawn whole."""
     import numpy as np
 
-    from ..estimate.pipeline import open_recording
+    from ..estimate.recording_arrays import open_recording
     from ..present.truth import load_truth, match_by_tick
     from ..sim import load_truth as load_saved
 

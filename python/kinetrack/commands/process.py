@@ -53,7 +53,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ..estimate.pipeline import QC_FILE, TRACKS_FILE, open_recording_checks
+    from ..estimate.qc import QC_FILE
+    from ..estimate.recording_arrays import open_recording_checks
+    from ..estimate.tracks import TRACKS_FILE
     from ..io.recording_chunks import expected_rows
     from ..present.truth import load_truth
     from ..progress import Progress, configure_logging
@@ -74,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _process(args: argparse.Namespace, rec, truth, progress) -> None:
     from ..errors import KinetrackError
-    from ..estimate.pipeline import open_recording, process_recording, recording_arrays
+    from ..estimate.pipeline import process_recording
+    from ..estimate.recording_arrays import open_recording, recording_arrays
     from ..present.truth import aligned_truth_quat, error_stats_deg, inclination_error_rad
 
     if truth is None:

@@ -5,9 +5,9 @@ summary (`qc.json`) into the recording directory.
 The filters themselves live in the Rust core; this module only chooses one (by placement, later
 by more), feeds it in chunks so memory stays flat for long recordings, and records which `method`
 produced each column so a later reader knows what it is looking at. The pieces it uses have
-their own files and are re-exported here: `tracks.py` (`Tracks`, `read_tracks`), `qc.py`
-(`TimingQC`, `qc_summary`, `read_qc`), `recording_arrays.py` (`RecordingArrays`,
-`arrays_from_table`, `open_recording`).
+their own files: `tracks.py` (`Tracks`, `read_tracks`), `qc.py` (`TimingQC`, `qc_summary`,
+`read_qc`), `recording_arrays.py` (`RecordingArrays`, `arrays_from_table`, `open_recording`);
+import them from there.
 """
 
 from __future__ import annotations
@@ -23,52 +23,31 @@ from .methods import (
     DEFAULT_STREAM_ORIENTATION,
     DEFAULT_THESIS_VARIANT,
     NO_POSITION,
-    STREAM_ORIENTATIONS,
-    THESIS_VARIANTS,
     stream_orientation,
     stream_orientation_of_label,
     thesis_variant,
     thesis_variant_of_label,
 )
-from .qc import QC_FILE, QC_FORMAT, QC_VERSION, TimingQC, qc_summary, read_qc, timing_qc
-from .recording_arrays import (
-    RecordingArrays,
-    arrays_from_table,
-    file_chunks,
-    open_recording,
-    open_recording_checks,
-    recording_arrays,
-    slice_arrays,
-)
-from .tracks import TRACKS_FILE, Tracks, down_in_sensor, read_tracks
+from .qc import QC_FILE, TimingQC, qc_summary
+
+# Re-exported only for callers of other owners still importing them from here (to move to the
+# new modules, then drop): `arrays_from_table`, `open_recording_checks` (analyse/report.py),
+# `Tracks` (session/output.py, session/estimate.py; also used here).
+from .recording_arrays import RecordingArrays, arrays_from_table, file_chunks, open_recording_checks, slice_arrays
+from .tracks import TRACKS_FILE, Tracks, down_in_sensor
 
 __all__ = [
     "DEFAULT_CHUNK_ROWS",
-    "QC_FILE",
-    "QC_FORMAT",
-    "QC_VERSION",
     "STARTUP_SPAN_S",
-    "TRACKS_FILE",
-    "RecordingArrays",
-    "TimingQC",
     "TrackEstimator",
     "Tracks",
     "arrays_from_table",
     "choose_method",
-    "down_in_sensor",
     "estimate_tracks",
-    "open_recording",
     "open_recording_checks",
     "process_recording",
-    "qc_summary",
-    "read_qc",
-    "read_tracks",
-    "recording_arrays",
     "startup_params",
-    "timing_qc",
 ]
-VARIANTS = THESIS_VARIANTS  # estimate.methods
-ORIENTATIONS = STREAM_ORIENTATIONS
 # 64 k rows of float64 columns is a few MB: small enough for any machine, large enough that the
 # per-call overhead of the binding is negligible.
 DEFAULT_CHUNK_ROWS = 65536
@@ -216,11 +195,6 @@ def estimate_tracks(
     if startup:
         params = {**params, **startup_params(time_s, acc_m_s2, gyr_rad_s, variant, params)[0]}
     return TrackEstimator(method, **params).run(time_s, acc_m_s2, gyr_rad_s)
-
-
-# An interval longer than GAP_FACTOR (kinetrack.constants: the core decoder's 1.5) median
-# intervals is a gap (lost frames, a disconnect), not jitter: one lost frame (2×) is a gap here as
-# in the decoder's counters.
 
 
 def process_recording(

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..constants import GRAVITY_M_S2
 from ..errors import KinetrackError
-from ..estimate.pipeline import Tracks, down_in_sensor
+from ..estimate.tracks import Tracks, down_in_sensor
 
 G_M_S2 = GRAVITY_M_S2  # kinetrack.constants
 AXES = ("x", "y", "z")

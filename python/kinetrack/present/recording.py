@@ -6,15 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..estimate.methods import DEFAULT_STREAM_ORIENTATION, DEFAULT_THESIS_VARIANT
-from ..estimate.pipeline import (
-    QC_FILE,
-    TRACKS_FILE,
-    open_recording,
-    process_recording,
-    qc_summary,
-    read_qc,
-    recording_arrays,
-)
+from ..estimate.pipeline import process_recording
+from ..estimate.qc import QC_FILE, qc_summary, read_qc
+from ..estimate.recording_arrays import open_recording, recording_arrays
+from ..estimate.tracks import TRACKS_FILE
 from . import figures
 from .summary import write_summary
 from .truth import aligned_truth_quat, error_stats_deg, inclination_error_rad, load_truth

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..errors import KinetrackError
 from ..estimate.methods import DEFAULT_STREAM_ORIENTATION, DEFAULT_THESIS_VARIANT
-from ..estimate.pipeline import estimate_tracks, open_recording, process_recording, recording_arrays
+from ..estimate.pipeline import estimate_tracks, process_recording
+from ..estimate.recording_arrays import open_recording, recording_arrays
 from .figures import Source
 from .recording import recording_label
 from .truth import aligned_truth_quat, load_truth, truth_from_stream
