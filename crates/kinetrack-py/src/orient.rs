@@ -2,7 +2,9 @@
 //! Parameters and state cross as plain dicts (through JSON, which round-trips f64 exactly), so a
 //! saved state restores bit for bit.
 
-use kinetrack_core::orient::thesis::{Output, Outputs, Params, State, ThesisFilter, Variant};
+use kinetrack_core::orient::thesis::ThesisFilter;
+use kinetrack_core::orient::thesis_params::{Params, Variant};
+use kinetrack_core::orient::thesis_state::{Output, Outputs, State};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

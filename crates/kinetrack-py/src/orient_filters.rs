@@ -3,7 +3,9 @@
 //! Parameters and state cross as plain dicts through JSON (f64 round-trips exactly), so a saved
 //! state restores bit for bit.
 
-use kinetrack_core::orient::kinetrack_filter::{self as kf, advance, KinetrackFilter, Outputs};
+use kinetrack_core::orient::kinetrack_filter::{advance, KinetrackFilter};
+use kinetrack_core::orient::kinetrack_params::Params as KinetrackParams;
+use kinetrack_core::orient::kinetrack_state::{Outputs, State as KinetrackState};
 use kinetrack_core::orient::madgwick::{self, MadgwickFilter};
 use kinetrack_core::orient::mahony::{self, MahonyFilter};
 use kinetrack_core::orient::{metrics, smoother};
@@ -119,7 +121,7 @@ macro_rules! filter_class {
     };
 }
 
-filter_class!(PyKinetrackFilter, "KinetrackFilter", KinetrackFilter, kf::Params, kf::State,
+filter_class!(PyKinetrackFilter, "KinetrackFilter", KinetrackFilter, KinetrackParams, KinetrackState,
     "kinetrack's causal six-axis filter: error-state Kalman filter on tilt, gyro bias and velocity.");
 filter_class!(
     PyMahonyFilter,
@@ -148,7 +150,7 @@ fn smooth_orientation<'py>(
     gyr_rad_s: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let p = typed_params!("smooth_orientation", kf::Params, params);
+    let p = typed_params!("smooth_orientation", KinetrackParams, params);
     let b = batch(time_s, acc_m_s2, gyr_rad_s)?;
     let (g, a) = (b.g.rows(), b.a.rows());
     let out = py
@@ -160,7 +162,7 @@ fn smooth_orientation<'py>(
 /// Default parameters of the kinetrack filter and smoother, as a dict.
 #[pyfunction]
 fn kinetrack_filter_defaults<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-    to_py_obj(py, serde_json::to_string(&kf::Params::default()))
+    to_py_obj(py, serde_json::to_string(&KinetrackParams::default()))
 }
 
 /// BROAD's error metrics per row: dict of inclination_rad, heading_rad, total_rad (N,).

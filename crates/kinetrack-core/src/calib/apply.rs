@@ -1,7 +1,8 @@
 //! Counts → SI with a device profile (model in [`super::profile`]), with clipping flags.
 
 use super::linalg::mat_vec;
-use super::profile::{Profile, DATA_FIELDS};
+use super::profile::Profile;
+use super::wire_layout::DATA_FIELDS;
 use crate::error::{Error, Result};
 use crate::GRAVITY_M_S2;
 

@@ -20,7 +20,7 @@ use super::profile_json::*;
 use crate::error::{Error, Result};
 use crate::GRAVITY_M_S2;
 
-pub use super::wire_layout::{wire_layout, WireLayout, DATA_FIELDS, WIRE_FORMATS};
+use super::wire_layout::{wire_layout, WireLayout, DATA_FIELDS, WIRE_FORMATS};
 
 pub const PROFILE_FORMAT: &str = "kinetrack-device-profile";
 pub const PROFILE_VERSION: u64 = 1;

@@ -2,7 +2,7 @@
 //! and the batch loop over their per-sample steps (resuming after the last time seen).
 
 use super::input_checks;
-use super::kinetrack_filter::Outputs;
+use super::kinetrack_state::Outputs;
 use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 
@@ -79,7 +79,7 @@ macro_rules! baseline_filter {
                 time_s: &[f64],
                 gyr: &[Vec3],
                 acc: &[Vec3],
-            ) -> Result<super::kinetrack_filter::Outputs> {
+            ) -> Result<super::kinetrack_state::Outputs> {
                 super::baseline::run(self, time_s, gyr, acc)
             }
         }

@@ -22,8 +22,8 @@ use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 use crate::GRAVITY_M_S2;
 
-pub use super::kinetrack_params::{Coefficients, Params};
-pub use super::kinetrack_state::{Block, Outputs, State, StepRecord};
+use super::kinetrack_params::{Coefficients, Params};
+use super::kinetrack_state::{Block, Outputs, State, StepRecord};
 
 #[derive(Debug, Clone)]
 pub struct KinetrackFilter {

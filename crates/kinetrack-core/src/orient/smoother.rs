@@ -5,7 +5,9 @@
 //! The smoothed covariance gives the inclination uncertainty.
 
 use super::kf_math::{self as km, V9};
-use super::kinetrack_filter::{advance, KinetrackFilter, Outputs, Params, StepRecord};
+use super::kinetrack_filter::{advance, KinetrackFilter};
+use super::kinetrack_params::Params;
+use super::kinetrack_state::{Outputs, StepRecord};
 use crate::error::{Error, Result};
 use crate::quat::{self, Quat, Vec3};
 

@@ -10,8 +10,8 @@ use crate::error::{check, Error, Result};
 use crate::quat::{self, Quat, Vec3};
 use crate::rest;
 
-pub use super::thesis_params::{Coefficients, Params, Variant};
-pub use super::thesis_state::{Output, Outputs, State};
+use super::thesis_params::{Coefficients, Params, Variant};
+use super::thesis_state::{Output, Outputs, State};
 
 const UP: Vec3 = [0.0, 0.0, 1.0];
 const DECAY_CACHE_SLOTS: usize = 16;
