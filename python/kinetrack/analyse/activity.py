@@ -1,7 +1,13 @@
 """Analysis of a recording chunk by chunk: ENMO and intensity (5-s epochs), posture (1-s
 epochs), non-wear (15-min blocks), initial contacts and walking bouts. The algorithms are the
-Rust core's; this class only keeps chunks aligned to epoch boundaries (so chunked equals one
-run) and gives the gait detector a few seconds of overlap between chunks."""
+Rust core's; this class only cuts the stream where the result cannot depend on the cut, so
+chunked equals one run: epochs are analysed in pieces that end on epoch boundaries, and the
+gait detector (contacts, steps, turns) runs on windows of `gait_window_s` on a fixed grid of
+device time, each with GAIT_OVERLAP_S of samples on both sides — a window sees the same
+samples however the stream was chunked (the detector resamples its buffer onto a grid that
+starts at the buffer's first sample, so a buffer cut elsewhere moves contacts by a sample).
+`result(until_s, horizon_s)` gives the rows so far without finishing, `trim` drops what no
+later row needs: a streaming session emits and bounds memory with these two."""
 
 from __future__ import annotations
 
@@ -21,6 +27,9 @@ POSTURE_EPOCH_S = 1.0
 # epoch; a power of two, so its epoch grid is exact on every 5-s chunk boundary.
 FINE_EPOCH_S = 0.25
 GAIT_OVERLAP_S = 10.0
+# Span of the gait detector's windows (plus GAIT_OVERLAP_S on each side): long enough that the
+# overlap costs little (80 s read per 60 s), short enough to be decided soon after.
+GAIT_WINDOW_S = 60.0
 # Hildebrand et al. 2014, hip-worn, ENMO mg: sedentary < 47.4 ≤ light < 69.1 ≤ moderate < 258.7 ≤ vigorous.
 CUT_POINTS_MG = (47.4, 69.1, 258.7)
 BAND_NAMES = ("sedentary", "light", "moderate", "vigorous")
@@ -68,12 +77,18 @@ class ActivityAnalyzer:
         sensor_height_m: float | None = None,
         acc_range_m_s2: float | None = None,
         height_m: float | None = None,
+        gait_window_s: float = GAIT_WINDOW_S,
     ) -> None:
         """`sensor_height_m`: lower-back sensor height for step lengths; `height_m`: the
         person's body height, used when the sensor height is not known
         (`gait.pendulum_length_m`; neither: an adult's 0.93 m — `params` says which,
         `pendulum_length_source`). `acc_range_m_s2`: the accelerometer's range, so steps whose
-        samples reach it are flagged (their lengths are cut) per bout and per day."""
+        samples reach it are flagged (their lengths are cut) per bout and per day.
+        `gait_window_s`: the gait detector's window (see the module docstring); contacts are
+        decided once GAIT_OVERLAP_S of samples after the window's end are in."""
+        if not (np.isfinite(gait_window_s) and gait_window_s > 0):
+            raise KinetrackError(f"gait_window_s must be a positive number of seconds; got {gait_window_s!r}")
+        self.gait_window_s = float(gait_window_s)
         self.sensor_height_m = sensor_height_m
         self.height_m = height_m
         self._pendulum_m, self._pendulum_source = gait.pendulum_length_m(sensor_height_m, height_m)
@@ -105,6 +120,7 @@ class ActivityAnalyzer:
             "posture_epoch_s": POSTURE_EPOCH_S,
             "fine_epoch_s": FINE_EPOCH_S,
             "gait_overlap_s": GAIT_OVERLAP_S,
+            "gait_window_s": self.gait_window_s,
             "cut_points_mg": list(CUT_POINTS_MG),
         }
 
@@ -112,7 +128,8 @@ class ActivityAnalyzer:
         """The running state as a flat dict of numpy arrays (scalars and JSON text as 0-d
         arrays, no objects), so `np.savez(path, **state)` holds it and `set_state(np.load(path))`
         resumes: adding the rest of the recording then equals one run. It carries the open
-        epoch's samples, the gait context (≥ GAIT_OVERLAP_S), the epochs, contacts, steps and
+        epoch's samples, the samples of the gait window not yet decided (from GAIT_OVERLAP_S
+        before it), the epochs, contacts, steps and
         turns so far and the non-wear blocks; the parameters are not part of it (only their
         fingerprint, checked on restore)."""
         st: dict[str, np.ndarray] = {
@@ -165,6 +182,8 @@ class ActivityAnalyzer:
             )
         mine, theirs = self._fingerprint(), json.loads(str(item("params_json")))
         mine = json.loads(json.dumps(mine, sort_keys=True, default=_plain))
+        # States from before gait windows: the next window starts where their contacts end.
+        theirs.setdefault("gait_window_s", mine["gait_window_s"])
         if mine != theirs:
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             raise KinetrackError(
@@ -316,67 +335,166 @@ class ActivityAnalyzer:
             self._epochs(_cat(tail, _take(c, slice(0, head))))
             self._epochs(_take(c, slice(head, cut)))
             self._epoch_tail = _take(c, slice(cut, None))
-        self._gait(_cat(self._gait_ctx, c), final=False)
+        self._gait_ctx = _cat(self._gait_ctx, c)
+        self._gait_windows(self._last_t)
+
+    def _epoch_rows(self, d: dict) -> tuple[dict, dict, tuple[np.ndarray, np.ndarray]]:
+        enmo = _core.enmo_epochs(d["t"], d["a"], ENMO_EPOCH_S)
+        post = _core.classify_posture(d["t"], d["a"], epoch_s=POSTURE_EPOCH_S, **self.posture_params)
+        fine = _core.classify_posture(d["t"], d["a"], epoch_s=FINE_EPOCH_S, **self.posture_params)
+        return enmo, post, (fine["index"], fine["inclination_deg"].astype(np.float32))
 
     def _epochs(self, d: dict) -> None:
         if len(d["t"]) == 0:
             return
-        self._enmo.append(_core.enmo_epochs(d["t"], d["a"], ENMO_EPOCH_S))
-        self._posture.append(_core.classify_posture(d["t"], d["a"], epoch_s=POSTURE_EPOCH_S, **self.posture_params))
-        fine = _core.classify_posture(d["t"], d["a"], epoch_s=FINE_EPOCH_S, **self.posture_params)
-        self._fine.append((fine["index"], fine["inclination_deg"].astype(np.float32)))
+        enmo, post, fine = self._epoch_rows(d)
+        self._enmo.append(enmo)
+        self._posture.append(post)
+        self._fine.append(fine)
         self._nonwear.add(d["t"], d["a"])
 
-    def _gait(self, g: dict, final: bool) -> None:
-        """Contacts of the buffer, kept after those already kept and (unless final) before the
-        last GAIT_OVERLAP_S, which are found again with more context from the next chunk."""
+    def _gait_windows(self, complete_to_s: float) -> None:
+        """Decide every gait window whose samples are all in: those ending GAIT_OVERLAP_S or
+        more before `complete_to_s` (the last sample's time, or a time before which no more
+        samples will come). Window k holds the contacts in (k·W, (k+1)·W] and reads the samples
+        in [k·W − GAIT_OVERLAP_S, (k+1)·W + GAIT_OVERLAP_S)."""
+        g = self._gait_ctx
+        if g is None:
+            return
+        w, c = self.gait_window_s, GAIT_OVERLAP_S
         t = g["t"]
-        keep_to = np.inf if final else t[-1] - GAIT_OVERLAP_S
-        if len(t) > 3 and keep_to > self._ic_done_s:
-            idx = _core.detect_initial_contacts(t, g["a"], g["g"], g["q"], **self.ic_params)
-            ict = t[idx]
-            new = ict[(ict > self._ic_done_s) & (ict <= keep_to)]
-            self._ics.append(new)
-            self._step_lengths(g, new)
-            # Turns (≤ 10 s long) are kept by their midpoint, in the same window as the
-            # contacts: the GAIT_OVERLAP_S of context on both sides covers a turn's half and
-            # the yaw rate's 0.5-Hz low-pass edge.
-            tr = _core.detect_turns(t, g["g"], g["q"])
-            mid = 0.5 * (tr["start_s"] + tr["end_s"])
-            m = (mid > self._ic_done_s) & (mid <= keep_to)
-            self._turns.append({k: v[m] for k, v in tr.items()})
-            self._ic_done_s = keep_to
-        lo = int(np.searchsorted(t, self._ic_done_s - GAIT_OVERLAP_S))
+        lo = 0
+        while lo < len(t):
+            done = self._ic_done_s
+            end = (np.floor((done if np.isfinite(done) else t[lo]) / w) + 1.0) * w
+            if end <= done:  # done on the grid but k·W / W rounded below k
+                end += w
+            if t[lo] >= end + c:
+                # No sample in this window's reach (a gap): on to the window of the next sample.
+                self._ic_done_s = max(done, float(np.floor((t[lo] - c) / w) * w))
+                continue
+            if end + c > complete_to_s:
+                break
+            hi = int(np.searchsorted(t, end + c))
+            ics, steps, turns = self._gait_rows(_take(g, slice(lo, hi)), done, end, self._ics)
+            self._keep_gait(ics, steps, turns)
+            self._ic_done_s = float(end)
+            lo = int(np.searchsorted(t, end - c))
         self._gait_ctx = _take(g, slice(lo, None))
 
-    def _step_lengths(self, g: dict, new_ics: np.ndarray) -> None:
-        """Lengths of the steps ending at the newly kept contacts, on this buffer (its
-        GAIT_OVERLAP_S of context covers the 1 Hz high-pass's edge); the step into the first
-        new contact starts at the last contact already kept, so chunked equals one run."""
-        if len(new_ics) == 0:
-            return
-        prev = np.zeros(0)
-        for part in reversed(self._ics[:-1]):  # the last kept contact may be in an earlier part
-            if len(part):
-                prev = part[-1:]
-                break
-        prev = prev[prev >= g["t"][0]]
-        kw = {} if self.acc_range_m_s2 is None else {"acc_range_m_s2": float(self.acc_range_m_s2)}
-        s = gait.step_lengths(g["t"], g["a"], g["q"], np.concatenate([prev, new_ics]), self._pendulum_m, **kw)
-        self._steps.append(s)
+    def _keep_gait(self, ics: np.ndarray, steps: dict, turns: dict) -> None:
+        self._ics.append(ics)
+        if steps:
+            self._steps.append(steps)
+        if turns:
+            self._turns.append(turns)
+
+    def _gait_rows(self, g: dict, after_s: float, to_s: float, kept_ics: list) -> tuple[np.ndarray, dict, dict]:
+        """Contacts in (after_s, to_s] of the buffer `g`, the steps ending at them and the
+        turns whose midpoint lies there (turns are ≤ 10 s long: the GAIT_OVERLAP_S on both sides
+        covers a turn's half and the yaw rate's 0.5-Hz low-pass edge, as it covers the step
+        model's 1-Hz high-pass edge). The step into the first contact starts at the last
+        contact of `kept_ics`, so windowed equals one run."""
+        t = g["t"]
+        if len(t) <= 3:
+            return np.zeros(0), {}, {}
+        ict = t[_core.detect_initial_contacts(t, g["a"], g["g"], g["q"], **self.ic_params)]
+        new = ict[(ict > after_s) & (ict <= to_s)]
+        steps: dict = {}
+        if len(new):
+            prev = np.zeros(0)
+            for part in reversed(kept_ics):  # the last kept contact may be in an earlier part
+                if len(part):
+                    prev = part[-1:]
+                    break
+            prev = prev[prev >= t[0]]
+            kw = {} if self.acc_range_m_s2 is None else {"acc_range_m_s2": float(self.acc_range_m_s2)}
+            steps = gait.step_lengths(t, g["a"], g["q"], np.concatenate([prev, new]), self._pendulum_m, **kw)
+        tr = _core.detect_turns(t, g["g"], g["q"])
+        mid = 0.5 * (tr["start_s"] + tr["end_s"])
+        m = (mid > after_s) & (mid <= to_s)
+        return new, steps, {k: v[m] for k, v in tr.items()}
 
     def finish(self) -> ActivityResult:
+        """The result of everything added; the analyzer is spent."""
         if self._epoch_tail is not None:
             self._epochs(self._epoch_tail)
             self._epoch_tail = None
         if self._gait_ctx is not None:
-            self._gait(self._gait_ctx, final=True)
-        if not self._enmo:
+            g = self._gait_ctx
+            lo = int(np.searchsorted(g["t"], self._ic_done_s - GAIT_OVERLAP_S))
+            ics, steps, turns = self._gait_rows(_take(g, slice(lo, None)), self._ic_done_s, np.inf, self._ics)
+            self._keep_gait(ics, steps, turns)
+            self._gait_ctx = None
+        return self._assemble(self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns, self._nonwear)
+
+    def result(self, until_s: float, horizon_s: float) -> ActivityResult:
+        """The rows so far, without finishing: no more samples before `until_s` will come
+        (so the epochs and gait windows complete by then are decided, as a later sample would
+        decide them), and the rows before `horizon_s` are wanted final. When the decided
+        epochs and contacts reach `horizon_s`, nothing else is computed (the rows then depend
+        only on the samples); otherwise the open epoch and the undecided gait window are
+        analysed on the side, as `finish` would, and not kept."""
+        if self._epoch_tail is not None and len(self._epoch_tail["t"]):
+            tail = self._epoch_tail
+            if (np.floor(tail["t"][0] / ENMO_EPOCH_S) + 1.0) * ENMO_EPOCH_S <= until_s:
+                self._epochs(tail)
+                self._epoch_tail = None
+        self._gait_windows(until_s)
+        enmo, post, fine, nonwear = self._enmo, self._posture, self._fine, self._nonwear
+        ics, steps, turns = self._ics, self._steps, self._turns
+        tail = self._epoch_tail
+        if tail is not None and len(tail["t"]) and tail["t"][0] < horizon_s:
+            e, p, f = self._epoch_rows(tail)
+            enmo, post, fine = [*enmo, e], [*post, p], [*fine, f]
+            nonwear = _core.NonwearAccumulator(**self._fingerprint()["nonwear"])
+            nonwear.set_state(self._nonwear.get_state())
+            nonwear.add(tail["t"], tail["a"])
+        g = self._gait_ctx
+        if g is not None and len(g["t"]) and self._ic_done_s < horizon_s:
+            lo = int(np.searchsorted(g["t"], self._ic_done_s - GAIT_OVERLAP_S))
+            i, s, tr = self._gait_rows(_take(g, slice(lo, None)), self._ic_done_s, np.inf, ics)
+            ics, steps, turns = [*ics, i], [*steps, s], [*turns, tr]  # empty parts: _assemble drops them
+        return self._assemble(enmo, post, fine, ics, steps, turns, nonwear)
+
+    def trim(self, epochs_from_s: float, contacts_from_s: float) -> int:
+        """Drop the kept epochs starting before `epochs_from_s` and the contacts, steps (by
+        their end) and turns (by their start) before `contacts_from_s`; each series is left
+        as one part. Returns the number of contacts dropped."""
+        n_ics = 0
+
+        def keep(parts: list[dict], key: str, scale: float, frm: float) -> list[dict]:
+            parts = [p for p in parts if p and len(p[key])]
+            if not parts:
+                return []
+            joined = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if len(parts) > 1 else parts[0]
+            m = np.asarray(joined[key], np.float64) * scale >= frm
+            if m.all():
+                return [joined]
+            return [{k: v[m] for k, v in joined.items()}] if m.any() else []
+
+        self._enmo = keep(self._enmo, "index", ENMO_EPOCH_S, epochs_from_s)
+        self._posture = keep(self._posture, "index", POSTURE_EPOCH_S, epochs_from_s)
+        fine = keep([{"index": i, "x": x} for i, x in self._fine], "index", FINE_EPOCH_S, epochs_from_s)
+        self._fine = [(f["index"], f["x"]) for f in fine]
+        before = sum(len(x) for x in self._ics)
+        ics = keep([{"t": x} for x in self._ics], "t", 1.0, contacts_from_s)
+        self._ics = [f["t"] for f in ics]
+        n_ics = before - sum(len(x) for x in self._ics)
+        self._steps = keep(self._steps, "step_end_s", 1.0, contacts_from_s)
+        self._turns = keep(self._turns, "start_s", 1.0, contacts_from_s)
+        return n_ics
+
+    def _assemble(self, enmo_parts, posture_parts, fine_parts, ic_parts, step_parts, turn_parts, nonwear):
+        """The result tables of the given kept series (finish's and result's last step)."""
+        step_parts = [p for p in step_parts if p]
+        turn_parts = [p for p in turn_parts if p]
+        if not enmo_parts:
             raise KinetrackError("no samples to analyse")
         cat = lambda parts, k: np.concatenate([p[k] for p in parts])  # noqa: E731
-        enmo = {k: cat(self._enmo, k) for k in ("index", "enmo_mg", "n_samples")}
-        post = {k: cat(self._posture, k) for k in ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples")}
-        blk_idx, blk_start, blk_nw = self._nonwear.result()
+        enmo = {k: cat(enmo_parts, k) for k in ("index", "enmo_mg", "n_samples")}
+        post = {k: cat(posture_parts, k) for k in ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples")}
+        blk_idx, blk_start, blk_nw = nonwear.result()
         enmo["start_s"] = enmo["index"] * ENMO_EPOCH_S
         post["start_s"] = post["index"] * POSTURE_EPOCH_S
         block_s = float(blk_start[1] - blk_start[0]) / float(blk_idx[1] - blk_idx[0]) if len(blk_idx) > 1 else 900.0
@@ -391,16 +509,16 @@ class ActivityAnalyzer:
             post["index"][worn], post["posture"][worn], epoch_s=POSTURE_EPOCH_S, **self.posture_params
         )
         smoothed[worn] = sm
-        if len(transitions["start_s"]) and self._fine:
-            fine_start = np.concatenate([f[0] for f in self._fine]) * FINE_EPOCH_S
-            fine_incl = np.concatenate([f[1] for f in self._fine]).astype(np.float64)
+        if len(transitions["start_s"]) and fine_parts:
+            fine_start = np.concatenate([f[0] for f in fine_parts]) * FINE_EPOCH_S
+            fine_incl = np.concatenate([f[1] for f in fine_parts]).astype(np.float64)
             transitions = _core.refine_transitions(fine_start, fine_incl, FINE_EPOCH_S, transitions)
         post["raw"] = post["posture"]
         post["posture"] = smoothed
-        ics = np.concatenate(self._ics) if self._ics else np.zeros(0)
+        ics = np.concatenate(ic_parts) if ic_parts else np.zeros(0)
         bouts = _core.walking_bouts(ics)
         steps = {
-            k: np.concatenate([p[k] for p in self._steps]) if self._steps else np.zeros(0)
+            k: np.concatenate([p[k] for p in step_parts]) if step_parts else np.zeros(0)
             for k in ("step_start_s", "step_end_s", "step_length_m", "clipped")
         }
         steps["clipped"] = steps["clipped"].astype(bool)
@@ -410,8 +528,8 @@ class ActivityAnalyzer:
         bouts["pendulum_length_m"] = np.full(len(bouts["start_s"]), self._pendulum_m)
         bouts["pendulum_length_assumed"] = np.full(len(bouts["start_s"]), self._pendulum_source != "sensor_height")
         turns = (
-            {k: np.concatenate([p[k] for p in self._turns]) for k in self._turns[0]}
-            if self._turns
+            {k: np.concatenate([p[k] for p in turn_parts]) for k in turn_parts[0]}
+            if turn_parts
             else {k: np.zeros(0) for k in ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s")}
         )
         bouts.update(

@@ -2,14 +2,20 @@
 contacts, bouts, steps, turns) and the fall detector (`FallStream`), with results emitted as
 they become final and memory bounded by the algorithms' windows.
 
-How it stays exact and bounded: on a grid of device time (`emit_every_s`), at checkpoint T,
-the analysis of everything kept so far is finished (its state saved first, `get_state` →
-`finish`, a fresh analyzer then restored from the trimmed state), and the rows between the last emitted horizon and H = T − `settle_s`
-are emitted (by then the 60-min non-wear window, posture smoothing and walking bouts around
-them are decided). The live analyzer then drops epochs older than H − `context_s` (contacts,
-steps and turns are kept back to the start of any walking bout not yet emitted). Checkpoints
-sit at fixed device times and the input is split at them, so what is emitted depends only on
-the samples, never on how they were chunked, and a state saved anywhere resumes exactly.
+How it stays exact and bounded: on a grid of device time (`emit_every_s`), at checkpoint T
+(every sample before T is in), the analyzer gives its rows so far (`ActivityAnalyzer.result`,
+no finish, no copy) and the rows between the last emitted horizon and H = T − `settle_s` are
+emitted (by then the 60-min non-wear window, posture smoothing and walking bouts around them
+are decided). The analyzer then drops epochs older than H − `context_s` (`trim`; contacts,
+steps and turns are kept back to the start of any walking bout not yet emitted). The gait
+detector's windows sit on a grid of device time of their own (`gait_window_s`, from
+`settle_s`: a window and its overlap, plus a bout's break, fit in the settle time), so the
+contacts before H + BOUT_MARGIN_S are decided at every checkpoint, and the epochs are complete
+up to T when T is a multiple of the 5-s epoch. Then the emitted rows depend only on the
+samples — not on the emission grid, nor on how the input was chunked — and a state saved
+anywhere resumes exactly. (With a shorter `settle_s` than that, the undecided part is
+analysed on the side at each checkpoint, as a finish would, and the rows near H may then
+differ by the grid; so may the non-wear flags of rows emitted less than 75 min after them.)
 Days are summarised (`analyse.summary.daily_summary`) from the emitted rows once their local
 midnight has passed H; only the rows of days not yet summarised are kept."""
 
@@ -20,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analyse.activity import ENMO_EPOCH_S, FINE_EPOCH_S, POSTURE_EPOCH_S, ActivityAnalyzer
+from ..analyse.activity import ENMO_EPOCH_S, GAIT_OVERLAP_S, GAIT_WINDOW_S, ActivityAnalyzer
 from ..analyse.summary import daily_summary
 from ..errors import KinetrackError
 from .output import (
@@ -39,6 +45,13 @@ FEED_BLOCK_S = 60.0
 # Contacts are kept this much before the earliest walking bout not yet emitted (bouts break
 # at pauses < 3 s, so nothing further back can join it).
 BOUT_MARGIN_S = 10.0
+
+
+def gait_window_s(settle_s: float) -> float:
+    """The gait detector's window for a settle time: the longest (≤ GAIT_WINDOW_S, ≥ one
+    epoch) whose overlap and a bout's break still end before the checkpoint, so the contacts
+    around the horizon are decided by then (30 s live: 10 s; the 75-min default: 60 s)."""
+    return float(min(GAIT_WINDOW_S, max(ENMO_EPOCH_S, settle_s - GAIT_OVERLAP_S - BOUT_MARGIN_S)))
 
 
 def _rows(table: dict[str, np.ndarray], key: str, lo: float, hi: float) -> dict[str, np.ndarray]:
@@ -66,6 +79,7 @@ class AnalysisStage:
             "sensor_height_m": settings.sensor_height_m,
             "height_m": settings.height_m,
             "acc_range_m_s2": acc_range_m_s2,
+            "gait_window_s": gait_window_s(self.settle_s),
         }
         self.an = ActivityAnalyzer(**self.kw)
         self.falls = None
@@ -161,16 +175,14 @@ class AnalysisStage:
             self.emitted_to = hi
             return None
         self._flush()
-        # The live analyzer is finished itself (its state saved first) and a fresh one takes
-        # the trimmed state: the same result as finishing a copy, one state restore fewer.
-        state = self.an.get_state()
         try:
-            r = self.an.finish()
+            r = self.an.result(until_s=T, horizon_s=hi + BOUT_MARGIN_S)
         except KinetrackError:  # no epochs kept (a long gap): nothing but events to emit
             r = None
-        self.an = ActivityAnalyzer(**self.kw)
         self._log.append(("emit", self._emit(r, hi)))
-        self._trim(state, hi)
+        # Drop from the analyzer what no later emission needs.
+        ep_from = hi - self.context_s
+        self.ic_base += self.an.trim(ep_from, min(ep_from, self.open_bout_start) - BOUT_MARGIN_S)
 
     def finish(self) -> list[tuple[str, Any]]:
         if self.finished:
@@ -244,38 +256,6 @@ class AnalysisStage:
         for r in rows:
             r["day"] = int(r["day"]) + first
         return [r for r in rows if r["day"] <= last]
-
-    # --- bounding memory ------------------------------------------------------------------
-
-    def _trim(self, state: dict, hi: float) -> None:
-        """Drop from the live analyzer what no later emission needs."""
-        ep_from = hi - self.context_s
-        ic_from = min(ep_from, self.open_bout_start) - BOUT_MARGIN_S
-        st = dict(state)
-        spec = {
-            "enmo": ("index", ENMO_EPOCH_S, ep_from),
-            "posture": ("index", POSTURE_EPOCH_S, ep_from),
-            "fine": ("index", FINE_EPOCH_S, ep_from),
-            "ics": ("t", 1.0, ic_from),
-            "steps": ("step_end_s", 1.0, ic_from),
-            "turns": ("start_s", 1.0, ic_from),
-        }
-        for name, (key, scale, frm) in spec.items():
-            if int(st[f"{name}.parts"]) == 0:
-                continue
-            cols = {k[len(name) + 1 :]: v for k, v in st.items() if k.startswith(f"{name}.") and k != f"{name}.parts"}
-            keep = np.asarray(cols[key], np.float64) * scale >= frm
-            if name == "ics":
-                self.ic_base += int(len(keep) - np.count_nonzero(keep))
-            for c in cols:
-                del st[f"{name}.{c}"]
-            if keep.any():
-                for c, v in cols.items():
-                    st[f"{name}.{c}"] = np.asarray(v)[keep]
-                st[f"{name}.parts"] = np.array(1, np.int64)
-            else:
-                st[f"{name}.parts"] = np.array(0, np.int64)
-        self.an.set_state(st)
 
     # --- state ----------------------------------------------------------------------------
 
