@@ -7,6 +7,13 @@
 
 use pyo3::prelude::*;
 
+/// The extension's allocator. The decoders hand their output buffers to numpy, which frees
+/// them when the caller drops the arrays; mimalloc keeps those freed pages for the next
+/// decode, where the system allocator gives them back to the kernel and every read pays page
+/// faults on fresh, zeroed memory again (most of a small device file's read time).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod analyse_classify;
 mod analyse_falls;
 mod analyse_gait;

@@ -1,9 +1,15 @@
 """`kinetrack bench read`: device-file read throughput side by side — kinetrack's readers
 (core decoders, SI chunks) against actfast, pygt3x and scikit-digital-health on the same files,
-in MB/s of file and samples/s (best of `--repeats`, each reader in this process, files in the
-page cache) — and a synthetic Axivity AX6 week at 100 Hz (the patient simulator's week, written
-as a real .cwa) read + processed (Session) + reported, in a child process that measures its own
-wall time, CPU time and peak RSS (VmHWM).
+in MB/s of file and samples/s, with kinetrack's ratio to the fastest peer per file — and a
+synthetic Axivity AX6 week at 100 Hz (the patient simulator's week, written as a real .cwa)
+read + processed (Session) + reported, in a child process that measures its own wall time, CPU
+time and peak RSS (VmHWM).
+
+Fair to every reader: each (file, reader) pair runs in a fresh child process (so no reader
+inherits a heap another one grew: with glibc, how much a read pays in page faults depends on
+what the process allocated and freed before), with the file in the page cache, one untimed
+warm-up read (recorded as `first_read_s`), then `--repeats` timed reads; the figures are the
+best wall time and the best CPU time of those.
 
 Peers: `actfast.read(path)` (.cwa, GENEActiv .bin, .gt3x), `pygt3x.reader.FileReader(path)
 .to_pandas()` (.gt3x), `skdh.io.ReadCwa / ReadBin().predict(file=path)`; a reader that cannot
@@ -34,12 +40,13 @@ DEFAULT_FILES = (
     "mtx_100Hz_acc_HR_temp.BIN",
 )
 PEAK_TAG = "kinetrack-read-child="
+TIME_TAG = "kinetrack-read-time="
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data-dir", default=None, help="device files (default: $KINETRACK_DATA/device-files)")
     p.add_argument("--files", nargs="*", default=list(DEFAULT_FILES))
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=10, help="timed reads per reader and file (after one warm-up)")
     p.add_argument("--synthetic-day", action="store_true", help="also time all readers on a synthetic 1-day AX6 .cwa")
     p.add_argument("--week-days", type=int, default=7, help="days of the synthetic AX6 recording (0: skip)")
     p.add_argument("--week-html", action="store_true", help="the week's report includes report.html")
@@ -85,19 +92,52 @@ def _skdh(path: Path) -> int:
     return len(res["time"])
 
 
+READERS = {"kinetrack": _kinetrack, "actfast": _actfast, "pygt3x": _pygt3x, "skdh": _skdh}
+PEERS = {"cwa": ("actfast", "skdh"), "geneactiv": ("actfast", "skdh"), "gt3x": ("actfast", "pygt3x")}
+
+
 def readers_for(fmt: str) -> dict:
-    peers = {"cwa": ("actfast", "skdh"), "geneactiv": ("actfast", "skdh"), "gt3x": ("actfast", "pygt3x")}
-    table = {"kinetrack": _kinetrack, "actfast": _actfast, "pygt3x": _pygt3x, "skdh": _skdh}
-    return {name: table[name] for name in ("kinetrack", *peers.get(fmt, ()))}
+    return {name: READERS[name] for name in ("kinetrack", *PEERS.get(fmt, ()))}
 
 
-def time_reader(fn, path: Path, repeats: int) -> tuple[float, int]:
-    best, n = float("inf"), 0
+def time_reader(fn, path: Path, repeats: int) -> dict:
+    """One warm-up read, then `repeats` timed ones: the first read's wall time, and the best
+    wall and CPU time (both in this process)."""
+    t0 = time.perf_counter()
+    n = fn(path)
+    first = time.perf_counter() - t0
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = fn(path)
+        best_cpu = min(best_cpu, time.process_time() - c0)
         best = min(best, time.perf_counter() - t0)
-    return best, n
+    return {"first_read_s": first, "read_s": best, "cpu_s": best_cpu, "samples": n}
+
+
+def time_child(reader: str, path: str, repeats: int) -> None:
+    """`time_reader` of one reader on one file, in this (fresh) process; prints the figures
+    or the reader's error."""
+    import logging
+
+    logging.disable(logging.WARNING)  # kinetrack's "zone assumed" warning, once per read
+    try:
+        got = time_reader(READERS[reader], Path(path), repeats)
+    except Exception as exc:  # noqa: BLE001 - a peer that cannot read a file is recorded
+        got = {"error": " ".join(str(exc).split())[:200]}
+    print(TIME_TAG + json.dumps(got), flush=True)
+
+
+def time_in_child(reader: str, path: Path, repeats: int) -> dict:
+    proc = subprocess.run(
+        [sys.executable, "-m", "kinetrack.bench.read", "time-child", reader, str(path), str(repeats)],
+        capture_output=True,
+        text=True,
+    )
+    tag = [ln for ln in proc.stdout.splitlines() if ln.startswith(TIME_TAG)]
+    if not tag:
+        return {"error": f"the timing child failed: {' '.join(proc.stderr.split()[-30:])}"[:300]}
+    return json.loads(tag[-1][len(TIME_TAG) :])
 
 
 # --- synthetic AX6 .cwa --------------------------------------------------------------------
@@ -265,15 +305,41 @@ def _run(args: argparse.Namespace, data: Path, work: Path) -> int:
     for path in paths:
         fmt = detect_format(path)
         mb = path.stat().st_size / 1e6
-        for name, fn in readers_for(fmt).items():
-            try:
-                best, n = time_reader(fn, path, args.repeats)
-            except Exception as exc:  # noqa: BLE001 - a peer that cannot read a file is recorded
-                rec(path.name, name, "error", " ".join(str(exc).split())[:200], "")
+        mbs: dict[str, tuple[float, float]] = {}
+        for name in readers_for(fmt):
+            got = time_in_child(name, path, args.repeats)
+            if "error" in got:
+                rec(path.name, name, "error", got["error"], "")
                 continue
-            rec(path.name, name, "read_s", best, "s", samples=n)
-            rec(path.name, name, "mb_per_s", mb / best, "MB/s")
-            rec(path.name, name, "samples_per_s", n / best, "1/s")
+            n = got["samples"]
+            rec(path.name, name, "read_s", got["read_s"], "s", samples=n, repeats=args.repeats)
+            rec(path.name, name, "cpu_s", got["cpu_s"], "s")
+            rec(path.name, name, "first_read_s", got["first_read_s"], "s")
+            rec(path.name, name, "mb_per_s", mb / got["read_s"], "MB/s")
+            rec(path.name, name, "samples_per_s", n / got["read_s"], "1/s")
+            rec(path.name, name, "mb_per_cpu_s", mb / got["cpu_s"], "MB/s")
+            mbs[name] = (mb / got["read_s"], mb / got["cpu_s"])
+        peers = {k: v for k, v in mbs.items() if k != "kinetrack"}
+        if "kinetrack" in mbs and peers:
+            fastest = max(peers, key=lambda k: peers[k][0])
+            fastest_cpu = max(peers, key=lambda k: peers[k][1])
+            rec(
+                path.name,
+                "kinetrack",
+                "ratio_vs_fastest_peer",
+                mbs["kinetrack"][0] / peers[fastest][0],
+                "x",
+                peer=fastest,
+            )
+            rec(
+                path.name,
+                "kinetrack",
+                "cpu_ratio_vs_fastest_peer",
+                mbs["kinetrack"][1] / peers[fastest_cpu][1],
+                "x",
+                peer=fastest_cpu,
+            )
+        rec(path.name, "-", "loadavg_1min", os.getloadavg()[0], "1")
     if args.week_days > 0:
         week = work / f"synthetic_ax6_{args.week_days}d.cwa"
         if not week.exists():
@@ -366,3 +432,5 @@ def _batch_scaling(src: Path, copies: int, work: Path, rec) -> None:
 if __name__ == "__main__":
     if sys.argv[1] == "week-child":
         week_child(sys.argv[2], sys.argv[3], sys.argv[4] == "1")
+    elif sys.argv[1] == "time-child":
+        time_child(sys.argv[2], sys.argv[3], int(sys.argv[4]))

@@ -9,6 +9,7 @@ the decoder reported (logged as warnings; reading goes on)."""
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
@@ -107,6 +108,7 @@ class DeviceRecording:
         self.issues: list[dict[str, Any]] = []
         self._t0_ns: int = 0
         self._local_ns_to_utc: float | None = None
+        self._primed: tuple[list[dict[str, Any]], Iterator[dict[str, Any]]] | None = None
 
     # -- to implement -------------------------------------------------------------------
     def _pieces(self) -> Iterator[dict[str, Any]]:  # pragma: no cover - abstract
@@ -114,13 +116,16 @@ class DeviceRecording:
 
     # -- helpers for subclasses ----------------------------------------------------------
     def _first_time_ns(self) -> int:
+        """The device time of the first sample. The pieces decoded to find it, and the decoder
+        that made them, are kept for the first `iter_chunks`, which goes on from there instead
+        of decoding the start of the file a second time."""
         pieces = self._pieces()
-        try:
-            for piece in pieces:
-                if len(piece["time_ns"]):
-                    return int(piece["time_ns"][0])
-        finally:
-            pieces.close()  # releases the open file now, not at garbage collection
+        held: list[dict[str, Any]] = []
+        for piece in pieces:
+            held.append(piece)
+            if len(piece["time_ns"]):
+                self._primed = (held, pieces)
+                return int(piece["time_ns"][0])
         raise FormatError(f"{self.path.name}: no samples could be read from this file")
 
     def _make_meta(self, *, device_offset_s: float | None, tz: str | None, **fields: Any) -> DeviceMeta:
@@ -161,23 +166,29 @@ class DeviceRecording:
         if max_samples < 1:
             raise ValueError("max_samples must be at least 1")
         self.issues.clear()
-        for piece in self._pieces():
+        primed, self._primed = self._primed, None
+        pieces = itertools.chain(*primed) if primed else self._pieces()
+        for piece in pieces:
             self._note(piece.get("issues", []))
             n = len(piece["time_ns"])
+            if n == 0:
+                continue
+            # The piece's arrays are this reader's own (fresh from the decoder): units are
+            # converted in place and chunks are views, so reading allocates only `time_s`.
+            t_ns = piece["time_ns"]
+            time_s = np.empty(n)
+            np.subtract(t_ns, self._t0_ns, out=time_s, casting="unsafe")  # exact int64 difference
+            time_s /= 1e9
+            acc = _in_place_times(piece["acc_g"], G_M_S2)
+            gyr = piece.get("gyr_dps")
+            gyr = None if gyr is None else _in_place_times(gyr, DEG_TO_RAD)
+            extra_keys = [k for k in ("temperature_c", "light", "filled") if piece.get(k) is not None]
             for a in range(0, n, max_samples):
-                yield self._chunk(piece, a, min(a + max_samples, n))
-
-    def _chunk(self, piece: dict[str, Any], a: int, b: int) -> DeviceChunk:
-        t_ns = piece["time_ns"][a:b]
-        time_s = (t_ns - self._t0_ns).astype(np.float64) / 1e9
-        acc = np.asarray(piece["acc_g"][a:b], dtype=np.float64) * G_M_S2
-        gyr = piece.get("gyr_dps")
-        gyr = None if gyr is None else np.asarray(gyr[a:b], dtype=np.float64) * DEG_TO_RAD
-        extra = {"time_ns": t_ns}
-        for k in ("temperature_c", "light", "filled"):
-            if piece.get(k) is not None:
-                extra[k] = piece[k][a:b]
-        return DeviceChunk(time_s, acc, gyr, extra)
+                b = min(a + max_samples, n)
+                extra = {"time_ns": t_ns[a:b]}
+                for k in extra_keys:
+                    extra[k] = piece[k][a:b]
+                yield DeviceChunk(time_s[a:b], acc[a:b], None if gyr is None else gyr[a:b], extra)
 
     def read_all(self) -> DeviceChunk:
         """The whole recording as one chunk (small files, tests)."""
@@ -242,6 +253,15 @@ class DeviceRecording:
     def __repr__(self) -> str:
         m = self.meta
         return f"<{type(self).__name__} {m.device} {m.serial} {m.rate_hz:g} Hz from {m.start_utc.isoformat()} ({m.tz})>"
+
+
+def _in_place_times(values: Any, factor: float) -> np.ndarray:
+    """`values * factor` as float64, in place when `values` already is a writeable float64
+    array (the decoders' fresh output), else in a new array."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.flags.writeable:
+        values *= factor
+        return values
+    return np.asarray(values, dtype=np.float64) * factor
 
 
 def read_file_pieces(
