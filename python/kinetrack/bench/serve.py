@@ -52,7 +52,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="live devices during the fall and backlog phases (default: the largest sustained step, at most 200)",
     )
-    p.add_argument("--stop-after-unsustained", action="store_true", default=True)
+    p.add_argument(
+        "--stop-after-unsustained",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="stop at the first step not sustained (default; --no-stop-after-unsustained runs every step)",
+    )
+    p.add_argument(
+        "--transport",
+        choices=("http", "ws"),
+        default="http",
+        help="gateways upload by HTTP request per chunk, or over one WebSocket per gateway (/api/v1/ingest/ws)",
+    )
+    p.add_argument(
+        "--devices-per-gateway",
+        type=int,
+        default=1,
+        help="with --transport ws: devices sharing one gateway connection (one frame per period carries all)",
+    )
+    p.add_argument(
+        "--fall",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the fall phase (impact → clinician's socket) after the steps",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the records here")
     p.add_argument(
         "--parts",
@@ -216,6 +239,21 @@ async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until:
         k += 1
 
 
+def _live_tasks(url, client, devs, raw, args, t0, until, acks, lag) -> list:
+    """The live senders of `devs` over the chosen transport (as tasks)."""
+    if args.transport == "http":
+        return [asyncio.create_task(_live(client, d, raw, args.chunk_s, t0, until, acks, lag)) for d in devs]
+    from .serve_ws import Slices, gateway_live
+
+    if getattr(args, "_slices", None) is None:
+        args._slices = Slices(raw, args.chunk_s)
+    k = max(1, args.devices_per_gateway)
+    return [
+        asyncio.create_task(gateway_live(url, devs[i : i + k], args._slices, args.chunk_s, t0, until, acks, lag))
+        for i in range(0, len(devs), k)
+    ]
+
+
 async def _post(client, path: str, data: bytes, d: Device, seq: int, offset: int, tries: int = 100) -> None:
     """Send until acknowledged (an overloaded server may drop a connection; re-sending is idempotent)."""
     import httpx
@@ -307,17 +345,15 @@ async def _main(args) -> int:
             sustained = 0
             rss0 = _proc_rss_mb(server.pid)
             for n in steps:
-                while registered < n:
-                    await asyncio.gather(*[_register(client, d, start_utc) for d in devices[registered:n]])
-                    registered = n
+                for i in range(registered, n, 32):  # a few at a time: a burst of hundreds drops connections
+                    await asyncio.gather(*[_register(client, d, start_utc) for d in devices[i : min(n, i + 32)]])
+                registered = max(registered, n)
                 acks: list = []
                 lag: list = []
                 t0 = time.monotonic()
                 warm_until = t0 + args.warmup_s
                 until = warm_until + args.step_s
-                tasks = [
-                    asyncio.create_task(_live(client, d, raw, args.chunk_s, t0, until, acks, lag)) for d in devices[:n]
-                ]
+                tasks = _live_tasks(url, client, devices[:n], raw, args, t0, until, acks, lag)
                 await asyncio.sleep(max(0.0, warm_until - time.monotonic()))
                 await client.get("/api/v1/metrics", params={"reset": "true"}, headers=ah)
                 acks.clear()
@@ -339,7 +375,14 @@ async def _main(args) -> int:
                     and m["analysis_backlog"] < max(10, n // 10)
                     and m["latency_samples"] >= 0.95 * expected
                 )
-                ctx = {"devices": n, "rate_hz": RATE_HZ, "chunk_s": args.chunk_s, "workers": args.workers}
+                ctx = {
+                    "devices": n,
+                    "rate_hz": RATE_HZ,
+                    "chunk_s": args.chunk_s,
+                    "workers": args.workers,
+                    "transport": args.transport,
+                    "devices_per_gateway": args.devices_per_gateway if args.transport == "ws" else 1,
+                }
                 _emit(records, "latency_p50_ms", m["latency_p50_ms"], "ms", **ctx)
                 _emit(records, "latency_p99_ms", p99, "ms", **ctx)
                 _emit(records, "ack_latency_p99_ms", float(np.percentile(ack, 99)) if ack.size else None, "ms", **ctx)
@@ -387,9 +430,10 @@ async def _main(args) -> int:
                 note="largest sustained step",
             )
             bg = args.background if args.background is not None else min(200, sustained or min(steps))
-            await _fall_phase(client, url, adm, ah, devices, bg, raw, args, records, start_utc)
+            if args.fall:
+                await _fall_phase(client, url, adm, ah, devices, bg, raw, args, records, start_utc)
             if args.backlog_hours > 0:
-                await _backlog_phase(client, ah, devices, bg, raw, args, records, start_utc)
+                await _backlog_phase(client, url, ah, devices, bg, raw, args, records, start_utc)
     finally:
         server.terminate()
         try:
@@ -427,7 +471,7 @@ async def _fall_phase(client, url, adm, ah, devices, bg, raw, args, records, sta
     duration = len(fraw) / FRAME / RATE_HZ
     t0 = time.monotonic()
     until = t0 + duration + 2 * args.chunk_s
-    bg_tasks = [asyncio.create_task(_live(client, d, raw, args.chunk_s, t0, until, [], [])) for d in devices[:bg]]
+    bg_tasks = _live_tasks(url, client, devices[:bg], raw, args, t0, until, [], [])
     per = int(args.chunk_s * RATE_HZ) * FRAME
 
     async def fall_sender():
@@ -472,7 +516,7 @@ async def _fall_phase(client, url, adm, ah, devices, bg, raw, args, records, sta
     )
 
 
-async def _backlog_phase(client, ah, devices, bg, raw, args, records, start_utc) -> None:
+async def _backlog_phase(client, url, ah, devices, bg, raw, args, records, start_utc) -> None:
     """One device uploads `backlog_hours` at full speed while `bg` others stream live."""
     d = devices[-2]
     d.stream = "backlog"
@@ -487,11 +531,12 @@ async def _backlog_phase(client, ah, devices, bg, raw, args, records, start_utc)
     stop_live = [False]
     acks: list = []
 
-    async def live_until_done(dev):
+    async def live_until_done():
         while not stop_live[0]:
-            await _live(client, dev, raw, args.chunk_s, time.monotonic(), time.monotonic() + 10.0, acks, [])
+            now = time.monotonic()
+            await asyncio.gather(*_live_tasks(url, client, devices[:bg], raw, args, now, now + 10.0, acks, []))
 
-    bg_tasks = [asyncio.create_task(live_until_done(x)) for x in devices[:bg]]
+    bg_tasks = [asyncio.create_task(live_until_done())]
     seq = 0
     for off in range(0, len(braw), chunk):
         data = braw[off : off + chunk]

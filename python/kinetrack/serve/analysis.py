@@ -394,6 +394,7 @@ class AnalysisPool:
                     msgs.append(q.get_nowait())
                 except queue.Empty:
                     break
+            noted: dict[tuple[str, str], None] = {}
             for msg in msgs:
                 if msg is None:
                     self._live_waiting[me] = 0
@@ -405,11 +406,14 @@ class AnalysisPool:
                     if w is None:
                         w = self._workers[key] = StreamWorker(self, msg.device_id, msg.stream)
                     w.note(msg)
+                    noted[key] = None
                     if key not in backlog:
                         live.setdefault(key, None)
                 except Exception:  # noqa: BLE001 - one stream's failure must not stop the others
                     self._failed(key)
-            for key in [k for k in live if k in self._workers and self._workers[k].catching_up()]:
+            # Only a noted stream can have become a backlog (a stepped one is re-placed below):
+            # checking just those keeps a round over n live streams O(n), not O(n²).
+            for key in [k for k in noted if k in live and k in self._workers and self._workers[k].catching_up()]:
                 del live[key]
                 backlog[key] = None
             self._live_waiting[me] = len(live)
