@@ -8,72 +8,77 @@ use super::features::{max_min, mean3, mean_std, mean_std3, norm, span};
 use super::har::Params;
 use crate::error::{check, Error, Result};
 
-/// Everything computed per window, including sensor-frame directions that only serve to
-/// derive the frame-free features (the model sees `FEATURE_NAMES`).
-pub(super) const RAW_NAMES: [&str; 61] = [
-    "acc_mean_x_m_s2",
-    "acc_mean_y_m_s2",
-    "acc_mean_z_m_s2",
-    "acc_std_x_m_s2",
-    "acc_std_y_m_s2",
-    "acc_std_z_m_s2",
-    "acc_norm_mean_m_s2",
-    "acc_norm_std_m_s2",
-    "gyr_mean_x_rad_s",
-    "gyr_mean_y_rad_s",
-    "gyr_mean_z_rad_s",
-    "gyr_std_x_rad_s",
-    "gyr_std_y_rad_s",
-    "gyr_std_z_rad_s",
-    "gyr_norm_mean_rad_s",
-    "before_acc_mean_x_m_s2",
-    "before_acc_mean_y_m_s2",
-    "before_acc_mean_z_m_s2",
-    "after_acc_mean_x_m_s2",
-    "after_acc_mean_y_m_s2",
-    "after_acc_mean_z_m_s2",
-    "before_acc_norm_std_m_s2",
-    "after_acc_norm_std_m_s2",
-    "long_acc_norm_std_m_s2",
-    "vertical_acc_std_m_s2",
-    "horizontal_acc_std_m_s2",
-    "vertical_acc_skew",
-    "vertical_acc_p10_m_s2",
-    "vertical_acc_p90_m_s2",
-    "vertical_crossing_rate_hz",
-    "acc_norm_max_m_s2",
-    "acc_norm_min_m_s2",
-    "gyr_norm_std_rad_s",
-    "long_vertical_acc_std_m_s2",
-    "long_horizontal_acc_std_m_s2",
-    "tilt_from_upright_rad",
-    "dir_minus_upright_x",
-    "dir_minus_upright_y",
-    "dir_minus_upright_z",
-    "before_tilt_from_upright_rad",
-    "after_tilt_from_upright_rad",
-    "gyr_vertical_std_rad_s",
-    "gyr_horizontal_std_rad_s",
-    "vertical_acc_half_diff_m_s2",
-    "after_minus_before_dir_x",
-    "after_minus_before_dir_y",
-    "after_minus_before_dir_z",
-    "long_tilt_from_upright_rad",
-    "long_dir_minus_upright_x",
-    "long_dir_minus_upright_y",
-    "long_dir_minus_upright_z",
-    "still_run_tilt_from_upright_rad",
-    "still_run_dir_minus_upright_x",
-    "still_run_dir_minus_upright_y",
-    "still_run_dir_minus_upright_z",
-    "vertical_acc_std_rel_walking",
-    "horizontal_acc_std_rel_walking",
-    "crossing_rate_rel_walking",
-    "gyr_norm_mean_rel_walking",
-    "tilt_minus_previous_still_run_rad",
-    "tilt_minus_next_still_run_rad",
+const MODEL: bool = true;
+const FRAME: bool = false;
+/// Everything computed per window, in column order, each name with whether the model sees it:
+/// `MODEL` columns are the model's features (`FEATURE_NAMES`, in this order); `FRAME` columns
+/// are sensor-frame directions that only serve to derive the frame-free features.
+const RAW_COLUMNS: [(&str, bool); 61] = [
+    ("acc_mean_x_m_s2", FRAME),
+    ("acc_mean_y_m_s2", FRAME),
+    ("acc_mean_z_m_s2", FRAME),
+    ("acc_std_x_m_s2", MODEL),
+    ("acc_std_y_m_s2", MODEL),
+    ("acc_std_z_m_s2", MODEL),
+    ("acc_norm_mean_m_s2", MODEL),
+    ("acc_norm_std_m_s2", MODEL),
+    ("gyr_mean_x_rad_s", FRAME),
+    ("gyr_mean_y_rad_s", FRAME),
+    ("gyr_mean_z_rad_s", FRAME),
+    ("gyr_std_x_rad_s", MODEL),
+    ("gyr_std_y_rad_s", MODEL),
+    ("gyr_std_z_rad_s", MODEL),
+    ("gyr_norm_mean_rad_s", MODEL),
+    ("before_acc_mean_x_m_s2", FRAME),
+    ("before_acc_mean_y_m_s2", FRAME),
+    ("before_acc_mean_z_m_s2", FRAME),
+    ("after_acc_mean_x_m_s2", FRAME),
+    ("after_acc_mean_y_m_s2", FRAME),
+    ("after_acc_mean_z_m_s2", FRAME),
+    ("before_acc_norm_std_m_s2", MODEL),
+    ("after_acc_norm_std_m_s2", MODEL),
+    ("long_acc_norm_std_m_s2", MODEL),
+    ("vertical_acc_std_m_s2", MODEL),
+    ("horizontal_acc_std_m_s2", MODEL),
+    ("vertical_acc_skew", MODEL),
+    ("vertical_acc_p10_m_s2", MODEL),
+    ("vertical_acc_p90_m_s2", MODEL),
+    ("vertical_crossing_rate_hz", MODEL),
+    ("acc_norm_max_m_s2", MODEL),
+    ("acc_norm_min_m_s2", MODEL),
+    ("gyr_norm_std_rad_s", MODEL),
+    ("long_vertical_acc_std_m_s2", MODEL),
+    ("long_horizontal_acc_std_m_s2", MODEL),
+    ("tilt_from_upright_rad", MODEL),
+    ("dir_minus_upright_x", MODEL),
+    ("dir_minus_upright_y", MODEL),
+    ("dir_minus_upright_z", MODEL),
+    ("before_tilt_from_upright_rad", MODEL),
+    ("after_tilt_from_upright_rad", MODEL),
+    ("gyr_vertical_std_rad_s", MODEL),
+    ("gyr_horizontal_std_rad_s", MODEL),
+    ("vertical_acc_half_diff_m_s2", MODEL),
+    ("after_minus_before_dir_x", MODEL),
+    ("after_minus_before_dir_y", MODEL),
+    ("after_minus_before_dir_z", MODEL),
+    ("long_tilt_from_upright_rad", MODEL),
+    ("long_dir_minus_upright_x", FRAME),
+    ("long_dir_minus_upright_y", FRAME),
+    ("long_dir_minus_upright_z", FRAME),
+    ("still_run_tilt_from_upright_rad", MODEL),
+    ("still_run_dir_minus_upright_x", FRAME),
+    ("still_run_dir_minus_upright_y", FRAME),
+    ("still_run_dir_minus_upright_z", FRAME),
+    ("vertical_acc_std_rel_walking", MODEL),
+    ("horizontal_acc_std_rel_walking", MODEL),
+    ("crossing_rate_rel_walking", MODEL),
+    ("gyr_norm_mean_rel_walking", MODEL),
+    ("tilt_minus_previous_still_run_rad", MODEL),
+    ("tilt_minus_next_still_run_rad", MODEL),
 ];
-pub(super) const N_RAW: usize = RAW_NAMES.len();
+pub(super) const N_RAW: usize = RAW_COLUMNS.len();
+#[cfg(test)]
+const RAW_NAMES: [&str; N_RAW] = names_of::<N_RAW>(&RAW_COLUMNS, false);
 
 /// The model's features: gravity enters as angles to the recording's own upright direction,
 /// motion as magnitudes and per-axis spreads, so turning the sensor over (any axis flipped:
@@ -81,88 +86,54 @@ pub(super) const N_RAW: usize = RAW_NAMES.len();
 /// and the lean (direction − upright) components. Those signed components tell leaning forward
 /// (upstairs) from leaning back (downstairs, sitting) and, like the per-axis spreads, depend
 /// on a general rotation of the sensor about the body.
-pub const FEATURE_NAMES: [&str; 43] = [
-    "acc_std_x_m_s2",
-    "acc_std_y_m_s2",
-    "acc_std_z_m_s2",
-    "acc_norm_mean_m_s2",
-    "acc_norm_std_m_s2",
-    "gyr_std_x_rad_s",
-    "gyr_std_y_rad_s",
-    "gyr_std_z_rad_s",
-    "gyr_norm_mean_rad_s",
-    "before_acc_norm_std_m_s2",
-    "after_acc_norm_std_m_s2",
-    "long_acc_norm_std_m_s2",
-    "vertical_acc_std_m_s2",
-    "horizontal_acc_std_m_s2",
-    "vertical_acc_skew",
-    "vertical_acc_p10_m_s2",
-    "vertical_acc_p90_m_s2",
-    "vertical_crossing_rate_hz",
-    "acc_norm_max_m_s2",
-    "acc_norm_min_m_s2",
-    "gyr_norm_std_rad_s",
-    "long_vertical_acc_std_m_s2",
-    "long_horizontal_acc_std_m_s2",
-    "tilt_from_upright_rad",
-    "dir_minus_upright_x",
-    "dir_minus_upright_y",
-    "dir_minus_upright_z",
-    "before_tilt_from_upright_rad",
-    "after_tilt_from_upright_rad",
-    "gyr_vertical_std_rad_s",
-    "gyr_horizontal_std_rad_s",
-    "vertical_acc_half_diff_m_s2",
-    "after_minus_before_dir_x",
-    "after_minus_before_dir_y",
-    "after_minus_before_dir_z",
-    "long_tilt_from_upright_rad",
-    "still_run_tilt_from_upright_rad",
-    "vertical_acc_std_rel_walking",
-    "horizontal_acc_std_rel_walking",
-    "crossing_rate_rel_walking",
-    "gyr_norm_mean_rel_walking",
-    "tilt_minus_previous_still_run_rad",
-    "tilt_minus_next_still_run_rad",
-];
-/// Where each model feature sits among the raw columns, derived from the two name lists at
-/// compile time (a model feature missing from `RAW_NAMES` fails the build).
-const FEATURE_COLUMNS: [usize; FEATURE_NAMES.len()] = columns_of(&FEATURE_NAMES, &RAW_NAMES);
+pub const FEATURE_NAMES: [&str; N_FEATURES] = names_of::<N_FEATURES>(&RAW_COLUMNS, true);
+pub const N_FEATURES: usize = count_model(&RAW_COLUMNS);
+/// Where each model feature sits among the raw columns, derived at compile time.
+const FEATURE_COLUMNS: [usize; N_FEATURES] = model_columns::<N_FEATURES>(&RAW_COLUMNS);
 
-const fn same_name(a: &str, b: &str) -> bool {
-    let (a, b) = (a.as_bytes(), b.as_bytes());
-    if a.len() != b.len() {
-        return false;
-    }
-    let mut i = 0;
-    while i < a.len() {
-        if a[i] != b[i] {
-            return false;
+const fn count_model<const R: usize>(raw: &[(&str, bool); R]) -> usize {
+    let (mut n, mut j) = (0, 0);
+    while j < R {
+        if raw[j].1 {
+            n += 1;
         }
-        i += 1;
+        j += 1;
     }
-    true
+    n
 }
 
-const fn columns_of<const K: usize, const R: usize>(
-    names: &[&str; K],
-    raw: &[&str; R],
-) -> [usize; K] {
+/// Indices of the model columns (`MODEL`), in column order.
+const fn model_columns<const K: usize>(raw: &[(&str, bool)]) -> [usize; K] {
     let mut out = [0usize; K];
-    let mut i = 0;
-    while i < K {
-        let mut j = 0;
-        while j < R && !same_name(names[i], raw[j]) {
-            j += 1;
+    let (mut i, mut j) = (0, 0);
+    while j < raw.len() {
+        if raw[j].1 {
+            out[i] = j;
+            i += 1;
         }
-        assert!(j < R, "a FEATURE_NAMES entry is not in RAW_NAMES");
-        out[i] = j;
-        i += 1;
+        j += 1;
     }
+    assert!(i == K, "K is not the number of model columns");
     out
 }
-pub const N_FEATURES: usize = FEATURE_NAMES.len();
+
+/// The names of the model columns (`only_model`) or of all columns.
+const fn names_of<const K: usize>(
+    raw: &[(&'static str, bool)],
+    only_model: bool,
+) -> [&'static str; K] {
+    let mut out = [""; K];
+    let (mut i, mut j) = (0, 0);
+    while j < raw.len() {
+        if raw[j].1 || !only_model {
+            out[i] = raw[j].0;
+            i += 1;
+        }
+        j += 1;
+    }
+    assert!(i == K, "K is not the number of names");
+    out
+}
 
 /// Window centres and their features (one row of N_FEATURES per window, FEATURE_NAMES order).
 pub struct Windows {
@@ -392,9 +363,6 @@ mod tests {
 
     #[test]
     fn feature_columns_name_the_model_features() {
-        for (i, &c) in FEATURE_COLUMNS.iter().enumerate() {
-            assert_eq!(FEATURE_NAMES[i], RAW_NAMES[c], "feature {i}");
-        }
         // The columns the shipped model was trained on (before they were derived by name).
         let trained = [
             3, 4, 5, 6, 7, 11, 12, 13, 14, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34,
