@@ -28,8 +28,8 @@ POSTURE_EPOCH_S = 1.0
 FINE_EPOCH_S = 0.25
 GAIT_OVERLAP_S = 10.0
 # Span of the gait detector's windows (plus GAIT_OVERLAP_S on each side): long enough that the
-# overlap costs little (80 s read per 60 s), short enough to be decided soon after.
-GAIT_WINDOW_S = 60.0
+# overlap costs little (620 s read per 600 s); a stream that needs contacts sooner passes less.
+GAIT_WINDOW_S = 600.0
 # Hildebrand et al. 2014, hip-worn, ENMO mg: sedentary < 47.4 ≤ light < 69.1 ≤ moderate < 258.7 ≤ vigorous.
 CUT_POINTS_MG = (47.4, 69.1, 258.7)
 BAND_NAMES = ("sedentary", "light", "moderate", "vigorous")
@@ -58,6 +58,10 @@ _ORDERED = {"enmo": "index", "posture": "index", "fine": "index", "ics": "t", "s
 
 def _cat(a: dict | None, b: dict) -> dict:
     return b if a is None else {k: np.concatenate([a[k], b[k]]) for k in b}
+
+
+def _cat_all(parts: list[dict]) -> dict:
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def _take(c: dict, sl: slice) -> dict:
@@ -99,6 +103,7 @@ class ActivityAnalyzer:
         self.ic_params = dict(ic_params or {})
         self._epoch_tail: dict | None = None
         self._gait_ctx: dict | None = None
+        self._gait_more: list[dict] = []  # chunks after _gait_ctx, joined when a window is due
         self._last_t = -np.inf
         self._enmo: list[dict] = []
         self._posture: list[dict] = []
@@ -139,7 +144,7 @@ class ActivityAnalyzer:
             "last_t": np.array(self._last_t),
             "ic_done_s": np.array(self._ic_done_s),
         }
-        for name, buf in (("epoch_tail", self._epoch_tail), ("gait_ctx", self._gait_ctx)):
+        for name, buf in (("epoch_tail", self._epoch_tail), ("gait_ctx", self._gait_join())):
             st[f"{name}.present"] = np.array(buf is not None)
             for k in _SAMPLE_COLS:
                 st[f"{name}.{k}"] = (
@@ -256,7 +261,7 @@ class ActivityAnalyzer:
             lists[name] = [cols]
         # All checked: take it over.
         self._nonwear, self._last_t, self._ic_done_s = nonwear, last_t, ic_done_s
-        self._epoch_tail, self._gait_ctx = bufs["epoch_tail"], bufs["gait_ctx"]
+        self._epoch_tail, self._gait_ctx, self._gait_more = bufs["epoch_tail"], bufs["gait_ctx"], []
         self._enmo, self._posture, self._steps, self._turns = (
             lists["enmo"],
             lists["posture"],
@@ -308,13 +313,14 @@ class ActivityAnalyzer:
             tuple(list(x) for x in lists),
             self._epoch_tail,
             self._gait_ctx,
+            list(self._gait_more),
             self._last_t,
             self._ic_done_s,
             self._nonwear.get_state(),
         )
 
     def _restore(self, snap: tuple) -> None:
-        lists, self._epoch_tail, self._gait_ctx, self._last_t, self._ic_done_s, nonwear = snap
+        lists, self._epoch_tail, self._gait_ctx, self._gait_more, self._last_t, self._ic_done_s, nonwear = snap
         self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns = lists
         self._nonwear = _core.NonwearAccumulator(**self._fingerprint()["nonwear"])
         self._nonwear.set_state(nonwear)
@@ -335,8 +341,19 @@ class ActivityAnalyzer:
             self._epochs(_cat(tail, _take(c, slice(0, head))))
             self._epochs(_take(c, slice(head, cut)))
             self._epoch_tail = _take(c, slice(cut, None))
-        self._gait_ctx = _cat(self._gait_ctx, c)
+        self._gait_more.append(c)
         self._gait_windows(self._last_t)
+
+    def _gait_join(self) -> dict | None:
+        if self._gait_more:
+            more = self._gait_more[0] if len(self._gait_more) == 1 else _cat_all(self._gait_more)
+            self._gait_ctx, self._gait_more = _cat(self._gait_ctx, more), []
+        return self._gait_ctx
+
+    def _next_window_end(self, after_s: float) -> float:
+        w = self.gait_window_s
+        end = (np.floor(after_s / w) + 1.0) * w
+        return end + w if end <= after_s else end  # after_s on the grid but k·W / W rounded below k
 
     def _epoch_rows(self, d: dict) -> tuple[dict, dict, tuple[np.ndarray, np.ndarray]]:
         enmo = _core.enmo_epochs(d["t"], d["a"], ENMO_EPOCH_S)
@@ -358,17 +375,17 @@ class ActivityAnalyzer:
         more before `complete_to_s` (the last sample's time, or a time before which no more
         samples will come). Window k holds the contacts in (k·W, (k+1)·W] and reads the samples
         in [k·W − GAIT_OVERLAP_S, (k+1)·W + GAIT_OVERLAP_S)."""
-        g = self._gait_ctx
+        w, c = self.gait_window_s, GAIT_OVERLAP_S
+        if np.isfinite(self._ic_done_s) and self._next_window_end(self._ic_done_s) + c > complete_to_s:
+            return  # no window due: the new chunks stay unjoined
+        g = self._gait_join()
         if g is None:
             return
-        w, c = self.gait_window_s, GAIT_OVERLAP_S
         t = g["t"]
         lo = 0
         while lo < len(t):
             done = self._ic_done_s
-            end = (np.floor((done if np.isfinite(done) else t[lo]) / w) + 1.0) * w
-            if end <= done:  # done on the grid but k·W / W rounded below k
-                end += w
+            end = self._next_window_end(done if np.isfinite(done) else t[lo])
             if t[lo] >= end + c:
                 # No sample in this window's reach (a gap): on to the window of the next sample.
                 self._ic_done_s = max(done, float(np.floor((t[lo] - c) / w) * w))
@@ -420,7 +437,7 @@ class ActivityAnalyzer:
         if self._epoch_tail is not None:
             self._epochs(self._epoch_tail)
             self._epoch_tail = None
-        if self._gait_ctx is not None:
+        if self._gait_join() is not None:
             g = self._gait_ctx
             lo = int(np.searchsorted(g["t"], self._ic_done_s - GAIT_OVERLAP_S))
             ics, steps, turns = self._gait_rows(_take(g, slice(lo, None)), self._ic_done_s, np.inf, self._ics)
@@ -450,8 +467,8 @@ class ActivityAnalyzer:
             nonwear = _core.NonwearAccumulator(**self._fingerprint()["nonwear"])
             nonwear.set_state(self._nonwear.get_state())
             nonwear.add(tail["t"], tail["a"])
-        g = self._gait_ctx
-        if g is not None and len(g["t"]) and self._ic_done_s < horizon_s:
+        g = self._gait_join() if self._ic_done_s < horizon_s else None
+        if g is not None and len(g["t"]):
             lo = int(np.searchsorted(g["t"], self._ic_done_s - GAIT_OVERLAP_S))
             i, s, tr = self._gait_rows(_take(g, slice(lo, None)), self._ic_done_s, np.inf, ics)
             ics, steps, turns = [*ics, i], [*steps, s], [*turns, tr]  # empty parts: _assemble drops them

@@ -50,7 +50,7 @@ BOUT_MARGIN_S = 10.0
 def gait_window_s(settle_s: float) -> float:
     """The gait detector's window for a settle time: the longest (≤ GAIT_WINDOW_S, ≥ one
     epoch) whose overlap and a bout's break still end before the checkpoint, so the contacts
-    around the horizon are decided by then (30 s live: 10 s; the 75-min default: 60 s)."""
+    around the horizon are decided by then (30 s live: 10 s; the 75-min default: 600 s)."""
     return float(min(GAIT_WINDOW_S, max(ENMO_EPOCH_S, settle_s - GAIT_OVERLAP_S - BOUT_MARGIN_S)))
 
 
