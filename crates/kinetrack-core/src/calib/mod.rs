@@ -44,3 +44,21 @@ pub(crate) fn check_rest_input(
     }
     Ok(())
 }
+
+/// Per-axis mean and (population) standard deviation of a stretch of rows, in two passes: the
+/// statistics of a start-up window and of a static segment.
+pub(crate) fn mean_std3(rows: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let n = rows.len() as f64;
+    let mut m = [0.0; 3];
+    let mut s = [0.0; 3];
+    for i in 0..3 {
+        m[i] = rows.iter().map(|r| r[i]).sum::<f64>() / n;
+        s[i] = (rows.iter().map(|r| (r[i] - m[i]).powi(2)).sum::<f64>() / n).sqrt();
+    }
+    (m, s)
+}
+
+/// The largest of three values (a rest test's worst axis).
+pub(crate) fn max3(v: &[f64; 3]) -> f64 {
+    v[0].max(v[1]).max(v[2])
+}

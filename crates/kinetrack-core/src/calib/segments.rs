@@ -6,6 +6,7 @@
 //! motion around it, so transitions do not leak into the pose means. This is a batch,
 //! non-causal test over whole poses; the streaming rest detector of the filters is `crate::rest`.
 
+use super::{max3, mean_std3};
 use crate::error::Result;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,7 +39,7 @@ pub struct Segment {
     pub std_acc_m_s2: [f64; 3],
 }
 
-/// Prefix sums of x and x² per axis, for O(1) window statistics.
+/// Prefix sums of x and x² per axis, for the O(1) standard deviation of a sliding window.
 struct Prefix {
     s: Vec<[f64; 3]>,
     s2: Vec<[f64; 3]>,
@@ -56,22 +57,17 @@ impl Prefix {
         }
         Prefix { s, s2 }
     }
-    fn mean_std(&self, a: usize, b: usize) -> ([f64; 3], [f64; 3]) {
+    fn std(&self, a: usize, b: usize) -> [f64; 3] {
         let n = (b - a) as f64;
-        let mut m = [0.0; 3];
         let mut sd = [0.0; 3];
         for i in 0..3 {
-            m[i] = (self.s[b][i] - self.s[a][i]) / n;
-            sd[i] = ((self.s2[b][i] - self.s2[a][i]) / n - m[i] * m[i])
+            let m = (self.s[b][i] - self.s[a][i]) / n;
+            sd[i] = ((self.s2[b][i] - self.s2[a][i]) / n - m * m)
                 .max(0.0)
                 .sqrt();
         }
-        (m, sd)
+        sd
     }
-}
-
-fn max3(v: &[f64; 3]) -> f64 {
-    v[0].max(v[1]).max(v[2])
 }
 
 pub fn static_segments(
@@ -107,9 +103,8 @@ pub fn static_segments(
         // A window cut short by the recording's ends is not trusted.
         let full = time_s[k] - half >= time_s[0] && time_s[k] + half <= time_s[n - 1];
         if full && hi - lo >= 3 {
-            let (_, sa) = pa.mean_std(lo, hi);
-            let (_, sg) = pg.mean_std(lo, hi);
-            is_static[k] = max3(&sa) <= p.acc_std_max_m_s2 && max3(&sg) <= p.gyr_std_max_rad_s;
+            is_static[k] = max3(&pa.std(lo, hi)) <= p.acc_std_max_m_s2
+                && max3(&pg.std(lo, hi)) <= p.gyr_std_max_rad_s;
         }
     }
     let mut out = Vec::new();
@@ -125,8 +120,8 @@ pub fn static_segments(
         }
         let duration_s = time_s[k - 1] - time_s[start];
         if duration_s >= p.min_duration_s {
-            let (ma, sa) = pa.mean_std(start, k);
-            let (mg, _) = pg.mean_std(start, k);
+            let (ma, sa) = mean_std3(&acc_m_s2[start..k]);
+            let (mg, _) = mean_std3(&gyr_rad_s[start..k]);
             out.push(Segment {
                 start,
                 stop: k,

@@ -46,17 +46,6 @@ pub struct StartupStats {
     pub reasons: Vec<String>,
 }
 
-fn mean_std(rows: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
-    let n = rows.len() as f64;
-    let mut m = [0.0; 3];
-    let mut s = [0.0; 3];
-    for i in 0..3 {
-        m[i] = rows.iter().map(|r| r[i]).sum::<f64>() / n;
-        s[i] = (rows.iter().map(|r| (r[i] - m[i]).powi(2)).sum::<f64>() / n).sqrt();
-    }
-    (m, s)
-}
-
 pub fn startup(
     time_s: &[f64],
     gyr_rad_s: &[[f64; 3]],
@@ -98,18 +87,18 @@ pub fn startup(
             p.window_s
         )));
     }
-    let (gm, gs) = mean_std(&gyr_rad_s[..n]);
-    let (am, as_) = mean_std(&acc_m_s2[..n]);
+    let (gm, gs) = super::mean_std3(&gyr_rad_s[..n]);
+    let (am, as_) = super::mean_std3(&acc_m_s2[..n]);
     let norm = quat::vnorm(&am);
     let mut reasons = Vec::new();
-    let gmax = gs.iter().cloned().fold(0.0, f64::max);
+    let gmax = super::max3(&gs);
     if gmax > p.gyr_std_max_rad_s {
         reasons.push(format!(
             "gyro std {gmax:.4} rad/s exceeds {} rad/s (the sensor turned)",
             p.gyr_std_max_rad_s
         ));
     }
-    let amax = as_.iter().cloned().fold(0.0, f64::max);
+    let amax = super::max3(&as_);
     if amax > p.acc_std_max_m_s2 {
         reasons.push(format!(
             "accelerometer std {amax:.4} m/s² exceeds {} m/s² (the sensor moved)",
