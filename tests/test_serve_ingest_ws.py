@@ -41,7 +41,7 @@ class Gateway:
     """A minimal gateway over the WebSocket, written from API.md (independent of the uploader)."""
 
     def __init__(self, url: str, tokens: list[str]) -> None:
-        self._conn = connect(url.replace("http", "ws", 1) + WS_PATH)
+        self._conn = connect(url.replace("http", "ws", 1) + WS_PATH, compression=None)
         self.ws = self._conn.__enter__()
         self.ws.send(json.dumps({"type": "hello", "tokens": tokens}))
         self.welcome = json.loads(self.ws.recv(timeout=10))

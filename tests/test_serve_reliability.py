@@ -1,7 +1,9 @@
 """Faults end to end: a real server subprocess, the real gateway uploader (source/uploader.py)
 tailing a recording that grows while the test writes it. Offline spool then backlog, kill -9
 of the server mid-ingest, and a full disk (RLIMIT_FSIZE on the server) — each checked against
-the bytes written (none lost, none doubled) and the alerts of the simulated fall (exactly one)."""
+the bytes written (none lost, none doubled) and the alerts of the simulated fall (exactly one).
+The uploader's default transport is the server's WebSocket ingest; kill -9 and the full disk
+run over both transports (the HTTP upload is the fallback)."""
 
 from __future__ import annotations
 
@@ -94,11 +96,13 @@ def test_offline_spool_then_backlog_loses_and_doubles_nothing(tmp_path):
         assert got == raw  # 0 lost, 0 duplicated, in order
         # the backlog went out in big chunks, not 0.1-s ones
         assert up.stats["sent"] <= len(raw) // DEFAULT_MAX_CHUNK_BYTES + 2
+        assert up.used == "ws"  # the server offers the WebSocket ingest: the gateway took it
     finally:
         srv.stop()
 
 
-def test_kill9_mid_ingest_then_restart(tmp_path):
+@pytest.mark.parametrize("transport", ["ws", "http"])
+def test_kill9_mid_ingest_then_restart(tmp_path, transport):
     data = tmp_path / "data"
     tok = setup_data(data)
     # No checkpoint during the run: after the kill every chunk is re-analysed from the start,
@@ -106,12 +110,13 @@ def test_kill9_mid_ingest_then_restart(tmp_path):
     srv = Server(data, "--checkpoint-every", "100000").start()
     raw = fall_bytes()
     rec = FakeRecorder(tmp_path / "rec", raw, 330, 0.04)
-    up = Uploader(srv.url, tok["d1"], tmp_path / "spool", chunk_s=0.1, backoff_s=FAST)
+    up = Uploader(srv.url, tok["d1"], tmp_path / "spool", chunk_s=0.1, backoff_s=FAST, transport=transport)
     up.add_recording(rec.rec, live=True)
     rec.start()
     up.start()
     try:
         assert wait_for(lambda: fall_alerts(srv.url), 60), "no fall alert before the kill"
+        assert up.used == transport
         acked_before = max(sp.ack_seq for sp in up.streams)
         srv.kill9()
         time.sleep(0.5)
@@ -130,7 +135,8 @@ def test_kill9_mid_ingest_then_restart(tmp_path):
         srv.stop()
 
 
-def test_disk_full_refuses_clearly_and_gateway_keeps_spooling(tmp_path):
+@pytest.mark.parametrize("transport", ["ws", "http"])
+def test_disk_full_refuses_clearly_and_gateway_keeps_spooling(tmp_path, transport):
     data = tmp_path / "data"
     tok = setup_data(data)
     size = sum(p.stat().st_size for p in data.glob("kinetrack.db*"))
@@ -142,13 +148,22 @@ def test_disk_full_refuses_clearly_and_gateway_keeps_spooling(tmp_path):
     srv = Server(data, preexec=fsize_limit).start()
     raw = fall_bytes() * 60  # ~1.4 MB: more than the limit lets the server store
     rec = FakeRecorder(tmp_path / "rec", raw, 4096, 0.0)
-    up = Uploader(srv.url, tok["d1"], tmp_path / "spool", chunk_s=0.1, max_chunk_bytes=32 * 1024, backoff_s=FAST)
+    up = Uploader(
+        srv.url,
+        tok["d1"],
+        tmp_path / "spool",
+        chunk_s=0.1,
+        max_chunk_bytes=32 * 1024,
+        backoff_s=FAST,
+        transport=transport,
+    )
     up.add_recording(rec.rec, live=True)
     rec.start()
     up.start()
     try:
         assert wait_for(lambda: up.stats["refused"] > 0, 60), up.last_error
         assert "507" in (up.last_error or "") and "storage" in up.last_error.lower()
+        assert up.used == transport
         acked = max(sp.ack_seq for sp in up.streams)
         sp = up.streams[0]
         acked_bytes = sp.acked_end

@@ -59,7 +59,9 @@ async def gateway_live(url: str, devices: list, slices: Slices, chunk_s: float, 
             k += 1
             try:
                 if ws is None:
-                    ws = await websockets.connect(url.replace("http", "ws", 1) + WS_PATH, max_size=None)
+                    ws = await websockets.connect(
+                        url.replace("http", "ws", 1) + WS_PATH, max_size=None, compression=None
+                    )
                     await ws.send(json.dumps({"type": "hello", "tokens": [d.token for d in devices]}))
                     nonce = json.loads(await ws.recv())["nonce"]
                 parts = []

@@ -12,10 +12,17 @@ backoff while the server is unreachable or refuses (507 disk full, 5xx). A heart
 server the gateway is alive even when the sensor sends nothing.
 
 On start the uploader also finishes earlier recordings in the same spool directory whose upload
-state says they are not fully acknowledged (the gateway was restarted), oldest first."""
+state says they are not fully acknowledged (the gateway was restarted), oldest first.
+
+Transport: when the server offers it (`/devices/self` → `ingest.websocket`), chunks go over one
+long-lived WebSocket (no HTTP request per chunk; API.md § Ingest over WebSocket), else — or
+when the WebSocket handshake is refused — by HTTP POST. Both carry the same chunks from the same
+journal, and either answer (`ack_seq`) drives the same re-send logic; registration and
+heartbeats are HTTP requests."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -36,6 +43,7 @@ MIN_CHUNK_S = 0.1
 DEFAULT_MAX_CHUNK_BYTES = 64 * 1024  # a backlog chunk: ≈ 23 s of 100-Hz imu28, one analysis piece on the server
 HEARTBEAT_S = 10.0
 BACKOFF_S = (0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0)
+TRANSPORTS = ("auto", "ws", "http")
 STATE = "upload.json"
 JOURNAL = "chunks.jsonl"
 
@@ -167,12 +175,20 @@ class Uploader:
         timeout_s: float = 10.0,
         verify: bool | str = True,
         backoff_s: tuple[float, ...] = BACKOFF_S,
+        transport: str = "auto",
     ) -> None:
         if not chunk_s >= MIN_CHUNK_S:
             raise KinetrackError(f"the chunk period must be ≥ {MIN_CHUNK_S} s, got {chunk_s}")
         if not url.startswith(("http://", "https://")):
             raise KinetrackError(f"--upload must be an http(s) URL, got {url!r}")
+        if transport not in TRANSPORTS:
+            raise KinetrackError(f"the upload transport is one of {', '.join(TRANSPORTS)}, not {transport!r}")
+        self.transport = transport
         self.url = url.rstrip("/")
+        self.timeout_s, self.verify = timeout_s, verify
+        self._ws_path: str | None = None  # the server's WebSocket ingest, if it offers one
+        self._link: _WsLink | None = None
+        self.used = None  # the transport the last chunk went by: "ws" or "http"
         self.token = token
         self.spool_dir = Path(spool_dir)
         self.chunk_s, self.max_chunk_bytes, self.heartbeat_s = chunk_s, max_chunk_bytes, heartbeat_s
@@ -243,6 +259,8 @@ class Uploader:
         if self._thread is not None:
             self._thread.join(timeout=15)
         self.client.close()
+        if self._link is not None:
+            self._link.close()
 
     def idle(self) -> bool:
         return all(sp.done or (sp.ack_seq == len(sp.chunks) - 1 and sp.cut_end >= sp.size()) for sp in self.streams)
@@ -253,7 +271,11 @@ class Uploader:
         if r.status_code == 401:
             raise _Refused("the device token was refused (revoked or wrong)", fatal=True)
         r.raise_for_status()
-        self.device_id = r.json()["device_id"]
+        me = r.json()
+        self.device_id = me["device_id"]
+        self._ws_path = (me.get("ingest") or {}).get("websocket") if self.transport != "http" else None
+        if self.transport == "ws" and self._ws_path is None:
+            raise _Refused("the server offers no WebSocket ingest (use --upload-transport http)", fatal=True)
 
     def _register(self, sp: StreamSpool) -> None:
         body = {"start_utc": sp.start_utc, "profile": sp.profile, "placement": sp.placement}
@@ -269,6 +291,33 @@ class Uploader:
         data = sp.read(c.offset, c.length)
         if hashlib.sha256(data).hexdigest() != c.sha256:
             raise _Refused(f"{sp.raw} changed under chunk {c.seq}: the recording was modified", fatal=True)
+        if self._ws_path is not None:
+            if self._link is None:
+                link = _WsLink(self.url + self._ws_path, self.token, self.timeout_s, self.verify)
+                if not link.connect():  # the handshake was refused: this server takes HTTP only
+                    self._ws_path = None
+                    if self.transport == "ws":
+                        raise _Refused("the server refused the WebSocket ingest", fatal=True)
+                    return self._send(sp, c)
+                self._link = link
+            try:
+                ans = self._link.send(self.device_id, sp.stream, c, data)
+            except _Retry:
+                self._link.close()
+                self._link = None
+                raise
+            self.used = "ws"
+            if ans["status"] == "refused":  # the problem the HTTP upload would have answered
+                p = ans["problem"]
+                self._refuse(p["status"], f"{p['code']}: {p['detail']}")
+        else:
+            ans = self._post(sp, c, data)
+            self.used = "http"
+        self.stats["sent" if ans["status"] == "stored" else "duplicate"] += 1
+        self.stats["bytes"] += len(data)
+        return ans
+
+    def _post(self, sp: StreamSpool, c: Chunk, data: bytes) -> dict:
         sent = f"{time.time():.3f}"
         headers = {
             **self._headers(),
@@ -282,19 +331,18 @@ class Uploader:
             f"/api/v1/devices/{self.device_id}/streams/{sp.stream}/chunks/{c.seq}", content=data, headers=headers
         )
         self._check(r)
-        ans = r.json()
-        self.stats["sent" if ans["status"] == "stored" else "duplicate"] += 1
-        self.stats["bytes"] += len(data)
-        return ans
+        return r.json()
 
     def _check(self, r: httpx.Response) -> None:
-        if r.status_code < 400:
-            return
-        detail = r.text[:300]
-        if r.status_code in (401, 403, 409, 413, 422):
-            raise _Refused(f"HTTP {r.status_code}: {detail}", fatal=r.status_code in (401, 403))
+        if r.status_code >= 400:
+            self._refuse(r.status_code, r.text[:300])
+
+    def _refuse(self, status: int, detail: str) -> None:
+        """A refusal: final for this chunk (401/403: for the token) or retried later (507, 5xx)."""
+        if status in (401, 403, 409, 413, 422):
+            raise _Refused(f"{status}: {detail}", fatal=status in (401, 403))
         self.stats["refused"] += 1
-        raise _Retry(f"HTTP {r.status_code}: {detail}")
+        raise _Retry(f"{status}: {detail}")
 
     def heartbeat(self) -> None:
         spool = sum(max(0, sp.size() - sp.acked_end) for sp in self.streams)
@@ -378,6 +426,81 @@ class _Retry(Exception):
     pass
 
 
+class _WsLink:
+    """The uploader's WebSocket to the server's gateway ingest: a hello with its device token,
+    then one frame per chunk, answered by the chunk's acknowledgement (or its problem)."""
+
+    def __init__(self, url: str, token: str, timeout_s: float, verify: bool | str) -> None:
+        from ..serve.ingest_wire import chunk_key
+
+        self.url = "ws" + url[4:] if url.startswith("http") else url
+        self.token, self.key, self.timeout_s, self.verify = token, chunk_key(token), timeout_s, verify
+        self.ws = None
+        self.nonce = ""
+        self._stack = contextlib.ExitStack()
+
+    def _ssl(self):
+        if not self.url.startswith("wss://"):
+            return None
+        import ssl
+
+        ctx = ssl.create_default_context(cafile=self.verify if isinstance(self.verify, str) else None)
+        if self.verify is False:
+            ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE
+        return ctx
+
+    def connect(self) -> bool:
+        """True once connected; False if the server refused the handshake (no WebSocket ingest)."""
+        from websockets.exceptions import InvalidStatus, WebSocketException
+        from websockets.sync.client import connect
+
+        try:
+            # compression off: IMU bytes barely compress, and deflate would cost both ends CPU
+            conn = connect(self.url, open_timeout=self.timeout_s, ssl=self._ssl(), max_size=None, compression=None)
+            self.ws = self._stack.enter_context(conn)
+        except InvalidStatus:
+            return False
+        except WebSocketException as exc:
+            raise _Retry(f"WebSocket: {exc}") from None
+        try:
+            self.ws.send(json.dumps({"type": "hello", "tokens": [self.token]}))
+            welcome = json.loads(self.ws.recv(timeout=self.timeout_s))
+        except (WebSocketException, TimeoutError, ValueError) as exc:
+            self.close()
+            raise _Retry(f"WebSocket hello: {exc}") from None
+        dev = (welcome.get("devices") or [{}])[0]
+        if "device_id" not in dev:
+            self.close()
+            detail = (dev.get("problem") or welcome.get("problem") or {}).get("detail", "refused")
+            raise _Refused(f"the device token was refused: {detail}", fatal=True)
+        self.nonce = welcome["nonce"]
+        return True
+
+    def send(self, device_id: str, stream: str, c: Chunk, data: bytes) -> dict:
+        from websockets.exceptions import WebSocketException
+
+        from ..serve.ingest_wire import encode_chunk, encode_frame, sign_wire
+
+        sig = sign_wire(self.key, device_id, stream, c.seq, c.offset, c.sha256, self.nonce)
+        frame = encode_frame([encode_chunk(0, stream, c.seq, c.offset, data, bytes.fromhex(c.sha256), sig)])
+        try:
+            self.ws.send(frame)
+            answer = json.loads(self.ws.recv(timeout=self.timeout_s))
+        except (WebSocketException, TimeoutError, ValueError) as exc:
+            raise _Retry(f"WebSocket: {type(exc).__name__}: {exc}") from None
+        if answer.get("type") != "acks":
+            raise _Refused(f"the server refused the frame: {answer.get('problem', answer)}")
+        return answer["acks"][0]
+
+    def close(self) -> None:
+        if self.ws is not None:
+            try:
+                self._stack.close()
+            except Exception:  # noqa: BLE001 - closing a broken connection
+                pass
+            self.ws = None
+
+
 class _Refused(Exception):
     def __init__(self, msg: str, fatal: bool = False) -> None:
         super().__init__(msg)
@@ -407,6 +530,12 @@ def add_upload_args(p) -> None:
     p.add_argument(
         "--spool", type=Path, default=None, metavar="DIR", help="upload state (default: .kinetrack-upload next to -o)"
     )
+    p.add_argument(
+        "--upload-transport",
+        choices=TRANSPORTS,
+        default="auto",
+        help="auto: the server's WebSocket ingest when offered, else HTTP (default)",
+    )
     p.add_argument("--upload-drain", type=float, default=10.0, metavar="S", help="at the end, try S s to send the rest")
 
 
@@ -418,7 +547,7 @@ def start_from_args(args) -> Uploader | None:
     if not token:
         raise KinetrackError("--upload needs --device-token (or KINETRACK_DEVICE_TOKEN)")
     spool = args.spool or Path(args.out).resolve().parent / ".kinetrack-upload"
-    up = Uploader(args.upload, token, spool, chunk_s=args.chunk_s)
+    up = Uploader(args.upload, token, spool, chunk_s=args.chunk_s, transport=getattr(args, "upload_transport", "auto"))
     up.add_unfinished(exclude=args.out)
     up.add_recording(Path(args.out), live=True)
     up.start()
