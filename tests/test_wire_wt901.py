@@ -45,6 +45,15 @@ def test_there_are_vectors() -> None:
     assert len(NAMES) >= 9
 
 
+def test_device_encoder_gives_the_clean_vector() -> None:
+    """The vectors are packed independently (tests/vectors/wt901/make_vectors.py); the device-side
+    encoder must give the same bytes for the same samples."""
+    data, doc = load("clean")
+    words = np.array([s["data"] for s in doc["samples"]])
+    angle = np.array([s["angle"] for s in doc["samples"]])
+    assert fmt.encode_samples(words, angle) == data
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_golden_vector(name: str) -> None:
     data, doc = load(name)

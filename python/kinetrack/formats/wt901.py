@@ -7,8 +7,8 @@ the device's own angle words `angle_roll` / `angle_pitch` / `angle_yaw`; `tick` 
 index (the device sends no clock), time = index / the profile's `nominal_rate_hz`.
 
 The decoder is the core's (`crates/kinetrack-core/src/wire/wt901.rs`); the encoder here is the
-device side, used by the emulator and to build the golden vectors, and is written apart from
-the decoder so each checks the other."""
+device side, used by the emulator, and is written apart from the decoder so each checks the
+other; the golden vectors (tests/vectors/wt901) are packed by their own builder, apart from both."""
 
 from __future__ import annotations
 

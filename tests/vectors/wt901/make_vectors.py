@@ -1,8 +1,10 @@
 """Builds the WT901 golden vectors: `<name>.hex` (the bytes) and `<name>.expected.json` (the
 samples and counters a decoder must report), by construction — the expectations are written
-from what was done to the stream, not by running a decoder. The packets come from the device
-side encoder (`kinetrack.formats.wt901.sample_packets` / `packet`); the Rust tests and tests/test_wire_wt901.py
-read the same files.
+from what was done to the stream, not by running a decoder. Like tests/vectors/{imu,thesis}, the
+packets are packed here with `struct` and a checksum written here (docs/wire-wt901.md), sharing
+no code with the device-side encoder (`kinetrack.formats.wt901`) or the decoder (Rust), so the
+vectors check both rather than repeat either. The Rust tests and tests/test_wire_wt901.py read
+the same files.
 
     .venv/bin/python tests/vectors/wt901/make_vectors.py
 """
@@ -10,15 +12,43 @@ read the same files.
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
 
-from kinetrack.formats.wt901 import FORMAT, TYPE_MAG, TYPE_TIME, packet, sample_packets
-
 HERE = Path(__file__).parent
 RATE_HZ = 100.0
-STATS = FORMAT.qc_counters
+HEADER = 0x55
+TYPE_TIME, TYPE_ACC, TYPE_GYR, TYPE_ANGLE, TYPE_MAG = 0x50, 0x51, 0x52, 0x53, 0x54
+STATS = (
+    "bytes_in",
+    "packets",
+    "frames",
+    "checksum_errors",
+    "other_packets",
+    "dropped_packets",
+    "incomplete_samples",
+    "bytes_skipped",
+    "bytes_truncated",
+    "pending_bytes",
+)
+
+
+def packet(kind: int, words) -> bytes:
+    """0x55, type, four little-endian int16 words, then the low byte of the sum of those ten."""
+    body = struct.pack("<BB4h", HEADER, kind, *(int(w) for w in words))
+    return body + bytes([sum(body) & 0xFF])
+
+
+def sample_packets(w, a) -> list[bytes]:
+    """One sample's acc (xyz, temperature), gyr (xyz, temperature) and angle (roll, pitch, yaw,
+    version 0) packets; w = acc xyz, gyr xyz, temperature words."""
+    return [
+        packet(TYPE_ACC, (w[0], w[1], w[2], w[6])),
+        packet(TYPE_GYR, (w[3], w[4], w[5], w[6])),
+        packet(TYPE_ANGLE, (a[0], a[1], a[2], 0)),
+    ]
 
 
 def no_header(b: bytes) -> bool:
