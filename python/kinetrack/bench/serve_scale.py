@@ -82,8 +82,10 @@ log = logging.getLogger("kinetrack.bench.serve_scale")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--database", required=True, help="postgresql://… (a fresh database is created per run)")
-    p.add_argument("--nats", required=True, help="nats://host:port with JetStream")
+    p.add_argument(
+        "--database", default=None, help="postgresql://… (a fresh database is created per run; not with --fhir-only)"
+    )
+    p.add_argument("--nats", default=None, help="nats://host:port with JetStream (not with --fhir-only)")
     p.add_argument("--workers", default="1,2", help="worker counts to measure (default 1,2)")
     p.add_argument("--devices", default="10,20,40,60,80", help="device ramp (default 10,20,40,60,80)")
     p.add_argument("--step-s", type=float, default=15.0, help="seconds of load per step")
@@ -104,6 +106,7 @@ def add_arguments(p) -> None:
     p.add_argument("--no-ramp", action="store_true", help="skip the live device ramp")
     p.add_argument("--fhir-patient-days", type=int, default=1000)
     p.add_argument("--fhir-bouts", type=int, default=40, help="walking bouts per day in the FHIR export")
+    p.add_argument("--fhir-only", action="store_true", help="only the FHIR export (no engines needed)")
     p.add_argument("--out", type=Path, default=None, help="also write the records here (JSON)")
     p.add_argument("--work-dir", type=Path, default=Path("bench-out/serve_scale"))
 
@@ -112,6 +115,13 @@ def run(args) -> int:
     logging.basicConfig(level=logging.WARNING)
     args.work_dir.mkdir(parents=True, exist_ok=True)
     records: list[dict] = []
+    if args.fhir_only:
+        records += fhir_export(args.fhir_patient_days, args.fhir_bouts)
+        return _write(args, records)
+    if not args.database or not args.nats:
+        from ..errors import KinetrackError
+
+        raise KinetrackError("bench serve_scale needs --database postgresql://… and --nats nats://… (or --fhir-only)")
     chunks = device_chunks(
         int(max(args.step_s, args.drain_s, args.live_s, 40.0) + LIVE_WARMUP_S + LIVE_EMIT_EVERY_S) + 2
     )
@@ -125,7 +135,12 @@ def run(args) -> int:
     by_w = {r["workers"]: r["value"] for r in records if r["metric"] == "devices"}
     if 1 in by_w and 2 in by_w and by_w[1]:
         records.append(record("two_worker_ratio", round(by_w[2] / by_w[1], 3), "ratio", one=by_w[1], two=by_w[2]))
-    records += fhir_export(args.fhir_patient_days, args.fhir_bouts)
+    if args.fhir_patient_days:
+        records += fhir_export(args.fhir_patient_days, args.fhir_bouts)
+    return _write(args, records)
+
+
+def _write(args, records: list[dict]) -> int:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(records, indent=1))

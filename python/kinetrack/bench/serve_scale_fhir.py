@@ -20,7 +20,7 @@ def fhir_export(patient_days: int, bouts_per_day: int) -> list[dict]:
     rng = np.random.default_rng(0)
     days_per_patient = 10
     n_pat = max(1, patient_days // days_per_patient)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     total_bytes = 0
     entries = 0
     for p in range(n_pat):
@@ -47,9 +47,17 @@ def fhir_export(patient_days: int, bouts_per_day: int) -> list[dict]:
         b = fhir.build_bundle(inp)
         entries += len(b["entry"])
         total_bytes += len(json.dumps(b, separators=(",", ":")).encode())
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     pd = n_pat * days_per_patient
     return [
-        record("fhir_export_s", round(wall, 3), "s", patient_days=pd, bouts_per_day=bouts_per_day, entries=entries),
+        record(
+            "fhir_export_s",
+            round(wall, 3),
+            "s",
+            cpu_s=round(cpu, 3),
+            patient_days=pd,
+            bouts_per_day=bouts_per_day,
+            entries=entries,
+        ),
         record("fhir_export_bytes", total_bytes, "bytes", patient_days=pd, per_patient_day=round(total_bytes / pd)),
     ]

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..serve.bus_nats import LEASE_TTL_S
 from .serve import RATE_HZ  # the one-node benchmark's device rate (100 Hz)
+from .serve_scale_cpu import RoleCpu, bottleneck
 from .serve_scale_load import (
     CHUNK_S,
     Worker,
@@ -42,6 +43,7 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
     bus = NatsBus(args.nats, worker_id="bench-ingest")
     ing = Ingest(storage, RawLog(work / "ingest-raw"), bus)
     ing.start()
+    roles = RoleCpu(args.nats, args.database, lambda: [w.proc.pid for w in workers if w.proc.poll() is None])
     best = 0
     try:
         for step, n in enumerate(int(x) for x in args.devices.split(",")):
@@ -51,6 +53,7 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
             for w in workers:
                 w.stats(reset=True)
             t_start = time.monotonic()
+            cpu0 = roles.snapshot()
             ingest = run_step(ing, ids, chunks, first, first + int(args.step_s), skew=True)
             expected = ingest["sent"]
             deadline = time.monotonic() + 3.0
@@ -60,6 +63,9 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
                 if done >= 0.99 * expected or time.monotonic() > deadline:
                     break
                 time.sleep(0.2)
+            wall_s = time.monotonic() - t_start
+            cpu1 = roles.snapshot()
+            cpu = RoleCpu.per_chunk_ms(cpu0, cpu1, expected)
             lat = [s for s in st if s["latency_n"]]
             p99 = max((s["latency_p99_ms"] for s in lat), default=None)
             p50 = float(np.median([s["latency_p50_ms"] for s in lat])) if lat else None
@@ -80,8 +86,11 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
                     e2e_p99_ms=p99,
                     ack_p50_ms=ingest["ack_p50_ms"],
                     ack_p99_ms=ingest["ack_p99_ms"],
-                    wall_s=round(time.monotonic() - t_start, 2),
+                    wall_s=round(wall_s, 2),
                     sustained=sustained,
+                    cpu_ms_per_chunk=cpu,
+                    ingest_threads_ms_per_chunk=RoleCpu.ingest_threads_ms(cpu0, cpu1, expected),
+                    **bottleneck(cpu, expected / wall_s, len(os.sched_getaffinity(0))),
                 )
             )
             if not sustained:
