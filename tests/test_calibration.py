@@ -158,7 +158,7 @@ def test_temperature_fit_recovers_a_known_slope():
     cal = nominal().apply(counts)
     # Before: the nominal profile reads the drifting bias as rotation.
     assert np.ptp(cal.gyr_rad_s[:, 0]) > 0.01
-    new = temperature_calibration(nominal(), time_s, cal.gyr_rad_s, cal.temp_c, cal.acc_m_s2)
+    new = temperature_calibration(nominal(), time_s, cal.acc_m_s2, cal.gyr_rad_s, cal.temp_c)
     g = new["gyr"]
     np.testing.assert_allclose(
         g["temp_bias_counts_per_c"], TRUE_GYR["temp_bias_counts_per_c"], atol=0.06
@@ -176,7 +176,7 @@ def test_temperature_fit_needs_a_temperature_span():
     n = 600
     with pytest.raises(_core.CoreError, match="span only"):
         temperature_calibration(
-            nominal(), np.arange(n) / RATE_HZ, np.zeros((n, 3)), np.full(n, 25.0), np.tile([0.0, 0.0, G0], (n, 1))
+            nominal(), np.arange(n) / RATE_HZ, np.tile([0.0, 0.0, G0], (n, 1)), np.zeros((n, 3)), np.full(n, 25.0)
         )
 
 

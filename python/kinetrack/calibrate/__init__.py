@@ -3,7 +3,7 @@
 - `load_profile(name_or_path) -> Profile`; `Profile.apply(counts) -> Calibrated`
 - `startup_calibration(time_s, acc_m_s2, gyr_rad_s, window_s)` → gyro bias, "down", rest test
 - `six_position_calibration(profile, mean_acc | recording arrays) -> Profile`
-- `temperature_calibration(profile, time_s, gyr_rad_s, temp_c, acc_m_s2) -> Profile`
+- `temperature_calibration(profile, time_s, acc_m_s2, gyr_rad_s, temp_c) -> Profile`
 
 All arithmetic is in the Rust core (`kinetrack._core.calib_*`); see docs/profiles.md and
 docs/calibration.md.

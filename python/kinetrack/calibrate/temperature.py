@@ -62,9 +62,9 @@ def fit_temperature(temp_c: Any, gyr_rad_s: Any, degree: int = 1, ref_c: float =
 def temperature_calibration(
     profile: Profile | str,
     time_s: Any,
+    acc_m_s2: Any,
     gyr_rad_s: Any,
     temp_c: Any,
-    acc_m_s2: Any = None,
     *,
     degree: int = 1,
     rest_only: bool = True,
@@ -73,8 +73,9 @@ def temperature_calibration(
 ) -> Profile:
     """The profile with a gyro bias(T) model added, from data calibrated with `profile`.
 
-    With `rest_only` (default) only samples inside static segments are used (needs `acc_m_s2`);
-    otherwise every sample must be at rest. The fit report is the last `history` entry.
+    With `rest_only` (default) only samples inside static segments are used (found from
+    `acc_m_s2` and `gyr_rad_s`); otherwise every sample must be at rest and `acc_m_s2` may be
+    None. The fit report is the last `history` entry.
     """
     p = load_profile(profile)
     gyr = np.asarray(gyr_rad_s, dtype=np.float64)

@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         summary = {k: h[k] for k in ("model", "n_poses", "condition", "initial_rms_m_s2", "residual_rms_m_s2")}
     else:
         out = temperature_calibration(
-            base, arrays.time_s, cal.gyr_rad_s, cal.temp_c, cal.acc_m_s2, degree=args.degree, name=name
+            base, arrays.time_s, cal.acc_m_s2, cal.gyr_rad_s, cal.temp_c, degree=args.degree, name=name
         )
         h = out.history[-1]
         summary = {k: h[k] for k in ("degree", "n", "slope_rad_s_per_c", "initial_rms_rad_s", "residual_rms_rad_s")}

@@ -117,9 +117,9 @@ def motion_segments(
     return [(a, b) for a, b in merged if time_s[b - 1] - time_s[a] >= min_len_s]
 
 
-def motion_span(src: Source, gyr_rad_s: float = 0.1, acc_dev_m_s2: float = 0.5) -> tuple[int, int]:
-    """First and last sample that are clearly not rest: a rate above `gyr_rad_s` (walking's
-    trunk sway is ≈ 0.15 rad/s) or |a| off g by more than `acc_dev_m_s2`; the whole if none."""
+def motion_span(src: Source, *, acc_dev_m_s2: float = 0.5, gyr_rad_s: float = 0.1) -> tuple[int, int]:
+    """First and last sample that are clearly not rest: |a| off g by more than `acc_dev_m_s2`
+    or a rate above `gyr_rad_s` (walking's trunk sway is ≈ 0.15 rad/s); the whole if none."""
     rate = np.linalg.norm(src.gyr_rad_s - src.tracks.gyr_bias_rad_s, axis=1)
     dev = np.abs(np.linalg.norm(src.acc_m_s2, axis=1) - G_M_S2)
     moving = np.flatnonzero((rate > gyr_rad_s) | (dev > acc_dev_m_s2))
