@@ -33,6 +33,10 @@ pub struct PageDecoder {
     consumed: u64,
     page_index: u64,
     base_offset: u64,
+    /// Offsets (ns) of a page's samples from its page time at `offsets_freq`: the same for
+    /// every page of a recording, so computed once.
+    offsets_ns: Vec<i64>,
+    offsets_freq: f64,
 }
 
 /// "2019-05-21 16:16:43:500" → ns since 1970 (device clock as if UTC).
@@ -52,13 +56,28 @@ fn value_after_colon(line: &str) -> &str {
     line.split_once(':').map(|(_, v)| v).unwrap_or("").trim()
 }
 
-fn hex_digit(c: u8) -> Option<u32> {
-    match c {
-        b'0'..=b'9' => Some(u32::from(c - b'0')),
-        b'A'..=b'F' => Some(u32::from(c - b'A' + 10)),
-        b'a'..=b'f' => Some(u32::from(c - b'a' + 10)),
-        _ => None,
+/// The value of each byte as a hex digit, 0xff where it is none.
+const HEX_VALUE: [u8; 256] = {
+    let mut t = [0xffu8; 256];
+    let mut c = 0;
+    while c < 10 {
+        t[b'0' as usize + c] = c as u8;
+        c += 1;
     }
+    let mut c = 0;
+    while c < 6 {
+        t[b'A' as usize + c] = 10 + c as u8;
+        t[b'a' as usize + c] = 10 + c as u8;
+        c += 1;
+    }
+    t
+};
+
+/// A page's lines (at most ten, each without its line end) split from `text`.
+fn split_lines(text: &[u8]) -> Vec<&[u8]> {
+    text.split(|&c| c == b'\n')
+        .map(|l| l.strip_suffix(b"\r").unwrap_or(l))
+        .collect()
 }
 
 impl PageDecoder {
@@ -70,6 +89,8 @@ impl PageDecoder {
             consumed: 0,
             page_index: 0,
             base_offset,
+            offsets_ns: Vec::new(),
+            offsets_freq: f64::NAN,
         }
     }
 
@@ -78,30 +99,40 @@ impl PageDecoder {
     }
 
     pub fn feed(&mut self, data: &[u8]) -> Decoded {
-        self.pending.extend_from_slice(data);
         let mut out = Decoded::default();
-        let buf = std::mem::take(&mut self.pending);
+        let joined: Vec<u8>;
+        let buf: &[u8] = if self.pending.is_empty() {
+            data
+        } else {
+            let mut b = std::mem::take(&mut self.pending);
+            b.extend_from_slice(data);
+            joined = b;
+            &joined
+        };
+        // At most one sample per 12 bytes: reserve once instead of growing four vectors.
+        let room = buf.len() / 12;
+        let s = &mut out.samples;
+        s.time_ns.reserve(room);
+        s.acc_g.reserve(room);
+        s.temperature_c.reserve(room);
+        s.light.reserve(room);
         let mut pos = 0usize;
-        loop {
+        'pages: loop {
             // A page is complete once ten line ends follow its start.
-            let mut ends = Vec::with_capacity(PAGE_LINES);
+            let mut lines: [&[u8]; PAGE_LINES] = [&[]; PAGE_LINES];
             let mut k = pos;
-            while ends.len() < PAGE_LINES {
-                match buf[k..].iter().position(|&c| c == b'\n') {
-                    Some(i) => {
-                        ends.push(k + i);
-                        k += i + 1;
-                    }
-                    None => break,
-                }
+            for line in lines.iter_mut() {
+                let Some(i) = memchr::memchr(b'\n', &buf[k..]) else {
+                    break 'pages;
+                };
+                let l = &buf[k..k + i];
+                *line = l.strip_suffix(b"\r").unwrap_or(l);
+                k += i + 1;
             }
-            if ends.len() < PAGE_LINES {
-                break;
-            }
-            self.page(&buf[pos..k], false, &mut out);
+            self.page(&lines, false, &mut out);
+            self.consumed += (k - pos) as u64;
             pos = k;
         }
-        self.consumed += pos as u64;
         self.pending = buf[pos..].to_vec();
         out
     }
@@ -111,12 +142,14 @@ impl PageDecoder {
         let mut out = Decoded::default();
         let rest = std::mem::take(&mut self.pending);
         if rest.iter().any(|c| !c.is_ascii_whitespace()) {
-            self.page(&rest, true, &mut out);
+            self.page(&split_lines(&rest), true, &mut out);
         }
         out
     }
 
-    fn page(&mut self, text: &[u8], at_end: bool, out: &mut Decoded) {
+    /// One page from its lines (`lines[9]` the hex data); `at_end`: the last, possibly cut,
+    /// piece of the file.
+    fn page(&mut self, lines: &[&[u8]], at_end: bool, out: &mut Decoded) {
         let index = self.page_index;
         self.page_index += 1;
         let offset = self.base_offset + self.consumed;
@@ -126,10 +159,6 @@ impl PageDecoder {
             byte_offset: offset,
             message,
         };
-        let lines: Vec<&[u8]> = text
-            .split(|&c| c == b'\n')
-            .map(|l| l.strip_suffix(b"\r").unwrap_or(l))
-            .collect();
         let line = |i: usize| {
             lines
                 .get(i)
@@ -174,19 +203,23 @@ impl PageDecoder {
             &hex[..end]
         };
         let n = hex.len() / 12;
+        if self.offsets_freq != freq || self.offsets_ns.len() < n {
+            self.offsets_freq = freq;
+            self.offsets_ns = (0..n.max(SAMPLES_PER_PAGE))
+                .map(|i| (i as f64 * 1e9 / freq).round() as i64)
+                .collect();
+        }
         let c = self.cal;
         let s = &mut out.samples;
-        for i in 0..n {
-            let digits = &hex[i * 12..i * 12 + 12];
+        for (i, digits) in hex.chunks_exact(12).enumerate() {
             let mut v: u64 = 0;
-            let mut ok = true;
+            let mut bad = 0u8;
             for &d in digits {
-                match hex_digit(d) {
-                    Some(x) => v = (v << 4) | u64::from(x),
-                    None => ok = false,
-                }
+                let x = HEX_VALUE[usize::from(d)];
+                bad |= x;
+                v = (v << 4) | u64::from(x & 0x0f);
             }
-            if !ok {
+            if bad > 0x0f {
                 out.issues.push(issue(format!(
                     "page {index} at byte {offset}: sample {i} is not hexadecimal; the rest of the page is skipped"
                 )));
@@ -198,8 +231,7 @@ impl PageDecoder {
             };
             let raw = [axis(36), axis(24), axis(12)];
             let light_raw = ((v >> 2) & 0x3ff) as f64;
-            s.time_ns
-                .push(t0.saturating_add((i as f64 * 1e9 / freq).round() as i64));
+            s.time_ns.push(t0.saturating_add(self.offsets_ns[i]));
             s.acc_g.push([
                 (raw[0] * 100.0 - c.offset[0]) / c.gain[0],
                 (raw[1] * 100.0 - c.offset[1]) / c.gain[1],

@@ -10,7 +10,7 @@
 //! second to the exit are filled with the last sample, flagged `filled` (the convention of
 //! pygt3x and ActiLife). A record whose checksum fails is skipped and reported.
 
-use super::{unpack_12bit, Decoded, Issue, NS_PER_S};
+use super::{value_12bit, Decoded, Issue, NS_PER_S};
 
 const SEPARATOR: u8 = 0x1e;
 const HEADER: usize = 8;
@@ -38,11 +38,15 @@ pub struct LogDecoder {
     last_timestamp: Option<u32>,
     resyncing: bool,
     record_offset: u64,
+    /// `i * 1 s / rate` in ns for the samples of one second.
+    offsets_ns: Vec<i64>,
 }
 
 impl LogDecoder {
     pub fn new(rate_hz: u32, scale_counts_per_g: f64) -> Self {
+        let rate = i64::from(rate_hz.max(1));
         LogDecoder {
+            offsets_ns: (0..rate).map(|i| i * NS_PER_S / rate).collect(),
             rate_hz: rate_hz.max(1),
             scale_counts_per_g,
             pending: Vec::new(),
@@ -62,10 +66,24 @@ impl LogDecoder {
     }
 
     pub fn feed(&mut self, data: &[u8]) -> Decoded {
-        self.pending.extend_from_slice(data);
         let mut out = Decoded::default();
+        let joined: Vec<u8>;
+        let buf: &[u8] = if self.pending.is_empty() {
+            data
+        } else {
+            let mut b = std::mem::take(&mut self.pending);
+            b.extend_from_slice(data);
+            joined = b;
+            &joined
+        };
+        // Stored samples take at least 4.5 bytes each (12-bit ACTIVITY): reserve for them
+        // once (idle-sleep fill grows the vectors further).
+        let room = buf.len() * 2 / 9;
+        let s = &mut out.samples;
+        s.time_ns.reserve(room);
+        s.acc_g.reserve(room);
+        s.filled.reserve(room);
         let mut pos = 0usize;
-        let buf = std::mem::take(&mut self.pending);
         while pos < buf.len() {
             if buf[pos] != SEPARATOR {
                 let skip_from = pos;
@@ -195,24 +213,31 @@ impl LogDecoder {
             return;
         }
         for sec in first..end_s {
-            self.push_second(sec, &[values], true, out);
+            self.fill_second(sec, values, out);
         }
         self.last_second = Some(end_s - 1);
     }
 
-    fn push_second(&self, sec: u32, rows: &[[f64; 3]], filled: bool, out: &mut Decoded) {
-        let n = if filled {
-            self.rate_hz as usize
-        } else {
-            rows.len()
-        };
+    /// Times and flags of the last `n` samples in `out`, which are of second `sec`.
+    fn time_second(&self, sec: u32, n: usize, filled: bool, out: &mut Decoded) {
         let s = &mut out.samples;
+        let base = i64::from(sec) * NS_PER_S;
         for i in 0..n {
-            s.time_ns
-                .push(i64::from(sec) * NS_PER_S + i as i64 * NS_PER_S / i64::from(self.rate_hz));
-            s.acc_g.push(if filled { rows[0] } else { rows[i] });
-            s.filled.push(filled);
+            let offset = match self.offsets_ns.get(i) {
+                Some(&o) => o,
+                None => i as i64 * NS_PER_S / i64::from(self.rate_hz),
+            };
+            s.time_ns.push(base + offset);
         }
+        s.filled.resize(s.filled.len() + n, filled);
+    }
+
+    /// One second of the last stored sample, marked filled.
+    fn fill_second(&self, sec: u32, values: [f64; 3], out: &mut Decoded) {
+        let n = self.rate_hz as usize;
+        let s = &mut out.samples;
+        s.acc_g.resize(s.acc_g.len() + n, values);
+        self.time_second(sec, n, true, out);
     }
 
     fn record(&mut self, kind: u8, ts: u32, payload: &[u8], out: &mut Decoded) {
@@ -227,33 +252,32 @@ impl LogDecoder {
             }
             ACTIVITY | ACTIVITY2 if payload.len() > 1 => {
                 let k = self.scale_counts_per_g;
-                let rows: Vec<[f64; 3]> = if kind == ACTIVITY {
-                    unpack_12bit(payload)
-                        .chunks_exact(3)
-                        .map(|v| {
-                            [
-                                f64::from(v[1]) / k,
-                                f64::from(v[0]) / k,
-                                f64::from(v[2]) / k,
-                            ]
-                        })
-                        .collect()
+                let acc = &mut out.samples.acc_g;
+                let before = acc.len();
+                if kind == ACTIVITY {
+                    // Y, X, Z
+                    let values = payload.len() * 8 / 12;
+                    for j in (0..values / 3).map(|j| 3 * j) {
+                        acc.push([
+                            f64::from(value_12bit(payload, j + 1)) / k,
+                            f64::from(value_12bit(payload, j)) / k,
+                            f64::from(value_12bit(payload, j + 2)) / k,
+                        ]);
+                    }
                 } else {
-                    payload
-                        .chunks_exact(6)
-                        .map(|c| {
-                            let a = |o: usize| f64::from(i16::from_le_bytes([c[o], c[o + 1]])) / k;
-                            [a(0), a(2), a(4)]
-                        })
-                        .collect()
-                };
-                if rows.is_empty() {
+                    for c in payload.chunks_exact(6) {
+                        let a = |o: usize| f64::from(i16::from_le_bytes([c[o], c[o + 1]])) / k;
+                        acc.push([a(0), a(2), a(4)]);
+                    }
+                }
+                let n = acc.len() - before;
+                if n == 0 {
                     return;
                 }
+                self.last_values = acc.last().copied();
                 self.idle_since = None;
-                self.push_second(ts, &rows, false, out);
+                self.time_second(ts, n, false, out);
                 self.last_second = Some(ts);
-                self.last_values = rows.last().copied();
             }
             _ => {}
         }
@@ -302,15 +326,19 @@ impl ActivityBinDecoder {
     fn decode(&mut self, n_bytes: usize) -> Decoded {
         let mut out = Decoded::default();
         let k = self.scale_counts_per_g;
-        for v in unpack_12bit(&self.pending[..n_bytes]).chunks_exact(3) {
+        let bytes = &self.pending[..n_bytes];
+        let n = n_bytes * 8 / 12 / 3;
+        out.samples.time_ns.reserve(n);
+        out.samples.acc_g.reserve(n);
+        for j in (0..n).map(|i| 3 * i) {
             let t = self
                 .start_ns
                 .saturating_add((self.samples as f64 * 1e9 / self.rate_hz).round() as i64);
             out.samples.time_ns.push(t);
             out.samples.acc_g.push([
-                f64::from(v[1]) / k,
-                f64::from(v[0]) / k,
-                f64::from(v[2]) / k,
+                f64::from(value_12bit(bytes, j + 1)) / k,
+                f64::from(value_12bit(bytes, j)) / k,
+                f64::from(value_12bit(bytes, j + 2)) / k,
             ]);
             self.samples += 1;
         }

@@ -93,23 +93,23 @@ pub(crate) fn civil_to_unix_s(
     )
 }
 
-/// 12-bit big-endian packed values (ActiGraph), sign-extended; a trailing partial value is
-/// dropped.
-pub(crate) fn unpack_12bit(bytes: &[u8]) -> Vec<i32> {
-    let n = bytes.len() * 8 / 12;
-    let mut out = Vec::with_capacity(n);
-    for k in 0..n {
-        let bit = k * 12;
-        let byte = bit / 8;
-        let v = if bit % 8 == 0 {
-            ((bytes[byte] as u32) << 4) | ((bytes[byte + 1] as u32) >> 4)
-        } else {
-            (((bytes[byte] as u32) & 0x0f) << 8) | bytes[byte + 1] as u32
-        };
-        let v = v as i32;
-        out.push(if v > 2047 { v - 4096 } else { v });
+/// The `k`-th of the 12-bit big-endian packed values in `bytes` (ActiGraph), sign-extended;
+/// needs `(k + 1) * 12 <= bytes.len() * 8` (a trailing partial value is not a value).
+#[inline]
+pub(crate) fn value_12bit(bytes: &[u8], k: usize) -> i32 {
+    let bit = k * 12;
+    let byte = bit / 8;
+    let v = if bit % 8 == 0 {
+        ((bytes[byte] as u32) << 4) | ((bytes[byte + 1] as u32) >> 4)
+    } else {
+        (((bytes[byte] as u32) & 0x0f) << 8) | bytes[byte + 1] as u32
+    };
+    let v = v as i32;
+    if v > 2047 {
+        v - 4096
+    } else {
+        v
     }
-    out
 }
 
 #[cfg(test)]
@@ -128,8 +128,9 @@ mod tests {
     #[test]
     fn unpack_12bit_matches_the_actigraph_example() {
         // GT3X format documentation, Activity record example: Y=6, X=8, Z=-323.
-        let v = unpack_12bit(&[0x00, 0x60, 0x08, 0xEB, 0xD0]);
-        assert_eq!(&v[..3], &[6, 8, -323]);
+        let bytes = [0x00, 0x60, 0x08, 0xEB, 0xD0];
+        let v: Vec<i32> = (0..3).map(|k| value_12bit(&bytes, k)).collect();
+        assert_eq!(v, [6, 8, -323]);
     }
 }
 
