@@ -32,11 +32,23 @@ class Gt3xRecording(DeviceRecording):
     def __init__(self, path: str | Path, tz: str | None = None) -> None:
         super().__init__(path)
         try:
-            with zipfile.ZipFile(self.path) as z:
-                names = z.namelist()
-                info_text = z.read("info.txt").decode("utf-8-sig", errors="replace")
-        except (zipfile.BadZipFile, KeyError) as exc:
+            archive = zipfile.ZipFile(self.path)
+        except zipfile.BadZipFile as exc:
             raise FormatError(f"{self.path.name}: not a readable .gt3x archive ({exc})") from None
+        # The open archive is lent to the _pieces that _make_meta starts, so the archive's
+        # directory is read once (that member stream outlives this close).
+        self._archive: zipfile.ZipFile | None = archive
+        try:
+            with archive:
+                try:
+                    info_text = archive.read("info.txt").decode("utf-8-sig", errors="replace")
+                except KeyError as exc:
+                    raise FormatError(f"{self.path.name}: not a readable .gt3x archive ({exc})") from None
+                self._read_info(info_text, archive.namelist(), tz)
+        finally:
+            self._archive = None
+
+    def _read_info(self, info_text: str, names: list[str], tz: str | None) -> None:
         self.info = {k.strip(): v.strip() for k, v in (ln.split(":", 1) for ln in info_text.splitlines() if ":" in ln)}
         info = self.info
         self.layout = "log.bin" if "log.bin" in names else "activity.bin"
@@ -78,7 +90,8 @@ class Gt3xRecording(DeviceRecording):
             except (KeyError, ValueError):
                 raise FormatError(f'{self.path.name}: info.txt has no usable "Start Date"') from None
             dec = _core.Gt3xActivityBinDecoder(start_ns, float(self.rate_hz), self.scale)
-        with zipfile.ZipFile(self.path) as z, z.open(self.layout) as fh:
+        archive = self._archive or zipfile.ZipFile(self.path)
+        with archive as z, z.open(self.layout) as fh:
             size = FIRST_READ_BYTES
             while True:
                 data = fh.read(size)
