@@ -227,7 +227,7 @@ def test_analyzer_state_refused_when_it_does_not_fit():
     from kinetrack.errors import KinetrackError
 
     t, a, g, q = _resume_recording()
-    n = 12000
+    n = 20000  # 800 s: the first gait window (to 600 s, decided at 610 s) has steps
     an = ActivityAnalyzer()
     an.add(t[:n], a[:n], g[:n], q[:n])
     state = an.get_state()

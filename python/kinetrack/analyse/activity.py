@@ -316,14 +316,11 @@ class ActivityAnalyzer:
             list(self._gait_more),
             self._last_t,
             self._ic_done_s,
-            self._nonwear.get_state(),
         )
 
     def _restore(self, snap: tuple) -> None:
-        lists, self._epoch_tail, self._gait_ctx, self._gait_more, self._last_t, self._ic_done_s, nonwear = snap
+        lists, self._epoch_tail, self._gait_ctx, self._gait_more, self._last_t, self._ic_done_s = snap
         self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns = lists
-        self._nonwear = _core.NonwearAccumulator(**self._fingerprint()["nonwear"])
-        self._nonwear.set_state(nonwear)
 
     def _add_checked(self, c: dict) -> None:
         self._last_t = float(c["t"][-1])
@@ -332,17 +329,23 @@ class ActivityAnalyzer:
         # the remainder is analysed in place. Every piece ends on an epoch boundary, so the
         # epochs equal one run.
         t, tail = c["t"], self._epoch_tail
+        worn: list[tuple[np.ndarray, np.ndarray]] = []
         last_boundary = np.floor(t[-1] / ENMO_EPOCH_S) * ENMO_EPOCH_S
         if tail is not None and len(tail["t"]) and tail["t"][0] >= last_boundary:
             self._epoch_tail = _cat(tail, c)  # the whole chunk is still in the open epoch
         else:
             cut = int(np.searchsorted(t, last_boundary))
             head = min(cut, int(np.searchsorted(t, (np.floor(t[0] / ENMO_EPOCH_S) + 1) * ENMO_EPOCH_S)))
-            self._epochs(_cat(tail, _take(c, slice(0, head))))
-            self._epochs(_take(c, slice(head, cut)))
+            self._epochs(_cat(tail, _take(c, slice(0, head))), worn)
+            self._epochs(_take(c, slice(head, cut)), worn)
             self._epoch_tail = _take(c, slice(cut, None))
         self._gait_more.append(c)
         self._gait_windows(self._last_t)
+        # The non-wear accumulator (the only running state in the core) takes the pieces last,
+        # when nothing else can refuse the chunk (it checks only what `add` checked), so a
+        # refused chunk is undone without a copy of its state.
+        for t, a in worn:
+            self._nonwear.add(t, a)
 
     def _gait_join(self) -> dict | None:
         if self._gait_more:
@@ -361,14 +364,19 @@ class ActivityAnalyzer:
         fine = _core.classify_posture(d["t"], d["a"], epoch_s=FINE_EPOCH_S, **self.posture_params)
         return enmo, post, (fine["index"], fine["inclination_deg"].astype(np.float32))
 
-    def _epochs(self, d: dict) -> None:
+    def _epochs(self, d: dict, nonwear_later: list | None = None) -> None:
+        """Keep the epochs of `d` (a piece ending on an epoch boundary, or the last one); its
+        samples go to the non-wear accumulator now or, with `nonwear_later`, onto that list."""
         if len(d["t"]) == 0:
             return
         enmo, post, fine = self._epoch_rows(d)
         self._enmo.append(enmo)
         self._posture.append(post)
         self._fine.append(fine)
-        self._nonwear.add(d["t"], d["a"])
+        if nonwear_later is None:
+            self._nonwear.add(d["t"], d["a"])
+        else:
+            nonwear_later.append((d["t"], d["a"]))
 
     def _gait_windows(self, complete_to_s: float) -> None:
         """Decide every gait window whose samples are all in: those ending GAIT_OVERLAP_S or

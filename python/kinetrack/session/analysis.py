@@ -157,7 +157,10 @@ class AnalysisStage:
     def _flush(self) -> None:
         if not self._buf:
             return
-        t, a, g, q = (np.concatenate([b[i] for b in self._buf]) for i in range(4))
+        if len(self._buf) == 1:  # a block as large as FEED_BLOCK_S came whole: no copy
+            t, a, g, q = self._buf[0]
+        else:
+            t, a, g, q = (np.concatenate([b[i] for b in self._buf]) for i in range(4))
         self._buf = []
         self.an.add(t, a, g, q)
 
