@@ -90,6 +90,11 @@ def add_arguments(p) -> None:
     p.add_argument("--devices", default="10,20,40,60,80", help="device ramp (default 10,20,40,60,80)")
     p.add_argument("--step-s", type=float, default=15.0, help="seconds of load per step")
     p.add_argument("--p99-ms", type=float, default=100.0, help="sustained: end-to-end p99 at most this")
+    p.add_argument(
+        "--full-ramp",
+        action="store_true",
+        help="run every step even after one is not sustained (CPU per role at every load)",
+    )
     p.add_argument("--no-takeover", action="store_true", help="skip the kill -9 takeover measurement")
     p.add_argument("--drain-devices", type=int, default=60, help="backlog-drain capacity test: devices (0 = skip)")
     p.add_argument(

@@ -44,7 +44,7 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
     ing = Ingest(storage, RawLog(work / "ingest-raw"), bus)
     ing.start()
     roles = RoleCpu(args.nats, args.database, lambda: [w.proc.pid for w in workers if w.proc.poll() is None])
-    best = 0
+    best, failed = 0, False
     try:
         for step, n in enumerate(int(x) for x in args.devices.split(",")):
             ids = [f"s{step}-{i:04d}" for i in range(n)]
@@ -70,8 +70,9 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
             p99 = max((s["latency_p99_ms"] for s in lat), default=None)
             p50 = float(np.median([s["latency_p50_ms"] for s in lat])) if lat else None
             sustained = done >= 0.99 * expected and p99 is not None and p99 <= args.p99_ms
-            if sustained:
+            if sustained and not failed:  # the largest step with every smaller one sustained too
                 best = n
+            failed = failed or not sustained
             records.append(
                 record(
                     "step",
@@ -93,7 +94,7 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
                     **bottleneck(cpu, expected / wall_s, len(os.sched_getaffinity(0))),
                 )
             )
-            if not sustained:
+            if not sustained and not args.full_ramp:
                 break
         records.append(
             record("devices", best, "devices", workers=n_workers, pinned=pin, rate_hz=RATE_HZ, p99_goal_ms=args.p99_ms)
