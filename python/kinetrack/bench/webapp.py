@@ -42,6 +42,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="write the JSON records here")
 
 
+# The list page's own marks (`window.kinetrackListTiming`): instants since navigation start,
+# then the durations of the first render's parts.
+LIST_STAGES = (
+    ("html_ms", "at_html_received"),
+    ("script_ms", "at_script_started"),
+    ("modules_end_ms", "at_modules_loaded"),
+    ("me_ms", "at_signed_in_user_read"),
+    ("api_patients_end_ms", "at_patients_api_received"),
+    ("api_today_end_ms", "at_today_api_received"),
+    ("data_ms", "at_json_parsed"),
+    ("built_ms", "at_table_built"),
+    ("painted_ms", "at_table_painted"),
+    ("sort_ms", "filter_sort"),
+    ("rows_ms", "build_rows"),
+    ("append_ms", "append_rows"),
+    ("layout_ms", "style_layout"),
+)
+
+
 def _sign_in(browser, url: str, username: str) -> None:
     from selenium.webdriver.common.by import By
 
@@ -104,11 +123,54 @@ def _start_streaming(srv, n: int, watched_chunk_s: float, background_chunk_s: fl
     return gateways
 
 
-def _live(browser, srv, args, rec) -> None:
+# The watched sample's way to the screen, stage by stage: (name, from, to) over the instants of
+# one drawn message's newest sample — taken, upload sent (the gateway's), upload arrived,
+# analysis began, session done, pushed, message in the page, on screen.
+STAGES = (
+    ("chunk_wait", "taken", "sent"),
+    ("upload", "sent", "arrived"),
+    ("ingest_queue", "arrived", "fed"),
+    ("session", "fed", "analysed"),
+    ("store_publish", "analysed", "pushed"),
+    ("push", "pushed", "received"),
+    ("draw", "received", "drawn"),
+)
+
+
+def breakdown(rows: list, sends) -> dict[str, np.ndarray]:
+    """Per-stage delays (ms) of the page's `kinetrackLive.breakdown` rows ([taken, arrived, fed,
+    analysed, pushed, received, drawn], unix ms), each matched to the gateway upload that carried
+    its newest sample (`SimGateway.sends`: newest sample's instant, sent, answered; unix s) by
+    that sample's instant (within 3 ms); rows without a match or with a missing instant are left
+    out. Also 'total' (taken → drawn) and 'upload_answered' (sent → the gateway had its answer)."""
+    if not rows or not sends:
+        return {}
+    s = np.asarray(list(sends), np.float64) * 1000.0
+    s = s[np.argsort(s[:, 0])]
+    names = ("taken", "arrived", "fed", "analysed", "pushed", "received", "drawn")
+    out: dict[str, list] = {k: [] for k, _, _ in STAGES} | {"total": [], "upload_answered": []}
+    for r in rows:
+        if any(v is None for v in r):
+            continue
+        at = dict(zip(names, r))
+        k = int(np.clip(np.searchsorted(s[:, 0], at["taken"]), 1, len(s) - 1))
+        k = k if abs(s[k, 0] - at["taken"]) < abs(s[k - 1, 0] - at["taken"]) else k - 1
+        if abs(s[k, 0] - at["taken"]) > 3.0:
+            continue
+        at["sent"] = s[k, 1]
+        for name, a, b in STAGES:
+            out[name].append(at[b] - at[a])
+        out["total"].append(at["drawn"] - at["taken"])
+        out["upload_answered"].append(s[k, 2] - s[k, 1])
+    return {k: np.asarray(v) for k, v in out.items() if v}
+
+
+def _live(browser, srv, args, rec, watched) -> None:
     browser.driver.get(srv.url + "/app/patients/p0000")
     _wait(browser, "window.kinetrackLive && window.kinetrackLive.quat", 120, "live samples on the page")
     browser.driver.execute_script(
-        "window.kinetrackLive.latencies_ms.length = 0; window.kinetrackLive.page_latencies_ms.length = 0"
+        "const s = window.kinetrackLive; s.latencies_ms.length = 0; s.page_latencies_ms.length = 0;"
+        " if (s.breakdown) s.breakdown.length = 0"
     )
     fps, lag, t_end = [], [], time.monotonic() + args.live_s
     frames0 = browser.driver.execute_script("return window.kinetrackLive.frames")
@@ -136,6 +198,13 @@ def _live(browser, srv, args, rec) -> None:
     if lag:
         rec("server_lag_p50_ms", float(np.percentile(lag, 50)), "ms")
         rec("server_lag_max_ms", float(np.max(lag)), "ms")
+    # Where the newest sample of each drawn message spent its time (p50 / p99 per stage).
+    stages = breakdown(browser.driver.execute_script("return window.kinetrackLive.breakdown"), watched.sends)
+    for name, v in stages.items():
+        rec(f"newest_sample_{name}_p50_ms", float(np.percentile(v, 50)), "ms")
+        rec(f"newest_sample_{name}_p99_ms", float(np.percentile(v, 99)), "ms")
+    if stages:
+        rec("newest_sample_messages_traced", float(len(stages["total"])), "1")
 
 
 def _memory(browser, srv, args, rec) -> None:
@@ -169,7 +238,7 @@ def _list_load(browser, srv, args, rec) -> None:
     for k in range(n_have, args.list_patients):
         add_patient(srv, f"q{k:04d}", f"Listed {k:04d}", ("Europe/Zurich", "America/New_York", "Asia/Tokyo")[k % 3])
     _sign_in(browser, srv.url, "admin")
-    times = []
+    times, stages = [], []
     for _ in range(args.repeats):
         browser.driver.get(srv.url + "/app/")
         _wait(
@@ -179,8 +248,16 @@ def _list_load(browser, srv, args, rec) -> None:
             "the list",
         )
         times.append(browser.driver.execute_script("return window.kinetrackListLoaded"))
+        stages.append(
+            _wait(browser, "window.kinetrackListTiming.painted_ms && window.kinetrackListTiming", 30, "paint")
+        )
     rec("patient_list_load_ms_median", float(np.median(times)), "ms")
     rec("patient_list_load_ms_max", float(np.max(times)), "ms")
+    # Where the page's time goes (medians; instants are ms since navigation start).
+    for key, name in LIST_STAGES:
+        vals = [s[key] for s in stages if s.get(key) is not None]
+        if vals:
+            rec(f"patient_list_{name}_ms_median", float(np.median(vals)), "ms")
     # The two API reads the list makes, timed from Python against the same server (its share;
     # /web/today answers from its 20-s per-user cache after the first read).
     for path, name in (("/patients?limit=1000", "api_patients_1000_ms"), ("/web/today", "api_web_today_ms")):
@@ -229,7 +306,7 @@ def run(args: argparse.Namespace) -> int:
             if "live" not in args.skip or "memory" not in args.skip:
                 gateways = _start_streaming(srv, args.patients, args.chunk_s, args.background_chunk_s)
             if "live" not in args.skip:
-                _live(browser, srv, args, rec)
+                _live(browser, srv, args, rec, gateways[0])
             if "memory" not in args.skip:
                 _memory(browser, srv, args, rec)
             for g in gateways:

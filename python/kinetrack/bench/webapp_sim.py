@@ -18,6 +18,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -171,6 +172,8 @@ class SimGateway:
     sent_bytes: int = 0
     chunks: int = 0
     errors: list = field(default_factory=list)
+    # Per upload, wall clock (unix s): the newest sample's instant, the request sent, its answer.
+    sends: deque = field(default_factory=lambda: deque(maxlen=20000))
 
     def __post_init__(self) -> None:
         from ..sim import simulate
@@ -267,7 +270,9 @@ class SimGateway:
                         self.token, self.device_id, self.stream, seq, offset, sha, sent_at
                     ),
                 }
+                posted = time.time()
                 status, out = api.call("POST", f"{base}/chunks/{seq}", headers=headers, raw=body)
+                self.sends.append((self.wall_of(float(self.dev_time_s[upto - 1])), posted, time.time()))
                 if status != 200:
                     self.errors.append(f"chunk {seq}: {status} {out}")
                     return

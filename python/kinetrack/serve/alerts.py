@@ -60,6 +60,13 @@ class AlertService:
                     "posture_now": status.get("posture_now"),
                     "enmo_mg_now": status.get("enmo_mg_now"),
                     "sent_at": time.time(),
+                    # Wall-clock instants (unix s) of the newest sample's way through the server:
+                    # its chunk's upload arrived, analysis began, the session was done.
+                    "timing": {
+                        "arrived": worker.arrived_at,
+                        "fed": worker.fed_at[0] if worker.fed_at else None,
+                        "analysed": worker.fed_at[1] if worker.fed_at else None,
+                    },
                 },
             )
 

@@ -94,6 +94,8 @@ class StreamWorker:
         # session state is checkpointed only between chunks, never inside one.
         self.partial: list | None = None
         self.arrived: dict[int, float] = {}
+        self.fed_at: tuple[float, float] | None = None  # wall clock of the latest feed: began, session done
+        self.arrived_at: float | None = None  # wall clock the newest analysed chunk's upload arrived
         self.ack_seq = -1
         self._touched_days: dict[str, float] = {}
         self._stored_days: dict[str, float] = {}
@@ -181,6 +183,7 @@ class StreamWorker:
     def feed(self, seqs: list[int], data: bytes) -> None:
         now = time.time()
         out = self.session.feed_bytes(data)
+        self.fed_at = (now, time.time())
         epochs, events, days, alerts = [], [], [], []
         if out.samples is not None and len(out.samples):
             self._count_received(out.samples.time_s)
@@ -532,6 +535,7 @@ class AnalysisPool:
             t = w.arrived.pop(q, None)
             if t:
                 self.latency_s.append((done - t, w.patient_id))
+                w.arrived_at = time.time() - (done - t)
         self.chunks_analysed += len(seqs)
         st = self.status.setdefault(w.patient_id, {"patient_id": w.patient_id})
         st.update(device_id=w.device_id, stream=w.stream, analysed_seq=w.seq, ack_seq=w.ack_seq, qc=out.qc)

@@ -8,7 +8,7 @@ const patients = new Map(); // id -> Patient (name, tz)
 const cards = new Map(); // alert id -> card element
 let role = "viewer";
 let audio = null;
-const seen = { received: [], new_at_ms: {} };
+const seen = { received: [], new_at_ms: {}, tones: 0 }; // tones: urgent tones played
 window.kinetrackAlerts = seen;
 
 function tzOf(a) {
@@ -122,6 +122,7 @@ function beep() {
   o.connect(g).connect(audio.destination);
   o.start();
   o.stop(audio.currentTime + 0.6);
+  seen.tones += 1;
 }
 
 function urgentCue(a) {

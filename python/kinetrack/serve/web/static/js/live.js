@@ -128,6 +128,7 @@ export class Live {
     this.latest = null; // newest sample: {t, t_utc, quat, down, acc, gyr}
     this.pending = []; // wall-clock times of the samples received since the last frame
     this.received = []; // page times at which the messages of those samples arrived
+    this.traced = []; // the newest sample's way through the server, per message (see `breakdown`)
     this.drawnT = null;
     this.frames = 0;
     this.fpsFrames = 0;
@@ -144,6 +145,9 @@ export class Live {
       latency_ms: null,
       latencies_ms: [],
       page_latencies_ms: [],
+      // Per drawn message, wall-clock instants (unix ms) of its newest sample: taken (t_utc),
+      // upload arrived, analysis began, session done, pushed, message in, on screen (bounded).
+      breakdown: [],
       samples: 0,
       posture: null,
       enmo_mg: null,
@@ -204,8 +208,14 @@ export class Live {
     // Drawn with the next frame; bounded while frames do not run (tab hidden or paused).
     if (m.t_utc && !this.paused) for (const u of m.t_utc) this.pending.push(u);
     if (!this.paused) this.received.push(performance.now()); // the page's own part: message in → on screen
+    if (!this.paused && m.timing && t_utc) {
+      const k = m.timing;
+      const ms = (v) => (v === null || v === undefined ? null : v * 1000);
+      this.traced.push([t_utc * 1000, ms(k.arrived), ms(k.fed), ms(k.analysed), ms(m.sent_at), performance.timeOrigin + performance.now()]);
+    }
     if (this.pending.length > 5000) this.pending.splice(0, this.pending.length - 5000);
     if (this.received.length > 500) this.received.splice(0, this.received.length - 500);
+    if (this.traced.length > 500) this.traced.splice(0, this.traced.length - 500);
     this.latest = {
       t: m.t[last],
       t_utc,
@@ -259,6 +269,9 @@ export class Live {
         const now_rel = performance.now();
         for (const r of this.received) this.state.page_latencies_ms.push(now_rel - r);
         this.received.length = 0;
+        for (const r of this.traced) this.state.breakdown.push([...r, now_ms]);
+        this.traced.length = 0;
+        if (this.state.breakdown.length > LATENCY_KEEP / 4) this.state.breakdown.splice(0, this.state.breakdown.length - LATENCY_KEEP / 8);
         if (this.state.page_latencies_ms.length > LATENCY_KEEP) this.state.page_latencies_ms.splice(0, this.state.page_latencies_ms.length - LATENCY_KEEP / 2);
         if (this.state.latencies_ms.length > LATENCY_KEEP) this.state.latencies_ms.splice(0, this.state.latencies_ms.length - LATENCY_KEEP / 2);
       }

@@ -76,6 +76,7 @@ function setupReport() {
       return;
     }
     const blob = await res.blob();
+    window.kinetrackReport = { from: from.value, to: to.value, bytes: blob.size, type: blob.type };
     const a = h("a", { href: URL.createObjectURL(blob), download: `kinetrack-${pid}-${from.value}-${to.value}.html` });
     document.body.append(a);
     a.click();

@@ -29,13 +29,32 @@ function stateCell(p) {
   return h("span", { class: "state never" }, "never seen");
 }
 
-// 24 hourly values (null = no data) drawn as bars on a small canvas, with a text alternative.
+// Sparklines are drawn when their row scrolls into view: a 2-D context per canvas for a
+// thousand rows off screen costs more than the whole table.
+const sparkValues = new WeakMap();
+const sparkObserver = new IntersectionObserver((entries) => {
+  for (const e of entries) {
+    if (!e.isIntersecting) continue;
+    sparkObserver.unobserve(e.target);
+    drawSpark(e.target, sparkValues.get(e.target));
+  }
+});
+
+// 24 hourly values (null = no data) as bars on a small canvas, with a text alternative.
 function sparkline(values) {
   const c = h("canvas", { class: "spark", width: 120, height: 26, role: "img" });
   if (!values || !values.length) {
     c.setAttribute("aria-label", "no activity data today");
     return c;
   }
+  const peak = values.reduce((m, v, i) => (v !== null && v > (values[m] ?? -1) ? i : m), 0);
+  c.setAttribute("aria-label", `hourly activity today, highest at hour ${peak}: ${Math.round(values[peak])} mg`);
+  sparkValues.set(c, values);
+  sparkObserver.observe(c);
+  return c;
+}
+
+function drawSpark(c, values) {
   const g = c.getContext("2d");
   const max = Math.max(50, ...values.filter((v) => v !== null));
   const w = 120 / values.length;
@@ -47,9 +66,7 @@ function sparkline(values) {
     g.fillStyle = v >= 69.1 ? "#d07a00" : "#1f7a8c";
     g.fillRect(i * w + 0.5, 25 - bh, Math.max(1, w - 1), bh);
   });
-  const peak = values.reduce((m, v, i) => (v !== null && v > (values[m] ?? -1) ? i : m), 0);
-  c.setAttribute("aria-label", `hourly activity today, highest at hour ${peak}: ${Math.round(values[peak])} mg`);
-  return c;
+  c.dataset.drawn = "1";
 }
 
 const hasActivity = (values) => Array.isArray(values) && values.some((v) => v !== null && v !== undefined);
@@ -76,21 +93,47 @@ function row(p) {
 
 let patients = [];
 
+// Rows in the table: the most urgent PAGE_ROWS first, more on request (laying out a thousand
+// rows costs the browser ~0.4 s on a loaded 2-core box, and the top of the list is what matters).
+// `?rows=N` sets the page size.
+const PAGE_ROWS = Math.max(1, Number(new URLSearchParams(location.search).get("rows")) || 100);
+let rowLimit = PAGE_ROWS;
+
 function render() {
+  const tStart = performance.now();
   const q = document.getElementById("search").value.trim().toLowerCase();
   const shown = patients
     .filter((p) => !q || String(p.id).toLowerCase().includes(q) || String(p.name || "").toLowerCase().includes(q))
     .sort(urgencyOrder);
+  const rows = shown.slice(0, rowLimit);
+  const t0 = performance.now();
   const tbody = clear(document.querySelector("#patients tbody"));
   const frag = document.createDocumentFragment();
-  for (const p of shown) frag.append(row(p));
+  for (const p of rows) frag.append(row(p));
+  const t1 = performance.now();
   tbody.append(frag);
-  document.getElementById("count").textContent = `${shown.length} of ${patients.length} patients`;
+  if (!timing.rows_ms) {
+    const t2 = performance.now();
+    void tbody.offsetHeight; // the first render's style and layout, timed here (they are due before its paint anyway)
+    Object.assign(timing, { sort_ms: t0 - tStart, rows_ms: t1 - t0, append_ms: t2 - t1, layout_ms: performance.now() - t2 });
+  }
+  const rest = shown.length - rows.length;
+  const more = document.getElementById("more");
+  more.hidden = rest <= 0;
+  more.textContent = `Show ${Math.min(rest, PAGE_ROWS)} more (${rest} not shown)`;
+  const of = rows.length < shown.length ? `${rows.length} shown of ${shown.length} matching, ` : "";
+  document.getElementById("count").textContent = `${of}${shown.length} of ${patients.length} patients`;
   document.body.dataset.rendered = String(shown.length);
+  document.body.dataset.rows = String(rows.length);
 }
 
-async function load() {
-  const [list, today] = await Promise.all([getAll("/patients"), get("/web/today")]);
+// Where the first load's time goes (ms since navigation start), for `kinetrack bench webapp`.
+const timing = { script_ms: performance.now() };
+window.kinetrackListTiming = timing;
+
+async function load(first = null) {
+  const [list, today] = await (first || Promise.all([getAll("/patients"), get("/web/today")]));
+  if (!timing.data_ms) timing.data_ms = performance.now();
   const byId = new Map(today.items.map((t) => [t.patient_id, t]));
   for (const p of list) p.today = byId.get(p.id) || {};
   patients = list;
@@ -98,10 +141,33 @@ async function load() {
 }
 
 async function main() {
+  // The list's two reads start with the signed-in user's, not after it (a missing session
+  // answers 401 to all three and the page goes to sign-in).
+  const first = Promise.all([getAll("/patients"), get("/web/today")]);
+  first.catch(() => {}); // handled where load() awaits it
   await startPage("Patients");
-  document.getElementById("search").addEventListener("input", render);
-  await load();
+  timing.me_ms = performance.now();
+  document.getElementById("search").addEventListener("input", () => {
+    rowLimit = PAGE_ROWS;
+    render();
+  });
+  document.getElementById("more").addEventListener("click", () => {
+    rowLimit += PAGE_ROWS;
+    render();
+  });
+  await load(first);
   window.kinetrackListLoaded = performance.now();
+  timing.built_ms = window.kinetrackListLoaded;
+  // Style, layout and paint of the table follow in the next frame.
+  requestAnimationFrame(() => setTimeout(() => (timing.painted_ms = performance.now()), 0));
+  const res = performance.getEntriesByType("resource");
+  const end = (part) => Math.max(0, ...res.filter((r) => r.name.includes(part)).map((r) => r.responseEnd));
+  Object.assign(timing, {
+    html_ms: performance.getEntriesByType("navigation")[0]?.responseEnd,
+    api_patients_end_ms: end("/api/v1/patients?"),
+    api_today_end_ms: end("/api/v1/web/today"),
+    modules_end_ms: Math.max(end("/js/ui.js"), end("/js/api.js"), end("/js/patients.js")),
+  });
   // Alerts and state changes re-read the list (debounced), so it stays current without reload.
   let pending = null;
   const refresh = () => {
