@@ -13,10 +13,9 @@ from kinetrack.serve.bus import ChunkReady
 from kinetrack.serve.config import ServeConfig
 from kinetrack.serve.rawlog import RawLog
 from kinetrack.serve.storage import open_storage
+from test_scale_checkpoint import CHUNK_BYTES, PROFILE, NoEvents
 from thesis_stream_oracle import oracle_encode, sent_packets
 
-PROFILE = "thesis-nelson2005"
-CHUNK_BYTES = 3300  # five seconds of the thesis device
 N_CHUNKS = 24  # two minutes: past the session's 30-s start-up, so epochs come out on both sides
 CHECKPOINT_SEQ = 13  # the taken-over worker's checkpoint covers chunks 0..13
 
@@ -26,11 +25,6 @@ def chunks() -> list[bytes]:
     ticks, data, _ = sent_packets("patient-day", 2, 1e9)
     raw = oracle_encode(ticks, data)
     return [raw[k : k + CHUNK_BYTES] for k in range(0, CHUNK_BYTES * N_CHUNKS, CHUNK_BYTES)]
-
-
-class NoEvents:
-    def analysed(self, worker, out, new_alerts, status) -> None:
-        pass
 
 
 def make_pool(tmp_path, name: str, pool_cls=AnalysisPool):
