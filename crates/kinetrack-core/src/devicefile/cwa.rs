@@ -137,13 +137,16 @@ impl CwaDecoder {
             start = need;
         }
         let rest = &data[start..];
-        // At most 120 samples a block: reserve once instead of growing four vectors.
+        // At most 120 samples a block: reserve once instead of growing the vectors.
         let room = (rest.len() / BLOCK_LEN + 1) * 120;
         let s = &mut out.samples;
         s.time_ns.reserve(room);
         s.acc_g.reserve(room);
         s.temperature_c.reserve(room);
         s.light.reserve(room);
+        if self.gyro_range_dps.is_some() {
+            s.gyr_dps.reserve(room / 3); // 40 samples a block with a gyroscope
+        }
         let mut chunks = rest.chunks_exact(BLOCK_LEN);
         for block in &mut chunks {
             self.block(block, &mut out);
@@ -274,42 +277,50 @@ impl CwaDecoder {
         let temperature_c = f64::from(temperature_raw) * 75.0 / 256.0 - 50.0;
         let light = f64::from(light_scale & 0x03ff);
         let s: &mut DeviceSamples = &mut out.samples;
-        let data = &b[30..510];
-        let i16at = |o: usize| f64::from(i16::from_le_bytes([data[o], data[o + 1]]));
-        for i in 0..n {
-            s.time_ns
-                .push(origin_ns + (i as i64 - shift) * ns_per_sample);
-            let o = i * bytes_per_sample;
-            if packed {
-                let v = u32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
+        // One pass per channel over exact-size iterators: no per-sample layout branch or
+        // capacity check.
+        let samples = b[30..510].chunks_exact(bytes_per_sample).take(n);
+        s.time_ns
+            .extend((0..n as i64).map(|i| origin_ns + (i - shift) * ns_per_sample));
+        let i16at = |c: &[u8], o: usize| f64::from(i16::from_le_bytes([c[o], c[o + 1]]));
+        if packed {
+            s.acc_g.extend(samples.map(|c| {
+                let v = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
                 let e = (v >> 30) as i32;
                 let axis = |bits: u32| {
                     let raw = (bits & 0x3ff) as i32;
                     let signed = if raw >= 512 { raw - 1024 } else { raw };
                     f64::from(signed << e) * acc_scale
                 };
-                s.acc_g.push([axis(v), axis(v >> 10), axis(v >> 20)]);
-            } else if n_axes == 3 {
-                s.acc_g.push([
-                    i16at(o) * acc_scale,
-                    i16at(o + 2) * acc_scale,
-                    i16at(o + 4) * acc_scale,
-                ]);
-            } else {
-                s.gyr_dps.push([
-                    i16at(o) * gyro_scale,
-                    i16at(o + 2) * gyro_scale,
-                    i16at(o + 4) * gyro_scale,
-                ]);
-                s.acc_g.push([
-                    i16at(o + 6) * acc_scale,
-                    i16at(o + 8) * acc_scale,
-                    i16at(o + 10) * acc_scale,
-                ]);
-            }
-            s.temperature_c.push(temperature_c);
-            s.light.push(light);
+                [axis(v), axis(v >> 10), axis(v >> 20)]
+            }));
+        } else if n_axes == 3 {
+            s.acc_g.extend(samples.map(|c| {
+                [
+                    i16at(c, 0) * acc_scale,
+                    i16at(c, 2) * acc_scale,
+                    i16at(c, 4) * acc_scale,
+                ]
+            }));
+        } else {
+            s.gyr_dps.extend(samples.clone().map(|c| {
+                [
+                    i16at(c, 0) * gyro_scale,
+                    i16at(c, 2) * gyro_scale,
+                    i16at(c, 4) * gyro_scale,
+                ]
+            }));
+            s.acc_g.extend(samples.map(|c| {
+                [
+                    i16at(c, 6) * acc_scale,
+                    i16at(c, 8) * acc_scale,
+                    i16at(c, 10) * acc_scale,
+                ]
+            }));
         }
+        s.temperature_c
+            .resize(s.temperature_c.len() + n, temperature_c);
+        s.light.resize(s.light.len() + n, light);
     }
 }
 
