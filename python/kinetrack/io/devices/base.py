@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timedelta, timezone
@@ -267,14 +268,18 @@ def _in_place_times(values: Any, factor: float) -> np.ndarray:
 def read_file_pieces(
     path: Path, decoder: Any, start: int = 0, read_bytes: int = READ_BYTES
 ) -> Iterator[dict[str, Any]]:
-    """Feed a file's bytes from `start` through a Rust streaming decoder, then finish it."""
+    """Feed a file's bytes from `start` through a Rust streaming decoder, then finish it.
+    Reads the file as long as it is when opened, each read no larger than what is left (a
+    read of n bytes allocates n, however few the file still has)."""
     with open(path, "rb") as fh:
+        left = os.fstat(fh.fileno()).st_size - start
         fh.seek(start)
         size = min(FIRST_READ_BYTES, read_bytes)
-        while True:
-            data = fh.read(size)
+        while left > 0:
+            data = fh.read(min(size, left))
             if not data:
                 break
+            left -= len(data)
             yield decoder.feed(data)
             size = read_bytes
     yield decoder.finish()
