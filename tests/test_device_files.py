@@ -188,6 +188,30 @@ def test_chunks_are_bounded_and_concatenate_to_the_whole():
     assert np.array_equal(t, whole.time_s) and g is None
 
 
+@pytest.mark.parametrize(
+    "name",
+    ["ax6_testfile.cwa", "geneactiv.bin", "GENEActiv_testfile.bin", "actigraph.gt3x", "neo.gt3x", "mtx_corrupted.bin"],
+)
+def test_the_first_read_goes_on_from_the_open_and_equals_a_later_one(name):
+    """Opening decodes the start of the file to find the first sample, and the first
+    `iter_chunks` goes on from those pieces (and, for .gt3x, from the archive opened for
+    info.txt) instead of decoding them again: it must give exactly what a later read gives,
+    damaged units included, in arrays of its own (units are converted in place)."""
+    rec = open_device_file(DATA / name)
+    first = rec.read_all()
+    first_issues = list(rec.issues)
+    again = rec.read_all()
+    assert rec.issues == first_issues
+    assert np.array_equal(first.time_s, again.time_s) and np.array_equal(first.acc_m_s2, again.acc_m_s2)
+    assert (first.gyr_rad_s is None) == (again.gyr_rad_s is None)
+    if first.gyr_rad_s is not None:
+        assert np.array_equal(first.gyr_rad_s, again.gyr_rad_s)
+    assert first.extra.keys() == again.extra.keys()
+    assert all(np.array_equal(first.extra[k], again.extra[k]) for k in first.extra)
+    assert not np.shares_memory(first.acc_m_s2, again.acc_m_s2)
+    assert first.time_s[0] == 0.0 and np.all(np.diff(first.time_s) > 0)
+
+
 def test_unknown_content_is_refused_naming_what_was_looked_for(tmp_path):
     p = tmp_path / "mystery.cwa"
     p.write_bytes(bytes(range(256)) * 4)
