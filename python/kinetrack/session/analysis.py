@@ -99,7 +99,10 @@ class AnalysisStage:
         self.open_bout_start = math.inf
         self.ic_base = 0
         self.pending_events: list[dict] = []
-        self.unsummarised: ActivityPiece | None = None
+        # Emitted rows of the days not yet summarised, as the pieces came (joined only when a
+        # day is summarised or the state saved), and the days they touch.
+        self._unsummarised: list[ActivityPiece] = []
+        self._pending_days: set[int] = set()
         self.params: dict = {}
         self.finished = False
         self._buf: list[tuple[np.ndarray, ...]] = []
@@ -228,9 +231,22 @@ class AnalysisStage:
         self.pending_events = [e for e in self.pending_events if e["time_s"] >= hi]
         self.emitted_to = hi
         if piece is not None:
-            self.unsummarised = ActivityPiece.concat([self.unsummarised, piece])
+            self._add_unsummarised(piece)
         days = self._days(hi)
         return piece, events, days
+
+    def _add_unsummarised(self, piece: ActivityPiece) -> None:
+        self._unsummarised.append(piece)
+        for tab in (piece.enmo, piece.posture):
+            if len(tab.get("start_s", ())):
+                self._pending_days.update(int(d) for d in np.unique(self._day(tab["start_s"])))
+
+    @property
+    def unsummarised(self) -> ActivityPiece | None:
+        """The emitted rows of the days not yet summarised, as one piece."""
+        if len(self._unsummarised) > 1:
+            self._unsummarised = [ActivityPiece.concat(self._unsummarised)]
+        return self._unsummarised[0] if self._unsummarised else None
 
     def _day(self, start_s: np.ndarray) -> np.ndarray:
         return self.settings.day_of(start_s)
@@ -241,18 +257,14 @@ class AnalysisStage:
     def _days(self, hi: float) -> list[dict]:
         """Summaries of the days whose local midnight has passed the horizon (and no walking
         bout begun that day is still open)."""
-        u = self.unsummarised
-        if u is None or not len(u.enmo["start_s"]) and not len(u.posture["start_s"]):
-            return []
-        present = np.unique(np.concatenate([self._day(u.enmo["start_s"]), self._day(u.posture["start_s"])]))
         limit = min(hi, self.open_bout_start)
-        done = [int(d) for d in present if self.day_end_s(int(d)) <= limit]
+        done = [d for d in sorted(self._pending_days) if self.day_end_s(d) <= limit]
         if not done:
             return []
         last = max(done)
         cut = self.day_end_s(last)
-        keep, take = _split(u, cut)
-        self.unsummarised = keep
+        keep, take = _split(self.unsummarised, cut)
+        self._unsummarised, self._pending_days = [keep], {d for d in self._pending_days if d > last}
         first = int(min(done))
         mids = np.array([self.settings.day_start_s(d) for d in range(first, last + 2)])
         rows = daily_summary(take.result(self.params), midnights_s=mids)
@@ -309,7 +321,9 @@ class AnalysisStage:
         self.open_bout_start = float(st["open_bout_start"])
         self.ic_base = int(st["ic_base"])
         self.pending_events = [dict(e) for e in st["pending_events"]]
-        self.unsummarised = None if st["unsummarised"] is None else ActivityPiece.from_state(st["unsummarised"])
+        self._unsummarised, self._pending_days = [], set()
+        if st["unsummarised"] is not None:
+            self._add_unsummarised(ActivityPiece.from_state(st["unsummarised"]))
         self.params = dict(st["params"])
         self.finished = bool(st["finished"])
 
