@@ -24,7 +24,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -208,21 +207,11 @@ class RawHttp:
 
 async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until: float, acks: list, lag: list) -> None:
     """Send 1 chunk per period at real time (a phase offset per device spreads the load)."""
-    per = int(chunk_s * RATE_HZ) * FRAME
-    k = 0
-    from ..serve.live import LIVE_EMIT_EVERY_S
+    from .serve_ws import Pacer
 
-    # Devices start at different times, as real ones do: spread over the session's emission
-    # period, or every stream would emit its settled epochs in the same second.
-    phase = (zlib.crc32(d.did.encode()) % 1000) / 1000.0 * max(chunk_s, LIVE_EMIT_EVERY_S)
-    while True:
-        due = t0 + phase + (k + 1) * chunk_s
-        now = time.monotonic()
-        if due > until:
-            return
-        if due > now:
-            await asyncio.sleep(due - now)
-        lag.append(time.monotonic() - due)
+    per = int(chunk_s * RATE_HZ) * FRAME
+    pace = Pacer(d.did, chunk_s, t0, until, lag)
+    while await pace.next():
         start = (d.seq % max(1, len(raw) // per)) * per
         data = raw[start : start + per]
         a = time.monotonic()
@@ -236,7 +225,6 @@ async def _live(client, d: Device, raw: bytes, chunk_s: float, t0: float, until:
                 d.offset += len(data)
         except Exception:  # noqa: BLE001 - an overloaded server: counted as a missing ack
             pass
-        k += 1
 
 
 def _live_tasks(url, client, devs, raw, args, t0, until, acks, lag) -> list:

@@ -36,27 +36,40 @@ class Slices:
         return data, sha
 
 
+class Pacer:
+    """Real time for one sender: `await next()` returns at its next period's due time (False
+    once past `until`), noting how late it woke in `lag`. Senders start at different phases, as
+    real devices do: spread over the session's emission period, or every stream would emit its
+    settled epochs in the same second."""
+
+    def __init__(self, name: str, chunk_s: float, t0: float, until: float, lag: list) -> None:
+        from ..serve.live import LIVE_EMIT_EVERY_S
+
+        self.phase = (zlib.crc32(name.encode()) % 1000) / 1000.0 * max(chunk_s, LIVE_EMIT_EVERY_S)
+        self.chunk_s, self.t0, self.until, self.lag, self.k = chunk_s, t0, until, lag, 0
+
+    async def next(self) -> bool:
+        self.k += 1
+        due = self.t0 + self.phase + self.k * self.chunk_s
+        if due > self.until:
+            return False
+        now = time.monotonic()
+        if due > now:
+            await asyncio.sleep(due - now)
+        self.lag.append(time.monotonic() - due)
+        return True
+
+
 async def gateway_live(url: str, devices: list, slices: Slices, chunk_s: float, t0: float, until: float, acks, lag):
     """One gateway: connect, hello with its devices' tokens, then a frame per period until
     `until`; a device's seq advances when its chunk is acknowledged (`stored`/`duplicate`)."""
     import websockets
 
-    from ..serve.live import LIVE_EMIT_EVERY_S
-
-    phase = (zlib.crc32(devices[0].did.encode()) % 1000) / 1000.0 * max(chunk_s, LIVE_EMIT_EVERY_S)
     keys = [chunk_key(d.token) for d in devices]
-    k = 0
+    pace = Pacer(devices[0].did, chunk_s, t0, until, lag)
     ws = None
     try:
-        while True:
-            due = t0 + phase + (k + 1) * chunk_s
-            now = time.monotonic()
-            if due > until:
-                return
-            if due > now:
-                await asyncio.sleep(due - now)
-            lag.append(time.monotonic() - due)
-            k += 1
+        while await pace.next():
             try:
                 if ws is None:
                     ws = await websockets.connect(
