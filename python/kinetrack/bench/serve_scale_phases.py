@@ -140,13 +140,18 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
     t_kill = time.monotonic()
     victim.proc.kill()
     victim.proc.wait()
-    resumed_at = None
+    resumed_at = owned_at = None
     seqs = st[victim.name]["analysed_seq"]
     base = {p: -1 if seqs.get(p) is None else int(seqs[p]) for p in theirs}
     while time.monotonic() - t_kill < 60:
         got: dict[str, int] = {}
+        owned: set[str] = set()
         for w in survivors:
-            got.update({k: v for k, v in w.stats()["analysed_seq"].items() if v is not None})
+            now = w.stats()
+            got.update({k: v for k, v in now["analysed_seq"].items() if v is not None})
+            owned.update(now["owned"])
+        if owned_at is None and set(theirs) <= owned:
+            owned_at = time.monotonic()
         if all(got.get(p, -1) > base[p] for p in theirs):
             resumed_at = time.monotonic()
             break
@@ -159,6 +164,7 @@ def takeover(storage, ing, bus, workers, chunks, n: int) -> dict:
         "s",
         devices=n,
         patients_moved=len(theirs),
+        owned_s=None if owned_at is None else round(owned_at - t_kill, 2),  # leases taken (probe/TTL)
         lease_ttl_s=LEASE_TTL_S,
         what="SIGKILL of the busiest worker to all its patients analysed again by the survivor",
     )
