@@ -68,13 +68,19 @@ class _Pending:
 
 
 RECENT_KEEP = 256
+# The committer waits this long after a batch's first chunk for more: at a few hundred chunks a
+# second that groups several into one fsync and one transaction (the fixed cost of a batch), for
+# at most this much more acknowledgement latency.
+LINGER_S = 0.002
 MAX_SEQ = (1 << 31) - 1  # seq is a 32-bit column (a chunk a second: 68 years)
 
 
 class Ingest:
-    def __init__(self, storage: Storage, rawlog: RawLog, bus: Bus, max_batch: int = 512) -> None:
+    def __init__(
+        self, storage: Storage, rawlog: RawLog, bus: Bus, max_batch: int = 512, linger_s: float = LINGER_S
+    ) -> None:
         self.storage, self.rawlog, self.bus = storage, rawlog, bus
-        self.max_batch = max_batch
+        self.max_batch, self.linger_s = max_batch, linger_s
         self._acks: dict[tuple[str, str], StreamAck] = {}
         self._lock = threading.Lock()
         self._q: queue.Queue[_Pending | None] = queue.Queue()
@@ -166,9 +172,11 @@ class Ingest:
             if first is None:
                 return
             batch = [first]
+            until = time.monotonic() + self.linger_s
             while len(batch) < self.max_batch:
                 try:
-                    nxt = self._q.get_nowait()
+                    wait = until - time.monotonic()
+                    nxt = self._q.get(timeout=wait) if wait > 0 else self._q.get_nowait()
                 except queue.Empty:
                     break
                 if nxt is None:
