@@ -54,7 +54,8 @@ def world(tmp_path_factory):
         # p1 also has six weeks of daily figures (walking speed declining from day 28) and today so far.
         history = seed_history(srv, "p1", "Europe/Zurich", n_days=42, decline_start_day=DECLINE_DAY)
         # p1: rotations about each axis (the live view); p2: 5 s at rest, then silent (offline).
-        live = SimGateway(srv.port, "d-p1", tokens["p1"], "four-rotations", seed=1, chunk_s=0.2).start()
+        # (p1's gateway starts in the live-view test: its rotations must not pass while other tests run.)
+        live = SimGateway(srv.port, "d-p1", tokens["p1"], "four-rotations", seed=1, chunk_s=0.2)
         short = SimGateway(srv.port, "d-p2", tokens["p2"], "rest", seed=2, scenario_options={"duration_s": 5.0}).start()
         fall = SimGateway(srv.port, "d-p4", tokens["p4"], "fall", seed=3, chunk_s=0.2)
         gateways += [live, short, fall]
@@ -104,6 +105,62 @@ def decode_qr(data_url: str) -> str:
     return codes[0].text
 
 
+# WCAG 2.x contrast of every visible text node against its composited background (relative
+# luminance of sRGB; 4.5:1, or 3:1 for large text); disabled controls are exempt, SVG and canvas
+# (the timeline's and sparklines' own colours) are not text nodes here.
+CONTRAST_JS = """
+const lin = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
+const lum = (c) => 0.2126 * lin(c[0]) + 0.7152 * lin(c[1]) + 0.0722 * lin(c[2]);
+const rgba = (s) => { const m = /rgba?\\(([^)]+)\\)/.exec(s); if (!m) return null;
+  const p = m[1].split(',').map(Number); return [p[0], p[1], p[2], p.length > 3 ? p[3] : 1]; };
+function background(el) {
+  const layers = [];
+  for (let e = el; e; e = e.parentElement) {
+    const c = rgba(getComputedStyle(e).backgroundColor);
+    if (c && c[3] > 0) { layers.push(c); if (c[3] >= 1) break; }
+  }
+  let out = [255, 255, 255];
+  for (const c of layers.reverse()) out = out.map((v, i) => c[i] * c[3] + v * (1 - c[3]));
+  return out;
+}
+const bad = []; let checked = 0;
+const walk = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+for (let n = walk.nextNode(); n; n = walk.nextNode()) {
+  const el = n.parentElement;
+  if (!n.textContent.trim() || !el || el.closest('svg, canvas, :disabled, [hidden]')) continue;
+  const r = el.getBoundingClientRect();
+  if (!el.getClientRects().length || r.right <= 0 || r.bottom <= 0 || r.left >= innerWidth) continue;
+  const st = getComputedStyle(el);
+  if (st.visibility === 'hidden' || +st.opacity === 0) continue;
+  const fg = rgba(st.color); const bgc = background(el);
+  const a = fg[3]; const f = fg.slice(0, 3).map((v, i) => v * a + bgc[i] * (1 - a));
+  const [hi, lo] = [lum(f), lum(bgc)].sort((x, y) => y - x);
+  const ratio = (hi + 0.05) / (lo + 0.05);
+  const px = parseFloat(st.fontSize); const large = px >= 24 || (px >= 18.66 && +st.fontWeight >= 700);
+  checked++;
+  if (ratio < (large ? 3 : 4.5)) bad.push([n.textContent.trim().slice(0, 40), +ratio.toFixed(2), st.color]);
+}
+return {checked, bad};
+"""
+
+
+def assert_readable(browser: Browser, page: str) -> None:
+    """Every visible text of the page meets WCAG AA contrast, and nothing scrolls sideways."""
+    out = browser.driver.execute_script(CONTRAST_JS)
+    assert out["checked"] > 5, f"{page}: only {out['checked']} text nodes checked"
+    assert out["bad"] == [], f"{page}: text below WCAG AA contrast: {out['bad']}"
+    wide = browser.driver.execute_script("return [document.documentElement.scrollWidth, innerWidth]")
+    assert wide[0] <= wide[1], f"{page}: {wide[0]} px wide in a {wide[1]} px window (scrolls sideways)"
+
+
+def at_size(browser: Browser, size) -> None:
+    browser.driver.execute_cdp_cmd(
+        "Emulation.setDeviceMetricsOverride",
+        {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False},
+    )
+    time.sleep(0.4)
+
+
 def screenshot(browser: Browser, name: str, size=(1280, 800)) -> None:
     d = browser.driver
     d.execute_cdp_cmd(
@@ -144,11 +201,16 @@ def test_live_view_orientation_follows_the_emulated_device(world):
     srv, b, live = world["server"], world["browser"], world["live"]
     sign_in(b, srv, "dr_a")
     wait_for(b, "document.body.dataset.rendered !== undefined")
+    live.start()
     b.driver.get(srv.url + "/app/patients/p1")
-    wait_for(b, "window.kinetrackLive && window.kinetrackLive.quat", timeout_s=40, what="live samples")
+    # Nothing is drawn during the stream's 30-s start-up window.
+    wait_for(b, "window.kinetrackLive && window.kinetrackLive.quat", timeout_s=90, what="live samples")
     errors, truth_tilts, seen, shot = [], [], [], False
-    deadline = time.monotonic() + max(5.0, live.duration_s - (time.time() - live.t0_wall)) + 2
-    while time.monotonic() < deadline and len(errors) < 60:
+    # Until the page has shown the rotations (device time ~36-44 s) or the stream has been over
+    # for 20 s (a loaded server draws behind real time).
+    deadline = time.monotonic() + max(5.0, live.duration_s - (time.time() - live.t0_wall)) + 20
+    moved = lambda: len(errors) >= 20 and max(truth_tilts) - min(truth_tilts) > 45.0  # noqa: E731
+    while time.monotonic() < deadline and not (moved() and seen[-1] > 46.0):
         st = b.driver.execute_script("const s = window.kinetrackLive; return {quat: s.quat, t: s.t, fps: s.fps}")
         if st["t"] not in seen:
             seen.append(st["t"])
@@ -167,6 +229,20 @@ def test_live_view_orientation_follows_the_emulated_device(world):
     assert np.percentile(errors, 90) < 10.0, errors
     rendered = json.loads(b.driver.execute_script("return document.getElementById('live-3d').dataset.quat"))
     assert np.isclose(np.linalg.norm(rendered), 1.0, atol=1e-6)
+    # The "down" vector, posture and activity now are shown (posture from the server's provisional
+    # classifier of the latest second), and the traces hold the last seconds of samples.
+    facts = b.driver.execute_script(
+        "return ['live-down', 'live-posture', 'live-activity'].map(i => document.getElementById(i).textContent)"
+    )
+    down = np.array(json.loads(facts[0]))
+    assert down.shape == (3,) and abs(np.linalg.norm(down) - 1.0) < 0.05, facts
+    assert facts[1] in ("lying", "sitting", "standing", "upright, moving", "walking", "transition"), facts
+    assert facts[2].endswith(" mg)"), facts
+    # Each drawn message's newest sample went taken → arrived → analysed → pushed → in → drawn, in
+    # that order on this one machine's clock (ms; the device time is rounded to 1 ms).
+    steps = np.array(b.driver.execute_script("return window.kinetrackLive.breakdown"), np.float64)
+    assert len(steps) >= 5 and steps.shape[1] == 7
+    assert (np.diff(steps, axis=1) > -2.0).all(), steps[np.diff(steps, axis=1).min(axis=1) <= -2.0][:3]
     assert b.console_errors(ALLOWED_CONSOLE) == []
 
 
@@ -208,6 +284,8 @@ def test_fall_alert_reaches_the_inbox_without_reload_and_acknowledgement_is_audi
     wait_for(b, "document.body.dataset.ready === '1'", what="the alerts page")
     wait_for(b, "document.getElementById('live-state').textContent.startsWith('live')", what="the WebSocket")
     b.driver.execute_script("window.__noReload = 42")
+    b.driver.find_element(By.ID, "sound").click()
+    assert b.driver.find_element(By.ID, "sound").get_attribute("aria-pressed") == "true"
     fall.start()
     (t_fall,) = fall.event_times("fall") or [None]
     card = wait_for(
@@ -221,6 +299,7 @@ def test_fall_alert_reaches_the_inbox_without_reload_and_acknowledgement_is_audi
     assert "fresh" in card.get_attribute("class")
     assert "urgent" in card.get_attribute("class")
     assert not b.driver.execute_script("return document.getElementById('banner').hidden")
+    assert b.driver.execute_script("return window.kinetrackAlerts.tones") >= 1  # the urgent tone played
     aid = card.get_attribute("data-alert-id")
     raised = srv.admin.ok("GET", f"/alerts/{aid}")["raised_at"]
     from datetime import datetime
@@ -287,7 +366,7 @@ def test_patient_list_shows_the_states_and_urgent_first(world):
     wait_for(b, "document.body.dataset.rendered !== undefined")
     rows = b.driver.execute_script(
         "return [...document.querySelectorAll('tr[data-patient-id]')].map(r => [r.dataset.patientId, r.dataset.state,"
-        " r.children[1].textContent, r.querySelector('.alerts').textContent])"
+        " r.children[1].textContent, r.querySelector('.alerts').textContent, r.children[5].textContent])"
     )
     by_id = {r[0]: r for r in rows}
     assert set(by_id) == {"p1", "p2", "p4", "p5"}  # not p3: dr_b's patient
@@ -297,6 +376,9 @@ def test_patient_list_shows_the_states_and_urgent_first(world):
     assert by_id["p2"][1] == "offline" and by_id["p2"][2].startswith("offline since")
     assert "EST" in by_id["p2"][2] or "EDT" in by_id["p2"][2] or "GMT-" in by_id["p2"][2]
     assert by_id["p5"][1] == "never_seen" and by_id["p5"][2] == "never seen"
+    # Last upload: the clock time in the patient's zone and how long ago; none for a patient never seen.
+    assert by_id["p2"][4].endswith(" ago)") and any(z in by_id["p2"][4] for z in ("EST", "EDT", "GMT-")), by_id["p2"]
+    assert by_id["p5"][4] == "—"
     # Most urgent first: open alerts by severity, then offline, streaming, never seen; then name.
     rank = {"offline": 1, "streaming": 2, "never_seen": 3}
     api = {p["id"]: p for p in srv.login("dr_a").ok("GET", "/patients")["items"]}
@@ -312,8 +394,36 @@ def test_patient_list_shows_the_states_and_urgent_first(world):
     assert any(r[3] for r in rows), "no open alerts to order by (p2's no-data alert expected)"
     assert by_id["p4"][3] == ""  # its fall alert was resolved in the inbox test
     screenshot(b, "patients")
+    assert_readable(b, "patients")
     screenshot(b, "patients-tablet", TABLET)
+    at_size(b, TABLET)
+    assert_readable(b, "patients at tablet width")
+    b.driver.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
     from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    # Keyboard: the first Tab reaches "Skip to content", shown on screen while focused.
+    b.driver.find_element(By.TAG_NAME, "body").send_keys(Keys.TAB)
+    skip = b.driver.execute_script(
+        "const e = document.activeElement; return [e.className, e.getBoundingClientRect().left]"
+    )
+    assert skip[0] == "skip" and skip[1] >= 0, skip
+    # A page of rows at a time, most urgent first; "Show more" adds the next page in the same order.
+    b.driver.get(srv.url + "/app/?rows=2")
+    wait_for(b, "document.body.dataset.rows === '2'", what="a 2-row page")
+    assert b.driver.execute_script("return document.body.dataset.rendered") == "4"
+    page1 = b.driver.execute_script(
+        "return [...document.querySelectorAll('tr[data-patient-id]')].map(r => r.dataset.patientId)"
+    )
+    b.driver.find_element(By.ID, "more").click()
+    wait_for(b, "document.body.dataset.rows === '4'", what="the second page")
+    both = b.driver.execute_script(
+        "return [...document.querySelectorAll('tr[data-patient-id]')].map(r => r.dataset.patientId)"
+    )
+    assert both[:2] == page1 and set(both) == set(by_id)
+    assert b.driver.execute_script("return document.getElementById('more').getClientRects().length") == 0  # not shown
+    b.driver.get(srv.url + "/app/")
+    wait_for(b, "document.body.dataset.rendered !== undefined")
 
     search = b.driver.find_element(By.ID, "search")
     search.send_keys("müll")
@@ -351,6 +461,11 @@ def test_every_page_renders_without_console_errors(world):
     first_x = b.driver.execute_script("return +document.querySelector('#timeline svg rect').getAttribute('x')")
     assert abs(first_x - 110.0) < 1.0
     screenshot(b, "patient-today")
+    assert_readable(b, "today")
+    titles = b.driver.execute_script(
+        "return [...document.querySelectorAll('#timeline svg title')].map(t => t.textContent)"
+    )
+    assert sum(t.startswith("walking bout") for t in titles) == n_events  # every seeded bout is drawn
     # Keyboard: the tabs follow the arrow keys.
     b.driver.find_element(By.ID, "tab-today").send_keys(Keys.ARROW_RIGHT)
     wait_for(b, "document.activeElement.id === 'tab-trends' && !document.getElementById('panel-trends').hidden")
@@ -365,16 +480,41 @@ def test_every_page_renders_without_console_errors(world):
     assert first >= DECLINE_DAY  # … and not before it started
     assert speed["band_low"] < 1.05 < speed["band_high"]  # the baseline band holds the plans' 1.05 m/s
     screenshot(b, "patient-trends")
+    assert_readable(b, "trends")
     b.driver.find_element(By.ID, "tab-trends").send_keys(Keys.ARROW_RIGHT)
     wait_for(b, "!document.getElementById('panel-report').hidden")
+    # A chosen period (three seeded days in the patient's zone): the file downloaded is the
+    # server's report of exactly that period.
+    from datetime import datetime, timedelta
+    from zoneinfo import ZoneInfo
+
+    today = datetime.now(ZoneInfo("Europe/Zurich")).date()
+    day_from, day_to = (today - timedelta(days=10)).isoformat(), (today - timedelta(days=8)).isoformat()
+    b.driver.execute_script(
+        f"document.getElementById('report-from').value = '{day_from}'; document.getElementById('report-to').value = '{day_to}'"
+    )
     b.driver.find_element(By.CSS_SELECTOR, "#report-form button[type=submit]").click()
     done = wait_for(
         b,
         "document.getElementById('report-msg').className === 'msg ok' && document.getElementById('report-msg').textContent",
         30,
     )
-    assert done.startswith("Report for ") and "(Europe/Zurich)" in done
+    assert done == f"Report for {day_from} to {day_to} (Europe/Zurich) downloaded."
+    got = b.driver.execute_script("return window.kinetrackReport")
+    status, body = srv.login("dr_a").call("GET", f"/patients/p1/report?day_from={day_from}&day_to={day_to}")
+    assert status == 200 and got["type"].startswith("text/html") and got["from"] == day_from
+    assert abs(got["bytes"] - len(body)) <= 0.02 * len(body), (got, len(body))  # only its timestamps may differ
     screenshot(b, "patient-report")
+    assert b.console_errors(ALLOWED_CONSOLE) == []
+
+    # The fall of the inbox test is on p4's timeline as an alert, at its time in p4's zone.
+    b.driver.get(srv.url + "/app/patients/p4#today")
+    loaded = wait_for(b, "document.getElementById('panel-today').dataset.loaded", timeout_s=20, what="p4's day")
+    assert int(loaded.split(",")[3]) >= 1
+    titles = b.driver.execute_script(
+        "return [...document.querySelectorAll('#timeline svg title')].map(t => t.textContent)"
+    )
+    assert any(" alert fall: " in t for t in titles), titles
     assert b.console_errors(ALLOWED_CONSOLE) == []
 
     sign_in(b, srv, "admin")
@@ -401,6 +541,35 @@ def test_every_page_renders_without_console_errors(world):
     fields = parse_qs(payload.split("?", 1)[1])
     assert fields["token"] == [token] and fields["server"] == [srv.url]
     screenshot(b, "admin")
+    assert_readable(b, "admin")
+    # Users and roles, patients and their clinicians, from the page's forms.
+    b.driver.find_element(By.ID, "u-name").send_keys("nurse_c")
+    b.driver.find_element(By.ID, "u-display").send_keys("Nurse Cee")
+    b.driver.find_element(By.ID, "u-pass").send_keys(PASSWORD)
+    b.driver.find_element(By.CSS_SELECTOR, "#user-form button[type=submit]").click()
+    wait_for(b, "document.querySelector('#users tr[data-username=nurse_c]')", what="the new user's row")
+    b.driver.execute_script(
+        "const s = document.querySelector('#users tr[data-username=nurse_c] select'); s.value = 'viewer';"
+        " s.dispatchEvent(new Event('change'))"
+    )
+    wait_for(b, "document.getElementById('msg').textContent === 'nurse_c is now viewer.'")
+    b.driver.find_element(By.CSS_SELECTOR, "#users tr[data-username=nurse_c] input[type=checkbox]").click()
+    wait_for(b, "document.getElementById('msg').textContent === 'nurse_c is disabled.'")
+    stored = next(u for u in srv.admin.ok("GET", "/users")["items"] if u["username"] == "nurse_c")
+    assert stored["role"] == "viewer" and stored["disabled"]
+    assert srv.login("dr_a").call("GET", "/patients/p6")[0] == 404
+    b.driver.find_element(By.ID, "p-id").send_keys("p6")
+    b.driver.find_element(By.ID, "p-name").send_keys("Finn New")
+    b.driver.find_element(By.ID, "p-tz").clear()
+    b.driver.find_element(By.ID, "p-tz").send_keys("Australia/Sydney")
+    b.driver.find_element(By.CSS_SELECTOR, "#patient-form button[type=submit]").click()
+    wait_for(b, "document.querySelector('#patients tr[data-patient-id=p6]')", what="the new patient's row")
+    b.driver.execute_script(
+        "document.getElementById('a-patient').value = 'p6'; document.getElementById('a-user').value = 'dr_a'"
+    )
+    b.driver.find_element(By.CSS_SELECTOR, "#assign-form button[type=submit]").click()
+    wait_for(b, "document.getElementById('msg').textContent === 'dr_a now sees patient p6.'")
+    assert srv.login("dr_a").ok("GET", "/patients/p6")["tz"] == "Australia/Sydney"
     # The token works for that device's uploads until revoked.
     did = wait_for(
         b,
