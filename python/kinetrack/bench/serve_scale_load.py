@@ -162,11 +162,14 @@ def skew_of(i: int) -> int:
     return i % int(LIVE_EMIT_EVERY_S)
 
 
-def warm_up(ing, bus, workers, ids: list[str], chunks: list[bytes]) -> int:
+def warm_up(ing, bus, workers, ids: list[str], chunks: list[bytes], status: dict | None = None) -> int:
     """Chunk 0 of every device (the workers lease the new patients), then chunks 1..
     LIVE_WARMUP_S (+ `skew_of`) as a backlog, until analysed: past the sessions' start-up (the
     first ≈ 30 s are held for calibration, then analysed at once), so a measured step times the
-    live analysis, not the start-up. Returns the first chunk index to send (with skew=True)."""
+    live analysis, not the start-up. Returns the first chunk index to send (with skew=True);
+    `status` gets `warmup_complete` (False: the workers had not analysed the whole backlog by
+    the deadline, so the step that follows also times the rest of it) and `warmup_s`."""
+    t0 = time.monotonic()
     run_step(ing, ids, chunks, 0, 1)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and not set(ids) <= set(bus.owners()):
@@ -179,9 +182,13 @@ def warm_up(ing, bus, workers, ids: list[str], chunks: list[bytes]) -> int:
     ]
     for f in warm:
         f.result(timeout=120)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 60 + len(warm) / 50.0  # ≥ 50 chunks/s of backlog analysis
+    complete = False
     while time.monotonic() < deadline:
         if sum(w.stats(counts=True)["chunks_analysed"] for w in workers) - base >= len(warm):
+            complete = True
             break
         time.sleep(0.5)
+    if status is not None:
+        status.update(warmup_complete=complete, warmup_s=round(time.monotonic() - t0, 1))
     return LIVE_WARMUP_S + 1

@@ -49,7 +49,8 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
         for step, n in enumerate(int(x) for x in args.devices.split(",")):
             ids = [f"s{step}-{i:04d}" for i in range(n)]
             register(storage, ids, time.time())
-            first = warm_up(ing, bus, workers, ids, chunks)
+            warm: dict = {}
+            first = warm_up(ing, bus, workers, ids, chunks, warm)
             for w in workers:
                 w.stats(reset=True)
             t_start = time.monotonic()
@@ -89,6 +90,7 @@ def measure(args, n_workers: int, chunks: list[bytes], records: list[dict]) -> N
                     ack_p99_ms=ingest["ack_p99_ms"],
                     wall_s=round(wall_s, 2),
                     sustained=sustained,
+                    **warm,
                     cpu_ms_per_chunk=cpu,
                     ingest_threads_ms_per_chunk=RoleCpu.ingest_threads_ms(cpu0, cpu1, expected),
                     **bottleneck(cpu, expected / wall_s, len(os.sched_getaffinity(0))),
