@@ -75,6 +75,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=True,
         help="the fall phase (impact → clinician's socket) after the steps",
     )
+    p.add_argument(
+        "--server-python",
+        default=None,
+        metavar="PATH",
+        help="run the server with this interpreter (e.g. another tree's .venv/bin/python: before/after "
+        "figures with the same load generator)",
+    )
     p.add_argument("--json", type=Path, default=None, help="also write the records here")
     p.add_argument(
         "--parts",
@@ -119,8 +126,9 @@ def imu_stream(seconds: float, scenario: str = "walking", prefix_rest_s: float =
     return raw, np.arange(m) / RATE_HZ
 
 
-def _proc_cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
+def _proc_cpu_s(pid: int, tid: int | None = None) -> float:
+    """CPU seconds of a process, or of one of its threads (`tid`; the main thread's is the pid)."""
+    with open(f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat") as f:
         parts = f.read().rsplit(")", 1)[1].split()
     return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
@@ -297,7 +305,7 @@ async def _main(args) -> int:
     log = open(tmp / "server.log", "wb")
     server = subprocess.Popen(
         [
-            sys.executable,
+            args.server_python or sys.executable,
             "-m",
             "kinetrack",
             "serve",
@@ -347,11 +355,13 @@ async def _main(args) -> int:
                 acks.clear()
                 lag.clear()
                 cpu0, my0, w0 = _proc_cpu_s(server.pid), time.process_time(), time.monotonic()
+                loop0 = _proc_cpu_s(server.pid, server.pid)
                 await asyncio.gather(*tasks)
                 wall = time.monotonic() - w0
                 await asyncio.sleep(1.0)  # let the last chunks' analysis finish
                 m = (await client.get("/api/v1/metrics", headers=ah)).json()
                 cpu = (_proc_cpu_s(server.pid) - cpu0) / wall
+                loop_cpu_s = _proc_cpu_s(server.pid, server.pid) - loop0
                 gen_cpu = (time.process_time() - my0) / wall
                 rss = _proc_rss_mb(server.pid)
                 p99 = m["latency_p99_ms"]
@@ -391,6 +401,14 @@ async def _main(args) -> int:
                     cpu * wall / analysed * 1e3,
                     "ms",
                     note="CPU time, load-independent",
+                    **ctx,
+                )
+                _emit(
+                    records,
+                    "server_loop_cpu_ms_per_chunk",
+                    loop_cpu_s / analysed * 1e3,
+                    "ms",
+                    note="the event-loop thread alone: HTTP or WebSocket, routing, checks, acks, pushes",
                     **ctx,
                 )
                 _emit(records, "load_average_1min", os.getloadavg()[0], "", cores=os.cpu_count(), **ctx)
