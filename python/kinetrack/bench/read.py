@@ -8,8 +8,9 @@ time and peak RSS (VmHWM).
 Fair to every reader: each (file, reader) pair runs in a fresh child process (so no reader
 inherits a heap another one grew: with glibc, how much a read pays in page faults depends on
 what the process allocated and freed before), with the file in the page cache, one untimed
-warm-up read (recorded as `first_read_s`), then `--repeats` timed reads; the figures are the
-best wall time and the best CPU time of those.
+warm-up read after its imports (recorded as `first_read_s`), then timed reads (at least
+`--repeats`, and for at least `--min-time-s`); the figures are the best wall time and the best
+CPU time of those.
 
 Peers: `actfast.read(path)` (.cwa, GENEActiv .bin, .gt3x), `pygt3x.reader.FileReader(path)
 .to_pandas()` (.gt3x), `skdh.io.ReadCwa / ReadBin().predict(file=path)`; a reader that cannot
@@ -26,6 +27,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data-dir", default=None, help="device files (default: $KINETRACK_DATA/device-files)")
     p.add_argument("--files", nargs="*", default=list(DEFAULT_FILES))
     p.add_argument("--repeats", type=int, default=10, help="timed reads per reader and file (after one warm-up)")
+    p.add_argument(
+        "--min-time-s", type=float, default=1.0, help="and keep reading a file until this long has passed (per reader)"
+    )
     p.add_argument("--synthetic-day", action="store_true", help="also time all readers on a synthetic 1-day AX6 .cwa")
     p.add_argument("--week-days", type=int, default=7, help="days of the synthetic AX6 recording (0: skip)")
     p.add_argument("--week-html", action="store_true", help="the week's report includes report.html")
@@ -100,37 +105,55 @@ def readers_for(fmt: str) -> dict:
     return {name: READERS[name] for name in ("kinetrack", *PEERS.get(fmt, ()))}
 
 
-def time_reader(fn, path: Path, repeats: int) -> dict:
-    """One warm-up read, then `repeats` timed ones: the first read's wall time, and the best
-    wall and CPU time (both in this process)."""
+def time_reader(fn, path: Path, repeats: int, min_time_s: float = 0.0) -> dict:
+    """One warm-up read, then timed ones — at least `repeats`, and more until `min_time_s`
+    have passed (so a small file's best is not one unlucky moment on a loaded machine): the
+    first read's wall time, and the best wall and CPU time (both in this process)."""
     t0 = time.perf_counter()
     n = fn(path)
     first = time.perf_counter() - t0
-    best, best_cpu = float("inf"), float("inf")
-    for _ in range(repeats):
+    best, best_cpu, done = float("inf"), float("inf"), 0
+    start = time.perf_counter()
+    while done < repeats or time.perf_counter() - start < min_time_s:
         t0, c0 = time.perf_counter(), time.process_time()
         n = fn(path)
         best_cpu = min(best_cpu, time.process_time() - c0)
         best = min(best, time.perf_counter() - t0)
-    return {"first_read_s": first, "read_s": best, "cpu_s": best_cpu, "samples": n}
+        done += 1
+    return {"first_read_s": first, "read_s": best, "cpu_s": best_cpu, "samples": n, "reads": done}
 
 
-def time_child(reader: str, path: str, repeats: int) -> None:
+#: What each reader imports, loaded before its first (warm-up) read is timed.
+READER_MODULES = {"kinetrack": "kinetrack.io.devices", "actfast": "actfast", "pygt3x": "pygt3x.reader", "skdh": "skdh"}
+
+
+def time_child(reader: str, path: str, repeats: int, min_time_s: float) -> None:
     """`time_reader` of one reader on one file, in this (fresh) process; prints the figures
     or the reader's error."""
+    import importlib
     import logging
 
     logging.disable(logging.WARNING)  # kinetrack's "zone assumed" warning, once per read
     try:
-        got = time_reader(READERS[reader], Path(path), repeats)
+        importlib.import_module(READER_MODULES[reader])
+        got = time_reader(READERS[reader], Path(path), repeats, min_time_s)
     except Exception as exc:  # noqa: BLE001 - a peer that cannot read a file is recorded
         got = {"error": " ".join(str(exc).split())[:200]}
     print(TIME_TAG + json.dumps(got), flush=True)
 
 
-def time_in_child(reader: str, path: Path, repeats: int) -> dict:
+def time_in_child(reader: str, path: Path, repeats: int, min_time_s: float) -> dict:
     proc = subprocess.run(
-        [sys.executable, "-m", "kinetrack.bench.read", "time-child", reader, str(path), str(repeats)],
+        [
+            sys.executable,
+            "-m",
+            "kinetrack.bench.read",
+            "time-child",
+            reader,
+            str(path),
+            str(repeats),
+            str(min_time_s),
+        ],
         capture_output=True,
         text=True,
     )
@@ -307,12 +330,12 @@ def _run(args: argparse.Namespace, data: Path, work: Path) -> int:
         mb = path.stat().st_size / 1e6
         mbs: dict[str, tuple[float, float]] = {}
         for name in readers_for(fmt):
-            got = time_in_child(name, path, args.repeats)
+            got = time_in_child(name, path, args.repeats, args.min_time_s)
             if "error" in got:
                 rec(path.name, name, "error", got["error"], "")
                 continue
             n = got["samples"]
-            rec(path.name, name, "read_s", got["read_s"], "s", samples=n, repeats=args.repeats)
+            rec(path.name, name, "read_s", got["read_s"], "s", samples=n, reads=got["reads"])
             rec(path.name, name, "cpu_s", got["cpu_s"], "s")
             rec(path.name, name, "first_read_s", got["first_read_s"], "s")
             rec(path.name, name, "mb_per_s", mb / got["read_s"], "MB/s")
@@ -321,24 +344,9 @@ def _run(args: argparse.Namespace, data: Path, work: Path) -> int:
             mbs[name] = (mb / got["read_s"], mb / got["cpu_s"])
         peers = {k: v for k, v in mbs.items() if k != "kinetrack"}
         if "kinetrack" in mbs and peers:
-            fastest = max(peers, key=lambda k: peers[k][0])
-            fastest_cpu = max(peers, key=lambda k: peers[k][1])
-            rec(
-                path.name,
-                "kinetrack",
-                "ratio_vs_fastest_peer",
-                mbs["kinetrack"][0] / peers[fastest][0],
-                "x",
-                peer=fastest,
-            )
-            rec(
-                path.name,
-                "kinetrack",
-                "cpu_ratio_vs_fastest_peer",
-                mbs["kinetrack"][1] / peers[fastest_cpu][1],
-                "x",
-                peer=fastest_cpu,
-            )
+            for i, metric in enumerate(("ratio_vs_fastest_peer", "cpu_ratio_vs_fastest_peer")):
+                fastest = max(peers, key=lambda k: peers[k][i])
+                rec(path.name, "kinetrack", metric, mbs["kinetrack"][i] / peers[fastest][i], "x", peer=fastest)
         rec(path.name, "-", "loadavg_1min", os.getloadavg()[0], "1")
     if args.week_days > 0:
         week = work / f"synthetic_ax6_{args.week_days}d.cwa"
@@ -387,7 +395,33 @@ def _run(args: argparse.Namespace, data: Path, work: Path) -> int:
         _batch_scaling(data / args.batch_file, args.batch_copies, work, rec)
     if args.out:
         Path(args.out).write_text(json.dumps(records, indent=1))
+    print(throughput_table(records), file=sys.stderr)
     return 0
+
+
+def throughput_table(records: list[dict]) -> str:
+    """The throughput records as a Markdown table: per file and reader, MB/s of file and
+    millions of samples/s (best wall time), and kinetrack's ratio to the fastest peer."""
+    by: dict[str, dict[str, dict[str, Any]]] = {}
+    for r in records:
+        if r.get("dataset") == "device-files":
+            by.setdefault(r["trial"], {}).setdefault(r["method"], {})[r["metric"]] = r
+    readers = [m for m in READERS if any(m in v for v in by.values())]
+    lines = ["| file | " + " | ".join(readers) + " | kinetrack / fastest peer |", "|---" * (len(readers) + 2) + "|"]
+    for trial, methods in by.items():
+        if not any("mb_per_s" in methods.get(m, {}) for m in readers):
+            continue
+        cells = []
+        for m in readers:
+            got = methods.get(m, {})
+            if "mb_per_s" in got:
+                cells.append(f"{got['mb_per_s']['value']:.0f} MB/s, {got['samples_per_s']['value'] / 1e6:.1f} M/s")
+            else:
+                cells.append("error" if "error" in got else "")
+        ratio = methods.get("kinetrack", {}).get("ratio_vs_fastest_peer")
+        cells.append(f"{ratio['value']:.2f}x ({ratio['peer']})" if ratio else "no peer reads it")
+        lines.append(f"| {trial} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _batch_scaling(src: Path, copies: int, work: Path, rec) -> None:
@@ -433,4 +467,4 @@ if __name__ == "__main__":
     if sys.argv[1] == "week-child":
         week_child(sys.argv[2], sys.argv[3], sys.argv[4] == "1")
     elif sys.argv[1] == "time-child":
-        time_child(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+        time_child(sys.argv[2], sys.argv[3], int(sys.argv[4]), float(sys.argv[5]))

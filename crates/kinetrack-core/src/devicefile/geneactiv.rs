@@ -9,7 +9,7 @@
 //! scikit-digital-health do). A page that is cut short keeps its whole samples and is
 //! reported; a page whose header cannot be read is skipped and reported.
 
-use super::{civil_to_unix_s, Decoded, Issue, NS_PER_S};
+use super::{civil_to_unix_s, with_pending, Decoded, Issue, NS_PER_S};
 
 /// Samples on a full page.
 pub const SAMPLES_PER_PAGE: usize = 300;
@@ -100,15 +100,8 @@ impl PageDecoder {
 
     pub fn feed(&mut self, data: &[u8]) -> Decoded {
         let mut out = Decoded::default();
-        let joined: Vec<u8>;
-        let buf: &[u8] = if self.pending.is_empty() {
-            data
-        } else {
-            let mut b = std::mem::take(&mut self.pending);
-            b.extend_from_slice(data);
-            joined = b;
-            &joined
-        };
+        let mut joined = Vec::new();
+        let buf = with_pending(&mut self.pending, data, &mut joined);
         // At most one sample per 12 bytes: reserve once instead of growing four vectors.
         let room = buf.len() / 12;
         let s = &mut out.samples;

@@ -10,7 +10,7 @@
 //! second to the exit are filled with the last sample, flagged `filled` (the convention of
 //! pygt3x and ActiLife). A record whose checksum fails is skipped and reported.
 
-use super::{value_12bit, Decoded, Issue, NS_PER_S};
+use super::{value_12bit, with_pending, Decoded, Issue, NS_PER_S};
 
 const SEPARATOR: u8 = 0x1e;
 const HEADER: usize = 8;
@@ -67,15 +67,8 @@ impl LogDecoder {
 
     pub fn feed(&mut self, data: &[u8]) -> Decoded {
         let mut out = Decoded::default();
-        let joined: Vec<u8>;
-        let buf: &[u8] = if self.pending.is_empty() {
-            data
-        } else {
-            let mut b = std::mem::take(&mut self.pending);
-            b.extend_from_slice(data);
-            joined = b;
-            &joined
-        };
+        let mut joined = Vec::new();
+        let buf = with_pending(&mut self.pending, data, &mut joined);
         // Stored samples take at least 4.5 bytes each (12-bit ACTIVITY): reserve for them
         // once (idle-sleep fill grows the vectors further).
         let room = buf.len() * 2 / 9;

@@ -93,6 +93,21 @@ pub(crate) fn civil_to_unix_s(
     )
 }
 
+/// The bytes a streaming decoder has to work on: what it kept from the last call followed by
+/// `data` (moved into `joined`), or `data` itself when nothing was kept (no copy).
+pub(crate) fn with_pending<'a>(
+    pending: &mut Vec<u8>,
+    data: &'a [u8],
+    joined: &'a mut Vec<u8>,
+) -> &'a [u8] {
+    if pending.is_empty() {
+        return data;
+    }
+    *joined = std::mem::take(pending);
+    joined.extend_from_slice(data);
+    joined
+}
+
 /// The `k`-th of the 12-bit big-endian packed values in `bytes` (ActiGraph), sign-extended;
 /// needs `(k + 1) * 12 <= bytes.len() * 8` (a trailing partial value is not a value).
 #[inline]
