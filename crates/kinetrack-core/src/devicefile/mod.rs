@@ -114,7 +114,7 @@ pub(crate) fn with_pending<'a>(
 pub(crate) fn value_12bit(bytes: &[u8], k: usize) -> i32 {
     let bit = k * 12;
     let byte = bit / 8;
-    let v = if bit % 8 == 0 {
+    let v = if bit.is_multiple_of(8) {
         ((bytes[byte] as u32) << 4) | ((bytes[byte + 1] as u32) >> 4)
     } else {
         (((bytes[byte] as u32) & 0x0f) << 8) | bytes[byte + 1] as u32
