@@ -102,8 +102,9 @@ class ActivityAnalyzer:
         self.posture_params = {"upright_axis": [float(v) for v in upright_axis], **(posture_params or {})}
         self.ic_params = dict(ic_params or {})
         self._epoch_tail: dict | None = None
-        self._gait_ctx: dict | None = None
-        self._gait_more: list[dict] = []  # chunks after _gait_ctx, joined when a window is due
+        # The samples from GAIT_OVERLAP_S before the undecided gait window on, as the chunks
+        # came (views): a window copies only its own span, a saved state joins them.
+        self._gait_parts: list[dict] = []
         self._last_t = -np.inf
         self._enmo: list[dict] = []
         self._posture: list[dict] = []
@@ -261,7 +262,8 @@ class ActivityAnalyzer:
             lists[name] = [cols]
         # All checked: take it over.
         self._nonwear, self._last_t, self._ic_done_s = nonwear, last_t, ic_done_s
-        self._epoch_tail, self._gait_ctx, self._gait_more = bufs["epoch_tail"], bufs["gait_ctx"], []
+        self._epoch_tail = bufs["epoch_tail"]
+        self._gait_parts = [] if bufs["gait_ctx"] is None else [bufs["gait_ctx"]]
         self._enmo, self._posture, self._steps, self._turns = (
             lists["enmo"],
             lists["posture"],
@@ -312,14 +314,13 @@ class ActivityAnalyzer:
         return (
             tuple(list(x) for x in lists),
             self._epoch_tail,
-            self._gait_ctx,
-            list(self._gait_more),
+            list(self._gait_parts),
             self._last_t,
             self._ic_done_s,
         )
 
     def _restore(self, snap: tuple) -> None:
-        lists, self._epoch_tail, self._gait_ctx, self._gait_more, self._last_t, self._ic_done_s = snap
+        lists, self._epoch_tail, self._gait_parts, self._last_t, self._ic_done_s = snap
         self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns = lists
 
     def _add_checked(self, c: dict) -> None:
@@ -339,7 +340,7 @@ class ActivityAnalyzer:
             self._epochs(_cat(tail, _take(c, slice(0, head))), worn)
             self._epochs(_take(c, slice(head, cut)), worn)
             self._epoch_tail = _take(c, slice(cut, None))
-        self._gait_more.append(c)
+        self._gait_parts.append(c)
         self._gait_windows(self._last_t)
         # The non-wear accumulator (the only running state in the core) takes the pieces last,
         # when nothing else can refuse the chunk (it checks only what `add` checked), so a
@@ -348,10 +349,32 @@ class ActivityAnalyzer:
             self._nonwear.add(t, a)
 
     def _gait_join(self) -> dict | None:
-        if self._gait_more:
-            more = self._gait_more[0] if len(self._gait_more) == 1 else _cat_all(self._gait_more)
-            self._gait_ctx, self._gait_more = _cat(self._gait_ctx, more), []
-        return self._gait_ctx
+        """The undecided gait samples as one buffer (None: none yet)."""
+        if len(self._gait_parts) > 1:
+            self._gait_parts = [_cat_all(self._gait_parts)]
+        return self._gait_parts[0] if self._gait_parts else None
+
+    def _gait_drop(self, before_s: float) -> None:
+        """Drop the gait samples before `before_s` (no window reads them any more)."""
+        parts = self._gait_parts
+        while parts and parts[0]["t"][-1] < before_s:
+            parts.pop(0)
+        if parts:
+            i = int(np.searchsorted(parts[0]["t"], before_s))
+            if i:
+                parts[0] = _take(parts[0], slice(i, None))
+
+    def _gait_span(self, to_s: float) -> dict:
+        """The kept gait samples before `to_s` as one buffer (a copy only when they lie in
+        more than one chunk)."""
+        span = []
+        for p in self._gait_parts:
+            j = int(np.searchsorted(p["t"], to_s))
+            if j:
+                span.append(p if j == len(p["t"]) else _take(p, slice(0, j)))
+            if j < len(p["t"]):
+                break
+        return span[0] if len(span) == 1 else _cat_all(span)
 
     def _next_window_end(self, after_s: float) -> float:
         w = self.gait_window_s
@@ -384,28 +407,24 @@ class ActivityAnalyzer:
         samples will come). Window k holds the contacts in (k·W, (k+1)·W] and reads the samples
         in [k·W − GAIT_OVERLAP_S, (k+1)·W + GAIT_OVERLAP_S)."""
         w, c = self.gait_window_s, GAIT_OVERLAP_S
-        if np.isfinite(self._ic_done_s) and self._next_window_end(self._ic_done_s) + c > complete_to_s:
-            return  # no window due: the new chunks stay unjoined
-        g = self._gait_join()
-        if g is None:
-            return
-        t = g["t"]
-        lo = 0
-        while lo < len(t):
+        while True:
             done = self._ic_done_s
-            end = self._next_window_end(done if np.isfinite(done) else t[lo])
-            if t[lo] >= end + c:
+            if np.isfinite(done) and self._next_window_end(done) + c > complete_to_s:
+                return  # no window due
+            self._gait_drop(done - c)
+            if not self._gait_parts:
+                return
+            t0 = float(self._gait_parts[0]["t"][0])
+            end = self._next_window_end(done if np.isfinite(done) else t0)
+            if t0 >= end + c:
                 # No sample in this window's reach (a gap): on to the window of the next sample.
-                self._ic_done_s = max(done, float(np.floor((t[lo] - c) / w) * w))
+                self._ic_done_s = max(done, float(np.floor((t0 - c) / w) * w))
                 continue
             if end + c > complete_to_s:
-                break
-            hi = int(np.searchsorted(t, end + c))
-            ics, steps, turns = self._gait_rows(_take(g, slice(lo, hi)), done, end, self._ics)
+                return
+            ics, steps, turns = self._gait_rows(self._gait_span(end + c), done, end, self._ics)
             self._keep_gait(ics, steps, turns)
             self._ic_done_s = float(end)
-            lo = int(np.searchsorted(t, end - c))
-        self._gait_ctx = _take(g, slice(lo, None))
 
     def _keep_gait(self, ics: np.ndarray, steps: dict, turns: dict) -> None:
         self._ics.append(ics)
@@ -445,12 +464,12 @@ class ActivityAnalyzer:
         if self._epoch_tail is not None:
             self._epochs(self._epoch_tail)
             self._epoch_tail = None
-        if self._gait_join() is not None:
-            g = self._gait_ctx
+        g = self._gait_join()
+        if g is not None:
             lo = int(np.searchsorted(g["t"], self._ic_done_s - GAIT_OVERLAP_S))
             ics, steps, turns = self._gait_rows(_take(g, slice(lo, None)), self._ic_done_s, np.inf, self._ics)
             self._keep_gait(ics, steps, turns)
-            self._gait_ctx = None
+            self._gait_parts = []
         return self._assemble(self._enmo, self._posture, self._fine, self._ics, self._steps, self._turns, self._nonwear)
 
     def result(self, until_s: float, horizon_s: float) -> ActivityResult:
