@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 
 import httpx
 import pytest
@@ -201,3 +202,37 @@ def test_revoked_token_stops_uploading_on_an_open_connection(server, client):
     finally:
         gw.close()
     assert stored(srv.data, "d-wsrev", "s") == b"abc"
+
+
+def test_uploader_falls_back_to_http_when_the_handshake_is_refused(server, tmp_path):
+    """A proxy that does not pass WebSocket upgrades: the server offers the socket, the
+    handshake fails, the gateway sends the same chunks by HTTP and nothing is lost."""
+    from kinetrack.source.uploader import Uploader
+
+    srv, tok = server
+
+    class BehindProxy(Uploader):
+        def _whoami(self) -> None:
+            super()._whoami()
+            assert self._ws_path == WS_PATH
+            self._ws_path = "/api/v1/not-upgraded"  # what the proxy does to the upgrade
+
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    raw = bytes(range(256)) * 300
+    (rec / "raw.bin").write_bytes(raw)
+    (rec / "meta.json").write_text(
+        json.dumps({"start_time_utc": "2026-12-24T08:00:00Z", "device": "thesis-nelson2005"})
+    )
+    up = BehindProxy(srv.url, tok["d2"], tmp_path / "spool", chunk_s=0.1, max_chunk_bytes=20_000)
+    sp = up.add_recording(rec, live=False)
+    up.start()
+    try:
+        deadline = time.monotonic() + 30
+        while not up.idle() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert up.idle(), up.last_error
+    finally:
+        up.stop()
+    assert up.used == "http" and up.stats["sent"] == 4
+    assert stored(srv.data, "d2", sp.stream) == raw
