@@ -140,9 +140,10 @@ STAGES = (
 def breakdown(rows: list, sends) -> dict[str, np.ndarray]:
     """Per-stage delays (ms) of the page's `kinetrackLive.breakdown` rows ([taken, arrived, fed,
     analysed, pushed, received, drawn], unix ms), each matched to the gateway upload that carried
-    its newest sample (`SimGateway.sends`: newest sample's instant, sent, answered; unix s) by
-    that sample's instant (within 3 ms); rows without a match or with a missing instant are left
-    out. Also 'total' (taken → drawn) and 'upload_answered' (sent → the gateway had its answer)."""
+    its newest sample (`SimGateway.sends`: newest sample's instant, sent, answered; unix s): the
+    first upload whose newest sample is not older than it (1 ms for rounding); rows without an
+    upload or with a missing instant are left out. Also 'total' (taken → drawn) and
+    'upload_answered' (sent → the gateway had its answer)."""
     if not rows or not sends:
         return {}
     s = np.asarray(list(sends), np.float64) * 1000.0
@@ -153,10 +154,9 @@ def breakdown(rows: list, sends) -> dict[str, np.ndarray]:
         if any(v is None for v in r):
             continue
         at = dict(zip(names, r))
-        k = int(np.clip(np.searchsorted(s[:, 0], at["taken"]), 1, len(s) - 1))
-        k = k if abs(s[k, 0] - at["taken"]) < abs(s[k - 1, 0] - at["taken"]) else k - 1
-        if abs(s[k, 0] - at["taken"]) > 3.0:
-            continue
+        k = int(np.searchsorted(s[:, 0], at["taken"] - 1.0))
+        if k == len(s) or (k == 0 and s[0, 0] - at["taken"] > 1000.0):
+            continue  # not among the uploads recorded
         at["sent"] = s[k, 1]
         for name, a, b in STAGES:
             out[name].append(at[b] - at[a])
