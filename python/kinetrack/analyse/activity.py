@@ -11,7 +11,6 @@ later row needs: a streaming session emits and bounds memory with these two."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +18,9 @@ import numpy as np
 
 from .. import _core
 from ..errors import KinetrackError
-from . import gait
+from . import activity_state, gait
+from .activity_state import SAMPLE_COLS as _SAMPLE_COLS
+from .activity_state import SAMPLE_NAMES as _SAMPLE_NAMES
 
 ENMO_EPOCH_S = 5.0
 POSTURE_EPOCH_S = 1.0
@@ -49,13 +50,6 @@ class ActivityResult:
     turns: dict[str, np.ndarray] = field(default_factory=dict)  # core detect_turns columns
 
 
-STATE_FORMAT = "kinetrack.ActivityAnalyzer/1"
-_SAMPLE_COLS = {"t": 1, "a": 3, "g": 3, "q": 4}  # columns per sample buffer key (1: a vector)
-_SAMPLE_NAMES = {"t": "time_s", "a": "acc_m_s2", "g": "gyr_rad_s", "q": "quat"}
-# The column of each kept series that increases strictly (a resumed state must keep it so).
-_ORDERED = {"enmo": "index", "posture": "index", "fine": "index", "ics": "t", "steps": "step_end_s", "turns": "start_s"}
-
-
 def _cat(a: dict | None, b: dict) -> dict:
     return b if a is None else {k: np.concatenate([a[k], b[k]]) for k in b}
 
@@ -66,10 +60,6 @@ def _cat_all(parts: list[dict]) -> dict:
 
 def _take(c: dict, sl: slice) -> dict:
     return {k: v[sl] for k, v in c.items()}
-
-
-def _plain(o: Any) -> Any:
-    return o.tolist() if hasattr(o, "tolist") else str(o)
 
 
 class ActivityAnalyzer:
@@ -131,147 +121,15 @@ class ActivityAnalyzer:
         }
 
     def get_state(self) -> dict[str, np.ndarray]:
-        """The running state as a flat dict of numpy arrays (scalars and JSON text as 0-d
-        arrays, no objects), so `np.savez(path, **state)` holds it and `set_state(np.load(path))`
-        resumes: adding the rest of the recording then equals one run. It carries the open
-        epoch's samples, the samples of the gait window not yet decided (from GAIT_OVERLAP_S
-        before it), the epochs, contacts, steps and
-        turns so far and the non-wear blocks; the parameters are not part of it (only their
-        fingerprint, checked on restore)."""
-        st: dict[str, np.ndarray] = {
-            "format": np.array(STATE_FORMAT),
-            "params_json": np.array(json.dumps(self._fingerprint(), sort_keys=True, default=_plain)),
-            "nonwear_json": np.array(json.dumps(self._nonwear.get_state())),
-            "last_t": np.array(self._last_t),
-            "ic_done_s": np.array(self._ic_done_s),
-        }
-        for name, buf in (("epoch_tail", self._epoch_tail), ("gait_ctx", self._gait_join())):
-            st[f"{name}.present"] = np.array(buf is not None)
-            for k in _SAMPLE_COLS:
-                st[f"{name}.{k}"] = (
-                    np.array(buf[k], np.float64)
-                    if buf is not None
-                    else np.zeros((0,) if k == "t" else (0, _SAMPLE_COLS[k]))
-                )
-        parts = {
-            "enmo": self._enmo,
-            "posture": self._posture,
-            "steps": self._steps,
-            "turns": self._turns,
-            "fine": [{"index": i, "inclination_deg": x} for i, x in self._fine],
-            "ics": [{"t": x} for x in self._ics],
-        }
-        for name, lst in parts.items():
-            st[f"{name}.parts"] = np.array(len(lst), np.int64)
-            if lst:  # the parts joined: finish() and the steps only see them concatenated
-                for k in lst[0]:
-                    st[f"{name}.{k}"] = np.concatenate([p[k] for p in lst])
-        return st
+        """The running state as a flat dict of numpy arrays (`activity_state.get_state`), so
+        `np.savez(path, **state)` holds it and `set_state(np.load(path))` resumes: adding the
+        rest of the recording then equals one run."""
+        return activity_state.get_state(self)
 
     def set_state(self, state) -> None:
-        """Resume from `get_state()` (a dict or the mapping `np.load` gives). A state saved
-        under other parameters, or one that is incomplete or inconsistent, is a KinetrackError
-        and leaves this analyzer as it was."""
-        try:
-            get = {k: state[k] for k in state}
-        except Exception as e:
-            raise KinetrackError(f"ActivityAnalyzer state must be a mapping from get_state(): {e}") from None
-
-        def item(key: str) -> np.ndarray:
-            if key not in get:
-                raise KinetrackError(f"ActivityAnalyzer state has no {key!r} (not a state from get_state())")
-            return np.asarray(get[key])
-
-        if item("format").shape != () or str(item("format")) != STATE_FORMAT:
-            raise KinetrackError(
-                f"not an ActivityAnalyzer state: format {get.get('format')!r}, expected {STATE_FORMAT!r}"
-            )
-        mine, theirs = self._fingerprint(), json.loads(str(item("params_json")))
-        mine = json.loads(json.dumps(mine, sort_keys=True, default=_plain))
-        # States from before gait windows: the next window starts where their contacts end.
-        theirs.setdefault("gait_window_s", mine["gait_window_s"])
-        if mine != theirs:
-            diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-            raise KinetrackError(
-                f"ActivityAnalyzer state was saved with different parameters ({', '.join(diff)}); "
-                "resume with the parameters it was saved with"
-            )
-        nonwear = _core.NonwearAccumulator(**mine["nonwear"])
-        try:
-            nonwear.set_state(json.loads(str(item("nonwear_json"))))
-        except (ValueError, TypeError) as e:
-            raise KinetrackError(f"ActivityAnalyzer state: bad non-wear state: {e}") from None
-
-        def scalar(key: str) -> float:
-            v = item(key)
-            if v.shape != () or not np.issubdtype(v.dtype, np.floating) or np.isnan(v):
-                raise KinetrackError(f"ActivityAnalyzer state {key!r} must be a float; got {v!r}")
-            return float(v)
-
-        last_t, ic_done_s = scalar("last_t"), scalar("ic_done_s")
-        for key, v in (("last_t", last_t), ("ic_done_s", ic_done_s)):
-            if v == np.inf:
-                raise KinetrackError(f"ActivityAnalyzer state {key!r} is +inf; expected a time or -inf (nothing yet)")
-        bufs = {}
-        for name in ("epoch_tail", "gait_ctx"):
-            if not bool(item(f"{name}.present")):
-                bufs[name] = None
-                continue
-            b = {k: np.asarray(item(f"{name}.{k}"), np.float64) for k in _SAMPLE_COLS}
-            n = len(b["t"])
-            for k, c in _SAMPLE_COLS.items():
-                if b[k].shape != ((n,) if c == 1 else (n, c)) or not np.all(np.isfinite(b[k])):
-                    raise KinetrackError(
-                        f"ActivityAnalyzer state {name}.{k} has shape {b[k].shape} or non-finite "
-                        f"values; expected {n} finite rows of {c}"
-                    )
-            if n and (np.any(np.diff(b["t"]) <= 0) or b["t"][-1] > last_t):
-                raise KinetrackError(f"ActivityAnalyzer state {name}.t is not increasing up to last_t")
-            bufs[name] = b
-        keys = {
-            "enmo": ("index", "enmo_mg", "n_samples"),  # the columns finish() needs
-            "posture": ("index", "posture", "inclination_deg", "acc_std_m_s2", "n_samples"),
-            "steps": ("step_start_s", "step_end_s", "step_length_m", "clipped"),
-            "turns": ("start_s", "end_s", "duration_s", "angle_deg", "peak_rate_deg_s"),
-            "fine": ("index", "inclination_deg"),
-            "ics": ("t",),
-        }
-        lists = {}
-        for name, ks in keys.items():
-            n_parts = item(f"{name}.parts")
-            if n_parts.shape != () or not np.issubdtype(n_parts.dtype, np.integer) or n_parts < 0:
-                raise KinetrackError(f"ActivityAnalyzer state {name}.parts must be a count; got {n_parts!r}")
-            if n_parts == 0:
-                lists[name] = []
-                continue
-            for k in ks:
-                item(f"{name}.{k}")  # required
-            cols = {
-                k[len(name) + 1 :]: np.asarray(v)
-                for k, v in get.items()
-                if k.startswith(f"{name}.") and k != f"{name}.parts"
-            }
-            if len({v.shape for v in cols.values()}) != 1 or any(v.ndim != 1 for v in cols.values()):
-                raise KinetrackError(f"ActivityAnalyzer state {name}: columns {ks} must be vectors of one length")
-            for k, v in cols.items():
-                if np.issubdtype(v.dtype, np.number) and not np.all(np.isfinite(v)):
-                    raise KinetrackError(f"ActivityAnalyzer state {name}.{k} has non-finite values")
-            order_key = _ORDERED.get(name)
-            if order_key is not None and np.any(np.diff(cols[order_key]) <= 0):
-                raise KinetrackError(f"ActivityAnalyzer state {name}.{order_key} is not increasing")
-            lists[name] = [cols]
-        # All checked: take it over.
-        self._nonwear, self._last_t, self._ic_done_s = nonwear, last_t, ic_done_s
-        self._epoch_tail = bufs["epoch_tail"]
-        self._gait_parts = [] if bufs["gait_ctx"] is None else [bufs["gait_ctx"]]
-        self._enmo, self._posture, self._steps, self._turns = (
-            lists["enmo"],
-            lists["posture"],
-            lists["steps"],
-            lists["turns"],
-        )
-        self._fine = [(f["index"], f["inclination_deg"]) for f in lists["fine"]]
-        self._ics = [f["t"] for f in lists["ics"]]
+        """Resume from `get_state()` (a dict or the mapping `np.load` gives); a state saved
+        under other parameters, or a broken one, is a KinetrackError and changes nothing."""
+        activity_state.set_state(self, state)
 
     def add(self, time_s, acc_m_s2, gyr_rad_s, quat) -> None:
         """Add consecutive samples; `quat` sensor→ENU (from the orientation stage)."""
