@@ -11,6 +11,8 @@ import signal
 import sys
 from pathlib import Path
 
+GIL_SWITCH_INTERVAL_S = 0.0005  # how long a thread may hold the interpreter lock while another waits
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -103,6 +105,10 @@ def run(args: argparse.Namespace) -> int:
     # A full disk or a file-size limit must fail a write (and answer 507), not kill the server.
     if hasattr(signal, "SIGXFSZ"):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    # The event loop (every HTTP upload and WebSocket push) shares the interpreter lock with the
+    # CPU-bound analysis threads; at Python's default 5-ms switch interval each of its many short
+    # I/O steps waits up to that long for the lock (figures: docs/webapp.md, run L).
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     role = getattr(args, "role", "all")
     if role != "all" and not args.nats:
         raise KinetrackError(f"--role {role} needs --nats nats://host:port")

@@ -90,10 +90,11 @@ class Hub:
 
 
 async def sender(client: Client, ws) -> None:
-    """Drain a client's outbox into its socket."""
+    """Drain a client's outbox into its socket. A plain `await get()`: `asyncio.wait_for` would
+    wrap every get in a task of its own on Python 3.11 — more turns of the event loop per
+    message, each as long as the loop is busy (the HTTP uploads of every gateway share it). The
+    socket's handler cancels this task when the client goes; a client marked closed (its outbox
+    overflowed) stops after the message in hand."""
     while not client.closed:
-        try:
-            msg = await asyncio.wait_for(client.outbox.get(), timeout=1.0)
-        except asyncio.TimeoutError:
-            continue
+        msg = await client.outbox.get()
         await ws.send_text(msg)
