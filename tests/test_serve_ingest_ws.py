@@ -236,3 +236,41 @@ def test_uploader_falls_back_to_http_when_the_handshake_is_refused(server, tmp_p
         up.stop()
     assert up.used == "http" and up.stats["sent"] == 4
     assert stored(srv.data, "d2", sp.stream) == raw
+
+
+def test_one_gateway_link_carries_several_devices_uploads(server, client, tmp_path):
+    """A care home's gateway: three devices' uploaders share one WebSocket; frames carry several
+    devices' chunks, every device's bytes arrive whole in its own stream."""
+    from kinetrack.source.gateway_link import WsLink
+    from kinetrack.source.uploader import Uploader
+
+    srv, tok = server
+    admin = login(srv.url, "admin", ADMIN_PW)
+    t3 = client.post("/api/v1/patients/p2/devices", json={"id": "d-gw3"}, headers=auth(admin)).json()["token"]
+    tokens = [tok["d1"], tok["d2"], t3]
+    link = WsLink(srv.url + WS_PATH, tokens, timeout_s=30)
+    ups, raws = [], []
+    for i, t in enumerate(tokens):
+        rec = tmp_path / f"rec{i}"
+        rec.mkdir()
+        raw = bytes((i * 7 + k) % 256 for k in range(40_000))
+        (rec / "raw.bin").write_bytes(raw)
+        (rec / "meta.json").write_text(json.dumps({"start_time_utc": "2026-12-24T08:00:00Z"}))
+        up = Uploader(srv.url, t, tmp_path / f"spool{i}", chunk_s=0.1, max_chunk_bytes=2_000, link=link)
+        ups.append((up, up.add_recording(rec, live=False)))
+        raws.append(raw)
+    for up, _ in ups:
+        up.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not all(up.idle() for up, _ in ups) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert all(up.idle() for up, _ in ups), [up.last_error for up, _ in ups]
+    finally:
+        for up, _ in ups:
+            up.stop()
+        link.close()
+    assert all(up.used == "ws" and up.stats["sent"] == 20 for up, _ in ups)
+    assert link.frames < 60  # chunks of several devices shared frames
+    for (up, sp), raw, did in zip(ups, raws, ["d1", "d2", "d-gw3"]):
+        assert stored(srv.data, did, sp.stream) == raw

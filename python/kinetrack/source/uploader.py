@@ -22,7 +22,6 @@ heartbeats are HTTP requests."""
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import logging
@@ -35,6 +34,9 @@ from pathlib import Path
 import httpx
 
 from ..errors import KinetrackError
+from .gateway_link import NoWebSocket, WsLink
+from .gateway_link import Refused as _Refused
+from .gateway_link import Retry as _Retry
 
 log = logging.getLogger("kinetrack.uploader")
 
@@ -176,6 +178,7 @@ class Uploader:
         verify: bool | str = True,
         backoff_s: tuple[float, ...] = BACKOFF_S,
         transport: str = "auto",
+        link: WsLink | None = None,
     ) -> None:
         if not chunk_s >= MIN_CHUNK_S:
             raise KinetrackError(f"the chunk period must be ≥ {MIN_CHUNK_S} s, got {chunk_s}")
@@ -187,7 +190,9 @@ class Uploader:
         self.url = url.rstrip("/")
         self.timeout_s, self.verify = timeout_s, verify
         self._ws_path: str | None = None  # the server's WebSocket ingest, if it offers one
-        self._link: _WsLink | None = None
+        # A gateway serving several devices passes one WsLink (made with all their tokens) to
+        # each device's uploader: their chunks then share its frames. Otherwise one of its own.
+        self._link, self._own_link = link, link is None
         self.used = None  # the transport the last chunk went by: "ws" or "http"
         self.token = token
         self.spool_dir = Path(spool_dir)
@@ -259,7 +264,7 @@ class Uploader:
         if self._thread is not None:
             self._thread.join(timeout=15)
         self.client.close()
-        if self._link is not None:
+        if self._link is not None and self._own_link:
             self._link.close()
 
     def idle(self) -> bool:
@@ -293,19 +298,14 @@ class Uploader:
             raise _Refused(f"{sp.raw} changed under chunk {c.seq}: the recording was modified", fatal=True)
         if self._ws_path is not None:
             if self._link is None:
-                link = _WsLink(self.url + self._ws_path, self.token, self.timeout_s, self.verify)
-                if not link.connect():  # the handshake was refused: this server takes HTTP only
-                    self._ws_path = None
-                    if self.transport == "ws":
-                        raise _Refused("the server refused the WebSocket ingest", fatal=True)
-                    return self._send(sp, c)
-                self._link = link
+                self._link = WsLink(self.url + self._ws_path, [self.token], self.timeout_s, self.verify)
             try:
-                ans = self._link.send(self.device_id, sp.stream, c, data)
-            except _Retry:
-                self._link.close()
-                self._link = None
-                raise
+                ans = self._link.send(self._link.slot(self.token), self.device_id, sp.stream, c, data)
+            except NoWebSocket:  # the handshake was refused (this server or its proxy): HTTP
+                self._ws_path = None
+                if self.transport == "ws":
+                    raise _Refused("the server refused the WebSocket ingest", fatal=True) from None
+                return self._send(sp, c)
             self.used = "ws"
             if ans["status"] == "refused":  # the problem the HTTP upload would have answered
                 p = ans["problem"]
@@ -420,91 +420,6 @@ class Uploader:
                 self.stats["retries"] += 1
                 self.stop_event.wait(self.backoff_s[min(backoff, len(self.backoff_s) - 1)])
                 backoff += 1
-
-
-class _Retry(Exception):
-    pass
-
-
-class _WsLink:
-    """The uploader's WebSocket to the server's gateway ingest: a hello with its device token,
-    then one frame per chunk, answered by the chunk's acknowledgement (or its problem)."""
-
-    def __init__(self, url: str, token: str, timeout_s: float, verify: bool | str) -> None:
-        from ..serve.ingest_wire import chunk_key
-
-        self.url = "ws" + url[4:] if url.startswith("http") else url
-        self.token, self.key, self.timeout_s, self.verify = token, chunk_key(token), timeout_s, verify
-        self.ws = None
-        self.nonce = ""
-        self._stack = contextlib.ExitStack()
-
-    def _ssl(self):
-        if not self.url.startswith("wss://"):
-            return None
-        import ssl
-
-        ctx = ssl.create_default_context(cafile=self.verify if isinstance(self.verify, str) else None)
-        if self.verify is False:
-            ctx.check_hostname, ctx.verify_mode = False, ssl.CERT_NONE
-        return ctx
-
-    def connect(self) -> bool:
-        """True once connected; False if the server refused the handshake (no WebSocket ingest)."""
-        from websockets.exceptions import InvalidStatus, WebSocketException
-        from websockets.sync.client import connect
-
-        try:
-            # compression off: IMU bytes barely compress, and deflate would cost both ends CPU
-            conn = connect(self.url, open_timeout=self.timeout_s, ssl=self._ssl(), max_size=None, compression=None)
-            self.ws = self._stack.enter_context(conn)
-        except InvalidStatus:
-            return False
-        except WebSocketException as exc:
-            raise _Retry(f"WebSocket: {exc}") from None
-        try:
-            self.ws.send(json.dumps({"type": "hello", "tokens": [self.token]}))
-            welcome = json.loads(self.ws.recv(timeout=self.timeout_s))
-        except (WebSocketException, TimeoutError, ValueError) as exc:
-            self.close()
-            raise _Retry(f"WebSocket hello: {exc}") from None
-        dev = (welcome.get("devices") or [{}])[0]
-        if "device_id" not in dev:
-            self.close()
-            detail = (dev.get("problem") or welcome.get("problem") or {}).get("detail", "refused")
-            raise _Refused(f"the device token was refused: {detail}", fatal=True)
-        self.nonce = welcome["nonce"]
-        return True
-
-    def send(self, device_id: str, stream: str, c: Chunk, data: bytes) -> dict:
-        from websockets.exceptions import WebSocketException
-
-        from ..serve.ingest_wire import encode_chunk, encode_frame, sign_wire
-
-        sig = sign_wire(self.key, device_id, stream, c.seq, c.offset, c.sha256, self.nonce)
-        frame = encode_frame([encode_chunk(0, stream, c.seq, c.offset, data, bytes.fromhex(c.sha256), sig)])
-        try:
-            self.ws.send(frame)
-            answer = json.loads(self.ws.recv(timeout=self.timeout_s))
-        except (WebSocketException, TimeoutError, ValueError) as exc:
-            raise _Retry(f"WebSocket: {type(exc).__name__}: {exc}") from None
-        if answer.get("type") != "acks":
-            raise _Refused(f"the server refused the frame: {answer.get('problem', answer)}")
-        return answer["acks"][0]
-
-    def close(self) -> None:
-        if self.ws is not None:
-            try:
-                self._stack.close()
-            except Exception:  # noqa: BLE001 - closing a broken connection
-                pass
-            self.ws = None
-
-
-class _Refused(Exception):
-    def __init__(self, msg: str, fatal: bool = False) -> None:
-        super().__init__(msg)
-        self.fatal = fatal
 
 
 def _stream_name(recording: Path, start_utc: str | None = None) -> str:
