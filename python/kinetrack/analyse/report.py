@@ -374,7 +374,7 @@ def report_recording(
     ranges. Days are cut at local midnights of `tz` (default meta.json's "tz", else UTC) from
     meta.json's start_time_utc; without a start time, every 86,400 s of device time.
     `progress(n)` is called with each block's number of samples as it is fed."""
-    from ..estimate.pipeline import arrays_from_table, open_recording_checks
+    from ..estimate.recording_arrays import arrays_from_table, open_recording_checks
     from ..io.recording_chunks import iter_samples, open_meta
     from ..session import Session, SessionSettings
 

@@ -29,22 +29,15 @@ from .methods import (
     thesis_variant_of_label,
 )
 from .qc import QC_FILE, TimingQC, qc_summary
-
-# Re-exported only for callers of other owners still importing them from here (to move to the
-# new modules, then drop): `arrays_from_table`, `open_recording_checks` (analyse/report.py),
-# `Tracks` (session/output.py, session/estimate.py; also used here).
-from .recording_arrays import RecordingArrays, arrays_from_table, file_chunks, open_recording_checks, slice_arrays
+from .recording_arrays import RecordingArrays, file_chunks, slice_arrays
 from .tracks import TRACKS_FILE, Tracks, down_in_sensor
 
 __all__ = [
     "DEFAULT_CHUNK_ROWS",
     "STARTUP_SPAN_S",
     "TrackEstimator",
-    "Tracks",
-    "arrays_from_table",
     "choose_method",
     "estimate_tracks",
-    "open_recording_checks",
     "process_recording",
     "startup_params",
 ]

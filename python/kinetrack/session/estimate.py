@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..estimate.pipeline import STARTUP_SPAN_S, TrackEstimator, Tracks, choose_method, startup_params
+from ..estimate.pipeline import STARTUP_SPAN_S, TrackEstimator, choose_method, startup_params
+from ..estimate.tracks import Tracks
 
 
 def _block(t, a, g) -> dict[str, np.ndarray]:

@@ -109,7 +109,7 @@ class SessionOutput:
     qc: dict = field(default_factory=dict)
     days: list[dict] = field(default_factory=list)
     activity: ActivityPiece | None = None  # the analysis rows behind the observations
-    tracks: Any = None  # estimate.pipeline.Tracks of `samples` (bias, rest, velocity, position)
+    tracks: Any = None  # estimate.tracks.Tracks of `samples` (bias, rest, velocity, position)
     events: list[dict] = field(default_factory=list)  # fall detector events emitted (also observations)
     # Sleep epochs completed (analyse.sleep.SleepEpochs: epoch_s, index, angle_z_deg, gravity).
     sleep: dict | None = None
@@ -126,7 +126,7 @@ class SessionOutput:
     @staticmethod
     def merge(outputs: list[SessionOutput]) -> SessionOutput:
         """The outputs of consecutive calls as one (QC of the last)."""
-        from ..estimate.pipeline import Tracks
+        from ..estimate.tracks import Tracks
 
         tracks = [o.tracks for o in outputs if o.tracks is not None and len(o.tracks)]
         return SessionOutput(
