@@ -30,7 +30,7 @@ Every process shares this machine's cores with the database, NATS and the load g
 records say so (`cores`).
 
 The rig and load are in `serve_scale_load`, the measured phases in `serve_scale_phases` and
-`serve_scale_fhir`; this module holds the arguments and the run, and re-exports their names."""
+`serve_scale_fhir`; this module holds the arguments and the run."""
 
 from __future__ import annotations
 
@@ -38,45 +38,16 @@ import json
 import logging
 from pathlib import Path
 
-from ..serve.analysis import LIVE_EMIT_EVERY_S
+from ..serve.live import LIVE_EMIT_EVERY_S
 from .serve_scale_fhir import fhir_export
 from .serve_scale_load import (
-    CHUNK_S,
     LIVE_WARMUP_S,
-    PROFILE,
-    Worker,
     device_chunks,
-    fresh_database,
-    purge_nats,
     record,
-    register,
-    run_step,
-    skew_of,
-    warm_up,
 )
-from .serve_scale_phases import drain, live_compare, measure, takeover
+from .serve_scale_phases import drain, live_compare, measure
 
-__all__ = [
-    "CHUNK_S",
-    "LIVE_WARMUP_S",
-    "PROFILE",
-    "Worker",
-    "add_arguments",
-    "device_chunks",
-    "drain",
-    "fhir_export",
-    "fresh_database",
-    "live_compare",
-    "measure",
-    "purge_nats",
-    "record",
-    "register",
-    "run",
-    "run_step",
-    "skew_of",
-    "takeover",
-    "warm_up",
-]
+__all__ = ["add_arguments", "run"]
 
 log = logging.getLogger("kinetrack.bench.serve_scale")
 
