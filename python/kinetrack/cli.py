@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from .heap import keep_large_blocks_on_heap
+
+    keep_large_blocks_on_heap()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..heap import keep_large_blocks_on_heap
+
 DONE_FILE = "recording.json"
 
 
@@ -108,6 +110,7 @@ def _usage_since(ru0) -> dict[str, Any]:
 def process_one(item: dict, settings: dict, out_root: str, content_hash: str, settings_digest: str) -> dict[str, Any]:
     """Analyse one recording into `out_root/recordings/<id>/`; returns its summary row (status
     "ok" or "error" with the message)."""
+    keep_large_blocks_on_heap()  # this may be a fresh pool or Dask worker process
     t0 = time.perf_counter()
     ru0 = resource.getrusage(resource.RUSAGE_SELF)
     out = Path(out_root) / "recordings" / item["id"]
