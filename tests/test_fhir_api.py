@@ -18,7 +18,7 @@ from kinetrack.serve.app import PREFIX, create_app
 from kinetrack.serve.auth import hash_password
 from kinetrack.serve.config import ServeConfig
 from kinetrack.serve.fhir_api import router
-from kinetrack.serve.storage.sql import canonical_json
+from kinetrack.serve.storage.base import canonical_json
 
 PW = "clinician-password-1"
 BERLIN = ZoneInfo("Europe/Berlin")

@@ -12,8 +12,8 @@ import pytest
 from kinetrack.analyse.rules import Alert, Rule
 from kinetrack.bench.serve import imu_stream
 from kinetrack.errors import KinetrackError
-from kinetrack.serve.analysis import load_rules
 from kinetrack.serve.config import ServeConfig
+from kinetrack.serve.live import load_rules
 from kinetrack.serve.service import Service
 
 

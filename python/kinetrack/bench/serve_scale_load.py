@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..serve.analysis import LIVE_EMIT_EVERY_S
+from ..serve.live import LIVE_EMIT_EVERY_S
 from .serve import RATE_HZ  # the one-node benchmark's device rate (100 Hz)
 
 PROFILE = "modern-imu"

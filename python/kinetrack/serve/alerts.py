@@ -15,7 +15,7 @@ from . import views
 from .config import ServeConfig
 from .hub import Hub
 from .storage import Storage
-from .storage.sql import canonical_json
+from .storage.base import canonical_json
 
 HEALTH_RULES = ("no_data", "not_worn", "link_loss")
 

@@ -29,10 +29,7 @@ from ..analyse.rules import Observation
 from ..session import Session, dump_state, load_state
 from .bus import ChunkNotDelivered, ChunkReady
 from .config import ServeConfig
-from .live import (  # noqa: F401 - LIVE_*, plain, load_rules, session_settings re-exported
-    LIVE_CONTEXT_S,
-    LIVE_EMIT_EVERY_S,
-    LIVE_SETTLE_S,
+from .live import (
     POSTURES,
     load_rules,
     now_values,
@@ -41,7 +38,7 @@ from .live import (  # noqa: F401 - LIVE_*, plain, load_rules, session_settings 
 )
 from .rawlog import RawLog
 from .storage import Storage
-from .storage.sql import canonical_json
+from .storage.base import canonical_json
 
 log = logging.getLogger("kinetrack.serve.analysis")
 

@@ -7,6 +7,7 @@ files (`serve.rawlog`). The same SQLAlchemy Core statements run on PostgreSQL
 
 from __future__ import annotations
 
-from .sql import Page, Storage, open_storage
+from .base import Page
+from .sql import Storage, open_storage
 
 __all__ = ["Page", "Storage", "open_storage"]

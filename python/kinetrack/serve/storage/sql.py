@@ -7,7 +7,7 @@ Alerts are inserted with their idempotency key (patient, rule, event time): a re
 ignored, and the method returns only the rows that were new.
 
 The methods live by job in sibling modules (`people`, `devices`, `outputs`, `notify`, helpers in
-`base`); `Storage` combines them, and this module re-exports the shared names."""
+`base`); `Storage` combines them."""
 
 from __future__ import annotations
 
@@ -15,22 +15,13 @@ from typing import Any
 
 from sqlalchemy import create_engine, event
 
-from .base import JSON_COLUMNS, Page, StorageBase, audit_hash, canonical_json
 from .devices import DeviceQueries
 from .migrations import migrate
 from .notify import NotifyQueries
 from .outputs import OutputQueries
 from .people import PeopleQueries
 
-__all__ = [
-    "JSON_COLUMNS",
-    "Page",
-    "Storage",
-    "StorageBase",
-    "audit_hash",
-    "canonical_json",
-    "open_storage",
-]
+__all__ = ["Storage", "open_storage"]
 
 
 def open_storage(url: str, **engine_kw: Any) -> Storage:
