@@ -202,7 +202,7 @@ def test_live_view_orientation_follows_the_emulated_device(world):
     sign_in(b, srv, "dr_a")
     wait_for(b, "document.body.dataset.rendered !== undefined")
     live.start()
-    b.driver.get(srv.url + "/app/patients/p1")
+    b.driver.get(srv.url + "/app/patients/p1?measure")
     # Nothing is drawn during the stream's 30-s start-up window.
     wait_for(b, "window.kinetrackLive && window.kinetrackLive.quat", timeout_s=90, what="live samples")
     errors, truth_tilts, seen, shot = [], [], [], False

@@ -166,7 +166,7 @@ def breakdown(rows: list, sends) -> dict[str, np.ndarray]:
 
 
 def _live(browser, srv, args, rec, watched) -> None:
-    browser.driver.get(srv.url + "/app/patients/p0000")
+    browser.driver.get(srv.url + "/app/patients/p0000?measure")
     _wait(browser, "window.kinetrackLive && window.kinetrackLive.quat", 120, "live samples on the page")
     browser.driver.execute_script(
         "const s = window.kinetrackLive; s.latencies_ms.length = 0; s.page_latencies_ms.length = 0;"

@@ -129,6 +129,9 @@ export class Live {
     this.pending = []; // wall-clock times of the samples received since the last frame
     this.received = []; // page times at which the messages of those samples arrived
     this.traced = []; // the newest sample's way through the server, per message (see `breakdown`)
+    // The per-sample delay lists below are for a benchmark or test (`?measure` in the page's URL);
+    // a clinician's page keeps only the latest delay, so it holds nothing that grows with time.
+    this.measure = new URLSearchParams(location.search).has("measure");
     this.drawnT = null;
     this.frames = 0;
     this.fpsFrames = 0;
@@ -263,13 +266,15 @@ export class Live {
       if (this.pending.length) {
         // Every sample that reached the screen with this frame (traces and 3-D view), after the draw call.
         const now_ms = performance.timeOrigin + performance.now();
-        for (const u of this.pending) this.state.latencies_ms.push(now_ms - u * 1000);
         this.state.latency_ms = now_ms - this.pending[this.pending.length - 1] * 1000;
+        if (this.measure) {
+          for (const u of this.pending) this.state.latencies_ms.push(now_ms - u * 1000);
+          const now_rel = performance.now();
+          for (const r of this.received) this.state.page_latencies_ms.push(now_rel - r);
+          for (const r of this.traced) this.state.breakdown.push([...r, now_ms]);
+        }
         this.pending.length = 0;
-        const now_rel = performance.now();
-        for (const r of this.received) this.state.page_latencies_ms.push(now_rel - r);
         this.received.length = 0;
-        for (const r of this.traced) this.state.breakdown.push([...r, now_ms]);
         this.traced.length = 0;
         if (this.state.breakdown.length > LATENCY_KEEP / 4) this.state.breakdown.splice(0, this.state.breakdown.length - LATENCY_KEEP / 8);
         if (this.state.page_latencies_ms.length > LATENCY_KEEP) this.state.page_latencies_ms.splice(0, this.state.page_latencies_ms.length - LATENCY_KEEP / 2);
