@@ -4,6 +4,7 @@ uploader (the gateway's wire protocol, independent of source/uploader.py)."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import signal
@@ -174,3 +175,22 @@ def wait_for(fn, timeout_s: float = 20.0, every_s: float = 0.1):
 
 
 os.environ.setdefault("KINETRACK_SERVE_TEST", "1")
+
+
+@contextlib.contextmanager
+def served(data: Path, *server_args: str, setup=None):
+    """A running server on freshly set-up data (`setup`, default `setup_data`): yields
+    (server, tokens) and stops the server afterwards."""
+    tokens = (setup or setup_data)(data)
+    srv = Server(data, *server_args).start()
+    try:
+        yield srv, tokens
+    finally:
+        srv.stop()
+
+
+@contextlib.contextmanager
+def api_client(server):
+    """An HTTP client on a `served` server's base URL."""
+    with httpx.Client(base_url=server[0].url, timeout=30) as c:
+        yield c

@@ -7,12 +7,11 @@ from __future__ import annotations
 import hashlib
 import time
 
-import httpx
 import pytest
 
 from serve_harness import (
     CLIN_PW,
-    Server,
+    api_client,
     auth,
     chunk_request,
     cut,
@@ -20,7 +19,7 @@ from serve_harness import (
     login,
     register,
     send,
-    setup_data,
+    served,
     wait_for,
 )
 
@@ -29,16 +28,13 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    data = tmp_path_factory.mktemp("ingest") / "data"
-    tokens = setup_data(data)
-    srv = Server(data).start()
-    yield srv, tokens
-    srv.stop()
+    with served(tmp_path_factory.mktemp("ingest") / "data") as s:
+        yield s
 
 
 @pytest.fixture()
 def client(server):
-    with httpx.Client(base_url=server[0].url, timeout=30) as c:
+    with api_client(server) as c:
         yield c
 
 

@@ -11,30 +11,26 @@ import hashlib
 import json
 import time
 
-import httpx
 import pytest
 from websockets.sync.client import connect
 
 from kinetrack.serve.ingest_wire import WS_PATH, chunk_key, encode_chunk, encode_frame, sign_wire
 from kinetrack.serve.rawlog import RawLog
 from kinetrack.serve.storage import open_storage
-from serve_harness import ADMIN_PW, Server, auth, cut, login, register, setup_data
+from serve_harness import ADMIN_PW, api_client, auth, cut, login, register, served
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    data = tmp_path_factory.mktemp("ingest-ws") / "data"
-    tokens = setup_data(data)
-    srv = Server(data).start()
-    yield srv, tokens
-    srv.stop()
+    with served(tmp_path_factory.mktemp("ingest-ws") / "data") as s:
+        yield s
 
 
 @pytest.fixture()
 def client(server):
-    with httpx.Client(base_url=server[0].url, timeout=30) as c:
+    with api_client(server) as c:
         yield c
 
 

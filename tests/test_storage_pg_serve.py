@@ -9,7 +9,6 @@ from __future__ import annotations
 import threading
 from http.server import HTTPServer
 
-import httpx
 import pytest
 
 pytest.importorskip("psycopg", reason="psycopg (PyPI psycopg[binary]) not installed")
@@ -35,15 +34,13 @@ def setup_data_pg(data, url: str) -> dict:
 def server(tmp_path_factory, postgres_server):
     url = postgres_server.create_database()
     data = tmp_path_factory.mktemp("pg-ingest") / "data"
-    tokens = setup_data_pg(data, url)
-    srv = serve_harness.Server(data, "--database", url).start()
-    yield srv, tokens
-    srv.stop()
+    with serve_harness.served(data, "--database", url, setup=lambda d: setup_data_pg(d, url)) as s:
+        yield s
 
 
 @pytest.fixture()
 def client(server):
-    with httpx.Client(base_url=server[0].url, timeout=30) as c:
+    with serve_harness.api_client(server) as c:
         yield c
 
 
